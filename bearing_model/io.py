@@ -1,0 +1,92 @@
+"""Small I/O helpers: atomic file writes (no partial output on error) and CSV tables."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator:
+    """Open a temporary file beside ``path``; rename it onto ``path`` only if the block succeeds."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    ok = False
+    try:
+        with os.fdopen(fd, mode) as fh:
+            yield fh
+        ok = True
+    finally:
+        if ok:
+            os.replace(tmp, target)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+
+
+def read_csv_columns(
+    path: str | os.PathLike[str], required: Sequence[str], optional: Sequence[str] = ()
+) -> dict[str, np.ndarray]:
+    """Read a headed numeric CSV; return the required and present optional columns as float arrays.
+
+    Raises :class:`InputError` naming the missing column, or the row (1-based data row, the header
+    being row 0) and column of a non-numeric or NaN cell.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError as exc:
+        raise InputError(f"file not found: {p}") from exc
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(f"{p}: empty file")
+    header = [h.strip() for h in lines[0].split(",")]
+    for name in required:
+        if name not in header:
+            raise InputError(f"{p}: missing column (header is {','.join(header)})", field=name)
+    wanted = list(required) + [c for c in optional if c in header]
+    idx = {c: header.index(c) for c in wanted}
+    out = {c: np.empty(len(lines) - 1) for c in wanted}
+    for row, line in enumerate(lines[1:], start=1):
+        cells = line.split(",")
+        for c, j in idx.items():
+            try:
+                val = float(cells[j])
+            except (IndexError, ValueError):
+                cell = cells[j].strip() if j < len(cells) else ""
+                raise InputError(f"{p}: not a number: '{cell}'", row=row, field=c) from None
+            if not math.isfinite(val):
+                raise InputError(f"{p}: value is {val}", row=row, field=c)
+            out[c][row - 1] = val
+    if len(lines) < 2:
+        raise InputError(f"{p}: no data rows")
+    return out
+
+
+def check_time(t: np.ndarray, field: str = "t") -> None:
+    """Raise :class:`InputError` naming the first row where time does not increase."""
+    d = np.diff(t)
+    bad = np.nonzero(~(d > 0))[0]
+    if bad.size:
+        row = int(bad[0]) + 2
+        raise InputError(
+            f"time does not increase ({t[bad[0]]!r} then {t[bad[0] + 1]!r})", row=row, field=field
+        )
+
+
+def write_csv(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray]) -> None:
+    """Write equal-length columns to a headed CSV, atomically (``%.10g`` precision)."""
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    with atomic_write(path) as fh:
+        fh.write(",".join(names) + "\n")
+        np.savetxt(fh, data, delimiter=",", fmt="%.10g")
