@@ -1,0 +1,26 @@
+"""bearing_model: the Variable Friction System (VFS) bearing element and its tools.
+
+SI units throughout (m, N, s, kg). Horizontal forces are the bearing's resisting force, positive
+for positive displacement in steady sliding; the vertical load W is positive in compression.
+"""
+
+from .element import Params, Response, State, UniaxialVFS, VFSBearing, trial
+from .errors import (
+    BearingSpecError,
+    ConvergenceError,
+    GeometryError,
+    InputError,
+    VFSError,
+)
+from .friction import FRICTION_LAWS, Coulomb, Mokha, VelDependent, make_friction, register_law
+from .simulate import simulate
+from .spec import BearingSpec, Ring, list_presets, load_bearing, save_bearing
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BearingSpec", "BearingSpecError", "ConvergenceError", "Coulomb", "FRICTION_LAWS",
+    "GeometryError", "InputError", "Mokha", "Params", "Response", "Ring", "State",
+    "UniaxialVFS", "VFSBearing", "VFSError", "VelDependent", "list_presets", "load_bearing",
+    "make_friction", "register_law", "save_bearing", "simulate", "trial",
+]

@@ -1,0 +1,160 @@
+"""Import openseespy on machines where its bundled liblapack cannot find libblas.
+
+The wheel ships its shared libraries in ``site-packages/openseespylinux/lib``; preloading them
+with RTLD_GLOBAL makes ``import openseespy.opensees`` work without touching LD_LIBRARY_PATH.
+Used by the cross-check tests and benchmarks only (openseespy is a test dependency).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
+
+def preload() -> None:
+    spec = importlib.util.find_spec("openseespylinux")
+    if spec is None or not spec.submodule_search_locations:
+        return
+    lib = Path(list(spec.submodule_search_locations)[0]) / "lib"
+    if not lib.is_dir():
+        return
+    libs = sorted(lib.glob("*.so*"))
+    # dependencies first: blas before lapack, the rest after
+    order = sorted(libs, key=lambda p: (0 if "blas" in p.name else 1 if "lapack" in p.name else 2))
+    for _ in range(2):  # second pass resolves libraries that needed a later one
+        for so in order:
+            try:
+                ctypes.CDLL(str(so), mode=ctypes.RTLD_GLOBAL)
+            except OSError:
+                pass
+
+
+def opensees() -> ModuleType:
+    """Return ``openseespy.opensees`` after preloading its libraries."""
+    preload()
+    import openseespy.opensees as ops
+
+    return ops
+
+
+def _friction(ops: ModuleType, tag: int, friction: dict) -> None:
+    law = friction["law"]
+    if law == "coulomb":
+        ops.frictionModel("Coulomb", tag, friction["mu"])
+    elif law == "mokha":
+        mu_max = friction["mu_max"]
+        ops.frictionModel(
+            "VelDependent", tag, mu_max * friction["mu_ratio"], mu_max, friction["alpha"]
+        )
+    elif law == "vel_dependent":
+        ops.frictionModel(
+            "VelDependent", tag, friction["mu_slow"], friction["mu_fast"], friction["trans_rate"]
+        )
+    else:  # pragma: no cover
+        raise ValueError(f"no OpenSees friction model for law {law!r}")
+
+
+def single_fp_imposed(
+    friction: dict,
+    R: float,
+    k_init: float,
+    W: float,
+    dt: float,
+    ux,
+    vx,
+    ax,
+    uy=None,
+    vy=None,
+    ay=None,
+    k_vertical: float | None = None,
+):
+    """Drive OpenSees' singleFPBearing along imposed slider motion (displacement, velocity and
+    acceleration histories at constant ``dt``), under constant vertical load ``W`` [N].
+
+    2-D when ``uy`` is None, else 3-D. Uses MultipleSupport excitation so that the friction law
+    sees the imposed velocity, Newmark average acceleration and ``-iter 25 1e-6``.
+    Returns a dict of numpy arrays: ``Fx`` (and ``Fy``) [N] shear basic forces, ``N`` [N]
+    (compression positive, OpenSees' N = W + F u/R).
+    """
+    import numpy as np
+
+    ops = opensees()
+    ops.wipe()
+    three_d = uy is not None
+    n = len(ux)
+    kv = k_vertical if k_vertical is not None else 1e4 * W
+    if three_d:
+        ops.model("basic", "-ndm", 3, "-ndf", 6)
+        ops.node(1, 0.0, 0.0, 0.0)
+        ops.node(2, 0.0, 0.0, 0.0)
+        ops.fix(1, 1, 1, 1, 1, 1, 1)
+        ops.fix(2, 0, 0, 0, 1, 1, 1)
+    else:
+        ops.model("basic", "-ndm", 2, "-ndf", 3)
+        ops.node(1, 0.0, 0.0)
+        ops.node(2, 0.0, 0.0)
+        ops.fix(1, 1, 1, 1)
+        ops.fix(2, 0, 0, 1)
+    ops.uniaxialMaterial("Elastic", 1, kv)
+    ops.uniaxialMaterial("Elastic", 2, 1e10)
+    _friction(ops, 1, friction)
+    if three_d:
+        ops.element(
+            "singleFPBearing", 1, 1, 2, 1, R, k_init, "-P", 1, "-T", 2, "-My", 2, "-Mz", 2,
+            "-orient", 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, "-iter", 25, 1e-6,
+        )
+    else:
+        ops.element(
+            "singleFPBearing", 1, 1, 2, 1, R, k_init, "-P", 1, "-Mz", 2,
+            "-orient", 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, "-iter", 25, 1e-6,
+        )
+    ops.timeSeries("Constant", 100)
+    ops.pattern("Plain", 100, 100)
+    if three_d:
+        ops.load(2, 0.0, 0.0, -W, 0.0, 0.0, 0.0)
+    else:
+        ops.load(2, 0.0, -W, 0.0)
+    # imposed horizontal motion (MultipleSupport so the element sees the velocity)
+    def series(tag: int, values) -> None:
+        ops.timeSeries("Path", tag, "-dt", dt, "-values", *map(float, values), "-useLast")
+
+    series(1, ux)
+    series(2, vx)
+    series(3, ax)
+    ops.pattern("MultipleSupport", 1)
+    ops.groundMotion(1, "Plain", "-disp", 1, "-vel", 2, "-accel", 3)
+    ops.imposedMotion(2, 1, 1)
+    if three_d:
+        series(4, uy)
+        series(5, vy)
+        series(6, ay)
+        ops.groundMotion(2, "Plain", "-disp", 4, "-vel", 5, "-accel", 6)
+        ops.imposedMotion(2, 2, 2)
+    ops.constraints("Transformation")
+    ops.numberer("Plain")
+    ops.system("FullGeneral")
+    ops.test("NormDispIncr", 1e-12, 50)
+    ops.algorithm("Newton")
+    ops.integrator("Newmark", 0.5, 0.25)
+    ops.analysis("Transient")
+    fx = np.zeros(n)
+    fy = np.zeros(n)
+    nn = np.zeros(n)
+    # sign of the shear basic force: local y is -X in 2-D (see -orient)
+    sx = -1.0 if not three_d else 1.0
+    for i in range(1, n):
+        if ops.analyze(1, dt) != 0:
+            raise RuntimeError(f"OpenSees failed at step {i}")
+        q = ops.eleResponse(1, "basicForce")
+        nn[i] = -q[0]
+        fx[i] = sx * q[1]
+        if three_d:
+            fy[i] = q[2]
+    nn[0] = W
+    ops.wipe()
+    out = {"Fx": fx, "N": nn}
+    if three_d:
+        out["Fy"] = fy
+    return out

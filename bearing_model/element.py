@@ -1,0 +1,429 @@
+"""The Variable Friction bearing element (seed Chapter 2, Eq. 2.1-2.32).
+
+Pure numerical core, thin stateful shell, after OpenSees' ``SingleFPSimple3d``:
+
+- :func:`trial` computes the response from the *committed* state and the trial input only
+  (callable any number of times);
+- :class:`VFSBearing` holds committed and trial state and offers ``set_trial``, ``commit``,
+  ``revert_to_last_commit``, ``revert_to_start``; its state is a plain dict.
+
+Conventions (SI): displacements u [m] and velocities v [m/s] of the slider relative to the sliding
+surface; forces F [N] are the bearing's resisting force, positive for positive displacement in
+steady sliding; the vertical load W [N] is positive in compression; N [N] is the force normal to
+the sliding surface, from Eq. 2.29 with compression positive::
+
+    N = W sqrt(R^2 - ux^2 - uy^2)/R + Fx ux/Rx + Fy uy/Ry,  Rx = sqrt(R^2 - uy^2), Ry = sqrt(R^2 - ux^2)
+
+solved by Newton iteration (``max_iter``, ``tol`` relative to W). OpenSees' singleFPBearing uses
+N = W + F u/R instead (no cos term); the difference is O((u/R)^2).
+
+Return mapping (Eq. 2.10-2.17) with the hysteretic (friction) component
+``xi = (K_e - N/R_x) (u - u^p)``: elastic when ``|xi| <= F_yield(r, N, v)``, else
+``xi <- F_yield xi/|xi|`` and ``u^p`` updated by Eq. 2.15/2.17. The force is ``F = xi + N u/R``
+in both regimes (the printed Eq. 2.13, F = K_e (u - u^p), would jump by N u^p/R at first yield;
+OpenSees uses the continuous form, and so do we). The tangent is the consistent one: Eq. 2.19-2.28
+plus the terms of R_x(u_y), R_y(u_x) and of the normal-force coupling (implicit differentiation of
+Eq. 2.29), so that it equals the derivative of the converged return map.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, NamedTuple
+
+from .errors import BearingSpecError, ConvergenceError, GeometryError, InputError
+from .geometry import ring_overlaps
+from .spec import BearingSpec
+
+_PI = math.pi
+
+
+class Response(NamedTuple):
+    """Trial response of the element (SI units)."""
+
+    Fx: float  #: horizontal resisting force x [N]
+    Fy: float  #: horizontal resisting force y [N]
+    N: float  #: force normal to the sliding surface [N], compression positive
+    W: float  #: vertical load [N], compression positive
+    mu: float  #: mobilised friction coefficient |friction force| / N [-]
+    r: float  #: radial position of the pad [m]
+    uncovered: float  #: fraction of the pad beyond the outermost ring [-]
+    sliding: bool  #: True in the plastic (sliding) regime
+    uplift: bool  #: True when the bearing carries no compression (W <= 0 or N <= 0)
+    kxx: float  #: tangent dFx/dux [N/m]
+    kxy: float  #: dFx/duy [N/m]
+    kyx: float  #: dFy/dux [N/m]
+    kyy: float  #: dFy/duy [N/m]
+    cxx: float  #: dFx/dvx [N s/m] (velocity-dependent friction)
+    cxy: float
+    cyx: float
+    cyy: float
+    kzx: float  #: dW/dux [N/m] (displacement-controlled vertical behaviour; else 0)
+    kzy: float
+    kzz: float  #: dW/duz [N/m]
+    kxz: float  #: dFx/duz [N/m]
+    kyz: float
+    iterations: int  #: Newton iterations on N
+
+
+@dataclass(frozen=True)
+class State:
+    """Committed history of the element: plastic displacement [m], cumulative slip path [m] and
+    dissipated friction work [J]."""
+
+    upx: float = 0.0
+    upy: float = 0.0
+    slip: float = 0.0
+    work: float = 0.0
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> State:
+        try:
+            return cls(**{k: float(d[k]) for k in ("upx", "upy", "slip", "work")})
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"invalid element state: {exc}", field="state") from None
+
+
+class Params:
+    """Parameters of :func:`trial`, compiled from a :class:`BearingSpec` (plain floats)."""
+
+    __slots__ = (
+        "R", "flat", "r0", "pad", "radii", "laws", "ke", "kc", "kt", "max_iter", "tol",
+        "n_dep", "vertical_disp", "spec", "yield_fn",
+    )
+
+    def __init__(
+        self, spec: BearingSpec, k_init: float, vertical: str = "load"
+    ) -> None:
+        self.spec = spec
+        #: optional override ``(r, speed, N) -> (phi, dphi/dr, dphi/dv, dphi/dN, uncovered)`` of
+        #: the ring geometry (used by the multi-linear model of Eq. 2.33-2.36)
+        self.yield_fn = None
+        self.R = spec.radius_of_curvature
+        self.flat = not math.isfinite(self.R)
+        self.r0 = spec.pad_radius
+        self.pad = _PI * self.r0 * self.r0
+        self.radii = spec.outer_radii
+        self.laws = tuple(r.friction for r in spec.rings)
+        self.ke = float(k_init)
+        self.max_iter = spec.max_iter
+        self.tol = spec.tol
+        self.n_dep = any(getattr(law, "depends_on_normal", False) for law in self.laws)
+        if vertical not in ("load", "displacement"):
+            raise BearingSpecError("vertical", f"must be 'load' or 'displacement', got {vertical!r}")
+        self.vertical_disp = vertical == "displacement"
+        self.kc = spec.k_compression or 0.0
+        self.kt = spec.k_tension or 0.0
+        if self.vertical_disp and not self.kc > 0:
+            raise BearingSpecError(
+                "vertical.k_compression", "required for displacement-controlled vertical behaviour"
+            )
+
+
+def _friction_sums(
+    p: Params, areas: list[float], slopes: list[float], speed: float, normal: float
+) -> tuple[float, float, float, float]:
+    """phi = sum A_i mu_i / A and its derivatives with respect to r, speed and N."""
+    phi = phi_r = phi_v = phi_n = 0.0
+    for a, s, law in zip(areas, slopes, p.laws):
+        if a == 0.0 and s == 0.0:
+            continue
+        mu, dmu_dv, dmu_dn = law.evaluate(speed, normal)
+        phi += a * mu
+        phi_r += s * mu
+        phi_v += a * dmu_dv
+        phi_n += a * dmu_dn
+    inv = 1.0 / p.pad
+    return phi * inv, phi_r * inv, phi_v * inv, phi_n * inv
+
+
+def trial(
+    p: Params,
+    st: State,
+    ux: float,
+    uy: float = 0.0,
+    vx: float = 0.0,
+    vy: float = 0.0,
+    W: float = 0.0,
+    uz: float | None = None,
+) -> tuple[Response, State]:
+    """Trial response and trial state for displacement (ux, uy) [m], velocity (vx, vy) [m/s] and
+    vertical load W [N] (or vertical deformation ``uz`` [m], compression positive, when ``p`` is
+    displacement-controlled), from committed state ``st``. Pure function."""
+    if not (math.isfinite(ux) and math.isfinite(uy) and math.isfinite(vx) and math.isfinite(vy)):
+        raise InputError(f"non-finite trial input u=({ux}, {uy}) v=({vx}, {vy})", field="u")
+    R = p.R
+    r = math.hypot(ux, uy)
+    if r >= R:
+        raise GeometryError(f"|u| = {r:.6g} m >= R = {R:.6g} m: slider outside the sliding surface")
+    if p.flat:
+        c = 1.0
+        dc_x = dc_y = 0.0
+        iRx = iRy = 0.0
+        sq = math.inf
+    else:
+        sq = math.sqrt(R * R - r * r)
+        c = sq / R
+        dc_x = -ux / (R * sq)
+        dc_y = -uy / (R * sq)
+        iRx = 1.0 / math.sqrt(R * R - uy * uy)
+        iRy = 1.0 / math.sqrt(R * R - ux * ux)
+    dW_x = dW_y = dW_z = 0.0
+    if p.vertical_disp:
+        if uz is None or not math.isfinite(uz):
+            raise InputError(f"vertical deformation uz must be finite, got {uz}", field="uz")
+        if p.flat:
+            dz, dzx, dzy = uz, 0.0, 0.0
+        else:
+            dz, dzx, dzy = uz + (R - sq), ux / sq, uy / sq
+        kv = p.kc if dz >= 0.0 else p.kt
+        W = kv * dz
+        dW_x, dW_y, dW_z = kv * dzx, kv * dzy, kv
+    elif not math.isfinite(W):
+        raise InputError(f"vertical load W must be finite, got {W}", field="W")
+
+    upx, upy = st.upx, st.upy
+    yfn = p.yield_fn
+    if yfn is None:
+        areas, slopes, uncovered = ring_overlaps(r, p.radii, p.r0)
+    else:
+        areas = slopes = []
+        uncovered = 0.0
+    if W <= 0.0:
+        return _uplift(W, r, uncovered, dW_x, dW_y, dW_z), State(ux, uy, st.slip, st.work)
+
+    speed = math.hypot(vx, vy)
+    ke = p.ke
+    ex = ux - upx
+    ey = uy - upy
+    hx = ux * iRx
+    hy = uy * iRy
+    N = W * c
+    if yfn is None:
+        phi, phi_r, phi_v, phi_n = _friction_sums(p, areas, slopes, speed, N)
+    else:
+        phi, phi_r, phi_v, phi_n, uncovered = yfn(r, speed, N)
+    tol = p.tol * W
+    it = 0
+    while True:
+        it += 1
+        if p.n_dep and it > 1:
+            if yfn is None:
+                phi, phi_r, phi_v, phi_n = _friction_sums(p, areas, slopes, speed, N)
+            else:
+                phi, phi_r, phi_v, phi_n, uncovered = yfn(r, speed, N)
+        k2x = N * iRx
+        k2y = N * iRy
+        kex = ke - k2x
+        key = ke - k2y
+        if kex <= 0.0 or key <= 0.0:
+            raise BearingSpecError(
+                "k_init", f"pre-sliding stiffness {ke:.6g} N/m must exceed N/R = {k2x:.6g} N/m"
+            )
+        xix = kex * ex
+        xiy = key * ey
+        s = math.hypot(xix, xiy)
+        fyld = N * phi
+        plastic = s > fyld and s > 0.0
+        if plastic:
+            nx = xix / s
+            ny = xiy / s
+            fx = fyld * nx + k2x * ux
+            fy = fyld * ny + k2y * uy
+            t = (ny * (-ex * iRx) - nx * (-ey * iRy)) / s
+            dfyld_n = phi + N * phi_n
+            fnx = dfyld_n * nx + fyld * ny * t + hx
+            fny = dfyld_n * ny - fyld * nx * t + hy
+        else:
+            fx = xix + k2x * ux
+            fy = xiy + k2y * uy
+            fnx = upx * iRx
+            fny = upy * iRy
+        res = N - (W * c + fx * hx + fy * hy)
+        dres = 1.0 - (hx * fnx + hy * fny)
+        if abs(res) <= tol:
+            break
+        if it >= p.max_iter:
+            raise ConvergenceError("normal force (Eq. 2.29)", it, abs(res) / W)
+        N -= res / dres
+        if N <= 0.0:
+            return _uplift(W, r, uncovered, dW_x, dW_y, dW_z), State(ux, uy, st.slip, st.work)
+
+    ax = N * uy * iRx * iRx * iRx  # d(N/Rx)/duy
+    ay = N * ux * iRy * iRy * iRy  # d(N/Ry)/dux
+    if plastic:
+        # dn/du = P J, P = (I - n n^T)/s, J = dxi/du
+        j00, j01, j10, j11 = kex, -ax * ex, -ay * ey, key
+        t0 = (ny * j00 - nx * j10) / s
+        t1 = (ny * j01 - nx * j11) / s
+        if r > 0.0:
+            dfr = N * phi_r / r
+            dfx, dfy = dfr * ux, dfr * uy
+        else:
+            dfx = dfy = 0.0
+        kxx = dfx * nx + fyld * ny * t0 + k2x
+        kxy = dfy * nx + fyld * ny * t1 + ax * ux
+        kyx = dfx * ny - fyld * nx * t0 + ay * uy
+        kyy = dfy * ny - fyld * nx * t1 + k2y
+        if speed > 0.0:
+            dv = N * phi_v / speed
+            dvx, dvy = dv * vx, dv * vy
+        else:
+            dvx = dvy = 0.0
+        cxx, cxy, cyx, cyy = nx * dvx, nx * dvy, ny * dvx, ny * dvy
+        s_over = s - fyld
+        dupx = s_over / kex * nx
+        dupy = s_over / key * ny
+        new_upx, new_upy = upx + dupx, upy + dupy
+        dwork = fyld * (nx * dupx + ny * dupy)
+        dslip = math.hypot(dupx, dupy)
+        mu_mob = phi
+    else:
+        kxx, kxy, kyx, kyy = ke, ax * upx, ay * upy, ke
+        cxx = cxy = cyx = cyy = 0.0
+        new_upx, new_upy = upx, upy
+        dwork = dslip = 0.0
+        mu_mob = s / N
+    # normal-force coupling: N = g(u, F(u, N)) -> dN/du = (g_u + h^T Phi_u) / (1 - h^T Phi_N)
+    gx = W * dc_x + fx * iRx + fy * uy * ux * iRy * iRy * iRy + c * dW_x
+    gy = W * dc_y + fx * ux * uy * iRx * iRx * iRx + fy * iRy + c * dW_y
+    dnx = (gx + hx * kxx + hy * kyx) / dres
+    dny = (gy + hx * kxy + hy * kyy) / dres
+    dnz = c * dW_z / dres
+    dnvx = (hx * cxx + hy * cyx) / dres
+    dnvy = (hx * cxy + hy * cyy) / dres
+    resp = Response(
+        fx, fy, N, W, mu_mob, r, uncovered, plastic, False,
+        kxx + fnx * dnx, kxy + fnx * dny, kyx + fny * dnx, kyy + fny * dny,
+        cxx + fnx * dnvx, cxy + fnx * dnvy, cyx + fny * dnvx, cyy + fny * dnvy,
+        dW_x, dW_y, dW_z, fnx * dnz, fny * dnz, it,
+    )
+    return resp, State(new_upx, new_upy, st.slip + dslip, st.work + dwork)
+
+
+def _uplift(W: float, r: float, uncovered: float, kzx: float, kzy: float, kzz: float) -> Response:
+    return Response(
+        0.0, 0.0, 0.0, W, 0.0, r, uncovered, False, True,
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, kzx, kzy, kzz, 0.0, 0.0, 0,
+    )
+
+
+class VFSBearing:
+    """Stateful VFS bearing (trial/commit/revert like an OpenSees element).
+
+    ``weight`` [N] is the nominal vertical load: it sets k_init from the activation displacement
+    and is the default ``W`` of :meth:`set_trial`. ``vertical="displacement"`` makes the vertical
+    load follow the vertical deformation ``uz`` (Eq. 2.30-2.32, needs ``vertical.k_compression``).
+    """
+
+    def __init__(
+        self,
+        spec: BearingSpec,
+        weight: float | None = None,
+        *,
+        k_init: float | None = None,
+        vertical: str = "load",
+    ) -> None:
+        if k_init is None:
+            if weight is None and spec.k_init is None:
+                raise BearingSpecError("weight", "a nominal weight is needed to derive k_init")
+            k_init = spec.k_initial(weight if weight is not None else 0.0)
+        self.spec = spec
+        self.weight = weight
+        self.params = Params(spec, k_init, vertical)
+        self._start = State()
+        self._committed = self._start
+        self._trial: State | None = None
+        self.response: Response | None = None
+
+    @property
+    def k_init(self) -> float:
+        return self.params.ke
+
+    def set_trial(
+        self,
+        ux: float,
+        uy: float = 0.0,
+        vx: float = 0.0,
+        vy: float = 0.0,
+        W: float | None = None,
+        uz: float | None = None,
+    ) -> Response:
+        """Trial response at the given slider displacement [m], velocity [m/s] and vertical load
+        [N] (default: the nominal weight). Depends only on the committed state."""
+        if W is None:
+            W = self.weight if self.weight is not None else 0.0
+        resp, self._trial = trial(self.params, self._committed, ux, uy, vx, vy, W, uz)
+        self.response = resp
+        return resp
+
+    def commit(self) -> None:
+        """Accept the last trial as the new committed state."""
+        if self._trial is not None:
+            self._committed = self._trial
+            self._trial = None
+
+    def revert_to_last_commit(self) -> None:
+        self._trial = None
+        self.response = None
+
+    def revert_to_start(self) -> None:
+        self._committed = self._start
+        self._trial = None
+        self.response = None
+
+    @property
+    def committed(self) -> State:
+        return self._committed
+
+    def get_state(self) -> dict[str, Any]:
+        """Committed state as a plain JSON-serialisable dict (k_init included)."""
+        return {"committed": self._committed.to_dict(), "k_init": self.params.ke}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore a state from :meth:`get_state`; discards any trial."""
+        if not isinstance(state, dict) or "committed" not in state:
+            raise InputError("element state must be a dict with key 'committed'", field="state")
+        self._committed = State.from_dict(state["committed"])
+        self._trial = None
+        self.response = None
+
+
+class UniaxialVFS:
+    """Unidirectional form (one horizontal component), in the style of an OpenSees
+    UniaxialMaterial; shares the code path of the bi-directional element with uy = 0."""
+
+    def __init__(self, spec: BearingSpec, weight: float, **kw: Any) -> None:
+        self._el = VFSBearing(spec, weight, **kw)
+
+    def set_trial_strain(self, u: float, v: float = 0.0, W: float | None = None) -> Response:
+        return self._el.set_trial(u, 0.0, v, 0.0, W)
+
+    @property
+    def stress(self) -> float:
+        assert self._el.response is not None
+        return self._el.response.Fx
+
+    @property
+    def tangent(self) -> float:
+        assert self._el.response is not None
+        return self._el.response.kxx
+
+    def commit_state(self) -> None:
+        self._el.commit()
+
+    def revert_to_last_commit(self) -> None:
+        self._el.revert_to_last_commit()
+
+    def revert_to_start(self) -> None:
+        self._el.revert_to_start()
+
+    def get_state(self) -> dict[str, Any]:
+        return self._el.get_state()
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self._el.set_state(state)

@@ -1,0 +1,122 @@
+"""Drive the element along a displacement history (the engine of ``vfs simulate``)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .element import Params, State, trial
+from .errors import InputError, VFSError
+from .spec import BearingSpec
+
+#: Output columns of :func:`simulate`, in order.
+COLUMNS = ("t", "ux", "uy", "vx", "vy", "Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding",
+           "uplift", "slip", "work")
+
+
+def velocity_from_history(t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Slider velocity [m/s] from a displacement history: second-order central differences
+    (one-sided at the ends), valid for non-uniform time steps."""
+    if len(t) < 2:
+        return np.zeros_like(u)
+    return np.gradient(u, t, edge_order=2 if len(t) > 2 else 1)
+
+
+def simulate(
+    spec: BearingSpec,
+    t: np.ndarray,
+    ux: np.ndarray,
+    uy: np.ndarray | None = None,
+    W: float | np.ndarray = 0.0,
+    *,
+    weight: float | None = None,
+    vx: np.ndarray | None = None,
+    vy: np.ndarray | None = None,
+    k_init: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, np.ndarray]:
+    """Run the element along the history ``t`` [s], ``ux``/``uy`` [m] with vertical load ``W`` [N]
+    (scalar or per row, compression positive). ``weight`` is the nominal load for k_init
+    (default: W if scalar, else the median of W). Velocities default to
+    :func:`velocity_from_history`. Returns the columns of :data:`COLUMNS` as arrays.
+
+    Errors name the offending row (1-based data row) or column.
+    """
+    t = np.asarray(t, dtype=float)
+    n = len(t)
+    ux = np.asarray(ux, dtype=float)
+    uy = np.zeros(n) if uy is None else np.asarray(uy, dtype=float)
+    Wa = np.full(n, float(W)) if np.ndim(W) == 0 else np.asarray(W, dtype=float)
+    for name, arr in (("ux", ux), ("uy", uy), ("W", Wa)):
+        if arr.shape != (n,):
+            raise InputError(f"length {arr.shape} differs from t ({n})", field=name)
+        bad = np.nonzero(~np.isfinite(arr))[0]
+        if bad.size:
+            raise InputError(f"value is {arr[bad[0]]}", row=int(bad[0]) + 1, field=name)
+    if n and not np.all(np.isfinite(t)):
+        raise InputError("non-finite time", row=int(np.nonzero(~np.isfinite(t))[0][0]) + 1, field="t")
+    d = np.diff(t)
+    if np.any(~(d > 0)):
+        i = int(np.nonzero(~(d > 0))[0][0])
+        raise InputError(f"time does not increase ({t[i]!r} then {t[i + 1]!r})", row=i + 2, field="t")
+    if weight is None:
+        weight = float(W) if np.ndim(W) == 0 else float(np.median(Wa))
+    vx = velocity_from_history(t, ux) if vx is None else np.asarray(vx, dtype=float)
+    vy = velocity_from_history(t, uy) if vy is None else np.asarray(vy, dtype=float)
+    ke = k_init if k_init is not None else spec.k_initial(weight)
+    p = Params(spec, ke)
+    R = spec.radius_of_curvature
+    r_all = np.hypot(ux, uy)
+    far = np.nonzero(r_all >= R)[0]
+    if far.size:
+        i = int(far[0])
+        raise InputError(f"|u| = {r_all[i]:.6g} m >= R = {R:.6g} m", row=i + 1, field="ux")
+    out = {c: np.zeros(n) for c in COLUMNS}
+    out["t"][:] = t
+    out["ux"][:] = ux
+    out["uy"][:] = uy
+    out["vx"][:] = vx
+    out["vy"][:] = vy
+    st = State()
+    Fx, Fy, N_, Wo, mu, rr, unc, sl, up, slip, work = (out[k] for k in (
+        "Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding", "uplift", "slip", "work"))
+    uxl, uyl, vxl, vyl, Wl = ux.tolist(), uy.tolist(), vx.tolist(), vy.tolist(), Wa.tolist()
+    step = max(1, n // 100)
+    for i in range(n):
+        try:
+            res, st = trial(p, st, uxl[i], uyl[i], vxl[i], vyl[i], Wl[i])
+        except VFSError as exc:
+            raise InputError(str(exc), row=i + 1) from exc
+        Fx[i] = res.Fx
+        Fy[i] = res.Fy
+        N_[i] = res.N
+        Wo[i] = res.W
+        mu[i] = res.mu
+        rr[i] = res.r
+        unc[i] = res.uncovered
+        sl[i] = res.sliding
+        up[i] = res.uplift
+        slip[i] = st.slip
+        work[i] = st.work
+        if progress is not None and i % step == 0:
+            progress(i, n)
+    return out
+
+
+def sine_history(
+    amplitude: float, period: float, cycles: float, dt: float, phase: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """A sine displacement history ``amplitude sin(2 pi t / period + phase)`` [m], time step dt."""
+    t = np.arange(0.0, cycles * period + 0.5 * dt, dt)
+    return t, amplitude * np.sin(2.0 * math.pi * t / period + phase)
+
+
+def harmonic_test(
+    amplitude: float = 0.3, peak_velocity: float = 0.5, cycles: int = 3, dt: float = 1e-3
+) -> tuple[np.ndarray, np.ndarray]:
+    """The seed's EUCENTRE harmonic test (Sec. 2.4): ``cycles`` sine cycles of ``amplitude`` [m]
+    with peak velocity [m/s] (period 2 pi A / v_peak)."""
+    period = 2.0 * math.pi * amplitude / peak_velocity
+    return sine_history(amplitude, period, cycles, dt)

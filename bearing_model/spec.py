@@ -1,0 +1,300 @@
+"""Bearing description: validated, immutable parameters of a VFS bearing, and the bearing file.
+
+A bearing file is JSON (or TOML) in SI units, e.g. the seed's Table 2.5 group 2 prototype::
+
+    {"radius_of_curvature": 4.5, "pad_radius": 0.10,
+     "rings": [{"outer_radius": 0.15, "friction": {"law": "mokha", "mu_max": 0.070,
+                                                    "mu_ratio": 0.5, "alpha": 20.0}},
+               {"outer_radius": 0.45, "friction": {"law": "mokha", "mu_max": 0.092,
+                                                    "mu_ratio": 0.5, "alpha": 20.0}}],
+     "activation_displacement": 1e-5}
+
+Optional keys: ``k_init`` [N/m] instead of ``activation_displacement`` [m];
+``vertical: {"k_compression": N/m, "k_tension": N/m}``; ``iteration: {"max_iter": int,
+"tol": relative tolerance on N}``; ``name``, ``description``; and free-form metadata blocks
+``design``, ``calibration``, ``source`` that tools attach and the element ignores.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import BearingSpecError
+from .friction import FrictionLaw, make_friction
+
+_TOP_KEYS = {
+    "radius_of_curvature",
+    "pad_radius",
+    "rings",
+    "activation_displacement",
+    "k_init",
+    "vertical",
+    "iteration",
+    "name",
+    "description",
+    "design",
+    "calibration",
+    "source",
+}
+_META_KEYS = ("name", "description", "design", "calibration", "source")
+
+
+def _num(d: Mapping[str, Any], key: str, where: str | None = None) -> float:
+    path = f"{where}.{key}" if where else key
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise BearingSpecError(path, f"must be a number, got {v!r}")
+    v = float(v)
+    if math.isnan(v):
+        raise BearingSpecError(path, "is NaN")
+    return v
+
+
+@dataclass(frozen=True)
+class Ring:
+    """A ring of the sliding surface: outer radius [m] and friction law."""
+
+    outer_radius: float
+    friction: FrictionLaw
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"outer_radius": self.outer_radius, "friction": self.friction.to_dict()}
+
+
+@dataclass(frozen=True)
+class BearingSpec:
+    """Validated description of a VFS bearing (SI units).
+
+    ``radius_of_curvature`` R [m] of the sliding surface (``math.inf`` for a flat surface),
+    ``pad_radius`` r0 [m], ``rings`` with strictly increasing outer radii [m];
+    pre-sliding stiffness from ``activation_displacement`` d [m] (k_init = mu_1 W / d, with mu_1
+    the first ring's high-speed friction and W the nominal vertical load) or ``k_init`` [N/m];
+    vertical stiffnesses [N/m] for displacement-controlled vertical behaviour;
+    ``max_iter``/``tol`` control the normal-force iteration (Eq. 2.29).
+    """
+
+    radius_of_curvature: float
+    pad_radius: float
+    rings: tuple[Ring, ...]
+    activation_displacement: float | None = 1e-5
+    k_init: float | None = None
+    k_compression: float | None = None
+    k_tension: float | None = None
+    max_iter: int = 25
+    tol: float = 1e-10
+    meta: Mapping[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        R = self.radius_of_curvature
+        if not R > 0:
+            raise BearingSpecError("radius_of_curvature", f"must be > 0 m, got {R}")
+        if not (self.pad_radius > 0 and math.isfinite(self.pad_radius)):
+            raise BearingSpecError("pad_radius", f"must be > 0 m, got {self.pad_radius}")
+        if not self.rings:
+            raise BearingSpecError("rings", "at least one ring is required")
+        prev = 0.0
+        for i, ring in enumerate(self.rings):
+            ro = ring.outer_radius
+            if not (ro > prev and math.isfinite(ro)):
+                what = "must be > 0 m" if i == 0 else f"must be > rings[{i - 1}].outer_radius"
+                raise BearingSpecError(f"rings[{i}].outer_radius", f"{what}, got {ro}")
+            prev = ro
+        if math.isfinite(R) and self.rings[-1].outer_radius >= R:
+            raise BearingSpecError(
+                f"rings[{len(self.rings) - 1}].outer_radius", "must be < radius_of_curvature"
+            )
+        if (self.activation_displacement is None) == (self.k_init is None):
+            raise BearingSpecError(
+                "activation_displacement", "give exactly one of activation_displacement, k_init"
+            )
+        if self.activation_displacement is not None and not self.activation_displacement > 0:
+            raise BearingSpecError(
+                "activation_displacement", f"must be > 0 m, got {self.activation_displacement}"
+            )
+        if self.k_init is not None and not (self.k_init > 0 and math.isfinite(self.k_init)):
+            raise BearingSpecError("k_init", f"must be > 0 N/m, got {self.k_init}")
+        for name in ("k_compression", "k_tension"):
+            v = getattr(self, name)
+            if v is not None and not (v >= 0 and math.isfinite(v)):
+                raise BearingSpecError(f"vertical.{name}", f"must be >= 0 N/m, got {v}")
+        if self.k_compression is not None and not self.k_compression > 0:
+            raise BearingSpecError("vertical.k_compression", "must be > 0 N/m")
+        if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
+            raise BearingSpecError("iteration.max_iter", f"must be an integer >= 1, got {self.max_iter}")
+        if not (self.tol > 0 and math.isfinite(self.tol)):
+            raise BearingSpecError("iteration.tol", f"must be > 0, got {self.tol}")
+
+    # -- derived quantities -------------------------------------------------------------------
+    @property
+    def n_rings(self) -> int:
+        return len(self.rings)
+
+    @property
+    def outer_radii(self) -> tuple[float, ...]:
+        return tuple(r.outer_radius for r in self.rings)
+
+    @property
+    def stroke(self) -> float:
+        """Displacement [m] at which the pad starts to leave the outermost ring (r_n - r0)."""
+        return self.rings[-1].outer_radius - self.pad_radius
+
+    def k_initial(self, weight: float) -> float:
+        """Pre-sliding stiffness [N/m] for nominal vertical load ``weight`` [N]."""
+        if self.k_init is not None:
+            return self.k_init
+        if not weight > 0:
+            raise BearingSpecError("weight", f"nominal vertical load must be > 0 N, got {weight}")
+        mu1 = self.rings[0].friction.mu_high
+        if not mu1 > 0:
+            raise BearingSpecError(
+                "k_init", "first ring has zero friction: give k_init instead of activation_displacement"
+            )
+        assert self.activation_displacement is not None
+        return mu1 * weight / self.activation_displacement
+
+    # -- (de)serialisation ------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The bearing-file form (JSON-serialisable), metadata blocks included."""
+        d: dict[str, Any] = {}
+        for k in _META_KEYS[:2]:
+            if k in self.meta:
+                d[k] = self.meta[k]
+        d["radius_of_curvature"] = (
+            self.radius_of_curvature if math.isfinite(self.radius_of_curvature) else None
+        )
+        d["pad_radius"] = self.pad_radius
+        d["rings"] = [r.to_dict() for r in self.rings]
+        if self.k_init is not None:
+            d["k_init"] = self.k_init
+        else:
+            d["activation_displacement"] = self.activation_displacement
+        vert = {
+            k: v
+            for k, v in (("k_compression", self.k_compression), ("k_tension", self.k_tension))
+            if v is not None
+        }
+        if vert:
+            d["vertical"] = vert
+        if (self.max_iter, self.tol) != (25, 1e-10):
+            d["iteration"] = {"max_iter": self.max_iter, "tol": self.tol}
+        for k in _META_KEYS[2:]:
+            if k in self.meta:
+                d[k] = self.meta[k]
+        return d
+
+    def replace(self, **changes: Any) -> BearingSpec:
+        """A copy with some fields changed (validated again)."""
+        import dataclasses
+
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, d: Any) -> BearingSpec:
+        """Validate a bearing description; :class:`BearingSpecError` names the offending key."""
+        if not isinstance(d, Mapping):
+            raise BearingSpecError("bearing", "must be a JSON object")
+        for key in d:
+            if key not in _TOP_KEYS:
+                raise BearingSpecError(str(key), "unknown key")
+        for key in ("radius_of_curvature", "pad_radius", "rings"):
+            if key not in d:
+                raise BearingSpecError(key, "missing")
+        R = math.inf if d["radius_of_curvature"] is None else _num(d, "radius_of_curvature")
+        rings_in = d["rings"]
+        if not isinstance(rings_in, list):
+            raise BearingSpecError("rings", "must be a list")
+        rings = []
+        for i, rd in enumerate(rings_in):
+            where = f"rings[{i}]"
+            if not isinstance(rd, Mapping):
+                raise BearingSpecError(where, "must be an object")
+            for key in rd:
+                if key not in ("outer_radius", "friction"):
+                    raise BearingSpecError(f"{where}.{key}", "unknown key")
+            for key in ("outer_radius", "friction"):
+                if key not in rd:
+                    raise BearingSpecError(f"{where}.{key}", "missing")
+            rings.append(
+                Ring(_num(rd, "outer_radius", where), make_friction(rd["friction"], f"{where}.friction"))
+            )
+        act = d.get("activation_displacement")
+        k_init = d.get("k_init")
+        if act is None and k_init is None:
+            act = 1e-5
+        vert = d.get("vertical", {}) or {}
+        if not isinstance(vert, Mapping):
+            raise BearingSpecError("vertical", "must be an object")
+        for key in vert:
+            if key not in ("k_compression", "k_tension"):
+                raise BearingSpecError(f"vertical.{key}", "unknown key")
+        it = d.get("iteration", {}) or {}
+        if not isinstance(it, Mapping):
+            raise BearingSpecError("iteration", "must be an object")
+        for key in it:
+            if key not in ("max_iter", "tol"):
+                raise BearingSpecError(f"iteration.{key}", "unknown key")
+        max_iter = it.get("max_iter", 25)
+        if isinstance(max_iter, bool) or not isinstance(max_iter, int):
+            raise BearingSpecError("iteration.max_iter", f"must be an integer, got {max_iter!r}")
+        return cls(
+            radius_of_curvature=R,
+            pad_radius=_num(d, "pad_radius"),
+            rings=tuple(rings),
+            activation_displacement=None if act is None else _num(d, "activation_displacement"),
+            k_init=None if k_init is None else _num(d, "k_init"),
+            k_compression=_num(vert, "k_compression", "vertical") if "k_compression" in vert else None,
+            k_tension=_num(vert, "k_tension", "vertical") if "k_tension" in vert else None,
+            max_iter=max_iter,
+            tol=_num(it, "tol", "iteration") if "tol" in it else 1e-10,
+            meta={k: d[k] for k in _META_KEYS if k in d},
+        )
+
+
+def load_bearing(source: str | Path | Mapping[str, Any]) -> BearingSpec:
+    """Load a bearing from a preset name, a ``.json``/``.toml`` file path, or a mapping."""
+    if isinstance(source, Mapping):
+        return BearingSpec.from_dict(source)
+    from .presets import PRESETS
+
+    s = str(source)
+    if s in PRESETS:
+        return BearingSpec.from_dict(PRESETS[s])
+    p = Path(s)
+    if not p.exists():
+        raise BearingSpecError(
+            "bearing", f"'{s}' is neither a file nor a preset (presets: {', '.join(PRESETS)})"
+        )
+    text = p.read_text()
+    if p.suffix.lower() == ".toml":
+        import tomllib
+
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise BearingSpecError("bearing", f"{p}: invalid TOML: {exc}") from None
+    else:
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise BearingSpecError("bearing", f"{p}: invalid JSON: {exc}") from None
+    return BearingSpec.from_dict(data)
+
+
+def save_bearing(spec: BearingSpec, path: str | Path) -> None:
+    """Write a bearing file (JSON), atomically."""
+    from .io import atomic_write
+
+    with atomic_write(path) as fh:
+        json.dump(spec.to_dict(), fh, indent=2)
+        fh.write("\n")
+
+
+def list_presets() -> list[str]:
+    from .presets import PRESETS
+
+    return list(PRESETS)
