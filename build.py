@@ -1,0 +1,206 @@
+#!/usr/bin/env python
+"""Build the FMUs: ``python build.py [--dest DIR] [--trivial]``.
+
+- ``DIR/VFSBearing.fmu`` (model identifier ``VFSBearing``): fmu_src/vfs_bearing_fmu.py with the
+  ``bearing_model`` package in the FMU's resources;
+- ``DIR/ShearBuilding.fmu``: the example structure (fmu_src/shear_building_fmu.py);
+- ``DIR/OspSystemStructure.xml``: the libcosim system (bearing + structure), copied from fmu_src;
+- with ``--trivial`` also ``DIR/TrivialBearing.fmu`` (benchmark baseline).
+
+pythonfmu's own modelDescription.xml lacks InitialUnknowns, units and the rest that ``fmpy
+validate`` asks for; it is replaced in the zip by one generated here from the built one plus the
+units declared by each slave module (``UNITS``), so value references stay pythonfmu's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.dom.minidom import parseString
+from xml.etree import ElementTree as ET
+
+ROOT = Path(__file__).resolve().parent
+SRC = ROOT / "fmu_src"
+
+#: SI base-unit exponents of the units the slaves use
+BASE_UNITS: dict[str, dict[str, int]] = {
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N/m": {"kg": 1, "s": -2},
+    "s": {"s": 1},
+    "s/m": {"s": 1, "m": -1},
+    "kg": {"kg": 1},
+    "rad": {"rad": 1},
+    "1": {},
+}
+
+#: script, extra project files, FMI options, default experiment
+FMUS = {
+    "VFSBearing": ("vfs_bearing_fmu.py", ("bearing_model",), (0.0, 10.0, 1e-3)),
+    "ShearBuilding": ("shear_building_fmu.py", (), (0.0, 10.0, 1e-3)),
+    "TrivialBearing": ("trivial_bearing_fmu.py", (), (0.0, 10.0, 1e-3)),
+}
+
+#: integer parameter bounds written as min/max
+INT_BOUNDS = {"n_rings": (1, 5), "n_stories": (0, 10)}
+
+
+def _load_units(script: Path) -> dict[str, str]:
+    spec = importlib.util.spec_from_file_location(f"_units_{script.stem}", script)
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return dict(getattr(mod, "UNITS", {}))
+
+
+def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple) -> bytes:
+    """Return a valid FMI 2.0 modelDescription from pythonfmu's: UnitDefinitions, ``unit`` on
+    Reals, DefaultExperiment, integer bounds, and a ModelStructure with Outputs (no direct
+    feed-through: outputs change only in doStep) and InitialUnknowns (every output)."""
+    root = ET.fromstring(xml)
+    for el in root.iter():
+        if el.text is not None and not el.text.strip():
+            el.text = None
+        el.tail = None
+    cs = root.find("CoSimulation")
+    assert cs is not None
+    cs.set("canHandleVariableCommunicationStepSize", "true")
+    cs.set("canGetAndSetFMUstate", "true")
+    cs.set("canSerializeFMUstate", "true")
+    cs.set("canNotUseMemoryManagementFunctions", "true")
+    cs.set("canInterpolateInputs", "false")
+    cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
+    cs.set("needsExecutionTool", "true")
+    root.set("variableNamingConvention", "structured")
+
+    mv = root.find("ModelVariables")
+    assert mv is not None
+    used: list[str] = []
+    outputs: list[int] = []
+    for idx, sv in enumerate(mv.findall("ScalarVariable"), start=1):
+        name = sv.get("name", "")
+        if sv.get("causality") == "output":
+            outputs.append(idx)
+        real = sv.find("Real")
+        if real is not None and name in units:
+            u = units[name]
+            if u not in BASE_UNITS:
+                raise SystemExit(f"build.py: unit '{u}' of {name} has no definition")
+            real.set("unit", u)
+            if u not in used:
+                used.append(u)
+        integer = sv.find("Integer")
+        if integer is not None and name in INT_BOUNDS:
+            lo, hi = INT_BOUNDS[name]
+            integer.set("min", str(lo))
+            integer.set("max", str(hi))
+        # attribute order of the FMI schema does not matter; keep descriptions from pythonfmu
+
+    # element order of the FMI 2.0 schema
+    old = {el.tag: el for el in root}
+    for el in list(root):
+        root.remove(el)
+    ud = ET.Element("UnitDefinitions")
+    for u in used:
+        ue = ET.SubElement(ud, "Unit", name=u)
+        ET.SubElement(ue, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[u].items()})
+    t0, t1, h = experiment
+    de = ET.Element("DefaultExperiment", startTime=repr(t0), stopTime=repr(t1), stepSize=repr(h))
+    root.append(old["CoSimulation"])
+    if used:
+        root.append(ud)
+    if "LogCategories" in old:
+        root.append(old["LogCategories"])
+    root.append(de)
+    root.append(old["ModelVariables"])
+    ms = ET.SubElement(root, "ModelStructure")
+    if outputs:
+        o = ET.SubElement(ms, "Outputs")
+        for i in outputs:
+            ET.SubElement(o, "Unknown", index=str(i), dependencies="")
+        iu = ET.SubElement(ms, "InitialUnknowns")
+        for i in outputs:
+            ET.SubElement(iu, "Unknown", index=str(i))
+    return parseString(ET.tostring(root, encoding="UTF-8")).toprettyxml(
+        indent="  ", encoding="UTF-8"
+    )
+
+
+def _replace_in_zip(fmu: Path, name: str, data: bytes) -> None:
+    tmp = fmu.with_suffix(".tmp")
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename == name:
+                continue
+            if item.filename.endswith(".pyc"):
+                continue
+            zout.writestr(item, zin.read(item.filename))
+        zout.writestr(name, data)
+    tmp.replace(fmu)
+
+
+def build_one(model: str, dest: Path) -> Path:
+    """Build one FMU into ``dest``; return its path."""
+    from pythonfmu.builder import FmuBuilder
+
+    script_name, extra, experiment = FMUS[model]
+    script = SRC / script_name
+    dest.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="vfs_fmu_build_") as td:
+        stage = Path(td)
+        # stage the project files without caches
+        files = []
+        for e in extra:
+            target = stage / e
+            shutil.copytree(
+                ROOT / e, target, ignore=shutil.ignore_patterns("__pycache__", "*.pyc")
+            )
+            files.append(target)
+        out = FmuBuilder.build_FMU(
+            script,
+            dest=dest / f"{model}.fmu",
+            project_files=files,
+            canGetAndSetFMUstate=True,
+            canSerializeFMUstate=True,
+        )
+    out = Path(out)
+    with zipfile.ZipFile(out) as z:
+        xml = z.read("modelDescription.xml")
+    fixed = fix_model_description(xml, _load_units(script), experiment)
+    _replace_in_zip(out, "modelDescription.xml", fixed)
+    return out
+
+
+def build_all(dest: Path, trivial: bool = False) -> list[Path]:
+    """Build the bearing and structure FMUs (and the trivial one) plus the OSP system file."""
+    models = ["VFSBearing", "ShearBuilding"] + (["TrivialBearing"] if trivial else [])
+    paths = [build_one(m, dest) for m in models]
+    shutil.copy2(SRC / "OspSystemStructure.xml", dest / "OspSystemStructure.xml")
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dest", default=str(ROOT / "dist"), help="output directory (default dist/)")
+    ap.add_argument("--trivial", action="store_true", help="also build TrivialBearing.fmu")
+    ap.add_argument("--only", choices=sorted(FMUS), help="build only this FMU")
+    args = ap.parse_args(argv)
+    dest = Path(args.dest)
+    if args.only:
+        paths = [build_one(args.only, dest)]
+    else:
+        paths = build_all(dest, args.trivial)
+    for p in paths:
+        print(p)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
