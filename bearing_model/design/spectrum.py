@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._core import G, DesignError, check_positive, trapz
+from ._core import DesignError, G, check_positive, trapz
 from .reduction import normalise_rule
 
 #: Default period grid [s] for record spectra: fine enough for the SS_d integral.
