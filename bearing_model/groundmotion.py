@@ -104,7 +104,10 @@ class GroundMotion:
             ag_x=self.ag_x * factor,
             ag_y=None if self.ag_y is None else self.ag_y * factor,
             ag_z=None if self.ag_z is None else self.ag_z * factor,
-            meta={**self.meta, "scale_factor": float(factor) * float(self.meta.get("scale_factor", 1))},
+            meta={
+                **self.meta,
+                "scale_factor": float(factor) * float(self.meta.get("scale_factor", 1)),
+            },
         )
 
     def padded(self, seconds: float) -> GroundMotion:
@@ -135,9 +138,7 @@ class GroundMotion:
 
 
 # --------------------------------------------------------------------------------- readers
-_NPTS_DT = re.compile(
-    r"NPTS\s*[=:]?\s*(\d+)\s*[, ]\s*DT\s*[=:]?\s*([-+0-9.Ee]+)", re.IGNORECASE
-)
+_NPTS_DT = re.compile(r"NPTS\s*[=:]?\s*(\d+)\s*[, ]\s*DT\s*[=:]?\s*([-+0-9.Ee]+)", re.IGNORECASE)
 _OLD_NPTS_DT = re.compile(r"^\s*(\d+)\s+([-+0-9.Ee]+)\s+NPTS", re.IGNORECASE)
 
 
@@ -445,9 +446,7 @@ def load_fema_p695(
 
 
 # ------------------------------------------------------------------------------- scaling
-def design_spectrum_asce7(
-    T: np.ndarray, SDS: float, SD1: float, TL: float = 8.0
-) -> np.ndarray:
+def design_spectrum_asce7(T: np.ndarray, SDS: float, SD1: float, TL: float = 8.0) -> np.ndarray:
     """ASCE 7 (Sec. 11.4.6) design spectrum Sa [in g] at periods ``T`` [s] (5 % damping)."""
     T = np.asarray(T, dtype=float)
     T0 = 0.2 * SD1 / SDS

@@ -71,7 +71,8 @@ def sdof_history(
     if period <= 0:
         raise InputError("period must be positive", field="period")
     a11, a12, a21, a22, b11, b12, b21, b22 = (
-        float(x[0]) for x in nigam_jennings_coefficients(np.array([2 * np.pi / period]), damping, dt)
+        float(x[0])
+        for x in nigam_jennings_coefficients(np.array([2 * np.pi / period]), damping, dt)
     )
     u = np.zeros(a.size)
     v = np.zeros(a.size)

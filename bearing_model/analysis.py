@@ -1,0 +1,995 @@
+"""Nonlinear time-history analysis of base-isolated structures on VFS bearings.
+
+Models
+------
+- A rigid mass ``W/g`` on the isolation layer (one bearing, or ``n_bearings`` identical ones),
+  uni-directional (x) or bi-directional (x, y).
+- A shear-type stick model (:class:`~bearing_model.structure.Structure`): an isolation slab and
+  ``n`` floors with story stiffnesses and Rayleigh or stiffness-proportional damping (Sec. 3.4.4),
+  on ``N`` identical bearings (one element evaluated, its force times N: rigid diaphragm).
+
+Ground acceleration in x and y; an optional vertical component changes the bearing load
+quasi-statically, ``W(t) = W (1 + ag_z / g)`` (the element's vertical behaviour: normal force,
+uplift when W <= 0); without it W is constant.
+
+Integration
+-----------
+Newmark constant average acceleration (gamma = 1/2, beta = 1/4) in displacements relative to the
+ground, Newton iterations on the consistent Jacobian
+``M/(beta h^2) + (C + N C_b) gamma/(beta h) + K + N K_b`` with the element's tangent
+``K_b = [[kxx, kxy], [kyx, kyy]]`` and velocity tangent ``C_b = [[cxx, ...]]``. A step whose
+Newton iteration fails is retried as 2, 4, ... 2^max_subdivisions sub-steps (ground motion
+interpolated linearly); the count is in the result. The rigid-mass uni-directional loop uses plain
+floats (the per-step cost is the element's).
+
+Energy balance (discrete, exact for average acceleration up to the Newton residual)::
+
+    E_input = E_kinetic + E_damping + E_bearing + E_strain     (+ residual)
+    E_input = -sum du . M r (ag_n + ag_n+1)/2      (relative input energy)
+    E_bearing = N sum du . (F_n + F_n+1)/2 = recoverable (gravity + pre-sliding spring)
+                                             + dissipated (friction)
+
+Units: SI (m, s, kg, N). Forces on the bearing are its resisting force.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import ConvergenceError, InputError
+from .groundmotion import G, GroundMotion
+from .structure import Structure
+
+__all__ = [
+    "AnalysisResult",
+    "MultilinearBearing",
+    "run_analysis",
+    "rigid_mass",
+    "make_element",
+]
+
+BETA = 0.25
+GAMMA = 0.5
+
+
+# --------------------------------------------------------------------- multilinear model
+class _Resp:
+    __slots__ = (
+        "Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding", "uplift",
+        "kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy", "qx", "qy",
+    )  # fmt: skip
+
+
+class MultilinearBearing:
+    """Simplified multi-linear VFS (Sec. 2.3.1, Eq. 2.33-2.36) as a bi-directional element.
+
+    Circular yield surface with radius ``F_yield(r) = mu N + (1 - beta) N r / (2 R)`` in parallel
+    with the linear spring ``K2 = (1 + beta) N / (2 R)``; ``R`` is the effective radius
+    (``K1 = N/R`` is the loading slope, ``beta K1`` the unloading one). Coulomb friction,
+    ``N = W`` (no normal-force coupling). Pre-sliding stiffness ``mu W / activation_displacement``
+    at the nominal ``weight``. Same trial/commit interface as :class:`bearing_model.VFSBearing`.
+    """
+
+    def __init__(
+        self,
+        mu: float,
+        radius: float,
+        beta: float,
+        weight: float,
+        activation_displacement: float = 1e-5,
+        k_init: float | None = None,
+    ) -> None:
+        if not (mu > 0 and radius > 0 and weight > 0 and -1.0 <= beta <= 1.0):
+            raise InputError("need mu > 0, R > 0, W > 0 and -1 <= beta <= 1", field="multilinear")
+        self.mu = float(mu)
+        self.radius = float(radius)
+        self.beta = float(beta)
+        self.weight = float(weight)
+        self.k_init = float(k_init) if k_init is not None else mu * weight / activation_displacement
+        self._up = (0.0, 0.0)  # committed plastic displacement of the hysteretic component
+        self._trial_up = (0.0, 0.0)
+
+    def _k2(self, N: float) -> float:
+        return (1.0 + self.beta) * N / (2.0 * self.radius)
+
+    def set_trial(
+        self, ux: float, uy: float = 0.0, vx: float = 0.0, vy: float = 0.0, W: float | None = None
+    ) -> _Resp:
+        N = self.weight if W is None else float(W)
+        r = math.hypot(ux, uy)
+        o = _Resp()
+        o.N = o.W = N
+        o.mu = self.mu
+        o.r = r
+        o.uncovered = False
+        o.cxx = o.cxy = o.cyx = o.cyy = 0.0
+        if N <= 0.0:
+            o.Fx = o.Fy = o.qx = o.qy = 0.0
+            o.kxx = o.kxy = o.kyx = o.kyy = 0.0
+            o.sliding = True
+            o.uplift = True
+            self._trial_up = (ux, uy)
+            return o
+        o.uplift = False
+        k2 = self._k2(N)
+        kv = (1.0 - self.beta) * N / (2.0 * self.radius)  # dF_yield/dr
+        fy = self.mu * N + kv * r
+        kh = self.k_init - k2
+        upx, upy = self._up
+        qx = kh * (ux - upx)
+        qy = kh * (uy - upy)
+        qn = math.hypot(qx, qy)
+        if qn <= fy:
+            o.sliding = False
+            o.kxx = o.kyy = kh + k2
+            o.kxy = o.kyx = 0.0
+            self._trial_up = (upx, upy)
+        else:
+            o.sliding = True
+            nx, ny = qx / qn, qy / qn
+            dg = (qn - fy) / kh
+            self._trial_up = (upx + dg * nx, upy + dg * ny)
+            qx, qy = fy * nx, fy * ny
+            s = fy * kh / qn
+            if r > 0.0:
+                ex, ey = ux / r, uy / r
+            else:
+                ex = ey = 0.0
+            o.kxx = s * (1.0 - nx * nx) + kv * nx * ex + k2
+            o.kxy = -s * nx * ny + kv * nx * ey
+            o.kyx = -s * nx * ny + kv * ny * ex
+            o.kyy = s * (1.0 - ny * ny) + kv * ny * ey + k2
+        o.qx, o.qy = qx, qy
+        o.Fx = qx + k2 * ux
+        o.Fy = qy + k2 * uy
+        return o
+
+    def commit(self) -> None:
+        self._up = self._trial_up
+
+    def revert_to_last_commit(self) -> None:
+        self._trial_up = self._up
+
+    def revert_to_start(self) -> None:
+        self._up = self._trial_up = (0.0, 0.0)
+
+    def get_state(self) -> dict[str, Any]:
+        return {"up": list(self._up)}
+
+    def set_state(self, state: Mapping[str, Any]) -> None:
+        self._up = self._trial_up = (float(state["up"][0]), float(state["up"][1]))
+
+    def stored_energy(self, o: _Resp, ux: float, uy: float) -> float:
+        """Recoverable energy [J]: linear spring K2 r^2/2 plus the hysteretic spring |q|^2/(2 kh)."""
+        if o.uplift:
+            return 0.0
+        k2 = self._k2(o.N)
+        return 0.5 * k2 * (ux * ux + uy * uy) + (o.qx**2 + o.qy**2) / (2.0 * (self.k_init - k2))
+
+
+# --------------------------------------------------------------------------- elements
+def make_element(bearing: Any, weight: float) -> Any:
+    """An element for one bearing carrying ``weight`` [N].
+
+    ``bearing`` is a :class:`~bearing_model.spec.BearingSpec`, a preset name or bearing-file path
+    (element :class:`bearing_model.VFSBearing`), a dict ``{"model": "multilinear", "mu", "R",
+    "beta"[, "activation_displacement"]}``, or a zero-argument-or-weight callable returning an
+    element.
+    """
+    if isinstance(bearing, Mapping) and bearing.get("model") == "multilinear":
+        return MultilinearBearing(
+            bearing["mu"],
+            bearing["R"],
+            bearing["beta"],
+            weight,
+            bearing.get("activation_displacement", 1e-5),
+            bearing.get("k_init"),
+        )
+    if callable(bearing) and not isinstance(bearing, type):
+        return bearing(weight)
+    from . import VFSBearing, load_bearing  # the element core (lead)
+
+    spec = bearing if hasattr(bearing, "rings") else load_bearing(bearing)
+    return VFSBearing(spec, weight=weight)
+
+
+def _stored_energy_fn(el: Any, weight: float) -> Callable[[Any, float, float], float]:
+    """Recoverable energy of the bearing at a converged response (gravity + pre-sliding spring)."""
+    if hasattr(el, "stored_energy"):
+        return el.stored_energy
+    spec = getattr(el, "spec", None)
+    R = float(getattr(spec, "radius_of_curvature", math.inf)) if spec is not None else math.inf
+    try:
+        k0 = float(spec.k_initial(weight)) if spec is not None else math.inf
+    except Exception:  # pragma: no cover - defensive
+        k0 = math.inf
+
+    def energy(o: Any, ux: float, uy: float) -> float:
+        if getattr(o, "uplift", False):
+            return 0.0
+        N = float(o.N)
+        r2 = ux * ux + uy * uy
+        if math.isfinite(R):
+            grav = float(o.W) * r2 / (R + math.sqrt(max(R * R - r2, 0.0)))
+            kr = N / R
+        else:
+            grav = 0.0
+            kr = 0.0
+        fx = o.Fx - kr * ux
+        fy = o.Fy - kr * uy
+        spring = (fx * fx + fy * fy) / (2.0 * k0) if math.isfinite(k0) else 0.0
+        return grav + spring
+
+    return energy
+
+
+def _post_elastic_stiffness(bearing: Any, el: Any, weight: float) -> float | None:
+    """Post-elastic (restoring) stiffness [N/m] of one bearing, for damping and summaries."""
+    if isinstance(el, MultilinearBearing):
+        return el._k2(weight)
+    spec = getattr(el, "spec", None) or (bearing if hasattr(bearing, "rings") else None)
+    R = getattr(spec, "radius_of_curvature", None)
+    if R is not None and math.isfinite(R):
+        return weight / float(R)
+    return None
+
+
+# ---------------------------------------------------------------------------- result
+@dataclass
+class AnalysisResult:
+    """Histories (``history``: numpy arrays on the ground-motion time grid), EDPs, energy, stats.
+
+    ``history`` keys: t; ux, uy (isolator displacement relative to the ground) [m]; vx, vy [m/s];
+    Fx, Fy (force of one bearing) [N]; Vx, Vy (base shear, all bearings) [N]; N [N]; mu;
+    ag_x, ag_y [m/s^2]; for stick models also ``u_floor{i}_x/_y`` (relative to ground) and
+    ``a_floor{i}_x/_y`` (absolute) for levels i = 0 (isolation slab) .. n; energies E_*.
+    """
+
+    history: dict[str, np.ndarray]
+    edp: dict[str, Any]
+    energy: dict[str, float]
+    stats: dict[str, Any]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def columns(self, keys: list[str] | None = None) -> dict[str, np.ndarray]:
+        """The CSV columns (default: every history, ``t`` first)."""
+        ks = keys or list(self.history)
+        return {k: self.history[k] for k in ks}
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-serialisable summary: EDPs, energy balance, solver statistics, metadata."""
+        return {"edp": self.edp, "energy": self.energy, "stats": self.stats, "meta": self.meta}
+
+
+def _edps(
+    h: dict[str, np.ndarray], W_total: float, n_floors: int, heights: tuple[float, ...] | None
+) -> dict[str, Any]:
+    r = np.hypot(h["ux"], h["uy"])
+    ipk = int(np.argmax(r))
+    peak = float(r[ipk])
+    resid = float(r[-1])
+    V = np.hypot(h["Vx"], h["Vy"])
+    e: dict[str, Any] = {
+        "peak_displacement": peak,
+        "peak_displacement_time": float(h["t"][ipk]),
+        "peak_displacement_x": float(np.max(np.abs(h["ux"]))),
+        "peak_displacement_y": float(np.max(np.abs(h["uy"]))),
+        "residual_displacement": resid,
+        "residual_displacement_x": float(h["ux"][-1]),
+        "residual_displacement_y": float(h["uy"][-1]),
+        "residual_over_peak": resid / peak if peak > 0 else 0.0,
+        "peak_base_shear": float(np.max(V)),
+        "peak_base_shear_over_weight": float(np.max(V)) / W_total,
+        "min_normal_force": float(np.min(h["N"])),
+        "uplift": bool(np.any(h["N"] <= 0.0)),
+    }
+    if n_floors > 0:
+        pfa, pisd, pisd_ratio = [], [], []
+        for i in range(n_floors + 1):
+            pfa.append(float(np.max(np.hypot(h[f"a_floor{i}_x"], h[f"a_floor{i}_y"]))))
+        for i in range(1, n_floors + 1):
+            dx = h[f"u_floor{i}_x"] - h[f"u_floor{i - 1}_x"]
+            dy = h[f"u_floor{i}_y"] - h[f"u_floor{i - 1}_y"]
+            d = float(np.max(np.hypot(dx, dy)))
+            pisd.append(d)
+            if heights is not None:
+                pisd_ratio.append(d / heights[i - 1])
+        e["peak_floor_acceleration"] = pfa  # levels 0 (isolation slab) .. n, absolute, m/s^2
+        e["peak_interstory_drift"] = pisd  # stories 1..n, m
+        if heights is not None:
+            e["peak_interstory_drift_ratio"] = pisd_ratio
+    else:
+        ax = h["ax"] + h["ag_x"]
+        ay = h["ay"] + h["ag_y"]
+        e["peak_floor_acceleration"] = [float(np.max(np.hypot(ax, ay)))]
+        e["peak_interstory_drift"] = []
+    return e
+
+
+# ------------------------------------------------------------------------------ driver
+def _interp_steps(a0: float, a1: float, k: int) -> list[float]:
+    return [a0 + (a1 - a0) * j / k for j in range(k + 1)]
+
+
+def run_analysis(
+    bearing: Any,
+    ground_motion: GroundMotion,
+    weight: float | None = None,
+    structure: Structure | None = None,
+    *,
+    n_bearings: int = 1,
+    bidirectional: bool | None = None,
+    vertical: bool = True,
+    tol: float = 1e-8,
+    max_iter: int = 25,
+    max_subdivisions: int = 6,
+    on_failure: str = "raise",
+    progress: bool | Callable[[int, int], None] = False,
+    element: Any = None,
+) -> AnalysisResult:
+    """Time-history analysis of a rigid mass or a stick model on the isolation layer.
+
+    ``bearing``: see :func:`make_element` (or pass a ready ``element`` for one bearing).
+    ``weight`` [N]: total weight on the isolation layer (rigid mass ``weight/g``); with a
+    ``structure`` it defaults to the structure's weight and must agree with it to 0.5 %.
+    ``n_bearings`` identical bearings for the rigid mass (a structure brings its own).
+    ``bidirectional``: default is whether the record has ``ag_y``. ``vertical``: use ``ag_z`` if
+    present. ``tol``: Newton tolerance on the force residual, relative to the weight.
+    ``on_failure``: ``"raise"`` (ConvergenceError) or ``"accept"`` (count, go on) when Newton
+    fails even at the finest sub-step. ``progress``: True for a tqdm bar on stderr, or a
+    callback ``(done, total)``.
+    """
+    gm = ground_motion
+    if structure is not None:
+        W_total = structure.total_weight
+        if weight is not None and abs(weight - W_total) > 5e-3 * W_total:
+            raise InputError(
+                f"--weight {weight:.6g} N differs from the structure's weight {W_total:.6g} N "
+                "(g x total mass)",
+                field="weight",
+            )
+        nb = structure.n_bearings
+    else:
+        if weight is None or not (weight > 0 and math.isfinite(weight)):
+            raise InputError(f"weight must be > 0 N, got {weight!r}", field="weight")
+        W_total = float(weight)
+        if not (isinstance(n_bearings, int) and n_bearings >= 1):
+            raise InputError("n_bearings must be an integer >= 1", field="n_bearings")
+        nb = n_bearings
+    if on_failure not in ("raise", "accept"):
+        raise InputError("on_failure must be 'raise' or 'accept'", field="on_failure")
+    W_b = W_total / nb
+    el = element if element is not None else make_element(bearing, W_b)
+    bi = gm.bidirectional if bidirectional is None else bool(bidirectional)
+    n = gm.n
+    agx = gm.ag_x
+    agy = gm.ag_y if (bi and gm.ag_y is not None) else np.zeros(n)
+    if vertical and gm.ag_z is not None:
+        Wh = W_b * (1.0 + gm.ag_z / G)
+        use_w = True
+    else:
+        Wh = np.full(n, W_b)
+        use_w = False
+
+    cb: Callable[[int, int], None] | None = None
+    bar = None
+    if progress is True:
+        try:
+            from tqdm import tqdm
+
+            bar = tqdm(total=n - 1, unit="step", mininterval=0.5, leave=False)
+            cb = lambda i, tot: bar.update(i - bar.n)  # noqa: E731
+        except ImportError:  # pragma: no cover
+            cb = None
+    elif callable(progress):
+        cb = progress
+
+    t0 = time.perf_counter()
+    try:
+        if structure is None and not bi:
+            h, stats = _rigid_1d(
+                el,
+                W_total / G,
+                nb,
+                agx,
+                Wh,
+                use_w,
+                gm.dt,
+                tol * W_total,
+                max_iter,
+                max_subdivisions,
+                on_failure,
+                cb,
+                _stored_energy_fn(el, W_b),
+            )
+        else:
+            h, stats = _general(
+                el,
+                bearing,
+                W_total,
+                W_b,
+                nb,
+                structure,
+                bi,
+                agx,
+                agy,
+                Wh,
+                use_w,
+                gm.dt,
+                tol * W_total,
+                max_iter,
+                max_subdivisions,
+                on_failure,
+                cb,
+                _stored_energy_fn(el, W_b),
+            )
+    finally:
+        if bar is not None:
+            bar.close()
+    stats["wall_time_s"] = time.perf_counter() - t0
+    h["t"] = gm.t
+    h["ag_x"] = agx
+    h["ag_y"] = agy
+    order = [
+        "t",
+        "ux",
+        "uy",
+        "vx",
+        "vy",
+        "ax",
+        "ay",
+        "Fx",
+        "Fy",
+        "Vx",
+        "Vy",
+        "N",
+        "mu",
+        "ag_x",
+        "ag_y",
+    ]
+    hist = {k: h[k] for k in order}
+    hist.update({k: v for k, v in h.items() if k not in hist})
+    nf = 0 if structure is None else structure.n_floors
+    edp = _edps(hist, W_total, nf, None if structure is None else structure.story_heights)
+    E = {k: float(hist[k][-1]) for k in hist if k.startswith("E_")}
+    Ein_max = float(np.max(np.abs(hist["E_input"])))
+    res = hist["E_residual"]
+    E["residual_over_input"] = float(np.max(np.abs(res)) / Ein_max) if Ein_max > 0 else 0.0
+    E["balance_ok"] = bool(E["residual_over_input"] < 0.01)
+    meta = {
+        "record": gm.name,
+        "dt": gm.dt,
+        "n_steps": n - 1,
+        "duration": gm.duration,
+        "weight_total": W_total,
+        "weight_per_bearing": W_b,
+        "n_bearings": nb,
+        "bidirectional": bi,
+        "vertical": use_w,
+        "model": "rigid mass" if structure is None else f"stick, {nf} floors",
+        "integrator": "Newmark average acceleration (gamma 1/2, beta 1/4), Newton",
+    }
+    return AnalysisResult(hist, edp, E, stats, meta)
+
+
+def rigid_mass(
+    bearing: Any, ground_motion: GroundMotion, weight: float, **kw: Any
+) -> AnalysisResult:
+    """Shorthand for :func:`run_analysis` without a structure."""
+    return run_analysis(bearing, ground_motion, weight, None, **kw)
+
+
+def _fail(on_failure: str, t: float, it: int, res: float, stats: dict[str, Any]) -> None:
+    if on_failure == "raise":
+        raise ConvergenceError(f"Newton at t = {t:.6g} s (after subdivision)", it, res)
+    stats["unconverged_steps"] += 1
+
+
+def _rigid_1d(
+    el: Any,
+    m: float,
+    nb: int,
+    agx: np.ndarray,
+    Wh: np.ndarray,
+    use_w: bool,
+    dt: float,
+    tolF: float,
+    max_iter: int,
+    max_sub: int,
+    on_failure: str,
+    cb: Callable[[int, int], None] | None,
+    stored: Callable[[Any, float, float], float],
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Rigid mass, x only, plain floats."""
+    n = agx.size
+    ag = agx.tolist()
+    Wl = Wh.tolist()
+    U = [0.0] * n
+    V = [0.0] * n
+    A = [0.0] * n
+    F = [0.0] * n
+    NN = [0.0] * n
+    MU = [0.0] * n
+    EIN = [0.0] * n
+    EB = [0.0] * n
+    EK = [0.0] * n
+    EREC = [0.0] * n
+    stats: dict[str, Any] = {
+        "newton_iterations": 0,
+        "subdivided_steps": 0,
+        "max_subdivision_level": 0,
+        "unconverged_steps": 0,
+    }
+    u = v = 0.0
+    a = -ag[0]
+    f = 0.0
+    A[0] = a
+    r0 = el.set_trial(0.0, 0.0, 0.0, 0.0, Wl[0] if use_w else None)
+    NN[0] = r0.N
+    MU[0] = r0.mu
+    el.commit()
+    ein = eb = 0.0
+    iters = 0
+    last = None
+
+    def attempt(u0: float, v0: float, a0: float, ag1: float, W1: float | None, h: float):
+        nonlocal iters
+        c0 = 1.0 / (BETA * h * h)
+        c1 = GAMMA / (BETA * h)
+        c2 = 1.0 / (BETA * h)
+        u1 = u0 + h * v0 + 0.5 * h * h * a0
+        mc0 = m * c0
+        R = 0.0
+        for it in range(max_iter):
+            a1 = c0 * (u1 - u0) - c2 * v0 - a0
+            v1 = v0 + 0.5 * h * (a0 + a1)
+            o = el.set_trial(u1, 0.0, v1, 0.0, W1)
+            R = m * (a1 + ag1) + nb * o.Fx
+            iters += 1
+            if -tolF <= R <= tolF:
+                return True, u1, v1, a1, o, it + 1, R
+            J = mc0 + nb * (o.kxx + o.cxx * c1)
+            u1 -= R / J
+        a1 = c0 * (u1 - u0) - c2 * v0 - a0
+        v1 = v0 + 0.5 * h * (a0 + a1)
+        o = el.set_trial(u1, 0.0, v1, 0.0, W1)
+        return False, u1, v1, a1, o, max_iter, R
+
+    for i in range(n - 1):
+        ag0 = ag[i]
+        ag1 = ag[i + 1]
+        W1 = Wl[i + 1] if use_w else None
+        ok, u1, v1, a1, o, it, R = attempt(u, v, a, ag1, W1, dt)
+        if ok:
+            el.commit()
+            du = u1 - u
+            ein -= m * 0.5 * (ag0 + ag1) * du
+            eb += nb * 0.5 * (f + o.Fx) * du
+            u, v, a, f = u1, v1, a1, o.Fx
+            last = o
+        else:
+            el.revert_to_last_commit()
+            state0 = el.get_state()
+            stats["subdivided_steps"] += 1
+            done = False
+            for level in range(1, max_sub + 1):
+                k = 1 << level
+                h = dt / k
+                ags = _interp_steps(ag0, ag1, k)
+                Ws = _interp_steps(Wl[i], Wl[i + 1], k) if use_w else None
+                uu, vv, aa, ff, e_in, e_b = u, v, a, f, ein, eb
+                good = True
+                for j in range(k):
+                    ok, u1, v1, a1, o, it, R = attempt(
+                        uu, vv, aa, ags[j + 1], Ws[j + 1] if Ws else None, h
+                    )
+                    if not ok:
+                        good = False
+                        break
+                    el.commit()
+                    du = u1 - uu
+                    e_in -= m * 0.5 * (ags[j] + ags[j + 1]) * du
+                    e_b += nb * 0.5 * (ff + o.Fx) * du
+                    uu, vv, aa, ff = u1, v1, a1, o.Fx
+                    last = o
+                if good:
+                    u, v, a, f, ein, eb = uu, vv, aa, ff, e_in, e_b
+                    stats["max_subdivision_level"] = max(stats["max_subdivision_level"], level)
+                    done = True
+                    break
+                el.set_state(state0)
+                el.revert_to_last_commit()
+            if not done:
+                _fail(on_failure, (i + 1) * dt, it, R, stats)
+                # accept the last iterate of a full step
+                ok, u1, v1, a1, o, it, R = attempt(u, v, a, ag1, W1, dt)
+                el.commit()
+                du = u1 - u
+                ein -= m * 0.5 * (ag0 + ag1) * du
+                eb += nb * 0.5 * (f + o.Fx) * du
+                u, v, a, f = u1, v1, a1, o.Fx
+                last = o
+        U[i + 1] = u
+        V[i + 1] = v
+        A[i + 1] = a
+        F[i + 1] = f
+        NN[i + 1] = last.N
+        MU[i + 1] = last.mu
+        EIN[i + 1] = ein
+        EB[i + 1] = eb
+        EK[i + 1] = 0.5 * m * v * v
+        EREC[i + 1] = nb * stored(last, u, 0.0)
+        if cb is not None and (i & 255) == 0:
+            cb(i + 1, n - 1)
+    if cb is not None:
+        cb(n - 1, n - 1)
+    stats["newton_iterations"] = iters
+    stats["mean_iterations_per_step"] = iters / max(n - 1, 1)
+    z = np.zeros(n)
+    Fa = np.asarray(F)
+    ein_a = np.asarray(EIN)
+    eb_a = np.asarray(EB)
+    ek_a = np.asarray(EK)
+    erec = np.asarray(EREC)
+    h = {
+        "ux": np.asarray(U),
+        "uy": z,
+        "vx": np.asarray(V),
+        "vy": z.copy(),
+        "ax": np.asarray(A),
+        "ay": z.copy(),
+        "Fx": Fa,
+        "Fy": z.copy(),
+        "Vx": nb * Fa,
+        "Vy": z.copy(),
+        "N": np.asarray(NN),
+        "mu": np.asarray(MU),
+        "E_input": ein_a,
+        "E_kinetic": ek_a,
+        "E_damping": z.copy(),
+        "E_strain": z.copy(),
+        "E_bearing": eb_a,
+        "E_bearing_recoverable": erec,
+        "E_bearing_dissipated": eb_a - erec,
+        "E_residual": ein_a - ek_a - eb_a,
+    }
+    return h, stats
+
+
+def _general(
+    el: Any,
+    bearing: Any,
+    W_total: float,
+    W_b: float,
+    nb: int,
+    st: Structure | None,
+    bi: bool,
+    agx: np.ndarray,
+    agy: np.ndarray,
+    Wh: np.ndarray,
+    use_w: bool,
+    dt: float,
+    tolF: float,
+    max_iter: int,
+    max_sub: int,
+    on_failure: str,
+    cb: Callable[[int, int], None] | None,
+    stored: Callable[[Any, float, float], float],
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Rigid mass bi-directional or stick model (numpy, levels 0..nf in x then y)."""
+    if st is None:
+        nf = 0
+        Mx = np.array([[W_total / G]])
+        Kx = Ky = np.zeros((1, 1))
+        Cx = Cy = np.zeros((1, 1))
+    else:
+        nf = st.n_floors
+        Mx = st.mass_matrix()
+        Kx = st.stiffness_matrix("x")
+        Ky = st.stiffness_matrix("y")
+        k2 = _post_elastic_stiffness(bearing, el, W_b)
+        k_iso = None if k2 is None else nb * k2
+        Cx = st.damping_matrix(k_iso, "x")
+        Cy = st.damping_matrix(k_iso, "y")
+    L = nf + 1
+    nd = 2 * L if bi else L
+    M = np.zeros((nd, nd))
+    K = np.zeros((nd, nd))
+    C = np.zeros((nd, nd))
+    M[:L, :L] = Mx
+    K[:L, :L] = Kx
+    C[:L, :L] = Cx
+    if bi:
+        M[L:, L:] = Mx
+        K[L:, L:] = Ky
+        C[L:, L:] = Cy
+    mdiag = np.diag(M).copy()
+    rx = np.zeros(nd)
+    rx[:L] = 1.0
+    ry = np.zeros(nd)
+    if bi:
+        ry[L:] = 1.0
+    iy = L if bi else None  # index of the base y dof
+    Mrx = mdiag * rx
+    Mry = mdiag * ry
+    n = agx.size
+    Z = np.zeros((n, nd))
+    Vh = np.zeros((n, nd))
+    Ah = np.zeros((n, nd))
+    FX = np.zeros(n)
+    FY = np.zeros(n)
+    NN = np.zeros(n)
+    MU = np.zeros(n)
+    EIN = np.zeros(n)
+    EB = np.zeros(n)
+    ED = np.zeros(n)
+    EREC = np.zeros(n)
+    stats: dict[str, Any] = {
+        "newton_iterations": 0,
+        "subdivided_steps": 0,
+        "max_subdivision_level": 0,
+        "unconverged_steps": 0,
+    }
+    z = np.zeros(nd)
+    v = np.zeros(nd)
+    a = -(rx * agx[0] + ry * agy[0])
+    Ah[0] = a
+    o0 = el.set_trial(0.0, 0.0, 0.0, 0.0, float(Wh[0]) if use_w else None)
+    NN[0] = o0.N
+    MU[0] = o0.mu
+    el.commit()
+    fb = np.zeros(nd)  # bearing force vector (all bearings)
+    ein = eb = ed = 0.0
+    iters = 0
+    lin_cache: dict[float, np.ndarray] = {}
+    last = o0
+
+    def attempt(z0, v0, a0, fb0, agx1, agy1, W1, h):
+        nonlocal iters
+        c0 = 1.0 / (BETA * h * h)
+        c1 = GAMMA / (BETA * h)
+        c2 = 1.0 / (BETA * h)
+        Klin = lin_cache.get(h)
+        if Klin is None:
+            Klin = c0 * M + c1 * C + K
+            lin_cache[h] = Klin
+        z1 = z0 + h * v0 + 0.5 * h * h * a0
+        pext = Mrx * agx1 + Mry * agy1
+        Rn = math.inf
+        for it in range(max_iter):
+            a1 = c0 * (z1 - z0) - c2 * v0 - a0
+            v1 = v0 + 0.5 * h * (a0 + a1)
+            ux = float(z1[0])
+            vx = float(v1[0])
+            if bi:
+                uy = float(z1[iy])
+                vy = float(v1[iy])
+            else:
+                uy = vy = 0.0
+            o = el.set_trial(ux, uy, vx, vy, W1)
+            fb1 = np.zeros(nd)
+            fb1[0] = nb * o.Fx
+            if bi:
+                fb1[iy] = nb * o.Fy
+            R = M @ a1 + C @ v1 + K @ z1 + fb1 + pext
+            iters += 1
+            Rn = float(np.max(np.abs(R)))
+            if Rn <= tolF:
+                return True, z1, v1, a1, fb1, o, it + 1, Rn
+            J = Klin.copy()
+            J[0, 0] += nb * (o.kxx + c1 * o.cxx)
+            if bi:
+                J[0, iy] += nb * (o.kxy + c1 * o.cxy)
+                J[iy, 0] += nb * (o.kyx + c1 * o.cyx)
+                J[iy, iy] += nb * (o.kyy + c1 * o.cyy)
+            z1 = z1 - np.linalg.solve(J, R)
+        a1 = c0 * (z1 - z0) - c2 * v0 - a0
+        v1 = v0 + 0.5 * h * (a0 + a1)
+        o = el.set_trial(
+            float(z1[0]),
+            float(z1[iy]) if bi else 0.0,
+            float(v1[0]),
+            float(v1[iy]) if bi else 0.0,
+            W1,
+        )
+        fb1 = np.zeros(nd)
+        fb1[0] = nb * o.Fx
+        if bi:
+            fb1[iy] = nb * o.Fy
+        return False, z1, v1, a1, fb1, o, max_iter, Rn
+
+    def energies(z0, v0, fb0, z1, v1, fb1, agx0, agy0, agx1, agy1):
+        dz = z1 - z0
+        e_in = -float(dz @ (Mrx * (0.5 * (agx0 + agx1)) + Mry * (0.5 * (agy0 + agy1))))
+        e_d = float(dz @ (C @ (0.5 * (v0 + v1))))
+        e_b = float(dz @ (0.5 * (fb0 + fb1)))
+        return e_in, e_d, e_b
+
+    for i in range(n - 1):
+        W1 = float(Wh[i + 1]) if use_w else None
+        ok, z1, v1, a1, fb1, o, it, Rn = attempt(z, v, a, fb, agx[i + 1], agy[i + 1], W1, dt)
+        if ok:
+            el.commit()
+            de = energies(z, v, fb, z1, v1, fb1, agx[i], agy[i], agx[i + 1], agy[i + 1])
+            ein += de[0]
+            ed += de[1]
+            eb += de[2]
+            z, v, a, fb, last = z1, v1, a1, fb1, o
+        else:
+            el.revert_to_last_commit()
+            state0 = el.get_state()
+            stats["subdivided_steps"] += 1
+            done = False
+            for level in range(1, max_sub + 1):
+                k = 1 << level
+                h = dt / k
+                axs = _interp_steps(float(agx[i]), float(agx[i + 1]), k)
+                ays = _interp_steps(float(agy[i]), float(agy[i + 1]), k)
+                Ws = _interp_steps(float(Wh[i]), float(Wh[i + 1]), k) if use_w else None
+                zz, vv, aa, ff = z, v, a, fb
+                e_in, e_d, e_b = ein, ed, eb
+                good = True
+                for j in range(k):
+                    ok, z1, v1, a1, fb1, o, it, Rn = attempt(
+                        zz, vv, aa, ff, axs[j + 1], ays[j + 1], Ws[j + 1] if Ws else None, h
+                    )
+                    if not ok:
+                        good = False
+                        break
+                    el.commit()
+                    de = energies(zz, vv, ff, z1, v1, fb1, axs[j], ays[j], axs[j + 1], ays[j + 1])
+                    e_in += de[0]
+                    e_d += de[1]
+                    e_b += de[2]
+                    zz, vv, aa, ff, last = z1, v1, a1, fb1, o
+                if good:
+                    z, v, a, fb = zz, vv, aa, ff
+                    ein, ed, eb = e_in, e_d, e_b
+                    stats["max_subdivision_level"] = max(stats["max_subdivision_level"], level)
+                    done = True
+                    break
+                el.set_state(state0)
+                el.revert_to_last_commit()
+            if not done:
+                _fail(on_failure, (i + 1) * dt, it, Rn, stats)
+                ok, z1, v1, a1, fb1, o, it, Rn = attempt(
+                    z, v, a, fb, agx[i + 1], agy[i + 1], W1, dt
+                )
+                el.commit()
+                de = energies(z, v, fb, z1, v1, fb1, agx[i], agy[i], agx[i + 1], agy[i + 1])
+                ein += de[0]
+                ed += de[1]
+                eb += de[2]
+                z, v, a, fb, last = z1, v1, a1, fb1, o
+        Z[i + 1] = z
+        Vh[i + 1] = v
+        Ah[i + 1] = a
+        FX[i + 1] = last.Fx
+        FY[i + 1] = last.Fy if bi else 0.0
+        NN[i + 1] = last.N
+        MU[i + 1] = last.mu
+        EIN[i + 1] = ein
+        ED[i + 1] = ed
+        EB[i + 1] = eb
+        EREC[i + 1] = nb * stored(last, float(z[0]), float(z[iy]) if bi else 0.0)
+        if cb is not None and (i & 255) == 0:
+            cb(i + 1, n - 1)
+    if cb is not None:
+        cb(n - 1, n - 1)
+    stats["newton_iterations"] = iters
+    stats["mean_iterations_per_step"] = iters / max(n - 1, 1)
+    zero = np.zeros(n)
+    EK = 0.5 * np.einsum("ij,j,ij->i", Vh, mdiag, Vh)
+    ES = 0.5 * np.einsum("ij,jk,ik->i", Z, K, Z)
+    h: dict[str, np.ndarray] = {
+        "ux": Z[:, 0].copy(),
+        "uy": Z[:, iy].copy() if bi else zero.copy(),
+        "vx": Vh[:, 0].copy(),
+        "vy": Vh[:, iy].copy() if bi else zero.copy(),
+        "ax": Ah[:, 0].copy(),
+        "ay": Ah[:, iy].copy() if bi else zero.copy(),
+        "Fx": FX,
+        "Fy": FY,
+        "Vx": nb * FX,
+        "Vy": nb * FY,
+        "N": NN,
+        "mu": MU,
+    }
+    if st is not None:
+        for lev in range(L):
+            h[f"u_floor{lev}_x"] = Z[:, lev].copy()
+            h[f"u_floor{lev}_y"] = Z[:, L + lev].copy() if bi else zero.copy()
+            h[f"a_floor{lev}_x"] = Ah[:, lev] + agx
+            h[f"a_floor{lev}_y"] = (Ah[:, L + lev] + agy) if bi else zero.copy()
+    h.update(
+        {
+            "E_input": EIN,
+            "E_kinetic": EK,
+            "E_damping": ED,
+            "E_strain": ES,
+            "E_bearing": EB,
+            "E_bearing_recoverable": EREC,
+            "E_bearing_dissipated": EB - EREC,
+            "E_residual": EIN - EK - ED - ES - EB,
+        }
+    )
+    return h, stats
+
+
+# ------------------------------------------------------------------ OpenSees reference
+def opensees_rigid_mass(
+    friction: Mapping[str, Any],
+    R: float,
+    k_init: float,
+    weight: float,
+    ground_motion: GroundMotion,
+    *,
+    iter_tol: float = 1e-6,
+) -> dict[str, np.ndarray]:
+    """Reference: the same rigid mass on OpenSees' ``singleFPBearing`` (needs openseespy).
+
+    2-D model, mass ``weight/g`` on the horizontal dof, massless vertical dof under the constant
+    load ``weight`` (stiff axial spring), UniformExcitation with a Path series (``-useLast``),
+    Newmark average acceleration at the record's ``dt``, Newton, ``-iter 25 iter_tol``.
+    Returns ``t``, ``ux`` [m] (relative to the ground), ``Fx`` [N], ``N`` [N] and
+    ``wall_time_s`` (analysis loop only). OpenSees uses ``N = W + F u/R``.
+    """
+    from ._opensees import _friction, opensees
+
+    ops = opensees()
+    gm = ground_motion
+    dt = gm.dt
+    m = weight / G
+    ops.wipe()
+    ops.model("basic", "-ndm", 2, "-ndf", 3)
+    ops.node(1, 0.0, 0.0)
+    ops.node(2, 0.0, 0.0)
+    ops.fix(1, 1, 1, 1)
+    ops.fix(2, 0, 0, 1)
+    ops.mass(2, m, 0.0, 0.0)
+    ops.uniaxialMaterial("Elastic", 1, 1e4 * weight)
+    ops.uniaxialMaterial("Elastic", 2, 1e10)
+    _friction(ops, 1, dict(friction))
+    ops.element(
+        "singleFPBearing", 1, 1, 2, 1, float(R), float(k_init), "-P", 1, "-Mz", 2,
+        "-orient", 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, "-iter", 25, iter_tol,
+    )  # fmt: skip
+    ops.timeSeries("Constant", 100)
+    ops.pattern("Plain", 100, 100)
+    ops.load(2, 0.0, -weight, 0.0)
+    ops.timeSeries("Path", 1, "-dt", dt, "-values", *map(float, gm.ag_x), "-useLast")
+    ops.pattern("UniformExcitation", 1, 1, "-accel", 1)
+    ops.constraints("Plain")
+    ops.numberer("Plain")
+    ops.system("FullGeneral")
+    ops.test("NormDispIncr", 1e-12, 50)
+    ops.algorithm("Newton")
+    ops.integrator("Newmark", 0.5, 0.25)
+    ops.analysis("Transient")
+    n = gm.n
+    ux = np.zeros(n)
+    fx = np.zeros(n)
+    nn = np.zeros(n)
+    nn[0] = weight
+    t0 = time.perf_counter()
+    for i in range(1, n):
+        if ops.analyze(1, dt) != 0:
+            ops.algorithm("KrylovNewton")
+            ok = ops.analyze(10, dt / 10)
+            ops.algorithm("Newton")
+            if ok != 0:
+                ops.wipe()
+                raise ConvergenceError(f"OpenSees at t = {i * dt:.4g} s", 50, float("nan"))
+        ux[i] = ops.nodeDisp(2, 1)
+        q = ops.eleResponse(1, "basicForce")
+        nn[i] = -q[0]
+        fx[i] = -q[1]
+    wall = time.perf_counter() - t0
+    ops.wipe()
+    return {"t": gm.t, "ux": ux, "Fx": fx, "N": nn, "wall_time_s": np.asarray(wall)}

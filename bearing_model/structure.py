@@ -1,0 +1,302 @@
+"""Shear-type stick models on an isolation layer, and their JSON file format.
+
+A structure file (JSON, SI units)::
+
+    {"name": "3-story SCBF",
+     "n_bearings": 4,
+     "base_mass": 20000.0,
+     "floors": [{"mass": 20000.0, "stiffness": 4.0e7, "height": 3.66},
+                {"mass": 20000.0, "stiffness": 3.0e7, "height": 3.66},
+                {"mass": 20000.0, "stiffness": 2.0e7, "height": 3.66}],
+     "damping": {"type": "stiffness", "ratio": 0.01}}
+
+``base_mass`` [kg] is the isolation-level slab just above the bearings; ``floors`` bottom up, each
+with its mass [kg], the stiffness [N/m] of the story below it (optionally ``stiffness_y`` for the
+y direction) and optionally the story height [m] (drift ratios are then reported too).
+``damping`` (superstructure only, the bearings bring their own friction):
+
+- ``{"type": "rayleigh", "ratio": z, "modes": [i, j]}``: ``C = a0 M_floors + a1 K_s`` with ratio
+  ``z`` at modes i and j of the fixed-base superstructure (Sec. 2.3.2: 1 % at modes 1 and 2).
+- ``{"type": "stiffness", "ratio": z}``: ``C = a1 K_s`` with ``a1 = 2 z / w_iso``, where ``w_iso``
+  is the first circular frequency of the isolated structure with the isolation layer at its
+  post-elastic stiffness W/R (Sec. 3.4.4, after Pant et al. 2013). ``"period"`` [s] overrides
+  the isolated period used.
+- ``{"type": "none"}``.
+
+The total weight carried by the isolation layer is ``g (base_mass + sum of floor masses)``; the
+``n_bearings`` identical bearings share it equally.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.linalg import eigh
+
+from .errors import InputError
+
+G = 9.80665
+
+
+@dataclass(frozen=True)
+class Structure:
+    """Shear-type superstructure on ``n_bearings`` identical bearings (SI units)."""
+
+    floor_masses: tuple[float, ...]
+    story_stiffness: tuple[float, ...]
+    base_mass: float
+    n_bearings: int = 1
+    story_stiffness_y: tuple[float, ...] | None = None
+    story_heights: tuple[float, ...] | None = None
+    damping: Mapping[str, Any] = field(default_factory=lambda: {"type": "none"})
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        n = len(self.floor_masses)
+        if len(self.story_stiffness) != n:
+            raise InputError("one story stiffness per floor is required", field="floors")
+        for i, m in enumerate(self.floor_masses):
+            if not (m > 0 and math.isfinite(m)):
+                raise InputError(f"must be > 0 kg, got {m}", field=f"floors[{i}].mass")
+        for name, ks in (
+            ("stiffness", self.story_stiffness),
+            ("stiffness_y", self.story_stiffness_y),
+        ):
+            if ks is None:
+                continue
+            if len(ks) != n:
+                raise InputError("one value per floor is required", field=f"floors.{name}")
+            for i, k in enumerate(ks):
+                if not (k > 0 and math.isfinite(k)):
+                    raise InputError(f"must be > 0 N/m, got {k}", field=f"floors[{i}].{name}")
+        if self.story_heights is not None:
+            if len(self.story_heights) != n or not all(h > 0 for h in self.story_heights):
+                raise InputError("one height > 0 m per floor", field="floors.height")
+        if not (self.base_mass >= 0 and math.isfinite(self.base_mass)):
+            raise InputError(f"must be >= 0 kg, got {self.base_mass}", field="base_mass")
+        if not (isinstance(self.n_bearings, int) and self.n_bearings >= 1):
+            raise InputError(
+                f"must be an integer >= 1, got {self.n_bearings!r}", field="n_bearings"
+            )
+        kind = self.damping.get("type", "none")
+        if kind not in ("rayleigh", "stiffness", "none"):
+            raise InputError(
+                f"unknown type {kind!r} (rayleigh, stiffness, none)", field="damping.type"
+            )
+        if kind != "none":
+            z = self.damping.get("ratio")
+            if not isinstance(z, (int, float)) or not (0 <= z < 1):
+                raise InputError(f"must be a number in [0, 1), got {z!r}", field="damping.ratio")
+        if kind == "rayleigh":
+            modes = self.damping.get("modes", [1, 2])
+            if (
+                len(modes) != 2
+                or not all(isinstance(k, int) and 1 <= k <= max(n, 1) for k in modes)
+                or (n >= 2 and modes[0] == modes[1])
+            ):
+                raise InputError(f"two distinct mode numbers in 1..{n}", field="damping.modes")
+
+    # ----------------------------------------------------------------------------- file
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Structure:
+        if not isinstance(d, Mapping):
+            raise InputError("structure must be a JSON object")
+        known = {"name", "description", "n_bearings", "base_mass", "floors", "damping"}
+        extra = set(d) - known
+        if extra:
+            raise InputError(f"unknown key(s) {sorted(extra)}", field=sorted(extra)[0])
+        floors = d.get("floors", [])
+        if not isinstance(floors, list):
+            raise InputError("must be a list of {mass, stiffness[, height]}", field="floors")
+
+        def num(obj: Mapping[str, Any], key: str, where: str) -> float:
+            if key not in obj:
+                raise InputError("missing", field=where)
+            v = obj[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise InputError(f"must be a number, got {v!r}", field=where)
+            return float(v)
+
+        masses, ks, kys, hs = [], [], [], []
+        for i, f in enumerate(floors):
+            if not isinstance(f, Mapping):
+                raise InputError("must be an object", field=f"floors[{i}]")
+            bad = set(f) - {"mass", "stiffness", "stiffness_y", "height"}
+            if bad:
+                raise InputError(f"unknown key(s) {sorted(bad)}", field=f"floors[{i}]")
+            masses.append(num(f, "mass", f"floors[{i}].mass"))
+            ks.append(num(f, "stiffness", f"floors[{i}].stiffness"))
+            kys.append(
+                num(f, "stiffness_y", f"floors[{i}].stiffness_y") if "stiffness_y" in f else None
+            )
+            hs.append(num(f, "height", f"floors[{i}].height") if "height" in f else None)
+        if "base_mass" not in d:
+            raise InputError("missing", field="base_mass")
+        nb = d.get("n_bearings", 1)
+        if isinstance(nb, bool) or not isinstance(nb, int):
+            raise InputError(f"must be an integer >= 1, got {nb!r}", field="n_bearings")
+        damping = d.get("damping", {"type": "none"})
+        if not isinstance(damping, Mapping):
+            raise InputError("must be an object", field="damping")
+        return cls(
+            floor_masses=tuple(masses),
+            story_stiffness=tuple(ks),
+            base_mass=num(d, "base_mass", "base_mass"),
+            n_bearings=nb,
+            story_stiffness_y=None
+            if all(k is None for k in kys)
+            else tuple(k if k is not None else ks[i] for i, k in enumerate(kys)),
+            story_heights=tuple(hs) if all(h is not None for h in hs) and hs else None,  # type: ignore[arg-type]
+            damping=dict(damping),
+            name=str(d.get("name", "")),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        floors = []
+        for i, (m, k) in enumerate(zip(self.floor_masses, self.story_stiffness, strict=True)):
+            f: dict[str, Any] = {"mass": m, "stiffness": k}
+            if self.story_stiffness_y is not None:
+                f["stiffness_y"] = self.story_stiffness_y[i]
+            if self.story_heights is not None:
+                f["height"] = self.story_heights[i]
+            floors.append(f)
+        return {
+            "name": self.name,
+            "n_bearings": self.n_bearings,
+            "base_mass": self.base_mass,
+            "floors": floors,
+            "damping": dict(self.damping),
+        }
+
+    # ------------------------------------------------------------------------ derived
+    @property
+    def n_floors(self) -> int:
+        return len(self.floor_masses)
+
+    @property
+    def total_mass(self) -> float:
+        """Mass carried by the isolation layer [kg]."""
+        return self.base_mass + float(sum(self.floor_masses))
+
+    @property
+    def total_weight(self) -> float:
+        """Weight carried by the isolation layer [N]."""
+        return G * self.total_mass
+
+    def mass_matrix(self) -> np.ndarray:
+        """Diagonal mass matrix [kg] of the levels 0 (base) .. n (roof), one direction."""
+        return np.diag([self.base_mass, *self.floor_masses])
+
+    def stiffness_matrix(self, direction: str = "x") -> np.ndarray:
+        """Story stiffness matrix [N/m] on levels 0..n (base free; bearings not included)."""
+        ks = (
+            self.story_stiffness
+            if direction == "x" or self.story_stiffness_y is None
+            else (self.story_stiffness_y)
+        )
+        n = self.n_floors
+        K = np.zeros((n + 1, n + 1))
+        for i, k in enumerate(ks, start=1):
+            K[i - 1, i - 1] += k
+            K[i, i] += k
+            K[i - 1, i] -= k
+            K[i, i - 1] -= k
+        return K
+
+    def fixed_base_periods(self, direction: str = "x") -> np.ndarray:
+        """Periods [s] of the superstructure with the base fixed, longest first."""
+        if self.n_floors == 0:
+            return np.zeros(0)
+        K = self.stiffness_matrix(direction)[1:, 1:]
+        M = self.mass_matrix()[1:, 1:]
+        w2 = eigh(K, M, eigvals_only=True)
+        return 2 * np.pi / np.sqrt(w2)
+
+    def isolated_periods(self, k_iso: float, direction: str = "x") -> np.ndarray:
+        """Periods [s] with the isolation layer as a linear spring ``k_iso`` [N/m] (total)."""
+        K = self.stiffness_matrix(direction)
+        K[0, 0] += k_iso
+        M = self.mass_matrix()
+        if self.base_mass == 0:
+            M = M + np.diag([1e-9 * self.total_mass] + [0.0] * self.n_floors)
+        w2 = eigh(K, M, eigvals_only=True)
+        return 2 * np.pi / np.sqrt(np.maximum(w2, 1e-300))
+
+    def damping_matrix(self, k_iso: float | None = None, direction: str = "x") -> np.ndarray:
+        """Superstructure damping matrix [N s/m] on levels 0..n (see module docstring).
+
+        ``k_iso`` [N/m] is the post-elastic stiffness of the whole isolation layer, needed by the
+        stiffness-proportional option unless the file gives ``period``.
+        """
+        n = self.n_floors
+        kind = self.damping.get("type", "none")
+        C = np.zeros((n + 1, n + 1))
+        if kind == "none" or n == 0:
+            return C
+        z = float(self.damping["ratio"])
+        K = self.stiffness_matrix(direction)
+        if kind == "rayleigh":
+            i, j = self.damping.get("modes", [1, 2])
+            w = np.sort(2 * np.pi / self.fixed_base_periods(direction))
+            wi, wj = w[i - 1], w[min(j, n) - 1]
+            if n == 1:
+                a0, a1 = 0.0, 2 * z / wi
+            else:
+                a0 = 2 * z * wi * wj / (wi + wj)
+                a1 = 2 * z / (wi + wj)
+            M = self.mass_matrix()
+            M[0, 0] = 0.0  # mass term on the floors only, not on the isolation slab
+            return a0 * M + a1 * K
+        # stiffness proportional
+        if "period" in self.damping:
+            w1 = 2 * np.pi / float(self.damping["period"])
+        else:
+            if k_iso is None or not k_iso > 0:
+                raise InputError(
+                    "stiffness-proportional damping needs the isolated period: give damping.period",
+                    field="damping.period",
+                )
+            w1 = 2 * np.pi / float(np.max(self.isolated_periods(k_iso, direction)))
+        return (2 * z / w1) * K
+
+
+def load_structure(source: str | os.PathLike[str] | Mapping[str, Any]) -> Structure:
+    """Structure from a JSON file path or a dict."""
+    if isinstance(source, Mapping):
+        return Structure.from_dict(source)
+    p = Path(source)
+    try:
+        d = json.loads(p.read_text())
+    except FileNotFoundError as exc:
+        raise InputError(f"structure file not found: {p}") from exc
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{p}: invalid JSON: {exc.msg} (line {exc.lineno})") from exc
+    return Structure.from_dict(d)
+
+
+def uniform_structure(
+    n_floors: int,
+    floor_mass: float,
+    story_stiffness: float,
+    *,
+    base_mass: float | None = None,
+    n_bearings: int = 1,
+    damping: Mapping[str, Any] | None = None,
+    height: float | None = None,
+) -> Structure:
+    """Stick model with identical floors (handy for studies and benchmarks)."""
+    return Structure(
+        floor_masses=(float(floor_mass),) * n_floors,
+        story_stiffness=(float(story_stiffness),) * n_floors,
+        base_mass=float(floor_mass if base_mass is None else base_mass),
+        n_bearings=n_bearings,
+        story_heights=None if height is None else (float(height),) * n_floors,
+        damping=dict(damping or {"type": "none"}),
+    )
