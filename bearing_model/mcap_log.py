@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import struct
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -270,8 +271,8 @@ def read_rig_log(
     is not MCAP, a missing topic or field, a truncated file (unless ``allow_truncated``: then the
     messages up to the last complete chunk are used), and inconsistent units."""
     from mcap.exceptions import McapError
-    from mcap.records import DataEnd, Footer, Message, Metadata, Schema
     from mcap.records import Channel as McapChannel
+    from mcap.records import DataEnd, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     p = Path(path)
@@ -300,7 +301,7 @@ def read_rig_log(
                     complete = True
                 elif isinstance(rec, DataEnd):
                     pass
-        except (McapError, EOFError, ValueError, OSError, struct_error()) as exc:
+        except (McapError, EOFError, ValueError, OSError, struct.error) as exc:
             if not channels and not metadata:
                 raise InputError(f"{p}: not a readable MCAP file ({type(exc).__name__}: {exc})"
                                  .splitlines()[0]) from None
@@ -401,12 +402,6 @@ def read_rig_log(
     if check_units:
         check_log_units(log)
     return log
-
-
-def struct_error() -> type[Exception]:
-    import struct
-
-    return struct.error
 
 
 def _numeric(values: list[Any]) -> bool:
@@ -520,8 +515,10 @@ def write_rig_log(
     try:
         w = Writer(fh, chunk_size=chunk_size, compression=CompressionType.NONE)
         w.start(profile="", library="vfs-twin bearing_model.mcap_log")
-        md = {"vfs_rig_log": {"format_version": FORMAT_VERSION, "producer": "bearing_model.mcap_log",
-                              "start_time_ns": str(start_time_ns), "chunk_size": str(chunk_size)}}
+        md = {"vfs_rig_log": {"format_version": FORMAT_VERSION,
+                              "producer": "bearing_model.mcap_log",
+                              "start_time_ns": str(start_time_ns),
+                              "chunk_size": str(chunk_size)}}
         md.update({k: dict(v) for k, v in (metadata or {}).items()})
         for name, data in md.items():
             w.add_metadata(name, {k: str(v) for k, v in data.items()})
@@ -560,3 +557,124 @@ def _py(v: Any) -> Any:
     if isinstance(v, np.floating):
         return float(v)
     return v.item() if hasattr(v, "item") else v
+
+
+# --------------------------------------------------------------------------------------------
+def harmonic_protocol(
+    amplitude: float = 0.3, peak_velocity: float = 0.5, cycles: int = 3, rate: float = 1000.0,
+    ramp_cycles: float = 0.25,
+) -> dict[str, np.ndarray]:
+    """A smooth harmonic displacement protocol: ``t`` [s], ``ux`` [m], ``vx`` [m/s], ``ax``
+    [m/s^2] and ``cycle`` (1-based; 0 in the ramps), with a half-cosine amplitude ramp over
+    ``ramp_cycles`` periods in and out (as the rig bridge's harmonic protocol)."""
+    w = peak_velocity / amplitude
+    T = 2 * math.pi / w
+    Tr = ramp_cycles * T
+    dur = cycles * T + 2 * Tr
+    t = np.arange(0.0, dur + 0.5 / rate, 1.0 / rate)
+    env = np.ones_like(t)
+    denv = np.zeros_like(t)
+    dd = np.zeros_like(t)
+    if Tr > 0:
+        m1 = t < Tr
+        env[m1] = 0.5 * (1 - np.cos(math.pi * t[m1] / Tr))
+        denv[m1] = 0.5 * math.pi / Tr * np.sin(math.pi * t[m1] / Tr)
+        dd[m1] = 0.5 * (math.pi / Tr) ** 2 * np.cos(math.pi * t[m1] / Tr)
+        m2 = t > dur - Tr
+        tt = dur - t[m2]
+        env[m2] = 0.5 * (1 - np.cos(math.pi * tt / Tr))
+        denv[m2] = -0.5 * math.pi / Tr * np.sin(math.pi * tt / Tr)
+        dd[m2] = 0.5 * (math.pi / Tr) ** 2 * np.cos(math.pi * tt / Tr)
+    ph = w * (t - Tr)
+    s, c = np.sin(ph), np.cos(ph)
+    u = amplitude * env * s
+    v = amplitude * (denv * s + env * w * c)
+    a = amplitude * (dd * s + 2 * denv * w * c - env * w * w * s)
+    cyc = np.where((t >= Tr) & (t < dur - Tr), np.floor((t - Tr) / T) + 1, 0).astype(int)
+    cyc = np.minimum(cyc, cycles)
+    return {"t": t, "ux": u, "vx": v, "ax": a, "cycle": cyc}
+
+
+def synthetic_rig_log(
+    path: str | os.PathLike[str] | None,
+    specimen: Any,
+    protocol: Mapping[str, np.ndarray],
+    *,
+    weight: float = 785e3,
+    effects: RigEffects | None = None,
+    seed: int = 0,
+    bearing_meta: Any = None,
+    friction_drift: float = 0.0,
+    W_ripple: float = 0.01,
+    finish: bool = True,
+    write_effects: bool = True,
+) -> dict[str, np.ndarray]:
+    """Simulate a rig test of ``specimen`` (a :class:`~bearing_model.spec.BearingSpec`) along a
+    unidirectional ``protocol`` (from :func:`harmonic_protocol`) and, if ``path``, write it as a
+    rig log. The measured force includes platen inertia and rig friction per ``effects``
+    (default: the ``eucentre-sim`` magnitudes of ``rig_bridge``) and Gaussian sensor noise
+    (seeded). ``friction_drift`` scales all friction by ``(1 + drift)^(cycle - 1)``. Returns the
+    measurement columns plus the true bearing force ``Fx_true``."""
+    from .element import Params, State, trial
+
+    eff = effects if effects is not None else RigEffects(
+        platen_mass=5000.0, friction_N=1500.0, friction_coeff=0.001, friction_vref=0.002,
+        viscous=2000.0, noise_u=1e-6, noise_v=1e-4, noise_F=200.0, noise_W=1000.0)
+    rng = np.random.default_rng(seed)
+    t = np.asarray(protocol["t"], dtype=float)
+    u = np.asarray(protocol["ux"], dtype=float)
+    v = np.asarray(protocol["vx"], dtype=float)
+    a = np.asarray(protocol["ax"], dtype=float)
+    cyc = np.asarray(protocol.get("cycle", np.zeros(t.size)), dtype=int)
+    n = t.size
+    W = weight * (1.0 + W_ripple * np.sin(2 * math.pi * 0.37 * t))
+    specs = {}
+    F = np.zeros(n)
+    st = State()
+    p = Params(specimen, specimen.k_initial(weight))
+    for i in range(n):
+        k = max(int(cyc[i]), 1)
+        if friction_drift and k not in specs:
+            d = specimen.to_dict()
+            for ring in d["rings"]:
+                fr = ring["friction"]
+                key = "mu_max" if "mu_max" in fr else "mu"
+                fr[key] = fr[key] * (1.0 + friction_drift) ** (k - 1)
+            from .spec import BearingSpec
+
+            sp = BearingSpec.from_dict(d)
+            specs[k] = Params(sp, p.ke)
+        pk = specs[k] if friction_drift else p
+        res, st = trial(pk, st, float(u[i]), 0.0, float(v[i]), 0.0, float(W[i]))
+        F[i] = res.Fx
+    zeros = np.zeros(n)
+    rx, _ = eff.force(v, zeros, a, zeros, W)
+    meas = {
+        "seq": np.arange(n),
+        "t": t,
+        "ux": u + eff.noise_u * rng.standard_normal(n),
+        "uy": zeros,
+        "vx": v + eff.noise_v * rng.standard_normal(n),
+        "vy": zeros,
+        "W": W + eff.noise_W * rng.standard_normal(n),
+        "Fx": F + rx + eff.noise_F * rng.standard_normal(n),
+        "Fy": eff.noise_F * rng.standard_normal(n),
+        "temperature": np.full(n, 20.0),
+        "status": np.zeros(n, dtype=int),
+    }
+    if path is not None:
+        md: dict[str, dict[str, str]] = {
+            "bearing": {"name": "model", "weight_N": repr(float(weight)),
+                        "json": json.dumps((bearing_meta or specimen).to_dict())},
+            "specimen": {"name": "synthetic", "json": json.dumps(specimen.to_dict()),
+                         "friction_drift": repr(float(friction_drift))},
+            "protocol": {"name": "synthetic-harmonic", "rate_Hz": repr(1.0 / float(t[1] - t[0])),
+                         "n_steps": str(n), "duration_s": repr(float(t[-1]))},
+        }
+        if write_effects:
+            md["rig_effects"] = eff.to_metadata()
+        sp = {"seq": np.arange(n), "t": t, "ux": u, "uy": zeros, "W": W,
+              "mode": np.array(["run"] * n), "cycle": cyc}
+        write_rig_log(path, meas, setpoint=sp, metadata=md, finish=finish)
+    meas["Fx_true"] = F
+    return meas
