@@ -101,6 +101,7 @@ class AVFSDesign:
     zeta_closed_form_pct: float
     T_closed_form: float
     activation_displacement: float
+    gravity: float = G
     weight: float | None = None
 
     def design_block(self) -> dict[str, Any]:
@@ -157,14 +158,17 @@ def design_avfs(
     activation_displacement: float = ACTIVATION_DISPLACEMENT,
     check_limits: bool = True,
     n_fit: int = 4001,
+    gravity: float = G,
 ) -> AVFSDesign:
     """Design an AVFS from T_n [s], zeta_eff [%], alpha_2, gamma and Delta_2 [m].
 
     ``pad_radius`` r_0 [m] defaults to 0.75 Delta_2 (the tables' choice) and must be >= the lower
     bound (Delta_2 - Delta_1)/2; ``outer_radius`` r_2 [m] defaults to r_0 + Delta_2 (Eq. 3.4; the
     tables use a large arbitrary value); ``weight`` W [N] only adds forces in N to the output.
-    Raises :class:`DesignError` naming the input or the violated quantity.
+    ``gravity`` [m/s^2] defaults to standard gravity (the closed-form check T_closed_form uses
+    standard gravity). Raises :class:`DesignError` naming the input or the violated quantity.
     """
+    g = check_positive("gravity", gravity)
     T = check_positive("period", period)
     zp = check_damping_pct("damping", damping_pct)
     a2 = check_positive("alpha2", alpha2)
@@ -185,7 +189,7 @@ def design_avfs(
         )
     a1 = alpha1_eq35(a2, gam, z)
     d1 = d2 / gam
-    v2 = 4.0 * math.pi**2 * d2 / (T**2 * G)
+    v2 = 4.0 * math.pi**2 * d2 / (T**2 * g)
     mu1 = v2 / a2
     if not a1 > 1.0:
         raise DesignError(
@@ -242,5 +246,5 @@ def design_avfs(
         fit_max_over_V2=float(np.max(np.abs(err))) / v2,
         backbone_at_Delta_2_over_V2=float(backbone(bb, d2)[0]) / v2,
         zeta_closed_form_pct=100.0 * loop["zeta_eff"], T_closed_form=loop["T_eff"],
-        activation_displacement=d0, weight=weight,
+        activation_displacement=d0, gravity=g, weight=weight,
     )

@@ -50,6 +50,7 @@ class FPSDesign:
     V_max_over_W: float
     K_eff_over_W: float
     activation_displacement: float
+    gravity: float = G
     rule: str | None = None
     eta: float | None = None
     Sd5: float | None = None
@@ -62,7 +63,7 @@ class FPSDesign:
         if self.weight is not None:
             d["V_max_N"] = self.V_max_over_W * self.weight
             d["K_eff_N_per_m"] = self.K_eff_over_W * self.weight
-            d["mass_kg"] = self.weight / G
+            d["mass_kg"] = self.weight / self.gravity
         d["notes"] = ["zeta = 2/(pi alpha) (Eq. 6.1; Eq. 5.1's square root is a typo)"]
         return d
 
@@ -89,8 +90,13 @@ def design_fps(
     outer_radius: float | None = None,
     weight: float | None = None,
     activation_displacement: float = ACTIVATION_DISPLACEMENT,
+    gravity: float = G,
 ) -> FPSDesign:
-    """Design an FPS from T_eff [s], alpha and Delta_d [m] or a 5 % displacement spectrum."""
+    """Design an FPS from T_eff [s], alpha and Delta_d [m] or a 5 % displacement spectrum.
+
+    ``gravity`` [m/s^2] defaults to standard gravity; Table 5.1 was computed with 9.81.
+    """
+    g = check_positive("gravity", gravity)
     T = check_positive("period", period)
     a = check_positive("alpha", alpha)
     if a <= 1.0:
@@ -115,10 +121,10 @@ def design_fps(
         dd = eta * sd5
         if not dd > 0:
             raise DesignError("spectrum", f"Sd(T = {T:g} s) is zero")
-    k = 4.0 * math.pi**2 / (T**2 * G)  # K_eff / W [1/m]
+    k = 4.0 * math.pi**2 / (T**2 * g)  # K_eff / W [1/m]
     v = k * dd
     mu = v / a
-    R = G * T**2 / (4.0 * math.pi**2 * (1.0 - 1.0 / a))
+    R = g * T**2 / (4.0 * math.pi**2 * (1.0 - 1.0 / a))
     r0 = (PAD_RADIUS_FRACTION * dd if pad_radius is None
           else check_positive("pad_radius", pad_radius))
     r1 = r0 + dd if outer_radius is None else check_positive("outer_radius", outer_radius)
@@ -127,5 +133,6 @@ def design_fps(
     if r1 >= R:
         raise DesignError("R", f"R = {R:.4g} m must exceed the outer radius r_1 = {r1:.4g} m")
     return FPSDesign(T_eff=T, alpha=a, zeta_pct=zp, Delta_d=dd, mu=mu, R=R, r_0=r0, r_1=r1,
-                     V_max_over_W=v, K_eff_over_W=k, activation_displacement=d0, rule=rule_n,
+                     V_max_over_W=v, K_eff_over_W=k, activation_displacement=d0, gravity=g,
+                     rule=rule_n,
                      eta=eta, Sd5=sd5, weight=weight)

@@ -89,20 +89,23 @@ def simplified_method(
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 (reported below)
         dem, info = _demand(b, d, spectrum, rule, iterate_scf)
-        if dem > stroke:
-            raise DesignError(
-                "displacement",
-                f"demand {dem:.4g} m exceeds the bearing stroke {stroke:.4g} m (outer ring "
-                f"radius - pad radius); enlarge the bearing",
-            )
+        if abs(dem - d) <= tol * max(d, 1e-12):
+            history.append(dem)
+            d = dem
+            break
+        if dem > stroke * (1 + 1e-9):
+            if d >= stroke * (1 - 1e-9):
+                raise DesignError(
+                    "displacement",
+                    f"demand {dem:.4g} m exceeds the bearing stroke {stroke:.4g} m (outer ring "
+                    f"radius - pad radius); enlarge the bearing",
+                )
+            dem = stroke  # trial beyond the surface: try the stroke itself next
         step = dem - d
         if prev_step is not None and step * prev_step < 0 and abs(step) > 0.5 * abs(prev_step):
             omega = max(0.5 * omega, 0.05)  # oscillation: under-relax
-        d_new = d + omega * step
+        d_new = min(d + omega * step, stroke)
         history.append(d_new)
-        if abs(dem - d) <= tol * max(d, 1e-12):
-            d = dem
-            break
         prev_step = step
         d = max(d_new, 1e-6 * stroke)
     else:
@@ -130,6 +133,8 @@ def simplified_method(
         "iterations": it,
         "history": history,
         "tol": tol,
+        "stroke": stroke,
+        "exceeds_stroke": bool(d_final > stroke),
     }
     if notes:
         out["notes"] = notes

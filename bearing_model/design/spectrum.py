@@ -100,27 +100,22 @@ class DisplacementSpectrum:
                    dict(source or {"kind": "record"}))
 
     @classmethod
-    def from_record_csv(
-        cls, path: str | Path, column: str = "ag_x", time_column: str = "t",
-        units: str = "m/s2", scale: float = 1.0, periods: np.ndarray | None = None,
+    def from_record_file(
+        cls, path: str | Path, scale: float = 1.0, component: str = "ag_x",
+        periods: np.ndarray | None = None,
     ) -> DisplacementSpectrum:
-        """Spectrum of a record CSV with columns ``time_column`` [s] and ``column``
-        (acceleration in ``units``: ``m/s2`` or ``g``), times ``scale``."""
-        from ..io import check_time, read_csv_columns
+        """Spectrum of a record file read by :func:`bearing_model.groundmotion.load_ground_motion`
+        (CSV ``t,ag_x[,ag_y]`` in s and m/s^2, or PEER ``.AT2``), times ``scale``."""
+        from ..groundmotion import load_ground_motion
 
-        cols = read_csv_columns(path, [time_column, column])
-        t = cols[time_column]
-        check_time(t, time_column)
-        dts = np.diff(t)
-        dt = float(np.mean(dts))
-        if np.max(np.abs(dts - dt)) > 1e-6 * max(dt, 1e-12) + 1e-9:
-            raise DesignError("record", f"{path}: time step must be uniform")
-        if units not in ("m/s2", "g"):
-            raise DesignError("ag_units", f"must be 'm/s2' or 'g', got {units!r}")
-        ag = cols[column] * (G if units == "g" else 1.0) * float(scale)
-        return cls.from_record(dt, ag, periods, 5.0,
-                               {"kind": "record", "file": str(path), "column": column,
-                                "units": units, "scale": float(scale)})
+        scale = check_positive("scale", scale)
+        gm = load_ground_motion(path)
+        ag = getattr(gm, component, None)
+        if ag is None:
+            raise DesignError("component", f"{path} has no component {component}")
+        return cls.from_record(gm.dt, ag * scale, periods, 5.0,
+                               {"kind": "record", "file": str(path), "component": component,
+                                "scale": scale, "dt": gm.dt})
 
     @classmethod
     def from_csv(cls, path: str | Path) -> DisplacementSpectrum:

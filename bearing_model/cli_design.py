@@ -1,0 +1,293 @@
+"""``vfs design avfs|fps|simplified``: bearing design tools (issue 7), writing bearing files.
+
+Every subcommand writes a bearing description (JSON, the bearing-file format) with a ``design``
+block holding every computed quantity; ``vfs simulate --bearing FILE`` accepts it. SI units;
+damping in percent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from .design import (
+    DesignError,
+    DisplacementSpectrum,
+    asce7_spectrum,
+    design_avfs,
+    design_fps,
+    simplified_method,
+)
+from .design.reduction import RULES
+from .errors import VFSError
+from .io import atomic_write
+
+#: library field name -> CLI option, so errors name the option the user typed.
+_OPTION = {
+    "period": "--period",
+    "damping": "--damping",
+    "alpha2": "--alpha2",
+    "alpha": "--alpha",
+    "gamma": "--gamma",
+    "design_displacement": "--design-displacement",
+    "pad_radius": "--pad-radius",
+    "outer_radius": "--outer-radius",
+    "weight": "--weight",
+    "activation_displacement": "--activation-displacement",
+    "rule": "--rule",
+    "scale": "--scale",
+    "sds": "--sds",
+    "sd1": "--sd1",
+    "tl": "--tl",
+    "scf": "--scf",
+}
+
+
+def _add_spectrum_options(p: argparse.ArgumentParser, required: bool) -> None:
+    g = p.add_argument_group(
+        "5 %-damped displacement spectrum" + ("" if required else " (instead of a displacement)")
+    )
+    g.add_argument("--record", metavar="FILE",
+                   help="ground-motion record: CSV t,ag_x[,ag_y] (s, m/s^2) or PEER .AT2")
+    g.add_argument("--component", default="ag_x", choices=("ag_x", "ag_y"),
+                   help="record component (default ag_x)")
+    g.add_argument("--scale", type=float, default=1.0, help="record scale factor (default 1)")
+    g.add_argument("--sds", type=float, metavar="SS",
+                   help="ASCE 7 short-period spectral acceleration [g] (S_DS, or S_MS for MCE_R)")
+    g.add_argument("--sd1", type=float, metavar="S1",
+                   help="ASCE 7 1-s spectral acceleration [g] (S_D1, or S_M1 for MCE_R)")
+    g.add_argument("--tl", type=float, default=8.0, help="ASCE 7 long-period transition T_L [s]")
+    g.add_argument("--spectrum-csv", metavar="FILE", help="tabulated spectrum: CSV T,Sd (s, m)")
+    g.add_argument("--rule", default="ec8-1994", choices=RULES,
+                   help="damping reduction rule (default ec8-1994)")
+
+
+def _common_out(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--weight", type=float, metavar="W",
+                   help="vertical load per bearing [N] (adds forces in N to the design block)")
+    p.add_argument("--name", help="bearing name stored in the file")
+    p.add_argument("--out", required=True, metavar="FILE.json", help="output bearing file")
+    p.add_argument("--print", dest="print_json", action="store_true",
+                   help="also print the design block to stdout")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    d = sub.add_parser(
+        "design",
+        help="design AVFS/FPS bearings; the code's simplified method with the SCF",
+        description="Bearing design tools (seed Ch. 3, 5, 6). Each writes a bearing file with a "
+        "'design' block. SI units; damping in percent.",
+    )
+    dsub = d.add_subparsers(dest="design_command", metavar="KIND")
+
+    a = dsub.add_parser(
+        "avfs", help="adaptive VFS by DDBD (Eq. 3.1-3.6)",
+        description="Adaptive VFS (two friction zones) from T_n, zeta_eff, alpha_2, gamma and "
+        "the design displacement Delta_2 (seed Sec. 3.3-3.4). mu_2 is calibrated by least "
+        "squares against the piecewise-linear model.",
+    )
+    a.add_argument("--period", type=float, required=True, metavar="T", help="T_n [s]")
+    a.add_argument("--damping", type=float, required=True, metavar="Z",
+                   help="zeta_eff [%%], e.g. 10")
+    a.add_argument("--alpha2", type=float, required=True, metavar="A",
+                   help="alpha_2 = V_2/V_0 (>= 2/(pi zeta), Eq. 3.6)")
+    a.add_argument("--gamma", type=float, required=True, metavar="G",
+                   help="gamma = Delta_2/Delta_1 (> 1)")
+    a.add_argument("--design-displacement", type=float, required=True, metavar="D",
+                   help="Delta_2 [m]")
+    a.add_argument("--pad-radius", type=float, metavar="R0",
+                   help="r_0 [m] (default 0.75 Delta_2, as in Tables 3.3/3.4; must be >= "
+                   "(Delta_2 - Delta_1)/2)")
+    a.add_argument("--outer-radius", type=float, metavar="R2",
+                   help="r_2 [m] (default r_0 + Delta_2, Eq. 3.4)")
+    a.add_argument("--activation-displacement", type=float, default=1e-5, metavar="D0",
+                   help="Delta_0 [m] (default 1e-5)")
+    a.add_argument("--no-limits", action="store_true",
+                   help="do not enforce 1 %% <= mu_1, mu_2 <= 50 %% (R > 0 is always enforced)")
+    _common_out(a)
+    a.set_defaults(func=run_avfs)
+
+    f = dsub.add_parser(
+        "fps", help="friction pendulum by DDBD (Eq. 5.1-5.6)",
+        description="FPS from T_eff, alpha and the design displacement, or from a 5 %% "
+        "displacement spectrum reduced for zeta = 2/(pi alpha) (seed Ch. 5).",
+    )
+    f.add_argument("--period", type=float, required=True, metavar="T", help="T_eff [s]")
+    f.add_argument("--alpha", type=float, required=True, metavar="A",
+                   help="alpha = V_max/(mu W) (> 1)")
+    f.add_argument("--design-displacement", type=float, metavar="D",
+                   help="Delta_d [m] (or give a spectrum)")
+    f.add_argument("--pad-radius", type=float, metavar="R0", help="r_0 [m] (default 0.75 D)")
+    f.add_argument("--outer-radius", type=float, metavar="R1",
+                   help="ring outer radius [m] (default r_0 + D)")
+    f.add_argument("--activation-displacement", type=float, default=1e-5, metavar="D0")
+    _add_spectrum_options(f, required=False)
+    _common_out(f)
+    f.set_defaults(func=run_fps)
+
+    s = dsub.add_parser(
+        "simplified", help="code simplified method (Sec. 6.2 a-i) with the SCF",
+        description="Iterate the effective-stiffness-and-damping method of Sec. 6.2 on a 5 %% "
+        "displacement spectrum for an existing bearing (--bearing) or for an FPS designed here "
+        "from --period and --alpha; apply the displacement-spectrum shape correction factor "
+        "(Eq. 6.7-6.9, by reduction rule).",
+    )
+    src = s.add_mutually_exclusive_group(required=True)
+    src.add_argument("--bearing", metavar="FILE", help="bearing file or preset to analyse")
+    src.add_argument("--period", type=float, metavar="T",
+                     help="design an FPS with this T_eff [s] (needs --alpha)")
+    s.add_argument("--alpha", type=float, metavar="A", help="FPS alpha (with --period)")
+    s.add_argument("--scf", default="post", choices=("off", "post", "iterate"),
+                   help="shape correction: off, post (on the converged result, default) or "
+                   "iterate (inside every iteration)")
+    s.add_argument("--tol", type=float, default=1e-6, help="relative tolerance (default 1e-6)")
+    s.add_argument("--max-iter", type=int, default=200)
+    _add_spectrum_options(s, required=True)
+    _common_out(s)
+    s.set_defaults(func=run_simplified)
+
+    d.set_defaults(func=lambda args: _no_kind(d))
+
+
+def _no_kind(parser: argparse.ArgumentParser) -> int:
+    parser.print_help(sys.stderr)
+    return 2
+
+
+def _spectrum(args: argparse.Namespace, required: bool) -> DisplacementSpectrum | None:
+    given = [name for name, v in (("--record", args.record), ("--spectrum-csv", args.spectrum_csv),
+                                  ("--sds/--sd1", args.sds is not None or args.sd1 is not None))
+             if v]
+    if len(given) > 1:
+        raise DesignError(given[1], f"give only one spectrum source (got {', '.join(given)})")
+    if not given:
+        if required:
+            raise DesignError("--record", "give a spectrum: --record, --sds/--sd1 or "
+                              "--spectrum-csv")
+        return None
+    if args.record:
+        return DisplacementSpectrum.from_record_file(args.record, args.scale, args.component)
+    if args.spectrum_csv:
+        return DisplacementSpectrum.from_csv(args.spectrum_csv)
+    if args.sds is None or args.sd1 is None:
+        raise DesignError("--sd1" if args.sd1 is None else "--sds",
+                          "the ASCE 7 spectrum needs both --sds and --sd1")
+    return asce7_spectrum(args.sds, args.sd1, args.tl)
+
+
+def _finite(args: argparse.Namespace, names: tuple[str, ...]) -> None:
+    for n in names:
+        v = getattr(args, n, None)
+        if v is not None and not math.isfinite(v):
+            raise DesignError(_OPTION.get(n, n), f"must be finite, got {v}")
+
+
+def _write(args: argparse.Namespace, bearing: dict[str, Any]) -> int:
+    from .spec import BearingSpec
+
+    BearingSpec.from_dict(bearing)  # the file must load in vfs simulate / the FMU / the rig
+    with atomic_write(args.out) as fh:
+        json.dump(bearing, fh, indent=2, default=float)
+        fh.write("\n")
+    if args.print_json:
+        json.dump(bearing["design"], sys.stdout, indent=2, default=float)
+        sys.stdout.write("\n")
+    return 0
+
+
+def _rename(exc: DesignError) -> DesignError:
+    opt = _OPTION.get(exc.field or "")
+    if opt is None:
+        return exc
+    msg = str(exc).split(": ", 1)[1] if ": " in str(exc) else str(exc)
+    return DesignError(opt, msg)
+
+
+def _guard(fn):  # type: ignore[no-untyped-def]
+    def wrapper(args: argparse.Namespace) -> int:
+        try:
+            return int(fn(args))
+        except DesignError as exc:
+            raise _rename(exc) from None
+
+    wrapper.__doc__ = fn.__doc__
+    return wrapper
+
+
+@_guard
+def run_avfs(args: argparse.Namespace) -> int:
+    _finite(args, ("period", "damping", "alpha2", "gamma", "design_displacement", "pad_radius",
+                   "outer_radius", "weight", "activation_displacement"))
+    des = design_avfs(
+        args.period, args.damping, args.alpha2, args.gamma, args.design_displacement,
+        pad_radius=args.pad_radius, outer_radius=args.outer_radius, weight=args.weight,
+        activation_displacement=args.activation_displacement, check_limits=not args.no_limits,
+    )
+    return _write(args, des.to_bearing_dict(args.name))
+
+
+@_guard
+def run_fps(args: argparse.Namespace) -> int:
+    _finite(args, ("period", "alpha", "design_displacement", "pad_radius", "outer_radius",
+                   "weight", "activation_displacement", "scale", "sds", "sd1", "tl"))
+    spec = _spectrum(args, required=False)
+    if spec is not None and args.design_displacement is not None:
+        raise DesignError("--design-displacement", "give either a displacement or a spectrum")
+    if spec is None and args.design_displacement is None:
+        raise DesignError("--design-displacement", "give a displacement or a spectrum "
+                          "(--record, --sds/--sd1, --spectrum-csv)")
+    des = design_fps(
+        args.period, args.alpha, args.design_displacement, spec, args.rule,
+        pad_radius=args.pad_radius, outer_radius=args.outer_radius, weight=args.weight,
+        activation_displacement=args.activation_displacement,
+    )
+    bearing = des.to_bearing_dict(args.name)
+    if spec is not None:
+        bearing["design"]["spectrum"] = spec.source
+    return _write(args, bearing)
+
+
+@_guard
+def run_simplified(args: argparse.Namespace) -> int:
+    _finite(args, ("period", "alpha", "weight", "scale", "sds", "sd1", "tl", "tol"))
+    spec = _spectrum(args, required=True)
+    assert spec is not None
+    if args.bearing:
+        if args.alpha is not None:
+            raise DesignError("--alpha", "only with --period (FPS design), not with --bearing")
+        from .spec import load_bearing
+
+        bspec = load_bearing(args.bearing)
+        bearing = bspec.to_dict()
+        base_design = dict(bearing.get("design") or {})
+    else:
+        if args.alpha is None:
+            raise DesignError("--alpha", "required with --period")
+        fps = design_fps(args.period, args.alpha, spectrum=spec, rule=args.rule,
+                         weight=args.weight)
+        bearing = fps.to_bearing_dict(args.name)
+        base_design = bearing["design"]
+        bspec = bearing
+    res = simplified_method(bspec, spec, rule=args.rule, scf_mode=args.scf, tol=args.tol,
+                            max_iter=args.max_iter)
+    if args.weight is not None:
+        res["V_N"] = res["F_over_W"] * args.weight
+    res["spectrum"] = spec.source
+    design = dict(base_design)
+    design["simplified"] = res
+    bearing["design"] = design
+    if args.name:
+        bearing["name"] = args.name
+    return _write(args, bearing)
+
+
+def main(argv: list[str] | None = None) -> int:  # pragma: no cover - convenience
+    from .cli import main as vfs_main
+
+    return vfs_main(["design", *(argv or sys.argv[1:])])
+
+
+__all__ = ["register", "run_avfs", "run_fps", "run_simplified", "VFSError"]
