@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import shutil
+import subprocess
 import sys
 import tempfile
 import zipfile
@@ -133,17 +134,32 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple) 
     )
 
 
-def _replace_in_zip(fmu: Path, name: str, data: bytes) -> None:
+def _replace_in_zip(fmu: Path, files: dict[str, bytes]) -> None:
+    """Rewrite the zip with ``files`` (arcname -> bytes) replaced or added."""
     tmp = fmu.with_suffix(".tmp")
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
-            if item.filename == name:
-                continue
-            if item.filename.endswith(".pyc"):
+            if item.filename in files or item.filename.endswith(".pyc"):
                 continue
             zout.writestr(item, zin.read(item.filename))
-        zout.writestr(name, data)
+        for name, data in files.items():
+            zout.writestr(name, data)
     tmp.replace(fmu)
+
+
+def compile_shim(out: Path) -> Path | None:
+    """Compile fmu_src/shim/fmi2_status_shim.c (linux64); None when no C compiler is found."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None or not sys.platform.startswith("linux"):
+        print("build.py: no C compiler: FMUs keep pythonfmu's stock binary (errors are fatal)",
+              file=sys.stderr)
+        return None
+    src = SRC / "shim" / "fmi2_status_shim.c"
+    subprocess.run(
+        [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-o", str(out), str(src), "-ldl"],
+        check=True,
+    )
+    return out
 
 
 def build_one(model: str, dest: Path) -> Path:
@@ -173,8 +189,16 @@ def build_one(model: str, dest: Path) -> Path:
     out = Path(out)
     with zipfile.ZipFile(out) as z:
         xml = z.read("modelDescription.xml")
-    fixed = fix_model_description(xml, _load_units(script), experiment)
-    _replace_in_zip(out, "modelDescription.xml", fixed)
+    files = {"modelDescription.xml": fix_model_description(xml, _load_units(script), experiment)}
+    with tempfile.TemporaryDirectory(prefix="vfs_fmu_shim_") as td:
+        shim = compile_shim(Path(td) / "shim.so")
+        if shim is not None:
+            from pythonfmu.builder import HERE as PFMU
+
+            stock = PFMU / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"
+            files[f"binaries/linux64/{model}.so"] = shim.read_bytes()
+            files["binaries/linux64/pythonfmu-export.so"] = stock.read_bytes()
+        _replace_in_zip(out, files)
     return out
 
 

@@ -36,23 +36,35 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 G = 9.80665  #: standard gravity [m/s^2]
 
+
+class FMUError(RuntimeError):
+    """A user error (bad parameter, bad input): logged with fmi2Error, never raised to C."""
+
 UNITS: dict[str, str] = {
     "Fx": "N", "Fy": "N", "ag_x": "m/s2", "ag_y": "m/s2",
     "ux": "m", "uy": "m", "vx": "m/s", "vy": "m/s", "W": "N",
     "ax": "m/s2", "ay": "m/s2", "roof_ux": "m", "roof_uy": "m",
     "m_base": "kg", "story_mass": "kg", "story_stiffness": "N/m", "damping_ratio": "1",
+    "damping_period": "s",
     "pulse_amplitude_x": "m/s2", "pulse_amplitude_y": "m/s2", "pulse_period": "s",
     "pulse_cycles": "1", "pulse_phase_y": "rad", "ground_motion_scale": "1",
 }
 
 
 def shear_building_matrices(
-    m_base: float, n_stories: int, story_mass: float, story_stiffness: float, damping_ratio: float
+    m_base: float,
+    n_stories: int,
+    story_mass: float,
+    story_stiffness: float,
+    damping_ratio: float,
+    damping_period: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Mass [kg], damping [N s/m] and stiffness [N/m] matrices; DOF 0 is the base mass.
 
-    Damping is stiffness-proportional, C = a1 K, with a1 = 2 zeta / omega_1 from the first
-    fixed-base mode of the superstructure (so the isolation mode itself is undamped by C).
+    Damping is stiffness-proportional on the story springs, C = a1 K, a1 = 2 zeta / omega with
+    omega = 2 pi / damping_period, or (damping_period = 0) the first fixed-base circular frequency
+    of the superstructure. Same as bearing_model.structure's ``{"type": "stiffness", "ratio":
+    zeta, "period": T}``.
     """
     n = 1 + n_stories
     M = np.diag([m_base] + [story_mass] * n_stories).astype(float)
@@ -64,7 +76,9 @@ def shear_building_matrices(
         K[s - 1, s] -= k
         K[s, s - 1] -= k
     C = np.zeros((n, n))
-    if n_stories > 0 and damping_ratio > 0:
+    if n_stories > 0 and damping_ratio > 0 and damping_period > 0:
+        C = (2.0 * damping_ratio * damping_period / (2.0 * math.pi)) * K
+    elif n_stories > 0 and damping_ratio > 0:
         Kf = K[1:, 1:]
         Mf = M[1:, 1:]
         w2 = np.linalg.eigvals(np.linalg.solve(Mf, Kf)).real
@@ -117,7 +131,6 @@ class ShearBuilding(Fmi2Slave):
         self.uy = 0.0
         self.vx = 0.0
         self.vy = 0.0
-        self.W = 0.0
         self.ax = 0.0
         self.ay = 0.0
         self.roof_ux = 0.0
@@ -128,6 +141,7 @@ class ShearBuilding(Fmi2Slave):
             "story_mass": 1.0e5,
             "story_stiffness": 1.25e8,
             "damping_ratio": 0.02,
+            "damping_period": 0.0,
             "pulse_amplitude_x": 0.0,
             "pulse_amplitude_y": 0.0,
             "pulse_period": 1.0,
@@ -158,13 +172,18 @@ class ShearBuilding(Fmi2Slave):
             ("uy", "isolator displacement (base relative to ground), y"),
             ("vx", "isolator velocity (base relative to ground), x"),
             ("vy", "isolator velocity (base relative to ground), y"),
-            ("W", "vertical load on the isolator (total weight), compression positive"),
             ("ax", "absolute acceleration of the base mass, x"),
             ("ay", "absolute acceleration of the base mass, y"),
             ("roof_ux", "top-story displacement relative to the ground, x"),
             ("roof_uy", "top-story displacement relative to the ground, y"),
         ):
             self.register_variable(Real(name, description=desc, **out), nested=False)
+        self.register_variable(
+            Real("W", description="vertical load on the isolator (total weight g (m_base + "
+                 "n_stories story_mass)), compression positive; valid from instantiation",
+                 getter=self._weight, **out),
+            nested=False,
+        )
         par = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
                    initial=Fmi2Initial.exact)
         for name, cls, desc in (
@@ -174,6 +193,8 @@ class ShearBuilding(Fmi2Slave):
             ("story_stiffness", Real, "shear stiffness of each story"),
             ("damping_ratio", Real, "damping ratio of the first fixed-base mode "
                                     "(stiffness-proportional)"),
+            ("damping_period", Real, "period whose circular frequency sets the stiffness-"
+                                     "proportional damping (0: first fixed-base mode)"),
             ("pulse_amplitude_x", Real, "built-in harmonic ground acceleration amplitude, x"),
             ("pulse_amplitude_y", Real, "built-in harmonic ground acceleration amplitude, y"),
             ("pulse_period", Real, "period of the built-in harmonic ground acceleration"),
@@ -200,8 +221,12 @@ class ShearBuilding(Fmi2Slave):
 
     # -- model -----------------------------------------------------------------------------
     def _fail(self, msg: str) -> None:
-        self.log(msg, Fmi2Status.error)
-        raise RuntimeError(msg)
+        raise FMUError(msg)
+
+    def _report(self, where: str, exc: Exception) -> None:
+        """Log an error instead of raising (see vfs_bearing_fmu: pythonfmu would go fatal)."""
+        msg = str(exc) if isinstance(exc, FMUError) else f"{where}: {type(exc).__name__}: {exc}"
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
 
     def _build(self) -> None:
         p = self._p
@@ -211,11 +236,12 @@ class ShearBuilding(Fmi2Slave):
         for k in ("m_base", "story_mass", "story_stiffness", "pulse_period"):
             if not (p[k] > 0 and math.isfinite(p[k])):
                 self._fail(f"parameter {k}: must be > 0, got {p[k]!r}")
-        for k in ("damping_ratio", "pulse_cycles"):
+        for k in ("damping_ratio", "pulse_cycles", "damping_period"):
             if not (p[k] >= 0 and math.isfinite(p[k])):
                 self._fail(f"parameter {k}: must be >= 0, got {p[k]!r}")
         M, C, K = shear_building_matrices(
-            p["m_base"], n, p["story_mass"], p["story_stiffness"], p["damping_ratio"]
+            p["m_base"], n, p["story_mass"], p["story_stiffness"], p["damping_ratio"],
+            p["damping_period"],
         )
         nd = n + 1
         Minv = np.linalg.inv(M)
@@ -290,10 +316,26 @@ class ShearBuilding(Fmi2Slave):
         # absolute base acceleration = relative acceleration + ground acceleration
         self.ax = float(A[nd] @ x + B[nd, 0] * w[0])
         self.ay = float(A[nd] @ y + B[nd, 0] * w[1])
+
+    def _weight(self) -> float:
         p = self._p
-        self.W = G * (p["m_base"] + p["n_stories"] * p["story_mass"])
+        return G * (p["m_base"] + p["n_stories"] * p["story_mass"])
 
     def exit_initialization_mode(self) -> None:
+        try:
+            self._exit_init()
+        except Exception as exc:  # noqa: BLE001 - never let an exception reach pythonfmu
+            self._report("exit_initialization_mode", exc)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        try:
+            self._step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001
+            self._report(f"do_step(t={current_time!r}, h={step_size!r})", exc)
+            return False
+        return True
+
+    def _exit_init(self) -> None:
         self._build()
         nd = self._sys[2]
         self._x = np.zeros(2 * nd)
@@ -306,12 +348,12 @@ class ShearBuilding(Fmi2Slave):
     def setup_experiment(self, start_time: float, stop_time: Any, tolerance: Any) -> None:
         self._t0 = start_time
 
-    def do_step(self, current_time: float, step_size: float) -> bool:
+    def _step(self, current_time: float, step_size: float) -> None:
         if self._dirty:
             self._build()
         if not (step_size > 0 and math.isfinite(step_size)):
             if step_size == 0:
-                return True
+                return
             self._fail(f"communication step size {step_size!r} is not > 0")
         w1 = self._inputs(current_time + step_size)
         key = float(step_size)
@@ -328,7 +370,6 @@ class ShearBuilding(Fmi2Slave):
         self._y = Phi @ self._y + G0 @ np.array((w0[1], w0[3])) + G1 @ np.array((w1[1], w1[3]))
         self._w_prev = w1
         self._outputs(w1)
-        return True
 
     # -- FMU state -------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict[str, Any]:
@@ -341,6 +382,12 @@ class ShearBuilding(Fmi2Slave):
         }
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        try:
+            self._restore(state)
+        except Exception as exc:  # noqa: BLE001
+            self._report("set FMU state", exc)
+
+    def _restore(self, state: dict[str, Any]) -> None:
         if state["params"] != self._p or self._sys is None:
             self._p.clear()
             self._p.update(state["params"])

@@ -30,6 +30,10 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 MAX_RINGS = 5
 
+
+class FMUError(RuntimeError):
+    """A user error (bad parameter, bad input): logged with fmi2Error, never raised to C."""
+
 #: Defaults: the seed's Table 2.5 group 2 prototype (Mokha law of Sec. 2.4); rings 3..5 are
 #: placeholders used only when ``n_rings`` is raised above 2.
 DEFAULT_RINGS = (
@@ -192,9 +196,15 @@ class VFSBearing(Fmi2Slave):
 
     # -- model -----------------------------------------------------------------------------
     def _fail(self, msg: str) -> None:
+        raise FMUError(msg)
+
+    def _report(self, where: str, exc: Exception) -> None:
+        """Log an error (status fmi2Error) instead of raising: pythonfmu turns a Python
+        exception into fmi2Fatal and frees the instance; the linux64 shim maps the logged error
+        to fmi2Error (doStep also returns fmi2Discard without it)."""
         self._failed = True
-        self.log(msg, Fmi2Status.error)
-        raise RuntimeError(msg)
+        msg = str(exc) if isinstance(exc, FMUError) else f"{where}: {type(exc).__name__}: {exc}"
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
 
     def _build_spec(self) -> Any:
         from bearing_model import BearingSpec, load_bearing
@@ -306,6 +316,20 @@ class VFSBearing(Fmi2Slave):
 
     # -- FMI -------------------------------------------------------------------------------
     def exit_initialization_mode(self) -> None:
+        try:
+            self._exit_init()
+        except Exception as exc:  # noqa: BLE001 - never let an exception reach pythonfmu
+            self._report("exit_initialization_mode", exc)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        try:
+            self._step(step_size)
+        except Exception as exc:  # noqa: BLE001
+            self._report(f"do_step(t={current_time!r}, h={step_size!r})", exc)
+            return False
+        return True
+
+    def _exit_init(self) -> None:
         vals = self._check_inputs()
         if not vals[4] > 0:
             self._fail(f"input W: the nominal vertical load at initialization must be > 0 N, "
@@ -317,13 +341,12 @@ class VFSBearing(Fmi2Slave):
         self._reach(vals, 0.0)
         self._failed = False
 
-    def do_step(self, current_time: float, step_size: float) -> bool:
+    def _step(self, step_size: float) -> None:
         if self._dirty or self._el is None:
             self._rebuild()
         if not (step_size >= 0 and math.isfinite(step_size)):
             self._fail(f"communication step size {step_size!r} is not >= 0")
         self._reach(self._check_inputs(), step_size)
-        return True
 
     # -- FMU state: full internal state (element state + inputs + outputs + parameters) --------
     def _get_fmu_state(self) -> dict[str, Any]:
@@ -338,6 +361,12 @@ class VFSBearing(Fmi2Slave):
         }
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        try:
+            self._restore(state)
+        except Exception as exc:  # noqa: BLE001
+            self._report("set FMU state", exc)
+
+    def _restore(self, state: dict[str, Any]) -> None:
         params = state["params"]
         rebuild = self._el is None or params != self._p or state["weight"] != self._weight
         self._p.clear()
