@@ -22,7 +22,7 @@ def preload() -> None:
         return
     libs = sorted(lib.glob("*.so*"))
     # dependencies first: blas before lapack, the rest after
-    order = sorted(libs, key=lambda p: (0 if "blas" in p.name else 1 if "lapack" in p.name else 2))
+    order = sorted(libs, key=lambda p: 0 if "blas" in p.name else 1 if "lapack" in p.name else 2)
     for _ in range(2):  # second pass resolves libraries that needed a later one
         for so in order:
             try:
@@ -102,13 +102,55 @@ def single_fp_imposed(
     _friction(ops, 1, friction)
     if three_d:
         ops.element(
-            "singleFPBearing", 1, 1, 2, 1, R, k_init, "-P", 1, "-T", 2, "-My", 2, "-Mz", 2,
-            "-orient", 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, "-iter", 25, 1e-6,
+            "singleFPBearing",
+            1,
+            1,
+            2,
+            1,
+            R,
+            k_init,
+            "-P",
+            1,
+            "-T",
+            2,
+            "-My",
+            2,
+            "-Mz",
+            2,
+            "-orient",
+            0.0,
+            0.0,
+            1.0,
+            1.0,
+            0.0,
+            0.0,
+            "-iter",
+            25,
+            1e-6,
         )
     else:
         ops.element(
-            "singleFPBearing", 1, 1, 2, 1, R, k_init, "-P", 1, "-Mz", 2,
-            "-orient", 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, "-iter", 25, 1e-6,
+            "singleFPBearing",
+            1,
+            1,
+            2,
+            1,
+            R,
+            k_init,
+            "-P",
+            1,
+            "-Mz",
+            2,
+            "-orient",
+            0.0,
+            1.0,
+            0.0,
+            -1.0,
+            0.0,
+            0.0,
+            "-iter",
+            25,
+            1e-6,
         )
     ops.timeSeries("Constant", 100)
     ops.pattern("Plain", 100, 100)
@@ -116,6 +158,7 @@ def single_fp_imposed(
         ops.load(2, 0.0, 0.0, -W, 0.0, 0.0, 0.0)
     else:
         ops.load(2, 0.0, -W, 0.0)
+
     # imposed horizontal motion (MultipleSupport so the element sees the velocity)
     def series(tag: int, values) -> None:
         ops.timeSeries("Path", tag, "-dt", dt, "-values", *map(float, values), "-useLast")

@@ -12,7 +12,8 @@ surface; forces F [N] are the bearing's resisting force, positive for positive d
 steady sliding; the vertical load W [N] is positive in compression; N [N] is the force normal to
 the sliding surface, from Eq. 2.29 with compression positive::
 
-    N = W sqrt(R^2 - ux^2 - uy^2)/R + Fx ux/Rx + Fy uy/Ry,  Rx = sqrt(R^2 - uy^2), Ry = sqrt(R^2 - ux^2)
+    N = W sqrt(R^2 - ux^2 - uy^2)/R + Fx ux/Rx + Fy uy/Ry,
+    Rx = sqrt(R^2 - uy^2),  Ry = sqrt(R^2 - ux^2)
 
 solved by Newton iteration (``max_iter``, ``tol`` relative to W). OpenSees' singleFPBearing uses
 N = W + F u/R instead (no cos term); the difference is O((u/R)^2).
@@ -92,13 +93,24 @@ class Params:
     """Parameters of :func:`trial`, compiled from a :class:`BearingSpec` (plain floats)."""
 
     __slots__ = (
-        "R", "flat", "r0", "pad", "radii", "laws", "ke", "kc", "kt", "max_iter", "tol",
-        "n_dep", "vertical_disp", "spec", "yield_fn",
+        "R",
+        "flat",
+        "r0",
+        "pad",
+        "radii",
+        "laws",
+        "ke",
+        "kc",
+        "kt",
+        "max_iter",
+        "tol",
+        "n_dep",
+        "vertical_disp",
+        "spec",
+        "yield_fn",
     )
 
-    def __init__(
-        self, spec: BearingSpec, k_init: float, vertical: str = "load"
-    ) -> None:
+    def __init__(self, spec: BearingSpec, k_init: float, vertical: str = "load") -> None:
         self.spec = spec
         #: optional override ``(r, speed, N) -> (phi, dphi/dr, dphi/dv, dphi/dN, uncovered)`` of
         #: the ring geometry (used by the multi-linear model of Eq. 2.33-2.36)
@@ -114,7 +126,9 @@ class Params:
         self.tol = spec.tol
         self.n_dep = any(getattr(law, "depends_on_normal", False) for law in self.laws)
         if vertical not in ("load", "displacement"):
-            raise BearingSpecError("vertical", f"must be 'load' or 'displacement', got {vertical!r}")
+            raise BearingSpecError(
+                "vertical", f"must be 'load' or 'displacement', got {vertical!r}"
+            )
         self.vertical_disp = vertical == "displacement"
         self.kc = spec.k_compression or 0.0
         self.kt = spec.k_tension or 0.0
@@ -129,7 +143,7 @@ def _friction_sums(
 ) -> tuple[float, float, float, float]:
     """phi = sum A_i mu_i / A and its derivatives with respect to r, speed and N."""
     phi = phi_r = phi_v = phi_n = 0.0
-    for a, s, law in zip(areas, slopes, p.laws):
+    for a, s, law in zip(areas, slopes, p.laws, strict=False):
         if a == 0.0 and s == 0.0:
             continue
         mu, dmu_dv, dmu_dn = law.evaluate(speed, normal)
@@ -297,18 +311,58 @@ def trial(
     dnvx = (hx * cxx + hy * cyx) / dres
     dnvy = (hx * cxy + hy * cyy) / dres
     resp = Response(
-        fx, fy, N, W, mu_mob, r, uncovered, plastic, False,
-        kxx + fnx * dnx, kxy + fnx * dny, kyx + fny * dnx, kyy + fny * dny,
-        cxx + fnx * dnvx, cxy + fnx * dnvy, cyx + fny * dnvx, cyy + fny * dnvy,
-        dW_x, dW_y, dW_z, fnx * dnz, fny * dnz, it,
+        fx,
+        fy,
+        N,
+        W,
+        mu_mob,
+        r,
+        uncovered,
+        plastic,
+        False,
+        kxx + fnx * dnx,
+        kxy + fnx * dny,
+        kyx + fny * dnx,
+        kyy + fny * dny,
+        cxx + fnx * dnvx,
+        cxy + fnx * dnvy,
+        cyx + fny * dnvx,
+        cyy + fny * dnvy,
+        dW_x,
+        dW_y,
+        dW_z,
+        fnx * dnz,
+        fny * dnz,
+        it,
     )
     return resp, State(new_upx, new_upy, st.slip + dslip, st.work + dwork)
 
 
 def _uplift(W: float, r: float, uncovered: float, kzx: float, kzy: float, kzz: float) -> Response:
     return Response(
-        0.0, 0.0, 0.0, W, 0.0, r, uncovered, False, True,
-        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, kzx, kzy, kzz, 0.0, 0.0, 0,
+        0.0,
+        0.0,
+        0.0,
+        W,
+        0.0,
+        r,
+        uncovered,
+        False,
+        True,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        kzx,
+        kzy,
+        kzz,
+        0.0,
+        0.0,
+        0,
     )
 
 

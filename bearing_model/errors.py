@@ -40,7 +40,7 @@ class GeometryError(VFSError, ValueError):
 
 
 class ConvergenceError(VFSError, RuntimeError):
-    """An iteration did not converge within ``max_iter``; carries ``iterations`` and ``residual``."""
+    """An iteration did not converge within ``max_iter``; has ``iterations`` and ``residual``."""
 
     def __init__(self, what: str, iterations: int, residual: float) -> None:
         self.iterations = iterations

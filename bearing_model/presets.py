@@ -25,13 +25,17 @@ def _mokha(mu_max: float) -> dict[str, Any]:
     return {"law": "mokha", "mu_max": mu_max, "mu_ratio": 0.5, "alpha": 20.0}
 
 
-def _bearing(name: str, desc: str, R: float, r0: float, radii: list[float], frictions: list) -> dict:
+def _bearing(
+    name: str, desc: str, R: float, r0: float, radii: list[float], frictions: list
+) -> dict:
     return {
         "name": name,
         "description": desc,
         "radius_of_curvature": R,
         "pad_radius": r0,
-        "rings": [{"outer_radius": r, "friction": f} for r, f in zip(radii, frictions, strict=True)],
+        "rings": [
+            {"outer_radius": r, "friction": f} for r, f in zip(radii, frictions, strict=True)
+        ],
         "activation_displacement": ACT,
     }
 
@@ -40,13 +44,19 @@ PRESETS: dict[str, dict[str, Any]] = {}
 
 PRESETS["table2.2-vfs"] = _bearing(
     "table2.2-vfs",
-    "Seed Table 2.2, true-behaviour VFS (Coulomb), multi-linear equivalent mu 5 %, R 4.16 m, beta 0",
-    8.33, 0.08, [0.08, 0.24, 0.40], [_coulomb(0.05), _coulomb(0.07), _coulomb(0.09)],
+    "Seed Table 2.2, true-behaviour VFS (Coulomb); multi-linear equivalent mu 5 %, R 4.16 m",
+    8.33,
+    0.08,
+    [0.08, 0.24, 0.40],
+    [_coulomb(0.05), _coulomb(0.07), _coulomb(0.09)],
 )
 PRESETS["table2.3-fps"] = _bearing(
     "table2.3-fps",
     "Seed Table 2.3, FPS baseline (beta 1): mu 5 %, R 120 in, r0 6 in, r_s 20 in (Coulomb)",
-    120 * IN, 6 * IN, [20 * IN], [_coulomb(0.05)],
+    120 * IN,
+    6 * IN,
+    [20 * IN],
+    [_coulomb(0.05)],
 )
 for beta, label, mus, R_in in (
     (-1.0, "m1.0", (0.05, 0.12, 0.18), 100000.0),
@@ -58,7 +68,10 @@ for beta, label, mus, R_in in (
     PRESETS[key] = _bearing(
         key,
         f"Seed Table 2.4, VFS with beta = {beta} (Coulomb), r0 6 in, rings 6/12/20 in, R {R_in} in",
-        R_in * IN, 6 * IN, [6 * IN, 12 * IN, 20 * IN], [_coulomb(m) for m in mus],
+        R_in * IN,
+        6 * IN,
+        [6 * IN, 12 * IN, 20 * IN],
+        [_coulomb(m) for m in mus],
     )
 for key, r0, r1 in (
     ("table2.5-group1-proto1", 0.125, 0.15),
@@ -68,12 +81,18 @@ for key, r0, r1 in (
     PRESETS[key] = _bearing(
         key,
         "Seed Table 2.5 tested prototype; Mokha law of Sec. 2.4 (mu_ratio 0.5, alpha 20 s/m)",
-        4.5, r0, [r1, 0.45], [_mokha(0.070), _mokha(0.092)],
+        4.5,
+        r0,
+        [r1, 0.45],
+        [_mokha(0.070), _mokha(0.092)],
     )
 for dev, mu1, mu2 in ((1, 0.05, 0.12), (2, 0.03, 0.12), (3, 0.01, 0.07)):
     key = f"table4.3-device{dev}"
     PRESETS[key] = _bearing(
         key,
         f"Seed Table 4.3, Type #1 device {dev} extra-stroke model (Coulomb); R 3.0 m (Table 4.1)",
-        3.0, 0.13, [0.38, 0.45, 1.0], [_coulomb(mu1), _coulomb(mu2), _coulomb(0.001)],
+        3.0,
+        0.13,
+        [0.38, 0.45, 1.0],
+        [_coulomb(mu1), _coulomb(mu2), _coulomb(0.001)],
     )

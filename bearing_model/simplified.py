@@ -25,7 +25,8 @@ def friction_ratio(spec: BearingSpec, r: float, speed: float = math.inf) -> floa
     areas, _, _ = ring_overlaps(abs(r), spec.outer_radii, spec.pad_radius)
     pad = math.pi * spec.pad_radius**2
     v = 1e9 if math.isinf(speed) else speed
-    return sum(a * ring.friction.evaluate(v, 1.0)[0] for a, ring in zip(areas, spec.rings)) / pad
+    mus = [ring.friction.evaluate(v, 1.0)[0] for ring in spec.rings]
+    return sum(a * m for a, m in zip(areas, mus, strict=True)) / pad
 
 
 def backbone_force(
@@ -44,7 +45,7 @@ def backbone_force(
     s_a = np.broadcast_to(np.asarray(speed, dtype=float), u_a.shape)
     R = spec.radius_of_curvature
     out = np.empty_like(u_a)
-    for i, (ui, di, si) in enumerate(zip(u_a, d_a, s_a)):
+    for i, (ui, di, si) in enumerate(zip(u_a, d_a, s_a, strict=False)):
         phi = friction_ratio(spec, ui, si)
         if math.isinf(R):
             out[i] = W * di * phi

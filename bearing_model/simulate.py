@@ -12,8 +12,24 @@ from .errors import InputError, VFSError
 from .spec import BearingSpec
 
 #: Output columns of :func:`simulate`, in order.
-COLUMNS = ("t", "ux", "uy", "vx", "vy", "Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding",
-           "uplift", "slip", "work")
+COLUMNS = (
+    "t",
+    "ux",
+    "uy",
+    "vx",
+    "vy",
+    "Fx",
+    "Fy",
+    "N",
+    "W",
+    "mu",
+    "r",
+    "uncovered",
+    "sliding",
+    "uplift",
+    "slip",
+    "work",
+)
 
 
 def velocity_from_history(t: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -56,11 +72,15 @@ def simulate(
         if bad.size:
             raise InputError(f"value is {arr[bad[0]]}", row=int(bad[0]) + 1, field=name)
     if n and not np.all(np.isfinite(t)):
-        raise InputError("non-finite time", row=int(np.nonzero(~np.isfinite(t))[0][0]) + 1, field="t")
+        raise InputError(
+            "non-finite time", row=int(np.nonzero(~np.isfinite(t))[0][0]) + 1, field="t"
+        )
     d = np.diff(t)
     if np.any(~(d > 0)):
         i = int(np.nonzero(~(d > 0))[0][0])
-        raise InputError(f"time does not increase ({t[i]!r} then {t[i + 1]!r})", row=i + 2, field="t")
+        raise InputError(
+            f"time does not increase ({t[i]!r} then {t[i + 1]!r})", row=i + 2, field="t"
+        )
     if weight is None:
         weight = float(W) if np.ndim(W) == 0 else float(np.median(Wa))
     vx = velocity_from_history(t, ux) if vx is None else np.asarray(vx, dtype=float)
@@ -80,8 +100,10 @@ def simulate(
     out["vx"][:] = vx
     out["vy"][:] = vy
     st = State()
-    Fx, Fy, N_, Wo, mu, rr, unc, sl, up, slip, work = (out[k] for k in (
-        "Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding", "uplift", "slip", "work"))
+    Fx, Fy, N_, Wo, mu, rr, unc, sl, up, slip, work = (
+        out[k]
+        for k in ("Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding", "uplift", "slip", "work")
+    )
     uxl, uyl, vxl, vyl, Wl = ux.tolist(), uy.tolist(), vx.tolist(), vy.tolist(), Wa.tolist()
     step = max(1, n // 100)
     for i in range(n):

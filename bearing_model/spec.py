@@ -125,7 +125,9 @@ class BearingSpec:
         if self.k_compression is not None and not self.k_compression > 0:
             raise BearingSpecError("vertical.k_compression", "must be > 0 N/m")
         if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
-            raise BearingSpecError("iteration.max_iter", f"must be an integer >= 1, got {self.max_iter}")
+            raise BearingSpecError(
+                "iteration.max_iter", f"must be an integer >= 1, got {self.max_iter}"
+            )
         if not (self.tol > 0 and math.isfinite(self.tol)):
             raise BearingSpecError("iteration.tol", f"must be > 0, got {self.tol}")
 
@@ -152,7 +154,8 @@ class BearingSpec:
         mu1 = self.rings[0].friction.mu_high
         if not mu1 > 0:
             raise BearingSpecError(
-                "k_init", "first ring has zero friction: give k_init instead of activation_displacement"
+                "k_init",
+                "first ring has zero friction: give k_init instead of activation_displacement",
             )
         assert self.activation_displacement is not None
         return mu1 * weight / self.activation_displacement
@@ -220,7 +223,10 @@ class BearingSpec:
                 if key not in rd:
                     raise BearingSpecError(f"{where}.{key}", "missing")
             rings.append(
-                Ring(_num(rd, "outer_radius", where), make_friction(rd["friction"], f"{where}.friction"))
+                Ring(
+                    _num(rd, "outer_radius", where),
+                    make_friction(rd["friction"], f"{where}.friction"),
+                )
             )
         act = d.get("activation_displacement")
         k_init = d.get("k_init")
@@ -245,9 +251,13 @@ class BearingSpec:
             radius_of_curvature=R,
             pad_radius=_num(d, "pad_radius"),
             rings=tuple(rings),
-            activation_displacement=None if act is None else _num(d, "activation_displacement"),
+            activation_displacement=None
+            if act is None
+            else _num({"activation_displacement": act}, "activation_displacement"),
             k_init=None if k_init is None else _num(d, "k_init"),
-            k_compression=_num(vert, "k_compression", "vertical") if "k_compression" in vert else None,
+            k_compression=_num(vert, "k_compression", "vertical")
+            if "k_compression" in vert
+            else None,
             k_tension=_num(vert, "k_tension", "vertical") if "k_tension" in vert else None,
             max_iter=max_iter,
             tol=_num(it, "tol", "iteration") if "tol" in it else 1e-10,

@@ -1,0 +1,89 @@
+"""``vfs simulate``: run a bearing along a displacement history CSV and ``vfs presets``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from .errors import InputError
+from .io import read_csv_columns, write_csv
+from .simulate import simulate
+from .spec import list_presets, load_bearing
+
+OUT_COLUMNS = (
+    "t",
+    "ux",
+    "uy",
+    "Fx",
+    "Fy",
+    "N",
+    "mu",
+    "vx",
+    "vy",
+    "W",
+    "r",
+    "uncovered",
+    "sliding",
+    "uplift",
+)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run a bearing along a displacement history",
+        description="Run the VFS element along a displacement history. History CSV: header and "
+        "columns t,ux[,uy][,W] (s, m, N; W compression positive). Output CSV: one row per input "
+        "row with t,ux,uy,Fx,Fy,N,mu,... (forces in N, resisting force positive for positive "
+        "displacement in steady sliding). The slider velocity comes from the history.",
+    )
+    p.add_argument("--bearing", required=True, help="bearing file (.json/.toml) or preset name")
+    p.add_argument("--history", required=True, help="history CSV with t,ux[,uy][,W]")
+    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument(
+        "--vertical-load",
+        type=float,
+        default=None,
+        metavar="N",
+        help="constant vertical load [N] (when the history has no W column)",
+    )
+    p.set_defaults(func=run)
+    q = sub.add_parser("presets", help="list the bearing presets (the seed's tables)")
+    q.add_argument("--show", metavar="NAME", help="print one preset as a bearing file")
+    q.set_defaults(func=run_presets)
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = load_bearing(args.bearing)
+    cols = read_csv_columns(args.history, ["t", "ux"], ["uy", "W"])
+    if "W" in cols:
+        W = cols["W"]
+        weight = args.vertical_load if args.vertical_load is not None else None
+    elif args.vertical_load is not None:
+        if not np.isfinite(args.vertical_load):
+            raise InputError("must be finite", field="--vertical-load")
+        W = float(args.vertical_load)
+        weight = W
+    else:
+        raise InputError("no W column in the history: give --vertical-load", field="W")
+    out = simulate(spec, cols["t"], cols["ux"], cols.get("uy"), W, weight=weight)
+    write_csv(args.out, {c: out[c] for c in OUT_COLUMNS})
+    return 0
+
+
+def run_presets(args: argparse.Namespace) -> int:
+    import json
+
+    from .presets import PRESETS
+
+    if args.show:
+        if args.show not in PRESETS:
+            raise InputError(f"unknown preset '{args.show}'", field="--show")
+        json.dump(PRESETS[args.show], sys.stdout, indent=2)
+        print()
+        return 0
+    for name in list_presets():
+        print(f"{name:26s} {PRESETS[name]['description']}")
+    return 0
