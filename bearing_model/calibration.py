@@ -109,6 +109,36 @@ class Record:
         return Record(t=self.t, Fx=self.Fx, Fy=self.Fy, weight=self.weight, cycle=self.cycle,
                       meta=dict(self.meta), **sm)
 
+    def projected(self, tol: float = 0.01) -> Record:
+        """For a test along one straight line (transverse displacement below ``tol`` x the
+        stroke, as with sensor noise only), the record along that line: ``u = ux cos(th) +
+        uy sin(th)`` etc., with ``uy = vy = Fy = 0`` (the bearing is axisymmetric). Otherwise the
+        record itself."""
+        if not self.bidirectional:
+            return self
+        U = np.vstack([self.ux, self.uy])
+        w, vec = np.linalg.eigh(U @ U.T)
+        cx, cy = vec[:, int(np.argmax(w))]
+        major = np.abs(cx * self.ux + cy * self.uy)
+        minor = np.abs(-cy * self.ux + cx * self.uy)
+        if float(np.max(minor)) > tol * float(np.max(major)):
+            return self
+        if cx < 0:
+            cx, cy = -cx, -cy
+        z = np.zeros_like(self.ux)
+        meta = dict(self.meta)
+        meta["projected_direction_deg"] = float(np.degrees(np.arctan2(cy, cx)))
+        return Record(t=self.t, ux=cx * self.ux + cy * self.uy, uy=z,
+                      vx=cx * self.vx + cy * self.vy, vy=z, W=self.W,
+                      Fx=cx * self.Fx + cy * self.Fy, Fy=z, weight=self.weight,
+                      cycle=self.cycle, meta=meta)
+
+    def prepared(self, smooth_s: float = 0.0, project: bool = True) -> Record:
+        """What the fit re-simulates: :meth:`projected` (if ``project``), then
+        :meth:`smoothed`."""
+        rec = self.projected() if project else self
+        return rec.smoothed(smooth_s) if smooth_s > 0 else rec
+
     @classmethod
     def from_simulation(cls, out: Mapping[str, np.ndarray], weight: float | None = None) -> Record:
         """A record from the output of :func:`bearing_model.simulate`."""
@@ -392,6 +422,16 @@ class Model:
         return rx
 
 
+def predict(spec: BearingSpec, record: Record) -> dict[str, np.ndarray]:
+    """Re-simulate ``spec`` along ``record``: ``Fx``, ``Fy``, ``N`` [N] and ``sliding`` arrays."""
+    law = "coulomb" if all(r.friction.to_dict().get("law") == "coulomb" for r in spec.rings) \
+        else "mokha"
+    layout = Layout.build(spec, law, shared=False)
+    x = np.array([start_values(spec, law)[n] for n in layout.names])
+    out = Model(spec, record, layout).predict(x[None, :])
+    return {k: v[0] for k, v in out.items()}
+
+
 def residual(params: Mapping[str, float] | np.ndarray, record: Record, spec: BearingSpec,
              law: str = "mokha", shared: bool = True) -> np.ndarray:
     """Predicted minus measured horizontal force [N] for ``params`` (a mapping of
@@ -587,7 +627,8 @@ def fit(
     law: str = "mokha",
     shared: bool = True,
     v_min: float = 2e-3,
-    smooth_s: float = 0.0,
+    smooth_s: float = 0.01,
+    project: bool = True,
     max_nfev: int = 60,
     per_cycle: bool = True,
     ftol: float = 1e-10,
@@ -598,13 +639,14 @@ def fit(
     ``law`` "mokha" or "coulomb"; ``shared`` (Mokha) shares mu_ratio and alpha between rings;
     ``v_min`` [m/s] separates sliding from near-rest samples for the start values and the
     identifiability statistics; ``smooth_s`` [s] smooths the kinematics first
-    (:meth:`Record.smoothed`); ``max_nfev`` bounds the optimiser's iterations.
+    (:meth:`Record.smoothed`); ``project`` reduces a straight-line test with transverse noise to
+    one dimension (:meth:`Record.projected`); ``max_nfev`` bounds the optimiser's iterations.
     """
     from scipy.optimize import least_squares
     from scipy.stats import t as student_t
 
     t0 = time.perf_counter()
-    rec = record.smoothed(smooth_s) if smooth_s > 0 else record
+    rec = record.prepared(smooth_s, project)
     active = _active_rings(spec, rec)
     if not active:
         raise InputError("the pad never covers any ring by 5 % of its area: nothing to fit")

@@ -182,6 +182,18 @@ class RigLog:
                     effects={k: getattr(self.rig_effects, k) for k in RigEffects._KEYS})  # type: ignore[attr-defined]
         return self.Fx - rx, self.Fy - ry, info
 
+    def to_record(self, compensate: bool = True, window_s: float = 0.05) -> Any:
+        """A :class:`bearing_model.calibration.Record` with the bearing force (rig effects
+        removed when ``compensate`` and the log says how); ``meta["compensation"]`` says what was
+        removed."""
+        from .calibration import Record
+
+        Fx, Fy, info = self.bearing_force(compensate, window_s)
+        return Record(t=self.t, ux=self.ux, uy=self.uy, vx=self.vx, vy=self.vy, W=self.W, Fx=Fx,
+                      Fy=Fy, weight=self.weight, cycle=self.cycle,
+                      meta={"compensation": info, "log": self.path,
+                            "truncated": self.truncated})
+
     def check_sliding(self, min_travel: float = 0.01, min_samples: int = 200,
                       v_min: float = 1e-3) -> None:
         """Raise :class:`InputError` if the platen hardly slid (total travel below ``min_travel``
@@ -562,37 +574,56 @@ def _py(v: Any) -> Any:
 # --------------------------------------------------------------------------------------------
 def harmonic_protocol(
     amplitude: float = 0.3, peak_velocity: float = 0.5, cycles: int = 3, rate: float = 1000.0,
-    ramp_cycles: float = 0.25,
+    ramp_cycles: float = 0.5,
 ) -> dict[str, np.ndarray]:
-    """A smooth harmonic displacement protocol: ``t`` [s], ``ux`` [m], ``vx`` [m/s], ``ax``
-    [m/s^2] and ``cycle`` (1-based; 0 in the ramps), with a half-cosine amplitude ramp over
-    ``ramp_cycles`` periods in and out (as the rig bridge's harmonic protocol)."""
+    """A harmonic displacement protocol shaped like ``rig_bridge``'s ``harmonic`` segment:
+    ``u = A env(t) sin(2 pi f t)`` over ``cycles + 2 ramp_cycles`` periods with cosine ramps in
+    and out. Returns ``t`` [s], ``ux`` [m], ``vx`` [m/s], ``ax`` [m/s^2] (exact derivatives) and
+    ``cycle`` (1-based full-amplitude cycle number, 0 in the ramps)."""
     w = peak_velocity / amplitude
     T = 2 * math.pi / w
-    Tr = ramp_cycles * T
-    dur = cycles * T + 2 * Tr
-    t = np.arange(0.0, dur + 0.5 / rate, 1.0 / rate)
+    tr = ramp_cycles * T
+    total = (cycles + 2 * ramp_cycles) * T
+    t = np.arange(0.0, total, 1.0 / rate)
     env = np.ones_like(t)
-    denv = np.zeros_like(t)
-    dd = np.zeros_like(t)
-    if Tr > 0:
-        m1 = t < Tr
-        env[m1] = 0.5 * (1 - np.cos(math.pi * t[m1] / Tr))
-        denv[m1] = 0.5 * math.pi / Tr * np.sin(math.pi * t[m1] / Tr)
-        dd[m1] = 0.5 * (math.pi / Tr) ** 2 * np.cos(math.pi * t[m1] / Tr)
-        m2 = t > dur - Tr
-        tt = dur - t[m2]
-        env[m2] = 0.5 * (1 - np.cos(math.pi * tt / Tr))
-        denv[m2] = -0.5 * math.pi / Tr * np.sin(math.pi * tt / Tr)
-        dd[m2] = 0.5 * (math.pi / Tr) ** 2 * np.cos(math.pi * tt / Tr)
-    ph = w * (t - Tr)
-    s, c = np.sin(ph), np.cos(ph)
+    d1 = np.zeros_like(t)
+    d2 = np.zeros_like(t)
+    if tr > 0:
+        k = math.pi / tr
+        m1 = t < tr
+        env[m1] = 0.5 * (1 - np.cos(k * t[m1]))
+        d1[m1] = 0.5 * k * np.sin(k * t[m1])
+        d2[m1] = 0.5 * k * k * np.cos(k * t[m1])
+        m2 = t > total - tr
+        tt = total - t[m2]
+        env[m2] = 0.5 * (1 - np.cos(k * tt))
+        d1[m2] = -0.5 * k * np.sin(k * tt)
+        d2[m2] = 0.5 * k * k * np.cos(k * tt)
+    s, c = np.sin(w * t), np.cos(w * t)
     u = amplitude * env * s
-    v = amplitude * (denv * s + env * w * c)
-    a = amplitude * (dd * s + 2 * denv * w * c - env * w * w * s)
-    cyc = np.where((t >= Tr) & (t < dur - Tr), np.floor((t - Tr) / T) + 1, 0).astype(int)
-    cyc = np.minimum(cyc, cycles)
+    v = amplitude * (d1 * s + env * w * c)
+    a = amplitude * (d2 * s + 2 * d1 * w * c - env * w * w * s)
+    cyc = np.floor((t - tr) / T).astype(int) + 1
+    cyc[(t < tr) | (cyc > cycles)] = 0
     return {"t": t, "ux": u, "vx": v, "ax": a, "cycle": cyc}
+
+
+def concat_protocols(*parts: Mapping[str, np.ndarray], rest_s: float = 0.0
+                     ) -> dict[str, np.ndarray]:
+    """Protocols one after the other (same rate), cycle numbers continued."""
+    out: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "ux", "vx", "ax", "cycle")}
+    t0 = 0.0
+    c0 = 0
+    for p in parts:
+        dt = float(p["t"][1] - p["t"][0])
+        out["t"].append(p["t"] + t0)
+        out["ux"].append(p["ux"])
+        out["vx"].append(p["vx"])
+        out["ax"].append(p["ax"])
+        out["cycle"].append(np.where(p["cycle"] > 0, p["cycle"] + c0, 0))
+        t0 = float(out["t"][-1][-1]) + dt + rest_s
+        c0 = max(c0, int(out["cycle"][-1].max()))
+    return {k: np.concatenate(v) for k, v in out.items()}
 
 
 def synthetic_rig_log(
@@ -653,9 +684,9 @@ def synthetic_rig_log(
         "seq": np.arange(n),
         "t": t,
         "ux": u + eff.noise_u * rng.standard_normal(n),
-        "uy": zeros,
+        "uy": eff.noise_u * rng.standard_normal(n),
         "vx": v + eff.noise_v * rng.standard_normal(n),
-        "vy": zeros,
+        "vy": eff.noise_v * rng.standard_normal(n),
         "W": W + eff.noise_W * rng.standard_normal(n),
         "Fx": F + rx + eff.noise_F * rng.standard_normal(n),
         "Fy": eff.noise_F * rng.standard_normal(n),

@@ -1,0 +1,173 @@
+"""``vfs calibrate`` and ``vfs report``: fit the ring friction laws to a rig MCAP log; figures and
+a one-page HTML summary.
+
+::
+
+    vfs calibrate LOG.mcap --bearing FILE_OR_PRESET --out calibrated.json [--report DIR]
+                  [--shared | --per-ring] [--law mokha|coulomb] [--no-compensation]
+                  [--allow-truncated] [--smooth S] [--v-min V] [--weight N]
+    vfs report LOG.mcap [--calibration FILE] --out DIR [--bearing FILE_OR_PRESET]
+
+The calibrated file is a bearing description (``BearingSpec.to_dict()``) with the fitted friction
+and a ``calibration`` block holding the fit statistics; ``vfs simulate``, the FMU
+(``bearing_file``) and ``vfs rig-sim`` / ``vfs replay`` read it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from .errors import InputError
+
+
+def _add_log_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-truncated", action="store_true",
+                   help="use a log without summary/footer (recorder killed) up to its last "
+                   "complete chunk")
+    p.add_argument("--no-compensation", action="store_true",
+                   help="do not remove platen inertia and rig friction (rig_effects metadata)")
+    p.add_argument("--smooth", type=float, default=0.01, metavar="S",
+                   help="Savitzky-Golay window [s] for the measured kinematics before "
+                   "re-simulation (0: off; default 0.01)")
+    p.add_argument("--v-min", type=float, default=2e-3, metavar="V",
+                   help="speed [m/s] above which a sample counts as sliding (default 0.002)")
+    p.add_argument("--weight", type=float, default=None, metavar="N",
+                   help="nominal vertical load [N] for k_init (default: the log's bearing "
+                   "weight_N, else the median measured W)")
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "calibrate",
+        help="fit the ring friction laws (Mokha or Coulomb) to a rig MCAP log",
+        description="Fit mu_max per ring and mu_ratio/alpha (shared or per ring) of the Mokha law"
+        " (seed Eq. 2.37), or a Coulomb mu per ring, to the measured horizontal force of a rig"
+        " log by re-simulating the element along the measured displacement, velocity and"
+        " vertical load. Writes a bearing file with a 'calibration' block. SI units.",
+    )
+    p.add_argument("log", metavar="LOG.mcap", help="rig log (docs/rig-log-format.md)")
+    p.add_argument("--bearing", metavar="FILE_OR_PRESET", default=None,
+                   help="bearing geometry and starting friction (default: the log's bearing)")
+    p.add_argument("--out", required=True, metavar="calibrated.json",
+                   help="calibrated bearing file to write")
+    p.add_argument("--report", metavar="DIR", default=None,
+                   help="also write the figures and HTML summary to DIR")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--shared", dest="shared", action="store_true", default=True,
+                   help="one mu_ratio and alpha for all rings (default)")
+    g.add_argument("--per-ring", dest="shared", action="store_false",
+                   help="mu_ratio and alpha per ring")
+    p.add_argument("--law", choices=("mokha", "coulomb"), default="mokha",
+                   help="friction law to fit (default mokha)")
+    _add_log_options(p)
+    p.set_defaults(func=_calibrate)
+
+    r = subparsers.add_parser(
+        "report",
+        help="figures (loops, mu(v), residuals, per-cycle friction) and an HTML summary of a log",
+        description="Write PNG figures and index.html for a rig log: measured against predicted"
+        " loops, mu(v) with the data, residuals against time, per-cycle friction. With"
+        " --calibration the calibrated bearing is used as is; otherwise the log is calibrated"
+        " first (Mokha, shared).",
+    )
+    r.add_argument("log", metavar="LOG.mcap")
+    r.add_argument("--calibration", metavar="FILE", default=None,
+                   help="calibrated bearing file from 'vfs calibrate'")
+    r.add_argument("--bearing", metavar="FILE_OR_PRESET", default=None,
+                   help="bearing to start the fit from when --calibration is not given "
+                   "(default: the log's bearing)")
+    r.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    _add_log_options(r)
+    r.set_defaults(func=_report)
+
+
+def _load(args: argparse.Namespace) -> tuple[Any, Any]:
+    from .mcap_log import read_rig_log
+
+    if args.smooth < 0:
+        raise InputError(f"must be >= 0 s, got {args.smooth}", field="--smooth")
+    if not args.v_min > 0:
+        raise InputError(f"must be > 0 m/s, got {args.v_min}", field="--v-min")
+    log = read_rig_log(args.log, allow_truncated=args.allow_truncated)
+    log.check_sliding()
+    rec = log.to_record(compensate=not args.no_compensation)
+    if args.weight is not None:
+        if not args.weight > 0:
+            raise InputError(f"must be > 0 N, got {args.weight}", field="--weight")
+        rec.weight = args.weight
+    return log, rec
+
+
+def _start_spec(args: argparse.Namespace, log: Any) -> Any:
+    from .spec import BearingSpec, load_bearing
+
+    if args.bearing is not None:
+        return load_bearing(args.bearing)
+    if log.bearing is None:
+        raise InputError(f"{args.log}: the log has no 'bearing' metadata; give --bearing "
+                         "FILE_OR_PRESET", field="--bearing")
+    d = {k: v for k, v in log.bearing.items() if k != "calibration"}
+    return BearingSpec.from_dict(d)
+
+
+def _calibration_block(res: Any, args: argparse.Namespace, log: Any, rec: Any) -> dict[str, Any]:
+    block = res.to_dict()
+    block["source"] = {"log": str(Path(args.log).resolve()), "truncated": log.truncated,
+                       "n_measurements": log.n,
+                       "protocol": (log.metadata.get("protocol") or {}).get("name"),
+                       "compensation": rec.meta.get("compensation"),
+                       "smooth_s": args.smooth, "weight_N": rec.nominal_weight}
+    return block
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    from . import calibration as cal
+    from .io import atomic_write
+    from .spec import BearingSpec
+
+    log, rec = _load(args)
+    start = _start_spec(args, log)
+    res = cal.fit(rec, start, law=args.law, shared=args.shared, v_min=args.v_min,
+                  smooth_s=args.smooth)
+    block = _calibration_block(res, args, log, rec)
+    d = res.spec.to_dict()
+    d["calibration"] = block
+    d.setdefault("name", f"{start.meta.get('name', 'bearing')}-calibrated")
+    BearingSpec.from_dict(d)  # the file must load back
+    with atomic_write(args.out) as fh:
+        json.dump(d, fh, indent=2, allow_nan=False)
+        fh.write("\n")
+    print(res.summary())
+    print(f"calibrated bearing: {args.out}")
+    if args.report:
+        from .report import write_report
+
+        index = write_report(rec, res.spec.replace(meta={**res.spec.meta, "calibration": block}),
+                             args.report, log=log, result=res, smooth_s=args.smooth)
+        print(f"report: {index}")
+    if not res.success:
+        print("warning: the optimiser did not converge", file=sys.stderr)
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from . import calibration as cal
+    from .report import write_report
+    from .spec import load_bearing
+
+    log, rec = _load(args)
+    result = None
+    if args.calibration is not None:
+        spec = load_bearing(args.calibration)
+    else:
+        start = _start_spec(args, log)
+        result = cal.fit(rec, start, v_min=args.v_min, smooth_s=args.smooth)
+        block = _calibration_block(result, args, log, rec)
+        spec = result.spec.replace(meta={**result.spec.meta, "calibration": block})
+    index = write_report(rec, spec, args.out, log=log, result=result, smooth_s=args.smooth)
+    print(f"report: {index}")
+    return 0

@@ -1,0 +1,297 @@
+"""``vfs report``: PNG figures of a calibration (matplotlib, Agg backend) and a one-page HTML
+summary.
+
+Figures: measured against predicted force-displacement loops (``loops.png``), the apparent
+friction coefficient against sliding speed with the fitted mu(v) of each ring (``mu_v.png``),
+residuals against time (``residuals.png``), per-cycle friction (``per_cycle.png``). The page
+``index.html`` lists the parameters with standard errors, confidence intervals and the
+identifiability verdict, the goodness of fit, the rig compensation and the log's metadata.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .calibration import FitResult, Record, _mu_vec, per_cycle_friction, predict
+from .geometry import ring_overlaps_array
+from .io import atomic_write
+from .spec import BearingSpec
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig: Any, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    os.replace(tmp, path)
+
+
+def apparent_friction(record: Record, spec: BearingSpec, N: np.ndarray) -> np.ndarray:
+    """Friction force along the sliding direction over N [-]: ``(F - N u/R) . v/|v| / N``."""
+    R = spec.radius_of_curvature
+    speed = record.speed()
+    if math.isfinite(R):
+        fx = record.Fx - N * record.ux / R
+        fy = record.Fy - N * record.uy / R
+    else:
+        fx, fy = record.Fx, record.Fy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return (fx * record.vx + fy * record.vy) / np.where(speed > 0, speed, 1.0) / N
+
+
+def write_report(
+    record: Record,
+    spec: BearingSpec,
+    out_dir: str | os.PathLike[str],
+    *,
+    log: Any = None,
+    result: FitResult | None = None,
+    smooth_s: float = 0.0,
+    v_min: float = 2e-3,
+    title: str | None = None,
+) -> Path:
+    """Write the figures and ``index.html`` for ``record`` predicted with ``spec`` (the calibrated
+    bearing; its ``calibration`` block, or ``result``, supplies the statistics). Returns the path
+    of ``index.html``."""
+    plt = _plt()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rec = record.prepared(smooth_s)
+    record = record.projected()
+    pred = predict(spec, rec)
+    law = "coulomb" if all(r.friction.to_dict().get("law") == "coulomb" for r in spec.rings) \
+        else "mokha"
+    cal = dict(spec.meta.get("calibration") or {})
+    if result is not None and not cal:
+        cal = result.to_dict()
+    cycles = cal.get("per_cycle")
+    drift = cal.get("drift")
+    if cycles is None:
+        cycles, drift = per_cycle_friction(rec, spec, law=law, v_min=v_min)
+    res_x = pred["Fx"] - rec.Fx
+    peak = float(np.max(np.abs(rec.Fx))) or 1.0
+    rmse = float(np.sqrt(np.mean(res_x**2 + (pred["Fy"] - rec.Fy) ** 2
+                                 if rec.bidirectional else res_x**2)))
+    files: dict[str, str] = {}
+
+    # 1. loops
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    ax.plot(record.ux * 1e3, record.Fx / 1e3, color="0.55", lw=0.8, label="measured (bearing)")
+    ax.plot(rec.ux * 1e3, pred["Fx"] / 1e3, color="C3", lw=1.1, label="predicted (calibrated)")
+    if log is not None and not np.array_equal(log.Fx, record.Fx):
+        ax.plot(log.ux * 1e3, log.Fx / 1e3, color="C0", lw=0.5, alpha=0.35,
+                label="measured (raw, with rig effects)")
+    ax.set_xlabel("displacement $u_x$ [mm]")
+    ax.set_ylabel("horizontal force $F_x$ [kN]")
+    ax.set_title("Force-displacement loops: measured vs predicted")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    _save(fig, out / "loops.png")
+    plt.close(fig)
+    files["loops"] = "loops.png"
+
+    # 2. mu(v)
+    speed = rec.speed()
+    mu_app = apparent_friction(rec, spec, np.where(pred["N"] > 0, pred["N"], rec.W))
+    r = np.hypot(rec.ux, rec.uy)
+    a, _ = ring_overlaps_array(r, spec.outer_radii, spec.pad_radius)
+    a = a / (math.pi * spec.pad_radius**2)
+    dom = np.argmax(a, axis=0)
+    m = (speed > v_min) & pred["sliding"].astype(bool)
+    fig, ax = plt.subplots(figsize=(7.5, 5))
+    vmax = max(float(np.max(speed)) * 1.05, 1e-3)
+    vv = np.linspace(0.0, vmax, 400)
+    for i, ring in enumerate(spec.rings):
+        sel = m & (dom == i) & (a[i] > 0.9)
+        if sel.any():
+            step = max(1, int(sel.sum() // 4000))
+            ax.plot(speed[sel][::step], mu_app[sel][::step], ".", ms=2, alpha=0.35,
+                    color=f"C{i}", label=f"data, pad on ring {i} (>90 %)")
+        ax.plot(vv, _mu_vec(ring.friction, vv), color=f"C{i}", lw=2,
+                label=f"fitted mu(v), ring {i}: " + _law_text(ring.friction.to_dict()))
+    mixed = m & (np.max(a, axis=0) <= 0.9)
+    if mixed.any():
+        step = max(1, int(mixed.sum() // 3000))
+        ax.plot(speed[mixed][::step], mu_app[mixed][::step], ".", ms=2, alpha=0.25, color="0.5",
+                label="data, pad on several rings")
+    ax.set_xlabel("sliding speed |v| [m/s]")
+    ax.set_ylabel("friction coefficient [-]")
+    ax.set_title("Friction against sliding speed (Mokha, seed Eq. 2.37)")
+    ax.set_xlim(0, vmax)
+    lo = np.nanpercentile(mu_app[m], 1) if m.any() else 0.0
+    hi = np.nanpercentile(mu_app[m], 99) if m.any() else 0.1
+    ax.set_ylim(min(0.0, lo), max(hi * 1.15, 0.01))
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=7)
+    fig.tight_layout()
+    _save(fig, out / "mu_v.png")
+    plt.close(fig)
+    files["mu_v"] = "mu_v.png"
+
+    # 3. residuals
+    fig, ax = plt.subplots(figsize=(9, 4))
+    ax.plot(rec.t, res_x / 1e3, lw=0.6, color="C3", label="predicted - measured, x")
+    if rec.bidirectional:
+        ax.plot(rec.t, (pred["Fy"] - rec.Fy) / 1e3, lw=0.6, color="C2",
+                label="predicted - measured, y")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("residual [kN]")
+    ax.set_title(f"Residuals (RMSE {rmse / 1e3:.3g} kN = {rmse / peak:.2%} of peak)")
+    ax2 = ax.twinx()
+    ax2.plot(rec.t, rec.ux * 1e3, lw=0.5, color="0.7")
+    ax2.set_ylabel("$u_x$ [mm]", color="0.5")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    _save(fig, out / "residuals.png")
+    plt.close(fig)
+    files["residuals"] = "residuals.png"
+
+    # 4. per-cycle friction
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    key = "mu_max" if law == "mokha" else "mu"
+    if cycles:
+        ks = [c["cycle"] for c in cycles]
+        for i in range(spec.n_rings):
+            vals = [c.get(key, [None] * spec.n_rings)[i] for c in cycles]
+            if any(v is not None for v in vals):
+                ax.plot(ks, [np.nan if v is None else v for v in vals], "o-", color=f"C{i}",
+                        label=f"{key} ring {i} (cycle fit)")
+        effs = [np.nan if c.get("mu_eff") is None else c["mu_eff"] for c in cycles]
+        ax.plot(ks, effs, "s--", color="k", label="mu_eff = EDC / (4 N D)")
+        ax.set_xticks(ks)
+    else:
+        ax.text(0.5, 0.5, "no complete cycle found", ha="center", transform=ax.transAxes)
+    ax.set_xlabel("cycle")
+    ax.set_ylabel("friction coefficient [-]")
+    ax.set_title("Per-cycle friction (drift between the first and later cycles)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, out / "per_cycle.png")
+    plt.close(fig)
+    files["per_cycle"] = "per_cycle.png"
+
+    page = _html(spec, cal, files, rmse, peak, cycles, drift, record, log, title)
+    index = out / "index.html"
+    with atomic_write(index) as fh:
+        fh.write(page)
+    with atomic_write(out / "calibrated.json") as fh:
+        json.dump(spec.to_dict(), fh, indent=2, allow_nan=False)
+        fh.write("\n")
+    return index
+
+
+def _law_text(d: dict[str, Any]) -> str:
+    if d.get("law") == "mokha":
+        return f"mu_max {d['mu_max']:.4f}, ratio {d['mu_ratio']:.3f}, alpha {d['alpha']:.3g} s/m"
+    if d.get("law") == "coulomb":
+        return f"mu {d['mu']:.4f}"
+    return json.dumps(d)
+
+
+def _fmt(v: Any, spec: str = ".5g") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return format(v, spec) if math.isfinite(v) else str(v)
+    return html.escape(str(v))
+
+
+def _html(spec: BearingSpec, cal: dict[str, Any], files: dict[str, str], rmse: float,
+          peak: float, cycles: list[dict[str, Any]] | None, drift: dict[str, Any] | None,
+          record: Record, log: Any, title: str | None) -> str:
+    e = html.escape
+    name = spec.meta.get("name", "bearing")
+    rows = []
+    params = cal.get("params", {})
+    for n, v in params.items():
+        se = cal.get("stderr", {}).get(n)
+        ci = cal.get("ci95", {}).get(n, [None, None])
+        idv = cal.get("identifiability", {}).get(n, {})
+        rows.append(f"<tr><td>{e(n)}</td><td>{_fmt(v)}</td><td>{_fmt(se, '.3g')}</td>"
+                    f"<td>{_fmt(ci[0])} .. {_fmt(ci[1])}</td><td>{e(idv.get('verdict', '-'))}</td>"
+                    f"<td>{e(idv.get('reason', ''))}</td></tr>")
+    ring_rows = "".join(
+        f"<tr><td>{i}</td><td>{_fmt(r.outer_radius)}</td><td>{e(_law_text(r.friction.to_dict()))}"
+        f"</td></tr>" for i, r in enumerate(spec.rings))
+    cyc_rows = ""
+    key = "mu_max" if any("mu_max" in c for c in (cycles or [])) else "mu"
+    for c in cycles or []:
+        mus = ", ".join(_fmt(v, ".4f") for v in c.get(key, []))
+        cyc_rows += (f"<tr><td>{c['cycle']}</td><td>{_fmt(c.get('t_start'), '.2f')} .. "
+                     f"{_fmt(c.get('t_end'), '.2f')}</td><td>{mus}</td>"
+                     f"<td>{_fmt(c.get('mu_eff'), '.4f')}</td></tr>")
+    comp = record.meta.get("compensation") or (cal.get("source") or {}).get("compensation") or {}
+    if comp.get("compensated"):
+        comp_txt = (f"rig effects removed (platen inertia and rig friction from the log's "
+                    f"rig_effects): RMS {comp.get('rms_removed_N', 0) / 1e3:.3g} kN, peak "
+                    f"{comp.get('peak_removed_N', 0) / 1e3:.3g} kN")
+    else:
+        comp_txt = f"no rig compensation ({e(str(comp.get('reason', 'not requested')))})"
+    corr = cal.get("correlation", {})
+    corr_html = ""
+    if corr.get("names"):
+        head = "".join(f"<th>{e(n)}</th>" for n in corr["names"])
+        body = "".join(
+            f"<tr><th>{e(n)}</th>" + "".join(f"<td>{_fmt(v, '+.3f')}</td>" for v in row) + "</tr>"
+            for n, row in zip(corr["names"], corr["matrix"], strict=True))
+        corr_html = f"<h2>Parameter correlations</h2><table><tr><th></th>{head}</tr>{body}</table>"
+    meta_rows = ""
+    if log is not None:
+        for rec_name in ("vfs_rig_log", "protocol", "rig_effects", "summary"):
+            md = log.metadata.get(rec_name)
+            if md:
+                items = ", ".join(f"{e(k)}={e(v)}" for k, v in md.items() if k != "json")
+                meta_rows += f"<tr><td>{e(rec_name)}</td><td>{items}</td></tr>"
+    imgs = "".join(f'<figure><img src="{e(f)}" alt="{e(k)}"><figcaption>{e(k)}</figcaption>'
+                   f"</figure>" for k, f in files.items())
+    verdict = cal.get("verdict", "(no fit statistics: bearing used as given)")
+    drift_txt = (drift or {}).get("text", "")
+    t = title or f"Calibration report: {name}"
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{e(t)}</title>
+<style>
+body {{font-family: sans-serif; max-width: 1100px; margin: 1em auto; font-size: 14px}}
+table {{border-collapse: collapse; margin: 0.5em 0}}
+td, th {{border: 1px solid #ccc; padding: 2px 6px; text-align: left}}
+figure {{display: inline-block; margin: 4px; width: 48%}} img {{width: 100%}}
+.verdict {{background: #f4f4e8; padding: 6px; border-left: 4px solid #aa8}}
+</style></head><body>
+<h1>{e(t)}</h1>
+<p>Log: {e(str(record.meta.get('log', (cal.get('source') or {}).get('log', '-'))))}
+ &middot; {record.n} samples, {record.t[-1] - record.t[0]:.2f} s
+ &middot; law {e(str(cal.get('law', '-')))} ({e(str(cal.get('mode', '-')))})</p>
+<p class="verdict"><b>Identifiability:</b> {e(verdict)}</p>
+<p><b>Fit:</b> RMSE {rmse / 1e3:.4g} kN, error over peak {rmse / peak:.3%}
+ (fit statistics: {_fmt(cal.get('rmse_N'), '.4g')} N, nfev {_fmt(cal.get('nfev'))},
+ {e(str(cal.get('message', '')))}) &middot; {e(comp_txt)}</p>
+<p><b>Per-cycle friction:</b> {e(drift_txt or '-')}</p>
+<h2>Fitted parameters</h2>
+<table><tr><th>parameter</th><th>value</th><th>std. error</th><th>95 % CI</th><th>verdict</th>
+<th>reason</th></tr>{''.join(rows)}</table>
+<h2>Calibrated rings</h2>
+<table><tr><th>ring</th><th>outer radius [m]</th><th>friction</th></tr>{ring_rows}</table>
+{corr_html}
+<h2>Figures</h2>{imgs}
+<h2>Per-cycle estimates</h2>
+<table><tr><th>cycle</th><th>time [s]</th><th>{e(key)} per ring</th><th>mu_eff</th></tr>
+{cyc_rows}</table>
+<h2>Log metadata</h2><table>{meta_rows}</table>
+</body></html>
+"""
