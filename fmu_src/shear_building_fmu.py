@@ -37,6 +37,13 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 G = 9.80665  #: standard gravity [m/s^2]
 
 
+def _one_based(msg: str) -> str:
+    """Bearing-file paths ``rings[i]`` (0-based) in FMU terms ``ring[i+1]``."""
+    import re
+
+    return re.sub(r"rings\[(\d+)\]", lambda m: f"ring[{int(m.group(1)) + 1}]", msg)
+
+
 class FMUError(RuntimeError):
     """A user error (bad parameter, bad input): logged with fmi2Error, never raised to C."""
 
@@ -226,7 +233,7 @@ class ShearBuilding(Fmi2Slave):
     def _report(self, where: str, exc: Exception) -> None:
         """Log an error instead of raising (see vfs_bearing_fmu: pythonfmu would go fatal)."""
         msg = str(exc) if isinstance(exc, FMUError) else f"{where}: {type(exc).__name__}: {exc}"
-        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
+        self.log(_one_based(msg) if "rings[" in msg else msg, Fmi2Status.error)
 
     def _build(self) -> None:
         p = self._p

@@ -31,6 +31,13 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 MAX_RINGS = 5
 
 
+def _one_based(msg: str) -> str:
+    """Bearing-file paths ``rings[i]`` (0-based) in FMU terms ``ring[i+1]``."""
+    import re
+
+    return re.sub(r"rings\[(\d+)\]", lambda m: f"ring[{int(m.group(1)) + 1}]", msg)
+
+
 class FMUError(RuntimeError):
     """A user error (bad parameter, bad input): logged with fmi2Error, never raised to C."""
 
@@ -204,7 +211,7 @@ class VFSBearing(Fmi2Slave):
         to fmi2Error (doStep also returns fmi2Discard without it)."""
         self._failed = True
         msg = str(exc) if isinstance(exc, FMUError) else f"{where}: {type(exc).__name__}: {exc}"
-        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
+        self.log(_one_based(msg) if "rings[" in msg else msg, Fmi2Status.error)
 
     def _build_spec(self) -> Any:
         from bearing_model import BearingSpec, load_bearing

@@ -13,6 +13,9 @@
  * Python, it dlopen()s $VFS_FMU_LIBPYTHON (default libpython3.so.1.0 names, see below) with
  * RTLD_GLOBAL, which spares non-Python hosts the LD_PRELOAD in most setups.
  *
+ * pythonfmu passes log messages on only with debug logging on: the shim always enables it
+ * underneath and forwards to the host errors always, other messages only if it asked for them.
+ *
  * Build: gcc -shared -fPIC -O2 -o <modelIdentifier>.so fmi2_status_shim.c -ldl
  */
 #define _GNU_SOURCE
@@ -57,6 +60,7 @@ typedef struct {
     fmi2CallbackFunctions host;   /* the host's callbacks */
     fmi2CallbackFunctions mine;   /* given to pythonfmu: our logger, env = this wrapper */
     int errors;                   /* error messages logged during the current call */
+    int host_logging;             /* the host's loggingOn / fmi2SetDebugLogging wish */
 } Wrapper;
 
 static void* g_lib = NULL;
@@ -71,6 +75,9 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
     vsnprintf(buf, sizeof buf, message ? message : "", ap);
     va_end(ap);
     if (status >= fmi2Error) w->errors++;
+    /* pythonfmu only logs with debug logging on, so it is always on underneath; the host sees
+       errors always and other messages only when it asked for logging */
+    if (status < fmi2Error && !w->host_logging) return;
     if (w->host.logger) w->host.logger(w->host.componentEnvironment, name, status, category, "%s", buf);
 }
 
@@ -134,7 +141,8 @@ EXPORT fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String 
     w->mine = w->host;
     w->mine.logger = shim_logger;
     w->mine.componentEnvironment = w;
-    w->real = f(name, type, guid, resources, &w->mine, visible, loggingOn);
+    w->host_logging = loggingOn;
+    w->real = f(name, type, guid, resources, &w->mine, visible, 1);
     if (!w->real) { free(w); return NULL; }
     return w;
 }
@@ -151,7 +159,12 @@ EXPORT void fmi2FreeInstance(fmi2Component c)
 #define DECL(ret, fname, ...) EXPORT ret fname(__VA_ARGS__); EXPORT ret fname(__VA_ARGS__)
 
 DECL(fmi2Status, fmi2SetDebugLogging, fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[])
-{ FWD(fmi2SetDebugLogging, c, on, n, cats); }
+{
+    (void)n;
+    (void)cats;
+    if (c) W(c)->host_logging = on;
+    FWD(fmi2SetDebugLogging, c, 1, 0, NULL);
+}
 DECL(fmi2Status, fmi2SetupExperiment, fmi2Component c, fmi2Boolean tolDef, fmi2Real tol, fmi2Real t0,
      fmi2Boolean stopDef, fmi2Real t1)
 { FWD(fmi2SetupExperiment, c, tolDef, tol, t0, stopDef, t1); }
