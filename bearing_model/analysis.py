@@ -166,7 +166,7 @@ class MultilinearBearing:
         self._up = self._trial_up = (float(state["up"][0]), float(state["up"][1]))
 
     def stored_energy(self, o: _Resp, ux: float, uy: float) -> float:
-        """Recoverable energy [J]: linear spring K2 r^2/2 plus the hysteretic spring |q|^2/(2 kh)."""
+        """Recoverable energy [J]: spring K2 r^2/2 plus the hysteretic spring |q|^2/(2 kh)."""
         if o.uplift:
             return 0.0
         k2 = self._k2(o.N)
@@ -179,10 +179,32 @@ def make_element(bearing: Any, weight: float) -> Any:
 
     ``bearing`` is a :class:`~bearing_model.spec.BearingSpec`, a preset name or bearing-file path
     (element :class:`bearing_model.VFSBearing`), a dict ``{"model": "multilinear", "mu", "R",
-    "beta"[, "activation_displacement"]}``, or a zero-argument-or-weight callable returning an
-    element.
+    "beta"[, "activation_displacement" | "k_init"]}`` (Eq. 2.33-2.36 on the element's return map,
+    :func:`bearing_model.simplified.multilinear_params`, Coulomb friction, N from Eq. 2.29 with
+    the pendulum radius 2R/(1+beta)), the same with ``"model": "multilinear-constant-n"``
+    (:class:`MultilinearBearing`, N = W), or a callable ``weight -> element``.
     """
     if isinstance(bearing, Mapping) and bearing.get("model") == "multilinear":
+        # the lead's multi-linear parameters on the element's return map (N from Eq. 2.29)
+        from . import BearingSpec, Coulomb, Ring, VFSBearing
+        from .simplified import multilinear_params
+
+        act = float(bearing.get("activation_displacement", 1e-5))
+        mu = float(bearing["mu"])
+        k0 = float(bearing["k_init"]) if bearing.get("k_init") else mu * weight / act
+        fr = Coulomb(mu)
+        dummy = BearingSpec(
+            radius_of_curvature=math.inf,
+            pad_radius=1.0,
+            rings=(Ring(2.0, fr),),
+            activation_displacement=None,
+            k_init=k0,
+        )
+        el = VFSBearing(dummy, weight=weight)
+        el.params = multilinear_params(fr, float(bearing["R"]), float(bearing["beta"]), k0)
+        el.spec = el.params.spec
+        return el
+    if isinstance(bearing, Mapping) and bearing.get("model") == "multilinear-constant-n":
         return MultilinearBearing(
             bearing["mu"],
             bearing["R"],

@@ -66,7 +66,7 @@ def _check(dt: float, ag: np.ndarray, damping: float) -> np.ndarray:
 def sdof_history(
     dt: float, ag: np.ndarray, period: float, damping: float = 0.05
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Relative displacement [m] and velocity [m/s] histories of one oscillator (same recurrence)."""
+    """Relative displacement [m] and velocity [m/s] of one oscillator (same recurrence)."""
     a = _check(dt, ag, damping)
     if period <= 0:
         raise InputError("period must be positive", field="period")

@@ -1,0 +1,152 @@
+"""``vfs analyze``: time-history analysis of a rigid mass or a stick model on VFS bearings."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from .errors import InputError
+from .io import atomic_write, write_csv
+
+#: columns always written (isolator relative to the ground, force of one bearing)
+BASE_COLUMNS = ("t", "ux", "uy", "vx", "vy", "Fx", "Fy", "Vx", "Vy", "N", "mu", "ag_x", "ag_y")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "analyze",
+        help="nonlinear time-history analysis on VFS bearings",
+        description="Nonlinear time-history analysis (Newmark average acceleration, Newton) of a "
+        "rigid mass W/g on the isolation layer, or of a shear-type stick model (--structure), "
+        "under a ground motion CSV with columns t,ag_x[,ag_y][,ag_z] in s and m/s^2 (or a PEER "
+        ".AT2 file, in g). Output CSV: t,ux,uy,vx,vy,Fx,Fy,Vx,Vy,N,mu,ag_x,ag_y (isolator "
+        "displacement relative to the ground [m], force of one bearing [N], base shear of all "
+        "bearings [N]) and, for stick models, floor displacements and absolute accelerations. "
+        "EDPs are printed; --summary writes them with the energy balance as JSON.",
+    )
+    p.add_argument("--bearing", required=True, help="bearing file (.json/.toml) or preset name")
+    p.add_argument(
+        "--weight",
+        type=float,
+        metavar="N",
+        help="total weight [N] carried by the isolation layer (required without --structure; "
+        "with it, must match g x the structure's mass)",
+    )
+    p.add_argument("--ground-motion", required=True, metavar="FILE", help="CSV or .AT2 record")
+    p.add_argument("--structure", metavar="FILE", help="stick-model JSON (see structure.py)")
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="output histories")
+    p.add_argument("--summary", metavar="FILE.json", help="write EDPs, energy and stats as JSON")
+    p.add_argument(
+        "--n-bearings", type=int, default=1, help="identical bearings under the rigid mass"
+    )
+    p.add_argument("--scale", type=float, default=1.0, help="ground-motion scale factor")
+    p.add_argument(
+        "--tail", type=float, default=0.0, metavar="S", help="seconds of free vibration appended"
+    )
+    p.add_argument(
+        "--unidirectional", action="store_true", help="ignore ag_y even if the record has it"
+    )
+    p.add_argument("--no-vertical", action="store_true", help="ignore ag_z (constant W)")
+    p.add_argument("--tol", type=float, default=1e-8, help="Newton tolerance (force / weight)")
+    p.add_argument(
+        "--accept-unconverged",
+        action="store_true",
+        help="go on (and count them) when Newton fails at the finest sub-step",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _finite_positive(value: float | None, name: str) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise InputError(f"must be a finite number > 0, got {value!r}", field=name)
+
+
+def format_edps(edp: dict[str, Any], energy: dict[str, Any]) -> str:
+    lines = [
+        f"peak isolator displacement  {edp['peak_displacement']:.5g} m "
+        f"(t = {edp['peak_displacement_time']:.3f} s)",
+        f"residual displacement       {edp['residual_displacement']:.5g} m "
+        f"(residual/peak {edp['residual_over_peak']:.4f})",
+        f"peak base shear             {edp['peak_base_shear']:.6g} N "
+        f"(V/W {edp['peak_base_shear_over_weight']:.4f})",
+    ]
+    pfa = edp.get("peak_floor_acceleration", [])
+    if pfa:
+        lines.append("peak floor acceleration     " + ", ".join(f"{a:.4g}" for a in pfa) + " m/s^2")
+    pisd = edp.get("peak_interstory_drift", [])
+    if pisd:
+        lines.append("peak inter-story drift      " + ", ".join(f"{d:.4g}" for d in pisd) + " m")
+    lines.append(
+        f"energy: input {energy['E_input']:.6g} J, residual/input "
+        f"{energy['residual_over_input']:.2e} ({'ok' if energy['balance_ok'] else 'NOT OK'})"
+    )
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    from .analysis import run_analysis
+    from .groundmotion import load_ground_motion
+    from .spec import load_bearing
+    from .structure import load_structure
+
+    _finite_positive(args.weight, "--weight")
+    _finite_positive(args.scale, "--scale")
+    if not (math.isfinite(args.tail) and args.tail >= 0):
+        raise InputError(f"must be >= 0 s, got {args.tail!r}", field="--tail")
+    if not (math.isfinite(args.tol) and args.tol > 0):
+        raise InputError(f"must be > 0, got {args.tol!r}", field="--tol")
+    if args.n_bearings < 1:
+        raise InputError(f"must be >= 1, got {args.n_bearings}", field="--n-bearings")
+    structure = load_structure(args.structure) if args.structure else None
+    if structure is None and args.weight is None:
+        raise InputError("required without --structure", field="--weight")
+    if structure is not None and args.n_bearings != 1:
+        raise InputError("the structure file sets n_bearings", field="--n-bearings")
+    spec = load_bearing(args.bearing)
+    gm = load_ground_motion(args.ground_motion)
+    if args.scale != 1.0:
+        gm = gm.scaled(args.scale)
+    if args.tail > 0:
+        gm = gm.padded(args.tail)
+    show = not args.no_progress and gm.n > 10000
+    res = run_analysis(
+        spec,
+        gm,
+        args.weight,
+        structure,
+        n_bearings=args.n_bearings,
+        bidirectional=False if args.unidirectional else None,
+        vertical=not args.no_vertical,
+        tol=args.tol,
+        on_failure="accept" if args.accept_unconverged else "raise",
+        progress=show,
+    )
+    cols = list(BASE_COLUMNS)
+    cols += [k for k in res.history if k.startswith(("u_floor", "a_floor"))]
+    write_csv(args.out, res.columns(cols))
+    summary = res.summary()
+    summary["inputs"] = {
+        "bearing": args.bearing,
+        "ground_motion": args.ground_motion,
+        "structure": args.structure,
+        "weight": res.meta["weight_total"],
+        "scale": args.scale,
+        "tail": args.tail,
+    }
+    if args.summary:
+        with atomic_write(args.summary) as fh:
+            json.dump(summary, fh, indent=2)
+            fh.write("\n")
+    print(format_edps(res.edp, res.energy))
+    st = res.stats
+    if st["subdivided_steps"] or st["unconverged_steps"]:
+        print(
+            f"steps subdivided: {st['subdivided_steps']} (max level {st['max_subdivision_level']})"
+            f", unconverged: {st['unconverged_steps']}",
+            file=sys.stderr,
+        )
+    return 0
