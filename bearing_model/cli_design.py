@@ -46,7 +46,8 @@ _OPTION = {
 }
 
 
-def _add_spectrum_options(p: argparse.ArgumentParser, required: bool) -> None:
+def _add_spectrum_options(p: argparse.ArgumentParser, required: bool,
+                          default_rule: str = "ec8-1994") -> None:
     g = p.add_argument_group(
         "5 %-damped displacement spectrum" + ("" if required else " (instead of a displacement)")
     )
@@ -61,8 +62,8 @@ def _add_spectrum_options(p: argparse.ArgumentParser, required: bool) -> None:
                    help="ASCE 7 1-s spectral acceleration [g] (S_D1, or S_M1 for MCE_R)")
     g.add_argument("--tl", type=float, default=8.0, help="ASCE 7 long-period transition T_L [s]")
     g.add_argument("--spectrum-csv", metavar="FILE", help="tabulated spectrum: CSV T,Sd (s, m)")
-    g.add_argument("--rule", default="ec8-1994", choices=RULES,
-                   help="damping reduction rule (default ec8-1994)")
+    g.add_argument("--rule", default=default_rule, choices=RULES,
+                   help=f"damping reduction rule (default {default_rule})")
 
 
 def _common_out(p: argparse.ArgumentParser) -> None:
@@ -96,8 +97,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="alpha_2 = V_2/V_0 (>= 2/(pi zeta), Eq. 3.6)")
     a.add_argument("--gamma", type=float, required=True, metavar="G",
                    help="gamma = Delta_2/Delta_1 (> 1)")
-    a.add_argument("--design-displacement", type=float, required=True, metavar="D",
-                   help="Delta_2 [m]")
+    a.add_argument("--design-displacement", type=float, metavar="D",
+                   help="Delta_2 [m] (or give a spectrum: Delta_2 = eta(zeta) Sd_5%%(T_n))")
     a.add_argument("--pad-radius", type=float, metavar="R0",
                    help="r_0 [m] (default 0.75 Delta_2, as in Tables 3.3/3.4; must be >= "
                    "(Delta_2 - Delta_1)/2)")
@@ -107,6 +108,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="Delta_0 [m] (default 1e-5)")
     a.add_argument("--no-limits", action="store_true",
                    help="do not enforce 1 %% <= mu_1, mu_2 <= 50 %% (R > 0 is always enforced)")
+    _add_spectrum_options(a, required=False, default_rule="asce7-16")
     _common_out(a)
     a.set_defaults(func=run_avfs)
 
@@ -220,13 +222,30 @@ def _guard(fn):  # type: ignore[no-untyped-def]
 @_guard
 def run_avfs(args: argparse.Namespace) -> int:
     _finite(args, ("period", "damping", "alpha2", "gamma", "design_displacement", "pad_radius",
-                   "outer_radius", "weight", "activation_displacement"))
+                   "outer_radius", "weight", "activation_displacement", "scale", "sds", "sd1",
+                   "tl"))
+    spec = _spectrum(args, required=False)
+    if (spec is None) == (args.design_displacement is None):
+        raise DesignError("--design-displacement", "give either a displacement or a spectrum "
+                          "(--record, --sds/--sd1, --spectrum-csv)")
+    from_spec = None
+    d2 = args.design_displacement
+    if spec is not None:
+        from .design.avfs import design_displacement_from_spectrum
+
+        from_spec = design_displacement_from_spectrum(spec, args.period, args.damping, args.rule)
+        d2 = from_spec["Delta_2"]
     des = design_avfs(
-        args.period, args.damping, args.alpha2, args.gamma, args.design_displacement,
+        args.period, args.damping, args.alpha2, args.gamma, d2,
         pad_radius=args.pad_radius, outer_radius=args.outer_radius, weight=args.weight,
         activation_displacement=args.activation_displacement, check_limits=not args.no_limits,
     )
-    return _write(args, des.to_bearing_dict(args.name))
+    bearing = des.to_bearing_dict(args.name)
+    if from_spec is not None:
+        assert spec is not None
+        bearing["design"].update(eta=from_spec["eta"], Sd5=from_spec["Sd5"],
+                                 rule=from_spec["rule"], spectrum=spec.source)
+    return _write(args, bearing)
 
 
 @_guard

@@ -355,3 +355,18 @@ def test_cli_bad_input_names_option_and_writes_nothing(tmp_path, capsys, argv, o
     err = capsys.readouterr().err
     assert option in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_cli_avfs_from_code_spectrum(tmp_path) -> None:
+    out = tmp_path / "avfs_spec.json"
+    assert _vfs("design", "avfs", "--period", "3", "--damping", "25", "--alpha2", "3.59",
+                "--gamma", "2", "--sds", "1.5", "--sd1", "0.9", "--out", str(out)) == 0
+    des = json.loads(out.read_text())["design"]
+    sd5 = asce7_spectrum(1.5, 0.9).sd(3.0)
+    assert des["rule"] == "asce7-16" and des["eta"] == pytest.approx(1 / 1.6)
+    assert des["Delta_2"] == pytest.approx(sd5 / 1.6)
+    bad = tmp_path / "bad.json"
+    assert _vfs("design", "avfs", "--period", "3", "--damping", "25", "--alpha2", "3.59",
+                "--gamma", "2", "--design-displacement", "0.4", "--sds", "1.5", "--sd1", "0.9",
+                "--out", str(bad)) == 2
+    assert not bad.exists()

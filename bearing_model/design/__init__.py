@@ -13,7 +13,14 @@ from ._core import (
     backbone,
     loop_properties,
 )
-from .avfs import AVFSDesign, alpha1_eq35, alpha2_fps, design_avfs, zeta_eq33
+from .avfs import (
+    AVFSDesign,
+    alpha1_eq35,
+    alpha2_fps,
+    design_avfs,
+    design_displacement_from_spectrum,
+    zeta_eq33,
+)
 from .fps import FPSDesign, design_fps, fps_damping_pct
 from .reduction import RULES, asce7_16_bm, reduction_factor
 from .simplified import simplified_method
@@ -21,7 +28,8 @@ from .spectrum import DisplacementSpectrum, asce7_sa, asce7_spectrum, scf, shape
 
 __all__ = [
     "ACTIVATION_DISPLACEMENT", "G", "INCH", "CoulombBearing", "DesignError", "backbone",
-    "loop_properties", "AVFSDesign", "alpha1_eq35", "alpha2_fps", "design_avfs", "zeta_eq33",
+    "loop_properties", "AVFSDesign", "alpha1_eq35", "alpha2_fps", "design_avfs",
+    "design_displacement_from_spectrum", "zeta_eq33",
     "FPSDesign", "design_fps", "fps_damping_pct", "RULES", "asce7_16_bm", "reduction_factor",
     "simplified_method", "DisplacementSpectrum", "asce7_sa", "asce7_spectrum", "scf",
     "shape_factor",

@@ -128,6 +128,24 @@ class AVFSDesign:
         return CoulombBearing(self.R, self.r_0, (self.r_1, self.r_2), (self.mu_1, self.mu_2))
 
 
+def design_displacement_from_spectrum(
+    spectrum: Any, period: float, damping_pct: float, rule: str = "asce7-16"
+) -> dict[str, Any]:
+    """Delta_2 = eta(zeta_eff) Sd_5%(T_n) [m] from a :class:`DisplacementSpectrum`; returns
+    ``{"Delta_2", "eta", "Sd5", "rule"}``. The default rule, ASCE 7-16 B_M, is the one that
+    reproduces the Delta_2 ratio of Tables 3.3/3.4 (31 in / 23.2 in = B_M(25 %)/B_M(10 %))."""
+    from .reduction import normalise_rule, reduction_factor
+
+    rule = normalise_rule(rule)
+    T = check_positive("period", period)
+    zp = check_damping_pct("damping", damping_pct)
+    eta = reduction_factor(zp, rule)
+    sd5 = spectrum.sd(T)
+    if not sd5 > 0:
+        raise DesignError("spectrum", f"Sd(T = {T:g} s) is zero")
+    return {"Delta_2": eta * sd5, "eta": eta, "Sd5": sd5, "rule": rule}
+
+
 def fit_mu2(b_low: CoulombBearing, v_model: np.ndarray, r: np.ndarray) -> float:
     """Least-squares mu_2 for a two-ring bearing (``b_low.mus[1]`` ignored) against ``v_model``
     (F/W) sampled at ``r`` (trapezoid weights, i.e. the continuous L2 norm)."""
