@@ -1,0 +1,86 @@
+"""Co-simulation of VFSBearing.fmu with ShearBuilding.fmu (rigid mass and 3-story building) in
+libcosim (libcosimpy: OspSystemStructure.xml and an in-code system) and in the project's fmpy
+master, against the monolithic analysis (bearing_model.analysis.run_analysis)."""
+
+from __future__ import annotations
+
+import pytest
+from fmu_testlib import T_END, build_fmus, compare, monolithic, structure_params
+
+pytestmark = pytest.mark.integration
+
+H = 1e-3
+PEAK_TOL = 0.02  # acceptance: peak isolator displacement within 2 %
+HIST_TOL = 0.05  # acceptance: relative RMS history error below 5 %
+
+
+@pytest.fixture(scope="session")
+def fmus():
+    return build_fmus()
+
+
+@pytest.fixture(scope="module", params=[0, 3], ids=["rigid_mass", "3_story"])
+def case(request):
+    return request.param, monolithic(request.param)
+
+
+@pytest.mark.parametrize("scheme", ["gauss-seidel", "iterated"])
+def test_master_matches_monolithic(fmus, case, scheme):
+    from fmu_src.master import cosimulate
+
+    n_stories, ref = case
+    res = cosimulate(str(fmus / "VFSBearing.fmu"), str(fmus / "ShearBuilding.fmu"), T_END, H,
+                     scheme=scheme, structure_params=structure_params(n_stories))
+    peak_err, hist_err = compare(res["t"], res["ux"], res["uy"], ref)
+    assert peak_err < PEAK_TOL
+    assert hist_err < HIST_TOL
+    if scheme == "iterated":
+        assert res["not_converged"] == 0
+        assert res["iterations"][1:].max() > 1  # it did iterate (and roll back)
+        assert hist_err < 1e-3
+
+
+def test_libcosim_in_code_system(fmus, case):
+    from fmu_src.osp import run_libcosim
+
+    n_stories, ref = case
+    res = run_libcosim(fmus / "VFSBearing.fmu", fmus / "ShearBuilding.fmu", T_END, H,
+                       structure_params=structure_params(n_stories))
+    assert len(res["t"]) >= int(T_END / H) - 1
+    peak_err, hist_err = compare(res["t"], res["ux"], res["uy"], ref)
+    assert peak_err < PEAK_TOL
+    assert hist_err < HIST_TOL
+
+
+def test_libcosim_osp_system_structure(fmus, case):
+    """The shipped OspSystemStructure.xml (FMUs beside it), scenario set by initial values."""
+    from fmu_src.osp import run_osp_file
+
+    n_stories, ref = case
+    res = run_osp_file(fmus / "OspSystemStructure.xml", T_END,
+                       structure_params=structure_params(n_stories))
+    peak_err, hist_err = compare(res["t"], res["ux"], res["uy"], ref)
+    assert peak_err < PEAK_TOL
+    assert hist_err < HIST_TOL
+
+
+def test_iteration_with_rollback_beats_explicit_at_5ms(fmus):
+    """At a 5 ms step the iterated (implicit) coupling is more accurate than Jacobi."""
+    from fmu_src.master import cosimulate
+
+    ref = monolithic(3)
+    errs = {}
+    for scheme in ("jacobi", "iterated"):
+        res = cosimulate(str(fmus / "VFSBearing.fmu"), str(fmus / "ShearBuilding.fmu"), T_END,
+                         5e-3, scheme=scheme, structure_params=structure_params(3))
+        errs[scheme] = compare(res["t"], res["ux"], res["uy"], ref)
+    assert errs["iterated"][0] < errs["jacobi"][0]
+    assert errs["iterated"][1] < errs["jacobi"][1]
+
+
+def test_master_reports_fmu_error(fmus):
+    from fmu_src.master import CoSimError, cosimulate
+
+    with pytest.raises(CoSimError, match="n_rings"):
+        cosimulate(str(fmus / "VFSBearing.fmu"), str(fmus / "ShearBuilding.fmu"), 0.01, H,
+                   bearing_params={"n_rings": 9}, structure_params=structure_params(0))
