@@ -1,0 +1,23 @@
+"""Rig bridge: replay bearing test protocols on a (real or simulated) bearing tester over CAN,
+with the bearing model running in lockstep as a live twin and everything logged to MCAP.
+
+See docs/rig.md and docs/rig-log-format.md.
+"""
+
+from __future__ import annotations
+
+from .api import replay, run_simulated
+from .bridge import Bridge, BridgeOptions
+from .codec import Codec, MalformedFrame, bus_load, decode, encode_measurement, encode_setpoint
+from .errors import BusError, RigError, RigLimitError
+from .log import McapLogger, read_log
+from .protocols import PRESETS, Protocol, build_protocol, check_limits, load_protocol
+from .rig import RigDescription, load_rig
+from .sim import RigSimulator, SimOptions
+
+__all__ = [
+    "PRESETS", "Bridge", "BridgeOptions", "BusError", "Codec", "McapLogger", "MalformedFrame",
+    "Protocol", "RigDescription", "RigError", "RigLimitError", "RigSimulator", "SimOptions",
+    "build_protocol", "bus_load", "check_limits", "decode", "encode_measurement",
+    "encode_setpoint", "load_protocol", "load_rig", "read_log", "replay", "run_simulated",
+]

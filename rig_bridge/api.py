@@ -1,0 +1,93 @@
+"""Python API: replay a protocol against the simulated rig in the same process (virtual bus).
+
+>>> from rig_bridge import run_simulated
+>>> s = run_simulated("eucentre-harmonic", bearing="table2.5-group1-proto1", log="run.mcap")
+>>> s["seq_gaps"], s["deadline_miss_rate"], s["rms_over_peak"]
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from .bridge import Bridge, BridgeOptions
+from .protocols import Protocol, load_protocol
+from .rig import load_rig
+from .sim import RigSimulator, SimOptions
+from .transport import open_bus
+
+
+def _spec(b: Any) -> Any:
+    from bearing_model import load_bearing
+
+    return b if hasattr(b, "rings") else load_bearing(b)
+
+
+def replay(protocol: Any, bearing: Any, *, rig: Any = None, log: str | Path | None = None,
+           interface: str | None = None, channel: str | None = None, bitrate: int | None = None,
+           options: BridgeOptions | None = None, progress: Any = None,
+           bus: Any = None, specimen_meta: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Replay ``protocol`` (preset/file/mapping/Protocol) on a CAN bus with the model ``bearing``
+    (preset/file/BearingSpec); returns the summary dict (see :meth:`Bridge._summary`)."""
+    opt = options or BridgeOptions()
+    proto = protocol if isinstance(protocol, Protocol) else load_protocol(protocol, opt.rate)
+    spec = _spec(bearing)
+    rigd = load_rig(rig)
+    own = bus is None
+    if own:
+        bus = open_bus(interface, channel, bitrate, fd=opt.fd)
+    try:
+        br = Bridge(bus, proto, spec, rigd, opt, str(log) if log else None, progress,
+                    {"interface": interface or "", "channel": channel or ""}, specimen_meta)
+        return br.run()
+    finally:
+        if own:
+            bus.shutdown()
+
+
+def run_simulated(protocol: Any = "eucentre-harmonic", bearing: Any = "table2.5-group1-proto1",
+                  specimen: Any = None, *, rig: Any = None, log: str | Path | None = None,
+                  rate: float = 1000.0, fd: bool = False,
+                  sim_options: SimOptions | dict[str, Any] | None = None,
+                  bridge_options: BridgeOptions | dict[str, Any] | None = None,
+                  progress: Any = None, estop_after_s: float | None = None) -> dict[str, Any]:
+    """Run the simulated rig in a thread on python-can's virtual bus and replay ``protocol``
+    against it. ``specimen`` (default: the same as ``bearing``) is the true bearing of the rig.
+    Returns the bridge summary plus ``sim`` (the simulator's counters)."""
+    import threading
+
+    spec = _spec(bearing)
+    spec_true = _spec(specimen) if specimen is not None else spec
+    so = sim_options if isinstance(sim_options, SimOptions) else SimOptions(**(sim_options or {}))
+    so.rate, so.fd = rate, fd
+    bo = (bridge_options if isinstance(bridge_options, BridgeOptions)
+          else BridgeOptions(**(bridge_options or {})))
+    bo.rate, bo.fd = rate, fd
+    rigd = load_rig(rig)
+    chan = f"vfs-rig-{uuid.uuid4().hex[:8]}"
+    bus_rig = open_bus("virtual", chan, fd=fd)
+    bus_br = open_bus("virtual", chan, fd=fd)
+    sim = RigSimulator(bus_rig, spec_true, rigd, so)
+    sim.start()
+    meta = {"name": str(spec_true.meta.get("name", "")), "json": json.dumps(spec_true.to_dict()),
+            "friction_drift": so.friction_drift, "options": json.dumps(asdict(so))}
+    proto = protocol if isinstance(protocol, Protocol) else load_protocol(protocol, rate)
+    timer = None
+    try:
+        br = Bridge(bus_br, proto, spec, rigd, bo, str(log) if log else None, progress,
+                    {"interface": "virtual", "channel": chan}, meta)
+        if estop_after_s is not None:
+            timer = threading.Timer(estop_after_s, br.estop)
+            timer.start()
+        summary = br.run()
+    finally:
+        if timer:
+            timer.cancel()
+        sim.stop()
+        bus_br.shutdown()
+        bus_rig.shutdown()
+    summary["sim"] = dict(sim.stats)
+    return summary

@@ -1,0 +1,197 @@
+"""``vfs rig-sim`` (simulated bearing tester) and ``vfs replay`` (stream a protocol, live twin,
+MCAP log). See docs/rig.md.
+
+Bus settings: ``--interface``, ``--channel``, ``--bitrate`` (else ``VFS_CAN_*`` / python-can's
+``CAN_*`` environment variables or its config file); ``--bus-arg KEY=VALUE`` passes further
+python-can arguments (e.g. ``port=43113`` for udp_multicast).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from typing import Any
+
+from .errors import RigError
+
+
+def _bus_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("CAN bus (python-can)")
+    g.add_argument("--interface", help="python-can interface (socketcan, pcan, vector, virtual,"
+                   " udp_multicast, ...); default from VFS_CAN_INTERFACE / python-can config")
+    g.add_argument("--channel", help="channel (can0, PCAN_USBBUS1, 239.x.y.z, ...)")
+    g.add_argument("--bitrate", type=int, help="bit rate [bit/s] (default 1000000 on real buses)")
+    g.add_argument("--data-bitrate", type=int, help="CAN FD data-phase bit rate [bit/s]")
+    g.add_argument("--fd", action="store_true", help="use the CAN FD variant (rig_fd.dbc)")
+    g.add_argument("--bus-arg", action="append", default=[], metavar="KEY=VALUE",
+                   help="extra python-can argument (int/float/bool parsed), repeatable")
+    g.add_argument("--rig", default="eucentre-sim", help="rig description file or preset"
+                   " (eucentre-sim, ideal)")
+    g.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
+
+
+def _extra(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for it in items:
+        if "=" not in it:
+            raise RigError(f"--bus-arg: expected KEY=VALUE, got {it!r}")
+        k, v = it.split("=", 1)
+        val: Any = v
+        for conv in (int, float):
+            try:
+                val = conv(v)
+                break
+            except ValueError:
+                pass
+        if v.lower() in ("true", "false"):
+            val = v.lower() == "true"
+        out[k] = val
+    return out
+
+
+def _open(args: argparse.Namespace):
+    from .transport import open_bus
+
+    bitrate = args.bitrate or (1_000_000 if args.interface not in (None, "virtual",
+                                                                  "udp_multicast") else None)
+    return open_bus(args.interface, args.channel, bitrate, fd=args.fd,
+                    data_bitrate=args.data_bitrate, **_extra(args.bus_arg))
+
+
+def _silence(s: str) -> tuple[float, float]:
+    try:
+        a, d = s.split(":")
+        return float(a), float(d)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:DURATION in s, got {s!r}") from None
+
+
+def cmd_rig_sim(args: argparse.Namespace) -> int:
+    from .sim import RigSimulator, SimOptions
+
+    opt = SimOptions(rate=args.rate, fd=args.fd, weight=args.weight,
+                     friction_drift=args.friction_drift, frame_loss=args.frame_loss,
+                     silence=list(args.silence), malformed_every=args.malformed_every,
+                     idle_timeout=args.idle_timeout, exit_on_stop=not args.keep_running,
+                     seed=args.seed)
+    if not 0 <= opt.frame_loss < 1:
+        raise RigError(f"--frame-loss must be in [0, 1), got {opt.frame_loss}")
+    if not 0 <= opt.friction_drift <= 1:
+        raise RigError(f"--friction-drift must be in [0, 1], got {opt.friction_drift}")
+    bus = _open(args)
+    try:
+        sim = RigSimulator(bus, args.specimen, args.rig, opt)
+        print(f"vfs rig-sim: specimen {args.specimen}, rig {sim.rig.name}, waiting for setpoints"
+              f" on {args.interface}:{args.channel}", file=sys.stderr, flush=True)
+        signal.signal(signal.SIGTERM, lambda *_: sim._stop.set())
+        try:
+            stats = sim.run()
+        except KeyboardInterrupt:
+            stats = sim.stats
+            stats["exit_reason"] = "interrupted"
+    finally:
+        bus.shutdown()
+    print("vfs rig-sim: " + ", ".join(f"{k} {v}" for k, v in stats.items()), file=sys.stderr)
+    return 0
+
+
+def _progress_line(st: dict[str, Any]) -> None:
+    frac = st["seq"] / max(1, st["n_steps"])
+    print(f"\r{100 * frac:5.1f} % cycle {st['cycle']}/{st['n_cycles']} {st['mode']:<12}"
+          f" ux {st['ux']:+.4f} m  Fx meas {st['Fx'] / 1e3:+9.2f} kN"
+          f" pred {st['Fx_pred'] / 1e3:+9.2f} kN  misses {st['deadline_misses']}"
+          f" gaps {st['seq_gaps']}  ", end="", file=sys.stderr, flush=True)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from bearing_model import load_bearing
+    from bearing_model.io import atomic_write
+
+    from .bridge import Bridge, BridgeOptions
+    from .protocols import check_limits, load_protocol
+    from .rig import load_rig
+
+    proto = load_protocol(args.protocol, args.rate)
+    if args.W is not None:
+        proto.W[:] = args.W
+    spec = load_bearing(args.bearing)
+    rig = load_rig(args.rig)
+    check_limits(proto, rig.limits, spec, rig.effects)  # before the bus is even opened
+    if args.check_only:
+        print(f"vfs replay: protocol '{proto.name}' ({proto.n_steps} steps, {proto.duration:.2f}"
+              " s) is within the rig limits")
+        return 0
+    opt = BridgeOptions(rate=args.rate, fd=args.fd, watchdog_s=args.watchdog,
+                        trip_force_N=args.trip_force, trip_displacement_m=args.trip_displacement,
+                        chunk_size=args.chunk_size)
+    bus = _open(args)
+    try:
+        br = Bridge(bus, proto, spec, rig, opt, args.log,
+                    None if args.quiet else _progress_line,
+                    {"interface": args.interface or "", "channel": args.channel or ""})
+
+        def on_sigint(*_: Any) -> None:
+            if br._stop_req.is_set():
+                br.estop()
+            else:
+                br.request_stop()
+
+        signal.signal(signal.SIGINT, on_sigint)
+        signal.signal(signal.SIGTERM, lambda *_: br.request_stop())
+        summary = br.run()
+    finally:
+        bus.shutdown()
+    if not args.quiet:
+        print(file=sys.stderr)
+    keys = ("end_reason", "n_setpoints", "n_measurements", "seq_gaps", "deadline_misses",
+            "deadline_miss_rate", "malformed_frames", "can_errors", "rms_over_peak",
+            "rtt_p50_s", "rtt_p99_s", "cpu_fraction", "log_messages")
+    for k in keys:
+        v = summary.get(k)
+        print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")
+    if args.summary_json:
+        with atomic_write(args.summary_json) as fh:
+            json.dump(summary, fh, indent=1, default=str)
+    return 0 if summary["end_reason"] == "completed" else 1
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("rig-sim", help="simulated bearing tester on a CAN bus",
+                              description="Simulated bearing tester: answers setpoints with"
+                              " measurements of a simulated specimen (SI units).")
+    p.add_argument("--specimen", required=True, help="bearing file or preset (true properties)")
+    _bus_args(p)
+    p.add_argument("--weight", type=float, help="nominal vertical load [N] (default: first W"
+                   " setpoint)")
+    p.add_argument("--friction-drift", type=float, default=0.0,
+                   help="fraction per cycle by which ring frictions approach their mean")
+    p.add_argument("--frame-loss", type=float, default=0.0, help="frame loss probability")
+    p.add_argument("--silence", type=_silence, action="append", default=[],
+                   metavar="START:DUR", help="bus silence window [s after the first setpoint]")
+    p.add_argument("--malformed-every", type=int, default=0,
+                   help="send two malformed frames every N setpoints (fault injection)")
+    p.add_argument("--idle-timeout", type=float, default=10.0,
+                   help="exit when the bus has been silent this long [s]")
+    p.add_argument("--keep-running", action="store_true", help="do not exit on a STOP command")
+    p.add_argument("--seed", type=int, default=1, help="noise/loss random seed")
+    p.set_defaults(func=cmd_rig_sim)
+
+    q = subparsers.add_parser("replay", help="replay a test protocol on a rig with a live twin",
+                              description="Stream a displacement protocol to a bearing tester"
+                              " over CAN, run the bearing model on the measurements in lockstep"
+                              " and log everything to MCAP (docs/rig-log-format.md).")
+    q.add_argument("--protocol", required=True, help="protocol file (.json/.toml/.csv) or preset")
+    q.add_argument("--bearing", required=True, help="model bearing file or preset")
+    q.add_argument("--log", help="MCAP log file to write")
+    _bus_args(q)
+    q.add_argument("--W", type=float, help="override the protocol's vertical load [N]")
+    q.add_argument("--watchdog", type=float, help="watchdog time [s] (default from the rig)")
+    q.add_argument("--trip-force", type=float, help="force trip [N] (default from the rig)")
+    q.add_argument("--trip-displacement", type=float, help="displacement trip [m]")
+    q.add_argument("--chunk-size", type=int, default=32 * 1024, help="MCAP chunk size [bytes]")
+    q.add_argument("--check-only", action="store_true", help="only check against the limits")
+    q.add_argument("--summary-json", help="also write the summary to this JSON file")
+    q.add_argument("--quiet", action="store_true", help="no progress line")
+    q.set_defaults(func=cmd_replay)

@@ -1,0 +1,211 @@
+"""CAN codec of the rig bridge: DBC files (cantools), pure encode/decode functions, bus load.
+
+Two variants share the command and heartbeat frames:
+
+- ``classic`` (``rig.dbc``): 8-byte frames. Bridge -> rig: ``SETPOINT`` 0x100 (seq, ux, uy, W)
+  every tick, ``CMD`` 0x080 on events, ``HB_BRIDGE`` 0x700 at 10 Hz. Rig -> bridge:
+  ``MEAS_POS`` 0x200 (seq, ux, uy, W), ``MEAS_VEL`` 0x201 (seq, vx, vy, temperature),
+  ``MEAS_FORCE`` 0x202 (seq, Fx, Fy, status) every tick, ``HB_RIG`` 0x701 at 10 Hz. ``seq`` is
+  8 bits (tick mod 256).
+- ``fd`` (``rig_fd.dbc``): ``SETPOINT_FD`` 0x110 (16 bytes) and ``MEAS_FD`` 0x210 (32 bytes) with
+  16-bit seq and 1 nm / 10 nm/s / 0.01 N resolution.
+
+Values outside a signal's range are saturated to it (never an exception in the loop).
+:func:`decode` raises :class:`MalformedFrame` for unknown ids and wrong lengths.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import cantools
+
+from .errors import RigError
+
+DBC_CLASSIC = Path(__file__).with_name("rig.dbc")
+DBC_FD = Path(__file__).with_name("rig_fd.dbc")
+
+CMD_ID, SETPOINT_ID, SETPOINT_FD_ID = 0x080, 0x100, 0x110
+MEAS_POS_ID, MEAS_VEL_ID, MEAS_FORCE_ID, MEAS_FD_ID = 0x200, 0x201, 0x202, 0x210
+HB_BRIDGE_ID, HB_RIG_ID = 0x700, 0x701
+#: Frames the bridge sends (it ignores them when a bus echoes them back).
+BRIDGE_IDS = frozenset({CMD_ID, SETPOINT_ID, SETPOINT_FD_ID, HB_BRIDGE_ID})
+#: Frames the rig sends.
+RIG_IDS = frozenset({MEAS_POS_ID, MEAS_VEL_ID, MEAS_FORCE_ID, MEAS_FD_ID, HB_RIG_ID})
+
+# commands (CMD.command)
+CMD_NONE, CMD_RUN, CMD_HOLD, CMD_STOP, CMD_ESTOP, CMD_RESET = 0, 1, 2, 3, 4, 5
+# status bits (MEAS_FORCE.status / MEAS_FD.status)
+ST_HOLD, ST_ESTOP, ST_LIMIT, ST_SATURATED = 1, 2, 4, 8
+
+
+class MalformedFrame(RigError):
+    """A received frame that cannot be decoded (unknown id, wrong length, bad content)."""
+
+    def __init__(self, arbitration_id: int, reason: str) -> None:
+        self.arbitration_id = arbitration_id
+        self.reason = reason
+        super().__init__(f"malformed frame 0x{arbitration_id:03X}: {reason}")
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A frame to send: ``arbitration_id``, ``data`` bytes, ``is_fd``."""
+
+    arbitration_id: int
+    data: bytes
+    is_fd: bool = False
+
+
+class Codec:
+    """Encoder/decoder for one DBC variant (``fd=False`` classic, ``fd=True`` CAN FD)."""
+
+    def __init__(self, fd: bool = False) -> None:
+        self.fd = fd
+        self.path = DBC_FD if fd else DBC_CLASSIC
+        self.db = cantools.database.load_file(str(self.path))
+        self.by_id = {m.frame_id: m for m in self.db.messages}
+        self.seq_modulo = 65536 if fd else 256
+        self._ranges = {
+            m.frame_id: {s.name: (s.minimum, s.maximum, s.scale) for s in m.signals}
+            for m in self.db.messages
+        }
+
+    @property
+    def dbc_text(self) -> str:
+        return self.path.read_text()
+
+    def _enc(self, frame_id: int, values: dict[str, float]) -> Frame:
+        msg = self.by_id[frame_id]
+        rng = self._ranges[frame_id]
+        clean: dict[str, float] = {}
+        for name, (lo, hi, _scale) in rng.items():
+            v = float(values.get(name, 0.0))
+            if not math.isfinite(v):
+                v = 0.0
+            if lo is not None and v < lo:
+                v = lo
+            if hi is not None and v > hi:
+                v = hi
+            clean[name] = v
+        data = msg.encode(clean, scaling=True, strict=False)
+        return Frame(frame_id, bytes(data), bool(msg.is_fd))
+
+    # -- bridge -> rig ----------------------------------------------------------------------
+    def encode_setpoint(self, seq: int, ux: float, uy: float, W: float) -> list[Frame]:
+        """Setpoint frame(s) for tick ``seq``: displacement [m], vertical load [N]."""
+        fid = SETPOINT_FD_ID if self.fd else SETPOINT_ID
+        return [self._enc(fid, {"seq": seq % self.seq_modulo, "ux": ux, "uy": uy, "W": W})]
+
+    def encode_command(self, seq: int, command: int, arg: int = 0) -> Frame:
+        return self._enc(CMD_ID, {"seq": seq % 256, "command": command, "arg": arg})
+
+    def encode_heartbeat(self, sender: str, seq: int, state: int, errors: int) -> Frame:
+        fid = HB_BRIDGE_ID if sender == "bridge" else HB_RIG_ID
+        return self._enc(fid, {"seq": seq % 256, "state": state, "errors": min(errors, 65535)})
+
+    # -- rig -> bridge ----------------------------------------------------------------------
+    def encode_measurement(self, seq: int, m: dict[str, float]) -> list[Frame]:
+        """Measurement frames for setpoint ``seq``: keys ux, uy, vx, vy, W, Fx, Fy, temperature,
+        status (SI; temperature degC)."""
+        s = seq % self.seq_modulo
+        if self.fd:
+            return [self._enc(MEAS_FD_ID, {**m, "seq": s})]
+        return [
+            self._enc(MEAS_POS_ID, {"seq": s, "ux": m["ux"], "uy": m["uy"], "W": m["W"]}),
+            self._enc(MEAS_VEL_ID, {"seq": s, "vx": m["vx"], "vy": m["vy"],
+                                    "temperature": m.get("temperature", 20.0)}),
+            self._enc(MEAS_FORCE_ID, {"seq": s, "Fx": m["Fx"], "Fy": m["Fy"],
+                                      "status": m.get("status", 0)}),
+        ]
+
+    # -- decoding -----------------------------------------------------------------------------
+    def decode(self, arbitration_id: int, data: bytes | bytearray) -> tuple[str, dict[str, Any]]:
+        """``(message name, {signal: physical value})``; :class:`MalformedFrame` if invalid."""
+        msg = self.by_id.get(arbitration_id)
+        if msg is None:
+            raise MalformedFrame(arbitration_id, "unknown arbitration id")
+        if len(data) != msg.length:
+            raise MalformedFrame(arbitration_id, f"length {len(data)}, expected {msg.length}")
+        try:
+            vals = msg.decode(bytes(data), decode_choices=False, scaling=True)
+        except Exception as exc:  # cantools raises several types
+            raise MalformedFrame(arbitration_id, f"undecodable: {exc}") from None
+        return msg.name, vals  # type: ignore[return-value]
+
+    def resolution(self, frame_id: int, signal: str) -> float:
+        return float(self._ranges[frame_id][signal][2])
+
+
+@lru_cache(maxsize=2)
+def get_codec(fd: bool = False) -> Codec:
+    return Codec(fd)
+
+
+def encode_setpoint(seq: int, ux: float, uy: float, W: float, fd: bool = False) -> list[Frame]:
+    """Pure function: setpoint -> frames (see :class:`Codec`)."""
+    return get_codec(fd).encode_setpoint(seq, ux, uy, W)
+
+
+def encode_measurement(seq: int, m: dict[str, float], fd: bool = False) -> list[Frame]:
+    """Pure function: measurement dict -> frames."""
+    return get_codec(fd).encode_measurement(seq, m)
+
+
+def decode(arbitration_id: int, data: bytes, fd: bool = False) -> tuple[str, dict[str, Any]]:
+    """Pure function: frame -> ``(name, values)``; raises :class:`MalformedFrame`."""
+    return get_codec(fd).decode(arbitration_id, data)
+
+
+# ---------------------------------------------------------------------------------------------
+# bus load
+def classic_frame_bits(n_bytes: int, extended: bool = False, stuffing: str = "worst") -> int:
+    """Bits on the wire of a classic CAN data frame, interframe space included.
+
+    ``stuffing``: ``none`` (8n + 47 standard / 8n + 67 extended), ``worst`` (plus
+    floor((g + 8n - 1) / 4) stuff bits, g = 34 / 54: Davis et al. 2007, the usual worst case)."""
+    g = 54 if extended else 34
+    fixed = 8 * n_bytes + (67 if extended else 47)
+    if stuffing == "none":
+        return fixed
+    if stuffing == "worst":
+        return fixed + (g + 8 * n_bytes - 1) // 4
+    raise ValueError(f"stuffing must be 'none' or 'worst', got {stuffing!r}")
+
+
+def fd_frame_time(n_bytes: int, bitrate: float, data_bitrate: float,
+                  stuffing: str = "worst") -> float:
+    """Time [s] of a CAN FD frame (11-bit id, bit rate switching) with interframe space.
+
+    Arbitration phase at ``bitrate``: SOF, id, RRS, IDE, FDF, res, BRS (17 bits, worst-case
+    dynamic stuffing 4) and CRC delimiter, ACK, ACK delimiter, EOF, IFS (13 bits). Data phase at
+    ``data_bitrate``: ESI, DLC, data, stuff count (4 + 1 fixed stuff), CRC (17 bits up to 16 bytes,
+    21 above) with a fixed stuff bit every 4 bits, worst-case dynamic stuffing of ESI..data."""
+    arb = 17 + 13 + (4 if stuffing == "worst" else 0)
+    crc = 17 if n_bytes <= 16 else 21
+    data = 1 + 4 + 8 * n_bytes + 5 + crc + math.ceil(crc / 4)
+    if stuffing == "worst":
+        data += (5 + 8 * n_bytes - 1) // 4
+    return arb / bitrate + data / data_bitrate
+
+
+def bus_load(rate: float = 1000.0, fd: bool = False, bitrate: float = 1e6,
+             data_bitrate: float = 5e6, heartbeat_Hz: float = 10.0,
+             stuffing: str = "worst") -> dict[str, float]:
+    """Bus load of the rig protocol at control ``rate`` [Hz]: fraction of bus time used, with the
+    per-tick frames (setpoint + measurement) and both heartbeats. Commands are rare and ignored."""
+    if fd:
+        tick = fd_frame_time(16, bitrate, data_bitrate, stuffing) + fd_frame_time(
+            32, bitrate, data_bitrate, stuffing)
+        frames = 2
+    else:
+        tick = 4 * classic_frame_bits(8, stuffing=stuffing) / bitrate
+        frames = 4
+    hb = 2 * heartbeat_Hz * classic_frame_bits(4, stuffing=stuffing) / bitrate
+    load = rate * tick + hb
+    return {"rate_Hz": rate, "frames_per_tick": frames, "tick_time_s": tick,
+            "heartbeat_load": hb, "load": load}

@@ -1,0 +1,519 @@
+"""Displacement test protocols for a bearing tester, sampled at the control rate.
+
+A protocol description is a JSON/TOML object (or a preset name, see :data:`PRESETS`)::
+
+    {"name": "...", "description": "...",
+     "W": 1.227e6,                                   # constant vertical load [N], or
+     "vertical": {"schedule": [[t, W], ...]},        # piecewise-linear vertical load [s, N]
+     "segments": [ {"type": "harmonic", ...}, {"type": "rest", "duration": 2.0}, ... ]}
+
+Segment types (all displacements [m], velocities [m/s], frequencies [Hz], times [s]):
+
+- ``harmonic``: ``amplitude``, ``peak_velocity`` or ``frequency``, ``cycles``, ``ramp_cycles``
+  (cosine envelope ramp in and out, a multiple of 0.5, default 0.5), ``direction`` angle [deg]
+  (0 = x).
+- ``triangular``: constant-velocity cycles (Table 4.2): ``amplitude``, ``velocity``, ``cycles``,
+  ``corner_time`` (velocity reversal time, default 5 % of a leg, max 0.2 s), ``direction``.
+- ``orbit``: bi-directional, ``shape`` ``circle`` (spiral in/out over the ramps) or ``figure8``
+  (x at f, y at 2f), ``amplitude``, ``amplitude_y`` (figure8, default amplitude/2),
+  ``peak_velocity`` (maximum speed) or ``frequency``, ``cycles``, ``ramp_cycles``.
+- ``record``: recorded history, ``file`` CSV with columns ``t,ux[,uy][,W]`` (e.g. the output of
+  ``vfs analyze``), ``scale`` (default 1), ``lead_in`` [s] smooth move from 0 to the first sample
+  and back at the end (default 1 s).
+- ``rest``: hold at zero for ``duration``.
+- ``asce7-16``: the ASCE 7-16 Sec. 17.8.2.2 prototype sequence (items 1-4): ``D_M``, ``T_M``
+  (effective period; cycles run at f = 1/T_M), ``wind_displacement`` (item 1, 20 cycles; skipped
+  when 0), ``item2`` ``"a"`` (3 cycles at 0.25, 0.5, 0.67, 1.0 D_M) or ``"b"`` (1 cycle at 1.0,
+  0.67, 0.5, 0.25 D_M then 0.25, 0.5, 0.67, 1.0 D_M), item 3 (3 cycles at 1.0 D_M), item 4
+  (``n_item4`` cycles at 0.75 D_M; default max(10, 30 S_M1 / (S_MS B_M)) when ``S_M1``, ``S_MS``,
+  ``B_M`` are given, else 10), ``rest`` between items (default 2 s).
+- ``en15129-css``: an EN 15129-style type-test sequence for curved surface sliders (not a verbatim
+  reproduction of the standard): a quasi-static triangular cycle at +-``d_bd`` at
+  ``slow_velocity`` (default 0.01 m/s; skipped when 0), then 3 harmonic cycles at 0.25, 0.5 and
+  1.0 ``d_bd`` at ``frequency`` (default 0.5 Hz), then ``n_final`` (default 5) cycles at ``d_bd``.
+
+:func:`check_limits` checks a sampled protocol against the rig limits before anything is sent and
+raises :class:`~rig_bridge.errors.RigLimitError` naming the limit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import RigError, RigLimitError
+
+#: Seed Sec. 2.4 prototype group 1: 25 MPa on a pad of radius 0.125 m.
+EUCENTRE_W = 25e6 * math.pi * 0.125**2
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "eucentre-harmonic": {
+        "name": "eucentre-harmonic",
+        "description": "Seed Sec. 2.4 group 1 prototype 1: 3 harmonic cycles +-0.3 m, 0.5 m/s peak"
+        " velocity, W = 25 MPa x pi 0.125^2",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "harmonic", "amplitude": 0.3, "peak_velocity": 0.5, "cycles": 3}],
+    },
+    "eucentre-harmonic-slow": {
+        "name": "eucentre-harmonic-slow",
+        "description": "Seed Sec. 2.4 group 1 prototype 2: 3 harmonic cycles +-0.3 m, 0.2 m/s peak"
+        " velocity",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "harmonic", "amplitude": 0.3, "peak_velocity": 0.2, "cycles": 3}],
+    },
+    "table4.2-triangular": {
+        "name": "table4.2-triangular",
+        "description": "Seed Table 4.2 devices 1-3 style: triangular constant-velocity cycle at"
+        " 2.5 mm/s (amplitude 0.1 m here to keep the run short)",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "triangular", "amplitude": 0.1, "velocity": 0.0025, "cycles": 1}],
+    },
+    "table4.2-sine": {
+        "name": "table4.2-sine",
+        "description": "Seed Table 4.2 devices 4-6 style: sine cycles at 15 mm/s peak velocity",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "harmonic", "amplitude": 0.1, "peak_velocity": 0.015, "cycles": 1}],
+    },
+    "asce7-16": {
+        "name": "asce7-16",
+        "description": "ASCE 7-16 Sec. 17.8.2.2 prototype sequence, D_M = 0.3 m, T_M = 3 s",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "asce7-16", "D_M": 0.3, "T_M": 3.0, "wind_displacement": 0.005}],
+    },
+    "en15129-css": {
+        "name": "en15129-css",
+        "description": "EN 15129-style curved-surface-slider sequence, d_bd = 0.3 m",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "en15129-css", "d_bd": 0.3, "frequency": 0.3}],
+    },
+    "circle": {
+        "name": "circle",
+        "description": "Bi-directional circular orbit, radius 0.2 m, 0.3 m/s",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "orbit", "shape": "circle", "amplitude": 0.2, "peak_velocity": 0.3,
+                      "cycles": 2}],
+    },
+    "figure8": {
+        "name": "figure8",
+        "description": "Bi-directional figure-eight orbit, 0.2 m x 0.1 m, 0.3 m/s",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "orbit", "shape": "figure8", "amplitude": 0.2, "peak_velocity": 0.3,
+                      "cycles": 2}],
+    },
+    "smoke": {
+        "name": "smoke",
+        "description": "Short test: 1 harmonic cycle +-0.05 m at 1 Hz",
+        "W": EUCENTRE_W,
+        "segments": [{"type": "harmonic", "amplitude": 0.05, "frequency": 1.0, "cycles": 1}],
+    },
+}
+
+
+@dataclass
+class Protocol:
+    """A protocol sampled at ``rate`` [Hz]: arrays ``t`` [s], ``ux``, ``uy`` [m], ``W`` [N] and
+    ``cycle`` (1-based full-amplitude cycle number, 0 in ramps and rests)."""
+
+    name: str
+    description: dict[str, Any]
+    rate: float
+    t: np.ndarray
+    ux: np.ndarray
+    uy: np.ndarray
+    W: np.ndarray
+    cycle: np.ndarray
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if self.t.size else 0.0
+
+    @property
+    def n_cycles(self) -> int:
+        return int(self.cycle.max()) if self.cycle.size else 0
+
+
+# ---------------------------------------------------------------------------------------------
+def _num(d: Mapping[str, Any], key: str, where: str, default: float | None = None,
+         positive: bool = False, nonneg: bool = False) -> float:
+    if key not in d or d[key] is None:
+        if default is None:
+            raise RigError(f"protocol {where}.{key}: missing")
+        return float(default)
+    v = d[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise RigError(f"protocol {where}.{key}: must be a finite number, got {v!r}")
+    if positive and not v > 0:
+        raise RigError(f"protocol {where}.{key}: must be > 0, got {v!r}")
+    if nonneg and v < 0:
+        raise RigError(f"protocol {where}.{key}: must be >= 0, got {v!r}")
+    return float(v)
+
+
+def _envelope(tau: np.ndarray, T: float, t_ramp: float) -> np.ndarray:
+    """Cosine ramp in over [0, t_ramp], 1, cosine ramp out over [T - t_ramp, T]."""
+    e = np.ones_like(tau)
+    if t_ramp > 0:
+        a = tau < t_ramp
+        e[a] = 0.5 * (1 - np.cos(np.pi * tau[a] / t_ramp))
+        b = tau > T - t_ramp
+        e[b] = 0.5 * (1 - np.cos(np.pi * (T - tau[b]) / t_ramp))
+    return np.clip(e, 0.0, 1.0)
+
+
+def _ramp_cycles(seg: Mapping[str, Any], where: str) -> float:
+    rc = _num(seg, "ramp_cycles", where, 0.5, nonneg=True)
+    if abs(rc * 2 - round(rc * 2)) > 1e-9:
+        raise RigError(f"protocol {where}.ramp_cycles: must be a multiple of 0.5, got {rc}")
+    return rc
+
+
+def _cycle_index(tau: np.ndarray, period: float, ramp: float, cycles: int, base: int) -> np.ndarray:
+    c = np.floor((tau - ramp * period) / period).astype(int) + 1
+    c[(tau < ramp * period) | (c > cycles)] = 0
+    c[c > 0] += base
+    return c
+
+
+def _harmonic(seg: Mapping[str, Any], where: str, dt: float, base: int):
+    A = _num(seg, "amplitude", where, positive=True)
+    if "frequency" in seg:
+        f = _num(seg, "frequency", where, positive=True)
+    else:
+        f = _num(seg, "peak_velocity", where, positive=True) / (2 * math.pi * A)
+    n = int(_num(seg, "cycles", where, positive=True))
+    rc = _ramp_cycles(seg, where)
+    T = 1.0 / f
+    total = (n + 2 * rc) * T
+    tau = np.arange(0.0, total, dt)
+    u = A * _envelope(tau, total, rc * T) * np.sin(2 * np.pi * f * tau)
+    ang = math.radians(_num(seg, "direction", where, 0.0))
+    return u * math.cos(ang), u * math.sin(ang), _cycle_index(tau, T, rc, n, base), n
+
+
+def _triangular(seg: Mapping[str, Any], where: str, dt: float, base: int):
+    A = _num(seg, "amplitude", where, positive=True)
+    v = _num(seg, "velocity", where, positive=True)
+    n = int(_num(seg, "cycles", where, positive=True))
+    leg = A / v
+    tc = _num(seg, "corner_time", where, min(0.05 * 2 * leg, 0.2), positive=True)
+    period = 4 * leg
+    total = n * period
+    tau = np.arange(0.0, total + dt / 2, dt)
+    # ideal velocity square wave +v, -v, +v ..., corners at leg, 3 leg, 5 leg, ...; smoothed
+    corners = [0.0] + [leg * (2 * k + 1) for k in range(2 * n)] + [total]
+    vel = np.zeros_like(tau)
+    sign = 1.0
+    for k in range(len(corners) - 1):
+        a, b = corners[k], corners[k + 1]
+        m = (tau >= a) & (tau < b)
+        vel[m] = sign * v
+        sign = -sign
+    kernel_n = max(1, int(round(tc / dt)))
+    kern = np.ones(kernel_n) / kernel_n
+    vel = np.convolve(vel, kern, mode="same")
+    vel[0] = vel[-1] = 0.0
+    u = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dt)])
+    peak = np.max(np.abs(u))
+    if peak > 0:
+        u *= A / peak
+    u -= np.linspace(0.0, u[-1], u.size)  # end exactly at zero
+    ang = math.radians(_num(seg, "direction", where, 0.0))
+    c = np.minimum((tau // period).astype(int) + 1, n) + base
+    return u * math.cos(ang), u * math.sin(ang), c, n
+
+
+def _orbit(seg: Mapping[str, Any], where: str, dt: float, base: int):
+    shape = seg.get("shape", "circle")
+    A = _num(seg, "amplitude", where, positive=True)
+    n = int(_num(seg, "cycles", where, positive=True))
+    rc = _ramp_cycles(seg, where)
+    if shape == "circle":
+        B, speed_per_w = A, A
+    elif shape == "figure8":
+        B = _num(seg, "amplitude_y", where, A / 2, positive=True)
+        speed_per_w = math.hypot(A, 2 * B)
+    else:
+        raise RigError(f"protocol {where}.shape: must be 'circle' or 'figure8', got {shape!r}")
+    if "frequency" in seg:
+        f = _num(seg, "frequency", where, positive=True)
+    else:
+        f = _num(seg, "peak_velocity", where, positive=True) / (2 * math.pi * speed_per_w)
+    T = 1.0 / f
+    total = (n + 2 * rc) * T
+    tau = np.arange(0.0, total, dt)
+    e = _envelope(tau, total, rc * T)
+    w = 2 * np.pi * f * tau
+    if shape == "circle":
+        ux, uy = A * e * np.sin(w), -B * e * np.cos(w)  # spiral out/in with the envelope
+    else:
+        ux, uy = A * e * np.sin(w), B * e * np.sin(2 * w)
+    return ux, uy, _cycle_index(tau, T, rc, n, base), n
+
+
+def _record(seg: Mapping[str, Any], where: str, dt: float, base: int, root: Path | None):
+    from bearing_model.io import check_time, read_csv_columns
+
+    if "file" not in seg:
+        raise RigError(f"protocol {where}.file: missing")
+    p = Path(seg["file"])
+    if root is not None and not p.is_absolute():
+        p = root / p
+    cols = read_csv_columns(p, ["t", "ux"], ["uy", "W"])
+    check_time(cols["t"])
+    s = _num(seg, "scale", where, 1.0)
+    lead = _num(seg, "lead_in", where, 1.0, nonneg=True)
+    t0 = cols["t"] - cols["t"][0]
+    tau = np.arange(0.0, t0[-1] + dt / 2, dt)
+    ux = s * np.interp(tau, t0, cols["ux"])
+    uy = s * np.interp(tau, t0, cols["uy"]) if "uy" in cols else np.zeros_like(tau)
+    W = np.interp(tau, t0, cols["W"]) if "W" in cols else None
+    parts_x, parts_y, parts_w = [], [], []
+    if lead > 0:
+        tl = np.arange(0.0, lead, dt)
+        sm = 0.5 * (1 - np.cos(np.pi * tl / lead))
+        parts_x.append(ux[0] * sm)
+        parts_y.append(uy[0] * sm)
+        if W is not None:
+            parts_w.append(np.full(tl.size, W[0]))
+    parts_x.append(ux)
+    parts_y.append(uy)
+    if W is not None:
+        parts_w.append(W)
+    if lead > 0:
+        tl = np.arange(dt, lead + dt / 2, dt)
+        sm = 0.5 * (1 + np.cos(np.pi * tl / lead))
+        parts_x.append(ux[-1] * sm)
+        parts_y.append(uy[-1] * sm)
+        if W is not None:
+            parts_w.append(np.full(tl.size, W[-1]))
+    x = np.concatenate(parts_x)
+    y = np.concatenate(parts_y)
+    Wr = np.concatenate(parts_w) if W is not None else None
+    return x, y, np.full(x.size, base + 1), 1, Wr
+
+
+def _expand(seg: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
+    """Macro segments (asce7-16, en15129-css) to basic segments."""
+    typ = seg.get("type")
+    if typ == "asce7-16":
+        D = _num(seg, "D_M", where, positive=True)
+        T = _num(seg, "T_M", where, positive=True)
+        f = 1.0 / T
+        rest = _num(seg, "rest", where, 2.0, nonneg=True)
+        wind = _num(seg, "wind_displacement", where, 0.0, nonneg=True)
+        if all(k in seg for k in ("S_M1", "S_MS", "B_M")):
+            n4 = max(10, math.ceil(30 * _num(seg, "S_M1", where) /
+                                  (_num(seg, "S_MS", where, positive=True) *
+                                   _num(seg, "B_M", where, positive=True))))
+        else:
+            n4 = int(_num(seg, "n_item4", where, 10, positive=True))
+        out: list[dict[str, Any]] = []
+
+        def h(a: float, n: int) -> dict[str, Any]:
+            return {"type": "harmonic", "amplitude": a, "frequency": f, "cycles": n,
+                    "ramp_cycles": 0.5}
+
+        if wind > 0:
+            out += [{"type": "harmonic", "amplitude": wind, "frequency": f, "cycles": 20},
+                    {"type": "rest", "duration": rest}]
+        variant = seg.get("item2", "a")
+        if variant == "a":
+            for frac in (0.25, 0.5, 0.67, 1.0):
+                out += [h(frac * D, 3), {"type": "rest", "duration": rest}]
+        elif variant == "b":
+            for frac in (1.0, 0.67, 0.5, 0.25, 0.25, 0.5, 0.67, 1.0):
+                out.append(h(frac * D, 1))
+            out.append({"type": "rest", "duration": rest})
+        else:
+            raise RigError(f"protocol {where}.item2: must be 'a' or 'b', got {variant!r}")
+        out += [h(D, 3), {"type": "rest", "duration": rest}, h(0.75 * D, n4)]
+        return out
+    if typ == "en15129-css":
+        d = _num(seg, "d_bd", where, positive=True)
+        f = _num(seg, "frequency", where, 0.5, positive=True)
+        slow = _num(seg, "slow_velocity", where, 0.01, nonneg=True)
+        rest = _num(seg, "rest", where, 2.0, nonneg=True)
+        n_final = int(_num(seg, "n_final", where, 5, positive=True))
+        out = []
+        if slow > 0:
+            out += [{"type": "triangular", "amplitude": d, "velocity": slow, "cycles": 1},
+                    {"type": "rest", "duration": rest}]
+        for frac in (0.25, 0.5, 1.0):
+            out += [{"type": "harmonic", "amplitude": frac * d, "frequency": f, "cycles": 3},
+                    {"type": "rest", "duration": rest}]
+        out.append({"type": "harmonic", "amplitude": d, "frequency": f, "cycles": n_final})
+        return out
+    return [dict(seg)]
+
+
+def build_protocol(desc: Mapping[str, Any], rate: float = 1000.0,
+                   root: Path | None = None) -> Protocol:
+    """Sample a protocol description at ``rate`` [Hz] (see the module doc for the format)."""
+    if not isinstance(desc, Mapping):
+        raise RigError("protocol: must be a JSON/TOML object")
+    if not rate > 0:
+        raise RigError(f"protocol rate: must be > 0 Hz, got {rate}")
+    dt = 1.0 / rate
+    segs = desc.get("segments")
+    if not isinstance(segs, list) or not segs:
+        raise RigError("protocol segments: must be a non-empty list")
+    xs, ys, cs, ws = [], [], [], []
+    base = 0
+    for i, seg0 in enumerate(segs):
+        if not isinstance(seg0, Mapping):
+            raise RigError(f"protocol segments[{i}]: must be an object")
+        for seg in _expand(seg0, f"segments[{i}]"):
+            where = f"segments[{i}]"
+            typ = seg.get("type")
+            Wseg = None
+            if typ == "harmonic":
+                x, y, c, n = _harmonic(seg, where, dt, base)
+            elif typ == "triangular":
+                x, y, c, n = _triangular(seg, where, dt, base)
+            elif typ == "orbit":
+                x, y, c, n = _orbit(seg, where, dt, base)
+            elif typ == "record":
+                x, y, c, n, Wseg = _record(seg, where, dt, base, root)
+            elif typ == "rest":
+                m = int(round(_num(seg, "duration", where, positive=True) * rate))
+                x, y, c, n = np.zeros(m), np.zeros(m), np.zeros(m, dtype=int), 0
+            else:
+                raise RigError(
+                    f"protocol {where}.type: unknown type {typ!r} (harmonic, triangular, orbit,"
+                    " record, rest, asce7-16, en15129-css)"
+                )
+            xs.append(x)
+            ys.append(y)
+            cs.append(c)
+            ws.append(Wseg)
+            base += n
+    ux = np.concatenate(xs)
+    uy = np.concatenate(ys)
+    cycle = np.concatenate(cs).astype(int)
+    t = np.arange(ux.size) * dt
+    # vertical load
+    if "vertical" in desc:
+        v = desc["vertical"]
+        sched = v.get("schedule") if isinstance(v, Mapping) else None
+        if not isinstance(sched, list) or not sched:
+            raise RigError("protocol vertical.schedule: must be a list of [t, W] pairs")
+        try:
+            ts = np.array([float(p[0]) for p in sched])
+            Ws = np.array([float(p[1]) for p in sched])
+        except (TypeError, ValueError, IndexError):
+            raise RigError("protocol vertical.schedule: must be a list of [t, W] pairs") from None
+        if np.any(np.diff(ts) <= 0):
+            raise RigError("protocol vertical.schedule: times must increase")
+        W = np.interp(t, ts, Ws)
+    else:
+        W = np.full(t.size, _num(desc, "W", "", positive=True))
+    # per-segment W from recorded histories overrides
+    k = 0
+    for x, wseg in zip(xs, ws, strict=True):
+        if wseg is not None:
+            W[k:k + x.size] = wseg
+        k += x.size
+    return Protocol(name=str(desc.get("name", "protocol")), description=dict(desc), rate=rate,
+                    t=t, ux=ux, uy=uy, W=W, cycle=cycle)
+
+
+def load_protocol(source: str | Path | Mapping[str, Any], rate: float = 1000.0) -> Protocol:
+    """Protocol from a preset name, a .json/.toml file, a CSV history (``t,ux[,uy][,W]``, with
+    ``W`` required when the file has no W column... use a protocol file for that) or a mapping."""
+    if isinstance(source, Mapping):
+        return build_protocol(source, rate)
+    s = str(source)
+    if s in PRESETS:
+        return build_protocol(PRESETS[s], rate)
+    p = Path(s)
+    if not p.exists():
+        raise RigError(f"protocol '{s}' is neither a file nor a preset ({', '.join(PRESETS)})")
+    if p.suffix.lower() == ".csv":
+        desc = {"name": p.stem, "W": EUCENTRE_W,
+                "segments": [{"type": "record", "file": str(p.resolve())}]}
+        return build_protocol(desc, rate)
+    try:
+        text = p.read_text()
+        data = tomllib.loads(text) if p.suffix.lower() == ".toml" else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise RigError(f"{p}: cannot parse protocol: {exc}") from None
+    return build_protocol(data, rate, root=p.parent)
+
+
+def _mu_top(spec: Any) -> float:
+    mu = 0.0
+    for ring in spec.rings:
+        try:
+            mu = max(mu, float(ring.friction.mu_high))
+        except AttributeError:  # pragma: no cover - law without mu_high
+            mu = max(mu, 0.2)
+    return mu
+
+
+def check_limits(protocol: Protocol, limits: Any, spec: Any = None, effects: Any = None) -> dict:
+    """Check a sampled protocol against rig limits; raise :class:`RigLimitError` naming the limit.
+
+    Velocity and acceleration from finite differences of the samples (per axis). The horizontal
+    force is estimated as ``mu_top W + W r / R`` (bearing ``spec``) plus platen inertia and rig
+    friction (``effects``). Returns the peak values (dict, SI)."""
+    t, dt = protocol.t, 1.0 / protocol.rate
+
+    def where(i: int) -> str:
+        return f"at t = {t[i]:.3f} s (step {i}) of protocol '{protocol.name}'"
+
+    peaks: dict[str, float] = {}
+    for axis, u, lim, key in (("ux", protocol.ux, limits.ux_max_m, "ux_max_m"),
+                              ("uy", protocol.uy, limits.uy_max_m, "uy_max_m")):
+        i = int(np.argmax(np.abs(u)))
+        peaks[f"{axis}_max"] = float(abs(u[i]))
+        if abs(u[i]) > lim:
+            raise RigLimitError(key, f"|{axis}| = {abs(u[i]):.4g} m {where(i)} exceeds {lim:.4g} m")
+    ax_all = []
+    for axis, u in (("x", protocol.ux), ("y", protocol.uy)):
+        v = np.gradient(u, dt) if u.size > 1 else np.zeros_like(u)
+        a = np.diff(u, 2, prepend=0.0, append=0.0)[: u.size] / dt**2 if u.size > 1 else v
+        # include the step from rest at the start and the end (commands start/end at rest)
+        i = int(np.argmax(np.abs(v)))
+        peaks[f"v{axis}_max"] = float(abs(v[i]))
+        if abs(v[i]) > limits.v_max_m_s:
+            raise RigLimitError("v_max_m_s", f"|v{axis}| = {abs(v[i]):.4g} m/s {where(i)} exceeds"
+                                f" {limits.v_max_m_s:.4g} m/s")
+        j = int(np.argmax(np.abs(a)))
+        peaks[f"a{axis}_max"] = float(abs(a[j]))
+        if abs(a[j]) > limits.a_max_m_s2:
+            raise RigLimitError("a_max_m_s2", f"|a{axis}| = {abs(a[j]):.4g} m/s^2 {where(j)}"
+                                f" exceeds {limits.a_max_m_s2:.4g} m/s^2")
+        ax_all.append(a)
+    i = int(np.argmax(protocol.W))
+    peaks["W_max"] = float(protocol.W[i])
+    if protocol.W[i] > limits.W_max_N:
+        raise RigLimitError("W_max_N", f"W = {protocol.W[i]:.4g} N {where(i)} exceeds"
+                            f" {limits.W_max_N:.4g} N")
+    if np.any(protocol.W < 0):
+        i = int(np.argmin(protocol.W))
+        raise RigLimitError("W_max_N", f"W = {protocol.W[i]:.4g} N {where(i)} is tension")
+    if spec is not None:
+        R = float(spec.radius_of_curvature)
+        r = np.hypot(protocol.ux, protocol.uy)
+        F = _mu_top(spec) * protocol.W + (protocol.W * r / R if math.isfinite(R) else 0.0)
+        if effects is not None:
+            F = F + effects.platen_mass_kg * np.hypot(ax_all[0], ax_all[1])
+            F = F + effects.rig_friction_N + effects.rig_friction_coeff * protocol.W
+        i = int(np.argmax(F))
+        peaks["F_est_max"] = float(F[i])
+        if F[i] > limits.F_max_N:
+            raise RigLimitError("F_max_N", f"estimated |F| = {F[i]:.4g} N {where(i)} exceeds"
+                                f" {limits.F_max_N:.4g} N")
+    return peaks

@@ -1,0 +1,156 @@
+"""Description of a bearing tester: limits, its own effects on the measured force, actuator.
+
+A rig description is a JSON/TOML file or a preset name (``eucentre-sim``, ``ideal``). The bridge
+checks protocols against ``limits``; the simulator applies ``effects`` and ``actuator``; the log
+stores both (metadata ``rig_limits`` and ``rig_effects``, see docs/rig-log-format.md).
+SI units throughout.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .errors import RigError
+
+RIG_FRICTION_FORMULA = (
+    "F_rig = (rig_friction_N + rig_friction_coeff*W) * tanh(|v|/rig_friction_vref_m_s) * v/|v|"
+    " + rig_viscous_Ns_per_m * v; F_measured = F_bearing + platen_mass_kg * a + F_rig"
+)
+
+
+@dataclass(frozen=True)
+class RigLimits:
+    """Rig limits [m, m/s, m/s^2, N] and safety settings (trips, watchdog [s])."""
+
+    ux_max_m: float = 0.48
+    uy_max_m: float = 0.48
+    v_max_m_s: float = 2.2
+    a_max_m_s2: float = 10.0
+    F_max_N: float = 2.0e6
+    W_max_N: float = 5.0e7
+    trip_force_N: float = 2.0e6
+    trip_displacement_m: float = 0.49
+    watchdog_s: float = 0.25
+
+
+@dataclass(frozen=True)
+class RigEffects:
+    """The rig's own contributions to the measured horizontal force, and sensor noise (std)."""
+
+    platen_mass_kg: float = 5000.0
+    rig_friction_N: float = 1500.0
+    rig_friction_coeff: float = 0.001
+    rig_friction_vref_m_s: float = 0.002
+    rig_viscous_Ns_per_m: float = 2000.0
+    noise_u_m: float = 1e-6
+    noise_v_m_s: float = 1e-4
+    noise_F_N: float = 200.0
+    noise_W_N: float = 1000.0
+
+    def force(self, vx: float, vy: float, ax: float, ay: float, W: float) -> tuple[float, float]:
+        """Rig contribution ``(Fx, Fy)`` [N] = platen inertia + rig friction (see module doc)."""
+        fx = self.platen_mass_kg * ax + self.rig_viscous_Ns_per_m * vx
+        fy = self.platen_mass_kg * ay + self.rig_viscous_Ns_per_m * vy
+        speed = math.hypot(vx, vy)
+        if speed > 0.0:
+            f0 = (self.rig_friction_N + self.rig_friction_coeff * max(W, 0.0)) * math.tanh(
+                speed / self.rig_friction_vref_m_s
+            )
+            fx += f0 * vx / speed
+            fy += f0 * vy / speed
+        return fx, fy
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """Horizontal actuator tracking: 2nd-order servo (bandwidth [Hz], damping ratio), and the
+    vertical load servo's time constant [s]."""
+
+    bandwidth_Hz: float = 15.0
+    damping: float = 0.8
+    vertical_tau_s: float = 0.05
+
+
+@dataclass(frozen=True)
+class RigDescription:
+    name: str = "eucentre-sim"
+    description: str = ""
+    limits: RigLimits = field(default_factory=RigLimits)
+    effects: RigEffects = field(default_factory=RigEffects)
+    actuator: Actuator = field(default_factory=Actuator)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "limits": asdict(self.limits),
+            "effects": asdict(self.effects),
+            "actuator": asdict(self.actuator),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RigDescription:
+        if not isinstance(d, Mapping):
+            raise RigError("rig description must be a JSON/TOML object")
+        parts: dict[str, Any] = {}
+        for key, typ in (("limits", RigLimits), ("effects", RigEffects), ("actuator", Actuator)):
+            sub = d.get(key, {})
+            if not isinstance(sub, Mapping):
+                raise RigError(f"rig.{key}: must be an object")
+            names = {f.name for f in fields(typ)}
+            vals: dict[str, float] = {}
+            for k, v in sub.items():
+                if k not in names:
+                    known = ", ".join(sorted(names))
+                    raise RigError(f"rig.{key}.{k}: unknown key (known: {known})")
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise RigError(f"rig.{key}.{k}: must be a finite number, got {v!r}")
+                if v < 0:
+                    raise RigError(f"rig.{key}.{k}: must be >= 0, got {v!r}")
+                vals[k] = float(v)
+            parts[key] = typ(**vals)
+        return cls(name=str(d.get("name", "rig")), description=str(d.get("description", "")),
+                   **parts)
+
+
+RIG_PRESETS: dict[str, dict[str, Any]] = {
+    "eucentre-sim": {
+        "name": "eucentre-sim",
+        "description": "EUCENTRE-like full-scale bearing tester (+-0.48 m, 2 MN horizontal, 50 MN"
+        " vertical); effect magnitudes are plausible assumptions, not the lab's data",
+    },
+    "ideal": {
+        "name": "ideal",
+        "description": "Ideal rig: no friction, no platen mass, no noise, fast actuator",
+        "effects": {k: 0.0 for k in asdict(RigEffects())} | {"rig_friction_vref_m_s": 0.002},
+        "actuator": {"bandwidth_Hz": 60.0, "damping": 0.9, "vertical_tau_s": 0.01},
+    },
+}
+
+
+def load_rig(source: str | Path | Mapping[str, Any] | RigDescription | None) -> RigDescription:
+    """Rig description from a preset name, a .json/.toml path, a mapping or ``None`` (default
+    ``eucentre-sim``)."""
+    if source is None:
+        source = "eucentre-sim"
+    if isinstance(source, RigDescription):
+        return source
+    if isinstance(source, Mapping):
+        return RigDescription.from_dict(source)
+    s = str(source)
+    if s in RIG_PRESETS:
+        return RigDescription.from_dict(RIG_PRESETS[s])
+    p = Path(s)
+    if not p.exists():
+        raise RigError(f"rig '{s}' is neither a file nor a preset ({', '.join(RIG_PRESETS)})")
+    try:
+        data = tomllib.loads(p.read_text()) if p.suffix == ".toml" else json.loads(p.read_text())
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise RigError(f"{p}: cannot parse: {exc}") from None
+    return RigDescription.from_dict(data)

@@ -1,0 +1,75 @@
+"""Opening the CAN bus through python-can only.
+
+Interface, channel and bit rate come from the CLI (``--interface``, ``--channel``,
+``--bitrate``), else from the environment (``VFS_CAN_INTERFACE``, ``VFS_CAN_CHANNEL``,
+``VFS_CAN_BITRATE``, and python-can's own ``CAN_INTERFACE``/``CAN_CHANNEL``/``CAN_BITRATE``), else
+from python-can's configuration file (``~/.canrc``, ``can.ini``). Anything python-can supports
+(socketcan, pcan, vector, kvaser, ...) works unchanged; ``virtual`` and ``udp_multicast`` are used
+here. udp_multicast must only run inside a private network namespace (see docs/rig.md).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import can
+
+from .errors import BusError
+
+
+def bus_config(interface: str | None = None, channel: str | None = None,
+               bitrate: int | None = None, fd: bool = False, data_bitrate: int | None = None,
+               **extra: Any) -> dict[str, Any]:
+    """Keyword arguments for :class:`can.Bus` (only the keys that were given or found)."""
+    cfg: dict[str, Any] = {}
+    interface = interface or os.environ.get("VFS_CAN_INTERFACE")
+    channel = channel or os.environ.get("VFS_CAN_CHANNEL")
+    if bitrate is None and os.environ.get("VFS_CAN_BITRATE"):
+        bitrate = int(os.environ["VFS_CAN_BITRATE"])
+    if interface:
+        cfg["interface"] = interface
+    if channel:
+        cfg["channel"] = channel
+    if bitrate and interface not in ("virtual", "udp_multicast"):
+        cfg["bitrate"] = int(bitrate)
+    if fd:
+        cfg["fd"] = True
+        if data_bitrate and interface not in ("virtual", "udp_multicast"):
+            cfg["data_bitrate"] = int(data_bitrate)
+    elif interface == "udp_multicast":
+        cfg["fd"] = False
+    cfg.update({k: v for k, v in extra.items() if v is not None})
+    return cfg
+
+
+def open_bus(interface: str | None = None, channel: str | None = None,
+             bitrate: int | None = None, fd: bool = False, data_bitrate: int | None = None,
+             **extra: Any) -> can.BusABC:
+    """Open a python-can bus; :class:`BusError` with a one-line reason on failure."""
+    cfg = bus_config(interface, channel, bitrate, fd, data_bitrate, **extra)
+    try:
+        bus = can.Bus(**cfg)
+    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
+        raise BusError(f"cannot open CAN bus {cfg}: {exc}") from None
+    if cfg.get("interface") == "udp_multicast":
+        _enlarge_udp_buffer(bus)
+    return bus
+
+
+def _enlarge_udp_buffer(bus: can.BusABC, size: int = 4 << 20) -> None:
+    """A larger socket receive buffer rides through scheduling stalls of a loaded machine
+    (the default buffer holds only some tens of ms of traffic at 1 kHz)."""
+    import socket
+
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    if sock is None:
+        return
+    for opt in (getattr(socket, "SO_RCVBUFFORCE", None), socket.SO_RCVBUF):
+        if opt is None:
+            continue
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, opt, size)
+            return
+        except OSError:
+            continue
