@@ -121,7 +121,9 @@ def run_libcosim(bearing_fmu: str | Path, structure_fmu: str | Path, t_end: floa
     idx = {n: ex.add_local_slave(s) for n, s in slaves.items()}
     var = {n: _names(ex, i) for n, i in idx.items()}
     for src, sv, dst, dv in CONNECTIONS:
-        ex.connect_real_variables(idx[src], var[src][sv].reference, idx[dst], var[dst][dv].reference)
+        ex.connect_real_variables(
+            idx[src], var[src][sv].reference, idx[dst], var[dst][dv].reference
+        )
     res = _simulate(ex, t_end, h, bearing_params or {}, structure_params or {})
     del ex, slaves
     return res
