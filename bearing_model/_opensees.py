@@ -69,6 +69,7 @@ def single_fp_imposed(
     vy=None,
     ay=None,
     k_vertical: float | None = None,
+    recorder: str | None = None,
 ):
     """Drive OpenSees' singleFPBearing along imposed slider motion (displacement, velocity and
     acceleration histories at constant ``dt``), under constant vertical load ``W`` [N].
@@ -77,6 +78,10 @@ def single_fp_imposed(
     sees the imposed velocity, Newmark average acceleration and ``-iter 25 1e-6``.
     Returns a dict of numpy arrays: ``Fx`` (and ``Fy``) [N] shear basic forces, ``N`` [N]
     (compression positive, OpenSees' N = W + F u/R).
+
+    ``recorder``: None steps from Python and reads the force every step; a file path instead
+    runs ``analyze(n)`` in one call with an element recorder writing the basic forces there
+    (OpenSees' fastest mode; used by the benchmarks).
     """
     import numpy as np
 
@@ -187,6 +192,18 @@ def single_fp_imposed(
     nn = np.zeros(n)
     # sign of the shear basic force: local y is -X in 2-D (see -orient)
     sx = -1.0 if not three_d else 1.0
+    if recorder is not None:
+        ops.recorder("Element", "-file", recorder, "-ele", 1, "basicForce")
+        if ops.analyze(n - 1, dt) != 0:
+            raise RuntimeError("OpenSees analysis failed")
+        ops.wipe()  # flushes the recorder
+        q = np.loadtxt(recorder, ndmin=2)
+        nn[1:] = -q[:, 0]
+        fx[1:] = sx * q[:, 1]
+        if three_d:
+            fy[1:] = q[:, 2]
+        nn[0] = W
+        return {"Fx": fx, "N": nn, **({"Fy": fy} if three_d else {})}
     for i in range(1, n):
         if ops.analyze(1, dt) != 0:
             raise RuntimeError(f"OpenSees failed at step {i}")

@@ -52,11 +52,16 @@ def simulate(
     vy: np.ndarray | None = None,
     k_init: float | None = None,
     progress: Callable[[int, int], None] | None = None,
+    fast: bool | None = None,
 ) -> dict[str, np.ndarray]:
     """Run the element along the history ``t`` [s], ``ux``/``uy`` [m] with vertical load ``W`` [N]
     (scalar or per row, compression positive). ``weight`` is the nominal load for k_init
     (default: W if scalar, else the median of W). Velocities default to
     :func:`velocity_from_history`. Returns the columns of :data:`COLUMNS` as arrays.
+
+    ``fast``: None uses the compiled path (:mod:`bearing_model.fast`) when it applies, False
+    forces the reference path (:func:`bearing_model.element.trial` step by step), True requires
+    the compiled path.
 
     Errors name the offending row (1-based data row) or column.
     """
@@ -99,6 +104,27 @@ def simulate(
     out["uy"][:] = uy
     out["vx"][:] = vx
     out["vy"][:] = vy
+    from . import fast as _fast
+
+    use_fast = _fast.applicable(p) if fast is None else fast
+    if use_fast:
+        if not _fast.applicable(p):
+            raise InputError("the compiled path does not apply to this bearing", field="fast")
+        arr, _, (code, row, val) = _fast.run_history(p, ux, uy, vx, vy, Wa)
+        if code != _fast.OK:
+            # re-run the failing step on the reference path for the exact error
+            st_ref = State()
+            for i in range(row + 1):
+                try:
+                    _, st_ref = trial(p, st_ref, ux[i], uy[i], vx[i], vy[i], Wa[i])
+                except VFSError as exc:
+                    raise InputError(str(exc), row=i + 1) from exc
+            raise InputError(f"compiled path failed (code {code}, value {val})", row=row + 1)
+        for j, name in enumerate(_fast.FAST_COLUMNS):
+            out[name][:] = arr[:, j]
+        if progress is not None:
+            progress(n, n)
+        return out
     st = State()
     Fx, Fy, N_, Wo, mu, rr, unc, sl, up, slip, work = (
         out[k]
