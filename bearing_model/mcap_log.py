@@ -473,7 +473,7 @@ def check_log_units(log: RigLog) -> None:
     if ratio > 1.5:
         raise InputError(f"{p}: inconsistent units: 95th-percentile |F| / median W = {ratio:.3g} "
                          "(expected < 0.5; F and W in the same unit, N?)", field="Fx")
-    if peak_u > 1e-3 and 0 < ratio < 1e-4:
+    if peak_u > 1e-3 and 0 < ratio < 1e-3:
         raise InputError(f"{p}: inconsistent units: 95th-percentile |F| / median W = {ratio:.2e}"
                          " (F in kN and W in N?)", field="Fx")
 
@@ -557,8 +557,7 @@ def write_rig_log(
                               ts + 500_000, int(seq[i]) % (1 << 32))
         if finish:
             w.finish()
-        else:
-            w.flush() if hasattr(w, "flush") else None
+        # else: as after a kill, the chunk in progress, summary and footer are never written
     finally:
         fh.close()
 
@@ -663,8 +662,9 @@ def synthetic_rig_log(
     F = np.zeros(n)
     st = State()
     p = Params(specimen, specimen.k_initial(weight))
+    k = 1
     for i in range(n):
-        k = max(int(cyc[i]), 1)
+        k = max(int(cyc[i]), k)
         if friction_drift and k not in specs:
             d = specimen.to_dict()
             for ring in d["rings"]:

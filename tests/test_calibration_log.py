@@ -1,0 +1,247 @@
+"""Rig MCAP logs (docs/rig-log-format.md): round trip, rig compensation, and one-line errors for
+every bad log named in issue 6 (missing topics, truncated file, inconsistent units, too little
+sliding) and a few more."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from bearing_model import load_bearing
+from bearing_model.errors import InputError
+from bearing_model.mcap_log import (
+    MEASUREMENT_TOPIC,
+    SETPOINT_TOPIC,
+    RigEffects,
+    harmonic_protocol,
+    read_rig_log,
+    synthetic_rig_log,
+    write_rig_log,
+)
+
+W0 = 785e3
+
+
+@pytest.fixture(scope="module")
+def meas():
+    spec = load_bearing("table2.5-group2")
+    return synthetic_rig_log(None, spec, harmonic_protocol(0.3, 0.5, 1, rate=500.0), seed=1)
+
+
+def _write(path, meas, **kw):
+    m = {k: v for k, v in meas.items() if k != "Fx_true"}
+    for k in kw.pop("drop", ()):
+        m.pop(k)
+    for k, f in kw.pop("scale", {}).items():
+        m[k] = m[k] * f
+    md = kw.pop("metadata", {"bearing": {"name": "g2", "weight_N": repr(W0), "json": json.dumps(
+        load_bearing("table2.5-group2").to_dict())},
+        "rig_effects": RigEffects(platen_mass=5000.0, friction_N=1500.0).to_metadata()})
+    write_rig_log(path, m, metadata=md, **kw)
+    return path
+
+
+def _one_line(exc: pytest.ExceptionInfo) -> str:
+    msg = str(exc.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_round_trip(tmp_path, meas):
+    p = _write(tmp_path / "ok.mcap", meas, setpoint={"seq": meas["seq"], "t": meas["t"],
+                                                     "ux": meas["ux"], "uy": meas["uy"],
+                                                     "W": meas["W"], "cycle": meas["seq"] // 100})
+    log = read_rig_log(p)
+    assert not log.truncated
+    assert log.n == meas["t"].size
+    for k in ("t", "ux", "uy", "vx", "vy", "W", "Fx", "Fy"):
+        np.testing.assert_array_equal(getattr(log, k), meas[k])
+    np.testing.assert_array_equal(log.extra["temperature"], meas["temperature"])
+    np.testing.assert_array_equal(log.cycle, meas["seq"] // 100)
+    assert log.weight == W0
+    assert log.bearing["pad_radius"] == 0.1
+    assert log.rig_effects == RigEffects(platen_mass=5000.0, friction_N=1500.0)
+    assert log.metadata["vfs_rig_log"]["format_version"] == "1"
+    assert log.dt == pytest.approx(2e-3)
+
+
+def test_reader_follows_the_python_mcap_reader(tmp_path, meas):
+    """The file is a standard MCAP: the stock reader sees the same topics and messages."""
+    from mcap.reader import make_reader
+
+    p = _write(tmp_path / "ok.mcap", meas)
+    with open(p, "rb") as fh:
+        r = make_reader(fh)
+        summary = r.get_summary()
+        topics = {c.topic for c in summary.channels.values()}
+        n = sum(1 for _ in r.iter_messages(topics=[MEASUREMENT_TOPIC]))
+    assert MEASUREMENT_TOPIC in topics
+    assert n == meas["t"].size
+
+
+def test_unordered_and_duplicate_seq(tmp_path, meas):
+    m = {k: v for k, v in meas.items() if k != "Fx_true"}
+    order = np.r_[np.arange(10, m["t"].size), np.arange(10), [5]]
+    m = {k: v[order] for k, v in m.items()}
+    write_rig_log(tmp_path / "u.mcap", m)
+    log = read_rig_log(tmp_path / "u.mcap")
+    np.testing.assert_array_equal(log.seq, np.arange(meas["t"].size))
+
+
+def test_compensation_removes_inertia_and_rig_friction(tmp_path):
+    spec = load_bearing("table2.5-group2")
+    eff = RigEffects(platen_mass=8000.0, friction_N=3000.0, friction_coeff=0.002,
+                     friction_vref=0.002, viscous=5000.0, noise_F=100.0, noise_u=1e-6,
+                     noise_v=1e-4, noise_W=500.0)
+    m = synthetic_rig_log(tmp_path / "c.mcap", spec, harmonic_protocol(0.3, 0.5, 1), effects=eff)
+    log = read_rig_log(tmp_path / "c.mcap")
+    assert log.rig_effects == RigEffects(**{k: getattr(eff, k) for k in RigEffects._KEYS})
+    fb, _, info = log.bearing_force()
+    raw_err = np.sqrt(np.mean((log.Fx - m["Fx_true"]) ** 2))
+    err = np.sqrt(np.mean((fb - m["Fx_true"]) ** 2))
+    assert raw_err > 5e3
+    assert err < 250.0
+    assert info["compensated"] and info["effects"]["platen_mass"] == 8000.0
+    fx, _, info2 = log.bearing_force(compensate=False)
+    np.testing.assert_array_equal(fx, log.Fx)
+    assert info2 == {"compensated": False, "reason": "disabled"}
+
+
+def test_no_rig_effects_means_no_compensation(tmp_path, meas):
+    p = _write(tmp_path / "n.mcap", meas, metadata={})
+    log = read_rig_log(p)
+    assert log.rig_effects is None and log.bearing is None
+    rec = log.to_record()
+    assert rec.meta["compensation"]["reason"] == "log has no rig_effects"
+
+
+# --------------------------------------------------------------------------------------------
+def test_missing_file(tmp_path):
+    with pytest.raises(InputError, match="not found") as e:
+        read_rig_log(tmp_path / "nope.mcap")
+    _one_line(e)
+
+
+def test_not_an_mcap_file(tmp_path):
+    p = tmp_path / "x.mcap"
+    p.write_text("t,ux\n0,0\n")
+    with pytest.raises(InputError, match="not a readable MCAP") as e:
+        read_rig_log(p)
+    _one_line(e)
+
+
+def test_missing_measurement_topic(tmp_path, meas):
+    p = _write(tmp_path / "m.mcap", meas, topics=[SETPOINT_TOPIC],
+               setpoint={"seq": meas["seq"], "t": meas["t"], "ux": meas["ux"], "uy": meas["uy"],
+                         "W": meas["W"]})
+    with pytest.raises(InputError, match="missing topic '/rig/measurement'") as e:
+        read_rig_log(p)
+    assert "/rig/setpoint" in _one_line(e)
+
+
+def test_missing_field(tmp_path, meas):
+    p = _write(tmp_path / "f.mcap", meas, drop=["Fx"])
+    with pytest.raises(InputError, match="lack field 'Fx'") as e:
+        read_rig_log(p)
+    assert e.value.field == "Fx"
+    _one_line(e)
+
+
+@pytest.mark.parametrize("how", ["no-footer", "cut"])
+def test_truncated_file(tmp_path, meas, how):
+    p = tmp_path / "t.mcap"
+    if how == "no-footer":
+        _write(p, meas, finish=False, chunk_size=4096)
+    else:
+        _write(p, meas, chunk_size=4096)
+        data = p.read_bytes()
+        p.write_bytes(data[: int(len(data) * 0.6)])
+    with pytest.raises(InputError, match="truncated MCAP") as e:
+        read_rig_log(p)
+    msg = _one_line(e)
+    assert "--allow-truncated" in msg
+    log = read_rig_log(p, allow_truncated=True)
+    assert log.truncated
+    assert 0 < log.n < meas["t"].size
+    np.testing.assert_array_equal(log.seq, np.arange(log.n))  # a prefix, nothing invented
+
+
+def test_truncated_to_nothing(tmp_path, meas):
+    p = _write(tmp_path / "t.mcap", meas)
+    p.write_bytes(p.read_bytes()[:40])
+    with pytest.raises(InputError) as e:
+        read_rig_log(p, allow_truncated=True)
+    _one_line(e)
+
+
+@pytest.mark.parametrize(
+    "scale, field, text",
+    [({"ux": 1000.0, "uy": 1000.0}, "ux", "mm"),
+     ({"vx": 1000.0, "vy": 1000.0}, "vx", "time derivative"),
+     ({"Fx": 1e-3, "Fy": 1e-3}, "Fx", "kN"),
+     ({"W": 1e-3}, "Fx", "same unit"),
+     ({"W": -1.0}, "W", "compression")],
+)
+def test_inconsistent_units(tmp_path, meas, scale, field, text):
+    p = _write(tmp_path / "u.mcap", meas, scale=scale)
+    with pytest.raises(InputError, match="inconsistent units") as e:
+        read_rig_log(p)
+    assert e.value.field == field
+    assert text in _one_line(e)
+
+
+def test_declared_units_must_be_si(tmp_path, meas):
+    """A writer that declares its units in the schema (as rig_bridge does) is checked."""
+    from mcap.writer import Writer
+
+    p = tmp_path / "d.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        sch = {"type": "object", "properties": {"ux": {"type": "number", "unit": "mm"}}}
+        sid = w.register_schema("vfs_rig.Measurement", "jsonschema", json.dumps(sch).encode())
+        ch = w.register_channel(MEASUREMENT_TOPIC, "json", sid)
+        for i in range(20):
+            msg = {k: float(meas[k][i]) for k in ("t", "ux", "uy", "vx", "vy", "W", "Fx", "Fy")}
+            msg["seq"] = i
+            w.add_message(ch, i * 1000, json.dumps(msg).encode(), i * 1000)
+        w.finish()
+    with pytest.raises(InputError, match="declares 'ux' in 'mm'") as e:
+        read_rig_log(p)
+    _one_line(e)
+
+
+def test_non_finite_value(tmp_path, meas):
+    m = dict(meas)
+    m["Fx"] = m["Fx"].copy()
+    m["Fx"][7] = np.nan
+    p = _write(tmp_path / "nan.mcap", m)
+    with pytest.raises(InputError, match="row 7") as e:
+        read_rig_log(p)
+    _one_line(e)
+
+
+def test_unsupported_format_version(tmp_path, meas):
+    p = _write(tmp_path / "v.mcap", meas, metadata={"vfs_rig_log": {"format_version": "2"}})
+    with pytest.raises(InputError, match="format_version") as e:
+        read_rig_log(p)
+    _one_line(e)
+
+
+def test_too_little_sliding(tmp_path):
+    spec = load_bearing("table2.5-group2")
+    p = tmp_path / "s.mcap"
+    synthetic_rig_log(p, spec, harmonic_protocol(0.001, 0.0005, 1, rate=200.0))
+    log = read_rig_log(p)
+    with pytest.raises(InputError, match="too little sliding") as e:
+        log.check_sliding()
+    _one_line(e)
+
+
+def test_bad_rig_effects_value(tmp_path, meas):
+    p = _write(tmp_path / "e.mcap", meas, metadata={"rig_effects": {"platen_mass_kg": "heavy"}})
+    with pytest.raises(InputError, match="rig_effects.platen_mass_kg") as e:
+        read_rig_log(p)
+    _one_line(e)
