@@ -513,6 +513,64 @@ def _fail(on_failure: str, t: float, it: int, res: float, stats: dict[str, Any])
     stats["unconverged_steps"] += 1
 
 
+class _Direct:
+    """Fast path for :class:`bearing_model.VFSBearing`: call the pure ``trial`` function and hold
+    the committed state here (synchronised back into the element at the end)."""
+
+    __slots__ = ("el", "trial", "params", "committed", "pending", "W")
+
+    def __init__(self, el: Any) -> None:
+        from .element import trial
+
+        self.el = el
+        self.trial = trial
+        self.params = el.params
+        self.committed = el.committed
+        self.pending = None
+        self.W = float(el.weight) if el.weight is not None else 0.0
+
+    def finish(self) -> None:
+        self.el.set_state({"committed": self.committed.to_dict()})
+
+
+def _direct_for(el: Any) -> _Direct | None:
+    try:
+        from .element import VFSBearing
+    except ImportError:  # pragma: no cover
+        return None
+    if type(el) is VFSBearing and not el.params.vertical_disp:
+        return _Direct(el)
+    return None
+
+
+def _vfs_stored_energy(
+    el: Any,
+    weight: float,
+    ux: np.ndarray,
+    uy: np.ndarray,
+    fx: np.ndarray,
+    fy: np.ndarray,
+    nn: np.ndarray,
+    ww: np.ndarray,
+) -> np.ndarray:
+    """Vectorised recoverable energy of a VFSBearing history (gravity + pre-sliding spring)."""
+    spec = getattr(el, "spec", None)
+    R = float(getattr(spec, "radius_of_curvature", math.inf)) if spec is not None else math.inf
+    k0 = float(getattr(el, "k_init", math.inf))
+    r2 = ux * ux + uy * uy
+    if math.isfinite(R):
+        grav = ww * r2 / (R + np.sqrt(np.maximum(R * R - r2, 0.0)))
+        qx = fx - nn / R * ux
+        qy = fy - nn / R * uy
+    else:
+        grav = np.zeros_like(ux)
+        qx, qy = fx, fy
+    spring = (qx * qx + qy * qy) / (2.0 * k0) if math.isfinite(k0) else 0.0 * grav
+    out = grav + spring
+    out[nn <= 0.0] = 0.0
+    return out
+
+
 def _rigid_1d(
     el: Any,
     m: float,
@@ -528,7 +586,11 @@ def _rigid_1d(
     cb: Callable[[int, int], None] | None,
     stored: Callable[[Any, float, float], float],
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Rigid mass, x only, plain floats."""
+    """Rigid mass, x only, plain floats.
+
+    Newton starts from the committed state linearised with its tangent (as OpenSees does), so a
+    step in a smooth regime costs one element evaluation plus the convergence check.
+    """
     n = agx.size
     ag = agx.tolist()
     Wl = Wh.tolist()
@@ -540,7 +602,6 @@ def _rigid_1d(
     MU = [0.0] * n
     EIN = [0.0] * n
     EB = [0.0] * n
-    EK = [0.0] * n
     EREC = [0.0] * n
     stats: dict[str, Any] = {
         "newton_iterations": 0,
@@ -548,30 +609,50 @@ def _rigid_1d(
         "max_subdivision_level": 0,
         "unconverged_steps": 0,
     }
+    fast = _direct_for(el)
+    per_step_energy = (
+        fast is None and hasattr(el, "stored_energy") or (fast is None and not hasattr(el, "spec"))
+    )
+    W0 = Wl[0] if use_w else None
+    if fast is not None:
+        trial_fn = fast.trial
+        params = fast.params
+        Wn = fast.W
+        r0, fast.pending = trial_fn(params, fast.committed, 0.0, 0.0, 0.0, 0.0, W0 if use_w else Wn)
+        fast.committed = fast.pending
+    else:
+        r0 = el.set_trial(0.0, 0.0, 0.0, 0.0, W0)
+        el.commit()
     u = v = 0.0
     a = -ag[0]
-    f = 0.0
     A[0] = a
-    r0 = el.set_trial(0.0, 0.0, 0.0, 0.0, Wl[0] if use_w else None)
     NN[0] = r0.N
     MU[0] = r0.mu
-    el.commit()
     ein = eb = 0.0
     iters = 0
-    last = None
+    last = r0
 
-    def attempt(u0: float, v0: float, a0: float, ag1: float, W1: float | None, h: float):
+    def attempt(u0: float, v0: float, a0: float, o0: Any, ag1: float, W1: float | None, h: float):
         nonlocal iters
         c0 = 1.0 / (BETA * h * h)
         c1 = GAMMA / (BETA * h)
         c2 = 1.0 / (BETA * h)
-        u1 = u0 + h * v0 + 0.5 * h * h * a0
         mc0 = m * c0
-        R = 0.0
+        # linearised start from the committed state (u1 = u0 + du)
+        a1 = -c2 * v0 - a0
+        v1 = v0 + 0.5 * h * (a0 + a1)
+        R = m * (a1 + ag1) + nb * (o0.Fx + o0.cxx * (v1 - v0))
+        J = mc0 + nb * (o0.kxx + o0.cxx * c1)
+        u1 = u0 - R / J
         for it in range(max_iter):
             a1 = c0 * (u1 - u0) - c2 * v0 - a0
             v1 = v0 + 0.5 * h * (a0 + a1)
-            o = el.set_trial(u1, 0.0, v1, 0.0, W1)
+            if fast is not None:
+                o, fast.pending = trial_fn(
+                    params, fast.committed, u1, 0.0, v1, 0.0, Wn if W1 is None else W1
+                )
+            else:
+                o = el.set_trial(u1, 0.0, v1, 0.0, W1)
             R = m * (a1 + ag1) + nb * o.Fx
             iters += 1
             if -tolF <= R <= tolF:
@@ -580,24 +661,46 @@ def _rigid_1d(
             u1 -= R / J
         a1 = c0 * (u1 - u0) - c2 * v0 - a0
         v1 = v0 + 0.5 * h * (a0 + a1)
-        o = el.set_trial(u1, 0.0, v1, 0.0, W1)
+        if fast is not None:
+            o, fast.pending = trial_fn(
+                params, fast.committed, u1, 0.0, v1, 0.0, Wn if W1 is None else W1
+            )
+        else:
+            o = el.set_trial(u1, 0.0, v1, 0.0, W1)
         return False, u1, v1, a1, o, max_iter, R
+
+    def commit() -> None:
+        if fast is not None:
+            fast.committed = fast.pending
+        else:
+            el.commit()
+
+    def save() -> Any:
+        if fast is not None:
+            return fast.committed
+        el.revert_to_last_commit()
+        return el.get_state()
+
+    def restore(s0: Any) -> None:
+        if fast is not None:
+            fast.committed = s0
+        else:
+            el.set_state(s0)
+            el.revert_to_last_commit()
 
     for i in range(n - 1):
         ag0 = ag[i]
         ag1 = ag[i + 1]
         W1 = Wl[i + 1] if use_w else None
-        ok, u1, v1, a1, o, it, R = attempt(u, v, a, ag1, W1, dt)
+        ok, u1, v1, a1, o, it, R = attempt(u, v, a, last, ag1, W1, dt)
         if ok:
-            el.commit()
+            commit()
             du = u1 - u
             ein -= m * 0.5 * (ag0 + ag1) * du
-            eb += nb * 0.5 * (f + o.Fx) * du
-            u, v, a, f = u1, v1, a1, o.Fx
-            last = o
+            eb += nb * 0.5 * (last.Fx + o.Fx) * du
+            u, v, a, last = u1, v1, a1, o
         else:
-            el.revert_to_last_commit()
-            state0 = el.get_state()
+            state0 = save()
             stats["subdivided_steps"] += 1
             done = False
             for level in range(1, max_sub + 1):
@@ -605,64 +708,69 @@ def _rigid_1d(
                 h = dt / k
                 ags = _interp_steps(ag0, ag1, k)
                 Ws = _interp_steps(Wl[i], Wl[i + 1], k) if use_w else None
-                uu, vv, aa, ff, e_in, e_b = u, v, a, f, ein, eb
+                uu, vv, aa, oo, e_in, e_b = u, v, a, last, ein, eb
                 good = True
                 for j in range(k):
                     ok, u1, v1, a1, o, it, R = attempt(
-                        uu, vv, aa, ags[j + 1], Ws[j + 1] if Ws else None, h
+                        uu, vv, aa, oo, ags[j + 1], Ws[j + 1] if Ws else None, h
                     )
                     if not ok:
                         good = False
                         break
-                    el.commit()
+                    commit()
                     du = u1 - uu
                     e_in -= m * 0.5 * (ags[j] + ags[j + 1]) * du
-                    e_b += nb * 0.5 * (ff + o.Fx) * du
-                    uu, vv, aa, ff = u1, v1, a1, o.Fx
-                    last = o
+                    e_b += nb * 0.5 * (oo.Fx + o.Fx) * du
+                    uu, vv, aa, oo = u1, v1, a1, o
                 if good:
-                    u, v, a, f, ein, eb = uu, vv, aa, ff, e_in, e_b
+                    u, v, a, last, ein, eb = uu, vv, aa, oo, e_in, e_b
                     stats["max_subdivision_level"] = max(stats["max_subdivision_level"], level)
                     done = True
                     break
-                el.set_state(state0)
-                el.revert_to_last_commit()
+                restore(state0)
             if not done:
                 _fail(on_failure, (i + 1) * dt, it, R, stats)
                 # accept the last iterate of a full step
-                ok, u1, v1, a1, o, it, R = attempt(u, v, a, ag1, W1, dt)
-                el.commit()
+                ok, u1, v1, a1, o, it, R = attempt(u, v, a, last, ag1, W1, dt)
+                commit()
                 du = u1 - u
                 ein -= m * 0.5 * (ag0 + ag1) * du
-                eb += nb * 0.5 * (f + o.Fx) * du
-                u, v, a, f = u1, v1, a1, o.Fx
-                last = o
+                eb += nb * 0.5 * (last.Fx + o.Fx) * du
+                u, v, a, last = u1, v1, a1, o
         U[i + 1] = u
         V[i + 1] = v
         A[i + 1] = a
-        F[i + 1] = f
+        F[i + 1] = last.Fx
         NN[i + 1] = last.N
         MU[i + 1] = last.mu
         EIN[i + 1] = ein
         EB[i + 1] = eb
-        EK[i + 1] = 0.5 * m * v * v
-        EREC[i + 1] = nb * stored(last, u, 0.0)
+        if per_step_energy:
+            EREC[i + 1] = nb * stored(last, u, 0.0)
         if cb is not None and (i & 255) == 0:
             cb(i + 1, n - 1)
+    if fast is not None:
+        fast.finish()
     if cb is not None:
         cb(n - 1, n - 1)
     stats["newton_iterations"] = iters
     stats["mean_iterations_per_step"] = iters / max(n - 1, 1)
     z = np.zeros(n)
     Fa = np.asarray(F)
+    Ua = np.asarray(U)
+    Na = np.asarray(NN)
     ein_a = np.asarray(EIN)
     eb_a = np.asarray(EB)
-    ek_a = np.asarray(EK)
-    erec = np.asarray(EREC)
+    Va = np.asarray(V)
+    ek_a = 0.5 * m * Va * Va
+    if per_step_energy:
+        erec = np.asarray(EREC)
+    else:
+        erec = nb * _vfs_stored_energy(el, 0.0, Ua, z, Fa, z, Na, Wh)
     h = {
-        "ux": np.asarray(U),
+        "ux": Ua,
         "uy": z,
-        "vx": np.asarray(V),
+        "vx": Va,
         "vy": z.copy(),
         "ax": np.asarray(A),
         "ay": z.copy(),
@@ -670,7 +778,7 @@ def _rigid_1d(
         "Fy": z.copy(),
         "Vx": nb * Fa,
         "Vy": z.copy(),
-        "N": np.asarray(NN),
+        "N": Na,
         "mu": np.asarray(MU),
         "E_input": ein_a,
         "E_kinetic": ek_a,
@@ -704,7 +812,14 @@ def _general(
     cb: Callable[[int, int], None] | None,
     stored: Callable[[Any, float, float], float],
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Rigid mass bi-directional or stick model (numpy, levels 0..nf in x then y)."""
+    """Rigid mass bi-directional or stick model (levels 0..nf in x, then in y).
+
+    The superstructure is linear, so each Newton iteration is condensed onto the bearing dofs
+    (base x, base y): for a trial base displacement ``zb`` the other dofs follow from the
+    linear solve ``z = z_free - G fb(zb)`` with ``G = J_lin^-1 E`` precomputed per step size, and
+    Newton runs on ``g(zb) = zb - zb_free + S fb(zb)`` (``S = E^T J_lin^-1 E``, diagonal) with
+    plain floats; the residual of the full system at the bearing dofs is ``S^-1 g``.
+    """
     if st is None:
         nf = 0
         Mx = np.array([[W_total / G]])
@@ -737,7 +852,7 @@ def _general(
     ry = np.zeros(nd)
     if bi:
         ry[L:] = 1.0
-    iy = L if bi else None  # index of the base y dof
+    iy = L if bi else 0  # index of the base y dof
     Mrx = mdiag * rx
     Mry = mdiag * ry
     n = agx.size
@@ -758,6 +873,7 @@ def _general(
         "max_subdivision_level": 0,
         "unconverged_steps": 0,
     }
+    per_step_energy = hasattr(el, "stored_energy") or not hasattr(el, "spec")
     z = np.zeros(nd)
     v = np.zeros(nd)
     a = -(rx * agx[0] + ry * agy[0])
@@ -766,83 +882,117 @@ def _general(
     NN[0] = o0.N
     MU[0] = o0.mu
     el.commit()
-    fb = np.zeros(nd)  # bearing force vector (all bearings)
     ein = eb = ed = 0.0
     iters = 0
-    lin_cache: dict[float, np.ndarray] = {}
+    cache: dict[float, tuple] = {}
     last = o0
 
-    def attempt(z0, v0, a0, fb0, agx1, agy1, W1, h):
-        nonlocal iters
-        c0 = 1.0 / (BETA * h * h)
-        c1 = GAMMA / (BETA * h)
-        c2 = 1.0 / (BETA * h)
-        Klin = lin_cache.get(h)
-        if Klin is None:
-            Klin = c0 * M + c1 * C + K
-            lin_cache[h] = Klin
-        z1 = z0 + h * v0 + 0.5 * h * h * a0
-        pext = Mrx * agx1 + Mry * agy1
-        Rn = math.inf
-        for it in range(max_iter):
-            a1 = c0 * (z1 - z0) - c2 * v0 - a0
-            v1 = v0 + 0.5 * h * (a0 + a1)
-            ux = float(z1[0])
-            vx = float(v1[0])
-            if bi:
-                uy = float(z1[iy])
-                vy = float(v1[iy])
-            else:
-                uy = vy = 0.0
-            o = el.set_trial(ux, uy, vx, vy, W1)
-            fb1 = np.zeros(nd)
-            fb1[0] = nb * o.Fx
-            if bi:
-                fb1[iy] = nb * o.Fy
-            R = M @ a1 + C @ v1 + K @ z1 + fb1 + pext
-            iters += 1
-            Rn = float(np.max(np.abs(R)))
-            if Rn <= tolF:
-                return True, z1, v1, a1, fb1, o, it + 1, Rn
-            J = Klin.copy()
-            J[0, 0] += nb * (o.kxx + c1 * o.cxx)
-            if bi:
-                J[0, iy] += nb * (o.kxy + c1 * o.cxy)
-                J[iy, 0] += nb * (o.kyx + c1 * o.cyx)
-                J[iy, iy] += nb * (o.kyy + c1 * o.cyy)
-            z1 = z1 - np.linalg.solve(J, R)
-        a1 = c0 * (z1 - z0) - c2 * v0 - a0
-        v1 = v0 + 0.5 * h * (a0 + a1)
-        o = el.set_trial(
-            float(z1[0]),
-            float(z1[iy]) if bi else 0.0,
-            float(v1[0]),
-            float(v1[iy]) if bi else 0.0,
-            W1,
-        )
-        fb1 = np.zeros(nd)
-        fb1[0] = nb * o.Fx
-        if bi:
-            fb1[iy] = nb * o.Fy
-        return False, z1, v1, a1, fb1, o, max_iter, Rn
+    def coeffs(h: float) -> tuple:
+        c = cache.get(h)
+        if c is None:
+            c0 = 1.0 / (BETA * h * h)
+            c1 = GAMMA / (BETA * h)
+            c2 = 1.0 / (BETA * h)
+            Jlin = c0 * M + c1 * C + K
+            Kinv = np.linalg.inv(Jlin)
+            Gx = Kinv[:, 0].copy()
+            Gy = Kinv[:, iy].copy() if bi else None
+            c = (c0, c1, c2, Kinv, Gx, Gy, float(Kinv[0, 0]), float(Kinv[iy, iy]) if bi else 1.0)
+            cache[h] = c
+        return c
 
-    def energies(z0, v0, fb0, z1, v1, fb1, agx0, agy0, agx1, agy1):
+    def attempt(z0, v0, a0, o0, agx1, agy1, W1, h):
+        """One (sub)step; returns (ok, z1, v1, a1, o, iterations, residual)."""
+        nonlocal iters
+        c0, c1, c2, Kinv, Gx, Gy, sx, sy = coeffs(h)
+        as_ = -c2 * v0 - a0  # a(z0)
+        vs = v0 + 0.5 * h * (a0 + as_)  # v(z0)
+        rl = mdiag * as_ + C @ vs + K @ z0 + Mrx * agx1 + Mry * agy1
+        zf = z0 - Kinv @ rl  # the solution without bearing forces
+        zfx = float(zf[0])
+        z0x = float(z0[0])
+        vsx = float(vs[0])
+        v0x = float(v0[0])
+        if bi:
+            zfy = float(zf[iy])
+            z0y = float(z0[iy])
+            vsy = float(vs[iy])
+            v0y = float(v0[iy])
+        else:
+            zfy = z0y = vsy = v0y = 0.0
+        # linearised start from the committed response o0
+        fx0 = nb * (o0.Fx + o0.cxx * (vsx - v0x) + o0.cxy * (vsy - v0y))
+        fy0 = nb * (o0.Fy + o0.cyx * (vsx - v0x) + o0.cyy * (vsy - v0y)) if bi else 0.0
+        kxx = nb * (o0.kxx + c1 * o0.cxx)
+        if bi:
+            kxy = nb * (o0.kxy + c1 * o0.cxy)
+            kyx = nb * (o0.kyx + c1 * o0.cyx)
+            kyy = nb * (o0.kyy + c1 * o0.cyy)
+            # (I + S Kb) d = zf - z0 - S f0
+            j11, j12 = 1.0 + sx * kxx, sx * kxy
+            j21, j22 = sy * kyx, 1.0 + sy * kyy
+            r1 = zfx - z0x - sx * fx0
+            r2 = zfy - z0y - sy * fy0
+            det = j11 * j22 - j12 * j21
+            ux = z0x + (j22 * r1 - j12 * r2) / det
+            uy = z0y + (j11 * r2 - j21 * r1) / det
+        else:
+            ux = z0x + (zfx - z0x - sx * fx0) / (1.0 + sx * kxx)
+            uy = 0.0
+        gx = gy = math.inf
+        o = o0
+        for it in range(max_iter + 1):
+            vx = vsx + c1 * (ux - z0x)
+            vy = vsy + c1 * (uy - z0y) if bi else 0.0
+            o = el.set_trial(ux, uy, vx, vy, W1)
+            iters += 1
+            gx = ux - zfx + sx * nb * o.Fx
+            gy = (uy - zfy + sy * nb * o.Fy) if bi else 0.0
+            if abs(gx) <= tolF * sx and abs(gy) <= tolF * sy:
+                break
+            if it == max_iter:
+                break
+            kxx = nb * (o.kxx + c1 * o.cxx)
+            if bi:
+                kxy = nb * (o.kxy + c1 * o.cxy)
+                kyx = nb * (o.kyx + c1 * o.cyx)
+                kyy = nb * (o.kyy + c1 * o.cyy)
+                j11, j12 = 1.0 + sx * kxx, sx * kxy
+                j21, j22 = sy * kyx, 1.0 + sy * kyy
+                det = j11 * j22 - j12 * j21
+                ux -= (j22 * gx - j12 * gy) / det
+                uy -= (j11 * gy - j21 * gx) / det
+            else:
+                ux -= gx / (1.0 + sx * kxx)
+        ok = abs(gx) <= tolF * sx and abs(gy) <= tolF * sy
+        fbx = nb * o.Fx
+        z1 = zf - Gx * fbx
+        if bi:
+            z1 -= Gy * (nb * o.Fy)
+        a1 = c0 * (z1 - z0) + as_
+        v1 = v0 + 0.5 * h * (a0 + a1)
+        res = max(abs(gx) / sx, abs(gy) / sy)
+        return ok, z1, v1, a1, o, it + 1, res
+
+    def energies(z0, v0, o0, z1, v1, o1, agx0, agy0, agx1, agy1):
         dz = z1 - z0
         e_in = -float(dz @ (Mrx * (0.5 * (agx0 + agx1)) + Mry * (0.5 * (agy0 + agy1))))
-        e_d = float(dz @ (C @ (0.5 * (v0 + v1))))
-        e_b = float(dz @ (0.5 * (fb0 + fb1)))
+        e_d = 0.5 * float(dz @ (C @ (v0 + v1)))
+        e_b = 0.5 * nb * float(dz[0]) * (o0.Fx + o1.Fx)
+        if bi:
+            e_b += 0.5 * nb * float(dz[iy]) * (o0.Fy + o1.Fy)
         return e_in, e_d, e_b
 
     for i in range(n - 1):
         W1 = float(Wh[i + 1]) if use_w else None
-        ok, z1, v1, a1, fb1, o, it, Rn = attempt(z, v, a, fb, agx[i + 1], agy[i + 1], W1, dt)
+        ok, z1, v1, a1, o, it, res = attempt(z, v, a, last, agx[i + 1], agy[i + 1], W1, dt)
         if ok:
             el.commit()
-            de = energies(z, v, fb, z1, v1, fb1, agx[i], agy[i], agx[i + 1], agy[i + 1])
+            de = energies(z, v, last, z1, v1, o, agx[i], agy[i], agx[i + 1], agy[i + 1])
             ein += de[0]
             ed += de[1]
             eb += de[2]
-            z, v, a, fb, last = z1, v1, a1, fb1, o
+            z, v, a, last = z1, v1, a1, o
         else:
             el.revert_to_last_commit()
             state0 = el.get_state()
@@ -854,24 +1004,24 @@ def _general(
                 axs = _interp_steps(float(agx[i]), float(agx[i + 1]), k)
                 ays = _interp_steps(float(agy[i]), float(agy[i + 1]), k)
                 Ws = _interp_steps(float(Wh[i]), float(Wh[i + 1]), k) if use_w else None
-                zz, vv, aa, ff = z, v, a, fb
+                zz, vv, aa, oo = z, v, a, last
                 e_in, e_d, e_b = ein, ed, eb
                 good = True
                 for j in range(k):
-                    ok, z1, v1, a1, fb1, o, it, Rn = attempt(
-                        zz, vv, aa, ff, axs[j + 1], ays[j + 1], Ws[j + 1] if Ws else None, h
+                    ok, z1, v1, a1, o, it, res = attempt(
+                        zz, vv, aa, oo, axs[j + 1], ays[j + 1], Ws[j + 1] if Ws else None, h
                     )
                     if not ok:
                         good = False
                         break
                     el.commit()
-                    de = energies(zz, vv, ff, z1, v1, fb1, axs[j], ays[j], axs[j + 1], ays[j + 1])
+                    de = energies(zz, vv, oo, z1, v1, o, axs[j], ays[j], axs[j + 1], ays[j + 1])
                     e_in += de[0]
                     e_d += de[1]
                     e_b += de[2]
-                    zz, vv, aa, ff, last = z1, v1, a1, fb1, o
+                    zz, vv, aa, oo = z1, v1, a1, o
                 if good:
-                    z, v, a, fb = zz, vv, aa, ff
+                    z, v, a, last = zz, vv, aa, oo
                     ein, ed, eb = e_in, e_d, e_b
                     stats["max_subdivision_level"] = max(stats["max_subdivision_level"], level)
                     done = True
@@ -879,16 +1029,14 @@ def _general(
                 el.set_state(state0)
                 el.revert_to_last_commit()
             if not done:
-                _fail(on_failure, (i + 1) * dt, it, Rn, stats)
-                ok, z1, v1, a1, fb1, o, it, Rn = attempt(
-                    z, v, a, fb, agx[i + 1], agy[i + 1], W1, dt
-                )
+                _fail(on_failure, (i + 1) * dt, it, res, stats)
+                ok, z1, v1, a1, o, it, res = attempt(z, v, a, last, agx[i + 1], agy[i + 1], W1, dt)
                 el.commit()
-                de = energies(z, v, fb, z1, v1, fb1, agx[i], agy[i], agx[i + 1], agy[i + 1])
+                de = energies(z, v, last, z1, v1, o, agx[i], agy[i], agx[i + 1], agy[i + 1])
                 ein += de[0]
                 ed += de[1]
                 eb += de[2]
-                z, v, a, fb, last = z1, v1, a1, fb1, o
+                z, v, a, last = z1, v1, a1, o
         Z[i + 1] = z
         Vh[i + 1] = v
         Ah[i + 1] = a
@@ -899,7 +1047,8 @@ def _general(
         EIN[i + 1] = ein
         ED[i + 1] = ed
         EB[i + 1] = eb
-        EREC[i + 1] = nb * stored(last, float(z[0]), float(z[iy]) if bi else 0.0)
+        if per_step_energy:
+            EREC[i + 1] = nb * stored(last, float(z[0]), float(z[iy]) if bi else 0.0)
         if cb is not None and (i & 255) == 0:
             cb(i + 1, n - 1)
     if cb is not None:
@@ -909,9 +1058,13 @@ def _general(
     zero = np.zeros(n)
     EK = 0.5 * np.einsum("ij,j,ij->i", Vh, mdiag, Vh)
     ES = 0.5 * np.einsum("ij,jk,ik->i", Z, K, Z)
+    ux_h = Z[:, 0].copy()
+    uy_h = Z[:, iy].copy() if bi else zero.copy()
+    if not per_step_energy:
+        EREC = nb * _vfs_stored_energy(el, W_b, ux_h, uy_h, FX, FY, NN, Wh)
     h: dict[str, np.ndarray] = {
-        "ux": Z[:, 0].copy(),
-        "uy": Z[:, iy].copy() if bi else zero.copy(),
+        "ux": ux_h,
+        "uy": uy_h,
         "vx": Vh[:, 0].copy(),
         "vy": Vh[:, iy].copy() if bi else zero.copy(),
         "ax": Ah[:, 0].copy(),
