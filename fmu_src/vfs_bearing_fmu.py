@@ -41,6 +41,14 @@ def _one_based(msg: str) -> str:
 class FMUError(RuntimeError):
     """A user error (bad parameter, bad input): logged with fmi2Error, never raised to C."""
 
+
+try:  # bearing_model sits in the FMU's resources (sys.path); the builder may lack it
+    from bearing_model.errors import VFSError
+except ImportError:  # pragma: no cover - only at build time without the package
+
+    class VFSError(Exception):  # type: ignore[no-redef]
+        pass
+
 #: Defaults: the seed's Table 2.5 group 2 prototype (Mokha law of Sec. 2.4); rings 3..5 are
 #: placeholders used only when ``n_rings`` is raised above 2.
 DEFAULT_RINGS = (
@@ -186,8 +194,42 @@ class VFSBearing(Fmi2Slave):
         self._param("bearing_file", String,
                     "bearing description file (.json/.toml) or preset name; when not empty it "
                     "replaces R, r0, n_rings, ring[i].* and activation_displacement", par)
+        self._tables()
 
     # -- variables -------------------------------------------------------------------------
+    # Faster set_real/get_real than pythonfmu's generic ones (same semantics: a value reference
+    # of the wrong type raises TypeError); the usual co-simulation calls (all inputs, the real
+    # outputs) take a direct path. The step cost matters: see docs/benchmarks-fmu.md.
+    def _tables(self) -> None:
+        reals = {vr: v for vr, v in self.vars.items() if isinstance(v, Real)}
+        self._rget = {vr: v.getter for vr, v in reals.items()}
+        self._rset = {vr: v.setter for vr, v in reals.items() if v.setter is not None}
+        names = {v.name: vr for vr, v in self.vars.items()}
+        self._in_vrs = [names[n] for n in ("ux", "uy", "vx", "vy", "W")]
+        self._out_vrs = [names[n] for n in ("Fx", "Fy", "N", "mu", "r", "uncovered",
+                                            "k_xx", "k_xy", "k_yy")]
+
+    def set_real(self, vrs: list[int], values: list[float]) -> None:
+        if vrs == self._in_vrs:
+            self.ux, self.uy, self.vx, self.vy, self.W = values
+            return
+        rset = self._rset
+        for vr, value in zip(vrs, values, strict=True):
+            f = rset.get(vr)
+            if f is None:
+                raise TypeError(f"Variable with valueReference={vr} is not of type Real!")
+            f(value)
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        if vrs == self._out_vrs:
+            return [self.Fx, self.Fy, self.N, self.mu, self.r, self.uncovered,
+                    self.k_xx, self.k_xy, self.k_yy]
+        rget = self._rget
+        try:
+            return [float(rget[vr]()) for vr in vrs]
+        except KeyError as exc:
+            raise TypeError(f"Variable with valueReference={exc} is not of type Real!") from None
+
     def _param(self, name: str, cls: type, desc: str, kw: dict) -> None:
         p = self._p
 
@@ -215,7 +257,6 @@ class VFSBearing(Fmi2Slave):
 
     def _build_spec(self) -> Any:
         from bearing_model import BearingSpec, load_bearing
-        from bearing_model.errors import VFSError
 
         p = self._p
         f = str(p["bearing_file"] or "").strip()
@@ -263,7 +304,6 @@ class VFSBearing(Fmi2Slave):
     def _rebuild(self) -> None:
         """(Re)create the element from the parameters, keeping its state when there was one."""
         from bearing_model import VFSBearing as Element
-        from bearing_model.errors import VFSError
 
         if not (self._p["max_internal_step"] > 0):
             self._fail(
@@ -281,9 +321,10 @@ class VFSBearing(Fmi2Slave):
 
     def _check_inputs(self) -> tuple[float, float, float, float, float]:
         vals = (self.ux, self.uy, self.vx, self.vy, self.W)
-        for name, v in zip(("ux", "uy", "vx", "vy", "W"), vals, strict=True):
-            if not math.isfinite(v):
-                self._fail(f"input {name} is {v!r}: not a finite number")
+        if not math.isfinite(vals[0] + vals[1] + vals[2] + vals[3] + vals[4]):
+            for name, v in zip(("ux", "uy", "vx", "vy", "W"), vals, strict=True):
+                if not math.isfinite(v):
+                    self._fail(f"input {name} is {v!r}: not a finite number")
         return vals
 
     def _copy_response(self, resp: Any) -> None:
@@ -299,10 +340,9 @@ class VFSBearing(Fmi2Slave):
         self.k_yy = resp.kyy
 
     def _reach(self, target: tuple[float, float, float, float, float], h: float) -> None:
-        from bearing_model.errors import VFSError
-
         el = self._el
-        n = max(1, math.ceil(h / self._p["max_internal_step"] - 1e-9)) if h > 0 else 1
+        hmax = self._p["max_internal_step"]
+        n = 1 if h <= hmax else math.ceil(h / hmax - 1e-9)
         u0 = self._prev
         try:
             if n == 1:
@@ -330,7 +370,34 @@ class VFSBearing(Fmi2Slave):
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         try:
-            self._step(step_size)
+            el = self._el
+            vals = (self.ux, self.uy, self.vx, self.vy, self.W)
+            if (
+                el is not None
+                and not self._dirty
+                and 0.0 <= step_size <= self._p["max_internal_step"]
+                and math.isfinite(vals[0] + vals[1] + vals[2] + vals[3] + vals[4])
+            ):
+                # fast path: one sub-step (the general one is _step)
+                try:
+                    resp = el.set_trial(*vals)
+                except VFSError as exc:
+                    el.revert_to_last_commit()
+                    self._fail(f"element: {exc}")
+                el.commit()
+                self._prev = vals
+                self.Fx = resp.Fx
+                self.Fy = resp.Fy
+                self.N = resp.N
+                self.mu = resp.mu
+                self.r = resp.r
+                self.uncovered = resp.uncovered
+                self.sliding = resp.sliding
+                self.k_xx = resp.kxx
+                self.k_xy = resp.kxy
+                self.k_yy = resp.kyy
+            else:
+                self._step(step_size)
         except Exception as exc:  # noqa: BLE001
             self._report(f"do_step(t={current_time!r}, h={step_size!r})", exc)
             return False
