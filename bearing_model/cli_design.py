@@ -114,7 +114,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     f = dsub.add_parser(
         "fps", help="friction pendulum by DDBD (Eq. 5.1-5.6)",
-        description="FPS from T_eff, alpha and the design displacement, or from a 5 %% "
+        description="FPS from T_eff, alpha and the design displacement, or from a 5 % "
         "displacement spectrum reduced for zeta = 2/(pi alpha) (seed Ch. 5).",
     )
     f.add_argument("--period", type=float, required=True, metavar="T", help="T_eff [s]")
@@ -132,7 +132,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     s = dsub.add_parser(
         "simplified", help="code simplified method (Sec. 6.2 a-i) with the SCF",
-        description="Iterate the effective-stiffness-and-damping method of Sec. 6.2 on a 5 %% "
+        description="Iterate the effective-stiffness-and-damping method of Sec. 6.2 on a 5 % "
         "displacement spectrum for an existing bearing (--bearing) or for an FPS designed here "
         "from --period and --alpha; apply the displacement-spectrum shape correction factor "
         "(Eq. 6.7-6.9, by reduction rule).",
@@ -272,6 +272,10 @@ def run_fps(args: argparse.Namespace) -> int:
 @_guard
 def run_simplified(args: argparse.Namespace) -> int:
     _finite(args, ("period", "alpha", "weight", "scale", "sds", "sd1", "tl", "tol"))
+    if not args.tol > 0:
+        raise DesignError("--tol", f"must be > 0, got {args.tol}")
+    if args.max_iter < 1:
+        raise DesignError("--max-iter", f"must be >= 1, got {args.max_iter}")
     spec = _spectrum(args, required=True)
     assert spec is not None
     if args.bearing:

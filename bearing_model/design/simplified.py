@@ -136,6 +136,10 @@ def simplified_method(
         "stroke": stroke,
         "exceeds_stroke": bool(d_final > stroke),
     }
+    if not 2.0 <= out["alpha"] <= 4.0:
+        notes.append(f"alpha = {out['alpha']:.3g} outside 2-4, the SCF calibration range")
+    if out["zeta_eff_pct"] > 30.0:
+        notes.append(f"zeta_eff = {out['zeta_eff_pct']:.3g} % > 30 %, beyond the seed's range")
     if notes:
         out["notes"] = notes
     return out
