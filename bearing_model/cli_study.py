@@ -1,0 +1,88 @@
+"""``vfs study run|report``: parametric studies on dask.distributed (the seed's Chapter 6 study)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import InputError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "study",
+        help="parametric studies on dask (FPS designed per record, NLTHA, Table 6.1)",
+        description="Run a study definition (JSON/TOML: periods, alphas, reduction rules, record "
+        "sets, structure; see docs/study.md) on a local dask cluster or an existing one, "
+        "writing one Parquet part-file per finished chunk (resumable), and report it.",
+    )
+    ss = p.add_subparsers(dest="study_command", metavar="SUBCOMMAND")
+    r = ss.add_parser(
+        "run",
+        help="run or resume a study",
+        description="Run (or resume: finished chunks are skipped) a study. Output: a Parquet "
+        "dataset directory, one row per analysis (inputs, design, EDPs, ratios, timings).",
+    )
+    r.add_argument("file", metavar="FILE", help="study definition (.json or .toml)")
+    r.add_argument("--scheduler", metavar="ADDRESS",
+                   help="address of an existing dask scheduler (default: a local cluster)")
+    r.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes of the local cluster (default 2)")
+    r.add_argument("--out", metavar="TABLE.parquet",
+                   help="dataset directory (default out/<study name>.parquet)")
+    r.add_argument("--max-chunks", type=int, metavar="K",
+                   help="stop after K new chunks (a fractional run; resume later)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--summary", metavar="FILE.json", help="write the run summary as JSON")
+    r.set_defaults(func=run)
+    q = ss.add_parser(
+        "report",
+        help="box plots, COV against period and Table 6.1 from a study table",
+        description="Fig. 6.3/6.5/6.12/6.13-style PNGs, Table 6.1 (CSV + Markdown, with the "
+        "seed's numbers), per-rule and per-period summaries, the SS_d regression (Eq. 6.3).",
+    )
+    q.add_argument("table", metavar="TABLE", help="study dataset directory (or .parquet file)")
+    q.add_argument("--out", metavar="DIR", help="output directory (default TABLE-report)")
+    q.set_defaults(func=report)
+    p.set_defaults(func=lambda a: (p.print_help(sys.stderr), 2)[1])
+
+
+def run(args: argparse.Namespace) -> int:
+    from .study import run_study
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers must be >= 1", field="workers")
+    s = run_study(args.file, args.out, scheduler=args.scheduler, workers=args.workers,
+                  progress=not args.no_progress, max_chunks=args.max_chunks)
+    line = (f"{s['study']}: {s['chunks_already_done'] + s['chunks_run']}/{s['chunks_total']} "
+            f"chunks done ({s['chunks_run']} now, {s['analyses_run']} analyses")
+    if s.get("analyses_per_s"):
+        line += f", {s['analyses_per_s']:.2f} analyses/s on {s.get('workers')} workers"
+    line += f", {s['wall_s']:.1f} s) -> {s['out']}"
+    print(line)
+    if s["errors"]:
+        print(f"{s['errors']} analyses have an error (column 'error')", file=sys.stderr)
+    if args.summary:
+        from .io import atomic_write
+
+        with atomic_write(args.summary) as fh:
+            json.dump(s, fh, indent=1)
+    if s["failed_chunks"]:
+        for f in s["failed_chunks"]:
+            print(f"chunk {f['chunk']} failed: {f['error']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def report(args: argparse.Namespace) -> int:
+    from .study.report import write_report
+
+    table = Path(args.table)
+    out = Path(args.out) if args.out else table.with_name(table.name.removesuffix(".parquet")
+                                                          + "-report")
+    files = write_report(table, out)
+    for f in files:
+        print(f)
+    return 0

@@ -1,0 +1,321 @@
+"""Study report: Fig. 6.3/6.5/6.8/6.12/6.13-style PNGs and Table 6.1 (CSV + Markdown).
+
+Statistics of the analysis-to-design ratio ``ratio = peak NLTHA displacement / design
+displacement`` and ``ratio_scf = peak / (design displacement x SCF)``:
+
+* median (50th percentile) and COV = sample standard deviation / mean (ddof = 1), pooled over
+  all periods of the case (Table 6.1), and per period (Fig. 6.5, 6.13);
+* Table 6.1 uses the study's ``primary`` case (EC8-1994, alpha = 3 in the seed); the rule table
+  pools all alphas and periods of each rule (Sec. 6.5's 1.0 / 0.85 / 0.78 crustal medians);
+* the SS_d regression fits ln(ratio) = p1 SS_d + p2 by ordinary least squares per alpha (Eq. 6.3;
+  the seed's p1 = 0.27 alpha - 2, p2 = -p1, Eq. 6.4-6.5).
+
+Analyses with an ``error`` or a non-finite ratio are left out and counted.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .definition import SEED_CRUSTAL_MEDIAN_BY_RULE, SEED_TABLE_6_1
+from .runner import read_table
+
+
+def _cov(x: np.ndarray) -> float:
+    x = np.asarray(x, dtype=float)
+    if x.size < 2 or not np.mean(x) > 0:
+        return math.nan
+    return float(np.std(x, ddof=1) / np.mean(x))
+
+
+def _med(x: np.ndarray) -> float:
+    return float(np.median(x)) if len(x) else math.nan
+
+
+def _fmt(v: Any, nd: int = 3) -> str:
+    if isinstance(v, float):
+        return "" if not math.isfinite(v) else f"{v:.{nd}f}"
+    return str(v)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    from ..io import atomic_write
+
+    with atomic_write(path) as fh:
+        if not rows:
+            fh.write("")
+            return
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def _md_table(rows: list[dict[str, Any]], nd: int = 3) -> str:
+    if not rows:
+        return "(no rows)\n"
+    keys = list(rows[0])
+    out = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for r in rows:
+        out.append("| " + " | ".join(_fmt(r[k], nd) for k in keys) + " |")
+    return "\n".join(out) + "\n"
+
+
+def _sets(df: Any) -> list[str]:
+    return list(dict.fromkeys(df.sort_values("record_index")["record_set"]))
+
+
+def table_6_1(df: Any, rule: str, alpha: float) -> list[dict[str, Any]]:
+    """Median and COV with and without SCF per record set (primary case), with the seed's."""
+    rows = []
+    for s in _sets(df):
+        d = df[(df.record_set == s) & (df.rule == rule) & np.isclose(df.alpha, alpha)]
+        if d.empty:
+            continue
+        per_p = [(_cov(g.ratio.values), _cov(g.ratio_scf.values)) for _, g in d.groupby("period")]
+        comp = d.compare_to.iloc[0] or ""
+        seed = SEED_TABLE_6_1.get(comp, {})
+        rows.append({
+            "record_set": s, "records": int(d.record.nunique()), "analyses": len(d),
+            "median": _med(d.ratio.values), "median_scf": _med(d.ratio_scf.values),
+            "cov": _cov(d.ratio.values), "cov_scf": _cov(d.ratio_scf.values),
+            "cov_mean_per_period": float(np.nanmean([c[0] for c in per_p])),
+            "cov_scf_mean_per_period": float(np.nanmean([c[1] for c in per_p])),
+            "seed_column": comp, "seed_median": seed.get("median", math.nan),
+            "seed_median_scf": seed.get("median_scf", math.nan),
+            "seed_cov": seed.get("cov", math.nan), "seed_cov_scf": seed.get("cov_scf", math.nan),
+        })
+    return rows
+
+
+def by_rule(df: Any) -> list[dict[str, Any]]:
+    rows = []
+    for s in _sets(df):
+        for rule, d in df[df.record_set == s].groupby("rule", sort=False):
+            comp = d.compare_to.iloc[0] or ""
+            rows.append({
+                "record_set": s, "rule": rule, "analyses": len(d),
+                "median": _med(d.ratio.values), "cov": _cov(d.ratio.values),
+                "median_scf": _med(d.ratio_scf.values), "cov_scf": _cov(d.ratio_scf.values),
+                "seed_median": SEED_CRUSTAL_MEDIAN_BY_RULE.get(rule, math.nan)
+                if comp == "Crustal" else math.nan,
+            })
+    return rows
+
+
+def by_period(df: Any) -> list[dict[str, Any]]:
+    rows = []
+    for (s, rule, a, T), d in df.groupby(["record_set", "rule", "alpha", "period"], sort=False):
+        r = d.ratio.values
+        rows.append({
+            "record_set": s, "rule": rule, "alpha": float(a), "period": float(T), "n": len(d),
+            "median": _med(r), "q25": float(np.percentile(r, 25)),
+            "q75": float(np.percentile(r, 75)), "min": float(np.min(r)), "max": float(np.max(r)),
+            "cov": _cov(r), "median_scf": _med(d.ratio_scf.values),
+            "cov_scf": _cov(d.ratio_scf.values),
+        })
+    return rows
+
+
+def ssd_regression(df: Any, rule: str) -> list[dict[str, Any]]:
+    """OLS fit of ln(ratio) = p1 SS_d + p2 per alpha (all sets pooled, Eq. 6.3 / Fig. 6.8)."""
+    rows = []
+    for a, d in df[df.rule == rule].groupby("alpha"):
+        x = d.SS_d.values.astype(float)
+        y = np.log(d.ratio.values.astype(float))
+        if x.size < 3 or np.ptp(x) == 0:
+            continue
+        p1, p2 = np.polyfit(x, y, 1)
+        yhat = p1 * x + p2
+        ss_res = float(np.sum((y - yhat) ** 2))
+        ss_tot = float(np.sum((y - y.mean()) ** 2))
+        fitted = d.ratio.values / np.exp(yhat)  # ratio with the refitted SCF
+        rows.append({
+            "rule": rule, "alpha": float(a), "n": int(x.size), "p1": float(p1), "p2": float(p2),
+            "R2": 1.0 - ss_res / ss_tot if ss_tot > 0 else math.nan,
+            "seed_p1": 0.27 * a - 2.0 if rule == "ec8-1994" else math.nan,
+            "seed_p2": -0.27 * a + 2.0 if rule == "ec8-1994" else math.nan,
+            "cov": _cov(d.ratio.values), "cov_seed_scf": _cov(d.ratio_scf.values),
+            "cov_refitted_scf": _cov(fitted),
+        })
+    return rows
+
+
+# ------------------------------------------------------------------------------- figures
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _savefig(fig: Any, path: Path) -> None:
+    from ..io import atomic_write
+
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110)
+
+
+def _grid(n: int) -> tuple[int, int]:
+    c = min(n, 2)
+    return math.ceil(n / c), c
+
+
+def fig_boxplots(df: Any, rule: str, alpha: float, path: Path, with_scf: bool) -> None:
+    plt = _plt()
+    sets = _sets(df)
+    nr, nc = _grid(len(sets))
+    fig, axs = plt.subplots(nr, nc, figsize=(6.0 * nc, 3.6 * nr), squeeze=False)
+    for ax, s in zip(axs.flat, sets, strict=False):
+        d = df[(df.record_set == s) & (df.rule == rule) & np.isclose(df.alpha, alpha)]
+        periods = sorted(d.period.unique())
+        data = [d[d.period == T].ratio.values for T in periods]
+        w = 0.18 if with_scf else 0.3
+        off = -0.1 if with_scf else 0.0
+        b1 = ax.boxplot(data, positions=np.array(periods) + off, widths=w, whis=(0, 100),
+                        patch_artist=True, manage_ticks=False)
+        for p in b1["boxes"]:
+            p.set_facecolor("#9ecae1")
+        if with_scf:
+            data2 = [d[d.period == T].ratio_scf.values for T in periods]
+            b2 = ax.boxplot(data2, positions=np.array(periods) + 0.1, widths=w, whis=(0, 100),
+                            patch_artist=True, manage_ticks=False)
+            for p in b2["boxes"]:
+                p.set_facecolor("#fdae6b")
+            ax.legend([b1["boxes"][0], b2["boxes"][0]], ["w/o SCF", "w/ SCF"], fontsize=8)
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_yscale("log")
+        ax.set_xticks(periods)
+        ax.set_xlabel("design period T_n [s]")
+        ax.set_ylabel("delta_analysis / delta_design")
+        ax.set_title(f"{s} (n = {d.record.nunique()})", fontsize=9)
+    for ax in list(axs.flat)[len(sets):]:
+        ax.set_visible(False)
+    tag = "with and without SCF (Fig. 6.12)" if with_scf else "(Fig. 6.3)"
+    fig.suptitle(f"Analysis-to-design ratio, {rule}, alpha = {alpha:g} {tag}", fontsize=10)
+    fig.tight_layout()
+    _savefig(fig, path)
+    plt.close(fig)
+
+
+def fig_cov(df: Any, rule: str, alpha: float, path: Path, with_scf: bool) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for k, s in enumerate(_sets(df)):
+        d = df[(df.record_set == s) & (df.rule == rule) & np.isclose(df.alpha, alpha)]
+        g = d.groupby("period")
+        T = np.array(sorted(d.period.unique()))
+        c = [_cov(g.get_group(t).ratio.values) for t in T]
+        ax.plot(T, c, "o-", color=f"C{k}", label=f"{s} w/o SCF" if with_scf else s)
+        if with_scf:
+            c2 = [_cov(g.get_group(t).ratio_scf.values) for t in T]
+            ax.plot(T, c2, "s--", color=f"C{k}", label=f"{s} w/ SCF")
+    ax.set_xlabel("design period T_n [s]")
+    ax.set_ylabel("COV of delta_analysis / delta_design")
+    tag = "Fig. 6.13" if with_scf else "Fig. 6.5"
+    ax.set_title(f"COV against period, {rule}, alpha = {alpha:g} ({tag})", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    _savefig(fig, path)
+    plt.close(fig)
+
+
+def fig_ssd(df: Any, rule: str, alpha: float, path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    d0 = df[(df.rule == rule) & np.isclose(df.alpha, alpha)]
+    for k, s in enumerate(_sets(df)):
+        d = d0[d0.record_set == s]
+        ax.plot(d.SS_d, np.log(d.ratio), ".", color=f"C{k}", ms=4, label=s)
+    x = np.linspace(d0.SS_d.min(), d0.SS_d.max(), 50)
+    if len(d0) >= 3:
+        p1, p2 = np.polyfit(d0.SS_d.values, np.log(d0.ratio.values), 1)
+        ax.plot(x, p1 * x + p2, "k-", label=f"OLS: {p1:.2f} SS_d + {p2:.2f}")
+    if rule == "ec8-1994":
+        q = 0.27 * alpha - 2.0
+        ax.plot(x, q * x - q, "r--", label=f"seed Eq. 6.3-6.5: {q:.2f} (SS_d - 1)")
+    ax.set_xlabel("SS_d (T_1 = 0, T_2 = T_n)")
+    ax.set_ylabel("ln(delta_analysis / delta_design)")
+    ax.set_title(f"SS_d regression, {rule}, alpha = {alpha:g} (Fig. 6.8)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    _savefig(fig, path)
+    plt.close(fig)
+
+
+# -------------------------------------------------------------------------------- report
+def write_report(table: str | Path, out: str | Path) -> list[Path]:
+    """Write the figures and tables of ``table`` into ``out``; returns the files written."""
+    df_all = read_table(table)
+    bad = (df_all.error.fillna("") != "") | ~np.isfinite(df_all.ratio.astype(float))
+    df = df_all[~bad].copy()
+    outp = Path(out)
+    outp.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    if df.empty:
+        from ..errors import InputError
+
+        raise InputError(f"{table}: no successful analyses to report")
+    prim_rule = "ec8-1994" if "ec8-1994" in set(df.rule) else str(df.rule.iloc[0])
+    alphas = sorted(df.alpha.unique())
+    prim_alpha = 3.0 if any(np.isclose(alphas, 3.0)) else float(alphas[len(alphas) // 2])
+    t61 = table_6_1(df, prim_rule, prim_alpha)
+    rules = by_rule(df)
+    periods = by_period(df)
+    for name, rows in (("table6_1", t61), ("by_rule", rules), ("by_period", periods)):
+        p = outp / f"{name}.csv"
+        _write_csv(p, rows)
+        files.append(p)
+    regs = []
+    for rule in dict.fromkeys(df.rule):
+        regs += ssd_regression(df, rule)
+    p = outp / "ssd_regression.csv"
+    _write_csv(p, regs)
+    files.append(p)
+    for rule in dict.fromkeys(df.rule):
+        tag = f"{rule}_alpha{prim_alpha:g}"
+        for fn, name, scf_ in ((fig_boxplots, "fig6_3_boxplot", False),
+                               (fig_cov, "fig6_5_cov", False),
+                               (fig_boxplots, "fig6_12_boxplot_scf", True),
+                               (fig_cov, "fig6_13_cov_scf", True)):
+            p = outp / f"{name}_{tag}.png"
+            fn(df, rule, prim_alpha, p, scf_)
+            files.append(p)
+        p = outp / f"fig6_8_ssd_{tag}.png"
+        fig_ssd(df, rule, prim_alpha, p)
+        files.append(p)
+    t61_md = [{k: r[k] for k in ("record_set", "records", "analyses", "median", "seed_median",
+                                  "median_scf", "seed_median_scf", "cov", "seed_cov", "cov_scf",
+                                  "seed_cov_scf", "cov_mean_per_period",
+                                  "cov_scf_mean_per_period")} for r in t61]
+    md = [
+        f"# Study report: {df.study.iloc[0]}\n",
+        f"{len(df_all)} analyses in the table, {int(bad.sum())} left out (error or non-finite "
+        f"ratio). Ratio = peak NLTHA displacement / design displacement; COV = std (ddof 1) / "
+        f"mean, pooled over periods unless 'per period'.\n",
+        f"## Table 6.1 ({prim_rule}, alpha = {prim_alpha:g})\n",
+        _md_table(t61_md),
+        "\n## By reduction rule (all alphas and periods)\n",
+        _md_table(rules),
+        "\n## SS_d regression ln(ratio) = p1 SS_d + p2 (all sets pooled)\n",
+        _md_table(regs),
+        "\n## Figures\n",
+        "\n".join(f"- {f.name}" for f in files if f.suffix == ".png"),
+        "\n\nPer-period statistics: by_period.csv.\n",
+    ]
+    from ..io import atomic_write
+
+    p = outp / "report.md"
+    with atomic_write(p) as fh:
+        fh.write("\n".join(md))
+    files.append(p)
+    return files
