@@ -108,6 +108,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="Delta_0 [m] (default 1e-5)")
     a.add_argument("--no-limits", action="store_true",
                    help="do not enforce 1 %% <= mu_1, mu_2 <= 50 %% (R > 0 is always enforced)")
+    a.add_argument("--normal-force", default="weight", choices=("weight", "eq2.29"),
+                   help="backbone for the mu_2 fit: N = W (default, Sec. 2.2.1) or N of Eq. 2.29 "
+                   "(the element's)")
     _add_spectrum_options(a, required=False, default_rule="asce7-16")
     _common_out(a)
     a.set_defaults(func=run_avfs)
@@ -239,6 +242,7 @@ def run_avfs(args: argparse.Namespace) -> int:
         args.period, args.damping, args.alpha2, args.gamma, d2,
         pad_radius=args.pad_radius, outer_radius=args.outer_radius, weight=args.weight,
         activation_displacement=args.activation_displacement, check_limits=not args.no_limits,
+        normal_force=args.normal_force,
     )
     bearing = des.to_bearing_dict(args.name)
     if from_spec is not None:

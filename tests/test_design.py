@@ -370,3 +370,15 @@ def test_cli_avfs_from_code_spectrum(tmp_path) -> None:
                 "--gamma", "2", "--design-displacement", "0.4", "--sds", "1.5", "--sd1", "0.9",
                 "--out", str(bad)) == 2
     assert not bad.exists()
+
+
+def test_avfs_mu2_with_element_backbone() -> None:
+    # fitting against the element's backbone (N of Eq. 2.29) lowers mu_2: 0.325 (Table 3.3,
+    # printed 0.37 = the N = W fit) and 0.426 (Table 3.4, printed 0.43)
+    d3 = design_avfs(3, 10, 13.12, 2, 31 * INCH, pad_radius=23.25 * INCH, normal_force="eq2.29")
+    d4 = design_avfs(3, 25, 3.59, 2, 23.2 * INCH, pad_radius=17.4 * INCH, normal_force="eq2.29")
+    assert d3.mu_2 == pytest.approx(0.325, abs=0.005)
+    assert d4.mu_2 == pytest.approx(0.426, abs=0.005)
+    assert d3.fit_max_over_V2 < 0.05 and d4.fit_max_over_V2 < 0.05
+    with pytest.raises(DesignError, match="normal_force"):
+        design_avfs(3, 10, 13.12, 2, 0.78, normal_force="other")

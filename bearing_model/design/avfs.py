@@ -100,6 +100,7 @@ class AVFSDesign:
     backbone_at_Delta_2_over_V2: float
     zeta_closed_form_pct: float
     T_closed_form: float
+    normal_force: str
     activation_displacement: float
     gravity: float = G
     weight: float | None = None
@@ -164,6 +165,26 @@ def fit_mu2(b_low: CoulombBearing, v_model: np.ndarray, r: np.ndarray) -> float:
     return float(np.sum(w * g2 * (v_model - base)) / den)
 
 
+def _fit_mu2_element(R: float, r0: float, r1: float, r2: float, mu1: float,
+                     v_model: np.ndarray, r: np.ndarray) -> float:
+    """Least-squares mu_2 against the element's closed-form backbone (N of Eq. 2.29)."""
+    from scipy.optimize import minimize_scalar
+
+    from ..simplified import backbone_force
+    from ..spec import BearingSpec
+
+    rr = r[:: max(1, r.size // 200)]
+    vv = v_model[:: max(1, r.size // 200)]
+
+    def err(mu2: float) -> float:
+        spec = BearingSpec.from_dict(bearing_dict(R, r0, [(r1, mu1), (r2, mu2)], 1e-5, {}))
+        return float(np.sum((backbone_force(spec, rr, 1.0) - vv) ** 2))
+
+    res = minimize_scalar(err, bounds=(0.0, 2.0), method="bounded",
+                          options={"xatol": 1e-6})
+    return float(res.x)
+
+
 def design_avfs(
     period: float,
     damping_pct: float,
@@ -177,12 +198,16 @@ def design_avfs(
     check_limits: bool = True,
     n_fit: int = 4001,
     gravity: float = G,
+    normal_force: str = "weight",
 ) -> AVFSDesign:
     """Design an AVFS from T_n [s], zeta_eff [%], alpha_2, gamma and Delta_2 [m].
 
     ``pad_radius`` r_0 [m] defaults to 0.75 Delta_2 (the tables' choice) and must be >= the lower
     bound (Delta_2 - Delta_1)/2; ``outer_radius`` r_2 [m] defaults to r_0 + Delta_2 (Eq. 3.4; the
     tables use a large arbitrary value); ``weight`` W [N] only adds forces in N to the output.
+    ``normal_force``: ``"weight"`` (N = W, Sec. 2.2.1; reproduces Table 3.3's mu_2) or
+    ``"eq2.29"`` (fit mu_2 against the element's backbone,
+    :func:`bearing_model.simplified.backbone_force`, with N of Eq. 2.29).
     ``gravity`` [m/s^2] defaults to standard gravity (the closed-form check T_closed_form uses
     standard gravity). Raises :class:`DesignError` naming the input or the violated quantity.
     """
@@ -243,7 +268,12 @@ def design_avfs(
     r = np.linspace(0.0, d2, int(n_fit))
     v_model = piecewise_linear(r, mu1, a1 * mu1, v2, d1, d2)
     b = CoulombBearing(R, r0, (r1, r2), (mu1, 0.0))
-    mu2 = fit_mu2(b, v_model, r)
+    if normal_force == "weight":
+        mu2 = fit_mu2(b, v_model, r)
+    elif normal_force == "eq2.29":
+        mu2 = _fit_mu2_element(R, r0, r1, r2, mu1, v_model, r)
+    else:
+        raise DesignError("normal_force", f"must be 'weight' or 'eq2.29', got {normal_force!r}")
     if check_limits:
         if not (MU_MIN <= mu2 <= MU_MAX):
             raise DesignError(
@@ -254,7 +284,15 @@ def design_avfs(
         if not mu2 > mu1:
             raise DesignError("mu_2", f"mu_2 = {mu2:.4g} must exceed mu_1 = {mu1:.4g}")
     bb = CoulombBearing(R, r0, (r1, r2), (mu1, mu2))
-    err = backbone(bb, r) - v_model
+    if normal_force == "eq2.29":
+        from ..simplified import backbone_force
+        from ..spec import BearingSpec
+
+        spec = BearingSpec.from_dict(bearing_dict(R, r0, [(r1, mu1), (r2, mu2)], 1e-5, {}))
+        f_fit = np.asarray(backbone_force(spec, r, 1.0))
+    else:
+        f_fit = backbone(bb, r)
+    err = f_fit - v_model
     loop = loop_properties(bb, d2)
     return AVFSDesign(
         T_n=T, zeta_pct=zp, alpha_1=a1, alpha_2=a2, gamma=gam, Delta_1=d1, Delta_2=d2,
@@ -262,7 +300,8 @@ def design_avfs(
         V0_over_W=mu1, V1_over_W=a1 * mu1, V2_over_W=v2,
         fit_rms_over_V2=float(np.sqrt(np.mean(err**2))) / v2,
         fit_max_over_V2=float(np.max(np.abs(err))) / v2,
-        backbone_at_Delta_2_over_V2=float(backbone(bb, d2)[0]) / v2,
+        backbone_at_Delta_2_over_V2=float(f_fit[-1]) / v2,
         zeta_closed_form_pct=100.0 * loop["zeta_eff"], T_closed_form=loop["T_eff"],
+        normal_force=normal_force,
         activation_displacement=d0, gravity=g, weight=weight,
     )
