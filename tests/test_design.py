@@ -382,3 +382,20 @@ def test_avfs_mu2_with_element_backbone() -> None:
     assert d3.fit_max_over_V2 < 0.05 and d4.fit_max_over_V2 < 0.05
     with pytest.raises(DesignError, match="normal_force"):
         design_avfs(3, 10, 13.12, 2, 0.78, normal_force="other")
+
+
+def test_designed_avfs_runs_in_the_element() -> None:
+    """The designed bearing file drives the element: one cycle to +-Delta_2 reaches V_2 within
+    5 % (the element's N of Eq. 2.29 adds ~4 %) and a loop damping near zeta_eff."""
+    from bearing_model import simulate
+
+    d = design_avfs(3.0, 25.0, 3.59, 2.0, 0.42)
+    spec = BearingSpec.from_dict(d.to_bearing_dict())
+    t = np.linspace(0.0, 4.0, 2001)
+    ux = d.Delta_2 * np.sin(2 * np.pi * t / 4.0)
+    out = simulate(spec, t, ux, W=1.0e6)
+    i = int(np.argmax(ux))
+    assert out["Fx"][i] / 1.0e6 == pytest.approx(d.V2_over_W, rel=0.05)
+    e_d = float(np.sum(0.5 * (out["Fx"][1:] + out["Fx"][:-1]) * np.diff(ux))) / 1.0e6
+    zeta = e_d / (2 * math.pi * d.V2_over_W * d.Delta_2)
+    assert 100 * zeta == pytest.approx(25.0, rel=0.1)
