@@ -53,13 +53,35 @@ class BridgeOptions:
     wait_for_rig_s: float = 10.0
     hold_time_s: float = 0.2
     stop_decel: float | None = None
-    drain_s: float = 0.1
+    drain_s: float = 1.0
     start_delay_s: float = 0.05
     heartbeat_Hz: float = 10.0
     progress_interval_s: float = 0.25
     chunk_size: int = 32 * 1024
     switch_interval_s: float = 0.0005
     event_interval_s: float = 0.1
+    realtime: bool = False
+
+
+def set_realtime(priority: int = 20) -> str:
+    """Give the calling thread SCHED_FIFO ``priority`` (Linux, needs CAP_SYS_NICE); returns ""
+    on success or the reason it failed. Only the calling (control) thread is affected."""
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return ""
+    except (AttributeError, OSError) as exc:
+        return str(exc)
+
+
+def clear_realtime() -> None:
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (AttributeError, OSError):
+        pass
 
 
 class Bridge:
@@ -197,7 +219,11 @@ class Bridge:
         if name not in self._meas_names:
             return
         mod = self.codec.seq_modulo
-        S = self._last_sent - ((self._last_sent - int(vals["seq"])) % mod)
+        # unwrap: the rig answers in order, so the next expected seq is last measured + 1
+        nxt = self._last_meas + 1
+        S = nxt + ((int(vals["seq"]) - nxt) % mod)
+        while S > self._last_sent and S - mod >= 0:
+            S -= mod
         parts = self._pending.setdefault(S, {})
         parts[name] = vals
         if len(parts) < len(self._meas_names):
@@ -282,22 +308,34 @@ class Bridge:
                     f"{message}: controlled stop, ramp to hold", data)
 
     def _poll_until(self, deadline: float) -> None:
+        """Handle received frames until ``deadline`` (perf_counter s): blocking receive with a
+        timeout, then spinning on non-blocking receives for the last ``spin_s``. When already
+        late, drain what has arrived (up to 256 frames) without blocking."""
         spin = self.opt.spin_s
         recv = self.bus.recv
+        drained = 0
         while True:
             rem = deadline - time.perf_counter()
-            if rem <= 0:
-                return
+            late = rem <= 0
             try:
                 msg = recv(timeout=rem - spin if rem > spin else 0.0)
             except (can.CanError, OSError) as exc:
                 self.c["can_errors"] += 1
                 self._event("can_error", "warning", f"receive failed: {exc}",
                             {"count": self.c["can_errors"]}, limited=True)
+                if late:
+                    return
                 time.sleep(0.0002)
                 continue
-            if msg is not None:
-                self._handle(msg, time.perf_counter())
+            if msg is None:
+                if late:
+                    return
+                continue
+            self._handle(msg, time.perf_counter())
+            if late:
+                drained += 1
+                if drained >= 256:
+                    return
 
     # -- main loop ---------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
@@ -327,9 +365,14 @@ class Bridge:
         gc_was_enabled = gc.isenabled()
         if self.log_path:
             meta, att = self._metadata()
-            self.logger = McapLogger(self.log_path, meta, att, chunk_size=self.opt.chunk_size)
+            self.logger = McapLogger(self.log_path, meta, att, chunk_size=self.opt.chunk_size,
+                                     realtime_priority=10 if self.opt.realtime else 0)
         wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
+            if self.opt.realtime:
+                why = set_realtime()
+                self._event("realtime", "info" if not why else "warning",
+                            "SCHED_FIFO control thread" if not why else f"no SCHED_FIFO: {why}")
             self._wait_for_rig()
             gc.collect()
             gc.freeze()
@@ -348,10 +391,13 @@ class Bridge:
                                                          if self.end_reason == "estop"
                                                          else C.CMD_STOP))
                 t_end = time.perf_counter() + self.opt.drain_s
-                while time.perf_counter() < t_end:  # collect the last measurements
+                # collect the outstanding measurements (up to drain_s)
+                while time.perf_counter() < t_end and self._last_meas < self._last_sent:
                     self._poll_until(min(t_end, time.perf_counter() + 0.01))
             finally:
                 sys.setswitchinterval(old_switch)
+                if self.opt.realtime:
+                    clear_realtime()
                 if gc_was_enabled:
                     gc.enable()
                 gc.unfreeze()

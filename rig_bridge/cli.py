@@ -30,6 +30,8 @@ def _bus_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rig", default="eucentre-sim", help="rig description file or preset"
                    " (eucentre-sim, ideal)")
     g.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
+    g.add_argument("--realtime", action="store_true",
+                   help="run the control thread with SCHED_FIFO priority (Linux, needs privilege)")
 
 
 def _extra(items: list[str]) -> dict[str, Any]:
@@ -75,7 +77,7 @@ def cmd_rig_sim(args: argparse.Namespace) -> int:
                      friction_drift=args.friction_drift, frame_loss=args.frame_loss,
                      silence=list(args.silence), malformed_every=args.malformed_every,
                      idle_timeout=args.idle_timeout, exit_on_stop=not args.keep_running,
-                     seed=args.seed)
+                     seed=args.seed, realtime=args.realtime)
     if not 0 <= opt.frame_loss < 1:
         raise RigError(f"--frame-loss must be in [0, 1), got {opt.frame_loss}")
     if not 0 <= opt.friction_drift <= 1:
@@ -125,7 +127,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         return 0
     opt = BridgeOptions(rate=args.rate, fd=args.fd, watchdog_s=args.watchdog,
                         trip_force_N=args.trip_force, trip_displacement_m=args.trip_displacement,
-                        chunk_size=args.chunk_size)
+                        chunk_size=args.chunk_size, wait_for_rig_s=args.wait_for_rig,
+                        realtime=args.realtime)
     bus = _open(args)
     try:
         br = Bridge(bus, proto, spec, rig, opt, args.log,
@@ -190,6 +193,8 @@ def register(subparsers: Any) -> None:
     q.add_argument("--watchdog", type=float, help="watchdog time [s] (default from the rig)")
     q.add_argument("--trip-force", type=float, help="force trip [N] (default from the rig)")
     q.add_argument("--trip-displacement", type=float, help="displacement trip [m]")
+    q.add_argument("--wait-for-rig", type=float, default=10.0,
+                   help="wait this long for the rig's heartbeat before starting [s]")
     q.add_argument("--chunk-size", type=int, default=32 * 1024, help="MCAP chunk size [bytes]")
     q.add_argument("--check-only", action="store_true", help="only check against the limits")
     q.add_argument("--summary-json", help="also write the summary to this JSON file")

@@ -123,7 +123,7 @@ class McapLogger:
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, Any]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, realtime_priority: int = 0) -> None:
         self.path = Path(path)
         self.chunk_size = chunk_size
         self._q: queue.SimpleQueue = queue.SimpleQueue()
@@ -136,6 +136,7 @@ class McapLogger:
         self._fh = _FlushingFile(self.path)
         self._meta = dict(metadata or {})
         self._attach = list(attachments or [])
+        self._rt = realtime_priority
         self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
         self._thread.start()
 
@@ -169,6 +170,13 @@ class McapLogger:
     # -- writer thread -------------------------------------------------------------------------
     def _run(self) -> None:
         w = None
+        if self._rt > 0:  # avoid priority inversion on the GIL with a real-time control thread
+            import os
+
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self._rt))
+            except (AttributeError, OSError):
+                pass
         try:
             w = Writer(self._fh, chunk_size=self.chunk_size, compression=CompressionType.NONE)
             w.start(profile="", library="vfs-twin rig_bridge")

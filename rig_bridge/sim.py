@@ -50,6 +50,7 @@ class SimOptions:
     heartbeat_Hz: float = 10.0
     temperature0: float = 20.0
     seed: int = 1
+    realtime: bool = False
 
 
 class RigPhysics:
@@ -189,7 +190,7 @@ class RigSimulator:
         self.stats: dict[str, Any] = {
             "setpoints": 0, "measurements_sent": 0, "dropped_rx": 0, "dropped_tx": 0,
             "malformed_rx": 0, "malformed_tx": 0, "silenced": 0, "can_errors": 0,
-            "seq_gaps": 0, "exit_reason": None, "cycles_done": 0,
+            "seq_gaps": 0, "exit_reason": None, "cycles_done": 0, "estop": False,
         }
 
     # -- control --------------------------------------------------------------------------------
@@ -218,12 +219,18 @@ class RigSimulator:
     def run(self) -> dict[str, Any]:
         import gc
 
+        from .bridge import clear_realtime, set_realtime
+
         gc.collect()
         gc.disable()
+        if self.opt.realtime:
+            set_realtime()
         try:
             return self._run()
         finally:
             gc.enable()
+            if self.opt.realtime:
+                clear_realtime()
 
     def _run(self) -> dict[str, Any]:
         mod = self.codec.seq_modulo
@@ -306,14 +313,21 @@ class RigSimulator:
                     bad = bytes([0xFF] * 3)
                     self._send(C.Frame(C.MEAS_FORCE_ID if not self.opt.fd else C.MEAS_FD_ID, bad))
                     self._send(C.Frame(0x555, bytes(8)))
+                    try:
+                        self.bus.send(can.Message(is_error_frame=True, arbitration_id=0,
+                                                  is_extended_id=False))
+                    except (can.CanError, OSError):
+                        self.stats["can_errors"] += 1
             elif name == "CMD":
                 cmd = int(vals["command"])
                 if cmd == C.CMD_RUN and int(vals["arg"]) > 0:
                     self.rate = float(vals["arg"])
                 elif cmd == C.CMD_HOLD and self.physics:
                     self.physics.hold = True
-                elif cmd == C.CMD_ESTOP and self.physics:
-                    self.physics.estop = True
+                elif cmd == C.CMD_ESTOP:
+                    self.stats["estop"] = True
+                    if self.physics:
+                        self.physics.estop = True
                 elif cmd == C.CMD_RESET:
                     self.physics, last_seq, t_first = None, None, None
                 elif cmd == C.CMD_STOP:

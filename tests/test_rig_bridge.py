@@ -1,0 +1,181 @@
+"""Bridge + simulated rig in one process on python-can's virtual bus: acceptance and faults.
+
+No timing asserts: deadline misses are reported (printed), not asserted; see
+benchmarks/bench_rig.py for the measured numbers.
+"""
+
+from __future__ import annotations
+
+import can
+import numpy as np
+import pytest
+
+from rig_bridge import RigLimitError, read_log, run_simulated
+from rig_bridge.api import replay
+
+pytestmark = pytest.mark.integration
+
+#: The 2-core test machine is shared: scheduling stalls of 100+ ms happen under load, so tests
+#: that are not about the watchdog use a generous one.
+CALM = {"watchdog_s": 2.0}
+SHORT = {"name": "short", "W": 1.227e6,
+         "segments": [{"type": "harmonic", "amplitude": 0.1, "frequency": 0.5, "cycles": 1}]}
+
+
+def _kinds(log):
+    return [e["kind"] for e in log["messages"].get("/bridge/event", [])]
+
+
+def _check_log_matches_summary(log, s):
+    meas = log["messages"]["/rig/measurement"]
+    assert len(meas) == s["n_measurements"]
+    assert len(log["messages"]["/rig/setpoint"]) == s["n_setpoints"]
+    assert len(log["messages"]["/twin/prediction"]) == s["n_measurements"] - s["model_errors"]
+    seqs = np.array([m["seq"] for m in meas])
+    assert np.all(np.diff(seqs) > 0)
+    assert s["n_measurements"] + s["seq_gaps"] == seqs[-1] + 1
+    for name in ("vfs_rig_log", "rig_limits", "rig_effects", "bearing", "protocol", "summary"):
+        assert name in log["metadata"]
+    assert set(log["attachments"]) == {"bearing.json", "protocol.json", "rig.json", "rig.dbc"}
+    assert log["complete"]
+
+
+def test_eucentre_harmonic_acceptance(tmp_path):
+    path = tmp_path / "eu.mcap"
+    s = run_simulated("eucentre-harmonic", bearing="table2.5-group1-proto1", log=path,
+                      bridge_options=CALM)
+    print(f"\neucentre-harmonic in-process: misses {s['deadline_misses']}/{s['n_setpoints']}"
+          f" ({100 * s['deadline_miss_rate']:.2f} %), gaps {s['seq_gaps']},"
+          f" RMS/peak {100 * s['rms_over_peak']:.2f} %, rtt p50 {s['rtt_p50_s'] * 1e3:.2f} ms")
+    assert s["end_reason"] == "completed"
+    assert s["n_setpoints"] == s["n_steps"] == 15080
+    assert s["seq_gaps"] == 0 and s["n_measurements"] == s["n_setpoints"]
+    assert s["rms_over_peak"] < 0.05
+    assert s["malformed_frames"] == 0 and s["can_errors"] == 0
+    log = read_log(path)
+    _check_log_matches_summary(log, s)
+    m = log["messages"]["/rig/measurement"]
+    assert max(abs(x["ux"]) for x in m) == pytest.approx(0.3, abs=0.01)
+    assert log["metadata"]["rig_effects"]["platen_mass_kg"] == "5000.0"
+    kinds = _kinds(log)
+    assert kinds.index("limit_check") < kinds.index("start") and kinds[-1] == "stop"
+
+
+def test_mismatched_specimen_shows_in_error(tmp_path):
+    s = run_simulated(SHORT, bearing="table2.5-group1-proto1", specimen="table2.5-group2",
+                      sim_options={"friction_drift": 0.5}, bridge_options=CALM)
+    assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
+    assert s["rms_over_peak"] > 0.0
+
+
+def test_frame_loss_5_percent(tmp_path):
+    path = tmp_path / "loss.mcap"
+    s = run_simulated(SHORT, log=path, sim_options={"frame_loss": 0.05, "seed": 3},
+                      bridge_options=CALM)
+    sim = s["sim"]
+    assert sim["dropped_rx"] + sim["dropped_tx"] > 0
+    # documented behaviour: gaps counted and logged, the run continues to the end
+    assert s["end_reason"] == "completed"
+    assert s["seq_gaps"] > 0 and s["n_measurements"] < s["n_setpoints"]
+    assert s["rms_over_peak"] < 0.10
+    log = read_log(path)
+    _check_log_matches_summary(log, s)
+    assert "seq_gap" in _kinds(log)
+
+
+def test_bus_silence_50ms_rides_through(tmp_path):
+    path = tmp_path / "silence.mcap"
+    s = run_simulated(SHORT, log=path, sim_options={"silence": [(0.5, 0.05)]},
+                      bridge_options={"watchdog_s": 1.0})
+    assert s["end_reason"] == "completed"  # watchdog longer than the silence
+    assert 20 <= s["seq_gaps"] <= 200  # ~50 at 1 kHz; scheduling stalls change the count
+    log = read_log(path)
+    _check_log_matches_summary(log, s)
+    assert "seq_gap" in _kinds(log)
+
+
+def test_bus_silence_trips_short_watchdog(tmp_path):
+    path = tmp_path / "wd.mcap"
+    s = run_simulated(SHORT, log=path, sim_options={"silence": [(0.5, 10.0)]},
+                      bridge_options={"watchdog_s": 0.03, "hold_time_s": 0.05})
+    assert s["end_reason"] == "watchdog"
+    log = read_log(path)
+    _check_log_matches_summary(log, s)
+    kinds = _kinds(log)
+    assert "watchdog" in kinds and "hold" in kinds
+    modes = [m["mode"] for m in log["messages"]["/rig/setpoint"]]
+    assert "ramp_to_hold" in modes and modes[-1] == "hold"
+    sp = log["messages"]["/rig/setpoint"]
+    u = np.array([m["ux"] for m in sp])
+    v = np.diff(u) * 1000.0
+    # controlled: commanded velocity decreases monotonically to zero during the ramp
+    i0 = modes.index("ramp_to_hold")
+    assert np.all(np.diff(np.abs(v[i0:])) <= 1e-9) and abs(v[-1]) < 1e-9
+
+
+def test_malformed_frames_counted_not_fatal(tmp_path):
+    path = tmp_path / "bad.mcap"
+    s = run_simulated(SHORT, log=path, sim_options={"malformed_every": 50},
+                      bridge_options=CALM)
+    assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
+    assert s["malformed_frames"] >= 2 * (s["n_setpoints"] // 50) - 2
+    assert s["can_errors"] >= s["n_setpoints"] // 50 - 1  # injected error frames
+    log = read_log(path)
+    _check_log_matches_summary(log, s)
+    assert "malformed_frame" in _kinds(log) and "can_error" in _kinds(log)
+
+
+def test_force_trip_controlled_stop(tmp_path):
+    path = tmp_path / "trip.mcap"
+    s = run_simulated(SHORT, log=path, bridge_options={"trip_force_N": 60e3, **CALM})
+    assert s["end_reason"] == "trip_force"
+    log = read_log(path)
+    assert "trip_force" in _kinds(log)
+    assert log["messages"]["/rig/setpoint"][-1]["mode"] == "hold"
+
+
+def test_displacement_trip(tmp_path):
+    s = run_simulated(SHORT, bridge_options={"trip_displacement_m": 0.05, **CALM})
+    assert s["end_reason"] == "trip_displacement"
+
+
+def test_estop(tmp_path):
+    path = tmp_path / "estop.mcap"
+    s = run_simulated(SHORT, log=path, estop_after_s=0.4, bridge_options=CALM)
+    assert s["end_reason"] == "estop" and s["sim"]["estop"]
+    assert s["n_setpoints"] < 4000
+    log = read_log(path)
+    _check_log_matches_summary(log, s)
+    assert "estop" in _kinds(log)
+
+
+def test_setpoint_beyond_limits_sends_nothing(tmp_path):
+    chan = "vfs-limit-test"
+    listener = can.Bus(interface="virtual", channel=chan)
+    bad = {"name": "too-far", "W": 1e6,
+           "segments": [{"type": "harmonic", "amplitude": 0.6, "frequency": 0.1, "cycles": 1}]}
+    try:
+        with pytest.raises(RigLimitError, match="ux_max_m"):
+            replay(bad, "table2.5-group1-proto1", interface="virtual", channel=chan,
+                   log=tmp_path / "x.mcap")
+        assert listener.recv(timeout=0.2) is None
+        assert not (tmp_path / "x.mcap").exists()
+    finally:
+        listener.shutdown()
+
+
+def test_can_fd_variant(tmp_path):
+    path = tmp_path / "fd.mcap"
+    s = run_simulated(SHORT, log=path, fd=True, bridge_options=CALM)
+    assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
+    assert s["rms_over_peak"] < 0.05
+    log = read_log(path)
+    assert log["metadata"]["vfs_rig_log"]["can_variant"] == "fd"
+    assert "MEAS_FD" in log["attachments"]["rig.dbc"].decode()
+
+
+def test_bidirectional_orbit(tmp_path):
+    orbit = {"name": "orbit", "W": 1.227e6, "segments": [
+        {"type": "orbit", "shape": "circle", "amplitude": 0.05, "frequency": 0.5, "cycles": 1}]}
+    s = run_simulated(orbit, rate=500.0, bridge_options=CALM)
+    assert s["end_reason"] == "completed" and s["seq_gaps"] == 0 and s["rms_over_peak"] < 0.05

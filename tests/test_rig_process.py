@@ -1,0 +1,133 @@
+"""rig-sim and replay as two processes over python-can's udp_multicast, inside a private network
+namespace created by the test (``unshare -n``; lo up; 224.0.0.0/4 routed to lo). Multicast is
+never used in the default namespace. Skipped when unshare is not permitted."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rig_bridge import read_log
+
+pytestmark = pytest.mark.integration
+
+ROOT = Path(__file__).resolve().parents[1]
+GROUP = "239.74.5.1"
+
+
+def _unshare_ok() -> str | None:
+    if shutil.which("unshare") is None or shutil.which("ip") is None:
+        return "unshare or ip not found"
+    r = subprocess.run(["unshare", "-n", "sh", "-c", "ip link set lo up && "
+                        "ip route add 224.0.0.0/4 dev lo"], capture_output=True, text=True)
+    if r.returncode != 0:
+        return f"cannot create a private network namespace: {r.stderr.strip()}"
+    return None
+
+
+_SKIP = _unshare_ok()
+needs_netns = pytest.mark.skipif(_SKIP is not None, reason=str(_SKIP))
+
+
+def _run_in_netns(tmp_path: Path, body: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    vfs = f"{sys.executable} -m bearing_model.cli"
+    script = tmp_path / "netns.sh"
+    script.write_text(textwrap.dedent(f"""\
+        set -u
+        ip link set lo up
+        ip route add 224.0.0.0/4 dev lo
+        cd {ROOT}
+        VFS="{vfs}"
+        BUS="--interface udp_multicast --channel {GROUP}"
+        """) + textwrap.dedent(body))
+    return subprocess.run(["unshare", "-n", "sh", str(script)], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@needs_netns
+def test_cross_process_eucentre_harmonic(tmp_path):
+    log = tmp_path / "xp.mcap"
+    summ = tmp_path / "summary.json"
+    r = _run_in_netns(tmp_path, f"""\
+        $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --idle-timeout 5 2> {tmp_path}/sim.err &
+        SIM=$!
+        $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 $BUS \\
+            --log {log} --summary-json {summ} --watchdog 1.0
+        RC=$?
+        wait $SIM
+        exit $RC
+        """)
+    assert r.returncode == 0, r.stdout + r.stderr
+    s = json.loads(summ.read_text())
+    print(f"\neucentre-harmonic across processes: misses {s['deadline_misses']}/{s['n_setpoints']}"
+          f" ({100 * s['deadline_miss_rate']:.2f} %), gaps {s['seq_gaps']},"
+          f" RMS/peak {100 * s['rms_over_peak']:.2f} %, rtt p50 {s['rtt_p50_s'] * 1e3:.2f} ms"
+          f" p99 {s['rtt_p99_s'] * 1e3:.2f} ms, bridge CPU {100 * s['cpu_fraction']:.0f} %")
+    assert s["end_reason"] == "completed"
+    assert s["seq_gaps"] == 0 and s["n_measurements"] == s["n_setpoints"] == 15080
+    assert s["rms_over_peak"] < 0.05
+    assert "end_reason: completed" in r.stdout
+    assert "%" in r.stderr  # the live progress line
+    out = read_log(log)
+    assert out["complete"] and len(out["messages"]["/rig/measurement"]) == 15080
+    assert out["metadata"]["vfs_rig_log"]["interface"] == "udp_multicast"
+
+
+@needs_netns
+def test_killed_bridge_log_recoverable(tmp_path):
+    log = tmp_path / "killed.mcap"
+    r = _run_in_netns(tmp_path, f"""\
+        $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --idle-timeout 1 2> {tmp_path}/sim.err &
+        SIM=$!
+        $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 $BUS \\
+            --log {log} --quiet --watchdog 5 > /dev/null 2>&1 &
+        REP=$!
+        sleep 5
+        kill -9 $REP
+        wait $SIM
+        echo killed
+        """)
+    assert "killed" in r.stdout, r.stdout + r.stderr
+    sim_err = (tmp_path / "sim.err").read_text()
+    sent = int(sim_err.split("measurements_sent ")[1].split(",")[0])
+    out = read_log(log)
+    assert not out["complete"]  # no footer after SIGKILL
+    for name in ("vfs_rig_log", "rig_effects", "rig_limits", "bearing", "protocol"):
+        assert name in out["metadata"]  # written before the data, survive the kill
+    assert "rig.dbc" in out["attachments"]
+    meas = out["messages"]["/rig/measurement"]
+    seqs = np.array([m["seq"] for m in meas])
+    print(f"\nkilled bridge: rig sent {sent} measurements, log holds {len(meas)}"
+          f" (seq 0..{seqs[-1]}), lost tail {sent - len(meas)}")
+    assert len(meas) > 500
+    assert seqs[0] == 0 and np.all(np.diff(seqs) == 1)  # everything up to the last chunk
+    assert len(meas) <= sent
+    preds = out["messages"]["/twin/prediction"]
+    assert abs(len(preds) - len(meas)) <= 1
+    # the rig sim exits by itself when its bus falls silent
+    assert "exit_reason idle" in sim_err
+
+
+@needs_netns
+def test_rig_sim_exits_on_silence(tmp_path):
+    r = _run_in_netns(tmp_path, """\
+        $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --idle-timeout 0.3
+        """, timeout=60)
+    assert r.returncode == 0 and "exit_reason idle" in r.stderr
+
+
+@needs_netns
+def test_replay_without_rig_fails_cleanly(tmp_path):
+    log = tmp_path / "none.mcap"
+    r = _run_in_netns(tmp_path, f"""\
+        $VFS replay --protocol smoke --bearing table2.5-group1-proto1 $BUS --log {log} --quiet \
+            --wait-for-rig 0.5
+        """, timeout=60)
+    assert r.returncode == 2 and "no heartbeat from the rig" in r.stderr
