@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import zipfile
+from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import numpy as np
@@ -295,3 +296,45 @@ def test_tunable_parameter_change_mid_run(bearing):
     _run_steps(bearing, _inputs(0.3, 5), 0.3)
     f2 = bearing.fmu.getReal([bearing.vr["mu"]])[0]
     assert f2 > 1.5 * f1
+
+
+def test_non_python_host(fmus, tmp_path):
+    """A C host (fmu_src/shim/minimal_host.c) runs the FMU; libpython comes from the shim's
+    dlopen (or LD_PRELOAD) and numpy/bearing_model deps from PYTHONPATH."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import sysconfig
+
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    from fmu_testlib import ROOT
+
+    host = tmp_path / "host"
+    subprocess.run([cc, "-O2", "-o", str(host), str(ROOT / "fmu_src/shim/minimal_host.c"),
+                    "-ldl", "-lm"], check=True)
+    unz = tmp_path / "fmu"
+    with zipfile.ZipFile(fmus / "VFSBearing.fmu") as z:
+        z.extractall(unz)
+    from fmpy import read_model_description
+
+    vr = {v.name: v.valueReference for v in read_model_description(str(unz)).modelVariables}
+    assert [vr[n] for n in IN] == list(range(vr["ux"], vr["ux"] + 5))
+    libpy = Path(sysconfig.get_config_var("LIBDIR")) / sysconfig.get_config_var("LDLIBRARY")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p.endswith("site-packages"))
+    if libpy.exists():
+        env["LD_PRELOAD"] = str(libpy)
+    args = [str(host), str(unz), "VFSBearing", str(vr["ux"]), str(vr["Fx"]), str(vr["n_rings"])]
+    ok = subprocess.run(args, env=env, capture_output=True, text=True, timeout=120)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    fmax = float(ok.stdout.split("Fx_max")[1].split()[0])
+    t = np.arange(0, 2.0 + 5e-4, 1e-3)
+    ux = 0.2 * np.sin(np.pi * t)
+    ref = simulate(load_bearing("table2.5-group2"), t, ux, W=W, vx=0.2 * np.pi * np.cos(np.pi * t))
+    assert fmax == pytest.approx(np.max(np.abs(ref["Fx"][1:])), rel=1e-3)
+    bad = subprocess.run([*args, "bad"], env=env, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 0, bad.stdout + bad.stderr
+    assert "exit_status 3" in bad.stdout and "n_rings" in bad.stdout

@@ -92,6 +92,18 @@ static void ensure_python(void)
     }
 }
 
+/* pythonfmu 0.7 resets its static interpreter handle from a library destructor that runs after
+ * the handle's own static destructor (double free at process exit in non-Python hosts). Resetting
+ * it earlier, from an atexit handler registered after pythonfmu is loaded (so it runs first),
+ * makes both later steps no-ops. Also runs when the shim is unloaded (dlclose): the next
+ * instantiation recreates the handle. */
+static void shim_atexit(void)
+{
+    if (!g_lib) return;
+    void (*fin)(void) = (void (*)(void))dlsym(g_lib, "finalizePythonInterpreter");
+    if (fin) fin();
+}
+
 static void* lib(void)
 {
     if (g_lib) return g_lib;
@@ -106,6 +118,7 @@ static void* lib(void)
     strcat(path, "pythonfmu-export.so");
     g_lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!g_lib) fprintf(stderr, "fmi2_status_shim: cannot load %s: %s\n", path, dlerror());
+    else atexit(shim_atexit);
     return g_lib;
 }
 
