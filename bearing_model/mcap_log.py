@@ -455,18 +455,19 @@ def check_log_units(log: RigLog) -> None:
     if not Wm > 0:
         raise InputError(f"{p}: inconsistent units or sign: median vertical load W = {Wm:g} N "
                          "(compression must be positive)", field="W")
-    # velocity against the time derivative of displacement
+    # velocity against the time derivative of displacement: regress du/dt on v (noise and
+    # glitches in du/dt do not bias the slope); a unit mix-up is a factor of ~1000
     if log.n > 20:
         for u, v, name in ((log.ux, log.vx, "vx"), (log.uy, log.vy, "vy")):
             du = np.gradient(u, log.t)
-            den = float(np.dot(du, du))
-            if den <= 0 or float(np.sqrt(den / du.size)) < 1e-3:
-                continue
-            k = float(np.dot(du, v)) / den
-            if not 0.5 < k < 2.0:
+            vv = float(np.dot(v, v))
+            if float(np.ptp(u)) < 1e-3:
+                continue  # hardly any motion along this axis (sensor noise only)
+            k = float(np.dot(du, v)) / vv if vv > 0 else math.inf
+            if not 0.2 < k < 5.0:
                 raise InputError(
-                    f"{p}: inconsistent units: '{name}' is {k:.3g} x the time derivative of the "
-                    f"displacement (expected 1; m/s vs m?)", field=name)
+                    f"{p}: inconsistent units: the time derivative of the displacement is {k:.3g}"
+                    f" x '{name}' (expected 1; m/s vs m?)", field=name)
     # horizontal force over vertical load: friction + restoring force stays well below W
     F = np.hypot(log.Fx, log.Fy)
     ratio = float(np.percentile(F, 95)) / Wm

@@ -180,6 +180,7 @@ def test_truncated_to_nothing(tmp_path, meas):
     "scale, field, text",
     [({"ux": 1000.0, "uy": 1000.0}, "ux", "mm"),
      ({"vx": 1000.0, "vy": 1000.0}, "vx", "time derivative"),
+     ({"vx": 1e-3, "vy": 1e-3}, "vx", "time derivative"),
      ({"Fx": 1e-3, "Fy": 1e-3}, "Fx", "kN"),
      ({"W": 1e-3}, "Fx", "same unit"),
      ({"W": -1.0}, "W", "compression")],
