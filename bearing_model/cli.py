@@ -1,8 +1,9 @@
 """The ``vfs`` command line.
 
-Subcommands live in their own modules, each exposing ``register(subparsers)``; a module that is not
-installed yet is skipped. User errors (:class:`~bearing_model.errors.VFSError` and friends) become
-one line on stderr and exit status 2, without a traceback.
+Subcommands live in their own modules, each exposing ``register(subparsers)``. Only the module of
+the command being run is imported (start-up stays fast); ``vfs --help`` imports them all. User
+errors (:class:`~bearing_model.errors.VFSError` and ``OSError``) become one line on stderr and
+exit status 2, without a traceback.
 """
 
 from __future__ import annotations
@@ -14,25 +15,30 @@ from collections.abc import Sequence
 
 from .errors import VFSError
 
-#: Modules that contribute subcommands, in help order.
-COMMAND_MODULES = (
-    "bearing_model.cli_simulate",
-    "bearing_model.cli_analyze",
-    "bearing_model.cli_design",
-    "rig_bridge.cli",
-    "bearing_model.cli_calibrate",
-    "bearing_model.cli_study",
-)
+#: command name -> module that registers it, in help order.
+COMMANDS = {
+    "simulate": "bearing_model.cli_simulate",
+    "presets": "bearing_model.cli_simulate",
+    "analyze": "bearing_model.cli_analyze",
+    "design": "bearing_model.cli_design",
+    "rig-sim": "rig_bridge.cli",
+    "replay": "rig_bridge.cli",
+    "calibrate": "bearing_model.cli_calibrate",
+    "report": "bearing_model.cli_calibrate",
+    "study": "bearing_model.cli_study",
+}
+#: kept for compatibility: the modules that contribute subcommands.
+COMMAND_MODULES = tuple(dict.fromkeys(COMMANDS.values()))
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(modules: Sequence[str] = COMMAND_MODULES) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="vfs",
         description="Variable Friction System bearings: simulate, analyse, design, test, calibrate."
         " SI units (m, N, s, kg); vertical load positive in compression.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
+    for name in dict.fromkeys(modules):
         try:
             module = importlib.import_module(name)
         except ModuleNotFoundError as exc:  # pragma: no cover - optional parts
@@ -44,7 +50,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    first = next((a for a in argv if not a.startswith("-")), None)
+    modules = (COMMANDS[first],) if first in COMMANDS else COMMAND_MODULES
+    parser = build_parser(modules)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)

@@ -55,6 +55,16 @@ def read_csv_columns(
             raise InputError(f"{p}: missing column (header is {','.join(header)})", field=name)
     wanted = list(required) + [c for c in optional if c in header]
     idx = {c: header.index(c) for c in wanted}
+    if len(lines) >= 2:
+        # fast path: numpy parses a clean table; any problem falls back to the cell-by-cell
+        # scan below, which names the row and column
+        try:
+            with np.errstate(all="ignore"):
+                data = np.loadtxt(lines[1:], delimiter=",", ndmin=2, usecols=list(idx.values()))
+            if data.shape[0] == len(lines) - 1 and np.all(np.isfinite(data)):
+                return {c: data[:, j].copy() for j, c in enumerate(idx)}
+        except ValueError:
+            pass
     out = {c: np.empty(len(lines) - 1) for c in wanted}
     for row, line in enumerate(lines[1:], start=1):
         cells = line.split(",")
@@ -87,6 +97,10 @@ def write_csv(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray]) -
     """Write equal-length columns to a headed CSV, atomically (``%.10g`` precision)."""
     names = list(columns)
     data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+    row = ",".join(["%.10g"] * len(names)) + "\n"
     with atomic_write(path) as fh:
         fh.write(",".join(names) + "\n")
-        np.savetxt(fh, data, delimiter=",", fmt="%.10g")
+        block = 20000  # one formatting operation per block of rows (much faster than savetxt)
+        for i in range(0, len(data), block):
+            chunk = data[i : i + block]
+            fh.write((row * len(chunk)) % tuple(chunk.ravel()))

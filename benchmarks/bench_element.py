@@ -111,11 +111,21 @@ def cli_vs_script(rows: int = 120_000) -> dict:
                                             ke=SPEC.k_initial(W), W=W, out=str(d / "ops.csv")))
 
         def run(cmd):
-            return lambda: subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True)
+            def go():
+                import resource
 
-        ours_t, _ = best_of(run(vfs), 2)
-        ops_t, _ = best_of(run([sys.executable, str(script)]), 2)
-    return {"rows": rows, "ours": ours_t, "opensees": ops_t}
+                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                subprocess.run(cmd, check=True, cwd=ROOT, capture_output=True)
+                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+                return (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+            return go
+
+        subprocess.run(vfs, check=True, cwd=ROOT, capture_output=True)  # warm the page cache
+        ours_t, ours_cpu = best_of(run(vfs), 3)
+        ops_t, ops_cpu = best_of(run([sys.executable, str(script)]), 3)
+    return {"rows": rows, "ours": ours_t, "opensees": ops_t, "ours_cpu": ours_cpu,
+            "opensees_cpu": ops_cpu}
 
 
 def main() -> None:
@@ -137,7 +147,8 @@ def main() -> None:
     print(
         f"vfs simulate {c['rows']} rows (subprocess, start-up + CSV) {c['ours']:.2f} s | "
         f"openseespy script recording F every step {c['opensees']:.2f} s | "
-        f"ratio {c['ours'] / c['opensees']:.2f}"
+        f"ratio {c['ours'] / c['opensees']:.2f} (CPU time of the last run: ours "
+        f"{c['ours_cpu']:.2f} s, OpenSees {c['opensees_cpu']:.2f} s)"
     )
 
 
