@@ -347,7 +347,7 @@ def run_analysis(
     *,
     n_bearings: int = 1,
     bidirectional: bool | None = None,
-    vertical: bool = True,
+    vertical: bool | str = True,
     tol: float = 1e-8,
     max_iter: int = 25,
     max_subdivisions: int = 6,
@@ -361,8 +361,12 @@ def run_analysis(
     ``weight`` [N]: total weight on the isolation layer (rigid mass ``weight/g``); with a
     ``structure`` it defaults to the structure's weight and must agree with it to 0.5 %.
     ``n_bearings`` identical bearings for the rigid mass (a structure brings its own).
-    ``bidirectional``: default is whether the record has ``ag_y``. ``vertical``: use ``ag_z`` if
-    present. ``tol``: Newton tolerance on the force residual, relative to the weight.
+    ``bidirectional``: default is whether the record has ``ag_y``. ``vertical``: True uses
+    ``ag_z`` (if present) quasi-statically, ``W(t) = W (1 + ag_z/g)``; False ignores it;
+    ``"dynamic"`` (rigid mass only) adds the vertical dof of the mass on the element's vertical
+    spring (``vertical.k_compression`` / ``k_tension`` of the bearing, Eq. 2.30-2.32, with the
+    coupling of the curved surface), starting from static equilibrium.
+    ``tol``: Newton tolerance on the force residual, relative to the weight.
     ``on_failure``: ``"raise"`` (ConvergenceError) or ``"accept"`` (count, go on) when Newton
     fails even at the finest sub-step. ``progress``: True for a tqdm bar on stderr, or a
     callback ``(done, total)``.
@@ -387,6 +391,19 @@ def run_analysis(
     if on_failure not in ("raise", "accept"):
         raise InputError("on_failure must be 'raise' or 'accept'", field="on_failure")
     W_b = W_total / nb
+    dynamic_z = vertical == "dynamic"
+    if vertical not in (True, False, "dynamic"):
+        raise InputError("vertical must be True, False or 'dynamic'", field="vertical")
+    if dynamic_z:
+        if structure is not None:
+            raise InputError(
+                "dynamic vertical response is implemented for the rigid mass only", field="vertical"
+            )
+        if element is None:
+            from . import VFSBearing, load_bearing
+
+            spec = bearing if hasattr(bearing, "rings") else load_bearing(bearing)
+            element = VFSBearing(spec, weight=W_b, vertical="displacement")
     el = element if element is not None else make_element(bearing, W_b)
     bi = gm.bidirectional if bidirectional is None else bool(bidirectional)
     n = gm.n
@@ -414,7 +431,14 @@ def run_analysis(
 
     t0 = time.perf_counter()
     try:
-        if structure is None and not bi:
+        if dynamic_z:
+            agz = gm.ag_z if gm.ag_z is not None else np.zeros(n)
+            h, stats = _rigid_vertical(
+                el, W_total / G, nb, agx, agy, agz, gm.dt, tol * W_total, max_iter,
+                max_subdivisions, on_failure, cb,
+            )  # fmt: skip
+            use_w = True
+        elif structure is None and not bi:
             h, stats = _rigid_1d(
                 el,
                 W_total / G,
@@ -493,7 +517,7 @@ def run_analysis(
         "weight_per_bearing": W_b,
         "n_bearings": nb,
         "bidirectional": bi,
-        "vertical": use_w,
+        "vertical": "dynamic" if dynamic_z else use_w,
         "model": "rigid mass" if structure is None else f"stick, {nf} floors",
         "integrator": "Newmark average acceleration (gamma 1/2, beta 1/4), Newton",
     }
@@ -788,6 +812,196 @@ def _rigid_1d(
         "E_bearing_recoverable": erec,
         "E_bearing_dissipated": eb_a - erec,
         "E_residual": ein_a - ek_a - eb_a,
+    }
+    return h, stats
+
+
+def _rigid_vertical(
+    el: Any,
+    m: float,
+    nb: int,
+    agx: np.ndarray,
+    agy: np.ndarray,
+    agz: np.ndarray,
+    dt: float,
+    tolF: float,
+    max_iter: int,
+    max_sub: int,
+    on_failure: str,
+    cb: Callable[[int, int], None] | None,
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Rigid mass with horizontal and vertical dofs q = (ux, uy, w) on displacement-controlled
+    bearings; ``w`` [m] is the compression of the bearing (the mass moving down relative to the
+    ground), the bearing load follows from it (W = k_v (w + R - sqrt(R^2 - r^2))).
+
+    ``m q'' + nb (Fx, Fy, W) = m (-ag_x, -ag_y, g + ag_z)``; Newton on the full 3x3 Jacobian
+    with the element's coupling terms kxz, kyz, kzx, kzy, kzz.
+    """
+    p = el.params
+    kc = float(p.kc)
+    n = agx.size
+    W0 = m * G / nb
+    w0 = W0 / kc
+    q = np.array([0.0, 0.0, w0])
+    v = np.zeros(3)
+    a = np.array([-agx[0], -agy[0], agz[0]])
+    ext = lambda i: np.array([-agx[i], -agy[i], G + agz[i]])  # noqa: E731  (per unit mass)
+    Q = np.zeros((n, 3))
+    Vq = np.zeros((n, 3))
+    Aq = np.zeros((n, 3))
+    FF = np.zeros((n, 3))
+    NN = np.zeros(n)
+    MU = np.zeros(n)
+    EIN = np.zeros(n)
+    EB = np.zeros(n)
+    stats: dict[str, Any] = {
+        "newton_iterations": 0,
+        "subdivided_steps": 0,
+        "max_subdivision_level": 0,
+        "unconverged_steps": 0,
+    }
+    o = el.set_trial(0.0, 0.0, 0.0, 0.0, None, uz=w0)
+    el.commit()
+    f = np.array([o.Fx, o.Fy, o.W]) * nb
+    Q[0], Aq[0], FF[0] = q, a, f / nb
+    NN[0], MU[0] = o.N, o.mu
+    ein = eb = 0.0
+    iters = 0
+
+    def attempt(q0, v0, a0, ex1, h):
+        nonlocal iters
+        c0 = 1.0 / (BETA * h * h)
+        c1 = GAMMA / (BETA * h)
+        c2 = 1.0 / (BETA * h)
+        q1 = q0 + h * v0 + 0.5 * h * h * a0
+        Rn = math.inf
+        for it in range(max_iter):
+            a1 = c0 * (q1 - q0) - c2 * v0 - a0
+            v1 = v0 + 0.5 * h * (a0 + a1)
+            r = el.set_trial(
+                float(q1[0]), float(q1[1]), float(v1[0]), float(v1[1]), None, uz=float(q1[2])
+            )
+            iters += 1
+            f1 = nb * np.array([r.Fx, r.Fy, r.W])
+            R = m * (a1 - ex1) + f1
+            Rn = float(np.max(np.abs(R)))
+            if Rn <= tolF:
+                return True, q1, v1, a1, f1, r, it + 1, Rn
+            J = nb * np.array([
+                [r.kxx + c1 * r.cxx, r.kxy + c1 * r.cxy, r.kxz],
+                [r.kyx + c1 * r.cyx, r.kyy + c1 * r.cyy, r.kyz],
+                [r.kzx, r.kzy, r.kzz],
+            ])  # fmt: skip
+            J[0, 0] += m * c0
+            J[1, 1] += m * c0
+            J[2, 2] += m * c0
+            q1 = q1 - np.linalg.solve(J, R)
+        a1 = c0 * (q1 - q0) - c2 * v0 - a0
+        v1 = v0 + 0.5 * h * (a0 + a1)
+        r = el.set_trial(
+            float(q1[0]), float(q1[1]), float(v1[0]), float(v1[1]), None, uz=float(q1[2])
+        )
+        return False, q1, v1, a1, nb * np.array([r.Fx, r.Fy, r.W]), r, max_iter, Rn
+
+    def energy(q0, q1, f0, f1, e0, e1):
+        dq = q1 - q0
+        # input: horizontal relative input plus the work of the vertical ground motion
+        e_in = m * float(dq @ (0.5 * (e0 + e1) - np.array([0.0, 0.0, G])))
+        e_b = float(dq @ (0.5 * (f0 + f1))) - m * G * float(dq[2])
+        return e_in, e_b
+
+    for i in range(n - 1):
+        e0, e1 = ext(i), ext(i + 1)
+        ok, q1, v1, a1, f1, r, it, Rn = attempt(q, v, a, e1, dt)
+        if ok:
+            el.commit()
+            di, db = energy(q, q1, f, f1, e0, e1)
+            q, v, a, f, o = q1, v1, a1, f1, r
+            ein += di
+            eb += db
+        else:
+            el.revert_to_last_commit()
+            state0 = el.get_state()
+            stats["subdivided_steps"] += 1
+            done = False
+            for level in range(1, max_sub + 1):
+                k = 1 << level
+                h = dt / k
+                qq, vv, aa, ff, e_in, e_b, oo = q, v, a, f, ein, eb, o
+                good = True
+                for j in range(k):
+                    ej0 = e0 + (e1 - e0) * (j / k)
+                    ej1 = e0 + (e1 - e0) * ((j + 1) / k)
+                    ok, q1, v1, a1, f1, r, it, Rn = attempt(qq, vv, aa, ej1, h)
+                    if not ok:
+                        good = False
+                        break
+                    el.commit()
+                    di, db = energy(qq, q1, ff, f1, ej0, ej1)
+                    qq, vv, aa, ff, oo = q1, v1, a1, f1, r
+                    e_in += di
+                    e_b += db
+                if good:
+                    q, v, a, f, ein, eb, o = qq, vv, aa, ff, e_in, e_b, oo
+                    stats["max_subdivision_level"] = max(stats["max_subdivision_level"], level)
+                    done = True
+                    break
+                el.set_state(state0)
+                el.revert_to_last_commit()
+            if not done:
+                _fail(on_failure, (i + 1) * dt, it, Rn, stats)
+                ok, q1, v1, a1, f1, r, it, Rn = attempt(q, v, a, e1, dt)
+                el.commit()
+                di, db = energy(q, q1, f, f1, e0, e1)
+                q, v, a, f, o = q1, v1, a1, f1, r
+                ein += di
+                eb += db
+        Q[i + 1], Vq[i + 1], Aq[i + 1], FF[i + 1] = q, v, a, f / nb
+        NN[i + 1], MU[i + 1] = o.N, o.mu
+        EIN[i + 1], EB[i + 1] = ein, eb
+        if cb is not None and (i & 255) == 0:
+            cb(i + 1, n - 1)
+    if cb is not None:
+        cb(n - 1, n - 1)
+    stats["newton_iterations"] = iters
+    stats["mean_iterations_per_step"] = iters / max(n - 1, 1)
+    EK = 0.5 * m * np.einsum("ij,ij->i", Vq, Vq)
+    Wv = FF[:, 2]
+    kv = np.where(Wv >= 0, kc, float(p.kt))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        se = np.where(kv > 0, Wv * Wv / (2 * np.where(kv > 0, kv, 1.0)), 0.0)
+    spring = nb * (se - W0 * W0 / (2 * kc))
+    erec = spring - m * G * (Q[:, 2] - w0)
+    if math.isfinite(p.R):
+        qx = FF[:, 0] - NN / p.R * Q[:, 0]
+        qy = FF[:, 1] - NN / p.R * Q[:, 1]
+    else:
+        qx, qy = FF[:, 0], FF[:, 1]
+    erec = erec + nb * (qx * qx + qy * qy) / (2 * p.ke)
+    z = np.zeros(n)
+    h = {
+        "ux": Q[:, 0].copy(),
+        "uy": Q[:, 1].copy(),
+        "vx": Vq[:, 0].copy(),
+        "vy": Vq[:, 1].copy(),
+        "ax": Aq[:, 0].copy(),
+        "ay": Aq[:, 1].copy(),
+        "Fx": FF[:, 0].copy(),
+        "Fy": FF[:, 1].copy(),
+        "Vx": nb * FF[:, 0],
+        "Vy": nb * FF[:, 1],
+        "N": NN,
+        "mu": MU,
+        "uz": Q[:, 2].copy(),
+        "W": Wv.copy(),
+        "E_input": EIN,
+        "E_kinetic": EK,
+        "E_damping": z,
+        "E_strain": z.copy(),
+        "E_bearing": EB,
+        "E_bearing_recoverable": erec,
+        "E_bearing_dissipated": EB - erec,
+        "E_residual": EIN - EK - EB,
     }
     return h, stats
 

@@ -50,6 +50,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--unidirectional", action="store_true", help="ignore ag_y even if the record has it"
     )
     p.add_argument("--no-vertical", action="store_true", help="ignore ag_z (constant W)")
+    p.add_argument(
+        "--vertical-dynamic",
+        action="store_true",
+        help="rigid mass only: vertical dof on the bearing's vertical spring "
+        "(needs vertical.k_compression in the bearing file); default: W(t) = W (1 + ag_z/g)",
+    )
     p.add_argument("--tol", type=float, default=1e-8, help="Newton tolerance (force / weight)")
     p.add_argument(
         "--accept-unconverged",
@@ -101,6 +107,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"must be > 0, got {args.tol!r}", field="--tol")
     if args.n_bearings < 1:
         raise InputError(f"must be >= 1, got {args.n_bearings}", field="--n-bearings")
+    if args.vertical_dynamic and args.no_vertical:
+        raise InputError("use either --vertical-dynamic or --no-vertical", field="--no-vertical")
     structure = load_structure(args.structure) if args.structure else None
     if structure is None and args.weight is None:
         raise InputError("required without --structure", field="--weight")
@@ -120,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
         structure,
         n_bearings=args.n_bearings,
         bidirectional=False if args.unidirectional else None,
-        vertical=not args.no_vertical,
+        vertical="dynamic" if args.vertical_dynamic else not args.no_vertical,
         tol=args.tol,
         on_failure="accept" if args.accept_unconverged else "raise",
         progress=show,

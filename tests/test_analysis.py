@@ -158,9 +158,7 @@ def test_stick_model_drifts_accelerations_and_energy(elcentro):
     damping = h["E_damping"][-1]
     assert damping > 0
     assert np.max(np.abs(inertia + h["Vx"])) < 0.05 * np.max(np.abs(h["Vx"])) + 1e-6 * W
-    assert res.edp["peak_floor_acceleration"][0] == pytest.approx(
-        np.max(np.abs(h["a_floor0_x"]))
-    )
+    assert res.edp["peak_floor_acceleration"][0] == pytest.approx(np.max(np.abs(h["a_floor0_x"])))
     assert res.energy["residual_over_input"] < 0.01
     assert res.energy["E_strain"] >= 0
 
@@ -189,8 +187,14 @@ def test_rayleigh_damping_ratios_at_the_chosen_modes():
 
 
 def test_structure_file_roundtrip_and_errors(tmp_path):
-    st = uniform_structure(2, 1e4, 2e7, n_bearings=4, height=3.0,
-                           damping={"type": "rayleigh", "ratio": 0.01, "modes": [1, 2]})
+    st = uniform_structure(
+        2,
+        1e4,
+        2e7,
+        n_bearings=4,
+        height=3.0,
+        damping={"type": "rayleigh", "ratio": 0.01, "modes": [1, 2]},
+    )
     p = tmp_path / "s.json"
     import json
 
@@ -216,8 +220,9 @@ def test_step_subdivision_is_reported_and_harmless(elcentro):
     assert sub.energy["residual_over_input"] < 0.01
     with pytest.raises(ConvergenceError):
         run_analysis("table2.2-vfs", elcentro, W, max_iter=1, max_subdivisions=1)
-    acc = run_analysis("table2.2-vfs", elcentro, W, max_iter=1, max_subdivisions=1,
-                       on_failure="accept")
+    acc = run_analysis(
+        "table2.2-vfs", elcentro, W, max_iter=1, max_subdivisions=1, on_failure="accept"
+    )
     assert acc.stats["unconverged_steps"] > 0
 
 
@@ -296,5 +301,29 @@ def test_make_element_accepts_spec_and_callable():
     spec = load_bearing("table2.3-fps")
     el = make_element(spec, W)
     assert el.k_init == pytest.approx(0.05 * W / 1e-5)
-    assert isinstance(make_element(lambda w: MultilinearBearing(0.05, 3, 1, w), W),
-                      MultilinearBearing)
+    assert isinstance(
+        make_element(lambda w: MultilinearBearing(0.05, 3, 1, w), W), MultilinearBearing
+    )
+
+
+def test_dynamic_vertical_rigid_mass():
+    from bearing_model import BearingSpec
+
+    spec = load_bearing("table2.3-fps")
+    m = W / G
+    d = spec.to_dict()
+    d["vertical"] = {"k_compression": m * (2 * math.pi / 0.03) ** 2, "k_tension": 0.0}
+    spec = BearingSpec.from_dict(d)
+    g = synthetic(8.0, 0.005, 0.35 * G, seed=3, bidirectional=True)
+    gz = GroundMotion(g.dt, g.ag_x, g.ag_y, ag_z=0.3 * G * np.sin(2 * np.pi * g.t / 0.4))
+    dyn = run_analysis(spec, gz, W, vertical="dynamic")
+    qs = run_analysis(spec, gz, W, vertical=True)
+    assert dyn.meta["vertical"] == "dynamic"
+    assert dyn.energy["residual_over_input"] < 0.01
+    # a slow (0.4 s) vertical input on a stiff (0.03 s) spring: close to quasi-static
+    assert dyn.edp["peak_displacement"] == pytest.approx(qs.edp["peak_displacement"], rel=0.03)
+    w = dyn.history["W"]
+    assert w[0] == pytest.approx(W)
+    assert np.max(w) == pytest.approx(W * 1.3, rel=0.05)
+    with pytest.raises(InputError):
+        run_analysis(spec, gz, None, uniform_structure(1, m / 2, 1e7), vertical="dynamic")
