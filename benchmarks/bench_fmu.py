@@ -86,7 +86,8 @@ def _fmpy_once(path: Path, n: int, rep: int) -> float:
     return n / el
 
 
-def libcosim_steps_per_s(fmus: Path, n: int) -> dict[str, float]:
+def libcosim_steps_per_s(fmus: Path, n: int) -> dict[str, tuple[float, float]]:
+    """Steps per wall second and per CPU second (all threads of the process)."""
     from fmu_testlib import structure_params
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimSlave import CosimLocalSlave
@@ -100,14 +101,16 @@ def libcosim_steps_per_s(fmus: Path, n: int) -> dict[str, float]:
         sl = CosimLocalSlave(str(fmus / f"{name}.fmu"), "b")
         ex.add_local_slave(sl)
         ex.real_initial_value(0, 4, 1e6)  # W
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         ex.simulate_until(n * 1_000_000)
-        out[f"{name} alone"] = n / (time.perf_counter() - t0)
+        out[f"{name} alone"] = (n / (time.perf_counter() - t0), n / (time.process_time() - c0))
         del ex, sl
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     run_libcosim(fmus / "VFSBearing.fmu", fmus / "ShearBuilding.fmu", n * 1e-3, 1e-3,
                  structure_params=structure_params(3))
-    out["VFSBearing + ShearBuilding (3 stories)"] = n / (time.perf_counter() - t0)
+    out["VFSBearing + ShearBuilding (3 stories)"] = (
+        n / (time.perf_counter() - t0), n / (time.process_time() - c0)
+    )
     return out
 
 
@@ -121,18 +124,20 @@ def accuracy(fmus: Path) -> list[tuple]:
     for ns in (0, 3):
         ref = monolithic(ns)
         for h in (1e-3, 2e-3, 5e-3, 1e-2):
+            refh = ref if h == 1e-3 else monolithic(ns, dt=h)
             t0 = time.perf_counter()
             r = run_libcosim(fmus / "VFSBearing.fmu", fmus / "ShearBuilding.fmu", T_END, h,
                              structure_params=structure_params(ns))
             el = time.perf_counter() - t0
             rows.append((ns, h, "libcosim fixedStep", *compare(r["t"], r["ux"], r["uy"], ref),
-                         1.0, el))
+                         compare(r["t"], r["ux"], r["uy"], refh)[1], 1.0, el))
             for scheme in ("jacobi", "gauss-seidel", "iterated"):
                 t0 = time.perf_counter()
                 r = cosimulate(str(fmus / "VFSBearing.fmu"), str(fmus / "ShearBuilding.fmu"),
                                T_END, h, scheme=scheme, structure_params=structure_params(ns))
                 el = time.perf_counter() - t0
                 rows.append((ns, h, f"master {scheme}", *compare(r["t"], r["ux"], r["uy"], ref),
+                             compare(r["t"], r["ux"], r["uy"], refh)[1],
                              float(np.mean(r["iterations"][1:])), el))
             print(f"  accuracy: {ns} stories, h = {h * 1e3:g} ms done", file=sys.stderr)
     return rows
@@ -175,10 +180,10 @@ def main(argv: list[str] | None = None) -> int:
         p()
         p("## libcosim (libcosimpy, fixedStep, 1 ms)")
         p()
-        p("| system | steps/s |")
-        p("|---|---:|")
-        for k, v in libcosim_steps_per_s(fmus, args.steps).items():
-            p(f"| {k} | {v:,.0f} |")
+        p("| system | steps/s (wall) | steps/s (CPU) |")
+        p("|---|---:|---:|")
+        for k, (w, c) in libcosim_steps_per_s(fmus, args.steps).items():
+            p(f"| {k} | {w:,.0f} | {c:,.0f} |")
         if args.accuracy:
             p()
             p("## Co-simulation accuracy vs monolithic analysis (run_analysis, dt 1 ms)")
@@ -187,13 +192,17 @@ def main(argv: list[str] | None = None) -> int:
               "ahead), 8 s; bearing table2.5-group2; base mass 100 t (+ 3 x 100 t stories, "
               "1.25e8 N/m, 2 % stiffness-proportional at 4 s).")
             p()
+            p("Errors against the monolithic analysis at dt = 1 ms; the last error column is "
+              "the history error against the monolithic analysis at dt = h (the coupling "
+              "error alone).")
+            p()
             p("| structure | h [ms] | coupling | peak error [%] | history error [%] | "
-              "iterations/step | wall [s] |")
-            p("|---|---:|---|---:|---:|---:|---:|")
-            for ns, h, name, pe, he, it, el in accuracy(fmus):
+              "history error vs mono(h) [%] | iterations/step | wall [s] |")
+            p("|---|---:|---|---:|---:|---:|---:|---:|")
+            for ns, h, name, pe, he, heh, it, el in accuracy(fmus):
                 label = "rigid mass" if ns == 0 else f"{ns}-story"
                 p(f"| {label} | {h * 1e3:g} | {name} | {100 * pe:.3f} | {100 * he:.3f} | "
-                  f"{it:.2f} | {el:.2f} |")
+                  f"{100 * heh:.3f} | {it:.2f} | {el:.2f} |")
     if args.md:
         Path(args.md).write_text("\n".join(lines) + "\n")
     return 0 if math.isfinite(vfs) else 1
