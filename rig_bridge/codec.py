@@ -74,12 +74,43 @@ class Codec:
             m.frame_id: {s.name: (s.minimum, s.maximum, s.scale) for s in m.signals}
             for m in self.db.messages
         }
+        # fast path: little-endian integer signals packed/unpacked with Python ints (cantools'
+        # own encoder costs ~100 us per frame; the result is identical, see the tests)
+        self._fast: dict[int, list[tuple]] = {}
+        for m in self.db.messages:
+            if all(s.byte_order == "little_endian" and not s.is_float and not s.is_multiplexer
+                   and s.multiplexer_ids is None for s in m.signals):
+                sig = []
+                for s in m.signals:
+                    if s.is_signed:
+                        rlo, rhi = -(1 << (s.length - 1)), (1 << (s.length - 1)) - 1
+                    else:
+                        rlo, rhi = 0, (1 << s.length) - 1
+                    sig.append((s.name, s.start, s.length, float(s.scale), float(s.offset),
+                                s.is_signed, rlo, rhi, (1 << s.length) - 1))
+                self._fast[m.frame_id] = sig
 
     @property
     def dbc_text(self) -> str:
         return self.path.read_text()
 
     def _enc(self, frame_id: int, values: dict[str, float]) -> Frame:
+        fast = self._fast.get(frame_id)
+        if fast is not None:
+            word = 0
+            for name, start, _length, scale, offset, _signed, rlo, rhi, mask in fast:
+                v = values.get(name, 0.0)
+                try:
+                    raw = round((float(v) - offset) / scale)
+                except (ValueError, OverflowError):  # nan, inf
+                    raw = 0 if v != v else (rhi if v > 0 else rlo)
+                raw = rlo if raw < rlo else rhi if raw > rhi else raw
+                word |= (raw & mask) << start
+            msg = self.by_id[frame_id]
+            return Frame(frame_id, word.to_bytes(msg.length, "little"), bool(msg.is_fd))
+        return self._enc_cantools(frame_id, values)
+
+    def _enc_cantools(self, frame_id: int, values: dict[str, float]) -> Frame:
         msg = self.by_id[frame_id]
         rng = self._ranges[frame_id]
         clean: dict[str, float] = {}
@@ -131,6 +162,16 @@ class Codec:
             raise MalformedFrame(arbitration_id, "unknown arbitration id")
         if len(data) != msg.length:
             raise MalformedFrame(arbitration_id, f"length {len(data)}, expected {msg.length}")
+        fast = self._fast.get(arbitration_id)
+        if fast is not None:
+            word = int.from_bytes(data, "little")
+            out: dict[str, Any] = {}
+            for name, start, length, scale, offset, signed, _rlo, _rhi, mask in fast:
+                raw = (word >> start) & mask
+                if signed and raw >> (length - 1):
+                    raw -= 1 << length
+                out[name] = raw * scale + offset if (scale != 1.0 or offset != 0.0) else raw
+            return msg.name, out
         try:
             vals = msg.decode(bytes(data), decode_choices=False, scaling=True)
         except Exception as exc:  # cantools raises several types

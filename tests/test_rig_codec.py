@@ -95,3 +95,20 @@ def test_classic_bus_load_within_60_percent_at_1kHz():
     fd = C.bus_load(1000.0, fd=True, bitrate=1e6, data_bitrate=5e6)
     assert fd["load"] < 0.25
     assert C.bus_load(5000.0, fd=True, data_bitrate=5e6)["load"] < 1.0
+
+
+@settings(max_examples=150, deadline=None)
+@given(seq=st.integers(0, 10**6), ux=disp, uy=disp, vx=vel, Fx=force, W=load, fd=st.booleans())
+def test_fast_codec_matches_cantools(seq, ux, uy, vx, Fx, W, fd):
+    """The fast int-packing path gives the same bytes and values as cantools' own codec."""
+    codec = C.get_codec(fd)
+    m = {"ux": ux, "uy": uy, "vx": vx, "vy": -vx, "W": W, "Fx": Fx, "Fy": -Fx,
+         "temperature": 25.0, "status": 5}
+    for f in codec.encode_measurement(seq, m) + codec.encode_setpoint(seq, ux, uy, W):
+        msg = codec.by_id[f.arbitration_id]
+        ref_vals = msg.decode(f.data, decode_choices=False)
+        assert codec._enc_cantools(f.arbitration_id, ref_vals).data == f.data
+        ours = codec.decode(f.arbitration_id, f.data)[1]
+        assert ours.keys() == ref_vals.keys()
+        for k, v in ref_vals.items():
+            assert math.isclose(ours[k], v, rel_tol=1e-12, abs_tol=1e-12), k

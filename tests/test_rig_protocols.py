@@ -94,7 +94,9 @@ def test_vertical_schedule_and_files(tmp_path):
 def test_recorded_history(tmp_path):
     t = np.linspace(0, 2, 201)
     csv = tmp_path / "hist.csv"
-    csv.write_text("t,ux,uy\n" + "\n".join(f"{a},{0.05 * math.sin(3 * a)},{0.0}" for a in t))
+    # the columns of `vfs analyze` output (extra columns are ignored)
+    csv.write_text("t,ux,uy,vx,Fx\n" + "\n".join(f"{a},{0.05 * math.sin(3 * a)},0.0,0.0,1.0"
+                                                   for a in t))
     p = load_protocol(csv, rate=100.0)  # lead-in/out 1 s each
     assert p.duration == pytest.approx(4.0, abs=0.02)
     assert np.max(np.abs(p.ux)) <= 0.05 + 1e-9
