@@ -109,6 +109,50 @@ class Record:
         return Record(t=self.t, Fx=self.Fx, Fy=self.Fy, weight=self.weight, cycle=self.cycle,
                       meta=dict(self.meta), **sm)
 
+    def fused(self, window_s: float = 0.2, smooth_s: float = 0.005) -> Record:
+        """A copy whose displacement fuses the measured velocity and displacement (a
+        complementary filter): ``u_f = U + S(u - U)`` with ``U`` the running integral of the
+        measured velocity and ``S`` a Savitzky-Golay smoother over ``window_s`` [s]. Increments
+        then carry the velocity sensor's small noise (``sigma_v dt`` per sample) and the level the
+        displacement sensor's, averaged over the window. Velocity and W are smoothed over
+        ``smooth_s``. Contiguous runs are treated separately (no integration across ``seq``
+        gaps); runs shorter than the window keep the plain smoothing. Use only when the measured
+        velocity is the derivative of the measured displacement (checked by :meth:`prepared`)."""
+        from .mcap_log import _smooth
+
+        out = {k: _smooth(self.t, getattr(self, k), smooth_s) if smooth_s > 0 else
+               getattr(self, k).copy() for k in ("ux", "uy", "vx", "vy", "W")}
+        dt = np.diff(self.t)
+        med = float(np.median(dt)) if dt.size else 0.0
+        cuts = np.nonzero(dt > 1.5 * med)[0] + 1
+        bounds = [0, *cuts.tolist(), self.n]
+        for u_name, v_name in (("ux", "vx"), ("uy", "vy")):
+            u = getattr(self, u_name)
+            v = getattr(self, v_name)
+            if not np.any(u) and not np.any(v):
+                continue
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+                if (b - a) * med < 2 * window_s:
+                    continue
+                tt = self.t[a:b]
+                U = np.concatenate(([0.0], np.cumsum(0.5 * (v[a + 1:b] + v[a:b - 1])
+                                                     * np.diff(tt))))
+                out[u_name][a:b] = U + _smooth(tt, u[a:b] - U, window_s)
+        return Record(t=self.t, Fx=self.Fx, Fy=self.Fy, weight=self.weight, cycle=self.cycle,
+                      meta=dict(self.meta), **out)
+
+    def velocity_consistent(self, tol: float = 0.02) -> bool:
+        """True when the measured velocity is the time derivative of the measured displacement
+        (regression slope of du/dt on v within ``tol`` of 1 on each moving axis)."""
+        for u, v in ((self.ux, self.vx), (self.uy, self.vy)):
+            if float(np.ptp(u)) < 1e-3:
+                continue
+            du = np.gradient(u, self.t)
+            vv = float(np.dot(v, v))
+            if vv <= 0 or abs(float(np.dot(du, v)) / vv - 1.0) > tol:
+                return False
+        return True
+
     def projected(self, tol: float = 0.01) -> Record:
         """For a test along one straight line (transverse displacement below ``tol`` x the
         stroke, as with sensor noise only), the record along that line: ``u = ux cos(th) +
@@ -133,11 +177,22 @@ class Record:
                       Fx=cx * self.Fx + cy * self.Fy, Fy=z, weight=self.weight,
                       cycle=self.cycle, meta=meta)
 
-    def prepared(self, smooth_s: float = 0.0, project: bool = True) -> Record:
-        """What the fit re-simulates: :meth:`projected` (if ``project``), then
-        :meth:`smoothed`."""
+    def prepared(self, smooth_s: float = 0.0, project: bool = True, fuse: bool | None = None,
+                 fuse_window_s: float = 0.2) -> Record:
+        """What the fit re-simulates: :meth:`projected` (if ``project``), then :meth:`fused`
+        (``fuse`` True, or None = when :meth:`velocity_consistent`) with velocity/W smoothing
+        ``smooth_s``, else :meth:`smoothed` over ``smooth_s``."""
         rec = self.projected() if project else self
-        return rec.smoothed(smooth_s) if smooth_s > 0 else rec
+        if fuse is None:
+            fuse = rec.velocity_consistent()
+        if fuse:
+            out = rec.fused(fuse_window_s, smooth_s)
+            out.meta["kinematics"] = f"fused (window {fuse_window_s:g} s)"
+            return out
+        out = rec.smoothed(smooth_s) if smooth_s > 0 else rec
+        if smooth_s > 0:
+            out.meta["kinematics"] = f"smoothed ({smooth_s:g} s)"
+        return out
 
     @classmethod
     def from_simulation(cls, out: Mapping[str, np.ndarray], weight: float | None = None) -> Record:
@@ -629,6 +684,7 @@ def fit(
     v_min: float = 2e-3,
     smooth_s: float = 0.01,
     project: bool = True,
+    fuse: bool | None = None,
     max_nfev: int = 60,
     per_cycle: bool = True,
     ftol: float = 1e-10,
@@ -639,14 +695,17 @@ def fit(
     ``law`` "mokha" or "coulomb"; ``shared`` (Mokha) shares mu_ratio and alpha between rings;
     ``v_min`` [m/s] separates sliding from near-rest samples for the start values and the
     identifiability statistics; ``smooth_s`` [s] smooths the kinematics first
-    (:meth:`Record.smoothed`); ``project`` reduces a straight-line test with transverse noise to
-    one dimension (:meth:`Record.projected`); ``max_nfev`` bounds the optimiser's iterations.
+    (:meth:`Record.smoothed`); ``fuse`` (None: when the measured velocity is the derivative of
+    the displacement) builds the displacement from both sensors (:meth:`Record.fused`), which
+    removes the bias that displacement noise causes near reversals; ``project`` reduces a
+    straight-line test with transverse noise to one dimension (:meth:`Record.projected`);
+    ``max_nfev`` bounds the optimiser's iterations.
     """
     from scipy.optimize import least_squares
     from scipy.stats import t as student_t
 
     t0 = time.perf_counter()
-    rec = record.prepared(smooth_s, project)
+    rec = record.prepared(smooth_s, project, fuse)
     active = _active_rings(spec, rec)
     if not active:
         raise InputError("the pad never covers any ring by 5 % of its area: nothing to fit")
@@ -707,6 +766,7 @@ def fit(
     speed = rec.speed()
     slide = speed > v_min
     vstats = {
+        "kinematics": rec.meta.get("kinematics", "as measured"),
         "v_min_m_s": v_min,
         "sliding_fraction": float(np.mean(slide)),
         "v_peak_m_s": float(np.max(speed)),

@@ -31,8 +31,13 @@ def _add_log_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-compensation", action="store_true",
                    help="do not remove platen inertia and rig friction (rig_effects metadata)")
     p.add_argument("--smooth", type=float, default=0.01, metavar="S",
-                   help="Savitzky-Golay window [s] for the measured kinematics before "
-                   "re-simulation (0: off; default 0.01)")
+                   help="Savitzky-Golay window [s] for the measured velocity and W (and the "
+                   "displacement unless fused) before re-simulation (0: off; default 0.01)")
+    p.add_argument("--kinematics", choices=("auto", "fused", "smoothed"), default="auto",
+                   help="displacement for re-simulation: 'fused' = integral of the measured "
+                   "velocity levelled on the measured displacement over 0.2 s (least noise), "
+                   "'smoothed' = Savitzky-Golay smoothed displacement; 'auto' (default) fuses "
+                   "when the velocity is the derivative of the displacement")
     p.add_argument("--v-min", type=float, default=2e-3, metavar="V",
                    help="speed [m/s] above which a sample counts as sliding (default 0.002)")
     p.add_argument("--weight", type=float, default=None, metavar="N",
@@ -102,6 +107,10 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any]:
     return log, rec
 
 
+def _fuse(args: argparse.Namespace) -> bool | None:
+    return {"auto": None, "fused": True, "smoothed": False}[args.kinematics]
+
+
 def _start_spec(args: argparse.Namespace, log: Any) -> Any:
     from .spec import BearingSpec, load_bearing
 
@@ -120,7 +129,8 @@ def _calibration_block(res: Any, args: argparse.Namespace, log: Any, rec: Any) -
                        "n_measurements": log.n,
                        "protocol": (log.metadata.get("protocol") or {}).get("name"),
                        "compensation": rec.meta.get("compensation"),
-                       "smooth_s": args.smooth, "weight_N": rec.nominal_weight}
+                       "smooth_s": args.smooth, "kinematics": args.kinematics,
+                       "weight_N": rec.nominal_weight}
     return block
 
 
@@ -132,7 +142,7 @@ def _calibrate(args: argparse.Namespace) -> int:
     log, rec = _load(args)
     start = _start_spec(args, log)
     res = cal.fit(rec, start, law=args.law, shared=args.shared, v_min=args.v_min,
-                  smooth_s=args.smooth)
+                  smooth_s=args.smooth, fuse=_fuse(args))
     block = _calibration_block(res, args, log, rec)
     d = res.spec.to_dict()
     d["calibration"] = block
@@ -147,7 +157,8 @@ def _calibrate(args: argparse.Namespace) -> int:
         from .report import write_report
 
         index = write_report(rec, res.spec.replace(meta={**res.spec.meta, "calibration": block}),
-                             args.report, log=log, result=res, smooth_s=args.smooth)
+                             args.report, log=log, result=res, smooth_s=args.smooth,
+                             fuse=_fuse(args))
         print(f"report: {index}")
     if not res.success:
         print("warning: the optimiser did not converge", file=sys.stderr)
@@ -165,9 +176,10 @@ def _report(args: argparse.Namespace) -> int:
         spec = load_bearing(args.calibration)
     else:
         start = _start_spec(args, log)
-        result = cal.fit(rec, start, v_min=args.v_min, smooth_s=args.smooth)
+        result = cal.fit(rec, start, v_min=args.v_min, smooth_s=args.smooth, fuse=_fuse(args))
         block = _calibration_block(result, args, log, rec)
         spec = result.spec.replace(meta={**result.spec.meta, "calibration": block})
-    index = write_report(rec, spec, args.out, log=log, result=result, smooth_s=args.smooth)
+    index = write_report(rec, spec, args.out, log=log, result=result, smooth_s=args.smooth,
+                         fuse=_fuse(args))
     print(f"report: {index}")
     return 0

@@ -60,9 +60,10 @@ def write_report(
     *,
     log: Any = None,
     result: FitResult | None = None,
-    smooth_s: float = 0.0,
+    smooth_s: float = 0.01,
     v_min: float = 2e-3,
     title: str | None = None,
+    fuse: bool | None = None,
 ) -> Path:
     """Write the figures and ``index.html`` for ``record`` predicted with ``spec`` (the calibrated
     bearing; its ``calibration`` block, or ``result``, supplies the statistics). Returns the path
@@ -70,7 +71,7 @@ def write_report(
     plt = _plt()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    rec = record.prepared(smooth_s)
+    rec = record.prepared(smooth_s, fuse=fuse)
     record = record.projected()
     pred = predict(spec, rec)
     law = "coulomb" if all(r.friction.to_dict().get("law") == "coulomb" for r in spec.rings) \
