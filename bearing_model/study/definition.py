@@ -16,12 +16,16 @@ Keys (defaults in brackets)::
     record_sets     list of record sets, see below
     structure       {"model": "rigid-mass", "weight": W [N] [1e6], "n_bearings": [1]}
     engine          "multilinear" [default]: run_analysis on MultilinearBearing (Coulomb FPS,
-                    N = W, the seed's singleFPBearing model); "element": run_analysis on the
-                    VFSBearing element built from the design's bearing file (N of Eq. 2.29)
+                    N = W, the seed's singleFPBearing model; Newton, adaptive sub-steps where
+                    Newton fails); "batch": the same model, all designs of a chunk at once,
+                    each step solved exactly at the record's dt (study/batch.py, ~10x faster);
+                    "element": run_analysis on the VFSBearing element built from the design's
+                    bearing file (N of Eq. 2.29)
     chunk_size      analyses per task (one record, consecutive designs) [40]
     spectrum_periods  periods of the record spectra {"start", "stop", "step"} [0.02, 8, 0.02]
     verify_simplified  also run the iterative simplified method on each design [true]
-    analysis        {"tol": Newton tolerance / weight [1e-8], "max_subdivisions": [6]}
+    analysis        {"tol": Newton tolerance / weight [1e-8], "max_subdivisions": [6],
+                    "substeps": sub-steps per record step of the batch engine [1]}
     primary         {"rule": "ec8-1994", "alpha": 3.0}: the case of Fig. 6.3/6.5/6.12, Table 6.1
 
 A record set::
@@ -52,7 +56,7 @@ from typing import Any
 from ..errors import InputError
 
 RULES = ("ec8-1994", "ec8-2004", "asce7-16")
-ENGINES = ("multilinear", "element")
+ENGINES = ("batch", "multilinear", "element")
 SOURCES = ("fema-p695", "files", "synthetic")
 
 #: The seed's Table 6.1 (EC8-1994, alpha = 3): median and COV of delta_analysis / delta_design.
@@ -204,6 +208,11 @@ def normalise_study(raw: dict[str, Any]) -> dict[str, Any]:
         "tol": _positive(an.get("tol", 1e-8), "analysis.tol"),
         "max_subdivisions": int(an.get("max_subdivisions", 6)),
     }
+    sub = int(an.get("substeps", 1))
+    if sub < 1:
+        raise InputError("must be >= 1", field="analysis.substeps")
+    if sub != 1:  # only when set, so the identity of studies without it is unchanged
+        out["analysis"]["substeps"] = sub
     pr = d.get("primary", {}) or {}
     out["primary"] = {"rule": str(pr.get("rule", out["rules"][0])),
                       "alpha": float(pr.get("alpha", 3.0 if 3.0 in out["alphas"]

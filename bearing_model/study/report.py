@@ -80,6 +80,7 @@ def table_6_1(df: Any, rule: str, alpha: float) -> list[dict[str, Any]]:
         per_p = [(_cov(g.ratio.values), _cov(g.ratio_scf.values)) for _, g in d.groupby("period")]
         comp = d.compare_to.iloc[0] or ""
         seed = SEED_TABLE_6_1.get(comp, {})
+        alt = d.ratio.values / scf_alt(d.SS_d.values, alpha) if rule == "ec8-1994" else []
         rows.append({
             "record_set": s, "records": int(d.record.nunique()), "analyses": len(d),
             "median": _med(d.ratio.values), "median_scf": _med(d.ratio_scf.values),
@@ -89,8 +90,16 @@ def table_6_1(df: Any, rule: str, alpha: float) -> list[dict[str, Any]]:
             "seed_column": comp, "seed_median": seed.get("median", math.nan),
             "seed_median_scf": seed.get("median_scf", math.nan),
             "seed_cov": seed.get("cov", math.nan), "seed_cov_scf": seed.get("cov_scf", math.nan),
+            "median_scf_alt": _med(alt) if len(alt) else math.nan,
+            "cov_scf_alt": _cov(alt) if len(alt) else math.nan,
         })
     return rows
+
+
+def scf_alt(ss_d: np.ndarray, alpha: float) -> np.ndarray:
+    """Diagnostic only: the EC8-1994 SCF read with SS_d = A_2/A_1 (the inverse of the design
+    module's A_1/A_2) and Eq. 6.3-6.5 as printed: SCF = exp((0.27 alpha - 2)(1/SS_d - 1))."""
+    return np.exp((0.27 * alpha - 2.0) * (1.0 / np.asarray(ss_d, dtype=float) - 1.0))
 
 
 def by_rule(df: Any) -> list[dict[str, Any]]:
@@ -296,7 +305,8 @@ def write_report(table: str | Path, out: str | Path) -> list[Path]:
     t61_md = [{k: r[k] for k in ("record_set", "records", "analyses", "median", "seed_median",
                                   "median_scf", "seed_median_scf", "cov", "seed_cov", "cov_scf",
                                   "seed_cov_scf", "cov_mean_per_period",
-                                  "cov_scf_mean_per_period")} for r in t61]
+                                  "cov_scf_mean_per_period", "median_scf_alt", "cov_scf_alt")}
+              for r in t61]
     md = [
         f"# Study report: {df.study.iloc[0]}\n",
         f"{len(df_all)} analyses in the table, {int(bad.sum())} left out (error or non-finite "
@@ -304,6 +314,8 @@ def write_report(table: str | Path, out: str | Path) -> list[Path]:
         f"mean, pooled over periods unless 'per period'.\n",
         f"## Table 6.1 ({prim_rule}, alpha = {prim_alpha:g})\n",
         _md_table(t61_md),
+        "\n_scf_: the design module's SCF (docs/design.md); _scf_alt_ (EC8-1994 only, a "
+        "diagnostic): Eq. 6.3-6.5 as printed with SS_d read as A_2/A_1.\n",
         "\n## By reduction rule (all alphas and periods)\n",
         _md_table(rules),
         "\n## SS_d regression ln(ratio) = p1 SS_d + p2 (all sets pooled)\n",

@@ -205,6 +205,7 @@ def run_chunk(study: dict[str, Any], rec: Record, spectrum: Any, chunk: Chunk) -
     grid = design_grid(study)
     worker = f"{socket.gethostname()}:{os.getpid()}"
     rows = []
+    batch: list[tuple[dict[str, Any], Any, float]] = []  # (row, design, SCF) for engine batch
     for i in range(chunk.start, chunk.stop):
         rule, alpha, T = grid[i]
         row = _empty_row()
@@ -228,6 +229,10 @@ def run_chunk(study: dict[str, Any], rec: Record, spectrum: Any, chunk: Chunk) -
                                       d_start=0.8 * d.Delta_d)
                 row.update(D_simplified=s["D"], T_eff_simplified=s["T_eff"])
             row["design_wall_s"] = time.perf_counter() - t0
+            if study["engine"] == "batch":
+                batch.append((row, d, c))
+                rows.append(row)
+                continue
             if study["engine"] == "multilinear":
                 bearing: Any = {"model": "multilinear-constant-n", "mu": d.mu, "R": d.R,
                                 "beta": 1.0, "activation_displacement": d.activation_displacement}
@@ -259,6 +264,23 @@ def run_chunk(study: dict[str, Any], rec: Record, spectrum: Any, chunk: Chunk) -
             if row["design_wall_s"] is None:
                 row["design_wall_s"] = time.perf_counter() - t0
         rows.append(row)
+    if batch:
+        from .batch import fps_batch
+
+        out = fps_batch(rec.dt, rec.ag, np.array([b[1].mu for b in batch]),
+                        np.array([b[1].R for b in batch]),
+                        np.array([b[1].activation_displacement for b in batch]),
+                        substeps=study["analysis"].get("substeps", 1))
+        per = float(out["wall_time_s"]) / len(batch)
+        for k, (row, d, c) in enumerate(batch):
+            peak = float(out["peak_displacement"][k])
+            row.update(
+                peak_displacement=peak,
+                residual_displacement=float(out["residual_displacement"][k]),
+                peak_base_shear_over_weight=float(out["peak_base_shear_over_weight"][k]),
+                newton_iterations=0, subdivided_steps=0, unconverged_steps=0,
+                ratio=peak / d.Delta_d, ratio_scf=peak / (d.Delta_d * c), analysis_wall_s=per,
+            )
     wall = time.perf_counter() - t_chunk
     cols: dict[str, list] = {name: [] for name, _ in COLUMNS}
     for row in rows:
@@ -349,7 +371,7 @@ def _client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         raise InputError("--workers must be >= 1", field="workers")
     env = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, silence_logs=logging.ERROR, env=env) as cl, \
+                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, env=env) as cl, \
             Client(cl) as c:
         yield c
 

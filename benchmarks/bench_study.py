@@ -1,0 +1,126 @@
+"""Study runner throughput: analyses per second in-process, on 1 and on 2 local dask workers, the
+scaling efficiency, and the full Chapter 6 grid's wall time (measured if a run summary exists,
+else extrapolated from the measured time per integration step).
+
+    .venv/bin/python benchmarks/bench_study.py [--records 6] [--out out/bench_study.json]
+        [--chapter6-summary out/chapter6-run.json]
+
+The benchmark grid: FEMA P695 far-field records 1..N (both components; seeded synthetic records
+if the optional package is missing), 4 periods x 2 alphas x EC8-1994 = 8 designs per record,
+chunks of 4 designs. Rates exclude the cluster start-up (reported separately). The machine's
+cores may be shared: the 1-minute load average before each run is reported.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bearing_model.groundmotion import fema_p695_available  # noqa: E402
+from bearing_model.study import build_records, load_study, normalise_study, plan_chunks  # noqa: E402
+from bearing_model.study.definition import design_grid  # noqa: E402
+from bearing_model.study.runner import record_spectrum, run_chunk, run_study  # noqa: E402
+
+
+def bench_study(n_records: int) -> dict:
+    if fema_p695_available():
+        rs = {"name": "FF", "source": "fema-p695", "set": "farfield",
+              "records": list(range(1, n_records + 1)), "components": ["a", "b"],
+              "scale_to": {"SMS": 1.68, "SM1": 0.73, "TL": 6.0}}
+    else:
+        rs = {"name": "Synthetic", "source": "synthetic", "count": 2 * n_records, "seed": 1,
+              "duration": 40.0, "dt": 0.01, "pga": 4.0}
+    return normalise_study({
+        "name": "bench", "periods": [2.0, 3.0, 4.0, 5.0], "alphas": [2.5, 3.5],
+        "rules": ["ec8-1994"], "record_sets": [rs], "chunk_size": 4,
+    })
+
+
+def serial(st: dict) -> dict:
+    """The same chunks in this process, no dask (the per-analysis floor)."""
+    recs = build_records(st, ROOT)
+    chunks = plan_chunks(st, recs)
+    t0 = time.perf_counter()
+    spec = {r.index: record_spectrum(r, st["spectrum_periods"]) for r in recs}
+    t_spec = time.perf_counter() - t0
+    n = 0
+    ana = 0.0
+    for c in chunks:
+        cols = run_chunk(st, recs[c.record_index], spec[c.record_index], c)
+        n += len(cols["design_index"])
+        ana += sum(cols["analysis_wall_s"])
+    wall = time.perf_counter() - t0
+    steps = sum(recs[c.record_index].n_steps * (c.stop - c.start) for c in chunks)
+    return {"analyses": n, "wall_s": wall, "spectra_s": t_spec, "analysis_s": ana,
+            "analyses_per_s": n / wall, "steps": steps, "us_per_step": 1e6 * wall / steps}
+
+
+def on_dask(st: dict, workers: int) -> dict:
+    tmp = Path(tempfile.mkdtemp(prefix="bench-study-"))
+    try:
+        load = os.getloadavg()[0]
+        s = run_study(st, tmp / "t.parquet", workers=workers, progress=False, base_dir=ROOT)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return {"workers": s["workers"], "analyses": s["analyses_run"], "run_s": s["run_s"],
+            "cluster_start_s": s["cluster_start_s"], "wall_s": s["wall_s"],
+            "analyses_per_s": s["analyses_per_s"], "load_avg_1min_before": load}
+
+
+def chapter6(summary_path: Path, us_per_step_1worker: float) -> dict:
+    st, base = load_study(ROOT / "studies" / "chapter6.json")
+    n_designs = len(design_grid(st))
+    out: dict = {"analyses": None, "measured": None, "extrapolated_1_worker_s": None}
+    if summary_path.is_file():
+        s = json.loads(summary_path.read_text())
+        out["measured"] = {k: s.get(k) for k in ("workers", "analyses_run", "run_s", "wall_s",
+                                                 "analyses_per_s", "chunks_run",
+                                                 "chunks_already_done", "chunks_total")}
+    man = ROOT / "out" / "chapter6.parquet" / "_study.json"
+    if man.is_file():
+        recs = json.loads(man.read_text())["records"]
+        steps = sum(r["n_steps"] for r in recs) * n_designs
+        out["analyses"] = len(recs) * n_designs
+        out["integration_steps"] = steps
+        out["extrapolated_1_worker_s"] = steps * us_per_step_1worker * 1e-6
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--records", type=int, default=6, help="FEMA P695 pairs (2 records each)")
+    ap.add_argument("--out", default=str(ROOT / "out" / "bench_study.json"))
+    ap.add_argument("--chapter6-summary", default=str(ROOT / "out" / "chapter6-run.json"))
+    a = ap.parse_args()
+    st = bench_study(a.records)
+    res: dict = {"cpu_count": os.cpu_count(), "grid": {
+        "records": 2 * a.records, "designs_per_record": len(design_grid(st)),
+        "source": st["record_sets"][0]["source"]}}
+    res["serial"] = serial(st)
+    res["dask_1"] = on_dask(st, 1)
+    res["dask_2"] = on_dask(st, 2)
+    r1, r2 = res["dask_1"]["analyses_per_s"], res["dask_2"]["analyses_per_s"]
+    res["speedup_2_over_1"] = r2 / r1
+    res["scaling_efficiency_2"] = r2 / (2 * r1)
+    res["dask_overhead_1_worker"] = 1.0 - r1 / res["serial"]["analyses_per_s"]
+    us = 1e6 / (r1 * res["serial"]["steps"] / res["serial"]["analyses"])
+    res["chapter6"] = chapter6(Path(a.chapter6_summary), us)
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text(json.dumps(res, indent=1))
+    print(json.dumps(res, indent=1))
+    print(f"\nserial {res['serial']['analyses_per_s']:.2f}/s, 1 worker {r1:.2f}/s, "
+          f"2 workers {r2:.2f}/s, efficiency {res['scaling_efficiency_2']:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
