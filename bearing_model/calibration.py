@@ -109,14 +109,16 @@ class Record:
         return Record(t=self.t, Fx=self.Fx, Fy=self.Fy, weight=self.weight, cycle=self.cycle,
                       meta=dict(self.meta), **sm)
 
-    def fused(self, window_s: float = 0.2, smooth_s: float = 0.005) -> Record:
+    def fused(self, window_s: float = 0.2, smooth_s: float = 0.005, max_gap_s: float = 0.02
+              ) -> Record:
         """A copy whose displacement fuses the measured velocity and displacement (a
         complementary filter): ``u_f = U + S(u - U)`` with ``U`` the running integral of the
         measured velocity and ``S`` a Savitzky-Golay smoother over ``window_s`` [s]. Increments
         then carry the velocity sensor's small noise (``sigma_v dt`` per sample) and the level the
         displacement sensor's, averaged over the window. Velocity and W are smoothed over
-        ``smooth_s``. Contiguous runs are treated separately (no integration across ``seq``
-        gaps); runs shorter than the window keep the plain smoothing. Use only when the measured
+        ``smooth_s``. The velocity is integrated across short ``seq`` gaps (frame loss) but not
+        across gaps longer than ``max_gap_s`` [s]; runs between those shorter than twice the
+        window keep the plain smoothing. Use only when the measured
         velocity is the derivative of the measured displacement (checked by :meth:`prepared`)."""
         from .mcap_log import _smooth
 
@@ -124,7 +126,7 @@ class Record:
                getattr(self, k).copy() for k in ("ux", "uy", "vx", "vy", "W")}
         dt = np.diff(self.t)
         med = float(np.median(dt)) if dt.size else 0.0
-        cuts = np.nonzero(dt > 1.5 * med)[0] + 1
+        cuts = np.nonzero(dt > max(1.5 * med, max_gap_s))[0] + 1
         bounds = [0, *cuts.tolist(), self.n]
         for u_name, v_name in (("ux", "vx"), ("uy", "vy")):
             u = getattr(self, u_name)

@@ -385,3 +385,59 @@ def test_model_counts_evaluations(group2):
     x = np.array([start_values(group2, "mokha")[n] for n in lay.names])
     m.residual_batch(np.stack([x, x, x]))
     assert m.nfev == 3
+
+
+def test_fused_kinematics_reduce_noise_and_respect_gaps():
+    p = harmonic_protocol(0.3, 0.5, 1)
+    rng = np.random.default_rng(8)
+    n = p["t"].size
+    keep = np.sort(rng.choice(n, size=int(0.95 * n), replace=False))  # 5 % frame loss
+    keep[0] = 0
+    t, u, v = p["t"][keep], p["ux"][keep], p["vx"][keep]
+    un = u + 1e-6 * rng.standard_normal(t.size)
+    vn = v + 1e-4 * rng.standard_normal(t.size)
+    z = np.zeros(t.size)
+    rec = Record(t=t, ux=un, uy=z, vx=vn, vy=z, W=np.full(t.size, W0), Fx=z, Fy=z)
+    assert rec.velocity_consistent()
+    f = rec.fused()
+    err_raw = np.std(np.diff(un) - np.diff(u))
+    err_fused = np.std(np.diff(f.ux) - np.diff(u))
+    assert err_fused < 0.3 * err_raw
+    assert np.max(np.abs(f.ux - u)) < 5e-6
+    assert rec.prepared(0.01).meta["kinematics"].startswith("fused")
+    # velocity that is not the derivative of the displacement: smoothing instead
+    bad = Record(t=t, ux=un, uy=z, vx=1.2 * vn, vy=z, W=np.full(t.size, W0), Fx=z, Fy=z)
+    assert not bad.velocity_consistent()
+    assert bad.prepared(0.01).meta["kinematics"].startswith("smoothed")
+
+
+def test_fit_with_frame_loss():
+    """Missing measurements (seq gaps) neither break the re-simulation nor bias the fit."""
+    spec = _spec([(0.15, _mokha(0.06, 0.45, 35.0)), (0.45, _mokha(0.09, 0.45, 35.0))])
+    d = _synth(spec, harmonic_protocol(0.3, 0.5, 3), seed=9)
+    rng = np.random.default_rng(9)
+    keep = np.sort(rng.choice(d["t"].size, size=int(0.95 * d["t"].size), replace=False))
+    rec = Record(**{k: (v[keep] if isinstance(v, np.ndarray) else v) for k, v in d.items()})
+    res = fit(rec, load_bearing("table2.5-group2"))
+    _check(res, [(0.06, 0.45, 35.0), (0.09, 0.45, 35.0)])
+
+
+def test_bidirectional_fit_through_the_element():
+    """An orbit (not a straight line) is fitted through the element itself."""
+    spec = _spec([(0.45, _mokha(0.06, 0.5, 40.0))])
+    w = 0.955
+    t = np.arange(0.0, 2.0 * math.pi / w, 1.0 / 250.0)
+    th = math.pi * (1.0 - np.cos(w * t))  # circle through the centre, stopping twice
+    ux = 0.1 * np.sin(th)
+    uy = 0.1 * (1.0 - np.cos(th))
+    out = simulate(spec, t, ux, uy, W=W0, weight=W0)
+    rng = np.random.default_rng(2)
+    rec = Record(t=t, ux=ux, uy=uy, vx=out["vx"], vy=out["vy"], W=np.full(t.size, W0),
+                 Fx=out["Fx"] + 100 * rng.standard_normal(t.size),
+                 Fy=out["Fy"] + 100 * rng.standard_normal(t.size), weight=W0)
+    start = _spec([(0.45, _mokha(0.04, 0.7, 20.0))])
+    res = fit(rec, start, smooth_s=0.0, fuse=False, per_cycle=False)
+    assert res.n_samples == 2 * t.size
+    assert res.params["mu_max[0]"] == pytest.approx(0.06, rel=0.02)
+    assert res.params["mu_ratio"] == pytest.approx(0.5, rel=0.05)
+    assert res.params["alpha"] == pytest.approx(40.0, rel=0.15)
