@@ -169,7 +169,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--weight", type=float, help="nominal vertical load [N] (default: first W"
                    " setpoint)")
     p.add_argument("--friction-drift", type=float, default=0.0,
-                   help="fraction per cycle by which ring frictions approach their mean")
+                   help="fraction per cycle by which ring frictions approach their mean"
+                   " (cycle = sliding path of 4 x peak displacement)")
     p.add_argument("--frame-loss", type=float, default=0.0, help="frame loss probability")
     p.add_argument("--silence", type=_silence, action="append", default=[],
                    metavar="START:DUR", help="bus silence window [s after the first setpoint]")

@@ -9,8 +9,9 @@ The specimen is a bearing description (its *true* properties) simulated with
 - measured force = bearing force + platen inertia + rig friction (``rig_effects``), sensor noise
   (Gaussian, ``noise_*``) and DBC quantisation (the CAN encoding);
 - optional cycle-to-cycle friction drift (seed Sec. 2.4: the variable friction is visible in the
-  first cycle and fades in later ones): after every completed cycle (two velocity reversals) each
-  ring's friction moves towards the rings' mean by the fraction ``friction_drift``;
+  first cycle and fades in later ones): each ring's friction moves towards the rings' mean by the
+  fraction ``friction_drift`` per cycle, ``mu_i = mean + (mu_i0 - mean) (1 - drift)^n``, with
+  ``n`` = sliding path / (4 x peak displacement so far), applied in quarter-cycle steps;
 - optional frame loss (probability per frame, both directions), bus silence windows, malformed
   frames (for the fault tests).
 
@@ -76,8 +77,9 @@ class RigPhysics:
         self.T0 = temperature0
         self.work = 0.0
         self.cycles_done = 0
-        self._rev = 0
-        self._vsign = 0
+        self.path = 0.0
+        self.u_peak = 0.0
+        self._quarters = 0
         self.hold = False
         self.estop = False
         self.saturated = False
@@ -97,7 +99,7 @@ class RigPhysics:
 
         mus = [m for _, m in self._base_mu]
         mean = sum(mus) / len(mus)
-        f = (1.0 - self.drift) ** self.cycles_done
+        f = (1.0 - self.drift) ** (self._quarters / 4.0)
         d = self.spec0.to_dict()
         for ring, (key, mu0) in zip(d["rings"], self._base_mu, strict=True):
             ring["friction"][key] = mean + (mu0 - mean) * f
@@ -139,16 +141,16 @@ class RigPhysics:
         self.resp = self.el.set_trial(self.x[0], self.x[1], vx, vy, self.W)
         self.el.commit()
         self.work += abs(self.resp.Fx * vx + self.resp.Fy * vy) * dt
-        # velocity reversals -> completed cycles -> friction drift
-        s = 1 if vx > 1e-3 else -1 if vx < -1e-3 else 0
-        if s and self._vsign and s != self._vsign:
-            self._rev += 1
-            if self._rev % 2 == 0:
-                self.cycles_done += 1
+        # sliding path in units of the peak displacement -> quarter cycles -> friction drift
+        self.path += math.hypot(vx, vy) * dt
+        self.u_peak = max(self.u_peak, math.hypot(self.x[0], self.x[1]))
+        if self.u_peak > 1e-3:
+            q = int(self.path / self.u_peak)
+            if q > self._quarters:
+                self._quarters = q
+                self.cycles_done = q // 4
                 if self.drift > 0:
                     self._apply_drift()
-        if s:
-            self._vsign = s
 
     def measure(self) -> dict[str, float]:
         """Measured values (true + rig effects + noise), SI."""
