@@ -384,6 +384,10 @@ class Bridge:
             self._send(self.codec.encode_command(0, C.CMD_RESET))
             self._send(self.codec.encode_command(1, C.CMD_RUN, int(round(self.opt.rate))))
             self._loop(dt)
+        except BaseException:
+            if self.end_reason == "completed":
+                self.end_reason = "error"
+            raise
         finally:
             try:
                 for i in range(2):
