@@ -9,6 +9,11 @@ Two ways, same connections (see OspSystemStructure.xml):
 libcosim's ``fixedStep`` algorithm is explicit (Jacobi): every FMU steps from the others'
 outputs at the start of the step; there is no iteration. Histories come from a time-series
 observer. Times are in nanoseconds inside libcosim; the functions take seconds.
+
+libcosim (libcosimpy 0.0.6) terminates the whole process when an FMU returns fmi2Error (an
+uncaught ``cosim::error`` in its worker thread). Both functions therefore first initialize each
+FMU with its parameters through fmpy (:func:`preflight`) and raise
+:class:`~fmu_src.master.CoSimError` with the FMU's message instead.
 """
 
 from __future__ import annotations
@@ -62,6 +67,50 @@ def _set_initial(ex: Any, idx: int, variables: dict[str, Any], values: Mapping[s
             ex.real_initial_value(idx, var.reference, float(val))
 
 
+def preflight(fmu: str | Path, params: Mapping[str, Any], name: str) -> None:
+    """Instantiate and initialize ``fmu`` with ``params`` in fmpy; raise CoSimError with the
+    FMU's logged message when it reports an error (bad parameter, unreadable file)."""
+    from fmpy.fmi1 import FMICallException
+
+    from fmu_src.master import CoSimError, Unit
+
+    log: list[str] = []
+    u = Unit(str(fmu), name, log)
+    try:
+        u.fmu.setupExperiment(startTime=0.0)
+        u.fmu.enterInitializationMode()
+        u.set_params(params)
+        u.fmu.exitInitializationMode()
+    except (FMICallException, KeyError) as exc:
+        raise CoSimError(f"{name}: {exc}; {' | '.join(log)}") from None
+    finally:
+        u.close()
+
+
+def _osp_initial_values(osp_file: Path) -> dict[str, tuple[str, dict[str, Any]]]:
+    """{simulator name: (FMU path, {variable: value})} from an OspSystemStructure.xml."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(osp_file).getroot()
+    out: dict[str, tuple[str, dict[str, Any]]] = {}
+    for sim in root.iter():
+        if not sim.tag.endswith("Simulator"):
+            continue
+        vals: dict[str, Any] = {}
+        for iv in sim.iter():
+            if not iv.tag.endswith("InitialValue"):
+                continue
+            for child in iv:
+                kind = child.tag.split("}")[-1]
+                raw = child.get("value", "")
+                vals[iv.get("variable", "")] = (
+                    int(raw) if kind == "Integer" else float(raw) if kind == "Real"
+                    else raw.lower() == "true" if kind == "Boolean" else raw
+                )
+        out[sim.get("name", "")] = (str(osp_file.parent / sim.get("source", "")), vals)
+    return out
+
+
 def _simulate(ex: Any, t_end: float, h: float, bearing_params: Mapping[str, Any],
               structure_params: Mapping[str, Any]) -> dict[str, np.ndarray]:
     from libcosimpy.CosimEnums import CosimVariableType
@@ -98,7 +147,12 @@ def run_osp_file(osp_file: str | Path, t_end: float,
     from libcosimpy.CosimExecution import CosimExecution
 
     quiet()
-    text = Path(osp_file).read_text()
+    osp_file = Path(osp_file)
+    for name, (fmu, vals) in _osp_initial_values(osp_file).items():
+        extra = (bearing_params if name == "bearing" else structure_params if name == "building"
+                 else None) or {}
+        preflight(fmu, {**vals, **extra}, name)
+    text = osp_file.read_text()
     m = re.search(r"<BaseStepSize>([^<]+)</BaseStepSize>", text)
     h = float(m.group(1)) if m else 1e-3
     ex = CosimExecution.from_osp_config_file(str(osp_file))
@@ -113,6 +167,8 @@ def run_libcosim(bearing_fmu: str | Path, structure_fmu: str | Path, t_end: floa
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     quiet()
+    preflight(bearing_fmu, bearing_params or {}, "bearing")
+    preflight(structure_fmu, structure_params or {}, "building")
     ex = CosimExecution.from_step_size(int(round(h * 1e9)))
     slaves = {
         "building": CosimLocalSlave(str(structure_fmu), "building"),

@@ -84,3 +84,53 @@ def test_master_reports_fmu_error(fmus):
     with pytest.raises(CoSimError, match="n_rings"):
         cosimulate(str(fmus / "VFSBearing.fmu"), str(fmus / "ShearBuilding.fmu"), 0.01, H,
                    bearing_params={"n_rings": 9}, structure_params=structure_params(0))
+
+
+def test_libcosim_runner_reports_bad_parameter_instead_of_aborting(fmus):
+    """libcosim aborts the process on fmi2Error; the runner's fmpy preflight raises instead."""
+    from fmu_src.master import CoSimError
+    from fmu_src.osp import run_libcosim, run_osp_file
+
+    with pytest.raises(CoSimError, match=r"ring\[2\]\.outer_radius"):
+        run_libcosim(fmus / "VFSBearing.fmu", fmus / "ShearBuilding.fmu", 0.01, H,
+                     bearing_params={"ring[2].outer_radius": 0.12})
+    with pytest.raises(CoSimError, match="n_stories"):
+        run_osp_file(fmus / "OspSystemStructure.xml", 0.01, structure_params={"n_stories": 11})
+
+
+def test_structure_fmu_rollback_and_errors(fmus):
+    import numpy as np
+    from fmpy.fmi1 import FMICallException
+    from fmu_testlib import Slave
+
+    s = Slave(fmus / "ShearBuilding.fmu", "building")
+    try:
+        s.init({"pulse_amplitude_x": 2.0, "pulse_amplitude_y": 1.0}, {"n_stories": 3})
+        outs = s.refs(("ux", "uy", "vx", "vy", "W", "roof_ux"))
+
+        def run(k0, n):
+            rows = []
+            for k in range(k0, k0 + n):
+                s.fmu.setReal(s.refs(("Fx", "Fy")), [1e4 * np.sin(k / 50), 0.0])
+                s.fmu.doStep(k * 1e-3, 1e-3)
+                rows.append(s.fmu.getReal(outs))
+            return np.array(rows)
+
+        run(0, 300)
+        st = s.fmu.getFMUstate()
+        ser = s.fmu.serializeFMUstate(st)
+        a = run(300, 200)
+        s.fmu.setFMUstate(st)
+        assert np.array_equal(a, run(300, 200))
+        s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(ser))
+        assert np.array_equal(a, run(300, 200))
+        assert a[0, 4] == pytest.approx(9.80665 * 4e5)
+        s.fmu.setFMUstate(st)
+        s.fmu.setReal(s.refs(("Fx",)), [float("nan")])
+        with pytest.raises(FMICallException) as ei:
+            s.fmu.doStep(0.3, 1e-3)
+        assert ei.value.status == 3 and any("Fx" in m for m in s.log)
+        s.fmu.setFMUstate(st)
+        assert np.array_equal(a, run(300, 200))
+    finally:
+        s.close()
