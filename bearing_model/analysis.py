@@ -354,6 +354,7 @@ def run_analysis(
     on_failure: str = "raise",
     progress: bool | Callable[[int, int], None] = False,
     element: Any = None,
+    fast: bool = True,
 ) -> AnalysisResult:
     """Time-history analysis of a rigid mass or a stick model on the isolation layer.
 
@@ -369,7 +370,8 @@ def run_analysis(
     ``tol``: Newton tolerance on the force residual, relative to the weight.
     ``on_failure``: ``"raise"`` (ConvergenceError) or ``"accept"`` (count, go on) when Newton
     fails even at the finest sub-step. ``progress``: True for a tqdm bar on stderr, or a
-    callback ``(done, total)``.
+    callback ``(done, total)``. ``fast``: plain-float loops for the rigid mass (default);
+    False runs it through the generic numpy path of the stick models (reference).
     """
     gm = ground_motion
     if structure is not None:
@@ -429,6 +431,7 @@ def run_analysis(
     elif callable(progress):
         cb = progress
 
+    rigid_fast = bool(fast)
     t0 = time.perf_counter()
     try:
         if dynamic_z:
@@ -438,7 +441,7 @@ def run_analysis(
                 max_subdivisions, on_failure, cb,
             )  # fmt: skip
             use_w = True
-        elif structure is None and not bi:
+        elif structure is None and not bi and rigid_fast:
             h, stats = _rigid_1d(
                 el,
                 W_total / G,
@@ -454,6 +457,11 @@ def run_analysis(
                 cb,
                 _stored_energy_fn(el, W_b),
             )
+        elif structure is None and rigid_fast:
+            h, stats = _rigid_2d(
+                el, W_total / G, nb, agx, agy, Wh, use_w, gm.dt, tol * W_total, max_iter,
+                max_subdivisions, on_failure, cb, _stored_energy_fn(el, W_b),
+            )  # fmt: skip
         else:
             h, stats = _general(
                 el,
@@ -479,7 +487,7 @@ def run_analysis(
         if bar is not None:
             bar.close()
     stats["wall_time_s"] = time.perf_counter() - t0
-    h["t"] = gm.t
+    h["t"] = gm.t + float(gm.meta.get("t0", 0.0))  # the record's own time axis
     h["ag_x"] = agx
     h["ag_y"] = agy
     order = [
@@ -807,6 +815,249 @@ def _rigid_1d(
         "E_input": ein_a,
         "E_kinetic": ek_a,
         "E_damping": z.copy(),
+        "E_strain": z.copy(),
+        "E_bearing": eb_a,
+        "E_bearing_recoverable": erec,
+        "E_bearing_dissipated": eb_a - erec,
+        "E_residual": ein_a - ek_a - eb_a,
+    }
+    return h, stats
+
+
+def _rigid_2d(
+    el: Any,
+    m: float,
+    nb: int,
+    agx: np.ndarray,
+    agy: np.ndarray,
+    Wh: np.ndarray,
+    use_w: bool,
+    dt: float,
+    tolF: float,
+    max_iter: int,
+    max_sub: int,
+    on_failure: str,
+    cb: Callable[[int, int], None] | None,
+    stored: Callable[[Any, float, float], float],
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Rigid mass, x and y, plain floats (2x2 Newton with the element's tangent)."""
+    n = agx.size
+    gx_l = agx.tolist()
+    gy_l = agy.tolist()
+    Wl = Wh.tolist()
+    UX = [0.0] * n
+    UY = [0.0] * n
+    VX = [0.0] * n
+    VY = [0.0] * n
+    AX = [0.0] * n
+    AY = [0.0] * n
+    FX = [0.0] * n
+    FY = [0.0] * n
+    NN = [0.0] * n
+    MU = [0.0] * n
+    EIN = [0.0] * n
+    EB = [0.0] * n
+    EREC = [0.0] * n
+    stats: dict[str, Any] = {
+        "newton_iterations": 0,
+        "subdivided_steps": 0,
+        "max_subdivision_level": 0,
+        "unconverged_steps": 0,
+    }
+    fast = _direct_for(el)
+    per_step_energy = fast is None and (hasattr(el, "stored_energy") or not hasattr(el, "spec"))
+    W0 = Wl[0] if use_w else None
+    if fast is not None:
+        trial_fn = fast.trial
+        params = fast.params
+        Wn = fast.W
+        r0, fast.pending = trial_fn(params, fast.committed, 0.0, 0.0, 0.0, 0.0, W0 if use_w else Wn)
+        fast.committed = fast.pending
+    else:
+        r0 = el.set_trial(0.0, 0.0, 0.0, 0.0, W0)
+        el.commit()
+    ux = uy = vx = vy = 0.0
+    ax, ay = -gx_l[0], -gy_l[0]
+    AX[0], AY[0] = ax, ay
+    NN[0], MU[0] = r0.N, r0.mu
+    ein = eb = 0.0
+    iters = 0
+    last = r0
+
+    def evaluate(x, y, vxx, vyy, W1):
+        if fast is not None:
+            o, fast.pending = trial_fn(
+                params, fast.committed, x, y, vxx, vyy, Wn if W1 is None else W1
+            )
+            return o
+        return el.set_trial(x, y, vxx, vyy, W1)
+
+    def attempt(x0, y0, vx0, vy0, ax0, ay0, o0, gx1, gy1, W1, h):
+        nonlocal iters
+        c0 = 1.0 / (BETA * h * h)
+        c1 = GAMMA / (BETA * h)
+        c2 = 1.0 / (BETA * h)
+        mc0 = m * c0
+        # linearised start from the committed response
+        ax1 = -c2 * vx0 - ax0
+        ay1 = -c2 * vy0 - ay0
+        dvx = 0.5 * h * (ax0 + ax1)
+        dvy = 0.5 * h * (ay0 + ay1)
+        rx = m * (ax1 + gx1) + nb * (o0.Fx + o0.cxx * dvx + o0.cxy * dvy)
+        ry = m * (ay1 + gy1) + nb * (o0.Fy + o0.cyx * dvx + o0.cyy * dvy)
+        j11 = mc0 + nb * (o0.kxx + c1 * o0.cxx)
+        j12 = nb * (o0.kxy + c1 * o0.cxy)
+        j21 = nb * (o0.kyx + c1 * o0.cyx)
+        j22 = mc0 + nb * (o0.kyy + c1 * o0.cyy)
+        det = j11 * j22 - j12 * j21
+        x1 = x0 - (j22 * rx - j12 * ry) / det
+        y1 = y0 - (j11 * ry - j21 * rx) / det
+        res = math.inf
+        for it in range(max_iter):
+            ax1 = c0 * (x1 - x0) - c2 * vx0 - ax0
+            ay1 = c0 * (y1 - y0) - c2 * vy0 - ay0
+            vx1 = vx0 + 0.5 * h * (ax0 + ax1)
+            vy1 = vy0 + 0.5 * h * (ay0 + ay1)
+            o = evaluate(x1, y1, vx1, vy1, W1)
+            rx = m * (ax1 + gx1) + nb * o.Fx
+            ry = m * (ay1 + gy1) + nb * o.Fy
+            iters += 1
+            res = max(abs(rx), abs(ry))
+            if res <= tolF:
+                return True, x1, y1, vx1, vy1, ax1, ay1, o, it + 1, res
+            j11 = mc0 + nb * (o.kxx + c1 * o.cxx)
+            j12 = nb * (o.kxy + c1 * o.cxy)
+            j21 = nb * (o.kyx + c1 * o.cyx)
+            j22 = mc0 + nb * (o.kyy + c1 * o.cyy)
+            det = j11 * j22 - j12 * j21
+            x1 -= (j22 * rx - j12 * ry) / det
+            y1 -= (j11 * ry - j21 * rx) / det
+        ax1 = c0 * (x1 - x0) - c2 * vx0 - ax0
+        ay1 = c0 * (y1 - y0) - c2 * vy0 - ay0
+        vx1 = vx0 + 0.5 * h * (ax0 + ax1)
+        vy1 = vy0 + 0.5 * h * (ay0 + ay1)
+        o = evaluate(x1, y1, vx1, vy1, W1)
+        return False, x1, y1, vx1, vy1, ax1, ay1, o, max_iter, res
+
+    def commit() -> None:
+        if fast is not None:
+            fast.committed = fast.pending
+        else:
+            el.commit()
+
+    def save() -> Any:
+        if fast is not None:
+            return fast.committed
+        el.revert_to_last_commit()
+        return el.get_state()
+
+    def restore(s0: Any) -> None:
+        if fast is not None:
+            fast.committed = s0
+        else:
+            el.set_state(s0)
+            el.revert_to_last_commit()
+
+    for i in range(n - 1):
+        gx0, gx1 = gx_l[i], gx_l[i + 1]
+        gy0, gy1 = gy_l[i], gy_l[i + 1]
+        W1 = Wl[i + 1] if use_w else None
+        out = attempt(ux, uy, vx, vy, ax, ay, last, gx1, gy1, W1, dt)
+        if out[0]:
+            commit()
+            _, x1, y1, vx1, vy1, ax1, ay1, o, it, res = out
+            ein -= m * (0.5 * (gx0 + gx1) * (x1 - ux) + 0.5 * (gy0 + gy1) * (y1 - uy))
+            eb += nb * 0.5 * ((last.Fx + o.Fx) * (x1 - ux) + (last.Fy + o.Fy) * (y1 - uy))
+            ux, uy, vx, vy, ax, ay, last = x1, y1, vx1, vy1, ax1, ay1, o
+        else:
+            state0 = save()
+            stats["subdivided_steps"] += 1
+            done = False
+            it, res = out[8], out[9]
+            for level in range(1, max_sub + 1):
+                k = 1 << level
+                h = dt / k
+                gxs = _interp_steps(gx0, gx1, k)
+                gys = _interp_steps(gy0, gy1, k)
+                Ws = _interp_steps(Wl[i], Wl[i + 1], k) if use_w else None
+                st8 = (ux, uy, vx, vy, ax, ay, last)
+                e_in, e_b = ein, eb
+                good = True
+                for j in range(k):
+                    o0 = st8[6]
+                    sub = attempt(*st8, gxs[j + 1], gys[j + 1], Ws[j + 1] if Ws else None, h)
+                    if not sub[0]:
+                        good = False
+                        it, res = sub[8], sub[9]
+                        break
+                    commit()
+                    _, x1, y1, vx1, vy1, ax1, ay1, o, it, res = sub
+                    e_in -= m * (
+                        0.5 * (gxs[j] + gxs[j + 1]) * (x1 - st8[0])
+                        + 0.5 * (gys[j] + gys[j + 1]) * (y1 - st8[1])
+                    )
+                    e_b += (
+                        nb * 0.5 * ((o0.Fx + o.Fx) * (x1 - st8[0]) + (o0.Fy + o.Fy) * (y1 - st8[1]))
+                    )
+                    st8 = (x1, y1, vx1, vy1, ax1, ay1, o)
+                if good:
+                    ux, uy, vx, vy, ax, ay, last = st8
+                    ein, eb = e_in, e_b
+                    stats["max_subdivision_level"] = max(stats["max_subdivision_level"], level)
+                    done = True
+                    break
+                restore(state0)
+            if not done:
+                _fail(on_failure, (i + 1) * dt, it, res, stats)
+                out = attempt(ux, uy, vx, vy, ax, ay, last, gx1, gy1, W1, dt)
+                commit()
+                _, x1, y1, vx1, vy1, ax1, ay1, o, it, res = out
+                ein -= m * (0.5 * (gx0 + gx1) * (x1 - ux) + 0.5 * (gy0 + gy1) * (y1 - uy))
+                eb += nb * 0.5 * ((last.Fx + o.Fx) * (x1 - ux) + (last.Fy + o.Fy) * (y1 - uy))
+                ux, uy, vx, vy, ax, ay, last = x1, y1, vx1, vy1, ax1, ay1, o
+        UX[i + 1], UY[i + 1] = ux, uy
+        VX[i + 1], VY[i + 1] = vx, vy
+        AX[i + 1], AY[i + 1] = ax, ay
+        FX[i + 1], FY[i + 1] = last.Fx, last.Fy
+        NN[i + 1], MU[i + 1] = last.N, last.mu
+        EIN[i + 1], EB[i + 1] = ein, eb
+        if per_step_energy:
+            EREC[i + 1] = nb * stored(last, ux, uy)
+        if cb is not None and (i & 255) == 0:
+            cb(i + 1, n - 1)
+    if fast is not None:
+        fast.finish()
+    if cb is not None:
+        cb(n - 1, n - 1)
+    stats["newton_iterations"] = iters
+    stats["mean_iterations_per_step"] = iters / max(n - 1, 1)
+    z = np.zeros(n)
+    Ux, Uy = np.asarray(UX), np.asarray(UY)
+    Vx_, Vy_ = np.asarray(VX), np.asarray(VY)
+    Fx_, Fy_ = np.asarray(FX), np.asarray(FY)
+    Na = np.asarray(NN)
+    ein_a, eb_a = np.asarray(EIN), np.asarray(EB)
+    ek_a = 0.5 * m * (Vx_ * Vx_ + Vy_ * Vy_)
+    if per_step_energy:
+        erec = np.asarray(EREC)
+    else:
+        erec = nb * _vfs_stored_energy(el, 0.0, Ux, Uy, Fx_, Fy_, Na, Wh)
+    h = {
+        "ux": Ux,
+        "uy": Uy,
+        "vx": Vx_,
+        "vy": Vy_,
+        "ax": np.asarray(AX),
+        "ay": np.asarray(AY),
+        "Fx": Fx_,
+        "Fy": Fy_,
+        "Vx": nb * Fx_,
+        "Vy": nb * Fy_,
+        "N": Na,
+        "mu": np.asarray(MU),
+        "E_input": ein_a,
+        "E_kinetic": ek_a,
+        "E_damping": z,
         "E_strain": z.copy(),
         "E_bearing": eb_a,
         "E_bearing_recoverable": erec,

@@ -327,3 +327,25 @@ def test_dynamic_vertical_rigid_mass():
     assert np.max(w) == pytest.approx(W * 1.3, rel=0.05)
     with pytest.raises(InputError):
         run_analysis(spec, gz, None, uniform_structure(1, m / 2, 1e7), vertical="dynamic")
+
+
+@pytest.mark.parametrize("bi", [False, True])
+def test_rigid_fast_paths_match_generic_numpy_path(bi):
+    gm = synthetic(12.0, 0.01, 0.4 * G, seed=21, bidirectional=bi)
+    a = run_analysis("table2.2-vfs", gm, W, n_bearings=2)
+    b = run_analysis("table2.2-vfs", gm, W, n_bearings=2, fast=False)
+    # same equations, same tolerance (1e-8 W on the force residual): equal to that level
+    for k, atol in (
+        ("ux", 1e-8),
+        ("uy", 1e-8),
+        ("Fx", 1e-6 * W),
+        ("Fy", 1e-6 * W),
+        ("E_input", 1e-6),
+        ("E_bearing_recoverable", 1e-6),
+    ):
+        assert np.allclose(a.history[k], b.history[k], rtol=1e-5, atol=atol), k
+    assert a.stats["subdivided_steps"] == b.stats["subdivided_steps"]
+    ml = {"model": "multilinear-constant-n", "mu": 0.05, "R": 4.16, "beta": 0.0}
+    c = run_analysis(ml, gm, W)
+    d = run_analysis(ml, gm, W, fast=False)
+    assert np.allclose(c.history["ux"], d.history["ux"], rtol=1e-6, atol=1e-10)
