@@ -2,7 +2,7 @@
 <!-- libcosim system: VFS bearing coupled to the base-isolated shear building.
      Run from this directory (dist/ after `python build.py`), e.g.
      CosimExecution.from_osp_config_file("dist/OspSystemStructure.xml").
-     The structure's built-in ground motion is a bi-directional harmonic pulse (0.3 g, 1 s,
+     The structure's built-in ground motion is a bi-directional harmonic pulse (0.15 g, 1.5 s,
      3 cycles); change the InitialValues or set ground_motion_file to drive it with a record. -->
 <OspSystemStructure xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">
   <StartTime>0.0</StartTime>
@@ -17,9 +17,9 @@
     <Simulator name="building" source="ShearBuilding.fmu" stepSize="0.001">
       <InitialValues>
         <InitialValue variable="n_stories"><Integer value="3"/></InitialValue>
-        <InitialValue variable="pulse_amplitude_x"><Real value="2.941995"/></InitialValue>
-        <InitialValue variable="pulse_amplitude_y"><Real value="2.941995"/></InitialValue>
-        <InitialValue variable="pulse_period"><Real value="1.0"/></InitialValue>
+        <InitialValue variable="pulse_amplitude_x"><Real value="1.4709975"/></InitialValue>
+        <InitialValue variable="pulse_amplitude_y"><Real value="1.4709975"/></InitialValue>
+        <InitialValue variable="pulse_period"><Real value="1.5"/></InitialValue>
         <InitialValue variable="pulse_cycles"><Real value="3.0"/></InitialValue>
       </InitialValues>
     </Simulator>

@@ -25,6 +25,14 @@ def fmus():
     return build_fmus()
 
 
+@pytest.fixture(scope="session")
+def shim(fmus):
+    """Error statuses need the linux64 status shim (build.py compiles it with cc)."""
+    with zipfile.ZipFile(fmus / "VFSBearing.fmu") as z:
+        if "binaries/linux64/pythonfmu-export.so" not in z.namelist():
+            pytest.skip("FMU built without the status shim (no C compiler)")
+
+
 @pytest.fixture
 def bearing(fmus):
     s = Slave(fmus / "VFSBearing.fmu", "bearing")
@@ -233,7 +241,7 @@ def test_rollback_get_set_and_serialize(fmus, bearing):
         ({}, {"W": -5.0}, "W"),
     ],
 )
-def test_bad_parameter_is_fmi2error_naming_it(bearing, ints, reals, name):
+def test_bad_parameter_is_fmi2error_naming_it(shim, bearing, ints, reals, name):
     from fmpy.fmi1 import FMICallException
 
     with pytest.raises(FMICallException) as ei:
@@ -242,7 +250,7 @@ def test_bad_parameter_is_fmi2error_naming_it(bearing, ints, reals, name):
     assert any(name in m for m in bearing.log), bearing.log
 
 
-def test_bad_bearing_file(bearing, tmp_path):
+def test_bad_bearing_file(shim, bearing, tmp_path):
     from fmpy.fmi1 import FMICallException
 
     with pytest.raises(FMICallException) as ei:
@@ -267,7 +275,7 @@ def test_bearing_file_replaces_parameters(fmus, tmp_path):
     assert np.max(np.abs(got["Fx"] - ref["Fx"])) <= 1e-3 * np.max(np.abs(ref["Fx"]))
 
 
-def test_nan_input_error_then_usable_after_restore(bearing):
+def test_nan_input_error_then_usable_after_restore(shim, bearing):
     from fmpy.fmi1 import FMICallException
 
     bearing.init({"W": W})
@@ -287,6 +295,23 @@ def test_nan_input_error_then_usable_after_restore(bearing):
     assert np.array_equal(ref, again)
 
 
+def test_bad_tunable_change_mid_run_then_fixed(shim, bearing):
+    from fmpy.fmi1 import FMICallException
+
+    bearing.init({"W": W})
+    seq = _inputs(0.0, 400)
+    _run_steps(bearing, seq[:200])
+    st = bearing.fmu.getFMUstate()
+    ref = _run_steps(bearing, seq[200:], 0.2)
+    bearing.fmu.setFMUstate(st)
+    bearing.fmu.setInteger([bearing.vr["n_rings"]], [9])
+    with pytest.raises(FMICallException) as ei:
+        _run_steps(bearing, seq[200:201], 0.2)
+    assert ei.value.status == 3 and any("n_rings" in m for m in bearing.log)
+    bearing.fmu.setInteger([bearing.vr["n_rings"]], [2])
+    assert np.array_equal(_run_steps(bearing, seq[200:], 0.2), ref)
+
+
 def test_tunable_parameter_change_mid_run(bearing):
     """Changing mu_max between steps rebuilds the bearing and keeps its plastic state."""
     bearing.init({"W": W})
@@ -298,7 +323,7 @@ def test_tunable_parameter_change_mid_run(bearing):
     assert f2 > 1.5 * f1
 
 
-def test_non_python_host(fmus, tmp_path):
+def test_non_python_host(shim, fmus, tmp_path):
     """A C host (fmu_src/shim/minimal_host.c) runs the FMU; libpython comes from the shim's
     dlopen (or LD_PRELOAD) and numpy/bearing_model deps from PYTHONPATH."""
     import os
