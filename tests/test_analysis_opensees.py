@@ -57,3 +57,29 @@ def test_rigid_mass_matches_opensees_single_fp(rec):
     assert ours.edp["peak_base_shear"] == pytest.approx(np.max(np.abs(ref["Fx"])), rel=0.02)
     assert ours.energy["residual_over_input"] < 0.01
     assert peak < spec.stroke  # the comparison is meaningful inside the sliding surface
+
+
+@pytest.mark.integration
+def test_velocity_dependent_friction_matches_opensees_veldependent():
+    """Mokha law (mu_max 7 %, ratio 0.5, alpha 20 s/m) vs OpenSees VelDependent: exercises the
+    velocity tangent cxx in the Newton Jacobian."""
+    d = {
+        "radius_of_curvature": 4.5,
+        "pad_radius": 0.1,
+        "rings": [
+            {
+                "outer_radius": 0.45,
+                "friction": {"law": "mokha", "mu_max": 0.07, "mu_ratio": 0.5, "alpha": 20.0},
+            }
+        ],
+        "activation_displacement": 1e-5,
+    }
+    spec = BearingSpec.from_dict(d)
+    Wm = 1e6
+    gm = _records()["elcentro"].scaled(1.5)
+    ours = run_analysis(spec, gm, Wm)
+    ref = opensees_rigid_mass(d["rings"][0]["friction"], 4.5, spec.k_initial(Wm), Wm, gm)
+    peak_o = np.max(np.abs(ref["ux"]))
+    assert np.max(np.abs(ours.history["ux"])) == pytest.approx(peak_o, rel=0.02)
+    assert np.sqrt(np.mean((ours.history["ux"] - ref["ux"]) ** 2)) / peak_o < 0.03
+    assert ours.energy["residual_over_input"] < 0.01
