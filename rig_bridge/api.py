@@ -56,6 +56,7 @@ def run_simulated(protocol: Any = "eucentre-harmonic", bearing: Any = "table2.5-
                   progress: Any = None, estop_after_s: float | None = None) -> dict[str, Any]:
     """Run the simulated rig in a thread on python-can's virtual bus and replay ``protocol``
     against it. ``specimen`` (default: the same as ``bearing``) is the true bearing of the rig.
+    ``bridge_options`` default to a 1 s watchdog (a stall of the shared process stalls both).
     Returns the bridge summary plus ``sim`` (the simulator's counters)."""
     import threading
 
@@ -63,8 +64,12 @@ def run_simulated(protocol: Any = "eucentre-harmonic", bearing: Any = "table2.5-
     spec_true = _spec(specimen) if specimen is not None else spec
     so = sim_options if isinstance(sim_options, SimOptions) else SimOptions(**(sim_options or {}))
     so.rate, so.fd = rate, fd
-    bo = (bridge_options if isinstance(bridge_options, BridgeOptions)
-          else BridgeOptions(**(bridge_options or {})))
+    if isinstance(bridge_options, BridgeOptions):
+        bo = bridge_options
+    else:
+        # simulator and bridge share one process: a scheduling stall of the process stalls both,
+        # so the default watchdog here is 1 s (the rig file's watchdog_s applies to vfs replay)
+        bo = BridgeOptions(**({"watchdog_s": 1.0} | dict(bridge_options or {})))
     bo.rate, bo.fd = rate, fd
     rigd = load_rig(rig)
     chan = f"vfs-rig-{uuid.uuid4().hex[:8]}"
