@@ -10,7 +10,7 @@ from .api import replay, run_simulated
 from .bridge import Bridge, BridgeOptions
 from .codec import Codec, MalformedFrame, bus_load, decode, encode_measurement, encode_setpoint
 from .errors import BusError, RigError, RigLimitError
-from .log import McapLogger, read_log
+from .log import McapLogger, log_arrays, read_log
 from .protocols import PRESETS, Protocol, build_protocol, check_limits, load_protocol
 from .rig import RigDescription, load_rig
 from .sim import RigSimulator, SimOptions
@@ -19,5 +19,6 @@ __all__ = [
     "PRESETS", "Bridge", "BridgeOptions", "BusError", "Codec", "McapLogger", "MalformedFrame",
     "Protocol", "RigDescription", "RigError", "RigLimitError", "RigSimulator", "SimOptions",
     "build_protocol", "bus_load", "check_limits", "decode", "encode_measurement",
-    "encode_setpoint", "load_protocol", "load_rig", "read_log", "replay", "run_simulated",
+    "encode_setpoint", "load_protocol", "load_rig", "log_arrays", "read_log", "replay",
+    "run_simulated",
 ]

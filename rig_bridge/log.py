@@ -250,3 +250,27 @@ def read_log(path: str | Path) -> dict[str, Any]:
             err = f"{type(exc).__name__}: {exc}"
     return {"messages": dict(msgs), "log_times": dict(times), "metadata": meta,
             "attachments": att, "complete": complete, "error": err}
+
+
+def log_arrays(path: str | Path) -> dict[str, Any]:
+    """Measurements and predictions of a rig log as numpy arrays aligned on ``seq`` (for plots):
+    ``seq, t, ux, uy, vx, vy, W, Fx, Fy`` (measured) and ``Fx_pred, Fy_pred, Fx_pred_total,
+    Fy_pred_total, mu_pred`` (NaN where a prediction is missing), plus ``cycle`` from the
+    setpoints (0 where unknown)."""
+    import numpy as np
+
+    out = read_log(path)
+    meas = out["messages"].get(MEASUREMENT_TOPIC, [])
+    pred = {p["seq"]: p for p in out["messages"].get(PREDICTION_TOPIC, [])}
+    cyc = {s["seq"]: s.get("cycle", 0) for s in out["messages"].get(SETPOINT_TOPIC, [])}
+    arr: dict[str, Any] = {}
+    for k in ("seq", "t", "ux", "uy", "vx", "vy", "W", "Fx", "Fy"):
+        arr[k] = np.array([m[k] for m in meas], dtype=float)
+    nan = float("nan")
+    for k, src in (("Fx_pred", "Fx"), ("Fy_pred", "Fy"), ("Fx_pred_total", "Fx_total"),
+                   ("Fy_pred_total", "Fy_total"), ("mu_pred", "mu")):
+        arr[k] = np.array([pred.get(m["seq"], {}).get(src, nan) for m in meas], dtype=float)
+    arr["cycle"] = np.array([cyc.get(m["seq"], 0) for m in meas], dtype=int)
+    arr["seq"] = arr["seq"].astype(int)
+    arr["complete"] = out["complete"]
+    return arr

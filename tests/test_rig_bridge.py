@@ -10,7 +10,7 @@ import can
 import numpy as np
 import pytest
 
-from rig_bridge import RigLimitError, read_log, run_simulated
+from rig_bridge import RigLimitError, log_arrays, read_log, run_simulated
 from rig_bridge.api import replay
 
 pytestmark = pytest.mark.integration
@@ -59,6 +59,11 @@ def test_eucentre_harmonic_acceptance(tmp_path):
     assert log["metadata"]["rig_effects"]["platen_mass_kg"] == "5000.0"
     kinds = _kinds(log)
     assert kinds.index("limit_check") < kinds.index("start") and kinds[-1] == "stop"
+    a = log_arrays(path)
+    assert a["Fx"].size == 15080 and np.all(np.isfinite(a["Fx_pred_total"]))
+    assert set(np.unique(a["cycle"])) == {0, 1, 2, 3}
+    err = np.sqrt(np.mean((a["Fx_pred_total"] - a["Fx"]) ** 2)) / np.max(np.abs(a["Fx"]))
+    assert err == pytest.approx(s["rms_over_peak"], rel=0.05)
 
 
 def test_mismatched_specimen_shows_in_error(tmp_path):
