@@ -30,6 +30,9 @@ def _add_log_options(p: argparse.ArgumentParser) -> None:
                    "complete chunk")
     p.add_argument("--no-compensation", action="store_true",
                    help="do not remove platen inertia and rig friction (rig_effects metadata)")
+    p.add_argument("--empty-run", metavar="EMPTY.mcap", default=None,
+                   help="characterise the rig's friction and platen inertia from a log of an "
+                   "empty run and remove those (instead of the log's rig_effects)")
     p.add_argument("--smooth", type=float, default=0.01, metavar="S",
                    help="Savitzky-Golay window [s] for the measured velocity and W (and the "
                    "displacement unless fused) before re-simulation (0: off; default 0.01)")
@@ -99,6 +102,14 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any]:
         raise InputError(f"must be > 0 m/s, got {args.v_min}", field="--v-min")
     log = read_rig_log(args.log, allow_truncated=args.allow_truncated)
     log.check_sliding()
+    if args.empty_run is not None:
+        from .mcap_log import estimate_rig_effects
+
+        empty = read_rig_log(args.empty_run, allow_truncated=args.allow_truncated)
+        empty.check_sliding()
+        log.rig_effects, stats = estimate_rig_effects(empty)
+        log.metadata["rig_effects_source"] = {"empty_run": str(args.empty_run),
+                                              **{k: repr(v) for k, v in stats.items()}}
     rec = log.to_record(compensate=not args.no_compensation)
     if args.weight is not None:
         if not args.weight > 0:

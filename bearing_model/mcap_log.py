@@ -209,6 +209,46 @@ class RigLog:
             )
 
 
+def estimate_rig_effects(log: RigLog, window_s: float = 0.05,
+                         vrefs: np.ndarray | None = None) -> tuple[RigEffects, dict[str, float]]:
+    """Characterise the rig from an *empty run* (no specimen, or a frictionless dummy): the
+    measured force is then ``m_p a + (F0 + c_W W) tanh(|v|/v_ref) v/|v| + c_v v``, linear in
+    ``(m_p, F0, c_W, c_v)`` for a given ``v_ref``; ``v_ref`` is chosen on a log grid
+    (0.1-20 mm/s). Returns the effects (noise levels from the residual) and fit statistics
+    (``rmse_N``, ``r2``). Negative estimates are clipped to 0."""
+    ax, ay = log.acceleration(window_s)
+    vx = _smooth(log.t, log.vx, min(window_s, 0.02))
+    vy = _smooth(log.t, log.vy, min(window_s, 0.02))
+    speed = np.hypot(vx, vy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dx = np.where(speed > 0, vx / speed, 0.0)
+        dy = np.where(speed > 0, vy / speed, 0.0)
+    y = np.concatenate([log.Fx, log.Fy])
+    best: tuple[float, float, np.ndarray] | None = None
+    for vref in (np.geomspace(1e-4, 2e-2, 23) if vrefs is None else vrefs):
+        th = np.tanh(speed / vref)
+        X = np.column_stack([
+            np.concatenate([ax, ay]),
+            np.concatenate([th * dx, th * dy]),
+            np.concatenate([th * dx * log.W, th * dy * log.W]),
+            np.concatenate([vx, vy]),
+        ])
+        sol, *_ = np.linalg.lstsq(X, y, rcond=None)
+        sol = np.clip(sol, 0.0, None)
+        err = float(np.sum((X @ sol - y) ** 2))
+        if best is None or err < best[0]:
+            best = (err, float(vref), sol)
+    if best is None:
+        raise InputError(f"{log.path}: empty run has no samples")
+    err, vref, sol = best
+    rmse = math.sqrt(err / y.size)
+    ss = float(np.sum((y - y.mean()) ** 2)) or 1.0
+    eff = RigEffects(platen_mass=float(sol[0]), friction_N=float(sol[1]),
+                     friction_coeff=float(sol[2]), friction_vref=vref, viscous=float(sol[3]),
+                     noise_F=rmse)
+    return eff, {"rmse_N": rmse, "r2": 1.0 - err / ss, "n": float(y.size)}
+
+
 # --------------------------------------------------------------------------------------------
 def _uniform(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     dt = float(np.median(np.diff(t)))

@@ -246,3 +246,50 @@ def test_bad_rig_effects_value(tmp_path, meas):
     with pytest.raises(InputError, match="rig_effects.platen_mass_kg") as e:
         read_rig_log(p)
     _one_line(e)
+
+
+def test_empty_run_characterises_the_rig(tmp_path):
+    """A real rig's effects from an empty run (frictionless flat dummy): the estimate removes
+    them from a specimen run as well as the simulator's own description does."""
+    from bearing_model import BearingSpec
+    from bearing_model.calibration import fit
+    from bearing_model.cli import main
+    from bearing_model.mcap_log import estimate_rig_effects
+
+    eff = RigEffects(platen_mass=6000.0, friction_N=2000.0, friction_coeff=0.0015,
+                     friction_vref=0.003, viscous=3000.0, noise_u=1e-6, noise_v=1e-4,
+                     noise_F=200.0, noise_W=1000.0)
+    dummy = BearingSpec.from_dict({"radius_of_curvature": None, "pad_radius": 0.1,
+                                   "rings": [{"outer_radius": 0.45, "friction": {
+                                       "law": "coulomb", "mu": 0.0}}], "k_init": 1e9})
+    empty = tmp_path / "empty.mcap"
+    prot = harmonic_protocol(0.2, 0.4, 2)
+    synthetic_rig_log(empty, dummy, prot, effects=eff, seed=5, write_effects=False)
+    est, stats = estimate_rig_effects(read_rig_log(empty))
+    assert est.platen_mass == pytest.approx(6000.0, rel=0.05)
+    assert est.friction_N + est.friction_coeff * W0 == pytest.approx(2000.0 + 0.0015 * W0,
+                                                                     rel=0.05)
+    assert est.viscous == pytest.approx(3000.0, rel=0.2)
+    assert stats["rmse_N"] < 300.0
+    spec = BearingSpec.from_dict({**load_bearing("table2.5-group2").to_dict(), "rings": [
+        {"outer_radius": 0.15, "friction": {"law": "mokha", "mu_max": 0.05, "mu_ratio": 0.5,
+                                            "alpha": 30.0}},
+        {"outer_radius": 0.45, "friction": {"law": "mokha", "mu_max": 0.08, "mu_ratio": 0.5,
+                                            "alpha": 30.0}}]})
+    run = tmp_path / "run.mcap"
+    synthetic_rig_log(run, spec, harmonic_protocol(0.3, 0.5, 3), effects=eff, seed=6,
+                      write_effects=False)
+    assert read_rig_log(run).rig_effects is None
+    out = tmp_path / "c.json"
+    assert main(["calibrate", str(run), "--bearing", "table2.5-group2", "--out", str(out),
+                 "--empty-run", str(empty)]) == 0
+    d = json.loads(out.read_text())
+    assert d["calibration"]["source"]["compensation"]["compensated"]
+    f = [r["friction"] for r in d["rings"]]
+    assert f[0]["mu_max"] == pytest.approx(0.05, rel=0.02)
+    assert f[1]["mu_max"] == pytest.approx(0.08, rel=0.02)
+    assert f[0]["mu_ratio"] == pytest.approx(0.5, rel=0.05)
+    assert f[0]["alpha"] == pytest.approx(30.0, rel=0.15)
+    # without any compensation the rig's friction biases mu_max
+    raw = fit(read_rig_log(run).to_record(), spec)
+    assert abs(raw.ring_params["mu_max"][0] / 0.05 - 1) > 0.02
