@@ -24,6 +24,7 @@ import math
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -61,6 +62,7 @@ class BridgeOptions:
     switch_interval_s: float = 0.0005
     event_interval_s: float = 0.1
     realtime: bool = False
+    accel_window_s: float = 0.005
 
 
 def set_realtime(priority: int = 20) -> str:
@@ -261,12 +263,17 @@ class Bridge:
             self.logger.log(MEASUREMENT_TOPIC, meas, log_ns)
         self.c["n_measurements"] += 1
         # model in lockstep
-        if self._prev_v is not None:
-            h = (S - self._prev_v[0]) * dt
-            ax, ay = (vx - self._prev_v[1]) / h, (vy - self._prev_v[2]) / h
+        # acceleration for the rig-inertia term: backward difference of the measured velocity
+        # over ~accel_window_s (a one-tick difference amplifies velocity noise by 1/dt)
+        hist = self._vhist
+        hist.append((S, vx, vy))
+        while len(hist) > 1 and (S - hist[0][0]) * dt > self.opt.accel_window_s:
+            hist.popleft()
+        if len(hist) > 1:
+            h = (S - hist[0][0]) * dt
+            ax, ay = (vx - hist[0][1]) / h, (vy - hist[0][2]) / h
         else:
             ax = ay = 0.0
-        self._prev_v = (S, vx, vy)
         try:
             r = self.el.set_trial(ux, uy, vx, vy, W)
             self.el.commit()
@@ -351,7 +358,7 @@ class Bridge:
         self._sent_time: dict[int, tuple[int, float]] = {}
         self._last_sent = -1
         self._last_meas = -1
-        self._prev_v: tuple[int, float, float] | None = None
+        self._vhist: deque[tuple[int, float, float]] = deque()
         self._err2 = self._err2_bearing = 0.0
         self._n_err = 0
         self._peak_F = 0.0

@@ -62,7 +62,8 @@ def test_eucentre_harmonic_acceptance(tmp_path):
     a = log_arrays(path)
     assert a["Fx"].size == 15080 and np.all(np.isfinite(a["Fx_pred_total"]))
     assert set(np.unique(a["cycle"])) == {0, 1, 2, 3}
-    err = np.sqrt(np.mean((a["Fx_pred_total"] - a["Fx"]) ** 2)) / np.max(np.abs(a["Fx"]))
+    err = np.sqrt(np.mean((a["Fx_pred_total"] - a["Fx"]) ** 2 + (a["Fy_pred_total"] - a["Fy"]) ** 2)
+                  ) / np.max(np.hypot(a["Fx"], a["Fy"]))
     assert err == pytest.approx(s["rms_over_peak"], rel=0.05)
 
 
