@@ -676,6 +676,12 @@ def _rigid_1d(
         R = m * (a1 + ag1) + nb * (o0.Fx + o0.cxx * (v1 - v0))
         J = mc0 + nb * (o0.kxx + o0.cxx * c1)
         u1 = u0 - R / J
+        # safeguard: R(u) is increasing (J > 0), so keep a bracket [lo, hi] of the root and fall
+        # back to regula falsi when a Newton step leaves it (stick-slip reversals within a step,
+        # where the tangent of a sliding iterate does not see the steep sticking segment)
+        lo = -math.inf
+        hi = math.inf
+        r_lo = r_hi = 0.0
         for it in range(max_iter):
             a1 = c0 * (u1 - u0) - c2 * v0 - a0
             v1 = v0 + 0.5 * h * (a0 + a1)
@@ -689,8 +695,15 @@ def _rigid_1d(
             iters += 1
             if -tolF <= R <= tolF:
                 return True, u1, v1, a1, o, it + 1, R
+            if R > 0.0:
+                hi, r_hi = u1, R
+            else:
+                lo, r_lo = u1, R
             J = mc0 + nb * (o.kxx + o.cxx * c1)
-            u1 -= R / J
+            un = u1 - R / J
+            if J > 0.0 and not (lo < un < hi) and lo > -math.inf and hi < math.inf:
+                un = (lo * r_hi - hi * r_lo) / (r_hi - r_lo)
+            u1 = un
         a1 = c0 * (u1 - u0) - c2 * v0 - a0
         v1 = v0 + 0.5 * h * (a0 + a1)
         if fast is not None:
@@ -913,6 +926,11 @@ def _rigid_2d(
         x1 = x0 - (j22 * rx - j12 * ry) / det
         y1 = y0 - (j11 * ry - j21 * rx) / det
         res = math.inf
+        # backtracking on |R| (stick-slip reversals within a step: the tangent of a sliding
+        # iterate does not see the steep sticking segment and full Newton steps can cycle)
+        res_prev = math.inf
+        xp = yp = dx = dy = 0.0
+        lam = 1.0
         for it in range(max_iter):
             ax1 = c0 * (x1 - x0) - c2 * vx0 - ax0
             ay1 = c0 * (y1 - y0) - c2 * vy0 - ay0
@@ -925,13 +943,23 @@ def _rigid_2d(
             res = max(abs(rx), abs(ry))
             if res <= tolF:
                 return True, x1, y1, vx1, vy1, ax1, ay1, o, it + 1, res
+            if res >= res_prev and lam > 0.05:
+                lam *= 0.5
+                x1 = xp + lam * dx
+                y1 = yp + lam * dy
+                continue
+            res_prev = res
+            lam = 1.0
             j11 = mc0 + nb * (o.kxx + c1 * o.cxx)
             j12 = nb * (o.kxy + c1 * o.cxy)
             j21 = nb * (o.kyx + c1 * o.cyx)
             j22 = mc0 + nb * (o.kyy + c1 * o.cyy)
             det = j11 * j22 - j12 * j21
-            x1 -= (j22 * rx - j12 * ry) / det
-            y1 -= (j11 * ry - j21 * rx) / det
+            dx = -(j22 * rx - j12 * ry) / det
+            dy = -(j11 * ry - j21 * rx) / det
+            xp, yp = x1, y1
+            x1 += dx
+            y1 += dy
         ax1 = c0 * (x1 - x0) - c2 * vx0 - ax0
         ay1 = c0 * (y1 - y0) - c2 * vy0 - ay0
         vx1 = vx0 + 0.5 * h * (ax0 + ax1)
@@ -1405,6 +1433,8 @@ def _general(
             ux = z0x + (zfx - z0x - sx * fx0) / (1.0 + sx * kxx)
             uy = 0.0
         gx = gy = math.inf
+        lo, hi, g_lo, g_hi = -math.inf, math.inf, 0.0, 0.0
+        res_prev, lam, xp, yp, dxs, dys = math.inf, 1.0, 0.0, 0.0, 0.0, 0.0
         o = o0
         for it in range(max_iter + 1):
             vx = vsx + c1 * (ux - z0x)
@@ -1417,6 +1447,16 @@ def _general(
                 break
             if it == max_iter:
                 break
+            if bi:
+                # backtracking on the force residual (see _rigid_2d)
+                res_now = max(abs(gx) / sx, abs(gy) / sy)
+                if res_now >= res_prev and lam > 0.05:
+                    lam *= 0.5
+                    ux = xp + lam * dxs
+                    uy = yp + lam * dys
+                    continue
+                res_prev = res_now
+                lam = 1.0
             kxx = nb * (o.kxx + c1 * o.cxx)
             if bi:
                 kxy = nb * (o.kxy + c1 * o.cxy)
@@ -1425,10 +1465,22 @@ def _general(
                 j11, j12 = 1.0 + sx * kxx, sx * kxy
                 j21, j22 = sy * kyx, 1.0 + sy * kyy
                 det = j11 * j22 - j12 * j21
-                ux -= (j22 * gx - j12 * gy) / det
-                uy -= (j11 * gy - j21 * gx) / det
+                dxs = -(j22 * gx - j12 * gy) / det
+                dys = -(j11 * gy - j21 * gx) / det
+                xp, yp = ux, uy
+                ux += dxs
+                uy += dys
             else:
-                ux -= gx / (1.0 + sx * kxx)
+                # g(ux) is increasing: bracket-safeguarded Newton (regula falsi fallback)
+                if gx > 0.0:
+                    hi, g_hi = ux, gx
+                else:
+                    lo, g_lo = ux, gx
+                jx = 1.0 + sx * kxx
+                un = ux - gx / jx
+                if jx > 0.0 and not (lo < un < hi) and lo > -math.inf and hi < math.inf:
+                    un = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+                ux = un
         ok = abs(gx) <= tolF * sx and abs(gy) <= tolF * sy
         fbx = nb * o.Fx
         z1 = zf - Gx * fbx
