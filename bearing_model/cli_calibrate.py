@@ -157,7 +157,10 @@ def _calibrate(args: argparse.Namespace) -> int:
     block = _calibration_block(res, args, log, rec)
     d = res.spec.to_dict()
     d["calibration"] = block
-    d.setdefault("name", f"{start.meta.get('name', 'bearing')}-calibrated")
+    base = str(start.meta.get("name", "bearing"))
+    d["name"] = base if base.endswith("-calibrated") else f"{base}-calibrated"
+    d["description"] = (f"{base} calibrated ({args.law}, "
+                        f"{'shared' if args.shared else 'per-ring'}) from {Path(args.log).name}")
     BearingSpec.from_dict(d)  # the file must load back
     with atomic_write(args.out) as fh:
         json.dump(d, fh, indent=2, allow_nan=False)
