@@ -55,13 +55,17 @@ def run_simulated(protocol: Any = "eucentre-harmonic", bearing: Any = "table2.5-
                   bridge_options: BridgeOptions | dict[str, Any] | None = None,
                   progress: Any = None, estop_after_s: float | None = None) -> dict[str, Any]:
     """Run the simulated rig in a thread on python-can's virtual bus and replay ``protocol``
-    against it. ``specimen`` (default: the same as ``bearing``) is the true bearing of the rig.
+    against it. ``specimen`` (default: the same as ``bearing``) is the true bearing of the rig;
+    ``"none"`` is an empty run (rig effects only, for a rig characterisation).
     ``bridge_options`` default to a 1 s watchdog (a stall of the shared process stalls both).
     Returns the bridge summary plus ``sim`` (the simulator's counters)."""
     import threading
 
     spec = _spec(bearing)
-    spec_true = _spec(specimen) if specimen is not None else spec
+    from .sim import EMPTY
+
+    empty = isinstance(specimen, str) and specimen.lower() in EMPTY
+    spec_true = None if empty else (_spec(specimen) if specimen is not None else spec)
     so = sim_options if isinstance(sim_options, SimOptions) else SimOptions(**(sim_options or {}))
     so.rate, so.fd = rate, fd
     if isinstance(bridge_options, BridgeOptions):
@@ -77,7 +81,8 @@ def run_simulated(protocol: Any = "eucentre-harmonic", bearing: Any = "table2.5-
     bus_br = open_bus("virtual", chan, fd=fd)
     sim = RigSimulator(bus_rig, spec_true, rigd, so)
     sim.start()
-    meta = {"name": str(spec_true.meta.get("name", "")), "json": json.dumps(spec_true.to_dict()),
+    meta = {"name": "none" if spec_true is None else str(spec_true.meta.get("name", "")),
+            "json": "null" if spec_true is None else json.dumps(spec_true.to_dict()),
             "friction_drift": so.friction_drift, "options": json.dumps(asdict(so))}
     proto = protocol if isinstance(protocol, Protocol) else load_protocol(protocol, rate)
     timer = None

@@ -164,7 +164,8 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("rig-sim", help="simulated bearing tester on a CAN bus",
                               description="Simulated bearing tester: answers setpoints with"
                               " measurements of a simulated specimen (SI units).")
-    p.add_argument("--specimen", required=True, help="bearing file or preset (true properties)")
+    p.add_argument("--specimen", required=True, help="bearing file or preset (true properties);"
+                   " 'none' = empty run (the rig's own effects only)")
     _bus_args(p)
     p.add_argument("--weight", type=float, help="nominal vertical load [N] (default: first W"
                    " setpoint)")

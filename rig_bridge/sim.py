@@ -34,6 +34,9 @@ import can
 from . import codec as C
 from .rig import RigDescription, load_rig
 
+#: ``--specimen`` values for an empty run (no specimen: measured force = rig effects + noise).
+EMPTY = ("none", "empty")
+
 
 @dataclass
 class SimOptions:
@@ -66,7 +69,8 @@ class RigPhysics:
         self.weight = weight
         self.rng = rng
         self.drift = friction_drift
-        self.el = VFSBearing(spec, weight=weight)
+        # spec None = empty run (no specimen, or a frictionless flat dummy): rig effects only
+        self.el = VFSBearing(spec, weight=weight) if spec is not None else None
         self.x = [0.0, 0.0]
         self.v = [0.0, 0.0]
         self.a = [0.0, 0.0]
@@ -83,7 +87,7 @@ class RigPhysics:
         self.hold = False
         self.estop = False
         self.saturated = False
-        self._base_mu = self._ring_mus(spec)
+        self._base_mu = self._ring_mus(spec) if spec is not None else []
 
     @staticmethod
     def _ring_mus(spec: Any) -> list[tuple[str, float]]:
@@ -138,6 +142,8 @@ class RigPhysics:
         tau = max(act.vertical_tau_s, 1e-9)
         self.W += (target[2] - self.W) * (1.0 - math.exp(-dt / tau))
         vx, vy = self.v
+        if self.el is None:
+            return
         self.resp = self.el.set_trial(self.x[0], self.x[1], vx, vy, self.W)
         self.el.commit()
         self.work += abs(self.resp.Fx * vx + self.resp.Fy * vy) * dt
@@ -180,7 +186,10 @@ class RigSimulator:
         from bearing_model import load_bearing
 
         self.bus = bus
-        self.spec = specimen if hasattr(specimen, "rings") else load_bearing(specimen)
+        if specimen is None or (isinstance(specimen, str) and specimen.lower() in EMPTY):
+            self.spec = None  # empty run: the rig's own effects only
+        else:
+            self.spec = specimen if hasattr(specimen, "rings") else load_bearing(specimen)
         self.rig = load_rig(rig)
         self.opt = options or SimOptions()
         self.codec = C.get_codec(self.opt.fd)

@@ -185,3 +185,17 @@ def test_bidirectional_orbit(tmp_path):
         {"type": "orbit", "shape": "circle", "amplitude": 0.05, "frequency": 0.5, "cycles": 1}]}
     s = run_simulated(orbit, rate=500.0, bridge_options=CALM)
     assert s["end_reason"] == "completed" and s["seq_gaps"] == 0 and s["rms_over_peak"] < 0.05
+
+
+def test_empty_run_measures_rig_effects_only(tmp_path):
+    from rig_bridge import load_rig
+
+    path = tmp_path / "empty.mcap"
+    s = run_simulated(SHORT, specimen="none", log=path, bridge_options=CALM)
+    assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
+    a = log_arrays(path)
+    eff = load_rig("eucentre-sim").effects
+    peak_rig = (eff.rig_friction_N + eff.rig_friction_coeff * 1.227e6
+                + eff.rig_viscous_Ns_per_m * 0.32)
+    assert np.max(np.abs(a["Fx"])) < 1.5 * peak_rig + eff.platen_mass_kg * 1.0 + 2e3
+    assert read_log(path)["metadata"]["specimen"]["name"] == "none"
