@@ -53,8 +53,9 @@ def timer_baseline(rate: float = 1000.0, seconds: float = 3.0, spin: float = 0.0
 
 
 def closed_loop(rate: float, fd: bool, realtime: bool, protocol: str, tmp: Path) -> dict:
+    """One rig-sim + replay pair in a fresh network namespace; the replay's summary dict."""
     vfs = f"{sys.executable} -m bearing_model.cli"
-    tag = f"{int(rate)}{'fd' if fd else 'c'}{'rt' if realtime else ''}"
+    tag = f"{int(rate)}{'fd' if fd else 'c'}{'rt' if realtime else ''}{abs(hash(protocol)) % 997}"
     summ = tmp / f"summary-{tag}.json"
     log = tmp / f"log-{tag}.mcap"
     flags = (" --fd" if fd else "") + (" --realtime" if realtime else "")
@@ -129,10 +130,16 @@ def main() -> int:
         pfile = tmp / "proto.json"
         pfile.write_text(json.dumps(proto))
         if can_netns:
-            configs = [(1000.0, False), (1000.0, True), (2000.0, True), (5000.0, True)]
+            configs = [(1000.0, False, "eucentre-harmonic"), (1000.0, False, str(pfile)),
+                       (1000.0, True, str(pfile)), (2000.0, True, str(pfile)),
+                       (5000.0, True, str(pfile))]
+            if args.quick:
+                configs = configs[1:]
             for rt in ([False] if args.no_realtime else [False, True]):
-                for rate, fd in configs:
-                    s = closed_loop(rate, fd, rt, str(pfile), tmp)
+                for rate, fd, prot in configs:
+                    s = closed_loop(rate, fd, rt, prot, tmp)
+                    s["protocol_label"] = "eucentre-harmonic" if prot == "eucentre-harmonic" \
+                        else "bench"
                     s["loadavg"] = os.getloadavg()[0]
                     print({k: s.get(k) for k in ("rate_Hz", "fd", "realtime",
                                                  "deadline_miss_rate", "rtt_p50_s", "rtt_p99_s",
@@ -165,24 +172,28 @@ def main() -> int:
         " > 0.5 period after its deadline. RTT: setpoint sent -> last measurement frame of that"
         " seq received. CPU: bridge process time / wall time (control + writer threads).",
         "",
-        "| rate | framing | sched | ticks | deadline misses | RTT p50 | RTT p99 | bridge CPU |"
-        " seq gaps | RMS/peak | load avg |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "`eucentre-harmonic` rows are the acceptance run (3 cycles +-0.3 m at 0.5 m/s, 15080"
+        " ticks); `bench` rows use the 1-cycle protocol above.",
+        "",
+        "| protocol | rate | framing | sched | ticks | deadline misses | RTT p50 | RTT p99 |"
+        " bridge CPU | seq gaps | RMS/peak | load avg |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in results:
         if "error" in s:
-            lines.append(f"| {s['rate_Hz']:g} Hz | {'FD' if s['fd'] else 'classic'} |"
+            lines.append(f"| {s.get('protocol_label', '')} | {s['rate_Hz']:g} Hz |"
+                         f" {'FD' if s['fd'] else 'classic'} |"
                          f" {'FIFO' if s['realtime'] else 'default'} | failed: "
                          f"{s['error'][:80]!r} | | | | | | | |")
             continue
         lines.append(
-            f"| {s['rate_Hz']:g} Hz | {'FD' if s['fd'] else 'classic'} |"
+            f"| {s['protocol_label']} | {s['rate_Hz']:g} Hz | {'FD' if s['fd'] else 'classic'} |"
             f" {'FIFO' if s['realtime'] else 'default'} | {s['n_setpoints']} |"
             f" {100 * s['deadline_miss_rate']:.2f} % | {1e3 * s['rtt_p50_s']:.2f} ms |"
             f" {1e3 * s['rtt_p99_s']:.2f} ms | {100 * s['cpu_fraction']:.0f} % |"
             f" {s['seq_gaps']} | {100 * s['rms_over_peak']:.2f} % | {s['loadavg']:.1f} |")
     if not results:
-        lines.append("| (unshare -n not permitted: not measured) |||||||||||")
+        lines.append("| (unshare -n not permitted: not measured) ||||||||||||")
     lines += [
         "",
         "## MCAP logger",
