@@ -559,7 +559,7 @@ class FitResult:
         def f(v: float) -> float | None:
             return float(v) if math.isfinite(v) else None
 
-        return {
+        return _finite({
             "law": self.law,
             "mode": "shared" if self.shared else "per-ring",
             "params": {k: f(v) for k, v in self.params.items()},
@@ -586,7 +586,7 @@ class FitResult:
             "per_cycle": self.per_cycle,
             "drift": self.drift,
             "elapsed_s": round(self.elapsed_s, 3),
-        }
+        })
 
     def summary(self) -> str:
         """A few human-readable lines."""
@@ -603,6 +603,21 @@ class FitResult:
         if self.drift.get("text"):
             lines.append(f"  per-cycle: {self.drift['text']}")
         return "\n".join(lines)
+
+
+def _finite(obj: Any) -> Any:
+    """JSON-safe copy: non-finite floats become None, numpy scalars plain Python numbers."""
+    if isinstance(obj, Mapping):
+        return {str(k): _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
 
 
 # --------------------------------------------------------------------------------------------
