@@ -433,6 +433,7 @@ def run_analysis(
 
     rigid_fast = bool(fast)
     t0 = time.perf_counter()
+    c0_cpu = time.process_time()
     try:
         if dynamic_z:
             agz = gm.ag_z if gm.ag_z is not None else np.zeros(n)
@@ -487,6 +488,7 @@ def run_analysis(
         if bar is not None:
             bar.close()
     stats["wall_time_s"] = time.perf_counter() - t0
+    stats["cpu_time_s"] = time.process_time() - c0_cpu
     h["t"] = gm.t + float(gm.meta.get("t0", 0.0))  # the record's own time axis
     h["ag_x"] = agx
     h["ag_y"] = agy
@@ -1629,8 +1631,8 @@ def opensees_rigid_mass(
     2-D model, mass ``weight/g`` on the horizontal dof, massless vertical dof under the constant
     load ``weight`` (stiff axial spring), UniformExcitation with a Path series (``-useLast``),
     Newmark average acceleration at the record's ``dt``, Newton, ``-iter 25 iter_tol``.
-    Returns ``t``, ``ux`` [m] (relative to the ground), ``Fx`` [N], ``N`` [N] and
-    ``wall_time_s`` (analysis loop only). OpenSees uses ``N = W + F u/R``.
+    Returns ``t``, ``ux`` [m] (relative to the ground), ``Fx`` [N], ``N`` [N],
+    ``wall_time_s`` and ``cpu_time_s`` (analysis loop only). OpenSees uses ``N = W + F u/R``.
     """
     from ._opensees import _friction, opensees
 
@@ -1670,6 +1672,7 @@ def opensees_rigid_mass(
     nn = np.zeros(n)
     nn[0] = weight
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for i in range(1, n):
         if ops.analyze(1, dt) != 0:
             ops.algorithm("KrylovNewton")
@@ -1683,5 +1686,13 @@ def opensees_rigid_mass(
         nn[i] = -q[0]
         fx[i] = -q[1]
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     ops.wipe()
-    return {"t": gm.t, "ux": ux, "Fx": fx, "N": nn, "wall_time_s": np.asarray(wall)}
+    return {
+        "t": gm.t,
+        "ux": ux,
+        "Fx": fx,
+        "N": nn,
+        "wall_time_s": np.asarray(wall),
+        "cpu_time_s": np.asarray(cpu),
+    }

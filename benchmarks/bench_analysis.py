@@ -70,16 +70,20 @@ def main() -> int:
     gm30 = synthetic(30.0, 0.005, 0.4 * G, seed=1, name="synthetic 30 s, dt 0.005, 0.4 g")
     print(f"\n## 1. rigid mass, {gm30.name} ({gm30.n - 1} steps), Table 2.3 FPS, W = {W:g} N")
     t_ours, t_vfs, t_ops = [], [], []
+    c_ours, c_vfs, c_ops = [], [], []
     for _ in range(rep):
         r = run_analysis(fps, gm30, W)
         t_ours.append(r.stats["wall_time_s"])
+        c_ours.append(r.stats["cpu_time_s"])
         rv = run_analysis("table2.2-vfs", gm30, W)
         t_vfs.append(rv.stats["wall_time_s"])
+        c_vfs.append(rv.stats["cpu_time_s"])
         if have_ops:
             o = opensees_rigid_mass(
                 fps.rings[0].friction.to_dict(), fps.radius_of_curvature, fps.k_initial(W), W, gm30
             )
             t_ops.append(float(o["wall_time_s"]))
+            c_ops.append(float(o["cpu_time_s"]))
     print(
         f"this project (FPS preset, 1 ring):  best {min(t_ours) * 1e3:.1f} ms, median "
         f"{statistics.median(t_ours) * 1e3:.1f} ms, {r.stats['mean_iterations_per_step']:.2f} "
@@ -95,8 +99,13 @@ def main() -> int:
             f"{statistics.median(t_ops) * 1e3:.1f} ms"
         )
         print(
-            f"RATIO this/openseespy (best of {rep}): {min(t_ours) / min(t_ops):.2f}  "
-            f"(median {statistics.median(t_ours) / statistics.median(t_ops):.2f})"
+            f"RATIO this/openseespy, wall time (best of {rep}): {min(t_ours) / min(t_ops):.2f}"
+            f"  (median {statistics.median(t_ours) / statistics.median(t_ops):.2f})"
+        )
+        print(
+            f"RATIO this/openseespy, process CPU time (best of {rep}): "
+            f"{min(c_ours) / min(c_ops):.2f}  (ours {min(c_ours) * 1e3:.1f} ms, 3-ring VFS "
+            f"{min(c_vfs) * 1e3:.1f} ms, OpenSees {min(c_ops) * 1e3:.1f} ms)"
         )
         pk, pko = np.max(np.abs(r.history["ux"])), np.max(np.abs(o["ux"]))
         rms = np.sqrt(np.mean((r.history["ux"] - o["ux"]) ** 2)) / pko
