@@ -39,7 +39,9 @@ A record set::
 
 ``scale_to`` scales every component to a target ASCE 7 spectrum by the least 2-norm log error
 over a period range (Sec. 6.3.1): {"SMS": g, "SM1": g, "TL": s, "period_range": [1, 6],
-"bounds": [0.2, 5]}. ``compare_to`` names the seed's Table 6.1 column the set stands for.
+"bounds": [0.2, 5]}; ``select_best: N`` then keeps the N components with the least scaled log
+error (the seed's selection of its 60 crustal records), in the set's order. ``compare_to``
+names the seed's Table 6.1 column the set stands for.
 Relative file paths are relative to the study file's directory.
 """
 
@@ -153,6 +155,13 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
         }
     else:
         out["scale"] = _positive(rs.get("scale", 1.0), f"{f}.scale")
+    if rs.get("select_best") is not None:
+        if "scale_to" not in out:
+            raise InputError("select_best needs scale_to (the target spectrum)",
+                             field=f"{f}.select_best")
+        out["select_best"] = int(rs["select_best"])
+        if out["select_best"] < 1:
+            raise InputError("must be >= 1", field=f"{f}.select_best")
     return out
 
 

@@ -86,9 +86,10 @@ class Record:
         return int(self.ag.size - 1)
 
 
-def _scale_factor(dt: float, ag: np.ndarray, rs: dict[str, Any]) -> float:
+def _scale_factor(dt: float, ag: np.ndarray, rs: dict[str, Any]) -> tuple[float, float]:
+    """(scale factor, log error to the target spectrum or NaN)."""
     if "scale_to" not in rs:
-        return float(rs.get("scale", 1.0))
+        return float(rs.get("scale", 1.0)), math.nan
     from ..groundmotion import G, GroundMotion, design_spectrum_asce7, scale_to_spectrum
 
     st = rs["scale_to"]
@@ -98,7 +99,7 @@ def _scale_factor(dt: float, ag: np.ndarray, rs: dict[str, Any]) -> float:
 
     res = scale_to_spectrum(GroundMotion(dt=dt, ag_x=ag), target, tuple(st["period_range"]),
                             bounds=tuple(st["bounds"]), combine="x")
-    return float(res.factor)
+    return float(res.factor), float(res.log_error)
 
 
 def _raw_records(
@@ -145,8 +146,14 @@ def build_records(study: dict[str, Any], base: Path) -> list[Record]:
     """Every record of the study, scaled, indexed in the study's order."""
     out: list[Record] = []
     for rs in study["record_sets"]:
+        cand = []
         for name, ev, comp, dt, ag in _raw_records(rs, base):
-            sf = _scale_factor(dt, ag, rs)
+            sf, err = _scale_factor(dt, ag, rs)
+            cand.append((err, name, ev, comp, dt, ag, sf))
+        if rs.get("select_best"):
+            best = sorted(range(len(cand)), key=lambda k: (cand[k][0], k))[: rs["select_best"]]
+            cand = [cand[k] for k in sorted(best)]
+        for _err, name, ev, comp, dt, ag, sf in cand:
             out.append(Record(len(out), rs["name"], rs.get("compare_to", ""), name, ev, comp,
                               sf, dt, np.ascontiguousarray(ag * sf)))
     return out
