@@ -201,6 +201,11 @@ def fig_boxplots(df: Any, rule: str, alpha: float, path: Path, with_scf: bool) -
             ax.legend([b1["boxes"][0], b2["boxes"][0]], ["w/o SCF", "w/ SCF"], fontsize=8)
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
         ax.set_yscale("log")
+        from matplotlib.ticker import FormatStrFormatter, LogLocator
+
+        ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+        ax.yaxis.set_minor_formatter(FormatStrFormatter(""))
         ax.set_xticks(periods)
         ax.set_xlabel("design period T_n [s]")
         ax.set_ylabel("delta_analysis / delta_design")

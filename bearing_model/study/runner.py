@@ -231,10 +231,13 @@ def run_chunk(study: dict[str, Any], rec: Record, spectrum: Any, chunk: Chunk) -
             c = scf(ssd, alpha, rule)
             row.update(zeta_pct=d.zeta_pct, eta=d.eta, Sd5=d.Sd5, design_displacement=d.Delta_d,
                        mu=d.mu, R=d.R, SS_d=ssd, SCF=c, design_displacement_scf=d.Delta_d * c)
-            if study["verify_simplified"]:
-                s = simplified_method(d.bearing(), spectrum, rule, "off",
-                                      d_start=0.8 * d.Delta_d)
-                row.update(D_simplified=s["D"], T_eff_simplified=s["T_eff"])
+            if study["verify_simplified"]:  # a check only: its failure leaves NaN
+                try:
+                    s = simplified_method(d.bearing(), spectrum, rule, "off",
+                                          d_start=0.8 * d.Delta_d)
+                    row.update(D_simplified=s["D"], T_eff_simplified=s["T_eff"])
+                except VFSError:
+                    pass
             row["design_wall_s"] = time.perf_counter() - t0
             if study["engine"] == "batch":
                 batch.append((row, d, c))
