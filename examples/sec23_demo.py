@@ -91,7 +91,7 @@ def record_set(n_pairs: int) -> tuple[list[GroundMotion], str]:
 def stick_structure() -> Structure:
     """Five-story shear building on four Table 2.3 bearings (total weight 4 x 18 kips)."""
     m = 4 * W_BEARING / G / 6  # six equal levels: isolation slab + 5 floors
-    k = 4.0e7  # N/m per story: fixed-base T1 ~ 0.5 s
+    k = 4.0e7  # N/m per story (x 1.6 ... 0.8 bottom up): fixed-base T1 = 0.22 s
     return Structure(
         floor_masses=(m,) * 5,
         story_stiffness=(k * 1.6, k * 1.4, k * 1.2, k, k * 0.8),

@@ -191,3 +191,25 @@ def test_time_axis_kept_and_progress_bar(tmp_path, capsys):
     t = np.loadtxt(out, delimiter=",", skiprows=1, usecols=0)
     assert t[0] == pytest.approx(5.0) and t[-1] == pytest.approx(60.0)
     assert "step" in capsys.readouterr().err  # tqdm
+
+
+def test_example_structure_file(tmp_path, capsys):
+    ex = Path(__file__).resolve().parents[1] / "examples" / "structure_5story.json"
+    out = tmp_path / "o.csv"
+    rc = main(
+        [
+            "analyze",
+            "--bearing",
+            "table2.4-beta_0.0",
+            "--structure",
+            str(ex),
+            "--ground-motion",
+            ELC,
+            "--out",
+            str(out),
+            "--weight",
+            "320272",
+        ]
+    )
+    assert rc == 0
+    assert "u_floor5_x" in out.read_text().splitlines()[0]
