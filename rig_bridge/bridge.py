@@ -12,6 +12,8 @@ Safety (all events logged on ``/bridge/event``):
   decelerates at ``stop_decel`` to rest ("ramp_to_hold"), holds for ``hold_time_s``, then STOP;
 - trips: measured |F| > ``trip_force_N`` or |u| > ``trip_displacement_m`` -> controlled stop;
 - E-stop (:meth:`Bridge.estop`): setpoint frozen, E-STOP command frame sent, run ends;
+- stall (optional ``max_late_s``): a tick later than that -> controlled stop instead of sending
+  the late setpoints back-to-back (recommended on a real rig);
 - CAN errors, malformed frames, sequence gaps and deadline misses are counted and never stop
   the loop.
 """
@@ -63,6 +65,7 @@ class BridgeOptions:
     event_interval_s: float = 0.1
     realtime: bool = False
     accel_window_s: float = 0.005
+    max_late_s: float | None = None
 
 
 def set_realtime(priority: int = 20) -> str:
@@ -465,6 +468,11 @@ class Bridge:
                 self._event("deadline_miss", "warning", f"tick {k} late by {late * 1e3:.2f} ms",
                             {"count": self.c["deadline_misses"], "late_s": late}, limited=True)
             # safety checks
+            if (self.opt.max_late_s is not None and late > self.opt.max_late_s
+                    and self._mode == "run"):
+                self._begin_stop("stall", f"bridge stalled: tick {k} late by {late * 1e3:.0f} ms"
+                                 f" (max_late {self.opt.max_late_s * 1e3:.0f} ms)",
+                                 {"late_s": late})
             if self._estop.is_set() and self._mode != "estop":
                 self._mode = "estop"
                 self.end_reason = "estop"

@@ -128,7 +128,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     opt = BridgeOptions(rate=args.rate, fd=args.fd, watchdog_s=args.watchdog,
                         trip_force_N=args.trip_force, trip_displacement_m=args.trip_displacement,
                         chunk_size=args.chunk_size, wait_for_rig_s=args.wait_for_rig,
-                        realtime=args.realtime)
+                        realtime=args.realtime, max_late_s=args.max_late)
     bus = _open(args)
     try:
         br = Bridge(bus, proto, spec, rig, opt, args.log,
@@ -193,6 +193,8 @@ def register(subparsers: Any) -> None:
     _bus_args(q)
     q.add_argument("--W", type=float, help="override the protocol's vertical load [N]")
     q.add_argument("--watchdog", type=float, help="watchdog time [s] (default from the rig)")
+    q.add_argument("--max-late", type=float, help="controlled stop when a tick is this late [s]"
+                   " (default: catch up; recommended on a real rig)")
     q.add_argument("--trip-force", type=float, help="force trip [N] (default from the rig)")
     q.add_argument("--trip-displacement", type=float, help="displacement trip [m]")
     q.add_argument("--wait-for-rig", type=float, default=10.0,

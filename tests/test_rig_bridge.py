@@ -199,3 +199,17 @@ def test_empty_run_measures_rig_effects_only(tmp_path):
                 + eff.rig_viscous_Ns_per_m * 0.32)
     assert np.max(np.abs(a["Fx"])) < 1.5 * peak_rig + eff.platen_mass_kg * 1.0 + 2e3
     assert read_log(path)["metadata"]["specimen"]["name"] == "none"
+
+
+def test_bridge_stall_controlled_stop(tmp_path):
+    import time as _time
+
+    stalled = []
+
+    def progress(st):  # runs in the loop thread: stall it once for 0.6 s
+        if st["seq"] > 100 and not stalled:
+            stalled.append(st["seq"])
+            _time.sleep(0.6)
+
+    s = run_simulated(SHORT, progress=progress, bridge_options={"max_late_s": 0.4, **CALM})
+    assert stalled and s["end_reason"] == "stall"
