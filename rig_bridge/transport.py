@@ -43,11 +43,32 @@ def bus_config(interface: str | None = None, channel: str | None = None,
     return cfg
 
 
+def in_default_netns() -> bool:
+    """True unless this process is in a private network namespace (Linux): the same namespace as
+    PID 1, or, when that cannot be read, any interface besides ``lo`` (a fresh ``unshare -n``
+    namespace has only ``lo``). False when unknown (not Linux)."""
+    try:
+        return os.readlink("/proc/self/ns/net") == os.readlink("/proc/1/ns/net")
+    except OSError:
+        pass
+    try:
+        with open("/proc/self/net/dev") as fh:
+            names = [ln.split(":")[0].strip() for ln in fh.readlines()[2:] if ":" in ln]
+    except OSError:
+        return False
+    return any(n != "lo" for n in names)
+
+
 def open_bus(interface: str | None = None, channel: str | None = None,
              bitrate: int | None = None, fd: bool = False, data_bitrate: int | None = None,
              **extra: Any) -> can.BusABC:
     """Open a python-can bus; :class:`BusError` with a one-line reason on failure."""
     cfg = bus_config(interface, channel, bitrate, fd, data_bitrate, **extra)
+    if cfg.get("interface") == "udp_multicast" and in_default_netns() and not os.environ.get(
+            "VFS_ALLOW_MULTICAST"):
+        raise BusError("udp_multicast is only allowed inside a private network namespace"
+                       " (unshare -n; ip link set lo up; ip route add 224.0.0.0/4 dev lo);"
+                       " set VFS_ALLOW_MULTICAST=1 to override")
     try:
         bus = can.Bus(**cfg)
     except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:

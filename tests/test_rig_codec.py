@@ -112,3 +112,14 @@ def test_fast_codec_matches_cantools(seq, ux, uy, vx, Fx, W, fd):
         assert ours.keys() == ref_vals.keys()
         for k, v in ref_vals.items():
             assert math.isclose(ours[k], v, rel_tol=1e-12, abs_tol=1e-12), k
+
+
+def test_udp_multicast_refused_in_default_namespace(monkeypatch):
+    from rig_bridge.errors import BusError
+    from rig_bridge.transport import in_default_netns, open_bus
+
+    if not in_default_netns():
+        pytest.skip("not running in the default network namespace")
+    monkeypatch.delenv("VFS_ALLOW_MULTICAST", raising=False)
+    with pytest.raises(BusError, match="private network namespace"):
+        open_bus("udp_multicast", "239.74.0.9")
