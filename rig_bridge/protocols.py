@@ -430,8 +430,9 @@ def build_protocol(desc: Mapping[str, Any], rate: float = 1000.0,
 
 
 def load_protocol(source: str | Path | Mapping[str, Any], rate: float = 1000.0) -> Protocol:
-    """Protocol from a preset name, a .json/.toml file, a CSV history (``t,ux[,uy][,W]``, with
-    ``W`` required when the file has no W column... use a protocol file for that) or a mapping."""
+    """Protocol from a preset name, a .json/.toml file, a mapping, or a CSV history
+    (``t,ux[,uy][,W]``, e.g. ``vfs analyze`` output; without a W column the vertical load is
+    :data:`EUCENTRE_W`, override it with ``vfs replay --W`` or use a protocol file)."""
     if isinstance(source, Mapping):
         return build_protocol(source, rate)
     s = str(source)
