@@ -394,6 +394,20 @@ class VFSBearing:
         self._trial: State | None = None
         self.response: Response | None = None
 
+    @classmethod
+    def from_params(cls, params: Params, weight: float | None = None) -> VFSBearing:
+        """A bearing running already compiled parameters (e.g. the multi-linear model of
+        :func:`bearing_model.simplified.multilinear_params`)."""
+        el = cls.__new__(cls)
+        el.spec = params.spec
+        el.weight = weight
+        el.params = params
+        el._start = State()
+        el._committed = el._start
+        el._trial = None
+        el.response = None
+        return el
+
     @property
     def k_init(self) -> float:
         return self.params.ke

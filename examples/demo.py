@@ -163,7 +163,7 @@ def main() -> int:
     write_csv(gm_csv, gm)
     t_end = min(float(gm.t[-1]), 20.0)
     sp = {"m_base": 1.0e5, "n_stories": 3, "story_mass": 1.0e5, "story_stiffness": 1.25e8,
-          "damping_ratio": 0.02, "ground_motion_file": str(gm_csv)}
+          "damping_ratio": 0.02, "damping_period": 4.0, "ground_motion_file": str(gm_csv)}
     res = cosimulate(str(dist / "VFSBearing.fmu"), str(dist / "ShearBuilding.fmu"), t_end, 1e-3,
                      scheme="iterated", bearing_params={"bearing_file": str(calibrated)},
                      structure_params=sp)
@@ -174,12 +174,12 @@ def main() -> int:
     artefacts["co-simulation CSV"] = cosim_csv
     structure = uniform_structure(
         3, sp["story_mass"], sp["story_stiffness"], base_mass=sp["m_base"],
-        damping={"type": "stiffness", "ratio": sp["damping_ratio"], "period": 0.0},
+        damping={"type": "stiffness", "ratio": sp["damping_ratio"], "period": sp["damping_period"]},
     )
     gm_run = type(gm)(gm.dt, gm.ag_x[: int(round(t_end / gm.dt)) + 1])
     mono = run_analysis(load_bearing(calibrated), gm_run, structure=structure)
     peak_c = float(np.max(np.hypot(res["ux"], res["uy"])))
-    peak_m = float(mono.edps["peak_displacement"])
+    peak_m = float(mono.edp["peak_displacement"])
     done(t0, f"peak isolator displacement: co-simulation {peak_c * 1e3:.1f} mm, monolithic "
              f"{peak_m * 1e3:.1f} mm ({100 * abs(peak_c - peak_m) / peak_m:.2f} % apart)",
          f"{cosim_csv}")

@@ -323,3 +323,17 @@ def test_normal_force_follows_eq_2_29(group2):
     assert math.isclose(r.N, W * c + r.Fx * 0.3 / 4.5, rel_tol=1e-9)
     assert math.isclose(r.mu, 0.092 * (1 - 0.5 * math.exp(-20 * 0.5)), rel_tol=1e-9)
     assert r.uncovered == 0.0
+
+
+def test_multilinear_model_runs_in_the_element():
+    from bearing_model.friction import Coulomb
+    from bearing_model.simplified import multilinear_force, multilinear_params
+
+    p = multilinear_params(Coulomb(0.05), R=4.16, beta=0.0, k_init=0.05 * W / 1e-5)
+    el = VFSBearing.from_params(p, W)
+    for u in np.linspace(0.0, 0.3, 301):
+        r = el.set_trial(float(u), 0.0, 0.3)
+        el.commit()
+    # loading branch of Eq. 2.33 with K1 = N/R (N ~ W here up to the cos and F u/R terms)
+    ref = multilinear_force(0.05, 4.16, 0.0, np.array([0.3]), W, True)[0]
+    assert abs(r.Fx - ref) / ref < 0.02
