@@ -176,7 +176,10 @@ def main() -> int:
         3, sp["story_mass"], sp["story_stiffness"], base_mass=sp["m_base"],
         damping={"type": "stiffness", "ratio": sp["damping_ratio"], "period": sp["damping_period"]},
     )
-    gm_run = type(gm)(gm.dt, gm.ag_x[: int(round(t_end / gm.dt)) + 1])
+    # the structure FMU interpolates the record linearly on the 1 ms communication grid: run the
+    # monolithic analysis on the same grid
+    t_fine = np.arange(0.0, t_end + 0.5e-3, 1e-3)
+    gm_run = type(gm)(1e-3, np.interp(t_fine, gm.t, gm.ag_x))
     mono = run_analysis(load_bearing(calibrated), gm_run, structure=structure)
     peak_c = float(np.max(np.hypot(res["ux"], res["uy"])))
     peak_m = float(mono.edp["peak_displacement"])
