@@ -149,7 +149,13 @@ def test_chunk_design_and_analysis_consistent():
 def small_runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("study")
     s1 = run_study(SMALL, base / "w1.parquet", workers=1, progress=False)
-    s2 = run_study(SMALL, base / "w2.parquet", workers=2, progress=False)
+    # two workers on an existing cluster (the --scheduler path), loopback only
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address="127.0.0.1:0", silence_logs=40) as cl:
+        s2 = run_study(SMALL, base / "w2.parquet", scheduler=cl.scheduler_address,
+                       progress=False)
     return base, s1, s2
 
 
