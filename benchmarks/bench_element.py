@@ -33,8 +33,12 @@ from bearing_model._opensees import single_fp_imposed  # noqa: E402
 W, R = 1.0e6, 3.0
 FRICTION = {"law": "vel_dependent", "mu_slow": 0.04, "mu_fast": 0.08, "trans_rate": 20.0}
 SPEC = BearingSpec.from_dict(
-    {"radius_of_curvature": R, "pad_radius": 0.1,
-     "rings": [{"outer_radius": 0.8, "friction": FRICTION}], "activation_displacement": 1e-4}
+    {
+        "radius_of_curvature": R,
+        "pad_radius": 0.1,
+        "rings": [{"outer_radius": 0.8, "friction": FRICTION}],
+        "activation_displacement": 1e-4,
+    }
 )
 
 
@@ -62,17 +66,59 @@ def element_vs_opensees(n: int, bi: bool) -> dict:
     dt = 0.001
     t, x, y = motion(n, dt, bi)
     ke = SPEC.k_initial(W)
-    ours_t, ours = best_of(lambda: simulate(SPEC, t, x[0], None if y is None else y[0], W=W,
-                                             vx=x[1], vy=None if y is None else y[1]))
+    ours_t, ours = best_of(
+        lambda: simulate(
+            SPEC, t, x[0], None if y is None else y[0], W=W, vx=x[1], vy=None if y is None else y[1]
+        )
+    )
     with tempfile.TemporaryDirectory() as d:
         rec = str(Path(d) / "f.out")
         yargs = () if y is None else y
-        os_t, ref = best_of(lambda: single_fp_imposed(FRICTION, R, ke, W, dt, *x, *yargs,
-                                                      recorder=rec))
+        os_t, ref = best_of(
+            lambda: single_fp_imposed(FRICTION, R, ke, W, dt, *x, *yargs, recorder=rec)
+        )
     os_py_t, _ = best_of(lambda: single_fp_imposed(FRICTION, R, ke, W, dt, *x, *yargs), 1)
+    ref_t, _ = best_of(
+        lambda: simulate(
+            SPEC,
+            t,
+            x[0],
+            None if y is None else y[0],
+            W=W,
+            vx=x[1],
+            vy=None if y is None else y[1],
+            fast=False,
+        ),
+        1,
+    )
     peak = np.abs(ref["Fx"]).max()
     err = np.abs(ours["Fx"] - ref["Fx"]).max() / peak
-    return {"n": n, "ours": ours_t, "opensees": os_t, "opensees_pystep": os_py_t, "err": err}
+    return {
+        "n": n,
+        "ours": ours_t,
+        "opensees": os_t,
+        "opensees_pystep": os_py_t,
+        "err": err,
+        "reference": ref_t,
+    }
+
+
+def many_bearings(nb: int = 64, n: int = 20_000) -> dict:
+    """Bearing-steps per second of the batch path (independent bearings, all cores)."""
+    from bearing_model.element import Params
+    from bearing_model.fast import simulate_many
+
+    dt = 0.001
+    t, x, y = motion(n, dt, True)
+    params = []
+    for b in range(nb):
+        spec = SPEC.replace(radius_of_curvature=2.0 + 0.05 * b)
+        params.append(Params(spec, spec.k_initial(W)))
+    tile = lambda a: np.tile(a, (nb, 1))  # noqa: E731
+    args = (tile(x[0]), tile(y[0]), tile(x[1]), tile(y[1]), np.full((nb, n), W))
+    t1, _ = best_of(lambda: simulate_many(params, *args, workers=1))
+    tn, _ = best_of(lambda: simulate_many(params, *args))
+    return {"nb": nb, "n": n, "rate_1": nb * n / t1, "rate_all": nb * n / tn}
 
 
 OPS_SCRIPT = textwrap.dedent(
@@ -98,17 +144,39 @@ def cli_vs_script(rows: int = 120_000) -> dict:
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
         hist = d / "h.csv"
-        np.savetxt(hist, np.column_stack([t, x[0]]), delimiter=",", header="t,ux", comments="",
-                   fmt="%.10g")
+        np.savetxt(
+            hist, np.column_stack([t, x[0]]), delimiter=",", header="t,ux", comments="", fmt="%.10g"
+        )
         bearing = d / "b.json"
         import json
 
         bearing.write_text(json.dumps(SPEC.to_dict()))
-        vfs = [sys.executable, "-m", "bearing_model.cli", "simulate", "--bearing", str(bearing),
-               "--history", str(hist), "--out", str(d / "o.csv"), "--vertical-load", str(W)]
+        vfs = [
+            sys.executable,
+            "-m",
+            "bearing_model.cli",
+            "simulate",
+            "--bearing",
+            str(bearing),
+            "--history",
+            str(hist),
+            "--out",
+            str(d / "o.csv"),
+            "--vertical-load",
+            str(W),
+        ]
         script = d / "ops_run.py"
-        script.write_text(OPS_SCRIPT.format(root=str(ROOT), hist=str(hist), fric=FRICTION, R=R,
-                                            ke=SPEC.k_initial(W), W=W, out=str(d / "ops.csv")))
+        script.write_text(
+            OPS_SCRIPT.format(
+                root=str(ROOT),
+                hist=str(hist),
+                fric=FRICTION,
+                R=R,
+                ke=SPEC.k_initial(W),
+                W=W,
+                out=str(d / "ops.csv"),
+            )
+        )
 
         def run(cmd):
             def go():
@@ -124,8 +192,13 @@ def cli_vs_script(rows: int = 120_000) -> dict:
         subprocess.run(vfs, check=True, cwd=ROOT, capture_output=True)  # warm the page cache
         ours_t, ours_cpu = best_of(run(vfs), 3)
         ops_t, ops_cpu = best_of(run([sys.executable, str(script)]), 3)
-    return {"rows": rows, "ours": ours_t, "opensees": ops_t, "ours_cpu": ours_cpu,
-            "opensees_cpu": ops_cpu}
+    return {
+        "rows": rows,
+        "ours": ours_t,
+        "opensees": ops_t,
+        "ours_cpu": ours_cpu,
+        "opensees_cpu": ops_cpu,
+    }
 
 
 def main() -> None:
@@ -138,11 +211,20 @@ def main() -> None:
         name = "bi-directional orbit" if bi else "unidirectional sine"
         print(
             f"{name:22s} ours {r['ours']:.3f} s ({r['ours'] / r['n'] * 1e6:.2f} us/step) | "
-            f"OpenSees analyze(n) {r['opensees']:.3f} s ({r['opensees'] / r['n'] * 1e6:.2f} us/step)"
+            f"OpenSees analyze(n) {r['opensees']:.3f} s "
+            f"({r['opensees'] / r['n'] * 1e6:.2f} us/step)"
             f" | ratio {r['ours'] / r['opensees']:.2f} | OpenSees stepped from Python "
             f"{r['opensees_pystep']:.3f} s, ratio {r['ours'] / r['opensees_pystep']:.2f} | "
-            f"max |dF|/peak {r['err']:.2e}"
+            f"max |dF|/peak {r['err']:.2e} | reference (pure Python) path "
+            f"{r['reference'] / r['n'] * 1e6:.2f} us/step, "
+            f"ratio {r['reference'] / r['opensees']:.2f}"
         )
+    m = many_bearings()
+    print(
+        f"many bearings at once ({m['nb']} x {m['n']} steps, bi-directional): "
+        f"{m['rate_1'] / 1e6:.2f} M bearing-steps/s on 1 thread, {m['rate_all'] / 1e6:.2f} M on "
+        f"all cores"
+    )
     c = cli_vs_script()
     print(
         f"vfs simulate {c['rows']} rows (subprocess, start-up + CSV) {c['ours']:.2f} s | "
