@@ -61,7 +61,7 @@ class BridgeOptions:
     heartbeat_Hz: float = 10.0
     progress_interval_s: float = 0.25
     chunk_size: int = 32 * 1024
-    switch_interval_s: float = 0.0005
+    switch_interval_s: float = 0.0001
     event_interval_s: float = 0.1
     realtime: bool = False
     accel_window_s: float = 0.005
@@ -123,7 +123,7 @@ class Bridge:
         # counters
         self.c: dict[str, Any] = {k: 0 for k in (
             "n_setpoints", "n_measurements", "seq_gaps", "deadline_misses", "malformed_frames",
-            "can_errors", "model_errors", "stale_measurements", "events")}
+            "can_errors", "model_errors", "stale_measurements", "events", "miss_bursts")}
         self._last_event: dict[str, float] = {}
         self.rtts: list[float] = []
         self.late: list[float] = []
@@ -455,6 +455,7 @@ class Bridge:
         cmd = [0.0, 0.0, float(p.W[0])]
         vel = [0.0, 0.0]
         next_progress = t0
+        prev_late = False
         k = 0
         while True:
             self._k = k
@@ -463,10 +464,13 @@ class Bridge:
             now = time.perf_counter()
             late = now - deadline
             if late > tol:
+                if not prev_late:
+                    self.c["miss_bursts"] += 1  # a run of consecutive late ticks = one stall
                 self.c["deadline_misses"] += 1
                 self.late.append(late)
                 self._event("deadline_miss", "warning", f"tick {k} late by {late * 1e3:.2f} ms",
                             {"count": self.c["deadline_misses"], "late_s": late}, limited=True)
+            prev_late = late > tol
             # safety checks
             if (self.opt.max_late_s is not None and late > self.opt.max_late_s
                     and self._mode == "run"):
