@@ -175,25 +175,26 @@ def main() -> int:
         "`eucentre-harmonic` rows are the acceptance run (3 cycles +-0.3 m at 0.5 m/s, 15080"
         " ticks); `bench` rows use the 1-cycle protocol above.",
         "",
-        "| protocol | rate | framing | sched | ticks | deadline misses | RTT p50 | RTT p99 |"
-        " bridge CPU | seq gaps | RMS/peak | load avg |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| protocol | rate | framing | sched | ticks | deadline misses | stall bursts |"
+        " worst late | RTT p50 | RTT p99 | bridge CPU | seq gaps | RMS/peak | load avg |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in results:
         if "error" in s:
             lines.append(f"| {s.get('protocol_label', '')} | {s['rate_Hz']:g} Hz |"
                          f" {'FD' if s['fd'] else 'classic'} |"
                          f" {'FIFO' if s['realtime'] else 'default'} | failed: "
-                         f"{s['error'][:80]!r} | | | | | | | |")
+                         f"{s['error'][:80]!r} | | | | | | | | | |")
             continue
         lines.append(
             f"| {s['protocol_label']} | {s['rate_Hz']:g} Hz | {'FD' if s['fd'] else 'classic'} |"
             f" {'FIFO' if s['realtime'] else 'default'} | {s['n_setpoints']} |"
-            f" {100 * s['deadline_miss_rate']:.2f} % | {1e3 * s['rtt_p50_s']:.2f} ms |"
+            f" {100 * s['deadline_miss_rate']:.2f} % | {s.get('miss_bursts', '')} |"
+            f" {1e3 * s['late_max_s']:.1f} ms | {1e3 * s['rtt_p50_s']:.2f} ms |"
             f" {1e3 * s['rtt_p99_s']:.2f} ms | {100 * s['cpu_fraction']:.0f} % |"
             f" {s['seq_gaps']} | {100 * s['rms_over_peak']:.2f} % | {s['loadavg']:.1f} |")
     if not results:
-        lines.append("| (unshare -n not permitted: not measured) ||||||||||||")
+        lines.append("| (unshare -n not permitted: not measured) ||||||||||||||")
     lines += [
         "",
         "## MCAP logger",
