@@ -261,3 +261,19 @@ def test_batch_engine_matches_run_analysis():
         assert clean.sum() >= 2
         np.testing.assert_allclose(pb[clean], pm[clean], rtol=1e-8)
         np.testing.assert_allclose(pb, pm, rtol=0.1)  # sub-stepped steps: a few % at most
+
+
+def test_spectrum_matched_synthetic_records():
+    from bearing_model.groundmotion import G, design_spectrum_asce7
+    from bearing_model.spectra import response_spectrum
+
+    rs = {"name": "M", "source": "synthetic", "count": 1, "seed": 7, "duration": 30.0,
+          "dt": 0.01, "pga": 4.0,
+          "match_to": {"SMS": 1.68, "SM1": 0.73, "TL": 6.0, "iterations": 10}}
+    st = normalise_study({**KILL_STUDY, "record_sets": [rs]})
+    (a,) = build_records(st, ROOT)
+    (b,) = build_records(st, ROOT)
+    assert np.array_equal(a.ag, b.ag) and "spectrum-matched" in a.event
+    T = np.array([0.5, 1.0, 2.0, 3.0, 4.0, 5.0])
+    ratio = response_spectrum(a.dt, a.ag, T)["Sa"] / (design_spectrum_asce7(T, 1.68, 0.73, 6) * G)
+    assert np.all(np.abs(ratio - 1.0) < 0.2), ratio

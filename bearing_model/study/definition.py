@@ -35,7 +35,12 @@ A record set::
      "scale_to": {...} | "scale": factor}
     {"name": "...", "source": "files", "files": ["../data/ground_motions/x.csv", ...]}
     {"name": "...", "source": "synthetic", "count": 4, "seed": 1, "duration": 20, "dt": 0.01,
-     "pga": 3.0 [m/s^2], "model": "clough-penzien"}
+     "pga": 3.0 [m/s^2], "model": "clough-penzien",
+     "match_to": {"SMS", "SM1", "TL", "period_range": [0.1, 8], "iterations": 8} (optional)}
+
+``match_to`` makes each synthetic record spectrum-compatible with an ASCE 7 target (5 % Sa):
+the Fourier amplitudes are multiplied by target/record Sa ratios at the corresponding
+frequencies, ``iterations`` times (seeded, deterministic).
 
 ``scale_to`` scales every component to a target ASCE 7 spectrum by the least 2-norm log error
 over a period range (Sec. 6.3.1): {"SMS": g, "SM1": g, "TL": s, "period_range": [1, 6],
@@ -138,6 +143,18 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
         out["dt"] = _positive(rs.get("dt", 0.01), f"{f}.dt")
         out["pga"] = _positive(rs.get("pga", 3.0), f"{f}.pga")
         out["model"] = str(rs.get("model", "clough-penzien"))
+        if rs.get("match_to") is not None:
+            mt = rs["match_to"]
+            if not isinstance(mt, dict):
+                raise InputError("must be a table/object", field=f"{f}.match_to")
+            pr = mt.get("period_range", [0.1, 8.0])
+            out["match_to"] = {
+                "SMS": _positive(mt.get("SMS"), f"{f}.match_to.SMS"),
+                "SM1": _positive(mt.get("SM1"), f"{f}.match_to.SM1"),
+                "TL": _positive(mt.get("TL", 8.0), f"{f}.match_to.TL"),
+                "period_range": [float(pr[0]), float(pr[1])],
+                "iterations": int(mt.get("iterations", 8)),
+            }
     if rs.get("scale_to") is not None and rs.get("scale") is not None:
         raise InputError("give scale_to or scale, not both", field=f)
     if rs.get("scale_to") is not None:

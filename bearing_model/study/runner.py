@@ -139,7 +139,38 @@ def _raw_records(
 
         for k in range(rs["count"]):
             gm = synthetic(rs["duration"], rs["dt"], rs["pga"], rs["seed"] + k, model=rs["model"])
-            yield gm.name, "synthetic (seeded)", "x", float(gm.dt), np.asarray(gm.ag_x, float)
+            ag = np.asarray(gm.ag_x, float)
+            label = "synthetic (seeded)"
+            if rs.get("match_to"):
+                ag = match_spectrum(gm.dt, ag, rs["match_to"])
+                label = "synthetic (seeded), spectrum-matched"
+            yield gm.name, label, "x", float(gm.dt), ag
+
+
+def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> np.ndarray:
+    """Spectrum-compatible version of ``ag`` [m/s^2]: Fourier amplitudes scaled by the ratio of
+    the ASCE 7 target (``mt``: SMS, SM1 [g], TL [s]) to the record's 5 % Sa, interpolated in
+    log-frequency over ``period_range`` (ratio held constant outside), ``iterations`` times."""
+    from ..groundmotion import G, design_spectrum_asce7
+    from ..spectra import response_spectrum
+
+    T = np.geomspace(mt["period_range"][0], mt["period_range"][1], 60)
+    target = design_spectrum_asce7(T, mt["SMS"], mt["SM1"], mt["TL"]) * G
+    n = ag.size
+    nfft = 1 << int(math.ceil(math.log2(2 * n)))
+    f = np.fft.rfftfreq(nfft, dt)
+    a = np.asarray(ag, dtype=float)
+    lf = np.log(1.0 / T[::-1])
+    for _ in range(mt["iterations"]):
+        sa = response_spectrum(dt, a, T, 0.05)["Sa"]
+        ratio = (target / np.maximum(sa, 1e-12))[::-1]
+        with np.errstate(divide="ignore"):
+            lff = np.log(np.maximum(f, 1e-12))
+        r = np.exp(np.interp(lff, lf, np.log(ratio)))
+        A = np.fft.rfft(a, nfft) * r
+        a = np.fft.irfft(A, nfft)[:n]
+        a -= np.linspace(a[0], a[-1], n)  # start and end at rest
+    return a
 
 
 def build_records(study: dict[str, Any], base: Path) -> list[Record]:
