@@ -277,3 +277,14 @@ def test_spectrum_matched_synthetic_records():
     T = np.array([0.5, 1.0, 2.0, 3.0, 4.0, 5.0])
     ratio = response_spectrum(a.dt, a.ag, T)["Sa"] / (design_spectrum_asce7(T, 1.68, 0.73, 6) * G)
     assert np.all(np.abs(ratio - 1.0) < 0.2), ratio
+
+
+def test_toml_study_file(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text('name = "t"\nperiods = [2.0, 3.0]\nalphas = [3.0]\nrules = ["ec8-1994"]\n'
+                 '[[record_sets]]\nname = "S"\nsource = "synthetic"\ncount = 1\n')
+    st, base = load_study(p)
+    assert base == tmp_path and st["record_sets"][0]["count"] == 1
+    assert study_hash(st) == study_hash(normalise_study(
+        {"name": "t", "periods": [2.0, 3.0], "alphas": [3.0], "rules": ["ec8-1994"],
+         "record_sets": [{"name": "S", "source": "synthetic", "count": 1}]}))
