@@ -240,7 +240,7 @@ def test_report_and_cli(small_runs, tmp_path, capsys):
     md = (rep / "report.md").read_text()
     assert "## Table 6.1 (ec8-1994, alpha = 3)" in md
     pngs = sorted(rep.glob("*.png"))
-    assert len(pngs) == 10 and all(p.read_bytes()[:4] == b"\x89PNG" for p in pngs)
+    assert len(pngs) == 12 and all(p.read_bytes()[:4] == b"\x89PNG" for p in pngs)
     assert main(["study", "run", str(tmp_path / "missing.json")]) == 2
     assert "study file not found" in capsys.readouterr().err
 

@@ -266,6 +266,42 @@ def fig_ssd(df: Any, rule: str, alpha: float, path: Path) -> None:
     plt.close(fig)
 
 
+def correlation(df: Any, rule: str, alpha: float) -> dict[str, float]:
+    """Pearson correlation of analysis and design displacement without / with SCF, all sets and
+    periods pooled (Fig. 6.11: 0.58 -> 0.75 in the seed)."""
+    d = df[(df.rule == rule) & np.isclose(df.alpha, alpha)]
+    if len(d) < 3:
+        return {"corr": math.nan, "corr_scf": math.nan, "n": len(d)}
+    return {"n": len(d),
+            "corr": float(np.corrcoef(d.design_displacement, d.peak_displacement)[0, 1]),
+            "corr_scf": float(np.corrcoef(d.design_displacement_scf, d.peak_displacement)[0, 1])}
+
+
+def fig_scatter(df: Any, rule: str, alpha: float, path: Path) -> None:
+    plt = _plt()
+    d0 = df[(df.rule == rule) & np.isclose(df.alpha, alpha)]
+    c = correlation(df, rule, alpha)
+    fig, axs = plt.subplots(1, 2, figsize=(10.0, 4.4))
+    for ax, col, lab, r in ((axs[0], "design_displacement", "w/o SCF", c["corr"]),
+                            (axs[1], "design_displacement_scf", "w/ SCF", c["corr_scf"])):
+        for k, s in enumerate(_sets(df)):
+            d = d0[d0.record_set == s]
+            ax.loglog(d[col], d.peak_displacement, ".", ms=4, color=f"C{k}", label=s)
+        lo = float(np.nanmin([d0[col].min(), d0.peak_displacement.min()]))
+        hi = float(np.nanmax([d0[col].max(), d0.peak_displacement.max()]))
+        ax.plot([lo, hi], [lo, hi], "k--", lw=0.8)
+        ax.set_xlabel(f"design displacement {lab} [m]")
+        ax.set_ylabel("peak NLTHA displacement [m]")
+        ax.set_title(f"{lab}: correlation coefficient {r:.2f}", fontsize=9)
+        ax.grid(alpha=0.3, which="both")
+    axs[0].legend(fontsize=7)
+    fig.suptitle(f"Analysis against design displacement, {rule}, alpha = {alpha:g} (Fig. 6.11; "
+                 "seed 0.58 -> 0.75)", fontsize=10)
+    fig.tight_layout()
+    _savefig(fig, path)
+    plt.close(fig)
+
+
 # -------------------------------------------------------------------------------- report
 def write_report(table: str | Path, out: str | Path) -> list[Path]:
     """Write the figures and tables of ``table`` into ``out``; returns the files written."""
@@ -307,6 +343,11 @@ def write_report(table: str | Path, out: str | Path) -> list[Path]:
         p = outp / f"fig6_8_ssd_{tag}.png"
         fig_ssd(df, rule, prim_alpha, p)
         files.append(p)
+        p = outp / f"fig6_11_scatter_{tag}.png"
+        fig_scatter(df, rule, prim_alpha, p)
+        files.append(p)
+    corr = [{"rule": r, "alpha": prim_alpha, **correlation(df, r, prim_alpha)}
+            for r in dict.fromkeys(df.rule)]
     t61_md = [{k: r[k] for k in ("record_set", "records", "analyses", "median", "seed_median",
                                   "median_scf", "seed_median_scf", "cov", "seed_cov", "cov_scf",
                                   "seed_cov_scf", "cov_mean_per_period",
@@ -321,6 +362,9 @@ def write_report(table: str | Path, out: str | Path) -> list[Path]:
         _md_table(t61_md),
         "\n_scf_: the design module's SCF (docs/design.md); _scf_alt_ (EC8-1994 only, a "
         "diagnostic): Eq. 6.3-6.5 as printed with SS_d read as A_2/A_1.\n",
+        "\n## Correlation of analysis and design displacement (Fig. 6.11, all sets and periods;"
+        " seed 0.58 w/o SCF, 0.75 w/ SCF)\n",
+        _md_table(corr),
         "\n## By reduction rule (all alphas and periods)\n",
         _md_table(rules),
         "\n## SS_d regression ln(ratio) = p1 SS_d + p2 (all sets pooled)\n",
