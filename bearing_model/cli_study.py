@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     q.add_argument("table", metavar="TABLE", help="study dataset directory (or .parquet file)")
     q.add_argument("--out", metavar="DIR", help="output directory (default TABLE-report)")
+    q.add_argument("--study", metavar="FILE",
+                   help="the study file: reload its records for Fig. 6.6 (record damping "
+                   "reduction factors at 10/20/30/50 %%)")
     q.set_defaults(func=report)
     p.set_defaults(func=lambda a: (p.print_help(sys.stderr), 2)[1])
 
@@ -82,7 +85,7 @@ def report(args: argparse.Namespace) -> int:
     table = Path(args.table)
     out = Path(args.out) if args.out else table.with_name(table.name.removesuffix(".parquet")
                                                           + "-report")
-    files = write_report(table, out)
+    files = write_report(table, out, args.study)
     for f in files:
         print(f)
     return 0

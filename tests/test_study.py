@@ -231,7 +231,8 @@ def test_report_and_cli(small_runs, tmp_path, capsys):
     from bearing_model.cli import main
 
     base, _, _ = small_runs
-    rc = main(["study", "report", str(base / "w1.parquet"), "--out", str(tmp_path / "rep")])
+    rc = main(["study", "report", str(base / "w1.parquet"), "--out", str(tmp_path / "rep"),
+               "--study", str(SMALL)])
     assert rc == 0
     rep = tmp_path / "rep"
     t61 = (rep / "table6_1.csv").read_text().splitlines()
@@ -240,7 +241,8 @@ def test_report_and_cli(small_runs, tmp_path, capsys):
     md = (rep / "report.md").read_text()
     assert "## Table 6.1 (ec8-1994, alpha = 3)" in md
     pngs = sorted(rep.glob("*.png"))
-    assert len(pngs) == 12 and all(p.read_bytes()[:4] == b"\x89PNG" for p in pngs)
+    assert (rep / "eta_by_period.csv").is_file() and "Fig. 6.6" in md
+    assert len(pngs) == 13 and all(p.read_bytes()[:4] == b"\x89PNG" for p in pngs)
     assert main(["study", "run", str(tmp_path / "missing.json")]) == 2
     assert "study file not found" in capsys.readouterr().err
 

@@ -302,9 +302,62 @@ def fig_scatter(df: Any, rule: str, alpha: float, path: Path) -> None:
     plt.close(fig)
 
 
+def damping_reduction(study_file: str | Path, dampings: tuple[float, ...] = (10, 20, 30, 50),
+                      periods: np.ndarray | None = None) -> list[dict[str, Any]]:
+    """Mean record damping reduction factor eta = Sd(zeta) / Sd(5 %) per record set and period
+    (Fig. 6.6), from the study's records, with the code rules' eta."""
+    from ..design import reduction_factor
+    from ..spectra import response_spectrum
+    from .definition import load_study
+    from .runner import build_records
+
+    st, base = load_study(study_file)
+    T = np.round(np.arange(0.5, 6.01, 0.25), 3) if periods is None else np.asarray(periods)
+    recs = build_records(st, base)
+    rows = []
+    for s in dict.fromkeys(r.record_set for r in recs):
+        rr = [r for r in recs if r.record_set == s]
+        sd5 = np.array([response_spectrum(r.dt, r.ag, T, 0.05)["Sd"] for r in rr])
+        for z in dampings:
+            sdz = np.array([response_spectrum(r.dt, r.ag, T, z / 100.0)["Sd"] for r in rr])
+            eta = np.mean(sdz / sd5, axis=0)
+            for k, t in enumerate(T):
+                rows.append({"record_set": s, "damping_pct": float(z), "period": float(t),
+                             "records": len(rr), "eta_mean": float(eta[k]),
+                             **{f"eta_{rule}": reduction_factor(z, rule)
+                                for rule in ("ec8-1994", "ec8-2004", "asce7-16")}})
+    return rows
+
+
+def fig_eta(rows: list[dict[str, Any]], path: Path) -> None:
+    plt = _plt()
+    sets = list(dict.fromkeys(r["record_set"] for r in rows))
+    nr, nc = _grid(len(sets))
+    fig, axs = plt.subplots(nr, nc, figsize=(6.0 * nc, 3.8 * nr), squeeze=False)
+    for ax, s in zip(axs.flat, sets, strict=False):
+        for k, z in enumerate(dict.fromkeys(r["damping_pct"] for r in rows)):
+            rz = [r for r in rows if r["record_set"] == s and r["damping_pct"] == z]
+            ax.plot([r["period"] for r in rz], [r["eta_mean"] for r in rz], "-", color=f"C{k}",
+                    label=f"{z:g} % records")
+            ax.axhline(rz[0]["eta_ec8-1994"], color=f"C{k}", ls="--", lw=0.8)
+        ax.set_xlabel("period T [s]")
+        ax.set_ylabel("mean Sd(zeta) / Sd(5 %)")
+        ax.set_title(f"{s} (dashed: EC8-1994)", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in list(axs.flat)[len(sets):]:
+        ax.set_visible(False)
+    fig.suptitle("Mean displacement reduction factors of the records (Fig. 6.6)", fontsize=10)
+    fig.tight_layout()
+    _savefig(fig, path)
+    plt.close(fig)
+
+
 # -------------------------------------------------------------------------------- report
-def write_report(table: str | Path, out: str | Path) -> list[Path]:
-    """Write the figures and tables of ``table`` into ``out``; returns the files written."""
+def write_report(table: str | Path, out: str | Path,
+                 study_file: str | Path | None = None) -> list[Path]:
+    """Write the figures and tables of ``table`` into ``out``; returns the files written. With
+    ``study_file`` the records are reloaded for Fig. 6.6 (``eta_by_period.csv``)."""
     df_all = read_table(table)
     bad = (df_all.error.fillna("") != "") | ~np.isfinite(df_all.ratio.astype(float))
     df = df_all[~bad].copy()
@@ -348,6 +401,24 @@ def write_report(table: str | Path, out: str | Path) -> list[Path]:
         files.append(p)
     corr = [{"rule": r, "alpha": prim_alpha, **correlation(df, r, prim_alpha)}
             for r in dict.fromkeys(df.rule)]
+    eta_md = []
+    if study_file is not None:
+        eta = damping_reduction(study_file)
+        p = outp / "eta_by_period.csv"
+        _write_csv(p, eta)
+        files.append(p)
+        p = outp / "fig6_6_eta.png"
+        fig_eta(eta, p)
+        files.append(p)
+        for s in dict.fromkeys(r["record_set"] for r in eta):
+            for z in dict.fromkeys(r["damping_pct"] for r in eta):
+                rz = [r for r in eta if r["record_set"] == s and r["damping_pct"] == z
+                      and 1.5 <= r["period"] <= 5.0]
+                eta_md.append({"record_set": s, "damping_pct": z,
+                               "eta_mean_1.5-5s": float(np.mean([r["eta_mean"] for r in rz])),
+                               "eta_ec8-1994": rz[0]["eta_ec8-1994"],
+                               "eta_ec8-2004": rz[0]["eta_ec8-2004"],
+                               "eta_asce7-16": rz[0]["eta_asce7-16"]})
     t61_md = [{k: r[k] for k in ("record_set", "records", "analyses", "median", "seed_median",
                                   "median_scf", "seed_median_scf", "cov", "seed_cov", "cov_scf",
                                   "seed_cov_scf", "cov_mean_per_period",
@@ -365,6 +436,8 @@ def write_report(table: str | Path, out: str | Path) -> list[Path]:
         "\n## Correlation of analysis and design displacement (Fig. 6.11, all sets and periods;"
         " seed 0.58 w/o SCF, 0.75 w/ SCF)\n",
         _md_table(corr),
+        *(["\n## Record damping reduction factors (Fig. 6.6), mean over T = 1.5-5 s\n",
+           _md_table(eta_md)] if eta_md else []),
         "\n## By reduction rule (all alphas and periods)\n",
         _md_table(rules),
         "\n## SS_d regression ln(ratio) = p1 SS_d + p2 (all sets pooled)\n",
