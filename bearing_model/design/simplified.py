@@ -89,6 +89,7 @@ def simplified_method(
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007 (reported below)
         dem, info = _demand(b, d, spectrum, rule, iterate_scf)
+        last_res = abs(dem - d) / max(d, 1e-12)  # before any clipping, for the error message
         if abs(dem - d) <= tol * max(d, 1e-12):
             history.append(dem)
             d = dem
@@ -109,8 +110,7 @@ def simplified_method(
         prev_step = step
         d = max(d_new, 1e-6 * stroke)
     else:
-        raise ConvergenceError("simplified method (Sec. 6.2 step i)", max_iter,
-                               abs(dem - d) / max(d, 1e-12))
+        raise ConvergenceError("simplified method (Sec. 6.2 step i)", max_iter, last_res)
     _, info = _demand(b, d, spectrum, rule, True)
     ss, c = info["SS_d"], info["SCF"]
     d_final = d * c if scf_mode == "post" else d
