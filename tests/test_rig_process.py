@@ -131,3 +131,28 @@ def test_replay_without_rig_fails_cleanly(tmp_path):
             --wait-for-rig 0.5
         """, timeout=60)
     assert r.returncode == 2 and "no heartbeat from the rig" in r.stderr
+
+
+@needs_netns
+def test_cross_process_fd_with_faults(tmp_path):
+    """CAN FD framing over udp_multicast, 5 % frame loss and malformed frames from the rig-sim
+    CLI: the replay completes, counts the gaps and bad frames, logs every measurement it got."""
+    log = tmp_path / "fd.mcap"
+    summ = tmp_path / "summary.json"
+    r = _run_in_netns(tmp_path, f"""\
+        $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --fd --frame-loss 0.05 \\
+            --malformed-every 100 --idle-timeout 5 2> {tmp_path}/sim.err &
+        SIM=$!
+        $VFS replay --protocol smoke --bearing table2.5-group1-proto1 $BUS --fd \\
+            --log {log} --summary-json {summ} --watchdog 2 --quiet
+        RC=$?
+        wait $SIM
+        exit $RC
+        """)
+    assert r.returncode == 0, r.stdout + r.stderr
+    s = json.loads(summ.read_text())
+    assert s["end_reason"] == "completed"
+    assert s["seq_gaps"] > 0 and s["malformed_frames"] > 0
+    out = read_log(log)
+    assert len(out["messages"]["/rig/measurement"]) == s["n_measurements"]
+    assert out["metadata"]["vfs_rig_log"]["can_variant"] == "fd"
