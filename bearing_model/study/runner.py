@@ -452,6 +452,10 @@ def run_study(
     chunks = plan_chunks(st, records)
     out_p.mkdir(parents=True, exist_ok=True)
     _manifest(out_p, st, h, chunks, records)
+    # a kill during a write leaves the hidden temporary file of that chunk: the chunk is not
+    # done (it has no part file) and is run again, so the leftover can go
+    for stale in out_p.glob(".part-*.parquet.*"):
+        stale.unlink(missing_ok=True)
     done = {p.name[5:-8] for p in out_p.glob("part-*.parquet")}
     todo = [c for c in chunks if c.id not in done]
     if max_chunks is not None:
