@@ -1662,7 +1662,7 @@ def opensees_rigid_mass(
     ops.constraints("Plain")
     ops.numberer("Plain")
     ops.system("FullGeneral")
-    ops.test("NormDispIncr", 1e-12, 50)
+    ops.test("NormDispIncr", 1e-10, 50)  # 1e-12 m stalls at stick-slip reversals
     ops.algorithm("Newton")
     ops.integrator("Newmark", 0.5, 0.25)
     ops.analysis("Transient")
