@@ -52,7 +52,7 @@ class BridgeOptions:
     trip_force_N: float | None = None
     trip_displacement_m: float | None = None
     miss_tolerance: float = 0.5
-    spin_s: float = 0.0002
+    spin_s: float = 0.0006  # busy-wait before each tick: absorbs the OS wake-up latency
     wait_for_rig_s: float = 10.0
     hold_time_s: float = 0.2
     stop_decel: float | None = None

@@ -128,7 +128,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     opt = BridgeOptions(rate=args.rate, fd=args.fd, watchdog_s=args.watchdog,
                         trip_force_N=args.trip_force, trip_displacement_m=args.trip_displacement,
                         chunk_size=args.chunk_size, wait_for_rig_s=args.wait_for_rig,
-                        realtime=args.realtime, max_late_s=args.max_late)
+                        realtime=args.realtime, max_late_s=args.max_late, spin_s=args.spin)
     bus = _open(args)
     try:
         br = Bridge(bus, proto, spec, rig, opt, args.log,
@@ -195,6 +195,9 @@ def register(subparsers: Any) -> None:
     q.add_argument("--watchdog", type=float, help="watchdog time [s] (default from the rig)")
     q.add_argument("--max-late", type=float, help="controlled stop when a tick is this late [s]"
                    " (default: catch up; recommended on a real rig)")
+    q.add_argument("--spin", type=float, default=0.0006, metavar="S",
+                   help="busy-wait this long [s] before each tick instead of sleeping (absorbs the "
+                        "OS wake-up latency; more CPU; default 0.0006)")
     q.add_argument("--trip-force", type=float, help="force trip [N] (default from the rig)")
     q.add_argument("--trip-displacement", type=float, help="displacement trip [m]")
     q.add_argument("--wait-for-rig", type=float, default=10.0,
