@@ -35,10 +35,14 @@ SPECIMEN = {
     "radius_of_curvature": 4.5,
     "pad_radius": 0.10,
     "rings": [
-        {"outer_radius": 0.15,
-         "friction": {"law": "mokha", "mu_max": 0.064, "mu_ratio": 0.45, "alpha": 30.0}},
-        {"outer_radius": 0.45,
-         "friction": {"law": "mokha", "mu_max": 0.088, "mu_ratio": 0.45, "alpha": 30.0}},
+        {
+            "outer_radius": 0.15,
+            "friction": {"law": "mokha", "mu_max": 0.064, "mu_ratio": 0.45, "alpha": 30.0},
+        },
+        {
+            "outer_radius": 0.45,
+            "friction": {"law": "mokha", "mu_max": 0.088, "mu_ratio": 0.45, "alpha": 30.0},
+        },
     ],
     "activation_displacement": 1e-5,
 }
@@ -68,8 +72,12 @@ def main() -> int:
     ap.add_argument("--out", default=str(ROOT / "out" / "demo"))
     ap.add_argument("--interface", help="python-can interface for a separate rig-sim process")
     ap.add_argument("--channel", help="python-can channel for a separate rig-sim process")
-    ap.add_argument("--weight", type=float, default=7.854e5,
-                    help="vertical load on the specimen [N] (25 MPa on the pad)")
+    ap.add_argument(
+        "--weight",
+        type=float,
+        default=7.854e5,
+        help="vertical load on the specimen [N] (25 MPa on the pad)",
+    )
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -82,13 +90,17 @@ def main() -> int:
     r = eucentre_loop.run(out, args.weight)
     artefacts["loop CSV"] = r["csv"]
     artefacts["loop PNG"] = r["png"]
-    done(t0, f"peak force {r['peak_force_N'] / 1e3:.1f} kN, dissipated {r['dissipated_J'] / 1e3:.1f} kJ")
+    done(
+        t0,
+        f"peak force {r['peak_force_N'] / 1e3:.1f} kN, dissipated {r['dissipated_J'] / 1e3:.1f} kJ",
+    )
 
     # 2 -------------------------------------------------------------------------------------
     t0 = step("2. build the FMUs (build.py)")
     dist = ROOT / "dist"
-    subprocess.run([sys.executable, str(ROOT / "build.py"), "--dest", str(dist)], check=True,
-                   cwd=ROOT)
+    subprocess.run(
+        [sys.executable, str(ROOT / "build.py"), "--dest", str(dist)], check=True, cwd=ROOT
+    )
     artefacts["bearing FMU"] = dist / "VFSBearing.fmu"
     artefacts["structure FMU"] = dist / "ShearBuilding.fmu"
     done(t0, f"{dist / 'VFSBearing.fmu'}", f"{dist / 'ShearBuilding.fmu'}")
@@ -102,14 +114,35 @@ def main() -> int:
         log.unlink()
     if args.interface:
         sim = subprocess.Popen(
-            [sys.executable, "-m", "bearing_model.cli", "rig-sim", "--specimen", str(specimen_file),
-             "--interface", args.interface, "--channel", args.channel or "0"],
+            [
+                sys.executable,
+                "-m",
+                "bearing_model.cli",
+                "rig-sim",
+                "--specimen",
+                str(specimen_file),
+                "--interface",
+                args.interface,
+                "--channel",
+                args.channel or "0",
+            ],
             cwd=ROOT,
         )
         try:
             time.sleep(1.0)
-            vfs("replay", "--protocol", "eucentre-harmonic", "--bearing", "table2.5-group2",
-                "--interface", args.interface, "--channel", args.channel or "0", "--log", str(log))
+            vfs(
+                "replay",
+                "--protocol",
+                "eucentre-harmonic",
+                "--bearing",
+                "table2.5-group2",
+                "--interface",
+                args.interface,
+                "--channel",
+                args.channel or "0",
+                "--log",
+                str(log),
+            )
         finally:
             sim.terminate()
             sim.wait(10)
@@ -117,8 +150,9 @@ def main() -> int:
     else:
         from rig_bridge import run_simulated
 
-        summary = run_simulated("eucentre-harmonic", bearing="table2.5-group2",
-                                specimen=specimen_file, log=log)
+        summary = run_simulated(
+            "eucentre-harmonic", bearing="table2.5-group2", specimen=specimen_file, log=log
+        )
     artefacts["rig log (MCAP)"] = log
     lines = [str(log)]
     if summary:
@@ -133,8 +167,16 @@ def main() -> int:
     t0 = step("4. calibrate the Mokha law from the log, and the report")
     calibrated = out / "calibrated.json"
     report = out / "report"
-    vfs("calibrate", str(log), "--bearing", "table2.5-group2", "--out", str(calibrated),
-        "--report", str(report))
+    vfs(
+        "calibrate",
+        str(log),
+        "--bearing",
+        "table2.5-group2",
+        "--out",
+        str(calibrated),
+        "--report",
+        str(report),
+    )
     cal = json.loads(calibrated.read_text())
     artefacts["calibrated bearing"] = calibrated
     artefacts["report"] = report / "index.html"
@@ -144,14 +186,15 @@ def main() -> int:
     for i, (g, tr) in enumerate(zip(got, true, strict=True), start=1):
         lines.append(
             f"ring {i}: mu_max {g['mu_max']:.4f} (true {tr['mu_max']}), mu_ratio "
-            f"{g.get('mu_ratio', 1.0):.3f} (true {tr['mu_ratio']}), alpha {g.get('alpha', 0.0):.1f} s/m "
-            f"(true {tr['alpha']})"
+            f"{g.get('mu_ratio', 1.0):.3f} (true {tr['mu_ratio']}), "
+            f"alpha {g.get('alpha', 0.0):.1f} s/m (true {tr['alpha']})"
         )
     done(t0, *lines, f"{calibrated}", f"{report}")
 
     # 5 -------------------------------------------------------------------------------------
-    t0 = step("5. co-simulate an isolated 3-story building under El Centro 1940 with the "
-              "calibrated FMU")
+    t0 = step(
+        "5. co-simulate an isolated 3-story building under El Centro 1940 with the calibrated FMU"
+    )
     from bearing_model import load_bearing
     from bearing_model.analysis import run_analysis
     from bearing_model.groundmotion import load_ground_motion, write_csv
@@ -162,18 +205,34 @@ def main() -> int:
     gm_csv = out / "elcentro1940.csv"
     write_csv(gm_csv, gm)
     t_end = min(float(gm.t[-1]), 20.0)
-    sp = {"m_base": 1.0e5, "n_stories": 3, "story_mass": 1.0e5, "story_stiffness": 1.25e8,
-          "damping_ratio": 0.02, "damping_period": 4.0, "ground_motion_file": str(gm_csv)}
-    res = cosimulate(str(dist / "VFSBearing.fmu"), str(dist / "ShearBuilding.fmu"), t_end, 1e-3,
-                     scheme="iterated", bearing_params={"bearing_file": str(calibrated)},
-                     structure_params=sp)
+    sp = {
+        "m_base": 1.0e5,
+        "n_stories": 3,
+        "story_mass": 1.0e5,
+        "story_stiffness": 1.25e8,
+        "damping_ratio": 0.02,
+        "damping_period": 4.0,
+        "ground_motion_file": str(gm_csv),
+    }
+    res = cosimulate(
+        str(dist / "VFSBearing.fmu"),
+        str(dist / "ShearBuilding.fmu"),
+        t_end,
+        1e-3,
+        scheme="iterated",
+        bearing_params={"bearing_file": str(calibrated)},
+        structure_params=sp,
+    )
     cosim_csv = out / "cosim_elcentro.csv"
     from bearing_model.io import write_csv as write_table
 
     write_table(cosim_csv, {k: res[k] for k in ("t", "ux", "uy", "Fx", "Fy", "N", "mu")})
     artefacts["co-simulation CSV"] = cosim_csv
     structure = uniform_structure(
-        3, sp["story_mass"], sp["story_stiffness"], base_mass=sp["m_base"],
+        3,
+        sp["story_mass"],
+        sp["story_stiffness"],
+        base_mass=sp["m_base"],
         damping={"type": "stiffness", "ratio": sp["damping_ratio"], "period": sp["damping_period"]},
     )
     # the structure FMU interpolates the record linearly on the 1 ms communication grid: run the
@@ -183,9 +242,12 @@ def main() -> int:
     mono = run_analysis(load_bearing(calibrated), gm_run, structure=structure)
     peak_c = float(np.max(np.hypot(res["ux"], res["uy"])))
     peak_m = float(mono.edp["peak_displacement"])
-    done(t0, f"peak isolator displacement: co-simulation {peak_c * 1e3:.1f} mm, monolithic "
-             f"{peak_m * 1e3:.1f} mm ({100 * abs(peak_c - peak_m) / peak_m:.2f} % apart)",
-         f"{cosim_csv}")
+    done(
+        t0,
+        f"peak isolator displacement: co-simulation {peak_c * 1e3:.1f} mm, monolithic "
+        f"{peak_m * 1e3:.1f} mm ({100 * abs(peak_c - peak_m) / peak_m:.2f} % apart)",
+        f"{cosim_csv}",
+    )
 
     print("\nArtefacts:")
     for k, v in artefacts.items():
