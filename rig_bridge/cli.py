@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from typing import Any
@@ -32,6 +33,9 @@ def _bus_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
     g.add_argument("--realtime", action="store_true",
                    help="run the control thread with SCHED_FIFO priority (Linux, needs privilege)")
+    g.add_argument("--cpu", type=_cpus, metavar="LIST",
+                   help="pin the process to these CPUs, e.g. 0 or 2,3 (Linux); keeping the bridge "
+                        "and the rig on different cores cuts deadline misses")
 
 
 def _extra(items: list[str]) -> dict[str, Any]:
@@ -62,6 +66,26 @@ def _open(args: argparse.Namespace):
                     data_bitrate=args.data_bitrate, **_extra(args.bus_arg))
 
 
+def _cpus(s: str) -> set[int]:
+    try:
+        cpus = {int(x) for x in s.split(",") if x.strip()}
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected CPU numbers like 0 or 2,3, got {s!r}") from None
+    if not cpus or min(cpus) < 0:
+        raise argparse.ArgumentTypeError(f"expected CPU numbers like 0 or 2,3, got {s!r}")
+    return cpus
+
+
+def _pin(args: argparse.Namespace) -> None:
+    """Apply ``--cpu`` (a RigError names the option when the CPUs are not available)."""
+    if args.cpu is None:
+        return
+    try:
+        os.sched_setaffinity(0, args.cpu)
+    except (AttributeError, OSError) as exc:
+        raise RigError(f"--cpu {sorted(args.cpu)}: cannot pin the process ({exc})") from None
+
+
 def _silence(s: str) -> tuple[float, float]:
     try:
         a, d = s.split(":")
@@ -82,6 +106,7 @@ def cmd_rig_sim(args: argparse.Namespace) -> int:
         raise RigError(f"--frame-loss must be in [0, 1), got {opt.frame_loss}")
     if not 0 <= opt.friction_drift <= 1:
         raise RigError(f"--friction-drift must be in [0, 1], got {opt.friction_drift}")
+    _pin(args)
     bus = _open(args)
     try:
         sim = RigSimulator(bus, args.specimen, args.rig, opt)
@@ -129,6 +154,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
                         trip_force_N=args.trip_force, trip_displacement_m=args.trip_displacement,
                         chunk_size=args.chunk_size, wait_for_rig_s=args.wait_for_rig,
                         realtime=args.realtime, max_late_s=args.max_late, spin_s=args.spin)
+    _pin(args)
     bus = _open(args)
     try:
         br = Bridge(bus, proto, spec, rig, opt, args.log,

@@ -5,6 +5,7 @@ never used in the default namespace. Skipped when unshare is not permitted."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -55,11 +56,14 @@ def _run_in_netns(tmp_path: Path, body: str, timeout: float = 120) -> subprocess
 def test_cross_process_eucentre_harmonic(tmp_path):
     log = tmp_path / "xp.mcap"
     summ = tmp_path / "summary.json"
+    # the rig and the bridge on their own cores (as on a lab PC); with one core, no pinning
+    pin_sim, pin_br = ("--cpu 1", "--cpu 0") if len(os.sched_getaffinity(0)) >= 2 else ("", "")
     r = _run_in_netns(tmp_path, f"""\
-        $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --idle-timeout 5 2> {tmp_path}/sim.err &
+        $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --idle-timeout 5 {pin_sim} \\
+            2> {tmp_path}/sim.err &
         SIM=$!
         $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 $BUS \\
-            --log {log} --summary-json {summ} --watchdog 1.0
+            --log {log} --summary-json {summ} --watchdog 1.0 {pin_br}
         RC=$?
         wait $SIM
         exit $RC
