@@ -142,11 +142,14 @@ def main() -> int:
                 args.channel or "0",
                 "--log",
                 str(log),
+                "--summary-json",
+                str(out / "replay-summary.json"),
+                "--quiet",
             )
         finally:
             sim.terminate()
             sim.wait(10)
-        summary = {}
+        summary = json.loads((out / "replay-summary.json").read_text())
     else:
         from rig_bridge import run_simulated
 
