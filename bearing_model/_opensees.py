@@ -39,6 +39,18 @@ def opensees() -> ModuleType:
     return ops
 
 
+def newmark_transient(ops: ModuleType, constraints: str, tol: float) -> None:
+    """Transient analysis with Newmark average acceleration and Newton iterations
+    (``NormDispIncr`` test to ``tol`` [m], 50 iterations), the scheme the cross-checks use."""
+    ops.constraints(constraints)
+    ops.numberer("Plain")
+    ops.system("FullGeneral")
+    ops.test("NormDispIncr", tol, 50)
+    ops.algorithm("Newton")
+    ops.integrator("Newmark", 0.5, 0.25)
+    ops.analysis("Transient")
+
+
 def _friction(ops: ModuleType, tag: int, friction: dict) -> None:
     law = friction["law"]
     if law == "coulomb":
@@ -180,13 +192,7 @@ def single_fp_imposed(
         series(6, ay)
         ops.groundMotion(2, "Plain", "-disp", 4, "-vel", 5, "-accel", 6)
         ops.imposedMotion(2, 2, 2)
-    ops.constraints("Transformation")
-    ops.numberer("Plain")
-    ops.system("FullGeneral")
-    ops.test("NormDispIncr", 1e-12, 50)
-    ops.algorithm("Newton")
-    ops.integrator("Newmark", 0.5, 0.25)
-    ops.analysis("Transient")
+    newmark_transient(ops, "Transformation", 1e-12)
     fx = np.zeros(n)
     fy = np.zeros(n)
     nn = np.zeros(n)

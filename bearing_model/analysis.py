@@ -1634,7 +1634,7 @@ def opensees_rigid_mass(
     Returns ``t``, ``ux`` [m] (relative to the ground), ``Fx`` [N], ``N`` [N],
     ``wall_time_s`` and ``cpu_time_s`` (analysis loop only). OpenSees uses ``N = W + F u/R``.
     """
-    from ._opensees import _friction, opensees
+    from ._opensees import _friction, newmark_transient, opensees
 
     ops = opensees()
     gm = ground_motion
@@ -1659,13 +1659,7 @@ def opensees_rigid_mass(
     ops.load(2, 0.0, -weight, 0.0)
     ops.timeSeries("Path", 1, "-dt", dt, "-values", *map(float, gm.ag_x), "-useLast")
     ops.pattern("UniformExcitation", 1, 1, "-accel", 1)
-    ops.constraints("Plain")
-    ops.numberer("Plain")
-    ops.system("FullGeneral")
-    ops.test("NormDispIncr", 1e-10, 50)  # 1e-12 m stalls at stick-slip reversals
-    ops.algorithm("Newton")
-    ops.integrator("Newmark", 0.5, 0.25)
-    ops.analysis("Transient")
+    newmark_transient(ops, "Plain", 1e-10)  # 1e-12 m stalls at stick-slip reversals
     n = gm.n
     ux = np.zeros(n)
     fx = np.zeros(n)
