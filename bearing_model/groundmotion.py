@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .io import data_lines
 from .spectra import response_spectrum
 
 __all__ = [
@@ -202,13 +203,7 @@ def read_csv(
     anywhere, increase, and be uniform to ``rtol_dt`` (the error names the first bad row).
     """
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError as exc:
-        raise InputError(f"file not found: {p}") from exc
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise InputError(f"{p}: empty file")
+    lines = data_lines(p)
     header = [_ALIASES.get(h.strip().lower(), h.strip().lower()) for h in lines[0].split(",")]
     for req in ("t", "ag_x"):
         if req not in header:

@@ -42,13 +42,7 @@ def read_csv_columns(
     being row 0) and column of a non-numeric or NaN cell.
     """
     p = Path(path)
-    try:
-        text = p.read_text()
-    except FileNotFoundError as exc:
-        raise InputError(f"file not found: {p}") from exc
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise InputError(f"{p}: empty file")
+    lines = data_lines(p)
     header = [h.strip() for h in lines[0].split(",")]
     for name in required:
         if name not in header:
@@ -80,6 +74,20 @@ def read_csv_columns(
     if len(lines) < 2:
         raise InputError(f"{p}: no data rows")
     return out
+
+
+def data_lines(path: str | os.PathLike[str]) -> list[str]:
+    """The non-blank, non-comment (``#``) lines of a text table; :class:`InputError` when the
+    file is missing or has none."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except FileNotFoundError as exc:
+        raise InputError(f"file not found: {p}") from exc
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise InputError(f"{p}: empty file")
+    return lines
 
 
 def check_time(t: np.ndarray, field: str = "t") -> None:
