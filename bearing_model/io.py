@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import os
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -88,6 +90,21 @@ def data_lines(path: str | os.PathLike[str]) -> list[str]:
     if not lines:
         raise InputError(f"{p}: empty file")
     return lines
+
+
+def load_json_or_toml(path: str | os.PathLike[str]) -> Any:
+    """Parse a description file: TOML when the suffix is ``.toml`` (any case), else JSON.
+
+    Parse errors propagate as :class:`ValueError` (``json.JSONDecodeError`` and
+    ``tomllib.TOMLDecodeError`` are both subclasses), for the caller to name its own file kind.
+    """
+    p = Path(path)
+    text = p.read_text()
+    if p.suffix.lower() == ".toml":
+        import tomllib
+
+        return tomllib.loads(text)
+    return json.loads(text)
 
 
 def check_time(t: np.ndarray, field: str = "t") -> None:

@@ -279,19 +279,13 @@ def load_bearing(source: str | Path | Mapping[str, Any]) -> BearingSpec:
         raise BearingSpecError(
             "bearing", f"'{s}' is neither a file nor a preset (presets: {', '.join(PRESETS)})"
         )
-    text = p.read_text()
-    if p.suffix.lower() == ".toml":
-        import tomllib
+    from .io import load_json_or_toml
 
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise BearingSpecError("bearing", f"{p}: invalid TOML: {exc}") from None
-    else:
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise BearingSpecError("bearing", f"{p}: invalid JSON: {exc}") from None
+    try:
+        data = load_json_or_toml(p)
+    except ValueError as exc:
+        kind = "TOML" if p.suffix.lower() == ".toml" else "JSON"
+        raise BearingSpecError("bearing", f"{p}: invalid {kind}: {exc}") from None
     return BearingSpec.from_dict(data)
 
 

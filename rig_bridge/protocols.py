@@ -38,15 +38,15 @@ raises :class:`~rig_bridge.errors.RigLimitError` naming the limit.
 
 from __future__ import annotations
 
-import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from bearing_model.io import load_json_or_toml
 
 from .errors import RigError, RigLimitError
 
@@ -446,9 +446,8 @@ def load_protocol(source: str | Path | Mapping[str, Any], rate: float = 1000.0) 
                 "segments": [{"type": "record", "file": str(p.resolve())}]}
         return build_protocol(desc, rate)
     try:
-        text = p.read_text()
-        data = tomllib.loads(text) if p.suffix.lower() == ".toml" else json.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        data = load_json_or_toml(p)
+    except ValueError as exc:
         raise RigError(f"{p}: cannot parse protocol: {exc}") from None
     return build_protocol(data, rate, root=p.parent)
 

@@ -8,13 +8,13 @@ SI units throughout.
 
 from __future__ import annotations
 
-import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
+
+from bearing_model.io import load_json_or_toml
 
 from .errors import RigError
 
@@ -150,7 +150,7 @@ def load_rig(source: str | Path | Mapping[str, Any] | RigDescription | None) -> 
     if not p.exists():
         raise RigError(f"rig '{s}' is neither a file nor a preset ({', '.join(RIG_PRESETS)})")
     try:
-        data = tomllib.loads(p.read_text()) if p.suffix == ".toml" else json.loads(p.read_text())
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        data = load_json_or_toml(p)
+    except ValueError as exc:
         raise RigError(f"{p}: cannot parse: {exc}") from None
     return RigDescription.from_dict(data)

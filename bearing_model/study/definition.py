@@ -56,11 +56,11 @@ import copy
 import hashlib
 import json
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
+from ..io import load_json_or_toml
 
 RULES = ("ec8-1994", "ec8-2004", "asce7-16")
 ENGINES = ("batch", "multilinear", "element")
@@ -250,12 +250,10 @@ def load_study(path: str | Path) -> tuple[dict[str, Any], Path]:
     """Read and validate a study file (.json or .toml); returns (study, base directory)."""
     p = Path(path)
     try:
-        text = p.read_text()
+        raw = load_json_or_toml(p)
     except FileNotFoundError as exc:
         raise InputError(f"study file not found: {p}") from exc
-    try:
-        raw = tomllib.loads(text) if p.suffix.lower() == ".toml" else json.loads(text)
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+    except ValueError as exc:
         raise InputError(f"{p}: not valid {p.suffix.lstrip('.') or 'JSON'}: {exc}") from exc
     return normalise_study(raw), p.resolve().parent
 
