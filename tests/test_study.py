@@ -61,7 +61,9 @@ def test_study_files_load_and_plan():
     assert ch6["periods"] == [1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0]
     assert ch6["alphas"] == [2.0, 2.5, 3.0, 3.5, 4.0]
     assert len(design_grid(ch6)) == 8 * 5 * 3
-    for f in ch6["record_sets"][1]["files"]:
+    sets = {rs["name"]: rs for rs in ch6["record_sets"]}
+    assert sets["Crustal (FEMA P695 far-field, spectrum-matched)"]["match_to"]["method"] == "reqpy"
+    for f in sets["Subduction (Maule 2010 Papudo)"]["files"]:
         assert (CH6.parent / f).is_file()
 
 
@@ -82,6 +84,17 @@ def test_hash_ignores_description_only():
         ({"engine": "opensees"}, "engine"),
         ({"record_sets": [{"source": "ftp"}]}, "record_sets[0].source"),
         ({"periods": [2.0, 9.0]}, "spectrum_periods"),
+        ({"record_sets": [{"source": "synthetic", "match_to": {"SMS": 1, "SM1": 1,
+                                                              "method": "simqke"}}]},
+         "record_sets[0].match_to.method"),
+        ({"record_sets": [{"source": "synthetic", "match_to": {"SMS": 1, "SM1": 1,
+                                                              "period_range": [3, 1]}}]},
+         "record_sets[0].match_to.period_range"),
+        ({"record_sets": [{"source": "synthetic", "match_to": {"SMS": 1, "SM1": 1,
+                                                              "iterations": 0}}]},
+         "record_sets[0].match_to.iterations"),
+        ({"record_sets": [{"source": "files", "files": ["x.csv"],
+                           "match_to": {"SM1": 1}}]}, "record_sets[0].match_to.SMS"),
     ],
 )
 def test_invalid_definitions_name_the_field(patch, field):
@@ -290,3 +303,51 @@ def test_toml_study_file(tmp_path):
     assert study_hash(st) == study_hash(normalise_study(
         {"name": "t", "periods": [2.0, 3.0], "alphas": [3.0], "rules": ["ec8-1994"],
          "record_sets": [{"name": "S", "source": "synthetic", "count": 1}]}))
+
+
+def test_reqpy_matching_of_a_real_record_is_cached_and_deterministic(tmp_path, monkeypatch):
+    """A real record (El Centro 1940) matched by REQPY (wavelet matching with baseline
+    correction): its 5 % spectrum follows the target over the matching range, it keeps its
+    duration, ends at rest, and a second build reads the cache instead of matching again."""
+    pytest.importorskip("reqpy_M")
+    from bearing_model.groundmotion import G, design_spectrum_asce7, load_ground_motion
+    from bearing_model.spectra import response_spectrum
+    from bearing_model.study import runner
+
+    f = "data/ground_motions/elcentro1940_array9_180.csv"
+    rs = {"name": "EC", "source": "files", "files": [f],
+          "match_to": {"method": "reqpy", "SMS": 1.68, "SM1": 0.73, "TL": 6.0,
+                       "period_range": [0.1, 6.0], "iterations": 10},
+          "scale_to": {"SMS": 1.68, "SM1": 0.73, "TL": 6.0}}
+    st = normalise_study({**KILL_STUDY, "record_sets": [rs]})
+    cache = tmp_path / "_records"
+    (a,) = build_records(st, ROOT, cache=cache)
+    assert len(list(cache.glob("*.npy"))) == 1 and "spectrum-matched" in a.event
+    assert abs(a.scale_factor - 1.0) < 0.05  # already on the target
+
+    def no_matching(*args, **kw):
+        raise AssertionError("matched again instead of reading the cache")
+
+    monkeypatch.setattr(runner, "match_spectrum", no_matching)
+    (b,) = build_records(st, ROOT, cache=cache)
+    assert a.dt == b.dt and np.array_equal(a.ag, b.ag)
+    monkeypatch.undo()
+    (c,) = build_records(st, ROOT)  # no cache: matched again, the same samples
+    assert np.array_equal(a.ag, c.ag)
+
+    T = np.geomspace(0.2, 5.0, 25)
+    sa = response_spectrum(a.dt, a.ag / a.scale_factor, T)["Sa"]
+    err = np.log(sa / (design_spectrum_asce7(T, 1.68, 0.73, 6.0) * G))
+    assert np.sqrt(np.mean(err**2)) < 0.1 and np.max(np.abs(err)) < 0.3, err
+    raw = load_ground_motion(ROOT / f)
+    assert abs(a.ag.size - raw.ag_x.size) <= 1
+
+    def d595(x):
+        ai = np.cumsum(x * x) / np.sum(x * x)
+        return np.searchsorted(ai, 0.95) - np.searchsorted(ai, 0.05)
+
+    assert 0.5 < d595(a.ag) / d595(raw.ag_x) < 2.0  # the record's duration is kept
+    v = np.cumsum(a.ag) * a.dt
+    d = np.cumsum(v) * a.dt
+    assert abs(v[-1]) < 0.01 * np.max(np.abs(v))  # baseline-corrected: ends at rest
+    assert abs(d[-1]) < 0.2 * np.max(np.abs(d))

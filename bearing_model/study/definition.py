@@ -36,11 +36,14 @@ A record set::
     {"name": "...", "source": "files", "files": ["../data/ground_motions/x.csv", ...]}
     {"name": "...", "source": "synthetic", "count": 4, "seed": 1, "duration": 20, "dt": 0.01,
      "pga": 3.0 [m/s^2], "model": "clough-penzien",
-     "match_to": {"SMS", "SM1", "TL", "period_range": [0.1, 8], "iterations": 8} (optional)}
+     "match_to": {...} (optional, any source, see below)}
 
-``match_to`` makes each synthetic record spectrum-compatible with an ASCE 7 target (5 % Sa):
-the Fourier amplitudes are multiplied by target/record Sa ratios at the corresponding
-frequencies, ``iterations`` times (seeded, deterministic).
+``match_to`` (any source) makes each record spectrum-compatible with an ASCE 7 target (5 % Sa)
+before scaling: {"method": "fourier" | "reqpy", "SMS", "SM1", "TL", "period_range",
+"iterations"}. ``reqpy`` [range 0.05-7 s, 30 iterations]: wavelet (CWT) matching of the record
+itself with baseline correction (REQPY, PyPI ``reqpy-M``), for real records; ``fourier``
+[0.1-8 s, 8]: Fourier amplitudes multiplied by target/record Sa, for broadband synthetic noise
+(see ``runner.match_spectrum``). Matched records are cached in ``OUT/_records``.
 
 ``scale_to`` scales every component to a target ASCE 7 spectrum by the least 2-norm log error
 over a period range (Sec. 6.3.1): {"SMS": g, "SM1": g, "TL": s, "period_range": [1, 6],
@@ -65,6 +68,7 @@ from ..io import load_json_or_toml
 RULES = ("ec8-1994", "ec8-2004", "asce7-16")
 ENGINES = ("batch", "multilinear", "element")
 SOURCES = ("fema-p695", "files", "synthetic")
+MATCH_METHODS = ("fourier", "reqpy")
 
 #: The seed's Table 6.1 (EC8-1994, alpha = 3): median and COV of delta_analysis / delta_design.
 SEED_TABLE_6_1: dict[str, dict[str, float]] = {
@@ -143,18 +147,35 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
         out["dt"] = _positive(rs.get("dt", 0.01), f"{f}.dt")
         out["pga"] = _positive(rs.get("pga", 3.0), f"{f}.pga")
         out["model"] = str(rs.get("model", "clough-penzien"))
-        if rs.get("match_to") is not None:
-            mt = rs["match_to"]
-            if not isinstance(mt, dict):
-                raise InputError("must be a table/object", field=f"{f}.match_to")
-            pr = mt.get("period_range", [0.1, 8.0])
-            out["match_to"] = {
-                "SMS": _positive(mt.get("SMS"), f"{f}.match_to.SMS"),
-                "SM1": _positive(mt.get("SM1"), f"{f}.match_to.SM1"),
-                "TL": _positive(mt.get("TL", 8.0), f"{f}.match_to.TL"),
-                "period_range": [float(pr[0]), float(pr[1])],
-                "iterations": int(mt.get("iterations", 8)),
-            }
+    if rs.get("match_to") is not None:
+        mt = rs["match_to"]
+        if not isinstance(mt, dict):
+            raise InputError("must be a table/object", field=f"{f}.match_to")
+        method = mt.get("method", "fourier")
+        if method not in MATCH_METHODS:
+            raise InputError(f"must be one of {', '.join(MATCH_METHODS)}, got {method!r}",
+                             field=f"{f}.match_to.method")
+        reqpy = method == "reqpy"
+        pr = mt.get("period_range", [0.05, 7.0] if reqpy else [0.1, 8.0])
+        try:
+            t1, t2 = float(pr[0]), float(pr[1])
+        except (TypeError, ValueError, IndexError) as exc:
+            raise InputError("must be [T1, T2] in s", field=f"{f}.match_to.period_range") from exc
+        if not 0.0 < t1 < t2:
+            raise InputError(f"must satisfy 0 < T1 < T2, got {pr!r}",
+                             field=f"{f}.match_to.period_range")
+        iterations = mt.get("iterations", 30 if reqpy else 8)
+        if not isinstance(iterations, int) or iterations < 1:
+            raise InputError(f"must be an integer >= 1, got {iterations!r}",
+                             field=f"{f}.match_to.iterations")
+        out["match_to"] = {
+            "method": method,
+            "SMS": _positive(mt.get("SMS"), f"{f}.match_to.SMS"),
+            "SM1": _positive(mt.get("SM1"), f"{f}.match_to.SM1"),
+            "TL": _positive(mt.get("TL", 8.0), f"{f}.match_to.TL"),
+            "period_range": [t1, t2],
+            "iterations": iterations,
+        }
     if rs.get("scale_to") is not None and rs.get("scale") is not None:
         raise InputError("give scale_to or scale, not both", field=f)
     if rs.get("scale_to") is not None:

@@ -139,19 +139,37 @@ def _raw_records(
 
         for k in range(rs["count"]):
             gm = synthetic(rs["duration"], rs["dt"], rs["pga"], rs["seed"] + k, model=rs["model"])
-            ag = np.asarray(gm.ag_x, float)
-            label = "synthetic (seeded)"
-            if rs.get("match_to"):
-                ag = match_spectrum(gm.dt, ag, rs["match_to"])
-                label = "synthetic (seeded), spectrum-matched"
-            yield gm.name, label, "x", float(gm.dt), ag
+            yield gm.name, "synthetic (seeded)", "x", float(gm.dt), np.asarray(gm.ag_x, float)
 
 
-def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> np.ndarray:
-    """Spectrum-compatible version of ``ag`` [m/s^2]: Fourier amplitudes scaled by the ratio of
-    the ASCE 7 target (``mt``: SMS, SM1 [g], TL [s]) to the record's 5 % Sa, interpolated in
-    log-frequency over ``period_range`` (ratio held constant outside), ``iterations`` times."""
+def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> tuple[float, np.ndarray]:
+    """Spectrum-compatible version of ``ag`` [m/s^2] for the ASCE 7 target of ``mt`` (SMS, SM1
+    [g], TL [s], 5 % Sa) over ``mt["period_range"]``; returns ``(dt, ag_matched)``.
+
+    ``method`` ``"reqpy"``: continuous-wavelet-transform matching of the record itself
+    (REQPY, Montejo & Suarez 2013; PyPI ``reqpy-M``, the ``study`` extra) with its piecewise
+    baseline correction to zero final velocity and displacement; it keeps the record's
+    non-stationary time-frequency character ("spectral matching" of ASCE 7-16 Sec. 17.3.2).
+    ``method`` ``"fourier"``: the Fourier amplitudes are multiplied ``iterations`` times by
+    target/record Sa interpolated in log-frequency (ratio held constant outside the range), the
+    phase kept; only meant for broadband synthetic noise: on real records it injects
+    long-period energy.
+    """
     from ..groundmotion import G, design_spectrum_asce7
+
+    if mt.get("method", "fourier") == "reqpy":
+        try:
+            import reqpy_M
+        except ImportError as exc:  # pragma: no cover - the study extra installs it
+            raise InputError("match_to.method = 'reqpy' needs the package reqpy-M "
+                             "(pip install 'vfs-twin[study]')", field="match_to.method") from exc
+        T = np.geomspace(0.01, 10.0, 300)
+        target = design_spectrum_asce7(T, mt["SMS"], mt["SM1"], mt["TL"])
+        res = reqpy_M.generate_single_component_compatible_record(
+            np.asarray(ag, float) / G, 1.0 / dt, T, target, T1PSA=mt["period_range"][0],
+            T2PSA=mt["period_range"][1], nit=mt["iterations"], baseline_method="piecewise",
+            BL_target_disp=0.0)
+        return float(res["dt"]), np.ascontiguousarray(res["sc"], dtype=float) * G
     from ..spectra import response_spectrum
 
     T = np.geomspace(mt["period_range"][0], mt["period_range"][1], 60)
@@ -170,15 +188,71 @@ def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> np.ndarray:
         A = np.fft.rfft(a, nfft) * r
         a = np.fft.irfft(A, nfft)[:n]
         a -= np.linspace(a[0], a[-1], n)  # start and end at rest
-    return a
+    return dt, a
 
 
-def build_records(study: dict[str, Any], base: Path) -> list[Record]:
-    """Every record of the study, scaled, indexed in the study's order."""
+def _match_key(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> str:
+    import hashlib
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ver = version("reqpy-M") if mt.get("method") == "reqpy" else ""
+    except PackageNotFoundError:
+        ver = ""
+    h = hashlib.sha256(np.ascontiguousarray(ag, dtype="<f8").tobytes())
+    h.update(json.dumps([dt, mt, ver], sort_keys=True).encode())
+    return h.hexdigest()[:32]
+
+
+def _matched(items: list[tuple[float, np.ndarray, dict[str, Any]]], cache: Path | None,
+             workers: int) -> list[tuple[float, np.ndarray]]:
+    """Spectrum-matched records, from ``cache`` (``<key>.npy``: dt, then the samples) where
+    there, else computed (in ``workers`` processes when there are several)."""
+    out: list[tuple[float, np.ndarray] | None] = [None] * len(items)
+    keys = [_match_key(dt, ag, mt) for dt, ag, mt in items]
+    todo = []
+    for k, key in enumerate(keys):
+        f = cache / f"{key}.npy" if cache is not None else None
+        if f is not None and f.exists():
+            v = np.load(f)
+            out[k] = (float(v[0]), v[1:])
+        else:
+            todo.append(k)
+    if todo:
+        if workers > 1 and len(todo) > 1:
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(max_workers=min(workers, len(todo))) as ex:
+                res = list(ex.map(match_spectrum, *zip(*[items[k] for k in todo], strict=True)))
+        else:
+            res = [match_spectrum(*items[k]) for k in todo]
+        for k, r in zip(todo, res, strict=True):
+            out[k] = r
+            if cache is not None:
+                from ..io import atomic_write
+
+                cache.mkdir(parents=True, exist_ok=True)
+                with atomic_write(cache / f"{keys[k]}.npy", "wb") as fh:
+                    np.save(fh, np.concatenate(([r[0]], r[1])))
+    return [o for o in out if o is not None]
+
+
+def build_records(study: dict[str, Any], base: Path, *, cache: Path | None = None,
+                  workers: int = 1) -> list[Record]:
+    """Every record of the study, matched (``match_to``) and scaled, in the study's order.
+
+    ``cache``: a directory for the spectrum-matched records (the runner uses ``OUT/_records``),
+    so that a resumed study does not match them again; ``workers``: processes for matching.
+    """
     out: list[Record] = []
     for rs in study["record_sets"]:
+        raw = list(_raw_records(rs, base))
+        if rs.get("match_to"):
+            m = _matched([(dt, ag, rs["match_to"]) for _n, _e, _c, dt, ag in raw], cache, workers)
+            raw = [(n, f"{e}, spectrum-matched", c, mdt, mag)
+                   for (n, e, c, _dt, _ag), (mdt, mag) in zip(raw, m, strict=True)]
         cand = []
-        for name, ev, comp, dt, ag in _raw_records(rs, base):
+        for name, ev, comp, dt, ag in raw:
             sf, err = _scale_factor(dt, ag, rs)
             cand.append((err, name, ev, comp, dt, ag, sf))
         if rs.get("select_best"):
@@ -447,7 +521,8 @@ def run_study(
     if out_p.exists() and not out_p.is_dir():
         raise InputError(f"{out_p} exists and is not a dataset directory", field="out")
     t0 = time.perf_counter()
-    records = build_records(st, base)
+    records = build_records(st, base, cache=out_p / "_records",
+                            workers=1 if scheduler else int(workers or min(2, os.cpu_count() or 1)))
     t_records = time.perf_counter() - t0
     chunks = plan_chunks(st, records)
     out_p.mkdir(parents=True, exist_ok=True)
