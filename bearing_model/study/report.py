@@ -102,17 +102,29 @@ def scf_alt(ss_d: np.ndarray, alpha: float) -> np.ndarray:
     return np.exp((0.27 * alpha - 2.0) * (1.0 / np.asarray(ss_d, dtype=float) - 1.0))
 
 
+def scf_rect(ss_d: np.ndarray, alpha: np.ndarray, rule: str) -> np.ndarray:
+    """Diagnostic only: the design module's SCF with SS_d read as A_1 / (T_n Sd(T_n)), the area
+    under the spectrum over the rectangle (0.5 for a linear spectrum; exactly half the design
+    module's A_1 / A_2 since Sd(0) = 0). Eq. 6.8 and 6.9 are consistent with this reading."""
+    from ..design import scf
+
+    return np.array([scf(0.5 * float(s), float(a), rule)
+                     for s, a in zip(np.asarray(ss_d), np.asarray(alpha), strict=True)])
+
+
 def by_rule(df: Any) -> list[dict[str, Any]]:
     rows = []
     for s in _sets(df):
         for rule, d in df[df.record_set == s].groupby("rule", sort=False):
             comp = d.compare_to.iloc[0] or ""
+            rect = d.ratio.values / scf_rect(d.SS_d.values, d.alpha.values, rule)
             rows.append({
                 "record_set": s, "rule": rule, "analyses": len(d),
                 "median": _med(d.ratio.values), "cov": _cov(d.ratio.values),
                 "median_scf": _med(d.ratio_scf.values), "cov_scf": _cov(d.ratio_scf.values),
                 "seed_median": SEED_CRUSTAL_MEDIAN_BY_RULE.get(rule, math.nan)
                 if comp == "Crustal" else math.nan,
+                "median_scf_rect": _med(rect), "cov_scf_rect": _cov(rect),
             })
     return rows
 
@@ -303,9 +315,11 @@ def fig_scatter(df: Any, rule: str, alpha: float, path: Path) -> None:
 
 
 def damping_reduction(study_file: str | Path, dampings: tuple[float, ...] = (10, 20, 30, 50),
-                      periods: np.ndarray | None = None) -> list[dict[str, Any]]:
+                      periods: np.ndarray | None = None,
+                      cache: Path | None = None) -> list[dict[str, Any]]:
     """Mean record damping reduction factor eta = Sd(zeta) / Sd(5 %) per record set and period
-    (Fig. 6.6), from the study's records, with the code rules' eta."""
+    (Fig. 6.6), from the study's records, with the code rules' eta. ``cache``: the table's
+    ``_records`` directory of spectrum-matched records, if any."""
     from ..design import reduction_factor
     from ..spectra import response_spectrum
     from .definition import load_study
@@ -313,7 +327,7 @@ def damping_reduction(study_file: str | Path, dampings: tuple[float, ...] = (10,
 
     st, base = load_study(study_file)
     T = np.round(np.arange(0.5, 6.01, 0.25), 3) if periods is None else np.asarray(periods)
-    recs = build_records(st, base)
+    recs = build_records(st, base, cache=cache)
     rows = []
     for s in dict.fromkeys(r.record_set for r in recs):
         rr = [r for r in recs if r.record_set == s]
@@ -403,7 +417,8 @@ def write_report(table: str | Path, out: str | Path,
             for r in dict.fromkeys(df.rule)]
     eta_md = []
     if study_file is not None:
-        eta = damping_reduction(study_file)
+        eta = damping_reduction(study_file, cache=Path(table) / "_records"
+                                if Path(table).is_dir() else None)
         p = outp / "eta_by_period.csv"
         _write_csv(p, eta)
         files.append(p)
@@ -432,7 +447,9 @@ def write_report(table: str | Path, out: str | Path,
         f"## Table 6.1 ({prim_rule}, alpha = {prim_alpha:g})\n",
         _md_table(t61_md),
         "\n_scf_: the design module's SCF (docs/design.md); _scf_alt_ (EC8-1994 only, a "
-        "diagnostic): Eq. 6.3-6.5 as printed with SS_d read as A_2/A_1.\n",
+        "diagnostic): Eq. 6.3-6.5 as printed with SS_d read as A_2/A_1; in the by-rule table, "
+        "_scf_rect_ (a diagnostic): the design module's SCF with SS_d read as A_1 / (T_n "
+        "Sd(T_n)) (0.5 for a linear spectrum).\n",
         "\n## Correlation of analysis and design displacement (Fig. 6.11, all sets and periods;"
         " seed 0.58 w/o SCF, 0.75 w/ SCF)\n",
         _md_table(corr),
