@@ -351,3 +351,19 @@ def test_reqpy_matching_of_a_real_record_is_cached_and_deterministic(tmp_path, m
     d = np.cumsum(v) * a.dt
     assert abs(v[-1]) < 0.01 * np.max(np.abs(v))  # baseline-corrected: ends at rest
     assert abs(d[-1]) < 0.2 * np.max(np.abs(d))
+
+
+def test_reqpy_matching_in_two_processes_equals_one():
+    """The driver matches records in ``workers`` processes: same samples as in one."""
+    pytest.importorskip("reqpy_M")
+    rs = {"name": "S", "source": "synthetic", "count": 2, "seed": 11, "duration": 8.0,
+          "dt": 0.01, "pga": 3.0,
+          "match_to": {"method": "reqpy", "SMS": 1.68, "SM1": 0.73, "TL": 6.0,
+                       "period_range": [0.1, 4.0], "iterations": 5}}
+    st = normalise_study({**KILL_STUDY, "record_sets": [rs]})
+    one = build_records(st, ROOT, workers=1)
+    two = build_records(st, ROOT, workers=2)
+    assert len(one) == len(two) == 2
+    for a, b in zip(one, two, strict=True):
+        assert a.dt == b.dt and np.array_equal(a.ag, b.ag)
+    assert not np.array_equal(one[0].ag, one[1].ag)
