@@ -209,13 +209,26 @@ class RigLog:
             )
 
 
+#: Relative spread of W (5th to 95th percentile over the median) an empty run needs for the
+#: load-proportional rig friction c_W to be told apart from the constant part F0.
+W_SPREAD_FOR_CW = 0.05
+
+
 def estimate_rig_effects(log: RigLog, window_s: float = 0.05,
                          vrefs: np.ndarray | None = None) -> tuple[RigEffects, dict[str, float]]:
     """Characterise the rig from an *empty run* (no specimen, or a frictionless dummy): the
     measured force is then ``m_p a + (F0 + c_W W) tanh(|v|/v_ref) v/|v| + c_v v``, linear in
-    ``(m_p, F0, c_W, c_v)`` for a given ``v_ref``; ``v_ref`` is chosen on a log grid
-    (0.1-20 mm/s). Returns the effects (noise levels from the residual) and fit statistics
-    (``rmse_N``, ``r2``). Negative estimates are clipped to 0."""
+    ``(m_p, F0, c_W, c_v) >= 0`` for a given ``v_ref``: a non-negative least-squares fit for each
+    ``v_ref`` of a log grid (0.1-20 mm/s), the best kept. Returns the effects (force noise from
+    the residual) and fit statistics (``rmse_N``, ``r2``, ``n``, ``W_spread``,
+    ``friction_coeff_identified``, ``friction_at_median_W_N``).
+
+    F0 and c_W are separable only if W varies: with a relative spread of W below
+    :data:`W_SPREAD_FOR_CW` the whole rig friction is put into F0 (c_W = 0, flagged
+    ``friction_coeff_identified = 0``), exact at the empty run's load and not extrapolable to
+    another load; run the empty run at the specimen test's load, or vary W."""
+    from scipy.optimize import nnls
+
     ax, ay = log.acceleration(window_s)
     vx = _smooth(log.t, log.vx, min(window_s, 0.02))
     vy = _smooth(log.t, log.vy, min(window_s, 0.02))
@@ -224,29 +237,37 @@ def estimate_rig_effects(log: RigLog, window_s: float = 0.05,
         dx = np.where(speed > 0, vx / speed, 0.0)
         dy = np.where(speed > 0, vy / speed, 0.0)
     y = np.concatenate([log.Fx, log.Fy])
+    if y.size == 0:
+        raise InputError(f"{log.path}: empty run has no samples")
+    w_med = float(np.median(log.W))
+    w_spread = (float(np.percentile(log.W, 95) - np.percentile(log.W, 5)) / w_med
+                if w_med > 0 else 0.0)
+    use_cw = w_spread >= W_SPREAD_FOR_CW
     best: tuple[float, float, np.ndarray] | None = None
     for vref in (np.geomspace(1e-4, 2e-2, 23) if vrefs is None else vrefs):
         th = np.tanh(speed / vref)
-        X = np.column_stack([
-            np.concatenate([ax, ay]),
-            np.concatenate([th * dx, th * dy]),
-            np.concatenate([th * dx * log.W, th * dy * log.W]),
-            np.concatenate([vx, vy]),
-        ])
-        sol, *_ = np.linalg.lstsq(X, y, rcond=None)
-        sol = np.clip(sol, 0.0, None)
-        err = float(np.sum((X @ sol - y) ** 2))
+        cols = [np.concatenate([ax, ay]), np.concatenate([th * dx, th * dy]),
+                np.concatenate([th * dx * log.W, th * dy * log.W]), np.concatenate([vx, vy])]
+        X = np.column_stack(cols if use_cw else [cols[0], cols[1], cols[3]])
+        norm = np.linalg.norm(X, axis=0)
+        norm[norm == 0] = 1.0
+        sol_s, rnorm = nnls(X / norm, y)
+        sol = sol_s / norm
+        if not use_cw:
+            sol = np.array([sol[0], sol[1], 0.0, sol[2]])
+        err = float(rnorm) ** 2
         if best is None or err < best[0]:
             best = (err, float(vref), sol)
-    if best is None:
-        raise InputError(f"{log.path}: empty run has no samples")
+    assert best is not None
     err, vref, sol = best
     rmse = math.sqrt(err / y.size)
     ss = float(np.sum((y - y.mean()) ** 2)) or 1.0
     eff = RigEffects(platen_mass=float(sol[0]), friction_N=float(sol[1]),
                      friction_coeff=float(sol[2]), friction_vref=vref, viscous=float(sol[3]),
                      noise_F=rmse)
-    return eff, {"rmse_N": rmse, "r2": 1.0 - err / ss, "n": float(y.size)}
+    return eff, {"rmse_N": rmse, "r2": 1.0 - err / ss, "n": float(y.size),
+                 "W_spread": w_spread, "friction_coeff_identified": float(use_cw),
+                 "friction_at_median_W_N": float(sol[1] + sol[2] * w_med)}
 
 
 # --------------------------------------------------------------------------------------------

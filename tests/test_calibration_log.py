@@ -248,6 +248,35 @@ def test_bad_rig_effects_value(tmp_path, meas):
     _one_line(e)
 
 
+@pytest.mark.parametrize("ripple", [0.01, 0.3])
+def test_empty_run_separates_load_proportional_friction_only_if_w_varies(tmp_path, ripple):
+    """F0 and c_W are told apart when W varies (ripple +-30 %); at a nearly constant load the
+    whole rig friction goes to F0 (flagged), exact at that load (the non-negative fit)."""
+    from bearing_model import BearingSpec
+    from bearing_model.mcap_log import W_SPREAD_FOR_CW, estimate_rig_effects
+
+    eff = RigEffects(platen_mass=6000.0, friction_N=2000.0, friction_coeff=0.0015,
+                     friction_vref=0.003, viscous=3000.0, noise_u=1e-6, noise_v=1e-4,
+                     noise_F=200.0, noise_W=1000.0)
+    dummy = BearingSpec.from_dict({"radius_of_curvature": None, "pad_radius": 0.1,
+                                   "rings": [{"outer_radius": 0.45, "friction": {
+                                       "law": "coulomb", "mu": 0.0}}], "k_init": 1e9})
+    p = tmp_path / "empty.mcap"
+    synthetic_rig_log(p, dummy, harmonic_protocol(0.2, 0.4, 2), effects=eff, seed=5,
+                      write_effects=False, W_ripple=ripple)
+    est, stats = estimate_rig_effects(read_rig_log(p))
+    assert est.platen_mass == pytest.approx(6000.0, rel=0.02)
+    assert est.viscous == pytest.approx(3000.0, rel=0.05)
+    if ripple > W_SPREAD_FOR_CW:
+        assert stats["friction_coeff_identified"] == 1.0
+        assert est.friction_N == pytest.approx(2000.0, rel=0.03)
+        assert est.friction_coeff == pytest.approx(0.0015, rel=0.03)
+    else:
+        assert stats["friction_coeff_identified"] == 0.0 and est.friction_coeff == 0.0
+        assert est.friction_N == pytest.approx(2000.0 + 0.0015 * W0, rel=0.01)
+    assert stats["friction_at_median_W_N"] == pytest.approx(2000.0 + 0.0015 * W0, rel=0.03)
+
+
 def test_empty_run_characterises_the_rig(tmp_path):
     """A real rig's effects from an empty run (frictionless flat dummy): the estimate removes
     them from a specimen run as well as the simulator's own description does."""
