@@ -108,8 +108,8 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any]:
         empty = read_rig_log(args.empty_run, allow_truncated=args.allow_truncated)
         empty.check_sliding()
         log.rig_effects, stats = estimate_rig_effects(empty)
-        log.metadata["rig_effects_source"] = {"empty_run": str(args.empty_run),
-                                              **{k: repr(v) for k, v in stats.items()}}
+        log.metadata["rig_effects_source"] = {"empty_run": str(Path(args.empty_run).resolve()),
+                                              **stats}
     rec = log.to_record(compensate=not args.no_compensation)
     if args.weight is not None:
         if not args.weight > 0:
@@ -142,6 +142,8 @@ def _calibration_block(res: Any, args: argparse.Namespace, log: Any, rec: Any) -
                        "compensation": rec.meta.get("compensation"),
                        "smooth_s": args.smooth, "kinematics": args.kinematics,
                        "weight_N": rec.nominal_weight}
+    if "rig_effects_source" in log.metadata:
+        block["source"]["rig_effects_source"] = log.metadata["rig_effects_source"]
     return block
 
 

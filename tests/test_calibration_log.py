@@ -314,6 +314,8 @@ def test_empty_run_characterises_the_rig(tmp_path):
                  "--empty-run", str(empty)]) == 0
     d = json.loads(out.read_text())
     assert d["calibration"]["source"]["compensation"]["compensated"]
+    src = d["calibration"]["source"]["rig_effects_source"]
+    assert src["empty_run"] == str(empty.resolve()) and src["friction_coeff_identified"] == 0.0
     f = [r["friction"] for r in d["rings"]]
     assert f[0]["mu_max"] == pytest.approx(0.05, rel=0.02)
     assert f[1]["mu_max"] == pytest.approx(0.08, rel=0.02)
