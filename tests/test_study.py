@@ -367,3 +367,28 @@ def test_reqpy_matching_in_two_processes_equals_one():
     for a, b in zip(one, two, strict=True):
         assert a.dt == b.dt and np.array_equal(a.ag, b.ag)
     assert not np.array_equal(one[0].ag, one[1].ag)
+
+
+@pytest.mark.integration
+def test_matching_runs_on_the_cluster_after_the_directory_check(small_runs, tmp_path):
+    """run_study matches records on its dask cluster (the same samples as a serial build), and
+    refuses another study's directory before matching anything into it."""
+    pytest.importorskip("reqpy_M")
+    rs = {"name": "S", "source": "synthetic", "count": 2, "seed": 11, "duration": 8.0,
+          "dt": 0.01, "pga": 3.0,
+          "match_to": {"method": "reqpy", "SMS": 1.68, "SM1": 0.73, "TL": 6.0,
+                       "period_range": [0.1, 4.0], "iterations": 5}}
+    study = {**KILL_STUDY, "name": "m", "record_sets": [rs], "periods": [3.0], "alphas": [3.0],
+             "rules": ["ec8-1994"], "chunk_size": 1}
+    base, _, _ = small_runs
+    with pytest.raises(InputError, match="another study"):
+        run_study(study, base / "w1.parquet", progress=False)
+    assert not (base / "w1.parquet" / "_records").exists()
+    out = tmp_path / "m.parquet"
+    s = run_study(study, out, workers=2, progress=False)
+    assert s["chunks_run"] == 2 and s["workers"] == 2
+    cached = {np.load(f)[1:].tobytes() for f in (out / "_records").glob("*.npy")}
+    serial = build_records(normalise_study(study), ROOT)
+    assert cached == {r.ag.tobytes() for r in serial}
+    t = read_table(out)
+    assert np.allclose(sorted(t.pga), sorted(float(np.max(np.abs(r.ag))) for r in serial))

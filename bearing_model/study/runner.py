@@ -204,10 +204,15 @@ def _match_key(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> str:
     return h.hexdigest()[:32]
 
 
+#: ``mapper(fn, [args, ...]) -> [fn(*args), ...]``: where the driver runs record tasks.
+Mapper = Callable[[Callable[..., Any], list[tuple[Any, ...]]], list[Any]]
+
+
 def _matched(items: list[tuple[float, np.ndarray, dict[str, Any]]], cache: Path | None,
-             workers: int) -> list[tuple[float, np.ndarray]]:
+             workers: int, mapper: Mapper | None = None) -> list[tuple[float, np.ndarray]]:
     """Spectrum-matched records, from ``cache`` (``<key>.npy``: dt, then the samples) where
-    there, else computed (in ``workers`` processes when there are several)."""
+    there, else computed: by ``mapper`` (the runner's dask cluster) if given, else in
+    ``workers`` processes when there are several."""
     out: list[tuple[float, np.ndarray] | None] = [None] * len(items)
     keys = [_match_key(dt, ag, mt) for dt, ag, mt in items]
     todo = []
@@ -219,7 +224,9 @@ def _matched(items: list[tuple[float, np.ndarray, dict[str, Any]]], cache: Path 
         else:
             todo.append(k)
     if todo:
-        if workers > 1 and len(todo) > 1:
+        if mapper is not None:
+            res = mapper(match_spectrum, [items[k] for k in todo])
+        elif workers > 1 and len(todo) > 1:
             from concurrent.futures import ProcessPoolExecutor
 
             with ProcessPoolExecutor(max_workers=min(workers, len(todo))) as ex:
@@ -238,17 +245,19 @@ def _matched(items: list[tuple[float, np.ndarray, dict[str, Any]]], cache: Path 
 
 
 def build_records(study: dict[str, Any], base: Path, *, cache: Path | None = None,
-                  workers: int = 1) -> list[Record]:
+                  workers: int = 1, mapper: Mapper | None = None) -> list[Record]:
     """Every record of the study, matched (``match_to``) and scaled, in the study's order.
 
     ``cache``: a directory for the spectrum-matched records (the runner uses ``OUT/_records``),
-    so that a resumed study does not match them again; ``workers``: processes for matching.
+    so that a resumed study does not match them again; matching runs through ``mapper`` (the
+    runner passes its dask cluster, local or ``--scheduler``) or in ``workers`` processes.
     """
     out: list[Record] = []
     for rs in study["record_sets"]:
         raw = list(_raw_records(rs, base))
         if rs.get("match_to"):
-            m = _matched([(dt, ag, rs["match_to"]) for _n, _e, _c, dt, ag in raw], cache, workers)
+            m = _matched([(dt, ag, rs["match_to"]) for _n, _e, _c, dt, ag in raw], cache,
+                         workers, mapper)
             raw = [(n, f"{e}, spectrum-matched", c, mdt, mag)
                    for (n, e, c, _dt, _ag), (mdt, mag) in zip(raw, m, strict=True)]
         cand = []
@@ -443,20 +452,29 @@ def read_table(path: str | Path) -> Any:
     return df.sort_values(["record_index", "design_index"], kind="stable").reset_index(drop=True)
 
 
+def _check_manifest(out: Path, h: str) -> bool:
+    """True if ``out`` holds (part of) this study, False if it has no manifest yet; raises if it
+    holds another study's results."""
+    man = out / "_study.json"
+    if not man.exists():
+        return False
+    try:
+        old = json.loads(man.read_text())
+    except json.JSONDecodeError:
+        old = {}
+    if old.get("study_hash") != h:
+        raise InputError(
+            f"{out} holds the results of another study (hash {old.get('study_hash')}, this "
+            f"one is {h}); choose another --out or delete it", field="out")
+    return True
+
+
 def _manifest(out: Path, study: dict[str, Any], h: str, chunks: list[Chunk],
               records: list[Record]) -> None:
     from ..io import atomic_write
 
     man = out / "_study.json"
-    if man.exists():
-        try:
-            old = json.loads(man.read_text())
-        except json.JSONDecodeError:
-            old = {}
-        if old.get("study_hash") != h:
-            raise InputError(
-                f"{out} holds the results of another study (hash {old.get('study_hash')}, this "
-                f"one is {h}); choose another --out or delete it", field="out")
+    if _check_manifest(out, h):
         return
     doc = {
         "format": "vfs-study/1",
@@ -520,9 +538,32 @@ def run_study(
     out_p = Path(out) if out is not None else Path("out") / f"{st['name']}.parquet"
     if out_p.exists() and not out_p.is_dir():
         raise InputError(f"{out_p} exists and is not a dataset directory", field="out")
+    _check_manifest(out_p, h)  # before any work: refuse another study's directory
+    with contextlib.ExitStack() as stack:
+        return _run(st, h, base, out_p, stack, scheduler, workers, progress, max_chunks,
+                    on_chunk, t_start)
+
+
+def _run(st: dict[str, Any], h: str, base: Path, out_p: Path, stack: contextlib.ExitStack,
+         scheduler: str | None, workers: int | None, progress: bool, max_chunks: int | None,
+         on_chunk: Callable[[str, int], None] | None, t_start: float) -> dict[str, Any]:
+    clients: list[Any] = []
+    t_cluster = 0.0
+
+    def client() -> Any:
+        nonlocal t_cluster
+        if not clients:
+            t = time.perf_counter()
+            clients.append(stack.enter_context(_client(scheduler, workers)))
+            t_cluster = time.perf_counter() - t
+        return clients[0]
+
+    def on_cluster(fn: Callable[..., Any], args: list[tuple[Any, ...]]) -> list[Any]:
+        c = client()
+        return c.gather(c.map(fn, *zip(*args, strict=True), pure=False))
+
     t0 = time.perf_counter()
-    records = build_records(st, base, cache=out_p / "_records",
-                            workers=1 if scheduler else int(workers or min(2, os.cpu_count() or 1)))
+    records = build_records(st, base, cache=out_p / "_records", mapper=on_cluster)
     t_records = time.perf_counter() - t0
     chunks = plan_chunks(st, records)
     out_p.mkdir(parents=True, exist_ok=True)
@@ -550,46 +591,45 @@ def run_study(
                file=sys.stderr, disable=not progress, mininterval=0.5, dynamic_ncols=True,
                desc=st["name"])
     n_an = 0
-    t_cluster = time.perf_counter()
     try:
-        with _client(scheduler, workers) as client:
-            from distributed import as_completed
+        cl = client()
+        from distributed import as_completed
 
-            summary["workers"] = len(client.scheduler_info().get("workers", {}))
-            summary["cluster_start_s"] = time.perf_counter() - t_cluster
-            t_run = time.perf_counter()
-            need = sorted({c.record_index for c in todo})
-            rec_f = {i: client.scatter(records[i], hash=False) for i in need}
-            spec_f = {i: client.submit(record_spectrum, rec_f[i], st["spectrum_periods"],
-                                       key=f"spectrum-{h}-{i}", pure=False) for i in need}
-            futs = {}
-            for c in todo:
-                f = client.submit(run_chunk, st, rec_f[c.record_index], spec_f[c.record_index],
-                                  c, key=f"chunk-{h}-{c.id}", pure=False)
-                futs[f] = c
-            for f in as_completed(futs):
-                c = futs[f]
-                try:
-                    cols = f.result()
-                except Exception as exc:  # noqa: BLE001 - report and go on with the others
-                    summary["failed_chunks"].append(
-                        {"chunk": c.id, "error": "".join(
-                            traceback.format_exception_only(type(exc), exc)).strip()})
-                    bar.update(1)
-                    continue
-                _write_part(out_p, c.id, cols)
-                n = len(cols["design_index"])
-                n_an += n
-                summary["errors"] += sum(1 for e in cols["error"] if e)
-                summary["chunks_run"] += 1
-                summary["analyses_run"] = n_an
+        summary["workers"] = len(cl.scheduler_info().get("workers", {}))
+        summary["cluster_start_s"] = t_cluster
+        t_run = time.perf_counter()
+        need = sorted({c.record_index for c in todo})
+        rec_f = {i: cl.scatter(records[i], hash=False) for i in need}
+        spec_f = {i: cl.submit(record_spectrum, rec_f[i], st["spectrum_periods"],
+                               key=f"spectrum-{h}-{i}", pure=False) for i in need}
+        futs = {}
+        for c in todo:
+            f = cl.submit(run_chunk, st, rec_f[c.record_index], spec_f[c.record_index],
+                          c, key=f"chunk-{h}-{c.id}", pure=False)
+            futs[f] = c
+        for f in as_completed(futs):
+            c = futs[f]
+            try:
+                cols = f.result()
+            except Exception as exc:  # noqa: BLE001 - report and go on with the others
+                summary["failed_chunks"].append(
+                    {"chunk": c.id, "error": "".join(
+                        traceback.format_exception_only(type(exc), exc)).strip()})
                 bar.update(1)
-                el = time.perf_counter() - t_run
-                bar.set_postfix_str(f"{n_an / el:.1f} analyses/s", refresh=False)
-                if on_chunk is not None:
-                    on_chunk(c.id, n)
-                del f
-            summary["run_s"] = time.perf_counter() - t_run
+                continue
+            _write_part(out_p, c.id, cols)
+            n = len(cols["design_index"])
+            n_an += n
+            summary["errors"] += sum(1 for e in cols["error"] if e)
+            summary["chunks_run"] += 1
+            summary["analyses_run"] = n_an
+            bar.update(1)
+            el = time.perf_counter() - t_run
+            bar.set_postfix_str(f"{n_an / el:.1f} analyses/s", refresh=False)
+            if on_chunk is not None:
+                on_chunk(c.id, n)
+            del f
+        summary["run_s"] = time.perf_counter() - t_run
     finally:
         bar.close()
     summary["wall_s"] = time.perf_counter() - t_start
