@@ -502,9 +502,18 @@ def _client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     n = int(workers or min(2, os.cpu_count() or 1))
     if n < 1:
         raise InputError("--workers must be >= 1", field="workers")
+    import dask
+
     env = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, env=env) as cl, \
+    # dask's default pre-spawn MALLOC_TRIM_THRESHOLD_=65536 switches off glibc's dynamic mmap
+    # threshold: every large numpy temporary is then mmap'ed and page-faulted afresh (REQPY
+    # matching ran 1.7x slower, a third of it system time); the workers do without it
+    pre = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+           if k != "MALLOC_TRIM_THRESHOLD_"}
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": pre}), \
+            LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                         dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
+                         env=env) as cl, \
             Client(cl) as c:
         yield c
 
@@ -559,8 +568,19 @@ def _run(st: dict[str, Any], h: str, base: Path, out_p: Path, stack: contextlib.
         return clients[0]
 
     def on_cluster(fn: Callable[..., Any], args: list[tuple[Any, ...]]) -> list[Any]:
+        from distributed import wait
+        from tqdm import tqdm
+
         c = client()
-        return c.gather(c.map(fn, *zip(*args, strict=True), pure=False))
+        futs = c.map(fn, *zip(*args, strict=True), pure=False)
+        with tqdm(total=len(futs), unit="record", file=sys.stderr, disable=not progress,
+                  mininterval=0.5, dynamic_ncols=True,
+                  desc=f"{st['name']}: matching records") as bar:
+            pending = set(futs)
+            while pending:
+                done, pending = wait(pending, return_when="FIRST_COMPLETED")
+                bar.update(len(done))
+        return c.gather(futs)
 
     t0 = time.perf_counter()
     records = build_records(st, base, cache=out_p / "_records", mapper=on_cluster)
