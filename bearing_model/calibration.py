@@ -552,6 +552,7 @@ class FitResult:
     residual_autocorr: float
     at_bound: list[str]
     prediction: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
+    bootstrap: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON ``calibration`` block of the calibrated bearing file."""
@@ -585,6 +586,7 @@ class FitResult:
             "velocity": self.velocity_stats,
             "per_cycle": self.per_cycle,
             "drift": self.drift,
+            "bootstrap": self.bootstrap,
             "elapsed_s": round(self.elapsed_s, 3),
         })
 
@@ -597,8 +599,16 @@ class FitResult:
             idv = self.identifiability.get(n, {}).get("verdict", "")
             lines.append(f"  {n:<14s} = {self.params[n]:.6g} +- {self.stderr[n]:.3g} "
                          f"(95% CI {lo:.5g} .. {hi:.5g}) [{idv}]")
+            if self.bootstrap and n in self.bootstrap["ci95"]:
+                blo, bhi = self.bootstrap["ci95"][n]
+                lines.append(f"  {'':<14s}   bootstrap +- {self.bootstrap['se'][n]:.3g} "
+                             f"(95% CI {blo:.5g} .. {bhi:.5g})")
         lines.append(f"  RMSE {self.rmse:.4g} N, error over peak {self.error_over_peak:.3%}, "
                      f"nfev {self.nfev}, {self.elapsed_s:.2f} s")
+        if self.bootstrap:
+            b = self.bootstrap
+            lines.append(f"  bootstrap: {b['n']} parametric replicates ({b['failed']} failed), "
+                         f"bias-corrected 95% intervals, {b['elapsed_s']:.2f} s")
         lines.append(f"  verdict: {self.verdict}")
         if self.drift.get("text"):
             lines.append(f"  per-cycle: {self.drift['text']}")
@@ -706,6 +716,8 @@ def fit(
     per_cycle: bool = True,
     ftol: float = 1e-10,
     xtol: float = 1e-8,
+    bootstrap: int = 0,
+    bootstrap_seed: int = 0,
 ) -> FitResult:
     """Fit the ring friction laws of ``spec`` (geometry kept) to ``record``.
 
@@ -716,7 +728,10 @@ def fit(
     the displacement) builds the displacement from both sensors (:meth:`Record.fused`), which
     removes the bias that displacement noise causes near reversals; ``project`` reduces a
     straight-line test with transverse noise to one dimension (:meth:`Record.projected`);
-    ``max_nfev`` bounds the optimiser's iterations.
+    ``max_nfev`` bounds the optimiser's iterations. ``bootstrap`` > 0 adds that many parametric
+    bootstrap refits (:func:`parametric_bootstrap`, seeded by ``bootstrap_seed``) as
+    ``FitResult.bootstrap``: intervals that include the effect of the kinematic sensors' noise,
+    which the Jacobian's ``stderr`` does not see.
     """
     from scipy.optimize import least_squares
     from scipy.stats import t as student_t
@@ -809,8 +824,104 @@ def fit(
         at_bound=at_bound, prediction=prediction,
     )
     res.elapsed_s = time.perf_counter() - t0
+    if bootstrap > 0:
+        opts = {"law": law, "shared": shared, "v_min": v_min, "smooth_s": smooth_s,
+                "project": project, "fuse": fuse, "max_nfev": max_nfev, "ftol": ftol,
+                "xtol": xtol}
+        res.bootstrap = parametric_bootstrap(record, res, rec, bootstrap, bootstrap_seed, opts)
     res.spec = spec_with(spec, ring_params, law, meta={"calibration": res.to_dict()})
     return res
+
+
+def parametric_bootstrap(record: Record, res: FitResult, prepared: Record, n: int, seed: int,
+                         opts: dict[str, Any]) -> dict[str, Any]:
+    """Parametric bootstrap of a fit: ``n`` synthetic tests of the *calibrated* bearing along
+    the prepared (smoothed or fused) kinematics, with white Gaussian noise of the levels seen in
+    ``record`` added to displacement, velocity, W and force, each refitted with the same options.
+
+    Noise levels: displacement and W from the record minus its prepared version, velocity from
+    the record minus its Savitzky-Golay smoothing over 20 ms, force = the rig's ``noise_F`` if
+    the record was compensated with known rig effects, else the fit's RMSE. A compensated
+    record's rig compensation is redone on each replicate's noisy kinematics (velocity smoothed
+    over 20 ms, acceleration over 50 ms, as ``RigLog.bearing_force``). Returns
+    ``n``, ``seed``, ``failed``, per parameter ``se`` (std of the refits), ``bias`` (mean refit -
+    estimate) and ``ci95`` (bias-corrected: ``theta - bias -+ t(0.975, n-1) se``, which removes
+    the errors-in-variables bias the refits reproduce), ``noise`` and ``elapsed_s``. Coverage
+    measured on synthetic specimens: ``examples/calibration_coverage.py``, docs/calibration.md."""
+    from .mcap_log import _smooth
+
+    t0 = time.perf_counter()
+    base = record.projected() if opts.get("project", True) else record
+    axes = ("x", "y") if prepared.bidirectional else ("x",)  # a projected test has only x
+    du = [getattr(base, f"u{a}") - getattr(prepared, f"u{a}") for a in axes]
+    dv = [getattr(base, f"v{a}") - _smooth(base.t, getattr(base, f"v{a}"), 0.02) for a in axes]
+    sig = {"u_m": float(np.std(np.concatenate(du))), "v_m_s": float(np.std(np.concatenate(dv))),
+           "W_N": float(np.std(base.W - prepared.W)), "F_N": float(res.rmse)}
+    Fx = np.asarray(res.prediction["Fx"], dtype=float)
+    Fy = np.asarray(res.prediction.get("Fy", np.zeros_like(Fx)), dtype=float)
+    bi = prepared.bidirectional
+    rng = np.random.default_rng(seed)
+    m = prepared.n
+    t = prepared.t
+    est: list[list[float]] = []
+    failed = 0
+    # the rig compensation, if the record had one, is redone on each replicate's noisy
+    # kinematics: its errors near reversals (the sign of the rig friction) are part of the noise
+    comp = (record.meta.get("compensation") or {})
+    eff = None
+    if comp.get("compensated") and comp.get("effects"):
+        from .mcap_log import RigEffects, _smooth_derivative
+
+        eff = RigEffects(**comp["effects"])
+        sig["F_N"] = float(eff.noise_F) if eff.noise_F > 0 else sig["F_N"]
+
+        def rig(vx: np.ndarray, vy: np.ndarray, W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return eff.force(_smooth(t, vx, 0.02), _smooth(t, vy, 0.02),
+                             _smooth_derivative(t, vx, 0.05), _smooth_derivative(t, vy, 0.05), W)
+
+        rig_true = eff.force(prepared.vx, prepared.vy, _smooth_derivative(t, prepared.vx, 0.05),
+                             _smooth_derivative(t, prepared.vy, 0.05), prepared.W)
+    sig["rig_compensation_redone"] = eff is not None
+
+    def noisy(x: np.ndarray, s: float, on: bool = True) -> np.ndarray:
+        return x + s * rng.standard_normal(m) if on else np.zeros(m)
+
+    for _ in range(int(n)):
+        vx, vy = noisy(prepared.vx, sig["v_m_s"]), noisy(prepared.vy, sig["v_m_s"], bi)
+        W = noisy(prepared.W, sig["W_N"])
+        fx, fy = noisy(Fx, sig["F_N"]), noisy(Fy, sig["F_N"], bi)
+        if eff is not None:
+            rx, ry = rig(vx, vy, W)
+            fx = fx + rig_true[0] - rx
+            fy = fy + (rig_true[1] - ry if bi else 0.0)
+        rep = Record(t=t, ux=noisy(prepared.ux, sig["u_m"]), uy=noisy(prepared.uy, sig["u_m"], bi),
+                     vx=vx, vy=vy, W=W, Fx=fx, Fy=fy, weight=prepared.weight,
+                     cycle=prepared.cycle)
+        try:
+            b = fit(rep, res.spec, per_cycle=False, **opts)
+        except (InputError, np.linalg.LinAlgError):
+            failed += 1
+            continue
+        if not b.success:
+            failed += 1
+            continue
+        est.append([b.params[k] for k in res.names])
+    out: dict[str, Any] = {"n": int(n), "seed": int(seed), "failed": failed, "noise": sig,
+                           "se": {}, "bias": {}, "ci95": {}}
+    if len(est) >= 2:
+        from scipy.stats import t as student_t
+
+        e = np.asarray(est)
+        tq = float(student_t.ppf(0.975, len(est) - 1))
+        for j, k in enumerate(res.names):
+            th = res.params[k]
+            se = float(np.std(e[:, j], ddof=1))
+            bias = float(np.mean(e[:, j]) - th)
+            out["se"][k] = se
+            out["bias"][k] = bias
+            out["ci95"][k] = (th - bias - tq * se, th - bias + tq * se)
+    out["elapsed_s"] = time.perf_counter() - t0
+    return out
 
 
 def _identifiability(names: list[str], params: dict[str, float], stderr: dict[str, float],

@@ -71,6 +71,10 @@ def register(subparsers: Any) -> None:
                    help="mu_ratio and alpha per ring")
     p.add_argument("--law", choices=("mokha", "coulomb"), default="mokha",
                    help="friction law to fit (default mokha)")
+    p.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                   help="N parametric bootstrap refits for intervals that include the sensors' "
+                   "noise (40 is a good choice, ~0.1 s each; default 0: Jacobian intervals only)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
     _add_log_options(p)
     p.set_defaults(func=_calibrate)
 
@@ -152,10 +156,13 @@ def _calibrate(args: argparse.Namespace) -> int:
     from .io import atomic_write
     from .spec import BearingSpec
 
+    if not 0 <= args.bootstrap <= 10000:
+        raise InputError(f"must be 0..10000 refits, got {args.bootstrap}", field="--bootstrap")
     log, rec = _load(args)
     start = _start_spec(args, log)
     res = cal.fit(rec, start, law=args.law, shared=args.shared, v_min=args.v_min,
-                  smooth_s=args.smooth, fuse=_fuse(args))
+                  smooth_s=args.smooth, fuse=_fuse(args), bootstrap=args.bootstrap,
+                  bootstrap_seed=args.seed)
     block = _calibration_block(res, args, log, rec)
     d = res.spec.to_dict()
     d["calibration"] = block
@@ -168,6 +175,9 @@ def _calibrate(args: argparse.Namespace) -> int:
         json.dump(d, fh, indent=2, allow_nan=False)
         fh.write("\n")
     print(res.summary())
+    if not args.bootstrap:
+        print("  (intervals from the Jacobian only, too narrow for mu_ratio and alpha; "
+              "--bootstrap 40 includes the sensors' noise: docs/calibration.md)")
     print(f"calibrated bearing: {args.out}")
     if args.report:
         from .report import write_report

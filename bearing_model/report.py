@@ -225,8 +225,13 @@ def _html(spec: BearingSpec, cal: dict[str, Any], files: dict[str, str], rmse: f
         se = cal.get("stderr", {}).get(n)
         ci = cal.get("ci95", {}).get(n, [None, None])
         idv = cal.get("identifiability", {}).get(n, {})
+        boot = cal.get("bootstrap") or {}
+        bse = boot.get("se", {}).get(n)
+        bci = boot.get("ci95", {}).get(n, [None, None])
         rows.append(f"<tr><td>{e(n)}</td><td>{_fmt(v)}</td><td>{_fmt(se, '.3g')}</td>"
-                    f"<td>{_fmt(ci[0])} .. {_fmt(ci[1])}</td><td>{e(idv.get('verdict', '-'))}</td>"
+                    f"<td>{_fmt(ci[0])} .. {_fmt(ci[1])}</td><td>{_fmt(bse, '.3g')}</td>"
+                    f"<td>{_fmt(bci[0])} .. {_fmt(bci[1])}</td>"
+                    f"<td>{e(idv.get('verdict', '-'))}</td>"
                     f"<td>{e(idv.get('reason', ''))}</td></tr>")
     ring_rows = "".join(
         f"<tr><td>{i}</td><td>{_fmt(r.outer_radius)}</td><td>{e(_law_text(r.friction.to_dict()))}"
@@ -284,7 +289,8 @@ figure {{display: inline-block; margin: 4px; width: 48%}} img {{width: 100%}}
  {e(str(cal.get('message', '')))}) &middot; {e(comp_txt)}</p>
 <p><b>Per-cycle friction:</b> {e(drift_txt or '-')}</p>
 <h2>Fitted parameters</h2>
-<table><tr><th>parameter</th><th>value</th><th>std. error</th><th>95 % CI</th><th>verdict</th>
+<table><tr><th>parameter</th><th>value</th><th>std. error</th><th>95 % CI</th>
+<th>bootstrap std. error</th><th>bootstrap 95 % CI</th><th>verdict</th>
 <th>reason</th></tr>{''.join(rows)}</table>
 <h2>Calibrated rings</h2>
 <table><tr><th>ring</th><th>outer radius [m]</th><th>friction</th></tr>{ring_rows}</table>

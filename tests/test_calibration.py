@@ -441,3 +441,30 @@ def test_bidirectional_fit_through_the_element():
     assert res.params["mu_max[0]"] == pytest.approx(0.06, rel=0.02)
     assert res.params["mu_ratio"] == pytest.approx(0.5, rel=0.05)
     assert res.params["alpha"] == pytest.approx(40.0, rel=0.15)
+
+
+def test_parametric_bootstrap_sees_the_sensor_noise(tmp_path):
+    """The bootstrap re-creates the test with the noise levels it measures in the log (here the
+    simulator's: 1 um, 0.1 mm/s, 200 N), redoes the rig compensation, and gives intervals around
+    the estimate, wider than the Jacobian's for mu_ratio; same seed, same numbers. (Coverage on 32 specimens: examples/calibration_coverage.py, docs/calibration.md.)"""
+    start = _spec([(0.45, _mokha(0.07, 0.5, 20.0))])
+    path = tmp_path / "b.mcap"
+    synthetic_rig_log(path, _spec([(0.45, _mokha(0.06, 0.55, 35.0))]),
+                      harmonic_protocol(0.3, 0.5, 3), weight=W0, seed=31, bearing_meta=start)
+    rec = read_rig_log(path).to_record()
+    res = fit(rec, start, bootstrap=12, bootstrap_seed=3)
+    b = res.bootstrap
+    assert b["n"] == 12 and b["failed"] == 0 and b["noise"]["rig_compensation_redone"]
+    assert b["noise"]["u_m"] == pytest.approx(1e-6, rel=0.3)
+    assert b["noise"]["v_m_s"] == pytest.approx(1e-4, rel=0.2)
+    assert b["noise"]["F_N"] == 200.0
+    for n in res.names:
+        lo, hi = b["ci95"][n]
+        assert lo < res.params[n] - b["bias"][n] < hi and b["se"][n] > 0
+    assert b["se"]["mu_ratio"] > 1.5 * res.stderr["mu_ratio"]
+    again = fit(rec, start, bootstrap=12, bootstrap_seed=3).bootstrap
+    assert again["ci95"] == b["ci95"]
+    import json
+
+    json.dumps(res.spec.to_dict(), allow_nan=False)
+    assert "bootstrap" in res.summary()

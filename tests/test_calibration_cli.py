@@ -97,6 +97,7 @@ def test_report_with_and_without_calibration(tmp_path, log_path):
      (["calibrate", "{log}", "--bearing", "no-such-preset", "--out", "{out}"], "neither"),
      (["calibrate", "{trunc}", "--out", "{out}"], "truncated"),
      (["calibrate", "{log}", "--out", "{out}", "--smooth", "-1"], "--smooth"),
+     (["calibrate", "{log}", "--out", "{out}", "--bootstrap", "-3"], "--bootstrap"),
      (["report", "{notopic}", "--out", "{dir}"], "missing topic")],
 )
 def test_errors_are_one_line_exit_2(tmp_path, log_path, capsys, args, text):
@@ -117,3 +118,18 @@ def test_errors_are_one_line_exit_2(tmp_path, log_path, capsys, args, text):
     assert rc == 2
     assert err.count("\n") == 1 and text in err
     assert not (tmp_path / "o.json").exists()  # no partial output
+
+
+def test_calibrate_bootstrap_intervals_in_file_summary_and_report(tmp_path, log_path, capsys):
+    out = tmp_path / "b.json"
+    rep = tmp_path / "rep"
+    assert main(["calibrate", str(log_path), "--out", str(out), "--bootstrap", "6", "--seed", "4",
+                 "--report", str(rep)]) == 0
+    text = capsys.readouterr().out
+    assert "bootstrap: 6 parametric replicates" in text and "Jacobian only" not in text
+    boot = json.loads(out.read_text())["calibration"]["bootstrap"]
+    assert boot["n"] == 6 and boot["seed"] == 4 and boot["failed"] == 0
+    assert boot["noise"]["rig_compensation_redone"] is True
+    names = json.loads(out.read_text())["calibration"]["params"]
+    assert set(boot["ci95"]) == set(names)
+    assert "bootstrap 95 % CI" in (rep / "index.html").read_text()
