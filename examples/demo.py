@@ -5,7 +5,8 @@
 3. start the simulated bearing tester and replay ``eucentre-harmonic`` against it over CAN
    (python-can's virtual bus in this process by default; ``--interface/--channel`` run
    ``vfs rig-sim`` as a separate process on that bus instead), logging MCAP;
-4. calibrate the Mokha law from the log (``vfs calibrate``) and write the report (``vfs report``);
+4. calibrate the Mokha law from the log (``vfs calibrate``, with bootstrap intervals) and write
+   the report (``vfs report``);
 5. co-simulate an isolated 3-story building under El Centro 1940 with the calibrated bearing FMU
    (fmpy master, iterated coupling) and compare with the monolithic time-history analysis.
 
@@ -179,6 +180,8 @@ def main() -> int:
         str(calibrated),
         "--report",
         str(report),
+        "--bootstrap",
+        "40",
     )
     cal = json.loads(calibrated.read_text())
     artefacts["calibrated bearing"] = calibrated
@@ -192,6 +195,9 @@ def main() -> int:
             f"{g.get('mu_ratio', 1.0):.3f} (true {tr['mu_ratio']}), "
             f"alpha {g.get('alpha', 0.0):.1f} s/m (true {tr['alpha']})"
         )
+    boot = cal["calibration"]["bootstrap"]["ci95"]
+    lines.append("bootstrap 95 % intervals: " + ", ".join(
+        f"{k} {lo:.4g}..{hi:.4g}" for k, (lo, hi) in boot.items()))
     done(t0, *lines, f"{calibrated}", f"{report}")
 
     # 5 -------------------------------------------------------------------------------------
