@@ -248,12 +248,10 @@ def test_bad_rig_effects_value(tmp_path, meas):
     _one_line(e)
 
 
-@pytest.mark.parametrize("ripple", [0.01, 0.3])
-def test_empty_run_separates_load_proportional_friction_only_if_w_varies(tmp_path, ripple):
-    """F0 and c_W are told apart when W varies (ripple +-30 %); at a nearly constant load the
-    whole rig friction goes to F0 (flagged), exact at that load (the non-negative fit)."""
+def _rig_and_dummy():
+    """A rig's effects (6000 kg, 2000 N + 0.0015 W, 3 mm/s, 3000 Ns/m, sensor noise) and a
+    frictionless flat dummy bearing for empty runs."""
     from bearing_model import BearingSpec
-    from bearing_model.mcap_log import W_SPREAD_FOR_CW, estimate_rig_effects
 
     eff = RigEffects(platen_mass=6000.0, friction_N=2000.0, friction_coeff=0.0015,
                      friction_vref=0.003, viscous=3000.0, noise_u=1e-6, noise_v=1e-4,
@@ -261,6 +259,16 @@ def test_empty_run_separates_load_proportional_friction_only_if_w_varies(tmp_pat
     dummy = BearingSpec.from_dict({"radius_of_curvature": None, "pad_radius": 0.1,
                                    "rings": [{"outer_radius": 0.45, "friction": {
                                        "law": "coulomb", "mu": 0.0}}], "k_init": 1e9})
+    return eff, dummy
+
+
+@pytest.mark.parametrize("ripple", [0.01, 0.3])
+def test_empty_run_separates_load_proportional_friction_only_if_w_varies(tmp_path, ripple):
+    """F0 and c_W are told apart when W varies (ripple +-30 %); at a nearly constant load the
+    whole rig friction goes to F0 (flagged), exact at that load (the non-negative fit)."""
+    from bearing_model.mcap_log import W_SPREAD_FOR_CW, estimate_rig_effects
+
+    eff, dummy = _rig_and_dummy()
     p = tmp_path / "empty.mcap"
     synthetic_rig_log(p, dummy, harmonic_protocol(0.2, 0.4, 2), effects=eff, seed=5,
                       write_effects=False, W_ripple=ripple)
@@ -285,12 +293,7 @@ def test_empty_run_characterises_the_rig(tmp_path):
     from bearing_model.cli import main
     from bearing_model.mcap_log import estimate_rig_effects
 
-    eff = RigEffects(platen_mass=6000.0, friction_N=2000.0, friction_coeff=0.0015,
-                     friction_vref=0.003, viscous=3000.0, noise_u=1e-6, noise_v=1e-4,
-                     noise_F=200.0, noise_W=1000.0)
-    dummy = BearingSpec.from_dict({"radius_of_curvature": None, "pad_radius": 0.1,
-                                   "rings": [{"outer_radius": 0.45, "friction": {
-                                       "law": "coulomb", "mu": 0.0}}], "k_init": 1e9})
+    eff, dummy = _rig_and_dummy()
     empty = tmp_path / "empty.mcap"
     prot = harmonic_protocol(0.2, 0.4, 2)
     synthetic_rig_log(empty, dummy, prot, effects=eff, seed=5, write_effects=False)
