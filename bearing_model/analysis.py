@@ -577,6 +577,36 @@ def _direct_for(el: Any) -> _Direct | None:
     return None
 
 
+def _state_ops(
+    el: Any, fast: _Direct | None
+) -> tuple[Callable[[], None], Callable[[], Any], Callable[[Any], None]]:
+    """``commit()``, ``save() -> state`` and ``restore(state)`` of the rigid-mass loops, on the
+    fast path's held state or on the element (trial/commit/revert)."""
+    if fast is not None:
+        f = fast
+
+        def commit() -> None:
+            f.committed = f.pending
+
+        def save() -> Any:
+            return f.committed
+
+        def restore(s0: Any) -> None:
+            f.committed = s0
+
+        return commit, save, restore
+
+    def save_el() -> Any:
+        el.revert_to_last_commit()
+        return el.get_state()
+
+    def restore_el(s0: Any) -> None:
+        el.set_state(s0)
+        el.revert_to_last_commit()
+
+    return el.commit, save_el, restore_el
+
+
 def _vfs_stored_energy(
     el: Any,
     weight: float,
@@ -716,24 +746,7 @@ def _rigid_1d(
             o = el.set_trial(u1, 0.0, v1, 0.0, W1)
         return False, u1, v1, a1, o, max_iter, R
 
-    def commit() -> None:
-        if fast is not None:
-            fast.committed = fast.pending
-        else:
-            el.commit()
-
-    def save() -> Any:
-        if fast is not None:
-            return fast.committed
-        el.revert_to_last_commit()
-        return el.get_state()
-
-    def restore(s0: Any) -> None:
-        if fast is not None:
-            fast.committed = s0
-        else:
-            el.set_state(s0)
-            el.revert_to_last_commit()
+    commit, save, restore = _state_ops(el, fast)
 
     for i in range(n - 1):
         ag0 = ag[i]
@@ -969,24 +982,7 @@ def _rigid_2d(
         o = evaluate(x1, y1, vx1, vy1, W1)
         return False, x1, y1, vx1, vy1, ax1, ay1, o, max_iter, res
 
-    def commit() -> None:
-        if fast is not None:
-            fast.committed = fast.pending
-        else:
-            el.commit()
-
-    def save() -> Any:
-        if fast is not None:
-            return fast.committed
-        el.revert_to_last_commit()
-        return el.get_state()
-
-    def restore(s0: Any) -> None:
-        if fast is not None:
-            fast.committed = s0
-        else:
-            el.set_state(s0)
-            el.revert_to_last_commit()
+    commit, save, restore = _state_ops(el, fast)
 
     for i in range(n - 1):
         gx0, gx1 = gx_l[i], gx_l[i + 1]
