@@ -386,16 +386,7 @@ class VFSBearing(Fmi2Slave):
                     self._fail(f"element: {exc}")
                 el.commit()
                 self._prev = vals
-                self.Fx = resp.Fx
-                self.Fy = resp.Fy
-                self.N = resp.N
-                self.mu = resp.mu
-                self.r = resp.r
-                self.uncovered = resp.uncovered
-                self.sliding = resp.sliding
-                self.k_xx = resp.kxx
-                self.k_xy = resp.kxy
-                self.k_yy = resp.kyy
+                self._copy_response(resp)
             else:
                 self._step(step_size)
         except Exception as exc:  # noqa: BLE001
