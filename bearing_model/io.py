@@ -35,6 +35,17 @@ def atomic_write(path: str | os.PathLike[str], mode: str = "w") -> Iterator:
                 os.unlink(tmp)
 
 
+def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 110) -> None:
+    """Lay out a matplotlib figure, write it as PNG atomically (:func:`atomic_write`) and close
+    it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=dpi)
+    plt.close(fig)
+
+
 def read_csv_columns(
     path: str | os.PathLike[str], required: Sequence[str], optional: Sequence[str] = ()
 ) -> dict[str, np.ndarray]:

@@ -21,7 +21,7 @@ import numpy as np
 
 from .calibration import FitResult, Record, _mu_vec, per_cycle_friction, predict
 from .geometry import ring_overlaps_array
-from .io import atomic_write
+from .io import atomic_write, save_figure
 from .spec import BearingSpec
 
 
@@ -32,12 +32,6 @@ def _plt() -> Any:
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def _save(fig: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
-    os.replace(tmp, path)
 
 
 def apparent_friction(record: Record, spec: BearingSpec, N: np.ndarray) -> np.ndarray:
@@ -101,9 +95,7 @@ def write_report(
     ax.set_title("Force-displacement loops: measured vs predicted")
     ax.grid(alpha=0.3)
     ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    _save(fig, out / "loops.png")
-    plt.close(fig)
+    save_figure(fig, out / "loops.png")
     files["loops"] = "loops.png"
 
     # 2. mu(v)
@@ -139,9 +131,7 @@ def write_report(
     ax.set_ylim(min(0.0, lo), max(hi * 1.15, 0.01))
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=7)
-    fig.tight_layout()
-    _save(fig, out / "mu_v.png")
-    plt.close(fig)
+    save_figure(fig, out / "mu_v.png")
     files["mu_v"] = "mu_v.png"
 
     # 3. residuals
@@ -158,9 +148,7 @@ def write_report(
     ax2.set_ylabel("$u_x$ [mm]", color="0.5")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    _save(fig, out / "residuals.png")
-    plt.close(fig)
+    save_figure(fig, out / "residuals.png")
     files["residuals"] = "residuals.png"
 
     # 4. per-cycle friction
@@ -183,9 +171,7 @@ def write_report(
     ax.set_title("Per-cycle friction (drift between the first and later cycles)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    _save(fig, out / "per_cycle.png")
-    plt.close(fig)
+    save_figure(fig, out / "per_cycle.png")
     files["per_cycle"] = "per_cycle.png"
 
     page = _html(spec, cal, files, rmse, peak, cycles, drift, record, log, title)

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..io import save_figure
 from .definition import SEED_CRUSTAL_MEDIAN_BY_RULE, SEED_TABLE_6_1
 from .runner import read_table
 
@@ -177,13 +178,6 @@ def _plt() -> Any:
     return plt
 
 
-def _savefig(fig: Any, path: Path) -> None:
-    from ..io import atomic_write
-
-    with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=110)
-
-
 def _grid(n: int) -> tuple[int, int]:
     c = min(n, 2)
     return math.ceil(n / c), c
@@ -226,9 +220,7 @@ def fig_boxplots(df: Any, rule: str, alpha: float, path: Path, with_scf: bool) -
         ax.set_visible(False)
     tag = "with and without SCF (Fig. 6.12)" if with_scf else "(Fig. 6.3)"
     fig.suptitle(f"Analysis-to-design ratio, {rule}, alpha = {alpha:g} {tag}", fontsize=10)
-    fig.tight_layout()
-    _savefig(fig, path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def fig_cov(df: Any, rule: str, alpha: float, path: Path, with_scf: bool) -> None:
@@ -249,9 +241,7 @@ def fig_cov(df: Any, rule: str, alpha: float, path: Path, with_scf: bool) -> Non
     ax.set_title(f"COV against period, {rule}, alpha = {alpha:g} ({tag})", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    _savefig(fig, path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def fig_ssd(df: Any, rule: str, alpha: float, path: Path) -> None:
@@ -273,9 +263,7 @@ def fig_ssd(df: Any, rule: str, alpha: float, path: Path) -> None:
     ax.set_title(f"SS_d regression, {rule}, alpha = {alpha:g} (Fig. 6.8)", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    _savefig(fig, path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def correlation(df: Any, rule: str, alpha: float) -> dict[str, float]:
@@ -309,9 +297,7 @@ def fig_scatter(df: Any, rule: str, alpha: float, path: Path) -> None:
     axs[0].legend(fontsize=7)
     fig.suptitle(f"Analysis against design displacement, {rule}, alpha = {alpha:g} (Fig. 6.11; "
                  "seed 0.58 -> 0.75)", fontsize=10)
-    fig.tight_layout()
-    _savefig(fig, path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def damping_reduction(study_file: str | Path, dampings: tuple[float, ...] = (10, 20, 30, 50),
@@ -362,9 +348,7 @@ def fig_eta(rows: list[dict[str, Any]], path: Path) -> None:
     for ax in list(axs.flat)[len(sets):]:
         ax.set_visible(False)
     fig.suptitle("Mean displacement reduction factors of the records (Fig. 6.6)", fontsize=10)
-    fig.tight_layout()
-    _savefig(fig, path)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 # -------------------------------------------------------------------------------- report
