@@ -74,6 +74,26 @@ def _check_law(law: FrictionLaw, where: str) -> None:
                                f"{plain(MAX_MU)}], got {plain(mu)}")
 
 
+def _friction_keys(d: Any, where: str) -> None:
+    """A friction description's law and keys, named with the closest known one on a typo
+    (the registry's dataclass laws; other laws check their own keys)."""
+    import dataclasses
+
+    from .friction import FRICTION_LAWS
+
+    if not isinstance(d, Mapping):
+        return  # make_friction names it
+    law = d.get("law")
+    if law not in FRICTION_LAWS:
+        raise BearingSpecError(f"{where}.law", f"unknown friction law {plain(law)}"
+                               f"{closest(str(law), FRICTION_LAWS)} (known: "
+                               f"{', '.join(FRICTION_LAWS)})")
+    cls = FRICTION_LAWS[law]
+    if dataclasses.is_dataclass(cls):
+        unknown_keys(d, ["law", *(f.name for f in dataclasses.fields(cls))], where,
+                     error=BearingSpecError)
+
+
 @dataclass(frozen=True)
 class Ring:
     """A ring of the sliding surface: outer radius [m] and friction law."""
@@ -248,6 +268,7 @@ class BearingSpec:
             for key in ("outer_radius", "friction"):
                 if key not in rd:
                     raise BearingSpecError(f"{where}.{key}", "missing")
+            _friction_keys(rd["friction"], f"{where}.friction")
             rings.append(
                 Ring(
                     _num(rd, "outer_radius", where),

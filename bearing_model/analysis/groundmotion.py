@@ -352,11 +352,11 @@ def synthetic(
     dt = number(dt, "dt", gt=0)
     samples(duration / dt + 1, "duration/dt")
     pga = number(pga, "pga", gt=0)
-    for key, val in (("wg", wg), ("zg", zg), ("wf", wf), ("zf", zf), ("y_ratio", y_ratio)):
-        number(val, key, ge=0)
-    for key, val in (("t_rise", t_rise), ("t_strong", t_strong), ("decay", decay)):
-        if val is not None:
-            number(val, key, ge=0)
+    for key, v in (("wg", wg), ("zg", zg), ("wf", wf), ("zf", zf), ("y_ratio", y_ratio)):
+        number(v, key, ge=0)
+    for key, opt in (("t_rise", t_rise), ("t_strong", t_strong), ("decay", decay)):
+        if opt is not None:
+            number(opt, key, ge=0)
     if not isinstance(seed, numbers.Integral) or isinstance(seed, bool) or seed < 0:
         raise InputError(f"must be a whole number >= 0, got {plain(seed)}", field="seed")
     model_l = str(model).lower().replace("_", "-")

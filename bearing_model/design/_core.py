@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry import ring_overlaps_array
 from ..units import G
-from ..validate import MAX_LOAD, number
+from ..validate import MAX_LOAD, number, plain
 
 #: Default activation displacement Delta_0 [m] (0.01 mm, Sec. 3.3 after Constantinou et al. 1999).
 ACTIVATION_DISPLACEMENT = 1e-5
@@ -66,10 +66,10 @@ def check_damping_pct(name: str, value: float) -> float:
     z = check_positive(name, value)
     if z < 1.0:
         raise DesignError(
-            name, f"is in percent (e.g. 10 for 10 %), got {value!r}; did you mean {100 * z:g}?"
+            name, f"is in percent (e.g. 10 for 10 %), got {plain(value)}; did you mean {100 * z:g}?"
         )
     if z >= 100.0:
-        raise DesignError(name, f"must be < 100 %, got {value!r}")
+        raise DesignError(name, f"must be < 100 %, got {plain(value)}")
     return z
 
 

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..validate import plain
 from ._core import DesignError
 
 #: ASCE 7-16 Table 17.7-1: effective damping [%] -> B_M.
@@ -52,7 +53,7 @@ def reduction_factor(zeta_pct: float, rule: str = "ec8-1994") -> float:
     rule = normalise_rule(rule)
     z = float(zeta_pct)
     if not (math.isfinite(z) and z >= 0):
-        raise DesignError("damping", f"must be >= 0 %, got {zeta_pct!r}")
+        raise DesignError("damping", f"must be >= 0 %, got {plain(zeta_pct)}")
     if rule == "ec8-1994":
         return math.sqrt(7.0 / (2.0 + z))
     if rule == "ec8-2004":

@@ -1,9 +1,11 @@
 """The fuzz suite of issue 18 (hypothesis): bad option values and bad files for every
 ``bearing_model`` command, output paths that would destroy data, FMU misuse. Bounded for CI:
-each test runs ``fuzzlib.EXAMPLES`` hypothesis examples (derandomized); ``VFS_FUZZ=slow``
-runs ten times as many, random:
+each test runs ``fuzzlib.EXAMPLES`` hypothesis examples (derandomized), about a minute in all;
+``VFS_FUZZ=slow`` runs ten times as many, random, and the ``slow``-marked test_fuzz_long.py does
+that in a subprocess when the marker is selected:
 
     VFS_FUZZ=slow .venv/bin/python -m pytest -q tests/fuzz  # slow
+    .venv/bin/python -m pytest -q -m slow tests/fuzz  # slow
 
 The session ends with the count of cases tried and held, per contract class.
 """

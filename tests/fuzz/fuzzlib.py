@@ -36,7 +36,7 @@ TRIED: Counter[str] = Counter()
 HELD: Counter[str] = Counter()
 
 ROOT = Path(__file__).resolve().parents[2]
-EXAMPLES = ROOT / "examples" / "data"
+DATA = ROOT / "examples" / "data"
 
 
 def digest(path: Path) -> str | None:
@@ -131,7 +131,7 @@ def base_files(w: Path) -> None:
     (w / "gm.AT2").write_text("\n".join(at2) + "\n")
     T = np.arange(0.1, 6.0, 0.1)
     (w / "spectrum.csv").write_text(_csv("T,Sd", T, 0.05 * T))
-    (w / "bearing.json").write_bytes((EXAMPLES / "bearing.json").read_bytes())
+    (w / "bearing.json").write_bytes((DATA / "bearing.json").read_bytes())
     (w / "bearing.toml").write_text(
         'radius_of_curvature = 4.5\npad_radius = 0.1\nactivation_displacement = 1e-5\n'
         '[[rings]]\nouter_radius = 0.15\nfriction = {law = "coulomb", mu = 0.05}\n'

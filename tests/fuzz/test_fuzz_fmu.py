@@ -171,3 +171,20 @@ def test_bad_bearing_file_is_an_error_naming_it(tmp_path):
         assert int(out.split("STATUS", 1)[1].split()[0]) == 3, out
         assert "bearing_file" in out.split("LOG", 1)[1], out
         HELD["FMU misuse: pythonfmu"] += 1
+
+
+@pytest.mark.parametrize(("values", "name"), [
+    ({"R": 1e308}, "parameter R"), ({"ring[1].mu_max": 1e300}, "parameter ring[1].mu_max"),
+    ({"r0": 5.0}, "parameter r0"), ({"activation_displacement": 1.0},
+                                    "parameter activation_displacement"),
+    ({"W": 2e10}, "input W")])
+def test_pythonfmu_parameters_follow_the_bearing_file_rules(values, name):
+    """Values the bearing file refuses are refused as FMU parameters, naming the parameter
+    (the native FMUs do not have these rules yet: the report of issue 18 lists them)."""
+    TRIED["FMU misuse: pythonfmu"] += 1
+    rc, out = _host("pythonfmu", f"u.fmu.enterInitializationMode(); u.set({values!r})",
+                    "u.fmu.exitInitializationMode", "", "print('LOG', u.log)")
+    assert rc == 0 and "SURVIVED" in out, out
+    assert int(out.split("STATUS", 1)[1].split()[0]) == 3, out
+    assert name in out.split("LOG", 1)[1], out
+    HELD["FMU misuse: pythonfmu"] += 1
