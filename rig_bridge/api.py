@@ -18,6 +18,7 @@ from typing import Any
 import can
 
 from .bridge import Bridge, BridgeOptions, Progress
+from .checks import check_bridge_options, check_sim_options
 from .protocols import Protocol, ProtocolSource, load_protocol
 from .rig import RigSource, load_rig
 from .sim import EMPTY, RigSimulator, SimOptions
@@ -91,6 +92,8 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
                               | dict(bridge_options or {})))
     bo.rate, bo.fd = rate, fd
     rigd = load_rig(rig)
+    check_sim_options(so)  # every setting checked before a bus is opened
+    check_bridge_options(bo, rigd.limits)
     chan = f"vfs-rig-{uuid.uuid4().hex[:8]}"
     bus_rig = open_bus("virtual", chan, fd=fd)
     bus_br = open_bus("virtual", chan, fd=fd)

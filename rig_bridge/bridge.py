@@ -56,6 +56,7 @@ from bearing_model.io.rig_log import (
 from bearing_model.spec import BearingSpec
 
 from . import codec as C
+from .checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path
 from .errors import RigError
 from .log import McapLogger, log_metadata
 from .protocols import Protocol, check_limits
@@ -77,6 +78,12 @@ _COUNTERS = ("n_setpoints", "n_measurements", "seq_gaps", "deadline_misses", "ma
 _HB_STATE = {"run": 1, "ramp_to_hold": 2, "hold": 3}
 #: RUN and END are repeated this often [s] until the rig shows it got them (lossy buses).
 _RESEND_S = 0.01
+
+
+def measurement_loss(counts: dict[str, int]) -> float:
+    """The fraction of the setpoints sent whose measurement never arrived [-]."""
+    n = counts["n_setpoints"]
+    return max(0.0, 1.0 - counts["n_measurements"] / n) if n else 0.0
 
 
 def default_poll_interval(rate: float, fd: bool) -> float:
@@ -116,6 +123,8 @@ class BridgeOptions:
     accel_window_s: float = 0.005
     max_late_s: float | None = None
     twin_kernel: bool = True  # the twin on the compiled element where it applies
+    max_loss: float = DEFAULT_MAX_LOSS  # a completed run losing more measurements: not completed
+    overwrite_log: bool = False  # replace an existing log (else it is refused before any sending)
 
 
 @dataclass(slots=True)
@@ -184,6 +193,7 @@ class RunState:
         """The run summary (counters, end reason, twin error, stream, latency, lateness, CPU)."""
         s: dict[str, Any] = dict(self.counts)
         s["deadline_miss_rate"] = s["deadline_misses"] / max(1, s["wakeups"])
+        s["measurement_loss"] = measurement_loss(self.counts)
         s["end_reason"] = self.end_reason
         s["rate_Hz"] = float(rate)
         s["protocol"] = protocol.name
@@ -224,6 +234,8 @@ class Bridge:
         self.spec = spec
         self.rig = rig
         self.opt = o = options or BridgeOptions(rate=protocol.rate)
+        check_bridge_options(o, rig.limits)  # every setting checked before anything is sent
+        check_log_path(log_path, o.overwrite_log)
         if abs(o.rate - protocol.rate) > 1e-9:
             raise ValueError("protocol must be sampled at the bridge rate")
         self.dt = 1.0 / o.rate  # control period [s]
@@ -594,19 +606,22 @@ class Bridge:
         o, p = self.opt, self.protocol
         old_switch = sys.getswitchinterval()
         gc_was_enabled = gc.isenabled()
-        if self.log_path:
-            meta, att = log_metadata(p, self.spec, self.rig, o, self.safety,
-                                     self.codec.dbc_text, self.bus_info, self.specimen_meta,
-                                     self.window.look_ahead)
-            st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
-                                   realtime_priority=10 if o.realtime else 0)
         wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
+            self._wait_for_rig(st)  # the log is created once the rig has answered, never before
+            if self.log_path:
+                meta, att = log_metadata(p, self.spec, self.rig, o, self.safety,
+                                         self.codec.dbc_text, self.bus_info, self.specimen_meta,
+                                         self.window.look_ahead)
+                st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
+                                       realtime_priority=10 if o.realtime else 0,
+                                       overwrite=o.overwrite_log)
+                self._event(st, "rig_status", "info", f"rig state {st.rig_state}",
+                            {"state": st.rig_state})
             if o.realtime:
                 why = set_realtime()
                 self._event(st, "realtime", "info" if not why else "warning",
                             "SCHED_FIFO control thread" if not why else f"no SCHED_FIFO: {why}")
-            self._wait_for_rig(st)
             gc.collect()
             gc.freeze()
             gc.disable()  # no collector pauses in the loop (its objects are acyclic)
@@ -643,7 +658,14 @@ class Bridge:
         return summary
 
     def _finish(self, st: RunState, wall: float, cpu: float) -> dict[str, Any]:
-        """The summary: logged as the final event and as the log's ``summary`` metadata."""
+        """The summary: logged as the final event and as the log's ``summary`` metadata. A
+        completed run that lost more than ``max_loss`` of its measurements ends
+        ``measurement_loss``."""
+        lost = measurement_loss(st.counts)
+        if st.end_reason == "completed" and lost > self.opt.max_loss:
+            st.end_reason = "measurement_loss"
+            self._event(st, "measurement_loss", "error", f"{100 * lost:.1f} % of the measurements"
+                        f" lost (max_loss {100 * self.opt.max_loss:g} %)", {"loss": lost})
         summary = st.summary(wall, cpu, self.opt.rate, self.protocol, self.log_path or "",
                              self.window.look_ahead)
         done = st.end_reason == "completed"

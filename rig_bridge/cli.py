@@ -19,6 +19,7 @@ import signal
 import sys
 from typing import TYPE_CHECKING, Any
 
+from .checks import DEFAULT_MAX_LOSS
 from .errors import RigError
 
 #: place of the rig commands in ``vfs --help`` (bearing_model.cli orders commands by ORDER)
@@ -123,6 +124,7 @@ def _silence(s: str) -> tuple[float, float]:
 
 
 def cmd_rig_sim(args: argparse.Namespace) -> int:
+    from .checks import check_sim_options
     from .sim import RigSimulator, SimOptions
 
     opt = SimOptions(rate=args.rate, fd=args.fd, weight=args.weight,
@@ -130,12 +132,7 @@ def cmd_rig_sim(args: argparse.Namespace) -> int:
                      silence=list(args.silence), malformed_every=args.malformed_every,
                      idle_timeout=args.idle_timeout, exit_on_stop=not args.keep_running,
                      seed=args.seed, realtime=args.realtime, servo_substeps=args.servo_substeps)
-    if not 0 <= opt.frame_loss < 1:
-        raise RigError(f"--frame-loss must be in [0, 1), got {opt.frame_loss}")
-    if not 0 <= opt.friction_drift <= 1:
-        raise RigError(f"--friction-drift must be in [0, 1], got {opt.friction_drift}")
-    if opt.servo_substeps < 1:
-        raise RigError(f"--servo-substeps must be >= 1, got {opt.servo_substeps}")
+    check_sim_options(opt)  # every option checked before the bus is opened (rig_bridge.checks)
     _pin(args)
     bus = _open(args)
     try:
@@ -172,26 +169,39 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     from .api import IN_PROCESS_LOOK_AHEAD_S
     from .bridge import Bridge, BridgeOptions
+    from .checks import check_bridge_options, check_load, check_log_path, check_rate, replay_paths
     from .protocols import check_limits, load_protocol
     from .rig import load_rig
 
+    check_rate(args.rate)  # the options first: a protocol is sampled at --rate
+    if args.W is not None:
+        check_load(args.W)
     proto = load_protocol(args.protocol, args.rate)
     if args.W is not None:
         proto.W[:] = args.W
     spec = load_bearing(args.bearing)
     rig = load_rig(args.rig)
     check_limits(proto, rig.limits, spec, rig.effects)  # before the bus is even opened
-    if args.check_only:
-        print(f"vfs replay: protocol '{proto.name}' ({proto.n_steps} steps, {proto.duration:.2f}"
-              " s) is within the rig limits")
-        return 0
     watchdog = args.watchdog if args.watchdog is not None or not args.simulated else 1.0
     opt = BridgeOptions(rate=args.rate, fd=args.fd, watchdog_s=watchdog,
                         trip_force_N=args.trip_force, trip_displacement_m=args.trip_displacement,
                         chunk_size=args.chunk_size, wait_for_rig_s=args.wait_for_rig,
                         realtime=args.realtime, max_late_s=args.max_late, spin_s=args.spin,
                         look_ahead_s=args.look_ahead if args.look_ahead is not None else
-                        (IN_PROCESS_LOOK_AHEAD_S if args.simulated else 0.05))
+                        (IN_PROCESS_LOOK_AHEAD_S if args.simulated else 0.05),
+                        max_loss=args.max_loss, overwrite_log=args.overwrite)
+    check_bridge_options(opt, rig.limits)  # safety settings: never disabled by a value
+    replay_paths(args, proto)  # the log and the summary: never an input, an earlier log
+    check_log_path(args.log, args.overwrite)
+    if args.simulated:
+        from .checks import check_sim_options
+        from .sim import SimOptions
+
+        check_sim_options(SimOptions(rate=args.rate, friction_drift=args.friction_drift))
+    if args.check_only:
+        print(f"vfs replay: protocol '{proto.name}' ({proto.n_steps} steps, {proto.duration:.2f}"
+              " s) is within the rig limits")
+        return 0
     _pin(args)
     progress = None if args.quiet else _progress_line
 
@@ -291,6 +301,11 @@ def register(subparsers: Any) -> None:
                    help="wait this long for the rig's heartbeat before starting [s]")
     q.add_argument("--chunk-size", type=int, default=32 * 1024, help="MCAP chunk size [bytes]")
     q.add_argument("--check-only", action="store_true", help="only check against the limits")
+    q.add_argument("--max-loss", type=float, default=DEFAULT_MAX_LOSS, metavar="FRACTION",
+                   help="a run that loses a larger fraction of its measurements ends"
+                        f" 'measurement_loss', exit 1 (default {DEFAULT_MAX_LOSS:g})")
+    q.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --log (else refused; an input never is)")
     q.add_argument("--summary-json", help="also write the summary to this JSON file")
     q.add_argument("--quiet", action="store_true",
                    help="no progress line, no 'wrote ...' lines on stderr")

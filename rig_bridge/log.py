@@ -36,6 +36,7 @@ from bearing_model.io.rig_log import (
 )
 from bearing_model.spec import BearingSpec
 
+from .errors import RigError
 from .protocols import Protocol
 from .realtime import set_realtime
 from .rig import RigDescription
@@ -48,8 +49,13 @@ class _FlushingFile:
     """Binary file whose every write reaches the OS at once (so a SIGKILL loses nothing that
     the writer has written; the mcap Writer would wrap a raw file in its own buffer)."""
 
-    def __init__(self, path: Path) -> None:
-        self._f = open(path, "wb")  # noqa: SIM115
+    def __init__(self, path: Path, overwrite: bool = False) -> None:
+        # a new file: an existing one (an earlier log, an input) is never truncated
+        try:
+            self._f = open(path, "wb" if overwrite else "xb")  # noqa: SIM115
+        except FileExistsError:
+            raise RigError(f"{path}: exists; a rig log never replaces a file (the CLI's "
+                           "--overwrite replaces an earlier log)") from None
 
     def write(self, data: bytes) -> int:
         n = self._f.write(data)
@@ -69,11 +75,13 @@ class _FlushingFile:
 class McapLogger:
     """Queue-fed MCAP writer thread. ``log()`` is cheap and thread-safe; ``finish()`` writes the
     summary (call it in a ``finally``). ``realtime_priority`` > 0 gives the writer thread
-    SCHED_FIFO (no priority inversion on the GIL with a real-time control thread)."""
+    SCHED_FIFO (no priority inversion on the GIL with a real-time control thread). An existing
+    ``path`` is refused (:class:`RigError`) unless ``overwrite``."""
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, Any]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE, realtime_priority: int = 0) -> None:
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, realtime_priority: int = 0,
+                 overwrite: bool = False) -> None:
         self.path = Path(path)
         self.chunk_size = chunk_size
         self._q: queue.SimpleQueue = queue.SimpleQueue()
@@ -83,7 +91,7 @@ class McapLogger:
         self.error: BaseException | None = None
         self._finished = False
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = _FlushingFile(self.path)
+        self._fh = _FlushingFile(self.path, overwrite)
         self._meta = dict(metadata or {})
         self._attach = list(attachments or [])
         self._rt = realtime_priority

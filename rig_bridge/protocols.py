@@ -49,7 +49,8 @@ import numpy as np
 
 from bearing_model.io import load_json_or_toml
 from bearing_model.spec import BearingSpec
-from bearing_model.validate import key_number
+from bearing_model.validate import MAX_LOAD, MAX_SAMPLES, count, key_number, number, samples
+from bearing_model.validate import unknown_keys as _unknown_keys
 
 from .errors import RigError, RigLimitError
 from .rig import RigEffects, RigLimits
@@ -159,6 +160,36 @@ def _protocol_error(field: str, message: str) -> RigError:
 _num = partial(key_number, error=_protocol_error, what="a finite number")
 
 
+#: most cycles of one segment (a protocol is sampled before it runs: sizes are bounded)
+MAX_CYCLES = 100_000
+#: the keys of a protocol description and of each segment type (others are an error naming the
+#: closest known key: a typo such as ``ramp_cycle`` never silently uses the default)
+PROTOCOL_KEYS = ("name", "description", "W", "vertical", "segments")
+SEGMENT_KEYS: dict[str, tuple[str, ...]] = {
+    "harmonic": ("amplitude", "peak_velocity", "frequency", "cycles", "ramp_cycles", "direction"),
+    "triangular": ("amplitude", "velocity", "cycles", "corner_time", "direction"),
+    "orbit": ("shape", "amplitude", "amplitude_y", "peak_velocity", "frequency", "cycles",
+              "ramp_cycles"),
+    "record": ("file", "scale", "lead_in"),
+    "rest": ("duration",),
+    "asce7-16": ("D_M", "T_M", "wind_displacement", "item2", "n_item4", "S_M1", "S_MS", "B_M",
+                 "rest"),
+    "en15129-css": ("d_bd", "frequency", "slow_velocity", "rest", "n_final"),
+}
+
+
+def _cycles(seg: Mapping[str, Any], where: str, key: str = "cycles", **kw: Any) -> int:
+    """A whole number of cycles, 1 to :data:`MAX_CYCLES`."""
+    v = _num(seg, key, where, **kw)
+    return count(v, f"{where}.{key}", error=_protocol_error, ge=1, le=MAX_CYCLES)
+
+
+def _size(duration: float, dt: float, where: str) -> None:
+    """A segment of ``duration`` [s] at ``dt`` [s]: at most ``MAX_SAMPLES`` samples, refused
+    before they are allocated."""
+    samples(duration / dt + 1, f"{where} ({duration:g} s)", error=_protocol_error)
+
+
 #: A sampled segment: ux, uy [m], cycle numbers, and the number of full cycles it holds.
 _Piece: TypeAlias = tuple[np.ndarray, np.ndarray, np.ndarray, int]
 
@@ -194,10 +225,11 @@ def _harmonic(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Piec
         f = _num(seg, "frequency", where, gt=0)
     else:
         f = _num(seg, "peak_velocity", where, gt=0) / (2 * math.pi * A)
-    n = int(_num(seg, "cycles", where, gt=0))
+    n = _cycles(seg, where)
     rc = _ramp_cycles(seg, where)
     T = 1.0 / f
     total = (n + 2 * rc) * T
+    _size(total, dt, where)
     tau = np.arange(0.0, total, dt)
     u = A * _envelope(tau, total, rc * T) * np.sin(2 * np.pi * f * tau)
     ang = math.radians(_num(seg, "direction", where, default=0.0))
@@ -207,11 +239,12 @@ def _harmonic(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Piec
 def _triangular(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Piece:
     A = _num(seg, "amplitude", where, gt=0)
     v = _num(seg, "velocity", where, gt=0)
-    n = int(_num(seg, "cycles", where, gt=0))
+    n = _cycles(seg, where)
     leg = A / v
     tc = _num(seg, "corner_time", where, default=min(0.05 * 2 * leg, 0.2), gt=0)
     period = 4 * leg
     total = n * period
+    _size(total, dt, where)
     tau = np.arange(0.0, total + dt / 2, dt)
     # ideal velocity square wave +v, -v, +v ..., corners at leg, 3 leg, 5 leg, ...; smoothed
     corners = [0.0] + [leg * (2 * k + 1) for k in range(2 * n)] + [total]
@@ -239,7 +272,7 @@ def _triangular(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Pi
 def _orbit(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Piece:
     shape = seg.get("shape", "circle")
     A = _num(seg, "amplitude", where, gt=0)
-    n = int(_num(seg, "cycles", where, gt=0))
+    n = _cycles(seg, where)
     rc = _ramp_cycles(seg, where)
     if shape == "circle":
         B, speed_per_w = A, A
@@ -254,6 +287,7 @@ def _orbit(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Piece:
         f = _num(seg, "peak_velocity", where, gt=0) / (2 * math.pi * speed_per_w)
     T = 1.0 / f
     total = (n + 2 * rc) * T
+    _size(total, dt, where)
     tau = np.arange(0.0, total, dt)
     e = _envelope(tau, total, rc * T)
     w = 2 * np.pi * f * tau
@@ -278,6 +312,7 @@ def _record(seg: Mapping[str, Any], where: str, dt: float, base: int, root: Path
     s = _num(seg, "scale", where, default=1.0)
     lead = _num(seg, "lead_in", where, default=1.0, ge=0)
     t0 = cols["t"] - cols["t"][0]
+    _size(float(t0[-1]) + 2 * lead, dt, where)
     tau = np.arange(0.0, t0[-1] + dt / 2, dt)
     ux = s * np.interp(tau, t0, cols["ux"])
     uy = s * np.interp(tau, t0, cols["uy"]) if "uy" in cols else np.zeros_like(tau)
@@ -317,11 +352,11 @@ def _expand(seg: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
         rest = _num(seg, "rest", where, default=2.0, ge=0)
         wind = _num(seg, "wind_displacement", where, default=0.0, ge=0)
         if all(k in seg for k in ("S_M1", "S_MS", "B_M")):
-            n4 = max(10, math.ceil(30 * _num(seg, "S_M1", where) /
+            n4 = max(10, math.ceil(30 * _num(seg, "S_M1", where, gt=0) /
                                   (_num(seg, "S_MS", where, gt=0) *
                                    _num(seg, "B_M", where, gt=0))))
         else:
-            n4 = int(_num(seg, "n_item4", where, default=10, gt=0))
+            n4 = _cycles(seg, where, "n_item4", default=10)
         out: list[dict[str, Any]] = []
 
         def h(a: float, n: int) -> dict[str, Any]:
@@ -348,7 +383,7 @@ def _expand(seg: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
         f = _num(seg, "frequency", where, default=0.5, gt=0)
         slow = _num(seg, "slow_velocity", where, default=0.01, ge=0)
         rest = _num(seg, "rest", where, default=2.0, ge=0)
-        n_final = int(_num(seg, "n_final", where, default=5, gt=0))
+        n_final = _cycles(seg, where, "n_final", default=5)
         out = []
         if slow > 0:
             out += [{"type": "triangular", "amplitude": d, "velocity": slow, "cycles": 1},
@@ -366,8 +401,8 @@ def build_protocol(desc: Mapping[str, Any], rate: float = 1000.0,
     """Sample a protocol description at ``rate`` [Hz] (see the module doc for the format)."""
     if not isinstance(desc, Mapping):
         raise RigError("protocol: must be a JSON/TOML object")
-    if not rate > 0:
-        raise RigError(f"protocol rate: must be > 0 Hz, got {rate}")
+    number(rate, "rate", error=_protocol_error, gt=0)
+    _unknown_keys(desc, PROTOCOL_KEYS, error=_protocol_error)
     dt = 1.0 / rate
     segs = desc.get("segments")
     if not isinstance(segs, list) or not segs:
@@ -377,6 +412,9 @@ def build_protocol(desc: Mapping[str, Any], rate: float = 1000.0,
     for i, seg0 in enumerate(segs):
         if not isinstance(seg0, Mapping):
             raise RigError(f"protocol segments[{i}]: must be an object")
+        if seg0.get("type") in SEGMENT_KEYS:
+            _unknown_keys(seg0, ("type", *SEGMENT_KEYS[seg0["type"]]), f"segments[{i}]",
+                          error=_protocol_error)
         for seg in _expand(seg0, f"segments[{i}]"):
             where = f"segments[{i}]"
             typ = seg.get("type")
@@ -390,7 +428,9 @@ def build_protocol(desc: Mapping[str, Any], rate: float = 1000.0,
             elif typ == "record":
                 x, y, c, n, Wseg = _record(seg, where, dt, base, root)
             elif typ == "rest":
-                m = int(round(_num(seg, "duration", where, gt=0) * rate))
+                dur = _num(seg, "duration", where, gt=0)
+                _size(dur, dt, where)
+                m = int(round(dur * rate))
                 x, y, c, n = np.zeros(m), np.zeros(m), np.zeros(m, dtype=int), 0
             else:
                 raise RigError(
@@ -402,6 +442,7 @@ def build_protocol(desc: Mapping[str, Any], rate: float = 1000.0,
             cs.append(c)
             ws.append(Wseg)
             base += n
+            samples(sum(a.size for a in xs), "segments (all)", error=_protocol_error)
     ux = np.concatenate(xs)
     uy = np.concatenate(ys)
     cycle = np.concatenate(cs).astype(int)
@@ -412,16 +453,19 @@ def build_protocol(desc: Mapping[str, Any], rate: float = 1000.0,
         sched = v.get("schedule") if isinstance(v, Mapping) else None
         if not isinstance(sched, list) or not sched:
             raise RigError("protocol vertical.schedule: must be a list of [t, W] pairs")
-        try:
-            ts = np.array([float(p[0]) for p in sched])
-            Ws = np.array([float(p[1]) for p in sched])
-        except (TypeError, ValueError, IndexError):
-            raise RigError("protocol vertical.schedule: must be a list of [t, W] pairs") from None
+        _unknown_keys(v, ("schedule",), "vertical", error=_protocol_error)
+        if len(sched) > MAX_SAMPLES or any(not isinstance(q, (list, tuple)) or len(q) != 2
+                                           for q in sched):
+            raise RigError("protocol vertical.schedule: must be a list of [t, W] pairs")
+        ts = np.array([number(q[0], f"vertical.schedule[{j}].t", error=_protocol_error)
+                       for j, q in enumerate(sched)])
+        Ws = np.array([number(q[1], f"vertical.schedule[{j}].W", error=_protocol_error, ge=0,
+                              le=MAX_LOAD) for j, q in enumerate(sched)])
         if np.any(np.diff(ts) <= 0):
             raise RigError("protocol vertical.schedule: times must increase")
         W = np.interp(t, ts, Ws)
     else:
-        W = np.full(t.size, _num(desc, "W", "", gt=0))
+        W = np.full(t.size, _num(desc, "W", "", gt=0, le=MAX_LOAD))
     # per-segment W from recorded histories overrides
     k = 0
     for x, wseg in zip(xs, ws, strict=True):
@@ -481,6 +525,19 @@ def check_limits(protocol: Protocol, limits: RigLimits, spec: BearingSpec | None
     def where(i: int) -> str:
         return f"at t = {t[i]:.3f} s (step {i}) of protocol '{protocol.name}'"
 
+    for name, a in (("ux", protocol.ux), ("uy", protocol.uy), ("W", protocol.W)):
+        bad = ~np.isfinite(a)
+        if bad.any():  # NaN would pass every comparison below, and encode as 0
+            i = int(np.argmax(bad))
+            raise RigError(f"protocol {name}: {float(a[i])} {where(i)}: not a finite number")
+    moving = (np.hypot(protocol.ux, protocol.uy) > 0) | (np.abs(np.gradient(protocol.ux))
+                                                          + np.abs(np.gradient(protocol.uy)) > 0
+                                                          if protocol.ux.size > 1 else False)
+    unloaded = moving & ~(protocol.W > 0)
+    if unloaded.any():
+        i = int(np.argmax(unloaded))
+        raise RigError(f"protocol W: {float(protocol.W[i]):g} N {where(i)} while the bearing moves:"
+                       " a vertical load > 0 is needed wherever motion is commanded")
     peaks: dict[str, float] = {}
     for axis, u, lim, key in (("ux", protocol.ux, limits.ux_max_m, "ux_max_m"),
                               ("uy", protocol.uy, limits.uy_max_m, "uy_max_m")):

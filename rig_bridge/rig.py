@@ -20,7 +20,7 @@ from typing import Any, TypeAlias
 from bearing_model.io import load_json_or_toml
 from bearing_model.io.rig_log import EUCENTRE_SIM_EFFECTS, RigEffects
 from bearing_model.io.rig_log import RIG_FRICTION_FORMULA as RIG_FRICTION_FORMULA  # re-export
-from bearing_model.validate import number
+from bearing_model.validate import closest, number, unknown_keys
 
 from .errors import RigError
 
@@ -109,6 +109,8 @@ class RigDescription:
     def from_dict(cls, d: Mapping[str, Any]) -> RigDescription:
         if not isinstance(d, Mapping):
             raise RigError("rig description must be a JSON/TOML object")
+        unknown_keys(d, ("name", "description", "limits", "effects", "actuator", "controller"),
+                     "rig", error=_rig_error)
         parts: dict[str, Any] = {}
         # a key left out keeps the default rig's value (the effects: eucentre-sim's)
         defaults: tuple[tuple[str, Any], ...] = (
@@ -123,10 +125,14 @@ class RigDescription:
             for k, v in sub.items():
                 if k not in names:
                     known = ", ".join(sorted(names))
-                    raise RigError(f"rig.{key}.{k}: unknown key (known: {known})")
+                    raise RigError(f"rig.{key}.{k}: unknown key{closest(k, names)} (known: "
+                                   f"{known})")
                 vals[k] = number(v, f"rig.{key}.{k}", error=_rig_error, ge=0,
                                  what="a finite number")
             parts[key] = replace(base, **vals)
+        lim = parts["limits"]  # safety settings: 0 would trip at once, never "off" (checks.py)
+        for k in ("trip_force_N", "trip_displacement_m", "watchdog_s", "a_max_m_s2"):
+            number(getattr(lim, k), f"rig.limits.{k}", error=_rig_error, gt=0)
         ctl = parts["controller"]
         number(ctl.buffer_samples, "rig.controller.buffer_samples", error=_rig_error, ge=2,
                integer=True)

@@ -51,6 +51,7 @@ from bearing_model.element import Response, VFSBearing
 from bearing_model.spec import BearingSpec
 
 from . import codec as C
+from .checks import check_sim_options
 from .controller import Command, Player, SetpointBuffer
 from .realtime import clear_realtime, set_realtime
 from .rig import RigDescription, RigSource, load_rig
@@ -214,6 +215,7 @@ class RigSimulator:
             self.spec = bearing_spec(specimen)
         self.rig = load_rig(rig)
         self.opt = options or SimOptions()
+        check_sim_options(self.opt)  # before the bus is used (rig_bridge.checks)
         self.codec = C.get_codec(self.opt.fd)
         self.rng = random.Random(self.opt.seed)
         self._stop = threading.Event()
