@@ -64,12 +64,45 @@ from typing import Any
 
 from ..errors import InputError
 from ..io import load_json_or_toml
-from ..validate import number
+from ..validate import MAX_LOAD, count, number, samples, unknown_keys
 
 RULES = ("ec8-1994", "ec8-2004", "asce7-16")
 ENGINES = ("batch", "multilinear", "element")
 SOURCES = ("fema-p695", "files", "synthetic")
 MATCH_METHODS = ("fourier", "reqpy")
+
+#: The keys of a study file and of its parts (any other key is an error naming the closest known
+#: one; a new key of the format is added here).
+STUDY_KEYS = ("name", "description", "periods", "alphas", "rules", "record_sets", "structure",
+              "engine", "chunk_size", "spectrum_periods", "verify_simplified", "analysis",
+              "primary")
+RECORD_SET_KEYS = ("name", "source", "compare_to", "match_to", "scale_to", "scale",
+                   "select_best")
+SOURCE_KEYS = {"fema-p695": ("set", "components", "records", "normalized"),
+               "files": ("files",),
+               "synthetic": ("count", "seed", "duration", "dt", "pga", "model")}
+MATCH_KEYS = ("method", "SMS", "SM1", "TL", "period_range", "iterations")
+SCALE_TO_KEYS = ("SMS", "SM1", "TL", "period_range", "bounds")
+STRUCTURE_KEYS = ("model", "weight", "n_bearings")
+ANALYSIS_KEYS = ("tol", "max_subdivisions", "substeps")
+PRIMARY_KEYS = ("rule", "alpha")
+RANGE_KEYS = ("start", "stop", "step")
+#: sizes bounded before anything is allocated: values of a grid axis (periods, alphas, spectrum
+#: periods), synthetic records of a set, records listed, files of a set
+MAX_GRID = 100_000
+MAX_RECORDS = 10_000
+
+
+
+def _pair(v: Any, field: str, default: list[float]) -> list[float]:
+    """Two increasing positive numbers ``[a, b]``, e.g. a period range [s]."""
+    v = default if v is None else v
+    if not isinstance(v, (list, tuple)) or len(v) != 2:
+        raise InputError(f"must be a pair [a, b], got {v!r}"[:200], field=field)
+    a, b = (number(x, field, gt=0) for x in v)
+    if not a < b:
+        raise InputError(f"must satisfy 0 < a < b, got [{a:g}, {b:g}]", field=field)
+    return [a, b]
 
 #: The seed's Table 6.1 (EC8-1994, alpha = 3): median and COV of delta_analysis / delta_design.
 SEED_TABLE_6_1: dict[str, dict[str, float]] = {
@@ -84,19 +117,18 @@ SEED_CRUSTAL_MEDIAN_BY_RULE = {"ec8-1994": 1.0, "ec8-2004": 0.85, "asce7-16": 0.
 
 def _range(v: Any, field: str) -> list[float]:
     if isinstance(v, dict):
-        try:
-            a, b, s = float(v["start"]), float(v["stop"]), float(v["step"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise InputError("a range needs numeric start, stop, step", field=field) from exc
+        unknown_keys(v, RANGE_KEYS, field)
+        if any(k not in v for k in RANGE_KEYS):
+            raise InputError("a range needs numeric start, stop, step", field=field)
+        a, b, s = (number(v[k], f"{field}.{k}") for k in RANGE_KEYS)
         if not (s > 0 and b >= a):
             raise InputError("a range needs step > 0 and stop >= start", field=field)
-        n = int(math.floor((b - a) / s + 1e-9)) + 1
+        n = samples(math.floor((b - a) / s + 1e-9) + 1, field, limit=MAX_GRID)
         return [round(a + i * s, 10) for i in range(n)]
     if isinstance(v, (list, tuple)) and v:
-        try:
-            return [float(x) for x in v]
-        except (TypeError, ValueError) as exc:
-            raise InputError("must be a list of numbers", field=field) from exc
+        if len(v) > MAX_GRID:
+            raise InputError(f"{len(v)} values, more than the {MAX_GRID} accepted", field=field)
+        return [number(x, f"{field}[{i + 1}]") for i, x in enumerate(v)]
     raise InputError("must be a non-empty list or a {start, stop, step} range", field=field)
 
 
@@ -106,8 +138,9 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
         raise InputError("must be a table/object", field=f)
     src = rs.get("source")
     if src not in SOURCES:
-        raise InputError(f"source must be one of {', '.join(SOURCES)}, got {src!r}",
+        raise InputError(f"source must be one of {', '.join(SOURCES)}, got {src!r}"[:200],
                          field=f"{f}.source")
+    unknown_keys(rs, (*RECORD_SET_KEYS, *SOURCE_KEYS[src]), f)
     out: dict[str, Any] = {"name": str(rs.get("name") or f"set{i}"), "source": src}
     if rs.get("compare_to") is not None:
         if rs["compare_to"] not in SEED_TABLE_6_1:
@@ -122,26 +155,31 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
                              field=f"{f}.components")
         out["components"] = list(comps)
         if rs.get("records") is not None:
-            out["records"] = [int(r) for r in rs["records"]]
+            recs = rs["records"]
+            if not isinstance(recs, list) or not recs or len(recs) > MAX_RECORDS:
+                raise InputError(f"must be a list of 1 to {MAX_RECORDS} record numbers",
+                                 field=f"{f}.records")
+            out["records"] = [count(r, f"{f}.records[{j + 1}]", ge=1)
+                              for j, r in enumerate(recs)]
         out["normalized"] = bool(rs.get("normalized", True))
     elif src == "files":
         files = rs.get("files")
-        if not isinstance(files, list) or not files:
-            raise InputError("needs a non-empty list of files", field=f"{f}.files")
+        if not isinstance(files, list) or not files or len(files) > MAX_RECORDS:
+            raise InputError(f"needs a list of 1 to {MAX_RECORDS} files", field=f"{f}.files")
         out["files"] = [str(p) for p in files]
     else:
-        out["count"] = int(rs.get("count", 4))
-        if out["count"] < 1:
-            raise InputError("count must be >= 1", field=f"{f}.count")
-        out["seed"] = int(rs.get("seed", 0))
+        out["count"] = count(rs.get("count", 4), f"{f}.count", ge=1, le=MAX_RECORDS)
+        out["seed"] = count(rs.get("seed", 0), f"{f}.seed", ge=0)
         out["duration"] = number(rs.get("duration", 20.0), f"{f}.duration", gt=0)
         out["dt"] = number(rs.get("dt", 0.01), f"{f}.dt", gt=0)
+        samples(out["duration"] / out["dt"] + 1, f"{f}.duration/dt")
         out["pga"] = number(rs.get("pga", 3.0), f"{f}.pga", gt=0)
         out["model"] = str(rs.get("model", "clough-penzien"))
     if rs.get("match_to") is not None:
         mt = rs["match_to"]
         if not isinstance(mt, dict):
             raise InputError("must be a table/object", field=f"{f}.match_to")
+        unknown_keys(mt, MATCH_KEYS, f"{f}.match_to")
         method = mt.get("method", "fourier")
         if method not in MATCH_METHODS:
             raise InputError(f"must be one of {', '.join(MATCH_METHODS)}, got {method!r}",
@@ -156,8 +194,9 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
             raise InputError(f"must satisfy 0 < T1 < T2, got {pr!r}",
                              field=f"{f}.match_to.period_range")
         iterations = mt.get("iterations", 30 if reqpy else 8)
-        if not isinstance(iterations, int) or iterations < 1:
-            raise InputError(f"must be an integer >= 1, got {iterations!r}",
+        if (not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 1
+                or iterations > 1000):
+            raise InputError(f"must be an integer 1..1000, got {iterations!r}"[:200],
                              field=f"{f}.match_to.iterations")
         out["match_to"] = {
             "method": method,
@@ -173,8 +212,9 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
         st = rs["scale_to"]
         if not isinstance(st, dict):
             raise InputError("must be a table/object", field=f"{f}.scale_to")
-        pr = st.get("period_range", [1.0, 6.0])
-        bd = st.get("bounds", [0.2, 5.0])
+        unknown_keys(st, SCALE_TO_KEYS, f"{f}.scale_to")
+        pr = _pair(st.get("period_range"), f"{f}.scale_to.period_range", [1.0, 6.0])
+        bd = _pair(st.get("bounds"), f"{f}.scale_to.bounds", [0.2, 5.0])
         out["scale_to"] = {
             "SMS": number(st.get("SMS"), f"{f}.scale_to.SMS", gt=0),
             "SM1": number(st.get("SM1"), f"{f}.scale_to.SM1", gt=0),
@@ -188,9 +228,7 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
         if "scale_to" not in out:
             raise InputError("select_best needs scale_to (the target spectrum)",
                              field=f"{f}.select_best")
-        out["select_best"] = int(rs["select_best"])
-        if out["select_best"] < 1:
-            raise InputError("must be >= 1", field=f"{f}.select_best")
+        out["select_best"] = count(rs["select_best"], f"{f}.select_best", ge=1)
     return out
 
 
@@ -198,6 +236,7 @@ def normalise_study(raw: dict[str, Any]) -> dict[str, Any]:
     """Validated study definition with every default filled in (a JSON-able dict)."""
     if not isinstance(raw, dict):
         raise InputError("a study definition must be a table/object")
+    unknown_keys(raw, STUDY_KEYS)
     d = copy.deepcopy(raw)
     out: dict[str, Any] = {"name": str(d.get("name") or "study")}
     out["description"] = str(d.get("description", ""))
@@ -205,7 +244,7 @@ def normalise_study(raw: dict[str, Any]) -> dict[str, Any]:
     for T in out["periods"]:
         number(T, "periods", gt=0)
     out["alphas"] = _range(d.get("alphas"), "alphas")
-    if any(a <= 1.0 for a in out["alphas"]):
+    if any(not a > 1.0 for a in out["alphas"]):
         raise InputError("alpha = V_max/(mu W) must be > 1", field="alphas")
     rules = d.get("rules", list(RULES))
     if not isinstance(rules, list) or not rules or any(r not in RULES for r in rules):
@@ -219,22 +258,21 @@ def normalise_study(raw: dict[str, Any]) -> dict[str, Any]:
     if len(set(names)) != len(names):
         raise InputError("record set names must be unique", field="record_sets")
     st = d.get("structure", {}) or {}
+    if not isinstance(st, dict):
+        raise InputError("must be a table/object", field="structure")
+    unknown_keys(st, STRUCTURE_KEYS, "structure")
     if st.get("model", "rigid-mass") != "rigid-mass":
         raise InputError("only the rigid-mass model is supported", field="structure.model")
     out["structure"] = {
         "model": "rigid-mass",
-        "weight": number(st.get("weight", 1.0e6), "structure.weight", gt=0),
-        "n_bearings": int(st.get("n_bearings", 1)),
+        "weight": number(st.get("weight", 1.0e6), "structure.weight", gt=0, le=MAX_LOAD),
+        "n_bearings": count(st.get("n_bearings", 1), "structure.n_bearings", ge=1, le=10_000),
     }
-    if out["structure"]["n_bearings"] < 1:
-        raise InputError("must be >= 1", field="structure.n_bearings")
     eng = d.get("engine", "multilinear")
     if eng not in ENGINES:
         raise InputError(f"engine must be one of {', '.join(ENGINES)}", field="engine")
     out["engine"] = eng
-    out["chunk_size"] = int(d.get("chunk_size", 40))
-    if out["chunk_size"] < 1:
-        raise InputError("must be >= 1", field="chunk_size")
+    out["chunk_size"] = count(d.get("chunk_size", 40), "chunk_size", ge=1, le=1_000_000)
     sp = d.get("spectrum_periods", {"start": 0.02, "stop": 8.0, "step": 0.02})
     out["spectrum_periods"] = _range(sp, "spectrum_periods")
     if max(out["periods"]) > max(out["spectrum_periods"]):
@@ -242,19 +280,25 @@ def normalise_study(raw: dict[str, Any]) -> dict[str, Any]:
                          field="spectrum_periods")
     out["verify_simplified"] = bool(d.get("verify_simplified", True))
     an = d.get("analysis", {}) or {}
+    if not isinstance(an, dict):
+        raise InputError("must be a table/object", field="analysis")
+    unknown_keys(an, ANALYSIS_KEYS, "analysis")
     out["analysis"] = {
-        "tol": number(an.get("tol", 1e-8), "analysis.tol", gt=0),
-        "max_subdivisions": int(an.get("max_subdivisions", 6)),
+        "tol": number(an.get("tol", 1e-8), "analysis.tol", gt=0, lt=1),
+        "max_subdivisions": count(an.get("max_subdivisions", 6), "analysis.max_subdivisions",
+                                  ge=0, le=30),
     }
-    sub = int(an.get("substeps", 1))
-    if sub < 1:
-        raise InputError("must be >= 1", field="analysis.substeps")
+    sub = count(an.get("substeps", 1), "analysis.substeps", ge=1, le=1000)
     if sub != 1:  # only when set, so the identity of studies without it is unchanged
         out["analysis"]["substeps"] = sub
     pr = d.get("primary", {}) or {}
+    if not isinstance(pr, dict):
+        raise InputError("must be a table/object", field="primary")
+    unknown_keys(pr, PRIMARY_KEYS, "primary")
     out["primary"] = {"rule": str(pr.get("rule", out["rules"][0])),
-                      "alpha": float(pr.get("alpha", 3.0 if 3.0 in out["alphas"]
-                                             else out["alphas"][len(out["alphas"]) // 2]))}
+                      "alpha": number(pr.get("alpha", 3.0 if 3.0 in out["alphas"]
+                                             else out["alphas"][len(out["alphas"]) // 2]),
+                                      "primary.alpha", gt=1)}
     return out
 
 
