@@ -190,6 +190,13 @@ def _size(duration: float, dt: float, where: str) -> None:
     samples(duration / dt + 1, f"{where} ({duration:g} s)", error=_protocol_error)
 
 
+def _nyquist(f: float, dt: float, where: str) -> None:
+    """A cycle frequency ``f`` [Hz] that the samples at ``dt`` [s] can represent."""
+    if not f <= 0.5 / dt:
+        raise RigError(f"protocol {where}: a frequency of {f:.4g} Hz is above half the sampling"
+                       f" rate ({0.5 / dt:g} Hz)")
+
+
 #: A sampled segment: ux, uy [m], cycle numbers, and the number of full cycles it holds.
 _Piece: TypeAlias = tuple[np.ndarray, np.ndarray, np.ndarray, int]
 
@@ -227,6 +234,7 @@ def _harmonic(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Piec
         f = _num(seg, "peak_velocity", where, gt=0) / (2 * math.pi * A)
     n = _cycles(seg, where)
     rc = _ramp_cycles(seg, where)
+    _nyquist(f, dt, where)
     T = 1.0 / f
     total = (n + 2 * rc) * T
     _size(total, dt, where)
@@ -241,6 +249,9 @@ def _triangular(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Pi
     v = _num(seg, "velocity", where, gt=0)
     n = _cycles(seg, where)
     leg = A / v
+    if not leg >= 2 * dt:
+        raise RigError(f"protocol {where}.velocity: a leg of amplitude / velocity = {leg:.3g} s is"
+                       f" shorter than two samples ({2 * dt:g} s at {1 / dt:g} Hz)")
     tc = _num(seg, "corner_time", where, default=min(0.05 * 2 * leg, 0.2), gt=0)
     period = 4 * leg
     total = n * period
@@ -285,6 +296,7 @@ def _orbit(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Piece:
         f = _num(seg, "frequency", where, gt=0)
     else:
         f = _num(seg, "peak_velocity", where, gt=0) / (2 * math.pi * speed_per_w)
+    _nyquist(f, dt, where)
     T = 1.0 / f
     total = (n + 2 * rc) * T
     _size(total, dt, where)

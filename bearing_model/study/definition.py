@@ -137,10 +137,11 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
     if not isinstance(rs, dict):
         raise InputError("must be a table/object", field=f)
     src = rs.get("source")
+    unknown_keys(rs, (*RECORD_SET_KEYS, *(SOURCE_KEYS[src] if src in SOURCE_KEYS else
+                                          [k for ks in SOURCE_KEYS.values() for k in ks])), f)
     if src not in SOURCES:
         raise InputError(f"source must be one of {', '.join(SOURCES)}, got {src!r}"[:200],
                          field=f"{f}.source")
-    unknown_keys(rs, (*RECORD_SET_KEYS, *SOURCE_KEYS[src]), f)
     out: dict[str, Any] = {"name": str(rs.get("name") or f"set{i}"), "source": src}
     if rs.get("compare_to") is not None:
         if rs["compare_to"] not in SEED_TABLE_6_1:
