@@ -313,8 +313,9 @@ def test_huge_synthetic_record_set_is_refused_before_it_is_made():
 
 def test_mutated_study_file_is_read_or_refused_with_an_input_error():
     """The study reader on mutated files (not run: a valid mutant would start a study)."""
-    from bearing_model.study.definition import load_study
     from fuzzlib import HELD, TRIED
+
+    from bearing_model.study.definition import load_study
 
     with workdir() as w:
         base = json.dumps(_study_base(w), indent=1).encode()
