@@ -51,6 +51,11 @@ over a period range (Sec. 6.3.1): {"SMS": g, "SM1": g, "TL": s, "period_range": 
 error (the seed's selection of its 60 crustal records), in the set's order. ``compare_to``
 names the seed's Table 6.1 column the set stands for.
 Relative file paths are relative to the study file's directory.
+
+Every part is checked (issue 18): an unknown key is an error naming the closest known one (the
+key lists are :data:`STUDY_KEYS` and the ``*_KEYS`` tables below), numbers are numbers (strings,
+NaN and infinities are refused) and in range, sizes are bounded (:data:`MAX_GRID` values per grid
+axis, :data:`MAX_RECORDS` records per set, ``MAX_SAMPLES`` per synthetic record).
 """
 
 from __future__ import annotations
