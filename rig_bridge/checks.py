@@ -123,6 +123,11 @@ def check_bridge_options(opt: Any, limits: Any) -> None:
     """Check a :class:`~rig_bridge.bridge.BridgeOptions` against the rig's
     :class:`~rig_bridge.rig.RigLimits`; a :class:`RigError` names the first bad option."""
     f = BRIDGE_FLAGS
+    for key in ("trip_force_N", "trip_displacement_m", "watchdog_s", "a_max_m_s2"):
+        # the rig's own safety settings apply where no option is given (a RigLimits made in
+        # Python is not checked by the rig file's reader)
+        number(getattr(limits, key), f"rig.limits.{key}", error=_error, gt=0,
+               le=MAX_WATCHDOG_S if key == "watchdog_s" else None)
     check_rate(opt.rate)
     _check(opt, f, "look_ahead_s", gt=0, le=MAX_TIME_S)
     _check(opt, f, "watchdog_s", optional=True, gt=0, le=MAX_WATCHDOG_S)

@@ -8,6 +8,7 @@ before it opens a bus; the checks of ``vfs rig-sim`` also come before its bus is
 from __future__ import annotations
 
 import json
+import math
 import os
 import uuid
 
@@ -96,7 +97,7 @@ def _replay_file(kind: str, data: bytes, slot: str, *, may_succeed: bool,
                  expect: str | None = None) -> None:
     with workdir() as w:
         _files(w)
-        f = w / f"fuzzed.{'toml' if slot == 'protocol toml' else 'json'}"
+        f = w / f"fuzzed.{'csv' if slot == 'protocol csv' else 'json'}"
         f.write_bytes(data)
         argv = list(REPLAY)
         if slot == "rig":
@@ -106,9 +107,15 @@ def _replay_file(kind: str, data: bytes, slot: str, *, may_succeed: bool,
         check(kind, argv, w, [f, w / "protocol.json"], may_succeed=may_succeed, expect=expect)
 
 
-@pytest.mark.parametrize("slot", ["protocol", "rig"])
+#: a recorded history as a protocol (``t,ux``, 0.01 s, the vfs analyze output format)
+HISTORY_CSV = ("t,ux\n" + "".join(f"{0.01 * i:.2f},{0.02 * math.sin(math.pi * i / 100):.6f}\n"
+                                   for i in range(201))).encode()
+
+
+@pytest.mark.parametrize("slot", ["protocol", "rig", "protocol csv"])
 def test_mutated_protocol_and_rig_files(slot):
-    base = json.dumps(PROTOCOL if slot == "protocol" else RIG, indent=1).encode()
+    base = (HISTORY_CSV if slot == "protocol csv" else
+            json.dumps(PROTOCOL if slot == "protocol" else RIG, indent=1).encode())
 
     @fuzz
     @given(S.mutate(base))
@@ -118,10 +125,11 @@ def test_mutated_protocol_and_rig_files(slot):
     one()
 
 
-@pytest.mark.parametrize("slot", ["protocol", "rig"])
+@pytest.mark.parametrize("slot", ["protocol", "rig", "protocol csv"])
 def test_binary_and_nested_protocol_and_rig_files(slot):
     @fuzz
-    @given(st.one_of(S.binary, st.integers(65, 100_000).map(S.deep_json)))
+    @given(S.binary if slot == "protocol csv" else
+           st.one_of(S.binary, st.integers(65, 100_000).map(S.deep_json)))
     def one(data):
         _replay_file(f"binary / nested files: {slot}", data, slot, may_succeed=False,
                      expect="fuzzed")

@@ -81,6 +81,15 @@ def test_rig_file_safety_limits_are_positive(key):
         load_rig({"limits": {key: 0}})
 
 
+@pytest.mark.parametrize("key", ["trip_force_N", "watchdog_s"])
+def test_rig_limits_made_in_python_cannot_disable_a_safety_setting(key):
+    from dataclasses import replace
+
+    rig = replace(load_rig(None), limits=replace(RigLimits(), **{key: math.inf}))
+    with pytest.raises(RigError, match=f"rig.limits.{key}: must be finite"):
+        run_simulated(SHORT, rig=rig, bridge_options={"watchdog_s": None})
+
+
 def test_rig_file_unknown_key_names_the_closest():
     with pytest.raises(RigError, match=r"rig.limit: unknown key \(did you mean 'limits'\?\)"):
         load_rig({"limit": {}})
