@@ -108,7 +108,7 @@ def _replay_file(kind: str, data: bytes, slot: str, *, may_succeed: bool,
 
 
 #: a recorded history as a protocol (``t,ux``, 0.01 s, the vfs analyze output format)
-HISTORY_CSV = ("t,ux\n" + "".join(f"{0.01 * i:.2f},{0.02 * math.sin(math.pi * i / 100):.6f}\n"
+HISTORY_CSV = ("t,ux\n" + "".join(f"{0.01 * i:.2f},{0.02 * math.sin(math.pi * i / 200) ** 2:.6f}\n"
                                    for i in range(201))).encode()
 
 
