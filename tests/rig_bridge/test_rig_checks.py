@@ -164,7 +164,7 @@ def test_overwrite_replaces_an_earlier_log(tmp_path):
 def test_measurement_loss_beyond_the_threshold_is_not_completed(tmp_path):
     """30 % frame loss loses most measurement sets (3 frames each on classic CAN): the run ends
     measurement_loss, logged as its own event."""
-    from rig_bridge.log import read_log
+    from rig_bridge.log import EVENT_TOPIC, read_log
 
     path = tmp_path / "loss.mcap"
     s = run_simulated(SHORT, log=path, sim_options={"frame_loss": 0.3, "seed": 3},
@@ -172,7 +172,7 @@ def test_measurement_loss_beyond_the_threshold_is_not_completed(tmp_path):
     assert s["end_reason"] == "measurement_loss"
     assert s["measurement_loss"] > DEFAULT_MAX_LOSS
     assert s["measurement_loss"] == pytest.approx(measurement_loss(s))
-    kinds = [m["kind"] for m in read_log(path)["messages"]["/bridge/event"]]
+    kinds = [m["kind"] for m in read_log(path)["messages"][EVENT_TOPIC]]
     assert "measurement_loss" in kinds
     # a threshold above the loss lets the same run complete
     s2 = run_simulated(SHORT, sim_options={"frame_loss": 0.3, "seed": 3},
