@@ -133,6 +133,30 @@ bad_json_number = st.one_of(
     st.floats(min_value=1e9, allow_nan=False),
 )
 
+def key_paths(d, prefix=()):
+    """Every path of ``d`` (parsed JSON) to a key of an object (keys and list indices)."""
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield (*prefix, k)
+            yield from key_paths(v, (*prefix, k))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            yield from key_paths(v, (*prefix, i))
+
+
+def renamed(base: dict, path: tuple, new: str) -> dict | None:
+    """A copy of ``base`` with the key at ``path`` renamed ``new`` (None when the object
+    already has a key ``new``)."""
+    d = json.loads(json.dumps(base))
+    o = d
+    for k in path[:-1]:
+        o = o[k]
+    if new in o:
+        return None
+    o[new] = o.pop(path[-1])
+    return d
+
+
 #: typos of a known key: one character dropped, doubled or swapped
 def typo(key: str) -> st.SearchStrategy[str]:
     n = len(key)
@@ -144,5 +168,5 @@ def typo(key: str) -> st.SearchStrategy[str]:
 
 
 __all__ = ["above", "bad_count", "bad_json_number", "bad_nonneg", "bad_positive", "bad_range",
-           "below", "binary", "deep_json", "garbage", "json_with", "mutate",
-           "nonfinite", "typo"]
+           "below", "binary", "deep_json", "garbage", "json_with", "key_paths", "mutate",
+           "nonfinite", "renamed", "typo"]

@@ -110,15 +110,7 @@ def _paths(d, prefix=()):
         yield prefix
 
 
-def _keys(d, prefix=()):
-    """Every path of ``d`` to a key of an object."""
-    if isinstance(d, dict):
-        for k, v in d.items():
-            yield (*prefix, k)
-            yield from _keys(v, (*prefix, k))
-    elif isinstance(d, list):
-        for i, v in enumerate(d):
-            yield from _keys(v, (*prefix, i))
+_keys = S.key_paths
 
 
 def _bad_number_ok(path: tuple, value: object) -> bool:

@@ -137,35 +137,18 @@ def test_binary_and_nested_protocol_and_rig_files(slot):
     one()
 
 
-def _keys(d, prefix=()):
-    if isinstance(d, dict):
-        for k, v in d.items():
-            yield (*prefix, k)
-            yield from _keys(v, (*prefix, k))
-    elif isinstance(d, list):
-        for i, v in enumerate(d):
-            yield from _keys(v, (*prefix, i))
-
-
-def _renamed(base, path, new):
-    d = json.loads(json.dumps(base))
-    o = d
-    for k in path[:-1]:
-        o = o[k]
-    o[new] = o.pop(path[-1])
-    return d
-
-
 @pytest.mark.parametrize("slot", ["protocol", "rig"])
 def test_unknown_key_is_named_with_the_closest(slot):
     base = PROTOCOL if slot == "protocol" else RIG
-    paths = [p for p in _keys(base) if p[-1] not in ("type",)]
+    paths = [p for p in S.key_paths(base) if p[-1] not in ("type",)]
 
     @fuzz
     @given(st.sampled_from(paths).flatmap(lambda p: st.tuples(st.just(p), S.typo(p[-1]))))
     def one(case):
         path, new = case
-        d = _renamed(base, path, new)
+        d = S.renamed(base, path, new)
+        if d is None:
+            return
         _replay_file(f"unknown keys: {slot}", json.dumps(d).encode(), slot, may_succeed=False,
                      expect=f"{new}: unknown key")
 
@@ -271,14 +254,16 @@ def _study(kind: str, data: bytes, expect: str | None = None) -> None:
 def test_unknown_key_in_a_study_file():
     with workdir() as w:
         base = _study_base(w)
-    paths = [p for p in _keys(base) if not isinstance(p[-1], int)]
+    paths = [p for p in S.key_paths(base) if not isinstance(p[-1], int)]
 
     @fuzz
     @given(st.sampled_from(paths).flatmap(lambda p: st.tuples(st.just(p), S.typo(p[-1]))))
     def one(case):
         path, new = case
-        _study("unknown keys: study", json.dumps(_renamed(base, path, new)).encode(),
-               expect=f"{new}")
+        d = S.renamed(base, path, new)
+        if d is None:
+            return
+        _study("unknown keys: study", json.dumps(d).encode(), expect=f"{new}")
 
     one()
 
