@@ -85,6 +85,17 @@ def check_load(W: Any, name: str = "--W") -> float:
     return number(W, name, error=_error, gt=0, le=MAX_LOAD)
 
 
+#: CAN bit rates accepted [bit/s] (classic CAN up to 1 Mbit/s, a CAN FD data phase up to 20)
+MAX_BITRATE = 20_000_000
+
+
+def check_bitrates(bitrate: Any, data_bitrate: Any) -> None:
+    """``--bitrate`` / ``--data-bitrate`` [bit/s]: whole numbers 1 to :data:`MAX_BITRATE`."""
+    for flag, v in (("--bitrate", bitrate), ("--data-bitrate", data_bitrate)):
+        if v is not None:
+            number(v, flag, error=_error, integer=True, ge=1, le=MAX_BITRATE)
+
+
 def check_log_path(path: Any, overwrite: bool = False, name: str = "--log") -> None:
     """A rig log path: never a directory, device or pipe; an existing file only with
     ``overwrite`` (``--overwrite``). Checked before the bus is opened; the log itself is
@@ -181,5 +192,5 @@ def check_sim_options(opt: Any) -> None:
 
 
 __all__ = ["BRIDGE_FLAGS", "DEFAULT_MAX_LOSS", "MAX_WATCHDOG_S", "SIM_FLAGS",
-           "check_bridge_options", "check_load", "check_log_path", "check_rate",
+           "check_bitrates", "check_bridge_options", "check_load", "check_log_path", "check_rate",
            "check_sim_options", "replay_paths"]

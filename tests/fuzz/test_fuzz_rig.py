@@ -53,6 +53,7 @@ CASES = [
     (REPLAY, "--chunk-size", S.bad_count(1, 256 << 20)),
     (REPLAY, "--max-loss", S.bad_range(0.0, 1.0, lo_ok=True)),
     (REPLAY, "--friction-drift", S.bad_range(0.0, 1.0, lo_ok=True, hi_ok=True)),
+    (RIG_SIM, "--bitrate", S.bad_count(1, 20_000_000)),
     (RIG_SIM, "--rate", S.bad_range(1.0, 20_000.0, lo_ok=True, hi_ok=True)),
     (RIG_SIM, "--weight", S.bad_positive(MAX_LOAD)),
     (RIG_SIM, "--frame-loss", S.bad_range(0.0, 1.0, lo_ok=True)),
