@@ -6,6 +6,7 @@ this process, ``eucentre-harmonic`` replayed at 1 kHz and logged to MCAP by the 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,6 +27,7 @@ def _run(log_path, **kw):
     """Replay eucentre-harmonic in real time; on a machine too loaded to keep 1 kHz the bridge
     stops early (watchdog): retry once, then skip (the calibration is not what failed)."""
     for _ in range(2):
+        Path(log_path).unlink(missing_ok=True)  # the first try's log (a log never replaces one)
         summary = run_simulated("eucentre-harmonic", log=log_path, **kw)
         if summary["end_reason"] == "completed":
             return summary
