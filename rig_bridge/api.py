@@ -93,7 +93,7 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
     bo.rate, bo.fd = rate, fd
     rigd = load_rig(rig)
     check_sim_options(so)  # every setting checked before a bus is opened
-    check_bridge_options(bo, rigd.limits)
+    check_bridge_options(bo, rigd.limits, rigd.controller.capacity)
     chan = f"vfs-rig-{uuid.uuid4().hex[:8]}"
     bus_rig = open_bus("virtual", chan, fd=fd)
     bus_br = open_bus("virtual", chan, fd=fd)

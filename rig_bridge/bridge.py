@@ -56,7 +56,7 @@ from bearing_model.io.rig_log import (
 from bearing_model.spec import BearingSpec
 
 from . import codec as C
-from .checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path
+from .checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path, check_look_ahead
 from .errors import RigError
 from .log import McapLogger, log_metadata
 from .protocols import Protocol, check_limits
@@ -234,7 +234,7 @@ class Bridge:
         self.spec = spec
         self.rig = rig
         self.opt = o = options or BridgeOptions(rate=protocol.rate)
-        check_bridge_options(o, rig.limits)  # every setting checked before anything is sent
+        check_bridge_options(o, rig.limits, rig.controller.capacity)  # before anything is sent
         check_log_path(log_path, o.overwrite_log)
         if abs(o.rate - protocol.rate) > 1e-9:
             raise ValueError("protocol must be sampled at the bridge rate")
@@ -254,16 +254,8 @@ class Bridge:
         self.state: RunState | None = None  # the last run's state
 
     def _window(self) -> StreamWindow:
-        o = self.opt
         cap = self.rig.controller.capacity
-        n = int(round(o.look_ahead_s * o.rate))
-        if not (math.isfinite(o.look_ahead_s) and 1 <= n < cap):
-            raise RigError(
-                f"look-ahead (look_ahead_s): {o.look_ahead_s:g} s is {n} samples at {o.rate:g} Hz;"
-                " it must be"
-                f" 1 to {cap - 1} samples (the rig's buffer holds {cap}: rig.controller."
-                "buffer_samples)")
-        return StreamWindow(n, cap)
+        return StreamWindow(check_look_ahead(self.opt.look_ahead_s, self.opt.rate, cap), cap)
 
     # -- external commands (thread-safe) -------------------------------------------------------
     def estop(self) -> None:

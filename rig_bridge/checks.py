@@ -130,9 +130,23 @@ def replay_paths(args: Any, protocol: Any) -> None:
     check_paths(inputs, {"--log": args.log, "--summary-json": args.summary_json})
 
 
-def check_bridge_options(opt: Any, limits: Any) -> None:
+def check_look_ahead(look_ahead_s: Any, rate: float, capacity: int) -> int:
+    """The look-ahead [s] as samples at ``rate`` [Hz]: 1 to ``capacity - 1`` (the rig's buffer
+    holds ``capacity``, ``rig.controller.buffer_samples``)."""
+    number(look_ahead_s, _name(BRIDGE_FLAGS, "look_ahead_s"), error=_error, ge=0, le=MAX_TIME_S)
+    n = int(round(look_ahead_s * rate))
+    if not 1 <= n < capacity:
+        raise RigError(
+            f"--look-ahead (look_ahead_s): {look_ahead_s:g} s is {n} samples at {rate:g} Hz; it"
+            f" must be 1 to {capacity - 1} samples (the rig's buffer holds {capacity}: "
+            "rig.controller.buffer_samples)")
+    return n
+
+
+def check_bridge_options(opt: Any, limits: Any, capacity: int | None = None) -> None:
     """Check a :class:`~rig_bridge.bridge.BridgeOptions` against the rig's
-    :class:`~rig_bridge.rig.RigLimits`; a :class:`RigError` names the first bad option."""
+    :class:`~rig_bridge.rig.RigLimits` (and the look-ahead against the rig's buffer of
+    ``capacity`` samples when given); a :class:`RigError` names the first bad option."""
     f = BRIDGE_FLAGS
     for key in ("trip_force_N", "trip_displacement_m", "watchdog_s", "a_max_m_s2"):
         # the rig's own safety settings apply where no option is given (a RigLimits made in
@@ -140,6 +154,8 @@ def check_bridge_options(opt: Any, limits: Any) -> None:
         number(getattr(limits, key), f"rig.limits.{key}", error=_error, gt=0,
                le=MAX_WATCHDOG_S if key == "watchdog_s" else None)
     check_rate(opt.rate)
+    if capacity is not None:
+        check_look_ahead(opt.look_ahead_s, opt.rate, capacity)
     _check(opt, f, "look_ahead_s", gt=0, le=MAX_TIME_S)
     _check(opt, f, "watchdog_s", optional=True, gt=0, le=MAX_WATCHDOG_S)
     for key, rig_key in (("trip_force_N", "trip_force_N"),
@@ -192,5 +208,5 @@ def check_sim_options(opt: Any) -> None:
 
 
 __all__ = ["BRIDGE_FLAGS", "DEFAULT_MAX_LOSS", "MAX_WATCHDOG_S", "SIM_FLAGS",
-           "check_bitrates", "check_bridge_options", "check_load", "check_log_path", "check_rate",
-           "check_sim_options", "replay_paths"]
+           "check_bitrates", "check_bridge_options", "check_load", "check_log_path",
+           "check_look_ahead", "check_rate", "check_sim_options", "replay_paths"]

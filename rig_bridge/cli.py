@@ -192,7 +192,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
                         look_ahead_s=args.look_ahead if args.look_ahead is not None else
                         (IN_PROCESS_LOOK_AHEAD_S if args.simulated else 0.05),
                         max_loss=args.max_loss, overwrite_log=args.overwrite)
-    check_bridge_options(opt, rig.limits)  # safety settings: never disabled by a value
+    check_bridge_options(opt, rig.limits, rig.controller.capacity)  # safety: never disabled
     replay_paths(args, proto)  # the log and the summary: never an input, an earlier log
     check_log_path(args.log, args.overwrite)
     if args.simulated:
