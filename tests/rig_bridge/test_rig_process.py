@@ -63,7 +63,12 @@ def test_killed_bridge_log_recoverable(tmp_path):
         $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 $BUS \\
             --log {log} --quiet --watchdog 5 --look-ahead 1 > /dev/null 2>&1 &
         REP=$!
-        sleep 5
+        # kill once the log holds a few chunks (at most 30 s: a loaded machine starts slowly)
+        for i in $(seq 300); do
+            [ "$(stat -c %s {log} 2>/dev/null || echo 0)" -gt 900000 ] && break
+            sleep 0.1
+        done
+        sleep 0.5
         kill -9 $REP
         wait $SIM
         echo killed
