@@ -195,6 +195,10 @@ def _nyquist(f: float, dt: float, where: str) -> None:
     if not f <= 0.5 / dt:
         raise RigError(f"protocol {where}: a frequency of {f:.4g} Hz is above half the sampling"
                        f" rate ({0.5 / dt:g} Hz)")
+    if not f * MAX_SAMPLES * dt >= 1:  # a cycle longer than the longest protocol (also 0 Hz)
+        raise RigError(f"protocol {where}: a frequency of {f:.4g} Hz is one cycle in "
+                       f"{1 / f if f > 0 else math.inf:.4g} s, more than the {MAX_SAMPLES} "
+                       f"samples accepted")
 
 
 #: A sampled segment: ux, uy [m], cycle numbers, and the number of full cycles it holds.
@@ -213,7 +217,7 @@ def _envelope(tau: np.ndarray, T: float, t_ramp: float) -> np.ndarray:
 
 
 def _ramp_cycles(seg: Mapping[str, Any], where: str) -> float:
-    rc = _num(seg, "ramp_cycles", where, default=0.5, ge=0)
+    rc = _num(seg, "ramp_cycles", where, default=0.5, ge=0, le=MAX_CYCLES)
     if abs(rc * 2 - round(rc * 2)) > 1e-9:
         raise RigError(f"protocol {where}.ramp_cycles: must be a multiple of 0.5, got {rc}")
     return rc
@@ -364,9 +368,12 @@ def _expand(seg: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
         rest = _num(seg, "rest", where, default=2.0, ge=0)
         wind = _num(seg, "wind_displacement", where, default=0.0, ge=0)
         if all(k in seg for k in ("S_M1", "S_MS", "B_M")):
-            n4 = max(10, math.ceil(30 * _num(seg, "S_M1", where, gt=0) /
-                                  (_num(seg, "S_MS", where, gt=0) *
-                                   _num(seg, "B_M", where, gt=0))))
+            n4f = 30 * _num(seg, "S_M1", where, gt=0) / (_num(seg, "S_MS", where, gt=0) *
+                                                        _num(seg, "B_M", where, gt=0))
+            if not n4f <= MAX_CYCLES:  # also inf
+                raise RigError(f"protocol {where}: item 4 would need 30 S_M1 / (S_MS B_M) = "
+                               f"{n4f:.4g} cycles, more than the {MAX_CYCLES} accepted")
+            n4 = max(10, math.ceil(n4f))
         else:
             n4 = _cycles(seg, where, "n_item4", default=10)
         out: list[dict[str, Any]] = []

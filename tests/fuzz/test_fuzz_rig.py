@@ -182,6 +182,40 @@ def test_bad_number_in_protocol(path, values):
     one()
 
 
+#: the macro segments and the orbit, every number of which is fuzzed (a value may stay valid)
+MACROS = {"name": "macros", "W": 785398.2, "segments": [
+    {"type": "asce7-16", "D_M": 0.05, "T_M": 3.0, "wind_displacement": 0.005, "S_M1": 0.6,
+     "S_MS": 1.0, "B_M": 1.5, "rest": 0.5},
+    {"type": "en15129-css", "d_bd": 0.05, "frequency": 0.5, "slow_velocity": 0.01,
+     "n_final": 2, "rest": 0.5},
+    {"type": "orbit", "shape": "figure8", "amplitude": 0.05, "amplitude_y": 0.02,
+     "peak_velocity": 0.1, "cycles": 1, "ramp_cycles": 0.5}]}
+
+
+def _numbers(d, prefix=()):
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield from _numbers(v, (*prefix, k))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            yield from _numbers(v, (*prefix, i))
+    elif isinstance(d, (int, float)) and not isinstance(d, bool):
+        yield prefix
+
+
+def test_any_number_of_a_macro_segment():
+    paths = list(_numbers(MACROS))
+
+    @fuzz
+    @given(st.sampled_from(paths), st.one_of(S.bad_json_number, st.sampled_from(
+        [5e-324, 1e-300, 1e12, 0.5, 3.0, -0.0])))
+    def one(path, value):
+        _replay_file("bad numbers: protocol macros", S.json_with(MACROS, path, value),
+                     "protocol", may_succeed=True)
+
+    one()
+
+
 def test_nan_in_a_vertical_schedule_is_refused():
     desc = {k: v for k, v in PROTOCOL.items() if k != "W"}
     for sched in ([[0, 1e6], [1, float("nan")]], [[0, 0.0], [100, 0.0]], [[0, "1e6"]],

@@ -126,6 +126,21 @@ def test_protocol_keys_and_sizes(seg, message):
     assert str(exc.value) == message
 
 
+@pytest.mark.parametrize(("seg", "match"), [
+    ({"type": "asce7-16", "D_M": 0.1, "T_M": 3, "S_M1": 1, "S_MS": 5e-324, "B_M": 1},
+     "item 4 would need .* inf cycles"),
+    ({"type": "harmonic", "amplitude": 0.1, "frequency": 1, "cycles": 1, "ramp_cycles": 1e308},
+     "ramp_cycles: must be <= 100000"),
+    ({"type": "orbit", "amplitude": 3e307, "peak_velocity": 0.1, "cycles": 1},
+     "a frequency of 0 Hz"),
+    ({"type": "triangular", "amplitude": 1e300, "velocity": 1e-300, "cycles": 1},
+     "samples, more than the 10000000 accepted"),
+])
+def test_extreme_protocol_numbers_are_one_error(seg, match):
+    with pytest.raises(RigError, match=match):
+        build_protocol({"W": W, "segments": [seg]}, 100.0)
+
+
 def test_protocol_top_level_typo_is_named():
     with pytest.raises(RigError, match=r"protocol segmets: unknown key \(did you mean 'segments'"):
         build_protocol({"W": W, "segmets": []})
