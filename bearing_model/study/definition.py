@@ -142,6 +142,8 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
     if not isinstance(rs, dict):
         raise InputError("must be a table/object", field=f)
     src = rs.get("source")
+    if not isinstance(src, str):
+        src = repr(src)[:40]  # named in the error below
     unknown_keys(rs, (*RECORD_SET_KEYS, *(SOURCE_KEYS[src] if src in SOURCE_KEYS else
                                           [k for ks in SOURCE_KEYS.values() for k in ks])), f)
     if src not in SOURCES:
@@ -149,7 +151,7 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
                          field=f"{f}.source")
     out: dict[str, Any] = {"name": str(rs.get("name") or f"set{i}"), "source": src}
     if rs.get("compare_to") is not None:
-        if rs["compare_to"] not in SEED_TABLE_6_1:
+        if not isinstance(rs["compare_to"], str) or rs["compare_to"] not in SEED_TABLE_6_1:
             raise InputError(f"compare_to must be one of {', '.join(SEED_TABLE_6_1)}",
                              field=f"{f}.compare_to")
         out["compare_to"] = rs["compare_to"]
@@ -191,14 +193,8 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
             raise InputError(f"must be one of {', '.join(MATCH_METHODS)}, got {method!r}",
                              field=f"{f}.match_to.method")
         reqpy = method == "reqpy"
-        pr = mt.get("period_range", [0.05, 7.0] if reqpy else [0.1, 8.0])
-        try:
-            t1, t2 = float(pr[0]), float(pr[1])
-        except (TypeError, ValueError, IndexError) as exc:
-            raise InputError("must be [T1, T2] in s", field=f"{f}.match_to.period_range") from exc
-        if not 0.0 < t1 < t2:
-            raise InputError(f"must satisfy 0 < T1 < T2, got {pr!r}",
-                             field=f"{f}.match_to.period_range")
+        t1, t2 = _pair(mt.get("period_range"), f"{f}.match_to.period_range",
+                       [0.05, 7.0] if reqpy else [0.1, 8.0])
         iterations = mt.get("iterations", 30 if reqpy else 8)
         if (not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 1
                 or iterations > 1000):

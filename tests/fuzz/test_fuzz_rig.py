@@ -363,3 +363,37 @@ def test_mutated_study_file_is_read_or_refused_with_an_input_error():
         HELD["mutated files: study (reader)"] += 1
 
     one()
+
+
+#: values of the wrong type or range for any key of a study file
+ODD_VALUES = st.sampled_from([[], {}, [1], {"a": 1}, None, True, "x", "3", 1e308, float("nan"),
+                              -1, 0, [3.0, 1.0], {"start": 1}])
+
+
+def test_any_value_of_any_study_key_is_read_or_refused():
+    """The study reader given a value of another type or range at any key (the record set's
+    optional parts included): the study, or an InputError of one line, nothing else."""
+    from fuzzlib import HELD, TRIED
+
+    from bearing_model.study.definition import normalise_study
+
+    with workdir() as w:
+        base = _study_base(w)
+    base["record_sets"][0] |= {"compare_to": "Crustal",
+                               "match_to": {"SMS": 1.0, "SM1": 0.6, "period_range": [0.1, 8]},
+                               "scale_to": {"SMS": 1.0, "SM1": 0.6}}
+    base["analysis"] = {"tol": 1e-8, "max_subdivisions": 6, "substeps": 1}
+    paths = list(S.key_paths(base))
+
+    @fuzz
+    @given(st.sampled_from(paths), ODD_VALUES)
+    def one(path, value):
+        TRIED["odd values: study (reader)"] += 1
+        d = json.loads(S.json_with(base, path, value))
+        try:
+            normalise_study(d)
+        except InputError as exc:
+            assert len(str(exc).splitlines()) == 1, str(exc)
+        HELD["odd values: study (reader)"] += 1
+
+    one()
