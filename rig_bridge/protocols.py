@@ -256,7 +256,7 @@ def _triangular(seg: Mapping[str, Any], where: str, dt: float, base: int) -> _Pi
     if not leg >= 2 * dt:
         raise RigError(f"protocol {where}.velocity: a leg of amplitude / velocity = {leg:.3g} s is"
                        f" shorter than two samples ({2 * dt:g} s at {1 / dt:g} Hz)")
-    tc = _num(seg, "corner_time", where, default=min(0.05 * 2 * leg, 0.2), gt=0)
+    tc = _num(seg, "corner_time", where, default=min(0.05 * 2 * leg, 0.2), gt=0, le=leg)
     period = 4 * leg
     total = n * period
     _size(total, dt, where)
@@ -320,6 +320,8 @@ def _record(seg: Mapping[str, Any], where: str, dt: float, base: int, root: Path
 
     if "file" not in seg:
         raise RigError(f"protocol {where}.file: missing")
+    if not isinstance(seg["file"], str) or not seg["file"]:
+        raise RigError(f"protocol {where}.file: must be a file name, got {seg['file']!r}"[:200])
     p = Path(seg["file"])
     if root is not None and not p.is_absolute():
         p = root / p
@@ -431,6 +433,9 @@ def build_protocol(desc: Mapping[str, Any], rate: float = 1000.0,
     for i, seg0 in enumerate(segs):
         if not isinstance(seg0, Mapping):
             raise RigError(f"protocol segments[{i}]: must be an object")
+        if not isinstance(seg0.get("type"), str):
+            raise RigError(f"protocol segments[{i}].type: must be one of "
+                           f"{', '.join(SEGMENT_KEYS)}, got {seg0.get('type')!r}"[:200])
         if seg0.get("type") in SEGMENT_KEYS:
             _unknown_keys(seg0, ("type", *SEGMENT_KEYS[seg0["type"]]), f"segments[{i}]",
                           error=_protocol_error)

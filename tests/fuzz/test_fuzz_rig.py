@@ -397,3 +397,19 @@ def test_any_value_of_any_study_key_is_read_or_refused():
         HELD["odd values: study (reader)"] += 1
 
     one()
+
+
+@pytest.mark.parametrize("base", [PROTOCOL, MACROS, RIG], ids=["protocol", "macros", "rig"])
+def test_any_value_of_any_protocol_or_rig_key(base):
+    """A value of another type or range at any key of a protocol or rig file: the contract (or
+    a valid file)."""
+    paths = list(S.key_paths(base))
+    slot = "rig" if base is RIG else "protocol"
+
+    @fuzz
+    @given(st.sampled_from(paths), st.one_of(ODD_VALUES, st.sampled_from([5e-324, 1e-300])))
+    def one(path, value):
+        _replay_file(f"odd values: {slot}", S.json_with(base, path, value), slot,
+                     may_succeed=True)
+
+    one()
