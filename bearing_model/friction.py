@@ -15,11 +15,16 @@ from typing import Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 from .errors import BearingSpecError
-from .validate import key_number
+from .units import ABSOLUTE_ZERO_C
+from .validate import key_number, unknown_keys
 
 #: Friction-law kinds of the compiled kernel (``VFS_LAW_*`` in bearing_model/kernel/vfs_element.h;
 #: bearing_model.fast checks that the library agrees). A law's ``kernel_form()`` names one.
 KERNEL_EXP = 1  #: ``mu = p0 - p1 exp(-p2 v)``, parameters ``(mu_fast, drop, rate [s/m])``
+#: :class:`PTV`: ``(mu_ref, p_ref [Pa], rate [s/m], switches, diffusivity [m^2/s],
+#: conductivity [W/(m K)], temperature0 [degC])``, switches = 1 pressure + 2 temperature +
+#: 4 velocity; the law state is the surface temperature and its heat history (:data:`HEAT_STATE`)
+KERNEL_PTV = 2
 
 
 @runtime_checkable
@@ -183,11 +188,198 @@ class VelDependent(_LawBase):
         return self.mu_fast
 
 
+# ---- pressure, temperature and velocity (Kumar, Whittaker and Constantinou 2015) -------------
+
+#: Pressure scale of the pressure factor [Pa] (``k_p = 0.7^((p - p_ref)/50 MPa)``).
+PTV_PRESSURE_SCALE = 50e6
+_LN07 = -0.35667494393873245  # math.log(0.7)
+
+#: The heat kernel ``tau^-1/2`` [s^-1/2] of the semi-infinite solid as a sum of exponentials:
+#: ``tau^-1/2 ~ HEAT_DIRECT delta(tau) + sum_m w_m exp(-s_m tau)`` with the rates
+#: ``HEAT_RATES`` = 1e-6 6^m [1/s] (so that each step's decay factor is the previous one to the
+#: 6th power: one ``exp`` per step) and non-negative weights fitted to the constant-flux response
+#: ``2 sqrt(t)`` over t in [1e-4 s, 1e4 s] (max relative error 0.18 %). bearing_model/kernel/
+#: vfs_element.c holds the same numbers (tests compare the two paths to the last bit).
+HEAT_RATES = (1e-06, 6e-06, 3.6e-05, 0.000216, 0.0012959999999999998, 0.007776,
+              0.046655999999999996, 0.27993599999999996, 1.679616, 10.077696, 60.466176,
+              362.797056, 2176.7823359999998, 13060.694016)
+#: ``w_m / s_m`` [s^1/2] of the fit (the weights divided by the rates).
+HEAT_GAINS = (460.8271106132982, 0.0, 304.34370928988693, 62.76904549444236,
+              28.17117010361571, 11.471689524226942, 4.677534687130901, 1.9112068690609476,
+              0.7798650483484486, 0.31848315255420456, 0.1299770926495867, 0.0530954929727009,
+              0.0216243087086923, 0.009082967303029875)
+#: weight of the direct (faster than 1e-4 s) part [s^1/2]
+HEAT_DIRECT = 0.0058951062059185285
+#: Entries of the friction-law state of a bearing with a :class:`PTV` ring: ``law[0]`` the
+#: surface temperature rise over ``temperature0`` [K], ``law[1:]`` the heat-history modes [K].
+HEAT_STATE = 1 + len(HEAT_RATES)
+
+
+def heat_step(law: tuple[float, ...], q: float, dt: float, scale: float) -> tuple[float, ...]:
+    """The law state ``dt`` [s] after ``law`` when the surface receives the heat flux ``q``
+    [W/m^2] over the step: Kumar's semi-infinite solid, ``dT(t) = scale int_0^t q(t - tau)
+    tau^-1/2 dtau`` with ``scale = sqrt(diffusivity/pi)/conductivity``, for a flux constant
+    over each step, evaluated recursively (cost independent of the history's length). ``dt``
+    <= 0: no time passes, the state is returned unchanged."""
+    if not dt > 0.0:
+        return law
+    a = -math.expm1(-HEAT_RATES[0] * dt)  # 1 - d, accurate for tiny s dt
+    d = math.exp(-HEAT_RATES[0] * dt)
+    sq = scale * q
+    total = scale * HEAT_DIRECT * q
+    modes = []
+    for m in range(len(HEAT_RATES)):
+        g = d * law[1 + m] + HEAT_GAINS[m] * sq * a
+        modes.append(g)
+        total += g
+        d2 = d * d
+        d3 = d2 * d
+        a = a * ((1.0 + d + d2) * (1.0 + d3))  # 1 - d^6 without cancellation
+        d = d3 * d3
+    return (total, *modes)
+
+
+def heating_closed_form(q: float, t: Any, diffusivity: float, conductivity: float) -> Any:
+    """Kumar et al. (2015): temperature rise [K] of a semi-infinite solid's surface after ``t``
+    [s] of a constant heat flux ``q`` [W/m^2]: ``2 q sqrt(diffusivity t / pi) / conductivity``."""
+    return 2.0 * q * np.sqrt(diffusivity * np.asarray(t, dtype=float) / math.pi) / conductivity
+
+
+@dataclass(frozen=True)
+class PTV(_LawBase):
+    """Friction that depends on pressure, temperature and velocity (Kumar, Whittaker and
+    Constantinou 2015; OpenSees' ``FPBearingPTV``)::
+
+        mu = mu_ref k_p k_T k_v,   k_p = 0.7^((p - p_ref)/50 MPa),
+        k_T = 0.79 (0.7^(T/50) + 0.4),   k_v = 1 - 0.5 exp(-rate |v|)
+
+    with ``p`` = N / (pi r0^2) [Pa] the contact pressure of the pad, ``T`` [degC] the
+    temperature of the sliding surface, ``v`` [m/s] the sliding speed. ``mu_ref`` [-] is the
+    friction at ``p_ref`` [Pa], 20 degC and high speed; ``rate`` [s/m]. The surface heats by
+    the flux ``mu p |v|`` through Kumar's semi-infinite solid (thermal ``diffusivity`` [m^2/s]
+    and ``conductivity`` [W/(m K)] of the surface material) from ``temperature0`` [degC]; the
+    element keeps the temperature in its state (see docs/element.md, "Frictional heating").
+    ``pressure`` / ``temperature`` / ``velocity`` switch a factor off (it is then 1).
+    """
+
+    mu_ref: float
+    p_ref: float
+    rate: float
+    diffusivity: float
+    conductivity: float
+    temperature0: float = 20.0
+    pressure: bool = True
+    temperature: bool = True
+    velocity: bool = True
+    law: ClassVar[str] = "ptv"
+    #: the pressure factor makes mu depend on N (re-evaluated in every Newton iteration)
+    depends_on_normal: ClassVar[bool] = True
+    #: the law keeps a surface temperature in the element's state
+    thermal: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        checks = (("mu_ref", self.mu_ref, "ge", 0.0), ("p_ref", self.p_ref, "gt", 0.0),
+                  ("rate", self.rate, "ge", 0.0), ("diffusivity", self.diffusivity, "gt", 0.0),
+                  ("conductivity", self.conductivity, "gt", 0.0),
+                  ("temperature0", self.temperature0, "ge", ABSOLUTE_ZERO_C))
+        for key, value, op, bound in checks:
+            v = float(value)
+            ok = (v > bound if op == "gt" else v >= bound) and math.isfinite(v)
+            if not ok:
+                unit = {"p_ref": " Pa", "rate": " s/m", "diffusivity": " m^2/s",
+                        "conductivity": " W/(m K)", "temperature0": " degC"}.get(key, "")
+                sign = ">" if op == "gt" else ">="
+                raise BearingSpecError(key, f"must be finite and {sign} {bound}{unit}, got {v}")
+        for key in ("pressure", "temperature", "velocity"):
+            if not isinstance(getattr(self, key), bool):
+                raise BearingSpecError(key, f"must be true or false, got {getattr(self, key)!r}")
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], where: str = "friction") -> PTV:
+        names = [f.name for f in fields(cls)]
+        unknown_keys({k: v for k, v in d.items() if k != "law"}, names, where,
+                     error=BearingSpecError)
+        num = {n: key_number(d, n, where, error=BearingSpecError)
+               for n in ("mu_ref", "p_ref", "rate", "diffusivity", "conductivity")}
+        t0 = key_number(d, "temperature0", where, default=20.0, error=BearingSpecError)
+        flags = {}
+        for key in ("pressure", "temperature", "velocity"):
+            v = d.get(key, True)
+            if not isinstance(v, bool):
+                raise BearingSpecError(f"{where}.{key}", f"must be true or false, got {v!r}")
+            flags[key] = v
+        try:
+            return cls(**num, temperature0=t0, **flags)
+        except BearingSpecError as exc:
+            raise BearingSpecError(f"{where}.{exc.field}", str(exc).split(": ", 1)[1]) from None
+
+    def factors(self, speed: float, pressure: float, temperature: float) -> tuple[float, ...]:
+        """``(k_p, k_T, k_v)`` at sliding speed [m/s], contact pressure [Pa] and surface
+        temperature [degC] (1 for a factor switched off)."""
+        kp = 0.7 ** ((pressure - self.p_ref) / PTV_PRESSURE_SCALE) if self.pressure else 1.0
+        kt = 0.79 * (0.7 ** (temperature / 50.0) + 0.4) if self.temperature else 1.0
+        kv = 1.0 - 0.5 * math.exp(-self.rate * speed) if self.velocity else 1.0
+        return kp, kt, kv
+
+    def evaluate_ptv(self, speed: float, pressure: float, temperature: float
+                     ) -> tuple[float, float, float]:
+        """``(mu, dmu/dspeed [s/m], dmu/dpressure [1/Pa])`` at sliding speed [m/s] >= 0, contact
+        pressure [Pa] and surface temperature [degC] (the element's call)."""
+        if self.pressure:
+            kp = 0.7 ** ((pressure - self.p_ref) / PTV_PRESSURE_SCALE)
+            dkp = kp * (_LN07 / PTV_PRESSURE_SCALE)
+        else:
+            kp, dkp = 1.0, 0.0
+        kt = 0.79 * (0.7 ** (temperature / 50.0) + 0.4) if self.temperature else 1.0
+        if self.velocity:
+            e = math.exp(-self.rate * speed)
+            kv, dkv = 1.0 - 0.5 * e, 0.5 * self.rate * e
+        else:
+            kv, dkv = 1.0, 0.0
+        base = self.mu_ref * kt
+        return base * kp * kv, base * kp * dkv, base * dkp * kv
+
+    def evaluate(self, speed: float, normal: float) -> tuple[float, float, float]:
+        """The protocol's call, without a contact area: at the reference pressure and
+        ``temperature0`` (the element calls :meth:`evaluate_ptv` with the pad's pressure and
+        the surface temperature)."""
+        mu, dv, _ = self.evaluate_ptv(speed, self.p_ref, self.temperature0)
+        return mu, dv, 0.0
+
+    def mu_array(self, speed: Any, normal: Any = 0.0, pressure: Any = None,
+                 temperature: Any = None) -> np.ndarray:
+        """mu at each speed [m/s] (and pressure [Pa], temperature [degC]; default the
+        reference pressure and ``temperature0``), vectorised."""
+        v = np.abs(np.asarray(speed, dtype=float))
+        p = self.p_ref if pressure is None else np.asarray(pressure, dtype=float)
+        t = self.temperature0 if temperature is None else np.asarray(temperature, dtype=float)
+        kp = 0.7 ** ((p - self.p_ref) / PTV_PRESSURE_SCALE) if self.pressure else 1.0
+        kt = 0.79 * (0.7 ** (t / 50.0) + 0.4) if self.temperature else 1.0
+        kv = 1.0 - 0.5 * np.exp(-self.rate * v) if self.velocity else 1.0
+        return np.broadcast_to(self.mu_ref * kt * kp * kv, v.shape).astype(float)
+
+    def kernel_form(self) -> tuple[int, tuple[float, ...]]:
+        switches = 1 * self.pressure + 2 * self.temperature + 4 * self.velocity
+        return KERNEL_PTV, (self.mu_ref, self.p_ref, self.rate, float(switches),
+                            self.diffusivity, self.conductivity, self.temperature0)
+
+    @property
+    def heat_scale(self) -> float:
+        """``sqrt(diffusivity/pi)/conductivity`` [K m^2 s^-1/2 / W] of the heat solution."""
+        return math.sqrt(self.diffusivity / math.pi) / self.conductivity
+
+    @property
+    def mu_high(self) -> float:
+        """Friction at high speed, the reference pressure and ``temperature0``."""
+        return self.evaluate_ptv(math.inf, self.p_ref, self.temperature0)[0]
+
+
 #: Registry: law name -> class with ``from_dict``. Extend with :func:`register_law`.
 FRICTION_LAWS: dict[str, type] = {
     "coulomb": Coulomb,
     "mokha": Mokha,
     "vel_dependent": VelDependent,
+    "ptv": PTV,
 }
 
 
