@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from .errors import BearingSpecError, ConvergenceError, GeometryError, InputError
+from .friction import HEAT_STATE, heat_step
 from .geometry import ring_overlaps
 from .spec import BearingSpec
 
@@ -42,6 +43,41 @@ _PI = math.pi
 
 #: Override of the ring geometry ``(r, speed, N) -> (phi, dphi/dr, dphi/dv, dphi/dN, uncovered)``.
 YieldFn = Callable[[float, float, float], tuple[float, float, float, float, float]]
+
+#: The centre of the sliding surface is under the pad while |u| < r0 sqrt(pi)/2 (the square of
+#: the pad's area, as OpenSees' FPBearingPTV).
+COVER_FACTOR = 0.8862269254527579  # math.sqrt(math.pi) / 2
+
+
+class Heat(NamedTuple):
+    """Frictional heating of a bearing with thermal (:class:`~bearing_model.friction.PTV`)
+    rings: one surface temperature per bearing, that of the centre of the sliding surface
+    (docs/element.md, "Frictional heating")."""
+
+    scale: float  #: sqrt(diffusivity/pi)/conductivity [K m^2 s^-1/2 / W]
+    temperature0: float  #: initial surface temperature [degC]
+    cover: float  #: the centre is heated while |u| < cover [m]
+    thermal: tuple[bool, ...]  #: per ring: the law reads the surface temperature
+
+
+def heat_model(laws: tuple[Any, ...], r0: float) -> Heat | None:
+    """The bearing's heating model, or None without thermal laws. The thermal rings share one
+    surface (one temperature): their diffusivity, conductivity and temperature0 must agree."""
+    thermal = tuple(bool(getattr(law, "thermal", False)) for law in laws)
+    if not any(thermal):
+        return None
+    first = laws[thermal.index(True)]
+    for k, law in enumerate(laws):
+        if not thermal[k]:
+            continue
+        for key in ("diffusivity", "conductivity", "temperature0"):
+            if getattr(law, key) != getattr(first, key):
+                raise BearingSpecError(
+                    f"rings[{k}].friction.{key}",
+                    f"must equal rings[{thermal.index(True)}]'s {getattr(first, key)} (the rings "
+                    "share one surface temperature)",
+                )
+    return Heat(first.heat_scale, float(first.temperature0), COVER_FACTOR * r0, thermal)
 
 
 class Response(NamedTuple):
@@ -84,6 +120,13 @@ class State:
     work: float = 0.0
     law: tuple[float, ...] = ()
 
+    def temperature(self, p: Params) -> float:
+        """Surface temperature [degC] of a bearing with parameters ``p`` (NaN without
+        frictional heating)."""
+        if p.heat is None:
+            return math.nan
+        return p.heat.temperature0 + (self.law[0] if self.law else 0.0)
+
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {"upx": self.upx, "upy": self.upy, "slip": self.slip,
                              "work": self.work}
@@ -119,6 +162,8 @@ class Params:
         "vertical_disp",
         "spec",
         "yield_fn",
+        "heat",
+        "law0",
     )
 
     def __init__(self, spec: BearingSpec, k_init: float, vertical: str = "load") -> None:
@@ -136,6 +181,9 @@ class Params:
         self.max_iter = spec.max_iter
         self.tol = spec.tol
         self.n_dep = any(getattr(law, "depends_on_normal", False) for law in self.laws)
+        #: frictional heating (None without thermal laws) and the initial law state
+        self.heat = heat_model(self.laws, self.r0)
+        self.law0: tuple[float, ...] = (0.0,) * HEAT_STATE if self.heat is not None else ()
         if vertical not in ("load", "displacement"):
             raise BearingSpecError(
                 "vertical", f"must be 'load' or 'displacement', got {vertical!r}"
@@ -150,10 +198,14 @@ class Params:
 
 
 def _friction_sums(
-    p: Params, areas: list[float], slopes: list[float], speed: float, normal: float
+    p: Params, areas: list[float], slopes: list[float], speed: float, normal: float,
+    temp: float | None = None,
 ) -> tuple[float, float, float, float]:
-    """phi = sum A_i mu_i / A and its derivatives with respect to r, speed and N."""
+    """phi = sum A_i mu_i / A and its derivatives with respect to r, speed and N (``temp``:
+    the surface temperature [degC] for thermal laws)."""
     phi = phi_r = phi_v = phi_n = 0.0
+    if temp is not None:
+        return _thermal_sums(p, areas, slopes, speed, normal, temp)
     for a, s, law in zip(areas, slopes, p.laws, strict=False):
         if a == 0.0 and s == 0.0:
             continue
@@ -164,6 +216,48 @@ def _friction_sums(
         phi_n += a * dmu_dn
     inv = 1.0 / p.pad
     return phi * inv, phi_r * inv, phi_v * inv, phi_n * inv
+
+
+def _thermal_sums(
+    p: Params, areas: list[float], slopes: list[float], speed: float, normal: float, temp: float
+) -> tuple[float, float, float, float]:
+    """_friction_sums with thermal laws, called with the contact pressure N/(pi r0^2) [Pa]."""
+    phi = phi_r = phi_v = phi_n = 0.0
+    inv = 1.0 / p.pad
+    assert p.heat is not None
+    for a, s, law, th in zip(areas, slopes, p.laws, p.heat.thermal, strict=False):
+        if a == 0.0 and s == 0.0:
+            continue
+        if th:
+            mu, dmu_dv, dmu_dp = law.evaluate_ptv(speed, normal * inv, temp)
+            dmu_dn = dmu_dp * inv
+        else:
+            mu, dmu_dv, dmu_dn = law.evaluate(speed, normal)
+        phi += a * mu
+        phi_r += s * mu
+        phi_v += a * dmu_dv
+        phi_n += a * dmu_dn
+    return phi * inv, phi_r * inv, phi_v * inv, phi_n * inv
+
+
+def _heated(p: Params, st: State, sliding: bool, r: float, speed: float, N: float, temp: float,
+            dt: float) -> tuple[float, ...]:
+    """The trial law state of a heating bearing: the centre of the sliding surface receives,
+    while the pad covers it and slides, the flux ``mu_c p |v|`` [W/m^2] (mu_c: the law of the
+    ring at the centre, ring 0; p = N/(pi r0^2)) for ``dt`` [s]."""
+    heat = p.heat
+    assert heat is not None
+    law = st.law if len(st.law) == HEAT_STATE else p.law0
+    q = 0.0
+    if sliding and r < heat.cover and speed > 0.0:
+        pressure = N * (1.0 / p.pad)
+        centre = p.laws[0]
+        if heat.thermal[0]:
+            mu_c = centre.evaluate_ptv(speed, pressure, temp)[0]
+        else:
+            mu_c = centre.evaluate(speed, N)[0]
+        q = mu_c * pressure * speed
+    return heat_step(law, q, dt, heat.scale)
 
 
 def trial(
@@ -221,8 +315,9 @@ def trial(
     else:
         areas = slopes = []
         uncovered = 0.0
+    temp = None if p.heat is None else st.temperature(p)
     if W <= 0.0:
-        return _uplift(W, r, uncovered, dW_x, dW_y, dW_z), _lifted(st, ux, uy)
+        return _uplift(W, r, uncovered, dW_x, dW_y, dW_z), _lifted(p, st, ux, uy, dt)
 
     speed = math.hypot(vx, vy)
     ke = p.ke
@@ -232,7 +327,7 @@ def trial(
     hy = uy * iRy
     N = W * c
     if yfn is None:
-        phi, phi_r, phi_v, phi_n = _friction_sums(p, areas, slopes, speed, N)
+        phi, phi_r, phi_v, phi_n = _friction_sums(p, areas, slopes, speed, N, temp)
     else:
         phi, phi_r, phi_v, phi_n, uncovered = yfn(r, speed, N)
     tol = p.tol * W
@@ -241,7 +336,7 @@ def trial(
         it += 1
         if p.n_dep and it > 1:
             if yfn is None:
-                phi, phi_r, phi_v, phi_n = _friction_sums(p, areas, slopes, speed, N)
+                phi, phi_r, phi_v, phi_n = _friction_sums(p, areas, slopes, speed, N, temp)
             else:
                 phi, phi_r, phi_v, phi_n, uncovered = yfn(r, speed, N)
         k2x = N * iRx
@@ -279,7 +374,7 @@ def trial(
             raise ConvergenceError("normal force (Eq. 2.29)", it, abs(res) / W)
         N -= res / dres
         if N <= 0.0:
-            return _uplift(W, r, uncovered, dW_x, dW_y, dW_z), _lifted(st, ux, uy)
+            return _uplift(W, r, uncovered, dW_x, dW_y, dW_z), _lifted(p, st, ux, uy, dt)
 
     ax = N * uy * iRx * iRx * iRx  # d(N/Rx)/duy
     ay = N * ux * iRy * iRy * iRy  # d(N/Ry)/dux
@@ -349,12 +444,17 @@ def trial(
         fny * dnz,
         it,
     )
-    return resp, State(new_upx, new_upy, st.slip + dslip, st.work + dwork, st.law)
+    law = st.law if temp is None else _heated(p, st, plastic, r, speed, N, temp, dt)
+    return resp, State(new_upx, new_upy, st.slip + dslip, st.work + dwork, law)
 
 
-def _lifted(st: State, ux: float, uy: float) -> State:
-    """State after an uplift step: the plastic displacement follows the slider."""
-    return State(ux, uy, st.slip, st.work, st.law)
+def _lifted(p: Params, st: State, ux: float, uy: float, dt: float) -> State:
+    """State after an uplift step: the plastic displacement follows the slider (a heated
+    surface cools for ``dt`` [s])."""
+    law = st.law
+    if p.heat is not None:
+        law = heat_step(law if len(law) == HEAT_STATE else p.law0, 0.0, dt, p.heat.scale)
+    return State(ux, uy, st.slip, st.work, law)
 
 
 def _uplift(W: float, r: float, uncovered: float, kzx: float, kzy: float, kzz: float) -> Response:
@@ -408,7 +508,7 @@ class VFSBearing:
         self.spec = spec
         self.weight = weight
         self.params = Params(spec, k_init, vertical)
-        self._start = State()
+        self._start = State(law=self.params.law0)
         self._committed = self._start
         self._trial: State | None = None
         self.response: Response | None = None
@@ -421,7 +521,7 @@ class VFSBearing:
         el.spec = params.spec
         el.weight = weight
         el.params = params
-        el._start = State()
+        el._start = State(law=params.law0)
         el._committed = el._start
         el._trial = None
         el.response = None

@@ -38,11 +38,13 @@ import numpy as np
 
 from .element import Params, Response, State
 from .errors import BearingSpecError, ConvergenceError, GeometryError, InputError
-from .friction import KERNEL_EXP
+from .friction import HEAT_STATE, KERNEL_EXP, KERNEL_PTV
 
 #: limits of the C structs (vfs_element.h: VFS_MAX_RINGS, VFS_LAW_PARAM_MAX, VFS_LAW_STATE_MAX)
 MAX_RINGS, LAW_PARAM_MAX, LAW_STATE_MAX = 64, 12, 16
-ABI_VERSION = 2
+ABI_VERSION = 3
+#: exponentials of the heat kernel (VFS_HEAT_MODES)
+HEAT_MODES = HEAT_STATE - 1
 
 #: error codes returned by the kernel (VFS_OK, VFS_ERR_*)
 OK, ERR_GEOMETRY, ERR_CONVERGENCE, ERR_STIFFNESS = 0, 1, 2, 3
@@ -123,11 +125,12 @@ def _abi_ok(lib: Any) -> bool:
     try:
         lib.vfs_abi.restype = ctypes.c_long
         lib.vfs_abi.argtypes = [_i]
-        got = [lib.vfs_abi(k) for k in range(8)]
+        got = [lib.vfs_abi(k) for k in range(10)]
     except AttributeError:
         return False
     want = [ABI_VERSION, ctypes.sizeof(CParams), ctypes.sizeof(CState),
-            ctypes.sizeof(CResponse), MAX_RINGS, LAW_PARAM_MAX, LAW_STATE_MAX, KERNEL_EXP]
+            ctypes.sizeof(CResponse), MAX_RINGS, LAW_PARAM_MAX, LAW_STATE_MAX, KERNEL_EXP,
+            KERNEL_PTV, HEAT_MODES]
     return got == want and _RESP_LAYOUT.size == ctypes.sizeof(CResponse)
 
 
@@ -304,6 +307,10 @@ class Kernel:
         cs = self._st
         cs.upx, cs.upy, cs.slip, cs.work = st.upx, st.upy, st.slip, st.work
         n_law = len(st.law)
+        law0 = self.params.law0
+        if law0 and n_law != len(law0):  # a heating bearing from State(): the initial state
+            st = State(st.upx, st.upy, st.slip, st.work, law0)
+            n_law = len(law0)
         if n_law:
             cs.law[:n_law] = st.law
         pc, ps, po, pn = self._ptrs
@@ -382,6 +389,8 @@ def run_history(
     if c is None:
         raise InputError("the compiled kernel does not apply to this bearing", field="fast")
     st0 = state or State()
+    if params.law0 and len(st0.law) != len(params.law0):
+        st0 = State(st0.upx, st0.upy, st0.slip, st0.work, params.law0)
     st = _c_state(st0)
     n = len(ux)
     out = np.zeros((len(FAST_COLUMNS), n))

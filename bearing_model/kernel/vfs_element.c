@@ -127,19 +127,29 @@ VFS_INLINE double quick_hypot(double x, double y) {
 /* ---- friction laws: one case per kind ------------------------------------------------------ */
 
 /* Does a law of this kind depend on the normal force (re-evaluated in each Newton iteration)? */
-static int law_depends_on_normal(int kind) {
-    (void)kind; /* no built-in kind does yet */
-    return 0;
-}
+static int law_depends_on_normal(int kind) { return kind == VFS_LAW_PTV; /* the pressure */ }
 
-static int law_known(int kind) { return kind == VFS_LAW_EXP; }
+static int law_known(int kind) { return kind == VFS_LAW_EXP || kind == VFS_LAW_PTV; }
 
-/* mu [-], dmu/dv [s/m] and dmu/dN [1/N] of one ring's law at sliding speed `speed` [m/s] and
- * normal force `N` [N], given the committed law state. Returns 0, or -1 for an unknown kind. */
-VFS_INLINE int law_eval(const vfs_law *law, double speed, double N, const vfs_state *st,
+#define PTV_PRESSURE_SCALE 50e6         /* [Pa] friction.PTV_PRESSURE_SCALE */
+#define PTV_LN07 -0.35667494393873245   /* log(0.7) */
+#define PTV_COVER 0.8862269254527579    /* sqrt(pi)/2: element.COVER_FACTOR */
+
+/* The heat kernel tau^-1/2 as HEAT_DIRECT delta + sum w_m exp(-s_m tau) (friction.HEAT_RATES,
+ * HEAT_GAINS = w_m/s_m, HEAT_DIRECT: the same numbers, the same operations). */
+static const double HEAT_RATE0 = 1e-06;
+static const double HEAT_GAINS[VFS_HEAT_MODES] = {
+    460.8271106132982, 0.0, 304.34370928988693, 62.76904549444236, 28.17117010361571,
+    11.471689524226942, 4.677534687130901, 1.9112068690609476, 0.7798650483484486,
+    0.31848315255420456, 0.1299770926495867, 0.0530954929727009, 0.0216243087086923,
+    0.009082967303029875};
+static const double HEAT_DIRECT = 0.0058951062059185285;
+
+/* mu [-], dmu/dv [s/m] and dmu/dN [1/N] of one ring's law at sliding speed `speed` [m/s],
+ * normal force `N` [N] (contact pressure N inv_pad [Pa]) and surface temperature `temp`
+ * [degC] (the committed one). Returns 0, or -1 for an unknown kind. */
+VFS_INLINE int law_eval(const vfs_law *law, double speed, double N, double inv_pad, double temp,
                         double *mu, double *dmu_dv, double *dmu_dn) {
-    (void)N;
-    (void)st;
     switch (law->kind) {
     case VFS_LAW_EXP: {
         const double mu_fast = law->p[0], drop = law->p[1], rate = law->p[2];
@@ -154,26 +164,103 @@ VFS_INLINE int law_eval(const vfs_law *law, double speed, double N, const vfs_st
         *dmu_dn = 0.0;
         return 0;
     }
+    case VFS_LAW_PTV: { /* friction.PTV.evaluate_ptv */
+        const double mu_ref = law->p[0], p_ref = law->p[1], rate = law->p[2];
+        const int sw = (int)law->p[3];
+        double kp, dkp, kt, kv, dkv, base;
+        if (sw & 1) {
+            kp = pow(0.7, (N * inv_pad - p_ref) / PTV_PRESSURE_SCALE);
+            dkp = kp * (PTV_LN07 / PTV_PRESSURE_SCALE);
+        } else {
+            kp = 1.0;
+            dkp = 0.0;
+        }
+        kt = (sw & 2) ? 0.79 * (pow(0.7, temp / 50.0) + 0.4) : 1.0;
+        if (sw & 4) {
+            double e = exp(-rate * speed);
+            kv = 1.0 - 0.5 * e;
+            dkv = 0.5 * rate * e;
+        } else {
+            kv = 1.0;
+            dkv = 0.0;
+        }
+        base = mu_ref * kt;
+        *mu = base * kp * kv;
+        *dmu_dv = base * kp * dkv;
+        *dmu_dn = base * dkp * kv * inv_pad;
+        return 0;
+    }
     default:
         return -1;
     }
 }
 
+/* The ring whose law supplies the thermal properties (the first VFS_LAW_PTV ring), or -1: the
+ * bearing then keeps no law state. */
+static int heat_ring(const vfs_params *p) {
+    int k;
+    for (k = 0; k < p->n_rings; k++)
+        if (p->law[k].kind == VFS_LAW_PTV) return k;
+    return -1;
+}
+
+/* Kumar's semi-infinite solid, recursively (friction.heat_step): the law state dt [s] after
+ * `from` under the heat flux q [W/m^2]; `to` may be `from`. */
+static void heat_step(const double *from, double q, double dt, double scale, double *to) {
+    double a, d, sq, total;
+    int m;
+    if (!(dt > 0.0)) {
+        if (to != from) memcpy(to, from, (1 + VFS_HEAT_MODES) * sizeof *to);
+        return;
+    }
+    a = -expm1(-HEAT_RATE0 * dt);
+    d = exp(-HEAT_RATE0 * dt);
+    sq = scale * q;
+    total = scale * HEAT_DIRECT * q;
+    for (m = 0; m < VFS_HEAT_MODES; m++) {
+        double g = d * from[1 + m] + HEAT_GAINS[m] * sq * a, d2, d3;
+        to[1 + m] = g;
+        total += g;
+        d2 = d * d;
+        d3 = d2 * d;
+        a = a * ((1.0 + d + d2) * (1.0 + d3));
+        d = d3 * d3;
+    }
+    to[0] = total;
+}
+
 /* The friction-law state of the trial, once the response has converged, `dt` [s] after the
- * committed state (no kind keeps any yet: the committed law state is carried over). */
-static void law_update(const vfs_params *p, const vfs_state *committed, const vfs_response *out,
-                       double dt, vfs_state *trial) {
-    (void)p;
-    (void)out;
-    (void)dt;
-    if (trial != committed) memcpy(trial->law, committed->law, sizeof trial->law);
+ * committed state. A bearing with a VFS_LAW_PTV ring (`hk` >= 0: its thermal properties) heats
+ * the centre of the sliding surface while the pad covers it (r < r0 sqrt(pi)/2) and slides:
+ * flux mu_c p |v|, mu_c the law of ring 0 at the committed temperature `temp`, p = N/(pi r0^2)
+ * (element._heated). Other kinds carry the committed law state over. */
+static void law_update(const vfs_params *p, const vfs_state *committed, int hk, int sliding,
+                       double r, double speed, double N, double inv_pad, double temp, double dt,
+                       vfs_state *trial) {
+    const vfs_law *hl;
+    double q = 0.0, scale;
+    if (hk < 0) {
+        if (trial != committed) memcpy(trial->law, committed->law, sizeof trial->law);
+        return;
+    }
+    hl = &p->law[hk];
+    if (sliding && r < PTV_COVER * p->r0 && speed > 0.0) {
+        double pressure = N * inv_pad, mu_c, dv, dn;
+        if (law_eval(&p->law[0], speed, N, inv_pad, temp, &mu_c, &dv, &dn)) mu_c = 0.0;
+        q = mu_c * pressure * speed;
+    }
+    scale = sqrt(hl->p[4] / VFS_PI) / hl->p[5];
+    heat_step(committed->law, q, dt, scale, trial->law);
+    if (trial != committed)
+        memcpy(trial->law + 1 + VFS_HEAT_MODES, committed->law + 1 + VFS_HEAT_MODES,
+               (VFS_LAW_STATE_MAX - 1 - VFS_HEAT_MODES) * sizeof trial->law[0]);
 }
 
 /* phi = sum A_i mu_i / A and its derivatives with respect to r, speed and N (element's
  * _friction_sums; phi_r and phi_v, which only the tangent needs, are 0 unless `tangent`).
  * Returns 0, or -1 for an unknown law kind. */
 VFS_INLINE int friction_sums(const vfs_params *p, const double *areas, const double *slopes,
-                             double speed, double N, const vfs_state *st, double inv_pad,
+                             double speed, double N, double temp, double inv_pad,
                              double *phi, double *phi_r, double *phi_v, double *phi_n,
                              const int tangent) {
     double f = 0.0, fr = 0.0, fv = 0.0, fn = 0.0, mu, dv, dn;
@@ -181,7 +268,7 @@ VFS_INLINE int friction_sums(const vfs_params *p, const double *areas, const dou
     for (k = 0; k < p->n_rings; k++) {
         double a = areas[k], s = slopes[k];
         if (a == 0.0 && s == 0.0) continue;
-        if (law_eval(&p->law[k], speed, N, st, &mu, &dv, &dn)) return -1;
+        if (law_eval(&p->law[k], speed, N, inv_pad, temp, &mu, &dv, &dn)) return -1;
         f += a * mu;
         if (tangent) {
             fr += s * mu;
@@ -245,10 +332,10 @@ static void uplift(vfs_response *o, double W, double r, double unc, double kzx, 
     o->kzz = kzz;
 }
 
-static void uplift_state(const vfs_params *p, const vfs_state *st, const vfs_response *o,
-                         double ux, double uy, double dt, vfs_state *tr) {
+static void uplift_state(const vfs_params *p, const vfs_state *st, int hk, double ux, double uy,
+                         double dt, vfs_state *tr) {
     double slip = st->slip, work = st->work;
-    law_update(p, st, o, dt, tr);
+    law_update(p, st, hk, 0, 0.0, 0.0, 0.0, 0.0, 0.0, dt, tr); /* no heat, time passes */
     tr->upx = ux;
     tr->upy = uy;
     tr->slip = slip;
@@ -268,8 +355,8 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
     double speed, ex, ey, hx, hy, N, phi, phi_r, phi_v, phi_n, tol;
     double k2x = 0.0, k2y = 0.0, kex = 0.0, key = 0.0, s = 0.0, fyld = 0.0, nx = 0.0, ny = 0.0;
     double fx = 0.0, fy = 0.0, fnx = 0.0, fny = 0.0, dres = 1.0;
-    double new_upx, new_upy, dwork, dslip, mu_mob;
-    int it = 0, plastic = 0, k;
+    double new_upx, new_upy, dwork, dslip, mu_mob, temp = 0.0;
+    int it = 0, plastic = 0, k, hk;
 
     out->iterations = 0;
     out->err_value = NAN;
@@ -278,6 +365,8 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
         return VFS_ERR_PARAMS;
     }
     for (k = 0; k < p->n_rings && !n_dep; k++) n_dep = law_depends_on_normal(p->law[k].kind);
+    hk = n_dep ? heat_ring(p) : -1; /* a PTV ring makes n_dep */
+    if (hk >= 0) temp = p->law[hk].p[6] + st->law[0];
     if (ux * 0.0 + uy * 0.0 + vx * 0.0 + vy * 0.0 != 0.0) return VFS_ERR_INPUT_U; /* inf, NaN */
     r = fast_hypot(ux, uy); /* as Python: the ring geometry can be ill-conditioned in r */
     if (r >= R) {
@@ -325,7 +414,7 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
     unc = ring_overlaps(r, p->radii, p->n_rings, r0, pad, areas, slopes);
     if (W <= 0.0) {
         uplift(out, W, r, unc, dW_x, dW_y, dW_z);
-        uplift_state(p, st, out, ux, uy, dt, tr);
+        uplift_state(p, st, hk, ux, uy, dt, tr);
         return VFS_OK;
     }
 
@@ -335,7 +424,7 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
     hx = ux * iRx;
     hy = uy * iRy;
     N = W * c;
-    if (friction_sums(p, areas, slopes, speed, N, st, inv_pad, &phi, &phi_r, &phi_v, &phi_n,
+    if (friction_sums(p, areas, slopes, speed, N, temp, inv_pad, &phi, &phi_r, &phi_v, &phi_n,
                       tangent))
         goto bad_law;
     tol = p->tol * W;
@@ -343,7 +432,7 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
         double xix, xiy, res;
         it++;
         if (n_dep && it > 1) {
-            if (friction_sums(p, areas, slopes, speed, N, st, inv_pad, &phi, &phi_r, &phi_v,
+            if (friction_sums(p, areas, slopes, speed, N, temp, inv_pad, &phi, &phi_r, &phi_v,
                               &phi_n, tangent))
                 goto bad_law;
         }
@@ -387,7 +476,7 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
         N -= res / dres;
         if (N <= 0.0) {
             uplift(out, W, r, unc, dW_x, dW_y, dW_z);
-            uplift_state(p, st, out, ux, uy, dt, tr);
+            uplift_state(p, st, hk, ux, uy, dt, tr);
             return VFS_OK;
         }
     }
@@ -479,7 +568,7 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
     out->err_value = 0.0;
     {
         double slip = st->slip + dslip, work = st->work + dwork;
-        law_update(p, st, out, dt, tr);
+        law_update(p, st, hk, plastic, r, speed, N, inv_pad, temp, dt, tr);
         tr->upx = new_upx;
         tr->upy = new_upy;
         tr->slip = slip;
@@ -567,6 +656,8 @@ long vfs_abi(int what) {
     case 5: return VFS_LAW_PARAM_MAX;
     case 6: return VFS_LAW_STATE_MAX;
     case 7: return VFS_LAW_EXP;
+    case 8: return VFS_LAW_PTV;
+    case 9: return VFS_HEAT_MODES;
     default: return -1;
     }
 }

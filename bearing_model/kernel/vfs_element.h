@@ -24,7 +24,7 @@
 extern "C" {
 #endif
 
-#define VFS_ABI_VERSION 2
+#define VFS_ABI_VERSION 3
 
 #define VFS_MAX_RINGS 64      /* rings per bearing */
 #define VFS_LAW_PARAM_MAX 12  /* parameters of one ring's friction law */
@@ -42,6 +42,13 @@ extern "C" {
 
 /* Friction law kinds (bearing_model.friction: each law's kernel_form() names one). */
 #define VFS_LAW_EXP 1 /* mu = p[0] - p[1] exp(-p[2] v): Coulomb (p[1] = 0), Mokha, VelDependent */
+/* mu = mu_ref k_p k_T k_v (Kumar et al. 2015, bearing_model.friction.PTV): p = {mu_ref, p_ref [Pa],
+ * rate [s/m], switches (1 pressure + 2 temperature + 4 velocity), diffusivity [m^2/s],
+ * conductivity [W/(m K)], temperature0 [degC]}. Depends on N (the contact pressure N/(pi r0^2));
+ * a bearing with a ring of this kind keeps its surface temperature in vfs_state.law:
+ * law[0] = rise over temperature0 [K], law[1..VFS_HEAT_MODES] the heat-history modes [K]. */
+#define VFS_LAW_PTV 2
+#define VFS_HEAT_MODES 14 /* exponentials of the heat kernel (bearing_model.friction.HEAT_RATES) */
 
 /* Vertical behaviour. */
 #define VFS_VERTICAL_LOAD 0         /* W given */
@@ -76,7 +83,8 @@ typedef struct {
     double upx, upy;                /* plastic displacement [m] */
     double slip;                    /* cumulative slip path [m] */
     double work;                    /* dissipated friction work [J] */
-    double law[VFS_LAW_STATE_MAX];  /* friction-law state (unused by VFS_LAW_EXP; kept as is) */
+    double law[VFS_LAW_STATE_MAX];  /* friction-law state (VFS_LAW_PTV: surface temperature
+                                       and heat history; unused by VFS_LAW_EXP, kept as is) */
 } vfs_state;
 
 /* Trial response: the fields of bearing_model.element.Response, in the same order. */
@@ -132,7 +140,7 @@ double vfs_hypot(double x, double y);
 
 /* ABI facts for bindings: 0 VFS_ABI_VERSION, 1 sizeof(vfs_params), 2 sizeof(vfs_state),
  * 3 sizeof(vfs_response), 4 VFS_MAX_RINGS, 5 VFS_LAW_PARAM_MAX, 6 VFS_LAW_STATE_MAX,
- * 7 VFS_LAW_EXP; else -1. */
+ * 7 VFS_LAW_EXP, 8 VFS_LAW_PTV, 9 VFS_HEAT_MODES; else -1. */
 long vfs_abi(int what);
 
 #ifdef __cplusplus

@@ -13,6 +13,8 @@ EXAMPLES = {
     "coulomb": {"law": "coulomb", "mu": 0.05},
     "mokha": {"law": "mokha", "mu_max": 0.09, "mu_ratio": 0.5, "alpha": 20.0},
     "vel_dependent": {"law": "vel_dependent", "mu_slow": 0.04, "mu_fast": 0.09, "trans_rate": 30.0},
+    "ptv": {"law": "ptv", "mu_ref": 0.06, "p_ref": 25e6, "rate": 100.0, "diffusivity": 1.44e-5,
+            "conductivity": 18.0},
 }
 
 
