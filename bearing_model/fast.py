@@ -368,7 +368,8 @@ def trial_c(
     return k.trial(st, ux, uy, vx, vy, W, uz, dt)
 
 
-FAST_COLUMNS = ("Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding", "uplift", "slip", "work")
+FAST_COLUMNS = ("Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding", "uplift", "slip", "work",
+                "temperature")
 
 
 def run_history(
@@ -382,7 +383,7 @@ def run_history(
     dt: np.ndarray | None = None,
 ) -> tuple[np.ndarray, State, tuple[int, int, float]]:
     """Compiled history run (every step committed); ``dt[i]`` [s] is the time from step i-1 to
-    step i (None: 0, fine for laws without time dependence). Returns the (n, 11) output array
+    step i (None: 0, fine for laws without time dependence). Returns the (n, 12) output array
     (columns :data:`FAST_COLUMNS`; a column-major view, each column contiguous), the final
     state and ``(code, row, value)`` (code :data:`OK` or an error code at 0-based row)."""
     c = compile_params(params)

@@ -7,6 +7,11 @@
   prototypes with the Mokha law fitted in Sec. 2.4 (mu_ratio 0.5, alpha 20 s/m).
 - ``table4.3-device1`` ... ``device3``: Table 4.3 three-ring models of the Type #1 CSS devices
   (extra stroke); R = 3.0 m from Table 4.1 (the seed gives no R in Table 4.3).
+- ``table2.5-group2-ptv``: the Table 2.5 group 2 prototype with friction that depends on pressure,
+  temperature and velocity (issue 17; Kumar et al. 2015): mu_ref = the Mokha fit's mu_max,
+  rate = its alpha (20 s/m: with the pressure and temperature factors off the law is that Mokha
+  law), p_ref 25 MPa (the EUCENTRE-style test), stainless-steel surface (diffusivity
+  1.444e-5 m^2/s, conductivity 18 W/(m K), Kumar's values), 20 degC at the start.
 """
 
 from __future__ import annotations
@@ -25,6 +30,16 @@ def _coulomb(mu: float) -> dict[str, Any]:
 
 def _mokha(mu_max: float) -> dict[str, Any]:
     return {"law": "mokha", "mu_max": mu_max, "mu_ratio": 0.5, "alpha": 20.0}
+
+
+#: stainless steel of the sliding surface (Kumar et al. 2015) [m^2/s], [W/(m K)]
+STEEL_DIFFUSIVITY, STEEL_CONDUCTIVITY = 1.444e-5, 18.0
+
+
+def _ptv(mu_ref: float, p_ref: float = 25e6, rate: float = 20.0) -> dict[str, Any]:
+    return {"law": "ptv", "mu_ref": mu_ref, "p_ref": p_ref, "rate": rate,
+            "diffusivity": STEEL_DIFFUSIVITY, "conductivity": STEEL_CONDUCTIVITY,
+            "temperature0": 20.0}
 
 
 def _bearing(
@@ -98,3 +113,12 @@ for dev, mu1, mu2 in ((1, 0.05, 0.12), (2, 0.03, 0.12), (3, 0.01, 0.07)):
         [0.38, 0.45, 1.0],
         [_coulomb(mu1), _coulomb(mu2), _coulomb(0.001)],
     )
+PRESETS["table2.5-group2-ptv"] = _bearing(
+    "table2.5-group2-ptv",
+    "Seed Table 2.5 group 2 with PTV friction (Kumar 2015): mu_ref 0.070/0.092, rate 20 s/m, "
+    "p_ref 25 MPa, stainless-steel surface",
+    4.5,
+    0.100,
+    [0.150, 0.45],
+    [_ptv(0.070), _ptv(0.092)],
+)

@@ -30,6 +30,8 @@ COLUMNS = (
     "slip",
     "work",
 )
+#: Extra column of :func:`simulate` for bearings with frictional heating (a PTV law).
+TEMPERATURE = "temperature"  #: surface temperature [degC]
 
 
 def velocity_from_history(t: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -57,7 +59,9 @@ def simulate(
     """Run the element along the history ``t`` [s], ``ux``/``uy`` [m] with vertical load ``W`` [N]
     (scalar or per row, compression positive). ``weight`` is the nominal load for k_init
     (default: W if scalar, else the median of W). Velocities default to
-    :func:`velocity_from_history`. Returns the columns of :data:`COLUMNS` as arrays.
+    :func:`velocity_from_history`. Returns the columns of :data:`COLUMNS` as arrays, and
+    :data:`TEMPERATURE` [degC] (the sliding surface's) when a friction law heats (``ptv``); the
+    time steps of ``t`` drive the heating.
 
     ``fast``: None uses the compiled path (:mod:`bearing_model.fast`) when it applies, False
     forces the reference path (:func:`bearing_model.element.trial` step by step), True requires
@@ -99,6 +103,9 @@ def simulate(
         i = int(far[0])
         raise InputError(f"|u| = {r_all[i]:.6g} m >= R = {R:.6g} m", row=i + 1, field="ux")
     out = {c: np.zeros(n) for c in COLUMNS}
+    if p.heat is not None:
+        out[TEMPERATURE] = np.zeros(n)
+    steps = np.concatenate(([0.0], d)) if n else np.zeros(0)  # time since the previous row
     out["t"][:] = t
     out["ux"][:] = ux
     out["uy"][:] = uy
@@ -110,18 +117,20 @@ def simulate(
     if use_fast:
         if not _fast.applicable(p):
             raise InputError("the compiled path does not apply to this bearing", field="fast")
-        arr, _, (code, row, val) = _fast.run_history(p, ux, uy, vx, vy, Wa)
+        arr, _, (code, row, val) = _fast.run_history(p, ux, uy, vx, vy, Wa, None, steps)
         if code != _fast.OK:
             # re-run the failing step on the reference path for the exact error
             st_ref = State()
             for i in range(row + 1):
                 try:
-                    _, st_ref = trial(p, st_ref, ux[i], uy[i], vx[i], vy[i], Wa[i])
+                    _, st_ref = trial(p, st_ref, ux[i], uy[i], vx[i], vy[i], Wa[i], None,
+                                      steps[i])
                 except VFSError as exc:
                     raise InputError(str(exc), row=i + 1) from exc
             raise InputError(f"compiled path failed (code {code}, value {val})", row=row + 1)
         for j, name in enumerate(_fast.FAST_COLUMNS):
-            out[name][:] = arr[:, j]
+            if name in out:
+                out[name][:] = arr[:, j]
         if progress is not None:
             progress(n, n)
         return out
@@ -131,10 +140,12 @@ def simulate(
         for k in ("Fx", "Fy", "N", "W", "mu", "r", "uncovered", "sliding", "uplift", "slip", "work")
     )
     uxl, uyl, vxl, vyl, Wl = ux.tolist(), uy.tolist(), vx.tolist(), vy.tolist(), Wa.tolist()
+    hl = steps.tolist()
+    temp = out.get(TEMPERATURE)
     step = max(1, n // 100)
     for i in range(n):
         try:
-            res, st = trial(p, st, uxl[i], uyl[i], vxl[i], vyl[i], Wl[i])
+            res, st = trial(p, st, uxl[i], uyl[i], vxl[i], vyl[i], Wl[i], None, hl[i])
         except VFSError as exc:
             raise InputError(str(exc), row=i + 1) from exc
         Fx[i] = res.Fx
@@ -148,6 +159,8 @@ def simulate(
         up[i] = res.uplift
         slip[i] = st.slip
         work[i] = st.work
+        if temp is not None:
+            temp[i] = st.temperature(p)
         if progress is not None and i % step == 0:
             progress(i, n)
     return out

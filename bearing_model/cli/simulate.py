@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import read_csv_columns, write_csv, wrote
-from ..simulate import simulate
+from ..simulate import TEMPERATURE, simulate
 from ..spec import list_presets, load_bearing
 from ..validate import number
 
@@ -75,14 +75,17 @@ def run(args: argparse.Namespace) -> int:
     else:
         raise InputError("no W column in the history: give --vertical-load", field="W")
     out = simulate(spec, cols["t"], cols["ux"], cols.get("uy"), W, weight=weight)
-    write_csv(args.out, {c: out[c] for c in OUT_COLUMNS})
+    names = OUT_COLUMNS + ((TEMPERATURE,) if TEMPERATURE in out else ())
+    write_csv(args.out, {c: out[c] for c in names})
     wrote(args.out, f"response history, {len(out['t'])} rows: {','.join(OUT_COLUMNS[:7])},...",
           args.quiet)
     F = np.hypot(out["Fx"], out["Fy"])
     k = int(np.argmax(F))
+    heat = (f", peak surface temperature {float(np.max(out[TEMPERATURE])):.4g} C"
+            if TEMPERATURE in out else "")
     print(f"peak force {F[k] / 1e3:.4g} kN at t = {out['t'][k]:.4g} s, peak displacement "
           f"{float(np.max(np.hypot(out['ux'], out['uy']))):.4g} m, dissipated energy "
-          f"{float(out['work'][-1]) / 1e3:.4g} kJ")
+          f"{float(out['work'][-1]) / 1e3:.4g} kJ{heat}")
     return 0
 
 

@@ -616,7 +616,8 @@ int vfs_history(const vfs_params *p, long n, const double *ux, const double *uy,
     const double pad = VFS_PI * p->r0 * p->r0, inv_pad = 1.0 / pad;
     vfs_response resp;
     long i;
-    int where, code = vfs_check_params(p, &where);
+    int where, code = vfs_check_params(p, &where), hk = heat_ring(p);
+    const double t0 = hk >= 0 ? p->law[hk].p[6] : NAN;
     *err_row = -1;
     *err_val = 0.0;
     if (code != VFS_OK) {
@@ -642,6 +643,7 @@ int vfs_history(const vfs_params *p, long n, const double *ux, const double *uy,
         out[8 * n + i] = resp.uplift ? 1.0 : 0.0;
         out[9 * n + i] = state->slip;
         out[10 * n + i] = state->work;
+        out[11 * n + i] = hk >= 0 ? t0 + state->law[0] : NAN;
     }
     return VFS_OK;
 }

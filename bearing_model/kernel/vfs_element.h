@@ -118,7 +118,8 @@ int vfs_trial(const vfs_params *p, const vfs_state *committed, double ux, double
               double vy, double W, double uz, double dt, vfs_response *out, vfs_state *trial);
 
 /* Columns of vfs_history's output (bearing_model.fast.FAST_COLUMNS). */
-#define VFS_HISTORY_COLUMNS 11 /* Fx Fy N W mu r uncovered sliding uplift slip work */
+#define VFS_HISTORY_COLUMNS 12 /* Fx Fy N W mu r uncovered sliding uplift slip work
+                                  temperature (surface [degC]; NaN without a VFS_LAW_PTV ring) */
 
 /* Run n steps, committing each: out (VFS_HISTORY_COLUMNS x n, one column after the other:
  * column c of step i at out[c * n + i]) holds the response to ux[i], uy[i], vx[i], vy[i], W[i]

@@ -46,7 +46,12 @@ def closed_form_error(spec: BearingSpec, amplitude: float, speed: float = 0.01) 
     return float(np.max(np.abs(out["Fx"][mask] - ref)) / np.max(np.abs(out["Fx"])))
 
 
-@pytest.mark.parametrize("name", list_presets())
+# the closed form (Eq. 2.4) has friction of the speed only: presets whose friction heats or
+# depends on the pressure (ptv) are checked against their Mokha twin in test_friction_ptv.py
+@pytest.mark.parametrize(
+    "name", [n for n in list_presets() if not any(
+        getattr(r.friction, "thermal", False) for r in load_bearing(n).rings)]
+)
 def test_quasi_static_loops_match_closed_form_for_every_preset(name):
     spec = load_bearing(name)
     amp = min(0.9 * (spec.rings[-1].outer_radius + spec.pad_radius), 0.5 * spec.radius_of_curvature)

@@ -255,7 +255,8 @@ def test_history_is_a_loop_over_trial():
         rp, sp = trial(p, sp, ux[i], uy[i], vx[i], vy[i], W[i])
         row = (rc.Fx, rc.Fy, rc.N, rc.W, rc.mu, rc.r, rc.uncovered, rc.sliding, rc.uplift,
                sc.slip, sc.work)
-        assert tuple(out[i]) == row
+        assert tuple(out[i][:11]) == row
+        assert math.isnan(out[i][11])  # the temperature column: no frictional heating
         _assert_same(((rp, sp), None), ((rc, sc), None), 1e-12, (ux[i], uy[i]))
     assert final == sc
     assert out[:, 8].any() and out[:, 7].any()

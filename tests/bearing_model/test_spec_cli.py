@@ -60,7 +60,7 @@ def test_presets_convert_inches():
     assert math.isclose(fps.pad_radius, 6 * IN)
     b0 = load_bearing("table2.4-beta_0.0")
     assert [r.outer_radius for r in b0.rings] == pytest.approx([6 * IN, 12 * IN, 20 * IN])
-    assert len(list_presets()) == 12
+    assert len(list_presets()) == 13
 
 
 def _bad(mutate):
