@@ -229,7 +229,7 @@ def _thermal_sums(
         if a == 0.0 and s == 0.0:
             continue
         if th:
-            mu, dmu_dv, dmu_dp = law.evaluate_ptv(speed, normal * inv, temp)
+            mu, dmu_dv, dmu_dp = law.evaluate_ptv(speed, normal * inv, temp)  # type: ignore[attr-defined]
             dmu_dn = dmu_dp * inv
         else:
             mu, dmu_dv, dmu_dn = law.evaluate(speed, normal)
@@ -253,11 +253,38 @@ def _heated(p: Params, st: State, sliding: bool, r: float, speed: float, N: floa
         pressure = N * (1.0 / p.pad)
         centre = p.laws[0]
         if heat.thermal[0]:
-            mu_c = centre.evaluate_ptv(speed, pressure, temp)[0]
+            mu_c = centre.evaluate_ptv(speed, pressure, temp)[0]  # type: ignore[attr-defined]
         else:
             mu_c = centre.evaluate(speed, N)[0]
         q = mu_c * pressure * speed
     return heat_step(law, q, dt, heat.scale)
+
+
+def replay_temperature(
+    p: Params, dt: float, ux: Any, uy: Any, vx: Any, vy: Any, N: Any
+) -> Any:
+    """Surface temperature [degC] along a recorded history (rows ``dt`` [s] apart: slider
+    displacement [m], velocity [m/s], normal force N [N]) by the heat model of :func:`trial`,
+    taking every moving row with N > 0 as sliding (the analysis EDP ``peak_temperature``; the
+    element's own state is exact, this replay ignores sub-steps and sticking). None without
+    frictional heating."""
+    import numpy as np
+
+    heat = p.heat
+    if heat is None:
+        return None
+    n = len(ux)
+    out = np.empty(n)
+    st = State(law=p.law0)
+    r = np.hypot(ux, uy).tolist()
+    sp = np.hypot(vx, vy).tolist()
+    nn = np.asarray(N, dtype=float).tolist()
+    for i in range(n):
+        temp = st.temperature(p)
+        law = _heated(p, st, nn[i] > 0.0, r[i], sp[i], nn[i], temp, dt if i else 0.0)
+        st = State(law=law)
+        out[i] = heat.temperature0 + law[0]
+    return out
 
 
 def trial(

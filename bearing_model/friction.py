@@ -302,14 +302,16 @@ class PTV(_LawBase):
         num = {n: key_number(d, n, where, error=BearingSpecError)
                for n in ("mu_ref", "p_ref", "rate", "diffusivity", "conductivity")}
         t0 = key_number(d, "temperature0", where, default=20.0, error=BearingSpecError)
-        flags = {}
+        flags: dict[str, bool] = {}
         for key in ("pressure", "temperature", "velocity"):
             v = d.get(key, True)
             if not isinstance(v, bool):
                 raise BearingSpecError(f"{where}.{key}", f"must be true or false, got {v!r}")
             flags[key] = v
         try:
-            return cls(**num, temperature0=t0, **flags)
+            return cls(num["mu_ref"], num["p_ref"], num["rate"], num["diffusivity"],
+                       num["conductivity"], t0, flags["pressure"], flags["temperature"],
+                       flags["velocity"])
         except BearingSpecError as exc:
             raise BearingSpecError(f"{where}.{exc.field}", str(exc).split(": ", 1)[1]) from None
 

@@ -160,6 +160,8 @@ def _edps(
         "min_normal_force": float(np.min(h["N"])),
         "uplift": bool(np.any(h["N"] <= 0.0)),
     }
+    if "temperature" in h:  # frictional heating (ptv): the sliding surface's peak [degC]
+        e["peak_temperature"] = float(np.max(h["temperature"]))
     if n_floors > 0:
         pfa, pisd, pisd_ratio = [], [], []
         for i in range(n_floors + 1):
@@ -181,6 +183,18 @@ def _edps(
         e["peak_floor_acceleration"] = [float(np.max(np.hypot(ax, ay)))]
         e["peak_interstory_drift"] = []
     return e
+
+
+def _temperature(el: Any, dt: float, hist: dict[str, np.ndarray]) -> None:
+    """The surface temperature history [degC] of a heating bearing (a ``ptv`` law), replayed
+    along the recorded history (:func:`bearing_model.element.replay_temperature`)."""
+    from ..element import Params, replay_temperature
+
+    p = getattr(el, "params", None)
+    if not isinstance(p, Params) or p.heat is None:
+        return
+    hist["temperature"] = replay_temperature(p, dt, hist["ux"], hist["uy"], hist["vx"],
+                                             hist["vy"], hist["N"])
 
 
 # ------------------------------------------------------------------------------ driver
@@ -349,6 +363,7 @@ def run_analysis(
     ]
     hist = {k: h[k] for k in order}
     hist.update({k: v for k, v in h.items() if k not in hist})
+    _temperature(el, gm.dt, hist)
     nf = 0 if structure is None else structure.n_floors
     edp = _edps(hist, W_total, nf, None if structure is None else structure.story_heights)
     E = {k: float(hist[k][-1]) for k in hist if k.startswith("E_")}
