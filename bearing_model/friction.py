@@ -318,28 +318,30 @@ class PTV(_LawBase):
     def factors(self, speed: float, pressure: float, temperature: float) -> tuple[float, ...]:
         """``(k_p, k_T, k_v)`` at sliding speed [m/s], contact pressure [Pa] and surface
         temperature [degC] (1 for a factor switched off)."""
-        kp = 0.7 ** ((pressure - self.p_ref) / PTV_PRESSURE_SCALE) if self.pressure else 1.0
-        kt = 0.79 * (0.7 ** (temperature / 50.0) + 0.4) if self.temperature else 1.0
+        kp = math.exp(_LN07 * ((pressure - self.p_ref) / PTV_PRESSURE_SCALE)) \
+            if self.pressure else 1.0
+        kt = 0.79 * (math.exp(_LN07 * (temperature / 50.0)) + 0.4) if self.temperature else 1.0
         kv = 1.0 - 0.5 * math.exp(-self.rate * speed) if self.velocity else 1.0
         return kp, kt, kv
 
     def evaluate_ptv(self, speed: float, pressure: float, temperature: float
                      ) -> tuple[float, float, float]:
         """``(mu, dmu/dspeed [s/m], dmu/dpressure [1/Pa])`` at sliding speed [m/s] >= 0, contact
-        pressure [Pa] and surface temperature [degC] (the element's call)."""
-        if self.pressure:
-            kp = 0.7 ** ((pressure - self.p_ref) / PTV_PRESSURE_SCALE)
-            dkp = kp * (_LN07 / PTV_PRESSURE_SCALE)
-        else:
-            kp, dkp = 1.0, 0.0
-        kt = 0.79 * (0.7 ** (temperature / 50.0) + 0.4) if self.temperature else 1.0
+        pressure [Pa] and surface temperature [degC] (the element's call; the kernel computes
+        the speed and temperature part once per trial and the pressure part per iteration, in
+        this order of operations)."""
+        kt = 0.79 * (math.exp(_LN07 * (temperature / 50.0)) + 0.4) if self.temperature else 1.0
         if self.velocity:
             e = math.exp(-self.rate * speed)
             kv, dkv = 1.0 - 0.5 * e, 0.5 * self.rate * e
         else:
             kv, dkv = 1.0, 0.0
-        base = self.mu_ref * kt
-        return base * kp * kv, base * kp * dkv, base * dkp * kv
+        m = self.mu_ref * kt * kv
+        m_v = self.mu_ref * kt * dkv
+        if not self.pressure:
+            return m, m_v, 0.0
+        kp = math.exp(_LN07 * ((pressure - self.p_ref) / PTV_PRESSURE_SCALE))
+        return m * kp, m_v * kp, m * (kp * (_LN07 / PTV_PRESSURE_SCALE))
 
     def evaluate(self, speed: float, normal: float) -> tuple[float, float, float]:
         """The protocol's call, without a contact area: at the reference pressure and
@@ -355,8 +357,8 @@ class PTV(_LawBase):
         v = np.abs(np.asarray(speed, dtype=float))
         p = self.p_ref if pressure is None else np.asarray(pressure, dtype=float)
         t = self.temperature0 if temperature is None else np.asarray(temperature, dtype=float)
-        kp = 0.7 ** ((p - self.p_ref) / PTV_PRESSURE_SCALE) if self.pressure else 1.0
-        kt = 0.79 * (0.7 ** (t / 50.0) + 0.4) if self.temperature else 1.0
+        kp = np.exp(_LN07 * ((p - self.p_ref) / PTV_PRESSURE_SCALE)) if self.pressure else 1.0
+        kt = 0.79 * (np.exp(_LN07 * (t / 50.0)) + 0.4) if self.temperature else 1.0
         kv = 1.0 - 0.5 * np.exp(-self.rate * v) if self.velocity else 1.0
         return np.broadcast_to(self.mu_ref * kt * kp * kv, v.shape).astype(float)
 

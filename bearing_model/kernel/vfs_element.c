@@ -145,11 +145,32 @@ static const double HEAT_GAINS[VFS_HEAT_MODES] = {
     0.009082967303029875};
 static const double HEAT_DIRECT = 0.0058951062059185285;
 
-/* mu [-], dmu/dv [s/m] and dmu/dN [1/N] of one ring's law at sliding speed `speed` [m/s],
- * normal force `N` [N] (contact pressure N inv_pad [Pa]) and surface temperature `temp`
- * [degC] (the committed one). Returns 0, or -1 for an unknown kind. */
-VFS_INLINE int law_eval(const vfs_law *law, double speed, double N, double inv_pad, double temp,
-                        double *mu, double *dmu_dv, double *dmu_dn) {
+/* The part of a VFS_LAW_PTV law that is fixed within a trial (friction.PTV.evaluate_ptv):
+ * m = mu_ref k_T k_v and m_v = mu_ref k_T dk_v/dv at sliding speed `speed` [m/s] and the
+ * committed surface temperature `temp` [degC]. */
+static void ptv_fixed(const vfs_law *law, double speed, double temp, double *m, double *m_v) {
+    const double mu_ref = law->p[0], rate = law->p[2];
+    const int sw = (int)law->p[3];
+    double kt, kv, dkv;
+    kt = (sw & 2) ? 0.79 * (exp(PTV_LN07 * (temp / 50.0)) + 0.4) : 1.0;
+    if (sw & 4) {
+        double e = exp(-rate * speed);
+        kv = 1.0 - 0.5 * e;
+        dkv = 0.5 * rate * e;
+    } else {
+        kv = 1.0;
+        dkv = 0.0;
+    }
+    *m = mu_ref * kt * kv;
+    *m_v = mu_ref * kt * dkv;
+}
+
+/* mu [-], dmu/dv [s/m] and dmu/dN [1/N] of one ring's law at sliding speed `speed` [m/s] and
+ * normal force `N` [N] (contact pressure N inv_pad [Pa]); a VFS_LAW_PTV law from its fixed part
+ * `m`, `m_v` (ptv_fixed). Returns 0, or -1 for an unknown kind. */
+VFS_INLINE int law_eval(const vfs_law *law, double speed, double N, double inv_pad,
+                        const double *m, const double *m_v, double *mu, double *dmu_dv,
+                        double *dmu_dn) {
     switch (law->kind) {
     case VFS_LAW_EXP: {
         const double mu_fast = law->p[0], drop = law->p[1], rate = law->p[2];
@@ -164,30 +185,17 @@ VFS_INLINE int law_eval(const vfs_law *law, double speed, double N, double inv_p
         *dmu_dn = 0.0;
         return 0;
     }
-    case VFS_LAW_PTV: { /* friction.PTV.evaluate_ptv */
-        const double mu_ref = law->p[0], p_ref = law->p[1], rate = law->p[2];
-        const int sw = (int)law->p[3];
-        double kp, dkp, kt, kv, dkv, base;
-        if (sw & 1) {
-            kp = pow(0.7, (N * inv_pad - p_ref) / PTV_PRESSURE_SCALE);
-            dkp = kp * (PTV_LN07 / PTV_PRESSURE_SCALE);
+    case VFS_LAW_PTV: { /* friction.PTV.evaluate_ptv, the pressure part */
+        if ((int)law->p[3] & 1) {
+            double kp = exp(PTV_LN07 * ((N * inv_pad - law->p[1]) / PTV_PRESSURE_SCALE));
+            *mu = *m * kp;
+            *dmu_dv = *m_v * kp;
+            *dmu_dn = *m * (kp * (PTV_LN07 / PTV_PRESSURE_SCALE)) * inv_pad;
         } else {
-            kp = 1.0;
-            dkp = 0.0;
+            *mu = *m;
+            *dmu_dv = *m_v;
+            *dmu_dn = 0.0;
         }
-        kt = (sw & 2) ? 0.79 * (pow(0.7, temp / 50.0) + 0.4) : 1.0;
-        if (sw & 4) {
-            double e = exp(-rate * speed);
-            kv = 1.0 - 0.5 * e;
-            dkv = 0.5 * rate * e;
-        } else {
-            kv = 1.0;
-            dkv = 0.0;
-        }
-        base = mu_ref * kt;
-        *mu = base * kp * kv;
-        *dmu_dv = base * kp * dkv;
-        *dmu_dn = base * dkp * kv * inv_pad;
         return 0;
     }
     default:
@@ -235,8 +243,8 @@ static void heat_step(const double *from, double q, double dt, double scale, dou
  * flux mu_c p |v|, mu_c the law of ring 0 at the committed temperature `temp`, p = N/(pi r0^2)
  * (element._heated). Other kinds carry the committed law state over. */
 static void law_update(const vfs_params *p, const vfs_state *committed, int hk, int sliding,
-                       double r, double speed, double N, double inv_pad, double temp, double dt,
-                       vfs_state *trial) {
+                       double r, double speed, double N, double inv_pad, const double *m0,
+                       const double *mv0, double dt, vfs_state *trial) {
     const vfs_law *hl;
     double q = 0.0, scale;
     if (hk < 0) {
@@ -246,7 +254,7 @@ static void law_update(const vfs_params *p, const vfs_state *committed, int hk, 
     hl = &p->law[hk];
     if (sliding && r < PTV_COVER * p->r0 && speed > 0.0) {
         double pressure = N * inv_pad, mu_c, dv, dn;
-        if (law_eval(&p->law[0], speed, N, inv_pad, temp, &mu_c, &dv, &dn)) mu_c = 0.0;
+        if (law_eval(&p->law[0], speed, N, inv_pad, m0, mv0, &mu_c, &dv, &dn)) mu_c = 0.0;
         q = mu_c * pressure * speed;
     }
     scale = sqrt(hl->p[4] / VFS_PI) / hl->p[5];
@@ -260,7 +268,8 @@ static void law_update(const vfs_params *p, const vfs_state *committed, int hk, 
  * _friction_sums; phi_r and phi_v, which only the tangent needs, are 0 unless `tangent`).
  * Returns 0, or -1 for an unknown law kind. */
 VFS_INLINE int friction_sums(const vfs_params *p, const double *areas, const double *slopes,
-                             double speed, double N, double temp, double inv_pad,
+                             double speed, double N, const double *pm, const double *pv,
+                             double inv_pad,
                              double *phi, double *phi_r, double *phi_v, double *phi_n,
                              const int tangent) {
     double f = 0.0, fr = 0.0, fv = 0.0, fn = 0.0, mu, dv, dn;
@@ -268,7 +277,7 @@ VFS_INLINE int friction_sums(const vfs_params *p, const double *areas, const dou
     for (k = 0; k < p->n_rings; k++) {
         double a = areas[k], s = slopes[k];
         if (a == 0.0 && s == 0.0) continue;
-        if (law_eval(&p->law[k], speed, N, inv_pad, temp, &mu, &dv, &dn)) return -1;
+        if (law_eval(&p->law[k], speed, N, inv_pad, pm + k, pv + k, &mu, &dv, &dn)) return -1;
         f += a * mu;
         if (tangent) {
             fr += s * mu;
@@ -335,7 +344,7 @@ static void uplift(vfs_response *o, double W, double r, double unc, double kzx, 
 static void uplift_state(const vfs_params *p, const vfs_state *st, int hk, double ux, double uy,
                          double dt, vfs_state *tr) {
     double slip = st->slip, work = st->work;
-    law_update(p, st, hk, 0, 0.0, 0.0, 0.0, 0.0, 0.0, dt, tr); /* no heat, time passes */
+    law_update(p, st, hk, 0, 0.0, 0.0, 0.0, 0.0, NULL, NULL, dt, tr); /* no heat, time passes */
     tr->upx = ux;
     tr->upy = uy;
     tr->slip = slip;
@@ -356,6 +365,7 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
     double k2x = 0.0, k2y = 0.0, kex = 0.0, key = 0.0, s = 0.0, fyld = 0.0, nx = 0.0, ny = 0.0;
     double fx = 0.0, fy = 0.0, fnx = 0.0, fny = 0.0, dres = 1.0;
     double new_upx, new_upy, dwork, dslip, mu_mob, temp = 0.0;
+    double pm[VFS_MAX_RINGS], pv[VFS_MAX_RINGS]; /* fixed parts of VFS_LAW_PTV laws */
     int it = 0, plastic = 0, k, hk;
 
     out->iterations = 0;
@@ -419,12 +429,15 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
     }
 
     speed = HYPOT(vx, vy);
+    if (hk >= 0)
+        for (k = 0; k < p->n_rings; k++)
+            if (p->law[k].kind == VFS_LAW_PTV) ptv_fixed(&p->law[k], speed, temp, pm + k, pv + k);
     ex = ux - upx;
     ey = uy - upy;
     hx = ux * iRx;
     hy = uy * iRy;
     N = W * c;
-    if (friction_sums(p, areas, slopes, speed, N, temp, inv_pad, &phi, &phi_r, &phi_v, &phi_n,
+    if (friction_sums(p, areas, slopes, speed, N, pm, pv, inv_pad, &phi, &phi_r, &phi_v, &phi_n,
                       tangent))
         goto bad_law;
     tol = p->tol * W;
@@ -432,7 +445,7 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
         double xix, xiy, res;
         it++;
         if (n_dep && it > 1) {
-            if (friction_sums(p, areas, slopes, speed, N, temp, inv_pad, &phi, &phi_r, &phi_v,
+            if (friction_sums(p, areas, slopes, speed, N, pm, pv, inv_pad, &phi, &phi_r, &phi_v,
                               &phi_n, tangent))
                 goto bad_law;
         }
@@ -568,7 +581,7 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
     out->err_value = 0.0;
     {
         double slip = st->slip + dslip, work = st->work + dwork;
-        law_update(p, st, hk, plastic, r, speed, N, inv_pad, temp, dt, tr);
+        law_update(p, st, hk, plastic, r, speed, N, inv_pad, pm, pv, dt, tr);
         tr->upx = new_upx;
         tr->upy = new_upy;
         tr->slip = slip;

@@ -68,16 +68,16 @@ def test_keys_defaults_round_trip_and_registry():
 def test_each_factor_is_its_formula(v, p, T):
     law = make_friction(ptv())
     kp, kt, kv = law.factors(v, p, T)
-    assert kp == pytest.approx(0.7 ** ((p - 25e6) / 50e6), rel=1e-15)
-    assert kt == pytest.approx(0.79 * (0.7 ** (T / 50) + 0.4), rel=1e-15)
-    assert kv == pytest.approx(1 - 0.5 * math.exp(-100.0 * v), rel=1e-15)
+    assert kp == pytest.approx(0.7 ** ((p - 25e6) / 50e6), rel=1e-14)
+    assert kt == pytest.approx(0.79 * (0.7 ** (T / 50) + 0.4), rel=1e-14)
+    assert kv == pytest.approx(1 - 0.5 * math.exp(-100.0 * v), rel=1e-14)
     alone = {
         "pressure": make_friction(ptv(temperature=False, velocity=False)),
         "temperature": make_friction(ptv(pressure=False, velocity=False)),
         "velocity": make_friction(ptv(pressure=False, temperature=False)),
     }
     for name, f in (("pressure", kp), ("temperature", kt), ("velocity", kv)):
-        assert alone[name].evaluate_ptv(v, p, T)[0] == pytest.approx(0.06 * f, rel=1e-15)
+        assert alone[name].evaluate_ptv(v, p, T)[0] == pytest.approx(0.06 * f, rel=1e-14)
     assert law.evaluate_ptv(v, p, T)[0] == pytest.approx(0.06 * kp * kt * kv, rel=1e-14)
 
 
