@@ -82,13 +82,12 @@ def main() -> None:
     n, chunks = 10_000, max(2, a.steps // 10_000)
     print(f"kernel run_history, unidirectional, ns per step (best of 5), chunks of {n} steps, "
           f"first chunk / after {(chunks - 1) * n} steps of history:")
+    res = {}
     for name in ("table2.5-group2", "table2.5-group2-ptv"):
-        f, last = per_step(name, n, chunks)
+        f, last = res[name] = per_step(name, n, chunks)
         print(f"  {name:22s} {f * 1e9:7.1f} / {last * 1e9:7.1f}  (ratio {last / f:.2f})")
-        if name.endswith("ptv"):
-            print(f"  PTV / Mokha: {f / m_first:.2f} (first chunk), {last / m_last:.2f} (last)")
-        else:
-            m_first, m_last = f, last
+    (mf, ml), (pf, pl) = res["table2.5-group2"], res["table2.5-group2-ptv"]
+    print(f"  PTV / Mokha: {pf / mf:.2f} (first chunk), {pl / ml:.2f} (last)")
     print("heat solution vs 2 q sqrt(D t/pi)/k (constant flux, 100 steps a decade):")
     for t0, t1, e in heat_errors():
         print(f"  t in [{t0:g}, {t1:g}] s: max relative error {e * 100:.3f} %")
