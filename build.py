@@ -48,7 +48,7 @@ SRC = ROOT / "fmu_src"
 HELPER = SRC / "_vfs_slave.py"
 
 #: SI base-unit exponents of the units the slaves use
-BASE_UNITS: dict[str, dict[str, int]] = {
+BASE_UNITS: dict[str, dict[str, float]] = {
     "m": {"m": 1},
     "m/s": {"m": 1, "s": -1},
     "m/s2": {"m": 1, "s": -2},
@@ -58,6 +58,7 @@ BASE_UNITS: dict[str, dict[str, int]] = {
     "s/m": {"s": 1, "m": -1},
     "kg": {"kg": 1},
     "rad": {"rad": 1},
+    "degC": {"K": 1, "offset": 273.15},
     "1": {},
 }
 

@@ -52,6 +52,12 @@ DEFAULT_RINGS = (
     (0.90, 0.120, 0.5, 20.0),
 )
 
+#: the bearing's extra output: the sliding surface's temperature (frictional heating, issue 17)
+TEMPERATURE = Var("temperature", "degC", "temperature of the sliding surface (frictional "
+                  "heating of a ptv friction law; 20 without one)", start=20.0)
+#: 20 degC: the temperature output of a bearing whose friction does not heat
+NO_HEAT_TEMPERATURE = 20.0
+
 #: the tunable parameters (held in the slave's ``_p``)
 PARAMETERS = (
     Var("R", "m", "radius of curvature of the sliding surface", start=4.5),
@@ -80,7 +86,7 @@ PARAMETERS = (
 
 #: unit of every Real variable (build.py writes them, with UnitDefinitions, into the
 #: modelDescription; pythonfmu does not support units itself).
-UNITS = units(BEARING_INPUTS, BEARING_OUTPUTS, PARAMETERS)
+UNITS = units(BEARING_INPUTS, BEARING_OUTPUTS, (TEMPERATURE,), PARAMETERS)
 
 _INPUTS = tuple(v.name for v in BEARING_INPUTS)
 
@@ -113,7 +119,7 @@ class VFSBearing(Slave):
         "forces, normal force, friction, tangent stiffness. SI units."
     )
     inputs = BEARING_INPUTS  # attributes ux, uy, vx, vy, W
-    outputs = BEARING_OUTPUTS  # attributes Fx ... sliding
+    outputs = (*BEARING_OUTPUTS, TEMPERATURE)  # attributes Fx ... sliding, temperature
     parameters = PARAMETERS
     parameter_variability = Fmi2Variability.tunable
 
@@ -299,6 +305,8 @@ class VFSBearing(Slave):
         self.k_xx = resp.kxx
         self.k_xy = resp.kxy
         self.k_yy = resp.kyy
+        self.temperature = (NO_HEAT_TEMPERATURE if el.params.heat is None
+                            else el.committed.temperature(el.params))
 
     # -- FMU state: full internal state (element state + inputs + outputs + parameters) --------
     def _get_fmu_state(self) -> dict[str, Any]:
@@ -306,7 +314,7 @@ class VFSBearing(Slave):
             "params": dict(self._p),
             "inputs": [self.ux, self.uy, self.vx, self.vy, self.W],
             "outputs": [self.Fx, self.Fy, self.N, self.mu, self.r, self.uncovered,
-                        self.sliding, self.k_xx, self.k_xy, self.k_yy],
+                        self.sliding, self.k_xx, self.k_xy, self.k_yy, self.temperature],
             "prev": list(self._prev),
             "weight": self._weight,
             "time": self._time,
@@ -321,7 +329,7 @@ class VFSBearing(Slave):
         self._weight = state["weight"]
         self.ux, self.uy, self.vx, self.vy, self.W = state["inputs"]
         (self.Fx, self.Fy, self.N, self.mu, self.r, self.uncovered, self.sliding,
-         self.k_xx, self.k_xy, self.k_yy) = state["outputs"]
+         self.k_xx, self.k_xy, self.k_yy, self.temperature) = state["outputs"]
         self._prev = tuple(state["prev"])
         self._time = state.get("time")
         if state["element"] is None:

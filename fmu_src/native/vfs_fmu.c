@@ -550,6 +550,16 @@ static const unsigned IN_VRS[NIN] = {VFS_VR_ux, VFS_VR_uy, VFS_VR_vx, VFS_VR_vy,
 
 /* Travel from the inputs reached last to the current ones in ceil(h / max_internal_step) equal
  * sub-steps, committing the element state only when all succeed (an error changes nothing). */
+/* The sliding surface's temperature [degC] of the `temperature` output: temperature0 plus the
+ * rise in the law state for a bearing with a VFS_LAW_PTV ring (bearing_model.element
+ * State.temperature), else 20 (no frictional heating: the pythonfmu slave's value). */
+static double surface_temperature(const vfs_params *kp, const vfs_state *st) {
+    int k;
+    for (k = 0; k < kp->n_rings; k++)
+        if (kp->law[k].kind == VFS_LAW_PTV) return kp->law[k].p[6] + st->law[0];
+    return 20.0;
+}
+
 static int advance(vfs_inst *inst, double h) {
     double tg[NIN], d[NIN], hmax, q;
     vfs_state s;
@@ -608,6 +618,7 @@ static int advance(vfs_inst *inst, double h) {
     inst->real[VFS_VR_k_xx] = r.kxx;
     inst->real[VFS_VR_k_xy] = r.kxy;
     inst->real[VFS_VR_k_yy] = r.kyy;
+    inst->real[VFS_VR_temperature] = surface_temperature(&inst->kp, &inst->st);
     return VFS_OK;
 }
 

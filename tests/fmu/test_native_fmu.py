@@ -104,7 +104,7 @@ def test_no_python_in_shared_objects(fmus, kind, tmp_path):
 
 _LIBC = {"strtod", "calloc", "malloc", "free", "memcpy", "memset", "memcmp", "strcmp", "strlen",
          "strchr", "strncmp", "strncpy", "snprintf", "vsnprintf", "fopen", "fclose", "fgets",
-         "localeconv", "exp", "atan2", "sqrt", "hypot", "frexp", "ldexp", "ceil", "floor",
+         "localeconv", "exp", "expm1", "atan2", "sqrt", "hypot", "frexp", "ldexp", "ceil", "floor",
          "__ctype_b_loc", "__ctype_tolower_loc", "__stack_chk_fail", "__cxa_finalize",
          "_ITM_deregisterTMCloneTable", "_ITM_registerTMCloneTable", "__gmon_start__",
          "__isoc99_sscanf", "fabs", "__memcpy_chk", "__snprintf_chk", "__vsnprintf_chk",
