@@ -29,6 +29,13 @@ The specimen is a bearing description (its *true* properties) simulated with
   first cycle and fades in later ones): each ring's friction moves towards the rings' mean by the
   fraction ``friction_drift`` per cycle, ``mu_i = mean + (mu_i0 - mean) (1 - drift)^n``, with
   ``n`` = sliding path / (4 x peak displacement so far), applied in quarter-cycle steps;
+- frictional heating of a specimen with a ``ptv`` friction law (issue 17): the element's own
+  surface temperature (Kumar's heat solution, in the element's state); the rig's temperature
+  channel carries a sensor's view of it (assumption: a thermocouple under the sliding surface,
+  a first-order lag ``temperature_lag_s`` and Gaussian noise ``temperature_noise_K``, clipped to
+  the DBC channel's range). Without a ``ptv`` law the channel keeps its former stand-in
+  (``temperature0`` + dissipated work / 20 kJ/K). ``friction_drift`` stays a separate effect
+  (transfer film, wear), applied on top of the heating;
 - optional frame loss (probability per frame, both directions), bus silence windows (nothing
   received or sent), malformed frames (for the fault tests).
 
@@ -78,6 +85,9 @@ class SimOptions:
     exit_on_stop: bool = True
     heartbeat_Hz: float = 10.0
     temperature0: float = 20.0
+    #: the temperature sensor of a heating (ptv) specimen: first-order lag [s], noise [K]
+    temperature_lag_s: float = 1.0
+    temperature_noise_K: float = 0.1
     seed: int = 1
     realtime: bool = False
     servo_substeps: int = 1
@@ -91,15 +101,23 @@ class RigPhysics:
     """Specimen + actuator + rig effects; deterministic for a given random generator."""
 
     def __init__(self, spec: BearingSpec | None, rig: RigDescription, weight: float,
-                 rng: random.Random, friction_drift: float = 0.0, temperature0: float = 20.0
-                 ) -> None:
+                 rng: random.Random, friction_drift: float = 0.0, temperature0: float = 20.0,
+                 temperature_lag_s: float = 1.0, temperature_noise_K: float = 0.1) -> None:
         self.spec0 = spec
         self.rig = rig
         self.weight = weight
         self.rng = rng
         self.drift = friction_drift
-        # spec None = empty run (no specimen, or a frictionless flat dummy): rig effects only
-        self.el = element(spec, weight) if spec is not None else None
+        # spec None = empty run (no specimen, or a frictionless flat dummy): rig effects only;
+        # a heating specimen runs on VFSBearing, whose set_trial takes the time step
+        self.heats = spec is not None and any(getattr(r.friction, "thermal", False)
+                                              for r in spec.rings)
+        self.el = element(spec, weight, kernel=not self.heats) if spec is not None else None
+        self.T_lag = temperature_lag_s
+        self.T_noise = temperature_noise_K
+        self.T_surface = self.T_sensor = (
+            self.el.committed.temperature(self.el.params)
+            if self.heats and isinstance(self.el, VFSBearing) else temperature0)
         self.x = [0.0, 0.0]
         self.v = [0.0, 0.0]
         self.a = [0.0, 0.0]
@@ -120,7 +138,7 @@ class RigPhysics:
         out = []
         for ring in spec.rings:
             d = ring.friction.to_dict()
-            key = "mu_max" if "mu_max" in d else "mu"
+            key = next((k for k in ("mu_max", "mu_ref") if k in d), "mu")
             out.append((key, float(d.get(key, 0.0))))
         return out
 
@@ -133,7 +151,7 @@ class RigPhysics:
         d = self.spec0.to_dict()
         for ring, (key, mu0) in zip(d["rings"], self._base_mu, strict=True):
             ring["friction"][key] = mean + (mu0 - mean) * f
-        new = element(BearingSpec.from_dict(d), self.weight)
+        new = element(BearingSpec.from_dict(d), self.weight, kernel=not self.heats)
         new.set_state(el.get_state())
         return new
 
@@ -169,8 +187,15 @@ class RigPhysics:
         if self.el is None:
             return
         el = self.el
-        self.resp = el.set_trial(self.x[0], self.x[1], vx, vy, self.W)
-        el.commit()
+        if self.heats and isinstance(el, VFSBearing):
+            self.resp = el.set_trial(self.x[0], self.x[1], vx, vy, self.W, dt=dt)
+            el.commit()
+            self.T_surface = el.committed.temperature(el.params)
+            self.T_sensor += (self.T_surface - self.T_sensor) * (
+                1.0 - math.exp(-dt / max(self.T_lag, 1e-9)))
+        else:
+            self.resp = el.set_trial(self.x[0], self.x[1], vx, vy, self.W)
+            el.commit()
         self.work += abs(self.resp.Fx * vx + self.resp.Fy * vy) * dt
         # sliding path in units of the peak displacement -> quarter cycles -> friction drift
         self.path += math.hypot(vx, vy) * dt
@@ -198,8 +223,16 @@ class RigPhysics:
             "vx": vx + g(0, e.noise_v_m_s), "vy": vy + g(0, e.noise_v_m_s),
             "W": self.W + g(0, e.noise_W_N),
             "Fx": Fx + g(0, e.noise_F_N), "Fy": Fy + g(0, e.noise_F_N),
-            "temperature": self.T0 + self.work / 2.0e4, "status": status,
+            "temperature": self._temperature(), "status": status,
         }
+
+
+    def _temperature(self) -> float:
+        """The temperature channel [degC]: the sensor's view of a heating specimen's surface
+        (lagged, noisy, within the DBC range -50..355 degC), else the former stand-in."""
+        if not self.heats:
+            return self.T0 + self.work / 2.0e4
+        return min(355.0, max(-50.0, self.T_sensor + self.rng.gauss(0, self.T_noise)))
 
 
 class RigSimulator:
@@ -419,7 +452,8 @@ class RigSimulator:
         sp0 = self.buffer.take(0, math.inf)
         W = sp0[2] if sp0 is not None else (self.opt.weight or 0.0)
         self.physics = RigPhysics(self.spec, self.rig, self.opt.weight or W, self.rng,
-                                  self.opt.friction_drift, self.opt.temperature0)
+                                  self.opt.friction_drift, self.opt.temperature0,
+                                  self.opt.temperature_lag_s, self.opt.temperature_noise_K)
         self.physics.W = W
         self.player = Player(dt, ctl.extrapolate_s, ctl.stop_decel(self.rig.limits),
                              0.25 * self.rig.limits.a_max_m_s2)
