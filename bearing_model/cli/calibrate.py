@@ -76,8 +76,10 @@ def register(subparsers: Any) -> None:
                    help="one mu_ratio and alpha for all rings (default)")
     g.add_argument("--per-ring", dest="shared", action="store_false",
                    help="mu_ratio and alpha per ring")
-    p.add_argument("--law", choices=("mokha", "coulomb"), default="mokha",
-                   help="friction law to fit (default mokha)")
+    p.add_argument("--law", choices=("mokha", "coulomb", "ptv"), default="mokha",
+                   help="friction law to fit (default mokha; ptv: mu_ref per ring and the shared "
+                   "rate of the pressure-temperature-velocity law, the heat conductivity too "
+                   "when the log's temperature channel rises, docs/calibration.md)")
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="N parametric bootstrap refits for intervals that include the sensors' "
                    "noise (40 is a good choice, ~0.1 s each; default 0: Jacobian intervals only)")
@@ -164,9 +166,18 @@ def _calibrate(args: argparse.Namespace) -> int:
     number(args.bootstrap, "--bootstrap", ge=0, le=10000)
     log, rec = _load(args)
     start = _start_spec(args, log)
-    res = cal.fit(rec, start, law=args.law, shared=args.shared, v_min=args.v_min,
-                  smooth_s=args.smooth, fuse=_fuse(args), bootstrap=args.bootstrap,
-                  bootstrap_seed=args.seed)
+    res: Any
+    if args.law == "ptv":
+        from ..calibration.ptv import fit_ptv
+
+        if args.bootstrap:
+            raise InputError("--bootstrap is not available with --law ptv", field="--bootstrap")
+        res = fit_ptv(rec, start, temperature=log.extra.get("temperature"), v_min=args.v_min,
+                      smooth_s=args.smooth, fuse=_fuse(args))
+    else:
+        res = cal.fit(rec, start, law=args.law, shared=args.shared, v_min=args.v_min,
+                      smooth_s=args.smooth, fuse=_fuse(args), bootstrap=args.bootstrap,
+                      bootstrap_seed=args.seed)
     block = _calibration_block(res, args, log, rec)
     d = res.spec.to_dict()
     d["calibration"] = block
@@ -179,7 +190,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         json.dump(d, fh, indent=2, allow_nan=False)
         fh.write("\n")
     print(res.summary())
-    if not args.bootstrap:
+    if not args.bootstrap and args.law != "ptv":
         print("  (intervals from the Jacobian only, too narrow for mu_ratio and alpha; "
               "--bootstrap 40 includes the sensors' noise: docs/calibration.md)")
     wrote(args.out, "calibrated bearing file with a 'calibration' block", args.quiet)
