@@ -182,10 +182,9 @@ def fit_ptv(record: Record, spec: BearingSpec, *, temperature: np.ndarray | None
     t0 = time.perf_counter()
     rec = record.prepared(smooth_s, True, fuse)
     start = ptv_start(spec, rec)
-    laws = [r.friction for r in start.rings]
-    assert all(isinstance(f, PTV) for f in laws)
+    laws = [r.friction for r in start.rings if isinstance(r.friction, PTV)]
+    assert len(laws) == start.n_rings
     first = laws[0]
-    assert isinstance(first, PTV)
     k_init = start.k_initial(rec.nominal_weight)
     flags: list[str] = []
     Tm = None
@@ -206,7 +205,7 @@ def fit_ptv(record: Record, spec: BearingSpec, *, temperature: np.ndarray | None
                      f"W/(m K)): not identifiable ({why})")
     T0 = float(np.median(Tm[: max(1, min(rec.n, 50))])) if Tm is not None else first.temperature0
     names = [f"mu_ref[{i}]" for i in range(len(laws))] + ["rate"]
-    x0 = [f.mu_ref for f in laws] + [first.rate]  # type: ignore[union-attr]
+    x0 = [f.mu_ref for f in laws] + [first.rate]
     if thermal:
         names += ["conductivity", "tau"]
         x0 += [first.conductivity, 1.0]
