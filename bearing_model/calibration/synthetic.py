@@ -109,17 +109,19 @@ def synthetic_rig_log(
     st = State()
     p = Params(specimen, specimen.k_initial(weight))
     k = 1
+    steps = np.diff(t, prepend=t[0]) if n else t  # the time steps drive frictional heating
     for i in range(n):
         k = max(int(cyc[i]), k)
         if friction_drift and k not in specs:
             d = specimen.to_dict()
             for ring in d["rings"]:
                 fr = ring["friction"]
-                key = "mu_max" if "mu_max" in fr else "mu"
+                key = next((c for c in ("mu_max", "mu_ref") if c in fr), "mu")
                 fr[key] = fr[key] * (1.0 + friction_drift) ** (k - 1)
             specs[k] = Params(BearingSpec.from_dict(d), p.ke)
         pk = specs[k] if friction_drift else p
-        res, st = trial(pk, st, float(u[i]), 0.0, float(v[i]), 0.0, float(W[i]))
+        res, st = trial(pk, st, float(u[i]), 0.0, float(v[i]), 0.0, float(W[i]), None,
+                        float(steps[i]))
         F[i] = res.Fx
     zeros = np.zeros(n)
     rx, _ = eff.force_array(v, zeros, a, zeros, W)

@@ -87,6 +87,8 @@ def format_edps(edp: dict[str, Any], energy: dict[str, Any]) -> str:
     pisd = edp.get("peak_interstory_drift", [])
     if pisd:
         lines.append("peak inter-story drift      " + ", ".join(f"{d:.4g}" for d in pisd) + " m")
+    if "peak_temperature" in edp:  # a friction law that heats (ptv)
+        lines.append(f"peak surface temperature    {edp['peak_temperature']:.4g} C")
     lines.append(
         f"energy: input {energy['E_input']:.6g} J, residual/input "
         f"{energy['residual_over_input']:.2e} ({'ok' if energy['balance_ok'] else 'NOT OK'})"

@@ -113,3 +113,23 @@ def test_calibrate_ptv_through_the_simulated_rig(tmp_path, capsys):
           f"{ptv.params}; cycles {ptv.cycles[-1]}")
     assert all(b < -0.05 for b in bias)
     assert mok.rmse > 2 * ptv.rmse_N
+
+
+def test_drift_is_the_rest_not_heating():
+    """A heating specimen whose friction also drifts (-3 % a cycle, transfer film): the per-cycle
+    split gives the heating to the law and the drift to the rest."""
+    from bearing_model.calibration import synthetic_rig_log
+
+    spec, mus, rate = _specimen(7)
+    pr = harmonic_protocol(0.3, 0.5, 3)
+    meas = synthetic_rig_log(None, spec, pr, weight=W, friction_drift=-0.03, W_ripple=0.0)
+    t = pr["t"]
+    z = np.zeros(t.size)
+    rng = np.random.default_rng(4)
+    rec = Record(t=t, ux=pr["ux"], uy=z, vx=pr["vx"], vy=z, W=np.full(t.size, W),
+                 Fx=meas["Fx_true"] + 300.0 * rng.standard_normal(t.size), Fy=z, weight=W,
+                 cycle=pr["cycle"])
+    res = fit_ptv(rec, load_bearing("table2.5-group2-ptv"))
+    c3 = res.cycles[-1]
+    assert c3["heating"] < -0.03  # the surface heats
+    assert c3["rest"] == pytest.approx(0.97**2 - 1.0, abs=0.015)  # the drift, two cycles on
