@@ -427,6 +427,9 @@ def simulate_many(
     per-bearing ``(code, row)``. ``workers`` threads (default: all cores)."""
     if not all(applicable(p) for p in params_list):
         raise ValueError("simulate_many needs built-in friction laws and load-controlled bearings")
+    if any(p.heat is not None for p in params_list):  # it has no time steps to heat with
+        raise ValueError("simulate_many does not run friction laws that heat (ptv): use "
+                         "run_history with dt")
     from concurrent.futures import ThreadPoolExecutor
 
     nb = len(params_list)
