@@ -249,9 +249,8 @@ def fit_ptv(record: Record, spec: BearingSpec, *, temperature: np.ndarray | None
             flags.append(f"{n} at its bound {a if abs(v - a) < abs(b - v) else b:g}")
     rmse = float(np.sqrt(np.mean((F - Fm)[slide] ** 2)))
     t_rmse = None
-    if Tm is not None:
-        view = sensor_view(T, rec.t, x[nr + 2]) if thermal else T
-        t_rmse = float(np.sqrt(np.mean((view - Tm) ** 2)))
+    if thermal and Tm is not None:
+        t_rmse = float(np.sqrt(np.mean((sensor_view(T, rec.t, x[nr + 2]) - Tm) ** 2)))
     # per cycle: the measured friction, and what the fitted law explains (heating)
     cycles = []
     meas = cycle_friction(rec, Fm, start.radius_of_curvature, v_min)

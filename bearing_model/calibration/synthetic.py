@@ -93,7 +93,9 @@ def synthetic_rig_log(
     rig log. The measured force includes platen inertia and rig friction per ``effects``
     (default :data:`~bearing_model.io.rig_log.EUCENTRE_SIM_EFFECTS`, the ``eucentre-sim`` rig of
     ``rig_bridge``) and Gaussian sensor noise (seeded). ``friction_drift`` scales all friction by
-    ``(1 + drift)^(cycle - 1)``. Returns the measurement columns plus the true bearing force
+    ``(1 + drift)^(cycle - 1)``. A heating specimen (a ``ptv`` law) writes its surface
+    temperature as a sensor sees it (rig_bridge.sim's assumption: 1 s first-order lag, 0.1 K
+    noise), else 20 degC. Returns the measurement columns plus the true bearing force
     ``Fx_true``."""
     eff = effects if effects is not None else EUCENTRE_SIM_EFFECTS
     rng = np.random.default_rng(seed)
@@ -106,6 +108,7 @@ def synthetic_rig_log(
     W = weight * (1.0 + W_ripple * np.sin(2 * math.pi * 0.37 * t))
     specs = {}
     F = np.zeros(n)
+    temp = np.full(n, 20.0)
     st = State()
     p = Params(specimen, specimen.k_initial(weight))
     k = 1
@@ -123,6 +126,13 @@ def synthetic_rig_log(
         res, st = trial(pk, st, float(u[i]), 0.0, float(v[i]), 0.0, float(W[i]), None,
                         float(steps[i]))
         F[i] = res.Fx
+        if pk.heat is not None:
+            temp[i] = st.temperature(pk)
+    if p.heat is not None and n > 1:
+        from .ptv import sensor_view
+
+        temp = sensor_view(temp, t, 1.0)
+        temp = temp + 0.1 * np.random.default_rng(seed + 1).standard_normal(n)
     zeros = np.zeros(n)
     rx, _ = eff.force_array(v, zeros, a, zeros, W)
     meas = {
@@ -135,7 +145,7 @@ def synthetic_rig_log(
         "W": W + eff.noise_W_N * rng.standard_normal(n),
         "Fx": F + rx + eff.noise_F_N * rng.standard_normal(n),
         "Fy": eff.noise_F_N * rng.standard_normal(n),
-        "temperature": np.full(n, 20.0),
+        "temperature": temp,
         "status": np.zeros(n, dtype=int),
     }
     if path is not None:
