@@ -55,8 +55,10 @@ class KernelBearing:
         self._trial: State | None = None
 
     def set_trial(self, ux: float, uy: float = 0.0, vx: float = 0.0, vy: float = 0.0,
-                  W: float = 0.0) -> Response:
-        resp, self._trial = self._kernel.trial(self._committed, ux, uy, vx, vy, W)
+                  W: float = 0.0, uz: float | None = None, dt: float = 0.0) -> Response:
+        """As :meth:`VFSBearing.set_trial`; ``dt`` [s] since the committed state (a heating
+        friction law such as ``ptv`` needs it; 0 = no time passes)."""
+        resp, self._trial = self._kernel.trial(self._committed, ux, uy, vx, vy, W, uz, dt)
         return resp
 
     def commit(self) -> None:
@@ -157,6 +159,8 @@ class Twin:
         self.effects = effects
         self.accel = AccelerationWindow(dt, accel_window_s)
         self.errors = TwinErrors()
+        self.dt = dt
+        self._last_seq: int | None = None
 
     def step(self, seq: int, ux: float, uy: float, vx: float, vy: float, W: float, Fx: float,
              Fy: float) -> dict[str, Any]:
@@ -166,7 +170,10 @@ class Twin:
         ax, ay = self.accel.update(seq, vx, vy)
         self.errors.measured(Fx, Fy)
         el = self.element
-        r = el.set_trial(ux, uy, vx, vy, W)
+        # the time since the last sample (a heating law's dt): the ticks between the two seqs
+        ticks = 1 if self._last_seq is None else max(seq - self._last_seq, 0)
+        self._last_seq = seq
+        r = el.set_trial(ux, uy, vx, vy, W, None, ticks * self.dt)
         el.commit()
         frx, fry = self.effects.force(vx, vy, ax, ay, W)
         ftx, fty = r.Fx + frx, r.Fy + fry

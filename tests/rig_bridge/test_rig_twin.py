@@ -280,3 +280,34 @@ def test_twin_on_the_compiled_element_is_the_element():
     other = element(SPEC, W)
     other.set_state(el.get_state())
     assert other.set_trial(0.06, 0.0, 0.1, 0.0, W) == el.set_trial(0.06, 0.0, 0.1, 0.0, W)
+
+
+@pytest.mark.parametrize("kernel", [False, True])
+def test_twin_of_a_heating_bearing_heats_with_the_sample_interval(kernel):
+    """A ptv bearing's twin passes the time between samples to the element (seq gaps count):
+    its force equals a VFSBearing stepped with the same dt, and its surface heats."""
+    spec = load_bearing("table2.5-group2-ptv")
+    eff = load_rig("ideal").effects
+    twin = Twin(spec, W, eff, dt=0.001, accel_window_s=0.005, kernel=kernel)
+    ref = VFSBearing(spec, weight=W)
+    t = np.arange(3000) * 0.001
+    ux, vx = 0.2 * np.sin(2 * np.pi * t), 0.4 * np.pi * np.cos(2 * np.pi * t)
+    seqs = [k for k in range(t.size) if k % 500 != 7]  # a few lost samples
+    last = None
+    for k in seqs:
+        pred = twin.step(k, ux[k], 0.0, vx[k], 0.0, W, 1e4, 0.0)
+        r = ref.set_trial(ux[k], 0.0, vx[k], 0.0, W, dt=0.001 * (1 if last is None else k - last))
+        ref.commit()
+        last = k
+        assert math.isclose(pred["Fx"], r.Fx, rel_tol=1e-9, abs_tol=1e-6)
+    el = twin.element
+    state = el.get_state()
+    heated = VFSBearing(spec, weight=W)
+    heated.set_state(state)
+    rise = heated.committed.temperature(heated.params) - spec_temperature0(heated)
+    assert rise > 1.0  # K: 3 s of sliding at up to 1.3 m/s under the nominal pressure
+
+
+def spec_temperature0(el: VFSBearing) -> float:
+    assert el.params.heat is not None
+    return el.params.heat.temperature0
