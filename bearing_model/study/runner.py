@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, VFSError
-from .definition import design_grid, load_study, normalise_study, study_hash
+from .definition import design_grid, load_study, normalise_study, study_hash, with_friction
 
 #: Columns that vary between runs (timings, worker identity).
 NONDETERMINISTIC_COLUMNS = ("design_wall_s", "analysis_wall_s", "chunk_wall_s", "worker")
@@ -369,7 +369,8 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
             else:
                 from .. import BearingSpec
 
-                bearing = BearingSpec.from_dict(d.to_bearing_dict(f"fps-{chunk.id}-{i}"))
+                bearing = BearingSpec.from_dict(with_friction(
+                    d.to_bearing_dict(f"fps-{chunk.id}-{i}"), study.get("friction")))
                 elements.append((row, d, c, bearing))  # the whole chunk in one compiled call
                 rows.append(row)
                 continue

@@ -1,0 +1,202 @@
+"""Chapter 6 with velocity-dependent friction on the VFS element (issue 20 item 4, docs/study.md).
+
+    python examples/chapter6_velocity_friction.py \
+        out/chapter6-batch.parquet out/chapter6-element.parquet \
+        out/chapter6-element-mokha.parquet --study studies/chapter6-element-mokha.json
+
+TABLES: study tables (``vfs study run``) of the same grid and records under different models;
+the first is the reference of the paired comparisons. Writes to ``--out``:
+
+- ``table6_1_by_model.csv``: Table 6.1 (``--rule``, ``--alpha``) per model and record set:
+  median and COV of the ratio without and with SCF, the mean of the per-period COVs, sd(log10),
+  the SCF's relative change of the COV, and paired against the reference (the same record and
+  design): the median and 5-95 % of the peak ratio, and 90 % record-bootstrap intervals of the
+  COV differences;
+- ``by_period_by_model.csv``: median and COV per period;
+- ``effective_mu.csv`` (with ``--study``: the velocity-law study, its records from
+  ``--records-cache``): per analysis of the primary case on ``--set``, the slip-weighted mean
+  friction coefficient over the response, ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design
+  mu, and the peak sliding speed;
+- ``velocity_friction.png``: COV and median per period per model, and the paired peak ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bearing_model.study.report import write_rows_csv
+from bearing_model.study.runner import read_table
+from bearing_model.study.statistics import bootstrap_interval, dispersion
+
+MATCHED = "Crustal (FEMA P695 far-field, spectrum-matched)"
+KEY = ["record_index", "design_index"]
+
+
+def _label(path: Path) -> str:
+    man = json.loads((path / "_study.json").read_text())["study"]
+    fr = man.get("friction")
+    law = fr["law"] if fr else "coulomb"
+    return f"{man['name']} ({man['engine']}, {law})"
+
+
+def _case(df: Any, rule: str, alpha: float) -> Any:
+    ok = (df.rule == rule) & np.isclose(df.alpha, alpha) & (df.error.fillna("") == "")
+    return df[ok]
+
+
+def _cov_diff(col: str) -> Any:
+    def stat(m: Any) -> float:
+        return dispersion(m[f"{col}_b"].values, "cov") - dispersion(m[f"{col}_a"].values, "cov")
+    return stat
+
+
+def compare(tables: list[Path], rule: str, alpha: float, n_boot: int) -> tuple[list, list]:
+    """(Table 6.1 rows, per-period rows) of every table, paired against the first."""
+    dfs = [_case(read_table(t), rule, alpha) for t in tables]
+    rows, per = [], []
+    ref = dfs[0]
+    for t, df in zip(tables, dfs, strict=True):
+        for s, d in df.groupby("record_set", sort=False):
+            cov, cov_s = dispersion(d.ratio.values, "cov"), dispersion(d.ratio_scf.values, "cov")
+            ppc = [dispersion(g.ratio.values, "cov") for _, g in d.groupby("period")]
+            row: dict[str, Any] = {
+                "model": _label(t), "record_set": s, "analyses": len(d),
+                "median": float(np.median(d.ratio)), "median_scf": float(np.median(d.ratio_scf)),
+                "cov": cov, "cov_scf": cov_s, "scf_cov_change": cov_s / cov - 1.0,
+                "cov_mean_per_period": float(np.mean(ppc)),
+                "sd_log10": dispersion(d.ratio.values, "sd_log10"),
+                "sd_log10_scf": dispersion(d.ratio_scf.values, "sd_log10"),
+            }
+            r0 = ref[ref.record_set == s]
+            m = r0[[*KEY, "record", "ratio", "ratio_scf", "peak_displacement"]].merge(
+                d[[*KEY, "ratio", "ratio_scf", "peak_displacement"]], on=KEY,
+                suffixes=("_a", "_b"))
+            q = m.peak_displacement_b / m.peak_displacement_a
+            row.update(paired=len(m), peak_ratio_median=float(np.median(q)),
+                       peak_ratio_p05=float(np.percentile(q, 5)),
+                       peak_ratio_p95=float(np.percentile(q, 95)))
+            for col in ("ratio", "ratio_scf"):
+                lo, hi = bootstrap_interval(m, _cov_diff(col), n=n_boot)
+                row[f"cov{'_scf' if col == 'ratio_scf' else ''}_diff"] = _cov_diff(col)(m)
+                row[f"cov{'_scf' if col == 'ratio_scf' else ''}_diff_lo"] = lo
+                row[f"cov{'_scf' if col == 'ratio_scf' else ''}_diff_hi"] = hi
+            rows.append(row)
+            for T, g in d.groupby("period"):
+                per.append({"model": _label(t), "record_set": s, "period": float(T),
+                            "median": float(np.median(g.ratio)),
+                            "cov": dispersion(g.ratio.values, "cov"),
+                            "cov_scf": dispersion(g.ratio_scf.values, "cov")})
+    return rows, per
+
+
+def effective_mu(study_file: str, cache: Path | None, record_set: str, rule: str,
+                 alpha: float) -> list[dict[str, Any]]:
+    """Slip-weighted mean friction of the velocity law over each response of the primary case
+    (``run_analysis`` with histories, the compiled driver), against the design mu."""
+    from bearing_model import BearingSpec
+    from bearing_model.analysis import run_analysis
+    from bearing_model.analysis.groundmotion import GroundMotion
+    from bearing_model.design import design_fps
+    from bearing_model.study.definition import load_study, with_friction
+    from bearing_model.study.runner import build_records, record_spectrum
+
+    st, base = load_study(study_file)
+    st = {**st, "record_sets": [r for r in st["record_sets"] if r["name"] == record_set]}
+    W, nb = st["structure"]["weight"], st["structure"]["n_bearings"]
+    out = []
+    for rec in build_records(st, base, cache=cache):
+        spec = record_spectrum(rec, st["spectrum_periods"])
+        gm = GroundMotion(dt=rec.dt, ag_x=rec.ag)
+        for T in st["periods"]:
+            d = design_fps(T, alpha, spectrum=spec, rule=rule, weight=W / nb)
+            bd = with_friction(d.to_bearing_dict("mu-eff"), st.get("friction"))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    res = run_analysis(BearingSpec.from_dict(bd), gm, W, n_bearings=nb,
+                                       vertical=False, bidirectional=False, on_failure="accept",
+                                       tol=st["analysis"]["tol"])
+                except Exception as exc:  # noqa: BLE001 - the design errors of the table
+                    out.append({"record": rec.name, "period": T, "error": str(exc)})
+                    continue
+            h = res.history
+            du = np.abs(np.diff(h["ux"]))
+            mu_mid = 0.5 * (h["mu"][1:] + h["mu"][:-1])
+            vel = np.abs(np.gradient(h["ux"], rec.dt))
+            out.append({"record": rec.name, "period": T, "mu_design": d.mu,
+                        "mu_eff_over_design": float(np.sum(mu_mid * du) / np.sum(du) / d.mu),
+                        "peak_speed": float(np.max(vel)),
+                        "ratio": float(res.edp["peak_displacement"]) / d.Delta_d,
+                        "driver": res.stats.get("driver", ""), "error": ""})
+    return out
+
+
+def figure(per: list[dict[str, Any]], record_set: str, path: Path, title: str) -> None:
+    from bearing_model.io.figures import legend_below, pyplot
+
+    plt = pyplot()
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
+    for model in dict.fromkeys(r["model"] for r in per):
+        rr = [r for r in per if r["model"] == model and r["record_set"] == record_set]
+        T = [r["period"] for r in rr]
+        axs[0].plot(T, [r["cov"] for r in rr], "o-", label=f"{model}")
+        axs[0].plot(T, [r["cov_scf"] for r in rr], "s--", alpha=0.6, label=f"{model}, w/ SCF")
+        axs[1].plot(T, [r["median"] for r in rr], "o-", label=model)
+    axs[0].axhline(0.13, color="k", lw=0.8, ls=":", label="seed (Table 6.1)")
+    axs[0].set(xlabel="T [s]", ylabel="COV of peak / Delta_d", title="COV per period")
+    axs[1].axhline(0.93, color="k", lw=0.8, ls=":", label="seed (Table 6.1)")
+    axs[1].set(xlabel="T [s]", ylabel="median of peak / Delta_d", title="median per period")
+    legend_below(axs[0], ncol=1, fontsize=7)
+    legend_below(axs[1], ncol=1, fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("tables", nargs="+", type=Path)
+    ap.add_argument("--study", help="the velocity-law study file (for effective_mu.csv)")
+    ap.add_argument("--records-cache", type=Path,
+                    help="REQPY cache (default: the last table's _records)")
+    ap.add_argument("--set", default=MATCHED)
+    ap.add_argument("--rule", default="ec8-1994")
+    ap.add_argument("--alpha", type=float, default=3.0)
+    ap.add_argument("--bootstrap", type=int, default=1000)
+    ap.add_argument("--out", type=Path, default=Path("out/velocity-friction"))
+    a = ap.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    rows, per = compare(a.tables, a.rule, a.alpha, a.bootstrap)
+    write_rows_csv(a.out / "table6_1_by_model.csv", rows)
+    write_rows_csv(a.out / "by_period_by_model.csv", per)
+    figure(per, a.set, a.out / "velocity_friction.png",
+           f"{a.set}: {a.rule}, alpha = {a.alpha:g}")
+    for r in rows:
+        print(f"{r['model']:<48} {r['record_set'][:40]:<40} median {r['median']:.3f} / "
+              f"{r['median_scf']:.3f}  COV {r['cov']:.3f} / {r['cov_scf']:.3f} "
+              f"(SCF {100 * r['scf_cov_change']:+.0f} %)  peak vs ref {r['peak_ratio_median']:.4f}"
+              f" [{r['peak_ratio_p05']:.3f}, {r['peak_ratio_p95']:.3f}]  dCOV {r['cov_diff']:+.3f}"
+              f" [{r['cov_diff_lo']:+.3f}, {r['cov_diff_hi']:+.3f}]")
+    if a.study:
+        cache = a.records_cache or a.tables[-1] / "_records"
+        eff = effective_mu(a.study, cache if cache.is_dir() else None, a.set, a.rule, a.alpha)
+        write_rows_csv(a.out / "effective_mu.csv", eff)
+        ok = [e for e in eff if not e["error"]]
+        m = np.array([e["mu_eff_over_design"] for e in ok])
+        v = np.array([e["peak_speed"] for e in ok])
+        print(f"mu_eff / design mu over {len(ok)} analyses: median {np.median(m):.4f}, 5-95 % "
+              f"{np.percentile(m, 5):.4f}-{np.percentile(m, 95):.4f}; peak sliding speed "
+              f"median {np.median(v):.2f} m/s ({np.percentile(v, 5):.2f}-"
+              f"{np.percentile(v, 95):.2f}); drivers {sorted({e['driver'] for e in ok})}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

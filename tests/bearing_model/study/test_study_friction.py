@@ -1,0 +1,223 @@
+"""The study's ``friction`` field (issue 20 item 4): the element engine's rings with a law of the
+friction registry whose parameters may follow the design mu (``{"design_mu": factor}``).
+
+Validation names the key (and the closest law or key); a Mokha study equals ``run_analysis`` on
+the Python reference to 1e-9; Mokha with ``mu_ratio = 1`` (or a very fast transition) is the
+Coulomb study; any law of the registry works, without the study code naming it."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bearing_model.analysis import compiled as cdrv
+from bearing_model.errors import InputError
+from bearing_model.friction import Mokha, register_law
+from bearing_model.study import build_records, design_grid, normalise_study, plan_chunks
+from bearing_model.study.definition import ring_friction, study_hash, with_friction
+from bearing_model.study.runner import record_spectrum, run_chunk
+
+ROOT = Path(__file__).resolve().parents[3]
+
+MOKHA = {"law": "mokha", "mu_max": {"design_mu": 1.0}, "mu_ratio": 0.5, "alpha": 20.0}
+
+STUDY = {
+    "name": "friction",
+    "periods": [1.5, 3.0, 4.5],
+    "alphas": [2.0, 3.0],
+    "rules": ["ec8-1994", "asce7-16"],
+    "record_sets": [{"name": "Synthetic", "source": "synthetic", "count": 2, "seed": 11,
+                     "duration": 10.0, "dt": 0.01, "pga": 4.0}],
+    "structure": {"model": "rigid-mass", "weight": 1.0e6, "n_bearings": 2},
+    "engine": "element",
+    "friction": MOKHA,
+    "chunk_size": 4,
+    "verify_simplified": False,
+    "spectrum_periods": {"start": 0.05, "stop": 5.0, "step": 0.05},
+}
+
+
+def _error(friction, **over) -> str:
+    with pytest.raises(InputError) as ei:
+        normalise_study({**STUDY, **over, "friction": friction})
+    msg = str(ei.value)
+    assert "\n" not in msg
+    return msg
+
+
+# ------------------------------------------------------------------------------ validation
+def test_friction_is_normalised_and_only_where_given():
+    st = normalise_study(STUDY)
+    assert st["friction"] == MOKHA
+    assert json.loads(json.dumps(st)) == st  # JSON-able (the manifest)
+    plain = {k: v for k, v in STUDY.items() if k != "friction"}
+    st0 = normalise_study(plain)
+    assert "friction" not in st0  # studies without it keep their identity (hash)
+    assert study_hash(st0) != study_hash(st)
+    integer = normalise_study({**STUDY, "friction": {**MOKHA, "mu_max": {"design_mu": 1}}})
+    assert integer["friction"]["mu_max"] == {"design_mu": 1.0}
+
+
+def test_bad_law_name_names_the_key_and_the_closest_law():
+    msg = _error({**MOKHA, "law": "mokah"})
+    assert "'friction.law'" in msg and "did you mean 'mokha'" in msg and "coulomb" in msg
+    assert "'friction.law'" in _error({k: v for k, v in MOKHA.items() if k != "law"})
+
+
+@pytest.mark.parametrize("friction, field, text", [
+    ({**MOKHA, "mu_ratio": 1.5}, "friction.mu_ratio", "must be in (0, 1]"),
+    ({**MOKHA, "alpha": -1.0}, "friction.alpha", "must be >= 0"),
+    ({**MOKHA, "alpha": "fast"}, "friction.alpha", "must be a number"),
+    ({k: v for k, v in MOKHA.items() if k != "alpha"}, "friction.alpha", "missing"),
+    ({**MOKHA, "mu_rato": 0.5}, "friction.mu_rato", "did you mean 'mu_ratio'"),
+    ({**MOKHA, "mu_max": {"design_mu": -1.0}}, "friction.mu_max.design_mu", "must be > 0"),
+    ({**MOKHA, "mu_max": {"design_mu": True}}, "friction.mu_max.design_mu", "must be a number"),
+    ({**MOKHA, "mu_max": {"design_m": 1.0}}, "friction.mu_max.design_m",
+     "did you mean 'design_mu'"),
+    ({**MOKHA, "mu_max": 0.06}, "friction", "no parameter follows the design"),
+    ("mokha", "friction", "must be a table/object"),
+])
+def test_bad_parameters_are_named(friction, field, text):
+    msg = _error(friction)
+    assert f"'{field}'" in msg and text in msg, msg
+
+
+def test_friction_needs_the_element_engine_and_unknown_study_keys_are_named():
+    assert "element engine only" in _error(MOKHA, engine="batch")
+    with pytest.raises(InputError, match=r"'fricton'.*did you mean 'friction'"):
+        normalise_study({**{k: v for k, v in STUDY.items() if k != "friction"},
+                         "fricton": MOKHA})
+
+
+def test_cli_prints_one_line_for_a_bad_friction_law(tmp_path, capsys):
+    from bearing_model.cli import main
+
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps({**STUDY, "friction": {**MOKHA, "law": "mokah"}}))
+    out = tmp_path / "out.parquet"
+    assert main(["study", "run", str(f), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "friction.law" in err and "mokha" in err
+    assert not out.exists()
+
+
+def test_with_friction_resolves_each_ring_at_its_design_mu():
+    bd = {"rings": [{"outer_radius": 0.1, "friction": {"law": "coulomb", "mu": 0.04}},
+                    {"outer_radius": 0.2, "friction": {"law": "coulomb", "mu": 0.08}}],
+          "pad_radius": 0.05}
+    tpl = normalise_study({**STUDY, "friction": {**MOKHA, "mu_max": {"design_mu": 1.5}}})
+    out = with_friction(bd, tpl["friction"])
+    assert [r["friction"]["mu_max"] for r in out["rings"]] == [1.5 * 0.04, 1.5 * 0.08]
+    assert out["rings"][1]["friction"]["alpha"] == 20.0
+    assert bd["rings"][0]["friction"]["law"] == "coulomb"  # the input is not changed
+    assert with_friction(bd, None) is bd
+    assert ring_friction(tpl["friction"], 0.05)["law"] == "mokha"
+
+
+# ----------------------------------------------------------------------- the element engine
+def _table(study: dict, records: int | None = None) -> tuple[dict, dict[str, list], list]:
+    st = normalise_study(study)
+    recs = build_records(st, ROOT)[:records]
+    cols: dict[str, list] = {}
+    for rec in recs:
+        spec = record_spectrum(rec, st["spectrum_periods"])
+        for c in plan_chunks(st, [rec]):
+            for k, v in run_chunk(st, rec, spec, c).items():
+                cols.setdefault(k, []).extend(v)
+    return st, cols, recs
+
+
+EDPS = ("peak_displacement", "residual_displacement", "peak_base_shear_over_weight")
+
+
+@pytest.mark.skipif(not cdrv.available(), reason="compiled driver not built")
+def test_mokha_study_equals_run_analysis_on_the_reference():
+    from bearing_model import BearingSpec
+    from bearing_model.analysis import run_analysis
+    from bearing_model.analysis.groundmotion import GroundMotion
+    from bearing_model.design import design_fps
+
+    st, cols, recs = _table(STUDY, records=1)
+    (rec,) = recs
+    spec = record_spectrum(rec, st["spectrum_periods"])
+    grid = design_grid(st)
+    W, nb = st["structure"]["weight"], st["structure"]["n_bearings"]
+    gm = GroundMotion(dt=rec.dt, ag_x=rec.ag)
+    assert len(cols["design_index"]) == len(grid)
+    for k, i in enumerate(cols["design_index"]):
+        rule, alpha, T = grid[i]
+        d = design_fps(T, alpha, spectrum=spec, rule=rule, weight=W / nb)
+        bd = d.to_bearing_dict("ref")
+        bd["rings"][0]["friction"] = {"law": "mokha", "mu_max": d.mu, "mu_ratio": 0.5,
+                                      "alpha": 20.0}
+        ref = run_analysis(BearingSpec.from_dict(bd), gm, W, n_bearings=nb, vertical=False,
+                           bidirectional=False, on_failure="accept", compiled=False)
+        assert cols["error"][k] == ""
+        assert cols["mu"][k] == d.mu  # the design's (Coulomb) mu is what the table keeps
+        for col in EDPS:
+            assert math.isclose(cols[col][k], ref.edp[col], rel_tol=1e-9, abs_tol=1e-12), col
+        assert cols["newton_iterations"][k] == ref.stats["newton_iterations"]
+        assert cols["ratio"][k] == cols["peak_displacement"][k] / d.Delta_d
+
+
+def _coulomb_study() -> dict:
+    return {k: v for k, v in STUDY.items() if k != "friction"}
+
+
+def test_mokha_with_ratio_one_is_the_coulomb_study():
+    _, coul, _ = _table(_coulomb_study())
+    _, mok, _ = _table({**STUDY, "friction": {**MOKHA, "mu_ratio": 1.0}})
+    for col in EDPS:
+        np.testing.assert_allclose(mok[col], coul[col], rtol=1e-12, atol=0.0)
+
+
+def test_mokha_with_a_fast_transition_approaches_the_coulomb_study():
+    """alpha -> large: mu(v) = mu_max from the smallest sliding speeds on; the peaks converge
+    to the Coulomb ones, and at the Table 2.5 rate (20 s/m) they differ visibly."""
+    _, coul, _ = _table(_coulomb_study())
+    c = np.asarray(coul["peak_displacement"])
+    dev = {}
+    for rate in (20.0, 1e3, 1e5):
+        _, mok, _ = _table({**STUDY, "friction": {**MOKHA, "alpha": rate}})
+        dev[rate] = float(np.max(np.abs(np.asarray(mok["peak_displacement"]) / c - 1.0)))
+    assert dev[1e5] < 1e-3
+    assert dev[1e5] < dev[1e3] < dev[20.0]
+    assert dev[20.0] > 1e-2
+
+
+def test_any_law_of_the_registry_works():
+    """The study code names no law: the same curve as another law (OpenSees' VelDependent)
+    gives the same table, and a law registered by a user (no kernel form: the Python reference
+    path) runs too."""
+    _, mok, _ = _table(STUDY, records=1)
+    vd = {"law": "vel_dependent", "mu_fast": {"design_mu": 1.0}, "mu_slow": {"design_mu": 0.5},
+          "trans_rate": 20.0}
+    _, vel, _ = _table({**STUDY, "friction": vd}, records=1)
+    for col in EDPS:
+        np.testing.assert_allclose(vel[col], mok[col], rtol=1e-9, atol=1e-12)
+
+    @dataclasses.dataclass(frozen=True)
+    class Slower(Mokha):  # evaluate overridden: no kernel form, the Python reference runs
+        law = "test-slower"
+
+        def evaluate(self, speed: float, normal: float) -> tuple[float, float, float]:
+            return super().evaluate(speed, normal)
+
+    remove = register_law("test-slower", Slower)
+    try:
+        small = {**STUDY, "periods": [3.0], "alphas": [3.0], "rules": ["ec8-1994"],
+                 "friction": {**MOKHA, "law": "test-slower"}}
+        _, user, _ = _table(small, records=1)
+        _, ref, _ = _table({**small, "friction": MOKHA}, records=1)
+        assert user["error"] == [""]
+        for col in EDPS:
+            np.testing.assert_allclose(user[col], ref[col], rtol=1e-9, atol=1e-12)
+        with pytest.raises(InputError, match="'friction.mu_rato'.*did you mean 'mu_ratio'"):
+            normalise_study({**small, "friction": {**small["friction"], "mu_rato": 0.5}})
+    finally:
+        remove()
