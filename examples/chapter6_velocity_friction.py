@@ -13,10 +13,12 @@ the first is the reference of the paired comparisons. Writes to ``--out``:
   design): the median and 5-95 % of the peak ratio, and 90 % record-bootstrap intervals of the
   COV differences;
 - ``by_period_by_model.csv``: median and COV per period;
-- ``effective_mu.csv`` (with ``--study``: the velocity-law study, its records from
-  ``--records-cache``): per analysis of the primary case on ``--set``, the slip-weighted mean
-  friction coefficient over the response, ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design
-  mu, and the peak sliding speed;
+- ``effective_mu.csv`` and ``factor_sweep.csv`` (with ``--study``: the velocity-law study, its
+  records from ``--records-cache``): every analysis of the primary case on ``--set`` with
+  Coulomb friction and with the study's law, its design-mu factors multiplied by each of
+  ``--factors``: the ratios, the slip-weighted mean friction over the response,
+  ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design mu, the peak sliding speed; and per
+  factor the median and COV and the median peak against the Coulomb analysis;
 - ``velocity_friction.png``: COV and median per period per model, and the paired peak ratio.
 """
 
@@ -24,12 +26,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bearing_model.errors import VFSError
 from bearing_model.study.report import write_rows_csv
 from bearing_model.study.runner import read_table
 from bearing_model.study.statistics import bootstrap_interval, dispersion
@@ -95,46 +99,82 @@ def compare(tables: list[Path], rule: str, alpha: float, n_boot: int) -> tuple[l
     return rows, per
 
 
+def _scaled(template: dict[str, Any] | None, factor: float) -> dict[str, Any] | None:
+    """The study's friction template with every ``{"design_mu": k}`` multiplied by ``factor``
+    (None: the design's Coulomb friction)."""
+    if template is None:
+        return None
+    return {k: ({"design_mu": v["design_mu"] * factor} if isinstance(v, dict) else v)
+            for k, v in template.items()}
+
+
 def effective_mu(study_file: str, cache: Path | None, record_set: str, rule: str,
-                 alpha: float) -> list[dict[str, Any]]:
-    """Slip-weighted mean friction of the velocity law over each response of the primary case
-    (``run_analysis`` with histories, the compiled driver), against the design mu."""
+                 alpha: float, factors: list[float]) -> list[dict[str, Any]]:
+    """Every analysis of the primary case on ``record_set``, with Coulomb friction (``factor``
+    NaN) and with the study's law with its design-mu factors multiplied by each of ``factors``
+    (``run_analysis`` with histories, the compiled driver): the ratios and the slip-weighted
+    mean friction over the response, ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design mu."""
     from bearing_model import BearingSpec
     from bearing_model.analysis import run_analysis
     from bearing_model.analysis.groundmotion import GroundMotion
-    from bearing_model.design import design_fps
+    from bearing_model.design import design_fps, scf, shape_factor
     from bearing_model.study.definition import load_study, with_friction
     from bearing_model.study.runner import build_records, record_spectrum
 
     st, base = load_study(study_file)
     st = {**st, "record_sets": [r for r in st["record_sets"] if r["name"] == record_set]}
     W, nb = st["structure"]["weight"], st["structure"]["n_bearings"]
+    cases = [(math.nan, None)] + [(f, _scaled(st.get("friction"), f)) for f in factors]
     out = []
     for rec in build_records(st, base, cache=cache):
         spec = record_spectrum(rec, st["spectrum_periods"])
         gm = GroundMotion(dt=rec.dt, ag_x=rec.ag)
         for T in st["periods"]:
-            d = design_fps(T, alpha, spectrum=spec, rule=rule, weight=W / nb)
-            bd = with_friction(d.to_bearing_dict("mu-eff"), st.get("friction"))
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                try:
+            try:
+                d = design_fps(T, alpha, spectrum=spec, rule=rule, weight=W / nb)
+            except VFSError:  # the design errors of the table (R below the outer radius)
+                continue
+            c = scf(shape_factor(spec, T), alpha, rule)
+            for f, tpl in cases:
+                bd = with_friction(d.to_bearing_dict("mu-eff"), tpl)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
                     res = run_analysis(BearingSpec.from_dict(bd), gm, W, n_bearings=nb,
-                                       vertical=False, bidirectional=False, on_failure="accept",
-                                       tol=st["analysis"]["tol"])
-                except Exception as exc:  # noqa: BLE001 - the design errors of the table
-                    out.append({"record": rec.name, "period": T, "error": str(exc)})
-                    continue
-            h = res.history
-            du = np.abs(np.diff(h["ux"]))
-            mu_mid = 0.5 * (h["mu"][1:] + h["mu"][:-1])
-            vel = np.abs(np.gradient(h["ux"], rec.dt))
-            out.append({"record": rec.name, "period": T, "mu_design": d.mu,
-                        "mu_eff_over_design": float(np.sum(mu_mid * du) / np.sum(du) / d.mu),
-                        "peak_speed": float(np.max(vel)),
-                        "ratio": float(res.edp["peak_displacement"]) / d.Delta_d,
-                        "driver": res.stats.get("driver", ""), "error": ""})
+                                       vertical=False, bidirectional=False,
+                                       on_failure="accept", tol=st["analysis"]["tol"])
+                h = res.history
+                du = np.abs(np.diff(h["ux"]))
+                mu_mid = 0.5 * (h["mu"][1:] + h["mu"][:-1])
+                peak = float(res.edp["peak_displacement"])
+                out.append({"record": rec.name, "period": T, "factor": f, "mu_design": d.mu,
+                            "mu_eff_over_design": float(np.sum(mu_mid * du) / np.sum(du) / d.mu),
+                            "peak_speed": float(np.max(np.abs(np.gradient(h["ux"], rec.dt)))),
+                            "peak_displacement": peak, "ratio": peak / d.Delta_d,
+                            "ratio_scf": peak / (d.Delta_d * c),
+                            "driver": res.stats.get("driver", "")})
     return out
+
+
+def sweep_summary(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per factor (NaN: Coulomb): median and COV of the ratios, the median peak against the
+    Coulomb analysis of the same record and design, and the median mu_eff / design mu."""
+    import pandas as pd
+
+    df = pd.DataFrame(eff)
+    coul = df[df.factor.isna()].set_index(["record", "period"]).peak_displacement
+    rows = []
+    for f, g in df.groupby(df.factor.fillna(0.0), sort=True):
+        q = g.set_index(["record", "period"]).peak_displacement / coul
+        rows.append({"factor": f if f > 0 else math.nan, "analyses": len(g),
+                     "median": float(np.median(g.ratio)), "cov": dispersion(g.ratio, "cov"),
+                     "median_scf": float(np.median(g.ratio_scf)),
+                     "cov_scf": dispersion(g.ratio_scf, "cov"),
+                     "peak_vs_coulomb_median": float(np.median(q)),
+                     "mu_eff_over_design_median": float(np.median(g.mu_eff_over_design)),
+                     "mu_eff_over_design_p05": float(np.percentile(g.mu_eff_over_design, 5)),
+                     "mu_eff_over_design_p95": float(np.percentile(g.mu_eff_over_design, 95)),
+                     "peak_speed_median": float(np.median(g.peak_speed))})
+    return rows
 
 
 def figure(per: list[dict[str, Any]], record_set: str, path: Path, title: str) -> None:
@@ -170,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rule", default="ec8-1994")
     ap.add_argument("--alpha", type=float, default=3.0)
     ap.add_argument("--bootstrap", type=int, default=1000)
+    ap.add_argument("--factors", type=float, nargs="+", default=[1.0],
+                    help="multipliers of the study's design-mu factors (effective_mu.csv)")
     ap.add_argument("--out", type=Path, default=Path("out/velocity-friction"))
     a = ap.parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
@@ -186,15 +228,19 @@ def main(argv: list[str] | None = None) -> int:
               f" [{r['cov_diff_lo']:+.3f}, {r['cov_diff_hi']:+.3f}]")
     if a.study:
         cache = a.records_cache or a.tables[-1] / "_records"
-        eff = effective_mu(a.study, cache if cache.is_dir() else None, a.set, a.rule, a.alpha)
+        eff = effective_mu(a.study, cache if cache.is_dir() else None, a.set, a.rule, a.alpha,
+                           a.factors)
         write_rows_csv(a.out / "effective_mu.csv", eff)
-        ok = [e for e in eff if not e["error"]]
-        m = np.array([e["mu_eff_over_design"] for e in ok])
-        v = np.array([e["peak_speed"] for e in ok])
-        print(f"mu_eff / design mu over {len(ok)} analyses: median {np.median(m):.4f}, 5-95 % "
-              f"{np.percentile(m, 5):.4f}-{np.percentile(m, 95):.4f}; peak sliding speed "
-              f"median {np.median(v):.2f} m/s ({np.percentile(v, 5):.2f}-"
-              f"{np.percentile(v, 95):.2f}); drivers {sorted({e['driver'] for e in ok})}")
+        summ = sweep_summary(eff)
+        write_rows_csv(a.out / "factor_sweep.csv", summ)
+        print(f"drivers: {sorted({e['driver'] for e in eff})}")
+        for r in summ:
+            print(f"factor {r['factor']:<5.4g} ({r['analyses']}): median {r['median']:.3f} / "
+                  f"{r['median_scf']:.3f}, COV {r['cov']:.3f} / {r['cov_scf']:.3f}, peak vs "
+                  f"Coulomb {r['peak_vs_coulomb_median']:.4f}, mu_eff / mu "
+                  f"{r['mu_eff_over_design_median']:.4f} ({r['mu_eff_over_design_p05']:.3f}-"
+                  f"{r['mu_eff_over_design_p95']:.3f}), peak speed {r['peak_speed_median']:.2f}"
+                  " m/s")
     return 0
 
 
