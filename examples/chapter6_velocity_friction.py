@@ -10,8 +10,8 @@ the first is the reference of the paired comparisons. Writes to ``--out``:
 - ``table6_1_by_model.csv``: Table 6.1 (``--rule``, ``--alpha``) per model and record set:
   median and COV of the ratio without and with SCF, the mean of the per-period COVs, sd(log10),
   the SCF's relative change of the COV, and paired against the reference (the same record and
-  design): the median and 5-95 % of the peak ratio, and 90 % record-bootstrap intervals of the
-  COV differences;
+  design): the median and 5-95 % of the peak ratio, the correlation of its distance from 1 with
+  the reference's peak / R, and 90 % record-bootstrap intervals of the COV differences;
 - ``by_period_by_model.csv``: median and COV per period;
 - ``effective_mu.csv`` and ``factor_sweep.csv`` (with ``--study``: the velocity-law study, its
   records from ``--records-cache``): every analysis of the primary case on ``--set`` with
@@ -78,13 +78,19 @@ def compare(tables: list[Path], rule: str, alpha: float, n_boot: int) -> tuple[l
                 "sd_log10_scf": dispersion(d.ratio_scf.values, "sd_log10"),
             }
             r0 = ref[ref.record_set == s]
-            m = r0[[*KEY, "record", "ratio", "ratio_scf", "peak_displacement"]].merge(
+            m = r0[[*KEY, "record", "ratio", "ratio_scf", "peak_displacement", "R"]].merge(
                 d[[*KEY, "ratio", "ratio_scf", "peak_displacement"]], on=KEY,
                 suffixes=("_a", "_b"))
             q = m.peak_displacement_b / m.peak_displacement_a
+            u_r = m.peak_displacement_a / m.R  # the reference's peak over R
+            dq = np.abs(q - 1.0)
             row.update(paired=len(m), peak_ratio_median=float(np.median(q)),
                        peak_ratio_p05=float(np.percentile(q, 5)),
-                       peak_ratio_p95=float(np.percentile(q, 95)))
+                       peak_ratio_p95=float(np.percentile(q, 95)),
+                       peak_over_R_median=float(np.median(u_r)),
+                       peak_over_R_p95=float(np.percentile(u_r, 95)),
+                       corr_peak_change_peak_over_R=(float(np.corrcoef(dq, u_r)[0, 1])
+                                                     if np.std(dq) > 0 else math.nan))
             for col in ("ratio", "ratio_scf"):
                 lo, hi = bootstrap_interval(m, _cov_diff(col), n=n_boot)
                 row[f"cov{'_scf' if col == 'ratio_scf' else ''}_diff"] = _cov_diff(col)(m)
@@ -178,24 +184,27 @@ def sweep_summary(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def figure(per: list[dict[str, Any]], record_set: str, path: Path, title: str) -> None:
-    from bearing_model.io.figures import legend_below, pyplot
+    from bearing_model.io.figures import pyplot
 
     plt = pyplot()
-    fig, axs = plt.subplots(1, 2, figsize=(10, 4))
-    for model in dict.fromkeys(r["model"] for r in per):
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4.8))
+    models = list(dict.fromkeys(r["model"] for r in per))
+    for k, model in enumerate(models):
         rr = [r for r in per if r["model"] == model and r["record_set"] == record_set]
         T = [r["period"] for r in rr]
-        axs[0].plot(T, [r["cov"] for r in rr], "o-", label=f"{model}")
-        axs[0].plot(T, [r["cov_scf"] for r in rr], "s--", alpha=0.6, label=f"{model}, w/ SCF")
-        axs[1].plot(T, [r["median"] for r in rr], "o-", label=model)
-    axs[0].axhline(0.13, color="k", lw=0.8, ls=":", label="seed (Table 6.1)")
+        col = f"C{k}"
+        axs[0].plot(T, [r["cov"] for r in rr], "o-", color=col, ms=4, label=model)
+        axs[0].plot(T, [r["cov_scf"] for r in rr], "s--", color=col, ms=3, alpha=0.7)
+        axs[1].plot(T, [r["median"] for r in rr], "o-", color=col, ms=4)
+    axs[0].axhline(0.13, color="k", lw=0.8, ls=":", label="seed, Table 6.1 (crustal)")
+    axs[1].axhline(0.93, color="k", lw=0.8, ls=":")
+    axs[0].plot([], [], "k--", label="dashed: with SCF")
     axs[0].set(xlabel="T [s]", ylabel="COV of peak / Delta_d", title="COV per period")
-    axs[1].axhline(0.93, color="k", lw=0.8, ls=":", label="seed (Table 6.1)")
     axs[1].set(xlabel="T [s]", ylabel="median of peak / Delta_d", title="median per period")
-    legend_below(axs[0], ncol=1, fontsize=7)
-    legend_below(axs[1], ncol=1, fontsize=7)
+    fig.legend(*axs[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=8,
+               frameon=False)
     fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.17, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
