@@ -221,3 +221,63 @@ def test_any_law_of_the_registry_works():
             normalise_study({**small, "friction": {**small["friction"], "mu_rato": 0.5}})
     finally:
         remove()
+
+
+def test_every_study_file_loads():
+    from bearing_model.study import load_study
+
+    files = sorted((ROOT / "studies").glob("*.json"))
+    assert len(files) >= 9
+    for f in files:
+        st, _ = load_study(f)
+        assert st["name"] == f.stem
+    mok, _ = load_study(ROOT / "studies" / "chapter6-element-mokha.json")
+    plain, _ = load_study(ROOT / "studies" / "chapter6-element.json")
+    assert mok["friction"] == MOKHA
+    assert {k: v for k, v in mok.items() if k not in ("name", "description", "friction")} == \
+        {k: v for k, v in plain.items() if k not in ("name", "description")}
+
+
+@pytest.mark.integration
+def test_mokha_study_run_and_the_comparison_example(tmp_path, capsys):
+    """`run_study` keeps the friction in the manifest; examples/chapter6_velocity_friction.py
+    pairs the tables, and its factor-1 re-run of the primary case reproduces the study's
+    ratios."""
+    import importlib.util
+
+    import pandas as pd
+
+    from bearing_model.study import read_table, run_study
+
+    small = {**STUDY, "rules": ["ec8-1994"], "alphas": [3.0], "primary": {"rule": "ec8-1994",
+                                                                           "alpha": 3.0}}
+    coul = {k: v for k, v in small.items() if k != "friction"}
+    a = run_study(coul, tmp_path / "coulomb.parquet", workers=1, progress=False, base_dir=ROOT)
+    b = run_study(small, tmp_path / "mokha.parquet", workers=1, progress=False, base_dir=ROOT)
+    assert a["errors"] == b["errors"] == 0
+    man = json.loads((tmp_path / "mokha.parquet" / "_study.json").read_text())
+    assert man["study"]["friction"] == MOKHA
+    sf = tmp_path / "mokha.json"
+    sf.write_text(json.dumps(small))
+    ex = ROOT / "examples" / "chapter6_velocity_friction.py"
+    spec = importlib.util.spec_from_file_location("chapter6_velocity_friction", ex)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "vf"
+    assert mod.main([str(tmp_path / "coulomb.parquet"), str(tmp_path / "mokha.parquet"),
+                     "--study", str(sf), "--set", "Synthetic", "--factors", "1.0", "2.0",
+                     "--bootstrap", "20", "--out", str(out)]) == 0
+    rows = pd.read_csv(out / "table6_1_by_model.csv")
+    assert list(rows.model) == ["friction (element, coulomb)", "friction (element, mokha)"]
+    assert rows.peak_ratio_median[0] == 1.0
+    sweep = pd.read_csv(out / "factor_sweep.csv")
+    tm = read_table(tmp_path / "mokha.parquet")
+    tc = read_table(tmp_path / "coulomb.parquet")
+    assert sweep.analyses.tolist() == [len(tm)] * 3
+    assert math.isclose(sweep["median"][0], float(np.median(tc.ratio)), rel_tol=1e-5)
+    assert math.isclose(sweep["median"][1], float(np.median(tm.ratio)), rel_tol=1e-5)
+    assert math.isclose(sweep["median"][1], rows["median"][1], rel_tol=1e-5)
+    assert sweep["median"][2] < sweep["median"][1]  # twice the friction: smaller peaks
+    assert 0.5 < sweep.mu_eff_over_design_median[1] < 1.0
+    assert (out / "velocity_friction.png").stat().st_size > 0
+    assert "mu_eff / mu" in capsys.readouterr().out
