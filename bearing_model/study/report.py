@@ -406,6 +406,23 @@ def fig_eta(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 # -------------------------------------------------------------------------------- report
+def _model_line(table: str | Path, df: Any) -> str:
+    """The engine(s) of the table and, from the dataset's manifest, the element engine's
+    friction (the study's ``friction`` template, or the design's Coulomb mu)."""
+    import json
+
+    engines = ", ".join(dict.fromkeys(str(e) for e in df.engine))
+    fr = None
+    man = Path(table) / "_study.json"
+    if man.is_file():
+        fr = json.loads(man.read_text()).get("study", {}).get("friction")
+    if fr is None:
+        return f"Engine: {engines}; friction: Coulomb at the design's mu.\n"
+    law = ", ".join(f"{k} = {v['design_mu']:g} x design mu" if isinstance(v, dict)
+                    else f"{k} = {v}" for k, v in fr.items() if k != "law")
+    return f"Engine: {engines}; friction: {fr['law']} ({law}).\n"
+
+
 def write_study_report(table: str | Path, out: str | Path,
                        study_file: str | Path | None = None) -> list[Path]:
     """Write the figures and tables of the study ``table`` into ``out``; returns the files
@@ -482,6 +499,7 @@ def write_study_report(table: str | Path, out: str | Path,
         f"{len(df_all)} analyses in the table, {int(bad.sum())} left out (error or non-finite "
         f"ratio). Ratio = peak NLTHA displacement / design displacement; COV = std (ddof 1) / "
         f"mean, pooled over periods unless 'per period'.\n",
+        _model_line(table, df),
         f"## Table 6.1 ({prim_rule}, alpha = {prim_alpha:g})\n",
         _md_table(t61_md),
         "\n_scf_: the design module's SCF (docs/design.md); _scf_alt_ (EC8-1994 only, a "

@@ -55,6 +55,7 @@ def test_friction_is_normalised_and_only_where_given():
     st = normalise_study(STUDY)
     assert st["friction"] == MOKHA
     assert json.loads(json.dumps(st)) == st  # JSON-able (the manifest)
+    assert normalise_study(st) == st  # idempotent (a manifest's study is read again)
     plain = {k: v for k, v in STUDY.items() if k != "friction"}
     st0 = normalise_study(plain)
     assert "friction" not in st0  # studies without it keep their identity (hash)
@@ -104,6 +105,19 @@ def test_cli_prints_one_line_for_a_bad_friction_law(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "friction.law" in err and "mokha" in err
     assert not out.exists()
+
+
+def test_report_names_the_friction(tmp_path):
+    import pandas as pd
+
+    from bearing_model.study.report import _model_line
+
+    df = pd.DataFrame({"engine": ["element", "element"]})
+    assert _model_line(tmp_path, df) == "Engine: element; friction: Coulomb at the design's mu.\n"
+    st = normalise_study({**STUDY, "friction": {**MOKHA, "mu_max": {"design_mu": 1.05}}})
+    (tmp_path / "_study.json").write_text(json.dumps({"study": st}))
+    assert "friction: mokha (mu_max = 1.05 x design mu, mu_ratio = 0.5, alpha = 20.0)" in \
+        _model_line(tmp_path, df)
 
 
 def test_with_friction_resolves_each_ring_at_its_design_mu():
@@ -281,3 +295,9 @@ def test_mokha_study_run_and_the_comparison_example(tmp_path, capsys):
     assert 0.5 < sweep.mu_eff_over_design_median[1] < 1.0
     assert (out / "velocity_friction.png").stat().st_size > 0
     assert "mu_eff / mu" in capsys.readouterr().out
+    from bearing_model.study.report import write_study_report
+
+    write_study_report(tmp_path / "mokha.parquet", tmp_path / "rep")
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert ("Engine: element; friction: mokha (mu_max = 1 x design mu, mu_ratio = 0.5, "
+            "alpha = 20.0)") in md
