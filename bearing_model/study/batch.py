@@ -145,6 +145,8 @@ def element_batch(
             _fill(row, _d, _c, res.edp, res.energy, res.stats, time.perf_counter() - t0)
         except VFSError as exc:
             row["error"] = f"{type(exc).__name__}: {exc}"
+    if not jobs:  # none runs compiled (no extension, or laws without a kernel form)
+        return
     for k, r in zip(where, cdrv.run_batch(jobs), strict=True):
         row, d, c, _spec = designs[k]
         if r.error is not None:

@@ -179,6 +179,20 @@ def test_mokha_study_equals_run_analysis_on_the_reference():
         assert cols["ratio"][k] == cols["peak_displacement"][k] / d.Delta_d
 
 
+def test_without_the_compiled_driver_the_chunk_runs_on_the_reference(monkeypatch):
+    """No compiled extension (as with ``VFS_NO_FASTCORE=1``): every design of the chunk goes
+    through ``run_analysis`` on the Python reference, with the same EDPs."""
+    small = {**STUDY, "periods": [3.0], "alphas": [2.0, 3.0], "rules": ["ec8-1994"]}
+    ref = _table(small, records=1)[1] if cdrv.available() else None
+    monkeypatch.setattr(cdrv, "_library", lambda lib=None: None)
+    assert not cdrv.available()
+    _, cols, _ = _table(small, records=1)
+    assert cols["error"] == ["", ""] and all(p > 0 for p in cols["peak_displacement"])
+    if ref is not None:  # the compiled rows equal the reference's (issue 16: to 1e-9)
+        for col in EDPS:
+            np.testing.assert_allclose(cols[col], ref[col], rtol=1e-9, atol=1e-12)
+
+
 def _coulomb_study() -> dict:
     return {k: v for k, v in STUDY.items() if k != "friction"}
 
