@@ -34,29 +34,47 @@ def _protocol(source: ProtocolSource, rate: float) -> Protocol:
     return source if isinstance(source, Protocol) else load_protocol(source, rate)
 
 
+def _live(live: Any) -> tuple[Any, bool]:
+    """``live=True``: a :class:`~rig_bridge.live.LiveServer` on 127.0.0.1:8765 owned by the
+    call; a server passed in is the caller's; None/False: no live stream."""
+    if live is True:
+        from .live import LiveServer
+
+        return LiveServer(), True
+    return (live or None), False
+
+
 def replay(protocol: ProtocolSource, bearing: BearingSource, *, rig: RigSource = None,
            log: str | Path | None = None, interface: str | None = None,
            channel: str | None = None, bitrate: int | None = None,
            options: BridgeOptions | None = None, progress: Progress | None = None,
-           bus: can.BusABC | None = None, specimen_meta: dict[str, Any] | None = None
-           ) -> dict[str, Any]:
+           bus: can.BusABC | None = None, specimen_meta: dict[str, Any] | None = None,
+           live: Any = None) -> dict[str, Any]:
     """Replay ``protocol`` (preset/file/mapping/Protocol) on a CAN bus with the model ``bearing``
     (preset/file/mapping/BearingSpec); returns the summary dict (see
     :meth:`rig_bridge.bridge.RunState.summary`). ``bus``: an open python-can bus (else one is
-    opened from ``interface``/``channel``/``bitrate`` and shut down at the end)."""
+    opened from ``interface``/``channel``/``bitrate`` and shut down at the end). ``live``: also
+    stream the run for viewers (``True``: on 127.0.0.1:8765; or a ``rig_bridge.live.
+    LiveServer``)."""
     opt = options or BridgeOptions()
     proto = _protocol(protocol, opt.rate)
     spec = bearing_spec(bearing)
     rigd = load_rig(rig)
     own = bus is None
-    the_bus = open_bus(interface, channel, bitrate, fd=opt.fd) if bus is None else bus
+    server, own_live = _live(live)
     try:
-        br = Bridge(the_bus, proto, spec, rigd, opt, str(log) if log else None, progress,
-                    {"interface": interface or "", "channel": channel or ""}, specimen_meta)
-        return br.run()
+        the_bus = open_bus(interface, channel, bitrate, fd=opt.fd) if bus is None else bus
+        try:
+            br = Bridge(the_bus, proto, spec, rigd, opt, str(log) if log else None, progress,
+                        {"interface": interface or "", "channel": channel or ""}, specimen_meta,
+                        live=server)
+            return br.run()
+        finally:
+            if own:
+                the_bus.shutdown()
     finally:
-        if own:
-            the_bus.shutdown()
+        if own_live:
+            server.close()
 
 
 def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
@@ -66,15 +84,16 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
                   sim_options: SimOptions | dict[str, Any] | None = None,
                   bridge_options: BridgeOptions | dict[str, Any] | None = None,
                   progress: Progress | None = None, estop_after_s: float | None = None,
-                  setup: Callable[[Bridge], None] | None = None) -> dict[str, Any]:
+                  setup: Callable[[Bridge], None] | None = None, live: Any = None
+                  ) -> dict[str, Any]:
     """Run the simulated rig in a thread on python-can's virtual bus and replay ``protocol``
     against it (``vfs replay --simulated``). ``specimen`` (default: the same as ``bearing``) is
     the true bearing of the rig; ``"none"`` is an empty run (rig effects only, for a rig
     characterisation). ``bridge_options`` default to a 1 s watchdog and a 0.2 s look-ahead,
     ``sim_options`` to a rig clock that pauses for stalls over 20 ms (a stall of the shared
     process stalls both). ``setup`` is called with the :class:`Bridge`
-    before it runs (signal handlers). Returns the bridge summary plus ``sim`` (the simulator's
-    counters)."""
+    before it runs (signal handlers). ``live`` as in :func:`replay`. Returns the bridge summary
+    plus ``sim`` (the simulator's counters)."""
     spec = bearing_spec(bearing)
     empty = isinstance(specimen, str) and specimen.lower() in EMPTY
     spec_true = None if empty else (bearing_spec(specimen) if specimen is not None else spec)
@@ -91,6 +110,7 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
                               | dict(bridge_options or {})))
     bo.rate, bo.fd = rate, fd
     rigd = load_rig(rig)
+    server, own_live = _live(live)  # before the rig starts: a port in use ends nothing
     chan = f"vfs-rig-{uuid.uuid4().hex[:8]}"
     bus_rig = open_bus("virtual", chan, fd=fd)
     bus_br = open_bus("virtual", chan, fd=fd)
@@ -103,7 +123,7 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
     timer = None
     try:
         br = Bridge(bus_br, proto, spec, rigd, bo, str(log) if log else None, progress,
-                    {"interface": "virtual", "channel": chan}, meta)
+                    {"interface": "virtual", "channel": chan}, meta, live=server)
         if setup is not None:
             setup(br)
         if estop_after_s is not None:
@@ -116,5 +136,7 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
         sim.stop()
         bus_br.shutdown()
         bus_rig.shutdown()
+        if own_live:
+            server.close()
     summary["sim"] = dict(sim.stats)
     return summary

@@ -218,8 +218,9 @@ class Bridge:
                  rig: RigDescription, options: BridgeOptions | None = None,
                  log_path: str | None = None, progress: Progress | None = None,
                  bus_info: dict[str, str] | None = None,
-                 specimen_meta: dict[str, Any] | None = None) -> None:
+                 specimen_meta: dict[str, Any] | None = None, live: Any = None) -> None:
         self.bus = bus
+        self.live = live  # a rig_bridge.live.LiveServer: the run also streamed live
         self.protocol = protocol
         self.spec = spec
         self.rig = rig
@@ -600,6 +601,8 @@ class Bridge:
                                      self.window.look_ahead)
             st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
                                    realtime_priority=10 if o.realtime else 0)
+        if self.live is not None:  # the log unchanged, a decimated copy enqueued for viewers
+            st.logger = self.live.attach(st.logger, p)
         wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
             if o.realtime:

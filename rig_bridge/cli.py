@@ -168,10 +168,9 @@ def _progress_line(st: dict[str, Any]) -> None:
 
 def cmd_replay(args: argparse.Namespace) -> int:
     from bearing_model import load_bearing
-    from bearing_model.io import atomic_write
 
     from .api import IN_PROCESS_LOOK_AHEAD_S
-    from .bridge import Bridge, BridgeOptions
+    from .bridge import BridgeOptions
     from .protocols import check_limits, load_protocol
     from .rig import load_rig
 
@@ -194,6 +193,36 @@ def cmd_replay(args: argparse.Namespace) -> int:
                         (IN_PROCESS_LOOK_AHEAD_S if args.simulated else 0.05))
     _pin(args)
     progress = None if args.quiet else _progress_line
+    live = _live_server(args)
+    try:
+        return _replay(args, proto, spec, rig, opt, progress, live)
+    finally:
+        if live is not None:
+            live.close(linger_s=args.live_linger)
+
+
+def _live_server(args: argparse.Namespace) -> Any:
+    """``--live``: the run's Foxglove WebSocket server (started before anything is sent, so a
+    port in use ends the command before the run); None without ``--live``."""
+    if not args.live:
+        return None
+    from .live import LiveServer, is_loopback
+
+    live = LiveServer(args.live_host, args.live_port, args.live_rate)
+    if not args.quiet:
+        print(f"live: {live.url} (Foxglove: Open connection, layout docs/foxglove/rig-test.json;"
+              f" browser: vfs view --live {live.url})", file=sys.stderr, flush=True)
+    if not is_loopback(args.live_host):
+        print(f"warning: the live stream on {args.live_host} has no authentication: anyone who"
+              " can reach that address can watch the run", file=sys.stderr, flush=True)
+    return live
+
+
+def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
+            progress: Any, live: Any) -> int:
+    from bearing_model.io import atomic_write
+
+    from .bridge import Bridge
 
     def hook(br: Bridge) -> None:
         def on_sigint(*_: Any) -> None:
@@ -211,12 +240,13 @@ def cmd_replay(args: argparse.Namespace) -> int:
         summary = run_simulated(proto, spec, args.specimen or None, rig=rig, log=args.log,
                                 rate=args.rate, fd=args.fd,
                                 sim_options={"friction_drift": args.friction_drift},
-                                bridge_options=opt, progress=progress, setup=hook)
+                                bridge_options=opt, progress=progress, setup=hook, live=live)
     else:
         bus = _open(args)
         try:
             br = Bridge(bus, proto, spec, rig, opt, args.log, progress,
-                        {"interface": args.interface or "", "channel": args.channel or ""})
+                        {"interface": args.interface or "", "channel": args.channel or ""},
+                        live=live)
             hook(br)
             summary = br.run()
         finally:
@@ -294,6 +324,19 @@ def register(subparsers: Any) -> None:
     q.add_argument("--summary-json", help="also write the summary to this JSON file")
     q.add_argument("--quiet", action="store_true",
                    help="no progress line, no 'wrote ...' lines on stderr")
+    lv = q.add_argument_group("watch the run live (Foxglove WebSocket protocol; docs/rig.md)")
+    lv.add_argument("--live", action="store_true",
+                    help="serve the run's channels for Foxglove and vfs view --live")
+    lv.add_argument("--live-host", default="127.0.0.1", metavar="H",
+                    help="address to serve on (default 127.0.0.1; another address lets anyone"
+                         " on that network watch, without authentication)")
+    lv.add_argument("--live-port", type=int, default=8765, metavar="P",
+                    help="port (default 8765; 0 = any free port)")
+    lv.add_argument("--live-rate", type=float, default=100.0, metavar="HZ",
+                    help="live messages per second per topic (default 100; the log keeps every"
+                         " tick)")
+    lv.add_argument("--live-linger", type=float, default=1.0, metavar="S",
+                    help="keep serving this long after the run [s] (default 1)")
     sim = q.add_argument_group("one process, no hardware (--simulated)")
     sim.add_argument("--simulated", action="store_true",
                      help="run the simulated rig in this process (python-can's virtual bus) and"
