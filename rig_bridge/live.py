@@ -106,7 +106,7 @@ class LiveServer:
             from foxglove.channels import LogChannel
         except ImportError:
             raise RigError("--live needs foxglove-sdk, not installed: "
-                           "pip install 'vfs-twin[live]'") from None
+                           "pip install 'vfs-twin[rig]'") from None
         if not (math.isfinite(rate_Hz) and rate_Hz > 0):
             raise RigError(f"--live-rate: must be a positive number of messages/s, got {rate_Hz}")
         if not 0 <= port <= 65535:

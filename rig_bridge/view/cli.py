@@ -1,0 +1,89 @@
+"""``vfs view``: the browser dashboard of a run, live (``--live ws://127.0.0.1:8765``, the stream
+of ``vfs replay --live``) or after it (``vfs view run.mcap``). See docs/rig.md, "Watching a
+test"."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import socket
+import sys
+import threading
+from typing import Any
+from urllib.parse import urlsplit
+
+from ..errors import RigError
+
+ORDER = 41
+#: the review reads MCAP; the live page needs nothing beyond the standard library
+REQUIRES = ("mcap",)
+EXTRA = "rig"
+
+
+def _ws_url(url: str) -> str:
+    parts = urlsplit(url)
+    if parts.scheme not in ("ws", "wss") or not parts.hostname:
+        raise RigError(f"--live: expected a WebSocket URL like ws://127.0.0.1:8765, got {url!r}")
+    try:
+        parts.port  # noqa: B018 - raises for a bad port
+    except ValueError:
+        raise RigError(f"--live: bad port in {url!r}") from None
+    return url
+
+
+def _reachable(url: str) -> bool:
+    parts = urlsplit(url)
+    port = parts.port or (443 if parts.scheme == "wss" else 80)
+    try:
+        with socket.create_connection((parts.hostname, port), timeout=0.5):
+            return True
+    except OSError:
+        return False
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from . import ViewServer, review_data
+
+    if (args.log is None) == (args.live is None):
+        raise RigError("vfs view: give a rig log (vfs view run.mcap) or --live URL"
+                       " (vfs view --live ws://127.0.0.1:8765), one of them")
+    if args.live is not None:
+        url = _ws_url(args.live)
+        server = ViewServer({"mode": "live", "ws": url}, host=args.host, port=args.port)
+        what = f"live {url}"
+        if not args.quiet and not _reachable(url):
+            print(f"vfs view: nothing serves {url} yet (the page connects when vfs replay --live"
+                  " starts)", file=sys.stderr, flush=True)
+    else:
+        data = review_data(args.log)
+        server = ViewServer({"mode": "review", "log": str(args.log)}, data, host=args.host,
+                            port=args.port)
+        what = f"review of {args.log}"
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    if not args.quiet:
+        print(f"vfs view: {server.url} ({what}; Ctrl-C to stop)", file=sys.stderr, flush=True)
+    try:
+        stop.wait(args.serve_for)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+    return 0
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("view", help="browser dashboard of a rig run, live or from its log",
+                              description="Serve a dashboard page for a browser: live from a"
+                              " replay's stream (--live) or the review of a rig log (MCAP).")
+    p.add_argument("log", nargs="?", help="rig log (MCAP) to review")
+    p.add_argument("--live", metavar="URL", help="a replay's live stream, e.g."
+                   " ws://127.0.0.1:8765 (vfs replay --live prints it)")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve the page on (default"
+                   " 127.0.0.1; another address shows the page to that network)")
+    p.add_argument("--port", type=int, default=8766, help="port of the page (default 8766; 0 ="
+                   " any free port)")
+    p.add_argument("--serve-for", type=float, default=None, metavar="S",
+                   help="stop after this many seconds (default: until Ctrl-C)")
+    p.add_argument("--quiet", action="store_true", help="nothing on stderr")
+    p.set_defaults(func=cmd_view)

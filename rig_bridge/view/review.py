@@ -1,0 +1,102 @@
+"""The review of a finished run (``vfs view run.mcap``): the log read once
+(:func:`bearing_model.io.rig_log.read_rig_log`) into what the page plots, in SI units (the page
+converts for display): loops per cycle, the twin's error per cycle, time series, friction
+against velocity, events. Plot series are thinned to a few thousand points; the log is not
+changed."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+from bearing_model.io.rig_log import RigLog, read_rig_log
+
+#: at most this many points per plotted series (time series, friction) and per cycle loop
+MAX_POINTS = 4000
+MAX_LOOP_POINTS = 1500
+
+
+def _thin(n: int, most: int) -> np.ndarray:
+    """Indices of at most ``most`` evenly spread samples of ``n`` (first and last kept)."""
+    if n <= most:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, most).round().astype(int))
+
+
+def _list(a: np.ndarray, digits: int = 6) -> list[float | None]:
+    """Floats for JSON (NaN/inf as None), rounded to ``digits`` significant digits."""
+    out: list[float | None] = []
+    for v in np.asarray(a, dtype=float).tolist():
+        out.append(float(f"{v:.{digits}g}") if math.isfinite(v) else None)
+    return out
+
+
+def _rms_over_peak(meas: np.ndarray, pred: np.ndarray) -> float | None:
+    ok = np.isfinite(pred)
+    if not ok.any():
+        return None
+    peak = float(np.max(np.abs(meas)))
+    if peak <= 0:
+        return None
+    return float(np.sqrt(np.mean((meas[ok] - pred[ok]) ** 2)) / peak)
+
+
+def review_data(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """What ``vfs view`` shows of the rig log at ``path``; a file that is not a rig log (not
+    MCAP, no ``/rig/measurement``, a field missing) is a one-line
+    :class:`~bearing_model.errors.InputError`. A log whose recorder was killed is shown up to its
+    last complete chunk (``meta.truncated``)."""
+    log = read_rig_log(path, allow_truncated=True, check_units=False)
+    return _from_log(log)
+
+
+def _from_log(log: RigLog) -> dict[str, Any]:
+    n = log.n
+    pred = log.prediction
+    nan = np.full(n, np.nan)
+    f_twin = pred.get("Fx_total", pred.get("Fx", nan))
+    f_bearing = pred.get("Fx", nan)
+    cycle = log.cycle if log.cycle is not None else np.zeros(n)
+    cycle = np.nan_to_num(cycle, nan=0.0).astype(int)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mu_meas = np.where(log.W > 0, log.Fx / log.W, np.nan)
+        mu_twin = np.where(log.W > 0, f_twin / log.W, np.nan)
+    i = _thin(n, MAX_POINTS)
+    time = {"t": _list(log.t[i]), "ux": _list(log.ux[i]), "Fx": _list(log.Fx[i]),
+            "Fx_twin": _list(f_twin[i]), "Fx_bearing": _list(f_bearing[i]), "W": _list(log.W[i]),
+            "vx": _list(log.vx[i]), "mu": _list(mu_meas[i]), "mu_twin": _list(mu_twin[i]),
+            "cycle": [int(c) for c in cycle[i]]}
+    cycles = []
+    for c in sorted(set(cycle.tolist()) - {0}):
+        idx = np.nonzero(cycle == c)[0]
+        j = idx[_thin(idx.size, MAX_LOOP_POINTS)]
+        cycles.append({"cycle": int(c), "n": int(idx.size),
+                       "t0": float(log.t[idx[0]]), "t1": float(log.t[idx[-1]]),
+                       "ux": _list(log.ux[j]), "Fx": _list(log.Fx[j]),
+                       "Fx_twin": _list(f_twin[j]),
+                       "peak_Fx": float(np.max(np.abs(log.Fx[idx]))),
+                       "rms_over_peak": _rms_over_peak(log.Fx[idx], f_twin[idx])})
+    rate = 1.0 / log.dt if log.dt > 0 else float("nan")
+    events = [{"seq": e.get("seq"), "kind": e.get("kind", ""), "level": e.get("level", ""),
+               "message": e.get("message", ""),
+               "t": (e["seq"] / rate if isinstance(e.get("seq"), int) and rate == rate
+                     else None)} for e in log.events]
+    summary = log.metadata.get("summary", {})
+    proto = log.metadata.get("protocol", {})
+    meta = {"path": str(log.path), "n": n, "truncated": bool(log.truncated),
+            "protocol": proto.get("name", ""), "n_cycles": len(cycles),
+            "bearing": log.metadata.get("bearing", {}).get("name", ""),
+            "rate_Hz": rate if math.isfinite(rate) else None,
+            "duration_s": float(log.t[-1] - log.t[0]) if n > 1 else 0.0,
+            "time_field": log.time_field,
+            "rms_over_peak": _rms_over_peak(log.Fx, f_twin),
+            "end_reason": summary.get("end_reason", "unknown (no summary: recorder killed?)"
+                                      if log.truncated else ""),
+            "has_twin": bool(np.isfinite(f_twin).any())}
+    return {"meta": meta, "time": time, "cycles": cycles, "events": events}
+
+
+__all__ = ["MAX_LOOP_POINTS", "MAX_POINTS", "review_data"]

@@ -1,0 +1,248 @@
+// The rig dashboard: live over the Foxglove WebSocket protocol (subprotocol foxglove.sdk.v1:
+// serverInfo/advertise as JSON text, subscribe, binary message data: opcode 1, uint32
+// subscription id, uint64 time, JSON payload) or the review of a log (/data.json).
+// Display units: mm, mm/s, kN, s; the stream and the log are SI (m, m/s, N, s).
+"use strict";
+
+const TOPICS = {
+  setpoint: "/rig/setpoint", measurement: "/rig/measurement",
+  prediction: "/twin/prediction", event: "/bridge/event", status: "/bridge/status",
+};
+const MM = 1e3, KN = 1e-3;
+const C = { meas: "#0b5cad", twin: "#d2461e", sp: "#777", W: "#2a7d2a", later: "#9bb8d8" };
+const LIVE_WINDOW_S = 30;    // time plots: the last 30 s
+const LIVE_LOOP_POINTS = 2000; // hysteresis: the last 2000 ticks of the stream
+const plots = [];
+
+function $(id) { return document.getElementById(id); }
+function setStatus(text, cls) {
+  const el = $("status");
+  el.textContent = text;
+  el.className = "status " + (cls || "");
+}
+function plot(parent, opts) {
+  const p = new Plot($(parent), opts);
+  plots.push(p);
+  return p;
+}
+function redraw() {
+  for (const p of plots) if (p.dirty) p.draw();
+  requestAnimationFrame(redraw);
+}
+function addEvent(e, t) {
+  const body = $("events-body");
+  const tr = document.createElement("tr");
+  tr.className = "ev-" + (e.level || "info");
+  for (const v of [t === null || t === undefined ? "" : t.toFixed(3), e.level, e.kind,
+                   e.message]) {
+    const td = document.createElement("td");
+    td.textContent = v === undefined ? "" : String(v);
+    tr.appendChild(td);
+  }
+  body.insertBefore(tr, body.firstChild);
+  $("events").setAttribute("data-count", String(body.children.length));
+}
+function setProgress(frac, text) {
+  $("progress-bar").style.width = (100 * Math.max(0, Math.min(1, frac))).toFixed(1) + "%";
+  $("progress-text").textContent = text;
+}
+
+// -- live ---------------------------------------------------------------------------------------
+function live(url) {
+  document.body.classList.add("live");
+  $("title").textContent = "Rig test, live";
+  $("source").textContent = url;
+  const loop = plot("p-loop", { title: "Hysteresis: Fx against ux", xlabel: "ux [mm]",
+                                ylabel: "Fx [kN]" });
+  const loopM = loop.add("measured", C.meas, { max: LIVE_LOOP_POINTS });
+  const loopT = loop.add("twin", C.twin, { max: LIVE_LOOP_POINTS, dash: [6, 4] });
+  const fx = plot("p-fx", { title: "Force against time", xlabel: "t [s]", ylabel: "Fx [kN]",
+                            xwindow: LIVE_WINDOW_S });
+  const fxM = fx.add("measured", C.meas), fxT = fx.add("twin", C.twin, { dash: [6, 4] });
+  const ux = plot("p-ux", { title: "Displacement against time", xlabel: "t [s]",
+                            ylabel: "ux [mm]", xwindow: LIVE_WINDOW_S });
+  const uxM = ux.add("measured", C.meas), uxS = ux.add("setpoint", C.sp, { dash: [3, 3] });
+  const w = plot("p-w", { title: "Vertical load against time", xlabel: "t [s]",
+                          ylabel: "W [kN] (compression +)", xwindow: LIVE_WINDOW_S });
+  const wM = w.add("measured", C.W);
+  const mu = plot("p-mu", { title: "Friction against velocity", xlabel: "vx [mm/s]",
+                            ylabel: "\u03bc = Fx / W [-]" });
+  const muT = mu.add("twin", C.twin, { points: true, max: LIVE_LOOP_POINTS });
+  const muM = mu.add("measured", C.meas, { points: true, max: LIVE_LOOP_POINTS });
+  const recent = new Map(); // seq -> measurement, for the twin's points
+  let lastT = 0;
+  let ended = false;
+
+  function onMessage(topic, m) {
+    if (topic === TOPICS.measurement) {
+      lastT = m.t_rig !== undefined ? m.t_rig : m.t;
+      recent.set(m.seq, m);
+      if (recent.size > 500) recent.delete(recent.keys().next().value);
+      loopM.push(m.ux * MM, m.Fx * KN);
+      fxM.push(lastT, m.Fx * KN);
+      uxM.push(lastT, m.ux * MM);
+      wM.push(lastT, m.W * KN);
+      if (m.W > 0) muM.push(m.vx * MM, m.Fx / m.W);
+      for (const s of [fxM, fxT, uxM, uxS, wM]) s.trimBefore(lastT - LIVE_WINDOW_S);
+      loop.dirty = fx.dirty = ux.dirty = w.dirty = mu.dirty = true;
+    } else if (topic === TOPICS.prediction) {
+      const meas = recent.get(m.seq); // the measurement of the same tick: its ux, vx, W
+      const f = m.Fx_total !== undefined && m.Fx_total !== null ? m.Fx_total : m.Fx;
+      if (meas) {
+        loopT.push(meas.ux * MM, f * KN);
+        fxT.push(meas.t_rig !== undefined ? meas.t_rig : meas.t, f * KN);
+        if (meas.W > 0) muT.push(meas.vx * MM, f / meas.W);
+      }
+    } else if (topic === TOPICS.setpoint) {
+      uxS.push(m.t, m.ux * MM);
+    } else if (topic === TOPICS.event) {
+      addEvent(m, lastT);
+    } else if (topic === TOPICS.status) {
+      const pct = (100 * m.progress).toFixed(1);
+      setProgress(m.progress, `${pct} %  cycle ${m.cycle}/${m.n_cycles}  ${m.mode}` +
+                  `  t ${(m.t || 0).toFixed(1)} / ${(m.duration_s || 0).toFixed(1)} s` +
+                  (m.state === "ended" ? `  ended: ${m.end_reason}` : ""));
+      $("source").textContent = `${url}  protocol ${m.protocol}, ${m.rate_Hz} Hz` +
+        ` (shown: ${m.live_rate_Hz} messages/s per topic)`;
+      if (m.state === "ended") ended = true;
+    }
+  }
+  let retry = 0;
+  function connect() {
+    setStatus(`connecting to ${url} ...`, "wait");
+    let ws;
+    try {
+      ws = new WebSocket(url, ["foxglove.sdk.v1"]);
+    } catch (err) {
+      setStatus(`cannot connect to ${url}: ${err.message}`, "bad");
+      return;
+    }
+    ws.binaryType = "arraybuffer";
+    const subs = new Map(); // subscription id -> topic
+    const dec = new TextDecoder();
+    let opened = false;
+    ws.onopen = () => { opened = true; retry = 0; setStatus(`connected to ${url}`, "ok"); };
+    ws.onmessage = (ev) => {
+      if (typeof ev.data === "string") {
+        const msg = JSON.parse(ev.data);
+        if (msg.op === "advertise") {
+          const want = [];
+          for (const ch of msg.channels) {
+            if (Object.values(TOPICS).includes(ch.topic) && ch.encoding === "json") {
+              subs.set(ch.id, ch.topic);
+              want.push({ id: ch.id, channelId: ch.id });
+            }
+          }
+          if (want.length) ws.send(JSON.stringify({ op: "subscribe", subscriptions: want }));
+        }
+        return;
+      }
+      const view = new DataView(ev.data);
+      if (view.getUint8(0) !== 1) return; // message data
+      const topic = subs.get(view.getUint32(1, true));
+      if (!topic) return;
+      onMessage(topic, JSON.parse(dec.decode(new Uint8Array(ev.data, 13))));
+    };
+    ws.onclose = (ev) => {
+      if (ended) {
+        setStatus(`stream closed by the server: the run ended (${url})`, "done");
+        return;
+      }
+      const why = opened ? `stream closed (code ${ev.code})` : `nothing serves ${url}`;
+      retry = Math.min(retry + 1, 10);
+      setStatus(`${why}; retrying in ${retry} s (is vfs replay --live running?)`, "bad");
+      setTimeout(connect, 1000 * retry);
+    };
+  }
+  connect();
+}
+
+// -- review -------------------------------------------------------------------------------------
+function review(data) {
+  document.body.classList.add("review");
+  const m = data.meta;
+  $("title").textContent = "Rig test, review";
+  $("source").textContent = `${m.path}: ${m.protocol || "protocol ?"}, bearing ` +
+    `${m.bearing || "?"}, ${m.n} samples, ${m.duration_s.toFixed(1)} s` +
+    (m.truncated ? " (truncated: recorder killed, shown up to the last complete chunk)" : "");
+  const err = m.rms_over_peak === null ? "no twin" :
+    `twin RMS error ${(100 * m.rms_over_peak).toFixed(2)} % of peak`;
+  setProgress(1, `${m.n_cycles} cycles, ${err}, end: ${m.end_reason || "?"}`);
+  setStatus("log loaded", "ok");
+  const cyc = data.cycles;
+  // loops per cycle: the first in colour, the later ones light
+  const all = plot("p-loop", { title: "Loops per cycle: the first against the later ones",
+                               xlabel: "ux [mm]", ylabel: "Fx measured [kN]" });
+  cyc.forEach((c, i) => {
+    const s = i === 0 ? null : all.add(i === 1 ? "later cycles" : "", C.later, { width: 1.5 });
+    if (s) s.set(c.ux.map((v) => v * MM), c.Fx.map((v) => v * KN));
+  });
+  if (cyc.length) {
+    all.add(`cycle ${cyc[0].cycle} (first)`, C.meas, { width: 2.5 })
+      .set(cyc[0].ux.map((v) => v * MM), cyc[0].Fx.map((v) => v * KN));
+  }
+  // one cycle: measured against the twin (selectable)
+  const one = plot("p-fx", { title: "One cycle: measured against the twin", xlabel: "ux [mm]",
+                             ylabel: "Fx [kN]" });
+  const oneM = one.add("measured", C.meas), oneT = one.add("twin", C.twin, { dash: [6, 4] });
+  const sel = $("cycle-select");
+  cyc.forEach((c, i) => {
+    const o = document.createElement("option");
+    o.value = String(i);
+    o.textContent = `cycle ${c.cycle}`;
+    sel.appendChild(o);
+  });
+  const show = (i) => {
+    const c = cyc[i];
+    if (!c) return;
+    oneM.set(c.ux.map((v) => v * MM), c.Fx.map((v) => v * KN));
+    oneT.set(c.ux.map((v) => v * MM), c.Fx_twin.map((v) => (v === null ? null : v * KN)));
+    one.opts.title = `Cycle ${c.cycle}: measured against the twin` +
+      (c.rms_over_peak === null ? "" : ` (RMS error ${(100 * c.rms_over_peak).toFixed(2)} %)`);
+    one.dirty = true;
+  };
+  sel.onchange = () => show(Number(sel.value));
+  show(0);
+  $("cycle-pick").hidden = cyc.length === 0;
+  // the twin's error per cycle
+  const e = plot("p-ux", { title: "Twin error per cycle", xlabel: "cycle [-]",
+                           ylabel: "RMS(Fx twin - measured) / peak [%]", zeroY: true });
+  const eS = e.add("", C.twin, { width: 2 }), eP = e.add("", C.twin, { points: true });
+  for (const c of cyc) {
+    if (c.rms_over_peak !== null) {
+      eS.push(c.cycle, 100 * c.rms_over_peak);
+      eP.push(c.cycle, 100 * c.rms_over_peak);
+    }
+  }
+  // time series and friction
+  const T = data.time;
+  const f = plot("p-w", { title: "Force and displacement against time", xlabel: "t [s]",
+                          ylabel: "Fx [kN], ux [mm]" });
+  f.add("Fx measured [kN]", C.meas).set(T.t, T.Fx.map((v) => v * KN));
+  f.add("Fx twin [kN]", C.twin, { dash: [6, 4] }).set(T.t, T.Fx_twin.map((v) => (v === null ? null : v * KN)));
+  f.add("ux [mm]", C.sp).set(T.t, T.ux.map((v) => v * MM));
+  const mu = plot("p-mu", { title: "Friction against velocity", xlabel: "vx [mm/s]",
+                            ylabel: "\u03bc = Fx / W [-]" });
+  mu.add("twin", C.twin, { points: true }).set(T.vx.map((v) => v * MM), T.mu_twin);
+  mu.add("measured", C.meas, { points: true }).set(T.vx.map((v) => v * MM), T.mu);
+  const wl = plot("p-extra", { title: "Vertical load against time", xlabel: "t [s]",
+                               ylabel: "W [kN] (compression +)" });
+  wl.add("measured", C.W).set(T.t, T.W.map((v) => v * KN));
+  for (const ev of data.events) addEvent(ev, ev.t);
+}
+
+async function main() {
+  requestAnimationFrame(redraw);
+  const cfg = await (await fetch("config.json")).json();
+  if (cfg.mode === "live") {
+    live(cfg.ws);
+  } else {
+    setStatus("loading the log ...", "wait");
+    review(await (await fetch("data.json")).json());
+  }
+}
+
+main().catch((err) => {
+  setStatus(`error: ${err.message}`, "bad");
+  console.error(err);
+});
