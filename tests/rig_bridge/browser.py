@@ -6,6 +6,7 @@ test runs as root with apt (about 25 s), else says why not (the tests skip with 
 from __future__ import annotations
 
 import base64
+import contextlib
 import itertools
 import json
 import os
@@ -78,7 +79,8 @@ class Browser:
         if url is None:
             self.close()
             raise RuntimeError("chromium did not start its DevTools endpoint")
-        self._ws = connect(url, max_size=None, open_timeout=10)
+        self._stack = contextlib.ExitStack()
+        self._ws = self._stack.enter_context(connect(url, max_size=None, open_timeout=10))
         self._ids = itertools.count(1)
         self.session: str | None = None
         self.exceptions: list[str] = []
@@ -140,7 +142,10 @@ class Browser:
         """Evaluate ``expression`` until it is truthy (or ``timeout`` s: the last value)."""
         t_end = time.monotonic() + timeout
         while True:
-            v = self.evaluate(expression)
+            try:
+                v = self.evaluate(expression)
+            except RuntimeError:  # the page is not there yet
+                v = None
             if v or time.monotonic() > t_end:
                 return v
             self.pump(0.25)
@@ -152,8 +157,8 @@ class Browser:
 
     def close(self) -> None:
         try:
-            if hasattr(self, "_ws"):
-                self._ws.close()
+            if hasattr(self, "_stack"):
+                self._stack.close()
         finally:
             self._proc.terminate()
             try:

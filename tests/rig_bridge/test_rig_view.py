@@ -1,0 +1,230 @@
+"""``vfs view`` (issue 15): the dashboard in a real browser (headless Chromium over the DevTools
+protocol: the plots received points, the page logged no error, a screenshot saved), live during
+a simulated replay and on a finished run's log; bad input, one line each. Everything on
+127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from browser import DOM_STATE, Browser, chromium
+
+from bearing_model.io.rig_log import read_log, write_rig_log
+from rig_bridge import run_simulated
+from rig_bridge.view import ViewServer, review_data, static_file
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parents[2]
+VFS = [sys.executable, "-m", "bearing_model.cli"]
+#: screenshots also kept here when set (docs/gallery is made this way)
+SHOTS = os.environ.get("VFS_VIEW_SCREENSHOTS")
+
+
+@pytest.fixture(scope="module")
+def chrome() -> str:
+    exe, why = chromium()
+    if exe is None:
+        pytest.skip(f"no headless browser: {why}")
+    return exe
+
+
+def _start(args: list[str], err: Path) -> subprocess.Popen:
+    return subprocess.Popen([*VFS, *args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=err.open("w"), text=True)
+
+
+def _wait_line(err: Path, pattern: str, proc: subprocess.Popen, timeout: float = 60) -> str:
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        m = re.search(pattern, err.read_text())
+        if m:
+            return m.group(1)
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    raise AssertionError(f"no {pattern!r} from {proc.args}: {err.read_text()}")
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def _shot(b: Browser, path: Path, name: str) -> None:
+    assert b.screenshot(path) > 20_000  # a page with plots, not a blank one
+    if SHOTS:
+        shutil.copy(path, Path(SHOTS) / name)
+
+
+def test_page_is_package_data():
+    """The page's files come with the package; nothing is fetched from outside."""
+    for name in ("index.html", "plot.js", "dashboard.js", "style.css"):
+        text = static_file(name).decode()
+        assert not re.search(r"(src|href)=[\"']?(https?:)?//", text), name
+        assert "cdn" not in text.lower(), name
+
+
+def test_live_dashboard_in_browser(chrome, tmp_path):
+    """During a simulated eucentre-harmonic replay with --live, vfs view --live in Chromium: the
+    plots receive points, progress and events show, no page error; when the run ends the page
+    says the stream closed (one line) and the run completed with its whole log."""
+    log = tmp_path / "live.mcap"
+    rerr, verr = tmp_path / "replay.err", tmp_path / "view.err"
+    rep = _start(["replay", "--simulated", "--protocol", "eucentre-harmonic", "--bearing",
+                  "table2.5-group1-proto1", "--log", str(log), "--live", "--live-port", "0",
+                  "--live-linger", "2"], rerr)
+    view = None
+    try:
+        url = _wait_line(rerr, r"live: (ws://\S+)", rep)
+        view = _start(["view", "--live", url, "--port", "0"], verr)
+        page = _wait_line(verr, r"vfs view: (http://\S+)", view)
+        with Browser(chrome) as b:
+            b.open(page)
+            st = b.wait_for(f"(() => {{ const s = {DOM_STATE}; return s.points.every("
+                            "p => p[1] > 100) && s.events > 0 ? s : null; })()", timeout=60)
+            assert st, b.evaluate(DOM_STATE)
+            st = b.evaluate(DOM_STATE)
+            print("\nlive page:", st)
+            assert st["errors"] == 0, st["error_text"]
+            assert "connected" in st["status"]
+            assert re.search(r"cycle \d/3", st["progress"]), st["progress"]
+            assert len(st["points"]) == 5
+            _shot(b, tmp_path / "live.png", "view_live.png")
+            rc = rep.wait(60)
+            end = b.wait_for("document.getElementById('status').textContent.includes("
+                             "'stream closed') ? document.getElementById('status')"
+                             ".textContent : null", timeout=20)
+            assert end and "the run ended" in end, end
+            assert "ended: completed" in b.evaluate(DOM_STATE)["progress"]
+            assert b.evaluate(DOM_STATE)["errors"] == 0
+            assert not b.exceptions, b.exceptions
+    finally:
+        _stop(rep)
+        if view is not None:
+            _stop(view)
+    assert rc == 0, rerr.read_text()
+    out = read_log(log)
+    assert out["complete"] and len(out["messages"]["/rig/measurement"]) == 15080
+
+
+def test_review_dashboard_in_browser(chrome, tmp_path):
+    """vfs view run.mcap in Chromium: loops per cycle, one cycle against the twin, the twin's
+    error per cycle, time series, friction, events; no page error."""
+    log = tmp_path / "run.mcap"
+    run_simulated("eucentre-harmonic", log=log,
+                  sim_options={"friction_drift": 0.2})  # later cycles differ from the first
+    err = tmp_path / "view.err"
+    view = _start(["view", str(log), "--port", "0"], err)
+    try:
+        page = _wait_line(err, r"vfs view: (http://\S+)", view)
+        with Browser(chrome) as b:
+            b.open(page)
+            st = b.wait_for(f"(() => {{ const s = {DOM_STATE}; return s.points.length === 6 && "
+                            "s.points.every(p => p[1] > 2) ? s : null; })()", timeout=30)
+            assert st, b.evaluate(DOM_STATE)
+            print("\nreview page:", st)
+            assert st["errors"] == 0, st["error_text"]
+            assert st["events"] >= 3
+            assert "3 cycles" in st["progress"] and "twin RMS error" in st["progress"]
+            pts = dict(st["points"])
+            assert pts["Twin error per cycle"] == 6  # 3 cycles, line and points
+            # another cycle picked: the plot of one cycle redraws
+            b.evaluate("(() => { const s = document.getElementById('cycle-select');"
+                       " s.value = '2'; s.onchange(); })()")
+            b.pump(0.5)
+            title = b.evaluate("document.querySelectorAll('canvas')[1].getAttribute("
+                               "'aria-label')")
+            assert title  # the canvas keeps its label; the title text is drawn
+            _shot(b, tmp_path / "review.png", "view_review.png")
+            assert b.evaluate(DOM_STATE)["errors"] == 0 and not b.exceptions, b.exceptions
+    finally:
+        _stop(view)
+
+
+def test_review_data_per_cycle(tmp_path):
+    log = tmp_path / "smoke.mcap"
+    s = run_simulated("smoke", log=log)
+    d = review_data(log)
+    assert d["meta"]["n"] == s["n_measurements"] and not d["meta"]["truncated"]
+    assert [c["cycle"] for c in d["cycles"]] == [1]
+    assert 0 < d["cycles"][0]["rms_over_peak"] < 0.1
+    assert d["meta"]["end_reason"] == "completed"
+    assert len(d["time"]["t"]) <= 4000 and d["events"]
+    json.dumps(d, allow_nan=False)
+
+
+# -- bad input: one clear line each --------------------------------------------------------------
+def _not_a_rig_log(path: Path) -> None:
+    from mcap.writer import Writer
+
+    with path.open("wb") as fh:
+        w = Writer(fh)
+        w.start()
+        sid = w.register_schema("x", "jsonschema", b"{}")
+        cid = w.register_channel("/camera/image", "json", sid)
+        w.add_message(cid, log_time=1, publish_time=1, data=b"{}")
+        w.finish()
+
+
+@pytest.mark.parametrize("case", ["other_mcap", "text", "missing", "no_measurement_field",
+                                  "http_url", "nothing", "both"])
+def test_view_bad_input_one_line(tmp_path, case):
+    p = tmp_path / "in.mcap"
+    if case == "other_mcap":
+        _not_a_rig_log(p)
+        args, want = [str(p)], "missing topic '/rig/measurement'"
+    elif case == "text":
+        p.write_text("seq,t,ux\n0,0,0\n")
+        args, want = [str(p)], "not"
+    elif case == "missing":
+        args, want = [str(tmp_path / "nope.mcap")], "not found"
+    elif case == "no_measurement_field":
+        import numpy as np
+
+        write_rig_log(p, {"seq": np.arange(3), "t": np.arange(3) * 1e-3})
+        args, want = [str(p)], "lack field"
+    elif case == "http_url":
+        args, want = ["--live", "http://127.0.0.1:8765"], "WebSocket URL"
+    elif case == "nothing":
+        args, want = [], "one of them"
+    else:
+        _not_a_rig_log(p)
+        args, want = [str(p), "--live", "ws://127.0.0.1:8765"], "one of them"
+    before = p.read_bytes() if p.exists() else None
+    r = subprocess.run([*VFS, "view", *args, "--port", "0", "--serve-for", "0"],
+                       capture_output=True, text=True, timeout=60, cwd=ROOT)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert want in lines[0] and "Traceback" not in r.stderr and r.stdout == ""
+    assert (p.read_bytes() if p.exists() else None) == before  # the input untouched
+
+
+def test_view_port_in_use_one_line(tmp_path):
+    with ViewServer({"mode": "live", "ws": "ws://127.0.0.1:1"}, port=0) as srv:
+        r = subprocess.run([*VFS, "view", "--live", "ws://127.0.0.1:8765", "--port",
+                            str(srv.port), "--serve-for", "0"], capture_output=True, text=True,
+                           timeout=60, cwd=ROOT)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2, r.stderr
+    assert len(lines) == 1 and "cannot serve on" in lines[0] and "--port" in lines[0], r.stderr
+
+
+def test_view_live_nothing_there_yet(tmp_path):
+    """--live to a URL nobody serves: one line saying so; the page keeps retrying."""
+    r = subprocess.run([*VFS, "view", "--live", "ws://127.0.0.1:9", "--port", "0",
+                        "--serve-for", "0.2"], capture_output=True, text=True, timeout=60,
+                       cwd=ROOT)
+    assert r.returncode == 0
+    assert "nothing serves ws://127.0.0.1:9 yet" in r.stderr
