@@ -143,10 +143,10 @@ def test_review_dashboard_in_browser(chrome, tmp_path):
             # another cycle picked: the plot of one cycle redraws
             b.evaluate("(() => { const s = document.getElementById('cycle-select');"
                        " s.value = '2'; s.onchange(); })()")
-            b.pump(0.5)
-            title = b.evaluate("document.querySelectorAll('canvas')[1].getAttribute("
-                               "'aria-label')")
-            assert title  # the canvas keeps its label; the title text is drawn
+            title = b.wait_for("(() => { const t = document.querySelectorAll('canvas')[1]"
+                               ".getAttribute('aria-label'); return t.startsWith('Cycle 3')"
+                               " ? t : null; })()", timeout=10)
+            assert title and "RMS error" in title, title
             _shot(b, tmp_path / "review.png", "view_review.png")
             assert b.evaluate(DOM_STATE)["errors"] == 0 and not b.exceptions, b.exceptions
     finally:

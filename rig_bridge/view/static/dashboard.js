@@ -197,8 +197,8 @@ function review(data) {
     if (!c) return;
     oneM.set(c.ux.map((v) => v * MM), c.Fx.map((v) => v * KN));
     oneT.set(c.ux.map((v) => v * MM), c.Fx_twin.map((v) => (v === null ? null : v * KN)));
-    one.opts.title = `Cycle ${c.cycle}: measured against the twin` +
-      (c.rms_over_peak === null ? "" : ` (RMS error ${(100 * c.rms_over_peak).toFixed(2)} %)`);
+    one.opts.title = `Cycle ${c.cycle}, measured and twin` +
+      (c.rms_over_peak === null ? "" : `: RMS error ${(100 * c.rms_over_peak).toFixed(2)} %`);
     one.dirty = true;
   };
   sel.onchange = () => show(Number(sel.value));
@@ -207,7 +207,7 @@ function review(data) {
   // the twin's error per cycle
   const e = plot("p-ux", { title: "Twin error per cycle", xlabel: "cycle [-]",
                            ylabel: "RMS(Fx twin - measured) / peak [%]", zeroY: true });
-  const eS = e.add("", C.twin, { width: 2 }), eP = e.add("", C.twin, { points: true });
+  const eS = e.add("", C.twin, { width: 2 }), eP = e.add("", C.twin, { points: true, size: 9 });
   for (const c of cyc) {
     if (c.rms_over_peak !== null) {
       eS.push(c.cycle, 100 * c.rms_over_peak);

@@ -4,7 +4,6 @@
 "use strict";
 
 const FONT = "15px system-ui, sans-serif";
-const FONT_TITLE = "bold 17px system-ui, sans-serif";
 
 function niceStep(span, target) {
   const raw = span / Math.max(1, target);
@@ -20,6 +19,14 @@ function fmt(v, step) {
   return v.toFixed(Math.min(d, 6));
 }
 
+// the largest font (at most `size` px, at least 10) in which `text` fits in `width` px
+function fit(g, text, width, size, bold) {
+  for (; size > 10; size--) {
+    g.font = `${bold ? "bold " : ""}${size}px system-ui, sans-serif`;
+    if (g.measureText(text).width <= width) return;
+  }
+}
+
 class Series {
   constructor(name, color, opts = {}) {
     this.name = name;
@@ -27,6 +34,7 @@ class Series {
     this.width = opts.width || 2;
     this.dash = opts.dash || [];
     this.points = !!opts.points;
+    this.size = opts.size || 3; // of a point [px]
     this.max = opts.max || 0; // keep at most this many points (0: all)
     this.x = [];
     this.y = [];
@@ -85,7 +93,7 @@ class Plot {
       }
     }
     if (!isFinite(x0)) { x0 = 0; x1 = 1; y0 = 0; y1 = 1; }
-    if (this.opts.xwindow && x1 - x0 < this.opts.xwindow) x0 = x1 - this.opts.xwindow;
+    if (this.opts.xwindow && x1 - x0 < this.opts.xwindow) x1 = x0 + this.opts.xwindow;
     if (this.opts.zeroY) { y0 = Math.min(y0, 0); y1 = Math.max(y1, 0); }
     if (x1 - x0 < 1e-12) { x0 -= 0.5; x1 += 0.5; }
     if (y1 - y0 < 1e-12) { const m = Math.abs(y0) * 0.05 || 0.5; y0 -= m; y1 += m; }
@@ -110,9 +118,9 @@ class Plot {
     const sx = (x) => L + (x - x0) / (x1 - x0) * pw;
     const sy = (y) => T + (1 - (y - y0) / (y1 - y0)) * ph;
     g.fillStyle = "#111";
-    g.font = FONT_TITLE;
     g.textAlign = "left";
     g.textBaseline = "top";
+    fit(g, this.opts.title, w - L - 4, 17, true);
     g.fillText(this.opts.title, L, 8);
     // grid and ticks
     g.font = FONT;
@@ -155,7 +163,8 @@ class Plot {
       g.lineWidth = s.width;
       g.setLineDash(s.dash);
       if (s.points) {
-        for (let i = 0; i < s.x.length; i++) g.fillRect(sx(s.x[i]) - 1.5, sy(s.y[i]) - 1.5, 3, 3);
+        const r = s.size / 2;
+        for (let i = 0; i < s.x.length; i++) g.fillRect(sx(s.x[i]) - r, sy(s.y[i]) - r, s.size, s.size);
       } else if (s.x.length) {
         g.beginPath();
         g.moveTo(sx(s.x[0]), sy(s.y[0]));
@@ -166,19 +175,27 @@ class Plot {
     g.restore();
     g.setLineDash([]);
     // legend
-    g.font = FONT;
     g.textAlign = "left";
     g.textBaseline = "middle";
+    const named = this.series.filter((q) => q.name);
+    let size = 15;
+    for (; size > 10; size--) { // the legend in one row: entries of line, name and a gap
+      g.font = `${size}px system-ui, sans-serif`;
+      const wsum = named.reduce((n, q) => n + g.measureText(q.name).width, 0);
+      if (wsum + named.length * (1.6 * size + 26) <= w - L - 4) break;
+    }
+    const gap = 1.6 * size + 26;
     let lx = L;
-    for (const s of this.series.filter((q) => q.name)) { // one row under the title
+    for (const s of named) { // one row under the title
       g.strokeStyle = s.color; g.lineWidth = 3; g.setLineDash(s.points ? [2, 3] : s.dash);
       g.beginPath(); g.moveTo(lx, 42); g.lineTo(lx + 22, 42); g.stroke();
       g.setLineDash([]);
       g.fillStyle = "#111";
       g.fillText(s.name, lx + 26, 42);
-      lx += g.measureText(s.name).width + 46;
+      lx += g.measureText(s.name).width + gap;
     }
     this.canvas.setAttribute("data-points", String(this.count()));
+    this.canvas.setAttribute("aria-label", this.opts.title);
     this.dirty = false;
   }
 }
