@@ -181,14 +181,15 @@ class LiveServer:
                     next_status = 0.0
                 else:
                     ch = self._channels[topic]
-                    ch.log(_encode(msg), log_time=t_ns)
+                    if ch.has_sinks():  # a viewer subscribed: encode and send
+                        ch.log(_encode(msg), log_time=t_ns)
                     self.published[topic] += 1
                     if topic == SETPOINT_TOPIC:
                         status.update(seq=msg["seq"], cycle=msg["cycle"], mode=msg["mode"])
                     elif topic == MEASUREMENT_TOPIC and run:
                         status.update(seq_measured=msg["seq"], t=msg["t"],
                                       progress=(msg["seq"] + 1) / max(1, run["n_steps"]))
-                    elif topic == EVENT_TOPIC:
+                    elif topic == EVENT_TOPIC and self._log_ch.has_sinks():
                         level = getattr(LogLevel, _LEVELS.get(msg.get("level", ""), "Unknown"))
                         self._log_ch.log(Log(timestamp=Timestamp(t_ns // 10**9, t_ns % 10**9),
                                              level=level, message=str(msg.get("message", "")),
@@ -197,7 +198,8 @@ class LiveServer:
                         self.published[LOG_TOPIC] += 1
             if status and now >= next_status:
                 next_status = now + _STATUS_PERIOD_S
-                self._status_ch.log(_encode(status))
+                if self._status_ch.has_sinks():
+                    self._status_ch.log(_encode(status))
                 self.published[STATUS_TOPIC] += 1
 
     def close(self, linger_s: float = 0.0) -> None:
