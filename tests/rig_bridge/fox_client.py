@@ -19,7 +19,8 @@ from typing import Any
 
 
 def run(url: str, seconds: float, stall: bool = False, disconnect_after: float | None = None,
-        connect_timeout: float = 60.0) -> dict[str, Any]:
+        connect_timeout: float = 60.0, ready: Any = None) -> dict[str, Any]:
+    """The report of one viewer (``ready``: an event set once it has subscribed)."""
     from websockets.sync.client import connect
 
     t_end_connect = time.monotonic() + connect_timeout
@@ -59,6 +60,8 @@ def run(url: str, seconds: float, stall: bool = False, disconnect_after: float |
                                                             "schemaEncoding", "schema")}
                         ws.send(json.dumps({"op": "subscribe", "subscriptions": [
                             {"id": c["id"], "channelId": c["id"]} for c in d["channels"]]}))
+                        if ready is not None:
+                            ready.set()
                         if stall:
                             time.sleep(max(0.0, t_end - time.monotonic()))
                             rep["closed"] = "stalled (never read)"

@@ -41,9 +41,13 @@ VFS = [sys.executable, "-m", "bearing_model.cli"]
 
 
 def _watch(url: str, seconds: float, **kw) -> tuple[threading.Thread, dict]:
+    """A viewer in a thread, returned once it has subscribed (so that it sees the whole run)."""
     out: dict = {}
-    th = threading.Thread(target=lambda: out.update(fox_client.run(url, seconds, **kw)))
+    ready = threading.Event()
+    th = threading.Thread(target=lambda: out.update(fox_client.run(url, seconds, ready=ready,
+                                                                   **kw)))
     th.start()
+    assert ready.wait(30), "the viewer did not subscribe"
     return th, out
 
 
