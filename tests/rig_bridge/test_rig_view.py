@@ -165,6 +165,17 @@ def test_review_data_per_cycle(tmp_path):
     json.dumps(d, allow_nan=False)
 
 
+def test_review_of_a_killed_runs_log(tmp_path):
+    """A log without its footer (the recorder killed): shown up to its last complete chunk."""
+    full, cut = tmp_path / "full.mcap", tmp_path / "cut.mcap"
+    s = run_simulated("smoke", log=full)
+    data = full.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    d = review_data(cut)
+    assert d["meta"]["truncated"] and 0 < d["meta"]["n"] < s["n_measurements"]
+    assert "recorder killed" in d["meta"]["end_reason"]
+
+
 # -- bad input: one clear line each --------------------------------------------------------------
 def _not_a_rig_log(path: Path) -> None:
     from mcap.writer import Writer
