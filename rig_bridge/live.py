@@ -22,9 +22,9 @@ from __future__ import annotations
 import ipaddress
 import json
 import math
-import queue
 import threading
 import time
+from collections import deque
 from typing import Any
 
 from bearing_model.io.rig_log import (
@@ -69,6 +69,8 @@ STATUS_SCHEMA: dict[str, Any] = {
 _DECIMATED = frozenset({SETPOINT_TOPIC, MEASUREMENT_TOPIC, PREDICTION_TOPIC})
 _LEVELS = {"info": "Info", "warning": "Warning", "error": "Error"}
 _STATUS_PERIOD_S = 0.25
+#: the publisher's wake-up interval [s]: it sends what was queued meanwhile
+_BATCH_S = 0.02
 _END = object()
 
 
@@ -127,7 +129,7 @@ class LiveServer:
         self.host = host
         self.port = int(self._server.port)
         self.published = dict.fromkeys((*TOPICS, LOG_TOPIC, STATUS_TOPIC), 0)
-        self._q: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._q: deque[Any] = deque()  # append/popleft are atomic: no lock, no wake-up
         self._run: dict[str, Any] = {}
         self._closed = False
         self._thread = threading.Thread(target=self._publish, name="live-publisher", daemon=True)
@@ -145,7 +147,7 @@ class LiveServer:
         """A logger for the bridge that feeds ``logger`` (an ``McapLogger`` or None) and this
         stream; decimation from the protocol's rate."""
         every = max(1, int(round(protocol.rate / self.rate_Hz)))
-        self._q.put(("__run__", {"protocol": protocol.name, "n_steps": int(protocol.n_steps),
+        self._q.append(("__run__", {"protocol": protocol.name, "n_steps": int(protocol.n_steps),
                                  "n_cycles": int(protocol.n_cycles),
                                  "duration_s": float(protocol.duration),
                                  "rate_Hz": float(protocol.rate),
@@ -159,15 +161,17 @@ class LiveServer:
         run: dict[str, Any] = {}
         status: dict[str, Any] = {}
         next_status = 0.0
+        q = self._q
         while True:
-            try:
-                item = self._q.get(timeout=_STATUS_PERIOD_S)
-            except queue.Empty:
-                item = None
-            if item is _END:
-                break
-            now = time.monotonic()
-            if item is not None:
+            # one wake-up per batch: the control thread never signals this thread, and hands
+            # the GIL over only _BATCH_S apart
+            time.sleep(_BATCH_S)
+            end = False
+            while q:
+                item = q.popleft()
+                if item is _END:
+                    end = True
+                    break
                 topic, msg, t_ns = item
                 if topic == "__run__":
                     run = msg
@@ -196,18 +200,21 @@ class LiveServer:
                                              name=f"bridge.{msg.get('kind', '')}"),
                                          log_time=t_ns)
                         self.published[LOG_TOPIC] += 1
-            if status and now >= next_status:
+            now = time.monotonic()
+            if status and (now >= next_status or end):
                 next_status = now + _STATUS_PERIOD_S
                 if self._status_ch.has_sinks():
                     self._status_ch.log(_encode(status))
                 self.published[STATUS_TOPIC] += 1
+            if end:
+                break
 
     def close(self, linger_s: float = 0.0) -> None:
         """Send what is queued, wait ``linger_s`` [s] (viewers get the last status), stop."""
         if self._closed:
             return
         self._closed = True
-        self._q.put(_END)
+        self._q.append(_END)
         self._thread.join(5.0)
         if linger_s > 0:
             time.sleep(linger_s)
@@ -226,7 +233,7 @@ class LiveTee:
     every ``every``-th tick of the decimated topics (by ``seq``) and every event. Only enqueues:
     the encoding and sending happen in :class:`LiveServer`'s thread."""
 
-    def __init__(self, logger: Any, q: queue.SimpleQueue[Any], every: int) -> None:
+    def __init__(self, logger: Any, q: deque[Any], every: int) -> None:
         self._logger = logger
         self._q = q
         self._every = every
@@ -249,7 +256,7 @@ class LiveTee:
             return
         t = publish_time_ns if publish_time_ns is not None else (
             log_time_ns if log_time_ns is not None else self.now_ns())
-        self._q.put((topic, msg, t))
+        self._q.append((topic, msg, t))
 
     def add_metadata(self, name: str, data: dict[str, Any]) -> None:
         if self._logger is not None:
@@ -257,7 +264,7 @@ class LiveTee:
 
     def finish(self, summary: dict[str, Any] | None = None, timeout: float = 30.0) -> None:
         """Finish the log; the live status says the run ended."""
-        self._q.put(("__end__", dict(summary or {}), 0))
+        self._q.append(("__end__", dict(summary or {}), 0))
         if self._logger is not None:
             self._logger.finish(summary, timeout)
 
