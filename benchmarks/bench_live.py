@@ -4,10 +4,11 @@ viewers, side by side in one run.
     .venv/bin/python benchmarks/bench_live.py [--reps 2] [--quick] [--md FILE] [--json FILE]
 
 - the stream across processes: ``vfs rig-sim --realtime`` and ``vfs replay`` as two processes
-  over python-can's udp_multicast in a private network namespace (``unshare -n``), the default
-  50 ms look-ahead, eucentre-harmonic at 1 kHz; configurations interleaved, ``--reps`` times:
-  no ``--live``; ``--live`` with 0 viewers; with 1; with 3 (test viewers speaking the Foxglove
-  protocol, tests/rig_bridge/fox_client.py, each its own process). Per run: the stream margin,
+  over python-can's udp_multicast in a private network namespace (``unshare -n``),
+  eucentre-harmonic at 1 kHz, a 0.5 s look-ahead (``--look-ahead``); configurations
+  interleaved, ``--reps`` times: no ``--live``; ``--live`` with 0 viewers; with 1; with 3
+  (test viewers speaking the Foxglove protocol, tests/rig_bridge/fox_client.py, each its own
+  process). Per run: the stream margin,
   deadline misses, underruns, sequence gaps, the replay process's CPU (process time / wall time:
   the live server's threads included), and what each viewer received per second;
 - the control loop's side: the cost of one ``log()`` call, the MCAP logger alone and through
@@ -35,7 +36,8 @@ CONFIGS = (("off", False, 0), ("live, 0 viewers", True, 0), ("live, 1 viewer", T
            ("live, 3 viewers", True, 3))
 
 
-def stream_run(name: str, live: bool, viewers: int, protocol: str, tmp: Path, rep: int) -> dict:
+def stream_run(name: str, live: bool, viewers: int, protocol: str, tmp: Path, rep: int,
+               look_ahead: float) -> dict:
     vfs = f"{sys.executable} -m bearing_model.cli"
     tag = f"{name.replace(' ', '').replace(',', '-')}-{rep}"
     summ = tmp / f"summary-{tag}.json"
@@ -54,6 +56,7 @@ SIM=$!
 {view}
 {vfs} replay --protocol {protocol} --bearing table2.5-group1-proto1 {bus} \\
     --log {tmp}/log-{tag}.mcap --summary-json {summ} --quiet --watchdog 2 \\
+    --look-ahead {look_ahead:g} \\
     {'--live --live-linger 0.5' if live else ''} > /dev/null 2> {tmp}/replay-{tag}.err
 wait $SIM
 {wait_view}
@@ -115,6 +118,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="smoke protocol, one repetition")
+    ap.add_argument("--look-ahead", type=float, default=0.5, metavar="S",
+                    help="the replay's look-ahead [s] (default 0.5: this shared machine's own"
+                         " stalls exceed the 50 ms default; the margin shows what a viewer"
+                         " takes)")
     ap.add_argument("--md", help="write the tables (Markdown) here")
     ap.add_argument("--json", help="write every run's numbers here")
     a = ap.parse_args()
@@ -128,7 +135,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="bench-live-") as d:
         for rep in range(reps):
             for name, live, viewers in CONFIGS:
-                s = stream_run(name, live, viewers, protocol, Path(d), rep)
+                s = stream_run(name, live, viewers, protocol, Path(d), rep, a.look_ahead)
                 runs.append(s)
                 print(f"{name:16s} rep {rep}: " + (s["error"] if "error" in s else
                       f"margin {s['stream_margin_ms']:.1f} ms, misses {s['deadline_misses']}/"
@@ -140,7 +147,8 @@ def main() -> int:
     ok = [s for s in runs if "error" not in s]
     off_cpu = _med([s["cpu_fraction"] for s in ok if not s["live"]])
     lines = [f"Protocol {protocol} at 1 kHz, rig-sim and replay across processes (udp_multicast"
-             f" in a private network namespace), default look-ahead; {reps} repetition(s) per"
+             f" in a private network namespace), look-ahead {1e3 * a.look_ahead:g} ms;"
+             f" {reps} repetition(s) per"
              f" configuration, interleaved; medians. {platform.processor() or platform.machine()},"
              f" {os.cpu_count()} cores, load {min(s['loadavg'] for s in runs):.1f}-"
              f"{max(s['loadavg'] for s in runs):.1f} (shared machine).", "",
