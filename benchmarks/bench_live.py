@@ -5,12 +5,12 @@ viewers, side by side in one run.
 
 - the stream across processes: ``vfs rig-sim --realtime`` and ``vfs replay`` as two processes
   over python-can's udp_multicast in a private network namespace (``unshare -n``),
-  eucentre-harmonic at 1 kHz, a 0.5 s look-ahead (``--look-ahead``); configurations
-  interleaved (the order rotated each repetition), ``--reps`` times: no ``--live``; ``--live`` with 0 viewers; with 1; with 3
-  (test viewers speaking the Foxglove protocol, tests/rig_bridge/fox_client.py, each its own
-  process). Per run: the stream margin, deadline misses, underruns, sequence gaps, the replay
-  process's CPU (process time / wall time: the live server's threads included), its worst
-  wake-up lateness, and what each viewer received per second;
+  eucentre-harmonic at 1 kHz, a 0.5 s look-ahead (``--look-ahead``); the configurations
+  interleaved (their order rotated each repetition), ``--reps`` times: no ``--live``;
+  ``--live`` with 0 viewers; with 1; with 3 (test viewers speaking the Foxglove protocol,
+  tests/rig_bridge/fox_client.py, each its own process). Per run: the stream margin, deadline
+  misses, underruns, sequence gaps, the replay process's CPU (process time / wall time: the
+  live server's threads included), its worst wake-up lateness, what each viewer received;
 - the control loop's side: the cost of one ``log()`` call, the MCAP logger alone and through
   the live tee (which only enqueues).
 """
@@ -141,8 +141,8 @@ def main() -> int:
                 print(f"{name:16s} rep {rep}: " + (s["error"] if "error" in s else
                       f"margin {s['stream_margin_ms']:.1f} ms, misses {s['deadline_misses']}/"
                       f"{s['wakeups']}, underruns {s['underruns']}, gaps {s['seq_gaps']},"
-                      f" CPU {100 * s['cpu_fraction']:.1f} %, late max {1e3 * s['late_max_s']:.0f} ms,"
-                      f" viewers "
+                      f" CPU {100 * s['cpu_fraction']:.1f} %,"
+                      f" late max {1e3 * s['late_max_s']:.0f} ms, viewers "
                       f"{[round(r) for r in s['viewer_rates']]} msg/s, load {s['loadavg']:.1f}"),
                       flush=True)
     cost = log_call_cost()
