@@ -11,6 +11,8 @@ viewers, side by side in one run.
   tests/rig_bridge/fox_client.py, each its own process). Per run: the stream margin, deadline
   misses, underruns, sequence gaps, the replay process's CPU (process time / wall time: the
   live server's threads included), its worst wake-up lateness, what each viewer received;
+- the live server's own CPU (its publisher thread and the SDK's server threads, from /proc)
+  during an in-process run with 0, 1 and 3 viewers;
 - the control loop's side: the cost of one ``log()`` call, the MCAP logger alone and through
   the live tee (which only enqueues).
 """
@@ -109,12 +111,62 @@ def log_call_cost(n: int = 20_000, reps: int = 7) -> dict:
     return {k: {"median_us": statistics.median(v), "best_us": min(v)} for k, v in times.items()}
 
 
+def _thread_cpu(tids: set[int]) -> float:
+    """CPU seconds (user + system) of this process's threads ``tids`` (Linux /proc)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for tid in tids:
+        try:
+            fields = Path(f"/proc/self/task/{tid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / tick
+    return total
+
+
+def live_server_cpu(viewers: int, protocol: str) -> dict:
+    """The live server's own CPU during one in-process run (``run_simulated``, 1 kHz) with
+    ``viewers`` viewer processes: the threads the server starts (its publisher, the SDK's
+    runtime), in % of one core over the run's wall time, measured in a fresh process (so that
+    those threads are the ones new since it started); the control thread's enqueueing is
+    :func:`log_call_cost`."""
+    r = subprocess.run([sys.executable, __file__, "--server-cpu", str(viewers), protocol],
+                       capture_output=True, text=True, timeout=600)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _live_server_cpu(viewers: int, protocol: str) -> dict:
+    from rig_bridge import run_simulated
+    from rig_bridge.live import LiveServer
+
+    before = set(os.listdir("/proc/self/task"))
+    with LiveServer(port=0) as server:
+        tids = {int(t) for t in set(os.listdir("/proc/self/task")) - before}
+        procs = [subprocess.Popen([sys.executable, str(CLIENT), server.url, "--seconds", "120",
+                                   "--out", os.devnull]) for _ in range(viewers)]
+        time.sleep(1.0 + 0.3 * viewers)  # connected and subscribed
+        c0 = _thread_cpu(tids)
+        t0 = time.perf_counter()
+        s = run_simulated(protocol, live=server)
+        wall = time.perf_counter() - t0
+        cpu = _thread_cpu(tids) - c0
+        server.close()
+        for p in procs:
+            p.wait(30)
+    return {"viewers": viewers, "live_cpu_s": cpu, "wall_s": wall,
+            "live_cpu_fraction": cpu / wall, "run_cpu_fraction": s["cpu_fraction"],
+            "threads": len(tids), "end_reason": s["end_reason"]}
+
+
 def _med(xs: list[float]) -> float:
     xs = [x for x in xs if x == x]
     return statistics.median(xs) if xs else float("nan")
 
 
 def main() -> int:
+    if sys.argv[1:2] == ["--server-cpu"]:  # one measurement of live_server_cpu, in this process
+        print(json.dumps(_live_server_cpu(int(sys.argv[2]), sys.argv[3])))
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="smoke protocol, one repetition")
@@ -146,6 +198,7 @@ def main() -> int:
                       f"{[round(r) for r in s['viewer_rates']]} msg/s, load {s['loadavg']:.1f}"),
                       flush=True)
     cost = log_call_cost()
+    server_cpu = [live_server_cpu(v, protocol) for _ in range(reps) for v in (0, 1, 3)]
     ok = [s for s in runs if "error" not in s]
     off_cpu = _med([s["cpu_fraction"] for s in ok if not s["live"]])
     lines = [f"Protocol {protocol} at 1 kHz, rig-sim and replay across processes (udp_multicast"
@@ -172,6 +225,12 @@ def main() -> int:
             f" {100 * _med([s['deadline_miss_rate'] for s in rs]):.2f} |"
             f" {sum(s['underruns'] for s in rs)} | {sum(s['seq_gaps'] for s in rs)} |"
             f" {100 * cpu:.1f} | {added} | {f'{min(vr):.0f}' if vr else '-'} |")
+    lines += ["", "The live server's own threads (publisher and server) during an in-process"
+              f" {protocol} run at 1 kHz, {reps} run(s) each:", "",
+              "| viewers | live server CPU [% of a core], median (max) |", "|---|---|"]
+    for v in (0, 1, 3):
+        fr = [100 * c["live_cpu_fraction"] for c in server_cpu if c["viewers"] == v]
+        lines.append(f"| {v} | {statistics.median(fr):.2f} ({max(fr):.2f}) |")
     lines += ["", "| log() on the control thread | us per call, median | best |",
               "|---|---|---|"]
     lines += [f"| {k} | {v['median_us']:.2f} | {v['best_us']:.2f} |" for k, v in cost.items()]
@@ -180,7 +239,8 @@ def main() -> int:
     if a.md:
         Path(a.md).write_text(text + "\n")
     if a.json:
-        Path(a.json).write_text(json.dumps({"runs": runs, "log_call_s": cost}, indent=1,
+        Path(a.json).write_text(json.dumps({"runs": runs, "log_call_us": cost,
+                                            "live_server_cpu": server_cpu}, indent=1,
                                            default=str))
     return 0 if len(ok) == len(runs) else 1
 
