@@ -84,7 +84,7 @@ def test_live_dashboard_in_browser(chrome, tmp_path):
     rerr, verr = tmp_path / "replay.err", tmp_path / "view.err"
     rep = _start(["replay", "--simulated", "--protocol", "eucentre-harmonic", "--bearing",
                   "table2.5-group1-proto1", "--log", str(log), "--live", "--live-port", "0",
-                  "--live-linger", "2"], rerr)
+                  "--live-linger", "2", "--summary-json", str(tmp_path / "summary.json")], rerr)
     view = None
     try:
         url = _wait_line(rerr, r"live: (ws://\S+)", rep)
@@ -101,6 +101,9 @@ def test_live_dashboard_in_browser(chrome, tmp_path):
             assert "connected" in st["status"]
             assert re.search(r"cycle \d/3", st["progress"]), st["progress"]
             assert len(st["points"]) == 5
+            # the screenshot in the second cycle (more of the loop to see)
+            b.wait_for("/cycle [23]\\/3/.test(document.getElementById('progress-text')"
+                       ".textContent)", timeout=30)
             _shot(b, tmp_path / "live.png", "view_live.png")
             rc = rep.wait(60)
             end = b.wait_for("document.getElementById('status').textContent.includes("
@@ -115,8 +118,10 @@ def test_live_dashboard_in_browser(chrome, tmp_path):
         if view is not None:
             _stop(view)
     assert rc == 0, rerr.read_text()
-    out = read_log(log)
-    assert out["complete"] and len(out["messages"]["/rig/measurement"]) == 15080
+    s = json.loads((tmp_path / "summary.json").read_text())
+    out = read_log(log)  # every measurement received is in the log (the stream is decimated)
+    assert out["complete"] and len(out["messages"]["/rig/measurement"]) == s["n_measurements"]
+    assert s["n_setpoints"] == 15080 and s["end_reason"] == "completed"
 
 
 def test_review_dashboard_in_browser(chrome, tmp_path):

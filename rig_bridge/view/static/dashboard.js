@@ -25,8 +25,13 @@ function plot(parent, opts) {
   plots.push(p);
   return p;
 }
-function redraw() {
-  for (const p of plots) if (p.dirty) p.draw();
+const REDRAW_MS = 100; // at most 10 frames/s: the page may share the PC with the bridge
+let lastDraw = 0;
+function redraw(now) {
+  if (!(now - lastDraw < REDRAW_MS)) {
+    lastDraw = now;
+    for (const p of plots) if (p.dirty) p.draw();
+  }
   requestAnimationFrame(redraw);
 }
 function addEvent(e, t) {

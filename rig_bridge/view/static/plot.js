@@ -14,9 +14,10 @@ function niceStep(span, target) {
   return 10 * mag;
 }
 
-function fmt(v, step) {
-  const d = Math.max(0, -Math.floor(Math.log10(step) + 1e-9));
-  return v.toFixed(Math.min(d, 6));
+function fmt(v, step) { // as many decimals as the tick step has (0.025 -> 3)
+  let d = 0;
+  while (d < 6 && Math.abs(step * 10 ** d - Math.round(step * 10 ** d)) > 1e-6 * step * 10 ** d) d++;
+  return (Math.abs(v) < 1e-9 * step ? 0 : v).toFixed(d);
 }
 
 // the largest font (at most `size` px, at least 10) in which `text` fits in `width` px
