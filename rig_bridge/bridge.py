@@ -228,8 +228,9 @@ class Bridge:
                  rig: RigDescription, options: BridgeOptions | None = None,
                  log_path: str | None = None, progress: Progress | None = None,
                  bus_info: dict[str, str] | None = None,
-                 specimen_meta: dict[str, Any] | None = None) -> None:
+                 specimen_meta: dict[str, Any] | None = None, live: Any = None) -> None:
         self.bus = bus
+        self.live = live  # a rig_bridge.live.LiveServer: the run also streamed live
         self.protocol = protocol
         self.spec = spec
         self.rig = rig
@@ -608,6 +609,9 @@ class Bridge:
                 st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
                                        realtime_priority=10 if o.realtime else 0,
                                        overwrite=o.overwrite_log)
+            if self.live is not None:  # the log unchanged, a decimated copy enqueued for viewers
+                st.logger = self.live.attach(st.logger, p)
+            if st.logger is not None:
                 self._event(st, "rig_status", "info", f"rig state {st.rig_state}",
                             {"state": st.rig_state})
             if o.realtime:
