@@ -351,7 +351,7 @@ class VFSBearing(Slave):
                 raise FMUError(f"setFMUstate: parameter {v.name} of the state has the wrong "
                                "type")
         nums("inputs", 5)
-        nums("outputs", 10)
+        nums("outputs", 11)  # Fx .. k_yy, temperature
         nums("prev", 5)
         w = state["weight"]
         if not (isinstance(w, (int, float)) and w > 0 and math.isfinite(w)):
