@@ -52,6 +52,7 @@ from bearing_model.io.rig_log import (
     MEASUREMENT_TOPIC,
     PREDICTION_TOPIC,
     SETPOINT_TOPIC,
+    TOPICS,
 )
 from bearing_model.spec import BearingSpec
 
@@ -213,6 +214,9 @@ class RunState:
 
 class Bridge:
     """One replay of ``protocol`` against the rig on ``bus`` with the model bearing ``spec``."""
+
+    #: the topics of its log (a hybrid test adds its own, :mod:`rig_bridge.hybrid`)
+    log_topics: tuple[str, ...] = TOPICS
 
     def __init__(self, bus: can.BusABC, protocol: Protocol, spec: BearingSpec,
                  rig: RigDescription, options: BridgeOptions | None = None,
@@ -599,7 +603,8 @@ class Bridge:
                                      self.codec.dbc_text, self.bus_info, self.specimen_meta,
                                      self.window.look_ahead)
             st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
-                                   realtime_priority=10 if o.realtime else 0)
+                                   realtime_priority=10 if o.realtime else 0,
+                                   topics=self.log_topics)
         wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
             if o.realtime:

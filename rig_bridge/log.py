@@ -30,6 +30,7 @@ from bearing_model.io.rig_log import (
     PREDICTION_TOPIC,
     SCHEMAS,
     SETPOINT_TOPIC,
+    TOPICS,
     RigLogWriter,
     log_arrays,
     read_log,
@@ -73,8 +74,10 @@ class McapLogger:
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, Any]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE, realtime_priority: int = 0) -> None:
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, realtime_priority: int = 0,
+                 topics: tuple[str, ...] = TOPICS) -> None:
         self.path = Path(path)
+        self.topics = topics
         self.chunk_size = chunk_size
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self._t0_ns = time.time_ns()
@@ -127,7 +130,7 @@ class McapLogger:
             set_realtime(self._rt)  # best effort: without CAP_SYS_NICE the thread stays normal
         try:
             w = RigLogWriter(self._fh, library="vfs-twin rig_bridge", chunk_size=self.chunk_size)
-            w.start(self._meta, self._attach, time_ns=self.now_ns())
+            w.start(self._meta, self._attach, time_ns=self.now_ns(), topics=self.topics)
             while True:
                 item = self._q.get()
                 if item is None:

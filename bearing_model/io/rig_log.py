@@ -3,7 +3,8 @@
 Everything the format consists of is defined here, for its writers and its readers alike:
 
 - :data:`FORMAT_VERSION`, the four topics (:data:`SETPOINT_TOPIC`, :data:`MEASUREMENT_TOPIC`,
-  :data:`PREDICTION_TOPIC`, :data:`EVENT_TOPIC`) and their JSON schemas (:data:`SCHEMAS`);
+  :data:`PREDICTION_TOPIC`, :data:`EVENT_TOPIC`; a hybrid test adds :data:`HYBRID_TOPIC`) and
+  their JSON schemas (:data:`SCHEMAS`);
 - :class:`RigEffects`: the rig's own contributions to the measured force (metadata
   ``rig_effects``, and the ``effects`` of a ``rig_bridge`` rig description), with the formula;
 - :class:`RigLogWriter`: the one writer core (mcap's lifecycle: start with the metadata,
@@ -49,6 +50,9 @@ MEASUREMENT_TOPIC = "/rig/measurement"
 PREDICTION_TOPIC = "/twin/prediction"
 EVENT_TOPIC = "/bridge/event"
 TOPICS = (SETPOINT_TOPIC, MEASUREMENT_TOPIC, PREDICTION_TOPIC, EVENT_TOPIC)
+#: A hybrid test's integrator state per step (docs/hybrid.md); its logs hold HYBRID_TOPICS.
+HYBRID_TOPIC = "/hybrid/state"
+HYBRID_TOPICS = (*TOPICS, HYBRID_TOPIC)
 
 
 @dataclass
@@ -137,6 +141,22 @@ SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
         "level": {"type": "string", "enum": ["info", "warning", "error"]},
         "message": {"type": "string"}, "data": {"type": "object"},
     }, ("seq", "kind", "level", "message"))),
+    HYBRID_TOPIC: ("vfs_rig.HybridState", _schema("vfs_rig.HybridState", {
+        "seq": _SEQ, "t": _num("s", "the record's time of this step (rig time / time scale)"),
+        "ag": _num("m/s^2", "ground acceleration x"),
+        "u_floors": {"type": "array", "items": {"type": "number"}, "unit": "m", "description":
+                     "displacements relative to the ground, levels 0 (isolation slab) .. roof"},
+        "ux_target": _num("m", "the integrator's isolator displacement of this step"),
+        "ux_command": _num("m", "the setpoint the rig played at this tick"),
+        "ux_measured": _num("m", "measured platen displacement"),
+        "Fx_measured": _num("N", "measured force less the rig's known effects (one bearing)"),
+        "Fx_used": _num("N", "the bearing force entering the integrator (after compensation)"),
+        "Fx_predicted": _num("N", "the twin's force at the measured kinematics"),
+        "divergence": _num("N", "running mean of |Fx_measured - Fx_predicted|"),
+        **{k: _num("J", f"energy {k[2:]} (docs/hybrid.md)") for k in (
+            "E_input", "E_kinetic", "E_damping", "E_strain", "E_bearing", "E_residual",
+            "E_error")},
+    }, ("seq", "t", "ag", "ux_target", "ux_command", "Fx_measured", "Fx_used"))),
 }
 #: SI unit of each measured sample field, as the measurement schema declares it.
 _SI_UNITS = {k: SCHEMAS[MEASUREMENT_TOPIC][1]["properties"][k]["unit"] for k in SAMPLE_FIELDS}
@@ -773,7 +793,8 @@ def check_log_units(log: RigLog) -> None:
 __all__ = [
     "DEFAULT_CHUNK_SIZE", "EUCENTRE_SIM_EFFECTS", "EVENT_TOPIC", "FORMAT_VERSION",
     "MEASUREMENT_FIELDS", "MEASUREMENT_TOPIC", "PREDICTION_TOPIC", "RIG_FRICTION_FORMULA",
-    "RigEffects", "RigLog", "RigLogWriter", "SAMPLE_FIELDS", "SCHEMAS", "SETPOINT_TOPIC",
+    "HYBRID_TOPIC", "HYBRID_TOPICS", "RigEffects", "RigLog", "RigLogWriter", "SAMPLE_FIELDS",
+    "SCHEMAS", "SETPOINT_TOPIC",
     "SHORT_NAMES", "Samples", "TOPICS", "check_log_units", "log_arrays", "metadata_strings",
     "read_log", "read_rig_log", "write_rig_log",
 ]
