@@ -1,0 +1,545 @@
+"""Hybrid testing (docs/hybrid.md): the building numerical, one bearing physical on the rig, the
+twin in the loop. SI units (m, s, kg, N, J); forces are the bearing's resisting force; W is
+positive in compression.
+
+At every rig tick ``j`` the rig samples its sensors (measurement ``j``) and plays setpoint
+``j + 1``. The bridge (:class:`HybridBridge`, a :class:`~rig_bridge.bridge.Bridge` whose
+setpoints are computed live instead of read from a protocol) answers each measurement at once:
+
+1. the measured force less the rig's known effects (platen inertia from the measured velocity,
+   rig friction: the ``rig_effects`` of docs/rig-log-format.md) is the tested bearing's force
+   ``r_j``; with ``compensation="model"`` the twin moves it from the measured displacement to the
+   integrator's target, ``r_j + F_twin(target) - F_twin(measured)``;
+2. the integrator (:class:`~rig_bridge.hybrid_scheme.ExplicitNewmark`, step ``h = 1 / (rate
+   L)`` of record time at time scale ``L``) completes step ``j`` with ``n_b r_j`` and predicts
+   the displacement of step ``j + 1``;
+3. the command of tick ``j + 1 + look_ahead`` is sent at once (``look_ahead`` >= 1 sample: the
+   rig takes setpoint ``k`` at tick ``k - 1``): ``compensation="none"`` sends the latest target
+   (the rig follows ``look_ahead`` ticks late); ``"polynomial"`` and ``"model"`` extrapolate the
+   targets with a cubic over the look-ahead plus the actuator lag ``lead_s``;
+4. the divergence monitor: a running mean (``divergence_window_s``) of |measured - twin| beyond
+   ``divergence_N`` ends the test with the bridge's controlled stop (event ``divergence``).
+
+A missing measurement (frame loss) is bridged by the last force (or, with the model, the twin
+at the target plus the last measured offset). Trips, the watchdog and the rig's own underrun stop
+are the bridge's. Before the test the monolithic analysis of the same building, bearing and
+record (:func:`bearing_model.analysis.run_analysis` on the record at the test's step) gives the
+displacement history checked against the rig limits; it is also the reference of the summary.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from bearing_model.analysis import run_analysis
+from bearing_model.analysis.groundmotion import GroundMotion, load_ground_motion
+from bearing_model.analysis.structure import Structure, load_structure
+from bearing_model.io.rig_log import HYBRID_TOPIC, HYBRID_TOPICS
+from bearing_model.spec import BearingSpec
+
+from .bridge import Bridge, BridgeOptions, Progress, RunState
+from .errors import RigError
+from .protocols import Protocol
+from .rig import RigDescription, RigSource, load_rig
+from .safety import Motion
+from .twin import AccelerationWindow, BearingSource, bearing_spec, element
+from .hybrid_scheme import (
+    ENERGY_TERMS,
+    Building,
+    ExplicitNewmark,
+    extrapolate,
+    extrapolation_weights,
+    stability_limit,
+)
+
+COMPENSATIONS = ("none", "polynomial", "model")
+
+
+@dataclass
+class HybridOptions:
+    """The test's settings (SI). ``divergence_N`` None: half of ``mu_high W`` of the model."""
+
+    rate: float = 1000.0
+    time_scale: float = 1.0
+    compensation: str = "model"
+    look_ahead_s: float | None = None  # default: one sample
+    lead_s: float = 0.0  # extra extrapolation for the actuator's lag [s of rig time]
+    actuator_inverse: bool = False  # also invert the rig's actuator model in the command
+    order: int = 3  # degree of the command extrapolation
+    divergence_N: float | None = None
+    divergence_window_s: float = 0.05
+    accel_window_s: float = 0.004
+    duration_s: float | None = None  # of the record (default: all of it)
+    scale: float = 1.0  # ground-motion scale factor
+
+
+@dataclass
+class HybridSetup:
+    """Everything fixed before the test: the building, the model bearing, the record at the
+    test's step ``h`` [s], the monolithic analysis (``reference``), the rehearsal's results and
+    the protocol of its commands at the rig's ticks (the limit check)."""
+
+    structure: Structure
+    spec: BearingSpec
+    building: Building
+    options: HybridOptions
+    h: float
+    ag: np.ndarray
+    reference: Any
+    protocol: Protocol | None
+    record: str
+    omega_max: float
+    h_max: float
+    divergence_N: float
+    rehearsal: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.ag.size)
+
+
+def prepare(structure: Structure | str | Path | Mapping[str, Any],
+            ground_motion: GroundMotion | str | Path, bearing: BearingSource,
+            options: HybridOptions | None = None, rig: RigSource = None) -> HybridSetup:
+    """The :class:`HybridSetup` of a test: the record resampled (linearly) at ``h = 1 / (rate
+    time_scale)``, the monolithic analysis on it, the rehearsal on ``rig`` with the model as
+    the specimen (:func:`rehearse`) and the protocol for the limit check: the rehearsal's
+    commands, then the rig's stop at the end of the stream (the controlled stop's
+    deceleration, half of the rig's a_max)."""
+    o = options or HybridOptions()
+    if o.compensation not in COMPENSATIONS:
+        raise RigError(f"compensation: {o.compensation!r} is none of {', '.join(COMPENSATIONS)}")
+    if not (o.time_scale >= 1.0 and math.isfinite(o.time_scale)):
+        raise RigError(f"time scale: must be >= 1 (1 = real time), got {o.time_scale:g}")
+    st = structure if isinstance(structure, Structure) else load_structure(structure)
+    spec = bearing_spec(bearing)
+    gm = ground_motion if isinstance(ground_motion, GroundMotion) else load_ground_motion(
+        ground_motion)
+    if o.scale != 1.0:
+        gm = gm.scaled(o.scale)
+    if o.duration_s is not None:
+        gm = gm.truncated(o.duration_s)
+    b = Building.of(st, spec)
+    h = 1.0 / (o.rate * o.time_scale)
+    t = np.arange(int(math.floor(gm.duration / h + 1e-9)) + 1) * h
+    ag = np.interp(t, gm.t, gm.ag_x)
+    ref = run_analysis(spec, GroundMotion(h, ag, name=gm.name), None, st, vertical=False,
+                       bidirectional=False)
+    W = b.weight_per_bearing
+    wmax, hmax = stability_limit(b, float(spec.k_initial(W)))
+    if h >= hmax:
+        raise RigError(f"explicit Newmark is unstable at h = {h * 1e3:.3g} ms: the limit with the"
+                       f" bearings' initial stiffness is {hmax * 1e3:.3g} ms (raise the rate or"
+                       " the time scale)")
+    mu = max(float(getattr(r.friction, "mu_high", 0.1)) for r in spec.rings)
+    div = o.divergence_N if o.divergence_N is not None else 0.5 * mu * W
+    name = f"hybrid {st.name or 'building'} / {gm.name or 'record'}"
+    setup = HybridSetup(st, spec, b, o, h, ag, ref, None, gm.name, wmax, hmax, div)
+    rigd = load_rig(rig)
+    core = rehearse(setup, rigd)  # the model as the specimen
+    setup.rehearsal = {f"rehearsal_{k}": v for k, v in core.summary().items()
+                       if k in _REHEARSAL_KEYS}
+    ux = _with_stop(core.cmd, o.rate, 0.5 * rigd.limits.a_max_m_s2)
+    n = ux.size
+    setup.protocol = Protocol(
+        name=name, description={"type": "hybrid", "structure": st.to_dict(), "record": gm.name,
+                                "time_scale": o.time_scale, "compensation": o.compensation,
+                                "scale": o.scale},
+        rate=o.rate, t=np.arange(n) / o.rate, ux=ux, uy=np.zeros(n), W=np.full(n, W),
+        cycle=np.zeros(n, dtype=int),
+        notes=["the commands of the rehearsal (the model as the specimen), then the rig's stop"])
+    return setup
+
+
+#: The rehearsal's results kept in a test's summary (prefixed ``rehearsal_``).
+_REHEARSAL_KEYS = ("peak_applied_m", "peak_error", "rms_over_peak_applied", "energy_error",
+                   "twin_rms_over_peak", "divergence_max_N")
+
+
+def _with_stop(u: np.ndarray, rate: float, decel: float) -> np.ndarray:
+    """``u`` [m] sampled at ``rate`` [Hz], then decelerated at ``decel`` [m/s^2] to rest."""
+    dt = 1.0 / rate
+    v = (u[-1] - u[-2]) / dt if u.size > 1 else 0.0
+    n = int(math.ceil(abs(v) / (decel * dt)))
+    if n == 0:
+        return u
+    k = np.arange(1, n + 1)
+    sp = np.maximum(abs(v) - decel * dt * k, 0.0)
+    return np.concatenate([u, u[-1] + math.copysign(1.0, v) * np.cumsum(sp) * dt])
+
+
+class HybridCore:
+    """The test's state from measurement to command (no I/O): the integrator, the twin, the
+    commands per tick (``cmd``), and the histories of the summary."""
+
+    def __init__(self, setup: HybridSetup, rig: RigDescription, look_ahead: int,
+                 kernel: bool = True) -> None:
+        o = setup.options
+        self.s = setup
+        self.effects = rig.effects
+        act = rig.actuator
+        self._wn = 2 * math.pi * act.bandwidth_Hz
+        self._z = act.damping
+        self._dt = 1.0 / o.rate
+        self.desired = np.zeros(setup.n_steps)  # the position wanted at each tick [m]
+        self.invert = o.actuator_inverse and o.compensation != "none"
+        self.W = setup.building.weight_per_bearing
+        self.nb = setup.building.n_bearings
+        self.L = look_ahead
+        self.mode = o.compensation
+        self.scale = o.time_scale
+        self.scheme = ExplicitNewmark(setup.building, setup.h, float(setup.ag[0]))
+        self.twin = element(setup.spec, self.W, kernel)  # along the measured path
+        self.twin_target = element(setup.spec, self.W, kernel)  # along the targets
+        self.acc = AccelerationWindow(1.0 / o.rate, o.accel_window_s)
+        n = setup.n_steps
+        self.cmd = np.zeros(n)
+        self.target = np.zeros(n)
+        self.u_meas = np.full(n, np.nan)
+        self.f_meas = np.full(n, np.nan)
+        self.f_used = np.zeros(n)
+        self.f_pred = np.full(n, np.nan)
+        self.lead = o.lead_s * o.rate
+        self._w = {s: extrapolation_weights(o.order, s + self.lead) for s in range(look_ahead + 1)}
+        self._alpha = min(1.0, 1.0 / (o.divergence_window_s * o.rate))
+        self.divergence = 0.0
+        self.divergence_max = 0.0
+        self.offset = 0.0  # last measured - twin force [N]
+        self.E_error = 0.0
+        self.n = 0  # steps completed
+        self.target[1] = float(self.scheme.predict()[0]) if n > 1 else 0.0
+        self.ready = 0
+        for k in range(1, min(n, look_ahead + 2)):
+            self._command(k, 1)
+
+    def _command(self, k: int, m: int) -> None:
+        """The command of tick ``k`` from the targets up to step ``m``."""
+        if self.mode == "none":
+            x = self.target[max(0, min(k - self.L, m))]
+        else:
+            lo = max(0, m - 3)
+            x = extrapolate(self.target[lo:m + 1], self._w[k - m])
+        self.desired[k] = x
+        if self.invert and k >= 2:
+            x = self._servo_inverse(k)
+        self.cmd[k] = x
+        self.ready = k
+
+    def _servo_inverse(self, k: int) -> float:
+        """The command of tick ``k`` that brings the rig's actuator model (2nd-order servo with
+        velocity feed-forward, the rig description's ``actuator``; semi-implicit Euler at the
+        rig's period) onto the desired positions: exact for that model, stable (the command's
+        own pole is ``1 / (1 + wn dt / (2 zeta))``)."""
+        p, c, dt, wn, z = self.desired, self.cmd, self._dt, self._wn, self._z
+        v1 = (p[k - 1] - p[k - 2]) / dt
+        a = ((p[k] - p[k - 1]) / dt - v1) / dt
+        return (a + wn * wn * p[k - 1] + 2 * z * wn * (c[k - 1] / dt + v1)) / (
+            wn * wn + 2 * z * wn / dt)
+
+    def step(self, j: int, m: dict[str, Any] | None) -> dict[str, Any]:
+        """Complete step ``j`` with measurement ``m`` of tick ``j`` (None: it was lost), predict
+        ``j + 1``, command tick ``j + 1 + look_ahead``; returns the ``/hybrid/state`` record."""
+        sch, W = self.scheme, self.W
+        d = self.target[j]
+        vt = float(sch.predicted_velocity()[0]) / self.scale  # rig velocity of the target
+        fb = fp = math.nan
+        if m is not None:
+            u, v, Wm = m["ux"], m["vx"], m["W"]
+            ax, _ = self.acc.update(j, v, 0.0)
+            fb = m["Fx"] - self.effects.force(v, 0.0, ax, 0.0, Wm)[0]
+            if self.mode == "model":
+                ft = self.twin_target.set_trial(d, 0.0, vt, 0.0, Wm).Fx
+                self.twin_target.commit()
+            pr = self.twin.set_trial(u, 0.0, v, 0.0, Wm)
+            self.twin.commit()
+            fp = pr.Fx
+            r = fb + (ft - fp) if self.mode == "model" else fb
+            self.offset = fb - fp
+            err = abs(fb - fp)
+            self.divergence += self._alpha * (err - self.divergence)
+            self.divergence_max = max(self.divergence_max, self.divergence)
+            if j > 0 and self.f_meas[j - 1] == self.f_meas[j - 1]:
+                du = (u - self.u_meas[j - 1]) - (d - self.target[j - 1])
+                self.E_error += self.nb * 0.5 * (fb + self.f_meas[j - 1]) * du
+            self.u_meas[j], self.f_meas[j], self.f_pred[j] = u, fb, fp
+        elif self.mode == "model":
+            r = self.twin_target.set_trial(d, 0.0, vt, 0.0, W).Fx + self.offset
+            self.twin_target.commit()
+        else:
+            r = self.f_used[j - 1]
+        self.f_used[j] = r
+        if j > 0:  # step 0 is the state at rest
+            sch.complete(float(self.s.ag[j]), r)
+        self.n = j
+        n = self.target.size
+        if j + 1 < n:
+            self.target[j + 1] = float(sch.predict()[0])
+        if j + 1 + self.L < n:
+            self._command(j + 1 + self.L, j + 1)
+        else:
+            self.ready = n  # asking for tick n ends the stream
+        E = sch.energies()
+        rec = {"seq": j, "t": j * self.s.h, "ag": float(self.s.ag[j]),
+               "u_floors": [float(x) for x in sch.d], "ux_target": d,
+               "ux_command": float(self.cmd[j]), "ux_measured": m["ux"] if m else math.nan,
+               "Fx_measured": fb, "Fx_used": r, "Fx_predicted": fp,
+               "divergence": self.divergence, "E_error": self.E_error}
+        rec.update(zip(ENERGY_TERMS, E, strict=True))
+        return rec
+
+    def diverged(self) -> bool:
+        return self.divergence > self.s.divergence_N
+
+    def summary(self) -> dict[str, Any]:
+        """Against the monolithic analysis: peaks, RMS/peak of the applied (measured) and the
+        target isolator displacement, energies, the twin's error, the tracking delays."""
+        s, n = self.s, self.n + 1
+        ref = s.reference
+        ru = np.asarray(ref.history["ux"])[:n]
+        pk = float(np.max(np.abs(ru))) if n else math.nan
+        um = self.u_meas[:n]
+        ok = np.isfinite(um)
+        out: dict[str, Any] = {
+            "hybrid_steps": n, "hybrid_n_steps": s.n_steps, "time_scale": s.options.time_scale,
+            "compensation": self.mode, "h_s": s.h, "h_max_s": s.h_max,
+            "omega_max_rad_s": s.omega_max, "reference_peak_m": pk,
+            "peak_applied_m": float(np.nanmax(np.abs(um))) if ok.any() else math.nan,
+            "peak_target_m": float(np.max(np.abs(self.target[:n]))),
+        }
+        out["peak_error"] = out["peak_applied_m"] / pk - 1.0 if pk > 0 else math.nan
+        out["rms_over_peak_applied"] = (float(np.sqrt(np.mean((um[ok] - ru[ok]) ** 2))) / pk
+                                        if ok.any() and pk > 0 else math.nan)
+        out["rms_over_peak_target"] = float(np.sqrt(np.mean((self.target[:n] - ru) ** 2))) / pk
+        E = dict(zip(ENERGY_TERMS, self.scheme.energies(), strict=True))
+        Eref = float(np.asarray(ref.history["E_input"])[n - 1])
+        Ebref = float(np.asarray(ref.history["E_bearing"])[n - 1])
+        out.update({k: float(v) for k, v in E.items()})
+        out["E_error"] = self.E_error
+        out["reference_E_input"], out["reference_E_bearing"] = Eref, Ebref
+        if Eref > 0:
+            out["energy_error"] = (E["E_bearing"] - Ebref) / Eref
+            out["input_energy_error"] = (E["E_input"] - Eref) / Eref
+            out["tracking_energy_error"] = self.E_error / Eref
+            out["balance_residual"] = E["E_residual"] / Eref
+        fm, fp = self.f_meas[:n], self.f_pred[:n]
+        okf = np.isfinite(fm) & np.isfinite(fp)
+        fpk = float(np.max(np.abs(fm[okf]))) if okf.any() else math.nan
+        out["twin_rms_over_peak"] = (float(np.sqrt(np.mean((fm[okf] - fp[okf]) ** 2))) / fpk
+                                     if okf.any() and fpk > 0 else math.nan)
+        out["divergence_max_N"], out["divergence_N"] = self.divergence_max, s.divergence_N
+        out["tracking_delay_ms"] = 1e3 * tracking_delay(self.cmd[:n], um, 1 / s.options.rate)
+        out["target_delay_ms"] = 1e3 * tracking_delay(self.target[:n], um, 1 / s.options.rate)
+        return out
+
+
+def tracking_delay(cmd: np.ndarray, meas: np.ndarray, dt: float, lags: range = range(-5, 21)
+                   ) -> float:
+    """The delay [s] that best aligns ``meas`` with ``cmd`` (least squares over the sample
+    ``lags``, refined by a parabola; NaN samples ignored; negative: the measurement leads)."""
+    ok = np.isfinite(meas)
+    if ok.sum() < 100:
+        return math.nan
+    idx = np.arange(cmd.size)
+    err = []
+    for lag in lags:
+        sel = ok & (idx >= lag) & (idx - lag < cmd.size)
+        err.append(float(np.mean((meas[sel] - cmd[idx[sel] - lag]) ** 2)))
+    i = int(np.argmin(err))
+    frac = 0.0
+    if 0 < i < len(err) - 1:
+        den = err[i - 1] - 2 * err[i] + err[i + 1]
+        frac = 0.5 * (err[i - 1] - err[i + 1]) / den if den > 0 else 0.0
+    return (lags[i] + frac) * dt
+
+
+class HybridMotion(Motion):
+    """The commanded motion of a hybrid test: in mode ``run`` the command of the tick from
+    :class:`HybridCore`; the bridge's controlled stop and hold as in replay."""
+
+    __slots__ = ("core",)
+
+    def __init__(self, core: HybridCore, protocol: Protocol, decel: float, dt: float,
+                 hold_ticks: int) -> None:
+        super().__init__(protocol, decel, dt, hold_ticks)
+        self.core = core
+
+    def advance(self, mode: str, k: int) -> tuple[str, int] | None:
+        if mode != "run":
+            return super().advance(mode, k)
+        if k >= self.core.cmd.size:
+            return None
+        x = float(self.core.cmd[k])
+        self.vel = [(x - self.cmd[0]) / self._dt, 0.0]
+        self.cmd = [x, 0.0, self.cmd[2]]
+        return mode, 0
+
+
+class HybridBridge(Bridge):
+    """A :class:`~rig_bridge.bridge.Bridge` running the hybrid test ``setup``: setpoints computed
+    live from each measurement (module docstring), ``/hybrid/state`` logged per step."""
+
+    log_topics = HYBRID_TOPICS
+
+    def __init__(self, bus: can.BusABC, setup: HybridSetup, rig: Any,
+                 options: BridgeOptions, log_path: str | None = None,
+                 progress: Progress | None = None, bus_info: dict[str, str] | None = None,
+                 specimen_meta: dict[str, Any] | None = None) -> None:
+        self.setup = setup
+        # the limit check takes a protocol to start and end at rest at 0; a test ends where the
+        # building is: checked as the protocol followed by its mirror image, which has the same
+        # peaks (the first occurrence is the one named) and returns to 0 at rest
+        p = setup.protocol
+        assert p is not None
+        mirror = replace(p, t=np.arange(2 * p.n_steps) / p.rate,
+                         ux=np.concatenate([p.ux, p.ux[::-1]]), uy=np.zeros(2 * p.n_steps),
+                         W=np.concatenate([p.W, p.W]), cycle=np.zeros(2 * p.n_steps, dtype=int))
+        super().__init__(bus, mirror, setup.spec, rig, options, log_path, progress,
+                         bus_info, specimen_meta)
+        self.protocol = p
+        self.core: HybridCore | None = None
+
+    def _new_run(self) -> RunState:
+        st = super()._new_run()
+        o = self.opt
+        self.core = core = HybridCore(self.setup, self.rig, self.window.look_ahead,
+                                      o.twin_kernel)
+        st.motion = HybridMotion(core, self.protocol, self.safety.stop_decel, self.dt,
+                                 int(round(o.hold_time_s * o.rate)))
+        return st
+
+    def _start_stream(self, st: RunState) -> None:
+        if st.logger:
+            s = self.setup
+            st.logger.add_metadata("hybrid", {
+                "structure": json.dumps(s.structure.to_dict()), "record": s.record,
+                "n_bearings": s.building.n_bearings, "weight_per_bearing_N":
+                s.building.weight_per_bearing, "h_s": s.h, "h_max_s": s.h_max,
+                "time_scale": s.options.time_scale, "compensation": s.options.compensation,
+                "integrator": "explicit Newmark (beta 0, gamma 1/2)",
+                "divergence_N": s.divergence_N, "lead_s": s.options.lead_s,
+                "scale": s.options.scale})
+        super()._start_stream(st)
+
+    def _top_up(self, st: RunState, now: float) -> None:
+        assert st.clock is not None and self.core is not None
+        consumed = max(st.last_meas, st.reports.tick) + 1
+        run = st.mode == "run"
+        target = self.window.target(st.clock.tick(now), consumed, capped=run)
+        self._send_upto(st, min(target, self.core.ready) if run else target)
+
+    def _measurement(self, st: RunState, S: int, m: dict[str, Any], t_rx: float) -> None:
+        prev = st.last_meas
+        super()._measurement(st, S, m, t_rx)
+        core = self.core
+        if st.last_meas != S or st.mode != "run" or core is None or S >= core.cmd.size:
+            return
+        logger = st.logger
+        for j in range(prev + 1, S + 1):
+            rec = core.step(j, st.last_m if j == S else None)
+            if logger:
+                logger.log(HYBRID_TOPIC, rec, logger.now_ns(), self._rig_ns(st, j))
+        if core.diverged():
+            self._begin_stop(st, "divergence", f"measured force departs from the twin's by"
+                             f" {core.divergence:.4g} N on average (threshold"
+                             f" {self.setup.divergence_N:.4g} N)",
+                             {"divergence_N": core.divergence, "seq": S})
+            return
+        if not st.stream_done and st.clock is not None:
+            self._send_upto(st, core.ready)
+
+    def _finish(self, st: RunState, wall: float, cpu: float) -> dict[str, Any]:
+        extra = self.core.summary() if self.core is not None else {}
+        extra.update(self.setup.rehearsal)
+        if st.logger:
+            st.logger.add_metadata("hybrid_summary", {k: v for k, v in extra.items()
+                                                      if isinstance(v, (int, float, str))})
+        summary = super()._finish(st, wall, cpu)
+        summary.update(extra)
+        return summary
+
+
+def hybrid_options(setup: HybridSetup, rig: Any, bridge_options: BridgeOptions | Mapping[str, Any]
+                   | None = None) -> BridgeOptions:
+    """The bridge options of a hybrid test: the test's rate, a look-ahead of one sample unless
+    given."""
+    o = setup.options
+    la = o.look_ahead_s if o.look_ahead_s is not None else 1.0 / o.rate
+    if isinstance(bridge_options, BridgeOptions):
+        bo = bridge_options
+        if o.look_ahead_s is not None:
+            bo.look_ahead_s = la
+    else:
+        bo = BridgeOptions(**({"look_ahead_s": la} | dict(bridge_options or {})))
+    bo.rate = o.rate
+    return bo
+
+
+def run_hybrid(structure: Any, ground_motion: Any, bearing: BearingSource, *,
+               options: HybridOptions | None = None, rig: RigSource = None,
+               log: str | Path | None = None, bus: can.BusABC | None = None,
+               interface: str | None = None, channel: str | None = None,
+               bridge_options: BridgeOptions | Mapping[str, Any] | None = None,
+               progress: Progress | None = None, setup: HybridSetup | None = None
+               ) -> dict[str, Any]:
+    """A hybrid test on a rig over CAN (``bus``, else one opened from ``interface`` /
+    ``channel`` and shut down at the end); returns the bridge summary plus the hybrid fields
+    (:meth:`HybridCore.summary`)."""
+    from .transport import open_bus
+
+    s = setup or prepare(structure, ground_motion, bearing, options, rig)
+    rigd = load_rig(rig)
+    bo = hybrid_options(s, rigd, bridge_options)
+    own = bus is None
+    the_bus = open_bus(interface, channel, fd=bo.fd) if bus is None else bus
+    try:
+        br = HybridBridge(the_bus, s, rigd, bo, str(log) if log else None, progress,
+                          {"interface": interface or "", "channel": channel or ""})
+        return br.run()
+    finally:
+        if own:
+            the_bus.shutdown()
+
+
+def rehearse(setup: HybridSetup, rig: RigSource = None, specimen: BearingSource | None = None,
+             *, friction_drift: float = 0.0, seed: int = 1) -> HybridCore:
+    """The test against the simulated rig's physics (:class:`rig_bridge.sim.RigPhysics`:
+    actuator, rig effects, noise, the specimen, by default the model) in this process, tick by
+    tick in lockstep with the integrator (faster than real time, no bus, deterministic): the
+    commands and the result the real test should show with the stream on time. Returns the
+    core (:meth:`HybridCore.summary`, its ``cmd``)."""
+    import random
+
+    from .sim import RigPhysics
+
+    rigd = load_rig(rig)
+    bo = hybrid_options(setup, rigd, None)
+    look = max(1, int(round(bo.look_ahead_s * setup.options.rate)))
+    core = HybridCore(setup, rigd, look)
+    W = setup.building.weight_per_bearing
+    true = bearing_spec(specimen) if specimen is not None else setup.spec
+    ph = RigPhysics(true, rigd, W, random.Random(seed), friction_drift)
+    dt = 1.0 / setup.options.rate
+    prev = 0.0
+    n = setup.n_steps
+    for j in range(n):
+        core.step(j, ph.measure())
+        if core.diverged():
+            break
+        if j + 1 < n:
+            c = float(core.cmd[j + 1])
+            ph.step((c, 0.0), ((c - prev) / dt, 0.0), W, dt)
+            prev = c
+    return core
+
+
+__all__ = ["COMPENSATIONS", "HybridBridge", "HybridCore", "HybridMotion", "HybridOptions",
+           "HybridSetup", "hybrid_options", "prepare", "rehearse", "run_hybrid",
+           "tracking_delay"]

@@ -1,0 +1,144 @@
+"""``vfs hybrid``: a hybrid test (docs/hybrid.md), the building numerical and one bearing on the
+rig over CAN, the twin in the loop; ``--rehearse`` runs it against the simulated rig's physics
+in this process instead (no bus). SI units. Exit status 0 when the record was run to its end, 1
+after a safety stop (divergence, trip, watchdog, the rig's own underrun stop, E-stop), 2 for a
+user error (nothing sent)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from typing import Any
+
+from .cli import _bus_args, _open, _pin, _wrote
+
+#: place in ``vfs --help`` (after the rig commands)
+ORDER = 41
+REQUIRES = ("can", "cantools", "mcap")
+EXTRA = "rig"
+
+#: The summary lines printed on stdout (all of it goes to ``--summary-json``).
+SUMMARY_KEYS = (
+    "end_reason", "compensation", "time_scale", "hybrid_steps", "hybrid_n_steps",
+    "reference_peak_m", "peak_applied_m", "peak_error", "rms_over_peak_applied",
+    "rms_over_peak_target", "energy_error", "tracking_energy_error", "balance_residual",
+    "twin_rms_over_peak", "divergence_max_N", "divergence_N", "tracking_delay_ms",
+    "rtt_p50_s", "rtt_p99_s", "latency_p99_s", "underruns", "seq_gaps", "stream_margin_ms",
+    "deadline_misses", "h_s", "h_max_s", "cpu_fraction",
+)
+
+
+def _progress(st: dict[str, Any]) -> None:
+    frac = st["seq"] / max(1, st["n_steps"])
+    print(f"\r{100 * frac:5.1f} % {st['mode']:<12} ux {st['ux']:+.4f} m  Fx meas"
+          f" {st['Fx'] / 1e3:+9.2f} kN  underruns {st['underruns']} gaps {st['seq_gaps']}  ",
+          end="", file=sys.stderr, flush=True)
+
+
+def cmd_hybrid(args: argparse.Namespace) -> int:
+    from bearing_model.io import atomic_write
+    from bearing_model.validate import number
+
+    from .errors import RigError
+    from .hybrid import HybridOptions, HybridBridge, hybrid_options, prepare, rehearse
+    from .rig import load_rig
+
+    def err(field: str, message: str) -> RigError:
+        return RigError(f"{field}: {message}")
+
+    number(args.time_scale, "--time-scale", error=err, ge=1)
+    if args.duration is not None:
+        number(args.duration, "--duration", error=err, gt=0)
+    if args.look_ahead is not None:
+        number(args.look_ahead, "--look-ahead", error=err, gt=0)
+    if args.rehearse and args.log:
+        raise RigError("--log: a rehearsal writes no rig log (use --summary-json)")
+    opt = HybridOptions(rate=args.rate, time_scale=args.time_scale,
+                        compensation=args.compensation, look_ahead_s=args.look_ahead,
+                        lead_s=args.lead, divergence_N=args.divergence,
+                        duration_s=args.duration, scale=args.scale,
+                        actuator_inverse=args.actuator_inverse)
+    rig = load_rig(args.rig)
+    setup = prepare(args.structure, args.ground_motion, args.bearing, opt, rig)
+    if args.rehearse:
+        core = rehearse(setup, rig, args.specimen, friction_drift=args.friction_drift)
+        summary: dict[str, Any] = {"end_reason": "diverged" if core.diverged() else "completed",
+                                   **core.summary()}
+    else:
+        bo = hybrid_options(setup, rig, {"watchdog_s": args.watchdog,
+                                         "trip_force_N": args.trip_force,
+                                         "realtime": args.realtime, "fd": args.fd,
+                                         "wait_for_rig_s": args.wait_for_rig})
+        _pin(args)
+        bus = _open(args)
+        try:
+            br = HybridBridge(bus, setup, rig, bo, args.log, None if args.quiet else _progress,
+                              {"interface": args.interface or "", "channel": args.channel or ""})
+            signal.signal(signal.SIGINT, lambda *_: br.estop() if br.stop_requested
+                          else br.request_stop())
+            signal.signal(signal.SIGTERM, lambda *_: br.request_stop())
+            summary = br.run()
+        finally:
+            bus.shutdown()
+        if not args.quiet:
+            print(file=sys.stderr)
+    for k in SUMMARY_KEYS:
+        if k in summary:
+            v = summary[k]
+            print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")
+    if args.log:
+        _wrote(args.log, f"rig log, MCAP: {summary['n_measurements']} measurements,"
+               f" {summary.get('hybrid_steps', 0)} hybrid steps", args.quiet)
+    if args.summary_json:
+        with atomic_write(args.summary_json) as fh:
+            json.dump(summary, fh, indent=1, default=str)
+        _wrote(args.summary_json, "hybrid test summary, JSON", args.quiet)
+    return 0 if summary["end_reason"] == "completed" else 1
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "hybrid", help="hybrid test: the building numerical, the bearing on the rig",
+        description="Hybrid test (docs/hybrid.md): the shear-building stick model of --structure"
+        " (the file of vfs analyze) on n_bearings bearings, one of them the specimen on the rig;"
+        " the integrator (explicit Newmark) runs at the rig's rate, real time by default, and"
+        " sends each command from the last measurement. SI units.")
+    p.add_argument("--structure", required=True, help="stick-model JSON (as vfs analyze)")
+    p.add_argument("--ground-motion", required=True, metavar="FILE", help="CSV or .AT2 record"
+                   " (x component)")
+    p.add_argument("--bearing", required=True, help="model bearing (file or preset): the twin")
+    p.add_argument("--log", help="MCAP log to write (rig log plus /hybrid/state)")
+    _bus_args(p)
+    p.add_argument("--time-scale", type=float, default=1.0, metavar="L",
+                   help="rig time / record time (1 = real time; > 1 pseudo-dynamic)")
+    p.add_argument("--compensation", choices=("none", "polynomial", "model"), default="model",
+                   help="actuator delay compensation (default model: cubic extrapolation of the"
+                        " command and the twin's force correction)")
+    p.add_argument("--actuator-inverse", action="store_true",
+                   help="also invert the rig description's actuator model in the command")
+    p.add_argument("--look-ahead", type=float, metavar="S",
+                   help="stream the commands this far ahead [s] (default one sample)")
+    p.add_argument("--lead", type=float, default=0.0, metavar="S",
+                   help="extrapolate the command this much further [s] (actuator lag)")
+    p.add_argument("--divergence", type=float, metavar="N",
+                   help="controlled stop when |measured - twin| averages more than this [N]"
+                        " (default half of mu_high W)")
+    p.add_argument("--duration", type=float, metavar="S", help="run only the first S s of the"
+                   " record")
+    p.add_argument("--scale", type=float, default=1.0, help="ground-motion scale factor")
+    p.add_argument("--watchdog", type=float, help="watchdog [s] (default from the rig)")
+    p.add_argument("--trip-force", type=float, help="force trip [N] (default from the rig)")
+    p.add_argument("--wait-for-rig", type=float, default=10.0,
+                   help="wait this long for the rig's heartbeat [s]")
+    p.add_argument("--summary-json", help="also write the summary to this JSON file")
+    p.add_argument("--quiet", action="store_true", help="no progress, no 'wrote' lines")
+    r = p.add_argument_group("rehearsal (no bus)")
+    r.add_argument("--rehearse", action="store_true",
+                   help="run the test against the simulated rig's physics in this process"
+                        " (lockstep, faster than real time): what the real test should show")
+    r.add_argument("--specimen", help="true bearing of the rehearsal (default: the model)")
+    r.add_argument("--friction-drift", type=float, default=0.0,
+                   help="friction drift of the rehearsal's specimen per cycle")
+    p.set_defaults(func=cmd_hybrid)
