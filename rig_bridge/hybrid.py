@@ -317,7 +317,8 @@ class HybridCore:
         out["peak_error"] = out["peak_applied_m"] / pk - 1.0 if pk > 0 else math.nan
         out["rms_over_peak_applied"] = (float(np.sqrt(np.mean((um[ok] - ru[ok]) ** 2))) / pk
                                         if ok.any() and pk > 0 else math.nan)
-        out["rms_over_peak_target"] = float(np.sqrt(np.mean((self.target[:n] - ru) ** 2))) / pk
+        out["rms_over_peak_target"] = (float(np.sqrt(np.mean((self.target[:n] - ru) ** 2))) / pk
+                                       if pk > 0 else math.nan)
         E = dict(zip(ENERGY_TERMS, self.scheme.energies(), strict=True))
         Eref = float(np.asarray(ref.history["E_input"])[n - 1])
         Ebref = float(np.asarray(ref.history["E_bearing"])[n - 1])

@@ -69,7 +69,7 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
     else:
         bo = hybrid_options(setup, rig, {"watchdog_s": args.watchdog,
                                          "trip_force_N": args.trip_force,
-                                         "realtime": args.realtime, "fd": args.fd,
+                                         "realtime": not args.no_realtime, "fd": args.fd,
                                          "wait_for_rig_s": args.wait_for_rig})
         _pin(args)
         bus = _open(args)
@@ -132,6 +132,9 @@ def register(subparsers: Any) -> None:
     p.add_argument("--trip-force", type=float, help="force trip [N] (default from the rig)")
     p.add_argument("--wait-for-rig", type=float, default=10.0,
                    help="wait this long for the rig's heartbeat [s]")
+    p.add_argument("--no-realtime", action="store_true",
+                   help="no SCHED_FIFO for the control thread (default: requested, as a one-sample"
+                        " stream needs each measurement answered within one period)")
     p.add_argument("--summary-json", help="also write the summary to this JSON file")
     p.add_argument("--quiet", action="store_true", help="no progress, no 'wrote' lines")
     r = p.add_argument_group("rehearsal (no bus)")
