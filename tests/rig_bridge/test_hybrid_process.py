@@ -1,0 +1,231 @@
+"""Hybrid testing acceptance (issue 21): two processes in a private network namespace
+(netns.py), ``vfs rig-sim --realtime`` (servo lag, rig effects and noise in the loop) and ``vfs
+hybrid`` (default: SCHED_FIFO, a one-sample stream, the twin's compensation), the 3-story
+building of examples/structure_3story_hybrid.json under the first 20 s of El Centro 1940.
+
+The reference is ``vfs analyze`` of the same building, bearing and record, the record resampled
+(linearly) at the test's integration step (1 ms in real time, 0.2 ms at time scale 5), and the
+applied isolator displacement is the rig's measured ``ux`` of ``/rig/measurement``.
+
+- real time, model compensation and none: peak within 5 %, RMS/peak < 5 %; the compensation
+  cuts the RMS error;
+- a Coulomb specimen (table2.2-vfs) at time scale 5: within 2 %;
+- a specimen with 25 % less friction than the model: the result follows the specimen (its own
+  analysis within 5 %, the model's not), the twin's error reported;
+- a much softer specimen: the divergence monitor ends the test with a controlled stop (exit 1);
+- the hybrid process frozen 30 ms once a second (rig controller extrapolate_s 0.05 s): the
+  test completes within 5 %; frozen 600 ms: the rig stops on its own, the test ends
+  ``underrun`` (exit 1) with a complete log.
+
+About 6 min in all (``pytest -m "not slow"`` leaves them out; ``-s`` prints the numbers).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from netns import needs_netns, run_in_netns, sim_stats
+
+from bearing_model import load_bearing
+from bearing_model.analysis.groundmotion import load_ground_motion
+from rig_bridge import read_log
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+ROOT = Path(__file__).resolve().parents[2]
+STRUCTURE = ROOT / "examples" / "structure_3story_hybrid.json"
+RECORD = ROOT / "data" / "ground_motions" / "elcentro1940_array9_180.csv"
+STALL = Path(__file__).with_name("stall.py")
+MODEL = "table2.5-group1-proto1"
+DURATION = 20.0
+
+
+def _record(tmp_path: Path, h: float) -> Path:
+    """The first 20 s of the record resampled at ``h`` [s] (CSV t, ag_x)."""
+    gm = load_ground_motion(RECORD).truncated(DURATION)
+    t = np.arange(int(round(gm.duration / h)) + 1) * h
+    p = tmp_path / f"record_{h:g}.csv"
+    np.savetxt(p, np.column_stack([t, np.interp(t, gm.t, gm.ag_x)]), delimiter=",",
+               header="t,ag_x", comments="", fmt="%.9g")
+    return p
+
+
+def _specimen(tmp_path: Path, factor: float, R: float | None = None) -> Path:
+    d = load_bearing(MODEL).to_dict()
+    for ring in d["rings"]:
+        ring["friction"]["mu_max"] *= factor
+    if R is not None:
+        d["radius_of_curvature"] = R
+    p = tmp_path / f"specimen_{factor:g}.json"
+    p.write_text(json.dumps(d))
+    return p
+
+
+def _run(tmp_path: Path, tag: str, *, bearing: str = MODEL, specimen: str | Path = MODEL,
+         args: str = "", rig: Path | None = None, stall: str = "", timeout: float = 300) -> dict:
+    d = tmp_path / tag
+    d.mkdir()
+    log, summ = d / "run.mcap", d / "summary.json"
+    rigarg = f"--rig {rig}" if rig else ""
+    fault = (f"$PY {STALL} $HYB {stall.format(log=log)} --out {d}/stalls.json\n"
+             if stall else "")
+    r = run_in_netns(d, f"""\
+$VFS rig-sim --specimen {specimen} $BUS {rigarg} --idle-timeout 60 --realtime 2> {d}/sim.err &
+SIM=$!
+$VFS hybrid --structure {STRUCTURE} --ground-motion {RECORD} --bearing {bearing} \\
+    --duration {DURATION:g} $BUS {rigarg} --log {log} --summary-json {summ} --quiet {args} \\
+    > {d}/hybrid.out 2> {d}/hybrid.err &
+HYB=$!
+""" + fault + """wait $HYB
+RC=$?
+wait $SIM
+echo "hybrid exit $RC"
+""", timeout=timeout)
+    out = {"dir": d, "log": log, "stdout": r.stdout, "stderr": r.stderr,
+           "rc": int(r.stdout.split("hybrid exit ")[-1].split()[0]) if "hybrid exit" in r.stdout
+           else None, "sim": sim_stats((d / "sim.err").read_text())}
+    out["summary"] = json.loads(summ.read_text()) if summ.exists() else None
+    assert out["summary"] is not None, (d / "hybrid.err").read_text()[-3000:]
+    return out
+
+
+def _analyze(tmp_path: Path, bearing: str | Path, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``vfs analyze`` of the building on ``bearing`` under the record at step ``h``:
+    (t, ux)."""
+    out = tmp_path / f"ref_{Path(str(bearing)).stem}_{h:g}.csv"
+    assert main_cli(["analyze", "--bearing", str(bearing), "--structure", str(STRUCTURE),
+                     "--ground-motion", str(_record(tmp_path, h)), "--out", str(out),
+                     "--no-progress", "--quiet"]) == 0
+    a = np.genfromtxt(out, delimiter=",", names=True)
+    return a["t"], a["ux"]
+
+
+def main_cli(argv: list[str]) -> int:
+    from bearing_model.cli.main import main
+
+    return main(argv)
+
+
+def _applied(run: dict, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(record time, measured isolator displacement) of the run's /rig/measurement."""
+    meas = read_log(run["log"])["messages"]["/rig/measurement"]
+    seq = np.array([m["seq"] for m in meas])
+    return seq * h, np.array([m["ux"] for m in meas])
+
+
+def _compare(run: dict, ref: tuple[np.ndarray, np.ndarray], h: float) -> tuple[float, float]:
+    """(peak error, RMS/peak) of the applied displacement against the reference."""
+    t, u = _applied(run, h)
+    tr, ur = ref
+    keep = t <= tr[-1]
+    t, u = t[keep], u[keep]
+    ui = np.interp(t, tr, ur)
+    pk = float(np.max(np.abs(ur)))
+    return float(np.max(np.abs(u)) / pk - 1.0), float(np.sqrt(np.mean((u - ui) ** 2)) / pk)
+
+
+def _report(tag: str, run: dict, peak: float, rms: float) -> None:
+    s = run["summary"]
+    print(f"\n{tag}: end {s['end_reason']} steps {s['hybrid_steps']}/{s['hybrid_n_steps']}"
+          f" peak {100 * peak:+.2f} % rms/peak {100 * rms:.2f} % energy error"
+          f" {100 * s.get('energy_error', float('nan')):+.2f} % tracking energy"
+          f" {100 * s.get('tracking_energy_error', float('nan')):+.2f} % twin"
+          f" {100 * s['twin_rms_over_peak']:.1f} % rtt p50/p99 {1e3 * s['rtt_p50_s']:.2f}/"
+          f"{1e3 * s['rtt_p99_s']:.2f} ms underruns {s['underruns']} gaps {s['seq_gaps']}"
+          f" misses {s['deadline_misses']} cpu {s['cpu_fraction']:.2f}")
+
+
+@needs_netns
+def test_real_time_with_and_without_compensation(tmp_path: Path) -> None:
+    ref = _analyze(tmp_path, MODEL, 1e-3)
+    rms = {}
+    for comp in ("model", "none"):
+        run = _run(tmp_path, comp, args=f"--compensation {comp}")
+        s = run["summary"]
+        assert run["rc"] == 0 and s["end_reason"] == "completed", run["stderr"]
+        assert s["hybrid_steps"] == s["hybrid_n_steps"] == 20001
+        peak, rms[comp] = _compare(run, ref, 1e-3)
+        _report(comp, run, peak, rms[comp])
+        assert abs(peak) < 0.05 and rms[comp] < 0.05
+        assert s["seq_gaps"] == 0 and abs(s["energy_error"]) < 0.05
+        assert s["rtt_p99_s"] < 0.005  # command to measurement: the one-sample stream
+        assert s["underruns"] < 0.02 * s["hybrid_steps"]
+    assert rms["model"] < rms["none"]
+
+
+@needs_netns
+def test_coulomb_specimen_at_time_scale_5(tmp_path: Path) -> None:
+    h = 1e-3 / 5
+    run = _run(tmp_path, "coulomb", bearing="table2.2-vfs", specimen="table2.2-vfs",
+               args="--time-scale 5", timeout=400)
+    s = run["summary"]
+    assert run["rc"] == 0 and s["end_reason"] == "completed"
+    assert s["hybrid_steps"] == 100001
+    peak, rms = _compare(run, _analyze(tmp_path, "table2.2-vfs", h), h)
+    _report("coulomb L=5", run, peak, rms)
+    assert abs(peak) < 0.02 and rms < 0.02
+
+
+@needs_netns
+def test_result_follows_the_specimen_not_the_model(tmp_path: Path) -> None:
+    spec = _specimen(tmp_path, 0.75)
+    run = _run(tmp_path, "other", specimen=spec)
+    s = run["summary"]
+    assert run["rc"] == 0 and s["end_reason"] == "completed"
+    peak_s, rms_s = _compare(run, _analyze(tmp_path, spec, 1e-3), 1e-3)
+    peak_m, rms_m = _compare(run, _analyze(tmp_path, MODEL, 1e-3), 1e-3)
+    _report("specimen x0.75 vs its own analysis", run, peak_s, rms_s)
+    print(f"  against the model's analysis: peak {100 * peak_m:+.2f} % rms {100 * rms_m:.2f} %;"
+          f" twin error {100 * s['twin_rms_over_peak']:.1f} % (rehearsal"
+          f" {100 * s['rehearsal_twin_rms_over_peak']:.1f} %)")
+    assert abs(peak_s) < 0.05 and rms_s < 0.05
+    assert rms_m > 2 * rms_s
+    assert s["twin_rms_over_peak"] > 1.5 * s["rehearsal_twin_rms_over_peak"]
+
+
+@needs_netns
+def test_divergence_ends_in_a_controlled_stop(tmp_path: Path) -> None:
+    run = _run(tmp_path, "soft", specimen=_specimen(tmp_path, 0.1, R=2.0))
+    s = run["summary"]
+    print(f"\nsoft specimen: end {s['end_reason']} after {s['hybrid_steps']} steps, divergence"
+          f" {s['divergence_max_N']:.4g} N > {s['divergence_N']:.4g} N")
+    assert run["rc"] == 1 and s["end_reason"] == "divergence"
+    assert s["hybrid_steps"] < s["hybrid_n_steps"]
+    msgs = read_log(run["log"])["messages"]
+    kinds = [e["kind"] for e in msgs["/bridge/event"]]
+    assert "divergence" in kinds and "hold" in kinds
+    modes = [m["mode"] for m in msgs["/rig/setpoint"]]
+    assert modes[-1] == "hold" and "ramp_to_hold" in modes
+    assert run["sim"]["stop_reason"] == "end"  # the bridge's stop, not the rig's own
+    assert len(msgs["/hybrid/state"]) == s["hybrid_steps"]
+
+
+@needs_netns
+def test_pc_stalls(tmp_path: Path) -> None:
+    rig = tmp_path / "rig.json"
+    rig.write_text(json.dumps({"name": "eucentre-sim, hybrid", "controller":
+                               {"extrapolate_s": 0.05}}))
+    ref = _analyze(tmp_path, MODEL, 1e-3)
+    run = _run(tmp_path, "stall30", rig=rig,
+               stall="--every 1.0 --stop 0.03 --wait-file {log} --min-bytes 300000")
+    s = run["summary"]
+    stalls = json.loads((run["dir"] / "stalls.json").read_text())["stops_s"]
+    peak, rms = _compare(run, ref, 1e-3)
+    _report(f"30 ms stalls x{len(stalls)}", run, peak, rms)
+    assert len(stalls) >= 10 and min(stalls) >= 0.03
+    assert run["rc"] == 0 and s["end_reason"] == "completed"
+    assert s["underruns"] > 0 and abs(peak) < 0.05 and rms < 0.05
+    run = _run(tmp_path, "stall600", rig=rig,
+               stall="--every 2.0 --stop 0.6 --count 1 --wait-file {log} --min-bytes 300000")
+    s = run["summary"]
+    print(f"600 ms stall: end {s['end_reason']} rc {run['rc']} after {s['hybrid_steps']} steps,"
+          f" rig stop {run['sim']['stop_reason']}, peak decel"
+          f" {run['sim']['stop_decel_max_m_s2']} m/s^2")
+    assert run["rc"] == 1 and s["end_reason"] == "underrun"
+    assert run["sim"]["stop_reason"] == "underrun"
+    assert float(run["sim"]["stop_decel_max_m_s2"]) <= 10.0 * 1.2
+    kinds = [e["kind"] for e in read_log(run["log"])["messages"]["/bridge/event"]]
+    assert "underrun_stop" in kinds and "summary" in kinds  # a complete log
