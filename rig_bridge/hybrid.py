@@ -47,10 +47,6 @@ from bearing_model.spec import BearingSpec
 
 from .bridge import Bridge, BridgeOptions, Progress, RunState
 from .errors import RigError
-from .protocols import Protocol
-from .rig import RigDescription, RigSource, load_rig
-from .safety import Motion
-from .twin import AccelerationWindow, BearingSource, bearing_spec, element
 from .hybrid_scheme import (
     ENERGY_TERMS,
     Building,
@@ -59,6 +55,10 @@ from .hybrid_scheme import (
     extrapolation_weights,
     stability_limit,
 )
+from .protocols import Protocol
+from .rig import RigDescription, RigSource, load_rig
+from .safety import Motion
+from .twin import AccelerationWindow, BearingSource, bearing_spec, element
 
 COMPENSATIONS = ("none", "polynomial", "model")
 

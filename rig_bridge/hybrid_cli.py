@@ -42,7 +42,7 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
     from bearing_model.validate import number
 
     from .errors import RigError
-    from .hybrid import HybridOptions, HybridBridge, hybrid_options, prepare, rehearse
+    from .hybrid import HybridBridge, HybridOptions, hybrid_options, prepare, rehearse
     from .rig import load_rig
 
     def err(field: str, message: str) -> RigError:

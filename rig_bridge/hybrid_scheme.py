@@ -164,7 +164,7 @@ def extrapolation_weights(order: int, s: float) -> tuple[float, ...]:
     return tuple(out)
 
 
-def extrapolate(history: Sequence[float], weights: Sequence[float]) -> float:
+def extrapolate(history: Sequence[float] | np.ndarray, weights: Sequence[float]) -> float:
     """``sum w_i history[-1 - i]`` (newest last; missing older samples count as the oldest)."""
     n = len(history)
     return sum(w * history[max(n - 1 - i, 0)] for i, w in enumerate(weights))
