@@ -42,7 +42,12 @@ import numpy as np
 from bearing_model.analysis import run_analysis
 from bearing_model.analysis.groundmotion import GroundMotion, load_ground_motion
 from bearing_model.analysis.structure import Structure, load_structure
-from bearing_model.io.rig_log import HYBRID_TOPIC, HYBRID_TOPICS
+from bearing_model.io.rig_log import (
+    HYBRID_TOPIC,
+    HYBRID_TOPICS,
+    MEASUREMENT_TOPIC,
+    PREDICTION_TOPIC,
+)
 from bearing_model.spec import BearingSpec
 
 from .bridge import Bridge, BridgeOptions, Progress, RunState
@@ -213,6 +218,7 @@ class HybridCore:
         self.divergence = 0.0
         self.divergence_max = 0.0
         self.offset = 0.0  # last measured - twin force [N]
+        self.prediction: dict[str, Any] = {}  # the last /twin/prediction record
         self.E_error = 0.0
         self.n = 0  # steps completed
         self.target[1] = float(self.scheme.predict()[0]) if n > 1 else 0.0
@@ -244,6 +250,23 @@ class HybridCore:
         return (a + wn * wn * p[k - 1] + 2 * z * wn * (c[k - 1] / dt + v1)) / (
             wn * wn + 2 * z * wn / dt)
 
+    def observe(self, j: int, m: dict[str, Any]) -> tuple[float, float]:
+        """The twin on measurement ``m`` of tick ``j`` (its measured kinematics): ``(measured
+        bearing force, the twin's)`` [N], the divergence updated and the ``/twin/prediction``
+        record in :attr:`prediction`."""
+        v, Wm = m["vx"], m["W"]
+        ax, _ = self.acc.update(j, v, 0.0)
+        frx = self.effects.force(v, 0.0, ax, 0.0, Wm)[0]
+        fb = m["Fx"] - frx
+        pr = self.twin.set_trial(m["ux"], 0.0, v, 0.0, Wm)
+        self.twin.commit()
+        self.divergence += self._alpha * (abs(fb - pr.Fx) - self.divergence)
+        self.divergence_max = max(self.divergence_max, self.divergence)
+        self.prediction = {"seq": j, "Fx": float(pr.Fx), "Fy": 0.0, "N": float(pr.N),
+                           "mu": float(pr.mu), "r": float(pr.r), "Fx_total": pr.Fx + frx,
+                           "Fy_total": 0.0}
+        return fb, float(pr.Fx)
+
     def step(self, j: int, m: dict[str, Any] | None) -> dict[str, Any]:
         """Complete step ``j`` with measurement ``m`` of tick ``j`` (None: it was lost), predict
         ``j + 1``, command tick ``j + 1 + look_ahead``; returns the ``/hybrid/state`` record."""
@@ -252,20 +275,13 @@ class HybridCore:
         vt = float(sch.predicted_velocity()[0]) / self.scale  # rig velocity of the target
         fb = fp = math.nan
         if m is not None:
-            u, v, Wm = m["ux"], m["vx"], m["W"]
-            ax, _ = self.acc.update(j, v, 0.0)
-            fb = m["Fx"] - self.effects.force(v, 0.0, ax, 0.0, Wm)[0]
+            u, Wm = m["ux"], m["W"]
             if self.mode == "model":
                 ft = self.twin_target.set_trial(d, 0.0, vt, 0.0, Wm).Fx
                 self.twin_target.commit()
-            pr = self.twin.set_trial(u, 0.0, v, 0.0, Wm)
-            self.twin.commit()
-            fp = pr.Fx
+            fb, fp = self.observe(j, m)
             r = fb + (ft - fp) if self.mode == "model" else fb
             self.offset = fb - fp
-            err = abs(fb - fp)
-            self.divergence += self._alpha * (err - self.divergence)
-            self.divergence_max = max(self.divergence_max, self.divergence)
             if j > 0 and self.f_meas[j - 1] == self.f_meas[j - 1]:
                 du = (u - self.u_meas[j - 1]) - (d - self.target[j - 1])
                 self.E_error += self.nb * 0.5 * (fb + self.f_meas[j - 1]) * du
@@ -437,16 +453,35 @@ class HybridBridge(Bridge):
         self._send_upto(st, min(target, self.core.ready) if run else target)
 
     def _measurement(self, st: RunState, S: int, m: dict[str, Any], t_rx: float) -> None:
+        """The bridge's measurement (gaps, RTT, trips), then at once: the step (or only the twin
+        once the test has stopped), the log (measurement, the twin's prediction, the step) and
+        the next command. The twin is the core's: the bridge's own does not run."""
         prev = st.last_meas
         super()._measurement(st, S, m, t_rx)
         core = self.core
-        if st.last_meas != S or st.mode != "run" or core is None or S >= core.cmd.size:
+        if st.last_meas != S or core is None:
             return
+        meas, _ = st.pending.pop()
         logger = st.logger
-        for j in range(prev + 1, S + 1):
-            rec = core.step(j, st.last_m if j == S else None)
-            if logger:
-                logger.log(HYBRID_TOPIC, rec, logger.now_ns(), self._rig_ns(st, j))
+        if logger:
+            logger.log(MEASUREMENT_TOPIC, meas, logger.perf_to_ns(t_rx), self._rig_ns(st, S))
+        run = st.mode == "run" and S < core.cmd.size
+        recs = []
+        if run:
+            recs = [core.step(j, meas if j == S else None) for j in range(prev + 1, S + 1)]
+        else:
+            core.observe(S, meas)
+        pred = core.prediction
+        errors = st.twin.errors
+        errors.measured(meas["Fx"], meas["Fy"])
+        errors.compare(meas["Fx"], meas["Fy"], pred["Fx"], 0.0, pred["Fx_total"], 0.0)
+        if logger:
+            now_ns = logger.now_ns()
+            logger.log(PREDICTION_TOPIC, pred, now_ns, self._rig_ns(st, S))
+            for rec in recs:
+                logger.log(HYBRID_TOPIC, rec, now_ns, self._rig_ns(st, rec["seq"]))
+        if not run:
+            return
         if core.diverged():
             self._begin_stop(st, "divergence", f"measured force departs from the twin's by"
                              f" {core.divergence:.4g} N on average (threshold"
