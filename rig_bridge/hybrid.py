@@ -82,6 +82,7 @@ class HybridOptions:
     divergence_N: float | None = None
     divergence_window_s: float = 0.05
     accel_window_s: float = 0.004
+    estimator_s: float = 0.02  # the twin's platen estimate: filter of the measured residual
     duration_s: float | None = None  # of the record (default: all of it)
     scale: float = 1.0  # ground-motion scale factor
 
@@ -219,6 +220,10 @@ class HybridCore:
         self.divergence_max = 0.0
         self.offset = 0.0  # last measured - twin force [N]
         self.prediction: dict[str, Any] = {}  # the last /twin/prediction record
+        # the platen estimate (:meth:`_estimate`): actuator model state, filtered residuals
+        self._xm = self._vm = self._eu = self._ev = 0.0
+        self._xm_tick = 0
+        self._est_alpha = min(1.0, 1.0 / (o.estimator_s * o.rate)) if o.estimator_s > 0 else 1.0
         self.E_error = 0.0
         self.n = 0  # steps completed
         self.target[1] = float(self.scheme.predict()[0]) if n > 1 else 0.0
@@ -258,7 +263,8 @@ class HybridCore:
         ax, _ = self.acc.update(j, v, 0.0)
         frx = self.effects.force(v, 0.0, ax, 0.0, Wm)[0]
         fb = m["Fx"] - frx
-        pr = self.twin.set_trial(m["ux"], 0.0, v, 0.0, Wm)
+        u_est, v_est = self._estimate(j, m["ux"], v)
+        pr = self.twin.set_trial(u_est, 0.0, v_est, 0.0, Wm)
         self.twin.commit()
         self.divergence += self._alpha * (abs(fb - pr.Fx) - self.divergence)
         self.divergence_max = max(self.divergence_max, self.divergence)
@@ -266,6 +272,28 @@ class HybridCore:
                            "mu": float(pr.mu), "r": float(pr.r), "Fx_total": pr.Fx + frx,
                            "Fy_total": 0.0}
         return fb, float(pr.Fx)
+
+    def _estimate(self, j: int, u: float, v: float) -> tuple[float, float]:
+        """The platen's displacement and velocity at tick ``j`` for the twin's measured path:
+        the rig description's actuator model driven by the commands (:meth:`_servo_inverse`'s
+        model), corrected by the measured ``u`` [m], ``v`` [m/s] through a first-order filter
+        of ``estimator_s``: the model's dynamics with the measurement's level, without the
+        sensor noise that the pre-sliding stiffness would turn into force (1 um: 8.6 kN)."""
+        if self._est_alpha >= 1.0:
+            return u, v
+        dt, wn, z = self._dt, self._wn, self._z
+        xm, vm, k = self._xm, self._vm, self._xm_tick
+        while k < j:  # the servo over the periods up to tick j (commands k + 1 .. j)
+            c1, c0 = self.cmd[k + 1], self.cmd[k]
+            a = wn * wn * (c1 - xm) + 2 * z * wn * ((c1 - c0) / dt - vm)
+            vm += a * dt
+            xm += vm * dt
+            k += 1
+        self._xm, self._vm, self._xm_tick = xm, vm, k
+        al = self._est_alpha
+        self._eu += al * (u - xm - self._eu)
+        self._ev += al * (v - vm - self._ev)
+        return xm + self._eu, vm + self._ev
 
     def step(self, j: int, m: dict[str, Any] | None) -> dict[str, Any]:
         """Complete step ``j`` with measurement ``m`` of tick ``j`` (None: it was lost), predict

@@ -53,13 +53,14 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
         number(args.duration, "--duration", error=err, gt=0)
     if args.look_ahead is not None:
         number(args.look_ahead, "--look-ahead", error=err, gt=0)
+    number(args.estimator, "--estimator", error=err, ge=0)
     if args.rehearse and args.log:
         raise RigError("--log: a rehearsal writes no rig log (use --summary-json)")
     opt = HybridOptions(rate=args.rate, time_scale=args.time_scale,
                         compensation=args.compensation, look_ahead_s=args.look_ahead,
                         lead_s=args.lead, divergence_N=args.divergence,
                         duration_s=args.duration, scale=args.scale,
-                        actuator_inverse=args.actuator_inverse)
+                        actuator_inverse=args.actuator_inverse, estimator_s=args.estimator)
     rig = load_rig(args.rig)
     setup = prepare(args.structure, args.ground_motion, args.bearing, opt, rig)
     if args.rehearse:
@@ -118,6 +119,9 @@ def register(subparsers: Any) -> None:
                         " command and the twin's force correction)")
     p.add_argument("--actuator-inverse", action="store_true",
                    help="also invert the rig description's actuator model in the command")
+    p.add_argument("--estimator", type=float, default=0.02, metavar="S",
+                   help="the twin's platen estimate: the rig's actuator model corrected by the"
+                        " measurement through a filter of S [s] (0: the raw measurement)")
     p.add_argument("--look-ahead", type=float, metavar="S",
                    help="stream the commands this far ahead [s] (default one sample)")
     p.add_argument("--lead", type=float, default=0.0, metavar="S",
