@@ -255,15 +255,17 @@ class HybridCore:
         return (a + wn * wn * p[k - 1] + 2 * z * wn * (c[k - 1] / dt + v1)) / (
             wn * wn + 2 * z * wn / dt)
 
-    def observe(self, j: int, m: dict[str, Any]) -> tuple[float, float]:
+    def observe(self, j: int, m: dict[str, Any], estimate: bool = True) -> tuple[float, float]:
         """The twin on measurement ``m`` of tick ``j`` (its measured kinematics): ``(measured
         bearing force, the twin's)`` [N], the divergence updated and the ``/twin/prediction``
-        record in :attr:`prediction`."""
+        record in :attr:`prediction`. ``estimate`` False (the test has stopped: the commands
+        are the bridge's stop, not :attr:`cmd`): on the raw measurement."""
         v, Wm = m["vx"], m["W"]
         ax, _ = self.acc.update(j, v, 0.0)
         frx = self.effects.force(v, 0.0, ax, 0.0, Wm)[0]
         fb = m["Fx"] - frx
-        u_est, v_est = self._estimate(j, m["ux"], v)
+        u_est, v_est = (self._estimate(j, m["ux"], v) if estimate and j < self.cmd.size
+                        else (m["ux"], v))
         pr = self.twin.set_trial(u_est, 0.0, v_est, 0.0, Wm)
         self.twin.commit()
         self.divergence += self._alpha * (abs(fb - pr.Fx) - self.divergence)
@@ -498,7 +500,7 @@ class HybridBridge(Bridge):
         if run:
             recs = [core.step(j, meas if j == S else None) for j in range(prev + 1, S + 1)]
         else:
-            core.observe(S, meas)
+            core.observe(S, meas, estimate=False)
         pred = core.prediction
         errors = st.twin.errors
         errors.measured(meas["Fx"], meas["Fy"])
