@@ -51,6 +51,7 @@ from bearing_model.io.rig_log import (
 from bearing_model.spec import BearingSpec
 
 from .bridge import Bridge, BridgeOptions, Progress, RunState
+from .codec import ST_UNDERRUN
 from .errors import RigError
 from .hybrid_scheme import (
     ENERGY_TERMS,
@@ -223,6 +224,8 @@ class HybridCore:
         # the platen estimate (:meth:`_estimate`): actuator model state, filtered residuals
         self._xm = self._vm = self._eu = self._ev = 0.0
         self._xm_tick = 0
+        self._raw_until = -1  # on the raw measurement up to this tick (an underrun's blend)
+        self._flagged = 0  # consecutive measurements flagged underrun
         self._est_alpha = min(1.0, 1.0 / (o.estimator_s * o.rate)) if o.estimator_s > 0 else 1.0
         self.E_error = 0.0
         self.n = 0  # steps completed
@@ -264,8 +267,14 @@ class HybridCore:
         ax, _ = self.acc.update(j, v, 0.0)
         frx = self.effects.force(v, 0.0, ax, 0.0, Wm)[0]
         fb = m["Fx"] - frx
-        u_est, v_est = (self._estimate(j, m["ux"], v) if estimate and j < self.cmd.size
-                        else (m["ux"], v))
+        if int(m.get("status", 0)) & ST_UNDERRUN:  # the rig plays its own extrapolation
+            self._flagged += 1  # and then blends back onto the stream
+            self._raw_until = j + max(10, 5 * self._flagged)
+        else:
+            self._flagged = 0
+        u_est, v_est = (self._estimate(j, m["ux"], v)
+                        if estimate and j < self.cmd.size and j > self._raw_until
+                        else self._reseed(j, m["ux"], v))
         pr = self.twin.set_trial(u_est, 0.0, v_est, 0.0, Wm)
         self.twin.commit()
         self.divergence += self._alpha * (abs(fb - pr.Fx) - self.divergence)
@@ -275,12 +284,22 @@ class HybridCore:
                            "Fy_total": 0.0}
         return fb, float(pr.Fx)
 
+    def _reseed(self, j: int, u: float, v: float) -> tuple[float, float]:
+        """The raw measurement, and the estimate restarted from it (the rig did not play the
+        commands: an underrun and the blend after it, or the test's stop)."""
+        self._xm, self._vm, self._xm_tick = u, v, j
+        self._eu = self._ev = 0.0
+        return u, v
+
     def _estimate(self, j: int, u: float, v: float) -> tuple[float, float]:
         """The platen's displacement and velocity at tick ``j`` for the twin's measured path:
         the rig description's actuator model driven by the commands (:meth:`_servo_inverse`'s
         model), corrected by the measured ``u`` [m], ``v`` [m/s] through a first-order filter
         of ``estimator_s``: the model's dynamics with the measurement's level, without the
-        sensor noise that the pre-sliding stiffness would turn into force (1 um: 8.6 kN)."""
+        sensor noise that the pre-sliding stiffness would turn into force (1 um: 8.6 kN). After
+        a measurement flagged underrun the rig plays its own extrapolation and then blends back
+        onto the stream: the raw measurement meanwhile and for five times as many ticks as were
+        flagged (at least 10) after it (:meth:`_reseed`)."""
         if self._est_alpha >= 1.0:
             return u, v
         dt, wn, z = self._dt, self._wn, self._z

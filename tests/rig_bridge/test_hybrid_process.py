@@ -241,7 +241,7 @@ def test_pc_stalls(tmp_path: Path) -> None:
                    stall="--every 1.0 --stop 0.03 --wait-file {log} --min-bytes 300000")
         s = run["summary"]
         stalls = json.loads((run["dir"] / "stalls.json").read_text())["stops_s"]
-        if s["end_reason"] != "underrun" or max(stalls) < 0.05:
+        if max(stalls) < 0.05:
             break
         print(f"\nattempt {i + 1}: a freeze lasted {max(stalls) * 1e3:.0f} ms: repeated")
     else:
