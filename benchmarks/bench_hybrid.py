@@ -4,8 +4,8 @@ network namespace (``unshare -n``, as the tests), ``vfs rig-sim --realtime`` and
 (SCHED_FIFO by default), the 3-story example building under the first ``--duration`` s of El
 Centro 1940:
 
-- 1 kHz classic CAN, compensation model and none;
-- 2 kHz CAN FD, compensation model.
+- 1 kHz classic CAN, compensation model and none, with the MCAP log;
+- 2 kHz CAN FD, compensation model, without and with the MCAP log.
 
     python benchmarks/bench_hybrid.py [--duration 20] [--runs 1] [--out docs/benchmarks-hybrid.md]
 
@@ -30,16 +30,23 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 STRUCTURE = ROOT / "examples" / "structure_3story_hybrid.json"
 RECORD = ROOT / "data" / "ground_motions" / "elcentro1940_array9_180.csv"
-CASES = (("1 kHz classic, model", 1000.0, False, "model"),
-         ("1 kHz classic, none", 1000.0, False, "none"),
-         ("2 kHz CAN FD, model", 2000.0, True, "model"))
+CASES = (("1 kHz classic, model, MCAP log", 1000.0, False, "model", True),
+         ("1 kHz classic, none, MCAP log", 1000.0, False, "none", True),
+         ("2 kHz CAN FD, model, no log", 2000.0, True, "model", False),
+         ("2 kHz CAN FD, model, MCAP log", 2000.0, True, "model", True))
 
 
-def run_case(tmp: Path, tag: str, rate: float, fd: bool, comp: str, duration: float) -> dict:
+def run_case(tmp: Path, tag: str, rate: float, fd: bool, comp: str, log: bool,
+             duration: float) -> dict:
     d = tmp / tag
     d.mkdir()
     bus = "--interface udp_multicast --channel 239.74.5.9" + (" --fd" if fd else "")
+    rig = d / "rig.json"  # as the tests: the controller rides out 100 ms without a setpoint
+    rig.write_text(json.dumps({"name": "eucentre-sim, hybrid",
+                               "controller": {"extrapolate_s": 0.1}}))
+    bus += f" --rig {rig}"
     vfs = f"{sys.executable} -m bearing_model.cli"
+    logarg = f"--log {d}/run.mcap" if log else ""
     script = d / "run.sh"
     script.write_text(textwrap.dedent(f"""\
         ip link set lo up
@@ -49,7 +56,8 @@ def run_case(tmp: Path, tag: str, rate: float, fd: bool, comp: str, duration: fl
             --realtime 2> {d}/sim.err &
         {vfs} hybrid --structure {STRUCTURE} --ground-motion {RECORD} \\
             --bearing table2.5-group1-proto1 --duration {duration:g} {bus} --rate {rate:g} \\
-            --compensation {comp} --summary-json {d}/s.json --quiet > {d}/out.txt 2> {d}/err.txt
+            --compensation {comp} --summary-json {d}/s.json --quiet {logarg} > {d}/out.txt \
+            2> {d}/err.txt
         wait
         """))
     subprocess.run(["unshare", "-n", "sh", str(script)], timeout=600, check=False)
@@ -72,8 +80,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmpd:
         tmp = Path(tmpd)
         for i in range(a.runs):
-            for j, (name, rate, fd, comp) in enumerate(CASES):
-                s = run_case(tmp, f"r{i}c{j}", rate, fd, comp, a.duration)
+            for j, (name, rate, fd, comp, log) in enumerate(CASES):
+                s = run_case(tmp, f"r{i}c{j}", rate, fd, comp, log, a.duration)
                 rows.append((name, s))
                 print(f"{name}: {s['end_reason']} loop {s['loop_rate_Hz']:.1f} Hz rtt"
                       f" {1e3 * s['rtt_p50_s']:.2f}/{1e3 * s['rtt_p99_s']:.2f} ms energy error"
@@ -85,7 +93,8 @@ def main() -> int:
         f" {load[0]:.1f}/{load[1]:.1f}, {a.duration:g} s of El Centro 1940 on the 3-story example"
         " building (examples/structure_3story_hybrid.json), table2.5-group1-proto1 as model and"
         " specimen, `vfs rig-sim --realtime` and `vfs hybrid` (SCHED_FIFO) in a private network"
-        " namespace over udp_multicast. Command:", "",
+        " namespace over udp_multicast, the rig eucentre-sim with the controller's extrapolate_s"
+        " at 0.1 s (as the tests). Command:", "",
         "```sh", f"python benchmarks/bench_hybrid.py --duration {a.duration:g}  # needs: root",
         "```",
         "",
