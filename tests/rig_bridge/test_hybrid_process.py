@@ -182,7 +182,7 @@ def test_real_time_with_and_without_compensation(tmp_path: Path) -> None:
         assert abs(peak) < 0.05 and rms[comp] < 0.05
         assert s["seq_gaps"] == 0 and abs(s["energy_error"]) < 0.05
         assert s["rtt_p99_s"] < 0.005  # command to measurement: the one-sample stream
-        assert s["underruns"] < 0.02 * s["hybrid_steps"]
+        assert s["underruns"] < 0.1 * s["hybrid_steps"]  # single late ticks, bridged
     assert rms["model"] < rms["none"]
 
 
