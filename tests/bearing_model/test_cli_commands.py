@@ -19,8 +19,8 @@ cli_main = importlib.import_module("bearing_model.cli.main")
 GROUP, commands, own_commands = cli_main.GROUP, cli_main.commands, cli_main.own_commands
 
 ROOT = Path(__file__).resolve().parents[2]
-ALL = ("simulate", "presets", "analyze", "design", "rig-sim", "replay", "calibrate", "report",
-       "study")
+ALL = ("simulate", "presets", "analyze", "design", "rig-sim", "replay", "view", "calibrate",
+       "report", "study", "hybrid")
 
 
 def _table() -> dict[str, str]:
@@ -66,7 +66,7 @@ def test_help_lists_every_command_in_workflow_order() -> None:
     listed = [ln.split()[0] for ln in proc.stdout.splitlines()
               if ln.startswith("    ") and ln.split()[0] in ALL]
     assert sorted(listed) == sorted(ALL)
-    core = [c for c in listed if c not in ("rig-sim", "replay")]
+    core = [c for c in listed if c not in ("rig-sim", "replay", "view", "hybrid")]
     assert core == ["simulate", "presets", "analyze", "design", "calibrate", "report", "study"]
 
 
