@@ -206,7 +206,7 @@ def test_cross_process_live_eucentre_harmonic(tmp_path):
             {viewer}
             $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 $BUS \\
                 --log {tmp_path}/{name}.mcap --summary-json {tmp_path}/{name}.json \\
-                --watchdog 1.0 --look-ahead 0.2 --quiet {live} || exit 1
+                --watchdog 1.0 --look-ahead 1 --quiet {live} || {{ echo "{name} run"; exit 1; }}
             wait $SIM
             """
     body += "wait $VIEW\n"
@@ -231,7 +231,8 @@ def test_cross_process_live_eucentre_harmonic(tmp_path):
     seqs = [m["seq"] for m in out["messages"][MEASUREMENT_TOPIC]]
     assert out["complete"] and seqs == list(range(15080))  # no gaps, not decimated
     assert len(out["messages"][PREDICTION_TOPIC]) == 15080
-    # the stream margin with a viewer against without one, within this machine's noise (a 0.2 s
-    # look-ahead: a quarter of it)
+    # the stream margin with a viewer against without one, within this machine's noise (a
+    # quarter of the look-ahead; 1 s as in test_rig_process.py: this shared machine's own stalls
+    # reach 0.4 s under load, the timing acceptance with the default 50 ms is test_rig_timing.py)
     look = 1e3 * live["look_ahead_s"]
     assert live["stream_margin_ms"] >= min(base["stream_margin_ms"], look) - 0.25 * look
