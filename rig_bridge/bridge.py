@@ -52,6 +52,7 @@ from bearing_model.io.rig_log import (
     MEASUREMENT_TOPIC,
     PREDICTION_TOPIC,
     SETPOINT_TOPIC,
+    TOPICS,
 )
 from bearing_model.spec import BearingSpec
 
@@ -223,6 +224,9 @@ class RunState:
 
 class Bridge:
     """One replay of ``protocol`` against the rig on ``bus`` with the model bearing ``spec``."""
+
+    #: the topics of its log (a hybrid test adds its own, :mod:`rig_bridge.hybrid`)
+    log_topics: tuple[str, ...] = TOPICS
 
     def __init__(self, bus: can.BusABC, protocol: Protocol, spec: BearingSpec,
                  rig: RigDescription, options: BridgeOptions | None = None,
@@ -608,7 +612,7 @@ class Bridge:
                                          self.window.look_ahead)
                 st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
                                        realtime_priority=10 if o.realtime else 0,
-                                       overwrite=o.overwrite_log)
+                                       topics=self.log_topics, overwrite=o.overwrite_log)
             if self.live is not None:  # the log unchanged, a decimated copy enqueued for viewers
                 st.logger = self.live.attach(st.logger, p)
             if st.logger is not None:
