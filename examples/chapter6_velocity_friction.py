@@ -17,8 +17,10 @@ the first is the reference of the paired comparisons. Writes to ``--out``:
   records from ``--records-cache``): every analysis of the primary case on ``--set`` with
   Coulomb friction and with the study's law, its design-mu factors multiplied by each of
   ``--factors``: the ratios, the slip-weighted mean friction over the response,
-  ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design mu, the peak sliding speed; and per
-  factor the median and COV and the median peak against the Coulomb analysis;
+  ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design mu, the peak sliding speed, the static
+  pad pressure and (a heating law, ``ptv``) the peak surface temperature; and per factor the
+  median and COV, the median peak against the Coulomb analysis and the median and 95th
+  percentile of the peak temperature;
 - ``velocity_friction.png``: COV and median per period per model, and the paired peak ratio.
 """
 
@@ -107,10 +109,11 @@ def compare(tables: list[Path], rule: str, alpha: float, n_boot: int) -> tuple[l
 
 def _scaled(template: dict[str, Any] | None, factor: float) -> dict[str, Any] | None:
     """The study's friction template with every ``{"design_mu": k}`` multiplied by ``factor``
-    (None: the design's Coulomb friction)."""
+    (None: the design's Coulomb friction); ``{"design_pressure": k}`` is kept."""
     if template is None:
         return None
-    return {k: ({"design_mu": v["design_mu"] * factor} if isinstance(v, dict) else v)
+    return {k: ({"design_mu": v["design_mu"] * factor}
+                if isinstance(v, dict) and "design_mu" in v else v)
             for k, v in template.items()}
 
 
@@ -124,7 +127,7 @@ def effective_mu(study_file: str, cache: Path | None, record_set: str, rule: str
     from bearing_model.analysis import run_analysis
     from bearing_model.analysis.groundmotion import GroundMotion
     from bearing_model.design import design_fps, scf, shape_factor
-    from bearing_model.study.definition import load_study, with_friction
+    from bearing_model.study.definition import load_study, static_pad_pressure, with_friction
     from bearing_model.study.runner import build_records, record_spectrum
 
     st, base = load_study(study_file)
@@ -142,7 +145,7 @@ def effective_mu(study_file: str, cache: Path | None, record_set: str, rule: str
                 continue
             c = scf(shape_factor(spec, T), alpha, rule)
             for f, tpl in cases:
-                bd = with_friction(d.to_bearing_dict("mu-eff"), tpl)
+                bd = with_friction(d.to_bearing_dict("mu-eff"), tpl, W / nb)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     res = run_analysis(BearingSpec.from_dict(bd), gm, W, n_bearings=nb,
@@ -157,8 +160,21 @@ def effective_mu(study_file: str, cache: Path | None, record_set: str, rule: str
                             "peak_speed": float(np.max(np.abs(np.gradient(h["ux"], rec.dt)))),
                             "peak_displacement": peak, "ratio": peak / d.Delta_d,
                             "ratio_scf": peak / (d.Delta_d * c),
+                            "pad_pressure": static_pad_pressure(bd, W / nb),
+                            "peak_temperature": float(res.edp.get("peak_temperature",
+                                                                  math.nan)),
                             "driver": res.stats.get("driver", "")})
     return out
+
+
+def _temperatures(g: Any) -> dict[str, float]:
+    """Median and 95th percentile of the peak surface temperature [degC] (``peak_temperature``
+    of ``run_analysis``; NaN without a heating law)."""
+    t = g.peak_temperature.dropna() if "peak_temperature" in g else []
+    if len(t) == 0:
+        return {"peak_temperature_median": math.nan, "peak_temperature_p95": math.nan}
+    return {"peak_temperature_median": float(np.median(t)),
+            "peak_temperature_p95": float(np.percentile(t, 95))}
 
 
 def sweep_summary(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -179,7 +195,8 @@ def sweep_summary(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
                      "mu_eff_over_design_median": float(np.median(g.mu_eff_over_design)),
                      "mu_eff_over_design_p05": float(np.percentile(g.mu_eff_over_design, 5)),
                      "mu_eff_over_design_p95": float(np.percentile(g.mu_eff_over_design, 95)),
-                     "peak_speed_median": float(np.median(g.peak_speed))})
+                     "peak_speed_median": float(np.median(g.peak_speed)),
+                     **_temperatures(g)})
     return rows
 
 
@@ -249,7 +266,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"Coulomb {r['peak_vs_coulomb_median']:.4f}, mu_eff / mu "
                   f"{r['mu_eff_over_design_median']:.4f} ({r['mu_eff_over_design_p05']:.3f}-"
                   f"{r['mu_eff_over_design_p95']:.3f}), peak speed {r['peak_speed_median']:.2f}"
-                  " m/s")
+                  f" m/s, peak temperature {r['peak_temperature_median']:.1f} degC"
+                  f" (95 %: {r['peak_temperature_p95']:.1f})")
     return 0
 
 

@@ -26,7 +26,10 @@ Keys (defaults in brackets)::
                     its bearing-file parameters, where a parameter given as
                     {"design_mu": factor} is factor x the design's mu, e.g.
                     {"law": "mokha", "mu_max": {"design_mu": 1.0}, "mu_ratio": 0.5,
-                    "alpha": 20.0}; at least one parameter must follow the design mu
+                    "alpha": 20.0}; at least one parameter must follow the design mu. A
+                    parameter given as {"design_pressure": factor} is factor x the design's
+                    static pad pressure W / (n_bearings pi r_0^2) [Pa] (e.g. the ptv law's
+                    p_ref, so that its pressure factor is 1 at rest)
     chunk_size      analyses per task (one record, consecutive designs) [40]
     spectrum_periods  periods of the record spectra {"start", "stop", "step"} [0.02, 8, 0.02]
     verify_simplified  also run the iterative simplified method on each design [true]
@@ -204,27 +207,53 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
     return out
 
 
-#: The key of a friction parameter that follows the design: ``{"design_mu": factor}``.
+#: The key of a friction parameter that follows the design mu: ``{"design_mu": factor}``.
 DESIGN_MU = "design_mu"
+#: The key of a friction parameter that follows the design's static pad pressure
+#: ``W_b / (pi r_0^2)`` [Pa]: ``{"design_pressure": factor}``.
+DESIGN_PRESSURE = "design_pressure"
 #: The design mu with which a study's ``friction`` template is checked when it is read.
 _CHECK_MU = 0.05
+#: The pad pressure [Pa] with which a study's ``friction`` template is checked when it is read.
+_CHECK_PRESSURE = 25e6
 
 
-def ring_friction(template: dict[str, Any], mu: float) -> dict[str, Any]:
-    """The bearing-file friction block of a ring designed with the Coulomb ``mu`` [-]: the
-    study's (normalised) ``friction`` template with every ``{"design_mu": factor}`` replaced by
-    ``factor * mu``."""
-    return {k: (v[DESIGN_MU] * mu if isinstance(v, dict) else v) for k, v in template.items()}
+def ring_friction(template: dict[str, Any], mu: float,
+                  pressure: float = _CHECK_PRESSURE) -> dict[str, Any]:
+    """The bearing-file friction block of a ring designed with the Coulomb ``mu`` [-] and the
+    static pad ``pressure`` [Pa]: the study's (normalised) ``friction`` template with every
+    ``{"design_mu": factor}`` replaced by ``factor * mu`` and every
+    ``{"design_pressure": factor}`` by ``factor * pressure``."""
+    def value(v: Any) -> Any:
+        if not isinstance(v, dict):
+            return v
+        if DESIGN_PRESSURE in v:
+            return v[DESIGN_PRESSURE] * pressure
+        return v[DESIGN_MU] * mu
+    return {k: value(v) for k, v in template.items()}
 
 
-def with_friction(bearing: dict[str, Any], template: dict[str, Any] | None) -> dict[str, Any]:
+def static_pad_pressure(bearing: dict[str, Any], load: float) -> float:
+    """The pad's contact pressure at rest [Pa]: the bearing's nominal vertical ``load`` [N]
+    (compression positive) over the pad area ``pi r_0^2`` of the bearing-file dict."""
+    return float(load) / (math.pi * float(bearing["pad_radius"]) ** 2)
+
+
+def with_friction(bearing: dict[str, Any], template: dict[str, Any] | None,
+                  load: float | None = None) -> dict[str, Any]:
     """The bearing-file dict of a design (Coulomb rings, ``design.to_bearing_dict``) with each
-    ring's law replaced by ``template`` resolved at that ring's design mu; unchanged (the same
-    object) when ``template`` is None."""
+    ring's law replaced by ``template`` resolved at that ring's design mu and, for
+    ``{"design_pressure": k}``, at the static pad pressure under the bearing's nominal
+    ``load`` [N] (needed then); unchanged (the same object) when ``template`` is None."""
     if template is None:
         return bearing
+    needs_load = any(isinstance(v, dict) and DESIGN_PRESSURE in v for v in template.values())
+    if needs_load and load is None:
+        raise InputError("a parameter follows the design pressure: the bearing's load is needed",
+                         field="friction")
+    p = static_pad_pressure(bearing, load) if load is not None else _CHECK_PRESSURE
     out = dict(bearing)
-    out["rings"] = [{**r, "friction": ring_friction(template, float(r["friction"]["mu"]))}
+    out["rings"] = [{**r, "friction": ring_friction(template, float(r["friction"]["mu"]), p)}
                     for r in bearing["rings"]]
     return out
 
@@ -254,8 +283,12 @@ def _friction(fr: Any, engine: str) -> dict[str, Any]:
     for key, v in fr.items():
         if key == "law":
             continue
-        if isinstance(v, dict):
-            unknown_keys(v, (DESIGN_MU,), f"friction.{key}")
+        if isinstance(v, dict) and DESIGN_PRESSURE in v:
+            unknown_keys(v, (DESIGN_PRESSURE,), f"friction.{key}")
+            out[key] = {DESIGN_PRESSURE: key_number(v, DESIGN_PRESSURE, f"friction.{key}",
+                                                    gt=0)}
+        elif isinstance(v, dict):
+            unknown_keys(v, (DESIGN_MU, DESIGN_PRESSURE), f"friction.{key}")
             out[key] = {DESIGN_MU: key_number(v, DESIGN_MU, f"friction.{key}", gt=0)}
             follows.append(key)
         else:
@@ -270,6 +303,8 @@ def _friction(fr: Any, engine: str) -> dict[str, Any]:
         key = exc.field.split(".", 1)[-1]
         if key in follows:
             msg += f" (with a design mu of {plain(_CHECK_MU)})"
+        elif isinstance(fr.get(key), dict):
+            msg += f" (with a design pad pressure of {plain(_CHECK_PRESSURE)} Pa)"
         raise InputError(msg, field=exc.field) from None
     return out
 

@@ -370,7 +370,7 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
                 from .. import BearingSpec
 
                 bearing = BearingSpec.from_dict(with_friction(
-                    d.to_bearing_dict(f"fps-{chunk.id}-{i}"), study.get("friction")))
+                    d.to_bearing_dict(f"fps-{chunk.id}-{i}"), study.get("friction"), W / nb))
                 elements.append((row, d, c, bearing))  # the whole chunk in one compiled call
                 rows.append(row)
                 continue

@@ -264,6 +264,11 @@ def test_every_study_file_loads():
     assert mok["friction"] == MOKHA
     assert {k: v for k, v in mok.items() if k not in ("name", "description", "friction")} == \
         {k: v for k, v in plain.items() if k not in ("name", "description")}
+    for name in ("ptv", "ptv-nopressure", "ptv-check"):
+        ptv, _ = load_study(ROOT / "studies" / f"chapter6-element-{name}.json")
+        assert ptv["friction"]["law"] == "ptv"
+        assert {k: v for k, v in ptv.items() if k not in ("name", "description", "friction")} \
+            == {k: v for k, v in plain.items() if k not in ("name", "description")}
 
 
 @pytest.mark.integration
@@ -315,3 +320,66 @@ def test_mokha_study_run_and_the_comparison_example(tmp_path, capsys):
     md = (tmp_path / "rep" / "report.md").read_text()
     assert ("Engine: element; friction: mokha (mu_max = 1 x design mu, mu_ratio = 0.5, "
             "alpha = 20.0)") in md
+
+
+# ------------------------------------------------------------------- PTV (issue 20 item 4)
+PTV = {"law": "ptv", "mu_ref": {"design_mu": 1.0}, "p_ref": 25e6, "rate": 20.0,
+       "diffusivity": 1.444e-5, "conductivity": 18.0, "temperature0": 20.0}
+
+
+@pytest.mark.skipif(not cdrv.available(), reason="compiled driver not built")
+def test_ptv_without_pressure_and_temperature_is_the_mokha_study():
+    """The first check of the PTV runs: with k_p = k_T = 1 the law is Mokha's curve with
+    mu_ratio 0.5 and alpha = rate, so the study's table is the Mokha study's."""
+    _, mok, _ = _table(STUDY)
+    _, ptv, _ = _table({**STUDY, "friction": {**PTV, "pressure": False,
+                                              "temperature": False}})
+    assert ptv["error"] == mok["error"] and all(e == "" for e in ptv["error"])
+    for col in (*EDPS, "ratio", "ratio_scf", "mu", "design_displacement"):
+        np.testing.assert_allclose(ptv[col], mok[col], rtol=1e-12, atol=0.0, err_msg=col)
+    # the ptv law depends on N (re-evaluated in the normal-force iteration): a few more Newton
+    # iterations, the same converged steps
+    it_p, it_m = np.asarray(ptv["newton_iterations"]), np.asarray(mok["newton_iterations"])
+    assert np.all(it_p >= it_m) and np.all(it_p - it_m <= 0.01 * it_m)
+
+
+def test_design_pressure_follows_the_static_pad_pressure():
+    st = normalise_study({**STUDY, "friction": {**PTV, "p_ref": {"design_pressure": 1.0}}})
+    assert st["friction"]["p_ref"] == {"design_pressure": 1.0}
+    assert normalise_study(st) == st
+    bd = {"rings": [{"outer_radius": 0.3, "friction": {"law": "coulomb", "mu": 0.04}}],
+          "pad_radius": 0.1}
+    out = with_friction(bd, st["friction"], 5e5)
+    fr = out["rings"][0]["friction"]
+    assert fr["p_ref"] == pytest.approx(5e5 / (math.pi * 0.01), rel=1e-15)
+    assert fr["mu_ref"] == 0.04
+    with pytest.raises(InputError, match="'friction'.*load is needed"):
+        with_friction(bd, st["friction"])
+    msg = _error({**PTV, "p_ref": {"design_pressure": -1.0}})
+    assert "'friction.p_ref.design_pressure'" in msg and "must be > 0" in msg
+    msg = _error({**PTV, "p_ref": {"design_pressure": 1.0, "x": 2}})
+    assert "'friction.p_ref.x'" in msg
+    # the friction coefficient must still follow the design mu
+    msg = _error({**PTV, "mu_ref": 0.05, "p_ref": {"design_pressure": 1.0}})
+    assert "no parameter follows the design" in msg
+
+
+@pytest.mark.skipif(not cdrv.available(), reason="compiled driver not built")
+def test_ptv_at_the_design_pressure_starts_at_the_design_mu():
+    """p_ref = the design's static pad pressure: k_p = 1 at rest and moves only with N of Eq.
+    2.29 (N above W at large u / R), so without heating the peaks stay near the Mokha
+    study's, while a 25 MPa reference at the design module's pads (other pressures) moves
+    them more; the heating lowers the friction and so raises the peaks on average."""
+    _, mok, _ = _table(STUDY, records=1)
+    c = np.asarray(mok["peak_displacement"])
+    runs = {}
+    for name, fr in {"design_p": {**PTV, "p_ref": {"design_pressure": 1.0},
+                                  "temperature": False},
+                     "fixed_p": {**PTV, "temperature": False},
+                     "heating": {**PTV, "pressure": False}}.items():
+        _, t, _ = _table({**STUDY, "friction": fr}, records=1)
+        assert all(e == "" for e in t["error"])
+        runs[name] = np.asarray(t["peak_displacement"]) / c - 1.0
+    assert np.max(np.abs(runs["design_p"])) < 0.02
+    assert np.max(np.abs(runs["fixed_p"])) > np.max(np.abs(runs["design_p"]))
+    assert np.median(runs["heating"]) > 0.0
