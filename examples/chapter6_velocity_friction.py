@@ -10,8 +10,9 @@ the first is the reference of the paired comparisons. Writes to ``--out``:
 - ``table6_1_by_model.csv``: Table 6.1 (``--rule``, ``--alpha``) per model and record set:
   median and COV of the ratio without and with SCF, the mean of the per-period COVs, sd(log10),
   the SCF's relative change of the COV, and paired against the reference (the same record and
-  design): the median and 5-95 % of the peak ratio, the correlation of its distance from 1 with
-  the reference's peak / R, and 90 % record-bootstrap intervals of the COV differences;
+  design): the median, 5-95 % and largest distance from 1 of the peak ratio, the correlation
+  of its distance from 1 with the reference's peak / R, and 90 % record-bootstrap intervals of
+  the COV differences;
 - ``by_period_by_model.csv``: median and COV per period;
 - ``effective_mu.csv`` and ``factor_sweep.csv`` (with ``--study``: the velocity-law study, its
   records from ``--records-cache``): every analysis of the primary case on ``--set`` with
@@ -89,6 +90,7 @@ def compare(tables: list[Path], rule: str, alpha: float, n_boot: int) -> tuple[l
             row.update(paired=len(m), peak_ratio_median=float(np.median(q)),
                        peak_ratio_p05=float(np.percentile(q, 5)),
                        peak_ratio_p95=float(np.percentile(q, 95)),
+                       peak_ratio_max_dev=float(np.max(np.abs(q - 1.0))),
                        peak_over_R_median=float(np.median(u_r)),
                        peak_over_R_p95=float(np.percentile(u_r, 95)),
                        corr_peak_change_peak_over_R=(float(np.corrcoef(dq, u_r)[0, 1])
@@ -250,7 +252,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['model']:<48} {r['record_set'][:40]:<40} median {r['median']:.3f} / "
               f"{r['median_scf']:.3f}  COV {r['cov']:.3f} / {r['cov_scf']:.3f} "
               f"(SCF {100 * r['scf_cov_change']:+.0f} %)  peak vs ref {r['peak_ratio_median']:.4f}"
-              f" [{r['peak_ratio_p05']:.3f}, {r['peak_ratio_p95']:.3f}]  dCOV {r['cov_diff']:+.3f}"
+              f" [{r['peak_ratio_p05']:.3f}, {r['peak_ratio_p95']:.3f}] (max |q - 1| "
+              f"{r['peak_ratio_max_dev']:.1e})  dCOV {r['cov_diff']:+.3f}"
               f" [{r['cov_diff_lo']:+.3f}, {r['cov_diff_hi']:+.3f}]")
     if a.study:
         cache = a.records_cache or a.tables[-1] / "_records"
