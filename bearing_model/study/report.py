@@ -418,8 +418,14 @@ def _model_line(table: str | Path, df: Any) -> str:
         fr = json.loads(man.read_text()).get("study", {}).get("friction")
     if fr is None:
         return f"Engine: {engines}; friction: Coulomb at the design's mu.\n"
-    law = ", ".join(f"{k} = {v['design_mu']:g} x design mu" if isinstance(v, dict)
-                    else f"{k} = {v}" for k, v in fr.items() if k != "law")
+    def value(k: str, v: Any) -> str:
+        if isinstance(v, dict) and "design_pressure" in v:
+            return f"{k} = {v['design_pressure']:g} x design static pad pressure"
+        if isinstance(v, dict):
+            return f"{k} = {v['design_mu']:g} x design mu"
+        return f"{k} = {v}"
+
+    law = ", ".join(value(k, v) for k, v in fr.items() if k != "law")
     return f"Engine: {engines}; friction: {fr['law']} ({law}).\n"
 
 

@@ -118,6 +118,10 @@ def test_report_names_the_friction(tmp_path):
     (tmp_path / "_study.json").write_text(json.dumps({"study": st}))
     assert "friction: mokha (mu_max = 1.05 x design mu, mu_ratio = 0.5, alpha = 20.0)" in \
         _model_line(tmp_path, df)
+    st = normalise_study({**STUDY, "friction": {**PTV, "p_ref": {"design_pressure": 1.0}}})
+    (tmp_path / "_study.json").write_text(json.dumps({"study": st}))
+    assert "friction: ptv (mu_ref = 1 x design mu, p_ref = 1 x design static pad pressure, " \
+        "rate = 20.0" in _model_line(tmp_path, df)
 
 
 def test_with_friction_resolves_each_ring_at_its_design_mu():
