@@ -21,7 +21,9 @@ the first is the reference of the paired comparisons. Writes to ``--out``:
   ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design mu, the peak sliding speed, the static
   pad pressure and (a heating law, ``ptv``) the peak surface temperature; and per factor the
   median and COV, the median peak against the Coulomb analysis and the median and 95th
-  percentile of the peak temperature;
+  percentile of the peak temperature; ``by_period_temperature.csv``: the same per period, with
+  the median pad pressure and the rank correlations of the temperature and the peak change
+  with the pad pressure;
 - ``velocity_friction.png``: COV and median per period per model, and the paired peak ratio.
 """
 
@@ -202,6 +204,36 @@ def sweep_summary(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def by_period(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per factor and period: the medians of the static pad pressure [Pa], the peak surface
+    temperature [degC] (and its 95th percentile), the ratio and the peak against the Coulomb
+    analysis; and per factor (period NaN) the rank correlations of the peak temperature and of
+    that peak change with the pad pressure."""
+    import pandas as pd
+
+    df = pd.DataFrame(eff)
+    coul = df[df.factor.isna()].set_index(["record", "period"]).peak_displacement
+    df = df.join(coul.rename("peak_coulomb"), on=["record", "period"])
+    df["peak_vs_coulomb"] = df.peak_displacement / df.peak_coulomb
+    rows = []
+    for f, g in df[df.factor.notna()].groupby("factor", sort=True):
+        for T, h in g.groupby("period"):
+            rows.append({"factor": f, "period": float(T), "analyses": len(h),
+                         "pad_pressure_median": float(np.median(h.pad_pressure)),
+                         **_temperatures(h), "median": float(np.median(h.ratio)),
+                         "peak_vs_coulomb_median": float(np.median(h.peak_vs_coulomb))})
+        rank = g[["pad_pressure", "peak_temperature", "peak_vs_coulomb"]].corr("spearman")
+        rows.append({"factor": f, "period": math.nan, "analyses": len(g),
+                     "pad_pressure_median": float(np.median(g.pad_pressure)), **_temperatures(g),
+                     "median": float(np.median(g.ratio)),
+                     "peak_vs_coulomb_median": float(np.median(g.peak_vs_coulomb)),
+                     "spearman_temperature_pressure":
+                         float(rank.loc["peak_temperature", "pad_pressure"]),
+                     "spearman_peak_change_pressure":
+                         float(rank.loc["peak_vs_coulomb", "pad_pressure"])})
+    return rows
+
+
 def figure(per: list[dict[str, Any]], record_set: str, path: Path, title: str) -> None:
     from bearing_model.io.figures import pyplot
 
@@ -262,6 +294,7 @@ def main(argv: list[str] | None = None) -> int:
         write_rows_csv(a.out / "effective_mu.csv", eff)
         summ = sweep_summary(eff)
         write_rows_csv(a.out / "factor_sweep.csv", summ)
+        write_rows_csv(a.out / "by_period_temperature.csv", by_period(eff))
         print(f"drivers: {sorted({e['driver'] for e in eff})}")
         for r in summ:
             print(f"factor {r['factor']:<5.4g} ({r['analyses']}): median {r['median']:.3f} / "
