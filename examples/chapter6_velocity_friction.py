@@ -221,7 +221,9 @@ def by_period(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
             rows.append({"factor": f, "period": float(T), "analyses": len(h),
                          "pad_pressure_median": float(np.median(h.pad_pressure)),
                          **_temperatures(h), "median": float(np.median(h.ratio)),
-                         "peak_vs_coulomb_median": float(np.median(h.peak_vs_coulomb))})
+                         "peak_vs_coulomb_median": float(np.median(h.peak_vs_coulomb)),
+                         "spearman_temperature_pressure": math.nan,
+                         "spearman_peak_change_pressure": math.nan})
         rank = g[["pad_pressure", "peak_temperature", "peak_vs_coulomb"]].corr("spearman")
         rows.append({"factor": f, "period": math.nan, "analyses": len(g),
                      "pad_pressure_median": float(np.median(g.pad_pressure)), **_temperatures(g),
