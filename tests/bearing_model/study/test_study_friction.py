@@ -387,3 +387,44 @@ def test_ptv_at_the_design_pressure_starts_at_the_design_mu():
     assert np.max(np.abs(runs["design_p"])) < 0.02
     assert np.max(np.abs(runs["fixed_p"])) > np.max(np.abs(runs["design_p"]))
     assert np.median(runs["heating"]) > 0.0
+
+
+@pytest.mark.integration
+def test_ptv_comparison_example_reports_the_pad_pressure_and_the_temperature(tmp_path):
+    """examples/chapter6_velocity_friction.py with a heating study: its re-run of the primary
+    case gives each analysis's static pad pressure and peak surface temperature (above 20
+    degC, hotter on smaller pads), and the per-period table with the rank correlations."""
+    import importlib.util
+
+    import pandas as pd
+
+    from bearing_model.study import run_study
+
+    small = {**STUDY, "rules": ["ec8-1994"], "alphas": [3.0], "periods": [1.5, 3.0, 4.5],
+             "primary": {"rule": "ec8-1994", "alpha": 3.0},
+             "friction": {**PTV, "p_ref": {"design_pressure": 1.0}}}
+    coul = {k: v for k, v in small.items() if k != "friction"}
+    run_study(coul, tmp_path / "coulomb.parquet", workers=1, progress=False, base_dir=ROOT)
+    run_study(small, tmp_path / "ptv.parquet", workers=1, progress=False, base_dir=ROOT)
+    sf = tmp_path / "ptv.json"
+    sf.write_text(json.dumps(small))
+    ex = ROOT / "examples" / "chapter6_velocity_friction.py"
+    spec = importlib.util.spec_from_file_location("chapter6_velocity_friction", ex)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "vf"
+    assert mod.main([str(tmp_path / "coulomb.parquet"), str(tmp_path / "ptv.parquet"),
+                     "--study", str(sf), "--set", "Synthetic", "--bootstrap", "20",
+                     "--out", str(out)]) == 0
+    eff = pd.read_csv(out / "effective_mu.csv")
+    heat = eff[eff.factor.notna()]
+    assert eff[eff.factor.isna()].peak_temperature.isna().all()  # Coulomb: no heating
+    assert (heat.peak_temperature > 20.0).all()
+    W_b = STUDY["structure"]["weight"] / STUDY["structure"]["n_bearings"]
+    assert (heat.pad_pressure > 0).all() and heat.pad_pressure.max() < W_b / (math.pi * 1e-4)
+    per = pd.read_csv(out / "by_period_temperature.csv")
+    assert list(per.period.dropna()) == [1.5, 3.0, 4.5]
+    assert per.spearman_temperature_pressure.dropna().iloc[0] > 0.0
+    summ = pd.read_csv(out / "factor_sweep.csv")
+    assert summ.peak_temperature_median.dropna().iloc[0] == pytest.approx(
+        float(np.median(heat.peak_temperature)))
