@@ -10,15 +10,20 @@ the first is the reference of the paired comparisons. Writes to ``--out``:
 - ``table6_1_by_model.csv``: Table 6.1 (``--rule``, ``--alpha``) per model and record set:
   median and COV of the ratio without and with SCF, the mean of the per-period COVs, sd(log10),
   the SCF's relative change of the COV, and paired against the reference (the same record and
-  design): the median and 5-95 % of the peak ratio, the correlation of its distance from 1 with
-  the reference's peak / R, and 90 % record-bootstrap intervals of the COV differences;
+  design): the median, 5-95 % and largest distance from 1 of the peak ratio, the correlation
+  of its distance from 1 with the reference's peak / R, and 90 % record-bootstrap intervals of
+  the COV differences;
 - ``by_period_by_model.csv``: median and COV per period;
 - ``effective_mu.csv`` and ``factor_sweep.csv`` (with ``--study``: the velocity-law study, its
   records from ``--records-cache``): every analysis of the primary case on ``--set`` with
   Coulomb friction and with the study's law, its design-mu factors multiplied by each of
   ``--factors``: the ratios, the slip-weighted mean friction over the response,
-  ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design mu, the peak sliding speed; and per
-  factor the median and COV and the median peak against the Coulomb analysis;
+  ``mu_eff = sum(mu |du|) / sum(|du|)``, over the design mu, the peak sliding speed, the static
+  pad pressure and (a heating law, ``ptv``) the peak surface temperature; and per factor the
+  median and COV, the median peak against the Coulomb analysis and the median and 95th
+  percentile of the peak temperature; ``by_period_temperature.csv``: the same per period, with
+  the median pad pressure and the rank correlations of the temperature and the peak change
+  with the pad pressure;
 - ``velocity_friction.png``: COV and median per period per model, and the paired peak ratio.
 """
 
@@ -87,6 +92,7 @@ def compare(tables: list[Path], rule: str, alpha: float, n_boot: int) -> tuple[l
             row.update(paired=len(m), peak_ratio_median=float(np.median(q)),
                        peak_ratio_p05=float(np.percentile(q, 5)),
                        peak_ratio_p95=float(np.percentile(q, 95)),
+                       peak_ratio_max_dev=float(np.max(np.abs(q - 1.0))),
                        peak_over_R_median=float(np.median(u_r)),
                        peak_over_R_p95=float(np.percentile(u_r, 95)),
                        corr_peak_change_peak_over_R=(float(np.corrcoef(dq, u_r)[0, 1])
@@ -107,10 +113,11 @@ def compare(tables: list[Path], rule: str, alpha: float, n_boot: int) -> tuple[l
 
 def _scaled(template: dict[str, Any] | None, factor: float) -> dict[str, Any] | None:
     """The study's friction template with every ``{"design_mu": k}`` multiplied by ``factor``
-    (None: the design's Coulomb friction)."""
+    (None: the design's Coulomb friction); ``{"design_pressure": k}`` is kept."""
     if template is None:
         return None
-    return {k: ({"design_mu": v["design_mu"] * factor} if isinstance(v, dict) else v)
+    return {k: ({"design_mu": v["design_mu"] * factor}
+                if isinstance(v, dict) and "design_mu" in v else v)
             for k, v in template.items()}
 
 
@@ -124,7 +131,7 @@ def effective_mu(study_file: str, cache: Path | None, record_set: str, rule: str
     from bearing_model.analysis import run_analysis
     from bearing_model.analysis.groundmotion import GroundMotion
     from bearing_model.design import design_fps, scf, shape_factor
-    from bearing_model.study.definition import load_study, with_friction
+    from bearing_model.study.definition import load_study, static_pad_pressure, with_friction
     from bearing_model.study.runner import build_records, record_spectrum
 
     st, base = load_study(study_file)
@@ -142,7 +149,7 @@ def effective_mu(study_file: str, cache: Path | None, record_set: str, rule: str
                 continue
             c = scf(shape_factor(spec, T), alpha, rule)
             for f, tpl in cases:
-                bd = with_friction(d.to_bearing_dict("mu-eff"), tpl)
+                bd = with_friction(d.to_bearing_dict("mu-eff"), tpl, W / nb)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
                     res = run_analysis(BearingSpec.from_dict(bd), gm, W, n_bearings=nb,
@@ -157,8 +164,21 @@ def effective_mu(study_file: str, cache: Path | None, record_set: str, rule: str
                             "peak_speed": float(np.max(np.abs(np.gradient(h["ux"], rec.dt)))),
                             "peak_displacement": peak, "ratio": peak / d.Delta_d,
                             "ratio_scf": peak / (d.Delta_d * c),
+                            "pad_pressure": static_pad_pressure(bd, W / nb),
+                            "peak_temperature": float(res.edp.get("peak_temperature",
+                                                                  math.nan)),
                             "driver": res.stats.get("driver", "")})
     return out
+
+
+def _temperatures(g: Any) -> dict[str, float]:
+    """Median and 95th percentile of the peak surface temperature [degC] (``peak_temperature``
+    of ``run_analysis``; NaN without a heating law)."""
+    t = g.peak_temperature.dropna() if "peak_temperature" in g else []
+    if len(t) == 0:
+        return {"peak_temperature_median": math.nan, "peak_temperature_p95": math.nan}
+    return {"peak_temperature_median": float(np.median(t)),
+            "peak_temperature_p95": float(np.percentile(t, 95))}
 
 
 def sweep_summary(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -179,7 +199,40 @@ def sweep_summary(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
                      "mu_eff_over_design_median": float(np.median(g.mu_eff_over_design)),
                      "mu_eff_over_design_p05": float(np.percentile(g.mu_eff_over_design, 5)),
                      "mu_eff_over_design_p95": float(np.percentile(g.mu_eff_over_design, 95)),
-                     "peak_speed_median": float(np.median(g.peak_speed))})
+                     "peak_speed_median": float(np.median(g.peak_speed)),
+                     **_temperatures(g)})
+    return rows
+
+
+def by_period(eff: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per factor and period: the medians of the static pad pressure [Pa], the peak surface
+    temperature [degC] (and its 95th percentile), the ratio and the peak against the Coulomb
+    analysis; and per factor (period NaN) the rank correlations of the peak temperature and of
+    that peak change with the pad pressure."""
+    import pandas as pd
+
+    df = pd.DataFrame(eff)
+    coul = df[df.factor.isna()].set_index(["record", "period"]).peak_displacement
+    df = df.join(coul.rename("peak_coulomb"), on=["record", "period"])
+    df["peak_vs_coulomb"] = df.peak_displacement / df.peak_coulomb
+    rows = []
+    for f, g in df[df.factor.notna()].groupby("factor", sort=True):
+        for T, h in g.groupby("period"):
+            rows.append({"factor": f, "period": float(T), "analyses": len(h),
+                         "pad_pressure_median": float(np.median(h.pad_pressure)),
+                         **_temperatures(h), "median": float(np.median(h.ratio)),
+                         "peak_vs_coulomb_median": float(np.median(h.peak_vs_coulomb)),
+                         "spearman_temperature_pressure": math.nan,
+                         "spearman_peak_change_pressure": math.nan})
+        rank = g[["pad_pressure", "peak_temperature", "peak_vs_coulomb"]].corr("spearman")
+        rows.append({"factor": f, "period": math.nan, "analyses": len(g),
+                     "pad_pressure_median": float(np.median(g.pad_pressure)), **_temperatures(g),
+                     "median": float(np.median(g.ratio)),
+                     "peak_vs_coulomb_median": float(np.median(g.peak_vs_coulomb)),
+                     "spearman_temperature_pressure":
+                         float(rank.loc["peak_temperature", "pad_pressure"]),
+                     "spearman_peak_change_pressure":
+                         float(rank.loc["peak_vs_coulomb", "pad_pressure"])})
     return rows
 
 
@@ -233,7 +286,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{r['model']:<48} {r['record_set'][:40]:<40} median {r['median']:.3f} / "
               f"{r['median_scf']:.3f}  COV {r['cov']:.3f} / {r['cov_scf']:.3f} "
               f"(SCF {100 * r['scf_cov_change']:+.0f} %)  peak vs ref {r['peak_ratio_median']:.4f}"
-              f" [{r['peak_ratio_p05']:.3f}, {r['peak_ratio_p95']:.3f}]  dCOV {r['cov_diff']:+.3f}"
+              f" [{r['peak_ratio_p05']:.3f}, {r['peak_ratio_p95']:.3f}] (max |q - 1| "
+              f"{r['peak_ratio_max_dev']:.1e})  dCOV {r['cov_diff']:+.3f}"
               f" [{r['cov_diff_lo']:+.3f}, {r['cov_diff_hi']:+.3f}]")
     if a.study:
         cache = a.records_cache or a.tables[-1] / "_records"
@@ -242,6 +296,7 @@ def main(argv: list[str] | None = None) -> int:
         write_rows_csv(a.out / "effective_mu.csv", eff)
         summ = sweep_summary(eff)
         write_rows_csv(a.out / "factor_sweep.csv", summ)
+        write_rows_csv(a.out / "by_period_temperature.csv", by_period(eff))
         print(f"drivers: {sorted({e['driver'] for e in eff})}")
         for r in summ:
             print(f"factor {r['factor']:<5.4g} ({r['analyses']}): median {r['median']:.3f} / "
@@ -249,7 +304,8 @@ def main(argv: list[str] | None = None) -> int:
                   f"Coulomb {r['peak_vs_coulomb_median']:.4f}, mu_eff / mu "
                   f"{r['mu_eff_over_design_median']:.4f} ({r['mu_eff_over_design_p05']:.3f}-"
                   f"{r['mu_eff_over_design_p95']:.3f}), peak speed {r['peak_speed_median']:.2f}"
-                  " m/s")
+                  f" m/s, peak temperature {r['peak_temperature_median']:.1f} degC"
+                  f" (95 %: {r['peak_temperature_p95']:.1f})")
     return 0
 
 
