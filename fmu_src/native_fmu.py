@@ -99,6 +99,17 @@ def load_slave_module(script: Path) -> Any:
 SLAVE = SRC / "vfs_bearing_fmu.py"
 
 
+def bearing_bounds() -> list[str]:
+    """The bearing-file bounds (bearing_model.spec, bearing_model.validate: their one owner) as
+    C defines, so that the native FMUs refuse what a bearing file refuses."""
+    from bearing_model.spec import MAX_MU, MAX_RADIUS_OF_CURVATURE
+    from bearing_model.validate import MAX_LOAD
+
+    return [f"#define VFS_MAX_MU {MAX_MU!r}",
+            f"#define VFS_MAX_RADIUS_OF_CURVATURE {MAX_RADIUS_OF_CURVATURE!r}",
+            f"#define VFS_MAX_LOAD {MAX_LOAD!r}"]
+
+
 def max_substeps(script: Path = SLAVE) -> int:
     """The slave's bound on the sub-steps of one doStep (the native FMUs get the same)."""
     return int(load_slave_module(script).MAX_SUBSTEPS)
@@ -165,7 +176,8 @@ def c_header(table: list[Variable], tok: str) -> str:
         f"#define VFS_FMU_RINGS {n_rings}",
         f'#define VFS_TOKEN "{tok}"',
         f"#define VFS_LAYOUT_HASH 0x{layout_hash(table):08x}u",
-        f"#define VFS_MAX_SUBSTEPS {max_substeps()}", "",
+        f"#define VFS_MAX_SUBSTEPS {max_substeps()}",
+        *bearing_bounds(), "",
     ]
     for v in table:
         if "[" not in v.name:

@@ -422,9 +422,9 @@ static int compile(vfs_inst *inst, const param_set *ps, const char *pre) {
     for (i = 0; i < n; i++) {
         double mu = p[VFS_VR_RING_MU_MAX[i]], ratio = p[VFS_VR_RING_MU_RATIO[i]];
         double alpha = p[VFS_VR_RING_ALPHA[i]];
-        if (mu < 0)
-            return fail(inst, "%sparameter ring[%d].mu_max: must be >= 0, got %s", pre, i + 1,
-                        num(b1, mu));
+        if (!(mu >= 0 && mu <= VFS_MAX_MU))
+            return fail(inst, "%sparameter ring[%d].mu_max: must be in [0, %s], got %s", pre,
+                        i + 1, num(b2, VFS_MAX_MU), num(b1, mu));
         if (!(ratio > 0.0 && ratio <= 1.0))
             return fail(inst, "%sparameter ring[%d].mu_ratio: must be in (0, 1], got %s", pre,
                         i + 1, num(b1, ratio));
@@ -432,10 +432,15 @@ static int compile(vfs_inst *inst, const param_set *ps, const char *pre) {
             return fail(inst, "%sparameter ring[%d].alpha: must be >= 0 s/m, got %s", pre, i + 1,
                         num(b1, alpha));
     }
-    if (!(p[VFS_VR_R] > 0))
-        return fail(inst, "%sparameter R: must be > 0 m, got %s", pre, num(b1, p[VFS_VR_R]));
+    if (!(p[VFS_VR_R] > 0 && p[VFS_VR_R] <= VFS_MAX_RADIUS_OF_CURVATURE))
+        return fail(inst, "%sparameter R: must be in (0, %s] m, got %s", pre,
+                    num(b2, VFS_MAX_RADIUS_OF_CURVATURE), num(b1, p[VFS_VR_R]));
     if (!(p[VFS_VR_r0] > 0))
         return fail(inst, "%sparameter r0: must be > 0 m, got %s", pre, num(b1, p[VFS_VR_r0]));
+    if (!(p[VFS_VR_r0] < p[VFS_VR_R]))
+        return fail(inst, "%sparameter r0: the pad must be smaller than the sliding surface: "
+                    "must be < R = %s m, got %s", pre, num(b2, p[VFS_VR_R]),
+                    num(b1, p[VFS_VR_r0]));
     for (i = 0; i < n; i++) {
         double ro = p[VFS_VR_RING_OUTER_RADIUS[i]];
         double prev = i ? p[VFS_VR_RING_OUTER_RADIUS[i - 1]] : 0.0;
@@ -453,6 +458,11 @@ static int compile(vfs_inst *inst, const param_set *ps, const char *pre) {
                     num(b2, p[VFS_VR_RING_OUTER_RADIUS[n - 1]]));
     if (!(p[VFS_VR_activation_displacement] > 0))
         return fail(inst, "%sparameter activation_displacement: must be > 0 m, got %s", pre,
+                    num(b1, p[VFS_VR_activation_displacement]));
+    if (p[VFS_VR_activation_displacement] > p[VFS_VR_RING_OUTER_RADIUS[n - 1]])
+        return fail(inst, "%sparameter activation_displacement: must be <= the outer radius of "
+                    "the last ring (%s m), got %s", pre,
+                    num(b2, p[VFS_VR_RING_OUTER_RADIUS[n - 1]]),
                     num(b1, p[VFS_VR_activation_displacement]));
     if (!(p[VFS_VR_RING_MU_MAX[0]] > 0))
         return fail(inst, "%sparameter ring[1].mu_max: first ring has zero friction: the "
@@ -640,6 +650,9 @@ int vfs_exit_init(vfs_inst *inst) {
     if (!(w > 0))
         return fail(inst, "input W: the nominal vertical load at initialization must be > 0 N, "
                     "got %s", num(b, w));
+    if (w > VFS_MAX_LOAD)
+        return fail(inst, "input W: the nominal vertical load must be <= %.17g N, got %s",
+                    (double)VFS_MAX_LOAD, num(b, w));
     inst->weight = w;
     inst->built = 0;
     memset(&inst->st, 0, sizeof inst->st);

@@ -178,13 +178,14 @@ def test_bad_bearing_file_is_an_error_naming_it(tmp_path):
     ({"r0": 5.0}, "parameter r0"), ({"activation_displacement": 1.0},
                                     "parameter activation_displacement"),
     ({"W": 2e10}, "input W")])
-def test_pythonfmu_parameters_follow_the_bearing_file_rules(values, name):
-    """Values the bearing file refuses are refused as FMU parameters, naming the parameter
-    (the native FMUs do not have these rules yet: the report of issue 18 lists them)."""
-    TRIED["FMU misuse: pythonfmu"] += 1
-    rc, out = _host("pythonfmu", f"u.fmu.enterInitializationMode(); u.set({values!r})",
+@pytest.mark.parametrize("kind", KINDS)
+def test_fmu_parameters_follow_the_bearing_file_rules(kind, values, name):
+    """Values the bearing file refuses are refused as FMU parameters, naming the parameter, by
+    the pythonfmu and the native FMU alike (the bounds come from bearing_model.spec/validate)."""
+    TRIED[f"FMU misuse: {kind}"] += 1
+    rc, out = _host(kind, f"u.fmu.enterInitializationMode(); u.set({values!r})",
                     "u.fmu.exitInitializationMode", "", "print('LOG', u.log)")
     assert rc == 0 and "SURVIVED" in out, out
     assert int(out.split("STATUS", 1)[1].split()[0]) == 3, out
     assert name in out.split("LOG", 1)[1], out
-    HELD["FMU misuse: pythonfmu"] += 1
+    HELD[f"FMU misuse: {kind}"] += 1
