@@ -17,6 +17,7 @@ import argparse
 import json
 import signal
 import sys
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from .checks import DEFAULT_MAX_LOSS
@@ -232,7 +233,6 @@ def _live_server(args: argparse.Namespace) -> Any:
 
 def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
             progress: Any, live: Any) -> int:
-    from bearing_model.io import atomic_write
 
     from .bridge import Bridge
 
@@ -269,16 +269,26 @@ def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
             "stream_margin_ms", "look_ahead_s", "deadline_misses", "deadline_miss_rate",
             "malformed_frames", "can_errors", "rms_over_peak", "rtt_p50_s", "rtt_p99_s",
             "latency_p50_s", "latency_p99_s", "cpu_fraction", "log_messages")
+    return report_run(args, summary, keys, f"{summary['n_setpoints']} setpoints", "run summary")
+
+
+def report_run(args: argparse.Namespace, summary: dict[str, Any], keys: Sequence[str],
+               log_what: str, summary_what: str) -> int:
+    """A finished run's summary ``keys`` on stdout, the ``--summary-json`` file, the 'wrote'
+    lines of it and of the log (``log_what`` after the measurement count); the exit status:
+    0 when the run completed, else 1 (shared by replay and hybrid)."""
+    from bearing_model.io import atomic_write
+
     for k in keys:
         v = summary.get(k)
         print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")
     if args.log:
         _wrote(args.log, f"rig log, MCAP: {summary['n_measurements']} measurements,"
-               f" {summary['n_setpoints']} setpoints", args.quiet)
+               f" {log_what}", args.quiet)
     if args.summary_json:
         with atomic_write(args.summary_json) as fh:
             json.dump(summary, fh, indent=1, default=str)
-        _wrote(args.summary_json, "run summary, JSON", args.quiet)
+        _wrote(args.summary_json, f"{summary_what}, JSON", args.quiet)
     return 0 if summary["end_reason"] == "completed" else 1
 
 

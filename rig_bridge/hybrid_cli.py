@@ -7,12 +7,11 @@ user error (nothing sent)."""
 from __future__ import annotations
 
 import argparse
-import json
 import signal
 import sys
 from typing import Any
 
-from .cli import _bus_args, _open, _pin, _wrote
+from .cli import _bus_args, _open, _pin, report_run
 
 #: place in ``vfs --help`` (after the rig commands)
 ORDER = 41
@@ -38,7 +37,6 @@ def _progress(st: dict[str, Any]) -> None:
 
 
 def cmd_hybrid(args: argparse.Namespace) -> int:
-    from bearing_model.io import atomic_write
     from bearing_model.validate import number
 
     from .errors import RigError
@@ -85,18 +83,8 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
             bus.shutdown()
         if not args.quiet:
             print(file=sys.stderr)
-    for k in SUMMARY_KEYS:
-        if k in summary:
-            v = summary[k]
-            print(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}")
-    if args.log:
-        _wrote(args.log, f"rig log, MCAP: {summary['n_measurements']} measurements,"
-               f" {summary.get('hybrid_steps', 0)} hybrid steps", args.quiet)
-    if args.summary_json:
-        with atomic_write(args.summary_json) as fh:
-            json.dump(summary, fh, indent=1, default=str)
-        _wrote(args.summary_json, "hybrid test summary, JSON", args.quiet)
-    return 0 if summary["end_reason"] == "completed" else 1
+    return report_run(args, summary, [k for k in SUMMARY_KEYS if k in summary],
+                      f"{summary.get('hybrid_steps', 0)} hybrid steps", "hybrid test summary")
 
 
 def register(subparsers: Any) -> None:
