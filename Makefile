@@ -1,20 +1,38 @@
-# Every target creates .venv at the repository root when missing and installs the project into it.
+# Every target creates .venv at the repository root when missing and installs the project into it,
+# from the lock: requirements.lock pins every distribution (with hashes) that demo, test and .ci/run
+# install, the build tools (pip, setuptools, wheel) and the locker (uv) included. A changed lock
+# makes a new .venv, so `pip freeze --all` in .venv is the lock, distribution for distribution
+# (tests/test_lock.py checks it). `make lock` regenerates it from pyproject.toml: upgrading is a
+# deliberate commit that runs the suite.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+LOCK := requirements.lock
+LOCKED := $(VENV)/.locked
 STAMP := $(VENV)/.installed
-# demo and test use every part: the extras by use (pyproject.toml) and the test tools
-EXTRAS := analysis,rig,fmu,calibration,study,records,test
+# the build tools next to every extra of pyproject.toml (the extras by use and the test tools)
+LOCK_TOOLS := pip setuptools>=77 wheel uv
 
-.PHONY: demo test test-wine lint typecheck bench fmu clean
+.PHONY: demo test test-realtime test-wine lint typecheck bench fmu lock clean
 
-$(STAMP): pyproject.toml setup.py bearing_model/_fastcore.c $(wildcard bearing_model/kernel/*.[ch])
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
+$(LOCKED): $(LOCK)
+	rm -rf $(VENV)
+	$(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --disable-pip-version-check --require-hashes --no-deps -r $(LOCK)
+	touch $(LOCKED)
+
+# the project itself on top of the lock: no dependency resolution, no build isolation (the build
+# tools are the lock's)
+$(STAMP): $(LOCKED) pyproject.toml setup.py bearing_model/_fastcore.c $(wildcard bearing_model/kernel/*.[ch])
 	@# setuptools reports every editable install with a multi-line BuildBackendWarning ("Editable
 	@# installation."): informational, not a problem of this project's packaging; filtered here
-	PYTHONWARNINGS="ignore:Editable installation" $(BIN)/python -m pip install -q -e '.[$(EXTRAS)]'
+	PYTHONWARNINGS="ignore:Editable installation" $(BIN)/python -m pip install -q \
+		--disable-pip-version-check --no-deps --no-build-isolation -e .
 	touch $(STAMP)
+
+lock: $(LOCKED)
+	printf '%s\n' $(LOCK_TOOLS) | $(BIN)/uv pip compile pyproject.toml - --all-extras \
+		--python-version 3.11 --generate-hashes --custom-compile-command 'make lock' -q -o $(LOCK)
 
 demo: $(STAMP)
 	$(BIN)/python examples/demo.py

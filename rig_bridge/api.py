@@ -98,8 +98,11 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
     spec = bearing_spec(bearing)
     empty = isinstance(specimen, str) and specimen.lower() in EMPTY
     spec_true = None if empty else (bearing_spec(specimen) if specimen is not None else spec)
-    so = sim_options if isinstance(sim_options, SimOptions) else SimOptions(
-        **({"pause_on_stall_s": IN_PROCESS_PAUSE_S} | dict(sim_options or {})))
+    if isinstance(sim_options, SimOptions):
+        so = sim_options
+    else:
+        sim_kw: dict[str, Any] = {"pause_on_stall_s": IN_PROCESS_PAUSE_S}
+        so = SimOptions(**(sim_kw | dict(sim_options or {})))
     so.rate, so.fd = rate, fd
     if isinstance(bridge_options, BridgeOptions):
         bo = bridge_options
@@ -107,8 +110,8 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
         # simulator and bridge share one process: a scheduling stall of the process stalls both,
         # so the defaults here are a 1 s watchdog (the rig file's watchdog_s applies to vfs
         # replay) and a 0.2 s look-ahead
-        bo = BridgeOptions(**({"watchdog_s": 1.0, "look_ahead_s": IN_PROCESS_LOOK_AHEAD_S}
-                              | dict(bridge_options or {})))
+        bridge_kw: dict[str, Any] = {"watchdog_s": 1.0, "look_ahead_s": IN_PROCESS_LOOK_AHEAD_S}
+        bo = BridgeOptions(**(bridge_kw | dict(bridge_options or {})))
     bo.rate, bo.fd = rate, fd
     rigd = load_rig(rig)
     check_sim_options(so)  # every setting checked before a bus is opened

@@ -562,7 +562,8 @@ def hybrid_options(setup: HybridSetup, rig: Any, bridge_options: BridgeOptions |
         if o.look_ahead_s is not None:
             bo.look_ahead_s = la
     else:
-        bo = BridgeOptions(**({"look_ahead_s": la} | dict(bridge_options or {})))
+        kw: dict[str, Any] = {"look_ahead_s": la}
+        bo = BridgeOptions(**(kw | dict(bridge_options or {})))
     bo.rate = o.rate
     return bo
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import ctypes
 import importlib.util
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
@@ -21,6 +21,9 @@ import numpy as np
 
 from ..errors import ConvergenceError
 from ..units import G
+
+#: a history at constant dt: an array or a sequence of numbers
+Series = np.ndarray | Sequence[float]
 
 if TYPE_CHECKING:
     from .groundmotion import GroundMotion
@@ -87,15 +90,15 @@ def single_fp_imposed(
     k_init: float,
     W: float,
     dt: float,
-    ux,
-    vx,
-    ax,
-    uy=None,
-    vy=None,
-    ay=None,
+    ux: Series,
+    vx: Series,
+    ax: Series,
+    uy: Series | None = None,
+    vy: Series | None = None,
+    ay: Series | None = None,
     k_vertical: float | None = None,
     recorder: str | None = None,
-):
+) -> dict[str, np.ndarray]:
     """Drive OpenSees' singleFPBearing along imposed slider motion (displacement, velocity and
     acceleration histories at constant ``dt``), under constant vertical load ``W`` [N].
 
@@ -189,7 +192,7 @@ def single_fp_imposed(
         ops.load(2, 0.0, -W, 0.0)
 
     # imposed horizontal motion (MultipleSupport so the element sees the velocity)
-    def series(tag: int, values) -> None:
+    def series(tag: int, values: Series) -> None:
         ops.timeSeries("Path", tag, "-dt", dt, "-values", *map(float, values), "-useLast")
 
     series(1, ux)
@@ -198,7 +201,9 @@ def single_fp_imposed(
     ops.pattern("MultipleSupport", 1)
     ops.groundMotion(1, "Plain", "-disp", 1, "-vel", 2, "-accel", 3)
     ops.imposedMotion(2, 1, 1)
-    if three_d:
+    if uy is not None:
+        if vy is None or ay is None:
+            raise ValueError("a 3-D imposed motion needs uy, vy and ay")
         series(4, uy)
         series(5, vy)
         series(6, ay)
