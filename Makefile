@@ -11,7 +11,7 @@ LOCK := requirements.lock
 LOCKED := $(VENV)/.locked
 STAMP := $(VENV)/.installed
 # the build tools next to every extra of pyproject.toml (the extras by use and the test tools)
-LOCK_TOOLS := pip setuptools>=77 wheel uv
+LOCK_TOOLS := pip 'setuptools>=84.2' 'wheel>=0.48' uv
 
 .PHONY: demo test test-realtime test-wine lint typecheck bench fmu lock clean
 
@@ -37,8 +37,14 @@ lock: $(LOCKED)
 demo: $(STAMP)
 	$(BIN)/python examples/demo.py
 
+# two tiers: `make test` runs everything but the real-time acceptance tests (cross-process stream,
+# stalls, hybrid in real time, live view and browser), `make test-realtime` runs those; .ci/run runs
+# both. Each prints its 10 slowest tests.
 test: lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not realtime" --durations=10
+
+test-realtime: $(STAMP)
+	$(BIN)/python -m pytest -q -m realtime --durations=10
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
