@@ -130,6 +130,20 @@ def replay_paths(args: Any, protocol: Any) -> None:
     check_paths(inputs, {"--log": args.log, "--summary-json": args.summary_json})
 
 
+def hybrid_paths(args: Any) -> None:
+    """The outputs of ``vfs hybrid`` (``--log``, ``--summary-json``): neither one of its inputs
+    (the structure, the ground motion, the bearing, the rig, the specimen; same path or same
+    inode) nor each other, nor a directory, device or pipe; an existing log only with
+    ``--overwrite`` where the command has it. Checked before anything is computed or sent."""
+    from bearing_model.io import check_paths
+
+    inputs = {"--structure": args.structure, "--ground-motion": args.ground_motion,
+              "--bearing": args.bearing, "--rig": getattr(args, "rig", None),
+              "--specimen": getattr(args, "specimen", None)}
+    check_paths(inputs, {"--log": args.log, "--summary-json": args.summary_json})
+    check_log_path(args.log, getattr(args, "overwrite", False))
+
+
 def check_look_ahead(look_ahead_s: Any, rate: float, capacity: int) -> int:
     """The look-ahead [s] as samples at ``rate`` [Hz]: 1 to ``capacity - 1`` (the rig's buffer
     holds ``capacity``, ``rig.controller.buffer_samples``)."""
@@ -184,13 +198,77 @@ def check_bridge_options(opt: Any, limits: Any, capacity: int | None = None) -> 
     _check(opt, f, "accel_window_s", gt=0, le=1.0)
 
 
+#: the command-line spelling of the hybrid test's options (HybridOptions field -> option)
+HYBRID_FLAGS = {
+    "rate": "--rate", "time_scale": "--time-scale", "look_ahead_s": "--look-ahead",
+    "lead_s": "--lead", "divergence_N": "--divergence", "estimator_s": "--estimator",
+    "duration_s": "--duration", "scale": "--scale", "friction_drift": "--friction-drift",
+}
+#: largest time scale of a hybrid test (rig time / record time; 1 = real time) [-]
+MAX_TIME_SCALE = 1000.0
+#: longest extrapolation of a hybrid command beyond the look-ahead (``lead_s``) [s]
+MAX_LEAD_S = 1.0
+#: largest ground-motion scale factor of a hybrid test [-]
+MAX_SCALE = 100.0
+#: most integration steps of a hybrid test (record duration x rate x time scale): each step
+#: keeps a few numbers of history (about 100 bytes), so this bounds the memory at about 2 GB
+MAX_HYBRID_STEPS = 20_000_000
+#: fewest samples of a hybrid test's record
+MIN_RECORD_SAMPLES = 10
+
+
+def check_hybrid_options(opt: Any, limits: Any) -> None:
+    """Check a :class:`~rig_bridge.hybrid.HybridOptions` against the rig's
+    :class:`~rig_bridge.rig.RigLimits` before anything is computed or sent; a :class:`RigError`
+    names the first bad option. The divergence stop cannot be switched off by a value: the
+    threshold ``divergence_N`` [N] is finite, > 0 and at most the rig's force trip
+    (``limits.trip_force_N``; a larger one could never act before the trip)."""
+    f = HYBRID_FLAGS
+    check_rate(opt.rate)
+    _check(opt, f, "time_scale", ge=1.0, le=MAX_TIME_SCALE)
+    _check(opt, f, "look_ahead_s", optional=True, gt=0, le=MAX_TIME_S)
+    _check(opt, f, "lead_s", ge=0, le=MAX_LEAD_S)
+    _check(opt, f, "order", integer=True, ge=0, le=3)
+    top = number(limits.trip_force_N, "rig.limits.trip_force_N", error=_error, gt=0)
+    _check(opt, f, "divergence_N", optional=True, gt=0)
+    if opt.divergence_N is not None and opt.divergence_N > top:
+        raise _error(_name(f, "divergence_N"), f"must be <= {plain(top)}, the rig description's "
+                     f"limits.trip_force_N (a larger threshold could never stop the test before "
+                     f"the trip), got {plain(opt.divergence_N)}")
+    _check(opt, f, "divergence_window_s", gt=0, le=MAX_TIME_S)
+    _check(opt, f, "accel_window_s", gt=0, le=1.0)
+    _check(opt, f, "estimator_s", ge=0, le=MAX_TIME_S)
+    _check(opt, f, "duration_s", optional=True, gt=0, le=1e6)
+    _check(opt, f, "scale", gt=0, le=MAX_SCALE)
+
+
+def check_hybrid_record(n_samples: int, duration_s: float, opt: Any, record: str) -> None:
+    """The hybrid test's record (``n_samples`` rows spanning ``duration_s`` [s]) at the test's
+    step: at least :data:`MIN_RECORD_SAMPLES` rows, at most :data:`MAX_HYBRID_STEPS` steps of
+    ``1 / (rate time_scale)``, checked before any array of the test is made."""
+    if n_samples < MIN_RECORD_SAMPLES:
+        raise RigError(f"--ground-motion: {record} has {n_samples} samples; a hybrid test needs "
+                       f"at least {MIN_RECORD_SAMPLES}")
+    steps = duration_s * opt.rate * opt.time_scale
+    if not steps <= MAX_HYBRID_STEPS:
+        raise RigError(f"--rate x --time-scale x the record's duration: {plain(duration_s)} s of"
+                       f" {record} at {plain(opt.rate)} Hz x {plain(opt.time_scale)} is "
+                       f"{steps:.3g} steps; at most {MAX_HYBRID_STEPS:.3g} (shorten it with "
+                       "--duration, or lower --rate or --time-scale)")
+
+
+def check_friction_drift(value: Any) -> float:
+    """The simulated specimen's friction drift per cycle [-]: in [0, 1]."""
+    return number(value, _name(SIM_FLAGS, "friction_drift"), error=_error, ge=0, le=1)
+
+
 def check_sim_options(opt: Any) -> None:
     """Check a :class:`~rig_bridge.sim.SimOptions`; a :class:`RigError` names the first bad
     option."""
     f = SIM_FLAGS
     check_rate(opt.rate)
     _check(opt, f, "weight", optional=True, gt=0, le=MAX_LOAD)
-    _check(opt, f, "friction_drift", ge=0, le=1)
+    check_friction_drift(opt.friction_drift)
     _check(opt, f, "frame_loss", ge=0, lt=1)
     _check(opt, f, "malformed_every", integer=True, ge=0)
     _check(opt, f, "idle_timeout", gt=0, le=MAX_TIME_S)
@@ -207,6 +285,7 @@ def check_sim_options(opt: Any) -> None:
         number(w[1], f"{name}[{i + 1}].duration", error=_error, gt=0, le=1e6)
 
 
-__all__ = ["BRIDGE_FLAGS", "DEFAULT_MAX_LOSS", "MAX_WATCHDOG_S", "SIM_FLAGS",
-           "check_bitrates", "check_bridge_options", "check_load", "check_log_path",
-           "check_look_ahead", "check_rate", "check_sim_options", "replay_paths"]
+__all__ = ["BRIDGE_FLAGS", "DEFAULT_MAX_LOSS", "HYBRID_FLAGS", "MAX_WATCHDOG_S", "SIM_FLAGS",
+           "check_bitrates", "check_bridge_options", "check_friction_drift",
+           "check_hybrid_options", "check_hybrid_record", "check_load", "check_log_path",
+           "check_look_ahead", "check_rate", "check_sim_options", "hybrid_paths", "replay_paths"]

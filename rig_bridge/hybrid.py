@@ -51,6 +51,12 @@ from bearing_model.io.rig_log import (
 from bearing_model.spec import BearingSpec
 
 from .bridge import Bridge, BridgeOptions, Progress, RunState
+from .checks import (
+    check_bridge_options,
+    check_friction_drift,
+    check_hybrid_options,
+    check_hybrid_record,
+)
 from .codec import ST_UNDERRUN
 from .errors import RigError
 from .hybrid_scheme import (
@@ -124,8 +130,8 @@ def prepare(structure: Structure | str | Path | Mapping[str, Any],
     o = options or HybridOptions()
     if o.compensation not in COMPENSATIONS:
         raise RigError(f"compensation: {o.compensation!r} is none of {', '.join(COMPENSATIONS)}")
-    if not (o.time_scale >= 1.0 and math.isfinite(o.time_scale)):
-        raise RigError(f"time scale: must be >= 1 (1 = real time), got {o.time_scale:g}")
+    rigd = load_rig(rig)
+    check_hybrid_options(o, rigd.limits)  # every setting, before anything is computed or sent
     st = structure if isinstance(structure, Structure) else load_structure(structure)
     spec = bearing_spec(bearing)
     gm = ground_motion if isinstance(ground_motion, GroundMotion) else load_ground_motion(
@@ -134,6 +140,7 @@ def prepare(structure: Structure | str | Path | Mapping[str, Any],
         gm = gm.scaled(o.scale)
     if o.duration_s is not None:
         gm = gm.truncated(o.duration_s)
+    check_hybrid_record(int(np.size(gm.ag_x)), float(gm.duration), o, gm.name or "the record")
     b = Building.of(st, spec)
     h = 1.0 / (o.rate * o.time_scale)
     t = np.arange(int(math.floor(gm.duration / h + 1e-9)) + 1) * h
@@ -150,7 +157,6 @@ def prepare(structure: Structure | str | Path | Mapping[str, Any],
     div = o.divergence_N if o.divergence_N is not None else 0.5 * mu * W
     name = f"hybrid {st.name or 'building'} / {gm.name or 'record'}"
     setup = HybridSetup(st, spec, b, o, h, ag, ref, None, gm.name, wmax, hmax, div)
-    rigd = load_rig(rig)
     core = rehearse(setup, rigd)  # the model as the specimen
     setup.rehearsal = {f"rehearsal_{k}": v for k, v in core.summary().items()
                        if k in _REHEARSAL_KEYS}
@@ -361,7 +367,10 @@ class HybridCore:
         return rec
 
     def diverged(self) -> bool:
-        return self.divergence > self.s.divergence_N
+        """The divergence stop: the running mean of |measured - twin| [N] beyond the threshold,
+        or not a number (a non-finite force measured or predicted): fail-safe, a NaN stops the
+        test instead of disabling the comparison."""
+        return not self.divergence <= self.s.divergence_N
 
     def summary(self) -> dict[str, Any]:
         """Against the monolithic analysis: peaks, RMS/peak of the applied (measured) and the
@@ -565,6 +574,8 @@ def hybrid_options(setup: HybridSetup, rig: Any, bridge_options: BridgeOptions |
         kw: dict[str, Any] = {"look_ahead_s": la}
         bo = BridgeOptions(**(kw | dict(bridge_options or {})))
     bo.rate = o.rate
+    rigd = load_rig(rig)
+    check_bridge_options(bo, rigd.limits, rigd.controller.capacity)  # before a bus is opened
     return bo
 
 
@@ -605,6 +616,7 @@ def rehearse(setup: HybridSetup, rig: RigSource = None, specimen: BearingSource 
 
     from .sim import RigPhysics
 
+    check_friction_drift(friction_drift)
     rigd = load_rig(rig)
     bo = hybrid_options(setup, rigd, None)
     look = max(1, int(round(bo.look_ahead_s * setup.options.rate)))

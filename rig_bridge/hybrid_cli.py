@@ -37,21 +37,13 @@ def _progress(st: dict[str, Any]) -> None:
 
 
 def cmd_hybrid(args: argparse.Namespace) -> int:
-    from bearing_model.validate import number
-
+    from .checks import check_friction_drift, hybrid_paths
     from .errors import RigError
     from .hybrid import HybridBridge, HybridOptions, hybrid_options, prepare, rehearse
     from .rig import load_rig
 
-    def err(field: str, message: str) -> RigError:
-        return RigError(f"{field}: {message}")
-
-    number(args.time_scale, "--time-scale", error=err, ge=1)
-    if args.duration is not None:
-        number(args.duration, "--duration", error=err, gt=0)
-    if args.look_ahead is not None:
-        number(args.look_ahead, "--look-ahead", error=err, gt=0)
-    number(args.estimator, "--estimator", error=err, ge=0)
+    hybrid_paths(args)  # no output over an input or another output, before anything runs
+    check_friction_drift(args.friction_drift)  # a rehearsal's; refused in any run
     if args.rehearse and args.log:
         raise RigError("--log: a rehearsal writes no rig log (use --summary-json)")
     opt = HybridOptions(rate=args.rate, time_scale=args.time_scale,
@@ -61,15 +53,16 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
                         actuator_inverse=args.actuator_inverse, estimator_s=args.estimator)
     rig = load_rig(args.rig)
     setup = prepare(args.structure, args.ground_motion, args.bearing, opt, rig)
+    # the bridge's settings are checked in a rehearsal too (which has no bus to use them on)
+    bo = hybrid_options(setup, rig, {"watchdog_s": args.watchdog,
+                                     "trip_force_N": args.trip_force,
+                                     "realtime": not args.no_realtime, "fd": args.fd,
+                                     "wait_for_rig_s": args.wait_for_rig})
     if args.rehearse:
         core = rehearse(setup, rig, args.specimen, friction_drift=args.friction_drift)
         summary: dict[str, Any] = {"end_reason": "diverged" if core.diverged() else "completed",
                                    **core.summary()}
     else:
-        bo = hybrid_options(setup, rig, {"watchdog_s": args.watchdog,
-                                         "trip_force_N": args.trip_force,
-                                         "realtime": not args.no_realtime, "fd": args.fd,
-                                         "wait_for_rig_s": args.wait_for_rig})
         _pin(args)
         bus = _open(args)
         try:

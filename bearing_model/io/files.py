@@ -127,9 +127,22 @@ def _kind(mode: int) -> str:
 
 def output_target(path: PathLike) -> Path:
     """The file an output ``path`` replaces: ``path`` itself, or the file a symlink names.
-    :class:`InputError` when it exists and is not a regular file (never replaced)."""
+    :class:`InputError` when it exists and is not a regular file (never replaced), and for a
+    symlink that loops or dangles (where a write would land is not what the name says)."""
     p = Path(path)
-    target = Path(os.path.realpath(p)) if p.is_symlink() else p
+    try:
+        target = Path(os.path.realpath(p, strict=True)) if p.is_symlink() else p
+    except FileNotFoundError:
+        raise InputError(f"{p}: is a dangling symlink (its target does not exist): refusing to "
+                         "write through it") from None
+    except OSError:
+        raise InputError(f"{p}: is a symlink loop: refusing to write through it") from None
+    try:
+        os.stat(target)
+    except FileNotFoundError:
+        pass
+    except OSError as exc:  # a loop in a directory of the path, a name too long...
+        raise InputError(f"{p}: cannot be written ({exc.strerror})") from None
     st = _stat(target)
     if st is not None and not stat.S_ISREG(st.st_mode):
         raise InputError(f"{p}: is {_kind(st.st_mode)}, not a regular file: refusing to "

@@ -160,7 +160,7 @@ def test_limits_are_checked_on_the_rehearsal(tmp_path: Path) -> None:
 def test_setup_errors(tmp_path: Path) -> None:
     with pytest.raises(RigError, match="compensation"):
         prepare(STRUCTURE, RECORD, MODEL, HybridOptions(compensation="magic"))
-    with pytest.raises(RigError, match="time scale"):
+    with pytest.raises(RigError, match="time_scale"):
         prepare(STRUCTURE, RECORD, MODEL, HybridOptions(time_scale=0.5))
     d = json.loads(STRUCTURE.read_text())
     d["base_mass"] = 0.0
