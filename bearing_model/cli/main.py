@@ -230,9 +230,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
+    from ..io.files import Terminated, cleanup_on_signals
+
     try:
-        rc = args.func(args)
-        sys.stdout.flush()
+        # SIGTERM and SIGHUP end the command through its finally blocks (temporary files
+        # removed, outputs all new or as they were) with status 143 / 129, like SIGINT's 130
+        with cleanup_on_signals():
+            rc = args.func(args)
+            sys.stdout.flush()
+    except Terminated as exc:
+        print(f"{_PROG} {args.command}: terminated by a signal", file=sys.stderr)
+        return int(exc.code or 143)
     except BrokenPipeError:
         # the reader of stdout went away (`| head`): end quietly, and do not let the
         # interpreter's final flush complain either

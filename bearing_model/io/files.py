@@ -8,11 +8,12 @@ all-or-nothing outputs of a command.
   regular file (a directory, a device such as ``/dev/full``, a pipe) is never replaced. The file
   gets the permissions of a plain ``open`` (0666 less the umask). An ``OSError`` names the
   user's path, never the temporary one. Temporary files are removed on an exception, on SIGINT
-  and on SIGTERM (while a write is open, SIGTERM raises ``SystemExit(143)`` in the main thread
-  unless the program installed its own handler).
+  and on SIGTERM (while a write is open, SIGTERM raises :class:`Terminated`, ``SystemExit(143)``,
+  in the main thread unless the program installed its own handler).
 - :func:`all_or_nothing`: inside it, every :func:`atomic_write` only writes its temporary file;
   all of them are renamed at the end when the block succeeds, and none when it fails (the
   "wrote PATH" notices are held back until then, directories it created are removed again).
+  A signal during the renames undoes them: the outputs are all new or all as they were.
   An output that is one of the block's ``inputs``, or a file written twice, is refused.
 - :func:`check_paths`: the options of a command, checked before it computes anything: no output
   is an input or another output (same path after symlinks, or same inode: hard links), no output
@@ -213,8 +214,43 @@ _SIGNALS: dict[int, Any] = {}
 _DEPTH = 0
 
 
+class Terminated(SystemExit):
+    """SIGTERM or SIGHUP inside :func:`cleanup_on_signals`: ``code`` is 128 + the signal's
+    number (143, 129), the exit status of a command ended by it."""
+
+
 def _terminate(signum: int, _frame: Any) -> None:
-    raise SystemExit(128 + signum)
+    raise Terminated(128 + signum)
+
+
+#: the signals held back while a commit renames its files
+_DEFERRED = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[Any]:
+    """Hold SIGINT, SIGTERM and SIGHUP back while inside (main thread): their handlers only note
+    them; yields a function telling whether one arrived. On leaving, the program's handlers are
+    back and each noted signal is raised again (KeyboardInterrupt, :class:`Terminated`, or the
+    default action). A signal the program ignores is not noted."""
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    got: list[int] = []
+    old: dict[int, Any] = {}
+    for sig in _DEFERRED:
+        with contextlib.suppress(ValueError, OSError, TypeError):
+            prev = signal.getsignal(sig)
+            if prev is signal.SIG_IGN or prev is None:
+                continue
+            old[sig] = signal.signal(sig, lambda signum, _frame: got.append(signum))
+    try:
+        yield lambda: bool(got)
+    finally:
+        for sig, prev in old.items():
+            signal.signal(sig, prev)
+        for sig in dict.fromkeys(got):
+            signal.raise_signal(sig)
 
 
 def _remove_live() -> None:
@@ -230,9 +266,10 @@ _atexit.register(_remove_live)
 
 
 @contextlib.contextmanager
-def _cleanup_on_signals() -> Iterator[None]:
-    """While inside, SIGTERM (and SIGHUP) raise SystemExit in the main thread, so that the
-    ``finally`` blocks remove temporary files; a handler the program installed is kept."""
+def cleanup_on_signals() -> Iterator[None]:
+    """While inside, SIGTERM (and SIGHUP) raise :class:`Terminated` (a ``SystemExit`` of status
+    143, 129) in the main thread, so that the ``finally`` blocks remove temporary files; a
+    handler the program installed is kept. ``vfs`` runs every command inside it."""
     global _DEPTH
     main = threading.current_thread() is threading.main_thread()
     if main:
@@ -323,7 +360,7 @@ def all_or_nothing(inputs: Mapping[str, PathLike | None] | None = None) -> Itera
     token = _STAGE.set(st)
     ok = False
     try:
-        with _cleanup_on_signals():
+        with cleanup_on_signals():
             try:
                 yield
                 ok = True
@@ -350,41 +387,61 @@ def _discard(st: _Stage) -> None:
 
 def _commit(st: _Stage) -> None:
     """Rename every pending file onto its target; when one rename fails, the targets already
-    replaced get their old content back (hard-linked beforehand) and nothing remains."""
+    replaced get their old content back (hard-linked beforehand) and nothing remains. SIGINT,
+    SIGTERM and SIGHUP are held back meanwhile: one that arrives during the renames undoes them
+    too (every output as it was), and is then delivered (KeyboardInterrupt, Terminated)."""
     backups: list[tuple[Path, str | None]] = []
-    try:
-        for tmp, target, user in st.pending:
-            output_target(user)  # not replaced by something else meanwhile
-            backup = None
-            if target.exists():
-                backup = f"{tmp}.old"
-                try:
-                    os.link(target, backup)
-                except OSError:
-                    backup = None
-            try:
-                os.replace(tmp, target)
-            except OSError as exc:
-                if backup:
-                    os.unlink(backup)
-                raise _user_error(exc, user) from None
-            _LIVE.discard(tmp)
-            backups.append((target, backup))
-    except BaseException:
+
+    def undo() -> None:
         for target, backup in reversed(backups):
             with contextlib.suppress(OSError):
                 if backup:
                     os.replace(backup, target)
+                    _LIVE.discard(backup)
                 else:
                     os.unlink(target)
         _discard(st)
         _rmdirs(st.made)
-        raise
-    for _, backup in backups:
-        if backup:
-            with contextlib.suppress(OSError):
-                os.unlink(backup)
-    st.pending.clear()
+
+    signalled = False
+    with _signals_deferred() as arrived:
+        try:
+            for tmp, target, user in st.pending:
+                output_target(user)  # not replaced by something else meanwhile
+                backup = None
+                if target.exists():
+                    backup = f"{tmp}.old"
+                    try:
+                        os.link(target, backup)
+                        _LIVE.add(backup)
+                    except OSError:
+                        backup = None
+                # listed before the rename: an interrupt raised just after it still undoes it
+                backups.append((target, backup))
+                try:
+                    os.replace(tmp, target)
+                except OSError as exc:
+                    backups.pop()
+                    if backup:
+                        os.unlink(backup)
+                        _LIVE.discard(backup)
+                    raise _user_error(exc, user) from None
+                _LIVE.discard(tmp)
+            signalled = arrived()
+        except BaseException:
+            undo()
+            raise
+        if signalled:
+            undo()
+        else:
+            for _, backup in backups:
+                if backup:
+                    with contextlib.suppress(OSError):
+                        os.unlink(backup)
+                    _LIVE.discard(backup)
+            st.pending.clear()
+    if signalled:  # raised again on leaving the block above; here if its handler returned
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
@@ -424,7 +481,7 @@ def atomic_write(path: PathLike, mode: str = "w") -> Iterator[IO[Any]]:
     _LIVE.add(tmp)
     ok = False
     try:
-        with _cleanup_on_signals():
+        with cleanup_on_signals():
             try:
                 with os.fdopen(fd, mode) as fh:
                     yield fh
