@@ -109,6 +109,8 @@ def key_number(
 #: most samples of one time history (a record, a history, an analysis) [-]: 80 MB per column;
 #: larger sizes are refused before memory is allocated
 MAX_SAMPLES = 10_000_000
+#: most columns of a CSV header (every reader's tables have a handful)
+MAX_COLUMNS = 10_000
 #: largest vertical load or weight accepted [N] (a million tonnes): beyond it a value is a typo,
 #: and products such as k_init = mu W / d lose their meaning
 MAX_LOAD = 1e10

@@ -224,7 +224,7 @@ def read_csv(
     if len(lines) - 1 > MAX_SAMPLES:
         raise InputError(f"{p}: {len(lines) - 1} data rows, more than the {MAX_SAMPLES} "
                          "accepted")
-    header = canonical_columns(lines[0].split(","), ("t", "ag_x", "ag_y", "ag_z"))
+    header = canonical_columns(lines[0].split(","), ("t", "ag_x", "ag_y", "ag_z"), p)
     for req in ("t", "ag_x"):
         if req not in header:
             raise InputError(

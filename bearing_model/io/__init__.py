@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..validate import MAX_SAMPLES, plain
+from ..validate import MAX_COLUMNS, MAX_SAMPLES, plain
 from .files import (
     MAX_DESCRIPTION_BYTES,
     MAX_TEXT_BYTES,
@@ -70,21 +70,31 @@ def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = FIGURE_DPI) -
     plt.close(fig)
 
 
-def canonical_columns(header: Sequence[str], names: Sequence[str]) -> list[str]:
+def canonical_columns(header: Sequence[str], names: Sequence[str],
+                      source: str | os.PathLike[str] = "CSV") -> list[str]:
     """The header cells of a CSV as column names: a cell equal to one of ``names`` (the reader's
     columns) is kept; otherwise it is looked up, blanks stripped and case-folded, among
     :data:`CSV_ALIASES` and then among ``names``; an unknown cell stays as it is. A column is
-    named once: a later cell that maps to a name already taken keeps its own text."""
+    named once: a later cell that maps to a name already taken keeps its own text. A header of
+    more than :data:`~bearing_model.validate.MAX_COLUMNS` cells is an :class:`InputError` naming
+    ``source``. Linear in the header's length."""
+    if len(header) > MAX_COLUMNS:
+        raise InputError(f"{source}: {len(header)} columns in the header, more than the "
+                         f"{MAX_COLUMNS} accepted")
     lower = {n.lower(): n for n in names}
+    known = set(names)
     out: list[str] = []
+    taken: set[str] = set()
     for cell in header:
         h = cell.strip()
-        if h in names:
+        if h in known:
             name = h
         else:
             key = h.lower()
             name = CSV_ALIASES.get(key) or lower.get(key) or h
-        out.append(h if name in out else name)
+        name = h if name in taken else name
+        out.append(name)
+        taken.add(name)
     return out
 
 
@@ -103,7 +113,7 @@ def read_csv_columns(
         raise InputError(f"{p}: {len(lines) - 1} data rows, more than the {MAX_SAMPLES} "
                          "accepted")
     cells = lines[0].split(",")
-    header = canonical_columns(cells, [*required, *optional])
+    header = canonical_columns(cells, [*required, *optional], p)
     for name in required:
         if name not in header:
             raise InputError(f"{p}: missing column (header is {','.join(c.strip() for c in cells)};"

@@ -108,3 +108,26 @@ def test_log_ticks_on_a_narrow_range_use_the_finest_series() -> None:
     assert log_tick_values(0.9, 1.1) == [0.9, 1.0]
     with pytest.raises(ValueError):
         log_tick_values(0.0, 1.0)
+
+
+def test_a_huge_header_is_refused_naming_the_file(tmp_path):
+    """A history whose header has a million columns (issue 33: 65 s at 100 k columns when the
+    lookup was quadratic): one line naming the file and the bound, exit 2, no output."""
+    import subprocess
+    import sys
+
+    from bearing_model.validate import MAX_COLUMNS
+
+    h = tmp_path / "wide.csv"
+    h.write_text("t,ux," + ",".join(f"c{i}" for i in range(1_000_000)) + "\n0,0\n0.01,0.001\n")
+    r = subprocess.run([sys.executable, "-m", "bearing_model.cli", "simulate", "--bearing",
+                        "table2.5-group2", "--history", str(h), "--vertical-load", "1e6",
+                        "--out", str(tmp_path / "o.csv")], capture_output=True, text=True,
+                       timeout=120)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "wide.csv" in lines[0]
+    assert str(MAX_COLUMNS) in lines[0] and not (tmp_path / "o.csv").exists()
+    # at the bound, every cell is read once: a later duplicate keeps its own text
+    cells = ["t", *(f"c{i}" for i in range(MAX_COLUMNS - 2)), "time"]
+    out = canonical_columns(cells, ["t", "ux"])
+    assert out[0] == "t" and out[-1] == "time" and len(out) == MAX_COLUMNS
