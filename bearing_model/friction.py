@@ -245,6 +245,20 @@ def heating_closed_form(q: float, t: Any, diffusivity: float, conductivity: floa
     return 2.0 * q * np.sqrt(diffusivity * np.asarray(t, dtype=float) / math.pi) / conductivity
 
 
+#: The accepted range of each number of :class:`PTV`: ``(">" or ">=", low, high)``, SI. Typo
+#: guards beyond any sliding bearing: a reference pressure up to 200 MPa keeps the pressure
+#: factor at zero pressure (uplift) at most 0.7^-4 = 4.2; the thermal properties span polymers
+#: to copper (diffusivity 1e-7 to 1.1e-4 m^2/s, conductivity 0.2 to 400 W/(m K)) with margin.
+PTV_BOUNDS = {
+    "mu_ref": ("ge", 0.0, 2.0),
+    "p_ref": ("gt", 0.0, 200e6),
+    "rate": ("ge", 0.0, 1e4),
+    "diffusivity": ("gt", 0.0, 1e-2),
+    "conductivity": ("gt", 0.0, 1e4),
+    "temperature0": ("ge", ABSOLUTE_ZERO_C, 1000.0),
+}
+
+
 @dataclass(frozen=True)
 class PTV(_LawBase):
     """Friction that depends on pressure, temperature and velocity (Kumar, Whittaker and
@@ -272,24 +286,23 @@ class PTV(_LawBase):
     temperature: bool = True
     velocity: bool = True
     law: ClassVar[str] = "ptv"
+    #: the key whose value sets mu_high (named by the element's friction check)
+    mu_key: ClassVar[str] = "mu_ref"
     #: the pressure factor makes mu depend on N (re-evaluated in every Newton iteration)
     depends_on_normal: ClassVar[bool] = True
     #: the law keeps a surface temperature in the element's state
     thermal: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
-        checks = (("mu_ref", self.mu_ref, "ge", 0.0), ("p_ref", self.p_ref, "gt", 0.0),
-                  ("rate", self.rate, "ge", 0.0), ("diffusivity", self.diffusivity, "gt", 0.0),
-                  ("conductivity", self.conductivity, "gt", 0.0),
-                  ("temperature0", self.temperature0, "ge", ABSOLUTE_ZERO_C))
-        for key, value, op, bound in checks:
-            v = float(value)
-            ok = (v > bound if op == "gt" else v >= bound) and math.isfinite(v)
+        for key, (op, low, high) in PTV_BOUNDS.items():
+            v = float(getattr(self, key))
+            ok = (v > low if op == "gt" else v >= low) and v <= high and math.isfinite(v)
             if not ok:
                 unit = {"p_ref": " Pa", "rate": " s/m", "diffusivity": " m^2/s",
                         "conductivity": " W/(m K)", "temperature0": " degC"}.get(key, "")
                 sign = ">" if op == "gt" else ">="
-                raise BearingSpecError(key, f"must be finite and {sign} {bound}{unit}, got {v}")
+                raise BearingSpecError(key, f"must be finite, {sign} {low:g} and <= {high:g}"
+                                       f"{unit}, got {v:g}")
         for key in ("pressure", "temperature", "velocity"):
             if not isinstance(getattr(self, key), bool):
                 raise BearingSpecError(key, f"must be true or false, got {getattr(self, key)!r}")

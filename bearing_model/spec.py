@@ -69,7 +69,8 @@ def _check_law(law: FrictionLaw, where: str) -> None:
             raise BearingSpecError(f"{where}.{k}", f"must be finite, got {plain(v)}")
     mu = law.mu_high
     if not 0 <= mu <= MAX_MU:
-        key = next((k for k, v in d.items() if k != "law" and v == mu), "mu")
+        key = next((k for k, v in d.items() if k != "law" and v == mu),
+                   getattr(law, "mu_key", "mu"))
         raise BearingSpecError(f"{where}.{key}", f"friction coefficient must be in [0, "
                                f"{plain(MAX_MU)}], got {plain(mu)}")
 

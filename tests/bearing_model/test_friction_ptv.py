@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -353,3 +354,31 @@ def test_compiled_driver_runs_the_ptv_law_like_the_reference():
     final = ref_el.committed.temperature(ref_el.params)
     assert ref.history["temperature"][-1] - 20.0 == pytest.approx(final - 20.0, rel=0.02)
     assert ref.edp["peak_temperature"] >= ref.history["temperature"][-1]
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"p_ref": 1e300}, "friction.p_ref"), ({"p_ref": 1e9}, "friction.p_ref"),
+    ({"mu_ref": 5.0}, "friction.mu_ref"), ({"diffusivity": 1e300}, "friction.diffusivity"),
+    ({"conductivity": 1e300}, "friction.conductivity"), ({"rate": 1e300}, "friction.rate"),
+    ({"mu_ref": 1.9, "temperature0": -200.0}, "friction.mu_ref"),
+])
+def test_ptv_numbers_out_of_range_name_the_ptv_key(tmp_path, changes, words):
+    """Issue 33: a huge p_ref overflowed (or ran with mu up to 88.8), a huge diffusivity broke a
+    fit, and an out-of-range mu_ref was reported as ``friction.mu`` (no such key)."""
+    import json
+    import subprocess
+    import sys
+
+    from bearing_model import load_bearing
+
+    d = load_bearing("table2.5-group2-ptv").to_dict()
+    d["rings"][0]["friction"].update(changes)
+    b = tmp_path / "b.json"
+    b.write_text(json.dumps(d))
+    r = subprocess.run([sys.executable, "-m", "bearing_model.cli", "simulate", "--bearing",
+                        str(b), "--history", "examples/data/history.csv", "--vertical-load",
+                        "7.85e5", "--out", str(tmp_path / "o.csv")], capture_output=True,
+                       text=True, cwd=Path(__file__).resolve().parents[2])
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and words in lines[0], r.stderr
+    assert "friction.mu:" not in lines[0] and not (tmp_path / "o.csv").exists()
