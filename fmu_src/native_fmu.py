@@ -6,10 +6,11 @@
   native FMI 2, native FMI 3) and the C glue's header come from it.
 - :func:`c_header`: ``vfs_fmu_vars.h`` for fmu_src/native/*.c (generated at build time).
 - :func:`model_description`: the FMI 2 or FMI 3 modelDescription.xml.
-- :func:`compile_binary` / :func:`build_native`: compile fmu_src/native/*.c with the element
-  kernel ``bearing_model/kernel/vfs_element.c`` (the one copy of the equations) for linux64
-  (``cc``), win64 (``x86_64-w64-mingw32-gcc`` or PyPI's ``ziglang``) and, where zig is found,
-  darwin (built only, never run here), and zip the FMU.
+- :func:`compile_binary` / :func:`build_native`: compile the glue of one FMI version
+  (``fmi2.c`` / ``fmi3.c``) and :data:`CORE_SOURCES` (the core, fmu_src/native/vfs_fmu*.c, and
+  the element kernel :data:`bearing_model.kernel.SOURCES`, the one copy of the equations) for
+  linux64 (``cc``), win64 (``x86_64-w64-mingw32-gcc`` or PyPI's ``ziglang``) and, where zig is
+  found, darwin (built only, never run here), and zip the FMU.
 
 Baking a bearing into the native FMU's start values is :mod:`fmu_src.bake`. The FMI headers are
 fmpy's (``fmpy/c-code``, BSD-licensed). SI units throughout (see docs/fmu.md).
@@ -34,13 +35,16 @@ from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree import ElementTree as ET
 
+from bearing_model import kernel
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "fmu_src"
 NATIVE = SRC / "native"
-KERNEL = ROOT / "bearing_model" / "kernel"
+KERNEL = kernel.DIR
 MODEL = "VFSBearing"
-#: C sources of the FMU besides the glue of one FMI version (fmi2.c / fmi3.c)
-CORE_SOURCES = (NATIVE / "vfs_fmu.c", KERNEL / "vfs_element.c")
+#: C sources of the FMU besides the glue of one FMI version (fmi2.c / fmi3.c): the core's
+#: translation units (vfs_fmu.c, vfs_fmu_params.c, vfs_fmu_state.c) and the element kernel
+CORE_SOURCES = (*sorted(NATIVE.glob("vfs_fmu*.c")), *kernel.SOURCES)
 #: parameters that a bearing_file / baked bearing replaces (as in the pythonfmu slave)
 SHAPE_PARAMS = ("R", "r0", "n_rings", "activation_displacement")
 #: compile flags: the kernel must not contract a*b+c into FMAs (see vfs_element.h)
@@ -151,7 +155,7 @@ def token(table: list[Variable], fmi: int) -> str:
     h = hashlib.sha256(f"fmi{fmi}".encode())
     for v in table:
         h.update(repr(v).encode())
-    for f in sorted(NATIVE.glob("*.[ch]")) + [KERNEL / "vfs_element.c", KERNEL / "vfs_element.h"]:
+    for f in [*sorted(NATIVE.glob("*.[ch]")), *kernel.SOURCES, kernel.HEADER]:
         h.update(f.read_bytes())
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
 

@@ -1,0 +1,77 @@
+/* Internal to the native FMU's core, not an FMU interface (the glue fmi2.c / fmi3.c sees only
+ * vfs_fmu.h): the instance layout and the helpers its translation units share.
+ *
+ *   vfs_fmu.c         messages, instances (lifecycle, FMI modes), stepping, variable access;
+ *   vfs_fmu_params.c  strings, resource URIs, parameter files (baked start values, bearing_file),
+ *                     the FMU parameters checked and compiled into the kernel's vfs_params;
+ *   vfs_fmu_state.c   FMU states: get/set, the validated blob, (de)serialization.
+ *
+ * Needs the generated vfs_fmu_vars.h with VFS_FMU_TABLE defined (fmu_src/native_fmu.py). */
+#ifndef VFS_FMU_INTERNAL_H
+#define VFS_FMU_INTERNAL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "vfs_element.h"
+#include "vfs_fmu.h"
+#include "vfs_fmu_vars.h" /* generated: VFS_VARS, VFS_VR_*, VFS_TOKEN, VFS_LAYOUT_HASH */
+
+/* Magic numbers, kept away from the first 16 bytes (the allocator's free-list links there). */
+#define INST_MAGIC 0x56465342u  /* "VFSB" live instance */
+#define STATE_MAGIC 0x56465353u /* "VFSS" live state object */
+#define DEAD_MAGIC 0xDEADBEEFu
+#define BLOB_MAGIC "VFSSTATE"
+#define BLOB_VERSION 1u
+#define PARAM_FILE "vfs_parameters.txt"
+#define NIN 5
+/* a store the compiler may not drop as dead before free() */
+#define KILL(p) (*(volatile uint32_t *)&(p)->magic = DEAD_MAGIC)
+
+struct vfs_inst {
+    uint64_t reserved_[2];
+    uint32_t magic;
+    int fmi_version;
+    int mode;
+    int logging;
+    vfs_log_fn log;
+    void *ctx;
+    char name[128];
+    char resources[2048];       /* resources directory (path), "" when unknown */
+    /* variable values by value reference (only the slot of the variable's type is used) */
+    double real[VFS_NV];
+    int integer[VFS_NV];
+    int boolean[VFS_NV];
+    char *string[VFS_NV];
+    /* start values (the generated table, then the FMU's baked vfs_parameters.txt) */
+    double start_real[VFS_NV];
+    int start_int[VFS_NV];
+    char *start_string[VFS_NV];
+    /* the model */
+    int built;       /* kernel parameters compiled from the current parameters */
+    int dirty;       /* a parameter changed since */
+    double weight;   /* nominal vertical load [N] (W at the end of initialization) */
+    double prev[NIN];/* the inputs the element last reached */
+    double time;     /* current communication point [s] */
+    vfs_params kp;
+    vfs_state st;    /* committed element state (plastic displacement, slip, work, law) */
+};
+
+/* ---- shared helpers (internal linkage across the core's files only) ----------------------- */
+
+/* vfs_fmu.c: a number as Python's repr would show it (buf: 40 chars); log an error (printf
+ * style, no function name) and return VFS_ERROR. */
+const char *vfs_fmu_num(char *buf, double v);
+int vfs_fmu_fail(vfs_inst *inst, const char *fmt, ...);
+
+/* vfs_fmu_params.c: a malloc'ed copy of s (NULL: ""), NULL when out of memory; a file URI (or
+ * a path) as a path; the baked start values of resources/vfs_parameters.txt at `path` into
+ * inst->start_* (token: receives a baked token, 128 chars) -- 0, VFS_ERROR after logging, or -2
+ * when the file cannot be opened; (re)build inst->kp from the current parameters (or the
+ * bearing_file), keeping the committed element state. */
+char *vfs_fmu_dup(const char *s);
+void vfs_fmu_uri_to_path(const char *uri, char *out, size_t size);
+int vfs_fmu_read_starts(vfs_inst *inst, const char *path, char *token);
+int vfs_fmu_rebuild(vfs_inst *inst);
+
+#endif /* VFS_FMU_INTERNAL_H */
