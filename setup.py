@@ -1,23 +1,37 @@
 """Build the optional compiled kernel of the element.
 
-``bearing_model._fastcore`` is one shared library made of the pure-C element kernel
-(bearing_model/kernel/vfs_element.c, no Python.h: the same sources a native FMU compiles), the
-compiled time-history driver around it (bearing_model/kernel/vfs_analysis.c, plain C too) and a
-tiny extension-module stub (bearing_model/_fastcore.c). Everything else is declared in
+``bearing_model._fastcore`` is one shared library made of every C source of
+bearing_model/kernel/ (a glob: the list bearing_model.kernel.ALL_SOURCES is the same glob): the
+pure-C element kernel (vfs_element.c, no Python.h: the same sources a native FMU compiles), the
+compiled time-history driver around it (vfs_analysis*.c, plain C too), and a tiny
+extension-module stub (bearing_model/_fastcore.c). Everything else is declared in
 pyproject.toml. If no C compiler is available the build still succeeds (``optional=True``) and
 bearing_model runs on its pure-Python reference path.
 """
 
+from pathlib import Path
+
 from setuptools import Extension, setup
 
+HERE = Path(__file__).resolve().parent
 KERNEL = "bearing_model/kernel"
+
+
+def kernel_files(pattern: str) -> list[str]:
+    """The kernel directory's files matching ``pattern``, relative to setup.py (setuptools wants
+    relative paths), sorted (a reproducible link order)."""
+    return sorted(p.relative_to(HERE).as_posix() for p in (HERE / KERNEL).glob(pattern))
+
+
+KERNEL_SOURCES = kernel_files("*.c")
+KERNEL_HEADERS = kernel_files("*.h")
 
 setup(
     ext_modules=[
         Extension(
             "bearing_model._fastcore",
-            ["bearing_model/_fastcore.c", f"{KERNEL}/vfs_element.c", f"{KERNEL}/vfs_analysis.c"],
-            depends=[f"{KERNEL}/vfs_element.h", f"{KERNEL}/vfs_analysis.h"],
+            ["bearing_model/_fastcore.c", *KERNEL_SOURCES],
+            depends=KERNEL_HEADERS,
             include_dirs=["bearing_model"],
             extra_compile_args=["-O2", "-ffp-contract=off", "-fno-fast-math"],
             optional=True,

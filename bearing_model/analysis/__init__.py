@@ -6,7 +6,7 @@
   bookkeeping shared by the loops;
 - :mod:`.rigid`: the rigid-mass loop (x, x-y, or with the vertical dof);
 - :mod:`.stick`: stick models, and the generic reference path of the rigid mass;
-- :mod:`.compiled`: the compiled driver (``kernel/vfs_analysis.c``, the same loops around the
+- :mod:`.compiled`: the compiled driver (``kernel/vfs_analysis*.c``, the same loops around the
   element's ``vfs_trial``), which :func:`run_analysis` uses for VFS elements; the Python loops
   above are the reference it is tested against; ``compiled.run_batch`` runs many analyses in
   one call;

@@ -1,4 +1,4 @@
-"""The compiled time-history driver: ``kernel/vfs_analysis.[ch]`` bound with ctypes.
+"""The compiled time-history driver: ``kernel/vfs_analysis.h`` / ``vfs_analysis*.c`` (ctypes).
 
 The C driver is a line-by-line port of the reference loops (:mod:`.rigid`, :mod:`.stick`,
 :func:`.integrator.march`) around the element kernel's ``vfs_trial`` (no second copy of the

@@ -26,7 +26,7 @@ energy balance). The rigid-mass loop uses plain floats (the per-step cost is the
 Drivers
 -------
 A :class:`bearing_model.VFSBearing` whose friction laws have a kernel form runs on the compiled
-driver (:mod:`.compiled`: ``kernel/vfs_analysis.c`` around the element's ``vfs_trial``, ~1 us a
+driver (:mod:`.compiled`: ``kernel/vfs_analysis*.c`` around the element's ``vfs_trial``, ~1 us a
 step), every other element on the Python loops (:mod:`.rigid`, :mod:`.stick`), which are the
 reference implementation: both give the same results (tests: 1e-9 of the peak, the same
 sub-division counts). ``compiled=False`` forces the reference; ``stats["driver"]`` says which ran.

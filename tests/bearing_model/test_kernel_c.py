@@ -386,6 +386,13 @@ def standalone(tmp_path_factory):
     return so
 
 
+def test_kernel_source_lists_cover_the_directory():
+    """Every C file of the kernel is the element's or the driver's (the extension globs them all,
+    setup.py; the driver and FMU builds use the two lists)."""
+    assert kernel.ALL_SOURCES == tuple(sorted((*kernel.SOURCES, *kernel.ANALYSIS_SOURCES)))
+    assert kernel.DIR / "vfs_analysis.c" in kernel.ANALYSIS_SOURCES
+
+
 def test_standalone_kernel_has_no_python(standalone):
     assert "Python.h" not in kernel.HEADER.read_text()
     assert all("Python.h" not in s.read_text() for s in kernel.SOURCES)

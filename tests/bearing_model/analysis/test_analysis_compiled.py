@@ -1,6 +1,6 @@
 """The compiled time-history driver (issue 16) against the Python reference loops.
 
-``run_analysis`` runs a VFSBearing on the compiled driver (kernel/vfs_analysis.c around the
+``run_analysis`` runs a VFSBearing on the compiled driver (kernel/vfs_analysis*.c around the
 element's vfs_trial) and everything else, or ``compiled=False``, on the Python loops (rigid.py,
 stick.py), the reference: the two must give the same histories, EDPs and energies to 1e-9 of
 the peak, with the same Newton iteration and sub-division counts, on sine, synthetic and real
@@ -302,7 +302,7 @@ def exact_lib(tmp_path_factory):
     if cc is None:
         pytest.skip("no C compiler")
     so = tmp_path_factory.mktemp("driver") / "libvfs_driver.so"
-    srcs = [str(kernel.DIR / "vfs_element.c"), str(kernel.DIR / "vfs_analysis.c")]
+    srcs = [str(p) for p in (*kernel.SOURCES, *kernel.ANALYSIS_SOURCES)]
     subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", "-fPIC",
                     "-shared", "-DVFS_EXACT_HYPOT", "-I", str(kernel.DIR), *srcs, "-o", str(so),
                     "-lm"], check=True, capture_output=True, text=True)
