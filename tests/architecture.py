@@ -4,7 +4,8 @@ Run as a script for a report (``python tests/architecture.py``); tests/test_arch
 asserts the same. Checks:
 
 - no import cycle between modules, lazy (function-level) imports included;
-- no module over ``MAX_LINES`` lines;
+- no module over ``MAX_LINES`` lines, the C sources (``*.c``, ``*.h``) of the same packages
+  included;
 - the rig-log topic names are spelled (as string literals) in exactly one module.
 """
 
@@ -17,6 +18,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("bearing_model", "rig_bridge", "fmu_src")
 MAX_LINES = 800
+#: the C sources' suffixes (the element kernel, the compiled driver, the native FMUs, hosts)
+C_SUFFIXES = (".c", ".h")
 TOPICS = ("/rig/setpoint", "/rig/measurement", "/twin/prediction", "/bridge/event")
 
 
@@ -30,6 +33,16 @@ def modules() -> dict[str, Path]:
                 parts = parts[:-1]
             out[".".join(parts)] = p
     out["build"] = ROOT / "build.py"
+    return out
+
+
+def c_sources() -> dict[str, Path]:
+    """The product's C sources and headers, by path relative to the repository."""
+    out: dict[str, Path] = {}
+    for pkg in PACKAGES:
+        for p in sorted((ROOT / pkg).rglob("*")):
+            if p.suffix in C_SUFFIXES and p.is_file():
+                out[p.relative_to(ROOT).as_posix()] = p
     return out
 
 
@@ -121,6 +134,7 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def long_modules(mods: dict[str, Path]) -> list[tuple[str, int]]:
+    """The modules (Python modules or C sources: name -> path) over ``MAX_LINES`` lines."""
     return [(m, n) for m, p in mods.items() if (n := len(p.read_text().splitlines())) > MAX_LINES]
 
 
@@ -149,6 +163,9 @@ def main() -> int:
     for m, n in long_modules(mods):
         bad += 1
         print(f"module over {MAX_LINES} lines: {m} ({n})")
+    for m, n in long_modules(c_sources()):
+        bad += 1
+        print(f"C source over {MAX_LINES} lines: {m} ({n})")
     for t, owners in topic_owners(mods).items():
         if len(owners) != 1:
             bad += 1

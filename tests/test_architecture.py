@@ -19,6 +19,20 @@ def test_no_module_over_the_size_limit():
     assert arch.long_modules(arch.modules()) == []
 
 
+def test_no_c_source_over_the_size_limit():
+    srcs = arch.c_sources()
+    # the checker sees the C: the kernel, the compiled driver and the native FMU's core
+    assert {"bearing_model/kernel/vfs_element.c", "bearing_model/kernel/vfs_analysis.h",
+            "fmu_src/native/vfs_fmu.c", "fmu_src/native/fmi3.c"} <= set(srcs)
+    assert arch.long_modules(srcs) == []
+
+
+def test_the_checker_sees_a_long_c_source(tmp_path):
+    p = tmp_path / "big.c"
+    p.write_text("int x;\n" * (arch.MAX_LINES + 1))
+    assert arch.long_modules({"big.c": p}) == [("big.c", arch.MAX_LINES + 1)]
+
+
 def test_rig_log_topics_spelled_in_one_module():
     owners = arch.topic_owners(arch.modules())
     assert owners == {t: ["bearing_model.io.rig_log"] for t in arch.TOPICS}
