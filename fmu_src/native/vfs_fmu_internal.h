@@ -57,7 +57,8 @@ struct vfs_inst {
     vfs_state st;    /* committed element state (plastic displacement, slip, work, law) */
 };
 
-/* ---- shared helpers (internal linkage across the core's files only) ----------------------- */
+/* ---- helpers shared by the core's files (not exported: the FMU builds hide every symbol but
+ * the fmi2* / fmi3* functions) ------------------------------------------------------------- */
 
 /* vfs_fmu.c: a number as Python's repr would show it (buf: 40 chars); log an error (printf
  * style, no function name) and return VFS_ERROR. */
