@@ -37,6 +37,7 @@ from bearing_model.io.rig_log import (
 )
 
 from .errors import RigError
+from .terminal import guard_peer_logs
 from .protocols import Protocol
 
 DEFAULT_HOST = "127.0.0.1"
@@ -114,6 +115,7 @@ class LiveServer:
         if not 0 <= port <= 65535:
             raise RigError(f"--live-port: must be 0 to 65535, got {port}")
         self.rate_Hz = float(rate_Hz)
+        guard_peer_logs()  # what a viewer sends reaches the terminal escaped, rate-limited
         self._ctx = foxglove.Context()
         self._channels = {t: foxglove.Channel(t, schema=SCHEMAS[t][1], context=self._ctx)
                           for t in TOPICS}
