@@ -124,16 +124,42 @@ def test_seed_text_bounds():
 
 
 def test_nl_el_decomposition_is_exact():
-    df = pd.DataFrame({"record_set": ["S"] * 3, "record": ["a", "b", "c"], "alpha": [3.0] * 3,
-                       "period": [2.0] * 3, "design_displacement": [0.2, 0.3, 0.25],
+    """The decomposition against a hand computation: Sd(T, zeta) looked up per row by (record
+    set, record, alpha, period) (decoys under the swapped key), eta_factor = Sd / design,
+    nl_el = peak / Sd, and the summary's medians, COV and shares of var(ln ratio) by the
+    standard library (statistics) on the same hand values."""
+    import statistics as stats
+
+    df = pd.DataFrame({"record_set": ["S"] * 3, "record": ["a", "b", "c"],
+                       "alpha": [3.0, 2.0, 2.5], "period": [2.0, 3.0, 4.0],
+                       "design_displacement": [0.2, 0.3, 0.25],
                        "peak_displacement": [0.18, 0.36, 0.2]})
     df["ratio"] = df.peak_displacement / df.design_displacement
-    sdz = {("S", "a", 3.0, 2.0): 0.21, ("S", "b", 3.0, 2.0): 0.28, ("S", "c", 3.0, 2.0): 0.3}
+    sdz = {("S", "a", 3.0, 2.0): 0.21, ("S", "b", 2.0, 3.0): 0.28, ("S", "c", 2.5, 4.0): 0.3,
+           # (alpha, period) swapped: a lookup in the wrong order takes these
+           ("S", "a", 2.0, 3.0): 0.5, ("S", "b", 3.0, 2.0): 0.9, ("S", "c", 4.0, 2.5): 0.7}
     d = S.nl_el_decomposition(df, sdz)
+    # by hand: Sd / design and peak / Sd
+    eta = [0.21 / 0.2, 0.28 / 0.3, 0.3 / 0.25]  # 1.05, 0.9333, 1.2
+    nl = [0.18 / 0.21, 0.36 / 0.28, 0.2 / 0.3]  # 6/7, 9/7, 2/3
+    ratio = [0.9, 1.2, 0.8]
+    np.testing.assert_allclose(d.Sd_zeta, [0.21, 0.28, 0.3], rtol=0, atol=0)
+    np.testing.assert_allclose(d.eta_factor, eta, rtol=1e-14)
+    np.testing.assert_allclose(d.nl_el, nl, rtol=1e-14)
     np.testing.assert_allclose(d.eta_factor * d.nl_el, d.ratio, rtol=1e-14)
     s = S.decomposition_summary(d)
-    assert math.isclose(s["share_eta_factor"] + s["share_nl_el"] + s["share_2cov"], 1.0)
     assert s["n"] == 3
+    assert math.isclose(s["median_eta_factor"], 1.05) and math.isclose(s["median_nl_el"], 6 / 7)
+    assert math.isclose(s["median_ratio"], 0.9)
+    assert math.isclose(s["cov_eta_factor"], stats.stdev(eta) / stats.mean(eta))
+    assert math.isclose(s["sd_ln_nl_el"], stats.stdev([math.log(x) for x in nl]))
+    la, lb, lr = ([math.log(x) for x in v] for v in (eta, nl, ratio))
+    vr = stats.variance(lr)
+    assert math.isclose(s["corr_ln"], stats.correlation(la, lb))
+    assert math.isclose(s["share_eta_factor"], stats.variance(la) / vr)
+    assert math.isclose(s["share_nl_el"], stats.variance(lb) / vr)
+    assert math.isclose(s["share_2cov"], 2 * stats.covariance(la, lb) / vr)
+    assert math.isclose(s["share_eta_factor"] + s["share_nl_el"] + s["share_2cov"], 1.0)
 
 
 def test_record_sd_zeta_and_the_report_columns(tmp_path):
