@@ -118,6 +118,8 @@ class CResponse(ctypes.Structure):
 
 _LIB: Any = None
 _LIB_TRIED = False
+#: why :func:`_lib` returned None (see :func:`unavailable_reason`)
+_WHY: str | None = None
 _PD = ctypes.POINTER(_d)
 
 
@@ -161,23 +163,35 @@ def load_library(path: str | os.PathLike[str]) -> Any:
 def _lib() -> Any:
     """The compiled kernel of the installed extension (ctypes), or None when it was not built
     (or ``VFS_NO_FASTCORE`` is set, or the build is stale: then with a RuntimeWarning)."""
-    global _LIB, _LIB_TRIED
+    global _LIB, _LIB_TRIED, _WHY
     if _LIB_TRIED:
         return _LIB
     _LIB_TRIED = True
     if os.environ.get("VFS_NO_FASTCORE"):
+        _WHY = "VFS_NO_FASTCORE is set"
         return None
     try:
         spec = importlib.util.find_spec("bearing_model._fastcore")
-    except (ImportError, ValueError):
+    except (ImportError, ValueError) as exc:
+        _WHY = f"bearing_model._fastcore cannot be found: {exc}"
         spec = None
     if spec is None or not spec.origin:
+        _WHY = _WHY or ("bearing_model._fastcore is not installed (the optional C build "
+                        "failed or was skipped: pip install -e . with a C compiler)")
         return None
     try:
         _LIB = load_library(spec.origin)
     except RuntimeError as exc:
+        _WHY = str(exc)
         warnings.warn(f"{exc}; running on the reference path", RuntimeWarning, stacklevel=2)
     return _LIB
+
+
+def unavailable_reason() -> str | None:
+    """Why the compiled kernel is not used (``VFS_NO_FASTCORE``, ``_fastcore`` not built, a
+    stale build), or None when it is loaded."""
+    _lib()
+    return None if _LIB is not None else _WHY
 
 
 def _ptr(a: np.ndarray) -> Any:
