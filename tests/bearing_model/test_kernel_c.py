@@ -61,6 +61,7 @@ def bearings(draw) -> Params:
     r0 = draw(st.floats(0.02, 0.25))
     flat = draw(st.integers(0, 3)) == 0
     R = math.inf if flat else draw(st.floats(radii[-1] + 0.2, 10.0))
+    assume(r0 < R)  # the pad inside the sliding surface (BearingSpec refuses r0 >= R)
     vertical = draw(st.sampled_from(["load", "displacement"]))
     kc = draw(st.floats(1e8, 5e9))
     kt = draw(st.sampled_from([0.0, 1e7, 3e8]))
