@@ -8,11 +8,42 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import kernel_required
 import pytest
 
 from bearing_model._opensees import preload
 
 preload()
+
+_KERNEL_MISSING = pytest.StashKey[str]()
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "needs_kernel(driver=False): needs the compiled kernel (with driver: the "
+        "compiled analysis driver too); skipped without it, failed when VFS_REQUIRE_KERNEL=1")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    """``needs_kernel`` without the kernel: skipped, or (VFS_REQUIRE_KERNEL=1) failed."""
+    mark = item.get_closest_marker("needs_kernel")
+    if mark is None:
+        return
+    why = kernel_required.missing(**mark.kwargs)
+    if why is None:
+        return
+    if kernel_required.required():
+        item.stash[_KERNEL_MISSING] = why  # failed in the call phase: FAILED, not ERROR
+    else:
+        pytest.skip(f"compiled kernel not built: {why}")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_call(item):
+    why = item.stash.get(_KERNEL_MISSING, None)
+    if why is not None:
+        pytest.fail(kernel_required.message(why), pytrace=False)
 
 
 @pytest.fixture

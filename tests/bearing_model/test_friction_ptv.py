@@ -25,7 +25,7 @@ R, R0 = 3.0, 0.1
 D, K = 1.444e-5, 18.0  # stainless steel (Kumar et al. 2015)
 P25 = 25e6
 W25 = P25 * math.pi * R0**2  # 25 MPa on the pad
-needs_lib = pytest.mark.skipif(fast._lib() is None, reason="compiled kernel not built")
+needs_lib = pytest.mark.needs_kernel
 
 
 def ptv(**kw) -> dict:
@@ -330,13 +330,11 @@ def test_vfs_simulate_writes_the_temperature_column(tmp_path):
     assert col[0] == 20.0 and col.max() > 30.0
 
 
+@pytest.mark.needs_kernel(driver=True)
 def test_compiled_driver_runs_the_ptv_law_like_the_reference():
-    from bearing_model.analysis import compiled as cdrv
     from bearing_model.analysis import run_analysis
     from bearing_model.analysis.groundmotion import G, GroundMotion
 
-    if not cdrv.available():
-        pytest.skip("compiled driver not built")
     dt = 0.005
     tt = np.arange(0.0, 12.0, dt)
     gm = GroundMotion(dt, 0.35 * G * np.sin(2 * np.pi * tt / 1.5))

@@ -25,7 +25,7 @@ from bearing_model.errors import BearingSpecError, InputError
 from bearing_model.friction import Coulomb, Mokha, VelDependent, make_friction
 from bearing_model.spec import BearingSpec, Ring
 
-needs_lib = pytest.mark.skipif(fast._lib() is None, reason="compiled kernel not built")
+needs_lib = pytest.mark.needs_kernel
 CC = shutil.which("cc") or shutil.which("gcc")
 
 #: field groups of Response compared against a common scale, the largest of the group and a floor

@@ -24,7 +24,7 @@ from rig_bridge.bridge import (
 from rig_bridge.errors import RigError
 from rig_bridge.protocols import build_protocol
 from rig_bridge.rig import RigEffects, RigLimits, load_rig
-from rig_bridge.twin import AccelerationWindow, Twin, TwinErrors, bearing_spec
+from rig_bridge.twin import AccelerationWindow, KernelBearing, Twin, TwinErrors, bearing_spec
 
 SPEC = load_bearing("table2.5-group1-proto1")
 W = 1.227e6
@@ -256,12 +256,10 @@ def test_rig_numbers_name_the_field(desc, message):
     assert load_rig({"limits": {"F_max_N": 3}}).limits.F_max_N == 3.0
 
 
+@pytest.mark.needs_kernel
 def test_twin_on_the_compiled_element_is_the_element():
-    from bearing_model import fast
-    from rig_bridge.twin import KernelBearing, element
+    from rig_bridge.twin import element
 
-    if not fast.info().get("compiled"):
-        pytest.skip("the compiled kernel is not built")
     eff = load_rig("eucentre-sim").effects
     fast_twin = Twin(SPEC, W, eff, dt=0.001, accel_window_s=0.005, kernel=True)
     ref = Twin(SPEC, W, eff, dt=0.001, accel_window_s=0.005)
@@ -282,13 +280,16 @@ def test_twin_on_the_compiled_element_is_the_element():
     assert other.set_trial(0.06, 0.0, 0.1, 0.0, W) == el.set_trial(0.06, 0.0, 0.1, 0.0, W)
 
 
-@pytest.mark.parametrize("kernel", [False, True])
+@pytest.mark.parametrize("kernel", [False, pytest.param(True, marks=pytest.mark.needs_kernel)])
 def test_twin_of_a_heating_bearing_heats_with_the_sample_interval(kernel):
     """A ptv bearing's twin passes the time between samples to the element (seq gaps count):
     its force equals a VFSBearing stepped with the same dt, and its surface heats."""
     spec = load_bearing("table2.5-group2-ptv")
     eff = load_rig("ideal").effects
     twin = Twin(spec, W, eff, dt=0.001, accel_window_s=0.005, kernel=kernel)
+    # kernel=True runs the compiled element (needs_kernel: without it skipped or failed, never
+    # the Python element in its place)
+    assert isinstance(twin.element, KernelBearing if kernel else VFSBearing)
     ref = VFSBearing(spec, weight=W)
     t = np.arange(3000) * 0.001
     ux, vx = 0.2 * np.sin(2 * np.pi * t), 0.4 * np.pi * np.cos(2 * np.pi * t)

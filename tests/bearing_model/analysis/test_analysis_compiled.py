@@ -40,7 +40,7 @@ DATA = Path(__file__).resolve().parents[3] / "data" / "ground_motions"
 W = 80e3
 TOL = 1e-9
 
-pytestmark = pytest.mark.skipif(not cdrv.available(), reason="compiled driver not built")
+pytestmark = pytest.mark.needs_kernel(driver=True)
 
 
 @pytest.fixture(scope="module")

@@ -11,10 +11,10 @@ from bearing_model.calibration import Record, element_run
 from bearing_model.element import Params, State, trial
 
 
-@pytest.mark.skipif(not fast.applicable(Params(load_bearing("table2.2-vfs"), 1e9)),
-                    reason="compiled kernel not built")
+@pytest.mark.needs_kernel
 def test_element_run_compiled_equals_the_reference_trial(monkeypatch):
     spec = load_bearing("table2.2-vfs")
+    assert fast.applicable(Params(spec, 1e9))  # element_run takes the compiled path
     t = np.arange(0.0, 8.0, 0.002)
     w = 2 * np.pi / 2.0
     ux, uy = 0.2 * np.sin(w * t), 0.12 * np.sin(2 * w * t)

@@ -37,7 +37,7 @@ STUDY = {
     "spectrum_periods": {"start": 0.05, "stop": 5.0, "step": 0.05},
 }
 
-pytestmark = pytest.mark.skipif(not cdrv.available(), reason="compiled driver not built")
+pytestmark = pytest.mark.needs_kernel(driver=True)
 
 
 def test_element_engine_rows_equal_run_analysis_on_the_reference(monkeypatch):

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from kernel_required import kernel_available
 
 from bearing_model.analysis import compiled as cdrv
 from bearing_model.errors import InputError
@@ -153,7 +154,7 @@ def _table(study: dict, records: int | None = None) -> tuple[dict, dict[str, lis
 EDPS = ("peak_displacement", "residual_displacement", "peak_base_shear_over_weight")
 
 
-@pytest.mark.skipif(not cdrv.available(), reason="compiled driver not built")
+@pytest.mark.needs_kernel(driver=True)
 def test_mokha_study_equals_run_analysis_on_the_reference():
     from bearing_model import BearingSpec
     from bearing_model.analysis import run_analysis
@@ -187,7 +188,7 @@ def test_without_the_compiled_driver_the_chunk_runs_on_the_reference(monkeypatch
     """No compiled extension (as with ``VFS_NO_FASTCORE=1``): every design of the chunk goes
     through ``run_analysis`` on the Python reference, with the same EDPs."""
     small = {**STUDY, "periods": [3.0], "alphas": [2.0, 3.0], "rules": ["ec8-1994"]}
-    ref = _table(small, records=1)[1] if cdrv.available() else None
+    ref = _table(small, records=1)[1] if kernel_available(driver=True) else None
     monkeypatch.setattr(cdrv, "_library", lambda lib=None: None)
     assert not cdrv.available()
     _, cols, _ = _table(small, records=1)
@@ -331,7 +332,7 @@ PTV = {"law": "ptv", "mu_ref": {"design_mu": 1.0}, "p_ref": 25e6, "rate": 20.0,
        "diffusivity": 1.444e-5, "conductivity": 18.0, "temperature0": 20.0}
 
 
-@pytest.mark.skipif(not cdrv.available(), reason="compiled driver not built")
+@pytest.mark.needs_kernel(driver=True)
 def test_ptv_without_pressure_and_temperature_is_the_mokha_study():
     """The first check of the PTV runs: with k_p = k_T = 1 the law is Mokha's curve with
     mu_ratio 0.5 and alpha = rate, so the study's table is the Mokha study's."""
@@ -368,7 +369,7 @@ def test_design_pressure_follows_the_static_pad_pressure():
     assert "no parameter follows the design" in msg
 
 
-@pytest.mark.skipif(not cdrv.available(), reason="compiled driver not built")
+@pytest.mark.needs_kernel(driver=True)
 def test_ptv_at_the_design_pressure_starts_at_the_design_mu():
     """p_ref = the design's static pad pressure: k_p = 1 at rest and moves only with N of Eq.
     2.29 (N above W at large u / R), so without heating the peaks stay near the Mokha
