@@ -77,7 +77,14 @@ def test_c_host_env_i(fmus, host, tmp_path):
 
 def test_pythonfmu_fmu_in_c_host_env_i(fmus, tmp_path):
     """What issue 12 reports, for the table: the pythonfmu FMU in a C host without any
-    environment (no libpython preloaded, no PYTHONPATH)."""
+    environment (no libpython preloaded, no PYTHONPATH). It either runs, with the forces of
+    simulate (a host Python that has the FMU's dependencies), or fails as docs/fmu.md says: the
+    Python error reaches the host as fmi2Error with its message (exitInitializationMode), the
+    step after it is refused with fmi2Error, and the host ends through its own error path."""
+    import re
+
+    from fmpy import read_model_description
+
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         pytest.skip("no C compiler")
@@ -85,12 +92,26 @@ def test_pythonfmu_fmu_in_c_host_env_i(fmus, tmp_path):
     subprocess.run([cc, "-O2", "-o", str(h), str(ROOT / "fmu_src/shim/minimal_host.c"), "-ldl",
                     "-lm"], check=True)
     d = unzip(fmu("pythonfmu"), tmp_path / "p")
-    r = subprocess.run(["env", "-i", str(h), str(d), "VFSBearing", "0", "5", "17"],
+    vr = {v.name: v.valueReference for v in read_model_description(str(d)).modelVariables}
+    args = [str(vr["ux"]), str(vr["Fx"]), str(vr["n_rings"])]
+    r = subprocess.run(["env", "-i", str(h), str(d), "VFSBearing", *args],
                        capture_output=True, text=True, timeout=120)
+    out = r.stdout + r.stderr
     ok = r.returncode == 0 and "Fx_max" in r.stdout
     record("pythonfmu", "C host (env -i)", "2", "linux64",
            "runs" if ok else f"fails (exit {r.returncode}): "
            + (r.stdout.strip().splitlines() or ["no output"])[-1][:80])
+    if ok:  # the host's Python found numpy: then the forces are right
+        fmax = float(r.stdout.split("Fx_max")[1].split()[0])
+        t = np.arange(0, 2.0 + 5e-4, 1e-3)
+        ref = simulate(load_bearing("table2.5-group2"), t, 0.2 * np.sin(np.pi * t), W=W,
+                       vx=0.2 * np.pi * np.cos(np.pi * t))
+        assert fmax == pytest.approx(np.max(np.abs(ref["Fx"][1:])), rel=1e-3), out
+        return
+    assert r.returncode == 1, out  # the host's error exit: no signal, no crash
+    assert "exit_status 3" in r.stdout, out  # fmi2Error, not fmi2OK / fmi2Fatal
+    assert re.search(r"status 3: exit_initialization_mode: \w+Error: \S", r.stdout), out
+    assert r.stdout.strip().splitlines()[-1] == "doStep status 3", out
 
 
 def test_64_instances_from_several_threads(fmus, host, tmp_path):
