@@ -25,7 +25,7 @@ from bearing_model.errors import BearingSpecError, InputError
 from bearing_model.friction import Coulomb, Mokha, VelDependent, make_friction
 from bearing_model.spec import BearingSpec, Ring
 
-needs_lib = pytest.mark.skipif(fast._lib() is None, reason="compiled kernel not built")
+needs_lib = pytest.mark.needs_kernel
 CC = shutil.which("cc") or shutil.which("gcc")
 
 #: field groups of Response compared against a common scale, the largest of the group and a floor
@@ -61,6 +61,7 @@ def bearings(draw) -> Params:
     r0 = draw(st.floats(0.02, 0.25))
     flat = draw(st.integers(0, 3)) == 0
     R = math.inf if flat else draw(st.floats(radii[-1] + 0.2, 10.0))
+    assume(r0 < R)  # the pad inside the sliding surface (BearingSpec refuses r0 >= R)
     vertical = draw(st.sampled_from(["load", "displacement"]))
     kc = draw(st.floats(1e8, 5e9))
     kt = draw(st.sampled_from([0.0, 1e7, 3e8]))
