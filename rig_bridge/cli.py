@@ -77,8 +77,10 @@ _TRY_SIMULATED = "without hardware: vfs replay --simulated (the rig and the brid
 
 def _open(args: argparse.Namespace) -> can.BusABC:
     from .checks import check_bitrates
+    from .terminal import guard_peer_logs
     from .transport import bus_config, configured_interface, no_interface_message, open_bus
 
+    guard_peer_logs()  # what the bus's peer sends reaches the terminal escaped, rate-limited
     check_bitrates(args.bitrate, args.data_bitrate)
     bitrate = args.bitrate or (1_000_000 if args.interface not in (None, "virtual",
                                                                   "udp_multicast") else None)
