@@ -37,8 +37,8 @@ from bearing_model.io.rig_log import (
 )
 
 from .errors import RigError
-from .terminal import guard_peer_logs
 from .protocols import Protocol
+from .terminal import guard_peer_logs
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
