@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Build the FMUs: ``python build.py [--dest DIR] [--trivial] [--no-native]``.
+"""Build the FMUs: ``python build.py [--dest DIR] [--trivial] [--no-native] [--platforms P,..]``.
 
 - ``DIR/VFSBearing.fmu`` (model identifier ``VFSBearing``): fmu_src/vfs_bearing_fmu.py with the
   part of the ``bearing_model`` package it needs at run time in the FMU's resources (see
@@ -11,6 +11,17 @@
   variables and semantics as a self-contained native FMU (C, no Python; fmu_src/native/ and the
   element kernel bearing_model/kernel/vfs_element.c), for linux64 and, where a cross compiler
   is found, win64 and darwin (see :mod:`fmu_src.native_fmu`).
+
+Platforms of the native FMUs: ``--platforms linux64,win64,darwin`` (the default, ``all``: what a
+user building the FMUs wants; a platform without a compiler is skipped with a note) or a part of
+it: ``make demo`` and the tests build ``--platforms linux64`` (a second or two) and cross-compile
+only for the tests that look at the win64 binary. Cross-compiled binaries (zig or mingw: the
+first zig build for a target takes minutes) are kept in ``$XDG_CACHE_HOME/vfs-twin/cross/<sha256
+of their inputs>/`` (default ``~/.cache/vfs-twin/cross``): the key covers the C sources, every
+header they can include (the generated variable table too), the compiler's identity and version,
+the target and the flags, so a changed input compiles afresh and an unchanged one is copied;
+``--no-cache`` neither reads nor writes it. linux64 is compiled every time. Each step prints a
+progress line to stderr (stdout lists what was built).
 
 ``python build.py --bearing FILE|PRESET --out OUT.fmu [--fmi 2|3]`` bakes a bearing file, a
 calibration result or a preset into a copy of the native FMU's start values, without a compiler
@@ -262,6 +273,13 @@ def compile_shim(out: Path) -> Path | None:
 
 def build_one(model: str, dest: Path) -> Path:
     """Build one FMU into ``dest``; return its path."""
+    from fmu_src.native_fmu import step
+
+    with step(f"building {model}.fmu (pythonfmu)"):
+        return _build_one(model, dest)
+
+
+def _build_one(model: str, dest: Path) -> Path:
     from pythonfmu.builder import FmuBuilder
 
     script_name, packages, experiment = FMUS[model]
@@ -299,15 +317,22 @@ def build_one(model: str, dest: Path) -> Path:
     return out
 
 
-def build_native(dest: Path, fmi: int) -> Path | None:
-    """Build ``dest/native/fmi<fmi>/VFSBearing.fmu``; None (with a note) without a C compiler."""
-    from fmu_src.native_fmu import NativeBuildError
+#: the default of ``--platforms``
+ALL_PLATFORMS = "linux64,win64,darwin"
+
+
+def build_native(dest: Path, fmi: int, platforms: str = ALL_PLATFORMS,
+                 use_cache: bool = True) -> Path | None:
+    """Build ``dest/native/fmi<fmi>/VFSBearing.fmu`` for ``platforms`` (see the module's
+    docstring); None (with a note) without a C compiler."""
+    from fmu_src.native_fmu import NativeBuildError, targets_of
     from fmu_src.native_fmu import build_native as build
 
     try:
         path, notes = build(dest / "native" / f"fmi{fmi}" / "VFSBearing.fmu", fmi,
                             base_units=BASE_UNITS, experiment=FMUS["VFSBearing"][2],
-                            int_bounds=INT_BOUNDS)
+                            int_bounds=INT_BOUNDS, targets=targets_of(platforms),
+                            use_cache=use_cache)
     except NativeBuildError as exc:
         print(f"build.py: native FMI {fmi} FMU not built: {exc}", file=sys.stderr)
         return None
@@ -316,37 +341,51 @@ def build_native(dest: Path, fmi: int) -> Path | None:
     return path
 
 
-def build_all(dest: Path, trivial: bool = False, native: bool = True) -> list[Path]:
+def build_all(dest: Path, trivial: bool = False, native: bool = True,
+              platforms: str = ALL_PLATFORMS, use_cache: bool = True) -> list[Path]:
     """Build the bearing and structure FMUs (and the trivial one), the OSP system file and the
-    native FMI 2 / FMI 3 bearing FMUs."""
+    native FMI 2 / FMI 3 bearing FMUs for ``platforms``."""
     models = ["VFSBearing", "ShearBuilding"] + (["TrivialBearing"] if trivial else [])
     paths = [build_one(m, dest) for m in models]
     shutil.copy2(SRC / "OspSystemStructure.xml", dest / "OspSystemStructure.xml")
     if native:
-        paths += [p for fmi in (2, 3) if (p := build_native(dest, fmi)) is not None]
+        paths += [p for fmi in (2, 3)
+                  if (p := build_native(dest, fmi, platforms, use_cache)) is not None]
     return paths
 
 
-def bake_bearing(source: str, out: Path, fmi: int, template: Path | None, dest: Path) -> Path:
+def bake_bearing(source: str, out: Path, fmi: int, template: Path | None, dest: Path,
+                 platforms: str = ALL_PLATFORMS) -> Path:
     """Bake the bearing ``source`` (file or preset) into a copy of the native FMU; the template
-    is built first when it is missing (needs a C compiler)."""
+    is built first (for ``platforms``) when it is missing (needs a C compiler)."""
     from bearing_model import load_bearing
     from fmu_src.bake import bake
 
     spec = load_bearing(source)
     if template is None:
         template = dest / "native" / f"fmi{fmi}" / "VFSBearing.fmu"
-        if not template.exists() and build_native(dest, fmi) is None:
+        if not template.exists() and build_native(dest, fmi, platforms) is None:
             raise SystemExit(f"build.py: error: {template} is missing and cannot be built")
     return bake(spec, template, out, source)
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    doc = __doc__ or ""
+    platforms = doc[doc.index("Platforms of the native FMUs:"):].split("\n\n")[0]
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0],
+                                 epilog=platforms.replace("``", ""))
     ap.add_argument("--dest", default=str(ROOT / "dist"), help="output directory (default dist/)")
     ap.add_argument("--trivial", action="store_true", help="also build TrivialBearing.fmu")
-    ap.add_argument("--only", choices=sorted(FMUS), help="build only this FMU")
+    ap.add_argument("--only", choices=[*sorted(FMUS), "native"],
+                    help="build only this FMU (native: only the native FMI 2/3 FMUs)")
     ap.add_argument("--no-native", action="store_true", help="skip the native FMI 2/3 FMUs")
+    ap.add_argument("--platforms", default=ALL_PLATFORMS, metavar="P[,P...]",
+                    help="platforms of the native FMUs: linux64, win64, darwin or all (default "
+                    f"{ALL_PLATFORMS}: each one a compiler is found for; make demo and the "
+                    "tests use linux64)")
+    ap.add_argument("--no-cache", action="store_true",
+                    help="cross-compile afresh: neither read nor write the cache of "
+                    "cross-compiled binaries ($XDG_CACHE_HOME/vfs-twin/cross)")
     ap.add_argument("--bearing", metavar="FILE|PRESET",
                     help="bake this bearing into a copy of the native FMU (needs --out)")
     ap.add_argument("--out", help="the baked FMU to write (with --bearing)")
@@ -355,6 +394,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--template", help="native FMU to bake into (default DIR/native/fmiN/)")
     args = ap.parse_args(argv)
     dest = Path(args.dest)
+    from fmu_src.native_fmu import targets_of
+
+    try:
+        targets_of(args.platforms)
+    except ValueError as exc:
+        ap.error(f"--platforms: {exc}")
     if args.bearing is not None or args.out is not None:
         if not (args.bearing and args.out):
             ap.error("--bearing and --out go together")
@@ -363,16 +408,21 @@ def main(argv: list[str] | None = None) -> int:
 
         try:
             out = bake_bearing(args.bearing, Path(args.out), args.fmi,
-                               Path(args.template) if args.template else None, dest)
+                               Path(args.template) if args.template else None, dest,
+                               args.platforms)
         except (BakeError, VFSError, OSError, KeyError) as exc:
             print(f"build.py: error: cannot bake {args.bearing}: {exc}", file=sys.stderr)
             return 2
         print(out)
         return 0
-    if args.only:
+    if args.only == "native":
+        paths = [p for fmi in (2, 3)
+                 if (p := build_native(dest, fmi, args.platforms, not args.no_cache)) is not None]
+    elif args.only:
         paths = [build_one(args.only, dest)]
     else:
-        paths = build_all(dest, args.trivial, native=not args.no_native)
+        paths = build_all(dest, args.trivial, native=not args.no_native,
+                          platforms=args.platforms, use_cache=not args.no_cache)
     for p in paths:
         print(p)
     return 0

@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import os
 import shutil
 import subprocess
 import sys
 import tempfile
+import time
 import uuid
 import zipfile
 import zlib
@@ -354,13 +356,9 @@ def compiler(target: str) -> list[str] | None:
     return [*z, "-target", "x86_64-macos" if target == "x86_64-darwin" else "aarch64-macos"]
 
 
-def compile_binary(fmi: int, target: str, out: Path, gen: Path, *, empty: bool = False,
-                   cc: list[str] | None = None) -> Path:
-    """Compile the FMU's shared library for ``target`` into ``out``; ``gen`` holds the
-    generated ``vfs_fmu_vars.h``. ``empty``: doStep computes nothing (the benchmark floor)."""
-    cc = cc or compiler(target)
-    if cc is None:
-        raise NativeBuildError(f"no C compiler for {target}")
+def _binary_cmd(fmi: int, target: str, out: Path, gen: Path, cc: list[str], *,
+                empty: bool = False) -> list[str]:
+    """The command that compiles the FMU's shared library for ``target`` into ``out``."""
     srcs = [NATIVE / f"fmi{fmi}.c", *CORE_SOURCES]
     flags = [*CFLAGS, "-shared", f"-I{gen}", f"-I{NATIVE}", f"-I{KERNEL}", f"-I{fmi_headers()}",
              "-DVFS_FMU_TABLE"]
@@ -372,19 +370,170 @@ def compile_binary(fmi: int, target: str, out: Path, gen: Path, *, empty: bool =
         flags += ["-static-libgcc"] if "mingw" in cc[0] else []
     else:
         flags += ["-fvisibility=hidden"]
-    cmd = [*cc, *flags, "-o", str(out), *map(str, srcs), "-lm"]
+    return [*cc, *flags, "-o", str(out), *map(str, srcs), "-lm"]
+
+
+#: progress-line names of the targets
+_LABEL = {"x86_64-linux": "linux64", "x86_64-windows": "win64",
+          "x86_64-darwin": "darwin x86_64", "aarch64-darwin": "darwin aarch64"}
+
+
+def compiler_name(cc: list[str]) -> str:
+    """``zig``, ``cc``, ``x86_64-w64-mingw32-gcc``...: the compiler of a :func:`compiler`
+    command, for messages."""
+    return "zig" if "cc" in cc[1:] else Path(cc[0]).name
+
+
+def compile_binary(fmi: int, target: str, out: Path, gen: Path, *, empty: bool = False,
+                   cc: list[str] | None = None) -> Path:
+    """Compile the FMU's shared library for ``target`` into ``out``; ``gen`` holds the
+    generated ``vfs_fmu_vars.h``. ``empty``: doStep computes nothing (the benchmark floor)."""
+    cc = cc or compiler(target)
+    if cc is None:
+        raise NativeBuildError(f"no C compiler for {target}")
+    cmd = _binary_cmd(fmi, target, out, gen, cc, empty=empty)
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         raise NativeBuildError(f"compiling for {target} failed:\n{' '.join(cmd)}\n{r.stderr}")
     return out
 
 
+# ------------------------------------------------------------ the cache of cross-compiled binaries
+
+#: bump when the cache layout or what the key covers changes
+_CACHE_VERSION = "vfs-twin cross cache 1"
+
+
+def cache_dir() -> Path:
+    """Where cross-compiled binaries are kept: ``$XDG_CACHE_HOME/vfs-twin/cross`` (default
+    ``~/.cache/vfs-twin/cross``), one directory per input hash (:func:`cross_key`)."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "vfs-twin" / "cross"
+
+
+_IDENTITY: dict[tuple[str, ...], str] = {}
+
+
+def compiler_identity(cc: list[str]) -> str:
+    """What identifies the compiler ``cc`` (without its target flags): zig's ``version``
+    (``python -m ziglang`` / ``zig``) or the compiler's ``--version`` output."""
+    base = cc[: cc.index("cc") + 1] if "cc" in cc else cc[:1]
+    key = tuple(base)
+    if key not in _IDENTITY:
+        if base[-1] == "cc" and len(base) > 1:  # zig: "zig cc" / "python -m ziglang cc"
+            cmd, name = [*base[:-1], "version"], "zig"
+        else:
+            cmd, name = [base[0], "--version"], Path(base[0]).name
+        try:
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+            out = r.stdout.strip() if r.returncode == 0 else f"unknown (status {r.returncode})"
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            out = f"unknown ({exc})"
+        _IDENTITY[key] = f"{name} {out}"
+    return _IDENTITY[key]
+
+
+def cross_key(fmi: int, target: str, gen: Path, cc: list[str], *, empty: bool = False
+              ) -> str:
+    """sha256 of what goes into one cross-compiled binary: the C sources, every header of the
+    include directories (the generated ``vfs_fmu_vars.h`` too, which carries the variable
+    table and the token), the compiler's identity, and the command line (flags, target) with
+    the build's temporary paths replaced by names."""
+    fmi_h = fmi_headers()
+    dirs = {"<gen>": gen, "<native>": NATIVE, "<kernel>": KERNEL, "<fmi-headers>": fmi_h}
+    cmd = _binary_cmd(fmi, target, Path("<out>"), gen, cc, empty=empty)
+    named = []
+    for arg in cmd:
+        for name, d in dirs.items():
+            arg = arg.replace(str(d), name)
+        named.append(arg.replace(sys.executable, "<python>"))
+    h = hashlib.sha256(_CACHE_VERSION.encode())
+    h.update(f"\0{compiler_identity(cc)}\0{' '.join(named)}\0".encode())
+    files = [(f"<native>/fmi{fmi}.c", NATIVE / f"fmi{fmi}.c")]
+    files += [(f"<native>/{p.name}", p) for p in CORE_SOURCES if p.parent == NATIVE]
+    files += [(f"<kernel>/{p.name}", p) for p in CORE_SOURCES if p.parent == KERNEL]
+    for name, d in dirs.items():
+        files += [(f"{name}/{p.name}", p) for p in sorted(d.glob("*.h"))]
+    for name, p in files:
+        data = p.read_bytes()
+        h.update(f"{name}\0{len(data)}\0".encode())
+        h.update(data)
+    return h.hexdigest()
+
+
+def cached_binary(fmi: int, target: str, out: Path, gen: Path, cc: list[str], *,
+                  empty: bool = False, cache: Path | None = None) -> tuple[Path, bool]:
+    """:func:`compile_binary` through the cache ``cache`` (default :func:`cache_dir`): a binary
+    whose inputs (:func:`cross_key`) were compiled before is copied from there; a new one is
+    compiled and stored. Returns ``out`` and whether it came from the cache."""
+    root = cache or cache_dir()
+    entry = root / cross_key(fmi, target, gen, cc, empty=empty)
+    hit = entry / f"{MODEL}{out.suffix}"
+    if hit.is_file():
+        shutil.copyfile(hit, out)
+        return out, True
+    compile_binary(fmi, target, out, gen, empty=empty, cc=cc)
+    try:  # stored atomically: a directory renamed into place, never a half-written file
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=root))
+        shutil.copyfile(out, tmp / hit.name)
+        (tmp / "inputs.txt").write_text(f"fmi{fmi} {target}{' empty' if empty else ''}\n"
+                                        f"{compiler_identity(cc)}\n{' '.join(cc)}\n")
+        try:
+            tmp.rename(entry)
+        except OSError:  # another build stored it meanwhile
+            shutil.rmtree(tmp, ignore_errors=True)
+    except OSError as exc:  # a read-only or full cache only costs the next build time
+        print(f"build.py: note: cannot store {target} in the cache {root}: {exc}",
+              file=sys.stderr)
+    return out, False
+
+
+#: FMI platform names of the command line (build.py --platforms) -> targets
+PLATFORMS = {"linux64": ("x86_64-linux",), "win64": ("x86_64-windows",),
+             "darwin": ("x86_64-darwin", "aarch64-darwin")}
+
+
+def targets_of(platforms: str | list[str] | tuple[str, ...]) -> tuple[str, ...]:
+    """The targets of ``platforms`` (``"linux64,win64"`` or a sequence of names of
+    :data:`PLATFORMS`, or ``all``)."""
+    names = platforms.split(",") if isinstance(platforms, str) else list(platforms)
+    names = [n.strip() for n in names if n.strip()]
+    if names == ["all"]:
+        names = list(PLATFORMS)
+    unknown = [n for n in names if n not in PLATFORMS]
+    if unknown or not names:
+        raise ValueError(f"unknown platform(s) {', '.join(unknown) or '(none)'}: choose from "
+                         f"{', '.join(PLATFORMS)} or all")
+    return tuple(t for n in names for t in PLATFORMS[n])
+
+
+@contextmanager
+def step(what: str) -> Iterator[list[str]]:
+    """Print ``build.py: <what> ...`` to stderr, then, on the same line, ``done in 1.2 s`` (or
+    what the body appends to the yielded list instead, e.g. ``cached``; ``failed`` on an
+    exception), so that a long step never looks hung."""
+    print(f"build.py: {what} ...", end="", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    result: list[str] = []
+    try:
+        yield result
+    except BaseException:
+        print(" failed", file=sys.stderr, flush=True)
+        raise
+    took = f"done in {time.perf_counter() - t0:.1f} s"
+    print(f" {' '.join(result) or took}", file=sys.stderr, flush=True)
+
+
 def build_native(dest: Path, fmi: int, *, base_units: dict[str, dict], experiment: tuple,
                  int_bounds: dict[str, tuple[int, int]], targets: tuple[str, ...] | None = None,
-                 empty: bool = False, model_desc: str | None = None) -> tuple[Path, list[str]]:
+                 empty: bool = False, model_desc: str | None = None,
+                 use_cache: bool = True) -> tuple[Path, list[str]]:
     """Build ``dest`` (a .fmu) for FMI ``fmi``; returns it and the notes on skipped targets.
-    linux64 is required where this runs on Linux; the other targets are built where a
-    compiler is found."""
+    ``targets``: default all of :data:`TARGETS`. linux64 is required where this runs on Linux
+    (and compiled every time: it takes a second); the other targets are built where a compiler
+    is found, through the cache of cross-compiled binaries (:func:`cached_binary`) unless
+    ``use_cache`` is false. Each compile prints a progress line (:func:`step`)."""
     table = bearing_table()
     tok = token(table, fmi)
     desc = model_desc or (
@@ -409,8 +558,16 @@ def build_native(dest: Path, fmi: int, *, base_units: dict[str, dict], experimen
                 notes.append(f"{target}: no compiler found, not built")
                 continue
             out = gen / f"{target}{ext}"
+            cross = target != "x86_64-linux"
+            what = (f"{'cross-' if cross else ''}compiling native fmi{fmi}"
+                    f"{' empty' if empty else ''} {_LABEL[target]} ({compiler_name(cc)})")
             try:
-                compile_binary(fmi, target, out, gen, empty=empty, cc=cc)
+                with step(what) as result:
+                    if cross and use_cache:
+                        if cached_binary(fmi, target, out, gen, cc, empty=empty)[1]:
+                            result.append("cached")
+                    else:
+                        compile_binary(fmi, target, out, gen, empty=empty, cc=cc)
             except NativeBuildError as exc:
                 if target == "x86_64-linux":
                     raise
