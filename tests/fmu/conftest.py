@@ -8,7 +8,47 @@ from __future__ import annotations
 
 import os
 import platform
+import sys
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
+
+import pytest
+from fmu_testlib import build_fmus, build_win64_fmus
+
+
+def _echo(config: Any) -> Callable[[str], None]:
+    """Write build.py's progress to the terminal while pytest captures the fixture's output."""
+    tr = config.pluginmanager.get_plugin("terminalreporter")
+    capman = config.pluginmanager.get_plugin("capturemanager")
+    first = [True]
+
+    def echo(text: str) -> None:
+        if first[0]:
+            text, first[0] = "\n" + text, False
+        if tr is None or capman is None:
+            sys.__stderr__.write(text)
+            sys.__stderr__.flush()
+            return
+        with capman.global_and_fixture_disabled():
+            tr.write(text, flush=True)
+
+    return echo
+
+
+@pytest.fixture(scope="session")
+def fmus(request: pytest.FixtureRequest) -> Path:
+    """The directory of the FMUs of every FMU test: build.py's pythonfmu FMUs, the OSP file and
+    the native FMUs for linux64, built once per session (:func:`fmu_testlib.build_fmus`)."""
+    return build_fmus(_echo(request.config))
+
+
+@pytest.fixture(scope="session")
+def win64_fmus(request: pytest.FixtureRequest) -> Path:
+    """The native FMUs with their win64 binaries, for the tests that look at those (pefile,
+    wine): cross-compiled once per session, through build.py's cache of cross-compiled
+    binaries ($XDG_CACHE_HOME/vfs-twin/cross), so a second run on one machine copies them."""
+    return build_win64_fmus(_echo(request.config))
 
 NOT_TRIED = (
     ("OMSimulator", "`pip install OMSimulator` (or OpenModelica), then "

@@ -1,13 +1,15 @@
-"""Helpers shared by tests/fmu/test_fmu*.py: build the FMUs once per session, drive them."""
+"""Helpers shared by tests/fmu/test_*.py: build the FMUs once per session, drive them."""
 
 from __future__ import annotations
 
 import atexit
 import math
+import os
 import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -17,22 +19,47 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-_BUILT: Path | None = None
+#: what build.py built in this process: kind -> directory
+_BUILT: dict[str, Path] = {}
+#: build.py's arguments per kind: the FMUs of every test (linux64 only), and the native FMUs
+#: with the win64 binary too (cross-compiled, or copied from build.py's cache of them)
+_BUILDS = {"fmus": ["--trivial", "--platforms", "linux64"],
+           "win64": ["--only", "native", "--platforms", "linux64,win64"]}
 
 
-def build_fmus() -> Path:
-    """Build VFSBearing, ShearBuilding, TrivialBearing and the OSP file into a temporary
-    directory (once per process, in a subprocess so the build leaves no modules behind)."""
-    global _BUILT
-    if _BUILT is None:
-        d = Path(tempfile.mkdtemp(prefix="vfs_fmu_test_"))
+def build_fmus(echo: Callable[[str], None] | None = None) -> Path:
+    """Build VFSBearing, ShearBuilding, TrivialBearing, the OSP file and the native FMUs
+    (linux64) into a temporary directory, once per process (the session fixture ``fmus`` of
+    tests/fmu/conftest.py; :func:`native_testlib.fmu` finds the same directory)."""
+    return _build("fmus", echo)
+
+
+def build_win64_fmus(echo: Callable[[str], None] | None = None) -> Path:
+    """The native FMI 2 / FMI 3 FMUs with their win64 binaries (and linux64), once per process
+    (the session fixture ``win64_fmus``)."""
+    return _build("win64", echo)
+
+
+def _build(kind: str, echo: Callable[[str], None] | None) -> Path:
+    """Run build.py in a subprocess (the build leaves no modules behind); its progress lines
+    (stderr) go to ``echo`` as they come."""
+    if kind not in _BUILT:
+        d = Path(tempfile.mkdtemp(prefix=f"vfs_fmu_test_{kind}_"))
         atexit.register(shutil.rmtree, d, True)
-        subprocess.run(
-            [sys.executable, str(ROOT / "build.py"), "--dest", str(d), "--trivial"],
-            check=True, capture_output=True, text=True,
-        )
-        _BUILT = d
-    return _BUILT
+        cmd = [sys.executable, str(ROOT / "build.py"), "--dest", str(d), *_BUILDS[kind]]
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        assert proc.stderr is not None
+        err = b""
+        while chunk := os.read(proc.stderr.fileno(), 4096):
+            err += chunk
+            if echo is not None:
+                echo(chunk.decode(errors="replace"))
+        proc.stderr.close()
+        if proc.wait() != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n"
+                               f"{err.decode(errors='replace')[-4000:]}")
+        _BUILT[kind] = d
+    return _BUILT[kind]
 
 
 class Slave:

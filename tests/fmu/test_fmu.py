@@ -11,18 +11,13 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
-from fmu_testlib import IN, OUT, Slave, build_fmus, drive
+from fmu_testlib import IN, OUT, Slave, drive
 
 from bearing_model import load_bearing, save_bearing, simulate
 
 pytestmark = pytest.mark.integration
 
 W = 1.0e6
-
-
-@pytest.fixture(scope="session")
-def fmus():
-    return build_fmus()
 
 
 @pytest.fixture(scope="session")

@@ -5,18 +5,13 @@ master, against the monolithic analysis (bearing_model.analysis.run_analysis).""
 from __future__ import annotations
 
 import pytest
-from fmu_testlib import T_END, build_fmus, compare, monolithic, structure_params
+from fmu_testlib import T_END, compare, monolithic, structure_params
 
 pytestmark = pytest.mark.integration
 
 H = 1e-3
 PEAK_TOL = 0.02  # acceptance: peak isolator displacement within 2 %
 HIST_TOL = 0.05  # acceptance: relative RMS history error below 5 %
-
-
-@pytest.fixture(scope="session")
-def fmus():
-    return build_fmus()
 
 
 @pytest.fixture(scope="module", params=[0, 3], ids=["rigid_mass", "3_story"])

@@ -4,17 +4,11 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-from fmu_testlib import Slave, build_fmus
+from fmu_testlib import Slave
 
 from bearing_model import load_bearing, simulate
 
 W = 785398.0  # 25 MPa on the 0.1 m pad of table2.5-group2-ptv
-
-
-@pytest.fixture(scope="module")
-def fmus():
-    return build_fmus()
 
 
 def _motion(dt=2e-3, A=0.25, v=0.4, cycles=2):

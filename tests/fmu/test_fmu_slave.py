@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from fmu_testlib import IN, ROOT, Slave, build_fmus, drive
+from fmu_testlib import IN, ROOT, Slave, drive
 
 import build
 from bearing_model import load_bearing, save_bearing, simulate
@@ -28,11 +28,6 @@ pytestmark = pytest.mark.integration
 
 W = 1.0e6
 MODELS = ("VFSBearing", "ShearBuilding", "TrivialBearing")
-
-
-@pytest.fixture(scope="session")
-def fmus():
-    return build_fmus()
 
 
 def _site_packages() -> str:

@@ -12,8 +12,8 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
-from fmu_testlib import ROOT, build_fmus
-from native_testlib import IN, OUT, Unit, W, drive, fmu, orbit, record
+from fmu_testlib import ROOT
+from native_testlib import IN, KINDS, OUT, Unit, W, drive, fmu, orbit, record
 
 from bearing_model import BearingSpec, load_bearing, save_bearing, simulate
 
@@ -23,12 +23,12 @@ NATIVE = ["native-fmi2", "native-fmi3"]
 ALL = ["pythonfmu", *NATIVE]
 
 
-@pytest.fixture(scope="session")
-def fmus():
-    d = build_fmus()
-    if not (d / "native/fmi2/VFSBearing.fmu").exists():
+@pytest.fixture(scope="module")
+def fmus(fmus):
+    """The session's FMUs (tests/fmu/conftest.py); these tests need the native ones."""
+    if not (fmus / "native/fmi2/VFSBearing.fmu").exists():
         pytest.skip("native FMUs not built (no C compiler)")
-    return d
+    return fmus
 
 
 def _md(path: Path) -> ET.Element:
@@ -74,8 +74,9 @@ def test_same_variables_as_pythonfmu(fmus, kind):
     assert root.find("CoSimulation").get("modelIdentifier") == "VFSBearing"
 
 
-def _binaries(kind: str) -> dict[str, bytes]:
-    with zipfile.ZipFile(fmu(kind)) as z:
+def _binaries(kind: str, root: Path | None = None) -> dict[str, bytes]:
+    """The binaries of the FMU ``kind`` of the session build, or of the build in ``root``."""
+    with zipfile.ZipFile(root / KINDS[kind] if root else fmu(kind)) as z:
         return {n: z.read(n) for n in z.namelist() if n.startswith("binaries/") and n[-1] != "/"}
 
 
@@ -112,10 +113,10 @@ _LIBC = {"strtod", "calloc", "malloc", "free", "memcpy", "memset", "memcmp", "st
 
 
 @pytest.mark.parametrize("kind", NATIVE)
-def test_win64_dll_exports_fmi_and_imports_no_python(fmus, kind):
+def test_win64_dll_exports_fmi_and_imports_no_python(win64_fmus, kind):
     pefile = pytest.importorskip("pefile")
     plat = "win64" if kind == "native-fmi2" else "x86_64-windows"
-    data = _binaries(kind).get(f"binaries/{plat}/VFSBearing.dll")
+    data = _binaries(kind, win64_fmus).get(f"binaries/{plat}/VFSBearing.dll")
     if data is None:
         pytest.skip("no win64 cross compiler (x86_64-w64-mingw32-gcc or ziglang)")
     pe = pefile.PE(data=data)
@@ -131,6 +132,37 @@ def test_win64_dll_exports_fmi_and_imports_no_python(fmus, kind):
     assert not [d for d in dlls if "python" in d], dlls
     record(kind, "pefile (exports, imports)", kind[-1], "win64",
            f"{prefix} API exported; imports {', '.join(sorted(dlls))}")
+
+
+def test_cross_cache_reuses_binaries_by_the_hash_of_their_inputs(tmp_path, monkeypatch):
+    """build.py's cache of cross-compiled binaries (fmu_src.native_fmu.cached_binary, driven
+    here with the host compiler): a second build copies the stored binary, a changed header
+    (the generated variable table) or a changed flag makes another key and compiles afresh."""
+    from fmu_src import native_fmu as nf
+
+    cc = nf.compiler("x86_64-linux")
+    if cc is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    assert nf.cache_dir() == tmp_path / "cache" / "vfs-twin" / "cross"
+    table = nf.bearing_table()
+    gen = tmp_path / "gen"
+    gen.mkdir()
+    (gen / "vfs_fmu_vars.h").write_text(nf.c_header(table, nf.token(table, 2)))
+    key = nf.cross_key(2, "x86_64-linux", gen, cc)
+    assert len(key) == 64 and key == nf.cross_key(2, "x86_64-linux", gen, cc)
+    assert nf.cross_key(2, "x86_64-linux", gen, cc, empty=True) != key
+    assert nf.cross_key(3, "x86_64-linux", gen, cc) != key
+    out, cached = nf.cached_binary(2, "x86_64-linux", tmp_path / "a.so", gen, cc)
+    assert not cached and (nf.cache_dir() / key / "VFSBearing.so").read_bytes() == out.read_bytes()
+    compiled = []
+    monkeypatch.setattr(nf, "compile_binary", lambda *a, **k: compiled.append(a))
+    out2, cached = nf.cached_binary(2, "x86_64-linux", tmp_path / "b.so", gen, cc)
+    assert cached and not compiled and out2.read_bytes() == out.read_bytes()
+    (gen / "vfs_fmu_vars.h").write_text(nf.c_header(table, nf.token(table, 3)))
+    assert nf.cross_key(2, "x86_64-linux", gen, cc) != key
+    assert not nf.cached_binary(2, "x86_64-linux", tmp_path / "c.so", gen, cc)[1]
+    assert len(compiled) == 1
 
 
 # ------------------------------------------------------------------ equality

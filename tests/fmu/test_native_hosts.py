@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmu_testlib import ROOT, STORY, T_END, G, build_fmus, compare, monolithic, structure_params
-from native_testlib import W, fmu, orbit, record, unzip
+from fmu_testlib import ROOT, STORY, T_END, G, compare, monolithic, structure_params
+from native_testlib import KINDS, W, fmu, orbit, record, unzip
 
 from bearing_model import load_bearing, simulate
 
@@ -25,12 +25,12 @@ NATIVE = ["native-fmi2", "native-fmi3"]
 HERE = Path(__file__).resolve().parent
 
 
-@pytest.fixture(scope="session")
-def fmus():
-    d = build_fmus()
-    if not (d / "native/fmi2/VFSBearing.fmu").exists():
+@pytest.fixture(scope="module")
+def fmus(fmus):
+    """The session's FMUs (tests/fmu/conftest.py); these tests need the native ones."""
+    if not (fmus / "native/fmi2/VFSBearing.fmu").exists():
         pytest.skip("native FMUs not built (no C compiler)")
-    return d
+    return fmus
 
 
 @pytest.fixture(scope="session")
@@ -209,7 +209,7 @@ def test_ecos_ssp_system(fmus, n_stories, tmp_path):
 @pytest.mark.slow
 @pytest.mark.skipif(not os.environ.get("VFS_TEST_WINE"), reason="opt-in: VFS_TEST_WINE=1 "
                     "(make test-wine); needs wine64 and a win64 cross compiler")
-def test_win64_under_wine(fmus, tmp_path):
+def test_win64_under_wine(win64_fmus, tmp_path):
     from fmu_src.native_fmu import NativeBuildError, compile_host
 
     wine = shutil.which("wine64") or shutil.which("wine")
@@ -219,7 +219,7 @@ def test_win64_under_wine(fmus, tmp_path):
         exe = compile_host(tmp_path / "host.exe", "x86_64-windows")
     except NativeBuildError as exc:
         pytest.skip(str(exc))
-    d = unzip(fmu("native-fmi2"), tmp_path / "n")
+    d = unzip(win64_fmus / KINDS["native-fmi2"], tmp_path / "n")
     if not (d / "binaries/win64/VFSBearing.dll").exists():
         pytest.skip("FMU built without the win64 binary")
     env = {**os.environ, "WINEDEBUG": "-all"}
