@@ -22,9 +22,9 @@ if str(ROOT) not in sys.path:
 #: what build.py built in this process: kind -> directory
 _BUILT: dict[str, Path] = {}
 #: build.py's arguments per kind: the FMUs of every test (linux64 only), and the native FMUs
-#: with the win64 binary too (cross-compiled, or copied from build.py's cache of them)
+#: with only the win64 binary (cross-compiled, or copied from build.py's cache of them)
 _BUILDS = {"fmus": ["--trivial", "--platforms", "linux64"],
-           "win64": ["--only", "native", "--platforms", "linux64,win64"]}
+           "win64": ["--only", "native", "--platforms", "win64"]}
 
 
 def build_fmus(echo: Callable[[str], None] | None = None) -> Path:
@@ -35,8 +35,8 @@ def build_fmus(echo: Callable[[str], None] | None = None) -> Path:
 
 
 def build_win64_fmus(echo: Callable[[str], None] | None = None) -> Path:
-    """The native FMI 2 / FMI 3 FMUs with their win64 binaries (and linux64), once per process
-    (the session fixture ``win64_fmus``)."""
+    """The native FMI 2 / FMI 3 FMUs with their win64 binaries only, once per process (the
+    session fixture ``win64_fmus``)."""
     return _build("win64", echo)
 
 

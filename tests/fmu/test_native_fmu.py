@@ -23,7 +23,7 @@ NATIVE = ["native-fmi2", "native-fmi3"]
 ALL = ["pythonfmu", *NATIVE]
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def fmus(fmus):
     """The session's FMUs (tests/fmu/conftest.py); these tests need the native ones."""
     if not (fmus / "native/fmi2/VFSBearing.fmu").exists():

@@ -25,7 +25,7 @@ NATIVE = ["native-fmi2", "native-fmi3"]
 HERE = Path(__file__).resolve().parent
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def fmus(fmus):
     """The session's FMUs (tests/fmu/conftest.py); these tests need the native ones."""
     if not (fmus / "native/fmi2/VFSBearing.fmu").exists():
