@@ -1,7 +1,8 @@
 """The whole loop on a fresh machine (``make demo``):
 
 1. the element: the seed's EUCENTRE harmonic test on the Table 2.5 group 2 prototype (CSV + PNG);
-2. build the FMUs (``build.py``: dist/VFSBearing.fmu, dist/ShearBuilding.fmu);
+2. build the FMUs (``build.py --platforms linux64``: dist/VFSBearing.fmu, dist/ShearBuilding.fmu
+   and the native FMUs for Linux; ``make fmu`` cross-compiles the Windows and macOS binaries);
 3. start the simulated bearing tester and replay ``eucentre-harmonic`` against it over CAN
    (python-can's virtual bus in this process by default; ``--interface/--channel`` run
    ``vfs rig-sim`` as a separate process on that bus instead), logging MCAP;
@@ -97,11 +98,13 @@ def main() -> int:
     )
 
     # 2 -------------------------------------------------------------------------------------
-    t0 = step("2. build the FMUs (build.py)")
+    t0 = step("2. build the FMUs (build.py --platforms linux64)")
     dist = ROOT / "dist"
-    subprocess.run(  # build.py lists what it built; the demo says it below
-        [sys.executable, str(ROOT / "build.py"), "--dest", str(dist)], check=True, cwd=ROOT,
-        stdout=subprocess.DEVNULL,
+    # build.py lists what it built on stdout (the demo says it below) and its progress on stderr;
+    # the demo runs on this machine only: no cross-compiling (make fmu does that)
+    subprocess.run(
+        [sys.executable, str(ROOT / "build.py"), "--dest", str(dist), "--platforms", "linux64"],
+        check=True, cwd=ROOT, stdout=subprocess.DEVNULL,
     )
     artefacts["bearing FMU"] = dist / "VFSBearing.fmu"
     artefacts["structure FMU"] = dist / "ShearBuilding.fmu"
