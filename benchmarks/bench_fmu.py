@@ -14,7 +14,8 @@ and co-simulation accuracy versus the monolithic analysis.
   bearing_model.analysis.run_analysis for 1, 2, 5, 10 ms communication steps (libcosim, and the
   fmpy master's jacobi / gauss-seidel / iterated schemes), rigid mass and 3-story building.
 
-The FMUs are built into a temporary directory first (``build.py --trivial``).
+The FMUs are built into a temporary directory first
+(``build.py --trivial --platforms linux64``).
 """
 
 from __future__ import annotations
@@ -157,7 +158,8 @@ def main(argv: list[str] | None = None) -> int:
 
     with tempfile.TemporaryDirectory(prefix="bench_fmu_") as td:
         fmus = Path(td)
-        subprocess.run([sys.executable, str(ROOT / "build.py"), "--dest", td, "--trivial"],
+        subprocess.run([sys.executable, str(ROOT / "build.py"), "--dest", td, "--trivial",
+                        "--platforms", "linux64"],
                        check=True, capture_output=True)
         p(f"Machine: {platform.processor() or platform.machine()}, Python "
           f"{platform.python_version()}, {__import__('os').cpu_count()} cores; "

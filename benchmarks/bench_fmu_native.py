@@ -14,7 +14,8 @@
 - libcosim: 64 instances of one FMU in one execution (its worker threads), 1 ms steps:
   communication steps/s and instance-steps/s, native against pythonfmu.
 
-The FMUs are built into a temporary directory first (``build.py --trivial`` and the empty one).
+The FMUs are built into a temporary directory first
+(``build.py --trivial --platforms linux64`` and the empty one).
 """
 
 from __future__ import annotations
@@ -192,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
 
     with tempfile.TemporaryDirectory(prefix="bench_native_") as tds:
         td = Path(tds)
-        subprocess.run([sys.executable, str(ROOT / "build.py"), "--dest", tds, "--trivial"],
+        subprocess.run([sys.executable, str(ROOT / "build.py"), "--dest", tds, "--trivial",
+                        "--platforms", "linux64"],
                        check=True, capture_output=True)
         empty = {fmi: build_native(td / f"empty{fmi}" / "VFSBearing.fmu", fmi,
                                    base_units=BASE_UNITS, experiment=FMUS["VFSBearing"][2],
