@@ -359,11 +359,15 @@ def bake_bearing(source: str, out: Path, fmi: int, template: Path | None, dest: 
     """Bake the bearing ``source`` (file or preset) into a copy of the native FMU; the template
     is built first (for ``platforms``) when it is missing (needs a C compiler)."""
     from bearing_model import load_bearing
+    from bearing_model.io import check_paths
     from fmu_src.bake import bake
 
-    spec = load_bearing(source)
+    default = template is None
     if template is None:
         template = dest / "native" / f"fmi{fmi}" / "VFSBearing.fmu"
+    check_paths({"--bearing": source, "--template": template}, {"--out": out})  # first of all
+    spec = load_bearing(source)
+    if default:
         if not template.exists() and build_native(dest, fmi, platforms) is None:
             raise SystemExit(f"build.py: error: {template} is missing and cannot be built")
     return bake(spec, template, out, source)

@@ -19,6 +19,7 @@ parameters to 1e-12): never a silently different model.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import re
 import uuid
@@ -108,13 +109,21 @@ def _number(v: float | int) -> str:
 def bake(spec: Any, template: Path, out: Path, source: str) -> Path:
     """Write ``out``: the native FMU ``template`` with the bearing ``spec`` (read from
     ``source``, named in the FMU's description) baked into its start values."""
-    if out.resolve() == template.resolve():
-        raise BakeError(f"--out {out} is the template FMU itself")
-    with zipfile.ZipFile(template) as z:
-        names = z.namelist()
-        md = z.read("modelDescription.xml")
-        members = {n: z.read(n) for n in names if n not in ("modelDescription.xml", PARAM_FILE)}
-    root = ET.fromstring(md)
+    from bearing_model.io import atomic_write, check_paths
+
+    # before anything is read or built: --out is no input (same path or inode, symlinks
+    # followed), no directory, device or pipe, and no symlink loop
+    check_paths({"--bearing": source, "--template": template}, {"--out": out})
+    try:
+        with zipfile.ZipFile(template) as z:
+            names = z.namelist()
+            md = z.read("modelDescription.xml")
+            members = {n: z.read(n) for n in names
+                       if n not in ("modelDescription.xml", PARAM_FILE)}
+        root = ET.fromstring(md)
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, KeyError, ET.ParseError, EOFError) as exc:
+        raise BakeError(f"--template {template}: not a native VFS FMU ({type(exc).__name__}: "
+                        f"{exc})") from None
     fmi = 3 if root.get("fmiVersion", "").startswith("3") else 2
     n_max = sum(1 for el in root.iter() if el.get("name", "").endswith("].outer_radius"))
     params = fmu_parameters(spec, n_max)
@@ -136,18 +145,19 @@ def bake(spec: Any, template: Path, out: Path, source: str) -> Path:
     missing = sorted(set(params) - found)
     if missing:
         raise BakeError(f"template FMU {template} has no variable {missing[0]}")
-    header = [f"# bearing baked by build.py --bearing from {source}",
+    # the source as one line of printable text (a path may hold a newline or a '#')
+    shown = json.dumps(str(source), ensure_ascii=True)
+    header = [f"# bearing baked by build.py --bearing from {shown}",
               "# FMU parameter start values (SI units); read by the binary at instantiation",
               f"token = {tok}"]
     body = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+    # a temporary file of its own beside --out, renamed onto it when complete, removed on any
+    # failure (a full disk) or signal
+    with atomic_write(out, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", body)
         for n, data in members.items():
             z.writestr(n, data)
         z.writestr(PARAM_FILE, "\n".join([*header, text]) + "\n")
-    tmp.replace(out)
     return out
 
 
