@@ -432,5 +432,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _main_with_signals() -> int:
+    """:func:`main` with SIGTERM/SIGHUP ending it through its finally blocks (temporary files
+    removed) like SIGINT: one line and status 130 / 143 / 129, never a traceback."""
+    from bearing_model.io.files import Terminated, cleanup_on_signals
+
+    try:
+        with cleanup_on_signals():
+            return main()
+    except KeyboardInterrupt:
+        print("build.py: interrupted", file=sys.stderr)
+        return 130
+    except Terminated as exc:
+        print("build.py: terminated by a signal", file=sys.stderr)
+        return int(exc.code or 143)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(_main_with_signals())

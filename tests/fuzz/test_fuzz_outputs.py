@@ -18,6 +18,7 @@ from pathlib import Path
 import pytest
 from fuzzlib import ROOT, check, listing, run, workdir
 
+HYBRID = ["hybrid"]
 #: (command argv with IN and OUT placeholders, input slot files, output option)
 ATTACKS = {
     "simulate --out=history": (["simulate", "--bearing", "bearing.json", "--history", "IN",
@@ -46,6 +47,26 @@ ATTACKS = {
                                  "OUT"], "bearing.json"),
     "study run --summary=study": (["study", "run", "IN", "--summary", "OUT", "--no-progress"],
                                   "small.json"),
+    # issue 33: vfs hybrid's --summary-json and --log against its inputs and each other
+    "hybrid --summary-json=structure": (HYBRID + ["--structure", "IN", "--ground-motion",
+                                                  "gm.csv", "--bearing", "bearing.json",
+                                                  "--rehearse", "--summary-json", "OUT"],
+                                        "structure.json"),
+    "hybrid --summary-json=bearing": (HYBRID + ["--structure", "structure.json",
+                                                "--ground-motion", "gm.csv", "--bearing", "IN",
+                                                "--rehearse", "--summary-json", "OUT"],
+                                      "bearing.json"),
+    "hybrid --summary-json=ground motion": (HYBRID + ["--structure", "structure.json",
+                                                      "--ground-motion", "IN", "--bearing",
+                                                      "bearing.json", "--rehearse",
+                                                      "--summary-json", "OUT"], "gm.csv"),
+    "hybrid --log=ground motion": (HYBRID + ["--structure", "structure.json",
+                                             "--ground-motion", "IN", "--bearing",
+                                             "bearing.json", "--log", "OUT"], "gm.csv"),
+    "hybrid --summary-json=--log": (HYBRID + ["--structure", "structure.json",
+                                              "--ground-motion", "gm.csv", "--bearing",
+                                              "bearing.json", "--log", "IN", "--summary-json",
+                                              "OUT"], "o.csv"),
 }
 
 
