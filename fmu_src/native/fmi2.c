@@ -1,7 +1,8 @@
 /* FMI 2.0 co-simulation glue of the native VFSBearing FMU (the core is vfs_fmu.c).
  *
- * Every call on an instance first checks its magic number (a freed or foreign pointer is
- * refused with fmi2Error instead of being used); recoverable problems are fmi2Error with a
+ * Every call on an instance first looks its handle up in the registry of live instances
+ * (vfs_fmu_registry.c: a freed, stale or foreign handle is refused with fmi2Error and never
+ * dereferenced); every pointer argument is checked before use; recoverable problems are fmi2Error with a
  * logged message, never fmi2Fatal. Messages are passed to the host's variadic logger with no
  * format directives left in them ('%' doubled). */
 #include <stdio.h>
@@ -30,13 +31,14 @@ static void log2(void *ctx, int status, const char *category, const char *messag
     h->logger(h->env, h->name, (fmi2Status)status, category, buf);
 }
 
-/* The instance handed to the host is the core instance; its host callbacks live in a block
+/* The handle handed to the host names the core instance; its host callbacks live in a block
  * allocated with it (freed by fmi2FreeInstance). */
-#define INST(c) ((vfs_inst *)(c))
+/* The handle is looked up in the registry of live instances before anything is touched: a
+ * NULL, freed, stale or foreign handle is fmi2Error (no instance to log through). */
+#define INST(c) inst_
 #define CHECK(c)                                                                             \
-    do {                                                                                     \
-        if (!vfs_live(c)) return fmi2Error;                                                  \
-    } while (0)
+    vfs_inst *const inst_ = vfs_lookup(c);                                                \
+    if (inst_ == NULL) return fmi2Error
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
@@ -55,7 +57,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
     host2 *h = (host2 *)calloc(1, sizeof *h);
-    vfs_inst *inst;
+    void *handle;
     (void)visible;
     if (h == NULL) return NULL;
     if (functions != NULL) {
@@ -69,17 +71,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         free(h);
         return NULL;
     }
-    inst = vfs_new(2, instanceName, fmuGUID, fmuResourceLocation, 1, log2, h, loggingOn != 0);
-    if (inst == NULL) free(h);
-    return (fmi2Component)inst;
+    handle = vfs_new(2, instanceName, fmuGUID, fmuResourceLocation, 1, log2, h, loggingOn != 0);
+    if (handle == NULL) free(h);
+    return handle;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
-    void *h;
-    if (!vfs_live(c)) return; /* freed twice, or not ours: ignored */
-    h = vfs_context(INST(c));
-    vfs_free(INST(c));
-    free(h);
+    void *h = NULL;
+    /* freed twice, or not ours: ignored (FMI: no status), nothing touched */
+    if (vfs_release(c, &h) == 0) free(h);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,

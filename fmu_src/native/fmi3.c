@@ -25,11 +25,12 @@ static void log3(void *ctx, int status, const char *category, const char *messag
     if (h->log != NULL) h->log(h->env, (fmi3Status)status, category, message);
 }
 
-#define INST(c) ((vfs_inst *)(c))
+/* The handle is looked up in the registry of live instances before anything is touched: a
+ * NULL, freed, stale or foreign handle is fmi3Error (no instance to log through). */
+#define INST(c) inst_
 #define CHECK(c)                                                                             \
-    do {                                                                                     \
-        if (!vfs_live(c)) return fmi3Error;                                                  \
-    } while (0)
+    vfs_inst *const inst_ = vfs_lookup(c);                                                \
+    if (inst_ == NULL) return fmi3Error
 #define NOPE(c, fn, why) return (fmi3Status)vfs_error(INST(c), fn, why)
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -63,7 +64,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
     host3 *h;
-    vfs_inst *inst;
+    void *handle;
     (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables, (void)intermediateUpdate;
     h = (host3 *)calloc(1, sizeof *h);
@@ -76,9 +77,10 @@ fmi3Instance fmi3InstantiateCoSimulation(
         free(h);
         return NULL;
     }
-    inst = vfs_new(3, instanceName, instantiationToken, resourcePath, 0, log3, h, loggingOn != 0);
-    if (inst == NULL) free(h);
-    return (fmi3Instance)inst;
+    handle = vfs_new(3, instanceName, instantiationToken, resourcePath, 0, log3, h,
+                     loggingOn != 0);
+    if (handle == NULL) free(h);
+    return handle;
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(
@@ -95,11 +97,9 @@ fmi3Instance fmi3InstantiateScheduledExecution(
 }
 
 void fmi3FreeInstance(fmi3Instance c) {
-    void *h;
-    if (!vfs_live(c)) return; /* freed twice, or not ours: ignored */
-    h = vfs_context(INST(c));
-    vfs_free(INST(c));
-    free(h);
+    void *h = NULL;
+    /* freed twice, or not ours: ignored (FMI: no status), nothing touched */
+    if (vfs_release(c, &h) == 0) free(h);
 }
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined,
@@ -140,6 +140,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     size_t i;
     CHECK(c);
     if (nValues < nvr) NOPE(c, "fmi3GetFloat64", "nValues < nValueReferences");
+    if (vfs_check_arrays(INST(c), "fmi3GetFloat64", vr, nvr, values)) return fmi3Error;
     for (i = 0; i < nvr; i++)
         if (vr[i] == VR_TIME) break;
     if (i == nvr) return (fmi3Status)vfs_get_real(INST(c), vr, nvr, values);
@@ -159,6 +160,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     size_t i;
     CHECK(c);
     if (nValues < nvr) NOPE(c, "fmi3SetFloat64", "nValues < nValueReferences");
+    if (vfs_check_arrays(INST(c), "fmi3SetFloat64", vr, nvr, values)) return fmi3Error;
     for (i = 0; i < nvr; i++)
         if (vr[i] == VR_TIME) NOPE(c, "fmi3SetFloat64", "time is the independent variable");
     return (fmi3Status)vfs_set_real(INST(c), vr, nvr, values);
@@ -181,24 +183,33 @@ fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
 fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                           fmi3Boolean values[], size_t nValues) {
     int tmp[VFS_NV];
-    size_t i;
+    size_t i, k, n;
     CHECK(c);
     if (nValues < nvr) NOPE(c, "fmi3GetBoolean", "nValues < nValueReferences");
-    if (nvr > VFS_NV) NOPE(c, "fmi3GetBoolean", "too many value references");
-    if (vfs_get_bool(INST(c), vr, nvr, tmp)) return fmi3Error;
-    for (i = 0; i < nvr; i++) values[i] = tmp[i] != 0;
+    if (vfs_check_arrays(INST(c), "fmi3GetBoolean", vr, nvr, values)) return fmi3Error;
+    if (nvr == 0) return (fmi3Status)vfs_get_bool(INST(c), vr, 0, tmp);
+    for (k = 0; k < nvr; k += n) { /* repeated references: in chunks of VFS_NV */
+        n = nvr - k < VFS_NV ? nvr - k : VFS_NV;
+        if (vfs_get_bool(INST(c), vr + k, n, tmp)) return fmi3Error;
+        for (i = 0; i < n; i++) values[k + i] = tmp[i] != 0;
+    }
     return fmi3OK;
 }
 
 fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                           const fmi3Boolean values[], size_t nValues) {
     int tmp[VFS_NV];
-    size_t i;
+    size_t i, k, n;
     CHECK(c);
     if (nValues < nvr) NOPE(c, "fmi3SetBoolean", "nValues < nValueReferences");
-    if (nvr > VFS_NV) NOPE(c, "fmi3SetBoolean", "too many value references");
-    for (i = 0; i < nvr; i++) tmp[i] = values[i] != 0;
-    return (fmi3Status)vfs_set_bool(INST(c), vr, nvr, tmp);
+    if (vfs_check_arrays(INST(c), "fmi3SetBoolean", vr, nvr, values)) return fmi3Error;
+    if (nvr == 0) return (fmi3Status)vfs_set_bool(INST(c), vr, 0, tmp);
+    for (k = 0; k < nvr; k += n) { /* (the only Boolean is an output: always refused) */
+        n = nvr - k < VFS_NV ? nvr - k : VFS_NV;
+        for (i = 0; i < n; i++) tmp[i] = values[k + i] != 0;
+        if (vfs_set_bool(INST(c), vr + k, n, tmp)) return fmi3Error;
+    }
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetString(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
@@ -282,6 +293,7 @@ fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReferenc
                                                size_t *nDependencies) {
     CHECK(c);
     if (vr > VR_TIME) NOPE(c, "fmi3GetNumberOfVariableDependencies", "unknown value reference");
+    if (nDependencies == NULL) NOPE(c, "fmi3GetNumberOfVariableDependencies", "NULL nDependencies");
     *nDependencies = 0; /* no direct feed-through: outputs depend on nothing at the same time */
     return fmi3OK;
 }
@@ -295,6 +307,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
     (void)dependent, (void)elementIndicesOfDependent, (void)independents;
     (void)elementIndicesOfIndependents, (void)dependencyKinds;
     CHECK(c);
+    if (dependent > VR_TIME) NOPE(c, "fmi3GetVariableDependencies", "unknown value reference");
     if (nDependencies != 0) NOPE(c, "fmi3GetVariableDependencies", "no dependencies");
     return fmi3OK;
 }
@@ -492,13 +505,15 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 x[], si
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) {
     CHECK(c);
-    if (n) *n = 0;
+    if (n == NULL) NOPE(c, "fmi3GetNumberOfEventIndicators", "NULL n");
+    *n = 0;
     return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) {
     CHECK(c);
-    if (n) *n = 0;
+    if (n == NULL) NOPE(c, "fmi3GetNumberOfContinuousStates", "NULL n");
+    *n = 0;
     return fmi3OK;
 }
 

@@ -84,8 +84,42 @@ double vfs_time(const vfs_inst *inst) { return inst->time; }
 
 /* ---- instances ------------------------------------------------------------------------- */
 
-int vfs_live(const void *p) {
-    return p != NULL && ((const vfs_inst *)p)->magic == INST_MAGIC;
+vfs_inst *vfs_lookup(const void *handle) {
+    vfs_inst *inst = (vfs_inst *)vfs_reg_get(handle, VFS_KIND_INST);
+    return inst != NULL && inst->magic == INST_MAGIC ? inst : NULL;
+}
+
+static void destroy(vfs_inst *inst) {
+    int i;
+    vfs_fmu_free_states(inst);
+    for (i = 0; i < VFS_NV; i++) {
+        free(inst->string[i]);
+        free(inst->start_string[i]);
+    }
+    KILL(inst);
+    free(inst);
+}
+
+int vfs_release(const void *handle, void **ctx) {
+    vfs_inst *inst = (vfs_inst *)vfs_reg_take(handle, VFS_KIND_INST);
+    if (inst == NULL) return -1;
+    if (ctx != NULL) *ctx = inst->ctx;
+    destroy(inst);
+    return 0;
+}
+
+int vfs_check_arrays(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n,
+                     const void *values) {
+    if (n > VFS_MAX_NVR)
+        return vfs_error(inst, fn, "nValueReferences = %lu: more than the %lu value references "
+                         "a call may pass (%d variables, repeated references allowed)",
+                         (unsigned long)n, (unsigned long)VFS_MAX_NVR, VFS_NV + 1);
+    if (n > 0 && vr == NULL)
+        return vfs_error(inst, fn, "NULL valueReferences (vr) with nValueReferences = %lu",
+                         (unsigned long)n);
+    if (n > 0 && values == NULL)
+        return vfs_error(inst, fn, "NULL values with nValueReferences = %lu", (unsigned long)n);
+    return VFS_OK;
 }
 
 static void apply_starts(vfs_inst *inst) {
@@ -109,10 +143,11 @@ static void apply_starts(vfs_inst *inst) {
     inst->time = 0.0;
 }
 
-vfs_inst *vfs_new(int fmi_version, const char *name, const char *token, const char *resources,
-                  int resources_is_uri, vfs_log_fn log, void *ctx, int logging_on) {
+void *vfs_new(int fmi_version, const char *name, const char *token, const char *resources,
+              int resources_is_uri, vfs_log_fn log, void *ctx, int logging_on) {
     char path[2200], want[128];
-    int i, r;
+    int i, r, missing = 0;
+    void *handle;
     vfs_inst *inst = (vfs_inst *)calloc(1, sizeof *inst);
     if (inst == NULL) return NULL;
     inst->magic = INST_MAGIC;
@@ -121,12 +156,6 @@ vfs_inst *vfs_new(int fmi_version, const char *name, const char *token, const ch
     inst->ctx = ctx;
     inst->logging = logging_on;
     snprintf(inst->name, sizeof inst->name, "%s", name ? name : "");
-    if (resources != NULL && resources[0]) {
-        if (resources_is_uri)
-            vfs_fmu_uri_to_path(resources, inst->resources, sizeof inst->resources);
-        else
-            vfs_fmu_uri_to_path(resources, inst->resources, sizeof inst->resources);
-    }
     for (i = 0; i < VFS_NV; i++) {
         inst->start_real[i] = VFS_VARS[i].start;
         inst->start_int[i] = (int)VFS_VARS[i].start;
@@ -134,37 +163,43 @@ vfs_inst *vfs_new(int fmi_version, const char *name, const char *token, const ch
             inst->start_string[i] = vfs_fmu_dup(VFS_VARS[i].string);
     }
     snprintf(want, sizeof want, "%s", VFS_TOKEN);
-    if (inst->resources[0]) {
-        snprintf(path, sizeof path, "%s/%s", inst->resources, PARAM_FILE);
-        r = vfs_fmu_read_starts(inst, path, want);
-        if (r > 0) {
-            vfs_free(inst);
-            return NULL;
+    if (resources != NULL && resources[0]) {
+        if (vfs_fmu_resources_dir(resources, resources_is_uri, inst->resources,
+                                  sizeof inst->resources) != 0) {
+            missing = 1;
+        } else {
+            snprintf(path, sizeof path, "%s/%s", inst->resources, PARAM_FILE);
+            r = vfs_fmu_read_starts(inst, path, want);
+            if (r > 0) {
+                destroy(inst);
+                return NULL;
+            }
         }
+    }
+    if (missing && !(token != NULL && strcmp(token, VFS_TOKEN) == 0)) {
+        /* a baked FMU's parameters are in its resources: never run without them */
+        vfs_fmu_fail(inst, "instantiate: the FMU's resources folder '%s' (resource location "
+                     "'%s') does not exist or is not a directory", inst->resources, resources);
+        destroy(inst);
+        return NULL;
     }
     if (token != NULL && token[0] && strcmp(token, want) != 0) {
         vfs_fmu_fail(inst, "instantiate: token/GUID '%s' does not match this FMU's '%s' (a "
                      "modelDescription.xml of another build)", token, want);
-        vfs_free(inst);
+        destroy(inst);
         return NULL;
     }
+    if (missing) inst->resources[0] = 0; /* the plain build: runs on its table's starts */
     apply_starts(inst);
-    return inst;
-}
-
-void vfs_free(vfs_inst *inst) {
-    int i;
-    for (i = 0; i < VFS_NV; i++) {
-        free(inst->string[i]);
-        free(inst->start_string[i]);
+    handle = vfs_reg_add(inst, VFS_KIND_INST, NULL);
+    if (handle == NULL) {
+        vfs_fmu_fail(inst, "instantiate: out of memory");
+        destroy(inst);
     }
-    KILL(inst);
-    free(inst);
+    return handle;
 }
 
 void vfs_set_logging(vfs_inst *inst, int on) { inst->logging = on; }
-
-void *vfs_context(vfs_inst *inst) { return inst->ctx; }
 
 int vfs_reset(vfs_inst *inst) {
     apply_starts(inst);
@@ -324,6 +359,9 @@ int vfs_do_step(vfs_inst *inst, double t, double h) {
         return vfs_error(inst, "doStep", "communication point t = %s is before the FMU's time "
                          "%s (time going backwards: restore an FMU state to go back)",
                          vfs_fmu_num(b1, t), vfs_fmu_num(b2, inst->time));
+    if (!isfinite(t + h))
+        return vfs_error(inst, "doStep", "communication point t + h = %s + %s is not finite",
+                         vfs_fmu_num(b1, t), vfs_fmu_num(b2, h));
     if (advance(inst, h)) return VFS_ERROR;
     inst->time = t + h;
     return VFS_OK;
@@ -355,21 +393,23 @@ static int check_vr(vfs_inst *inst, const char *fn, unsigned vr, int type) {
     return VFS_OK;
 }
 
-static int check_get(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n, int type) {
+static int check_get(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n, int type,
+                     const void *v) {
     size_t i;
+    if (vfs_check_arrays(inst, fn, vr, n, v)) return VFS_ERROR;
     if (vfs_allowed(inst, fn, VFS_MODE_GET)) return VFS_ERROR;
-    if (n && vr == NULL) return vfs_error(inst, fn, "NULL value references");
     for (i = 0; i < n; i++)
         if (check_vr(inst, fn, vr[i], type)) return VFS_ERROR;
     return VFS_OK;
 }
 
 /* Outputs can never be set; in step mode only inputs and (tunable) parameters. */
-static int check_set(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n, int type) {
+static int check_set(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n, int type,
+                     const void *v) {
     size_t i;
+    if (vfs_check_arrays(inst, fn, vr, n, v)) return VFS_ERROR;
     if (vfs_allowed(inst, fn, VFS_MODE_INSTANTIATED | VFS_MODE_INIT | VFS_MODE_STEP))
         return VFS_ERROR;
-    if (n && vr == NULL) return vfs_error(inst, fn, "NULL value references");
     for (i = 0; i < n; i++) {
         if (check_vr(inst, fn, vr[i], type)) return VFS_ERROR;
         if (VFS_VARS[vr[i]].causality == VFS_C_OUTPUT)
@@ -381,14 +421,14 @@ static int check_set(vfs_inst *inst, const char *fn, const unsigned *vr, size_t 
 
 int vfs_get_real(vfs_inst *inst, const unsigned *vr, size_t n, double *v) {
     size_t i;
-    if (check_get(inst, "getReal", vr, n, VFS_T_REAL)) return VFS_ERROR;
+    if (check_get(inst, "getReal", vr, n, VFS_T_REAL, v)) return VFS_ERROR;
     for (i = 0; i < n; i++) v[i] = inst->real[vr[i]];
     return VFS_OK;
 }
 
 int vfs_set_real(vfs_inst *inst, const unsigned *vr, size_t n, const double *v) {
     size_t i;
-    if (check_set(inst, "setReal", vr, n, VFS_T_REAL)) return VFS_ERROR;
+    if (check_set(inst, "setReal", vr, n, VFS_T_REAL, v)) return VFS_ERROR;
     for (i = 0; i < n; i++) {
         unsigned k = vr[i];
         if (VFS_VARS[k].causality == VFS_C_PARAMETER && !(inst->real[k] == v[i]))
@@ -400,14 +440,14 @@ int vfs_set_real(vfs_inst *inst, const unsigned *vr, size_t n, const double *v) 
 
 int vfs_get_int(vfs_inst *inst, const unsigned *vr, size_t n, int *v) {
     size_t i;
-    if (check_get(inst, "getInteger", vr, n, VFS_T_INTEGER)) return VFS_ERROR;
+    if (check_get(inst, "getInteger", vr, n, VFS_T_INTEGER, v)) return VFS_ERROR;
     for (i = 0; i < n; i++) v[i] = inst->integer[vr[i]];
     return VFS_OK;
 }
 
 int vfs_set_int(vfs_inst *inst, const unsigned *vr, size_t n, const int *v) {
     size_t i;
-    if (check_set(inst, "setInteger", vr, n, VFS_T_INTEGER)) return VFS_ERROR;
+    if (check_set(inst, "setInteger", vr, n, VFS_T_INTEGER, v)) return VFS_ERROR;
     for (i = 0; i < n; i++) {
         if (inst->integer[vr[i]] != v[i]) inst->dirty = 1;
         inst->integer[vr[i]] = v[i];
@@ -417,28 +457,26 @@ int vfs_set_int(vfs_inst *inst, const unsigned *vr, size_t n, const int *v) {
 
 int vfs_get_bool(vfs_inst *inst, const unsigned *vr, size_t n, int *v) {
     size_t i;
-    if (check_get(inst, "getBoolean", vr, n, VFS_T_BOOLEAN)) return VFS_ERROR;
+    if (check_get(inst, "getBoolean", vr, n, VFS_T_BOOLEAN, v)) return VFS_ERROR;
     for (i = 0; i < n; i++) v[i] = inst->boolean[vr[i]];
     return VFS_OK;
 }
 
 int vfs_set_bool(vfs_inst *inst, const unsigned *vr, size_t n, const int *v) {
-    (void)v;
     /* the only Boolean is the output `sliding` */
-    return check_set(inst, "setBoolean", vr, n, VFS_T_BOOLEAN);
+    return check_set(inst, "setBoolean", vr, n, VFS_T_BOOLEAN, v);
 }
 
 int vfs_get_string(vfs_inst *inst, const unsigned *vr, size_t n, const char **v) {
     size_t i;
-    if (check_get(inst, "getString", vr, n, VFS_T_STRING)) return VFS_ERROR;
+    if (check_get(inst, "getString", vr, n, VFS_T_STRING, v)) return VFS_ERROR;
     for (i = 0; i < n; i++) v[i] = inst->string[vr[i]] ? inst->string[vr[i]] : "";
     return VFS_OK;
 }
 
 int vfs_set_string(vfs_inst *inst, const unsigned *vr, size_t n, const char *const *v) {
     size_t i;
-    if (check_set(inst, "setString", vr, n, VFS_T_STRING)) return VFS_ERROR;
-    if (n && v == NULL) return vfs_error(inst, "setString", "NULL values");
+    if (check_set(inst, "setString", vr, n, VFS_T_STRING, v)) return VFS_ERROR;
     for (i = 0; i < n; i++) {
         char *d = vfs_fmu_dup(v[i]);
         if (d == NULL) return vfs_error(inst, "setString", "out of memory");
@@ -451,6 +489,7 @@ int vfs_set_string(vfs_inst *inst, const unsigned *vr, size_t n, const char *con
 
 int vfs_no_such_type(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n) {
     if (n == 0) return VFS_OK;
+    if (n > VFS_MAX_NVR || vr == NULL) return vfs_check_arrays(inst, fn, vr, n, vr);
     if (vr != NULL && vr[0] < VFS_NV)
         return vfs_error(inst, fn, "variable %s (value reference %u) is a %s", VFS_VARS[vr[0]].name,
                          vr[0], type_name(VFS_VARS[vr[0]].type));

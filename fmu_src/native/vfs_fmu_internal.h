@@ -4,7 +4,8 @@
  *   vfs_fmu.c         messages, instances (lifecycle, FMI modes), stepping, variable access;
  *   vfs_fmu_params.c  strings, resource URIs, parameter files (baked start values, bearing_file),
  *                     the FMU parameters checked and compiled into the kernel's vfs_params;
- *   vfs_fmu_state.c   FMU states: get/set, the validated blob, (de)serialization.
+ *   vfs_fmu_state.c   FMU states: get/set, the validated blob, (de)serialization;
+ *   vfs_fmu_registry.c the live instances and states by handle (never an address).
  *
  * Needs the generated vfs_fmu_vars.h with VFS_FMU_TABLE defined (fmu_src/native_fmu.py). */
 #ifndef VFS_FMU_INTERNAL_H
@@ -72,7 +73,21 @@ int vfs_fmu_fail(vfs_inst *inst, const char *fmt, ...);
  * bearing_file), keeping the committed element state. */
 char *vfs_fmu_dup(const char *s);
 void vfs_fmu_uri_to_path(const char *uri, char *out, size_t size);
+int vfs_fmu_resources_dir(const char *loc, int is_uri, char *out, size_t size);
 int vfs_fmu_read_starts(vfs_inst *inst, const char *path, char *token);
 int vfs_fmu_rebuild(vfs_inst *inst);
+
+/* vfs_fmu_registry.c: the process's live objects by handle. add: a new handle for obj (NULL
+ * when out of memory); get: the object of a live handle of that kind, else NULL; take: the
+ * same, and the handle is dead from then on (exactly one caller gets the object); take_owned:
+ * one live object of that kind owned by `owner`, unregistered, or NULL when there is none. */
+#define VFS_KIND_INST 1
+#define VFS_KIND_STATE 2
+void *vfs_reg_add(void *obj, int kind, const void *owner);
+void *vfs_reg_get(const void *handle, int kind);
+void *vfs_reg_take(const void *handle, int kind);
+void *vfs_reg_take_owned(const void *owner, int kind);
+/* vfs_fmu_state.c: free every state the instance still owns (at vfs_release) */
+void vfs_fmu_free_states(vfs_inst *inst);
 
 #endif /* VFS_FMU_INTERNAL_H */

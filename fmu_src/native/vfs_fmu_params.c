@@ -2,9 +2,21 @@
  * files (the baked start values in resources/vfs_parameters.txt, a bearing_file) and the FMU
  * parameters checked in the pythonfmu slave's order and with its messages
  * (fmu_src/vfs_bearing_fmu.py) and compiled into the kernel's vfs_params. */
+#if !defined(_WIN32) && !defined(_POSIX_C_SOURCE)
+#define _POSIX_C_SOURCE 200809L /* open, fstat, fdopen under -std=c99 */
+#endif
 #include "vfs_fmu_internal.h"
 
 #include <ctype.h>
+#include <errno.h>
+#include <sys/stat.h>
+#include <sys/types.h>
+#ifdef _WIN32
+#include <io.h>
+#else
+#include <fcntl.h>
+#include <unistd.h>
+#endif
 #include <locale.h>
 #include <math.h>
 #include <stdio.h>
@@ -53,6 +65,32 @@ void vfs_fmu_uri_to_path(const char *uri, char *out, size_t size) {
     while (k > 1 && (out[k - 1] == '/' || out[k - 1] == '\\')) out[--k] = 0;
 }
 
+/* 1 if path names an existing directory */
+static int is_dir(const char *path) {
+#ifdef _WIN32
+    struct _stat st;
+    return _stat(path, &st) == 0 && (st.st_mode & _S_IFMT) == _S_IFDIR;
+#else
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISDIR(st.st_mode);
+#endif
+}
+
+/* FMI 2: a file URI, percent-decoded. FMI 3: a path (the standard's resourcePath), used as given
+ * when it names a directory, else percent-decoded (hosts that pass a URI or an encoded path);
+ * a `file:` URI is decoded. Trailing separators dropped. 0 when the result is a directory. */
+int vfs_fmu_resources_dir(const char *loc, int is_uri, char *out, size_t size) {
+    if (!is_uri && strncmp(loc, "file:", 5) != 0) {
+        size_t k;
+        snprintf(out, size, "%s", loc);
+        k = strlen(out);
+        while (k > 1 && (out[k - 1] == '/' || out[k - 1] == '\\')) out[--k] = 0;
+        if (is_dir(out)) return 0;
+    }
+    vfs_fmu_uri_to_path(loc, out, size);
+    return is_dir(out) ? 0 : -1;
+}
+
 static int find_var(const char *name) {
     int i;
     for (i = 0; i < VFS_NV; i++)
@@ -80,16 +118,96 @@ static int parse_number(const char *s, double *v) {
 typedef int (*param_cb)(vfs_inst *inst, int var, const char *value, const char *where,
                         const char *path, int line, void *data);
 
+/* fopen(path, "r") of a regular file of at most VFS_MAX_PARAM_FILE bytes: NULL with *err = -2
+ * when it cannot be opened (absent), VFS_ERROR after logging when it is a directory, a FIFO, a
+ * device or too large (never a blocking open or an unbounded read). */
+#define VFS_MAX_PARAM_FILE (16L * 1024 * 1024)
+
+static FILE *open_regular(vfs_inst *inst, const char *path, const char *where, int *err) {
+    FILE *f;
+    long size;
+    int regular;
+#ifdef _WIN32
+    struct _stat st;
+    if (_stat(path, &st) != 0) {
+        *err = -2;
+        return NULL;
+    }
+    regular = (st.st_mode & _S_IFMT) == _S_IFREG;
+    size = regular ? (long)st.st_size : 0;
+    f = regular ? fopen(path, "r") : NULL;
+    if (regular && f == NULL) {
+        *err = -2;
+        return NULL;
+    }
+    if (f != NULL && _fstat(_fileno(f), &st) == 0) {
+        regular = (st.st_mode & _S_IFMT) == _S_IFREG;
+        size = (long)st.st_size;
+    }
+#else
+    struct stat st;
+    int fd = open(path, O_RDONLY | O_NONBLOCK);
+    if (fd < 0) {
+        *err = -2;
+        if (errno == EISDIR) {
+            *err = vfs_fmu_fail(inst, "%s: %s is a directory, not a parameter file", where, path);
+        }
+        return NULL;
+    }
+    if (fstat(fd, &st) != 0) {
+        close(fd);
+        *err = vfs_fmu_fail(inst, "%s: %s cannot be examined (fstat)", where, path);
+        return NULL;
+    }
+    regular = S_ISREG(st.st_mode) != 0;
+    size = regular ? (long)(st.st_size > VFS_MAX_PARAM_FILE ? VFS_MAX_PARAM_FILE + 1
+                                                             : st.st_size)
+                   : 0;
+    f = regular ? fdopen(fd, "r") : NULL;
+    if (f == NULL) close(fd);
+#endif
+    if (!regular) {
+        if (f) fclose(f);
+        *err = vfs_fmu_fail(inst, "%s: %s is not a regular file (a directory, FIFO or device): "
+                            "not a parameter file", where, path);
+        return NULL;
+    }
+    if (f == NULL) {
+        *err = vfs_fmu_fail(inst, "%s: %s cannot be read", where, path);
+        return NULL;
+    }
+    if (size > VFS_MAX_PARAM_FILE) {
+        fclose(f);
+        *err = vfs_fmu_fail(inst, "%s: %s is larger than %ld bytes: not a parameter file", where,
+                            path, VFS_MAX_PARAM_FILE);
+        return NULL;
+    }
+    return f;
+}
+
 static int read_param_file(vfs_inst *inst, const char *path, const char *where, param_cb cb,
                            void *data) {
     char line[1024];
     int no = 0, r = 0;
-    FILE *f = fopen(path, "r");
-    if (f == NULL) return -2;
+    long total = 0;
+    FILE *f = open_regular(inst, path, where, &r);
+    if (f == NULL) return r;
     while (r == 0 && fgets(line, sizeof line, f) != NULL) {
         char *p = line, *eq, *name, *val, *e;
+        size_t len = strlen(line);
         int var;
         no++;
+        total += (long)len;
+        if (len + 1 == sizeof line && line[len - 1] != '\n' && !feof(f)) {
+            r = vfs_fmu_fail(inst, "%s: %s line %d: longer than %d characters", where, path, no,
+                             (int)sizeof line - 2);
+            break;
+        }
+        if (total > VFS_MAX_PARAM_FILE) {
+            r = vfs_fmu_fail(inst, "%s: %s: more than %ld bytes", where, path,
+                             VFS_MAX_PARAM_FILE);
+            break;
+        }
         if (no == 1 && (unsigned char)p[0] == 0xEF && (unsigned char)p[1] == 0xBB &&
             (unsigned char)p[2] == 0xBF)
             p += 3; /* UTF-8 BOM */
@@ -159,7 +277,10 @@ static int set_value(vfs_inst *inst, int var, const char *val, const char *where
 static int start_cb(vfs_inst *inst, int var, const char *value, const char *where,
                     const char *path, int line, void *data) {
     if (var < 0) { /* token: the baked FMU's own GUID / instantiation token */
-        strncpy((char *)data, value, 127);
+        if (strlen(value) >= 128)
+            return vfs_fmu_fail(inst, "%s: %s line %d: the token is longer than 127 characters",
+                                where, path, line);
+        snprintf((char *)data, 128, "%s", value);
         return 0;
     }
     return set_value(inst, var, value, where, path, line, inst->start_real, inst->start_int,

@@ -2,6 +2,7 @@
  * object owning a validated blob, and its (de)serialization. */
 #include "vfs_fmu_internal.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -45,13 +46,41 @@ static size_t strings_size(const vfs_inst *inst) {
     return n;
 }
 
-static int live_state(vfs_inst *inst, const char *fn, const void *state) {
-    const state_obj *s = (const state_obj *)state;
-    if (s == NULL) return vfs_error(inst, fn, "NULL FMU state");
-    if (s->magic != STATE_MAGIC)
-        return vfs_error(inst, fn, "not a live FMU state of this FMU (freed, or never made by "
-                         "getFMUState/deserializeFMUState)");
-    return VFS_OK;
+/* The live state object of a handle (vfs_fmu_registry.c), or NULL after logging: a NULL,
+ * freed, stale or forged handle is refused without being dereferenced. */
+static state_obj *live_state(vfs_inst *inst, const char *fn, const void *state) {
+    state_obj *s;
+    if (state == NULL) {
+        vfs_error(inst, fn, "NULL FMU state");
+        return NULL;
+    }
+    s = (state_obj *)vfs_reg_get(state, VFS_KIND_STATE);
+    if (s == NULL || s->magic != STATE_MAGIC) {
+        vfs_error(inst, fn, "not a live FMU state of this FMU (freed, or never made by "
+                  "getFMUState/deserializeFMUState)");
+        return NULL;
+    }
+    return s;
+}
+
+/* A new state object of `total` blob bytes, registered; its handle in *handle. */
+static state_obj *new_state(vfs_inst *inst, const char *fn, size_t total, void **handle) {
+    state_obj *s = (state_obj *)calloc(1, offsetof(state_obj, blob) + total);
+    if (s == NULL || (*handle = vfs_reg_add(s, VFS_KIND_STATE, inst)) == NULL) {
+        free(s);
+        vfs_error(inst, fn, "out of memory");
+        return NULL;
+    }
+    s->magic = STATE_MAGIC;
+    return s;
+}
+
+void vfs_fmu_free_states(vfs_inst *inst) {
+    state_obj *s;
+    while ((s = (state_obj *)vfs_reg_take_owned(inst, VFS_KIND_STATE)) != NULL) {
+        KILL(s);
+        free(s);
+    }
 }
 
 int vfs_get_state(vfs_inst *inst, void **state) {
@@ -61,20 +90,26 @@ int vfs_get_state(vfs_inst *inst, void **state) {
     state_obj *s;
     int i;
     if (state == NULL) return vfs_error(inst, "getFMUState", "NULL state pointer");
-    s = (state_obj *)*state;
-    if (s != NULL && s->magic == STATE_MAGIC && s->size >= total) {
-        /* FMI: an existing state is overwritten */
-    } else {
-        if (s != NULL && s->magic != STATE_MAGIC)
-            return vfs_error(inst, "getFMUState", "*FMUstate is neither NULL nor a live state");
-        if (s != NULL) {
-            KILL(s);
-            free(s);
+    if (total > 0x7fffffffu) return vfs_error(inst, "getFMUState", "state too large");
+    if (*state != NULL) {
+        /* FMI: a previous state is overwritten (reallocated when it is too small) */
+        if ((s = live_state(inst, "getFMUState", *state)) == NULL) return VFS_ERROR;
+        if (s->size < total) {
+            void *h = NULL;
+            state_obj *n = new_state(inst, "getFMUState", total, &h);
+            if (n == NULL) return VFS_ERROR;
+            s = (state_obj *)vfs_reg_take(*state, VFS_KIND_STATE);
+            if (s != NULL) {
+                KILL(s);
+                free(s);
+            }
+            s = n;
+            *state = h;
         }
-        s = (state_obj *)calloc(1, offsetof(state_obj, blob) + total);
-        if (s == NULL) return vfs_error(inst, "getFMUState", "out of memory");
-        s->magic = STATE_MAGIC;
-        *state = s;
+    } else {
+        void *h = NULL;
+        if ((s = new_state(inst, "getFMUState", total, &h)) == NULL) return VFS_ERROR;
+        *state = h;
     }
     b = (blob_body *)calloc(1, sizeof *b);
     if (b == NULL) return vfs_error(inst, "getFMUState", "out of memory");
@@ -155,29 +190,42 @@ static int check_blob(vfs_inst *inst, const char *fn, const unsigned char *p, si
         if (b.mode != VFS_MODE_INSTANTIATED && b.mode != VFS_MODE_INIT &&
             b.mode != VFS_MODE_STEP && b.mode != VFS_MODE_TERMINATED)
             return vfs_error(inst, fn, "serialized state has an invalid FMI state");
+        if ((b.built != 0 && b.built != 1) || (b.dirty != 0 && b.dirty != 1) ||
+            !isfinite(b.time) || !isfinite(b.weight))
+            return vfs_error(inst, fn, "serialized state is invalid (flags, time or load)");
+        if ((b.mode & (VFS_MODE_STEP | VFS_MODE_TERMINATED)) &&
+            !(b.weight > 0 && b.weight <= VFS_MAX_LOAD))
+            return vfs_error(inst, fn, "serialized state is invalid (nominal load)");
     }
     return VFS_OK;
 }
 
+/* All or nothing: the whole blob is checked, then applied to the instance; when the saved
+ * model cannot be compiled again (its parameters, a bearing_file gone since), the instance is
+ * restored as it was before the call. */
 int vfs_set_state(vfs_inst *inst, const void *state) {
-    const state_obj *s = (const state_obj *)state;
+    const state_obj *s;
     blob_body b;
     size_t off;
-    int i, r;
+    int i;
     char *strs[VFS_NV];
-    if (live_state(inst, "setFMUState", state)) return VFS_ERROR;
+    vfs_inst *save;
+    if ((s = live_state(inst, "setFMUState", state)) == NULL) return VFS_ERROR;
     if (check_blob(inst, "setFMUState", s->blob, s->size)) return VFS_ERROR;
     memcpy(&b, s->blob + sizeof(blob_head), sizeof b);
     off = sizeof(blob_head) + sizeof b;
     memset(strs, 0, sizeof strs);
+    save = (vfs_inst *)malloc(sizeof *save);
+    if (save == NULL) return vfs_error(inst, "setFMUState", "out of memory");
     for (i = 0; i < VFS_NV; i++) {
         if (VFS_VARS[i].type == VFS_T_STRING) {
             uint32_t len;
             memcpy(&len, s->blob + off, 4);
-            strs[i] = (char *)malloc(len + 1);
+            strs[i] = (char *)malloc((size_t)len + 1);
             if (strs[i] == NULL) {
                 int j;
                 for (j = 0; j < i; j++) free(strs[j]);
+                free(save);
                 return vfs_error(inst, "setFMUState", "out of memory");
             }
             memcpy(strs[i], s->blob + off + 4, len);
@@ -185,6 +233,7 @@ int vfs_set_state(vfs_inst *inst, const void *state) {
             off += 4 + len;
         }
     }
+    *save = *inst; /* owns the old strings until the state is in */
     inst->mode = b.mode;
     inst->time = b.time;
     inst->weight = b.weight;
@@ -194,25 +243,31 @@ int vfs_set_state(vfs_inst *inst, const void *state) {
     for (i = 0; i < VFS_NV; i++) {
         inst->integer[i] = b.integer[i];
         inst->boolean[i] = b.boolean[i];
-        if (VFS_VARS[i].type == VFS_T_STRING) {
-            free(inst->string[i]);
-            inst->string[i] = strs[i];
-        }
+        if (VFS_VARS[i].type == VFS_T_STRING) inst->string[i] = strs[i];
     }
     inst->built = 0;
     inst->dirty = 1;
-    if (b.built && !b.dirty) { /* the kernel parameters of the saved model, compiled again */
-        r = vfs_fmu_rebuild(inst);
-        if (r) return vfs_error(inst, "setFMUState", "the state's parameters are invalid");
+    if (b.built && !b.dirty && vfs_fmu_rebuild(inst)) {
+        /* the kernel parameters of the saved model could not be compiled again */
+        for (i = 0; i < VFS_NV; i++) free(strs[i]);
+        *inst = *save;
+        free(save);
+        return vfs_error(inst, "setFMUState", "the state's parameters are invalid: the "
+                         "instance is unchanged");
     }
+    for (i = 0; i < VFS_NV; i++)
+        if (VFS_VARS[i].type == VFS_T_STRING) free(save->string[i]);
+    free(save);
     return VFS_OK;
 }
 
 int vfs_free_state(vfs_inst *inst, void **state) {
     state_obj *s;
     if (state == NULL || *state == NULL) return VFS_OK;
-    if (live_state(inst, "freeFMUState", *state)) return VFS_ERROR;
-    s = (state_obj *)*state;
+    s = (state_obj *)vfs_reg_take(*state, VFS_KIND_STATE);
+    if (s == NULL)
+        return vfs_error(inst, "freeFMUState", "not a live FMU state (freed already, or never "
+                         "made by getFMUState/deserializeFMUState): nothing freed");
     KILL(s);
     free(s);
     *state = NULL;
@@ -220,30 +275,32 @@ int vfs_free_state(vfs_inst *inst, void **state) {
 }
 
 int vfs_state_size(vfs_inst *inst, const void *state, size_t *size) {
-    if (live_state(inst, "serializedFMUStateSize", state)) return VFS_ERROR;
-    *size = ((const state_obj *)state)->size;
+    const state_obj *s = live_state(inst, "serializedFMUStateSize", state);
+    if (s == NULL) return VFS_ERROR;
+    if (size == NULL) return vfs_error(inst, "serializedFMUStateSize", "NULL size");
+    *size = s->size;
     return VFS_OK;
 }
 
 int vfs_serialize(vfs_inst *inst, const void *state, unsigned char *out, size_t size) {
-    const state_obj *s = (const state_obj *)state;
-    if (live_state(inst, "serializeFMUState", state)) return VFS_ERROR;
+    const state_obj *s = live_state(inst, "serializeFMUState", state);
+    if (s == NULL) return VFS_ERROR;
     if (out == NULL || size < s->size)
-        return vfs_error(inst, "serializeFMUState", "buffer of %lu bytes, the state needs %lu",
-                         (unsigned long)size, (unsigned long)s->size);
+        return vfs_error(inst, "serializeFMUState", "buffer of %lu bytes%s, the state needs %lu",
+                         (unsigned long)size, out == NULL ? " (NULL)" : "",
+                         (unsigned long)s->size);
     memcpy(out, s->blob, s->size);
     return VFS_OK;
 }
 
 int vfs_deserialize(vfs_inst *inst, const unsigned char *in, size_t size, void **state) {
     state_obj *s;
+    void *h = NULL;
     if (state == NULL) return vfs_error(inst, "deserializeFMUState", "NULL state pointer");
     if (check_blob(inst, "deserializeFMUState", in, size)) return VFS_ERROR;
-    s = (state_obj *)calloc(1, offsetof(state_obj, blob) + size);
-    if (s == NULL) return vfs_error(inst, "deserializeFMUState", "out of memory");
-    s->magic = STATE_MAGIC;
+    if ((s = new_state(inst, "deserializeFMUState", size, &h)) == NULL) return VFS_ERROR;
     s->size = (uint32_t)size;
     memcpy(s->blob, in, size);
-    *state = s;
+    *state = h;
     return VFS_OK;
 }
