@@ -280,6 +280,13 @@ def run(d: Path, fmi: int, work: Path) -> dict[str, Any]:
         assert u.init(c) == 0, LOG
         out["percent_41"] = [True, u.get_real(c, ["max_internal_step"])[0]]
         u.free(c)
+    # a token longer than the FMU's buffer in vfs_parameters.txt: refused, never read unbounded
+    (enc / "resources" / "vfs_parameters.txt").write_text("token = {" + "7" * 300 + "}\n")
+    del LOG[:]
+    c = u.new(loc)
+    out["long_token"] = [c is None, " ".join(LOG)]
+    if c:
+        u.free(c)
     del LOG[:]
     missing = work / "gone" / "resources"
     c = u.new(missing.as_uri() if fmi == 2 else str(missing), token="{another-build}")

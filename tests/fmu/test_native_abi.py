@@ -201,6 +201,12 @@ def test_percent_41_in_resource_location_decoded(cases):
     assert got["percent_41"] == [True, 0.000123]
 
 
+def test_long_token_in_parameter_file_refused(cases):
+    _, got = cases
+    refused, log = got["long_token"]
+    assert refused and "token is longer than 127" in log, log
+
+
 def test_missing_resources_folder_named_not_a_guid_mismatch(cases):
     _, got = cases
     gone, log = got["missing_resources"]
