@@ -108,7 +108,9 @@ _LIBC = {"strtod", "calloc", "malloc", "free", "memcpy", "memset", "memcmp", "st
          "__ctype_b_loc", "__ctype_tolower_loc", "__stack_chk_fail", "__cxa_finalize",
          "_ITM_deregisterTMCloneTable", "_ITM_registerTMCloneTable", "__gmon_start__",
          "__isoc99_sscanf", "fabs", "__memcpy_chk", "__snprintf_chk", "__vsnprintf_chk",
-         "__strncpy_chk", "__fprintf_chk", "tolower"}
+         "__strncpy_chk", "__fprintf_chk", "tolower",
+         # parameter files: opened O_NONBLOCK and fstat-checked (regular, bounded) before reading
+         "open", "fstat", "fdopen", "close", "stat", "feof", "__errno_location"}
 
 
 @pytest.mark.parametrize("kind", NATIVE)
