@@ -419,7 +419,7 @@ int vfs_fmu_rebuild(vfs_inst *inst) {
     pre[0] = 0;
     while (f != NULL && isspace((unsigned char)*f)) f++;
     if (f != NULL && *f) {
-        snprintf(pre, sizeof pre, "parameter bearing_file ('%s'): ", f);
+        snprintf(pre, sizeof pre, "parameter bearing_file ('%s')", f);
         snprintf(path, sizeof path, "%s", f);
         r = read_param_file(inst, path, pre, bearing_cb, ps);
         if (r == -2 && inst->resources[0] && f[0] != '/' && f[0] != '\\' &&
@@ -428,7 +428,7 @@ int vfs_fmu_rebuild(vfs_inst *inst) {
             r = read_param_file(inst, path, pre, bearing_cb, ps);
         }
         if (r == -2)
-            r = vfs_fmu_fail(inst, "%scannot open the file (relative paths: the working directory, "
+            r = vfs_fmu_fail(inst, "%s: cannot open the file (relative paths: the working directory, "
                              "then the FMU's resources)", pre);
         for (i = 0; i < VFS_NV; i++) free(ps->string[i]);
         if (r) {
