@@ -11,12 +11,17 @@ Everything the format consists of is defined here, for its writers and its reade
   attachments, schemas and channels; one call per message; finish), used by
   ``rig_bridge.log.McapLogger`` (the control loop's writer thread) and by :func:`write_rig_log`
   (whole arrays at once: synthetic logs, other rigs' data converted);
-- two readers, both one linear pass, so a log whose recorder was killed (no summary/footer) is
-  readable up to its last complete chunk: :func:`read_log` / :func:`log_arrays` (raw messages
-  as dicts, no checks: plots and tests) and :func:`read_rig_log` -> :class:`RigLog` (checked
-  numpy arrays for the calibration: every problem a user can cause is a one-line
-  :class:`~bearing_model.errors.InputError` naming the file and the topic, field or row: missing
-  topic or field, truncated file, inconsistent units, too little sliding).
+- the readers, all one linear pass, so a log whose recorder was killed (no summary/footer) is
+  readable up to its last complete chunk: :func:`read_log` (raw messages as dicts, no schema
+  check: tests), :func:`read_messages` (every message checked against its topic's schema, as
+  typed records; the others skipped and counted by reason), :func:`log_arrays` (those as numpy
+  arrays, for plots) and :func:`read_rig_log` -> :class:`RigLog` (checked numpy arrays for the
+  calibration and ``vfs view``, with the skipped messages in ``RigLog.skipped``: every problem
+  of the log as a whole is a one-line :class:`~bearing_model.errors.InputError` naming the file
+  and the topic, field or row: missing topic, no usable measurement, truncated file, a file
+  over ``MAX_LOG_BYTES``, inconsistent units, too little sliding). The topic-free parts (the
+  pass over the file, the bounded JSON decode, the schema check and its rules per field type)
+  are :mod:`bearing_model.io.rig_log_read`, re-exported here.
 
 ``mcap`` is imported only when a file is written or read. Units: SI throughout (m, m/s, m/s^2,
 N, kg, s; temperature degC); the vertical load W is positive in compression; horizontal forces
@@ -28,6 +33,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import struct
 import time
 from collections import defaultdict
@@ -40,6 +46,24 @@ import numpy as np
 
 from ..errors import InputError
 from ..validate import number
+from .rig_log_read import (
+    MAX_DEPTH,
+    MAX_INTEGER,
+    MAX_LOG_BYTES,
+    MAX_MAGNITUDE,
+    MAX_MESSAGE_BYTES,
+    MessageError,
+    Scan,
+    check_message,
+    check_messages,
+    fnum,
+    json_meta,
+    load_json,
+    on_seq,
+    scan,
+    schema_units,
+    skipped_text,
+)
 
 FORMAT_VERSION = "1"
 #: Chunk size [bytes] of the writers (about 30-60 ms of data at 1 kHz).
@@ -381,7 +405,9 @@ def write_rig_log(
 ) -> None:
     """Write a rig log from arrays through :class:`RigLogWriter`. ``measurement`` holds
     equal-length arrays keyed by field name (``seq`` and ``t`` [s] at least, ``t_rig`` [s]
-    optional); ``setpoint`` likewise (``cycle`` optional). Setpoint ``i`` is stamped
+    optional); ``setpoint`` likewise (``mode`` optional, written ``"run"``: these are the
+    setpoints of a run; ``cycle`` optional, written 0, unknown, so that every setpoint written
+    has its schema's required fields). Setpoint ``i`` is stamped
     ``start_time_ns + t_i``; its measurement is published at the same time (the rig's sample
     time) and logged 0.5 ms later (the receive time). ``topics`` limits the topics written
     (default measurement and setpoint; fewer to make bad logs in tests); ``finish=False`` leaves
@@ -395,6 +421,9 @@ def write_rig_log(
     stamps = (start_time_ns + np.round(t * 1e9).astype(np.int64)).tolist()
     meas = {k: np.asarray(v).tolist() for k, v in measurement.items()}
     sp = {k: np.asarray(v).tolist() for k, v in (setpoint or {}).items()}
+    if sp:
+        sp.setdefault("mode", ["run"] * len(stamps))
+        sp.setdefault("cycle", [0] * len(stamps))
     with open(path, "wb") as fh:
         w = RigLogWriter(fh, library="vfs-twin bearing_model.io.rig_log", chunk_size=chunk_size)
         w.start(md, topics=want, time_ns=start_time_ns)
@@ -409,54 +438,19 @@ def write_rig_log(
 
 
 # --------------------------------------------------------------------------------------------
-@dataclass
-class _Scan:
-    """The records of one linear pass over a file, up to the first unreadable one."""
-
-    schemas: dict[int, Any] = field(default_factory=dict)
-    channels: dict[int, Any] = field(default_factory=dict)
-    # topic, log_time, data, publish_time
-    messages: list[tuple[str, int, bytes, int]] = field(default_factory=list)
-    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-    attachments: dict[str, bytes] = field(default_factory=dict)
-    complete: bool = False  # the footer was reached
-    error: BaseException | None = None
-
-    def by_topic(self) -> dict[str, list[bytes]]:
-        out: dict[str, list[bytes]] = defaultdict(list)
-        for topic, _, data, _ in self.messages:
-            out[topic].append(data)
-        return out
-
-
-def _scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) -> _Scan:
-    """Read every record with mcap's ``StreamReader`` (CRCs checked; works on killed,
-    footer-less files), stopping at the first of ``errors``, which is kept in ``error``."""
-    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
-
-    s = _Scan()
-    topics: dict[int, str] = {}
-    with open(path, "rb") as fh:
-        try:
-            for rec in StreamReader(fh, validate_crcs=True, record_size_limit=1 << 31).records:
-                if isinstance(rec, Message):
-                    s.messages.append((topics.get(rec.channel_id, f"#{rec.channel_id}"),
-                                       rec.log_time, rec.data, rec.publish_time))
-                elif isinstance(rec, Channel):
-                    s.channels[rec.id] = rec
-                    topics[rec.id] = rec.topic
-                elif isinstance(rec, Schema):
-                    s.schemas[rec.id] = rec
-                elif isinstance(rec, Metadata):
-                    s.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, Attachment):
-                    s.attachments[rec.name] = bytes(rec.data)
-                elif isinstance(rec, Footer):
-                    s.complete = True
-        except errors as exc:  # truncated tail after a kill, or not MCAP at all
-            s.error = exc
-    return s
+def read_messages(s: Scan) -> tuple[dict[str, list[dict[str, Any]]], dict[str, dict[str, int]]]:
+    """Every message of the rig-log topics (:data:`SCHEMAS`) in the pass ``s``, checked against
+    its topic's schema (:func:`~.rig_log_read.check_messages`): the typed records by topic
+    (``null`` numbers NaN, integers int), and the count of the others ``{topic: {reason: n}}``
+    (topics with none skipped left out). Messages of other topics are not read."""
+    good: dict[str, list[dict[str, Any]]] = {}
+    skipped: dict[str, dict[str, int]] = {}
+    for topic, blobs in s.by_topic().items():
+        if topic in SCHEMAS:
+            good[topic], bad = check_messages(blobs, SCHEMAS[topic][1])
+            if bad:
+                skipped[topic] = dict(bad)
+    return good, skipped
 
 
 def read_log(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -465,16 +459,17 @@ def read_log(path: str | os.PathLike[str]) -> dict[str, Any]:
     Returns ``{"messages": {topic: [dict, ...]}, "log_times": {topic: [ns, ...]},
     "publish_times": {topic: [ns, ...]}, "metadata": {name: {k: v}}, "attachments":
     {name: bytes}, "complete": bool, "error": str | None}``; stops at the first truncated or
-    corrupt record."""
-    s = _scan(path, (Exception,))
+    corrupt record, or message that is not bounded JSON (:func:`~.rig_log_read.load_json`);
+    the messages are not checked against their schemas (:func:`read_messages` does)."""
+    s = scan(path, (Exception,))
     err = None if s.error is None else f"{type(s.error).__name__}: {s.error}"
     msgs: dict[str, list[dict[str, Any]]] = defaultdict(list)
     times: dict[str, list[int]] = defaultdict(list)
     pubs: dict[str, list[int]] = defaultdict(list)
     for topic, t_ns, data, pub_ns in s.messages:
         try:
-            msg = json.loads(data)
-        except ValueError as exc:  # a corrupt message ends the readable part
+            msg = load_json(data)
+        except MessageError as exc:  # a corrupt message ends the readable part
             err = f"{type(exc).__name__}: {exc}"
             break
         msgs[topic].append(msg)
@@ -490,11 +485,13 @@ def log_arrays(path: str | os.PathLike[str]) -> dict[str, Any]:
     ``seq, t, ux, uy, vx, vy, W, Fx, Fy`` (measured), ``t_rig`` (the rig's clock; ``t`` in a log
     without it), ``underruns`` (0 in a log without it), ``Fx_pred, Fy_pred, Fx_pred_total,
     Fy_pred_total, mu_pred`` (NaN where a prediction is missing), plus ``cycle`` from the
-    setpoints (0 where unknown) and ``complete``."""
-    out = read_log(path)
-    meas = out["messages"].get(MEASUREMENT_TOPIC, [])
-    pred = {p["seq"]: p for p in out["messages"].get(PREDICTION_TOPIC, [])}
-    cyc = {s["seq"]: s.get("cycle", 0) for s in out["messages"].get(SETPOINT_TOPIC, [])}
+    setpoints (0 where unknown), ``complete`` and ``skipped`` (the messages that did not match
+    their schema, by topic and reason: :func:`read_messages`)."""
+    s = scan(path, (Exception,))
+    msgs, skipped = read_messages(s)
+    meas = msgs.get(MEASUREMENT_TOPIC, [])
+    pred = {p["seq"]: p for p in msgs.get(PREDICTION_TOPIC, [])}
+    cyc = {m["seq"]: m["cycle"] for m in msgs.get(SETPOINT_TOPIC, [])}
     arr: dict[str, Any] = {}
     for k in MEASUREMENT_FIELDS:
         arr[k] = np.array([m[k] for m in meas], dtype=float)
@@ -506,11 +503,11 @@ def log_arrays(path: str | os.PathLike[str]) -> dict[str, Any]:
         arr[k] = np.array([pred.get(m["seq"], {}).get(src, nan) for m in meas], dtype=float)
     arr["cycle"] = np.array([cyc.get(m["seq"], 0) for m in meas], dtype=int)
     arr["seq"] = arr["seq"].astype(int)
-    arr["complete"] = out["complete"]
+    arr["complete"] = s.complete
+    arr["skipped"] = skipped
     return arr
 
 
-# --------------------------------------------------------------------------------------------
 @dataclass(kw_only=True)
 class RigLog(Samples):
     """A rig log as numpy arrays (one entry per received measurement, sorted by ``seq``).
@@ -521,7 +518,9 @@ class RigLog(Samples):
     bridge's events; ``metadata`` maps record name to its string map;
     ``bearing``/``protocol``/``specimen`` are the parsed JSON descriptions (or None);
     ``rig_effects`` is None when the log does not say how to compensate; ``weight`` [N] is
-    ``bearing.weight_N``; ``truncated`` that the file had no footer.
+    ``bearing.weight_N``; ``truncated`` that the file had no footer; ``skipped`` counts the
+    messages that did not match their topic's schema, ``{topic: {reason: n}}``
+    (:func:`read_messages`).
 
     ``t`` [s] is the sample time: the rig's clock ``t_rig`` when the log has it (every log
     ``rig_bridge`` writes), else the protocol time ``t`` (older logs, other rigs' data);
@@ -540,6 +539,16 @@ class RigLog(Samples):
     specimen: dict[str, Any] | None = None
     truncated: bool = False
     time_field: str = "t"
+    skipped: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    @property
+    def n_skipped(self) -> int:
+        """The number of messages skipped (:attr:`skipped`)."""
+        return sum(sum(r.values()) for r in self.skipped.values())
+
+    def skipped_text(self) -> str:
+        """One line for :attr:`skipped` (``""`` for none)."""
+        return skipped_text(self.skipped)
 
     @property
     def dt(self) -> float:
@@ -569,12 +578,12 @@ class RigLog(Samples):
         p = Path(path)
         if not p.is_file():
             raise InputError(f"log file not found: {p}")
-        s = _scan(p, (McapError, EOFError, ValueError, OSError, struct.error))
+        s = scan(p, (McapError, EOFError, ValueError, OSError, struct.error))
         if s.error is not None and not s.channels and not s.metadata:
             raise InputError(f"{p}: not a readable MCAP file ({type(s.error).__name__}: "
                              f"{s.error})".splitlines()[0])
-        raw = s.by_topic()
-        n_meas = len(raw.get(MEASUREMENT_TOPIC, ()))
+        msgs, skipped = read_messages(s)
+        n_meas = len(msgs.get(MEASUREMENT_TOPIC, ()))
         if not s.complete:
             if not s.channels and not s.metadata:
                 raise InputError(f"{p}: not an MCAP file or empty")
@@ -588,6 +597,12 @@ class RigLog(Samples):
             raise InputError(
                 f"{p}: missing topic '{MEASUREMENT_TOPIC}' (topics: {', '.join(topics) or 'none'})"
             )
+        if n_meas == 0 and MEASUREMENT_TOPIC in skipped:
+            bad = skipped[MEASUREMENT_TOPIC]
+            named = re.search(r"'(\w+)'", max(bad, key=bad.__getitem__))  # the field, if any
+            raise InputError(f"{p}: no usable '{MEASUREMENT_TOPIC}' message: "
+                             + skipped_text({MEASUREMENT_TOPIC: bad}),
+                             field=named.group(1) if named else None)
         if n_meas == 0:
             raise InputError(f"{p}: topic '{MEASUREMENT_TOPIC}' has no messages")
         ver = s.metadata.get("vfs_rig_log", {}).get("format_version")
@@ -597,45 +612,40 @@ class RigLog(Samples):
         if check_units:  # unit declarations in the measurement schema, if the writer added any
             for ch in s.channels.values():
                 if ch.topic == MEASUREMENT_TOPIC and ch.schema_id in s.schemas:
-                    for k, u in _schema_units(s.schemas[ch.schema_id].data).items():
+                    for k, u in schema_units(s.schemas[ch.schema_id].data).items():
                         want = _SI_UNITS.get(k)
                         if want and u.replace(" ", "") != want:
                             raise InputError(f"{p}: inconsistent units: {MEASUREMENT_TOPIC} "
                                              f"declares '{k}' in {u!r}, expected {want!r} (SI)",
                                              field=k)
-        log = cls._from_messages(p, raw, s.metadata, truncated=not s.complete)
+        log = cls._from_messages(p, msgs, s.metadata, truncated=not s.complete)
+        log.skipped = skipped
         if check_units:
             check_log_units(log)
         return log
 
     @classmethod
-    def _from_messages(cls, p: Path, raw: Mapping[str, list[bytes]],
+    def _from_messages(cls, p: Path, msgs: Mapping[str, list[dict[str, Any]]],
                        metadata: dict[str, dict[str, str]], truncated: bool) -> Self:
-        meas = _decode(raw[MEASUREMENT_TOPIC], p, MEASUREMENT_TOPIC)
-        for k in MEASUREMENT_FIELDS:
-            if k not in meas:
-                raise InputError(f"{p}: {MEASUREMENT_TOPIC} messages lack field '{k}'", field=k)
+        meas = _columns(msgs[MEASUREMENT_TOPIC], MEASUREMENT_TOPIC)
         seq = np.asarray(meas["seq"], dtype=np.int64)
         order = np.argsort(seq, kind="stable")
         seq = seq[order]
         keep = np.concatenate(([True], np.diff(seq) > 0))  # drop duplicate seq
         order = order[keep]
         seq = seq[keep]
-        arr = {k: np.asarray(v, dtype=float)[order] for k, v in meas.items()
-               if k != "seq" and _numeric(v)}
+        arr = {k: np.asarray(v, dtype=float)[order] for k, v in meas.items() if k != "seq"}
         time_field = "t"
         if "t_rig" in arr:  # the rig's clock is the sample time; keep the protocol time
             arr["t_protocol"] = arr["t"]
             arr["t"] = arr.pop("t_rig")
             time_field = "t_rig"
-        for k in SAMPLE_FIELDS:
-            bad = ~np.isfinite(arr[k]) if k in arr else np.ones(seq.size, dtype=bool)
+        for k in SAMPLE_FIELDS:  # required by the schema: in every checked message
+            bad = ~np.isfinite(arr[k])
             if bad.any():
                 i = int(np.nonzero(bad)[0][0])
-                name = time_field if k == "t" else k
-                val = arr[k][i] if k in arr else meas[name][int(order[i])]
-                raise InputError(f"{p}: {MEASUREMENT_TOPIC} value is {val}", row=int(seq[i]),
-                                 field=name)
+                raise InputError(f"{p}: {MEASUREMENT_TOPIC} value is {arr[k][i]}",
+                                 row=int(seq[i]), field=time_field if k == "t" else k)
         t = arr["t"]
         if t.size > 1 and not np.all(np.diff(t) > 0):
             i = int(np.nonzero(~(np.diff(t) > 0))[0][0])
@@ -644,27 +654,24 @@ class RigLog(Samples):
         log = cls(path=str(p), seq=seq, **{k: arr[k] for k in SAMPLE_FIELDS},  # type: ignore[arg-type]
                   extra={k: v for k, v in arr.items() if k not in MEASUREMENT_FIELDS},
                   metadata=metadata, truncated=truncated, time_field=time_field)
-        if raw.get(SETPOINT_TOPIC):  # setpoint cycle numbers, by seq
-            sp = _decode(raw[SETPOINT_TOPIC], p, SETPOINT_TOPIC)
-            if "seq" in sp and "cycle" in sp and _numeric(sp["cycle"]):
-                log.cycle = _on_seq(sp["seq"], sp["cycle"], seq)
-        if raw.get(PREDICTION_TOPIC):
-            pr = _decode(raw[PREDICTION_TOPIC], p, PREDICTION_TOPIC)
-            if "seq" in pr:
-                log.prediction = {k: _on_seq(pr["seq"], v, seq) for k, v in pr.items()
-                                  if k != "seq" and _numeric(v)}
-        for b in raw.get(EVENT_TOPIC, ()):
-            try:
-                log.events.append(json.loads(b))
-            except ValueError:
-                continue
+        if msgs.get(SETPOINT_TOPIC):  # setpoint cycle numbers, by seq
+            sp = msgs[SETPOINT_TOPIC]
+            log.cycle = on_seq([m["seq"] for m in sp], [m["cycle"] for m in sp], seq)
+        if msgs.get(PREDICTION_TOPIC):
+            pr = msgs[PREDICTION_TOPIC]
+            pseq = [m["seq"] for m in pr]
+            log.prediction = {k: on_seq(pseq, v, seq) for k, v in
+                              _columns(pr, PREDICTION_TOPIC).items() if k != "seq"}
+        log.events = list(msgs.get(EVENT_TOPIC, ()))
         if "rig_effects" in metadata:
             log.rig_effects = RigEffects.from_metadata(metadata["rig_effects"])
-        log.bearing = _json_meta(metadata.get("bearing"), str(p), "bearing")
-        log.protocol = _json_meta(metadata.get("protocol"), str(p), "protocol")
-        log.specimen = _json_meta(metadata.get("specimen"), str(p), "specimen")
-        log.weight = _fnum(metadata.get("bearing", {}), "weight_N")
+        log.bearing = json_meta(metadata.get("bearing"), str(p), "bearing")
+        log.protocol = json_meta(metadata.get("protocol"), str(p), "protocol")
+        log.specimen = json_meta(metadata.get("specimen"), str(p), "specimen")
+        log.weight = fnum(metadata.get("bearing", {}), "weight_N")
         return log
+
+
 
 
 def read_rig_log(
@@ -676,82 +683,33 @@ def read_rig_log(
     """Read a rig MCAP log into a :class:`RigLog`: ``/rig/measurement`` (required),
     ``/rig/setpoint`` (cycle numbers), ``/twin/prediction`` and ``/bridge/event`` (optional)
     and the metadata records (``vfs_rig_log``, ``rig_limits``, ``rig_effects``, ``bearing``,
-    ``protocol``, ``specimen``, ``summary``). Raises :class:`InputError` (one line) for a
-    missing file, a file that is not MCAP, a missing topic or field, a non-finite value, time
-    not increasing with ``seq``, a truncated file (unless ``allow_truncated``: then the
-    messages up to the last complete chunk are used), an unsupported format version, and
-    inconsistent units (:func:`check_log_units`, unless ``check_units`` is false)."""
+    ``protocol``, ``specimen``, ``summary``). Every message is checked against its topic's
+    schema (:func:`read_messages`); one that does not match is skipped and counted in
+    ``RigLog.skipped``. Raises :class:`InputError` (one line) for a missing file, a file over
+    ``MAX_LOG_BYTES`` or not MCAP, a missing topic, no usable measurement, a non-finite value
+    in a measured sample field, time not increasing with ``seq``, a truncated file (unless
+    ``allow_truncated``: then the messages up to the last complete chunk are used), an
+    unsupported format version, and inconsistent units (:func:`check_log_units`, unless
+    ``check_units`` is false)."""
     return RigLog.read(path, allow_truncated=allow_truncated, check_units=check_units)
 
 
-def _numeric(values: list[Any]) -> bool:
-    """A numeric column (judged by its first values; null is a non-finite number)."""
-    return bool(values) and all(v is None or (isinstance(v, (int, float))
-                                              and not isinstance(v, bool)) for v in values[:10])
+def _columns(msgs: list[dict[str, Any]], topic: str) -> dict[str, list[Any]]:
+    """The numeric columns of checked messages: the schema's number and integer fields in any
+    of them (NaN where a message lacks one), and the other fields of the first message whose
+    every value is a finite number or null (a field the schema does not know is unchecked)."""
+    props = SCHEMAS[topic][1]["properties"]
+    keys = [k for k, v in props.items() if v.get("type") in ("number", "integer")
+            and any(k in m for m in msgs)]
+    for k in msgs[0] if msgs else ():
+        if k not in props and all(_finite(m.get(k)) for m in msgs):
+            keys.append(k)
+    return {k: [m.get(k, math.nan) for m in msgs] for k in keys}
 
 
-def _on_seq(src_seq: list[Any], values: list[Any], seq: np.ndarray) -> np.ndarray:
-    """``values`` (keyed by ``src_seq``) at each of ``seq``; NaN where there is none."""
-    s = np.asarray(src_seq, dtype=np.int64)
-    o = np.argsort(s)
-    idx = np.clip(np.searchsorted(s[o], seq), 0, s.size - 1)
-    return np.where(s[o][idx] == seq, np.asarray(values, dtype=float)[o][idx], np.nan)
-
-
-def _decode(blobs: list[bytes], p: Path, topic: str) -> dict[str, list[Any]]:
-    """Decode JSON messages into columns (fields present in the first message; a later message
-    lacking one of them is an error naming the field and seq)."""
-    cols: dict[str, list[Any]] = {}
-    for i, b in enumerate(blobs):
-        try:
-            msg = json.loads(b)
-        except ValueError:
-            raise InputError(f"{p}: {topic} message {i} is not JSON (message encoding must be "
-                             "'json')") from None
-        if not isinstance(msg, dict):
-            raise InputError(f"{p}: {topic} message {i} is not a JSON object")
-        if i == 0:
-            cols = {k: [] for k in msg}
-        for k, col in cols.items():
-            if k not in msg:
-                raise InputError(f"{p}: {topic} message {i} lacks field '{k}'", field=k,
-                                 row=msg.get("seq") if isinstance(msg.get("seq"), int) else None)
-            col.append(msg[k])
-    return cols
-
-
-def _fnum(md: Mapping[str, str], key: str) -> float | None:
-    try:
-        v = float(md[key])
-    except (KeyError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
-
-def _json_meta(md: Mapping[str, str] | None, path: str, name: str) -> dict[str, Any] | None:
-    if not md or "json" not in md:
-        return None
-    try:
-        val = json.loads(md["json"])
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: metadata '{name}.json' is not valid JSON: {exc}") from None
-    return val if isinstance(val, dict) else None
-
-
-def _schema_units(schema_data: bytes) -> dict[str, str]:
-    """Units declared in a JSON schema's properties (``unit`` or ``units`` keys), if any."""
-    try:
-        sch = json.loads(schema_data)
-    except ValueError:
-        return {}
-    props = sch.get("properties", {}) if isinstance(sch, dict) else {}
-    out = {}
-    for k, p in props.items() if isinstance(props, dict) else ():
-        if isinstance(p, dict):
-            u = p.get("unit", p.get("units"))
-            if isinstance(u, str):
-                out[k] = u
-    return out
+def _finite(v: Any) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)
+                         and abs(v) <= MAX_MAGNITUDE)
 
 
 def check_log_units(log: RigLog) -> None:
@@ -793,8 +751,10 @@ def check_log_units(log: RigLog) -> None:
 __all__ = [
     "DEFAULT_CHUNK_SIZE", "EUCENTRE_SIM_EFFECTS", "EVENT_TOPIC", "FORMAT_VERSION",
     "MEASUREMENT_FIELDS", "MEASUREMENT_TOPIC", "PREDICTION_TOPIC", "RIG_FRICTION_FORMULA",
-    "HYBRID_TOPIC", "HYBRID_TOPICS", "RigEffects", "RigLog", "RigLogWriter", "SAMPLE_FIELDS",
-    "SCHEMAS", "SETPOINT_TOPIC",
-    "SHORT_NAMES", "Samples", "TOPICS", "check_log_units", "log_arrays", "metadata_strings",
-    "read_log", "read_rig_log", "write_rig_log",
+    "HYBRID_TOPIC", "HYBRID_TOPICS", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES",
+    "MAX_MAGNITUDE", "MAX_MESSAGE_BYTES", "MessageError", "RigEffects", "RigLog", "RigLogWriter",
+    "SAMPLE_FIELDS", "SCHEMAS", "SETPOINT_TOPIC", "SHORT_NAMES", "Samples", "TOPICS",
+    "check_log_units", "check_message", "check_messages", "load_json", "log_arrays",
+    "metadata_strings", "read_log", "read_messages", "read_rig_log", "skipped_text",
+    "write_rig_log",
 ]

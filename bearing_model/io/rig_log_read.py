@@ -1,0 +1,295 @@
+"""The reading half of the rig-log format (``docs/rig-log-format.md``), the parts that need no
+topic name: the linear pass over an MCAP file (:func:`scan`), the bounded JSON decode of one
+message (:func:`load_json`) and the check of a decoded message against a JSON schema of the
+kind :data:`bearing_model.io.rig_log.SCHEMAS` holds (:func:`check_message`,
+:func:`check_messages`). :mod:`bearing_model.io.rig_log` owns the topics and schemas, applies
+these per topic and re-exports the public names of this module.
+
+What the check accepts, per schema type (what the writer, ``RigLogWriter``, writes):
+
+- ``number``: a JSON number with ``|x| <= MAX_MAGNITUDE`` (1e15, SI units), or ``null``, which
+  the writer writes for NaN and inf and which reads as NaN; a number that overflows to inf
+  (``1e400``) is refused;
+- ``integer``: a whole number (``3`` or ``3.0``) with ``|x| <= MAX_INTEGER`` (2^53); never
+  ``null`` (the writer writes integers as they are);
+- ``string`` (with ``enum``: one of its values), ``object``, ``array`` (each item by
+  ``items``): that JSON type, never ``null``;
+- the message: a JSON object (UTF-8, at most ``MAX_MESSAGE_BYTES``, nested at most
+  ``MAX_DEPTH`` deep, no ``NaN``/``Infinity`` literals) with every ``required`` field; fields
+  the schema does not name are kept unchecked (additive format changes).
+
+A message that fails is not an error of the log: the readers skip it and count it by reason
+(:class:`MessageError`'s text, e.g. ``"field 'ux' not a number"``). Whole files are bounded
+before they are read: over ``MAX_LOG_BYTES`` is a one-line :class:`InputError` naming the file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections import Counter, defaultdict
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+
+#: largest log file the readers open [bytes] (2 GiB: about 45 minutes at 1 kHz)
+MAX_LOG_BYTES = 1 << 31
+#: largest message [bytes] (a measurement is about 300 bytes; an event with its data ~1 KB)
+MAX_MESSAGE_BYTES = 1 << 20
+#: deepest nesting of a message (the message object itself is depth 1; an event's ``data`` 2)
+MAX_DEPTH = 16
+#: largest magnitude of a ``number`` field (SI units: no measurement comes near it, and its
+#: squares and sums stay finite)
+MAX_MAGNITUDE = 1e15
+#: largest magnitude of an ``integer`` field (exact as a float)
+MAX_INTEGER = 1 << 53
+
+
+class MessageError(ValueError):
+    """A message that does not match its schema; the text is the reason it is counted under."""
+
+
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Scan:
+    """The records of one linear pass over a file, up to the first unreadable one."""
+
+    schemas: dict[int, Any] = field(default_factory=dict)
+    channels: dict[int, Any] = field(default_factory=dict)
+    # topic, log_time, data, publish_time
+    messages: list[tuple[str, int, bytes, int]] = field(default_factory=list)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    complete: bool = False  # the footer was reached
+    error: BaseException | None = None
+
+    def by_topic(self) -> dict[str, list[bytes]]:
+        out: dict[str, list[bytes]] = defaultdict(list)
+        for topic, _, data, _ in self.messages:
+            out[topic].append(data)
+        return out
+
+
+def check_size(path: str | os.PathLike[str]) -> int:
+    """The size of the log file at ``path`` [bytes]; :class:`InputError` naming the file when it
+    is over :data:`MAX_LOG_BYTES`."""
+    size = os.stat(path).st_size
+    if size > MAX_LOG_BYTES:
+        raise InputError(f"{os.fspath(path)}: {size} bytes, over the rig-log readers' limit of "
+                         f"{MAX_LOG_BYTES} bytes (MAX_LOG_BYTES, docs/rig-log-format.md)")
+    return size
+
+
+def scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) -> Scan:
+    """Read every record with mcap's ``StreamReader`` (CRCs checked; works on killed,
+    footer-less files), stopping at the first of ``errors``, which is kept in ``error``. The
+    file is bounded first (:func:`check_size`); no record may claim more than the file holds."""
+    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import StreamReader
+
+    size = check_size(path)
+    s = Scan()
+    topics: dict[int, str] = {}
+    with open(path, "rb") as fh:
+        try:
+            for rec in StreamReader(fh, validate_crcs=True,
+                                    record_size_limit=max(size, 1)).records:
+                if isinstance(rec, Message):
+                    s.messages.append((topics.get(rec.channel_id, f"#{rec.channel_id}"),
+                                       rec.log_time, rec.data, rec.publish_time))
+                elif isinstance(rec, Channel):
+                    s.channels[rec.id] = rec
+                    topics[rec.id] = rec.topic
+                elif isinstance(rec, Schema):
+                    s.schemas[rec.id] = rec
+                elif isinstance(rec, Metadata):
+                    s.metadata[rec.name] = dict(rec.metadata)
+                elif isinstance(rec, Attachment):
+                    s.attachments[rec.name] = bytes(rec.data)
+                elif isinstance(rec, Footer):
+                    s.complete = True
+        except errors as exc:  # truncated tail after a kill, or not MCAP at all
+            s.error = exc
+    return s
+
+
+# --------------------------------------------------------------------------------------------
+def _depth(obj: Any, limit: int) -> int:
+    """The nesting depth of a decoded JSON value (a scalar 0, ``[]`` 1), counted without
+    recursion up to ``limit + 1``."""
+    deepest, todo = 0, [(obj, 1)]
+    while todo:
+        v, d = todo.pop()
+        if isinstance(v, (dict, list)):
+            deepest = max(deepest, d)
+            if deepest > limit:
+                break
+            todo.extend((x, d + 1) for x in (v.values() if isinstance(v, dict) else v))
+    return deepest
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON")
+
+
+def load_json(data: bytes | str, max_depth: int = MAX_DEPTH,
+              max_bytes: int = MAX_MESSAGE_BYTES) -> Any:
+    """Decode one JSON text, bounded: :class:`MessageError` (``"over 1048576 bytes"``,
+    ``"nested deeper than 16"``, ``"not JSON"``) instead of a large allocation, a recursion
+    error or Python's ``NaN``/``Infinity`` extensions."""
+    raw = data.encode() if isinstance(data, str) else bytes(data)
+    if len(raw) > max_bytes:
+        raise MessageError(f"over {max_bytes} bytes")
+    try:
+        val = json.loads(raw, parse_constant=_no_constant)
+    except RecursionError:  # the C decoder's own guard, at about the interpreter's limit
+        raise MessageError(f"nested deeper than {max_depth}") from None
+    except ValueError:  # invalid JSON or UTF-8, an int of too many digits
+        raise MessageError("not JSON") from None
+    if (raw.count(b"[") + raw.count(b"{") > max_depth  # else it cannot be deeper
+            and _depth(val, max_depth) > max_depth):
+        raise MessageError(f"nested deeper than {max_depth}")
+    return val
+
+
+def _value(v: Any, sch: Mapping[str, Any], name: str) -> Any:
+    """``v`` checked against the property schema ``sch`` (:mod:`this module's rules
+    <bearing_model.io.rig_log_read>`): the typed value, or :class:`MessageError`."""
+    kind = sch.get("type")
+    if kind == "number":
+        if v is None:
+            return math.nan  # the writer's NaN / inf
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise MessageError(f"field {name!r} not a number")
+        if isinstance(v, float) and not math.isfinite(v):
+            raise MessageError(f"field {name!r} not finite")
+        if abs(v) > MAX_MAGNITUDE:
+            raise MessageError(f"field {name!r} beyond {MAX_MAGNITUDE:g}")
+        return float(v)
+    if kind == "integer":
+        if isinstance(v, float) and math.isfinite(v) and v.is_integer():
+            v = int(v)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise MessageError(f"field {name!r} not an integer")
+        if abs(v) > MAX_INTEGER:
+            raise MessageError(f"field {name!r} beyond {MAX_INTEGER}")
+        return v
+    if kind == "string":
+        if not isinstance(v, str):
+            raise MessageError(f"field {name!r} not a string")
+        if "enum" in sch and v not in sch["enum"]:
+            raise MessageError(f"field {name!r} not one of {', '.join(sch['enum'])}")
+        return v
+    if kind == "object":
+        if not isinstance(v, dict):
+            raise MessageError(f"field {name!r} not an object")
+        return v
+    if kind == "array":
+        if not isinstance(v, list):
+            raise MessageError(f"field {name!r} not an array")
+        items = sch.get("items", {})
+        return [_value(x, items, f"{name}[]") for x in v]
+    return v
+
+
+def check_message(msg: Any, schema: Mapping[str, Any]) -> dict[str, Any]:
+    """The decoded message ``msg`` checked against the object ``schema`` (required fields, the
+    type of every field the schema names): a typed copy (``null`` numbers as NaN, whole floats
+    in integer fields as int), or :class:`MessageError` giving the first reason."""
+    if not isinstance(msg, dict):
+        raise MessageError("not a JSON object")
+    for k in schema.get("required", ()):
+        if k not in msg:
+            raise MessageError(f"lack field {k!r}")
+    out = dict(msg)
+    for k, sch in schema.get("properties", {}).items():
+        if k in msg:
+            out[k] = _value(msg[k], sch, k)
+    return out
+
+
+def check_messages(blobs: Iterable[bytes], schema: Mapping[str, Any]
+                   ) -> tuple[list[dict[str, Any]], Counter[str]]:
+    """Decode and check every message of a topic (:func:`load_json`, :func:`check_message`):
+    the typed messages that match ``schema``, in order, and the count of the others by
+    reason."""
+    good: list[dict[str, Any]] = []
+    bad: Counter[str] = Counter()
+    for b in blobs:
+        try:
+            good.append(check_message(load_json(b), schema))
+        except MessageError as exc:
+            bad[str(exc)] += 1
+    return good, bad
+
+
+def skipped_text(skipped: Mapping[str, Mapping[str, int]]) -> str:
+    """One line for the skipped messages ``{topic: {reason: count}}``: ``"3 messages skipped
+    (not matching the rig-log schema): /rig/measurement: 2 field 'ux' not a number, 1 not
+    JSON"``; ``""`` for none."""
+    n = sum(sum(r.values()) for r in skipped.values())
+    if not n:
+        return ""
+    parts = [f"{topic}: " + ", ".join(f"{c} {why}" for why, c in sorted(
+        reasons.items(), key=lambda kv: (-kv[1], kv[0]))) for topic, reasons in skipped.items()]
+    return (f"{n} message{'s' if n != 1 else ''} skipped (not matching the rig-log schema): "
+            + "; ".join(parts))
+
+
+# --------------------------------------------------------------------------------------------
+def on_seq(src_seq: list[Any], values: list[Any], seq: np.ndarray) -> np.ndarray:
+    """``values`` (keyed by ``src_seq``) at each of ``seq``; NaN where there is none."""
+    s = np.asarray(src_seq, dtype=np.int64)
+    if s.size == 0:
+        return np.full(seq.size, np.nan)
+    o = np.argsort(s)
+    idx = np.clip(np.searchsorted(s[o], seq), 0, s.size - 1)
+    return np.where(s[o][idx] == seq, np.asarray(values, dtype=float)[o][idx], np.nan)
+
+
+def fnum(md: Mapping[str, str], key: str) -> float | None:
+    """The metadata value ``md[key]`` as a finite float, else None."""
+    try:
+        v = float(md[key])
+    except (KeyError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def json_meta(md: Mapping[str, str] | None, path: str, name: str) -> dict[str, Any] | None:
+    """The ``json`` value of a metadata record as an object (None when absent or not an
+    object); :class:`InputError` naming ``name.json`` when it is not JSON (bounded as a
+    message, :func:`load_json`, with a deeper nesting allowed)."""
+    if not md or "json" not in md:
+        return None
+    try:
+        val = load_json(md["json"], max_depth=64, max_bytes=MAX_LOG_BYTES)
+    except MessageError as exc:
+        raise InputError(f"{path}: metadata '{name}.json' is {exc}") from None
+    return val if isinstance(val, dict) else None
+
+
+def schema_units(schema_data: bytes) -> dict[str, str]:
+    """Units declared in a JSON schema's properties (``unit`` or ``units`` keys), if any."""
+    try:
+        sch = load_json(schema_data, max_depth=64, max_bytes=MAX_LOG_BYTES)
+    except MessageError:
+        return {}
+    props = sch.get("properties", {}) if isinstance(sch, dict) else {}
+    out = {}
+    for k, p in props.items() if isinstance(props, dict) else ():
+        if isinstance(p, dict):
+            u = p.get("unit", p.get("units"))
+            if isinstance(u, str):
+                out[k] = u
+    return out
+
+
+__all__ = ["MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES", "MAX_MAGNITUDE", "MAX_MESSAGE_BYTES",
+           "MessageError", "Scan", "check_message", "check_messages", "check_size", "fnum",
+           "json_meta", "load_json", "on_seq", "scan", "schema_units", "skipped_text"]
