@@ -22,6 +22,7 @@ import numpy as np
 from ..friction import mu_array
 from ..io import atomic_write
 from ..io.figures import WIDTH, legend_below, pyplot, save_figure
+from ..io.rig_log import skipped_text
 from ..spec import BearingSpec
 from .fit import FitResult, per_cycle_friction
 from .model import apparent_friction, param_label, predict, ring_fractions
@@ -256,6 +257,9 @@ def _html(spec: BearingSpec, cal: dict[str, Any], files: dict[str, str], rmse: f
     imgs = "".join(f'<figure><img src="{e(f)}" alt="{e(k)}"><figcaption>'
                    f"{e(FIGURES.get(f, k).removeprefix('figure: '))}</figcaption></figure>"
                    for k, f in files.items())
+    skipped = getattr(log, "skipped", None) or (cal.get("source") or {}).get("skipped_messages")
+    skipped_html = (f'<p class="skipped"><b>Log messages not used:</b> '
+                    f"{e(skipped_text(skipped))}</p>" if skipped else "")
     verdict = cal.get("verdict", "(no fit statistics: bearing used as given)")
     drift_txt = (drift or {}).get("text", "")
     t = title or f"Calibration report: {name}"
@@ -272,6 +276,7 @@ figure {{display: inline-block; margin: 4px; width: 48%}} img {{width: 100%}}
 <p>Log: {e(str(record.meta.get('log', (cal.get('source') or {}).get('log', '-'))))}
  &middot; {record.n} samples, {record.t[-1] - record.t[0]:.2f} s
  &middot; law {e(str(cal.get('law', '-')))} ({e(str(cal.get('mode', '-')))})</p>
+{skipped_html}
 <p class="verdict"><b>Identifiability:</b> {e(verdict)}</p>
 <p><b>Fit:</b> RMSE {rmse / 1e3:.4g} kN, error over peak {rmse / peak:.3%}
  (fit statistics: {_fmt(cal.get('rmse_N'), '.4g')} N, nfev {_fmt(cal.get('nfev'))},

@@ -130,11 +130,13 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any]:
     from ..calibration import read_calibration_log as read_rig_log
 
     log = read_rig_log(args.log, allow_truncated=args.allow_truncated)
+    _say_skipped(args.log, log)
     log.check_sliding()
     if args.empty_run is not None:
         from ..calibration import estimate_rig_effects
 
         empty = read_rig_log(args.empty_run, allow_truncated=args.allow_truncated)
+        _say_skipped(args.empty_run, empty)
         empty.check_sliding()
         log.rig_effects, stats = estimate_rig_effects(empty)
         source: dict[str, Any] = {"empty_run": str(Path(args.empty_run).resolve()), **stats}
@@ -143,6 +145,13 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any]:
     if args.weight is not None:
         rec.weight = args.weight
     return log, rec
+
+
+def _say_skipped(path: str, log: Any) -> None:
+    """One warning line on stderr for the messages the reader skipped (not matching their
+    topic's schema); the calibration block and the report keep the counts."""
+    if log.skipped:
+        print(f"warning: {path}: {log.skipped_text()}", file=sys.stderr)
 
 
 def _fuse(args: argparse.Namespace) -> bool | None:
@@ -168,7 +177,8 @@ def _calibration_block(res: Any, args: argparse.Namespace, log: Any, rec: Any) -
                        "protocol": (log.metadata.get("protocol") or {}).get("name"),
                        "compensation": rec.meta.get("compensation"),
                        "smooth_s": args.smooth, "kinematics": args.kinematics,
-                       "weight_N": rec.nominal_weight}
+                       "weight_N": rec.nominal_weight,
+                       "skipped_messages": log.skipped}
     if "rig_effects_source" in log.metadata:
         block["source"]["rig_effects_source"] = log.metadata["rig_effects_source"]
     return block

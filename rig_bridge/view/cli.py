@@ -41,9 +41,22 @@ def _reachable(url: str) -> bool:
         return False
 
 
+#: the longest --serve-for [s] (a year; threading's wait refuses far larger timeouts)
+MAX_SERVE_S = 365 * 86400.0
+
+
+def _check(args: argparse.Namespace) -> None:
+    """The numeric options, before anything is read or served: one line naming the option."""
+    from bearing_model.validate import options
+
+    options(args, {"serve_for": {"ge": 0, "le": MAX_SERVE_S},
+                   "port": {"integer": True, "ge": 0, "le": 65535}})
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     from . import ViewServer, review_data
 
+    _check(args)
     if (args.log is None) == (args.live is None):
         raise RigError("vfs view: give a rig log (vfs view run.mcap) or --live URL"
                        " (vfs view --live ws://127.0.0.1:8765), one of them")
@@ -56,6 +69,9 @@ def cmd_view(args: argparse.Namespace) -> int:
                   " starts)", file=sys.stderr, flush=True)
     else:
         data = review_data(args.log)
+        if data["meta"]["skipped_text"] and not args.quiet:
+            print(f"vfs view: {args.log}: {data['meta']['skipped_text']}", file=sys.stderr,
+                  flush=True)
         server = ViewServer({"mode": "review", "log": str(args.log)}, data, host=args.host,
                             port=args.port)
         what = f"review of {args.log}"
@@ -81,9 +97,9 @@ def register(subparsers: Any) -> None:
                    " ws://127.0.0.1:8765 (vfs replay --live prints it)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve the page on (default"
                    " 127.0.0.1; another address shows the page to that network)")
-    p.add_argument("--port", type=int, default=8766, help="port of the page (default 8766; 0 ="
-                   " any free port)")
+    p.add_argument("--port", type=int, default=8766, help="port of the page, 0 to 65535 (default"
+                   " 8766; 0 = any free port)")
     p.add_argument("--serve-for", type=float, default=None, metavar="S",
-                   help="stop after this many seconds (default: until Ctrl-C)")
+                   help="stop after this many seconds, 0 to 1 year (default: until Ctrl-C)")
     p.add_argument("--quiet", action="store_true", help="nothing on stderr")
     p.set_defaults(func=cmd_view)

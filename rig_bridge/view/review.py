@@ -17,6 +17,10 @@ from bearing_model.io.rig_log import RigLog, read_rig_log
 #: at most this many points per plotted series (time series, friction) and per cycle loop
 MAX_POINTS = 4000
 MAX_LOOP_POINTS = 1500
+#: at most this many of the log's events listed (the first ones; the rest counted in the meta)
+MAX_EVENTS = 2000
+#: at most this many cycles' loops (the first ones; the rest counted in the meta)
+MAX_CYCLES = 500
 
 
 def _thin(n: int, most: int) -> np.ndarray:
@@ -41,14 +45,18 @@ def _rms_over_peak(meas: np.ndarray, pred: np.ndarray) -> float | None:
     peak = float(np.max(np.abs(meas)))
     if peak <= 0:
         return None
-    return float(np.sqrt(np.mean((meas[ok] - pred[ok]) ** 2)) / peak)
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = float(np.sqrt(np.mean((meas[ok] - pred[ok]) ** 2)) / peak)
+    return r if math.isfinite(r) else None
 
 
 def review_data(path: str | os.PathLike[str]) -> dict[str, Any]:
     """What ``vfs view`` shows of the rig log at ``path``; a file that is not a rig log (not
-    MCAP, no ``/rig/measurement``, a field missing) is a one-line
+    MCAP, no usable ``/rig/measurement``) is a one-line
     :class:`~bearing_model.errors.InputError`. A log whose recorder was killed is shown up to its
-    last complete chunk (``meta.truncated``)."""
+    last complete chunk (``meta.truncated``). Messages that do not match their topic's schema
+    are skipped (:func:`~bearing_model.io.rig_log.read_messages`): counted in ``meta.skipped``
+    ``{topic: {reason: n}}``, said in ``meta.skipped_text`` and in a warning event first."""
     log = read_rig_log(path, allow_truncated=True, check_units=False)
     return _from_log(log)
 
@@ -61,7 +69,7 @@ def _from_log(log: RigLog) -> dict[str, Any]:
     f_bearing = pred.get("Fx", nan)
     cycle = log.cycle if log.cycle is not None else np.zeros(n)
     cycle = np.nan_to_num(cycle, nan=0.0).astype(int)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         mu_meas = np.where(log.W > 0, log.Fx / log.W, np.nan)
         mu_twin = np.where(log.W > 0, f_twin / log.W, np.nan)
     i = _thin(n, MAX_POINTS)
@@ -70,33 +78,45 @@ def _from_log(log: RigLog) -> dict[str, Any]:
             "vx": _list(log.vx[i]), "mu": _list(mu_meas[i]), "mu_twin": _list(mu_twin[i]),
             "cycle": [int(c) for c in cycle[i]]}
     cycles = []
-    for c in sorted(set(cycle.tolist()) - {0}):
-        idx = np.nonzero(cycle == c)[0]
+    order = np.argsort(cycle, kind="stable")  # the samples of each cycle, in time order
+    numbers, first, count = np.unique(cycle[order], return_index=True, return_counts=True)
+    shown = [(int(c), int(a), int(k)) for c, a, k in zip(numbers, first, count, strict=True)
+             if c != 0]
+    for c, a, k in shown[:MAX_CYCLES]:
+        idx = order[a:a + k]
         j = idx[_thin(idx.size, MAX_LOOP_POINTS)]
-        cycles.append({"cycle": int(c), "n": int(idx.size),
+        cycles.append({"cycle": int(c), "n": k,
                        "t0": float(log.t[idx[0]]), "t1": float(log.t[idx[-1]]),
                        "ux": _list(log.ux[j]), "Fx": _list(log.Fx[j]),
                        "Fx_twin": _list(f_twin[j]),
                        "peak_Fx": float(np.max(np.abs(log.Fx[idx]))),
                        "rms_over_peak": _rms_over_peak(log.Fx[idx], f_twin[idx])})
-    rate = 1.0 / log.dt if log.dt > 0 else float("nan")
-    events = [{"seq": e.get("seq"), "kind": e.get("kind", ""), "level": e.get("level", ""),
-               "message": e.get("message", ""),
-               "t": (e["seq"] / rate if isinstance(e.get("seq"), int) and rate == rate
-                     else None)} for e in log.events]
+    with np.errstate(divide="ignore", over="ignore"):
+        rate = 1.0 / log.dt if log.dt > 0 else float("nan")
+    ok_rate = math.isfinite(rate) and rate > 0
+    # checked events (the schema): seq an integer, kind, level and message strings
+    events = [{"seq": e["seq"], "kind": e["kind"], "level": e["level"], "message": e["message"],
+               "t": e["seq"] / rate if ok_rate else None} for e in log.events[:MAX_EVENTS]]
+    skipped = log.skipped_text()
+    if skipped:
+        events.insert(0, {"seq": None, "kind": "skipped_messages", "level": "warning",
+                          "message": skipped, "t": None})
     summary = log.metadata.get("summary", {})
     proto = log.metadata.get("protocol", {})
     meta = {"path": str(log.path), "n": n, "truncated": bool(log.truncated),
             "protocol": proto.get("name", ""), "n_cycles": len(cycles),
             "bearing": log.metadata.get("bearing", {}).get("name", ""),
-            "rate_Hz": rate if math.isfinite(rate) else None,
+            "rate_Hz": rate if ok_rate else None,
             "duration_s": float(log.t[-1] - log.t[0]) if n > 1 else 0.0,
             "time_field": log.time_field,
             "rms_over_peak": _rms_over_peak(log.Fx, f_twin),
             "end_reason": summary.get("end_reason", "unknown (no summary: recorder killed?)"
                                       if log.truncated else ""),
-            "has_twin": bool(np.isfinite(f_twin).any())}
+            "has_twin": bool(np.isfinite(f_twin).any()),
+            "skipped": log.skipped, "n_skipped": log.n_skipped, "skipped_text": skipped,
+            "events_not_shown": max(len(log.events) - MAX_EVENTS, 0),
+            "cycles_not_shown": max(len(shown) - MAX_CYCLES, 0)}
     return {"meta": meta, "time": time, "cycles": cycles, "events": events}
 
 
-__all__ = ["MAX_LOOP_POINTS", "MAX_POINTS", "review_data"]
+__all__ = ["MAX_CYCLES", "MAX_EVENTS", "MAX_LOOP_POINTS", "MAX_POINTS", "review_data"]
