@@ -130,16 +130,15 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any]:
     from ..calibration import read_calibration_log as read_rig_log
 
     log = read_rig_log(args.log, allow_truncated=args.allow_truncated)
-    _say_skipped(args.log, log)
     log.check_sliding()
     if args.empty_run is not None:
         from ..calibration import estimate_rig_effects
 
         empty = read_rig_log(args.empty_run, allow_truncated=args.allow_truncated)
-        _say_skipped(args.empty_run, empty)
         empty.check_sliding()
         log.rig_effects, stats = estimate_rig_effects(empty)
-        source: dict[str, Any] = {"empty_run": str(Path(args.empty_run).resolve()), **stats}
+        source: dict[str, Any] = {"empty_run": str(Path(args.empty_run).resolve()), **stats,
+                                  "skipped_messages": empty.skipped}
         log.metadata["rig_effects_source"] = source
     rec = log.to_record(compensate=not args.no_compensation)
     if args.weight is not None:
@@ -147,11 +146,16 @@ def _load(args: argparse.Namespace) -> tuple[Any, Any]:
     return log, rec
 
 
-def _say_skipped(path: str, log: Any) -> None:
-    """One warning line on stderr for the messages the reader skipped (not matching their
-    topic's schema); the calibration block and the report keep the counts."""
-    if log.skipped:
-        print(f"warning: {path}: {log.skipped_text()}", file=sys.stderr)
+def _say_skipped(args: argparse.Namespace, log: Any) -> None:
+    """A warning line on stderr for the messages the reader skipped in the log and the empty
+    run (not matching their topic's schema), once the command has succeeded (an error stays the
+    one line); the calibration block and the report keep the counts."""
+    from ..io.rig_log import skipped_text
+
+    empty = log.metadata.get("rig_effects_source", {}).get("skipped_messages")
+    for path, skipped in ((args.log, log.skipped), (args.empty_run, empty)):
+        if skipped:
+            print(f"warning: {path}: {skipped_text(skipped)}", file=sys.stderr)
 
 
 def _fuse(args: argparse.Namespace) -> bool | None:
@@ -235,6 +239,7 @@ def _calibrate_run(args: argparse.Namespace) -> int:
         _wrote_report(index, args.quiet)
     if not res.success:
         print("warning: the optimiser did not converge", file=sys.stderr)
+    _say_skipped(args, log)
     return 0
 
 
@@ -261,6 +266,7 @@ def _report_run(args: argparse.Namespace) -> int:
     index = write_report(rec, spec, args.out, log=log, result=result, smooth_s=args.smooth,
                          fuse=_fuse(args))
     _wrote_report(index, args.quiet)
+    _say_skipped(args, log)
     return 0
 
 

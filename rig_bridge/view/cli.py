@@ -63,22 +63,22 @@ def cmd_view(args: argparse.Namespace) -> int:
     if args.live is not None:
         url = _ws_url(args.live)
         server = ViewServer({"mode": "live", "ws": url}, host=args.host, port=args.port)
-        what = f"live {url}"
+        what, note = f"live {url}", ""
         if not args.quiet and not _reachable(url):
             print(f"vfs view: nothing serves {url} yet (the page connects when vfs replay --live"
                   " starts)", file=sys.stderr, flush=True)
     else:
         data = review_data(args.log)
-        if data["meta"]["skipped_text"] and not args.quiet:
-            print(f"vfs view: {args.log}: {data['meta']['skipped_text']}", file=sys.stderr,
-                  flush=True)
         server = ViewServer({"mode": "review", "log": str(args.log)}, data, host=args.host,
                             port=args.port)
         what = f"review of {args.log}"
+        note = data["meta"]["skipped_text"]  # said once served: no error line after it
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     if not args.quiet:
         print(f"vfs view: {server.url} ({what}; Ctrl-C to stop)", file=sys.stderr, flush=True)
+        if note:
+            print(f"vfs view: {args.log}: {note}", file=sys.stderr, flush=True)
     try:
         stop.wait(args.serve_for)
     except KeyboardInterrupt:

@@ -147,6 +147,14 @@ def test_calibrate_and_report_skip_and_count(case, mutants, tmp_path, capsys):
     assert "Log messages not used:" in page and "1 message skipped" in page
 
 
+def test_an_error_after_skipped_messages_stays_one_line(mutants, tmp_path, capsys):
+    """The warning about skipped messages comes once the command has succeeded."""
+    p, _, _ = mutants["not JSON"]
+    rc, _, err = _run(["calibrate", str(p), "--bearing", "no-such-preset", "--out",
+                       str(tmp_path / "c.json")], capsys)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "skipped" not in err, err
+
+
 def test_view_of_a_mutant_as_a_command(mutants):
     p, _, why = mutants["deep nesting"]
     r = subprocess.run([sys.executable, "-m", "bearing_model.cli", "view", str(p), "--port", "0",
