@@ -32,6 +32,9 @@ REPLAY = ["replay", "--protocol", "protocol.json", "--bearing", BEARING, "--simu
           "--check-only"]
 RIG_SIM = ["rig-sim", "--specimen", BEARING, "--interface", "virtual", "--channel",
            "vfs-fuzz-never-opened", "--quiet"]
+#: a hybrid test's rehearsal (issue 33: every safety setting checked before anything runs)
+HYBRID = ["hybrid", "--structure", "structure.json", "--ground-motion", "gm.csv", "--bearing",
+          BEARING, "--rehearse", "--duration", "1"]
 
 
 def _files(w):
@@ -62,6 +65,17 @@ CASES = [
     (RIG_SIM, "--servo-substeps", S.bad_count(1, 1000)),
     (RIG_SIM, "--malformed-every", S.bad_count(0)),
     (RIG_SIM, "--seed", S.bad_count(0)),
+    (HYBRID, "--divergence", S.bad_positive(2.0e6)),
+    (HYBRID, "--lead", S.bad_nonneg(1.0)),
+    (HYBRID, "--scale", S.bad_positive(100.0)),
+    (HYBRID, "--rate", S.bad_range(1.0, 20_000.0, lo_ok=True, hi_ok=True)),
+    (HYBRID, "--time-scale", S.bad_range(1.0, 1000.0, lo_ok=True, hi_ok=True)),
+    (HYBRID, "--look-ahead", S.bad_positive(3600.0)),
+    (HYBRID, "--estimator", S.bad_nonneg(3600.0)),
+    (HYBRID, "--friction-drift", S.bad_range(0.0, 1.0, lo_ok=True, hi_ok=True)),
+    (HYBRID, "--watchdog", S.bad_positive(10.0)),
+    (HYBRID, "--trip-force", S.bad_positive(2.0e6)),
+    (HYBRID, "--duration", S.bad_positive(1e6)),
     (RIG_SIM, "--silence", st.one_of(
         st.tuples(S.nonfinite | S.below(0.0, inclusive=False), st.just("1")).map(":".join),
         st.tuples(st.just("1"), S.nonfinite | S.below(0.0)).map(":".join),
@@ -81,6 +95,15 @@ def test_bad_rig_option_value(argv, option, values):
                   [w / "protocol.json"], expect=option)
 
     one()
+
+
+def test_the_base_hybrid_rehearsal_passes():
+    """The valid base of the fuzzed hybrid runs (a failure above is the option's)."""
+    with workdir() as w:
+        from fuzzlib import run
+
+        rc, out, err = run(HYBRID, cwd=w)
+        assert rc == 0 and "end_reason: completed" in out, err
 
 
 def test_the_base_replay_check_passes():
