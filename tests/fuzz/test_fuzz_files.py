@@ -188,6 +188,24 @@ def test_rig_log_garbage_and_mutants():
     one()
 
 
+def test_vfs_view_of_garbage_and_mutated_logs():
+    """Issue 33: ``vfs view`` of a mutated log (bytes flipped, cut, repeated anywhere: in the
+    records, the JSON messages, the metadata) shows what it can read, counting the messages it
+    skips, or refuses the file in one line; never a traceback."""
+    log = (ROOT / "examples" / "data" / "rig-log.mcap").read_bytes()
+
+    @fuzz
+    @given(st.one_of(S.binary, S.mutate(log)))
+    def one(data):
+        with workdir() as w:
+            f = w / "fuzzed.mcap"
+            f.write_bytes(data)
+            check("rig logs (view)", ["view", "fuzzed.mcap", "--port", "0", "--serve-for", "0"],
+                  w, [f], may_succeed=True)
+
+    one()
+
+
 def test_study_report_on_garbage():
     @fuzz
     @given(S.binary, st.sampled_from(["t.parquet", "t.csv", "t"]))
