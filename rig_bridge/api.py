@@ -8,7 +8,6 @@
 from __future__ import annotations
 
 import json
-import threading
 import uuid
 from collections.abc import Callable
 from dataclasses import asdict
@@ -19,6 +18,7 @@ import can
 
 from .bridge import Bridge, BridgeOptions, Progress
 from .checks import check_bridge_options, check_sim_options
+from .clock import Clock, clock_of
 from .protocols import Protocol, ProtocolSource, load_protocol
 from .rig import RigSource, load_rig
 from .sim import EMPTY, RigSimulator, SimOptions
@@ -50,13 +50,14 @@ def replay(protocol: ProtocolSource, bearing: BearingSource, *, rig: RigSource =
            channel: str | None = None, bitrate: int | None = None,
            options: BridgeOptions | None = None, progress: Progress | None = None,
            bus: can.BusABC | None = None, specimen_meta: dict[str, Any] | None = None,
-           live: Any = None) -> dict[str, Any]:
+           live: Any = None, clock: Clock | None = None) -> dict[str, Any]:
     """Replay ``protocol`` (preset/file/mapping/Protocol) on a CAN bus with the model ``bearing``
     (preset/file/mapping/BearingSpec); returns the summary dict (see
     :meth:`rig_bridge.bridge.RunState.summary`). ``bus``: an open python-can bus (else one is
     opened from ``interface``/``channel``/``bitrate`` and shut down at the end). ``live``: also
     stream the run for viewers (``True``: on 127.0.0.1:8765; or a ``rig_bridge.live.
-    LiveServer``)."""
+    LiveServer``). ``clock``: what the bridge keeps time by (:mod:`rig_bridge.clock`; default
+    the real one, the only one for a rig in another process)."""
     opt = options or BridgeOptions()
     proto = _protocol(protocol, opt.rate)
     spec = bearing_spec(bearing)
@@ -66,10 +67,15 @@ def replay(protocol: ProtocolSource, bearing: BearingSource, *, rig: RigSource =
     try:
         the_bus = open_bus(interface, channel, bitrate, fd=opt.fd) if bus is None else bus
         try:
+            c = clock_of(clock)
             br = Bridge(the_bus, proto, spec, rigd, opt, str(log) if log else None, progress,
-                        {"interface": interface or "", "channel": channel or ""}, specimen_meta,
-                        live=server)
-            return br.run()
+                        {"interface": interface or "", "channel": channel or "",
+                         "clock": c.name}, specimen_meta, live=server, clock=c)
+            c.join()
+            try:
+                return br.run()
+            finally:
+                c.leave()
         finally:
             if own:
                 the_bus.shutdown()
@@ -85,16 +91,20 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
                   sim_options: SimOptions | dict[str, Any] | None = None,
                   bridge_options: BridgeOptions | dict[str, Any] | None = None,
                   progress: Progress | None = None, estop_after_s: float | None = None,
-                  setup: Callable[[Bridge], None] | None = None, live: Any = None
-                  ) -> dict[str, Any]:
+                  setup: Callable[[Bridge], None] | None = None, live: Any = None,
+                  clock: Clock | None = None) -> dict[str, Any]:
     """Run the simulated rig in a thread on python-can's virtual bus and replay ``protocol``
     against it (``vfs replay --simulated``). ``specimen`` (default: the same as ``bearing``) is
     the true bearing of the rig; ``"none"`` is an empty run (rig effects only, for a rig
     characterisation). ``bridge_options`` default to a 1 s watchdog and a 0.2 s look-ahead,
     ``sim_options`` to a rig clock that pauses for stalls over 20 ms (a stall of the shared
     process stalls both). ``setup`` is called with the :class:`Bridge`
-    before it runs (signal handlers). ``live`` as in :func:`replay`. Returns the bridge summary
-    plus ``sim`` (the simulator's counters)."""
+    before it runs (signal handlers). ``live`` as in :func:`replay`. ``clock``: what the rig and
+    the bridge keep time by (:mod:`rig_bridge.clock`): the real one by default; a
+    :class:`~rig_bridge.clock.VirtualClock` runs the replay in simulated time, as fast as the
+    computation allows and independent of the machine's load (``estop_after_s`` then counts
+    simulated seconds too). Returns the bridge summary plus ``sim`` (the simulator's
+    counters)."""
     spec = bearing_spec(bearing)
     empty = isinstance(specimen, str) and specimen.lower() in EMPTY
     spec_true = None if empty else (bearing_spec(specimen) if specimen is not None else spec)
@@ -120,7 +130,9 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
     chan = f"vfs-rig-{uuid.uuid4().hex[:8]}"
     bus_rig = open_bus("virtual", chan, fd=fd)
     bus_br = open_bus("virtual", chan, fd=fd)
-    sim = RigSimulator(bus_rig, spec_true, rigd, so)
+    c = clock_of(clock)
+    sim = RigSimulator(bus_rig, spec_true, rigd, so, clock=c)
+    c.join()  # this thread, the bridge's: a member before the rig's thread starts
     sim.start()
     meta = {"name": "none" if spec_true is None else str(spec_true.meta.get("name", "")),
             "json": "null" if spec_true is None else json.dumps(spec_true.to_dict()),
@@ -129,16 +141,18 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
     timer = None
     try:
         br = Bridge(bus_br, proto, spec, rigd, bo, str(log) if log else None, progress,
-                    {"interface": "virtual", "channel": chan}, meta, live=server)
+                    {"interface": "virtual", "channel": chan, "clock": c.name}, meta,
+                    live=server, clock=c)
         if setup is not None:
             setup(br)
         if estop_after_s is not None:
-            timer = threading.Timer(estop_after_s, br.estop)
-            timer.start()
+            timer = c.call_later(estop_after_s, br.estop)
         summary = br.run()
     finally:
         if timer:
             timer.cancel()
+        sim.request_stop()  # before this thread leaves the clock: the rig ends, not runs on
+        c.leave()
         sim.stop()
         bus_br.shutdown()
         bus_rig.shutdown()

@@ -11,9 +11,11 @@ than the look-ahead never reaches the actuator. The twin and the logger work fro
 measurements, by seq, as they come: they may lag the stream, never hold it up (the loop tops the
 stream up before it runs the twin, within a time budget per wake-up).
 
-Loop: wake-ups every ``poll_interval_s`` (default one period, at least 1 ms) on
-``time.perf_counter`` deadlines; in between the bus is polled (``recv(timeout)``). A wake-up later
-than ``miss_tolerance`` intervals is a deadline miss: a diagnostic of the PC's scheduling only.
+Loop: wake-ups every ``poll_interval_s`` (default one period, at least 1 ms) on deadlines of the
+bridge's clock (:mod:`rig_bridge.clock`: ``time.perf_counter`` by default; a
+:class:`~rig_bridge.clock.VirtualClock` for simulated time); in between the bus is polled
+(``recv(timeout)``). A wake-up later than ``miss_tolerance`` intervals is a deadline miss: a
+diagnostic of the PC's scheduling only.
 
 Safety (all events logged on ``/bridge/event``):
 
@@ -58,6 +60,7 @@ from bearing_model.spec import BearingSpec
 
 from . import codec as C
 from .checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path, check_look_ahead
+from .clock import Clock, clock_of
 from .errors import RigError
 from .log import McapLogger, log_metadata
 from .protocols import Protocol, check_limits
@@ -65,7 +68,6 @@ from .realtime import clear_realtime, set_realtime
 from .rig import RigDescription
 from .safety import Motion, Safety
 from .stream import Assembly, RigClock, RigReports, StreamWindow
-from .transport import receive_time
 from .twin import Twin
 
 #: The measurement frames of one tick (classic CAN; CAN FD carries all in ``MEAS_FD``).
@@ -130,7 +132,8 @@ class BridgeOptions:
 
 @dataclass(slots=True)
 class RunState:
-    """Everything one run changes (SI; times are ``perf_counter`` seconds). Owned by the control
+    """Everything one run changes (SI; times are the bridge's clock's seconds, ``perf_counter``
+    by default). Owned by the control
     thread; :meth:`Bridge.estop` / :meth:`Bridge.request_stop` only set events."""
 
     twin: Twin
@@ -232,8 +235,10 @@ class Bridge:
                  rig: RigDescription, options: BridgeOptions | None = None,
                  log_path: str | None = None, progress: Progress | None = None,
                  bus_info: dict[str, str] | None = None,
-                 specimen_meta: dict[str, Any] | None = None, live: Any = None) -> None:
+                 specimen_meta: dict[str, Any] | None = None, live: Any = None,
+                 clock: Clock | None = None) -> None:
         self.bus = bus
+        self.clock = clock_of(clock)  # rig_bridge.clock: the real one unless given
         self.live = live  # a rig_bridge.live.LiveServer: the run also streamed live
         self.protocol = protocol
         self.spec = spec
@@ -289,7 +294,7 @@ class Bridge:
     def _event(self, st: RunState, kind: str, level: str, message: str,
                data: dict[str, Any] | None = None, limited: bool = False) -> None:
         if limited:
-            now = time.perf_counter()
+            now = self.clock.now()
             if now - st.last_event.get(kind, -1e9) < self.opt.event_interval_s:
                 return
             st.last_event[kind] = now
@@ -333,7 +338,7 @@ class Bridge:
                         {"id": aid, "reason": exc.reason, "count": st.counts["malformed_frames"]},
                         limited=True)
             return
-        t_rx = receive_time(msg, now)
+        t_rx = self.clock.receive_time(msg, now)
         if name == "HB_RIG":
             state = int(vals["state"])
             if state != st.rig_state:
@@ -420,7 +425,8 @@ class Bridge:
         """The twin and the log on the pending measurements, in seq order, until ``budget_s``
         is spent (none for a budget of 0): each measurement is logged (stamped with its receive
         and sample times) beside its prediction, so a killed run's log holds both alike."""
-        t_end = time.perf_counter() + budget_s
+        clock_now = self.clock.now
+        t_end = clock_now() + budget_s
         logger, c = st.logger, st.counts
         while st.pending and budget_s > 0:
             meas, t_rx = st.pending.popleft()
@@ -437,37 +443,38 @@ class Bridge:
             else:
                 if logger:
                     logger.log(PREDICTION_TOPIC, pred, logger.now_ns(), self._rig_ns(st, S))
-            now = time.perf_counter()
+            now = clock_now()
             st.twin_lag_max = max(st.twin_lag_max, now - t_rx)
             if now > t_end:
                 return
 
     def _poll_until(self, st: RunState, deadline: float, drain: bool = True) -> bool:
-        """Handle received frames until ``deadline`` (perf_counter s): blocking receive with a
+        """Handle received frames until ``deadline`` (clock s): blocking receive with a
         timeout, then spinning on non-blocking receives for the last ``spin_s``. When already
         late, drain what has arrived (up to 256 frames) without blocking, unless not ``drain``.
         False when frames may be left over (a backlog after a stall)."""
-        spin = self.opt.spin_s
-        recv = self.bus.recv
+        clock = self.clock
+        spin = self.opt.spin_s if clock.real_time else 0.0  # simulated time: nothing to spin on
+        recv, bus, now = clock.recv, self.bus, clock.now
         drained = 0
         while True:
-            rem = deadline - time.perf_counter()
+            rem = deadline - now()
             late = rem <= 0
             if late and not drain:
                 return False
             try:
-                msg = recv(timeout=rem - spin if rem > spin else 0.0)
+                msg = recv(bus, rem - spin if rem > spin else 0.0)
             except (can.CanError, OSError) as exc:
                 self._can_error(st, f"receive failed: {exc}")
                 if late:
                     return True
-                time.sleep(0.0002)
+                clock.sleep_until(now() + 0.0002)
                 continue
             if msg is None:
                 if late:
                     return True
                 continue
-            self._handle(st, msg, time.perf_counter())
+            self._handle(st, msg, now())
             if late:
                 drained += 1
                 if drained >= 256:
@@ -528,7 +535,7 @@ class Bridge:
             for fr in self.codec.encode_setpoints(recs[0]["seq"],
                                                   [(r["ux"], r["uy"], r["W"]) for r in recs]):
                 self._send(st, fr)
-            t_sent = time.perf_counter()
+            t_sent = self.clock.now()
             logger = st.logger
             for rec in recs:
                 k = rec["seq"]
@@ -541,12 +548,12 @@ class Bridge:
             st.last_sent = recs[-1]["seq"]
             st.counts["n_setpoints"] += len(recs)
         if st.stream_done:
-            st.t_end = time.perf_counter()
+            st.t_end = self.clock.now()
             self._send_end(st)
 
     def _send_end(self, st: RunState) -> None:
         self._send(st, self.codec.encode_command(st.k, C.CMD_END, st.last_sent % 65536))
-        st.next_resend = time.perf_counter() + _RESEND_S
+        st.next_resend = self.clock.now() + _RESEND_S
 
     def _top_up(self, st: RunState, now: float) -> None:
         """Send what the look-ahead asks for at the rig's current tick."""
@@ -560,7 +567,7 @@ class Bridge:
         rig's clock starts at RUN."""
         self._send(st, self.codec.encode_command(0, C.CMD_RESET))
         self._send_upto(st, self.window.look_ahead)
-        st.t_run = time.perf_counter()  # before RUN leaves: the rig cannot start earlier
+        st.t_run = self.clock.now()  # before RUN leaves: the rig cannot start earlier
         self._send_run(st)
         st.clock = RigClock(self.opt.rate, st.t_run)
         st.last_meas_time = st.t_run
@@ -576,7 +583,7 @@ class Bridge:
 
     def _send_run(self, st: RunState) -> None:
         self._send(st, self.codec.encode_command(1, C.CMD_RUN, int(round(self.opt.rate))))
-        st.next_resend = time.perf_counter() + _RESEND_S
+        st.next_resend = self.clock.now() + _RESEND_S
 
     def _resend(self, st: RunState, now: float) -> None:
         """RUN until the first measurement, END until the last one (lossy buses)."""
@@ -612,7 +619,8 @@ class Bridge:
                                          self.window.look_ahead)
                 st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
                                        realtime_priority=10 if o.realtime else 0,
-                                       topics=self.log_topics, overwrite=o.overwrite_log)
+                                       topics=self.log_topics, overwrite=o.overwrite_log,
+                                       clock=self.clock)
             if self.live is not None:  # the log unchanged, a decimated copy enqueued for viewers
                 st.logger = self.live.attach(st.logger, p)
             if st.logger is not None:
@@ -625,7 +633,8 @@ class Bridge:
             gc.collect()
             gc.freeze()
             gc.disable()  # no collector pauses in the loop (its objects are acyclic)
-            sys.setswitchinterval(o.switch_interval_s)
+            if self.clock.real_time:  # the latency of the loop; simulated time has none
+                sys.setswitchinterval(o.switch_interval_s)
             self._event(st, "limit_check", "info", "protocol within rig limits", self.peaks)
             self._event(st, "start", "info", f"replay '{p.name}' at {o.rate:g} Hz",
                         {"n_steps": p.n_steps, "duration_s": p.duration,
@@ -641,10 +650,11 @@ class Bridge:
                 stop = C.CMD_ESTOP if st.end_reason == "estop" else C.CMD_STOP
                 for i in range(2):
                     self._send(st, self.codec.encode_command(2 + i, stop))
-                t_end = time.perf_counter() + o.drain_s
+                now = self.clock.now
+                t_end = now() + o.drain_s
                 # collect the outstanding measurements (up to drain_s)
-                while time.perf_counter() < t_end and st.last_meas < st.last_sent:
-                    self._poll_until(st, min(t_end, time.perf_counter() + 0.01))
+                while now() < t_end and st.last_meas < st.last_sent:
+                    self._poll_until(st, min(t_end, now() + 0.01))
                 self._twin_work(st, math.inf)
             finally:
                 sys.setswitchinterval(old_switch)
@@ -668,6 +678,7 @@ class Bridge:
                         f" lost (max_loss {100 * self.opt.max_loss:g} %)", {"loss": lost})
         summary = st.summary(wall, cpu, self.opt.rate, self.protocol, self.log_path or "",
                              self.window.look_ahead)
+        summary["clock"] = self.clock.name
         done = st.end_reason == "completed"
         self._event(st, "stop" if done else "summary", "info" if done else "warning",
                     f"end: {st.end_reason}", summary)
@@ -684,13 +695,14 @@ class Bridge:
         wait = self.opt.wait_for_rig_s
         if wait <= 0:
             return
-        t_end = time.perf_counter() + wait
+        now = self.clock.now
+        t_end = now() + wait
         while st.rig_state < 0:
-            if time.perf_counter() > t_end:
+            if now() > t_end:
                 st.end_reason = "no_rig"
                 raise RigError(f"no heartbeat from the rig within {wait:g} s"
                                " (is vfs rig-sim / the rig controller on this bus?)")
-            self._poll_until(st, time.perf_counter() + 0.01)
+            self._poll_until(st, now() + 0.01)
 
     def _loop(self, st: RunState) -> None:
         """Wake up every poll interval (handling what arrives meanwhile): account for lateness,
@@ -701,6 +713,7 @@ class Bridge:
         budget = o.twin_budget_s if o.twin_budget_s is not None else 0.5 * step
         hb_period = 1.0 / o.heartbeat_Hz if o.heartbeat_Hz > 0 else math.inf
         c = st.counts
+        clock_now = self.clock.now
         t0 = st.t_run
         next_progress = t0
         prev_late = False
@@ -708,7 +721,7 @@ class Bridge:
         while True:
             deadline = t0 + i * step
             self._poll_until(st, deadline, drain=False)
-            now = time.perf_counter()
+            now = clock_now()
             late = now - deadline
             c["wakeups"] += 1
             if late > tol:
@@ -728,7 +741,7 @@ class Bridge:
             if not st.stream_done:  # the stream first; the backlog of a stall after it
                 self._top_up(st, now)
             if self._poll_until(st, now) and st.mode == "run" and (
-                    stop := self.safety.watchdog(time.perf_counter() - st.last_meas_time,
+                    stop := self.safety.watchdog(clock_now() - st.last_meas_time,
                                                  st.last_meas)):
                 self._begin_stop(st, *stop)  # (only once the backlog is read)
             self._resend(st, now)
@@ -743,7 +756,7 @@ class Bridge:
             if self.progress and now >= next_progress:
                 next_progress = now + o.progress_interval_s
                 self.progress(st.status(self.protocol))
-            if st.stream_done and self._finished(st, time.perf_counter()):
+            if st.stream_done and self._finished(st, clock_now()):
                 break
             i += 1
 

@@ -195,6 +195,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
     check_bridge_options(opt, rig.limits, rig.controller.capacity)  # safety: never disabled
     replay_paths(args, proto)  # the log and the summary: never an input, an earlier log
     check_log_path(args.log, args.overwrite)
+    if args.clock != "real" and not args.simulated:
+        raise RigError(f"--clock {args.clock}: only with --simulated (a rig in another process"
+                       " keeps real time)")
     if args.simulated:
         from .checks import check_sim_options
         from .sim import SimOptions
@@ -248,11 +251,13 @@ def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
 
     if args.simulated:
         from .api import run_simulated
+        from .clock import VirtualClock
 
         summary = run_simulated(proto, spec, args.specimen or None, rig=rig, log=args.log,
                                 rate=args.rate, fd=args.fd,
                                 sim_options={"friction_drift": args.friction_drift},
-                                bridge_options=opt, progress=progress, setup=hook, live=live)
+                                bridge_options=opt, progress=progress, setup=hook, live=live,
+                                clock=VirtualClock() if args.clock == "virtual" else None)
     else:
         bus = _open(args)
         try:
@@ -372,4 +377,8 @@ def register(subparsers: Any) -> None:
                      " bearing; 'none' = empty run)")
     sim.add_argument("--friction-drift", type=float, default=0.0,
                      help="friction drift of the simulated specimen per cycle (as vfs rig-sim)")
+    sim.add_argument("--clock", choices=("real", "virtual"), default="real",
+                     help="real (default): the protocol in real time; virtual: in simulated"
+                          " time, as fast as the computation allows and the same on any"
+                          " machine (events, log, summary, the twin's numbers; not the timing)")
     q.set_defaults(func=cmd_replay)

@@ -51,6 +51,7 @@ from bearing_model.io.rig_log import (
 from bearing_model.spec import BearingSpec
 
 from .bridge import Bridge, BridgeOptions, Progress, RunState
+from .clock import Clock, clock_of
 from .codec import ST_UNDERRUN
 from .errors import RigError
 from .hybrid_scheme import (
@@ -457,7 +458,8 @@ class HybridBridge(Bridge):
     def __init__(self, bus: can.BusABC, setup: HybridSetup, rig: Any,
                  options: BridgeOptions, log_path: str | None = None,
                  progress: Progress | None = None, bus_info: dict[str, str] | None = None,
-                 specimen_meta: dict[str, Any] | None = None) -> None:
+                 specimen_meta: dict[str, Any] | None = None, clock: Clock | None = None
+                 ) -> None:
         self.setup = setup
         # the limit check takes a protocol to start and end at rest at 0; a test ends where the
         # building is: checked as the protocol followed by its mirror image, which has the same
@@ -468,7 +470,7 @@ class HybridBridge(Bridge):
                          ux=np.concatenate([p.ux, p.ux[::-1]]), uy=np.zeros(2 * p.n_steps),
                          W=np.concatenate([p.W, p.W]), cycle=np.zeros(2 * p.n_steps, dtype=int))
         super().__init__(bus, mirror, setup.spec, rig, options, log_path, progress,
-                         bus_info, specimen_meta)
+                         bus_info, specimen_meta, clock=clock)
         self.protocol = p
         self.core: HybridCore | None = None
 
@@ -573,11 +575,13 @@ def run_hybrid(structure: Any, ground_motion: Any, bearing: BearingSource, *,
                log: str | Path | None = None, bus: can.BusABC | None = None,
                interface: str | None = None, channel: str | None = None,
                bridge_options: BridgeOptions | Mapping[str, Any] | None = None,
-               progress: Progress | None = None, setup: HybridSetup | None = None
-               ) -> dict[str, Any]:
+               progress: Progress | None = None, setup: HybridSetup | None = None,
+               clock: Clock | None = None) -> dict[str, Any]:
     """A hybrid test on a rig over CAN (``bus``, else one opened from ``interface`` /
     ``channel`` and shut down at the end); returns the bridge summary plus the hybrid fields
-    (:meth:`HybridCore.summary`)."""
+    (:meth:`HybridCore.summary`). ``clock``: what the bridge keeps time by
+    (:mod:`rig_bridge.clock`; the real one by default; a virtual one only with a simulated rig
+    on the same clock in this process)."""
     from .transport import open_bus
 
     s = setup or prepare(structure, ground_motion, bearing, options, rig)
@@ -585,10 +589,16 @@ def run_hybrid(structure: Any, ground_motion: Any, bearing: BearingSource, *,
     bo = hybrid_options(s, rigd, bridge_options)
     own = bus is None
     the_bus = open_bus(interface, channel, fd=bo.fd) if bus is None else bus
+    c = clock_of(clock)
     try:
         br = HybridBridge(the_bus, s, rigd, bo, str(log) if log else None, progress,
-                          {"interface": interface or "", "channel": channel or ""})
-        return br.run()
+                          {"interface": interface or "", "channel": channel or "",
+                           "clock": c.name}, clock=c)
+        c.join()
+        try:
+            return br.run()
+        finally:
+            c.leave()
     finally:
         if own:
             the_bus.shutdown()

@@ -37,6 +37,7 @@ from bearing_model.io.rig_log import (
 )
 from bearing_model.spec import BearingSpec
 
+from .clock import Clock
 from .errors import RigError
 from .protocols import Protocol
 from .realtime import set_realtime
@@ -77,18 +78,23 @@ class McapLogger:
     """Queue-fed MCAP writer thread. ``log()`` is cheap and thread-safe; ``finish()`` writes the
     summary (call it in a ``finally``). ``realtime_priority`` > 0 gives the writer thread
     SCHED_FIFO (no priority inversion on the GIL with a real-time control thread). An existing
-    ``path`` is refused (:class:`RigError`) unless ``overwrite``."""
+    ``path`` is refused (:class:`RigError`) unless ``overwrite``. ``clock``: the bridge's
+    (:mod:`rig_bridge.clock`; default the real one): the log clock counts its seconds from the
+    Unix time at the start."""
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, Any]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, realtime_priority: int = 0,
-                 topics: tuple[str, ...] = TOPICS, overwrite: bool = False) -> None:
+                 topics: tuple[str, ...] = TOPICS, overwrite: bool = False,
+                 clock: Clock | None = None) -> None:
         self.path = Path(path)
+        self._clock = None if clock is None or clock.real_time else clock
         self.topics = topics
         self.chunk_size = chunk_size
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self._t0_ns = time.time_ns()
-        self._pc0_ns = time.perf_counter_ns()
+        self._pc0_ns = (time.perf_counter_ns() if self._clock is None
+                        else round(self._clock.now() * 1e9))
         self.n_written = 0
         self.error: BaseException | None = None
         self._finished = False
@@ -102,7 +108,10 @@ class McapLogger:
 
     # -- producer side -------------------------------------------------------------------------
     def now_ns(self) -> int:
-        """Log clock: Unix epoch ns at start plus the monotonic perf_counter delta."""
+        """Log clock: Unix epoch ns at start plus the monotonic perf_counter delta (the
+        simulated clock's delta with a virtual clock)."""
+        if self._clock is not None:
+            return self._t0_ns + round(self._clock.now() * 1e9) - self._pc0_ns
         return self._t0_ns + (time.perf_counter_ns() - self._pc0_ns)
 
     def perf_to_ns(self, perf_s: float) -> int:
@@ -177,6 +186,7 @@ def log_metadata(protocol: Protocol, spec: BearingSpec, rig: RigDescription,
                         "can_variant": "fd" if opt.fd else "classic",
                         "interface": bus_info.get("interface", ""),
                         "channel": bus_info.get("channel", ""),
+                        "clock": bus_info.get("clock", "real"),
                         "start_time_ns": str(time.time_ns()),
                         "chunk_size": str(opt.chunk_size)},
         "rig_limits": lim,

@@ -14,7 +14,9 @@ whether a setpoint was there in time is judged from the bus's receive timestamp 
 tick's nominal time, so the rig behaves as a hard real-time controller would even when the OS
 delays this process (its frames then leave late, in a burst: ``late_ticks`` counts that). In
 the bridge's own process (``run_simulated``) a stall stops both, so there the rig's clock pauses
-for stalls longer than ``pause_on_stall_s`` (``paused_s`` in the counters).
+for stalls longer than ``pause_on_stall_s`` (``paused_s`` in the counters). The rig keeps time by a
+:mod:`rig_bridge.clock` clock: the real one (``perf_counter``) unless given one (a
+:class:`~rig_bridge.clock.VirtualClock` shared with the bridge: simulated time).
 
 The specimen is a bearing description (its *true* properties) simulated with
 ``bearing_model.VFSBearing`` (on the compiled element where it applies). The rig adds (see
@@ -59,10 +61,10 @@ from bearing_model.spec import BearingSpec
 
 from . import codec as C
 from .checks import check_sim_options
+from .clock import Clock, clock_of
 from .controller import Command, Player, SetpointBuffer
 from .realtime import clear_realtime, set_realtime
 from .rig import RigDescription, RigSource, load_rig
-from .transport import receive_time
 from .twin import BearingSource, KernelBearing, bearing_spec, element
 
 #: ``--specimen`` values for an empty run (no specimen: measured force = rig effects + noise).
@@ -238,11 +240,15 @@ class RigPhysics:
 
 class RigSimulator:
     """The simulated tester on a python-can bus. ``run()`` blocks; ``start()`` runs it in a
-    thread; ``stop()`` ends it. Counters in :attr:`stats` (times ``*_s`` on the rig's clock)."""
+    thread; ``stop()`` ends it. Counters in :attr:`stats` (times ``*_s`` on the rig's clock;
+    ``wall_s``, ``cpu_s`` real). ``clock``: what the rig keeps time by (:mod:`rig_bridge.clock`,
+    default the real one)."""
 
     def __init__(self, bus: can.BusABC, specimen: BearingSource | None, rig: RigSource = None,
-                 options: SimOptions | None = None) -> None:
+                 options: SimOptions | None = None, clock: Clock | None = None) -> None:
         self.bus = bus
+        self.clock = clock_of(clock)
+        self._joined = False  # start() counted the thread as a member of the clock
         self.spec: BearingSpec | None = None  # None: empty run, the rig's own effects only
         if specimen is not None and not (isinstance(specimen, str) and specimen.lower() in EMPTY):
             self.spec = bearing_spec(specimen)
@@ -266,6 +272,11 @@ class RigSimulator:
         self._underrun_flag = False
         self._exit_at_rest = False
         self._cmd_prev = (0.0, 0.0)
+        # the loop's own state (_loop_start)
+        self._last_rx = self._next_hb = 0.0
+        self._hb_seq = 0
+        self._wake = 0.0  # inline on a virtual clock: when poll() is next due
+        self._wall0 = 0.0
         self.stats: dict[str, Any] = {
             "setpoints": 0, "measurements_sent": 0, "dropped_rx": 0, "dropped_tx": 0,
             "malformed_rx": 0, "malformed_tx": 0, "silenced": 0, "can_errors": 0,
@@ -280,12 +291,35 @@ class RigSimulator:
 
     # -- control --------------------------------------------------------------------------------
     def start(self) -> RigSimulator:
+        """Run the rig: in a thread of its own, or, on a clock that runs the rigs itself in
+        simulated time (``VirtualClock.attach``), inline in the thread that moves the time."""
+        attach = getattr(self.clock, "attach", None)
+        if attach is not None:
+            self._wall0 = time.perf_counter()
+            self._loop_start(self.clock.now())
+            self._wake = self.clock.now()
+            attach(self)
+            return self
+        self.clock.join()  # before the thread runs: the clock waits for it from now on
+        self._joined = True
         self._thread = threading.Thread(target=self.run, name="rig-sim", daemon=True)
-        self._thread.start()
+        try:
+            self._thread.start()
+        except BaseException:
+            self._joined = False
+            self.clock.leave()
+            raise
         return self
+
+    def request_stop(self) -> None:
+        """Ask the loop to end (at its next wake-up); :meth:`stop` also waits for it."""
+        self._stop.set()
 
     def stop(self, timeout: float = 5.0) -> None:
         self._stop.set()
+        detach = getattr(self.clock, "detach", None)
+        if detach is not None:
+            detach(self)
         if self._thread is not None:
             self._thread.join(timeout)
 
@@ -297,7 +331,7 @@ class RigSimulator:
         if self.opt.frame_loss and self.rng.random() < self.opt.frame_loss:
             self.stats["dropped_tx"] += 1
             return
-        if self.opt.silence and self._silent(time.perf_counter() if now is None else now):
+        if self.opt.silence and self._silent(self.clock.now() if now is None else now):
             self.stats["silenced"] += 1
             return
         try:
@@ -309,16 +343,21 @@ class RigSimulator:
 
     # -- loop -------------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
+        """The controller's loop in the calling thread until it ends; returns :attr:`stats`."""
         import gc
 
         gc.collect()
         gc.disable()
         if self.opt.realtime:
             set_realtime()
+        joined, self._joined = self._joined, False
+        if not joined:
+            self.clock.join()
         wall0, cpu0 = time.perf_counter(), time.thread_time()
         try:
             return self._run()
         finally:
+            self.clock.leave()
             gc.enable()
             if self.opt.realtime:
                 clear_realtime()
@@ -328,59 +367,119 @@ class RigSimulator:
             st["cpu_fraction"] = st["cpu_s"] / st["wall_s"] if st["wall_s"] > 0 else 0.0
 
     def _arrival(self, msg: can.Message, now: float) -> float:
-        """The frame's arrival time on this process's perf_counter clock (the bus's receive
-        timestamp, :func:`~rig_bridge.transport.receive_time`)."""
-        return receive_time(msg, now)
+        """The frame's arrival time on the rig's clock (the real one: the bus's receive
+        timestamp on this process's perf_counter clock, :func:`~rig_bridge.transport.
+        receive_time`)."""
+        return self.clock.receive_time(msg, now)
 
     def _run(self) -> dict[str, Any]:
-        last_rx = time.perf_counter()
-        next_hb = 0.0
-        hb_seq = 0
-        dt = 1.0 / self.rate
+        clock, bus = self.clock, self.bus
+        clock_now, recv = clock.now, clock.recv
+        self._loop_start(clock_now())
         while not self._stop.is_set():
-            now = time.perf_counter()
-            wait = 0.05
-            if self.running:
-                dt = 1.0 / self.rate
-                wait = min(wait, max(0.0, self._t_run + self.tick * dt - now))
             try:
-                msg = self.bus.recv(timeout=wait)
+                msg = recv(bus, self._wait_s(clock_now()))
                 while msg is not None:
-                    if self._handle(msg, time.perf_counter()):
-                        last_rx = time.perf_counter()
-                    msg = self.bus.recv(timeout=0.0)
+                    self._received(msg)
+                    msg = recv(bus, 0.0)
             except (can.CanError, OSError):
                 self.stats["can_errors"] += 1
-                time.sleep(0.001)
-            now = time.perf_counter()
-            if self.running:
-                pause = self.opt.pause_on_stall_s
-                late = now - (self._t_run + self.tick * dt)
-                if pause is not None and late > pause:  # this process stalled: so did the rig
-                    self._t_run += late
-                    self.stats["paused_s"] += late
-                n = 0
-                while self.running and now >= self._t_run + self.tick * dt:
-                    self._tick(self.tick, now)
-                    self.tick += 1
-                    n += 1
-                    if n % 16 == 0:  # a long catch-up: keep reading the stream meanwhile
-                        break
-                if self._exit_at_rest and self._at_rest():
-                    self.stats["exit_reason"] = "stop"
-                    break
-            if self.opt.heartbeat_Hz > 0 and now >= next_hb:
-                next_hb = now + 1.0 / self.opt.heartbeat_Hz
-                errors = self.stats["malformed_rx"] + self.stats["can_errors"]
-                self._send(self.codec.encode_heartbeat("rig", hb_seq, self._state(), errors), now)
-                hb_seq += 1
-            if now - last_rx > self.opt.idle_timeout:
-                self.stats["exit_reason"] = "idle"
+                clock.sleep_until(clock_now() + 0.001)
+            if not self._service(clock_now()):
                 break
+        self._loop_end()
+        return self.stats
+
+    def _loop_start(self, now: float) -> None:
+        self._last_rx = now
+        self._next_hb = 0.0
+        self._hb_seq = 0
+
+    def _wait_s(self, now: float) -> float:
+        """How long the loop may wait for a frame at ``now``: until the next tick, at most
+        50 ms."""
+        wait = 0.05
+        if self.running:
+            wait = min(wait, max(0.0, self._due(self.tick) - now))
+        return wait
+
+    def _due(self, j: int) -> float:
+        """When tick ``j`` is due (the rig's clock on this clock's time)."""
+        return self._t_run + j * (1.0 / self.rate)
+
+    def _received(self, msg: can.Message) -> None:
+        now = self.clock.now
+        if self._handle(msg, now()):
+            self._last_rx = now()
+
+    def _service(self, now: float) -> bool:
+        """After the frames that have arrived: the ticks due at ``now``, the heartbeat, the idle
+        timeout; False when the loop ends."""
+        if self.running:
+            pause = self.opt.pause_on_stall_s
+            late = now - self._due(self.tick)
+            if pause is not None and late > pause:  # this process stalled: so did the rig
+                self._t_run += late
+                self.stats["paused_s"] += late
+            n = 0
+            while self.running and now >= self._due(self.tick):
+                self._tick(self.tick, now)
+                self.tick += 1
+                n += 1
+                if n % 16 == 0:  # a long catch-up: keep reading the stream meanwhile
+                    break
+            if self._exit_at_rest and self._at_rest():
+                self.stats["exit_reason"] = "stop"
+                return False
+        if self.opt.heartbeat_Hz > 0 and now >= self._next_hb:
+            self._next_hb = now + 1.0 / self.opt.heartbeat_Hz
+            errors = self.stats["malformed_rx"] + self.stats["can_errors"]
+            self._send(self.codec.encode_heartbeat("rig", self._hb_seq, self._state(), errors),
+                       now)
+            self._hb_seq += 1
+        if now - self._last_rx > self.opt.idle_timeout:
+            self.stats["exit_reason"] = "idle"
+            return False
+        return True
+
+    def _loop_end(self) -> None:
         if self.stats["exit_reason"] is None:
             self.stats["exit_reason"] = "stopped"
         self._final_stats()
-        return self.stats
+
+    # -- inline on a virtual clock (rig_bridge.clock.VirtualClock.attach) ------------------------
+    def poll(self, now: float) -> bool:
+        """The loop's work at ``now`` when the clock runs the rig in the thread that moves time
+        (no thread of its own): the frames that have arrived, then what is due; False when it
+        ends."""
+        if self._stop.is_set():
+            return False
+        t0 = time.perf_counter()
+        recv, bus = self.clock.recv, self.bus
+        try:
+            msg = recv(bus, 0.0)
+            while msg is not None:
+                self._received(msg)
+                msg = recv(bus, 0.0)
+        except (can.CanError, OSError):
+            self.stats["can_errors"] += 1
+        go_on = self._service(now)
+        # the next tick exactly (not now + a wait: no rounding can make it due before its time)
+        self._wake = (min(now + 0.05, self._due(self.tick)) if self.running else now + 0.05
+                      ) if go_on else math.inf
+        self.stats["cpu_s"] += time.perf_counter() - t0
+        return go_on
+
+    def wake_at(self) -> float:
+        """When :meth:`poll` is next due (the next tick, at most 50 ms on)."""
+        return self._wake
+
+    def ended(self) -> None:
+        """The clock has detached the rig: its final counters."""
+        self._loop_end()
+        st = self.stats
+        st["wall_s"] = time.perf_counter() - self._wall0
+        st["cpu_fraction"] = st["cpu_s"] / st["wall_s"] if st["wall_s"] > 0 else 0.0
 
     # -- receiving --------------------------------------------------------------------------------
     def _handle(self, msg: can.Message, now: float) -> bool:

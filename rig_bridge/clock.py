@@ -1,0 +1,343 @@
+"""The clocks the bridge and the simulated rig keep time by (docs/rig.md, "Clocks").
+
+Every time the bridge (:mod:`rig_bridge.bridge`) and the simulated rig (:mod:`rig_bridge.sim`)
+read, every wait and every receive with a timeout go through one :class:`Clock`:
+
+- :class:`RealClock` (the default everywhere): ``time.perf_counter``, real sleeps and the bus's
+  own blocking receive, the receive time from the frame's timestamp
+  (:func:`rig_bridge.transport.receive_time`). Nothing changes with it.
+- :class:`VirtualClock`: simulated time for the bridge and the simulated rig in one process on
+  python-can's ``virtual`` bus (``run_simulated(..., clock=VirtualClock())``, ``vfs replay
+  --simulated --clock virtual``). The simulated rig runs inline (:meth:`VirtualClock.attach`):
+  the thread that moves the time runs the rig's loop at its due times, so a replay is one
+  thread. Time advances only when every thread that keeps time by the clock (its *members*,
+  :meth:`VirtualClock.join`) waits and nobody has a frame to read: then at once to the earliest
+  deadline. A run takes as long as its computation, not the protocol's duration, and comes out
+  the same on a loaded machine as on an idle one (no deadline misses, no underruns the stream
+  did not cause, frames arrive when they are sent). It checks logic (events, logs, summaries,
+  safety, the twin's numbers), never timing: the real-time behaviour is what the real clock's
+  tests measure (``pytest -m realtime``).
+
+A clock is ``now()`` [s], ``sleep_until(t)``, ``recv(bus, timeout)``, ``receive_time(msg,
+now)``, ``call_later(delay, fn)`` and ``join()``/``leave()`` for the threads that keep time by
+it; ``real_time`` says whether it is wall time, ``name`` is ``real`` or ``virtual`` (the run
+summary's ``clock``, the log's ``vfs_rig_log.clock``).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import can
+
+from .transport import receive_time
+
+
+class Timer(Protocol):
+    """What :meth:`Clock.call_later` returns."""
+
+    def cancel(self) -> None: ...
+
+
+class Inline(Protocol):
+    """A loop a :class:`VirtualClock` runs itself, in the thread that moves the time (the
+    simulated rig, :class:`rig_bridge.sim.RigSimulator`): no thread of its own, no thread
+    switches."""
+
+    bus: can.BusABC  # the bus it reads: a frame waiting there makes it due at once
+
+    def poll(self, now: float) -> bool:
+        """Its work at ``now``; False when it has ended."""
+        ...
+
+    def wake_at(self) -> float:
+        """When :meth:`poll` is next due."""
+        ...
+
+    def ended(self) -> None:
+        """Detached (it ended, or :meth:`VirtualClock.detach`)."""
+        ...
+
+
+class Clock(Protocol):
+    """The time of the bridge and the simulated rig (module docstring)."""
+
+    #: wall time (True) or simulated time (False)
+    real_time: bool
+    #: "real" or "virtual" (the summary's ``clock``)
+    name: str
+
+    def now(self) -> float:
+        """The time [s] (``perf_counter`` seconds for the real clock)."""
+        ...
+
+    def sleep_until(self, t: float) -> None:
+        """Return at ``t`` (at once if it has passed)."""
+        ...
+
+    def recv(self, bus: can.BusABC, timeout: float | None) -> can.Message | None:
+        """The next frame of ``bus``, waiting up to ``timeout`` [s] (None: no limit)."""
+        ...
+
+    def receive_time(self, msg: can.Message, now: float) -> float:
+        """When ``msg`` (read at ``now``) arrived, on this clock."""
+        ...
+
+    def call_later(self, delay: float, fn: Callable[[], Any]) -> Timer:
+        """Call ``fn`` (from another thread) ``delay`` [s] from now."""
+        ...
+
+    def join(self) -> None:
+        """The calling code starts a thread (or is one) that keeps time by this clock."""
+        ...
+
+    def leave(self) -> None:
+        """A thread :meth:`join` counted has finished."""
+        ...
+
+
+class RealClock:
+    """Wall time (``time.perf_counter``): the product's clock."""
+
+    real_time = True
+    name = "real"
+
+    def now(self) -> float:
+        return time.perf_counter()
+
+    def sleep_until(self, t: float) -> None:
+        d = t - time.perf_counter()
+        if d > 0:
+            time.sleep(d)
+
+    def recv(self, bus: can.BusABC, timeout: float | None) -> can.Message | None:
+        return bus.recv(timeout=timeout)
+
+    def receive_time(self, msg: can.Message, now: float) -> float:
+        return receive_time(msg, now)
+
+    def call_later(self, delay: float, fn: Callable[[], Any]) -> Timer:
+        t = threading.Timer(delay, fn)
+        t.daemon = True
+        t.start()
+        return t
+
+    def join(self) -> None:
+        pass
+
+    def leave(self) -> None:
+        pass
+
+
+#: The clock of everything that is not given one.
+REAL_CLOCK = RealClock()
+
+
+class _VirtualTimer:
+    __slots__ = ("cancelled",)
+
+    def __init__(self) -> None:
+        self.cancelled = False
+
+    def cancel(self) -> None:
+        self.cancelled = True
+
+
+class VirtualClock:
+    """Simulated time shared by the threads that :meth:`join` it (module docstring).
+
+    Time moves only when every member waits (:meth:`sleep_until`, :meth:`recv` with a timeout)
+    and no member has a frame waiting on the bus it reads: then the attached loops
+    (:meth:`attach`) with a frame waiting run at once, else it jumps to the earliest deadline,
+    timer (:meth:`call_later`) or attached loop's wake-up (in this order at a tie) and runs
+    that. Between two jumps the members run in real time at
+    a frozen ``now()``. A member must :meth:`leave` when it ends (else the others wait for it
+    forever: :class:`RuntimeError` after ``stall_timeout_s`` of real time without progress).
+    ``start``: the initial time (default: ``time.perf_counter()`` now, so that log times stay
+    near the wall clock's). ``steps``: how often time moved."""
+
+    real_time = False
+    name = "virtual"
+
+    def __init__(self, start: float | None = None, stall_timeout_s: float = 60.0) -> None:
+        self._t = time.perf_counter() if start is None else float(start)
+        self.t0 = self._t
+        self._cv = threading.Condition()
+        self._members = 0
+        self._waiting: dict[int, tuple[float, can.BusABC | None]] = {}
+        self._boxes: dict[int, deque[can.Message]] = {}
+        self._timers: list[tuple[float, int, _VirtualTimer, Callable[[], Any]]] = []
+        self._inline: list[Inline] = []
+        self._spins = 0  # polls of attached loops without time moving (a loop that never waits)
+        self._ids = itertools.count()
+        self.stall_timeout_s = stall_timeout_s
+        self.steps = 0
+
+    # -- reading the time --------------------------------------------------------------------------
+    def now(self) -> float:
+        return self._t
+
+    @property
+    def elapsed(self) -> float:
+        """Simulated seconds since the clock was made."""
+        return self._t - self.t0
+
+    # -- members ---------------------------------------------------------------------------------
+    def join(self) -> None:
+        with self._cv:
+            self._members += 1
+
+    def leave(self) -> None:
+        with self._cv:
+            self._members -= 1
+            if self._members < 0:
+                raise RuntimeError("VirtualClock.leave() without join()")
+            self._cv.notify_all()
+
+    def attach(self, loop: Inline) -> None:
+        """Run ``loop`` inline from now on (first at its :meth:`~Inline.wake_at`)."""
+        with self._cv:
+            self._inline.append(loop)
+
+    def detach(self, loop: Inline) -> None:
+        """Stop running ``loop`` (if attached) and tell it (:meth:`~Inline.ended`)."""
+        with self._cv:
+            if loop in self._inline:
+                self._inline.remove(loop)
+                loop.ended()
+
+    # -- waiting ---------------------------------------------------------------------------------
+    def sleep_until(self, t: float) -> None:
+        with self._cv:
+            self._wait(t, None)
+
+    def recv(self, bus: can.BusABC, timeout: float | None) -> can.Message | None:
+        with self._cv:
+            msg = self._take(bus)
+            if msg is not None or (timeout is not None and timeout <= 0):
+                return msg
+            deadline = math.inf if timeout is None else self._t + timeout
+            self._wait(deadline, bus)
+            return self._take(bus)
+
+    def receive_time(self, msg: can.Message, now: float) -> float:
+        """Frames arrive when they are sent: time does not move while one waits to be read."""
+        return now
+
+    def call_later(self, delay: float, fn: Callable[[], Any]) -> Timer:
+        tm = _VirtualTimer()
+        with self._cv:
+            heapq.heappush(self._timers, (self._t + delay, next(self._ids), tm, fn))
+            self._cv.notify_all()
+        return tm
+
+    # -- inside the lock ---------------------------------------------------------------------------
+    @staticmethod
+    def _read(bus: can.BusABC) -> can.Message | None:
+        """A frame of ``bus`` if one is there (python-can's virtual bus: its queue looked at
+        first, the cheap way to see nothing has come)."""
+        q = getattr(bus, "queue", None)
+        if q is not None and q.empty():
+            return None
+        return bus.recv(timeout=0.0)
+
+    def _take(self, bus: can.BusABC) -> can.Message | None:
+        box = self._boxes.get(id(bus))
+        if box:
+            return box.popleft()
+        return self._read(bus)
+
+    def _pending(self, bus: can.BusABC | None) -> bool:
+        """A frame waits on ``bus`` (read ahead into its box, in order)."""
+        if bus is None:
+            return False
+        box = self._boxes.setdefault(id(bus), deque())
+        if box:
+            return True
+        msg = self._read(bus)
+        if msg is None:
+            return False
+        box.append(msg)
+        return True
+
+    def _wait(self, deadline: float, bus: can.BusABC | None) -> None:
+        token = next(self._ids)
+        real_limit = time.monotonic() + self.stall_timeout_s
+        while self._t < deadline and not self._pending(bus):
+            self._waiting[token] = (deadline, bus)
+            try:
+                if len(self._waiting) > self._members:
+                    raise RuntimeError("a thread waits on a VirtualClock it has not joined"
+                                       " (VirtualClock.join() before it starts)")
+                if len(self._waiting) == self._members:
+                    if not self._runnable():
+                        self._advance()
+                        continue
+                    self._cv.notify_all()  # a member has a frame to read: let it run
+                if not self._cv.wait(timeout=1.0) and time.monotonic() > real_limit:
+                    raise RuntimeError(
+                        f"VirtualClock: no progress for {self.stall_timeout_s:g} s of real time"
+                        f" ({len(self._waiting)} of {self._members} members waiting)")
+            finally:
+                del self._waiting[token]
+            real_limit = max(real_limit, time.monotonic() + self.stall_timeout_s)
+
+    def _runnable(self) -> bool:
+        """A waiting member can go on at the current time (its deadline has come or a frame
+        waits for it): it has been woken and will leave its wait."""
+        return any(d <= self._t or self._pending(b) for d, b in self._waiting.values())
+
+    def _advance(self) -> None:
+        """Every member waits with nothing to read: an attached loop with a frame waiting runs
+        now; else time moves to the earliest attached loop's wake-up, timer or deadline."""
+        for loop in self._inline:
+            if self._pending(loop.bus):
+                self._poll(loop)
+                return
+        t_next = min(d for d, _ in self._waiting.values())
+        timers = self._timers
+        while timers and timers[0][2].cancelled:
+            heapq.heappop(timers)
+        due = min(self._inline, key=lambda lp: lp.wake_at(), default=None)
+        if due is not None and due.wake_at() <= t_next and (
+                not timers or due.wake_at() <= timers[0][0]):
+            self._move(due.wake_at())
+            self._poll(due)
+        elif timers and timers[0][0] <= t_next:
+            t_fire, _, tm, fn = heapq.heappop(timers)
+            self._move(t_fire)
+            fn()  # in the lock: a timer only sets flags (Bridge.estop)
+        else:
+            if math.isinf(t_next):
+                raise RuntimeError("VirtualClock: every member waits without a deadline")
+            self._move(t_next)
+        self._cv.notify_all()
+
+    def _move(self, t: float) -> None:
+        if t > self._t:
+            self._t = t
+            self.steps += 1
+            self._spins = 0
+
+    def _poll(self, loop: Inline) -> None:
+        self._spins += 1
+        if self._spins > 100_000:
+            raise RuntimeError("VirtualClock: an attached loop runs on without time moving")
+        if not loop.poll(self._t):
+            self._inline.remove(loop)
+            loop.ended()
+
+
+def clock_of(clock: Clock | None) -> Clock:
+    """``clock``, or the real clock."""
+    return REAL_CLOCK if clock is None else clock
+
+
+__all__ = ["REAL_CLOCK", "Clock", "Inline", "RealClock", "Timer", "VirtualClock", "clock_of"]
