@@ -1,7 +1,9 @@
 """Bridge + simulated rig in one process on python-can's virtual bus: acceptance and faults.
 
-No timing asserts: deadline misses are reported (printed), not asserted; see
-benchmarks/bench_rig.py for the measured numbers.
+On the virtual clock (rig_bridge.clock.VirtualClock: simulated time, as fast as the computation
+allows, the same on a loaded machine): these tests check logic (events, logs, summaries, the
+twin's numbers), no timing. The timing is the real-time tests' (``pytest -m realtime``:
+test_rig_timing.py, test_rig_process.py) and benchmarks/bench_rig.py's.
 """
 
 from __future__ import annotations
@@ -12,14 +14,19 @@ import pytest
 
 from rig_bridge import RigLimitError, log_arrays, read_log, run_simulated
 from rig_bridge.api import replay
+from rig_bridge.clock import VirtualClock
 
 pytestmark = pytest.mark.integration
 
-#: The 2-core test machine is shared: scheduling stalls of 100+ ms happen under load, so tests
-#: that are not about the watchdog use a generous one.
+#: the watchdog of the tests that are not about it (as the real-time runs had it)
 CALM = {"watchdog_s": 2.0}
 SHORT = {"name": "short", "W": 1.227e6,
          "segments": [{"type": "harmonic", "amplitude": 0.1, "frequency": 0.5, "cycles": 1}]}
+
+
+def run_virtual(*args, **kw):
+    """run_simulated on a fresh virtual clock."""
+    return run_simulated(*args, clock=VirtualClock(), **kw)
 
 
 def _kinds(log):
@@ -42,7 +49,7 @@ def _check_log_matches_summary(log, s):
 
 def test_eucentre_harmonic_acceptance(tmp_path):
     path = tmp_path / "eu.mcap"
-    s = run_simulated("eucentre-harmonic", bearing="table2.5-group1-proto1", log=path,
+    s = run_virtual("eucentre-harmonic", bearing="table2.5-group1-proto1", log=path,
                       bridge_options=CALM)
     print(f"\neucentre-harmonic in-process: misses {s['deadline_misses']}/{s['n_setpoints']}"
           f" ({100 * s['deadline_miss_rate']:.2f} %), gaps {s['seq_gaps']},"
@@ -68,7 +75,7 @@ def test_eucentre_harmonic_acceptance(tmp_path):
 
 
 def test_mismatched_specimen_shows_in_error(tmp_path):
-    s = run_simulated(SHORT, bearing="table2.5-group1-proto1", specimen="table2.5-group2",
+    s = run_virtual(SHORT, bearing="table2.5-group1-proto1", specimen="table2.5-group2",
                       sim_options={"friction_drift": 0.5}, bridge_options=CALM)
     assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
     assert s["rms_over_peak"] > 0.0
@@ -76,7 +83,7 @@ def test_mismatched_specimen_shows_in_error(tmp_path):
 
 def test_frame_loss_5_percent(tmp_path):
     path = tmp_path / "loss.mcap"
-    s = run_simulated(SHORT, log=path, sim_options={"frame_loss": 0.05, "seed": 3},
+    s = run_virtual(SHORT, log=path, sim_options={"frame_loss": 0.05, "seed": 3},
                       bridge_options=CALM)
     sim = s["sim"]
     assert sim["dropped_rx"] + sim["dropped_tx"] > 0
@@ -91,7 +98,7 @@ def test_frame_loss_5_percent(tmp_path):
 
 def test_bus_silence_50ms_rides_through(tmp_path):
     path = tmp_path / "silence.mcap"
-    s = run_simulated(SHORT, log=path, sim_options={"silence": [(0.5, 0.05)]},
+    s = run_virtual(SHORT, log=path, sim_options={"silence": [(0.5, 0.05)]},
                       bridge_options={"watchdog_s": 1.0})
     assert s["end_reason"] == "completed"  # watchdog longer than the silence
     assert 20 <= s["seq_gaps"] <= 200  # ~50 at 1 kHz; scheduling stalls change the count
@@ -102,7 +109,7 @@ def test_bus_silence_50ms_rides_through(tmp_path):
 
 def test_bus_silence_trips_short_watchdog(tmp_path):
     path = tmp_path / "wd.mcap"
-    s = run_simulated(SHORT, log=path, sim_options={"silence": [(0.5, 10.0)]},
+    s = run_virtual(SHORT, log=path, sim_options={"silence": [(0.5, 10.0)]},
                       bridge_options={"watchdog_s": 0.03, "hold_time_s": 0.05})
     assert s["end_reason"] == "watchdog"
     log = read_log(path)
@@ -121,7 +128,7 @@ def test_bus_silence_trips_short_watchdog(tmp_path):
 
 def test_malformed_frames_counted_not_fatal(tmp_path):
     path = tmp_path / "bad.mcap"
-    s = run_simulated(SHORT, log=path, sim_options={"malformed_every": 50},
+    s = run_virtual(SHORT, log=path, sim_options={"malformed_every": 50},
                       bridge_options=CALM)
     assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
     assert s["malformed_frames"] >= 2 * (s["n_setpoints"] // 50) - 2
@@ -133,7 +140,7 @@ def test_malformed_frames_counted_not_fatal(tmp_path):
 
 def test_force_trip_controlled_stop(tmp_path):
     path = tmp_path / "trip.mcap"
-    s = run_simulated(SHORT, log=path, bridge_options={"trip_force_N": 60e3, **CALM})
+    s = run_virtual(SHORT, log=path, bridge_options={"trip_force_N": 60e3, **CALM})
     assert s["end_reason"] == "trip_force"
     log = read_log(path)
     assert "trip_force" in _kinds(log)
@@ -141,13 +148,13 @@ def test_force_trip_controlled_stop(tmp_path):
 
 
 def test_displacement_trip(tmp_path):
-    s = run_simulated(SHORT, bridge_options={"trip_displacement_m": 0.05, **CALM})
+    s = run_virtual(SHORT, bridge_options={"trip_displacement_m": 0.05, **CALM})
     assert s["end_reason"] == "trip_displacement"
 
 
 def test_estop(tmp_path):
     path = tmp_path / "estop.mcap"
-    s = run_simulated(SHORT, log=path, estop_after_s=0.4, bridge_options=CALM)
+    s = run_virtual(SHORT, log=path, estop_after_s=0.4, bridge_options=CALM)
     assert s["end_reason"] == "estop" and s["sim"]["estop"]
     assert s["n_setpoints"] < 4000
     log = read_log(path)
@@ -172,7 +179,7 @@ def test_setpoint_beyond_limits_sends_nothing(tmp_path):
 
 def test_can_fd_variant(tmp_path):
     path = tmp_path / "fd.mcap"
-    s = run_simulated(SHORT, log=path, fd=True, bridge_options=CALM)
+    s = run_virtual(SHORT, log=path, fd=True, bridge_options=CALM)
     assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
     assert s["rms_over_peak"] < 0.05
     log = read_log(path)
@@ -183,7 +190,7 @@ def test_can_fd_variant(tmp_path):
 def test_bidirectional_orbit(tmp_path):
     orbit = {"name": "orbit", "W": 1.227e6, "segments": [
         {"type": "orbit", "shape": "circle", "amplitude": 0.05, "frequency": 0.5, "cycles": 1}]}
-    s = run_simulated(orbit, rate=500.0, bridge_options=CALM)
+    s = run_virtual(orbit, rate=500.0, bridge_options=CALM)
     assert s["end_reason"] == "completed" and s["seq_gaps"] == 0 and s["rms_over_peak"] < 0.05
 
 
@@ -191,7 +198,7 @@ def test_empty_run_measures_rig_effects_only(tmp_path):
     from rig_bridge import load_rig
 
     path = tmp_path / "empty.mcap"
-    s = run_simulated(SHORT, specimen="none", log=path, bridge_options=CALM)
+    s = run_virtual(SHORT, specimen="none", log=path, bridge_options=CALM)
     assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
     a = log_arrays(path)
     eff = load_rig("eucentre-sim").effects
@@ -202,14 +209,15 @@ def test_empty_run_measures_rig_effects_only(tmp_path):
 
 
 def test_bridge_stall_controlled_stop(tmp_path):
-    import time as _time
-
+    clock = VirtualClock()
     stalled = []
 
-    def progress(st):  # runs in the loop thread: stall it once for 0.6 s
+    def progress(st):  # runs in the loop thread: stall it once for 0.6 s (of simulated time)
         if st["seq"] > 100 and not stalled:
             stalled.append(st["seq"])
-            _time.sleep(0.6)
+            clock.sleep_until(clock.now() + 0.6)
 
-    s = run_simulated(SHORT, progress=progress, bridge_options={"max_late_s": 0.4, **CALM})
+    s = run_simulated(SHORT, progress=progress, bridge_options={"max_late_s": 0.4, **CALM},
+                      clock=clock)
     assert stalled and s["end_reason"] == "stall"
+    assert s["late_max_s"] == pytest.approx(0.6, abs=0.002)
