@@ -27,6 +27,10 @@ from typing import Any
 from . import codec as C
 
 
+#: The rounding tolerance of a tick [ticks] (:meth:`StreamWindow.target`): 1 ns at 1 kHz.
+TICK_EPS = 1e-6
+
+
 class RigClock:
     """The rig's tick as the PC sees it (see the module docstring): ``t_run`` [s] is when RUN
     was sent."""
@@ -65,7 +69,9 @@ class StreamWindow:
         """Highest seq to have sent at the rig's ``tick`` (from :class:`RigClock`), the rig
         having reported taking setpoints up to ``consumed``; ``capped`` False: the buffer cap
         does not apply (a controlled stop streams on the bridge's clock)."""
-        want = math.floor(tick) + 1 + self.look_ahead
+        # a tick computed at its due time exactly can come out a rounding error below the
+        # integer (a wake-up on the rig's tick, as on the virtual clock): that tick has come
+        want = math.floor(tick + TICK_EPS) + 1 + self.look_ahead
         return min(want, consumed + self.capacity) if capped else want
 
 

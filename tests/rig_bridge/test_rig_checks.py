@@ -12,6 +12,7 @@ import pytest
 from rig_bridge import BridgeOptions, run_simulated
 from rig_bridge.bridge import Bridge, measurement_loss
 from rig_bridge.checks import DEFAULT_MAX_LOSS, check_bridge_options, check_sim_options
+from rig_bridge.clock import VirtualClock
 from rig_bridge.errors import RigError
 from rig_bridge.log import McapLogger
 from rig_bridge.protocols import build_protocol, check_limits
@@ -172,7 +173,8 @@ def test_a_rig_log_never_replaces_a_file(tmp_path):
 def test_overwrite_replaces_an_earlier_log(tmp_path):
     old = tmp_path / "old.mcap"
     old.write_bytes(b"an earlier log")
-    s = run_simulated("smoke", log=old, bridge_options={"watchdog_s": 2.0, "overwrite_log": True})
+    s = run_simulated("smoke", log=old, bridge_options={"watchdog_s": 2.0, "overwrite_log": True},
+                      clock=VirtualClock())
     assert s["end_reason"] == "completed" and old.stat().st_size > 1000
 
 
@@ -183,7 +185,7 @@ def test_measurement_loss_beyond_the_threshold_is_not_completed(tmp_path):
 
     path = tmp_path / "loss.mcap"
     s = run_simulated(SHORT, log=path, sim_options={"frame_loss": 0.3, "seed": 3},
-                      bridge_options={"watchdog_s": 2.0})
+                      bridge_options={"watchdog_s": 2.0}, clock=VirtualClock())
     assert s["end_reason"] == "measurement_loss"
     assert s["measurement_loss"] > DEFAULT_MAX_LOSS
     assert s["measurement_loss"] == pytest.approx(measurement_loss(s))
@@ -191,5 +193,5 @@ def test_measurement_loss_beyond_the_threshold_is_not_completed(tmp_path):
     assert "measurement_loss" in kinds
     # a threshold above the loss lets the same run complete
     s2 = run_simulated(SHORT, sim_options={"frame_loss": 0.3, "seed": 3},
-                       bridge_options={"watchdog_s": 2.0, "max_loss": 0.95})
+                       bridge_options={"watchdog_s": 2.0, "max_loss": 0.95}, clock=VirtualClock())
     assert s2["end_reason"] == "completed"

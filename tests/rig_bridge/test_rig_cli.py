@@ -1,6 +1,7 @@
 """The rig commands as a new user meets them (issue 19): without a CAN interface one line naming
 the choices; ``vfs replay --simulated`` (rig and bridge in one process, no hardware) writing a
-log and saying so; ``--quiet``."""
+log and saying so (on the virtual clock, ``--clock virtual``: the command's logic, not its timing);
+``--quiet``."""
 
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ def test_without_interface_one_line_naming_the_choices(argv, no_can_config, caps
 @pytest.mark.integration
 def test_replay_simulated_writes_a_log_and_says_so(no_can_config, capsys, tmp_path):
     argv = ["replay", "--protocol", "smoke", "--bearing", "table2.5-group1-proto1",
-            "--simulated", "--log", "run.mcap", "--summary-json", "s.json"]
+            "--simulated", "--clock", "virtual", "--log", "run.mcap", "--summary-json", "s.json"]
     assert main(argv) == 0
     out, err = capsys.readouterr()
     assert "end_reason: completed" in out and "underruns: 0" in out
@@ -47,11 +48,21 @@ def test_replay_simulated_writes_a_log_and_says_so(no_can_config, capsys, tmp_pa
     assert s["look_ahead_s"] == pytest.approx(0.2)  # in one process: the deeper default
     log = read_log(tmp_path / "run.mcap")
     assert log["complete"] and log["metadata"]["vfs_rig_log"]["interface"] == "virtual"
+    assert log["metadata"]["vfs_rig_log"]["clock"] == s["clock"] == "virtual"
     assert log["metadata"]["specimen"]["name"] == "table2.5-group1-proto1"
     assert main([*argv[:-4], "--log", "q.mcap", "--quiet"]) == 0
     out, err = capsys.readouterr()
     assert err == "" and "end_reason: completed" in out
     assert (tmp_path / "q.mcap").exists()
+
+
+def test_virtual_clock_needs_simulated_one_line(no_can_config, capsys, tmp_path):
+    argv = ["replay", "--protocol", "smoke", "--bearing", "table2.5-group1-proto1",
+            "--interface", "virtual", "--clock", "virtual", "--log", "x.mcap"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--clock virtual" in err and "--simulated" in err
+    assert not (tmp_path / "x.mcap").exists()
 
 
 def test_bad_look_ahead_is_one_line(no_can_config, capsys):

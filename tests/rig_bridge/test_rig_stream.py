@@ -1,7 +1,8 @@
 """The setpoint stream on its own: the rig's receive buffer and command player (underrun policy),
 the bridge's estimate of the rig's clock, its look-ahead window and the rig's status reports, the
-new frames; then in one process: an underrun the rig rides out, one it stops on, a look-ahead of
-one sample."""
+new frames; then in one process on the virtual clock (simulated time: a stall injected there
+lasts exactly as long as asked, whatever the machine's load): an underrun the rig rides out, one
+it stops on, a look-ahead of one sample, the log's times."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import pytest
 
 from rig_bridge import codec as C
 from rig_bridge import load_rig, read_log, run_simulated
+from rig_bridge.clock import VirtualClock
 from rig_bridge.controller import Player, SetpointBuffer
 from rig_bridge.errors import RigError
 from rig_bridge.stream import RigClock, RigReports, StreamWindow
@@ -209,15 +211,13 @@ def test_look_ahead_beyond_the_rig_buffer_is_refused():
 REAL_TIME_RIG = {"pause_on_stall_s": None}
 
 
-def _stall_once(at_seq: int, seconds: float):
-    import time
-
+def _stall_once(clock: VirtualClock, at_seq: int, seconds: float):
     done = []
 
-    def progress(st):  # runs in the loop thread: a PC stall (the rig thread runs on)
+    def progress(st):  # runs in the loop thread: a PC stall (the rig runs on)
         if st["seq"] > at_seq and not done:
             done.append(st["seq"])
-            time.sleep(seconds)
+            clock.sleep_until(clock.now() + seconds)
 
     return progress, done
 
@@ -226,19 +226,18 @@ def _stall_once(at_seq: int, seconds: float):
 def test_short_underrun_is_ridden_out(tmp_path):
     """A stall 30 ms longer than the look-ahead, shorter than the rig's extrapolation: the rig
     extrapolates, blends back, the run completes; the underrun is counted and logged."""
-    for attempt in range(3):  # a loaded machine can stretch the stall beyond the extrapolation
-        progress, done = _stall_once(1500, 0.08)
-        path = tmp_path / f"short{attempt}.mcap"
-        s = run_simulated(SHORT, log=path, rig={"controller": {"extrapolate_s": 0.2}},
-                          progress=progress, sim_options=REAL_TIME_RIG,
-                          bridge_options={"look_ahead_s": 0.05, "progress_interval_s": 0.05})
-        if s["end_reason"] == "completed":
-            break
+    clock = VirtualClock()
+    progress, done = _stall_once(clock, 1500, 0.08)
+    path = tmp_path / "short.mcap"
+    s = run_simulated(SHORT, log=path, rig={"controller": {"extrapolate_s": 0.2}},
+                      progress=progress, sim_options=REAL_TIME_RIG, clock=clock,
+                      bridge_options={"look_ahead_s": 0.05, "progress_interval_s": 0.05})
     print(f"\nshort underrun: {s['underruns']} ticks, margin {s['stream_margin_ms']} ms,"
           f" end {s['end_reason']}")
     assert done and s["end_reason"] == "completed"
-    # at least the 30 ms beyond the look-ahead; every episode shorter than the extrapolation
-    assert s["underruns"] >= 5 and s["sim"]["underrun_events"] >= 1
+    # the 30 ms beyond the look-ahead (the stall is exact in simulated time), one episode
+    # shorter than the extrapolation
+    assert 25 <= s["underruns"] <= 35 and s["sim"]["underrun_events"] == 1
     assert s["sim"]["stop_reason"] == "end"
     assert s["stream_margin_ms"] == 0.0 and s["seq_gaps"] == 0
     log = read_log(path)
@@ -253,10 +252,12 @@ def test_short_underrun_is_ridden_out(tmp_path):
 
 @pytest.mark.integration
 def test_long_stall_the_rig_stops_on_its_own(tmp_path):
-    progress, done = _stall_once(1500, 0.4)
+    clock = VirtualClock()
+    progress, done = _stall_once(clock, 1500, 0.4)
     path = tmp_path / "stop.mcap"
     s = run_simulated(SHORT, log=path, progress=progress, sim_options=REAL_TIME_RIG,
-                      bridge_options={"look_ahead_s": 0.05, "progress_interval_s": 0.05})
+                      bridge_options={"look_ahead_s": 0.05, "progress_interval_s": 0.05},
+                      clock=clock)
     sim = s["sim"]
     print(f"\nrig stop: {s['underruns']} ticks, at rest {sim['rest_s']} s"
           f" (stopped at {sim['stop_begin_s']} s), peak {sim['stop_decel_max_m_s2']:.2f} m/s^2")
@@ -272,7 +273,8 @@ def test_long_stall_the_rig_stops_on_its_own(tmp_path):
 @pytest.mark.integration
 def test_look_ahead_of_one_sample_runs(tmp_path):
     """The stream at its shallowest (hybrid testing): one sample ahead at 100 Hz."""
-    s = run_simulated(SHORT, rate=100.0, bridge_options={"look_ahead_s": 0.01})
+    s = run_simulated(SHORT, rate=100.0, bridge_options={"look_ahead_s": 0.01},
+                      clock=VirtualClock())
     print(f"\nlook-ahead 1 sample at 100 Hz: {s['underruns']} underruns, end {s['end_reason']},"
           f" margin {s['stream_margin_ms']} ms")
     assert s["look_ahead_samples"] == 1
@@ -284,7 +286,8 @@ def test_log_times_publish_the_rig_clock(tmp_path):
     """publish_time = the rig's sample time (RUN sent + seq / rate), log_time = when the PC got
     (or sent) it; t_rig in every measurement; the stream's metadata."""
     path = tmp_path / "clock.mcap"
-    s = run_simulated("smoke", log=path, bridge_options={"look_ahead_s": 0.05})
+    s = run_simulated("smoke", log=path, bridge_options={"look_ahead_s": 0.05},
+                      clock=VirtualClock())
     assert s["end_reason"] == "completed"
     o = read_log(path)
     md = o["metadata"]
