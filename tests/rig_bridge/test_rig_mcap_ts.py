@@ -6,13 +6,14 @@ from __future__ import annotations
 import pytest
 
 from rig_bridge import read_log, run_simulated
+from rig_bridge.clock import VirtualClock
 
 pytestmark = pytest.mark.integration
 
 @pytest.fixture(scope="module")
 def smoke_log(tmp_path_factory):
     path = tmp_path_factory.mktemp("ts") / "smoke.mcap"
-    s = run_simulated("smoke", log=path, bridge_options={"watchdog_s": 2.0})
+    s = run_simulated("smoke", log=path, bridge_options={"watchdog_s": 2.0}, clock=VirtualClock())
     assert s["end_reason"] == "completed"
     return path
 

@@ -19,6 +19,7 @@ from browser import DOM_STATE, Browser, chromium
 
 from bearing_model.io.rig_log import read_log, write_rig_log
 from rig_bridge import run_simulated
+from rig_bridge.clock import VirtualClock
 from rig_bridge.view import ViewServer, review_data, static_file
 
 pytestmark = pytest.mark.integration
@@ -128,7 +129,7 @@ def test_review_dashboard_in_browser(chrome, tmp_path):
     """vfs view run.mcap in Chromium: loops per cycle, one cycle against the twin, the twin's
     error per cycle, time series, friction, events; no page error."""
     log = tmp_path / "run.mcap"
-    run_simulated("eucentre-harmonic", log=log,
+    run_simulated("eucentre-harmonic", log=log, clock=VirtualClock(),
                   sim_options={"friction_drift": 0.2})  # later cycles differ from the first
     err = tmp_path / "view.err"
     view = _start(["view", str(log), "--port", "0"], err)
@@ -160,7 +161,7 @@ def test_review_dashboard_in_browser(chrome, tmp_path):
 
 def test_review_data_per_cycle(tmp_path):
     log = tmp_path / "smoke.mcap"
-    s = run_simulated("smoke", log=log)
+    s = run_simulated("smoke", log=log, clock=VirtualClock())
     d = review_data(log)
     assert d["meta"]["n"] == s["n_measurements"] and not d["meta"]["truncated"]
     assert [c["cycle"] for c in d["cycles"]] == [1]
@@ -173,7 +174,7 @@ def test_review_data_per_cycle(tmp_path):
 def test_review_of_a_killed_runs_log(tmp_path):
     """A log without its footer (the recorder killed): shown up to its last complete chunk."""
     full, cut = tmp_path / "full.mcap", tmp_path / "cut.mcap"
-    s = run_simulated("smoke", log=full)
+    s = run_simulated("smoke", log=full, clock=VirtualClock())
     data = full.read_bytes()
     cut.write_bytes(data[: len(data) * 2 // 3])
     d = review_data(cut)

@@ -1,12 +1,12 @@
 """End to end through the rig bridge: the simulated rig (specimen with random true friction,
 platen inertia, rig friction, sensor noise, DBC quantisation) on python-can's virtual bus in
-this process, ``eucentre-harmonic`` replayed at 1 kHz and logged to MCAP by the bridge, then
-``vfs calibrate`` on that log. Each replay takes the protocol's real time (~15 s)."""
+this process, ``eucentre-harmonic`` replayed at 1 kHz on the virtual clock (simulated time, as
+fast as the computation allows: the calibration's numbers, not the machine's timing) and logged
+to MCAP by the bridge, then ``vfs calibrate`` on that log."""
 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,19 +19,16 @@ from bearing_model.mcap_log import read_rig_log
 # ``rig_bridge.api`` rather than ``rig_bridge``: an editable install made before the package had
 # its __init__.py maps ``rig_bridge`` as a namespace package outside ``python -m pytest``
 run_simulated = pytest.importorskip("rig_bridge.api").run_simulated
+VirtualClock = pytest.importorskip("rig_bridge.clock").VirtualClock
 
 pytestmark = pytest.mark.integration
 
 
 def _run(log_path, **kw):
-    """Replay eucentre-harmonic in real time; on a machine too loaded to keep 1 kHz the bridge
-    stops early (watchdog): retry once, then skip (the calibration is not what failed)."""
-    for _ in range(2):
-        Path(log_path).unlink(missing_ok=True)  # the first try's log (a log never replaces one)
-        summary = run_simulated("eucentre-harmonic", log=log_path, **kw)
-        if summary["end_reason"] == "completed":
-            return summary
-    pytest.skip(f"bridge run ended with {summary['end_reason']!r} twice (machine overloaded?)")
+    """Replay eucentre-harmonic on the virtual clock (no machine can stop it early)."""
+    summary = run_simulated("eucentre-harmonic", log=log_path, clock=VirtualClock(), **kw)
+    assert summary["end_reason"] == "completed", summary["end_reason"]
+    return summary
 
 
 def _specimen(seed: int, n_rings: int) -> tuple[BearingSpec, BearingSpec, list[tuple]]:

@@ -1,7 +1,8 @@
 """``vfs calibrate --law ptv`` (issue 17) on synthetic heating specimens through the simulated
 rig: the rig (platen inertia, rig friction, sensor noise, DBC quantisation, a lagged noisy
-temperature sensor) on python-can's virtual bus, ``eucentre-harmonic`` replayed at 1 kHz and
-logged by the bridge. The ptv fit recovers mu_ref (2 %) and the rate (15 %); a Mokha fit of
+temperature sensor) on python-can's virtual bus, ``eucentre-harmonic`` replayed at 1 kHz on the
+virtual clock (simulated time: the calibration's numbers, not the machine's timing) and logged
+by the bridge. The ptv fit recovers mu_ref (2 %) and the rate (15 %); a Mokha fit of
 the same log is biased by the heating (its numbers are printed: docs/calibration.md)."""
 
 from __future__ import annotations
@@ -65,6 +66,7 @@ def test_fit_ptv_recovers_the_truth_and_separates_heating():
 
 
 rig_api = pytest.importorskip("rig_bridge.api")
+rig_clock = pytest.importorskip("rig_bridge.clock")
 
 
 @pytest.mark.integration
@@ -76,13 +78,9 @@ def test_calibrate_ptv_through_the_simulated_rig(tmp_path, capsys):
     model = load_bearing("table2.5-group2")
     nominal = load_bearing("table2.5-group2-ptv")
     log_path = tmp_path / "run.mcap"
-    for _ in range(2):
-        summary = rig_api.run_simulated("eucentre-harmonic", log=log_path, bearing=nominal,
-                                        specimen=spec)
-        if summary["end_reason"] == "completed":
-            break
-    else:
-        pytest.skip(f"bridge run ended with {summary['end_reason']!r} twice (overloaded?)")
+    summary = rig_api.run_simulated("eucentre-harmonic", log=log_path, bearing=nominal,
+                                    specimen=spec, clock=rig_clock.VirtualClock())
+    assert summary["end_reason"] == "completed"
     log = read_rig_log(log_path)
     assert np.ptp(log.extra["temperature"]) > 20.0  # the specimen heated, the sensor saw it
     out = tmp_path / "cal.json"
