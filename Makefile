@@ -38,7 +38,11 @@ demo: $(STAMP)
 	$(BIN)/python examples/demo.py
 
 test: lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not realtime"
+
+# the tests that need the machine to keep real time (pyproject.toml, marker realtime)
+test-realtime: $(STAMP)
+	$(BIN)/python -m pytest -q -m realtime
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
