@@ -19,11 +19,17 @@ applied isolator displacement is the rig's measured ``ux`` of ``/rig/measurement
   stops on its own, the test ends ``underrun`` (exit 1) with a complete log.
 
 The rig is eucentre-sim with the controller's ``extrapolate_s`` at 100 ms (what bounds the PC
-stall a one-sample stream rides out; 20 ms by default). A run without an injected stall that still
-ends on the rig's own underrun stop met a longer stall of this shared machine: it is repeated
-(3 attempts, then skipped naming it), as in test_rig_timing.py.
+stall a one-sample stream rides out; 20 ms by default).
 
-About 6 min in all (``pytest -m "not slow"`` leaves them out; ``-s`` prints the numbers).
+Real time (marker ``realtime``, realtime_check.py): before any physical assertion each run's own
+timing counters say whether the machine kept real time: without an injected stall at most 2 %
+of the steps underran (the benchmark's loaded machine: 0.25-1.5 %), no bridge wake-up or rig tick
+later than the rig's extrapolation, the clock ratio within 1 %, no underrun stop of the rig's
+own; with the injected 30 ms freezes none stretched beyond 50 ms. A run that fails these is
+rerun once, then the test fails with the diagnosis ("machine could not keep real time: ...").
+
+About 6 min in all (``pytest -m "not realtime"`` and ``-m "not slow"`` leave them out; ``-s``
+prints the numbers).
 """
 
 from __future__ import annotations
@@ -34,12 +40,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from netns import needs_netns, run_in_netns, sim_stats
+from realtime_check import assert_kept_real_time, realtime_attempts
 
 from bearing_model import load_bearing
 from bearing_model.analysis.groundmotion import load_ground_motion
 from rig_bridge import read_log
 
-pytestmark = [pytest.mark.integration, pytest.mark.slow]
+pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.realtime]
 
 ROOT = Path(__file__).resolve().parents[2]
 STRUCTURE = ROOT / "examples" / "structure_3story_hybrid.json"
@@ -74,20 +81,44 @@ def _specimen(tmp_path: Path, factor: float, R: float | None = None) -> Path:
 #: to 100 ms before it stops on its own (20 ms by default): a one-sample stream rides out a PC
 #: stall this long less the bridge's catch-up on the stall's backlog (docs/hybrid.md).
 HYBRID_RIG = {"name": "eucentre-sim, hybrid", "controller": {"extrapolate_s": 0.1}}
-ATTEMPTS = 3
+#: a run in real time: at most this fraction of its steps underran (single late ticks, bridged)
+MAX_UNDERRUN_FRACTION = 0.02
+#: a bridge wake-up or rig tick this late [s] is beyond what the rig rides out (extrapolate_s)
+MAX_LATE_S = 0.1
+#: an injected 30 ms freeze the machine stretched beyond this [s] is not the test's freeze
+MAX_FREEZE_S = 0.05
 
 
-def _run(tmp_path: Path, tag: str, *, stall: str = "", **kw: object) -> dict:
-    """:func:`_run_once`; a run without an injected stall that ended on the rig's underrun
-    stop suffered a stall of this shared machine's own longer than the rig rides out: it is
-    repeated (up to ATTEMPTS times, then the test is skipped naming the stall)."""
-    for i in range(ATTEMPTS):
-        out = _run_once(tmp_path, f"{tag}{i or ''}", stall=stall, **kw)  # type: ignore[arg-type]
-        if stall or out["summary"]["end_reason"] != "underrun":
-            return out
-        print(f"\n{tag}: attempt {i + 1} ended on an underrun (a stall of the machine's own,"
-              f" late_max {out['sim'].get('late_max_s')} s): repeated")
-    pytest.skip(f"{tag}: every attempt hit a PC stall longer than the rig rides out")
+def _kept_real_time(run: dict) -> None:
+    """The run's own timing counters (realtime_check.py), before any physical assertion: a run
+    without an injected stall (``run["stall"]`` empty) in real time; with the 30 ms freezes none
+    stretched; with a 600 ms one, the freeze hit a running test."""
+    s, stall = run["summary"], run["stall"]
+    if s is None:
+        return  # no summary: _run_once's own assertion says why
+    stalls = run["stalls"]
+    if not stall:
+        own = ["the rig stopped on its own (underrun)"] if s["end_reason"] == "underrun" else []
+        assert_kept_real_time(s, run["sim"],
+                              max_underruns=int(MAX_UNDERRUN_FRACTION * s["hybrid_n_steps"]),
+                              max_late_s=MAX_LATE_S, max_rig_late_s=MAX_LATE_S, extra=own)
+    elif "--stop 0.03" in stall:
+        own = ([f"a 30 ms freeze lasted {1e3 * max(stalls):.0f} ms"]
+               if stalls and max(stalls) > MAX_FREEZE_S else [])
+        assert_kept_real_time(s, run["sim"], max_underruns=None, max_late_s=MAX_FREEZE_S,
+                              extra=own)
+    else:
+        own = [] if stalls else [f"the test ended ({s['end_reason']}) before the freeze hit it"]
+        assert_kept_real_time(s, run["sim"], max_underruns=None, clock_tolerance=None,
+                              extra=own)
+
+
+def _run(tmp_path: Path, tag: str, **kw: object) -> dict:
+    """:func:`_run_once`, rerun once when the machine did not keep real time
+    (:func:`_kept_real_time`), then failed with the diagnosis."""
+    return realtime_attempts(
+        lambda i: _run_once(tmp_path, f"{tag}{i or ''}", **kw),  # type: ignore[arg-type]
+        _kept_real_time, tag)
 
 
 def _run_once(tmp_path: Path, tag: str, *, bearing: str = MODEL, specimen: str | Path = MODEL,
@@ -114,10 +145,12 @@ RC=$?
 wait $SIM
 echo "hybrid exit $RC"
 """, timeout=timeout)
-    out = {"dir": d, "log": log, "stdout": r.stdout, "stderr": r.stderr,
+    out = {"dir": d, "log": log, "stdout": r.stdout, "stderr": r.stderr, "stall": stall,
            "rc": int(r.stdout.split("hybrid exit ")[-1].split()[0]) if "hybrid exit" in r.stdout
            else None, "sim": sim_stats((d / "sim.err").read_text())}
     out["summary"] = json.loads(summ.read_text()) if summ.exists() else None
+    stalls = d / "stalls.json"
+    out["stalls"] = json.loads(stalls.read_text())["stops_s"] if stalls.exists() else []
     assert out["summary"] is not None, (d / "hybrid.err").read_text()[-3000:]
     return out
 
@@ -236,16 +269,9 @@ def test_divergence_ends_in_a_controlled_stop(tmp_path: Path) -> None:
 @needs_netns
 def test_pc_stalls(tmp_path: Path) -> None:
     ref = _analyze(tmp_path, MODEL, 1e-3)
-    for i in range(ATTEMPTS):  # a freeze the loaded machine stretched far beyond 30 ms: again
-        run = _run(tmp_path, f"stall30_{i}",
-                   stall="--every 1.0 --stop 0.03 --wait-file {log} --min-bytes 300000")
-        s = run["summary"]
-        stalls = json.loads((run["dir"] / "stalls.json").read_text())["stops_s"]
-        if max(stalls) < 0.05:
-            break
-        print(f"\nattempt {i + 1}: a freeze lasted {max(stalls) * 1e3:.0f} ms: repeated")
-    else:
-        pytest.skip("every attempt had a freeze stretched beyond 50 ms by the machine")
+    run = _run(tmp_path, "stall30_",
+               stall="--every 1.0 --stop 0.03 --wait-file {log} --min-bytes 300000")
+    s, stalls = run["summary"], run["stalls"]
     peak, rms = _compare(run, ref, 1e-3)
     _report(f"30 ms stalls x{len(stalls)}", run, peak, rms)
     assert len(stalls) >= 10 and min(stalls) >= 0.03

@@ -1,7 +1,9 @@
 """Watching a run live (issue 15): the Foxglove WebSocket stream (``rig_bridge.live``), the
 shipped Foxglove layout, and bad input (a port in use, a viewer that stalls or disconnects).
 The cross-process acceptance runs in a private network namespace; the browser tests are
-test_rig_view.py."""
+test_rig_view.py. The runs watched live are real time (marker ``realtime``, realtime_check.py):
+their own counters first (no underrun, the clock ratio within 1 %), a rerun once, then the
+diagnosis."""
 
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ pytest.importorskip("websockets")
 import fox_client  # noqa: E402
 from netns import needs_netns  # noqa: E402
 from netns import run_in_netns as _run_in_netns  # noqa: E402
+from realtime_check import assert_kept_real_time, realtime_attempts  # noqa: E402
 
 from bearing_model.io.rig_log import (  # noqa: E402
     EVENT_TOPIC,
@@ -63,17 +66,26 @@ def _check_channels(rep: dict) -> None:
     assert json.loads(ch[STATUS_TOPIC]["schema"]) == STATUS_SCHEMA
 
 
+def _kept(x: tuple) -> None:
+    assert_kept_real_time(x[0])
+
+
 # -- in process ----------------------------------------------------------------------------------
+@pytest.mark.realtime
 def test_live_stream_in_process(tmp_path):
     """run_simulated(live=server): a viewer sees the four channels, decimated measurements and
     predictions of the same ticks, every event (also as foxglove.Log), the final status; the log
     keeps every tick."""
-    log = tmp_path / "live.mcap"
-    with LiveServer(port=0, rate_Hz=100) as server:
-        th, rep = _watch(server.url, 30)
-        s = run_simulated("smoke", log=log, live=server)
-        server.close(linger_s=0.5)
-        th.join(40)
+    def once(i: int) -> tuple:
+        log = tmp_path / f"live{i}.mcap"
+        with LiveServer(port=0, rate_Hz=100) as server:
+            th, rep = _watch(server.url, 30)
+            s = run_simulated("smoke", log=log, live=server)
+            server.close(linger_s=0.5)
+            th.join(40)
+        return s, rep, log, server
+
+    s, rep, log, server = realtime_attempts(once, _kept, "live stream in process")
     assert rep.get("subprotocol") == "foxglove.sdk.v1", rep
     _check_channels(rep)
     assert s["end_reason"] == "completed" and s["seq_gaps"] == 0
@@ -94,18 +106,23 @@ def test_live_stream_in_process(tmp_path):
     assert server.published[MEASUREMENT_TOPIC] == (n + 9) // 10
 
 
+@pytest.mark.realtime
 def test_stalled_and_dropped_viewers_never_touch_the_run(tmp_path):
     """One viewer that never reads, one that drops its connection mid-run, one that watches:
     the run completes with every tick logged; the watching viewer gets the whole stream."""
-    log = tmp_path / "stall.mcap"
-    with LiveServer(port=0, backlog=64) as server:
-        t1, stalled = _watch(server.url, 8, stall=True)
-        t2, dropped = _watch(server.url, 8, disconnect_after=0.8)
-        t3, good = _watch(server.url, 30)
-        s = run_simulated("smoke", log=log, live=server)
-        server.close(linger_s=0.5)
-        for t in (t1, t2, t3):
-            t.join(40)
+    def once(i: int) -> tuple:
+        log = tmp_path / f"stall{i}.mcap"
+        with LiveServer(port=0, backlog=64) as server:
+            t1, stalled = _watch(server.url, 8, stall=True)
+            t2, dropped = _watch(server.url, 8, disconnect_after=0.8)
+            t3, good = _watch(server.url, 30)
+            s = run_simulated("smoke", log=log, live=server)
+            server.close(linger_s=0.5)
+            for t in (t1, t2, t3):
+                t.join(40)
+        return s, stalled, dropped, good, log
+
+    s, stalled, dropped, good, log = realtime_attempts(once, _kept, "stalled viewers")
     assert s["end_reason"] == "completed" and s["seq_gaps"] == 0 and s["underruns"] == 0
     assert stalled["closed"] == "stalled (never read)"
     assert dropped["closed"] == "disconnected by the client"
@@ -114,13 +131,18 @@ def test_stalled_and_dropped_viewers_never_touch_the_run(tmp_path):
     assert out["complete"] and len(out["messages"][MEASUREMENT_TOPIC]) == s["n_measurements"]
 
 
+@pytest.mark.realtime
 def test_live_without_log(tmp_path):
     """--live without --log: the stream alone."""
-    with LiveServer(port=0) as server:
-        th, rep = _watch(server.url, 30)
-        s = run_simulated("smoke", live=server)
-        server.close(linger_s=0.3)
-        th.join(40)
+    def once(i: int) -> tuple:
+        with LiveServer(port=0) as server:
+            th, rep = _watch(server.url, 30)
+            s = run_simulated("smoke", live=server)
+            server.close(linger_s=0.3)
+            th.join(40)
+        return s, rep
+
+    s, rep = realtime_attempts(once, _kept, "live without log")
     assert s["end_reason"] == "completed"
     assert rep["counts"][MEASUREMENT_TOPIC] > 50
 
@@ -187,6 +209,7 @@ def _summary_line(s: dict) -> str:
 
 @pytest.mark.integration
 @pytest.mark.slow
+@pytest.mark.realtime
 @needs_netns
 def test_cross_process_live_eucentre_harmonic(tmp_path):
     """rig-sim and replay --live as two processes over udp_multicast, a viewer as a third, in a
@@ -194,26 +217,37 @@ def test_cross_process_live_eucentre_harmonic(tmp_path):
     as json/jsonschema and >= 50 messages/s of measurements and predictions carrying ux and Fx;
     the log is complete; the stream margin is that of the same run without --live, within
     noise (the run without it goes first, in the same namespace)."""
-    rep_file = tmp_path / "viewer.json"
-    body = ""
-    for name, live in (("base", ""), ("live", "--live --live-port 8765")):
-        viewer = (f"$PY {CLIENT} ws://127.0.0.1:8765 --seconds 60 --out {rep_file} &\n"
-                  "VIEW=$!\n") if live else ""
-        body += f"""\
-            $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --idle-timeout 5 --realtime \\
-                2> {tmp_path}/sim-{name}.err &
-            SIM=$!
-            {viewer}
-            $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 $BUS \\
-                --log {tmp_path}/{name}.mcap --summary-json {tmp_path}/{name}.json \\
-                --watchdog 1.0 --look-ahead 1 --quiet {live} || {{ echo "{name} run"; exit 1; }}
-            wait $SIM
-            """
-    body += "wait $VIEW\n"
-    r = _run_in_netns(tmp_path, body, timeout=300)
+    def once(i: int) -> tuple:
+        d = tmp_path / f"run{i}"
+        d.mkdir()
+        rep_file = d / "viewer.json"
+        body = ""
+        for name, live in (("base", ""), ("live", "--live --live-port 8765")):
+            viewer = (f"$PY {CLIENT} ws://127.0.0.1:8765 --seconds 60 --out {rep_file} &\n"
+                      "VIEW=$!\n") if live else ""
+            body += f"""\
+                $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --idle-timeout 5 \\
+                    --realtime 2> {d}/sim-{name}.err &
+                SIM=$!
+                {viewer}
+                $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 \\
+                    $BUS --log {d}/{name}.mcap --summary-json {d}/{name}.json --watchdog 1.0 \\
+                    --look-ahead 1 --quiet {live} || {{ echo "{name} run"; exit 1; }}
+                wait $SIM
+                """
+        body += "wait $VIEW\n"
+        return _run_in_netns(d, body, timeout=300), d
+
+    def kept(x: tuple) -> None:  # both runs, the one without a viewer and the one with
+        for name in ("base", "live"):
+            p = x[1] / f"{name}.json"
+            assert_kept_real_time(json.loads(p.read_text()) if p.exists() else None)
+
+    r, d = realtime_attempts(once, kept, "live across processes")
+    rep_file = d / "viewer.json"
     assert r.returncode == 0, r.stdout + r.stderr
-    base = json.loads((tmp_path / "base.json").read_text())
-    live = json.loads((tmp_path / "live.json").read_text())
+    base = json.loads((d / "base.json").read_text())
+    live = json.loads((d / "live.json").read_text())
     rep = json.loads(rep_file.read_text())
     print(f"\nwithout --live: {_summary_line(base)}\nwith --live, 1 viewer: {_summary_line(live)}"
           f"\nviewer: {rep['counts']}")
@@ -227,7 +261,7 @@ def test_cross_process_live_eucentre_harmonic(tmp_path):
         assert span > 10 and rate >= 50, (topic, rep["counts"][topic], span)
     assert {"ux", "Fx"} <= set(rep["samples"][MEASUREMENT_TOPIC][0])
     assert "Fx" in rep["samples"][PREDICTION_TOPIC][0]
-    out = read_log(tmp_path / "live.mcap")
+    out = read_log(d / "live.mcap")
     seqs = [m["seq"] for m in out["messages"][MEASUREMENT_TOPIC]]
     assert out["complete"] and seqs == list(range(15080))  # no gaps, not decimated
     assert len(out["messages"][PREDICTION_TOPIC]) == 15080

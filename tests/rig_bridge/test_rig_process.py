@@ -1,6 +1,11 @@
 """rig-sim and replay as two processes over python-can's udp_multicast, inside a private network
 namespace created by the test (``unshare -n``; lo up; 224.0.0.0/4 routed to lo). Multicast is
-never used in the default namespace. Skipped when unshare is not permitted."""
+never used in the default namespace. Skipped when unshare is not permitted.
+
+The streams between the processes are real time (marker ``realtime``, realtime_check.py): their
+runs' own counters first (no underrun with a 1 s look-ahead, the clock ratio within 1 %), a
+rerun once, then the diagnosis. The killed bridge's log, the rig-sim's exit on silence and a
+replay without a rig assert no timing and run with ``make test``."""
 
 from __future__ import annotations
 
@@ -11,24 +16,30 @@ import numpy as np
 import pytest
 from netns import needs_netns
 from netns import run_in_netns as _run_in_netns
+from realtime_check import assert_kept_real_time, realtime_attempts
 
 from rig_bridge import read_log
 
 pytestmark = pytest.mark.integration
 
 
-@needs_netns
-def test_cross_process_eucentre_harmonic(tmp_path):
-    log = tmp_path / "xp.mcap"
-    summ = tmp_path / "summary.json"
+def _summary(path):
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _eucentre(d):
+    """rig-sim and replay of eucentre-harmonic in a fresh namespace: (result, log, summary)."""
+    d.mkdir()
+    log = d / "xp.mcap"
+    summ = d / "summary.json"
     # the rig and the bridge on their own cores (as on a lab PC); with one core, no pinning.
     # The rig-sim stands for a real-time controller (--realtime, best effort); the replay
     # streams 1 s ahead so that this shared machine's own stalls (up to 0.4 s seen) do not end
     # the run (the timing acceptance with the default 50 ms is test_rig_timing.py)
     pin_sim, pin_br = ("--cpu 1", "--cpu 0") if len(os.sched_getaffinity(0)) >= 2 else ("", "")
-    r = _run_in_netns(tmp_path, f"""\
+    r = _run_in_netns(d, f"""\
         $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --idle-timeout 5 {pin_sim} \\
-            --realtime 2> {tmp_path}/sim.err &
+            --realtime 2> {d}/sim.err &
         SIM=$!
         $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 $BUS \\
             --log {log} --summary-json {summ} --watchdog 1.0 {pin_br} --look-ahead 1
@@ -36,6 +47,15 @@ def test_cross_process_eucentre_harmonic(tmp_path):
         wait $SIM
         exit $RC
         """)
+    return r, log, summ
+
+
+@pytest.mark.realtime
+@needs_netns
+def test_cross_process_eucentre_harmonic(tmp_path):
+    r, log, summ = realtime_attempts(lambda i: _eucentre(tmp_path / f"run{i}"),
+                                     lambda x: assert_kept_real_time(_summary(x[2])),
+                                     "eucentre-harmonic across processes")
     assert r.returncode == 0, r.stdout + r.stderr
     s = json.loads(summ.read_text())
     print(f"\neucentre-harmonic across processes: misses {s['deadline_misses']}/{s['wakeups']}"
@@ -112,15 +132,13 @@ def test_replay_without_rig_fails_cleanly(tmp_path):
     assert r.returncode == 2 and "no heartbeat from the rig" in r.stderr
 
 
-@needs_netns
-def test_cross_process_fd_with_faults(tmp_path):
-    """CAN FD framing over udp_multicast, 5 % frame loss and malformed frames from the rig-sim
-    CLI: the replay completes, counts the gaps and bad frames, logs every measurement it got."""
-    log = tmp_path / "fd.mcap"
-    summ = tmp_path / "summary.json"
-    r = _run_in_netns(tmp_path, f"""\
+def _fd_with_faults(d):
+    d.mkdir()
+    log = d / "fd.mcap"
+    summ = d / "summary.json"
+    r = _run_in_netns(d, f"""\
         $VFS rig-sim --specimen table2.5-group1-proto1 $BUS --fd --frame-loss 0.05 \\
-            --malformed-every 100 --idle-timeout 5 --realtime 2> {tmp_path}/sim.err &
+            --malformed-every 100 --idle-timeout 5 --realtime 2> {d}/sim.err &
         SIM=$!
         $VFS replay --protocol smoke --bearing table2.5-group1-proto1 $BUS --fd \\
             --log {log} --summary-json {summ} --watchdog 2 --quiet --look-ahead 1
@@ -128,6 +146,17 @@ def test_cross_process_fd_with_faults(tmp_path):
         wait $SIM
         exit $RC
         """)
+    return r, log, summ
+
+
+@pytest.mark.realtime
+@needs_netns
+def test_cross_process_fd_with_faults(tmp_path):
+    """CAN FD framing over udp_multicast, 5 % frame loss and malformed frames from the rig-sim
+    CLI: the replay completes, counts the gaps and bad frames, logs every measurement it got."""
+    r, log, summ = realtime_attempts(lambda i: _fd_with_faults(tmp_path / f"run{i}"),
+                                     lambda x: assert_kept_real_time(_summary(x[2])),
+                                     "CAN FD with faults across processes")
     assert r.returncode == 0, r.stdout + r.stderr
     s = json.loads(summ.read_text())
     assert s["end_reason"] == "completed"

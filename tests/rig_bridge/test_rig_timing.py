@@ -14,12 +14,15 @@ scheduling: the PC is not real-time), eucentre-harmonic at 1 kHz, classic CAN fr
 - SIGKILL of the bridge: the rig is at rest within the documented time, the log up to the kill
   is readable.
 
-This machine is shared: when the replay process suffers a stall of its own at least as long as
-the look-ahead (on top of the injected one), no stream can ride it out; such a run is repeated
-(up to 3 attempts, then the test is skipped naming the stall), as is a freeze or kill test whose
-run ended (on such a stall) before the fault hit it. Any other failure fails at once.
-The four tests take about 1.5 min: ``pytest -m "not slow"`` leaves them out, ``pytest
-tests/rig_bridge/test_rig_timing.py -s`` runs them alone and prints the numbers.
+Real time (marker ``realtime``, realtime_check.py): this machine is shared. Before the
+acceptance, each run's own counters say whether the machine kept real time: no stall of the
+replay of its own at least as long as the look-ahead (on top of the injected one: no stream can
+ride that out), the rig's clock against the receive times within 1 %, no rig tick later than
+the look-ahead; for the freeze and kill tests, the fault hit a running replay. A run that fails
+these is rerun once, then the test fails with the diagnosis ("machine could not keep real time:
+..."); never skipped. Any other failure fails at once.
+The four tests take about 1.5 min: ``pytest -m "not realtime"`` and ``-m "not slow"`` leave them
+out, ``pytest tests/rig_bridge/test_rig_timing.py -s`` runs them alone and prints the numbers.
 """
 
 from __future__ import annotations
@@ -31,19 +34,22 @@ from pathlib import Path
 import numpy as np
 import pytest
 from netns import needs_netns, run_in_netns, sim_stats
+from realtime_check import assert_kept_real_time, realtime_attempts
 
 from bearing_model.io.rig_log import read_rig_log
 from rig_bridge import codec as C
 from rig_bridge import load_rig, read_log
 
-pytestmark = [pytest.mark.integration, pytest.mark.slow]
+pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.realtime]
 
 STALL = Path(__file__).with_name("stall.py")
 AMPLITUDE = 0.3  # eucentre-harmonic [m]
 N_STEPS = 15080
 LOOK_AHEAD = 0.05  # the replay's default [s]
 RIG = load_rig("eucentre-sim")
-ATTEMPTS = 3
+#: a replay wake-up this late [s] (the injected stall and the machine's own) is one no stream of
+#: LOOK_AHEAD rides out
+MAX_LATE_S = LOOK_AHEAD - 0.005
 #: the servo settles within this [s] once the command holds (docs/rig.md)
 SETTLE_S = 0.1
 #: stall.py: count from when the log holds about 0.5 s of the run
@@ -113,8 +119,6 @@ def _stream_checks(res: dict) -> tuple[list[str], dict]:
         problems.append(f"gaps {s['seq_gaps']}, {s['n_measurements']} measurements")
     if not np.all(np.diff(seq) == 1):
         problems.append("measurement seq not contiguous")
-    if not abs(nums["clock"] - 1.0) < 0.01:
-        problems.append(f"rig clock / receive time {nums['clock']:.4f}")
     if not (nums["track_rms"] < 0.01 and nums["track_max"] < 0.03):
         problems.append(f"tracking RMS {nums['track_rms']:.2%} max {nums['track_max']:.2%}")
     if not s["rms_over_peak"] < 0.05:
@@ -122,27 +126,43 @@ def _stream_checks(res: dict) -> tuple[list[str], dict]:
     return problems, nums
 
 
-def _overloaded(res: dict) -> str | None:
-    """Why the run cannot tell (a stall of the replay at least as long as the look-ahead, which
-    no stream can ride out), else None."""
+def _log_clock_ratio(res: dict) -> float | None:
+    """The span of t_rig against the span of the receive times of the logged measurements."""
+    if not res["log"].exists():
+        return None
+    o = read_log(res["log"])
+    meas = o["messages"].get("/rig/measurement", [])
+    rx = np.array(o["log_times"].get("/rig/measurement", [])) * 1e-9
+    if len(meas) < 2 or rx[-1] <= rx[0]:
+        return None
+    return (meas[-1]["t_rig"] - meas[0]["t_rig"]) / (rx[-1] - rx[0])
+
+
+def _kept_real_time(res: dict, *, fault_hit: bool | None = None) -> None:
+    """The run's own timing counters (realtime_check.py), before the acceptance: no replay
+    wake-up as late as the look-ahead, the rig's clock in real time (from the log), no rig tick
+    as late as the look-ahead; ``fault_hit`` False: the run ended before the fault reached it."""
     s = res["summary"]
-    if s is not None and s["late_max_s"] >= LOOK_AHEAD - 0.005:
-        return f"the replay process stalled {1e3 * s['late_max_s']:.0f} ms (machine overloaded)"
-    return None
+    extra = []
+    if fault_hit is False:
+        extra.append(f"the run ended ({(s or {}).get('end_reason')}) before the fault hit it")
+    ratio = _log_clock_ratio(res) if fault_hit is None else None
+    stream = fault_hit is None  # a run that must ride through (the freeze and kill: by design
+    # late and underrunning once the fault hit)
+    assert_kept_real_time(s, res["sim"], max_underruns=None,
+                          max_late_s=MAX_LATE_S if stream else None,
+                          max_rig_late_s=MAX_LATE_S if stream else None,
+                          clock_ratio=ratio, clock_tolerance=0.01 if stream else None,
+                          extra=extra)
 
 
 def _accept(tmp_path: Path, name: str, **kw) -> dict:
-    why = ""
-    for i in range(ATTEMPTS):
-        res = _run(tmp_path, f"{name}{i}", **kw)
-        problems, nums = _stream_checks(res)
-        print(f"\n{name} attempt {i + 1}: {nums} {problems or 'accepted'}")
-        if not problems:
-            return nums
-        why = _overloaded(res) or ""
-        if not why:
-            pytest.fail(f"{name}: {'; '.join(problems)} ({nums})")
-    pytest.skip(f"{name}: inconclusive after {ATTEMPTS} attempts: {why}")
+    res = realtime_attempts(lambda i: _run(tmp_path, f"{name}{i}", **kw), _kept_real_time, name)
+    problems, nums = _stream_checks(res)
+    print(f"\n{name}: {nums} {problems or 'accepted'}")
+    if problems:
+        pytest.fail(f"{name}: {'; '.join(problems)} ({nums})")
+    return nums
 
 
 @needs_netns
@@ -158,16 +178,11 @@ def test_cpu_hog_on_the_bridge_core_reaches_no_actuator(tmp_path):
 
 
 def _faulted(tmp_path: Path, name: str, ok, **kw) -> dict:
-    """A run whose fault must hit a running replay: repeated when the machine ended it first
-    (the replay stopped on an underrun of its own before the fault: ``ok(res)`` false)."""
-    for i in range(ATTEMPTS):
-        res = _run(tmp_path, f"{name}{i}", **kw)
-        if ok(res):
-            return res
-        print(f"\n{name} attempt {i + 1}: the run ended before the fault"
-              f" ({(res['summary'] or {}).get('end_reason')}, {_overloaded(res)})")
-    pytest.skip(f"{name}: inconclusive after {ATTEMPTS} attempts: the run ended before the fault"
-                f" ({_overloaded(res)})")
+    """A run whose fault must hit a running replay (``ok(res)``): rerun once when the machine
+    ended it first (the replay stopped on an underrun of its own before the fault), then failed
+    with that diagnosis."""
+    return realtime_attempts(lambda i: _run(tmp_path, f"{name}{i}", **kw),
+                             lambda r: _kept_real_time(r, fault_hit=bool(ok(r))), name)
 
 
 @needs_netns

@@ -1,7 +1,9 @@
 """``vfs view`` (issue 15): the dashboard in a real browser (headless Chromium over the DevTools
 protocol: the plots received points, the page logged no error, a screenshot saved), live during
 a simulated replay and on a finished run's log; bad input, one line each. Everything on
-127.0.0.1."""
+127.0.0.1. The browser tests are marker ``realtime`` (``make test-realtime``): the live one
+watches a replay in real time (its counters checked first, realtime_check.py); the review one
+reads a log made on the virtual clock."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from pathlib import Path
 
 import pytest
 from browser import DOM_STATE, Browser, chromium
+from realtime_check import assert_kept_real_time, realtime_attempts
 
 from bearing_model.io.rig_log import read_log, write_rig_log
 from rig_bridge import run_simulated
@@ -77,54 +80,76 @@ def test_page_is_package_data():
         assert "cdn" not in text.lower(), name
 
 
+@pytest.mark.realtime
 def test_live_dashboard_in_browser(chrome, tmp_path):
     """During a simulated eucentre-harmonic replay with --live, vfs view --live in Chromium: the
     plots receive points, progress and events show, no page error; when the run ends the page
-    says the stream closed (one line) and the run completed with its whole log."""
-    log = tmp_path / "live.mcap"
-    rerr, verr = tmp_path / "replay.err", tmp_path / "view.err"
-    rep = _start(["replay", "--simulated", "--protocol", "eucentre-harmonic", "--bearing",
-                  "table2.5-group1-proto1", "--log", str(log), "--live", "--live-port", "0",
-                  "--live-linger", "2", "--summary-json", str(tmp_path / "summary.json")], rerr)
-    view = None
-    try:
-        url = _wait_line(rerr, r"live: (ws://\S+)", rep)
-        view = _start(["view", "--live", url, "--port", "0"], verr)
-        page = _wait_line(verr, r"vfs view: (http://\S+)", view)
-        with Browser(chrome) as b:
-            b.open(page)
-            st = b.wait_for(f"(() => {{ const s = {DOM_STATE}; return s.points.every("
-                            "p => p[1] > 100) && s.events > 0 ? s : null; })()", timeout=60)
-            assert st, b.evaluate(DOM_STATE)
-            st = b.evaluate(DOM_STATE)
-            print("\nlive page:", st)
-            assert st["errors"] == 0, st["error_text"]
-            assert "connected" in st["status"]
-            assert re.search(r"cycle \d/3", st["progress"]), st["progress"]
-            assert len(st["points"]) == 5
-            # the screenshot in the second cycle (more of the loop to see)
-            b.wait_for("/cycle [23]\\/3/.test(document.getElementById('progress-text')"
-                       ".textContent)", timeout=30)
-            _shot(b, tmp_path / "live.png", "view_live.png")
-            rc = rep.wait(60)
-            end = b.wait_for("document.getElementById('status').textContent.includes("
-                             "'stream closed') ? document.getElementById('status')"
-                             ".textContent : null", timeout=20)
-            assert end and "the run ended" in end, end
-            assert "ended: completed" in b.evaluate(DOM_STATE)["progress"]
-            assert b.evaluate(DOM_STATE)["errors"] == 0
-            assert not b.exceptions, b.exceptions
-    finally:
-        _stop(rep)
-        if view is not None:
-            _stop(view)
-    assert rc == 0, rerr.read_text()
-    s = json.loads((tmp_path / "summary.json").read_text())
-    out = read_log(log)  # every measurement received is in the log (the stream is decimated)
+    says the stream closed (one line) and the run completed with its whole log. What the page
+    showed is asserted once the run's own counters say it kept real time (realtime_check.py)."""
+    def once(i: int) -> dict:
+        d = tmp_path / f"run{i}"
+        d.mkdir()
+        seen: dict = {"dir": d, "log": d / "live.mcap", "rerr": d / "replay.err", "rc": None}
+        verr = d / "view.err"
+        rep = _start(["replay", "--simulated", "--protocol", "eucentre-harmonic", "--bearing",
+                      "table2.5-group1-proto1", "--log", str(seen["log"]), "--live",
+                      "--live-port", "0", "--live-linger", "2", "--summary-json",
+                      str(d / "summary.json")], seen["rerr"])
+        view = None
+        try:
+            url = _wait_line(seen["rerr"], r"live: (ws://\S+)", rep)
+            view = _start(["view", "--live", url, "--port", "0"], verr)
+            page = _wait_line(verr, r"vfs view: (http://\S+)", view)
+            with Browser(chrome) as b:
+                b.open(page)
+                seen["first"] = b.wait_for(
+                    f"(() => {{ const s = {DOM_STATE}; return s.points.every("
+                    "p => p[1] > 100) && s.events > 0 ? s : null; })()", timeout=60)
+                seen["live"] = b.evaluate(DOM_STATE)
+                # the screenshot in the second cycle (more of the loop to see)
+                seen["cycle2"] = b.wait_for(
+                    "/cycle [23]\\/3/.test(document.getElementById('progress-text')"
+                    ".textContent)", timeout=30)
+                _shot(b, d / "live.png", "view_live.png")
+                seen["rc"] = rep.wait(60)
+                seen["end"] = b.wait_for(
+                    "document.getElementById('status').textContent.includes("
+                    "'stream closed') ? document.getElementById('status')"
+                    ".textContent : null", timeout=20)
+                seen["after"] = b.evaluate(DOM_STATE)
+                seen["exceptions"] = list(b.exceptions)
+        finally:
+            _stop(rep)
+            if view is not None:
+                _stop(view)
+        p = d / "summary.json"
+        seen["summary"] = json.loads(p.read_text()) if p.exists() else None
+        return seen
+
+    seen = realtime_attempts(once, lambda x: assert_kept_real_time(x["summary"]),
+                             "live dashboard")
+    st = seen["first"]
+    assert st, seen["live"]
+    st = seen["live"]
+    print("\nlive page:", st)
+    assert st["errors"] == 0, st["error_text"]
+    assert "connected" in st["status"]
+    assert re.search(r"cycle \d/3", st["progress"]), st["progress"]
+    assert len(st["points"]) == 5
+    assert seen["cycle2"]
+    end = seen["end"]
+    assert end and "the run ended" in end, end
+    assert "ended: completed" in seen["after"]["progress"]
+    assert seen["after"]["errors"] == 0
+    assert not seen["exceptions"], seen["exceptions"]
+    assert seen["rc"] == 0, seen["rerr"].read_text()
+    s = seen["summary"]
+    out = read_log(seen["log"])  # every measurement received is in the log (decimated stream)
     assert out["complete"] and len(out["messages"]["/rig/measurement"]) == s["n_measurements"]
     assert s["n_setpoints"] == 15080 and s["end_reason"] == "completed"
 
 
+@pytest.mark.realtime
 def test_review_dashboard_in_browser(chrome, tmp_path):
     """vfs view run.mcap in Chromium: loops per cycle, one cycle against the twin, the twin's
     error per cycle, time series, friction, events; no page error."""
