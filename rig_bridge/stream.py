@@ -26,7 +26,6 @@ from typing import Any
 
 from . import codec as C
 
-
 #: The rounding tolerance of a tick [ticks] (:meth:`StreamWindow.target`): 1 ns at 1 kHz.
 TICK_EPS = 1e-6
 

@@ -221,3 +221,36 @@ def test_bridge_stall_controlled_stop(tmp_path):
                       clock=clock)
     assert stalled and s["end_reason"] == "stall"
     assert s["late_max_s"] == pytest.approx(0.6, abs=0.002)
+
+
+def test_virtual_clock_is_exact_and_deterministic(tmp_path):
+    """Simulated time keeps every deadline: no deadline miss, no late rig tick, no underrun, the
+    rig's clock exactly the receive clock; the stall-free run lasts the protocol (plus the hold
+    and the drain), and the same run twice gives the same log, message for message."""
+    runs = []
+    for i in range(2):
+        clock = VirtualClock()
+        path = tmp_path / f"v{i}.mcap"
+        s = run_simulated(SHORT, log=path, sim_options={"frame_loss": 0.01, "seed": 5},
+                          bridge_options=CALM, clock=clock)
+        runs.append((s, read_log(path), clock))
+    s, log, clock = runs[0]
+    assert s["end_reason"] == "completed" and s["clock"] == "virtual"
+    assert s["deadline_misses"] == 0 and s["late_max_s"] == 0.0
+    assert s["underruns"] == 0 and s["sim"]["late_ticks"] == 0 and s["sim"]["paused_s"] == 0.0
+    assert s["clock_ratio"] == pytest.approx(1.0, abs=1e-9)
+    assert s["n_steps"] / 1000.0 < clock.elapsed < s["n_steps"] / 1000.0 + 1.0
+    assert log["metadata"]["vfs_rig_log"]["clock"] == "virtual"
+    s2, log2, _ = runs[1]
+    for k in ("n_measurements", "seq_gaps", "rms_over_peak", "events", "wakeups"):
+        assert s2[k] == s[k], k
+    real = ("wall_s", "cpu_s", "cpu_fraction", "log")  # the machine's, and the path
+
+    def same(m):  # the end event carries the summary: without what the machine measured
+        return {**m, "data": {k: v for k, v in m["data"].items() if k not in real}}
+
+    for topic, msgs in log["messages"].items():
+        other = log2["messages"][topic]
+        if topic == "/bridge/event":
+            msgs, other = [same(m) for m in msgs], [same(m) for m in other]
+        assert other == msgs, topic
