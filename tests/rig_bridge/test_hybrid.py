@@ -200,3 +200,35 @@ def test_cli_rehearse_and_user_errors(tmp_path: Path, capsys: pytest.CaptureFixt
     assert not (tmp_path / "x.mcap").exists()
     assert main([*base, "--rehearse", "--specimen", str(soft_specimen(tmp_path, 0.1, 2.0))]) == 1
     assert "end_reason: diverged" in capsys.readouterr().out
+
+
+def test_hybrid_bridge_on_the_virtual_clock(setup5: HybridSetup) -> None:
+    """The hybrid bridge itself (a one-sample stream, each command from the measurement before)
+    against the simulated rig in this process on the virtual clock (rig_bridge.clock): every
+    step in time, no underrun, and the test's result as the lockstep rehearsal's (within 5 %
+    of the analysis); the real-time runs of it are test_hybrid_process.py."""
+    import uuid
+
+    from rig_bridge.clock import VirtualClock
+    from rig_bridge.hybrid import run_hybrid
+    from rig_bridge.sim import RigSimulator, SimOptions
+    from rig_bridge.transport import open_bus
+
+    clock = VirtualClock()
+    chan = f"vfs-hybrid-{uuid.uuid4().hex[:8]}"
+    bus_rig, bus_br = open_bus("virtual", chan), open_bus("virtual", chan)
+    sim = RigSimulator(bus_rig, MODEL, None, SimOptions(rate=setup5.options.rate), clock=clock)
+    sim.start()
+    try:
+        s = run_hybrid(None, None, None, setup=setup5, bus=bus_br, clock=clock)
+    finally:
+        sim.stop()
+        bus_br.shutdown()
+        bus_rig.shutdown()
+    assert s["end_reason"] == "completed" and s["clock"] == "virtual"
+    assert s["hybrid_steps"] == s["hybrid_n_steps"] == setup5.n_steps
+    assert s["underruns"] == 0 and s["seq_gaps"] == 0 and s["deadline_misses"] == 0
+    assert abs(s["peak_error"]) < 0.05 and s["rms_over_peak_applied"] < 0.05
+    assert abs(s["energy_error"]) < 0.05
+    assert s["rms_over_peak_applied"] == pytest.approx(
+        setup5.rehearsal["rehearsal_rms_over_peak_applied"], abs=0.01)
