@@ -75,16 +75,16 @@ def timing_problems(summary: Mapping[str, Any] | None, sim: Mapping[str, Any] | 
                    f" {100 * clock_tolerance:g} % of 1)")
     late = _num(summary, "late_max_s")
     if max_late_s is not None and late is not None and late > max_late_s:
-        out.append(f"the bridge woke up {1e3 * late:.0f} ms late (at most"
-                   f" {1e3 * max_late_s:.0f} ms)")
+        out.append(f"the bridge woke up {1e3 * late:.1f} ms late (at most"
+                   f" {1e3 * max_late_s:.1f} ms)")
     rate = _num(summary, "deadline_miss_rate")
     if max_miss_rate is not None and rate is not None and rate > max_miss_rate:
         out.append(f"deadline misses {100 * rate:.1f} % of the wake-ups (at most"
                    f" {100 * max_miss_rate:g} %)")
     rig_late = _num(sim, "late_max_s")
     if max_rig_late_s is not None and rig_late is not None and rig_late > max_rig_late_s:
-        out.append(f"the rig's ticks ran up to {1e3 * rig_late:.0f} ms late (at most"
-                   f" {1e3 * max_rig_late_s:.0f} ms)")
+        out.append(f"the rig's ticks ran up to {1e3 * rig_late:.1f} ms late (at most"
+                   f" {1e3 * max_rig_late_s:.1f} ms)")
     paused = _num(sim, "paused_s")
     if max_rig_paused_s is not None and paused is not None and paused > max_rig_paused_s:
         out.append(f"the process stalled {1e3 * paused:.0f} ms in all (the in-process rig's"

@@ -103,7 +103,7 @@ def _kept_real_time(run: dict) -> None:
                               max_underruns=int(MAX_UNDERRUN_FRACTION * s["hybrid_n_steps"]),
                               max_late_s=MAX_LATE_S, max_rig_late_s=MAX_LATE_S, extra=own)
     elif "--stop 0.03" in stall:
-        own = ([f"a 30 ms freeze lasted {1e3 * max(stalls):.0f} ms"]
+        own = ([f"a 30 ms freeze lasted {1e3 * max(stalls):.1f} ms"]
                if stalls and max(stalls) > MAX_FREEZE_S else [])
         assert_kept_real_time(s, run["sim"], max_underruns=None, max_late_s=MAX_FREEZE_S,
                               extra=own)

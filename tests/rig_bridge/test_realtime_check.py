@@ -30,7 +30,7 @@ def test_the_counters_give_the_diagnosis():
     p = timing_problems(OVERLOADED, max_underruns=400, max_late_s=0.1, max_miss_rate=0.05)
     assert p == ["2241 underruns (at most 400)",
                  "clock ratio 1.031 (rig time span / receive time span, within 1 % of 1)",
-                 "the bridge woke up 350 ms late (at most 100 ms)",
+                 "the bridge woke up 350.0 ms late (at most 100.0 ms)",
                  "deadline misses 12.0 % of the wake-ups (at most 5 %)"]
     with pytest.raises(NotRealTime, match=r"^machine could not keep real time: 2241 underruns"):
         assert_kept_real_time(OVERLOADED, max_underruns=400)
@@ -38,7 +38,7 @@ def test_the_counters_give_the_diagnosis():
     rig = {"late_max_s": "0.2", "paused_s": "None"}
     assert timing_problems({"underruns": 0}, rig, max_rig_late_s=0.1, clock_ratio=0.95) == [
         "clock ratio 0.950 (rig time span / receive time span, within 1 % of 1)",
-        "the rig's ticks ran up to 200 ms late (at most 100 ms)"]
+        "the rig's ticks ran up to 200.0 ms late (at most 100.0 ms)"]
     assert timing_problems({"underruns": 3}, max_underruns=None, extra=["mine"]) == ["mine"]
 
 
