@@ -246,12 +246,13 @@ def heating_closed_form(q: float, t: Any, diffusivity: float, conductivity: floa
 
 
 #: The accepted range of each number of :class:`PTV`: ``(">" or ">=", low, high)``, SI. Typo
-#: guards beyond any sliding bearing: a reference pressure up to 200 MPa keeps the pressure
-#: factor at zero pressure (uplift) at most 0.7^-4 = 4.2; the thermal properties span polymers
+#: guards beyond any sliding bearing: a reference pressure up to 500 MPa (above the strength of
+#: every sliding material; a study's design may size its pads to 200 MPa) keeps the pressure
+#: factor at zero pressure (uplift) at most 0.7^-10 = 35; the thermal properties span polymers
 #: to copper (diffusivity 1e-7 to 1.1e-4 m^2/s, conductivity 0.2 to 400 W/(m K)) with margin.
 PTV_BOUNDS = {
     "mu_ref": ("ge", 0.0, 2.0),
-    "p_ref": ("gt", 0.0, 200e6),
+    "p_ref": ("gt", 0.0, 500e6),
     "rate": ("ge", 0.0, 1e4),
     "diffusivity": ("gt", 0.0, 1e-2),
     "conductivity": ("gt", 0.0, 1e4),
