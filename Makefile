@@ -39,9 +39,11 @@ demo: $(STAMP)
 
 # two tiers: `make test` runs everything but the real-time acceptance tests (cross-process stream,
 # stalls, hybrid in real time, live view and browser), `make test-realtime` runs those; .ci/run runs
-# both. Each prints its 10 slowest tests.
+# both. Each prints its 10 slowest tests. `make test` spreads the suite over the machine's cores
+# (pytest-xdist; TEST_JOBS=1 runs it in one process); the real-time tier runs in one process.
+TEST_JOBS ?= auto
 test: lint
-	$(BIN)/python -m pytest -q -m "not realtime" --durations=10
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) -m "not realtime" --durations=10
 
 test-realtime: $(STAMP)
 	$(BIN)/python -m pytest -q -m realtime --durations=10

@@ -3,10 +3,14 @@ its libraries before any test imports it."""
 
 from __future__ import annotations
 
+import fcntl
 import json
 import shutil
 import subprocess
+import sys
+from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import kernel_required
 import pytest
@@ -46,6 +50,39 @@ def pytest_runtest_call(item):
         pytest.fail(kernel_required.message(why), pytrace=False)
 
 
+#: the fuzz suite's cases tried and held (tests/fuzz/fuzzlib.py), summed over pytest-xdist's
+#: workers: each worker hands its counts over at its end, the controller prints the sum
+_FUZZ_COUNTS: dict[str, Counter[str]] = {"tried": Counter(), "held": Counter()}
+
+
+def pytest_sessionfinish(session: Any) -> None:
+    out = getattr(session.config, "workeroutput", None)
+    fuzzlib = sys.modules.get("fuzzlib")
+    if out is not None and fuzzlib is not None:
+        out["fuzz_counts"] = {"tried": dict(fuzzlib.TRIED), "held": dict(fuzzlib.HELD)}
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node: Any, error: Any) -> None:
+    counts = getattr(node, "workeroutput", {}).get("fuzz_counts")
+    for key in ("tried", "held"):
+        _FUZZ_COUNTS[key].update((counts or {}).get(key, {}))
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    if hasattr(terminalreporter.config, "workeroutput"):
+        return
+    fuzzlib = sys.modules.get("fuzzlib")
+    if fuzzlib is None and _FUZZ_COUNTS["tried"]:
+        sys.path.insert(0, str(Path(__file__).resolve().parent / "fuzz"))
+        import fuzzlib
+    if fuzzlib is not None:
+        tried = _FUZZ_COUNTS["tried"] + fuzzlib.TRIED
+        if tried:
+            terminalreporter.write_line(fuzzlib.summary(tried, _FUZZ_COUNTS["held"]
+                                                        + fuzzlib.HELD))
+
+
 @pytest.fixture
 def group2():
     from bearing_model import load_bearing
@@ -62,14 +99,9 @@ def node_reader():
     reader, npm-installed into tests/js once per session; skipped when that fails)."""
     if shutil.which("node") is None or shutil.which("npm") is None:
         pytest.skip("node/npm not available")
-    if not (JS / "node_modules" / "@mcap" / "core").exists():
-        try:
-            r = subprocess.run(["npm", "install", "--no-audit", "--no-fund", "--silent"],
-                               cwd=JS, capture_output=True, text=True, timeout=300)
-        except subprocess.TimeoutExpired:
-            pytest.skip("npm install timed out")
-        if r.returncode != 0:
-            pytest.skip(f"npm install @mcap/core failed: {r.stderr.strip()[:200]}")
+    with open(JS / ".npm-install.lock", "w") as lock:  # one install for every xdist worker
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        _npm_install()
 
     def read(mode: str, path: Path) -> dict:
         r = subprocess.run(["node", str(JS / "read_mcap.js"), mode, str(path)],
@@ -78,3 +110,14 @@ def node_reader():
         return json.loads(r.stdout)
 
     return read
+
+
+def _npm_install() -> None:
+    if not (JS / "node_modules" / "@mcap" / "core").exists():
+        try:
+            r = subprocess.run(["npm", "install", "--no-audit", "--no-fund", "--silent"],
+                               cwd=JS, capture_output=True, text=True, timeout=300)
+        except subprocess.TimeoutExpired:
+            pytest.skip("npm install timed out")
+        if r.returncode != 0:
+            pytest.skip(f"npm install @mcap/core failed: {r.stderr.strip()[:200]}")

@@ -9,16 +9,7 @@ that in a subprocess when the marker is selected:
     VFS_FUZZ=slow .venv/bin/python -m pytest -q tests/fuzz  # slow
     .venv/bin/python -m pytest -q -m slow tests/fuzz  # slow
 
-The session ends with the count of cases tried and held, per contract class.
+The session ends with the count of cases tried and held, per contract class (printed by
+tests/conftest.py, summed over the pytest-xdist workers).
 """
 
-from __future__ import annotations
-
-from typing import Any
-
-from fuzzlib import TRIED, summary
-
-
-def pytest_terminal_summary(terminalreporter: Any, exitstatus: int, config: Any) -> None:
-    if TRIED:
-        terminalreporter.write_line(summary())

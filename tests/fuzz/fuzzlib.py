@@ -142,8 +142,9 @@ def base_files(w: Path) -> None:
         '"stiffness", "ratio": 0.01}}')
 
 
-def summary() -> str:
-    """One line per contract class, and the total."""
-    rows = [f"  {k:<34s} {HELD[k]:>5d} / {TRIED[k]:<5d} held" for k in sorted(TRIED)]
-    tot = f"fuzz (issue 18): {sum(HELD.values())} of {sum(TRIED.values())} cases held"
+def summary(tried: Counter[str] = TRIED, held: Counter[str] = HELD) -> str:
+    """One line per contract class, and the total (of this process's counts, or of the counts
+    given: the session's sum over its pytest-xdist workers, tests/fuzz/conftest.py)."""
+    rows = [f"  {k:<34s} {held[k]:>5d} / {tried[k]:<5d} held" for k in sorted(tried)]
+    tot = f"fuzz (issue 18): {sum(held.values())} of {sum(tried.values())} cases held"
     return "\n".join([tot, *rows])
