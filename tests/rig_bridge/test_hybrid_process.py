@@ -87,6 +87,8 @@ MAX_UNDERRUN_FRACTION = 0.02
 MAX_LATE_S = 0.1
 #: an injected 30 ms freeze the machine stretched beyond this [s] is not the test's freeze
 MAX_FREEZE_S = 0.05
+#: the integrator's displacement through 30 ms freezes every second: RMS / peak of the analysis
+MAX_STALL_TARGET_RMS = 0.10
 
 
 def _kept_real_time(run: dict) -> None:
@@ -281,7 +283,11 @@ def test_pc_stalls(tmp_path: Path) -> None:
           f" % of the analysis; the applied one carries the rig's extrapolation through each"
           f" freeze")
     assert s["underruns"] > 0 and abs(peak) < 0.5
-    assert s["rms_over_peak_target"] < 0.05
+    # Where the freezes fall is the run's own: a freeze across a velocity reversal leaves the rig
+    # extrapolating past it, and the integrator reads what the rig did. Nine quiet runs of this
+    # test (2026-12-24) gave 0.28-6.13 % RMS/peak; a bound of 5 % failed one in nine with the
+    # machine in time (its counters checked above). The claim is 10 %.
+    assert s["rms_over_peak_target"] < MAX_STALL_TARGET_RMS
     run = _run(tmp_path, "stall600",
                stall="--every 2.0 --stop 0.6 --count 1 --wait-file {log} --min-bytes 300000")
     s = run["summary"]
