@@ -116,10 +116,18 @@ def test_output_that_is_an_input_is_refused(attack, how):
         check("outputs: input or output named twice", argv, w, files, [w / "o.csv"])
 
 
-@pytest.mark.parametrize("what", ["pipe", "directory", "below a file", "dangling dir"])
+@pytest.mark.parametrize("what", ["pipe", "directory", "below a file", "dangling dir",
+                                  "symlink loop", "dangling link"])
 def test_output_that_is_not_a_regular_file_is_never_replaced(what):
     with workdir() as w:
-        if what == "pipe":
+        if what == "symlink loop":  # issue 33: written through before
+            os.symlink("target2", w / "target")
+            os.symlink("target", w / "target2")
+            out = "target"
+        elif what == "dangling link":
+            os.symlink("nowhere.csv", w / "target")
+            out = "target"
+        elif what == "pipe":
             os.mkfifo(w / "target")
             out = "target"
         elif what == "directory":
