@@ -118,7 +118,7 @@ class CResponse(ctypes.Structure):
 
 _LIB: Any = None
 _LIB_TRIED = False
-#: why :func:`_lib` returned None (see :func:`unavailable_reason`)
+#: why :func:`kernel_library` returned None (see :func:`unavailable_reason`)
 _WHY: str | None = None
 _PD = ctypes.POINTER(_d)
 
@@ -160,7 +160,7 @@ def load_library(path: str | os.PathLike[str]) -> Any:
     return lib
 
 
-def _lib() -> Any:
+def kernel_library() -> Any:
     """The compiled kernel of the installed extension (ctypes), or None when it was not built
     (or ``VFS_NO_FASTCORE`` is set, or the build is stale: then with a RuntimeWarning)."""
     global _LIB, _LIB_TRIED, _WHY
@@ -190,7 +190,7 @@ def _lib() -> Any:
 def unavailable_reason() -> str | None:
     """Why the compiled kernel is not used (``VFS_NO_FASTCORE``, ``_fastcore`` not built, a
     stale build), or None when it is loaded."""
-    _lib()
+    kernel_library()
     return None if _LIB is not None else _WHY
 
 
@@ -260,7 +260,8 @@ def law_arrays(params: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray] | No
 def applicable(params: Params) -> bool:
     """True when :func:`run_history` reproduces :func:`trial` for these parameters (compiled
     library present, laws with a kernel form, load-controlled vertical behaviour)."""
-    return _lib() is not None and not params.vertical_disp and compile_params(params) is not None
+    return (kernel_library() is not None and not params.vertical_disp
+            and compile_params(params) is not None)
 
 
 def _c_state(st: State) -> CState:
@@ -287,7 +288,7 @@ class Kernel:
 
     def __init__(self, params: Params, lib: Any = None) -> None:
         """``lib``: a library from :func:`load_library` (default: the installed extension)."""
-        lib = lib if lib is not None else _lib()
+        lib = lib if lib is not None else kernel_library()
         if lib is None:
             raise InputError("the compiled kernel is not built", field="fast")
         c = compile_params(params)
@@ -412,7 +413,7 @@ def run_history(
     cols = [np.ascontiguousarray(a, dtype=float) for a in (ux, uy, vx, vy, W)]
     row = ctypes.c_long(-1)
     val = ctypes.c_double(0.0)
-    code = _lib().vfs_history(
+    code = kernel_library().vfs_history(
         ctypes.byref(c),
         n,
         *(_ptr(a) for a in cols),
@@ -461,4 +462,4 @@ def simulate_many(
 
 
 def info() -> dict[str, Any]:
-    return {"compiled": _lib() is not None, "threads": os.cpu_count()}
+    return {"compiled": kernel_library() is not None, "threads": os.cpu_count()}

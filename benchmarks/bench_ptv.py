@@ -77,7 +77,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=100_000)
     a = ap.parse_args()
-    if fast._lib() is None:
+    if fast.kernel_library() is None:
         sys.exit("the compiled kernel is not built")
     n, chunks = 10_000, max(2, a.steps // 10_000)
     print(f"kernel run_history, unidirectional, ns per step (best of 5), chunks of {n} steps, "

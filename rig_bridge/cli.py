@@ -33,7 +33,8 @@ if TYPE_CHECKING:
     import can
 
 
-def _bus_args(p: argparse.ArgumentParser) -> None:
+def bus_args(p: argparse.ArgumentParser) -> None:
+    """The bus, rig and timing options of every rig command (`vfs rig-sim`, `replay`, `hybrid`)."""
     g = p.add_argument_group("CAN bus (python-can)")
     g.add_argument("--interface", help="python-can interface (socketcan, pcan, vector, virtual,"
                    " udp_multicast, ...); default from VFS_CAN_INTERFACE / python-can config")
@@ -75,7 +76,8 @@ def _extra(items: list[str]) -> dict[str, Any]:
 _TRY_SIMULATED = "without hardware: vfs replay --simulated (the rig and the bridge in one process)"
 
 
-def _open(args: argparse.Namespace) -> can.BusABC:
+def open_cli_bus(args: argparse.Namespace) -> can.BusABC:
+    """The bus of the command line's options (one line naming the choices when none is set)."""
     from .checks import check_bitrates
     from .terminal import guard_peer_logs
     from .transport import bus_config, configured_interface, no_interface_message, open_bus
@@ -109,7 +111,7 @@ def _cpus(s: str) -> set[int]:
     return cpus
 
 
-def _pin(args: argparse.Namespace) -> None:
+def pin_cli_cpus(args: argparse.Namespace) -> None:
     """Apply ``--cpu`` (a RigError names the option when the CPUs are not available)."""
     if args.cpu is None:
         return
@@ -138,8 +140,8 @@ def cmd_rig_sim(args: argparse.Namespace) -> int:
                      idle_timeout=args.idle_timeout, exit_on_stop=not args.keep_running,
                      seed=args.seed, realtime=args.realtime, servo_substeps=args.servo_substeps)
     check_sim_options(opt)  # every option checked before the bus is opened (rig_bridge.checks)
-    _pin(args)
-    bus = _open(args)
+    pin_cli_cpus(args)
+    bus = open_cli_bus(args)
     try:
         sim = RigSimulator(bus, args.specimen, args.rig, opt)
         if not args.quiet:
@@ -209,7 +211,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(f"vfs replay: protocol '{proto.name}' ({proto.n_steps} steps, {proto.duration:.2f}"
               " s) is within the rig limits")
         return 0
-    _pin(args)
+    pin_cli_cpus(args)
     progress = None if args.quiet else _progress_line
     live = _live_server(args)
     try:
@@ -261,7 +263,7 @@ def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
                                 bridge_options=opt, progress=progress, setup=hook, live=live,
                                 clock=VirtualClock() if args.clock == "virtual" else None)
     else:
-        bus = _open(args)
+        bus = open_cli_bus(args)
         try:
             br = Bridge(bus, proto, spec, rig, opt, args.log, progress,
                         {"interface": args.interface or "", "channel": args.channel or ""},
@@ -305,7 +307,7 @@ def register(subparsers: Any) -> None:
                               " measurements of a simulated specimen (SI units).")
     p.add_argument("--specimen", required=True, help="bearing file or preset (true properties);"
                    " 'none' = empty run (the rig's own effects only)")
-    _bus_args(p)
+    bus_args(p)
     p.add_argument("--weight", type=float, help="nominal vertical load [N] (default: first W"
                    " setpoint)")
     p.add_argument("--friction-drift", type=float, default=0.0,
@@ -332,7 +334,7 @@ def register(subparsers: Any) -> None:
     q.add_argument("--protocol", required=True, help="protocol file (.json/.toml/.csv) or preset")
     q.add_argument("--bearing", required=True, help="model bearing file or preset")
     q.add_argument("--log", help="MCAP log file to write")
-    _bus_args(q)
+    bus_args(q)
     q.add_argument("--W", type=float, help="override the protocol's vertical load [N]")
     q.add_argument("--watchdog", type=float, help="watchdog time [s] (default from the rig)")
     q.add_argument("--max-late", type=float, help="controlled stop when a tick is this late [s]"

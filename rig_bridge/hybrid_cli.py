@@ -11,7 +11,7 @@ import signal
 import sys
 from typing import Any
 
-from .cli import _bus_args, _open, _pin, report_run
+from .cli import bus_args, open_cli_bus, pin_cli_cpus, report_run
 
 #: place in ``vfs --help`` (after the rig commands)
 ORDER = 41
@@ -63,8 +63,8 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
         summary: dict[str, Any] = {"end_reason": "diverged" if core.diverged() else "completed",
                                    **core.summary()}
     else:
-        _pin(args)
-        bus = _open(args)
+        pin_cli_cpus(args)
+        bus = open_cli_bus(args)
         try:
             br = HybridBridge(bus, setup, rig, bo, args.log, None if args.quiet else _progress,
                               {"interface": args.interface or "", "channel": args.channel or ""})
@@ -92,7 +92,7 @@ def register(subparsers: Any) -> None:
                    " (x component)")
     p.add_argument("--bearing", required=True, help="model bearing (file or preset): the twin")
     p.add_argument("--log", help="MCAP log to write (rig log plus /hybrid/state)")
-    _bus_args(p)
+    bus_args(p)
     p.add_argument("--time-scale", type=float, default=1.0, metavar="L",
                    help="rig time / record time (1 = real time; > 1 pseudo-dynamic)")
     p.add_argument("--compensation", choices=("none", "polynomial", "model"), default="model",

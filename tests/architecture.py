@@ -6,7 +6,12 @@ asserts the same. Checks:
 - no import cycle between modules, lazy (function-level) imports included;
 - no module over ``MAX_LINES`` lines, the C sources (``*.c``, ``*.h``) of the same packages
   included;
-- the rig-log topic names are spelled (as string literals) in exactly one module.
+- the rig-log topic names are spelled (as string literals) in exactly one module;
+- no module imports a private name (``_name``) of another module: neither
+  ``from X import _name`` nor ``X._name`` (a package's ``__init__`` may re-export a private name
+  of its own submodules, and a module may import a private *module* of its own package);
+- the rig_bridge wing's layering (``WING``) and every rig_bridge module named in
+  docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -149,6 +154,67 @@ def topic_owners(mods: dict[str, Path]) -> dict[str, list[str]]:
     return owners
 
 
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _package_of(mod: str, mods: dict[str, Path]) -> str:
+    """The package a module belongs to (a package is its own)."""
+    return mod if mods[mod].name == "__init__.py" else mod.rpartition(".")[0]
+
+
+def _allowed(mod: str, owner: str, name: str, mods: dict[str, Path]) -> bool:
+    """May ``mod`` use ``owner``'s private ``name``? A private submodule to its own package's
+    modules; a submodule's private name to its package's ``__init__`` (a re-export)."""
+    if owner == mod:
+        return True
+    sub = f"{owner}.{name}"
+    if sub in mods:
+        return mod == owner or mod.startswith(owner + ".")
+    return mods[mod].name == "__init__.py" and owner.startswith(mod + ".")
+
+
+def private_imports(mods: dict[str, Path]) -> list[tuple[str, int, str]]:
+    """``(module, line, "owner._name")`` for every use of another module's private name:
+    ``from owner import _name`` or ``owner._name`` through an imported module."""
+    out: list[tuple[str, int, str]] = []
+    for mod, path in mods.items():
+        tree = ast.parse(path.read_text(), str(path))
+        is_pkg = path.name == "__init__.py"
+        bound: dict[str, str] = {}  # local name -> the project module it is bound to
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.asname and a.name in mods:
+                        bound[a.asname] = a.name
+                    elif a.name.split(".")[0] in mods:
+                        bound[a.name.split(".")[0]] = a.name.split(".")[0]
+            elif isinstance(node, ast.ImportFrom):
+                base = _resolve(mod, is_pkg, node.level, node.module)
+                if base not in mods:
+                    continue
+                for a in node.names:
+                    sub = f"{base}.{a.name}"
+                    if sub in mods:
+                        bound[a.asname or a.name] = sub
+                    if _private(a.name) and not _allowed(mod, base, a.name, mods):
+                        out.append((mod, node.lineno, f"{base}.{a.name}"))
+        for node in ast.walk(tree):
+            if not (isinstance(node, ast.Attribute) and _private(node.attr)):
+                continue
+            chain: list[str] = []
+            v: ast.expr = node.value
+            while isinstance(v, ast.Attribute):
+                chain.append(v.attr)
+                v = v.value
+            if not isinstance(v, ast.Name) or v.id not in bound:
+                continue
+            owner = ".".join([bound[v.id], *reversed(chain)])
+            if owner in mods and not _allowed(mod, owner, node.attr, mods):
+                out.append((mod, node.lineno, f"{owner}.{node.attr}"))
+    return sorted(set(out))
+
+
 def main() -> int:
     mods = modules()
     graph = imports(mods)
@@ -170,6 +236,9 @@ def main() -> int:
         if len(owners) != 1:
             bad += 1
             print(f"topic {t} spelled in {len(owners)} modules: {', '.join(owners)}")
+    for m, line, name in private_imports(mods):
+        bad += 1
+        print(f"private name of another module: {m}:{line} uses {name}")
     print("ok" if not bad else f"{bad} problem(s)")
     return 1 if bad else 0
 

@@ -53,3 +53,21 @@ def test_layers_core_imports_no_tool_package():
     for m, deps in graph.items():
         if m.startswith("bearing_model"):
             assert not [d for d in deps if d.startswith(("rig_bridge", "fmu_src"))], m
+
+
+def test_no_module_uses_a_private_name_of_another():
+    assert arch.private_imports(arch.modules()) == []
+
+
+def test_the_checker_sees_a_private_import(tmp_path):
+    pkg = tmp_path / "p"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("from .a import _ok\n")  # a package re-export: allowed
+    (pkg / "a.py").write_text("_ok = 1\n_x = 2\n")
+    (pkg / "_impl.py").write_text("")
+    (pkg / "b.py").write_text("from .a import _x\nfrom . import a, _impl\nprint(a._x, _impl)\n")
+    (pkg / "c.py").write_text("import p.a as pa\nprint(pa._ok, pa.__name__)\n")
+    mods = {"p": pkg / "__init__.py", "p.a": pkg / "a.py", "p._impl": pkg / "_impl.py",
+            "p.b": pkg / "b.py", "p.c": pkg / "c.py"}
+    assert arch.private_imports(mods) == [("p.b", 1, "p.a._x"), ("p.b", 3, "p.a._x"),
+                                          ("p.c", 2, "p.a._ok")]

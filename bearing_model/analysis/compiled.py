@@ -100,7 +100,7 @@ _LOCK = threading.Lock()
 
 
 def declare(lib: Any) -> bool:
-    """Declare the driver's functions on a kernel library (:func:`bearing_model.fast._lib` or
+    """Declare the driver's functions on a kernel library (:func:`bearing_model.fast.kernel_library` or
     :func:`bearing_model.fast.load_library`); False when it has no driver or another ABI."""
     key = id(lib)
     with _LOCK:
@@ -128,7 +128,7 @@ def declare(lib: Any) -> bool:
 
 
 def _library(lib: Any = None) -> Any:
-    lib = lib if lib is not None else fast._lib()
+    lib = lib if lib is not None else fast.kernel_library()
     return lib if lib is not None and declare(lib) else None
 
 

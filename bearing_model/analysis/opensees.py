@@ -67,7 +67,7 @@ def newmark_transient(ops: ModuleType, constraints: str, tol: float) -> None:
     ops.analysis("Transient")
 
 
-def _friction(ops: ModuleType, tag: int, friction: dict) -> None:
+def friction_material(ops: ModuleType, tag: int, friction: dict) -> None:
     law = friction["law"]
     if law == "coulomb":
         ops.frictionModel("Coulomb", tag, friction["mu"])
@@ -131,7 +131,7 @@ def single_fp_imposed(
         ops.fix(2, 0, 0, 1)
     ops.uniaxialMaterial("Elastic", 1, kv)
     ops.uniaxialMaterial("Elastic", 2, 1e10)
-    _friction(ops, 1, friction)
+    friction_material(ops, 1, friction)
     if three_d:
         ops.element(
             "singleFPBearing",
@@ -277,7 +277,7 @@ def opensees_rigid_mass(
     ops.mass(2, m, 0.0, 0.0)
     ops.uniaxialMaterial("Elastic", 1, 1e4 * weight)
     ops.uniaxialMaterial("Elastic", 2, 1e10)
-    _friction(ops, 1, dict(friction))
+    friction_material(ops, 1, dict(friction))
     ops.element(
         "singleFPBearing", 1, 1, 2, 1, float(R), float(k_init), "-P", 1, "-Mz", 2,
         "-orient", 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, "-iter", 25, iter_tol,

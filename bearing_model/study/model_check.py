@@ -80,7 +80,7 @@ def opensees_fps(dt: float, ag: np.ndarray, mu: float, R: float, weight: float, 
     more as 100 Newton sub-steps to 1e-8 m (``relaxed_steps``); after that
     :class:`~bearing_model.errors.ConvergenceError`. Returns ``peak`` and ``residual`` [m]
     (relative to the ground), ``retried_steps``, ``relaxed_steps`` and ``wall_s``."""
-    from ..analysis.opensees import _friction, newmark_transient, opensees
+    from ..analysis.opensees import friction_material, newmark_transient, opensees
     from ..errors import ConvergenceError
 
     ops = opensees()
@@ -96,7 +96,7 @@ def opensees_fps(dt: float, ag: np.ndarray, mu: float, R: float, weight: float, 
     ops.mass(2, m, 0.0, 0.0)
     ops.uniaxialMaterial("Elastic", 1, 1e4 * weight)
     ops.uniaxialMaterial("Elastic", 2, 1e10)
-    _friction(ops, 1, {"law": "coulomb", "mu": mu})
+    friction_material(ops, 1, {"law": "coulomb", "mu": mu})
     extra: list[Any] = ["-doRayleigh"] if rayleigh_zeta > 0 else []
     ops.element("singleFPBearing", 1, 1, 2, 1, float(R), float(k_init), "-P", 1, "-Mz", 2,
                 "-orient", 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, *extra, "-iter", 25, iter_tol)

@@ -104,7 +104,7 @@ def _scale_factor(dt: float, ag: np.ndarray, rs: dict[str, Any]) -> tuple[float,
     return float(res.factor), float(res.log_error)
 
 
-def _raw_records(
+def raw_records(
     rs: dict[str, Any], base: Path
 ) -> Iterator[tuple[str, str, str, float, np.ndarray]]:
     """(name, event, component, dt, ag) of a record set, unscaled, in a fixed order."""
@@ -258,7 +258,7 @@ def build_records(study: dict[str, Any], base: Path, *, cache: Path | None = Non
     """
     out: list[GroundMotionRecord] = []
     for rs in study["record_sets"]:
-        raw = list(_raw_records(rs, base))
+        raw = list(raw_records(rs, base))
         if rs.get("match_to"):
             m = _matched([(dt, ag, rs["match_to"]) for _n, _e, _c, dt, ag in raw], cache,
                          workers, mapper)

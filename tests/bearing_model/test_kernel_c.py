@@ -283,7 +283,7 @@ def test_invalid_kernel_parameters_are_refused():
     assert c is not None
     c.law[1].kind = 99
     where = ctypes.c_int()
-    lib = fast._lib()
+    lib = fast.kernel_library()
     assert lib.vfs_check_params(ctypes.byref(c), ctypes.byref(where)) == fast.ERR_PARAMS
     assert where.value == 1
     o, s = fast.CResponse(), fast.CState()

@@ -205,9 +205,9 @@ def test_cli_cpu_pin_error_names_the_option(monkeypatch):
     monkeypatch.setattr(realtime.os, "sched_setaffinity",
                         lambda pid, cpus: (_ for _ in ()).throw(OSError(22, "Invalid argument")))
     with pytest.raises(RigError) as exc:
-        cli._pin(argparse.Namespace(cpu={3, 1}))
+        cli.pin_cli_cpus(argparse.Namespace(cpu={3, 1}))
     assert str(exc.value) == "--cpu [1, 3]: cannot pin the process ([Errno 22] Invalid argument)"
-    cli._pin(argparse.Namespace(cpu=None))  # no --cpu: nothing to do
+    cli.pin_cli_cpus(argparse.Namespace(cpu=None))  # no --cpu: nothing to do
 
 
 @pytest.mark.parametrize("seg,message", [

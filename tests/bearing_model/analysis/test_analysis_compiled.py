@@ -290,7 +290,7 @@ def test_the_substep_size_reaches_the_element(monkeypatch, elcentro):
     job = cdrv._Job(el, cdrv.MODEL_RIGID_X, 1, gm.n, gm.dt, 1e-8 * W, 25, 6, "raise", W,
                     {"agx": np.ascontiguousarray(gm.ag_x)})
     job.c.mass = W / G
-    r = cdrv._run(job, {}, fast._lib())
+    r = cdrv._run(job, {}, fast.kernel_library())
     assert r.code == cdrv.ERR_ELEMENT and r.element_code == fast.ERR_GEOMETRY
     assert r.err_in[6] == gm.dt
 
@@ -421,7 +421,7 @@ def test_the_gil_is_released_during_a_compiled_batch():
              for g in recs]
     cjobs = (cdrv.CJob * len(built))(*(b.c for b in built))
     res = (cdrv.CResult * len(built))()
-    lib = fast._lib()
+    lib = fast.kernel_library()
     cdrv.declare(lib)
 
     def count(ev: threading.Event) -> int:
