@@ -89,9 +89,9 @@ def log_call_cost(n: int = 20_000, reps: int = 7) -> dict:
     alone, and through the live tee (the decimated copy enqueued; 0 viewers), interleaved
     ``reps`` times; the median and the best (the machine is shared)."""
     from bearing_model.io.rig_log import MEASUREMENT_TOPIC
-    from rig_bridge.live import LiveServer
     from rig_bridge.log import McapLogger
-    from rig_bridge.protocols import load_protocol
+    from rig_bridge.schedules import load_protocol
+    from rig_bridge.watch.live import LiveServer
 
     msg = {"seq": 0, "t": 0.0, "t_rig": 0.0, "ux": 0.1, "uy": 0.0, "vx": 0.2, "vy": 0.0,
            "W": 1.2e6, "Fx": 1e5, "Fy": 0.0, "temperature": 20.0, "status": 0, "rtt": 0.05,
@@ -137,7 +137,7 @@ def live_server_cpu(viewers: int, protocol: str) -> dict:
 
 def _live_server_cpu(viewers: int, protocol: str) -> dict:
     from rig_bridge import run_simulated
-    from rig_bridge.live import LiveServer
+    from rig_bridge.watch.live import LiveServer
 
     before = set(os.listdir("/proc/self/task"))
     with LiveServer(port=0) as server:

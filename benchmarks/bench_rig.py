@@ -167,7 +167,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=2, help="runs per configuration (default 2)")
     args = ap.parse_args()
 
-    from rig_bridge.codec import bus_load
+    from rig_bridge.link.codec import bus_load
 
     proto = {"name": "bench-harmonic", "W": 1.227e6, "segments": [
         {"type": "harmonic", "amplitude": 0.3, "peak_velocity": 0.5, "cycles": 1}]}
@@ -253,7 +253,7 @@ def main() -> int:
         f" {lg['producer_us_per_msg']:.1f} us per log() call. A 1 kHz run logs about 3000"
         " messages/s, a 5 kHz run 15000.",
         "",
-        "## CAN bus load (computed, rig_bridge.codec.bus_load)",
+        "## CAN bus load (computed, rig_bridge.link.codec.bus_load)",
         "",
         "Per tick the setpoint and the measurement frames, plus the rig's RIG_STATUS every 5 ms"
         " and both 10 Hz heartbeats.",

@@ -6,14 +6,16 @@ See docs/rig.md and docs/rig-log-format.md.
 
 from __future__ import annotations
 
+from bearing_model.io.rig_log import log_arrays, read_log
+
 from .api import replay, run_simulated
-from .bridge import Bridge, BridgeOptions
-from .codec import Codec, MalformedFrame, bus_load, decode, encode_measurement, encode_setpoint
 from .errors import BusError, RigError, RigLimitError
-from .log import McapLogger, log_arrays, read_log
-from .protocols import PRESETS, Protocol, build_protocol, check_limits, load_protocol
+from .link.codec import Codec, MalformedFrame, bus_load, decode, encode_measurement, encode_setpoint
+from .log import McapLogger
+from .playback.bridge import Bridge, BridgeOptions
 from .rig import RigDescription, load_rig
-from .sim import RigSimulator, SimOptions
+from .schedules import PRESETS, Protocol, build_protocol, check_limits, load_protocol
+from .sim.simulator import RigSimulator, SimOptions
 
 __all__ = [
     "PRESETS", "Bridge", "BridgeOptions", "BusError", "Codec", "McapLogger", "MalformedFrame",

@@ -16,13 +16,13 @@ from typing import Any
 
 import can
 
-from .bridge import Bridge, BridgeOptions, Progress
 from .checks import check_bridge_options, check_sim_options
 from .clock import Clock, clock_of
-from .protocols import Protocol, ProtocolSource, load_protocol
+from .link.transport import open_bus
+from .playback.bridge import Bridge, BridgeOptions, Progress
 from .rig import RigSource, load_rig
-from .sim import EMPTY, RigSimulator, SimOptions
-from .transport import open_bus
+from .schedules import Protocol, ProtocolSource, load_protocol
+from .sim.simulator import EMPTY, RigSimulator, SimOptions
 from .twin import BearingSource, bearing_spec
 
 #: The look-ahead [s] of a replay whose rig runs in the same process (a stall hits both), and
@@ -36,10 +36,10 @@ def _protocol(source: ProtocolSource, rate: float) -> Protocol:
 
 
 def _live(live: Any) -> tuple[Any, bool]:
-    """``live=True``: a :class:`~rig_bridge.live.LiveServer` on 127.0.0.1:8765 owned by the
+    """``live=True``: a :class:`~rig_bridge.watch.live.LiveServer` on 127.0.0.1:8765 owned by the
     call; a server passed in is the caller's; None/False: no live stream."""
     if live is True:
-        from .live import LiveServer
+        from .watch.live import LiveServer
 
         return LiveServer(), True
     return (live or None), False
@@ -53,9 +53,9 @@ def replay(protocol: ProtocolSource, bearing: BearingSource, *, rig: RigSource =
            live: Any = None, clock: Clock | None = None) -> dict[str, Any]:
     """Replay ``protocol`` (preset/file/mapping/Protocol) on a CAN bus with the model ``bearing``
     (preset/file/mapping/BearingSpec); returns the summary dict (see
-    :meth:`rig_bridge.bridge.RunState.summary`). ``bus``: an open python-can bus (else one is
-    opened from ``interface``/``channel``/``bitrate`` and shut down at the end). ``live``: also
-    stream the run for viewers (``True``: on 127.0.0.1:8765; or a ``rig_bridge.live.
+    :meth:`rig_bridge.playback.bridge.RunState.summary`). ``bus``: an open python-can bus (else one
+    is opened from ``interface``/``channel``/``bitrate`` and shut down at the end). ``live``: also
+    stream the run for viewers (``True``: on 127.0.0.1:8765; or a ``rig_bridge.watch.live.
     LiveServer``). ``clock``: what the bridge keeps time by (:mod:`rig_bridge.clock`; default
     the real one, the only one for a rig in another process)."""
     opt = options or BridgeOptions()

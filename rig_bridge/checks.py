@@ -1,7 +1,7 @@
 """Validation of the rig commands' settings (issue 18): the options of the bridge
-(:class:`~rig_bridge.bridge.BridgeOptions`, ``vfs replay``) and of the simulated rig
-(:class:`~rig_bridge.sim.SimOptions`, ``vfs rig-sim``), checked before a bus is opened or a
-log created. Every number must be finite and in range; an error is a :class:`RigError` naming
+(:class:`~rig_bridge.playback.bridge.BridgeOptions`, ``vfs replay``) and of the simulated rig
+(:class:`~rig_bridge.sim.simulator.SimOptions`, ``vfs rig-sim``), checked before a bus is opened
+or a log created. Every number must be finite and in range; an error is a :class:`RigError` naming
 the option as typed on the command line and as the Python field, e.g.
 ``--watchdog (watchdog_s): must be > 0, got nan``.
 
@@ -158,7 +158,7 @@ def check_look_ahead(look_ahead_s: Any, rate: float, capacity: int) -> int:
 
 
 def check_bridge_options(opt: Any, limits: Any, capacity: int | None = None) -> None:
-    """Check a :class:`~rig_bridge.bridge.BridgeOptions` against the rig's
+    """Check a :class:`~rig_bridge.playback.bridge.BridgeOptions` against the rig's
     :class:`~rig_bridge.rig.RigLimits` (and the look-ahead against the rig's buffer of
     ``capacity`` samples when given); a :class:`RigError` names the first bad option."""
     f = BRIDGE_FLAGS
@@ -218,7 +218,7 @@ MIN_RECORD_SAMPLES = 10
 
 
 def check_hybrid_options(opt: Any, limits: Any) -> None:
-    """Check a :class:`~rig_bridge.hybrid.HybridOptions` against the rig's
+    """Check a :class:`~rig_bridge.hybrid.bridge.HybridOptions` against the rig's
     :class:`~rig_bridge.rig.RigLimits` before anything is computed or sent; a :class:`RigError`
     names the first bad option. The divergence stop cannot be switched off by a value: the
     threshold ``divergence_N`` [N] is finite, > 0 and at most the rig's force trip
@@ -263,8 +263,8 @@ def check_friction_drift(value: Any) -> float:
 
 
 def check_sim_options(opt: Any) -> None:
-    """Check a :class:`~rig_bridge.sim.SimOptions`; a :class:`RigError` names the first bad
-    option."""
+    """Check a :class:`~rig_bridge.sim.simulator.SimOptions`; a :class:`RigError` names the first
+    bad option."""
     f = SIM_FLAGS
     check_rate(opt.rate)
     _check(opt, f, "weight", optional=True, gt=0, le=MAX_LOAD)

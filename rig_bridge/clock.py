@@ -1,11 +1,12 @@
 """The clocks the bridge and the simulated rig keep time by (docs/rig.md, "Clocks").
 
-Every time the bridge (:mod:`rig_bridge.bridge`) and the simulated rig (:mod:`rig_bridge.sim`)
-read, every wait and every receive with a timeout go through one :class:`Clock`:
+Every time the bridge (:mod:`rig_bridge.playback.bridge`) and the simulated rig
+(:mod:`rig_bridge.sim.simulator`) read, every wait and every receive with a timeout go through
+one :class:`Clock`:
 
 - :class:`RealClock` (the default everywhere): ``time.perf_counter``, real sleeps and the bus's
   own blocking receive, the receive time from the frame's timestamp
-  (:func:`rig_bridge.transport.receive_time`). Nothing changes with it.
+  (:func:`receive_time`). Nothing changes with it.
 - :class:`VirtualClock`: simulated time for the bridge and the simulated rig in one process on
   python-can's ``virtual`` bus (``run_simulated(..., clock=VirtualClock())``, ``vfs replay
   --simulated --clock virtual``). The simulated rig runs inline (:meth:`VirtualClock.attach`):
@@ -37,7 +38,22 @@ from typing import Any, Protocol
 
 import can
 
-from .transport import receive_time
+
+def receive_time(msg: can.Message, now: float) -> float:
+    """When ``msg`` arrived, on the perf_counter clock: perf_counter now less the frame's age,
+    the Unix time now less python-can's ``Message.timestamp`` (the kernel's receive time for
+    socketcan and udp_multicast; the send time on the in-process virtual bus). The two clocks are
+    read side by side (again if a thread switch came between them), so a slewed system clock or
+    a late caller does not shift the result. An implausible age (an interface whose timestamps
+    count from another epoch) gives ``now`` (perf_counter when the frame was read)."""
+    for _ in range(3):
+        p0 = time.perf_counter()
+        wall = time.time()
+        p1 = time.perf_counter()
+        if p1 - p0 < 5e-5:
+            break
+    age = wall - msg.timestamp
+    return p1 - age if -1e-3 < age < 1.0 else now
 
 
 class Timer(Protocol):
@@ -48,7 +64,7 @@ class Timer(Protocol):
 
 class Inline(Protocol):
     """A loop a :class:`VirtualClock` runs itself, in the thread that moves the time (the
-    simulated rig, :class:`rig_bridge.sim.RigSimulator`): no thread of its own, no thread
+    simulated rig, :class:`rig_bridge.sim.simulator.RigSimulator`): no thread of its own, no thread
     switches."""
 
     bus: can.BusABC  # the bus it reads: a frame waiting there makes it due at once

@@ -22,27 +22,15 @@ from typing import Any
 
 import mcap.writer  # noqa: F401 - loaded with the bridge, not by the first run's writer thread
 
-from bearing_model.io.rig_log import (
-    DEFAULT_CHUNK_SIZE,
-    EVENT_TOPIC,
-    FORMAT_VERSION,
-    MEASUREMENT_TOPIC,
-    PREDICTION_TOPIC,
-    SCHEMAS,
-    SETPOINT_TOPIC,
-    TOPICS,
-    RigLogWriter,
-    log_arrays,
-    read_log,
-)
+from bearing_model.io.rig_log import DEFAULT_CHUNK_SIZE, TOPICS, RigLogWriter
 from bearing_model.spec import BearingSpec
 
 from .clock import Clock
 from .errors import RigError
-from .protocols import Protocol
 from .realtime import set_realtime
 from .rig import RigDescription
 from .safety import Safety
+from .schedules import Protocol
 
 _METADATA = "__metadata__"  # queue marker of a metadata record
 
@@ -170,7 +158,7 @@ def log_metadata(protocol: Protocol, spec: BearingSpec, rig: RigDescription,
                  look_ahead: int = 0) -> tuple[dict[str, dict[str, Any]],
                                                list[tuple[str, str, bytes]]]:
     """Metadata records and attachments of a run's log (docs/rig-log-format.md) for the bridge
-    options ``opt`` (:class:`~rig_bridge.bridge.BridgeOptions`): the rig limits with the
+    options ``opt`` (:class:`~rig_bridge.playback.bridge.BridgeOptions`): the rig limits with the
     effective watchdog and trips of ``safety``, the stream of ``look_ahead`` samples."""
     p = protocol
     lim = asdict(rig.limits)
@@ -211,9 +199,3 @@ def log_metadata(protocol: Protocol, spec: BearingSpec, rig: RigDescription,
     ]
     return meta, att
 
-
-__all__ = [
-    "DEFAULT_CHUNK_SIZE", "EVENT_TOPIC", "FORMAT_VERSION", "MEASUREMENT_TOPIC", "McapLogger",
-    "log_metadata",
-    "PREDICTION_TOPIC", "SCHEMAS", "SETPOINT_TOPIC", "log_arrays", "read_log",
-]

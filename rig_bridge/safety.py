@@ -1,10 +1,10 @@
 """Safety of a replay: the thresholds and checks that call for a controlled stop (:class:`Safety`)
 and the commanded motion with its controlled stop (:class:`Motion`). Pure logic (SI units); the
-bridge (:mod:`rig_bridge.bridge`) acts on the verdicts.
+bridge (:mod:`rig_bridge.playback.bridge`) acts on the verdicts.
 
 The controlled stop is the bridge's: the commanded motion decelerates at ``stop_decel`` to rest
 and holds, streamed like the protocol (it begins after the setpoints already streamed ahead).
-The rig has its own stop for when the stream itself fails (:mod:`rig_bridge.controller`).
+The rig has its own stop for when the stream itself fails (:mod:`rig_bridge.link.controller`).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from .protocols import Protocol
 from .rig import RigLimits
+from .schedules import Protocol
 
 #: A controlled-stop verdict: ``(reason, message, event data)``.
 Stop = tuple[str, str, dict[str, Any]]
@@ -32,8 +32,8 @@ class Safety:
 
     @classmethod
     def of(cls, opt: Any, limits: RigLimits) -> Safety:
-        """The options (a :class:`~rig_bridge.bridge.BridgeOptions`) where given, else the rig's
-        limits (stop at half its a_max)."""
+        """The options (a :class:`~rig_bridge.playback.bridge.BridgeOptions`) where given, else the
+        rig's limits (stop at half its a_max)."""
         return cls(
             opt.watchdog_s if opt.watchdog_s is not None else limits.watchdog_s,
             opt.trip_force_N if opt.trip_force_N is not None else limits.trip_force_N,

@@ -26,6 +26,20 @@ MAX_LINES = 800
 #: the C sources' suffixes (the element kernel, the compiled driver, the native FMUs, hosts)
 C_SUFFIXES = (".c", ".h")
 TOPICS = ("/rig/setpoint", "/rig/measurement", "/twin/prediction", "/bridge/event")
+#: the rig_bridge wing: sub-package -> the sub-packages it may import besides the core (the
+#: top-level modules: errors, clock, rig, schedules, ...; they import no sub-package). ``api``
+#: and the package ``__init__`` may import every sub-package but ``cli``; ``cli`` imports anything.
+WING = {
+    "link": set(),
+    "playback": {"link"},
+    "sim": {"link"},
+    "hybrid": {"link", "playback", "sim"},
+    "watch": set(),
+    "cli": {"link", "playback", "sim", "hybrid", "watch"},
+}
+#: rig_bridge's top: may import every sub-package of WING except cli
+WING_TOP = ("rig_bridge", "rig_bridge.api")
+ARCH_DOC = ROOT / "docs" / "architecture.md"
 
 
 def modules() -> dict[str, Path]:
@@ -215,6 +229,51 @@ def private_imports(mods: dict[str, Path]) -> list[tuple[str, int, str]]:
     return sorted(set(out))
 
 
+def wing_part(mod: str) -> str:
+    """The part of the rig_bridge wing a module is in: a WING sub-package, ``top`` or
+    ``core``."""
+    parts = mod.split(".")
+    if mod in WING_TOP:
+        return "top"
+    return parts[1] if len(parts) > 2 or parts[1] in WING else "core"
+
+
+def wing_violations(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """``(module, dependency)`` for every rig_bridge import the wing's layering forbids."""
+    out = []
+    for mod, deps in graph.items():
+        if not mod.startswith("rig_bridge"):
+            continue
+        here = wing_part(mod)
+        for d in deps:
+            if not d.startswith("rig_bridge"):
+                continue
+            there = wing_part(d)
+            if there == "top":
+                ok = here in ("cli", "top")
+            elif here == "core":
+                ok = there == "core"
+            elif here == "top":
+                ok = there != "cli"
+            else:
+                ok = there in ("core", here) or there in WING[here]
+            if not ok:
+                out.append((mod, d))
+    return sorted(out)
+
+
+def doc_name(mod: str, path: Path) -> str:
+    """How docs/architecture.md names a rig_bridge module: its path in backticks (a package as
+    ``rig_bridge/link/``)."""
+    rel = path.relative_to(ROOT).as_posix()
+    return "`" + (rel[: -len("__init__.py")] if path.name == "__init__.py" else rel) + "`"
+
+
+def undocumented(mods: dict[str, Path], doc: str) -> list[str]:
+    """The rig_bridge modules docs/architecture.md does not name."""
+    return [m for m, p in mods.items() if m.startswith("rig_bridge") and doc_name(m, p) not in doc]
+
+
 def main() -> int:
     mods = modules()
     graph = imports(mods)
@@ -239,6 +298,12 @@ def main() -> int:
     for m, line, name in private_imports(mods):
         bad += 1
         print(f"private name of another module: {m}:{line} uses {name}")
+    for m, d in wing_violations(graph):
+        bad += 1
+        print(f"rig_bridge layering: {m} ({wing_part(m)}) imports {d} ({wing_part(d)})")
+    for m in undocumented(mods, ARCH_DOC.read_text()):
+        bad += 1
+        print(f"rig_bridge module not named in docs/architecture.md: {m}")
     print("ok" if not bad else f"{bad} problem(s)")
     return 1 if bad else 0
 

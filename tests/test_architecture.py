@@ -71,3 +71,30 @@ def test_the_checker_sees_a_private_import(tmp_path):
             "p.b": pkg / "b.py", "p.c": pkg / "c.py"}
     assert arch.private_imports(mods) == [("p.b", 1, "p.a._x"), ("p.b", 3, "p.a._x"),
                                           ("p.c", 2, "p.a._ok")]
+
+
+def test_rig_bridge_wing_layering():
+    """link imports only the core; playback and sim import link; hybrid imports playback, link
+    and sim; watch only the core; the core no room; only cli imports cli (docs/architecture.md,
+    "The rig bridge wing")."""
+    assert arch.wing_violations(arch.imports(arch.modules())) == []
+
+
+def test_the_checker_sees_a_wing_violation():
+    graph = {"rig_bridge.link.codec": {"rig_bridge.playback.bridge", "rig_bridge.errors"},
+             "rig_bridge.watch.live": {"rig_bridge.cli.rig"},
+             "rig_bridge.clock": {"rig_bridge.link.transport"},
+             "rig_bridge.hybrid.bridge": {"rig_bridge.sim.simulator", "rig_bridge.link.codec"},
+             "rig_bridge.cli.rig": {"rig_bridge.api", "rig_bridge.hybrid.bridge"}}
+    assert arch.wing_violations(graph) == [
+        ("rig_bridge.clock", "rig_bridge.link.transport"),
+        ("rig_bridge.link.codec", "rig_bridge.playback.bridge"),
+        ("rig_bridge.watch.live", "rig_bridge.cli.rig")]
+
+
+def test_every_rig_bridge_module_is_named_in_the_architecture_doc():
+    mods = arch.modules()
+    assert arch.undocumented(mods, arch.ARCH_DOC.read_text()) == []
+    # the check sees a missing name
+    doc = arch.ARCH_DOC.read_text().replace("`rig_bridge/link/codec.py`", "codec")
+    assert arch.undocumented(mods, doc) == ["rig_bridge.link.codec"]

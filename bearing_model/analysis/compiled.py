@@ -100,8 +100,9 @@ _LOCK = threading.Lock()
 
 
 def declare(lib: Any) -> bool:
-    """Declare the driver's functions on a kernel library (:func:`bearing_model.fast.kernel_library` or
-    :func:`bearing_model.fast.load_library`); False when it has no driver or another ABI."""
+    """Declare the driver's functions on a kernel library
+    (:func:`bearing_model.fast.kernel_library` or :func:`bearing_model.fast.load_library`); False
+    when it has no driver or another ABI."""
     key = id(lib)
     with _LOCK:
         if key in _DECLARED:

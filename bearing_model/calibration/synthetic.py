@@ -94,7 +94,7 @@ def synthetic_rig_log(
     (default :data:`~bearing_model.io.rig_log.EUCENTRE_SIM_EFFECTS`, the ``eucentre-sim`` rig of
     ``rig_bridge``) and Gaussian sensor noise (seeded). ``friction_drift`` scales all friction by
     ``(1 + drift)^(cycle - 1)``. A heating specimen (a ``ptv`` law) writes its surface
-    temperature as a sensor sees it (rig_bridge.sim's assumption: 1 s first-order lag, 0.1 K
+    temperature as a sensor sees it (as in rig_bridge.sim.simulator: 1 s first-order lag, 0.1 K
     noise), else 20 degC. Returns the measurement columns plus the true bearing force
     ``Fx_true``."""
     eff = effects if effects is not None else EUCENTRE_SIM_EFFECTS

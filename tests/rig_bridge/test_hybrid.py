@@ -20,8 +20,8 @@ from bearing_model.analysis.structure import load_structure
 from bearing_model.cli.main import main
 from bearing_model.io.rig_log import HYBRID_TOPIC, HYBRID_TOPICS, SCHEMAS, TOPICS
 from rig_bridge.errors import RigError, RigLimitError
-from rig_bridge.hybrid import HybridOptions, HybridSetup, prepare, rehearse, tracking_delay
-from rig_bridge.hybrid_scheme import (
+from rig_bridge.hybrid.bridge import HybridOptions, HybridSetup, prepare, rehearse, tracking_delay
+from rig_bridge.hybrid.scheme import (
     Building,
     ExplicitNewmark,
     extrapolate,
@@ -149,8 +149,8 @@ def test_rehearsal_with_another_specimen(setup5: HybridSetup, tmp_path: Path) ->
 def test_limits_are_checked_on_the_rehearsal(tmp_path: Path) -> None:
     rig = {"name": "small", "limits": {"ux_max_m": 0.01}}
     with pytest.raises(RigLimitError, match="ux_max_m"):
-        from rig_bridge.hybrid import HybridBridge
-        from rig_bridge.hybrid import hybrid_options as ho
+        from rig_bridge.hybrid.bridge import HybridBridge
+        from rig_bridge.hybrid.bridge import hybrid_options as ho
         from rig_bridge.rig import load_rig
 
         s = prepare(STRUCTURE, RECORD, MODEL, HybridOptions(duration_s=5.0), rig)
@@ -210,9 +210,9 @@ def test_hybrid_bridge_on_the_virtual_clock(setup5: HybridSetup) -> None:
     import uuid
 
     from rig_bridge.clock import VirtualClock
-    from rig_bridge.hybrid import run_hybrid
-    from rig_bridge.sim import RigSimulator, SimOptions
-    from rig_bridge.transport import open_bus
+    from rig_bridge.hybrid.bridge import run_hybrid
+    from rig_bridge.link.transport import open_bus
+    from rig_bridge.sim.simulator import RigSimulator, SimOptions
 
     clock = VirtualClock()
     chan = f"vfs-hybrid-{uuid.uuid4().hex[:8]}"

@@ -15,7 +15,7 @@ from test_hybrid import MODEL, RECORD, STRUCTURE, soft_specimen
 from bearing_model.cli.main import main
 from rig_bridge.checks import MAX_HYBRID_STEPS, check_hybrid_options
 from rig_bridge.errors import RigError
-from rig_bridge.hybrid import HybridOptions, prepare, rehearse
+from rig_bridge.hybrid.bridge import HybridOptions, prepare, rehearse
 from rig_bridge.rig import load_rig
 
 BASE = ["hybrid", "--structure", str(STRUCTURE), "--ground-motion", str(RECORD),

@@ -10,14 +10,14 @@ import can
 import pytest
 
 from rig_bridge import BridgeOptions, run_simulated
-from rig_bridge.bridge import Bridge, measurement_loss
 from rig_bridge.checks import DEFAULT_MAX_LOSS, check_bridge_options, check_sim_options
 from rig_bridge.clock import VirtualClock
 from rig_bridge.errors import RigError
 from rig_bridge.log import McapLogger
-from rig_bridge.protocols import build_protocol, check_limits
+from rig_bridge.playback.bridge import Bridge, measurement_loss
 from rig_bridge.rig import RigLimits, load_rig
-from rig_bridge.sim import SimOptions
+from rig_bridge.schedules import build_protocol, check_limits
+from rig_bridge.sim.simulator import SimOptions
 from rig_bridge.twin import bearing_spec
 
 W = 1.227e6
@@ -181,7 +181,7 @@ def test_overwrite_replaces_an_earlier_log(tmp_path):
 def test_measurement_loss_beyond_the_threshold_is_not_completed(tmp_path):
     """30 % frame loss loses most measurement sets (3 frames each on classic CAN): the run ends
     measurement_loss, logged as its own event."""
-    from rig_bridge.log import EVENT_TOPIC, read_log
+    from bearing_model.io.rig_log import EVENT_TOPIC, read_log
 
     path = tmp_path / "loss.mcap"
     s = run_simulated(SHORT, log=path, sim_options={"frame_loss": 0.3, "seed": 3},

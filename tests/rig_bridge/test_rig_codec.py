@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rig_bridge import codec as C
+from rig_bridge.link import codec as C
 
 disp = st.floats(-0.5, 0.5)
 vel = st.floats(-5.0, 5.0)
@@ -121,7 +121,7 @@ def test_fast_codec_matches_cantools(seq, ux, uy, vx, Fx, W, fd):
 
 def test_udp_multicast_refused_in_default_namespace(monkeypatch):
     from rig_bridge.errors import BusError
-    from rig_bridge.transport import in_default_netns, open_bus
+    from rig_bridge.link.transport import in_default_netns, open_bus
 
     if not in_default_netns():
         pytest.skip("not running in the default network namespace")

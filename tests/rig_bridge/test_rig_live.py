@@ -1,4 +1,4 @@
-"""Watching a run live (issue 15): the Foxglove WebSocket stream (``rig_bridge.live``), the
+"""Watching a run live (issue 15): the Foxglove WebSocket stream (``rig_bridge.watch.live``), the
 shipped Foxglove layout, and bad input (a port in use, a viewer that stalls or disconnects).
 The cross-process acceptance runs in a private network namespace; the browser tests are
 test_rig_view.py. The runs watched live are real time (marker ``realtime``, realtime_check.py):
@@ -34,8 +34,8 @@ from bearing_model.io.rig_log import (  # noqa: E402
 )
 from rig_bridge import run_simulated  # noqa: E402
 from rig_bridge.errors import RigError  # noqa: E402
-from rig_bridge.layout import field_paths, rig_test_layout  # noqa: E402
-from rig_bridge.live import LOG_TOPIC, STATUS_SCHEMA, STATUS_TOPIC, LiveServer  # noqa: E402
+from rig_bridge.watch.layout import field_paths, rig_test_layout  # noqa: E402
+from rig_bridge.watch.live import LOG_TOPIC, STATUS_SCHEMA, STATUS_TOPIC, LiveServer  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYOUT = ROOT / "docs" / "foxglove" / "rig-test.json"
@@ -178,7 +178,7 @@ def test_bad_live_options_one_line(args, words):
 
 # -- the layout ----------------------------------------------------------------------------------
 def test_layout_is_the_generated_one():
-    """docs/foxglove/rig-test.json is ``python -m rig_bridge.layout`` (one definition)."""
+    """docs/foxglove/rig-test.json is ``python -m rig_bridge.watch.layout`` (one definition)."""
     assert json.loads(LAYOUT.read_text()) == rig_test_layout()
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from bearing_model import load_bearing
 from rig_bridge.rig import load_rig
-from rig_bridge.sim import RigPhysics
+from rig_bridge.sim.simulator import RigPhysics
 
 W = 785398.0
 

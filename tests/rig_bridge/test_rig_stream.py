@@ -11,12 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from rig_bridge import codec as C
 from rig_bridge import load_rig, read_log, run_simulated
 from rig_bridge.clock import VirtualClock
-from rig_bridge.controller import Player, SetpointBuffer
 from rig_bridge.errors import RigError
-from rig_bridge.stream import RigClock, RigReports, StreamWindow
+from rig_bridge.link import codec as C
+from rig_bridge.link.controller import Player, SetpointBuffer
+from rig_bridge.link.stream import RigClock, RigReports, StreamWindow
 
 DT = 1e-3
 SHORT = {"name": "short", "W": 1.227e6,

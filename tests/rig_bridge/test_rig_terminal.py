@@ -1,6 +1,6 @@
 """Peer text on the operator's terminal (issue 33): a live client that sends escape sequences
 (100 messages made `vfs replay` print 2 MB of them) reaches stderr escaped, one line a record,
-rate-limited (rig_bridge.terminal)."""
+rate-limited (rig_bridge.watch.terminal)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import subprocess
 import sys
 import textwrap
 
-from rig_bridge.terminal import BURST, MAX_LINE_CHARS, PeerTextHandler, escaped
+from rig_bridge.watch.terminal import BURST, MAX_LINE_CHARS, PeerTextHandler, escaped
 
 
 def test_escaped_writes_control_characters_as_escapes() -> None:
@@ -42,7 +42,7 @@ def test_the_handler_rate_limits_and_counts() -> None:
 CLIENT = textwrap.dedent("""
     import asyncio, json, sys, time
     import websockets
-    from rig_bridge.live import LiveServer
+    from rig_bridge.watch.live import LiveServer
 
     srv = LiveServer(port=0)
 

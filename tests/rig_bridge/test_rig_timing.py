@@ -37,8 +37,8 @@ from netns import needs_netns, run_in_netns, sim_stats
 from realtime_check import assert_kept_real_time, realtime_attempts
 
 from bearing_model.io.rig_log import read_rig_log
-from rig_bridge import codec as C
 from rig_bridge import load_rig, read_log
+from rig_bridge.link import codec as C
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.realtime]
 

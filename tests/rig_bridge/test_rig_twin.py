@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from bearing_model import VFSBearing, load_bearing
-from rig_bridge.bridge import (
+from rig_bridge.errors import RigError
+from rig_bridge.playback.bridge import (
     MEAS_PARTS_CLASSIC,
     Assembly,
     Bridge,
@@ -21,9 +22,8 @@ from rig_bridge.bridge import (
     RunState,
     Safety,
 )
-from rig_bridge.errors import RigError
-from rig_bridge.protocols import build_protocol
 from rig_bridge.rig import RigEffects, RigLimits, load_rig
+from rig_bridge.schedules import build_protocol
 from rig_bridge.twin import AccelerationWindow, KernelBearing, Twin, TwinErrors, bearing_spec
 
 SPEC = load_bearing("table2.5-group1-proto1")
@@ -192,7 +192,9 @@ def test_run_state_is_explicit_and_fresh_per_run():
 
 
 def test_scheduler_calls_have_one_owner():
-    from rig_bridge import bridge, realtime, sim
+    from rig_bridge import realtime
+    from rig_bridge.playback import bridge
+    from rig_bridge.sim import simulator as sim
 
     assert bridge.set_realtime is realtime.set_realtime  # old import path still works
     assert bridge.clear_realtime is realtime.clear_realtime
@@ -200,7 +202,8 @@ def test_scheduler_calls_have_one_owner():
 
 
 def test_cli_cpu_pin_error_names_the_option(monkeypatch):
-    from rig_bridge import cli, realtime
+    from rig_bridge import realtime
+    from rig_bridge.cli import rig as cli
 
     monkeypatch.setattr(realtime.os, "sched_setaffinity",
                         lambda pid, cpus: (_ for _ in ()).throw(OSError(22, "Invalid argument")))

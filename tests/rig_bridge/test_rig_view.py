@@ -23,7 +23,7 @@ from realtime_check import assert_kept_real_time, realtime_attempts
 from bearing_model.io.rig_log import read_log, write_rig_log
 from rig_bridge import run_simulated
 from rig_bridge.clock import VirtualClock
-from rig_bridge.view import ViewServer, review_data, static_file
+from rig_bridge.watch.view import ViewServer, review_data, static_file
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[2]

@@ -65,7 +65,7 @@ def test_the_ground_motion_reader_accepts_the_same_aliases(tmp_path, time_name, 
 
 def test_protocol_record_reads_a_history_with_aliases(tmp_path) -> None:
     pytest.importorskip("can")
-    from rig_bridge.protocols import load_protocol
+    from rig_bridge.schedules import load_protocol
 
     t = np.arange(0, 2.0001, 0.01)
     p = tmp_path / "rec.csv"

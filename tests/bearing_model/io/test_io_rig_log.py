@@ -249,16 +249,14 @@ def test_old_import_paths_give_the_one_definition():
     import bearing_model.calibration as cal
     import bearing_model.mcap_log as old
     import rig_bridge
-    import rig_bridge.log as rlog
     import rig_bridge.rig as rrig
     from bearing_model.calibration import report
 
     for name in ("FORMAT_VERSION", "SETPOINT_TOPIC", "MEASUREMENT_TOPIC", "PREDICTION_TOPIC",
                  "EVENT_TOPIC"):
-        assert getattr(old, name) is getattr(F, name) is getattr(rlog, name)
+        assert getattr(old, name) is getattr(F, name)
     assert old.RigEffects is rrig.RigEffects is F.RigEffects
-    assert rlog.SCHEMAS is F.SCHEMAS
-    assert rig_bridge.read_log is rlog.read_log is F.read_log
+    assert rig_bridge.read_log is F.read_log
     assert rig_bridge.log_arrays is F.log_arrays
     assert old.write_rig_log is F.write_rig_log and old.check_log_units is F.check_log_units
     assert old.RigLog is cal.CalibrationLog and issubclass(old.RigLog, F.RigLog)

@@ -21,7 +21,7 @@ import pytest
 from bearing_model.cli import main
 from bearing_model.io import rig_log as F
 from bearing_model.io import rig_log_read as R
-from rig_bridge.view import review_data
+from rig_bridge.watch.view import review_data
 
 ROOT = Path(__file__).resolve().parents[3]
 BASE = ROOT / "examples" / "data" / "rig-log.mcap"

@@ -3,14 +3,14 @@ twin in the loop. SI units (m, s, kg, N, J); forces are the bearing's resisting 
 positive in compression.
 
 At every rig tick ``j`` the rig samples its sensors (measurement ``j``) and plays setpoint
-``j + 1``. The bridge (:class:`HybridBridge`, a :class:`~rig_bridge.bridge.Bridge` whose
+``j + 1``. The bridge (:class:`HybridBridge`, a :class:`~rig_bridge.playback.bridge.Bridge` whose
 setpoints are computed live instead of read from a protocol) answers each measurement at once:
 
 1. the measured force less the rig's known effects (platen inertia from the measured velocity,
    rig friction: the ``rig_effects`` of docs/rig-log-format.md) is the tested bearing's force
    ``r_j``; with ``compensation="model"`` the twin moves it from the measured displacement to the
    integrator's target, ``r_j + F_twin(target) - F_twin(measured)``;
-2. the integrator (:class:`~rig_bridge.hybrid_scheme.ExplicitNewmark`, step ``h = 1 / (rate
+2. the integrator (:class:`~rig_bridge.hybrid.scheme.ExplicitNewmark`, step ``h = 1 / (rate
    L)`` of record time at time scale ``L``) completes step ``j`` with ``n_b r_j`` and predicts
    the displacement of step ``j + 1``;
 3. the command of tick ``j + 1 + look_ahead`` is sent at once (``look_ahead`` >= 1 sample: the
@@ -50,17 +50,21 @@ from bearing_model.io.rig_log import (
 )
 from bearing_model.spec import BearingSpec
 
-from .bridge import Bridge, BridgeOptions, Progress, RunState
-from .checks import (
+from ..checks import (
     check_bridge_options,
     check_friction_drift,
     check_hybrid_options,
     check_hybrid_record,
 )
-from .clock import Clock, clock_of
-from .codec import ST_UNDERRUN
-from .errors import RigError
-from .hybrid_scheme import (
+from ..clock import Clock, clock_of
+from ..errors import RigError
+from ..link.codec import ST_UNDERRUN
+from ..playback.bridge import Bridge, BridgeOptions, Progress, RunState
+from ..rig import RigDescription, RigSource, load_rig
+from ..safety import Motion
+from ..schedules import Protocol
+from ..twin import AccelerationWindow, BearingSource, bearing_spec, element
+from .scheme import (
     ENERGY_TERMS,
     Building,
     ExplicitNewmark,
@@ -68,10 +72,6 @@ from .hybrid_scheme import (
     extrapolation_weights,
     stability_limit,
 )
-from .protocols import Protocol
-from .rig import RigDescription, RigSource, load_rig
-from .safety import Motion
-from .twin import AccelerationWindow, BearingSource, bearing_spec, element
 
 COMPENSATIONS = ("none", "polynomial", "model")
 
@@ -459,8 +459,8 @@ class HybridMotion(Motion):
 
 
 class HybridBridge(Bridge):
-    """A :class:`~rig_bridge.bridge.Bridge` running the hybrid test ``setup``: setpoints computed
-    live from each measurement (module docstring), ``/hybrid/state`` logged per step."""
+    """A :class:`~rig_bridge.playback.bridge.Bridge` running the hybrid test ``setup``: setpoints
+    computed live from each measurement (module docstring), ``/hybrid/state`` logged per step."""
 
     log_topics = HYBRID_TOPICS
 
@@ -593,7 +593,7 @@ def run_hybrid(structure: Any, ground_motion: Any, bearing: BearingSource, *,
     (:meth:`HybridCore.summary`). ``clock``: what the bridge keeps time by
     (:mod:`rig_bridge.clock`; the real one by default; a virtual one only with a simulated rig
     on the same clock in this process)."""
-    from .transport import open_bus
+    from ..link.transport import open_bus
 
     s = setup or prepare(structure, ground_motion, bearing, options, rig)
     rigd = load_rig(rig)
@@ -617,14 +617,14 @@ def run_hybrid(structure: Any, ground_motion: Any, bearing: BearingSource, *,
 
 def rehearse(setup: HybridSetup, rig: RigSource = None, specimen: BearingSource | None = None,
              *, friction_drift: float = 0.0, seed: int = 1) -> HybridCore:
-    """The test against the simulated rig's physics (:class:`rig_bridge.sim.RigPhysics`:
+    """The test against the simulated rig's physics (:class:`rig_bridge.sim.simulator.RigPhysics`:
     actuator, rig effects, noise, the specimen, by default the model) in this process, tick by
     tick in lockstep with the integrator (faster than real time, no bus, deterministic): the
     commands and the result the real test should show with the stream on time. Returns the
     core (:meth:`HybridCore.summary`, its ``cmd``)."""
     import random
 
-    from .sim import RigPhysics
+    from ..sim.simulator import RigPhysics
 
     check_friction_drift(friction_drift)
     rigd = load_rig(rig)

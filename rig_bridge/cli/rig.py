@@ -20,8 +20,8 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-from .checks import DEFAULT_MAX_LOSS
-from .errors import RigError
+from ..checks import DEFAULT_MAX_LOSS
+from ..errors import RigError
 
 #: place of the rig commands in ``vfs --help`` (bearing_model.cli orders commands by ORDER)
 ORDER = 40
@@ -78,9 +78,9 @@ _TRY_SIMULATED = "without hardware: vfs replay --simulated (the rig and the brid
 
 def open_cli_bus(args: argparse.Namespace) -> can.BusABC:
     """The bus of the command line's options (one line naming the choices when none is set)."""
-    from .checks import check_bitrates
-    from .terminal import guard_peer_logs
-    from .transport import bus_config, configured_interface, no_interface_message, open_bus
+    from ..checks import check_bitrates
+    from ..link.transport import bus_config, configured_interface, no_interface_message, open_bus
+    from ..watch.terminal import guard_peer_logs
 
     guard_peer_logs()  # what the bus's peer sends reaches the terminal escaped, rate-limited
     check_bitrates(args.bitrate, args.data_bitrate)
@@ -115,7 +115,7 @@ def pin_cli_cpus(args: argparse.Namespace) -> None:
     """Apply ``--cpu`` (a RigError names the option when the CPUs are not available)."""
     if args.cpu is None:
         return
-    from .realtime import pin_cpus
+    from ..realtime import pin_cpus
 
     why = pin_cpus(args.cpu)
     if why:
@@ -131,8 +131,8 @@ def _silence(s: str) -> tuple[float, float]:
 
 
 def cmd_rig_sim(args: argparse.Namespace) -> int:
-    from .checks import check_sim_options
-    from .sim import RigSimulator, SimOptions
+    from ..checks import check_sim_options
+    from ..sim.simulator import RigSimulator, SimOptions
 
     opt = SimOptions(rate=args.rate, fd=args.fd, weight=args.weight,
                      friction_drift=args.friction_drift, frame_loss=args.frame_loss,
@@ -173,11 +173,11 @@ def _progress_line(st: dict[str, Any]) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     from bearing_model import load_bearing
 
-    from .api import IN_PROCESS_LOOK_AHEAD_S
-    from .bridge import BridgeOptions
-    from .checks import check_bridge_options, check_load, check_log_path, check_rate, replay_paths
-    from .protocols import check_limits, load_protocol
-    from .rig import load_rig
+    from ..api import IN_PROCESS_LOOK_AHEAD_S
+    from ..checks import check_bridge_options, check_load, check_log_path, check_rate, replay_paths
+    from ..playback.bridge import BridgeOptions
+    from ..rig import load_rig
+    from ..schedules import check_limits, load_protocol
 
     check_rate(args.rate)  # the options first: a protocol is sampled at --rate
     if args.W is not None:
@@ -203,8 +203,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         raise RigError(f"--clock {args.clock}: only with --simulated (a rig in another process"
                        " keeps real time)")
     if args.simulated:
-        from .checks import check_sim_options
-        from .sim import SimOptions
+        from ..checks import check_sim_options
+        from ..sim.simulator import SimOptions
 
         check_sim_options(SimOptions(rate=args.rate, friction_drift=args.friction_drift))
     if args.check_only:
@@ -226,7 +226,7 @@ def _live_server(args: argparse.Namespace) -> Any:
     port in use ends the command before the run); None without ``--live``."""
     if not args.live:
         return None
-    from .live import LiveServer, is_loopback
+    from ..watch.live import LiveServer, is_loopback
 
     live = LiveServer(args.live_host, args.live_port, args.live_rate)
     if not args.quiet:
@@ -241,7 +241,7 @@ def _live_server(args: argparse.Namespace) -> Any:
 def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
             progress: Any, live: Any) -> int:
 
-    from .bridge import Bridge
+    from ..playback.bridge import Bridge
 
     def hook(br: Bridge) -> None:
         def on_sigint(*_: Any) -> None:
@@ -254,8 +254,8 @@ def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
         signal.signal(signal.SIGTERM, lambda *_: br.request_stop())
 
     if args.simulated:
-        from .api import run_simulated
-        from .clock import VirtualClock
+        from ..api import run_simulated
+        from ..clock import VirtualClock
 
         summary = run_simulated(proto, spec, args.specimen or None, rig=rig, log=args.log,
                                 rate=args.rate, fd=args.fd,

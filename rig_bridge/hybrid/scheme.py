@@ -1,6 +1,6 @@
 """The numerical side of a hybrid test (docs/hybrid.md): the building's equation of motion, its
 explicit integrator, the command extrapolation and the energy bookkeeping. Pure numerics, no I/O
-and no clock; :mod:`rig_bridge.hybrid` drives it from the rig's measurements. SI units (m, s,
+and no clock; :mod:`rig_bridge.hybrid.bridge` drives it from the rig's measurements. SI units (m, s,
 kg, N, J); forces on the bearing are its resisting force.
 
 The building is the shear-type stick model of ``vfs analyze``
@@ -38,7 +38,7 @@ from bearing_model.analysis.structure import Structure
 from bearing_model.spec import BearingSpec
 from bearing_model.units import G
 
-from .errors import RigError
+from ..errors import RigError
 
 #: The energy terms of :class:`ExplicitNewmark` (J), in the order of :meth:`ExplicitNewmark.
 #: energies`.

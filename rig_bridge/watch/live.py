@@ -36,8 +36,8 @@ from bearing_model.io.rig_log import (
     TOPICS,
 )
 
-from .errors import RigError
-from .protocols import Protocol
+from ..errors import RigError
+from ..schedules import Protocol
 from .terminal import guard_peer_logs
 
 DEFAULT_HOST = "127.0.0.1"

@@ -11,7 +11,7 @@ import signal
 import sys
 from typing import Any
 
-from .cli import bus_args, open_cli_bus, pin_cli_cpus, report_run
+from .rig import bus_args, open_cli_bus, pin_cli_cpus, report_run
 
 #: place in ``vfs --help`` (after the rig commands)
 ORDER = 41
@@ -37,10 +37,10 @@ def _progress(st: dict[str, Any]) -> None:
 
 
 def cmd_hybrid(args: argparse.Namespace) -> int:
-    from .checks import check_friction_drift, hybrid_paths
-    from .errors import RigError
-    from .hybrid import HybridBridge, HybridOptions, hybrid_options, prepare, rehearse
-    from .rig import load_rig
+    from ..checks import check_friction_drift, hybrid_paths
+    from ..errors import RigError
+    from ..hybrid.bridge import HybridBridge, HybridOptions, hybrid_options, prepare, rehearse
+    from ..rig import load_rig
 
     hybrid_paths(args)  # no output over an input or another output, before anything runs
     check_friction_drift(args.friction_drift)  # a rehearsal's; refused in any run

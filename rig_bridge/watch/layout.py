@@ -4,14 +4,14 @@
 - the hysteresis loop, measured ``Fx`` and the twin's ``Fx_total`` against the measured ``ux``;
 - ``Fx``, ``ux`` (with the setpoint) and ``W`` against time;
 - the twin's friction coefficient ``mu`` against the measured velocity ``vx``;
-- the events (``foxglove.Log`` on :data:`~rig_bridge.live.LOG_TOPIC`) and the progress
-  (:data:`~rig_bridge.live.STATUS_TOPIC`).
+- the events (``foxglove.Log`` on :data:`~rig_bridge.watch.live.LOG_TOPIC`) and the progress
+  (:data:`~rig_bridge.watch.live.STATUS_TOPIC`).
 
 Series of an XY plot pair the y path's messages with the x path's one by one; the live stream
 (and the log) carry the measurement and the prediction of the same ticks, so the twin's points
 sit at the measured displacement of their tick. Units are the schemas' (SI: m, m/s, N).
 
-``python -m rig_bridge.layout`` prints the layout (the shipped file is that output).
+``python -m rig_bridge.watch.layout`` prints the layout (the shipped file is that output).
 """
 
 from __future__ import annotations

@@ -11,12 +11,11 @@ here. udp_multicast must only run inside a private network namespace (see docs/r
 from __future__ import annotations
 
 import os
-import time
 from typing import Any
 
 import can
 
-from .errors import BusError
+from ..errors import BusError
 
 
 def bus_config(interface: str | None = None, channel: str | None = None,
@@ -119,20 +118,3 @@ def _enlarge_udp_buffer(bus: can.BusABC, size: int = 4 << 20) -> None:
             return
         except OSError:
             continue
-
-
-def receive_time(msg: can.Message, now: float) -> float:
-    """When ``msg`` arrived, on the perf_counter clock: perf_counter now less the frame's age,
-    the Unix time now less python-can's ``Message.timestamp`` (the kernel's receive time for
-    socketcan and udp_multicast; the send time on the in-process virtual bus). The two clocks are
-    read side by side (again if a thread switch came between them), so a slewed system clock or
-    a late caller does not shift the result. An implausible age (an interface whose timestamps
-    count from another epoch) gives ``now`` (perf_counter when the frame was read)."""
-    for _ in range(3):
-        p0 = time.perf_counter()
-        wall = time.time()
-        p1 = time.perf_counter()
-        if p1 - p0 < 5e-5:
-            break
-    age = wall - msg.timestamp
-    return p1 - age if -1e-3 < age < 1.0 else now

@@ -27,7 +27,7 @@ from typing import Any
 
 import cantools
 
-from .errors import RigError
+from ..errors import RigError
 
 DBC_CLASSIC = Path(__file__).with_name("rig.dbc")
 DBC_FD = Path(__file__).with_name("rig_fd.dbc")

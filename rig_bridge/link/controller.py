@@ -1,7 +1,8 @@
 """The rig controller's side of the setpoint stream: the receive buffer and the command it plays.
 
-Pure logic, no I/O and no clock of its own: :class:`rig_bridge.sim.RigSimulator` calls it from
-its periodic loop (docs/rig.md, "Rig clock and setpoint stream"). SI units (m, m/s, m/s^2, N, s).
+Pure logic, no I/O and no clock of its own: :class:`rig_bridge.sim.simulator.RigSimulator` calls it
+from its periodic loop (docs/rig.md, "Rig clock and setpoint stream"). SI units (m, m/s, m/s^2, N,
+s).
 
 The rig's clock: tick ``j`` at rig time ``t_j = j / rate`` since RUN. At tick ``j`` the
 controller samples its sensors (measurement ``j``) and takes setpoint ``j + 1`` from the buffer as

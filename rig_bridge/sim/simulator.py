@@ -3,7 +3,7 @@
 Like a real controller the rig runs a periodic loop at the control rate: tick ``j`` at rig time
 ``t_rig = j / rate`` since the RUN command. At each tick it samples its sensors and sends the
 measurement frames of seq ``j``, takes setpoint ``j + 1`` from its receive buffer
-(:mod:`rig_bridge.controller`: buffer, interpolation of lost frames, underrun policy) and moves
+(:mod:`rig_bridge.link.controller`: buffer, interpolation of lost frames, underrun policy) and moves
 the actuator over the next period; every ``status_interval_s`` it reports its tick, buffer level
 and underrun count (``RIG_STATUS``). A stalled PC therefore does not pause the simulated world:
 the rig plays on from its buffer and, when that runs dry, extrapolates briefly, then decelerates
@@ -59,13 +59,13 @@ import can
 from bearing_model.element import Response, VFSBearing
 from bearing_model.spec import BearingSpec
 
-from . import codec as C
-from .checks import check_sim_options
-from .clock import Clock, clock_of
-from .controller import Command, Player, SetpointBuffer
-from .realtime import clear_realtime, set_realtime
-from .rig import RigDescription, RigSource, load_rig
-from .twin import BearingSource, KernelBearing, bearing_spec, element
+from ..checks import check_sim_options
+from ..clock import Clock, clock_of
+from ..link import codec as C
+from ..link.controller import Command, Player, SetpointBuffer
+from ..realtime import clear_realtime, set_realtime
+from ..rig import RigDescription, RigSource, load_rig
+from ..twin import BearingSource, KernelBearing, bearing_spec, element
 
 #: ``--specimen`` values for an empty run (no specimen: measured force = rig effects + noise).
 EMPTY = ("none", "empty")
@@ -368,8 +368,7 @@ class RigSimulator:
 
     def _arrival(self, msg: can.Message, now: float) -> float:
         """The frame's arrival time on the rig's clock (the real one: the bus's receive
-        timestamp on this process's perf_counter clock, :func:`~rig_bridge.transport.
-        receive_time`)."""
+        timestamp on this process's perf_counter clock, :func:`rig_bridge.clock.receive_time`)."""
         return self.clock.receive_time(msg, now)
 
     def _run(self) -> dict[str, Any]:

@@ -54,7 +54,7 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from . import ViewServer, review_data
+    from ..watch.view import ViewServer, review_data
 
     _check(args)
     if (args.log is None) == (args.live is None):

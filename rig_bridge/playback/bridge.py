@@ -1,6 +1,6 @@
 """The bridge: streams a protocol's setpoints ahead of the rig's clock over CAN, receives the
 rig's measurements, runs the live twin (:mod:`rig_bridge.twin`) on them and logs everything to
-MCAP. This module holds the loop; the stream bookkeeping is :mod:`rig_bridge.stream`, the
+MCAP. This module holds the loop; the stream bookkeeping is :mod:`rig_bridge.link.stream`, the
 safety checks and the commanded motion :mod:`rig_bridge.safety`.
 
 The rig's controller is the clock (docs/rig.md, "Rig clock and setpoint stream"): it plays
@@ -58,17 +58,17 @@ from bearing_model.io.rig_log import (
 )
 from bearing_model.spec import BearingSpec
 
-from . import codec as C
-from .checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path, check_look_ahead
-from .clock import Clock, clock_of
-from .errors import RigError
-from .log import McapLogger, log_metadata
-from .protocols import Protocol, check_limits
-from .realtime import clear_realtime, set_realtime
-from .rig import RigDescription
-from .safety import Motion, Safety
-from .stream import Assembly, RigClock, RigReports, StreamWindow
-from .twin import Twin
+from ..checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path, check_look_ahead
+from ..clock import Clock, clock_of
+from ..errors import RigError
+from ..link import codec as C
+from ..link.stream import Assembly, RigClock, RigReports, StreamWindow
+from ..log import McapLogger, log_metadata
+from ..realtime import clear_realtime, set_realtime
+from ..rig import RigDescription
+from ..safety import Motion, Safety
+from ..schedules import Protocol, check_limits
+from ..twin import Twin
 
 #: The measurement frames of one tick (classic CAN; CAN FD carries all in ``MEAS_FD``).
 MEAS_PARTS_CLASSIC = frozenset({"MEAS_POS", "MEAS_VEL", "MEAS_FORCE"})
@@ -91,7 +91,8 @@ def measurement_loss(counts: dict[str, int]) -> float:
 
 def default_poll_interval(rate: float, fd: bool) -> float:
     """The bridge's wake-up interval [s]: one period, at least 1 ms; on CAN FD a whole number of
-    setpoint blocks (:data:`~rig_bridge.codec.SETPOINTS_PER_FRAME` periods) of at least 1 ms."""
+    setpoint blocks (:data:`~rig_bridge.link.codec.SETPOINTS_PER_FRAME` periods) of at least
+    1 ms."""
     dt = 1.0 / rate
     if not fd:
         return max(dt, 0.001)
@@ -228,7 +229,7 @@ class RunState:
 class Bridge:
     """One replay of ``protocol`` against the rig on ``bus`` with the model bearing ``spec``."""
 
-    #: the topics of its log (a hybrid test adds its own, :mod:`rig_bridge.hybrid`)
+    #: the topics of its log (a hybrid test adds its own, :mod:`rig_bridge.hybrid.bridge`)
     log_topics: tuple[str, ...] = TOPICS
 
     def __init__(self, bus: can.BusABC, protocol: Protocol, spec: BearingSpec,
@@ -239,7 +240,7 @@ class Bridge:
                  clock: Clock | None = None) -> None:
         self.bus = bus
         self.clock = clock_of(clock)  # rig_bridge.clock: the real one unless given
-        self.live = live  # a rig_bridge.live.LiveServer: the run also streamed live
+        self.live = live  # a rig_bridge.watch.live.LiveServer: the run also streamed live
         self.protocol = protocol
         self.spec = spec
         self.rig = rig

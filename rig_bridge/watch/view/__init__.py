@@ -1,7 +1,7 @@
 """``vfs view``: a browser dashboard of a rig run that needs nothing installed.
 
 - live: the page connects to a run's Foxglove WebSocket stream (``vfs replay --live``,
-  :mod:`rig_bridge.live`) and plots it as it comes;
+  :mod:`rig_bridge.watch.live`) and plots it as it comes;
 - review: ``vfs view run.mcap`` reads the log (:func:`review_data`) and the page shows loops per
   cycle, the first cycle against the later ones, the twin's error per cycle and the events.
 
@@ -19,7 +19,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
 from typing import Any
 
-from ..errors import RigError
+from ...errors import RigError
 from .review import review_data
 
 DEFAULT_VIEW_PORT = 8766
