@@ -11,6 +11,7 @@ from .errors import (
     ConvergenceError,
     GeometryError,
     InputError,
+    KernelUnavailable,
     VFSError,
 )
 from .friction import FRICTION_LAWS, Coulomb, Mokha, VelDependent, make_friction, register_law
@@ -29,6 +30,7 @@ __all__ = [
     "FRICTION_LAWS",
     "GeometryError",
     "InputError",
+    "KernelUnavailable",
     "Mokha",
     "Params",
     "Response",

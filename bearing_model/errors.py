@@ -39,6 +39,11 @@ class GeometryError(VFSError, ValueError):
     """The slider position is outside the sliding surface (``|u| >= R``)."""
 
 
+class KernelUnavailable(VFSError, RuntimeError):
+    """The compiled kernel was asked for but is not built (or ``VFS_NO_FASTCORE`` is set): the
+    reason says why; the pure-Python reference path needs no kernel."""
+
+
 class ConvergenceError(VFSError, RuntimeError):
     """An iteration did not converge within ``max_iter``; has ``iterations`` and ``residual``."""
 

@@ -37,7 +37,13 @@ from typing import Any
 import numpy as np
 
 from .element import Params, Response, State
-from .errors import BearingSpecError, ConvergenceError, GeometryError, InputError
+from .errors import (
+    BearingSpecError,
+    ConvergenceError,
+    GeometryError,
+    InputError,
+    KernelUnavailable,
+)
 from .friction import HEAT_STATE, KERNEL_EXP, KERNEL_PTV
 
 #: limits of the C structs (vfs_element.h: VFS_MAX_RINGS, VFS_LAW_PARAM_MAX, VFS_LAW_STATE_MAX)
@@ -290,7 +296,7 @@ class Kernel:
         """``lib``: a library from :func:`load_library` (default: the installed extension)."""
         lib = lib if lib is not None else kernel_library()
         if lib is None:
-            raise InputError("the compiled kernel is not built", field="fast")
+            raise KernelUnavailable("the compiled kernel is not built")
         c = compile_params(params)
         if c is None:
             raise InputError("the compiled kernel does not apply to this bearing", field="fast")

@@ -28,10 +28,12 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
+from bearing_model.errors import VFSError
+
 PARAM_FILE = "resources/vfs_parameters.txt"
 
 
-class BakeError(ValueError):
+class BakeError(VFSError, ValueError):
     """The bearing cannot be baked into the native FMU (the message names why)."""
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 from bearing_model.io.rig_log import log_arrays, read_log
 
 from .api import replay, run_simulated
-from .errors import BusError, RigError, RigLimitError
+from .errors import BusError, RigError, RigLimitError, RigSettingError, RigTimeoutError
 from .link.codec import Codec, MalformedFrame, bus_load, decode, encode_measurement, encode_setpoint
 from .log import McapLogger
 from .playback.bridge import Bridge, BridgeOptions
@@ -19,7 +19,8 @@ from .sim.simulator import RigSimulator, SimOptions
 
 __all__ = [
     "PRESETS", "Bridge", "BridgeOptions", "BusError", "Codec", "McapLogger", "MalformedFrame",
-    "Protocol", "RigDescription", "RigError", "RigLimitError", "RigSimulator", "SimOptions",
+    "Protocol", "RigDescription", "RigError", "RigLimitError", "RigSimulator", "RigSettingError",
+    "RigTimeoutError", "SimOptions",
     "build_protocol", "bus_load", "check_limits", "decode", "encode_measurement",
     "encode_setpoint", "load_protocol", "load_rig", "log_arrays", "read_log", "replay",
     "run_simulated",

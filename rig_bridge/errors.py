@@ -17,5 +17,23 @@ class RigLimitError(RigError, ValueError):
         super().__init__(f"rig limit {limit}: {message}")
 
 
-class BusError(RigError):
-    """The CAN bus could not be opened or configured."""
+class RigSettingError(RigError, ValueError):
+    """A setting of the bridge or the link out of range; ``field`` names it."""
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        super().__init__(f"{field}: {message}")
+
+
+class BusError(RigError, OSError):
+    """The CAN bus could not be opened or configured (an ``OSError`` too, as python-can's
+    ``CanInitializationError`` is a ``CanError``)."""
+
+
+class RigTimeoutError(RigError, TimeoutError):
+    """The rig did not answer in time (no heartbeat within ``wait_for_rig_s``): a
+    ``TimeoutError`` too, as python-can's ``CanTimeoutError``; ``timeout`` is the wait [s]."""
+
+    def __init__(self, timeout: float, message: str) -> None:
+        self.timeout = timeout
+        super().__init__(message)

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, VFSError
 
 #: largest log file the readers open [bytes] (2 GiB: about 45 minutes at 1 kHz)
 MAX_LOG_BYTES = 1 << 31
@@ -50,7 +50,7 @@ MAX_MAGNITUDE = 1e15
 MAX_INTEGER = 1 << 53
 
 
-class MessageError(ValueError):
+class MessageError(VFSError, ValueError):
     """A message that does not match its schema; the text is the reason it is counted under."""
 
 

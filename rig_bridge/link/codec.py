@@ -27,7 +27,7 @@ from typing import Any
 
 import cantools
 
-from ..errors import RigError
+from ..errors import RigError, RigSettingError
 
 DBC_CLASSIC = Path(__file__).with_name("rig.dbc")
 DBC_FD = Path(__file__).with_name("rig_fd.dbc")
@@ -270,7 +270,7 @@ def classic_frame_bits(n_bytes: int, extended: bool = False, stuffing: str = "wo
         return fixed
     if stuffing == "worst":
         return fixed + (g + 8 * n_bytes - 1) // 4
-    raise ValueError(f"stuffing must be 'none' or 'worst', got {stuffing!r}")
+    raise RigSettingError("stuffing", f"must be 'none' or 'worst', got {stuffing!r}")
 
 
 def fd_frame_time(n_bytes: int, bitrate: float, data_bitrate: float,

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from ..errors import RigSettingError
 from . import codec as C
 
 #: The rounding tolerance of a tick [ticks] (:meth:`StreamWindow.target`): 1 ns at 1 kHz.
@@ -60,7 +61,7 @@ class StreamWindow:
 
     def __init__(self, look_ahead: int, capacity: int) -> None:
         if not 1 <= look_ahead < capacity:
-            raise ValueError(f"look-ahead {look_ahead} must be in [1, {capacity - 1}]")
+            raise RigSettingError("look_ahead", f"{look_ahead} must be in [1, {capacity - 1}]")
         self.look_ahead = look_ahead
         self.capacity = capacity
 

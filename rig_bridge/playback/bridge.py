@@ -60,7 +60,7 @@ from bearing_model.spec import BearingSpec
 
 from ..checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path, check_look_ahead
 from ..clock import Clock, clock_of
-from ..errors import RigError
+from ..errors import RigSettingError, RigTimeoutError
 from ..link import codec as C
 from ..link.stream import Assembly, RigClock, RigReports, StreamWindow
 from ..log import McapLogger, log_metadata
@@ -248,7 +248,8 @@ class Bridge:
         check_bridge_options(o, rig.limits, rig.controller.capacity)  # before anything is sent
         check_log_path(log_path, o.overwrite_log)
         if abs(o.rate - protocol.rate) > 1e-9:
-            raise ValueError("protocol must be sampled at the bridge rate")
+            raise RigSettingError("rate", f"the protocol is sampled at {protocol.rate:g} Hz, the"
+                                  f" bridge runs at {o.rate:g} Hz (the rates must be the same)")
         self.dt = 1.0 / o.rate  # control period [s]
         self.log_path = log_path
         self.progress = progress
@@ -701,8 +702,8 @@ class Bridge:
         while st.rig_state < 0:
             if now() > t_end:
                 st.end_reason = "no_rig"
-                raise RigError(f"no heartbeat from the rig within {wait:g} s"
-                               " (is vfs rig-sim / the rig controller on this bus?)")
+                raise RigTimeoutError(wait, f"no heartbeat from the rig within {wait:g} s"
+                                      " (is vfs rig-sim / the rig controller on this bus?)")
             self._poll_until(st, now() + 0.01)
 
     def _loop(self, st: RunState) -> None:
