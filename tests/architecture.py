@@ -6,7 +6,12 @@ asserts the same. Checks:
 - no import cycle between modules, lazy (function-level) imports included;
 - no module over ``MAX_LINES`` lines, the C sources (``*.c``, ``*.h``) of the same packages
   included;
-- the rig-log topic names are spelled (as string literals) in exactly one module.
+- the rig-log topic names are spelled (as string literals) in exactly one module;
+- no module imports a private name (``_name``) of another module: neither
+  ``from X import _name`` nor ``X._name`` (a package's ``__init__`` may re-export a private name
+  of its own submodules, and a module may import a private *module* of its own package);
+- the rig_bridge wing's layering (``WING``) and every rig_bridge module named in
+  docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -21,6 +26,20 @@ MAX_LINES = 800
 #: the C sources' suffixes (the element kernel, the compiled driver, the native FMUs, hosts)
 C_SUFFIXES = (".c", ".h")
 TOPICS = ("/rig/setpoint", "/rig/measurement", "/twin/prediction", "/bridge/event")
+#: the rig_bridge wing: sub-package -> the sub-packages it may import besides the core (the
+#: top-level modules: errors, clock, rig, schedules, ...; they import no sub-package). ``api``
+#: and the package ``__init__`` may import every sub-package but ``cli``; ``cli`` imports anything.
+WING = {
+    "link": set(),
+    "playback": {"link"},
+    "sim": {"link"},
+    "hybrid": {"link", "playback", "sim"},
+    "watch": set(),
+    "cli": {"link", "playback", "sim", "hybrid", "watch"},
+}
+#: rig_bridge's top: may import every sub-package of WING except cli
+WING_TOP = ("rig_bridge", "rig_bridge.api")
+ARCH_DOC = ROOT / "docs" / "architecture.md"
 
 
 def modules() -> dict[str, Path]:
@@ -149,6 +168,112 @@ def topic_owners(mods: dict[str, Path]) -> dict[str, list[str]]:
     return owners
 
 
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _package_of(mod: str, mods: dict[str, Path]) -> str:
+    """The package a module belongs to (a package is its own)."""
+    return mod if mods[mod].name == "__init__.py" else mod.rpartition(".")[0]
+
+
+def _allowed(mod: str, owner: str, name: str, mods: dict[str, Path]) -> bool:
+    """May ``mod`` use ``owner``'s private ``name``? A private submodule to its own package's
+    modules; a submodule's private name to its package's ``__init__`` (a re-export)."""
+    if owner == mod:
+        return True
+    sub = f"{owner}.{name}"
+    if sub in mods:
+        return mod == owner or mod.startswith(owner + ".")
+    return mods[mod].name == "__init__.py" and owner.startswith(mod + ".")
+
+
+def private_imports(mods: dict[str, Path]) -> list[tuple[str, int, str]]:
+    """``(module, line, "owner._name")`` for every use of another module's private name:
+    ``from owner import _name`` or ``owner._name`` through an imported module."""
+    out: list[tuple[str, int, str]] = []
+    for mod, path in mods.items():
+        tree = ast.parse(path.read_text(), str(path))
+        is_pkg = path.name == "__init__.py"
+        bound: dict[str, str] = {}  # local name -> the project module it is bound to
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.asname and a.name in mods:
+                        bound[a.asname] = a.name
+                    elif a.name.split(".")[0] in mods:
+                        bound[a.name.split(".")[0]] = a.name.split(".")[0]
+            elif isinstance(node, ast.ImportFrom):
+                base = _resolve(mod, is_pkg, node.level, node.module)
+                if base not in mods:
+                    continue
+                for a in node.names:
+                    sub = f"{base}.{a.name}"
+                    if sub in mods:
+                        bound[a.asname or a.name] = sub
+                    if _private(a.name) and not _allowed(mod, base, a.name, mods):
+                        out.append((mod, node.lineno, f"{base}.{a.name}"))
+        for node in ast.walk(tree):
+            if not (isinstance(node, ast.Attribute) and _private(node.attr)):
+                continue
+            chain: list[str] = []
+            v: ast.expr = node.value
+            while isinstance(v, ast.Attribute):
+                chain.append(v.attr)
+                v = v.value
+            if not isinstance(v, ast.Name) or v.id not in bound:
+                continue
+            owner = ".".join([bound[v.id], *reversed(chain)])
+            if owner in mods and not _allowed(mod, owner, node.attr, mods):
+                out.append((mod, node.lineno, f"{owner}.{node.attr}"))
+    return sorted(set(out))
+
+
+def wing_part(mod: str) -> str:
+    """The part of the rig_bridge wing a module is in: a WING sub-package, ``top`` or
+    ``core``."""
+    parts = mod.split(".")
+    if mod in WING_TOP:
+        return "top"
+    return parts[1] if len(parts) > 2 or parts[1] in WING else "core"
+
+
+def wing_violations(graph: dict[str, set[str]]) -> list[tuple[str, str]]:
+    """``(module, dependency)`` for every rig_bridge import the wing's layering forbids."""
+    out = []
+    for mod, deps in graph.items():
+        if not mod.startswith("rig_bridge"):
+            continue
+        here = wing_part(mod)
+        for d in deps:
+            if not d.startswith("rig_bridge"):
+                continue
+            there = wing_part(d)
+            if there == "top":
+                ok = here in ("cli", "top")
+            elif here == "core":
+                ok = there == "core"
+            elif here == "top":
+                ok = there != "cli"
+            else:
+                ok = there in ("core", here) or there in WING[here]
+            if not ok:
+                out.append((mod, d))
+    return sorted(out)
+
+
+def doc_name(mod: str, path: Path) -> str:
+    """How docs/architecture.md names a rig_bridge module: its path in backticks (a package as
+    ``rig_bridge/link/``)."""
+    rel = path.relative_to(ROOT).as_posix()
+    return "`" + (rel[: -len("__init__.py")] if path.name == "__init__.py" else rel) + "`"
+
+
+def undocumented(mods: dict[str, Path], doc: str) -> list[str]:
+    """The rig_bridge modules docs/architecture.md does not name."""
+    return [m for m, p in mods.items() if m.startswith("rig_bridge") and doc_name(m, p) not in doc]
+
+
 def main() -> int:
     mods = modules()
     graph = imports(mods)
@@ -170,6 +295,15 @@ def main() -> int:
         if len(owners) != 1:
             bad += 1
             print(f"topic {t} spelled in {len(owners)} modules: {', '.join(owners)}")
+    for m, line, name in private_imports(mods):
+        bad += 1
+        print(f"private name of another module: {m}:{line} uses {name}")
+    for m, d in wing_violations(graph):
+        bad += 1
+        print(f"rig_bridge layering: {m} ({wing_part(m)}) imports {d} ({wing_part(d)})")
+    for m in undocumented(mods, ARCH_DOC.read_text()):
+        bad += 1
+        print(f"rig_bridge module not named in docs/architecture.md: {m}")
     print("ok" if not bad else f"{bad} problem(s)")
     return 1 if bad else 0
 

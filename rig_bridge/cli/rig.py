@@ -20,8 +20,8 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-from .checks import DEFAULT_MAX_LOSS
-from .errors import RigError
+from ..checks import DEFAULT_MAX_LOSS
+from ..errors import RigError
 
 #: place of the rig commands in ``vfs --help`` (bearing_model.cli orders commands by ORDER)
 ORDER = 40
@@ -33,7 +33,8 @@ if TYPE_CHECKING:
     import can
 
 
-def _bus_args(p: argparse.ArgumentParser) -> None:
+def bus_args(p: argparse.ArgumentParser) -> None:
+    """The bus, rig and timing options of every rig command (`vfs rig-sim`, `replay`, `hybrid`)."""
     g = p.add_argument_group("CAN bus (python-can)")
     g.add_argument("--interface", help="python-can interface (socketcan, pcan, vector, virtual,"
                    " udp_multicast, ...); default from VFS_CAN_INTERFACE / python-can config")
@@ -75,10 +76,11 @@ def _extra(items: list[str]) -> dict[str, Any]:
 _TRY_SIMULATED = "without hardware: vfs replay --simulated (the rig and the bridge in one process)"
 
 
-def _open(args: argparse.Namespace) -> can.BusABC:
-    from .checks import check_bitrates
-    from .terminal import guard_peer_logs
-    from .transport import bus_config, configured_interface, no_interface_message, open_bus
+def open_cli_bus(args: argparse.Namespace) -> can.BusABC:
+    """The bus of the command line's options (one line naming the choices when none is set)."""
+    from ..checks import check_bitrates
+    from ..link.transport import bus_config, configured_interface, no_interface_message, open_bus
+    from ..watch.terminal import guard_peer_logs
 
     guard_peer_logs()  # what the bus's peer sends reaches the terminal escaped, rate-limited
     check_bitrates(args.bitrate, args.data_bitrate)
@@ -109,11 +111,11 @@ def _cpus(s: str) -> set[int]:
     return cpus
 
 
-def _pin(args: argparse.Namespace) -> None:
+def pin_cli_cpus(args: argparse.Namespace) -> None:
     """Apply ``--cpu`` (a RigError names the option when the CPUs are not available)."""
     if args.cpu is None:
         return
-    from .realtime import pin_cpus
+    from ..realtime import pin_cpus
 
     why = pin_cpus(args.cpu)
     if why:
@@ -129,8 +131,8 @@ def _silence(s: str) -> tuple[float, float]:
 
 
 def cmd_rig_sim(args: argparse.Namespace) -> int:
-    from .checks import check_sim_options
-    from .sim import RigSimulator, SimOptions
+    from ..checks import check_sim_options
+    from ..sim.simulator import RigSimulator, SimOptions
 
     opt = SimOptions(rate=args.rate, fd=args.fd, weight=args.weight,
                      friction_drift=args.friction_drift, frame_loss=args.frame_loss,
@@ -138,8 +140,8 @@ def cmd_rig_sim(args: argparse.Namespace) -> int:
                      idle_timeout=args.idle_timeout, exit_on_stop=not args.keep_running,
                      seed=args.seed, realtime=args.realtime, servo_substeps=args.servo_substeps)
     check_sim_options(opt)  # every option checked before the bus is opened (rig_bridge.checks)
-    _pin(args)
-    bus = _open(args)
+    pin_cli_cpus(args)
+    bus = open_cli_bus(args)
     try:
         sim = RigSimulator(bus, args.specimen, args.rig, opt)
         if not args.quiet:
@@ -171,11 +173,11 @@ def _progress_line(st: dict[str, Any]) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     from bearing_model import load_bearing
 
-    from .api import IN_PROCESS_LOOK_AHEAD_S
-    from .bridge import BridgeOptions
-    from .checks import check_bridge_options, check_load, check_log_path, check_rate, replay_paths
-    from .protocols import check_limits, load_protocol
-    from .rig import load_rig
+    from ..api import IN_PROCESS_LOOK_AHEAD_S
+    from ..checks import check_bridge_options, check_load, check_log_path, check_rate, replay_paths
+    from ..playback.bridge import BridgeOptions
+    from ..rig import load_rig
+    from ..schedules import check_limits, load_protocol
 
     check_rate(args.rate)  # the options first: a protocol is sampled at --rate
     if args.W is not None:
@@ -201,15 +203,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
         raise RigError(f"--clock {args.clock}: only with --simulated (a rig in another process"
                        " keeps real time)")
     if args.simulated:
-        from .checks import check_sim_options
-        from .sim import SimOptions
+        from ..checks import check_sim_options
+        from ..sim.simulator import SimOptions
 
         check_sim_options(SimOptions(rate=args.rate, friction_drift=args.friction_drift))
     if args.check_only:
         print(f"vfs replay: protocol '{proto.name}' ({proto.n_steps} steps, {proto.duration:.2f}"
               " s) is within the rig limits")
         return 0
-    _pin(args)
+    pin_cli_cpus(args)
     progress = None if args.quiet else _progress_line
     live = _live_server(args)
     try:
@@ -224,7 +226,7 @@ def _live_server(args: argparse.Namespace) -> Any:
     port in use ends the command before the run); None without ``--live``."""
     if not args.live:
         return None
-    from .live import LiveServer, is_loopback
+    from ..watch.live import LiveServer, is_loopback
 
     live = LiveServer(args.live_host, args.live_port, args.live_rate)
     if not args.quiet:
@@ -239,7 +241,7 @@ def _live_server(args: argparse.Namespace) -> Any:
 def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
             progress: Any, live: Any) -> int:
 
-    from .bridge import Bridge
+    from ..playback.bridge import Bridge
 
     def hook(br: Bridge) -> None:
         def on_sigint(*_: Any) -> None:
@@ -252,8 +254,8 @@ def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
         signal.signal(signal.SIGTERM, lambda *_: br.request_stop())
 
     if args.simulated:
-        from .api import run_simulated
-        from .clock import VirtualClock
+        from ..api import run_simulated
+        from ..clock import VirtualClock
 
         summary = run_simulated(proto, spec, args.specimen or None, rig=rig, log=args.log,
                                 rate=args.rate, fd=args.fd,
@@ -261,7 +263,7 @@ def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
                                 bridge_options=opt, progress=progress, setup=hook, live=live,
                                 clock=VirtualClock() if args.clock == "virtual" else None)
     else:
-        bus = _open(args)
+        bus = open_cli_bus(args)
         try:
             br = Bridge(bus, proto, spec, rig, opt, args.log, progress,
                         {"interface": args.interface or "", "channel": args.channel or ""},
@@ -305,7 +307,7 @@ def register(subparsers: Any) -> None:
                               " measurements of a simulated specimen (SI units).")
     p.add_argument("--specimen", required=True, help="bearing file or preset (true properties);"
                    " 'none' = empty run (the rig's own effects only)")
-    _bus_args(p)
+    bus_args(p)
     p.add_argument("--weight", type=float, help="nominal vertical load [N] (default: first W"
                    " setpoint)")
     p.add_argument("--friction-drift", type=float, default=0.0,
@@ -332,7 +334,7 @@ def register(subparsers: Any) -> None:
     q.add_argument("--protocol", required=True, help="protocol file (.json/.toml/.csv) or preset")
     q.add_argument("--bearing", required=True, help="model bearing file or preset")
     q.add_argument("--log", help="MCAP log file to write")
-    _bus_args(q)
+    bus_args(q)
     q.add_argument("--W", type=float, help="override the protocol's vertical load [N]")
     q.add_argument("--watchdog", type=float, help="watchdog time [s] (default from the rig)")
     q.add_argument("--max-late", type=float, help="controlled stop when a tick is this late [s]"
