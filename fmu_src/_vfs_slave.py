@@ -86,6 +86,8 @@ def fnv1a64(data: bytes) -> int:
 # FMI 2.0 co-simulation states of an instance (the standard's state machine, simplified)
 _INSTANTIATED, _INIT, _STEP, _TERMINATED = "instantiated", "initialization mode", \
     "step mode", "terminated"
+#: the states an FMU state may carry (``"mode"``), restored with it
+_MODES = (_INSTANTIATED, _INIT, _STEP, _TERMINATED)
 
 
 class Var(NamedTuple):
@@ -171,8 +173,8 @@ class Slave(Fmi2Slave):
     A subclass (its name is the model name and identifier) lists its variables in the class
     attributes ``inputs``, ``outputs`` (held in attributes of their names, see :func:`declare`)
     and ``parameters`` (held in the dict ``_p``; a change sets ``_dirty``), registered in that
-    order, and implements ``_exit_init()``, ``_step(t, h)`` and ``_restore(state)``. The FMI
-    entry points log errors instead of raising.
+    order, and implements ``_exit_init()``, ``_step(t, h)``, ``_save()`` and
+    ``_restore(state)``. The FMI entry points log errors instead of raising.
     """
 
     author = "vfs-twin"
@@ -275,7 +277,9 @@ class Slave(Fmi2Slave):
         self._mode = _STEP
 
     def terminate(self) -> None:
-        if self._mode not in (_STEP, _INIT):
+        """Only in step mode, as the native FMUs (FMI 2.0: not in initialization mode):
+        elsewhere a logged error, which the shim returns as fmi2Error."""
+        if self._mode != _STEP:
             self._refuse("terminate")
             return
         self._mode = _TERMINATED
@@ -401,13 +405,27 @@ class Slave(Fmi2Slave):
         state.pop("vfs_fmu_state", None)
         return state
 
+    def _get_fmu_state(self) -> dict[str, Any]:
+        """The FMU state (pythonfmu calls it): the instance's FMI state (``mode``) and the
+        subclass's :meth:`_save`."""
+        return {"mode": self._mode, **self._save()}
+
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        """Restore a state of :meth:`_get_fmu_state`, its FMI state too: pythonfmu forwards
+        fmi2SetFMUstate here and keeps no state machine of its own, so a state restored into a
+        freshly instantiated instance puts it in the saved mode (step mode: getReal and doStep
+        work), as the native FMUs do."""
         try:
             if not isinstance(state, dict):
                 raise FMUError("setFMUstate: not an FMU state")
             if _INVALID in state:
                 raise FMUError(f"setFMUstate: {state[_INVALID]}")
-            self._restore(state)
+            body = dict(state)
+            mode = body.pop("mode", None)
+            if mode not in _MODES:
+                raise FMUError("setFMUstate: not a state of this FMU build (no FMI state 'mode')")
+            self._restore(body)
+            self._mode = mode
         except Exception as exc:  # noqa: BLE001
             self._report("set FMU state", exc)
 
@@ -420,5 +438,9 @@ class Slave(Fmi2Slave):
         """Advance from ``current_time`` by ``step_size`` [s] to the inputs set before it."""
 
     @abstractmethod
+    def _save(self) -> dict[str, Any]:
+        """The model's part of the FMU state (JSON-serializable members)."""
+
+    @abstractmethod
     def _restore(self, state: dict[str, Any]) -> None:
-        """Restore the state saved by ``_get_fmu_state``."""
+        """Restore the state saved by :meth:`_save` (all or nothing)."""

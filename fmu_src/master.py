@@ -96,6 +96,12 @@ class Unit:
         )
         self.callbacks = make_callbacks(self.log)
         self.fmu.instantiate(loggingOn=False, callbacks=self.callbacks)
+        self.stepping = False  # initialization ended: fmi2Terminate is allowed
+
+    def exit_init(self) -> None:
+        """fmi2ExitInitializationMode (raises FMICallException on an error)."""
+        self.fmu.exitInitializationMode()
+        self.stepping = True
 
     def vr(self, names: Sequence[str]) -> list[int]:
         return [self.vars[n].valueReference for n in names]
@@ -115,8 +121,11 @@ class Unit:
                 self.fmu.setString([var.valueReference], [str(v)])
 
     def close(self) -> None:
+        """fmi2Terminate (only in step mode: FMI 2.0 refuses it in initialization mode, after a
+        failed exitInitializationMode), then fmi2FreeInstance."""
         try:
-            self.fmu.terminate()
+            if self.stepping:
+                self.fmu.terminate()
         finally:
             self.fmu.freeInstance()
             shutil.rmtree(self.dir, ignore_errors=True)
@@ -170,10 +179,10 @@ def _run(b: Unit, s: Unit, n: int, h: float, scheme: str, extrapolate: bool,
             u.set_params(p)
             u.fmu.enterInitializationMode()
         # structure first: its outputs (W, rest state) feed the bearing's initialization
-        fs.exitInitializationMode()
+        s.exit_init()
         y = fs.getReal(s_out)
         fb.setReal(b_in, y)
-        fb.exitInitializationMode()
+        b.exit_init()
         fo = fb.getReal(b_out)
         fs.setReal(s_in, fo[:2])
     except FMICallException as exc:

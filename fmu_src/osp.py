@@ -80,7 +80,7 @@ def preflight(fmu: str | Path, params: Mapping[str, Any], name: str) -> None:
         u.fmu.setupExperiment(startTime=0.0)
         u.fmu.enterInitializationMode()
         u.set_params(params)
-        u.fmu.exitInitializationMode()
+        u.exit_init()
     except (FMICallException, KeyError) as exc:
         raise CoSimError(f"{name}: {exc}; {' | '.join(log)}") from None
     finally:

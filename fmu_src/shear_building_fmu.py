@@ -289,7 +289,7 @@ class ShearBuilding(Slave):
         self._outputs(w1)
 
     # -- FMU state -------------------------------------------------------------------------
-    def _get_fmu_state(self) -> dict[str, Any]:
+    def _save(self) -> dict[str, Any]:
         return {
             "params": dict(self._p),
             "inputs": [self.Fx, self.Fy, self.ag_x, self.ag_y],

@@ -318,7 +318,7 @@ class VFSBearing(Slave):
                             else el.committed.temperature(el.params))
 
     # -- FMU state: full internal state (element state + inputs + outputs + parameters) --------
-    def _get_fmu_state(self) -> dict[str, Any]:
+    def _save(self) -> dict[str, Any]:
         return {
             "params": dict(self._p),
             "inputs": [self.ux, self.uy, self.vx, self.vy, self.W],
@@ -363,7 +363,7 @@ class VFSBearing(Slave):
             raise FMUError("setFMUstate: the state's element state is not an object")
 
     def _restore(self, state: dict[str, Any]) -> None:
-        """Restore a state of :meth:`_get_fmu_state`: checked first, and applied all or nothing
+        """Restore a state of :meth:`_save`: checked first, and applied all or nothing
         (a state that fails leaves the instance as it was)."""
         self._check_state(state)
         params = state["params"]

@@ -28,7 +28,8 @@ def fmu(kind: str) -> Path:
 class Unit:
     """One FMU instance (FMI 2 or 3) through fmpy, with name-based access and a log sink."""
 
-    def __init__(self, path: Path, name: str = "inst") -> None:
+    def __init__(self, path: Path, name: str = "inst", setup: bool = True) -> None:
+        """Instantiate (FMI 2: and set up the experiment, unless not ``setup``)."""
         from fmpy import extract, read_model_description
 
         self.md = read_model_description(str(path))
@@ -47,7 +48,8 @@ class Unit:
             self.fmu: Any = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                                       modelIdentifier=ident, instanceName=name)
             self.fmu.instantiate(callbacks=self.cb)
-            self.fmu.setupExperiment(startTime=0.0)
+            if setup:
+                self.fmu.setupExperiment(startTime=0.0)
         else:
             from fmpy.fmi3 import FMU3Slave
 

@@ -65,7 +65,7 @@ def init(path, name, params):
     u.fmu.enterInitializationMode()
     u.set_params(params)
     try:
-        u.fmu.exitInitializationMode()
+        u.exit_init()
         ok = True
     except Exception:
         ok = False

@@ -1,0 +1,128 @@
+"""The FMUs as the FMI standard reads them (issue 26 item 4): serialized states resuming in a
+freshly instantiated instance (fmpy), fmi2Terminate refused in initialization mode."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from native_testlib import OUT, Unit, W, orbit
+
+pytestmark = pytest.mark.integration
+
+#: every FMU of a session build: path below the build directory -> native?
+ALL = {"VFSBearing.fmu": False, "ShearBuilding.fmu": False, "TrivialBearing.fmu": False,
+       "native/fmi2/VFSBearing.fmu": True, "native/fmi3/VFSBearing.fmu": True}
+BEARINGS = {"pythonfmu": "VFSBearing.fmu", "native-fmi2": "native/fmi2/VFSBearing.fmu",
+            "native-fmi3": "native/fmi3/VFSBearing.fmu"}
+
+
+# ------------------------------------------------------------------ FMU states
+N_BEFORE, N_AFTER, H = 700, 300, 1e-3
+
+
+def _inputs(k: int) -> list[float]:
+    t, ux, uy, vx, vy = orbit(k, H)
+    return [float(ux[k]), float(uy[k]), float(vx[k]), float(vy[k]), W]
+
+
+@pytest.mark.parametrize("kind", list(BEARINGS))
+def test_serialized_state_resumes_in_a_fresh_instance(fmus, kind):
+    """fmpy: A runs 700 steps, its state is serialized; B, freshly instantiated (no setup, no
+    initialization), deserializes and sets it: B's getReal and doStep work and its next 300
+    outputs equal A's continuation bitwise, the first row included."""
+    t, ux, uy, vx, vy = orbit(N_BEFORE + N_AFTER, H)
+    a = Unit(fmus / BEARINGS[kind], "a")
+    b = None
+    try:
+        a.init({"W": W})
+        setr = a.fmu.setReal if a.fmi == 2 else a.fmu.setFloat64
+        for k in range(1, N_BEFORE + 1):
+            setr(a.ins, [ux[k], uy[k], vx[k], vy[k], W])
+            a.step(t[k - 1], H)
+        assert a.sliding()
+        st = a.get_state()
+        data = a.serialize(st)
+        a.free_state(st)
+        at_state = a.get_real(OUT)
+        b = Unit(fmus / BEARINGS[kind], "b", setup=False)
+        st_b = b.deserialize(data)
+        b.set_state(st_b)
+        b.free_state(st_b)
+        assert b.get_real(OUT) == at_state, b.log
+        rows = {"a": [], "b": []}
+        for k in range(N_BEFORE + 1, N_BEFORE + N_AFTER + 1):
+            for name, u in (("a", a), ("b", b)):
+                (u.fmu.setReal if u.fmi == 2 else u.fmu.setFloat64)(
+                    u.ins, [ux[k], uy[k], vx[k], vy[k], W])
+                u.step(t[k - 1], H)
+                rows[name].append(u.get_real(OUT))
+        ra, rb = np.array(rows["a"]), np.array(rows["b"])
+        assert ra[0].tobytes() == rb[0].tobytes()
+        assert ra.tobytes() == rb.tobytes()
+        assert not b.log, b.log
+    finally:
+        a.close()
+        if b is not None:
+            b.close()
+
+
+def test_structure_state_resumes_in_a_fresh_instance(fmus):
+    """The same for the structure FMU (ShearBuilding), driven by its built-in pulse."""
+    from fmu_testlib import Slave
+
+    path = fmus / "ShearBuilding.fmu"
+    params = {"pulse_amplitude_x": 1.5, "pulse_amplitude_y": 1.0}
+    outs = ("ux", "uy", "vx", "vy", "ax", "ay", "roof_ux", "roof_uy")
+    a = Slave(path, "a")
+    try:
+        a.init(reals=params)
+        for k in range(200):
+            a.fmu.doStep(k * H, H)
+        data = a.fmu.serializeFMUstate(a.fmu.getFMUstate())
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        from fmu_src.master import make_callbacks
+
+        md = read_model_description(str(path))
+        log: list[str] = []
+        b = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+                      modelIdentifier="ShearBuilding", instanceName="b")
+        b.instantiate(callbacks=make_callbacks(log))
+        b.setFMUstate(b.deSerializeFMUstate(data))
+        ra, rb = [], []
+        for k in range(200, 300):
+            a.fmu.doStep(k * H, H)
+            b.doStep(k * H, H)
+            ra.append(a.fmu.getReal(a.refs(outs)))
+            rb.append(b.getReal(a.refs(outs)))
+        assert np.array(ra).tobytes() == np.array(rb).tobytes() and not log, log
+        b.terminate()
+        b.freeInstance()
+    finally:
+        a.close()
+
+
+# ------------------------------------------------------------------ fmi2Terminate
+@pytest.mark.parametrize("path", ["VFSBearing.fmu", "ShearBuilding.fmu",
+                                  "native/fmi2/VFSBearing.fmu"])
+def test_terminate_in_initialization_mode_is_an_error(fmus, path):
+    """fmi2Terminate in initialization mode: fmi2Error with a logged message, the instance
+    survives (initialization ends and a step runs); in step mode it is OK."""
+    from fmpy.fmi1 import FMICallException
+    from fmu_testlib import Slave
+
+    s = Slave(fmus / path)
+    try:
+        s.fmu.enterInitializationMode()
+        with pytest.raises(FMICallException) as exc:
+            s.fmu.terminate()
+        assert exc.value.status == 3  # fmi2Error, not fmi2Fatal
+        assert any("terminate" in m and "initialization" in m.lower() for m in s.log), s.log
+        if "W" in s.vr and path != "ShearBuilding.fmu":
+            s.fmu.setReal([s.vr["W"]], [W])
+        s.fmu.exitInitializationMode()
+        s.fmu.doStep(0.0, H)
+        s.fmu.terminate()
+    finally:
+        s.fmu.freeInstance()
