@@ -10,6 +10,11 @@
  *                               orbit; compared with the same instances stepped one by one
  *   host DIR mem NI             resident memory per initialized instance (Linux)
  *   host DIR errors             bad parameter, NaN input and misuse cases: "case status" lines
+ *   host DIR resume N M H       instance A steps N times along the orbit, its state is
+ *                               serialized and restored into a freshly instantiated B (no
+ *                               setup, no initialization); then A and B step M more times:
+ *                               "row k FxA FyA FxB FyB" per step, then "resume ... differing D"
+ *                               (D: steps whose 9 outputs are not bitwise equal)
  *
  * DIR is the unzipped FMU. Build: cc -O2 -I GEN host.c -o host -ldl -lm -lpthread
  * (GEN holds vfs_fmu_vars.h); for win64: x86_64-w64-mingw32-gcc -O2 -I GEN host.c -o host.exe */
@@ -77,6 +82,8 @@ static int (*GetState)(comp, void **);
 static int (*SetState)(comp, void *);
 static int (*FreeState)(comp, void **);
 static int (*Deserialize)(comp, const char *, size_t, void **);
+static int (*StateSize)(comp, void *, size_t *);
+static int (*Serialize)(comp, void *, char *, size_t);
 
 static char guid[256], uri[4200];
 static int quiet = 0;
@@ -137,6 +144,8 @@ static void load(const char *dir) {
     LOAD(SetState, "fmi2SetFMUstate");
     LOAD(FreeState, "fmi2FreeFMUstate");
     LOAD(Deserialize, "fmi2DeSerializeFMUstate");
+    LOAD(StateSize, "fmi2SerializedFMUstateSize");
+    LOAD(Serialize, "fmi2SerializeFMUstate");
     /* the GUID from the modelDescription (a baked FMU has its own) */
     snprintf(md, sizeof md, "%s/modelDescription.xml", dir);
     f = fopen(md, "rb");
@@ -365,12 +374,62 @@ static int errors(void) {
     return 0;
 }
 
+/* ---- a serialized state resumed in a new instance ----------------------------------------- */
+
+static int resume(int n, int m, double h) {
+    comp a = make("a"), b;
+    void *st = NULL, *st2 = NULL;
+    char *buf;
+    size_t size = 0;
+    int i, s, differ = 0;
+    double oa[9], ob[9];
+    for (i = 0; i < n; i++)
+        if ((s = step(a, i * h, h, 0.25, oa)) != 0) {
+            printf("step %d status %d\n", i, s);
+            return 1;
+        }
+    if ((s = GetState(a, &st)) != 0 || (s = StateSize(a, st, &size)) != 0 || size == 0) {
+        printf("getFMUstate/serializedFMUstateSize status %d\n", s);
+        return 1;
+    }
+    buf = (char *)malloc(size);
+    if (!buf || (s = Serialize(a, st, buf, size)) != 0) {
+        printf("serializeFMUstate status %d\n", s);
+        return 1;
+    }
+    FreeState(a, &st);
+    b = Inst("b", 1, guid, uri, &cb, 0, 0);
+    if (!b) {
+        printf("instantiate failed\n");
+        return 1;
+    }
+    if ((s = Deserialize(b, buf, size, &st2)) != 0 || (s = SetState(b, st2)) != 0) {
+        printf("restore status %d\n", s);
+        return 1;
+    }
+    FreeState(b, &st2);
+    free(buf);
+    for (i = n; i < n + m; i++) {
+        if ((s = step(a, i * h, h, 0.25, oa)) != 0 || (s = step(b, i * h, h, 0.25, ob)) != 0) {
+            printf("step %d status %d\n", i, s);
+            return 1;
+        }
+        printf("row %d %.17g %.17g %.17g %.17g\n", i, oa[0], oa[1], ob[0], ob[1]);
+        if (memcmp(oa, ob, sizeof oa) != 0) differ++;
+    }
+    printf("resume steps %d %d serialized_bytes %lu differing %d\n", n, m, (unsigned long)size,
+           differ);
+    Terminate(a), Terminate(b);
+    FreeInst(a), FreeInst(b);
+    return differ ? 1 : 0;
+}
+
 int main(int argc, char **argv) {
     int i, n, s;
     double out[9], h, t0;
     comp c;
     if (argc < 3) {
-        fprintf(stderr, "usage: host DIR orbit|bench|threads|mem|errors ...\n");
+        fprintf(stderr, "usage: host DIR orbit|bench|threads|mem|errors|resume ...\n");
         return 2;
     }
     load(argv[1]);
@@ -407,6 +466,8 @@ int main(int argc, char **argv) {
     }
     if (strcmp(argv[2], "mem") == 0 && argc >= 4) return mem(atoi(argv[3]));
     if (strcmp(argv[2], "errors") == 0) return errors();
+    if (strcmp(argv[2], "resume") == 0 && argc >= 6)
+        return resume(atoi(argv[3]), atoi(argv[4]), atof(argv[5]));
     fprintf(stderr, "unknown command %s\n", argv[2]);
     return 2;
 }

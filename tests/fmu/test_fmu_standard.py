@@ -1,11 +1,14 @@
 """The FMUs as the FMI standard reads them (issue 26 item 4): serialized states resuming in a
-freshly instantiated instance (fmpy), fmi2Terminate refused in initialization mode."""
+freshly instantiated instance (fmpy and the project's C host), fmi2Terminate refused in
+initialization mode."""
 
 from __future__ import annotations
 
+import subprocess
+
 import numpy as np
 import pytest
-from native_testlib import OUT, Unit, W, orbit
+from native_testlib import OUT, Unit, W, orbit, unzip
 
 pytestmark = pytest.mark.integration
 
@@ -101,6 +104,27 @@ def test_structure_state_resumes_in_a_fresh_instance(fmus):
         b.freeInstance()
     finally:
         a.close()
+
+
+def test_c_host_resumes_a_serialized_state_in_a_fresh_instance(fmus, tmp_path):
+    """The project's C host (fmu_src/native/host.c ``resume``, under ``env -i``): the native FMI
+    2 FMU's serialized state, restored into a freshly instantiated instance, continues A's run
+    bitwise, first row identical."""
+    from fmu_src.native_fmu import NativeBuildError, compile_host
+
+    try:
+        host = compile_host(tmp_path / "host")
+    except NativeBuildError as exc:
+        pytest.skip(str(exc))
+    d = unzip(fmus / BEARINGS["native-fmi2"], tmp_path / "n")
+    r = subprocess.run(["env", "-i", str(host), str(d), "resume", str(N_BEFORE), str(N_AFTER),
+                        repr(H)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr
+    rows = [ln.split()[2:] for ln in r.stdout.splitlines() if ln.startswith("row ")]
+    assert len(rows) == N_AFTER
+    assert rows[0][:2] == rows[0][2:]  # %.17g: the first row bitwise
+    assert all(row[:2] == row[2:] for row in rows)
+    assert f"resume steps {N_BEFORE} {N_AFTER}" in r.stdout and "differing 0" in r.stdout
 
 
 # ------------------------------------------------------------------ fmi2Terminate
