@@ -84,11 +84,24 @@ FMUS = {
 INT_BOUNDS = {"n_rings": (1, 5), "n_stories": (0, 10)}
 
 
-def _load_units(script: Path) -> dict[str, str]:
-    """The ``UNITS`` of a (staged) slave script; its directory holds the helper it imports."""
+def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, float]]:
+    """The ``UNITS`` of a (staged) slave script (its directory holds the helper it imports) and
+    the start values of its Real variables as pythonfmu reads them at build time: the getters
+    of an instance of the slave class ``model``."""
+    from pythonfmu import Real
+
     from fmu_src.native_fmu import load_slave_module
 
-    return dict(getattr(load_slave_module(script), "UNITS", {}))
+    mod = load_slave_module(script)
+    inst = getattr(mod, model)(instance_name="build")
+    starts: dict[str, float] = {}
+    for var in inst.vars.values():
+        if isinstance(var, Real) and var.getter is not None:
+            try:
+                starts[var.name] = float(var.getter())
+            except (TypeError, ValueError):  # no start (pythonfmu writes none either)
+                pass
+    return dict(getattr(mod, "UNITS", {})), starts
 
 
 def helper_name(model: str) -> str:
@@ -167,10 +180,16 @@ def _in_subpackage(f: Path, pkg: Path) -> bool:
     return False
 
 
-def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple) -> bytes:
+def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
+                          starts: dict[str, float] | None = None) -> bytes:
     """Return a valid FMI 2.0 modelDescription from pythonfmu's: UnitDefinitions, ``unit`` on
     Reals, DefaultExperiment, integer bounds, and a ModelStructure with Outputs (no direct
-    feed-through: outputs change only in doStep) and InitialUnknowns (every output)."""
+    feed-through: outputs change only in doStep) and InitialUnknowns (every output).
+
+    Real start values are written as the shortest round-trip ``repr`` of ``starts`` (name ->
+    value; the native FMUs write the same spelling): pythonfmu's ``%.16g`` spells 0.07 as
+    0.07000000000000001 and does not round-trip every double (pi/2)."""
+    starts = starts or {}
     root = ET.fromstring(xml)
     for el in root.iter():
         if el.text is not None and not el.text.strip():
@@ -196,6 +215,8 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple) 
         if sv.get("causality") == "output":
             outputs.append(idx)
         real = sv.find("Real")
+        if real is not None and real.get("start") is not None:
+            real.set("start", repr(starts.get(name, float(real.get("start", "0")))))
         if real is not None and name in units:
             u = units[name]
             if u not in BASE_UNITS:
@@ -294,7 +315,7 @@ def _build_one(model: str, dest: Path) -> Path:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(f, target)
             project.append(stage / "pkg" / package)
-        units = _load_units(script)
+        units, starts = _load_slave(script, model)
         out = Path(FmuBuilder.build_FMU(
             script,
             dest=dest / f"{model}.fmu",
@@ -304,7 +325,8 @@ def _build_one(model: str, dest: Path) -> Path:
         ))
     with zipfile.ZipFile(out) as z:
         xml = z.read("modelDescription.xml")
-    files = {"modelDescription.xml": fix_model_description(xml, units, experiment)}
+    desc = fix_model_description(xml, units, experiment, starts)
+    files = {"modelDescription.xml": desc}
     with tempfile.TemporaryDirectory(prefix="vfs_fmu_shim_") as td:
         shim = compile_shim(Path(td) / "shim.so")
         if shim is not None:

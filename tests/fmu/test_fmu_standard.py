@@ -1,10 +1,13 @@
 """The FMUs as the FMI standard reads them (issue 26 item 4): serialized states resuming in a
 freshly instantiated instance (fmpy and the project's C host), fmi2Terminate refused in
-initialization mode."""
+initialization mode, one spelling of the start values in the pythonfmu and native builds."""
 
 from __future__ import annotations
 
 import subprocess
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
@@ -17,6 +20,45 @@ ALL = {"VFSBearing.fmu": False, "ShearBuilding.fmu": False, "TrivialBearing.fmu"
        "native/fmi2/VFSBearing.fmu": True, "native/fmi3/VFSBearing.fmu": True}
 BEARINGS = {"pythonfmu": "VFSBearing.fmu", "native-fmi2": "native/fmi2/VFSBearing.fmu",
             "native-fmi3": "native/fmi3/VFSBearing.fmu"}
+
+
+def _zip(path: Path) -> dict[str, bytes]:
+    with zipfile.ZipFile(path) as z:
+        return {n: z.read(n) for n in z.namelist()}
+
+
+def _variables(md: bytes) -> dict[str, dict[str, str | None]]:
+    """name -> causality, unit, start of each variable of a modelDescription (FMI 2 or 3)."""
+    root = ET.fromstring(md)
+    out: dict[str, dict[str, str | None]] = {}
+    mv = root.find("ModelVariables")
+    assert mv is not None
+    for el in mv:
+        typed = next(iter(el)) if el.tag == "ScalarVariable" else el
+        start = typed.get("start")
+        if start is None and (s := typed.find("Start")) is not None:
+            start = s.get("value")
+        out[el.get("name", "")] = {"causality": el.get("causality"), "unit": typed.get("unit"),
+                                   "start": start}
+    return out
+
+
+def test_start_values_spelled_alike_in_both_builds(fmus):
+    """One spelling of every start value in the pythonfmu and the native builds (the shortest
+    round-trip repr: mu_max is 0.07, not pythonfmu's %.16g 0.07000000000000001)."""
+    files = {k: _zip(fmus / p)["modelDescription.xml"] for k, p in BEARINGS.items()}
+    py = _variables(files["pythonfmu"])
+    assert py["ring[1].mu_max"]["start"] == "0.07"
+    for kind in ("native-fmi2", "native-fmi3"):
+        nat = _variables(files[kind])
+        assert {n: v["start"] for n, v in py.items()} == \
+            {n: v["start"] for n, v in nat.items() if n != "time"}, kind
+    for v in py.values():  # every Real start round-trips to the table's value
+        s = v["start"]
+        if s not in (None, "", "true", "false") and "." in s:
+            assert repr(float(s)) == s
+    shear = _variables(_zip(fmus / "ShearBuilding.fmu")["modelDescription.xml"])
+    assert shear["pulse_phase_y"]["start"] == repr(np.pi / 2)  # %.16g does not round-trip it
 
 
 # ------------------------------------------------------------------ FMU states
