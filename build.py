@@ -7,6 +7,9 @@
 - ``DIR/ShearBuilding.fmu``: the example structure (fmu_src/shear_building_fmu.py);
 - ``DIR/OspSystemStructure.xml``: the libcosim system (bearing + structure), copied from fmu_src;
 - with ``--trivial`` also ``DIR/TrivialBearing.fmu`` (benchmark baseline);
+- in every FMU ``documentation/`` (index.html, licenses/; for the pythonfmu FMUs
+  externalDependencies.txt), generated from its modelDescription and the build's environment
+  (:mod:`fmu_src.fmu_docs`);
 - ``DIR/native/fmi2/VFSBearing.fmu`` and ``DIR/native/fmi3/VFSBearing.fmu``: the same bearing,
   variables and semantics as a self-contained native FMU (C, no Python; fmu_src/native/ and the
   element kernel bearing_model/kernel/vfs_element.c), for linux64 and, where a cross compiler
@@ -303,6 +306,8 @@ def build_one(model: str, dest: Path) -> Path:
 def _build_one(model: str, dest: Path) -> Path:
     from pythonfmu.builder import FmuBuilder
 
+    from fmu_src.fmu_docs import DOC, documentation, external_dependencies, imported_packages
+
     script_name, packages, experiment = FMUS[model]
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="vfs_fmu_build_") as td:
@@ -316,6 +321,10 @@ def _build_one(model: str, dest: Path) -> Path:
                 shutil.copy2(f, target)
             project.append(stage / "pkg" / package)
         units, starts = _load_slave(script, model)
+        required, optional = imported_packages(
+            sorted(stage.rglob("*.py")), {"pythonfmu", "_vfs_slave", helper_name(model),
+                                          *packages},
+            slave=[p for p in script.parent.iterdir() if p.suffix == ".py"], root=stage / "pkg")
         out = Path(FmuBuilder.build_FMU(
             script,
             dest=dest / f"{model}.fmu",
@@ -326,7 +335,12 @@ def _build_one(model: str, dest: Path) -> Path:
     with zipfile.ZipFile(out) as z:
         xml = z.read("modelDescription.xml")
     desc = fix_model_description(xml, units, experiment, starts)
-    files = {"modelDescription.xml": desc}
+    files = {"modelDescription.xml": desc,
+             **documentation(desc, native=False, bundled=[f"{p} (the project's package)"
+                                                          for p in packages],
+                             required=required),
+             f"{DOC}/externalDependencies.txt": external_dependencies(model, required,
+                                                                       optional)}
     with tempfile.TemporaryDirectory(prefix="vfs_fmu_shim_") as td:
         shim = compile_shim(Path(td) / "shim.so")
         if shim is not None:

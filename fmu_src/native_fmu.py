@@ -38,6 +38,7 @@ from xml.dom.minidom import parseString
 from xml.etree import ElementTree as ET
 
 from bearing_model import kernel
+from fmu_src.fmu_docs import documentation
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "fmu_src"
@@ -580,6 +581,7 @@ def build_native(dest: Path, fmi: int, *, base_units: dict[str, dict], experimen
             files[f"binaries/{plat}/{MODEL}{ext}"] = out.read_bytes()
     if not any(k.startswith("binaries/") for k in files):
         raise NativeBuildError("no binary could be built (no C compiler)")
+    files.update(documentation(files["modelDescription.xml"], native=True))
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.with_suffix(".tmp")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:

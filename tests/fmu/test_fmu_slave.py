@@ -168,7 +168,8 @@ Slave._report = _marked_report  # type: ignore[method-assign]
 def modified_structure(tmp_path_factory):
     """ShearBuilding.fmu built from a copy of the sources whose slave helper is modified."""
     repo = tmp_path_factory.mktemp("repo")
-    shutil.copy2(ROOT / "build.py", repo / "build.py")
+    for f in ("build.py", "LICENSE", "pyproject.toml"):  # the build reads the last two for
+        shutil.copy2(ROOT / f, repo / f)                # documentation/ (fmu_src/fmu_docs.py)
     shutil.copytree(ROOT / "fmu_src", repo / "fmu_src",
                     ignore=shutil.ignore_patterns("__pycache__"))
     (repo / "bearing_model").mkdir()

@@ -1,16 +1,22 @@
-"""The FMUs as the FMI standard reads them (issue 26 item 4): serialized states resuming in a
-freshly instantiated instance (fmpy and the project's C host), fmi2Terminate refused in
-initialization mode, one spelling of the start values in the pythonfmu and native builds."""
+"""The FMUs as the FMI standard reads them (issue 26 item 4): documentation/ in every FMU
+(index.html from the variable table, licenses/, externalDependencies.txt for pythonfmu), fmpy's
+validation of every FMU, serialized states resuming in a freshly instantiated instance (fmpy and
+the project's C host), fmi2Terminate refused in initialization mode, one spelling of the start
+values in the pythonfmu and native builds."""
 
 from __future__ import annotations
 
+import html
+import re
 import subprocess
+import sys
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 import numpy as np
 import pytest
+from fmu_testlib import ROOT
 from native_testlib import OUT, Unit, W, orbit, unzip
 
 pytestmark = pytest.mark.integration
@@ -41,6 +47,62 @@ def _variables(md: bytes) -> dict[str, dict[str, str | None]]:
         out[el.get("name", "")] = {"causality": el.get("causality"), "unit": typed.get("unit"),
                                    "start": start}
     return out
+
+
+@pytest.mark.parametrize("path", list(ALL))
+def test_documentation_in_every_fmu(fmus, path):
+    """documentation/index.html and licenses/ in every FMU; index.html lists every variable of
+    the modelDescription with its unit and start, the units, the declared input timing and how
+    to run it; a pythonfmu FMU has externalDependencies.txt and pythonfmu's license."""
+    files = _zip(fmus / path)
+    native = ALL[path]
+    assert files["documentation/licenses/LICENSE.txt"] == (ROOT / "LICENSE").read_bytes()
+    components = files["documentation/licenses/components.txt"].decode()
+    page = html.unescape(files["documentation/index.html"].decode())
+    for name, v in _variables(files["modelDescription.xml"]).items():
+        cells = re.search(rf"<tr><td>{re.escape(name)}</td><td>\d+</td><td>{v['causality']}</td>"
+                          r"<td>\w+</td><td>\w+</td><td>([^<]*)</td><td>([^<]*)</td>", page)
+        assert cells is not None, name
+        assert cells.group(1) == (v["unit"] or "") and cells.group(2) == (v["start"] or ""), name
+    assert "resisting force" in page and "positive in compression" in page
+    assert "canInterpolateInputs = false" in page and 'dependencies=""' in page
+    assert "How to run it" in page and "doStep(t, h)" in page
+    if native:
+        assert "documentation/externalDependencies.txt" not in files
+        assert "no Python" in page and "FMI 2.0 / FMI 3.0 headers" in components
+        return
+    deps = files["documentation/externalDependencies.txt"].decode()
+    import importlib.metadata as md
+
+    vi = sys.version_info
+    assert f"CPython {vi.major}.{vi.minor} (=={vi.major}.{vi.minor}.*), x86_64" in deps
+    assert f"libpython{vi.major}.{vi.minor}" in deps
+    assert files["documentation/licenses/pythonfmu-LICENSE.txt"].startswith(b"MIT License") or \
+        b"Permission is hereby granted" in files["documentation/licenses/pythonfmu-LICENSE.txt"]
+    assert f"pythonfmu {md.version('pythonfmu')}" in components
+    if path != "TrivialBearing.fmu":  # the bearing and the structure need numpy
+        assert f"numpy >=2.4 (built and tested with {md.version('numpy')})" in deps
+        assert "numpy" in components
+    if path == "ShearBuilding.fmu":  # the exact discretization's expm
+        assert f"  - scipy >=1.17 (built and tested with {md.version('scipy')})" in deps
+
+
+def test_index_html_variables_are_the_slave_table(fmus):
+    """The variables of the native FMUs' index.html are those of the one table
+    (fmu_src.native_fmu.bearing_table, the pythonfmu slave's own), in its order."""
+    from fmu_src.native_fmu import bearing_table
+
+    names = [v.name for v in bearing_table()]
+    for path in ("VFSBearing.fmu", "native/fmi2/VFSBearing.fmu"):
+        page = html.unescape(_zip(fmus / path)["documentation/index.html"].decode())
+        assert re.findall(r"<tr><td>([^<]+)</td><td>\d+</td>", page) == names
+
+
+@pytest.mark.parametrize("path", list(ALL))
+def test_fmpy_validate_every_fmu(fmus, path):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmus / path)) == []
 
 
 def test_start_values_spelled_alike_in_both_builds(fmus):
