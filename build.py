@@ -87,10 +87,12 @@ FMUS = {
 INT_BOUNDS = {"n_rings": (1, 5), "n_stories": (0, 10)}
 
 
-def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, float]]:
-    """The ``UNITS`` of a (staged) slave script (its directory holds the helper it imports) and
-    the start values of its Real variables as pythonfmu reads them at build time: the getters
-    of an instance of the slave class ``model``."""
+def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, float], bool]:
+    """The ``UNITS`` of a (staged) slave script (its directory holds the helper it imports),
+    the start values of its Real variables as pythonfmu reads them at build time (the getters
+    of an instance of the slave class ``model``) and whether it saves FMU states (a
+    ``_vfs_slave.Slave``, whose serialized states carry the check the status shim wants; not
+    TrivialBearing, a plain pythonfmu slave)."""
     from pythonfmu import Real
 
     from fmu_src.native_fmu import load_slave_module
@@ -104,7 +106,7 @@ def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, flo
                 starts[var.name] = float(var.getter())
             except (TypeError, ValueError):  # no start (pythonfmu writes none either)
                 pass
-    return dict(getattr(mod, "UNITS", {})), starts
+    return dict(getattr(mod, "UNITS", {})), starts, hasattr(inst, "_save")
 
 
 def helper_name(model: str) -> str:
@@ -184,14 +186,15 @@ def _in_subpackage(f: Path, pkg: Path) -> bool:
 
 
 def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
-                          starts: dict[str, float] | None = None) -> bytes:
+                          starts: dict[str, float] | None = None, states: bool = True) -> bytes:
     """Return a valid FMI 2.0 modelDescription from pythonfmu's: UnitDefinitions, ``unit`` on
     Reals, DefaultExperiment, integer bounds, and a ModelStructure with Outputs (no direct
     feed-through: outputs change only in doStep) and InitialUnknowns (every output).
 
     Real start values are written as the shortest round-trip ``repr`` of ``starts`` (name ->
     value; the native FMUs write the same spelling): pythonfmu's ``%.16g`` spells 0.07 as
-    0.07000000000000001 and does not round-trip every double (pi/2)."""
+    0.07000000000000001 and does not round-trip every double (pi/2). ``states``: the value of
+    canGetAndSetFMUstate and canSerializeFMUstate."""
     starts = starts or {}
     root = ET.fromstring(xml)
     for el in root.iter():
@@ -201,8 +204,8 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
     cs = root.find("CoSimulation")
     assert cs is not None
     cs.set("canHandleVariableCommunicationStepSize", "true")
-    cs.set("canGetAndSetFMUstate", "true")
-    cs.set("canSerializeFMUstate", "true")
+    cs.set("canGetAndSetFMUstate", "true" if states else "false")
+    cs.set("canSerializeFMUstate", "true" if states else "false")
     cs.set("canNotUseMemoryManagementFunctions", "true")
     cs.set("canInterpolateInputs", "false")
     cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
@@ -320,7 +323,7 @@ def _build_one(model: str, dest: Path) -> Path:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(f, target)
             project.append(stage / "pkg" / package)
-        units, starts = _load_slave(script, model)
+        units, starts, states = _load_slave(script, model)
         required, optional = imported_packages(
             sorted(stage.rglob("*.py")), {"pythonfmu", "_vfs_slave", helper_name(model),
                                           *packages},
@@ -334,7 +337,7 @@ def _build_one(model: str, dest: Path) -> Path:
         ))
     with zipfile.ZipFile(out) as z:
         xml = z.read("modelDescription.xml")
-    desc = fix_model_description(xml, units, experiment, starts)
+    desc = fix_model_description(xml, units, experiment, starts, states)
     files = {"modelDescription.xml": desc,
              **documentation(desc, native=False, bundled=[f"{p} (the project's package)"
                                                           for p in packages],

@@ -88,10 +88,11 @@ def _timing(root: ET.Element) -> list[str]:
     if no_feedthrough:
         items.append('Outputs declare dependencies="": no direct feed-through; outputs change only '
                      "in doStep and at the end of initialization.")
-    items.append("canGetAndSetFMUstate = " + cs.get("canGetAndSetFMUstate", cs.get(
-        "canGetAndSetFMUState", "false")) + ", canSerializeFMUstate = " + cs.get(
-        "canSerializeFMUstate", cs.get("canSerializeFMUState", "false"))
-        + ": a serialized state resumes the run in another (even freshly instantiated) instance.")
+    get = cs.get("canGetAndSetFMUstate", cs.get("canGetAndSetFMUState", "false"))
+    ser = cs.get("canSerializeFMUstate", cs.get("canSerializeFMUState", "false"))
+    items.append(f"canGetAndSetFMUstate = {get}, canSerializeFMUstate = {ser}" + (
+        ": a serialized state resumes the run in another (even freshly instantiated) instance."
+        if ser == "true" else ": no FMU states."))
     return items
 
 

@@ -58,8 +58,10 @@ def test_model_description_valid(fmus, model):
         names = z.namelist()
     cs = root.find("CoSimulation")
     assert cs.get("modelIdentifier") == model
-    assert cs.get("canGetAndSetFMUstate") == "true"
-    assert cs.get("canSerializeFMUstate") == "true"
+    # TrivialBearing (a plain pythonfmu slave) has no FMU states of the checked format
+    states = "false" if model == "TrivialBearing" else "true"
+    assert cs.get("canGetAndSetFMUstate") == states
+    assert cs.get("canSerializeFMUstate") == states
     assert cs.get("canHandleVariableCommunicationStepSize") == "true"
     assert root.get("variableNamingConvention") == "structured"
     ms = root.find("ModelStructure")

@@ -66,6 +66,8 @@ def test_documentation_in_every_fmu(fmus, path):
         assert cells.group(1) == (v["unit"] or "") and cells.group(2) == (v["start"] or ""), name
     assert "resisting force" in page and "positive in compression" in page
     assert "canInterpolateInputs = false" in page and 'dependencies=""' in page
+    states = "false" if path == "TrivialBearing.fmu" else "true"
+    assert f"canSerializeFMUstate = {states}" in page
     assert "How to run it" in page and "doStep(t, h)" in page
     if native:
         assert "documentation/externalDependencies.txt" not in files
