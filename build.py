@@ -7,6 +7,9 @@
 - ``DIR/ShearBuilding.fmu``: the example structure (fmu_src/shear_building_fmu.py);
 - ``DIR/OspSystemStructure.xml``: the libcosim system (bearing + structure), copied from fmu_src;
 - with ``--trivial`` also ``DIR/TrivialBearing.fmu`` (benchmark baseline);
+- in every FMU ``documentation/`` (index.html, licenses/; for the pythonfmu FMUs
+  externalDependencies.txt), generated from its modelDescription and the build's environment
+  (:mod:`fmu_src.fmu_docs`);
 - ``DIR/native/fmi2/VFSBearing.fmu`` and ``DIR/native/fmi3/VFSBearing.fmu``: the same bearing,
   variables and semantics as a self-contained native FMU (C, no Python; fmu_src/native/ and the
   element kernel bearing_model/kernel/vfs_element.c), for linux64 and, where a cross compiler
@@ -84,11 +87,26 @@ FMUS = {
 INT_BOUNDS = {"n_rings": (1, 5), "n_stories": (0, 10)}
 
 
-def _load_units(script: Path) -> dict[str, str]:
-    """The ``UNITS`` of a (staged) slave script; its directory holds the helper it imports."""
+def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, float], bool]:
+    """The ``UNITS`` of a (staged) slave script (its directory holds the helper it imports),
+    the start values of its Real variables as pythonfmu reads them at build time (the getters
+    of an instance of the slave class ``model``) and whether it saves FMU states (a
+    ``_vfs_slave.Slave``, whose serialized states carry the check the status shim wants; not
+    TrivialBearing, a plain pythonfmu slave)."""
+    from pythonfmu import Real
+
     from fmu_src.native_fmu import load_slave_module
 
-    return dict(getattr(load_slave_module(script), "UNITS", {}))
+    mod = load_slave_module(script)
+    inst = getattr(mod, model)(instance_name="build")
+    starts: dict[str, float] = {}
+    for var in inst.vars.values():
+        if isinstance(var, Real) and var.getter is not None:
+            try:
+                starts[var.name] = float(var.getter())
+            except (TypeError, ValueError):  # no start (pythonfmu writes none either)
+                pass
+    return dict(getattr(mod, "UNITS", {})), starts, hasattr(inst, "_save")
 
 
 def helper_name(model: str) -> str:
@@ -167,10 +185,17 @@ def _in_subpackage(f: Path, pkg: Path) -> bool:
     return False
 
 
-def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple) -> bytes:
+def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
+                          starts: dict[str, float] | None = None, states: bool = True) -> bytes:
     """Return a valid FMI 2.0 modelDescription from pythonfmu's: UnitDefinitions, ``unit`` on
     Reals, DefaultExperiment, integer bounds, and a ModelStructure with Outputs (no direct
-    feed-through: outputs change only in doStep) and InitialUnknowns (every output)."""
+    feed-through: outputs change only in doStep) and InitialUnknowns (every output).
+
+    Real start values are written as the shortest round-trip ``repr`` of ``starts`` (name ->
+    value; the native FMUs write the same spelling): pythonfmu's ``%.16g`` spells 0.07 as
+    0.07000000000000001 and does not round-trip every double (pi/2). ``states``: the value of
+    canGetAndSetFMUstate and canSerializeFMUstate."""
+    starts = starts or {}
     root = ET.fromstring(xml)
     for el in root.iter():
         if el.text is not None and not el.text.strip():
@@ -179,8 +204,8 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple) 
     cs = root.find("CoSimulation")
     assert cs is not None
     cs.set("canHandleVariableCommunicationStepSize", "true")
-    cs.set("canGetAndSetFMUstate", "true")
-    cs.set("canSerializeFMUstate", "true")
+    cs.set("canGetAndSetFMUstate", "true" if states else "false")
+    cs.set("canSerializeFMUstate", "true" if states else "false")
     cs.set("canNotUseMemoryManagementFunctions", "true")
     cs.set("canInterpolateInputs", "false")
     cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
@@ -196,6 +221,8 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple) 
         if sv.get("causality") == "output":
             outputs.append(idx)
         real = sv.find("Real")
+        if real is not None and real.get("start") is not None:
+            real.set("start", repr(starts.get(name, float(real.get("start", "0")))))
         if real is not None and name in units:
             u = units[name]
             if u not in BASE_UNITS:
@@ -282,6 +309,8 @@ def build_one(model: str, dest: Path) -> Path:
 def _build_one(model: str, dest: Path) -> Path:
     from pythonfmu.builder import FmuBuilder
 
+    from fmu_src.fmu_docs import DOC, documentation, external_dependencies, imported_packages
+
     script_name, packages, experiment = FMUS[model]
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="vfs_fmu_build_") as td:
@@ -294,7 +323,11 @@ def _build_one(model: str, dest: Path) -> Path:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(f, target)
             project.append(stage / "pkg" / package)
-        units = _load_units(script)
+        units, starts, states = _load_slave(script, model)
+        required, optional = imported_packages(
+            sorted(stage.rglob("*.py")), {"pythonfmu", "_vfs_slave", helper_name(model),
+                                          *packages},
+            slave=[p for p in script.parent.iterdir() if p.suffix == ".py"], root=stage / "pkg")
         out = Path(FmuBuilder.build_FMU(
             script,
             dest=dest / f"{model}.fmu",
@@ -304,7 +337,13 @@ def _build_one(model: str, dest: Path) -> Path:
         ))
     with zipfile.ZipFile(out) as z:
         xml = z.read("modelDescription.xml")
-    files = {"modelDescription.xml": fix_model_description(xml, units, experiment)}
+    desc = fix_model_description(xml, units, experiment, starts, states)
+    files = {"modelDescription.xml": desc,
+             **documentation(desc, native=False, bundled=[f"{p} (the project's package)"
+                                                          for p in packages],
+                             required=required),
+             f"{DOC}/externalDependencies.txt": external_dependencies(model, required,
+                                                                       optional)}
     with tempfile.TemporaryDirectory(prefix="vfs_fmu_shim_") as td:
         shim = compile_shim(Path(td) / "shim.so")
         if shim is not None:
