@@ -39,13 +39,15 @@ from typing import Any
 
 import numpy as np
 
+from bearing_model.errors import VFSError
+
 BEARING_IN = ("ux", "uy", "vx", "vy", "W")
 BEARING_OUT = ("Fx", "Fy", "N", "mu", "k_xx", "k_yy")
 STRUCT_IN = ("Fx", "Fy")
 STRUCT_OUT = ("ux", "uy", "vx", "vy", "W")
 
 
-class CoSimError(RuntimeError):
+class CoSimError(VFSError, RuntimeError):
     """An FMU returned an error status during the co-simulation."""
 
 

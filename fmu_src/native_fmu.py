@@ -38,6 +38,7 @@ from xml.dom.minidom import parseString
 from xml.etree import ElementTree as ET
 
 from bearing_model import kernel
+from bearing_model.errors import VFSError
 from fmu_src.fmu_docs import documentation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,7 +65,7 @@ TARGETS = {
 _FMI3_TYPE = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
 
 
-class NativeBuildError(RuntimeError):
+class NativeBuildError(VFSError, RuntimeError):
     """The native FMU cannot be built (no compiler, a compile error, missing headers)."""
 
 
