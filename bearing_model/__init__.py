@@ -13,7 +13,16 @@ from .errors import (
     InputError,
     VFSError,
 )
-from .friction import FRICTION_LAWS, Coulomb, Mokha, VelDependent, make_friction, register_law
+from .friction import (
+    FRICTION_LAWS,
+    Coulomb,
+    LawBase,
+    LawParameter,
+    Mokha,
+    VelDependent,
+    make_friction,
+    register_law,
+)
 from .simulate import simulate
 from .spec import BearingSpec, Ring, list_presets, load_bearing, save_bearing
 
@@ -29,6 +38,8 @@ __all__ = [
     "FRICTION_LAWS",
     "GeometryError",
     "InputError",
+    "LawBase",
+    "LawParameter",
     "Mokha",
     "Params",
     "Response",

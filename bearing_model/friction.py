@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import Any, ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -56,6 +56,17 @@ class FrictionLaw(Protocol):
 # subclass that overrides ``evaluate``.
 
 
+def has_mu_of(cls: Any) -> bool:
+    """Whether the law class ``cls`` has its own vectorised ``mu_of(p, speed)``."""
+    fn = getattr(cls, "mu_of", None)
+    return fn is not None and getattr(fn, "__func__", fn) is not LawBase.__dict__["mu_of"].__func__
+
+
+def _kernel_form(law: Any) -> tuple[int, tuple[float, ...]] | None:
+    fn = getattr(law, "kernel_form", None)
+    return None if fn is None else fn()  # type: ignore[no-any-return]
+
+
 def mu_array(law: Any, speed: Any, normal: Any = 0.0) -> np.ndarray:
     """Friction coefficient of ``law`` at each sliding speed [m/s] (and normal force [N]):
     the law's own vectorised ``mu_array`` when it has one, else ``evaluate`` point by point
@@ -63,21 +74,100 @@ def mu_array(law: Any, speed: Any, normal: Any = 0.0) -> np.ndarray:
     fn = getattr(law, "mu_array", None)
     if fn is not None:
         return np.asarray(fn(speed, normal), dtype=float)
+    return _pointwise(law, speed, normal)
+
+
+def _pointwise(law: Any, speed: Any, normal: Any) -> np.ndarray:
     sp = np.asarray(speed, dtype=float)
     nn = np.broadcast_to(np.asarray(normal, dtype=float), sp.shape)
     out = [law.evaluate(float(v), float(n))[0] for v, n in zip(sp.ravel(), nn.ravel(), strict=True)]
     return np.asarray(out, dtype=float).reshape(sp.shape)
 
 
-class _LawBase:
+@dataclass(frozen=True)
+class LawParameter:
+    """One number of a friction law, as the law class declares it in ``parameters`` (the one
+    place that says what calibration fits, the docs' tables and the CLI list).
+
+    ``unit`` the SI unit ("-" dimensionless); ``fit`` how the calibration fits it: "ring" (one
+    per ring), "shared" (shared by the rings, or per ring with ``shared=False``) or None (kept
+    from the start bearing); ``bounds`` the fit's bounds ``(low, high)`` and ``typical`` its
+    scale (the optimiser's ``x_scale``); ``start`` the value a fit starts from when the start
+    bearing's law has no counterpart (None: the law's high-speed friction, ``mu_high``)."""
+
+    name: str
+    unit: str
+    doc: str
+    fit: str | None = None
+    bounds: tuple[float, float] | None = None
+    typical: float | None = None
+    start: float | None = None
+
+
+class OpenSeesForm(NamedTuple):
+    """A law's counterpart in OpenSees: ``command`` "frictionModel" (``args`` = the model's name
+    and numbers, e.g. ``("VelDependent", mu_slow, mu_fast, rate)``) or an element that has the
+    law built in (``command`` "FPBearingPTV", ``args`` its friction numbers in its order)."""
+
+    command: str
+    args: tuple[Any, ...]
+
+
+class LawBase:
     law: ClassVar[str] = ""
     depends_on_normal: ClassVar[bool] = False
+    #: the law's numbers (see :class:`LawParameter`); empty for a law that declares none
+    parameters: ClassVar[tuple[LawParameter, ...]] = ()
+    #: the parameter whose value is ``mu_high`` (named by the element's friction check)
+    mu_key: ClassVar[str] = "mu"
+
+    def values(self) -> dict[str, float]:
+        """The law's numbers by name (the fields of ``parameters``)."""
+        return {p.name: float(getattr(self, p.name)) for p in self.parameters}
+
+    @classmethod
+    def mu_of(cls, p: Mapping[str, Any], speed: Any) -> np.ndarray:
+        """mu at sliding speeds ``speed`` [m/s] for parameter values ``p`` (numbers or arrays
+        that broadcast against ``speed``): the law's vectorised formula, for figures and fits."""
+        raise NotImplementedError(f"law {cls.law!r} has no vectorised mu_of")
+
+    def mu_array(self, speed: Any, normal: Any = 0.0) -> np.ndarray:
+        if not has_mu_of(type(self)):
+            return _pointwise(self, speed, normal)
+        return np.broadcast_to(type(self).mu_of(self.values(), np.asarray(speed, dtype=float)),
+                               np.shape(speed)).astype(float)
+
+    def opensees(self) -> OpenSeesForm | None:
+        """The law's OpenSees counterpart, None when OpenSees has none."""
+        return None
+
+    @classmethod
+    def from_exp(cls, p: tuple[float, ...]) -> LawBase | None:
+        """The law whose kernel form is ``(KERNEL_EXP, p)``, None when this law cannot take
+        that form (a law class without an exponential form)."""
+        return None
+
+    @classmethod
+    def start_from(cls, law: Any) -> dict[str, float]:
+        """Start values of this law's parameters for a ring whose law is ``law``: its own
+        values when it is of this class; else through the common exponential kernel form when
+        ``law`` has a speed dependence (``p[1] != 0``) and this class takes it; else each
+        parameter's ``start`` (``mu_high`` for the friction level ``mu_key``)."""
+        if isinstance(law, cls):
+            return law.values()
+        form = _kernel_form(law)
+        if form is not None and form[0] == KERNEL_EXP and form[1][1] != 0.0:
+            other = cls.from_exp(form[1])
+            if other is not None:
+                return other.values()
+        mu = float(law.mu_high)
+        return {p.name: mu if p.start is None else p.start for p in cls.parameters}
 
     def to_dict(self) -> dict[str, Any]:
         return {"law": self.law, **asdict(self)}  # type: ignore[call-overload]
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], where: str = "friction") -> _LawBase:
+    def from_dict(cls, d: Mapping[str, Any], where: str = "friction") -> LawBase:
         names = {f.name for f in fields(cls)}  # type: ignore[arg-type]
         for key in d:
             if key != "law" and key not in names:
@@ -88,11 +178,14 @@ class _LawBase:
 
 
 @dataclass(frozen=True)
-class Coulomb(_LawBase):
+class Coulomb(LawBase):
     """Constant friction coefficient ``mu`` [-]."""
 
     mu: float
     law: ClassVar[str] = "coulomb"
+    parameters: ClassVar[tuple[LawParameter, ...]] = (
+        LawParameter("mu", "-", "friction coefficient", "ring", (0.0, 0.6), 0.05),
+    )
 
     def __post_init__(self) -> None:
         if self.mu < 0:
@@ -101,11 +194,20 @@ class Coulomb(_LawBase):
     def evaluate(self, speed: float, normal: float) -> tuple[float, float, float]:
         return self.mu, 0.0, 0.0
 
-    def mu_array(self, speed: Any, normal: Any = 0.0) -> np.ndarray:
-        return np.full(np.shape(speed), self.mu)
+    @classmethod
+    def mu_of(cls, p: Mapping[str, Any], speed: Any) -> np.ndarray:
+        mu, _ = np.broadcast_arrays(np.asarray(p["mu"], dtype=float), np.asarray(speed))
+        return mu.astype(float)
 
     def kernel_form(self) -> tuple[int, tuple[float, ...]]:
         return KERNEL_EXP, (self.mu, 0.0, 0.0)
+
+    @classmethod
+    def from_exp(cls, p: tuple[float, ...]) -> Coulomb:
+        return cls(p[0])
+
+    def opensees(self) -> OpenSeesForm:
+        return OpenSeesForm("frictionModel", ("Coulomb", self.mu))
 
     @property
     def mu_high(self) -> float:
@@ -113,7 +215,7 @@ class Coulomb(_LawBase):
 
 
 @dataclass(frozen=True)
-class Mokha(_LawBase):
+class Mokha(LawBase):
     """Mokha et al. (1988), seed Eq. 2.37: ``mu(v) = mu_max [1 - (1 - mu_ratio) exp(-alpha v)]``.
 
     ``mu_max`` [-] is the friction at high speed, ``mu_ratio`` in (0, 1] the ratio of slow to fast
@@ -124,6 +226,14 @@ class Mokha(_LawBase):
     mu_ratio: float
     alpha: float
     law: ClassVar[str] = "mokha"
+    parameters: ClassVar[tuple[LawParameter, ...]] = (
+        LawParameter("mu_max", "-", "friction at high speed", "ring", (1e-4, 0.6), 0.05),
+        LawParameter("mu_ratio", "-", "slow over fast friction, in (0, 1] (1: Coulomb)",
+                     "shared", (0.02, 1.0), 0.5, 1.0),
+        LawParameter("alpha", "s/m", "transition rate, >= 0", "shared", (0.5, 2000.0), 30.0,
+                     20.0),
+    )
+    mu_key: ClassVar[str] = "mu_max"
 
     def __post_init__(self) -> None:
         if self.mu_max < 0:
@@ -138,12 +248,27 @@ class Mokha(_LawBase):
         drop = self.mu_max * (1.0 - self.mu_ratio)
         return self.mu_max - drop * e, drop * self.alpha * e, 0.0
 
-    def mu_array(self, speed: Any, normal: Any = 0.0) -> np.ndarray:
-        return self.mu_max * (1.0 - (1.0 - self.mu_ratio) * np.exp(-self.alpha * np.asarray(speed)))
+    @classmethod
+    def mu_of(cls, p: Mapping[str, Any], speed: Any) -> np.ndarray:
+        return p["mu_max"] * (1.0 - (1.0 - p["mu_ratio"]) * np.exp(-p["alpha"] * np.asarray(speed)))
 
     def kernel_form(self) -> tuple[int, tuple[float, ...]]:
         # the same drop as evaluate computes, so that both round alike
         return KERNEL_EXP, (self.mu_max, self.mu_max * (1.0 - self.mu_ratio), self.alpha)
+
+    @classmethod
+    def from_exp(cls, p: tuple[float, ...]) -> Mokha:
+        """The Mokha law of the kernel form ``(mu_fast, drop, rate)``: ``mu_ratio = 1 -
+        drop/mu_fast`` (1 for ``mu_fast`` 0); :class:`BearingSpecError` when it has none
+        (``drop`` < 0 or >= ``mu_fast``)."""
+        mu_fast, drop, rate = p[0], p[1], p[2]
+        if mu_fast <= 0 and drop != 0:
+            raise BearingSpecError("mu_ratio", f"no ratio for a drop {drop} from mu_fast 0")
+        return cls(mu_fast, 1.0 - drop / mu_fast if mu_fast > 0 else 1.0, rate)
+
+    def opensees(self) -> OpenSeesForm:
+        return OpenSeesForm("frictionModel",
+                            ("VelDependent", self.mu_max * self.mu_ratio, self.mu_max, self.alpha))
 
     @property
     def mu_high(self) -> float:
@@ -151,7 +276,7 @@ class Mokha(_LawBase):
 
 
 @dataclass(frozen=True)
-class VelDependent(_LawBase):
+class VelDependent(LawBase):
     """OpenSees' ``VelDependent``: ``mu = mu_fast - (mu_fast - mu_slow) exp(-trans_rate v)``.
 
     The same curve as :class:`Mokha` with ``mu_slow = mu_max mu_ratio``; kept for one-to-one
@@ -162,6 +287,13 @@ class VelDependent(_LawBase):
     mu_fast: float
     trans_rate: float
     law: ClassVar[str] = "vel_dependent"
+    parameters: ClassVar[tuple[LawParameter, ...]] = (
+        LawParameter("mu_slow", "-", "friction at rest", "ring", (0.0, 0.6), 0.05),
+        LawParameter("mu_fast", "-", "friction at high speed", "ring", (1e-4, 0.6), 0.05),
+        LawParameter("trans_rate", "s/m", "transition rate, >= 0", "shared", (0.5, 2000.0),
+                     30.0, 20.0),
+    )
+    mu_key: ClassVar[str] = "mu_fast"
 
     def __post_init__(self) -> None:
         if self.mu_slow < 0:
@@ -176,12 +308,21 @@ class VelDependent(_LawBase):
         drop = self.mu_fast - self.mu_slow
         return self.mu_fast - drop * e, drop * self.trans_rate * e, 0.0
 
-    def mu_array(self, speed: Any, normal: Any = 0.0) -> np.ndarray:
-        drop = self.mu_fast - self.mu_slow
-        return self.mu_fast - drop * np.exp(-self.trans_rate * np.asarray(speed))
+    @classmethod
+    def mu_of(cls, p: Mapping[str, Any], speed: Any) -> np.ndarray:
+        drop = p["mu_fast"] - p["mu_slow"]
+        return p["mu_fast"] - drop * np.exp(-p["trans_rate"] * np.asarray(speed))
 
     def kernel_form(self) -> tuple[int, tuple[float, ...]]:
         return KERNEL_EXP, (self.mu_fast, self.mu_fast - self.mu_slow, self.trans_rate)
+
+    @classmethod
+    def from_exp(cls, p: tuple[float, ...]) -> VelDependent:
+        return cls(p[0] - p[1], p[0], p[2])
+
+    def opensees(self) -> OpenSeesForm:
+        return OpenSeesForm("frictionModel",
+                            ("VelDependent", self.mu_slow, self.mu_fast, self.trans_rate))
 
     @property
     def mu_high(self) -> float:
@@ -192,7 +333,17 @@ class VelDependent(_LawBase):
 
 #: Pressure scale of the pressure factor [Pa] (``k_p = 0.7^((p - p_ref)/50 MPa)``).
 PTV_PRESSURE_SCALE = 50e6
-_LN07 = -0.35667494393873245  # math.log(0.7)
+#: base of the pressure and temperature factors (0.7): its logarithm, ``log(0.7)``
+PTV_LN07 = -0.35667494393873245
+_LN07 = PTV_LN07
+#: temperature factor ``k_T = 0.79 (0.7^(T/50 degC) + 0.4)``: gain, scale [degC], offset
+PTV_TEMPERATURE_GAIN = 0.79
+PTV_TEMPERATURE_SCALE = 50.0
+PTV_TEMPERATURE_OFFSET = 0.4
+#: velocity factor ``k_v = 1 - 0.5 exp(-rate |v|)``: the drop at rest
+PTV_VELOCITY_DROP = 0.5
+#: bits of the kernel form's ``switches`` number: the factor is on when its bit is set
+PTV_SWITCHES = {"pressure": 1, "temperature": 2, "velocity": 4}
 
 #: The heat kernel ``tau^-1/2`` [s^-1/2] of the semi-infinite solid as a sum of exponentials:
 #: ``tau^-1/2 ~ HEAT_DIRECT delta(tau) + sum_m w_m exp(-s_m tau)`` with the rates
@@ -261,7 +412,7 @@ PTV_BOUNDS = {
 
 
 @dataclass(frozen=True)
-class PTV(_LawBase):
+class PTV(LawBase):
     """Friction that depends on pressure, temperature and velocity (Kumar, Whittaker and
     Constantinou 2015; OpenSees' ``FPBearingPTV``)::
 
@@ -287,6 +438,16 @@ class PTV(_LawBase):
     temperature: bool = True
     velocity: bool = True
     law: ClassVar[str] = "ptv"
+    parameters: ClassVar[tuple[LawParameter, ...]] = (
+        LawParameter("mu_ref", "-", "friction at p_ref, 20 degC and high speed", "ring",
+                     (1e-4, 0.6), 0.05),
+        LawParameter("p_ref", "Pa", "reference contact pressure"),
+        LawParameter("rate", "s/m", "velocity rate", "shared", (1.0, 2000.0), 30.0, 20.0),
+        LawParameter("diffusivity", "m^2/s", "thermal diffusivity of the surface"),
+        LawParameter("conductivity", "W/(m K)", "thermal conductivity of the surface", "shared",
+                     (0.5, 500.0), 20.0),
+        LawParameter("temperature0", "degC", "initial surface temperature"),
+    )
     #: the key whose value sets mu_high (named by the element's friction check)
     mu_key: ClassVar[str] = "mu_ref"
     #: the pressure factor makes mu depend on N (re-evaluated in every Newton iteration)
@@ -299,8 +460,8 @@ class PTV(_LawBase):
             v = float(getattr(self, key))
             ok = (v > low if op == "gt" else v >= low) and v <= high and math.isfinite(v)
             if not ok:
-                unit = {"p_ref": " Pa", "rate": " s/m", "diffusivity": " m^2/s",
-                        "conductivity": " W/(m K)", "temperature0": " degC"}.get(key, "")
+                unit = next(f" {p.unit}" for p in self.parameters if p.name == key)
+                unit = "" if unit == " -" else unit
                 sign = ">" if op == "gt" else ">="
                 raise BearingSpecError(key, f"must be finite, {sign} {low:g} and <= {high:g}"
                                        f"{unit}, got {v:g}")
@@ -334,8 +495,9 @@ class PTV(_LawBase):
         temperature [degC] (1 for a factor switched off)."""
         kp = math.exp(_LN07 * ((pressure - self.p_ref) / PTV_PRESSURE_SCALE)) \
             if self.pressure else 1.0
-        kt = 0.79 * (math.exp(_LN07 * (temperature / 50.0)) + 0.4) if self.temperature else 1.0
-        kv = 1.0 - 0.5 * math.exp(-self.rate * speed) if self.velocity else 1.0
+        kt = PTV_TEMPERATURE_GAIN * (math.exp(_LN07 * (temperature / PTV_TEMPERATURE_SCALE))
+              + PTV_TEMPERATURE_OFFSET) if self.temperature else 1.0
+        kv = 1.0 - PTV_VELOCITY_DROP * math.exp(-self.rate * speed) if self.velocity else 1.0
         return kp, kt, kv
 
     def evaluate_ptv(self, speed: float, pressure: float, temperature: float
@@ -344,10 +506,11 @@ class PTV(_LawBase):
         pressure [Pa] and surface temperature [degC] (the element's call; the kernel computes
         the speed and temperature part once per trial and the pressure part per iteration, in
         this order of operations)."""
-        kt = 0.79 * (math.exp(_LN07 * (temperature / 50.0)) + 0.4) if self.temperature else 1.0
+        kt = PTV_TEMPERATURE_GAIN * (math.exp(_LN07 * (temperature / PTV_TEMPERATURE_SCALE))
+              + PTV_TEMPERATURE_OFFSET) if self.temperature else 1.0
         if self.velocity:
             e = math.exp(-self.rate * speed)
-            kv, dkv = 1.0 - 0.5 * e, 0.5 * self.rate * e
+            kv, dkv = 1.0 - PTV_VELOCITY_DROP * e, PTV_VELOCITY_DROP * self.rate * e
         else:
             kv, dkv = 1.0, 0.0
         m = self.mu_ref * kt * kv
@@ -364,20 +527,40 @@ class PTV(_LawBase):
         mu, dv, _ = self.evaluate_ptv(speed, self.p_ref, self.temperature0)
         return mu, dv, 0.0
 
+    @classmethod
+    def mu_of(cls, p: Mapping[str, Any], speed: Any, pressure: Any = None,
+              temperature: Any = None) -> np.ndarray:
+        """mu at each speed [m/s] (and pressure [Pa], temperature [degC]; default ``p_ref``
+        and ``temperature0``) for the values ``p`` (the switches ``pressure``,
+        ``temperature``, ``velocity`` default on), vectorised."""
+        v = np.abs(np.asarray(speed, dtype=float))
+        pr = p["p_ref"] if pressure is None else np.asarray(pressure, dtype=float)
+        t = p["temperature0"] if temperature is None else np.asarray(temperature, dtype=float)
+        kp = np.exp(_LN07 * ((pr - p["p_ref"]) / PTV_PRESSURE_SCALE)) \
+            if p.get("pressure", True) else 1.0
+        kt = PTV_TEMPERATURE_GAIN * (np.exp(_LN07 * (t / PTV_TEMPERATURE_SCALE))
+                                     + PTV_TEMPERATURE_OFFSET) if p.get("temperature", True) \
+            else 1.0
+        kv = 1.0 - PTV_VELOCITY_DROP * np.exp(-p["rate"] * v) if p.get("velocity", True) else 1.0
+        return np.broadcast_to(p["mu_ref"] * kt * kp * kv, v.shape).astype(float)
+
     def mu_array(self, speed: Any, normal: Any = 0.0, pressure: Any = None,
                  temperature: Any = None) -> np.ndarray:
         """mu at each speed [m/s] (and pressure [Pa], temperature [degC]; default the
         reference pressure and ``temperature0``), vectorised."""
-        v = np.abs(np.asarray(speed, dtype=float))
-        p = self.p_ref if pressure is None else np.asarray(pressure, dtype=float)
-        t = self.temperature0 if temperature is None else np.asarray(temperature, dtype=float)
-        kp = np.exp(_LN07 * ((p - self.p_ref) / PTV_PRESSURE_SCALE)) if self.pressure else 1.0
-        kt = 0.79 * (np.exp(_LN07 * (t / 50.0)) + 0.4) if self.temperature else 1.0
-        kv = 1.0 - 0.5 * np.exp(-self.rate * v) if self.velocity else 1.0
-        return np.broadcast_to(self.mu_ref * kt * kp * kv, v.shape).astype(float)
+        p = {**self.values(), "pressure": self.pressure, "temperature": self.temperature,
+             "velocity": self.velocity}
+        return self.mu_of(p, speed, pressure, temperature)
+
+    def opensees(self) -> OpenSeesForm:
+        """OpenSees' ``FPBearingPTV`` element has the law built in: ``(mu_ref, kp, p_ref, kT,
+        diffusivity, conductivity, kv, rate)`` with the switches as 0/1."""
+        return OpenSeesForm("FPBearingPTV", (self.mu_ref, int(self.pressure), self.p_ref,
+                                             int(self.temperature), self.diffusivity,
+                                             self.conductivity, int(self.velocity), self.rate))
 
     def kernel_form(self) -> tuple[int, tuple[float, ...]]:
-        switches = 1 * self.pressure + 2 * self.temperature + 4 * self.velocity
+        switches = sum(bit for key, bit in PTV_SWITCHES.items() if getattr(self, key))
         return KERNEL_PTV, (self.mu_ref, self.p_ref, self.rate, float(switches),
                             self.diffusivity, self.conductivity, self.temperature0)
 
@@ -392,8 +575,10 @@ class PTV(_LawBase):
         return self.evaluate_ptv(math.inf, self.p_ref, self.temperature0)[0]
 
 
+_LawBase = LawBase  # the former private name
+
 #: Registry: law name -> class with ``from_dict``. Extend with :func:`register_law`.
-FRICTION_LAWS: dict[str, type] = {
+FRICTION_LAWS: dict[str, Any] = {
     "coulomb": Coulomb,
     "mokha": Mokha,
     "vel_dependent": VelDependent,

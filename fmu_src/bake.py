@@ -9,8 +9,9 @@ built first when missing) whose modelDescription start values are those paramete
 instantiation (it also carries the baked FMU's own GUID / instantiation token).
 
 What the native element cannot represent is refused with :class:`BakeError` naming it: more
-rings than the FMU has, a friction law without the kernel's exponential form (anything but
-Coulomb, Mokha, VelDependent), a VelDependent ring whose slow friction exceeds its fast one, a
+rings than the FMU has, a friction law without the kernel's exponential form (the law object's
+``kernel_form()``; Coulomb, Mokha, VelDependent or a registered law of that kind), one whose
+exponential has no Mokha form (a VelDependent ring whose slow friction exceeds its fast one), a
 flat surface, ``k_init`` instead of ``activation_displacement``, non-default iteration settings.
 After the mapping the bearing the FMU will build is compared with the source law by law (kernel
 parameters to 1e-12): never a silently different model.
@@ -35,10 +36,30 @@ class BakeError(ValueError):
     """The bearing cannot be baked into the native FMU (the message names why)."""
 
 
+def mokha_form(law: Any, where: str) -> Any:
+    """The native FMU's form of a ring's law: the :class:`bearing_model.friction.Mokha` law of
+    the law's own kernel form (``kernel_form()``, the exponential kind: Coulomb, Mokha,
+    VelDependent, or any registered law of that kind); :class:`BakeError` naming ``where``
+    for a law of another kind or one whose exponential has no Mokha form (a drop below 0 or
+    not below the fast friction)."""
+    from bearing_model.errors import BearingSpecError
+    from bearing_model.fast import kernel_form
+    from bearing_model.friction import KERNEL_EXP, Mokha
+
+    form = kernel_form(law)
+    name = getattr(law, "law", law)
+    if form is None or form[0] != KERNEL_EXP:
+        raise BakeError(f"{where}: law '{name}' has no form in the native FMU (the kernel's "
+                        "exponential kind only: Coulomb, Mokha, VelDependent)")
+    try:
+        return Mokha.from_exp(form[1])
+    except BearingSpecError as exc:
+        raise BakeError(f"{where}: law '{name}' with the kernel form (mu_fast, drop, rate) = "
+                        f"{form[1]} has no Mokha form (0 <= drop < mu_fast): {exc}") from None
+
+
 def fmu_parameters(spec: Any, n_max: int = 5) -> dict[str, float | int]:
     """The FMU parameters for a :class:`bearing_model.BearingSpec` (SI units)."""
-    from bearing_model.friction import Coulomb, Mokha, VelDependent
-
     if not math.isfinite(spec.radius_of_curvature):
         raise BakeError("radius_of_curvature: a flat sliding surface (null) has no FMU "
                         "parameter R")
@@ -54,20 +75,8 @@ def fmu_parameters(spec: Any, n_max: int = 5) -> dict[str, float | int]:
                                  "n_rings": spec.n_rings,
                                  "activation_displacement": spec.activation_displacement}
     for i, ring in enumerate(spec.rings, start=1):
-        law = ring.friction
-        if type(law) is Mokha:
-            mu, ratio, alpha = law.mu_max, law.mu_ratio, law.alpha
-        elif type(law) is Coulomb:
-            mu, ratio, alpha = law.mu, 1.0, 0.0
-        elif type(law) is VelDependent:
-            if law.mu_fast <= 0 or not 0 < law.mu_slow <= law.mu_fast:
-                raise BakeError(f"rings[{i - 1}].friction: VelDependent with mu_slow = "
-                                f"{law.mu_slow}, mu_fast = {law.mu_fast} has no Mokha form "
-                                "(0 < mu_slow <= mu_fast)")
-            mu, ratio, alpha = law.mu_fast, law.mu_slow / law.mu_fast, law.trans_rate
-        else:
-            raise BakeError(f"rings[{i - 1}].friction: law '{getattr(law, 'law', law)}' has no "
-                            "form in the native FMU (Coulomb, Mokha, VelDependent only)")
+        mokha = mokha_form(ring.friction, f"rings[{i - 1}].friction")
+        mu, ratio, alpha = mokha.mu_max, mokha.mu_ratio, mokha.alpha
         p[f"ring[{i}].outer_radius"] = ring.outer_radius
         p[f"ring[{i}].mu_max"] = mu
         p[f"ring[{i}].mu_ratio"] = ratio

@@ -67,21 +67,17 @@ def newmark_transient(ops: ModuleType, constraints: str, tol: float) -> None:
     ops.analysis("Transient")
 
 
-def _friction(ops: ModuleType, tag: int, friction: dict) -> None:
-    law = friction["law"]
-    if law == "coulomb":
-        ops.frictionModel("Coulomb", tag, friction["mu"])
-    elif law == "mokha":
-        mu_max = friction["mu_max"]
-        ops.frictionModel(
-            "VelDependent", tag, mu_max * friction["mu_ratio"], mu_max, friction["alpha"]
-        )
-    elif law == "vel_dependent":
-        ops.frictionModel(
-            "VelDependent", tag, friction["mu_slow"], friction["mu_fast"], friction["trans_rate"]
-        )
-    else:  # pragma: no cover
-        raise ValueError(f"no OpenSees friction model for law {law!r}")
+def _friction(ops: ModuleType, tag: int, friction: Mapping[str, Any]) -> None:
+    """OpenSees' ``frictionModel`` of the law ``friction`` (a bearing file's description), as
+    the law object states it (:meth:`bearing_model.friction.Coulomb.opensees` etc.)."""
+    from ..friction import make_friction
+
+    law = make_friction(dict(friction))
+    form = law.opensees() if hasattr(law, "opensees") else None
+    if form is None or form.command != "frictionModel":
+        raise ValueError(f"no OpenSees frictionModel for law {friction.get('law')!r}"
+                         + (f" (its counterpart is the element {form.command})" if form else ""))
+    ops.frictionModel(form.args[0], tag, *form.args[1:])
 
 
 def single_fp_imposed(
@@ -277,7 +273,7 @@ def opensees_rigid_mass(
     ops.mass(2, m, 0.0, 0.0)
     ops.uniaxialMaterial("Elastic", 1, 1e4 * weight)
     ops.uniaxialMaterial("Elastic", 2, 1e10)
-    _friction(ops, 1, dict(friction))
+    _friction(ops, 1, friction)
     ops.element(
         "singleFPBearing", 1, 1, 2, 1, float(R), float(k_init), "-P", 1, "-Mz", 2,
         "-orient", 0.0, 1.0, 0.0, -1.0, 0.0, 0.0, "-iter", 25, iter_tol,

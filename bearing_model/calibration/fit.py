@@ -22,12 +22,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..friction import mu_array
+from ..friction import FRICTION_LAWS, Mokha, mu_array
 from ..spec import BearingSpec
 from .model import (
     Layout,
     Model,
     apparent_friction,
+    fittable_laws,
     param_base,
     param_label,
     param_ring,
@@ -187,11 +188,15 @@ def _initial_guess(spec: BearingSpec, record: Record, layout: Layout, v_min: flo
     a = ring_fractions(spec, r[m])
     rings = [i for i in range(spec.n_rings) if np.max(a[i]) > 1e-3]
     out = dict(start)
-    if layout.law == "coulomb":
+    lc = layout.law_class
+    fitted = [p for p in lc.parameters if p.fit]
+    if len(fitted) == 1 and fitted[0].fit == "ring":  # a friction level only (coulomb)
         X = a[rings].T
         sol, *_ = np.linalg.lstsq(X, y, rcond=None)
         for i, s in zip(rings, sol, strict=True):
-            out[f"mu[{i}]"] = float(np.clip(s, 1e-4, 0.5))
+            out[f"{fitted[0].name}[{i}]"] = float(np.clip(s, 1e-4, 0.5))
+        return out
+    if lc.from_exp((1.0, 0.5, 1.0)) is None:  # no exponential form: the spec's values
         return out
     best = None
     for alpha in np.geomspace(2.0, 500.0, 30):
@@ -204,16 +209,18 @@ def _initial_guess(spec: BearingSpec, record: Record, layout: Layout, v_min: flo
     assert best is not None
     _, alpha, sol = best
     k = len(rings)
-    ratios = []
+    per: dict[str, list[float]] = {}
     for j, i in enumerate(rings):
         mm = float(np.clip(sol[j], 1e-3, 0.5))
         ra = float(np.clip(1.0 - sol[k + j] / mm, 0.05, 1.0))
-        out[f"mu_max[{i}]"] = mm
-        out[f"mu_ratio[{i}]"] = ra
-        out[f"alpha[{i}]"] = float(alpha)
-        ratios.append(ra)
-    out["mu_ratio"] = float(np.median(ratios))
-    out["alpha"] = float(alpha)
+        # the Mokha start as the fitted law (the same numbers for a Mokha fit)
+        vals = lc.start_from(Mokha(mm, ra, float(alpha)))
+        for name, v in vals.items():
+            out[f"{name}[{i}]"] = v
+            per.setdefault(name, []).append(v)
+    for p in lc.parameters:
+        if p.fit == "shared":
+            out[p.name] = float(np.median(per[p.name]))
     return out
 
 
@@ -229,9 +236,10 @@ def _check_fit_options(law: Any, v_min: Any, smooth_s: Any, max_nfev: Any, ftol:
     """The options of :func:`fit` (bearing_model.validate), before anything is computed."""
     from ..validate import closest, count, number
 
-    if law not in ("mokha", "coulomb"):
-        raise InputError(f"must be 'mokha' or 'coulomb', got {law!r}"
-                         f"{closest(str(law), ('mokha', 'coulomb'))}", field="law")
+    known = fittable_laws()
+    if law not in known:
+        raise InputError(f"must be one of {', '.join(repr(k) for k in known)}, got {law!r}"
+                         f"{closest(str(law), known)}", field="law")
     number(v_min, "v_min", gt=0, le=10)
     number(smooth_s, "smooth_s", ge=0, le=10)
     count(max_nfev, "max_nfev", ge=1, le=100_000)
@@ -605,7 +613,7 @@ def per_cycle_friction(record: Record, spec: BearingSpec, *, law: str = "mokha",
             sol, *_ = np.linalg.lstsq(X, y[m], rcond=None)
             for i, s in zip(rings, sol, strict=True):
                 mus[i] = float(s)
-        entry["mu_max" if law == "mokha" else "mu"] = mus
+        entry[FRICTION_LAWS[law].mu_key] = mus
         du = np.diff(record.ux[sel])
         dv = np.diff(record.uy[sel])
         fx = 0.5 * (record.Fx[sel][1:] + record.Fx[sel][:-1])
@@ -619,7 +627,7 @@ def per_cycle_friction(record: Record, spec: BearingSpec, *, law: str = "mokha",
         out.append(entry)
     drift: dict[str, Any] = {}
     if len(out) >= 2:
-        key = "mu_max" if law == "mokha" else "mu"
+        key = FRICTION_LAWS[law].mu_key
         first = out[0]
         later = out[1:]
         dr: dict[str, Any] = {}

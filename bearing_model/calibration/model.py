@@ -26,17 +26,55 @@ import numpy as np
 
 from ..element import Params, State, trial
 from ..errors import InputError
+from ..friction import FRICTION_LAWS, has_mu_of
 from ..geometry import ring_overlaps_array
 from ..io.rig_log import Samples
 from ..spec import BearingSpec
 from .record import Record
 
-LAWS = ("mokha", "coulomb")
-#: Bounds of the fitted parameters.
-BOUNDS = {"mu_max": (1e-4, 0.6), "mu_ratio": (0.02, 1.0), "alpha": (0.5, 2000.0),
-          "mu": (0.0, 0.6)}
+
+def fittable_laws() -> tuple[str, ...]:
+    """The laws :class:`Layout` fits (element path): those of ``FRICTION_LAWS`` that declare
+    fitted ``parameters`` and a vectorised ``mu_of``, do not keep a thermal state (the ``ptv``
+    law has its own fit, :mod:`.ptv`) and do not depend on the normal force."""
+    out = []
+    for name, cls in FRICTION_LAWS.items():
+        params = getattr(cls, "parameters", ())
+        if (any(p.fit for p in params) and not getattr(cls, "thermal", False)
+                and not getattr(cls, "depends_on_normal", False)
+                and has_mu_of(cls)):
+            out.append(name)
+    return tuple(out)
+
+
+def calibration_laws() -> tuple[str, ...]:
+    """Every law ``vfs calibrate --law`` fits: :func:`fittable_laws` and the laws of the
+    :class:`~bearing_model.friction.PTV` family (fitted by :func:`.ptv.fit_ptv`)."""
+    from ..friction import PTV
+
+    ptv = tuple(n for n, c in FRICTION_LAWS.items() if isinstance(c, type) and issubclass(c, PTV))
+    return (*fittable_laws(), *ptv)
+
+
+def law_class(law: str) -> Any:
+    """The class of a fittable law, :class:`InputError` naming ``law`` otherwise."""
+    known = fittable_laws()
+    if law not in known:
+        raise InputError(f"unknown law {law!r} (known: {', '.join(known)})", field="law")
+    return FRICTION_LAWS[law]
+
+
+def _fit_table(attr: str) -> dict[str, Any]:
+    return {p.name: getattr(p, attr) for law in ("mokha", "coulomb")
+            for p in FRICTION_LAWS[law].parameters if p.fit}
+
+
+#: fittable laws of the registry at import (:func:`fittable_laws` reads it anew)
+LAWS = fittable_laws()
+#: Bounds of the fitted parameters of the mokha and coulomb laws (the laws' ``parameters``).
+BOUNDS = _fit_table("bounds")
 #: Typical magnitudes (x_scale of the optimiser, finite-difference steps).
-TYPICAL = {"mu_max": 0.05, "mu_ratio": 0.5, "alpha": 30.0, "mu": 0.05}
+TYPICAL = _fit_table("typical")
 
 
 # --------------------------------------------------------------------------------------------
@@ -55,27 +93,27 @@ class Layout:
     @classmethod
     def build(cls, spec: BearingSpec, law: str = "mokha", shared: bool = True,
               active_rings: Sequence[int] | None = None) -> Layout:
-        if law not in LAWS:
-            raise InputError(f"unknown law {law!r} (known: {', '.join(LAWS)})", field="law")
+        lc = law_class(law)
         nr = spec.n_rings
         active = list(range(nr)) if active_rings is None else sorted(active_rings)
         start = start_values(spec, law)
         names: list[str] = []
-        if law == "coulomb":
-            names += [f"mu[{i}]" for i in active]
-        else:
-            names += [f"mu_max[{i}]" for i in active]
-            if shared:
-                names += ["mu_ratio", "alpha"]
-            else:
-                names += [f"mu_ratio[{i}]" for i in active] + [f"alpha[{i}]" for i in active]
-        if shared and law == "mokha" and not active:
-            names = []
+        for p in lc.parameters:
+            if p.fit == "ring" or (p.fit == "shared" and not shared):
+                names += [f"{p.name}[{i}]" for i in active]
+        for p in lc.parameters:
+            if p.fit == "shared" and shared and active:
+                names.append(p.name)
         fixed = {k: v for k, v in start.items() if k not in names}
         return cls(law, nr, shared, tuple(names), fixed)
 
+    @property
+    def law_class(self) -> Any:
+        return FRICTION_LAWS[self.law]
+
     def full(self, x: np.ndarray) -> dict[str, np.ndarray]:
-        """Per-ring parameter arrays of shape ``(P, n_rings)`` for a batch ``x`` ``(P, k)``."""
+        """Per-ring arrays ``(P, n_rings)`` of each of the law's parameters for a batch ``x``
+        ``(P, k)``."""
         x = np.atleast_2d(x)
         P = x.shape[0]
         val = {n: x[:, j] for j, n in enumerate(self.names)}
@@ -86,25 +124,25 @@ class Layout:
             return np.full(P, self.fixed[key])
 
         nr = self.n_rings
-        if self.law == "coulomb":
-            mu = np.stack([get(f"mu[{i}]") for i in range(nr)], axis=1)
-            return {"mu_max": mu, "mu_ratio": np.ones((P, nr)), "alpha": np.zeros((P, nr))}
-        mm = np.stack([get(f"mu_max[{i}]") for i in range(nr)], axis=1)
-        if self.shared:
-            ra = np.repeat(get("mu_ratio")[:, None], nr, axis=1)
-            al = np.repeat(get("alpha")[:, None], nr, axis=1)
-        else:
-            ra = np.stack([get(f"mu_ratio[{i}]") for i in range(nr)], axis=1)
-            al = np.stack([get(f"alpha[{i}]") for i in range(nr)], axis=1)
-        return {"mu_max": mm, "mu_ratio": ra, "alpha": al}
+        out = {}
+        for p in self.law_class.parameters:
+            if p.fit == "shared" and self.shared:
+                out[p.name] = np.repeat(get(p.name)[:, None], nr, axis=1)
+            else:
+                out[p.name] = np.stack([get(f"{p.name}[{i}]") for i in range(nr)], axis=1)
+        return out
+
+    def _param(self, name: str) -> Any:
+        base = param_base(name)
+        return next(p for p in self.law_class.parameters if p.name == base)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        lo = np.array([BOUNDS[param_base(n)][0] for n in self.names])
-        hi = np.array([BOUNDS[param_base(n)][1] for n in self.names])
+        lo = np.array([self._param(n).bounds[0] for n in self.names])
+        hi = np.array([self._param(n).bounds[1] for n in self.names])
         return lo, hi
 
     def typical(self) -> np.ndarray:
-        return np.array([TYPICAL[param_base(n)] for n in self.names])
+        return np.array([self._param(n).typical for n in self.names])
 
 
 def param_base(name: str) -> str:
@@ -126,31 +164,19 @@ def param_label(name: str) -> str:
 
 
 def start_values(spec: BearingSpec, law: str) -> dict[str, float]:
-    """Parameter values of ``spec`` in the naming of :class:`Layout` (a Coulomb ring is a Mokha
-    ring with ``mu_ratio`` 1; a Mokha ring as Coulomb uses ``mu_max``)."""
+    """Parameter values of ``spec`` in the naming of :class:`Layout`: each ring's law as the
+    fitted law (:meth:`bearing_model.friction.Mokha.start_from`: a Coulomb ring is a Mokha ring
+    with ``mu_ratio`` 1, a Mokha ring as Coulomb uses ``mu_max``), per ring (``mu_max[0]``)
+    and, for the shared parameters, the mean over the rings (``mu_ratio``)."""
+    lc = law_class(law)
+    per = [lc.start_from(ring.friction) for ring in spec.rings]
     out: dict[str, float] = {}
-    ratios, alphas = [], []
-    for i, ring in enumerate(spec.rings):
-        d = ring.friction.to_dict()
-        lawi = d.get("law")
-        if lawi == "mokha":
-            mm, ra, al = d["mu_max"], d["mu_ratio"], d["alpha"]
-        elif lawi == "vel_dependent":
-            mm, ra, al = d["mu_fast"], (d["mu_slow"] / d["mu_fast"] if d["mu_fast"] > 0 else 1.0), \
-                d["trans_rate"]
-        else:
-            mm, ra, al = ring.friction.mu_high, 1.0, 20.0
-        out[f"mu[{i}]"] = mm
-        out[f"mu_max[{i}]"] = mm
-        out[f"mu_ratio[{i}]"] = ra
-        out[f"alpha[{i}]"] = al
-        ratios.append(ra)
-        alphas.append(al)
-    out["mu_ratio"] = float(np.mean(ratios))
-    out["alpha"] = float(np.mean(alphas))
-    if law == "coulomb":
-        return {k: v for k, v in out.items() if k.startswith("mu[")}
-    return {k: v for k, v in out.items() if not k.startswith("mu[")}
+    for p in lc.parameters:
+        for i, v in enumerate(per):
+            out[f"{p.name}[{i}]"] = v[p.name]
+        if p.fit == "shared":
+            out[p.name] = float(np.mean([v[p.name] for v in per]))
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -212,31 +238,32 @@ class FastElement1D:
         self.d = np.diff(u, prepend=0.0)  # from the virgin state (u^p = 0)
         self.uplift = self.W <= 0.0
 
-    def k_init(self, mu_max0: np.ndarray) -> np.ndarray:
+    def k_init(self, mu_high0: np.ndarray) -> np.ndarray:
         sp = self.spec
         if sp.k_init is not None:
-            return np.full(mu_max0.shape, float(sp.k_init))
+            return np.full(mu_high0.shape, float(sp.k_init))
         assert sp.activation_displacement is not None
-        return mu_max0 * self.weight / sp.activation_displacement
+        return mu_high0 * self.weight / sp.activation_displacement
 
-    def phi(self, par: Mapping[str, np.ndarray]) -> np.ndarray:
-        """``sum_i A_i mu_i(v) / A`` of shape ``(P, n)``."""
-        mm, ra, al = par["mu_max"], par["mu_ratio"], par["alpha"]
-        out = np.zeros((mm.shape[0], self.u.size))
+    def phi(self, par: Mapping[str, np.ndarray], law: str = "mokha") -> np.ndarray:
+        """``sum_i A_i mu_i(v) / A`` of shape ``(P, n)`` for the per-ring parameter arrays
+        ``par`` of the law ``law`` (its vectorised ``mu_of``)."""
+        lc = FRICTION_LAWS[law]
+        P = next(iter(par.values())).shape[0]
+        out = np.zeros((P, self.u.size))
         v = self.speed
         for i in range(self.a.shape[0]):
             ai = self.a[i]
             if not np.any(ai):
                 continue
-            mu = mm[:, i : i + 1] * (1.0 - (1.0 - ra[:, i : i + 1]) * np.exp(-al[:, i : i + 1] * v))
-            out += ai * mu
+            out += ai * lc.mu_of({k: a[:, i : i + 1] for k, a in par.items()}, v)
         return out
 
-    def run(self, par: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def run(self, par: Mapping[str, np.ndarray], law: str = "mokha") -> dict[str, np.ndarray]:
         """Force ``Fx`` [N], normal force ``N`` [N], ``phi`` and the sliding flag, each
         ``(P, n)``."""
-        phi = self.phi(par)
-        ke = self.k_init(par["mu_max"][:, 0])[:, None]
+        phi = self.phi(par, law)
+        ke = self.k_init(par[FRICTION_LAWS[law].mu_key][:, 0])[:, None]
         Wc = self.W * self.c
         h = self.h
         iR = self.iR
@@ -258,15 +285,15 @@ class FastElement1D:
         return {"Fx": F, "N": N, "phi": phi, "sliding": sliding & ~self.uplift}
 
 
-def element_run(spec: BearingSpec, record: Record, par: Mapping[str, np.ndarray], k: int
-                ) -> dict[str, np.ndarray]:
+def element_run(spec: BearingSpec, record: Record, par: Mapping[str, np.ndarray], k: int,
+                law: str = "mokha") -> dict[str, np.ndarray]:
     """Parameter set ``k`` of ``par`` through the element itself (exact, sequential): the
     compiled kernel's history loop (:func:`bearing_model.fast.run_history`, ~1e-15 of the
     reference) where it applies, else the reference :func:`bearing_model.element.trial`; each
     sample ``dt = t_i - t_(i-1)`` [s] after the previous one (history-dependent laws)."""
     from .. import fast
 
-    sp = spec_with(spec, {key: par[key][k] for key in par}, "mokha")
+    sp = spec_with(spec, {key: par[key][k] for key in par}, law)
     p = Params(sp, sp.k_initial(record.nominal_weight))
     dt = np.diff(record.t, prepend=record.t[0])
     if fast.applicable(p):
@@ -290,17 +317,12 @@ def element_run(spec: BearingSpec, record: Record, par: Mapping[str, np.ndarray]
 
 def spec_with(spec: BearingSpec, per_ring: Mapping[str, Any], law: str,
               meta: Mapping[str, Any] | None = None) -> BearingSpec:
-    """``spec`` with its ring friction laws replaced: ``per_ring`` maps ``mu_max``, ``mu_ratio``,
-    ``alpha`` to per-ring sequences (``law="coulomb"``: ``mu_max`` is used as ``mu``)."""
+    """``spec`` with its ring friction laws replaced by laws ``law`` whose parameters
+    ``per_ring`` maps to per-ring sequences (e.g. ``mu_max``, ``mu_ratio``, ``alpha``)."""
     d = spec.to_dict()
+    names = [p.name for p in law_class(law).parameters]
     for i, ring in enumerate(d["rings"]):
-        mm = float(per_ring["mu_max"][i])
-        if law == "coulomb":
-            ring["friction"] = {"law": "coulomb", "mu": mm}
-        else:
-            ring["friction"] = {"law": "mokha", "mu_max": mm,
-                                "mu_ratio": float(min(1.0, per_ring["mu_ratio"][i])),
-                                "alpha": float(per_ring["alpha"][i])}
+        ring["friction"] = {"law": law, **{n: float(per_ring[n][i]) for n in names}}
     if meta is not None:
         d.update(meta)
     return BearingSpec.from_dict(d)
@@ -320,12 +342,13 @@ class Model:
     def predict(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Predictions for a batch ``x`` ``(P, k)``: ``Fx`` (and ``Fy``) ``(P, n)``."""
         par = self.layout.full(x)
-        self.nfev += par["mu_max"].shape[0]
+        P = next(iter(par.values())).shape[0]
+        self.nfev += P
         if self.fast is not None:
-            out = self.fast.run(par)
+            out = self.fast.run(par, self.layout.law)
             out["Fy"] = np.zeros_like(out["Fx"])
             return out
-        runs = [element_run(self.spec, self.record, par, k) for k in range(par["mu_max"].shape[0])]
+        runs = [element_run(self.spec, self.record, par, k, self.layout.law) for k in range(P)]
         return {key: np.stack([r[key] for r in runs]) for key in runs[0]}
 
     def residual_batch(self, x: np.ndarray) -> np.ndarray:
@@ -339,8 +362,7 @@ class Model:
 
 def predict(spec: BearingSpec, record: Record) -> dict[str, np.ndarray]:
     """Re-simulate ``spec`` along ``record``: ``Fx``, ``Fy``, ``N`` [N] and ``sliding`` arrays."""
-    law = "coulomb" if all(r.friction.to_dict().get("law") == "coulomb" for r in spec.rings) \
-        else "mokha"
+    law = "coulomb" if all(r.friction.law == "coulomb" for r in spec.rings) else "mokha"
     layout = Layout.build(spec, law, shared=False)
     x = np.array([start_values(spec, law)[n] for n in layout.names])
     out = Model(spec, record, layout).predict(x[None, :])
@@ -397,5 +419,6 @@ def apparent_friction(record: Samples, spec: BearingSpec, N: np.ndarray) -> np.n
 
 
 __all__ = ["BOUNDS", "LAWS", "TYPICAL", "FastElement1D", "Layout", "Model", "apparent_friction",
-           "clip_scan", "element_run", "param_base", "param_ring", "predict", "residual",
-           "ring_fractions", "sliding_normal_force", "spec_with", "start_values"]
+           "calibration_laws", "clip_scan", "element_run", "fittable_laws", "law_class",
+           "param_base", "param_ring", "predict", "residual", "ring_fractions",
+           "sliding_normal_force", "spec_with", "start_values"]

@@ -35,9 +35,11 @@ from .record import Record
 #: thermal properties of a start bearing without a ptv law: stainless steel (Kumar et al.)
 DEFAULT_DIFFUSIVITY, DEFAULT_CONDUCTIVITY = 1.444e-5, 18.0
 #: bounds of the fitted parameters: mu_ref, rate [s/m], conductivity [W/(m K)], tau [s]
-BOUNDS = {"mu_ref": (1e-4, 0.6), "rate": (1.0, 2000.0), "conductivity": (0.5, 500.0),
-          "tau": (1e-3, 60.0)}
-TYPICAL = {"mu_ref": 0.05, "rate": 30.0, "conductivity": 20.0, "tau": 1.0}
+#: (the law's own from friction.PTV.parameters; tau, the sensor's, here)
+BOUNDS: dict[str, tuple[float, float]] = {
+    **{p.name: p.bounds for p in PTV.parameters if p.bounds is not None}, "tau": (1e-3, 60.0)}
+TYPICAL: dict[str, float] = {
+    **{p.name: p.typical for p in PTV.parameters if p.typical is not None}, "tau": 1.0}
 #: the measured temperature identifies the heating when it rises by more than this [K]
 MIN_RISE_K = 3.0
 

@@ -4,7 +4,7 @@ a one-page HTML summary.
 ::
 
     vfs calibrate LOG.mcap --bearing FILE_OR_PRESET --out calibrated.json [--report DIR]
-                  [--shared | --per-ring] [--law mokha|coulomb] [--no-compensation]
+                  [--shared | --per-ring] [--law LAW] [--no-compensation]
                   [--allow-truncated] [--smooth S] [--v-min V] [--weight N]
     vfs report LOG.mcap [--calibration FILE] --out DIR [--bearing FILE_OR_PRESET]
 
@@ -76,10 +76,13 @@ def register(subparsers: Any) -> None:
                    help="one mu_ratio and alpha for all rings (default)")
     g.add_argument("--per-ring", dest="shared", action="store_false",
                    help="mu_ratio and alpha per ring")
-    p.add_argument("--law", choices=("mokha", "coulomb", "ptv"), default="mokha",
-                   help="friction law to fit (default mokha; ptv: mu_ref per ring and the shared "
-                   "rate of the pressure-temperature-velocity law, the heat conductivity too "
-                   "when the log's temperature channel rises, docs/calibration.md)")
+    from ..calibration.model import calibration_laws
+
+    p.add_argument("--law", choices=calibration_laws(), default="mokha",
+                   help="friction law to fit (the registry's fittable laws, "
+                   "bearing_model.FRICTION_LAWS; default mokha; ptv: mu_ref per ring and the "
+                   "shared rate of the pressure-temperature-velocity law, the heat conductivity "
+                   "too when the log's temperature channel rises, docs/calibration.md)")
     p.add_argument("--bootstrap", type=int, default=0, metavar="N",
                    help="N parametric bootstrap refits for intervals that include the sensors' "
                    "noise (40 is a good choice, ~0.1 s each; default 0: Jacobian intervals only)")
@@ -203,7 +206,10 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     log, rec = _load(args)
     start = _start_spec(args, log)
     res: Any
-    if args.law == "ptv":
+    from ..friction import FRICTION_LAWS, PTV
+
+    ptv = issubclass(FRICTION_LAWS[args.law], PTV)
+    if ptv:
         from ..calibration.ptv import fit_ptv
 
         if args.bootstrap:
@@ -226,7 +232,7 @@ def _calibrate_run(args: argparse.Namespace) -> int:
         json.dump(d, fh, indent=2, allow_nan=False)
         fh.write("\n")
     print(res.summary())
-    if not args.bootstrap and args.law != "ptv":
+    if not args.bootstrap and not ptv:
         print("  (intervals from the Jacobian only, too narrow for mu_ratio and alpha; "
               "--bootstrap 40 includes the sensors' noise: docs/calibration.md)")
     wrote(args.out, "calibrated bearing file with a 'calibration' block", args.quiet)

@@ -131,19 +131,9 @@ static int law_depends_on_normal(int kind) { return kind == VFS_LAW_PTV; /* the 
 
 static int law_known(int kind) { return kind == VFS_LAW_EXP || kind == VFS_LAW_PTV; }
 
-#define PTV_PRESSURE_SCALE 50e6         /* [Pa] friction.PTV_PRESSURE_SCALE */
-#define PTV_LN07 -0.35667494393873245   /* log(0.7) */
-#define PTV_COVER 0.8862269254527579    /* sqrt(pi)/2: element.COVER_FACTOR */
-
 /* The heat kernel tau^-1/2 as HEAT_DIRECT delta + sum w_m exp(-s_m tau) (friction.HEAT_RATES,
- * HEAT_GAINS = w_m/s_m, HEAT_DIRECT: the same numbers, the same operations). */
-static const double HEAT_RATE0 = 1e-06;
-static const double HEAT_GAINS[VFS_HEAT_MODES] = {
-    460.8271106132982, 0.0, 304.34370928988693, 62.76904549444236, 28.17117010361571,
-    11.471689524226942, 4.677534687130901, 1.9112068690609476, 0.7798650483484486,
-    0.31848315255420456, 0.1299770926495867, 0.0530954929727009, 0.0216243087086923,
-    0.009082967303029875};
-static const double HEAT_DIRECT = 0.0058951062059185285;
+ * HEAT_GAINS = w_m/s_m, HEAT_DIRECT: the same numbers, from vfs_laws.h, the same operations). */
+static const double HEAT_GAINS[VFS_HEAT_MODES] = VFS_HEAT_GAINS;
 
 /* The part of a VFS_LAW_PTV law that is fixed within a trial (friction.PTV.evaluate_ptv):
  * m = mu_ref k_T k_v and m_v = mu_ref k_T dk_v/dv at sliding speed `speed` [m/s] and the
@@ -152,11 +142,14 @@ static void ptv_fixed(const vfs_law *law, double speed, double temp, double *m, 
     const double mu_ref = law->p[0], rate = law->p[2];
     const int sw = (int)law->p[3];
     double kt, kv, dkv;
-    kt = (sw & 2) ? 0.79 * (exp(PTV_LN07 * (temp / 50.0)) + 0.4) : 1.0;
-    if (sw & 4) {
+    kt = (sw & VFS_PTV_TEMPERATURE)
+             ? VFS_PTV_TEMPERATURE_GAIN * (exp(VFS_PTV_LN07 * (temp / VFS_PTV_TEMPERATURE_SCALE)) +
+                                           VFS_PTV_TEMPERATURE_OFFSET)
+             : 1.0;
+    if (sw & VFS_PTV_VELOCITY) {
         double e = exp(-rate * speed);
-        kv = 1.0 - 0.5 * e;
-        dkv = 0.5 * rate * e;
+        kv = 1.0 - VFS_PTV_VELOCITY_DROP * e;
+        dkv = VFS_PTV_VELOCITY_DROP * rate * e;
     } else {
         kv = 1.0;
         dkv = 0.0;
@@ -186,11 +179,11 @@ VFS_INLINE int law_eval(const vfs_law *law, double speed, double N, double inv_p
         return 0;
     }
     case VFS_LAW_PTV: { /* friction.PTV.evaluate_ptv, the pressure part */
-        if ((int)law->p[3] & 1) {
-            double kp = exp(PTV_LN07 * ((N * inv_pad - law->p[1]) / PTV_PRESSURE_SCALE));
+        if ((int)law->p[3] & VFS_PTV_PRESSURE) {
+            double kp = exp(VFS_PTV_LN07 * ((N * inv_pad - law->p[1]) / VFS_PTV_PRESSURE_SCALE));
             *mu = *m * kp;
             *dmu_dv = *m_v * kp;
-            *dmu_dn = *m * (kp * (PTV_LN07 / PTV_PRESSURE_SCALE)) * inv_pad;
+            *dmu_dn = *m * (kp * (VFS_PTV_LN07 / VFS_PTV_PRESSURE_SCALE)) * inv_pad;
         } else {
             *mu = *m;
             *dmu_dv = *m_v;
@@ -221,10 +214,10 @@ static void heat_step(const double *from, double q, double dt, double scale, dou
         if (to != from) memcpy(to, from, (1 + VFS_HEAT_MODES) * sizeof *to);
         return;
     }
-    a = -expm1(-HEAT_RATE0 * dt);
-    d = exp(-HEAT_RATE0 * dt);
+    a = -expm1(-VFS_HEAT_RATE0 * dt);
+    d = exp(-VFS_HEAT_RATE0 * dt);
     sq = scale * q;
-    total = scale * HEAT_DIRECT * q;
+    total = scale * VFS_HEAT_DIRECT * q;
     for (m = 0; m < VFS_HEAT_MODES; m++) {
         double g = d * from[1 + m] + HEAT_GAINS[m] * sq * a, d2, d3;
         to[1 + m] = g;
@@ -252,7 +245,7 @@ static void law_update(const vfs_params *p, const vfs_state *committed, int hk, 
         return;
     }
     hl = &p->law[hk];
-    if (sliding && r < PTV_COVER * p->r0 && speed > 0.0) {
+    if (sliding && r < VFS_PTV_COVER * p->r0 && speed > 0.0) {
         double pressure = N * inv_pad, mu_c, dv, dn;
         if (law_eval(&p->law[0], speed, N, inv_pad, m0, mv0, &mu_c, &dv, &dn)) mu_c = 0.0;
         q = mu_c * pressure * speed;

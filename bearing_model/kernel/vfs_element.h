@@ -40,15 +40,16 @@ extern "C" {
 #define VFS_ERR_INPUT_UZ 6    /* non-finite uz (displacement-controlled); err_value = uz */
 #define VFS_ERR_PARAMS 7      /* invalid parameters; err_value = ring index, or -1 */
 
-/* Friction law kinds (bearing_model.friction: each law's kernel_form() names one). */
-#define VFS_LAW_EXP 1 /* mu = p[0] - p[1] exp(-p[2] v): Coulomb (p[1] = 0), Mokha, VelDependent */
-/* mu = mu_ref k_p k_T k_v (Kumar et al. 2015, bearing_model.friction.PTV): p = {mu_ref, p_ref [Pa],
- * rate [s/m], switches (1 pressure + 2 temperature + 4 velocity), diffusivity [m^2/s],
- * conductivity [W/(m K)], temperature0 [degC]}. Depends on N (the contact pressure N/(pi r0^2));
- * a bearing with a ring of this kind keeps its surface temperature in vfs_state.law:
- * law[0] = rise over temperature0 [K], law[1..VFS_HEAT_MODES] the heat-history modes [K]. */
-#define VFS_LAW_PTV 2
-#define VFS_HEAT_MODES 14 /* exponentials of the heat kernel (bearing_model.friction.HEAT_RATES) */
+/* Friction law kinds (bearing_model.friction: each law's kernel_form() names one) and the
+ * numbers the laws share with Python: generated into vfs_laws.h from bearing_model/friction.py.
+ * VFS_LAW_EXP: mu = p[0] - p[1] exp(-p[2] v): Coulomb (p[1] = 0), Mokha, VelDependent.
+ * VFS_LAW_PTV: mu = mu_ref k_p k_T k_v (Kumar et al. 2015, bearing_model.friction.PTV): p =
+ * {mu_ref, p_ref [Pa], rate [s/m], switches (VFS_PTV_PRESSURE + VFS_PTV_TEMPERATURE +
+ * VFS_PTV_VELOCITY), diffusivity [m^2/s], conductivity [W/(m K)], temperature0 [degC]}. Depends
+ * on N (the contact pressure N/(pi r0^2)); a bearing with a ring of this kind keeps its surface
+ * temperature in vfs_state.law: law[0] = rise over temperature0 [K], law[1..VFS_HEAT_MODES] the
+ * heat-history modes [K]. */
+#include "vfs_laws.h"
 
 /* Vertical behaviour. */
 #define VFS_VERTICAL_LOAD 0         /* W given */
