@@ -586,6 +586,19 @@ FRICTION_LAWS: dict[str, Any] = {
 }
 
 
+def laws_markdown(names: Any = None) -> str:
+    """The Markdown table of the laws' parameters (docs/element.md's, checked by a test):
+    one row per parameter of each law of ``names`` (default the registry) that declares them:
+    its SI unit, meaning, and how calibration fits it (``ring``/``shared``, the fit's bounds)."""
+    rows = ["| law | parameter | unit | meaning | fitted (bounds) |",
+            "| --- | --- | --- | --- | --- |"]
+    for name in FRICTION_LAWS if names is None else names:
+        for p in getattr(FRICTION_LAWS[name], "parameters", ()):
+            fit = f"{p.fit} [{p.bounds[0]:g}, {p.bounds[1]:g}]" if p.fit and p.bounds else "no"
+            rows.append(f"| `{name}` | `{p.name}` | {p.unit} | {p.doc} | {fit} |")
+    return "\n".join(rows) + "\n"
+
+
 def register_law(name: str, cls: type) -> Callable[[], None]:
     """Register a friction law class (with ``from_dict``, ``evaluate``, ``mu_high``, ``to_dict``).
     Returns a function that removes it again."""
