@@ -411,6 +411,20 @@ PTV_BOUNDS = {
 }
 
 
+def _ptv_factors(p: Mapping[str, Any], speed: Any, pressure: Any, temperature: Any
+                 ) -> tuple[Any, Any, Any]:
+    """Kumar's factors ``(k_p, k_T, k_v)`` of the :class:`PTV` values ``p`` (switches
+    ``pressure``/``temperature``/``velocity``, default on; 1 when off) at sliding speed [m/s],
+    contact pressure [Pa] and surface temperature [degC], numbers or arrays. (The element's
+    :meth:`PTV.evaluate_ptv` computes the same in the kernel's order of operations.)"""
+    kp = np.exp(_LN07 * ((pressure - p["p_ref"]) / PTV_PRESSURE_SCALE)) \
+        if p.get("pressure", True) else 1.0
+    kt = PTV_TEMPERATURE_GAIN * (np.exp(_LN07 * (temperature / PTV_TEMPERATURE_SCALE))
+                                 + PTV_TEMPERATURE_OFFSET) if p.get("temperature", True) else 1.0
+    kv = 1.0 - PTV_VELOCITY_DROP * np.exp(-p["rate"] * speed) if p.get("velocity", True) else 1.0
+    return kp, kt, kv
+
+
 @dataclass(frozen=True)
 class PTV(LawBase):
     """Friction that depends on pressure, temperature and velocity (Kumar, Whittaker and
@@ -493,12 +507,12 @@ class PTV(LawBase):
     def factors(self, speed: float, pressure: float, temperature: float) -> tuple[float, ...]:
         """``(k_p, k_T, k_v)`` at sliding speed [m/s], contact pressure [Pa] and surface
         temperature [degC] (1 for a factor switched off)."""
-        kp = math.exp(_LN07 * ((pressure - self.p_ref) / PTV_PRESSURE_SCALE)) \
-            if self.pressure else 1.0
-        kt = PTV_TEMPERATURE_GAIN * (math.exp(_LN07 * (temperature / PTV_TEMPERATURE_SCALE))
-              + PTV_TEMPERATURE_OFFSET) if self.temperature else 1.0
-        kv = 1.0 - PTV_VELOCITY_DROP * math.exp(-self.rate * speed) if self.velocity else 1.0
-        return kp, kt, kv
+        return tuple(float(k) for k in _ptv_factors(self._switched(), speed, pressure,
+                                                    temperature))
+
+    def _switched(self) -> dict[str, Any]:
+        return {**self.values(), "pressure": self.pressure, "temperature": self.temperature,
+                "velocity": self.velocity}
 
     def evaluate_ptv(self, speed: float, pressure: float, temperature: float
                      ) -> tuple[float, float, float]:
@@ -536,21 +550,14 @@ class PTV(LawBase):
         v = np.abs(np.asarray(speed, dtype=float))
         pr = p["p_ref"] if pressure is None else np.asarray(pressure, dtype=float)
         t = p["temperature0"] if temperature is None else np.asarray(temperature, dtype=float)
-        kp = np.exp(_LN07 * ((pr - p["p_ref"]) / PTV_PRESSURE_SCALE)) \
-            if p.get("pressure", True) else 1.0
-        kt = PTV_TEMPERATURE_GAIN * (np.exp(_LN07 * (t / PTV_TEMPERATURE_SCALE))
-                                     + PTV_TEMPERATURE_OFFSET) if p.get("temperature", True) \
-            else 1.0
-        kv = 1.0 - PTV_VELOCITY_DROP * np.exp(-p["rate"] * v) if p.get("velocity", True) else 1.0
+        kp, kt, kv = _ptv_factors(p, v, pr, t)
         return np.broadcast_to(p["mu_ref"] * kt * kp * kv, v.shape).astype(float)
 
     def mu_array(self, speed: Any, normal: Any = 0.0, pressure: Any = None,
                  temperature: Any = None) -> np.ndarray:
         """mu at each speed [m/s] (and pressure [Pa], temperature [degC]; default the
         reference pressure and ``temperature0``), vectorised."""
-        p = {**self.values(), "pressure": self.pressure, "temperature": self.temperature,
-             "velocity": self.velocity}
-        return self.mu_of(p, speed, pressure, temperature)
+        return self.mu_of(self._switched(), speed, pressure, temperature)
 
     def opensees(self) -> OpenSeesForm:
         """OpenSees' ``FPBearingPTV`` element has the law built in: ``(mu_ref, kp, p_ref, kT,

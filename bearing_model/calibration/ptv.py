@@ -28,7 +28,7 @@ import numpy as np
 
 from ..element import Params, State, trial
 from ..errors import InputError
-from ..friction import PTV
+from ..friction import KERNEL_EXP, PTV
 from ..spec import BearingSpec
 from .record import Record
 
@@ -61,9 +61,12 @@ def sensor_view(T: np.ndarray, t: np.ndarray, tau: float) -> np.ndarray:
 def ptv_start(spec: BearingSpec, record: Record) -> BearingSpec:
     """The start bearing of a ptv fit: ``spec``'s geometry with a ``ptv`` law on every ring,
     taken from ``spec`` where it has one, else built from the ring's law: ``mu_ref`` its
-    high-speed friction, ``rate`` its Mokha ``alpha`` (20 s/m else), ``p_ref`` the record's
+    high-speed friction, ``rate`` the rate of its exponential kernel form (Mokha's ``alpha``;
+    20 s/m else), ``p_ref`` the record's
     nominal pressure (so that ``mu_ref`` is the friction at the test's pressure), stainless
     steel's thermal properties."""
+    from ..fast import kernel_form
+
     pressure = record.nominal_weight / (math.pi * spec.pad_radius**2)
     thermal = next((r.friction for r in spec.rings if isinstance(r.friction, PTV)), None)
     d = spec.to_dict()
@@ -71,11 +74,14 @@ def ptv_start(spec: BearingSpec, record: Record) -> BearingSpec:
         f = r.friction
         if isinstance(f, PTV):
             continue
-        fd = f.to_dict()
+        # the rate of an exponential law's kernel form (Mokha's alpha, VelDependent's
+        # trans_rate, any registered law of that kind), 20 s/m else
+        form = kernel_form(f)
+        rate = form[1][2] if form is not None and form[0] == KERNEL_EXP else 0.0
         ring["friction"] = {
             "law": "ptv", "mu_ref": float(f.mu_high),
             "p_ref": thermal.p_ref if thermal is not None else pressure,
-            "rate": float(fd.get("alpha", fd.get("trans_rate", 20.0)) or 20.0),
+            "rate": float(rate or 20.0),
             "diffusivity": thermal.diffusivity if thermal is not None else DEFAULT_DIFFUSIVITY,
             "conductivity": thermal.conductivity if thermal is not None else DEFAULT_CONDUCTIVITY,
             "temperature0": thermal.temperature0 if thermal is not None else 20.0,

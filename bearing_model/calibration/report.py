@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ..friction import mu_array
+from ..friction import FRICTION_LAWS, mu_array
 from ..io import atomic_write
 from ..io.figures import WIDTH, legend_below, pyplot, save_figure
 from ..io.rig_log import skipped_text
@@ -63,8 +63,7 @@ def write_report(
     rec = record.prepared(smooth_s, fuse=fuse)
     record = record.projected()
     pred = predict(spec, rec)
-    law = "coulomb" if all(r.friction.to_dict().get("law") == "coulomb" for r in spec.rings) \
-        else "mokha"
+    law = "coulomb" if all(r.friction.law == "coulomb" for r in spec.rings) else "mokha"
     cal = dict(spec.meta.get("calibration") or {})
     if result is not None and not cal:
         cal = result.to_dict()
@@ -155,7 +154,7 @@ def write_report(
 
     # 4. per-cycle friction
     fig, ax = plt.subplots(figsize=(WIDTH, 4.2))
-    key = "mu_max" if law == "mokha" else "mu"
+    key = FRICTION_LAWS[law].mu_key
     if cycles:
         ks = [c["cycle"] for c in cycles]
         for i in range(spec.n_rings):
