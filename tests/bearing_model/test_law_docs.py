@@ -27,3 +27,15 @@ def test_every_built_in_law_declares_its_parameters_with_units():
         for p in cls.parameters:
             assert p.unit and p.doc, (name, p.name)
             assert (p.fit is None) == (p.bounds is None), (name, p.name)
+
+
+def test_calibration_docs_state_the_mokha_laws_fit_bounds():
+    text = (DOC.parent / "calibration.md").read_text().replace("\n", " ")
+    mokha = {p.name: p for p in FRICTION_LAWS["mokha"].parameters}
+    shown = {"mu_max": "1e-4", "mu_ratio": "0.02", "alpha": "0.5"}
+    for name, low in shown.items():
+        b = mokha[name].bounds
+        assert b is not None and float(low) == b[0]
+        assert f"`{name} in [{low}, {b[1]:g}]" in text, name
+    scales = ", ".join(f"{mokha[n].typical:g}" for n in ("mu_max", "mu_ratio", "alpha"))
+    assert f"`x_scale` ({scales})" in text
