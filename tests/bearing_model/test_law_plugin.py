@@ -162,3 +162,16 @@ def test_pythonfmu_slave_builds_its_bearing_with_the_law(tmp_path):
         fx.append(s.get_real([vr["Fx"]])[0])
     ref = simulate(_spec(PLUGIN), t[:400], ux[:400], W=1e6, vx=vx[:400])["Fx"][1:]
     assert np.max(np.abs(np.array(fx) - ref)) <= 1e-9 * np.max(np.abs(ref))
+
+
+def test_opensees_runs_the_law_as_its_mokha_twin():
+    pytest.importorskip("openseespy")
+    from bearing_model.analysis.opensees import single_fp_imposed
+
+    dt = 0.01
+    t = np.arange(0.0, 2.0, dt)
+    w = np.pi
+    ux, vx, ax = 0.1 * np.sin(w * t), 0.1 * w * np.cos(w * t), -0.1 * w * w * np.sin(w * t)
+    a = single_fp_imposed(PLUGIN[0], 4.5, 1e10, 1e6, dt, ux, vx, ax)
+    b = single_fp_imposed(MOKHA[0], 4.5, 1e10, 1e6, dt, ux, vx, ax)
+    assert np.array_equal(a["Fx"], b["Fx"]) and np.max(np.abs(a["Fx"])) > 0
