@@ -14,7 +14,16 @@ from .errors import (
     KernelUnavailable,
     VFSError,
 )
-from .friction import FRICTION_LAWS, Coulomb, Mokha, VelDependent, make_friction, register_law
+from .friction import (
+    FRICTION_LAWS,
+    Coulomb,
+    LawBase,
+    LawParameter,
+    Mokha,
+    VelDependent,
+    make_friction,
+    register_law,
+)
 from .simulate import simulate
 from .spec import BearingSpec, Ring, list_presets, load_bearing, save_bearing
 
@@ -31,6 +40,8 @@ __all__ = [
     "GeometryError",
     "InputError",
     "KernelUnavailable",
+    "LawBase",
+    "LawParameter",
     "Mokha",
     "Params",
     "Response",
