@@ -162,6 +162,11 @@ def bake(spec: Any, template: Path, out: Path, source: str) -> Path:
               "# FMU parameter start values (SI units); read by the binary at instantiation",
               f"token = {tok}"]
     body = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    # documentation/index.html of the baked FMU: its own start values, not the template's
+    from fmu_src.fmu_docs import DOC, index_html
+
+    if f"{DOC}/index.html" in members:
+        members[f"{DOC}/index.html"] = index_html(body, native=True).encode()
     # a temporary file of its own beside --out, renamed onto it when complete, removed on any
     # failure (a full disk) or signal
     with atomic_write(out, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as z:

@@ -159,7 +159,7 @@ def token(table: list[Variable], fmi: int) -> str:
     h = hashlib.sha256(f"fmi{fmi}".encode())
     for v in table:
         h.update(repr(v).encode())
-    for f in [*sorted(NATIVE.glob("*.[ch]")), *kernel.SOURCES, kernel.HEADER]:
+    for f in [*sorted(NATIVE.glob("*.[ch]")), *kernel.SOURCES, *kernel.HEADERS]:
         h.update(f.read_bytes())
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
 

@@ -256,3 +256,26 @@ def test_terminate_in_initialization_mode_is_an_error(fmus, path):
         s.fmu.terminate()
     finally:
         s.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_a_baked_fmu_documents_its_own_start_values(fmus, tmp_path, fmi):
+    """build.py --bearing rewrites the start values; the baked FMU's index.html shows those
+    (R of the baked bearing), not the template's, and equals the page made from its own
+    modelDescription."""
+    from bearing_model import load_bearing
+    from fmu_src.bake import bake
+    from fmu_src.fmu_docs import index_html
+
+    spec = load_bearing("table2.3-fps")
+    out = bake(spec, fmus / f"native/fmi{fmi}/VFSBearing.fmu", tmp_path / "b.fmu", "table2.3-fps")
+    files = _zip(out)
+    page = files["documentation/index.html"].decode()
+    assert page == index_html(files["modelDescription.xml"], native=True)
+    start_R = _variables(files["modelDescription.xml"])["R"]["start"]
+    template_R = _variables(_zip(fmus / f"native/fmi{fmi}/VFSBearing.fmu")
+                            ["modelDescription.xml"])["R"]["start"]
+    assert start_R is not None and float(start_R) == pytest.approx(spec.radius_of_curvature)
+    assert start_R != template_R  # 3.048 m baked over the template's 4.5 m
+    row = re.search(r"<tr><td>R</td>.*?</tr>", page)
+    assert row is not None and f"<td>{start_R}</td>" in row.group(0)
