@@ -91,6 +91,7 @@ def log_call_cost(n: int = 20_000, reps: int = 7) -> dict:
     from bearing_model.io.rig_log import MEASUREMENT_TOPIC
     from rig_bridge.log import McapLogger
     from rig_bridge.schedules import load_protocol
+    from rig_bridge.sinks import Sinks
     from rig_bridge.watch.live import LiveServer
 
     msg = {"seq": 0, "t": 0.0, "t_rig": 0.0, "ux": 0.1, "uy": 0.0, "vx": 0.2, "vy": 0.0,
@@ -102,7 +103,8 @@ def log_call_cost(n: int = 20_000, reps: int = 7) -> dict:
         for rep in range(reps):
             for name in times:
                 lg = McapLogger(Path(d) / f"{rep}-{len(name)}.mcap")
-                sink = server.attach(lg, proto) if name != "mcap" else lg
+                sink = (Sinks([lg, server.attach(proto)], lg.times) if name != "mcap"
+                        else lg)
                 t0 = time.perf_counter()
                 for k in range(n):
                     sink.log(MEASUREMENT_TOPIC, dict(msg, seq=k), 1, 1)

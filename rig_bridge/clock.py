@@ -351,9 +351,34 @@ class VirtualClock:
             loop.ended()
 
 
+class LogClock:
+    """A run's log clock [ns]: the Unix time at its start plus the seconds of ``clock`` (the
+    bridge's; default the real one, ``perf_counter``) since then. The MCAP log's times and the
+    live stream's (:mod:`rig_bridge.sinks`)."""
+
+    __slots__ = ("_clock", "_pc0_ns", "_t0_ns")
+
+    def __init__(self, clock: Clock | None = None) -> None:
+        self._clock = None if clock is None or clock.real_time else clock
+        self._t0_ns = time.time_ns()
+        self._pc0_ns = (time.perf_counter_ns() if self._clock is None
+                        else round(self._clock.now() * 1e9))
+
+    def now_ns(self) -> int:
+        """Now on the log clock [ns]."""
+        if self._clock is not None:
+            return self._t0_ns + round(self._clock.now() * 1e9) - self._pc0_ns
+        return self._t0_ns + (time.perf_counter_ns() - self._pc0_ns)
+
+    def to_ns(self, t: float) -> int:
+        """The time ``t`` [s] of the bridge's clock on the log clock [ns]."""
+        return self._t0_ns + int(t * 1e9) - self._pc0_ns
+
+
 def clock_of(clock: Clock | None) -> Clock:
     """``clock``, or the real clock."""
     return REAL_CLOCK if clock is None else clock
 
 
-__all__ = ["REAL_CLOCK", "Clock", "Inline", "RealClock", "Timer", "VirtualClock", "clock_of"]
+__all__ = ["REAL_CLOCK", "Clock", "Inline", "LogClock", "RealClock", "Timer", "VirtualClock",
+           "clock_of"]

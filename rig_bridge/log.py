@@ -25,7 +25,7 @@ import mcap.writer  # noqa: F401 - loaded with the bridge, not by the first run'
 from bearing_model.io.rig_log import DEFAULT_CHUNK_SIZE, TOPICS, RigLogWriter
 from bearing_model.spec import BearingSpec
 
-from .clock import Clock
+from .clock import Clock, LogClock
 from .errors import RigError
 from .realtime import set_realtime
 from .rig import RigDescription
@@ -63,12 +63,12 @@ class _FlushingFile:
 
 
 class McapLogger:
-    """Queue-fed MCAP writer thread. ``log()`` is cheap and thread-safe; ``finish()`` writes the
-    summary (call it in a ``finally``). ``realtime_priority`` > 0 gives the writer thread
-    SCHED_FIFO (no priority inversion on the GIL with a real-time control thread). An existing
-    ``path`` is refused (:class:`RigError`) unless ``overwrite``. ``clock``: the bridge's
-    (:mod:`rig_bridge.clock`; default the real one): the log clock counts its seconds from the
-    Unix time at the start."""
+    """Queue-fed MCAP writer thread, a :class:`~rig_bridge.sinks.MeasurementSink`. ``log()`` is
+    cheap and thread-safe; ``finish()`` writes the summary (call it in a ``finally``).
+    ``realtime_priority`` > 0 gives the writer thread SCHED_FIFO (no priority inversion on the
+    GIL with a real-time control thread). An existing ``path`` is refused (:class:`RigError`)
+    unless ``overwrite``. ``clock``: the bridge's (:mod:`rig_bridge.clock`; default the real
+    one): the log clock (:attr:`times`) counts its seconds from the Unix time at the start."""
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, Any]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
@@ -76,13 +76,10 @@ class McapLogger:
                  topics: tuple[str, ...] = TOPICS, overwrite: bool = False,
                  clock: Clock | None = None) -> None:
         self.path = Path(path)
-        self._clock = None if clock is None or clock.real_time else clock
         self.topics = topics
         self.chunk_size = chunk_size
         self._q: queue.SimpleQueue = queue.SimpleQueue()
-        self._t0_ns = time.time_ns()
-        self._pc0_ns = (time.perf_counter_ns() if self._clock is None
-                        else round(self._clock.now() * 1e9))
+        self.times = LogClock(clock)  # the run's log clock (rig_bridge.sinks)
         self.n_written = 0
         self.error: BaseException | None = None
         self._finished = False
@@ -96,14 +93,13 @@ class McapLogger:
 
     # -- producer side -------------------------------------------------------------------------
     def now_ns(self) -> int:
-        """Log clock: Unix epoch ns at start plus the monotonic perf_counter delta (the
-        simulated clock's delta with a virtual clock)."""
-        if self._clock is not None:
-            return self._t0_ns + round(self._clock.now() * 1e9) - self._pc0_ns
-        return self._t0_ns + (time.perf_counter_ns() - self._pc0_ns)
+        """Log clock (:class:`~rig_bridge.clock.LogClock`): Unix epoch ns at start plus the
+        bridge clock's delta (perf_counter's; the simulated clock's with a virtual clock)."""
+        return self.times.now_ns()
 
     def perf_to_ns(self, perf_s: float) -> int:
-        return self._t0_ns + int(perf_s * 1e9) - self._pc0_ns
+        """The bridge clock's time ``perf_s`` [s] on the log clock [ns]."""
+        return self.times.to_ns(perf_s)
 
     def log(self, topic: str, msg: dict[str, Any], log_time_ns: int | None = None,
             publish_time_ns: int | None = None) -> None:

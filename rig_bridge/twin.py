@@ -13,7 +13,9 @@ resisting force as the rig measures it):
    RMS of |F_measured - F_predicted_total| over the peak measured |F|, and the same for the bare
    bearing prediction.
 
-No I/O and no timing here: the bridge logs the prediction and counts model errors.
+No I/O and no timing here: :class:`TwinSink` is the twin as one of a run's sinks
+(:mod:`rig_bridge.sinks`): each measurement in, its prediction out to the other sinks; the
+bridge counts the model errors.
 """
 
 from __future__ import annotations
@@ -25,9 +27,11 @@ from pathlib import Path
 from typing import Any, TypeAlias
 
 from bearing_model.element import Response, State, VFSBearing
+from bearing_model.io.rig_log import MEASUREMENT_TOPIC, PREDICTION_TOPIC
 from bearing_model.spec import BearingSpec, load_bearing
 
 from .rig import RigEffects
+from .sinks import MeasurementSink
 
 #: A model bearing: a :class:`~bearing_model.spec.BearingSpec`, a preset name, a bearing file
 #: (.json/.toml) or its mapping.
@@ -182,5 +186,32 @@ class Twin:
                 "mu": float(r.mu), "r": float(r.r), "Fx_total": ftx, "Fy_total": fty}
 
 
+class TwinSink:
+    """``twin`` as a :class:`~rig_bridge.sinks.MeasurementSink`: each ``/rig/measurement``
+    steps it (:meth:`Twin.step`) and its ``/twin/prediction`` goes to ``out`` (the run's other
+    sinks) at once, stamped now and with the measurement's sample time; other records are
+    ignored. What the model raises propagates (the bridge counts a model error)."""
+
+    __slots__ = ("out", "twin")
+
+    def __init__(self, twin: Twin, out: MeasurementSink) -> None:
+        self.twin = twin
+        self.out = out
+
+    def log(self, topic: str, msg: dict[str, Any], log_time_ns: int | None = None,
+            publish_time_ns: int | None = None) -> None:
+        if topic != MEASUREMENT_TOPIC:
+            return
+        pred = self.twin.step(msg["seq"], msg["ux"], msg["uy"], msg["vx"], msg["vy"], msg["W"],
+                              msg["Fx"], msg["Fy"])
+        self.out.log(PREDICTION_TOPIC, pred, None, publish_time_ns)
+
+    def add_metadata(self, name: str, data: dict[str, Any]) -> None:
+        """Nothing: the twin keeps no metadata."""
+
+    def finish(self, summary: dict[str, Any] | None = None) -> None:
+        """Nothing: the twin's errors are in the bridge's summary."""
+
+
 __all__ = ["AccelerationWindow", "BearingSource", "KernelBearing", "Twin", "TwinErrors",
-           "bearing_spec", "element"]
+           "TwinSink", "bearing_spec", "element"]

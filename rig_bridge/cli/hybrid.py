@@ -39,7 +39,7 @@ def _progress(st: dict[str, Any]) -> None:
 def cmd_hybrid(args: argparse.Namespace) -> int:
     from ..checks import check_friction_drift, hybrid_paths
     from ..errors import RigError
-    from ..hybrid.bridge import HybridBridge, HybridOptions, hybrid_options, prepare, rehearse
+    from ..hybrid.bridge import HybridOptions, hybrid_bridge, hybrid_options, prepare, rehearse
     from ..rig import load_rig
 
     hybrid_paths(args)  # no output over an input or another output, before anything runs
@@ -66,8 +66,8 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
         pin_cli_cpus(args)
         bus = open_cli_bus(args)
         try:
-            br = HybridBridge(bus, setup, rig, bo, args.log, None if args.quiet else _progress,
-                              {"interface": args.interface or "", "channel": args.channel or ""})
+            br = hybrid_bridge(bus, setup, rig, bo, args.log, None if args.quiet else _progress,
+                               {"interface": args.interface or "", "channel": args.channel or ""})
             signal.signal(signal.SIGINT, lambda *_: br.estop() if br.stop_requested
                           else br.request_stop())
             signal.signal(signal.SIGTERM, lambda *_: br.request_stop())

@@ -3,8 +3,9 @@ twin in the loop. SI units (m, s, kg, N, J); forces are the bearing's resisting 
 positive in compression.
 
 At every rig tick ``j`` the rig samples its sensors (measurement ``j``) and plays setpoint
-``j + 1``. The bridge (:class:`HybridBridge`, a :class:`~rig_bridge.playback.bridge.Bridge` whose
-setpoints are computed live instead of read from a protocol) answers each measurement at once:
+``j + 1``. The bridge (:func:`hybrid_bridge`: a :class:`~rig_bridge.playback.bridge.Bridge` whose
+source, :class:`HybridSource`, computes the setpoints live instead of reading a protocol)
+answers each measurement at once:
 
 1. the measured force less the rig's known effects (platen inertia from the measured velocity,
    rig friction: the ``rig_effects`` of docs/rig-log-format.md) is the tested bearing's force
@@ -59,10 +60,13 @@ from ..checks import (
 from ..clock import Clock, clock_of
 from ..errors import RigError
 from ..link.codec import ST_UNDERRUN
-from ..playback.bridge import Bridge, BridgeOptions, Progress, RunState
+from ..playback.bridge import Bridge, BridgeOptions, Progress
+from ..playback.run import RunState
+from ..playback.source import SetpointSource, StreamControl
 from ..rig import RigDescription, RigSource, load_rig
 from ..safety import Motion
 from ..schedules import Protocol
+from ..sinks import MeasurementSink
 from ..twin import AccelerationWindow, BearingSource, bearing_spec, element
 from .scheme import (
     ENERGY_TERMS,
@@ -458,73 +462,63 @@ class HybridMotion(Motion):
         return mode, 0
 
 
-class HybridBridge(Bridge):
-    """A :class:`~rig_bridge.playback.bridge.Bridge` running the hybrid test ``setup``: setpoints
-    computed live from each measurement (module docstring), ``/hybrid/state`` logged per step."""
+class HybridSource(SetpointSource):
+    """The hybrid test ``setup`` on the rig ``rig`` as the bridge's
+    :class:`~rig_bridge.playback.source.SetpointSource`: the setpoints computed live from each
+    measurement (module docstring) by a :class:`HybridCore` made per run, the seeds of the
+    stream from its first targets, ``/hybrid/state`` logged per step, the test's fields in the
+    summary. The core is the twin: the bridge's own does not run."""
 
     log_topics = HYBRID_TOPICS
 
-    def __init__(self, bus: can.BusABC, setup: HybridSetup, rig: Any,
-                 options: BridgeOptions, log_path: str | None = None,
-                 progress: Progress | None = None, bus_info: dict[str, str] | None = None,
-                 specimen_meta: dict[str, Any] | None = None, clock: Clock | None = None
-                 ) -> None:
+    def __init__(self, setup: HybridSetup, rig: RigDescription) -> None:
+        assert setup.protocol is not None
+        super().__init__(setup.protocol)
         self.setup = setup
-        # the limit check takes a protocol to start and end at rest at 0; a test ends where the
-        # building is: checked as the protocol followed by its mirror image, which has the same
-        # peaks (the first occurrence is the one named) and returns to 0 at rest
-        p = setup.protocol
-        assert p is not None
-        mirror = replace(p, t=np.arange(2 * p.n_steps) / p.rate,
-                         ux=np.concatenate([p.ux, p.ux[::-1]]), uy=np.zeros(2 * p.n_steps),
-                         W=np.concatenate([p.W, p.W]), cycle=np.zeros(2 * p.n_steps, dtype=int))
-        super().__init__(bus, mirror, setup.spec, rig, options, log_path, progress,
-                         bus_info, specimen_meta, clock=clock)
-        self.protocol = p
-        self.core: HybridCore | None = None
+        self.rig = rig
+        self.core: HybridCore | None = None  # the last run's
 
-    def _new_run(self) -> RunState:
-        st = super()._new_run()
-        o = self.opt
-        self.core = core = HybridCore(self.setup, self.rig, self.window.look_ahead,
-                                      o.twin_kernel)
-        st.motion = HybridMotion(core, self.protocol, self.safety.stop_decel, self.dt,
-                                 int(round(o.hold_time_s * o.rate)))
-        return st
+    @property
+    def limit_protocol(self) -> Protocol:
+        """The limit check takes a protocol that starts and ends at rest at 0; a test ends where
+        the building is: checked as the protocol followed by its mirror image, which has the
+        same peaks (the first occurrence is the one named) and returns to 0 at rest."""
+        p = self.protocol
+        n = p.n_steps
+        return replace(p, t=np.arange(2 * n) / p.rate, ux=np.concatenate([p.ux, p.ux[::-1]]),
+                       uy=np.zeros(2 * n), W=np.concatenate([p.W, p.W]),
+                       cycle=np.zeros(2 * n, dtype=int))
 
-    def _start_stream(self, st: RunState) -> None:
-        if st.logger:
-            s = self.setup
-            st.logger.add_metadata("hybrid", {
-                "structure": json.dumps(s.structure.to_dict()), "record": s.record,
-                "n_bearings": s.building.n_bearings, "weight_per_bearing_N":
-                s.building.weight_per_bearing, "h_s": s.h, "h_max_s": s.h_max,
-                "time_scale": s.options.time_scale, "compensation": s.options.compensation,
-                "integrator": "explicit Newmark (beta 0, gamma 1/2)",
-                "divergence_N": s.divergence_N, "lead_s": s.options.lead_s,
-                "scale": s.options.scale})
-        super()._start_stream(st)
+    def new_run(self, look_ahead: int, stop_decel: float, dt: float, hold_ticks: int,
+                kernel: bool) -> Motion:
+        self.core = core = HybridCore(self.setup, self.rig, look_ahead, kernel)
+        return HybridMotion(core, self.protocol, stop_decel, dt, hold_ticks)
 
-    def _top_up(self, st: RunState, now: float) -> None:
-        assert st.clock is not None and self.core is not None
-        consumed = max(st.last_meas, st.reports.tick) + 1
-        run = st.mode == "run"
-        target = self.window.target(st.clock.tick(now), consumed, capped=run)
-        self._send_upto(st, min(target, self.core.ready) if run else target)
+    def metadata(self) -> dict[str, dict[str, Any]]:
+        s = self.setup
+        return {"hybrid": {
+            "structure": json.dumps(s.structure.to_dict()), "record": s.record,
+            "n_bearings": s.building.n_bearings, "weight_per_bearing_N":
+            s.building.weight_per_bearing, "h_s": s.h, "h_max_s": s.h_max,
+            "time_scale": s.options.time_scale, "compensation": s.options.compensation,
+            "integrator": "explicit Newmark (beta 0, gamma 1/2)",
+            "divergence_N": s.divergence_N, "lead_s": s.options.lead_s,
+            "scale": s.options.scale}}
 
-    def _measurement(self, st: RunState, S: int, m: dict[str, Any], t_rx: float) -> None:
-        """The bridge's measurement (gaps, RTT, trips), then at once: the step (or only the twin
-        once the test has stopped), the log (measurement, the twin's prediction, the step) and
-        the next command. The twin is the core's: the bridge's own does not run."""
-        prev = st.last_meas
-        super()._measurement(st, S, m, t_rx)
+    def available(self, target: int) -> int:
+        assert self.core is not None
+        return min(target, self.core.ready)
+
+    def measured(self, ctl: StreamControl, st: RunState, prev: int, meas: dict[str, Any],
+                 t_rx: float) -> bool:
+        """At once: the step (or only the twin once the test has stopped), the log
+        (measurement, the twin's prediction, the step) and the next command."""
         core = self.core
-        if st.last_meas != S or core is None:
-            return
-        meas, _ = st.pending.pop()
-        logger = st.logger
-        if logger:
-            logger.log(MEASUREMENT_TOPIC, meas, logger.perf_to_ns(t_rx), self._rig_ns(st, S))
+        assert core is not None
+        S = meas["seq"]
+        rec_sinks = st.records
+        if rec_sinks:
+            rec_sinks.log(MEASUREMENT_TOPIC, meas, rec_sinks.times.to_ns(t_rx), ctl.rig_ns(st, S))
         run = st.mode == "run" and S < core.cmd.size
         recs = []
         if run:
@@ -535,31 +529,43 @@ class HybridBridge(Bridge):
         errors = st.twin.errors
         errors.measured(meas["Fx"], meas["Fy"])
         errors.compare(meas["Fx"], meas["Fy"], pred["Fx"], 0.0, pred["Fx_total"], 0.0)
-        if logger:
-            now_ns = logger.now_ns()
-            logger.log(PREDICTION_TOPIC, pred, now_ns, self._rig_ns(st, S))
+        if rec_sinks:
+            now_ns = rec_sinks.times.now_ns()
+            rec_sinks.log(PREDICTION_TOPIC, pred, now_ns, ctl.rig_ns(st, S))
             for rec in recs:
-                logger.log(HYBRID_TOPIC, rec, now_ns, self._rig_ns(st, rec["seq"]))
+                rec_sinks.log(HYBRID_TOPIC, rec, now_ns, ctl.rig_ns(st, rec["seq"]))
         if not run:
-            return
+            return True
         if core.diverged():
-            self._begin_stop(st, "divergence", f"measured force departs from the twin's by"
-                             f" {core.divergence:.4g} N on average (threshold"
-                             f" {self.setup.divergence_N:.4g} N)",
-                             {"divergence_N": core.divergence, "seq": S})
-            return
+            ctl.controlled_stop(st, "divergence", f"measured force departs from the twin's by"
+                                f" {core.divergence:.4g} N on average (threshold"
+                                f" {self.setup.divergence_N:.4g} N)",
+                                {"divergence_N": core.divergence, "seq": S})
+            return True
         if not st.stream_done and st.clock is not None:
-            self._send_upto(st, core.ready)
+            ctl.send_upto(st, core.ready)
+        return True
 
-    def _finish(self, st: RunState, wall: float, cpu: float) -> dict[str, Any]:
+    def finish(self, st: RunState, sinks: MeasurementSink) -> dict[str, Any]:
+        """The core's summary (:meth:`HybridCore.summary`) and the rehearsal's, also the log's
+        ``hybrid_summary`` metadata."""
         extra = self.core.summary() if self.core is not None else {}
         extra.update(self.setup.rehearsal)
-        if st.logger:
-            st.logger.add_metadata("hybrid_summary", {k: v for k, v in extra.items()
-                                                      if isinstance(v, (int, float, str))})
-        summary = super()._finish(st, wall, cpu)
-        summary.update(extra)
-        return summary
+        if st.records:
+            sinks.add_metadata("hybrid_summary", {k: v for k, v in extra.items()
+                                                  if isinstance(v, (int, float, str))})
+        return extra
+
+
+def hybrid_bridge(bus: can.BusABC, setup: HybridSetup, rig: RigDescription,
+                  options: BridgeOptions, log_path: str | None = None,
+                  progress: Progress | None = None, bus_info: dict[str, str] | None = None,
+                  specimen_meta: dict[str, Any] | None = None, clock: Clock | None = None
+                  ) -> Bridge:
+    """The :class:`~rig_bridge.playback.bridge.Bridge` of the hybrid test ``setup``: its
+    source a :class:`HybridSource` (``bridge.source.core`` the last run's core)."""
+    return Bridge(bus, HybridSource(setup, rig), setup.spec, rig, options, log_path, progress,
+                  bus_info, specimen_meta, clock=clock)
 
 
 def hybrid_options(setup: HybridSetup, rig: Any, bridge_options: BridgeOptions | Mapping[str, Any]
@@ -602,9 +608,9 @@ def run_hybrid(structure: Any, ground_motion: Any, bearing: BearingSource, *,
     the_bus = open_bus(interface, channel, fd=bo.fd) if bus is None else bus
     c = clock_of(clock)
     try:
-        br = HybridBridge(the_bus, s, rigd, bo, str(log) if log else None, progress,
-                          {"interface": interface or "", "channel": channel or "",
-                           "clock": c.name}, clock=c)
+        br = hybrid_bridge(the_bus, s, rigd, bo, str(log) if log else None, progress,
+                           {"interface": interface or "", "channel": channel or "",
+                            "clock": c.name}, clock=c)
         c.join()
         try:
             return br.run()
@@ -648,6 +654,6 @@ def rehearse(setup: HybridSetup, rig: RigSource = None, specimen: BearingSource 
     return core
 
 
-__all__ = ["COMPENSATIONS", "HybridBridge", "HybridCore", "HybridMotion", "HybridOptions",
-           "HybridSetup", "hybrid_options", "prepare", "rehearse", "run_hybrid",
+__all__ = ["COMPENSATIONS", "HybridCore", "HybridMotion", "HybridOptions", "HybridSetup",
+           "HybridSource", "hybrid_bridge", "hybrid_options", "prepare", "rehearse", "run_hybrid",
            "tracking_delay"]

@@ -40,53 +40,43 @@ import math
 import sys
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import can
-import numpy as np
 
 from bearing_model.io.rig_log import (
     DEFAULT_CHUNK_SIZE,
     EVENT_TOPIC,
     MEASUREMENT_TOPIC,
-    PREDICTION_TOPIC,
     SETPOINT_TOPIC,
-    TOPICS,
 )
 from bearing_model.spec import BearingSpec
 
 from ..checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path, check_look_ahead
-from ..clock import Clock, clock_of
+from ..clock import Clock, LogClock, clock_of
 from ..errors import RigSettingError, RigTimeoutError
 from ..link import codec as C
-from ..link.stream import Assembly, RigClock, RigReports, StreamWindow
+from ..link.stream import Assembly, RigClock, StreamWindow
 from ..log import McapLogger, log_metadata
 from ..realtime import clear_realtime, set_realtime
 from ..rig import RigDescription
 from ..safety import Motion, Safety
 from ..schedules import Protocol, check_limits
-from ..twin import Twin
+from ..sinks import MeasurementSink, Sinks
+from ..twin import Twin, TwinSink
+from .run import RunState, measurement_loss
+from .source import ProtocolSource, SetpointSource
 
 #: The measurement frames of one tick (classic CAN; CAN FD carries all in ``MEAS_FD``).
 MEAS_PARTS_CLASSIC = frozenset({"MEAS_POS", "MEAS_VEL", "MEAS_FORCE"})
 MEAS_PARTS_FD = frozenset({"MEAS_FD"})
 #: Progress callback, called from the control thread with :meth:`RunState.status` dicts.
 Progress = Callable[[dict[str, Any]], None]
-_COUNTERS = ("n_setpoints", "n_measurements", "seq_gaps", "deadline_misses", "malformed_frames",
-             "can_errors", "model_errors", "stale_measurements", "events", "miss_bursts",
-             "underruns", "status_reports", "wakeups")
 _HB_STATE = {"run": 1, "ramp_to_hold": 2, "hold": 3}
 #: RUN and END are repeated this often [s] until the rig shows it got them (lossy buses).
 _RESEND_S = 0.01
-
-
-def measurement_loss(counts: dict[str, int]) -> float:
-    """The fraction of the setpoints sent whose measurement never arrived [-]."""
-    n = counts["n_setpoints"]
-    return max(0.0, 1.0 - counts["n_measurements"] / n) if n else 0.0
 
 
 def default_poll_interval(rate: float, fd: bool) -> float:
@@ -131,108 +121,16 @@ class BridgeOptions:
     overwrite_log: bool = False  # replace an existing log (else it is refused before any sending)
 
 
-@dataclass(slots=True)
-class RunState:
-    """Everything one run changes (SI; times are the bridge's clock's seconds, ``perf_counter``
-    by default). Owned by the control
-    thread; :meth:`Bridge.estop` / :meth:`Bridge.request_stop` only set events."""
-
-    twin: Twin
-    assembly: Assembly
-    motion: Motion
-    logger: McapLogger | None = None
-    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(_COUNTERS, 0))
-    mode: str = "run"  # run | ramp_to_hold | hold | estop
-    end_reason: str = "completed"
-    k: int = 0  # the latest setpoint's seq (the seq of events)
-    next_k: int = 0  # next setpoint to send
-    cycle: int = 0  # protocol cycle of the latest setpoint
-    last_sent: int = -1
-    last_meas: int = -1
-    last_meas_time: float = 0.0  # receive time of the latest measurement
-    last_m: dict[str, Any] = field(default_factory=dict)  # last measurement record
-    rig_state: int = -1  # from the rig's heartbeat; -1 = none seen
-    sent_time: dict[int, tuple[int, float]] = field(default_factory=dict)  # k & 0xFFFF
-    rtts: list[float] = field(default_factory=list)
-    latencies: list[float] = field(default_factory=list)  # rig sample -> PC receive [s]
-    late: list[float] = field(default_factory=list)
-    last_event: dict[str, float] = field(default_factory=dict)  # rate limiting per kind
-    # the stream
-    clock: RigClock | None = None
-    reports: RigReports = field(default_factory=RigReports)
-    t_run: float = 0.0  # RUN sent (perf); the rig's tick 0 on the PC clock
-    run_ns: int = 0  # the same on the log clock
-    deferred: list[tuple[dict[str, Any], float]] = field(default_factory=list)  # before RUN
-    stream_done: bool = False  # END sent
-    t_end: float = 0.0  # END first sent
-    next_resend: float = 0.0
-    flagged_underruns: int = 0  # measurements flagged "underrun"
-    rig_stopped: bool = False  # the rig stopped on its own
-    pending: deque[tuple[Any, ...]] = field(default_factory=deque)  # for the twin
-    twin_lag_max: float = 0.0
-    first_rx: tuple[int, float] | None = None  # (seq, receive time) of the first measurement
-    last_rx: tuple[int, float] | None = None
-    next_hb: float = 0.0
-    hb_seq: int = 0
-
-    def status(self, protocol: Protocol) -> dict[str, Any]:
-        """The progress record of the latest setpoint."""
-        m = self.last_m
-        return {"seq": self.k, "n_steps": protocol.n_steps, "cycle": self.cycle,
-                "n_cycles": protocol.n_cycles, "mode": self.mode,
-                "ux": m.get("ux", 0.0), "Fx": m.get("Fx", 0.0),
-                "Fx_pred": self.twin.errors.last_pred,
-                "deadline_misses": self.counts["deadline_misses"],
-                "seq_gaps": self.counts["seq_gaps"], "underruns": self.counts["underruns"],
-                "margin_ms": self.margin_ms()}
-
-    def margin_ms(self) -> float:
-        """The stream margin so far [ms]: the lowest buffer level the rig reported (NaN before
-        its first report)."""
-        low = self.reports.margin_samples
-        rate = self.clock.rate if self.clock else float("nan")
-        return float("nan") if low is None else 1e3 * low / rate
-
-    def summary(self, wall: float, cpu: float, rate: float, protocol: Protocol, log: str,
-                look_ahead: int) -> dict[str, Any]:
-        """The run summary (counters, end reason, twin error, stream, latency, lateness, CPU)."""
-        s: dict[str, Any] = dict(self.counts)
-        s["deadline_miss_rate"] = s["deadline_misses"] / max(1, s["wakeups"])
-        s["measurement_loss"] = measurement_loss(self.counts)
-        s["end_reason"] = self.end_reason
-        s["rate_Hz"] = float(rate)
-        s["protocol"] = protocol.name
-        s["n_steps"] = protocol.n_steps
-        s.update(self.twin.errors.summary())
-        s["look_ahead_s"] = look_ahead / rate
-        s["look_ahead_samples"] = look_ahead
-        s["stream_margin_ms"] = self.margin_ms()
-        for name, values in (("rtt", self.rtts), ("latency", self.latencies)):
-            a = np.array(values) if values else np.array([float("nan")])
-            s[f"{name}_p50_s"] = float(np.percentile(a, 50))
-            s[f"{name}_p99_s"] = float(np.percentile(a, 99))
-        s["twin_lag_max_s"] = self.twin_lag_max
-        if self.first_rx and self.last_rx and self.last_rx[0] > self.first_rx[0]:
-            span_rig = (self.last_rx[0] - self.first_rx[0]) / rate
-            span_rx = self.last_rx[1] - self.first_rx[1]
-            s["rig_time_span_s"], s["receive_span_s"] = span_rig, span_rx
-            s["clock_ratio"] = span_rig / span_rx if span_rx > 0 else float("nan")
-        s["late_max_s"] = float(max(self.late)) if self.late else 0.0
-        s["wall_s"] = wall
-        s["cpu_s"] = cpu
-        s["cpu_fraction"] = cpu / wall if wall > 0 else 0.0
-        s["last_seq_measured"] = self.last_meas
-        s["log"] = log
-        return s
 
 
 class Bridge:
-    """One replay of ``protocol`` against the rig on ``bus`` with the model bearing ``spec``."""
+    """One run against the rig on ``bus`` with the model bearing ``spec``: the setpoints of
+    ``source`` (a :class:`~rig_bridge.playback.source.SetpointSource`; a protocol is played
+    back, :class:`~rig_bridge.playback.source.ProtocolSource`), the records to the run's sinks
+    (:mod:`rig_bridge.sinks`: the log at ``log_path``, the ``live`` stream, the twin). Its
+    public side for the source is :class:`~rig_bridge.playback.source.StreamControl`'s."""
 
-    #: the topics of its log (a hybrid test adds its own, :mod:`rig_bridge.hybrid.bridge`)
-    log_topics: tuple[str, ...] = TOPICS
-
-    def __init__(self, bus: can.BusABC, protocol: Protocol, spec: BearingSpec,
+    def __init__(self, bus: can.BusABC, source: SetpointSource | Protocol, spec: BearingSpec,
                  rig: RigDescription, options: BridgeOptions | None = None,
                  log_path: str | None = None, progress: Progress | None = None,
                  bus_info: dict[str, str] | None = None,
@@ -241,7 +139,9 @@ class Bridge:
         self.bus = bus
         self.clock = clock_of(clock)  # rig_bridge.clock: the real one unless given
         self.live = live  # a rig_bridge.watch.live.LiveServer: the run also streamed live
-        self.protocol = protocol
+        self.source = src = source if isinstance(source, SetpointSource) else ProtocolSource(
+            source)
+        self.protocol = protocol = src.protocol
         self.spec = spec
         self.rig = rig
         self.opt = o = options or BridgeOptions(rate=protocol.rate)
@@ -262,7 +162,7 @@ class Bridge:
         self._estop = threading.Event()
         self._stop_req = threading.Event()
         self.safety = Safety.of(o, rig.limits)
-        self.peaks = check_limits(protocol, rig.limits, spec, rig.effects)  # before any sending
+        self.peaks = check_limits(src.limit_protocol, rig.limits, spec, rig.effects)  # first
         self.state: RunState | None = None  # the last run's state
 
     def _window(self) -> StreamWindow:
@@ -285,13 +185,36 @@ class Bridge:
 
     # -- run state, events, sending --------------------------------------------------------------
     def _new_run(self) -> RunState:
-        """A fresh run state: the twin, the frame assembly, the motion, counters; no log yet."""
+        """A fresh run state: the twin (its sink the only one), the frame assembly, the
+        source's motion, counters; no log yet."""
         p, o = self.protocol, self.opt
         twin = Twin(self.spec, float(p.W[0]), self.rig.effects, self.dt, o.accel_window_s,
                     kernel=o.twin_kernel)
         asm = Assembly(MEAS_PARTS_FD if o.fd else MEAS_PARTS_CLASSIC, self.codec.seq_modulo)
-        motion = Motion(p, self.safety.stop_decel, self.dt, int(round(o.hold_time_s * o.rate)))
-        return RunState(twin, asm, motion)
+        motion = self.source.new_run(self.window.look_ahead, self.safety.stop_decel, self.dt,
+                                     int(round(o.hold_time_s * o.rate)), o.twin_kernel)
+        none = Sinks([], LogClock(self.clock))
+        return RunState(twin, asm, motion, none, Sinks([TwinSink(twin, none)], none.times))
+
+    def _open_sinks(self, st: RunState) -> None:
+        """The run's sinks once the rig has answered: the log (created here, never before),
+        the live stream, then the twin (its predictions to the two)."""
+        o, p = self.opt, self.protocol
+        records: list[MeasurementSink] = []
+        if self.log_path:
+            meta, att = log_metadata(p, self.spec, self.rig, o, self.safety,
+                                     self.codec.dbc_text, self.bus_info, self.specimen_meta,
+                                     self.window.look_ahead)
+            st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
+                                   realtime_priority=10 if o.realtime else 0,
+                                   topics=self.source.log_topics, overwrite=o.overwrite_log,
+                                   clock=self.clock)
+            records.append(st.logger)
+        if self.live is not None:  # a decimated copy enqueued for viewers, the log unchanged
+            records.append(self.live.attach(p))
+        times = st.logger.times if st.logger is not None else st.sinks.times
+        st.records = out = Sinks(records, times)
+        st.sinks = Sinks([*records, TwinSink(st.twin, out)], times)
 
     def _event(self, st: RunState, kind: str, level: str, message: str,
                data: dict[str, Any] | None = None, limited: bool = False) -> None:
@@ -301,9 +224,9 @@ class Bridge:
                 return
             st.last_event[kind] = now
         st.counts["events"] += 1
-        if st.logger:
-            st.logger.log(EVENT_TOPIC, {"seq": st.k, "kind": kind, "level": level,
-                                        "message": message, "data": data or {}})
+        if st.records:
+            st.records.log(EVENT_TOPIC, {"seq": st.k, "kind": kind, "level": level,
+                                       "message": message, "data": data or {}})
 
     def _can_error(self, st: RunState, message: str) -> None:
         st.counts["can_errors"] += 1
@@ -320,7 +243,7 @@ class Bridge:
             self._can_error(st, f"send failed: {exc}")
             return False
 
-    def _rig_ns(self, st: RunState, seq: int) -> int:
+    def rig_ns(self, st: RunState, seq: int) -> int:
         """The rig's time of tick ``seq`` on the log clock (RUN sent + seq / rate)."""
         return st.run_ns + round(seq * self.dt * 1e9)
 
@@ -364,9 +287,11 @@ class Bridge:
             self._measurement(st, done[0], done[1], t_rx)
 
     def _measurement(self, st: RunState, S: int, m: dict[str, Any], t_rx: float) -> None:
-        """Complete measurement of tick ``S`` received at ``t_rx``: gaps, RTT, log, trips; the
-        twin gets it from :attr:`RunState.pending`."""
+        """Complete measurement of tick ``S`` received at ``t_rx``: gaps, RTT, trips, then the
+        source's :meth:`~rig_bridge.playback.source.SetpointSource.measured`; unless it handled
+        the record, the sinks (the log, the twin) get it from :attr:`RunState.pending`."""
         c = st.counts
+        prev = st.last_meas
         if S <= st.last_meas:
             c["stale_measurements"] += 1
             return
@@ -396,7 +321,6 @@ class Bridge:
         if st.clock is not None:
             st.clock.report(S, t_rx)
         c["n_measurements"] += 1
-        st.pending.append((meas, t_rx))
         st.last_meas = S
         st.last_meas_time = t_rx
         st.last_m = meas
@@ -404,9 +328,11 @@ class Bridge:
         if st.first_rx is None:
             st.first_rx = (S, t_rx)
         if st.mode == "run" and (stop := self.safety.trip(ux, uy, Fx, Fy)):
-            self._begin_stop(st, *stop)
+            self.controlled_stop(st, *stop)
         if status & C.ST_HOLD and st.mode == "run" and not st.stream_done:
             self._rig_stopped(st, "measurement")
+        if not self.source.measured(self, st, prev, meas, t_rx):
+            st.pending.append((meas, t_rx))
 
     def _underruns(self, st: RunState, count: int, seq: int) -> None:
         st.counts["underruns"] = count
@@ -424,27 +350,22 @@ class Bridge:
                      "last_seq_measured": st.last_meas})
 
     def _twin_work(self, st: RunState, budget_s: float) -> None:
-        """The twin and the log on the pending measurements, in seq order, until ``budget_s``
-        is spent (none for a budget of 0): each measurement is logged (stamped with its receive
-        and sample times) beside its prediction, so a killed run's log holds both alike."""
+        """The sinks on the pending measurements, in seq order, until ``budget_s`` is spent
+        (none for a budget of 0): each measurement goes to the log (stamped with its receive
+        and sample times) and the twin, which logs its prediction beside it, so a killed run's
+        log holds both alike."""
         clock_now = self.clock.now
         t_end = clock_now() + budget_s
-        logger, c = st.logger, st.counts
+        sinks, c = st.sinks, st.counts
+        to_ns = sinks.times.to_ns
         while st.pending and budget_s > 0:
             meas, t_rx = st.pending.popleft()
-            S = meas["seq"]
-            if logger:
-                logger.log(MEASUREMENT_TOPIC, meas, logger.perf_to_ns(t_rx), self._rig_ns(st, S))
             try:
-                pred = st.twin.step(S, meas["ux"], meas["uy"], meas["vx"], meas["vy"],
-                                    meas["W"], meas["Fx"], meas["Fy"])
+                sinks.log(MEASUREMENT_TOPIC, meas, to_ns(t_rx), self.rig_ns(st, meas["seq"]))
             except Exception as exc:  # model failure never stops the loop
                 c["model_errors"] += 1
                 self._event(st, "model_error", "error", f"model step failed: {exc}",
                             {"count": c["model_errors"]}, limited=True)
-            else:
-                if logger:
-                    logger.log(PREDICTION_TOPIC, pred, logger.now_ns(), self._rig_ns(st, S))
             now = clock_now()
             st.twin_lag_max = max(st.twin_lag_max, now - t_rx)
             if now > t_end:
@@ -488,7 +409,7 @@ class Bridge:
         deadline; False when the run ends here."""
         safety = self.safety
         if st.mode == "run" and (stop := safety.stall(st.next_k, late)):
-            self._begin_stop(st, *stop)
+            self.controlled_stop(st, *stop)
         if self._estop.is_set() and st.mode != "estop":
             st.mode = "estop"
             st.end_reason = "estop"
@@ -496,15 +417,16 @@ class Bridge:
             self._event(st, "estop", "error", "E-stop: E-STOP sent, run ends", {})
             return False
         if st.mode == "run" and self._stop_req.is_set():
-            self._begin_stop(st, "stop_requested", "stop requested")
+            self.controlled_stop(st, "stop_requested", "stop requested")
         if st.rig_stopped:
             if st.end_reason == "completed":
                 st.end_reason = "underrun"
             return False
         return True
 
-    def _begin_stop(self, st: RunState, reason: str, message: str,
-                    data: dict[str, Any] | None = None) -> None:
+    def controlled_stop(self, st: RunState, reason: str, message: str,
+                        data: dict[str, Any] | None = None) -> None:
+        """Begin the controlled stop (ramp to hold) with ``end_reason`` ``reason``, once."""
         if st.mode != "run":
             return
         st.mode = "ramp_to_hold"
@@ -513,7 +435,7 @@ class Bridge:
                     f"{message}: controlled stop, ramp to hold", data)
 
     # -- the stream ------------------------------------------------------------------------------
-    def _send_upto(self, st: RunState, target: int) -> None:
+    def send_upto(self, st: RunState, target: int) -> None:
         """Send the setpoints ``next_k .. target`` (in blocks on CAN FD, :meth:`Codec.
         encode_setpoints`) and log them; END once the motion is over."""
         motion = st.motion
@@ -538,15 +460,14 @@ class Bridge:
                                                   [(r["ux"], r["uy"], r["W"]) for r in recs]):
                 self._send(st, fr)
             t_sent = self.clock.now()
-            logger = st.logger
+            sinks = st.records
             for rec in recs:
                 k = rec["seq"]
                 st.sent_time[k & 0xFFFF] = (k, t_sent)
                 if st.clock is None:
                     st.deferred.append((rec, t_sent))
-                elif logger:
-                    logger.log(SETPOINT_TOPIC, rec, logger.perf_to_ns(t_sent),
-                               self._rig_ns(st, k))
+                elif sinks:
+                    sinks.log(SETPOINT_TOPIC, rec, sinks.times.to_ns(t_sent), self.rig_ns(st, k))
             st.last_sent = recs[-1]["seq"]
             st.counts["n_setpoints"] += len(recs)
         if st.stream_done:
@@ -558,29 +479,35 @@ class Bridge:
         st.next_resend = self.clock.now() + _RESEND_S
 
     def _top_up(self, st: RunState, now: float) -> None:
-        """Send what the look-ahead asks for at the rig's current tick."""
+        """Send what the look-ahead asks for at the rig's current tick (in mode ``run`` no
+        further than the source has, :meth:`~rig_bridge.playback.source.SetpointSource.
+        available`)."""
         assert st.clock is not None
         consumed = max(st.last_meas, st.reports.tick) + 1
-        self._send_upto(st, self.window.target(st.clock.tick(now), consumed,
-                                               capped=st.mode == "run"))
+        run = st.mode == "run"
+        target = self.window.target(st.clock.tick(now), consumed, capped=run)
+        self.send_upto(st, self.source.available(target) if run else target)
 
     def _start_stream(self, st: RunState) -> None:
         """Pre-fill the rig's buffer (setpoints 0..look_ahead), RESET before and RUN after; the
-        rig's clock starts at RUN."""
+        rig's clock starts at RUN. The source's metadata goes to the log first."""
+        sinks = st.records
+        if sinks:
+            for name, data in self.source.metadata().items():
+                sinks.add_metadata(name, data)
         self._send(st, self.codec.encode_command(0, C.CMD_RESET))
-        self._send_upto(st, self.window.look_ahead)
+        self.send_upto(st, self.window.look_ahead)
         st.t_run = self.clock.now()  # before RUN leaves: the rig cannot start earlier
         self._send_run(st)
         st.clock = RigClock(self.opt.rate, st.t_run)
         st.last_meas_time = st.t_run
-        logger = st.logger
-        if logger:
-            st.run_ns = logger.perf_to_ns(st.t_run)
-            logger.add_metadata("rig_clock", {"run_time_ns": str(st.run_ns),
-                                              "rate_Hz": float(self.opt.rate)})
+        if sinks:
+            to_ns = sinks.times.to_ns
+            st.run_ns = to_ns(st.t_run)
+            sinks.add_metadata("rig_clock", {"run_time_ns": str(st.run_ns),
+                                             "rate_Hz": float(self.opt.rate)})
             for rec, t_sent in st.deferred:
-                logger.log(SETPOINT_TOPIC, rec, logger.perf_to_ns(t_sent),
-                           self._rig_ns(st, rec["seq"]))
+                sinks.log(SETPOINT_TOPIC, rec, to_ns(t_sent), self.rig_ns(st, rec["seq"]))
         st.deferred.clear()
 
     def _send_run(self, st: RunState) -> None:
@@ -615,17 +542,8 @@ class Bridge:
         wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
             self._wait_for_rig(st)  # the log is created once the rig has answered, never before
-            if self.log_path:
-                meta, att = log_metadata(p, self.spec, self.rig, o, self.safety,
-                                         self.codec.dbc_text, self.bus_info, self.specimen_meta,
-                                         self.window.look_ahead)
-                st.logger = McapLogger(self.log_path, meta, att, chunk_size=o.chunk_size,
-                                       realtime_priority=10 if o.realtime else 0,
-                                       topics=self.log_topics, overwrite=o.overwrite_log,
-                                       clock=self.clock)
-            if self.live is not None:  # the log unchanged, a decimated copy enqueued for viewers
-                st.logger = self.live.attach(st.logger, p)
-            if st.logger is not None:
+            self._open_sinks(st)
+            if st.records:
                 self._event(st, "rig_status", "info", f"rig state {st.rig_state}",
                             {"state": st.rig_state})
             if o.realtime:
@@ -670,9 +588,11 @@ class Bridge:
         return summary
 
     def _finish(self, st: RunState, wall: float, cpu: float) -> dict[str, Any]:
-        """The summary: logged as the final event and as the log's ``summary`` metadata. A
-        completed run that lost more than ``max_loss`` of its measurements ends
-        ``measurement_loss``."""
+        """The summary (with the source's fields, :meth:`~rig_bridge.playback.source.
+        SetpointSource.finish`): logged as the final event and as the log's ``summary``
+        metadata; the sinks finished. A completed run that lost more than ``max_loss`` of its
+        measurements ends ``measurement_loss``."""
+        extra = self.source.finish(st, st.records)
         lost = measurement_loss(st.counts)
         if st.end_reason == "completed" and lost > self.opt.max_loss:
             st.end_reason = "measurement_loss"
@@ -684,12 +604,14 @@ class Bridge:
         done = st.end_reason == "completed"
         self._event(st, "stop" if done else "summary", "info" if done else "warning",
                     f"end: {st.end_reason}", summary)
+        if st.records:
+            st.records.finish({k: v for k, v in summary.items()
+                             if isinstance(v, (int, float, str))})
         if st.logger:
-            st.logger.finish({k: v for k, v in summary.items()
-                              if isinstance(v, (int, float, str))})
             summary["log_messages"] = st.logger.n_written
             if st.logger.error:
                 summary["log_error"] = repr(st.logger.error)
+        summary.update(extra)
         return summary
 
     def _wait_for_rig(self, st: RunState) -> None:
@@ -745,7 +667,7 @@ class Bridge:
             if self._poll_until(st, now) and st.mode == "run" and (
                     stop := self.safety.watchdog(clock_now() - st.last_meas_time,
                                                  st.last_meas)):
-                self._begin_stop(st, *stop)  # (only once the backlog is read)
+                self.controlled_stop(st, *stop)  # (only once the backlog is read)
             self._resend(st, now)
             # the twin yields to the stream: none at a late wake-up (it catches up later)
             self._twin_work(st, math.inf if st.stream_done else 0.0 if prev_late else budget)
@@ -764,4 +686,4 @@ class Bridge:
 
 
 __all__ = ["Assembly", "Bridge", "BridgeOptions", "Motion", "RunState", "Safety",
-           "log_metadata"]
+           "log_metadata", "measurement_loss"]

@@ -4,11 +4,11 @@
 :class:`LiveServer` serves the four topics of the rig log (the names, ``json`` encoding and
 ``jsonschema`` schemas of :data:`bearing_model.io.rig_log.SCHEMAS`, the one definition), the
 bridge's events also as ``foxglove.Log`` on :data:`LOG_TOPIC` (Foxglove's log panel) and the
-run's progress on :data:`STATUS_TOPIC`. The bridge hands it its logger (:meth:`LiveServer.
-attach`): the returned :class:`LiveTee` passes every message to the MCAP logger unchanged and
-*enqueues* a copy for the live stream, decimated to ``rate_Hz`` per topic by ``seq`` (setpoints,
-measurements and predictions of the same ticks; events never decimated). The log is never
-decimated. A publisher thread encodes and sends; the server (Rust, its own threads) keeps a
+run's progress on :data:`STATUS_TOPIC`. A run's sink (:meth:`LiveServer.attach`, a
+:class:`LiveSink` beside the MCAP log among the bridge's sinks, :mod:`rig_bridge.sinks`)
+*enqueues* the records for the live stream, decimated to ``rate_Hz`` per topic by ``seq``
+(setpoints, measurements and predictions of the same ticks; events never decimated). The log
+is never decimated. A publisher thread encodes and sends; the server (Rust, its own threads) keeps a
 bounded backlog per client and drops a slow client's oldest messages, so a viewer that
 connects, disconnects or stalls never reaches the control loop or the log.
 
@@ -68,6 +68,7 @@ STATUS_SCHEMA: dict[str, Any] = {
     "required": ["seq", "n_steps", "cycle", "n_cycles", "progress", "state"],
 }
 _DECIMATED = frozenset({SETPOINT_TOPIC, MEASUREMENT_TOPIC, PREDICTION_TOPIC})
+_SERVED = frozenset(TOPICS)
 _LEVELS = {"info": "Info", "warning": "Warning", "error": "Error"}
 _STATUS_PERIOD_S = 0.25
 #: the publisher's wake-up interval [s]: it sends what was queued meanwhile
@@ -145,16 +146,16 @@ class LiveServer:
         return f"ws://{host}:{self.port}"
 
     # -- the control loop's side ------------------------------------------------------------------
-    def attach(self, logger: Any, protocol: Protocol) -> LiveTee:
-        """A logger for the bridge that feeds ``logger`` (an ``McapLogger`` or None) and this
-        stream; decimation from the protocol's rate."""
+    def attach(self, protocol: Protocol) -> LiveSink:
+        """The sink of a run of ``protocol`` (:class:`LiveSink`, one of the bridge's sinks beside
+        its log); decimation from the protocol's rate."""
         every = max(1, int(round(protocol.rate / self.rate_Hz)))
         self._q.append(("__run__", {"protocol": protocol.name, "n_steps": int(protocol.n_steps),
                                  "n_cycles": int(protocol.n_cycles),
                                  "duration_s": float(protocol.duration),
                                  "rate_Hz": float(protocol.rate),
                                  "live_rate_Hz": float(protocol.rate) / every}, 0))
-        return LiveTee(logger, self._q, every)
+        return LiveSink(self._q, every)
 
     # -- the publisher thread ---------------------------------------------------------------------
     def _publish(self) -> None:
@@ -229,58 +230,36 @@ class LiveServer:
         self.close()
 
 
-class LiveTee:
-    """The bridge's logger while a run is watched live: every call goes to the MCAP logger
-    (``logger``, or none) unchanged; :meth:`log` also enqueues the message for the live stream,
-    every ``every``-th tick of the decimated topics (by ``seq``) and every event. Only enqueues:
-    the encoding and sending happen in :class:`LiveServer`'s thread."""
+class LiveSink:
+    """A run's live stream as one of its sinks (:class:`rig_bridge.sinks.MeasurementSink`):
+    :meth:`log` enqueues every ``every``-th tick of the decimated topics (by ``seq``) and every
+    event for :class:`LiveServer`'s thread, which encodes and sends; nothing else happens on the
+    control thread. The log beside it is its own sink, never decimated."""
 
-    def __init__(self, logger: Any, q: deque[Any], every: int) -> None:
-        self._logger = logger
+    __slots__ = ("_every", "_q")
+
+    def __init__(self, q: deque[Any], every: int) -> None:
         self._q = q
         self._every = every
-        self._t0_ns = time.time_ns()
-        self._pc0_ns = time.perf_counter_ns()
-
-    def now_ns(self) -> int:
-        return self._logger.now_ns() if self._logger else (
-            self._t0_ns + time.perf_counter_ns() - self._pc0_ns)
-
-    def perf_to_ns(self, perf_s: float) -> int:
-        return self._logger.perf_to_ns(perf_s) if self._logger else (
-            self._t0_ns + int(perf_s * 1e9) - self._pc0_ns)
 
     def log(self, topic: str, msg: dict[str, Any], log_time_ns: int | None = None,
             publish_time_ns: int | None = None) -> None:
-        if self._logger is not None:
-            self._logger.log(topic, msg, log_time_ns, publish_time_ns)
-        if topic in _DECIMATED and msg["seq"] % self._every:
+        if topic in _DECIMATED:
+            if msg["seq"] % self._every:
+                return
+        elif topic not in _SERVED:  # a hybrid test's own topic: the log's only
             return
         t = publish_time_ns if publish_time_ns is not None else (
-            log_time_ns if log_time_ns is not None else self.now_ns())
+            log_time_ns if log_time_ns is not None else time.time_ns())
         self._q.append((topic, msg, t))
 
     def add_metadata(self, name: str, data: dict[str, Any]) -> None:
-        if self._logger is not None:
-            self._logger.add_metadata(name, data)
+        """Nothing: metadata is the log's."""
 
-    def finish(self, summary: dict[str, Any] | None = None, timeout: float = 30.0) -> None:
-        """Finish the log; the live status says the run ended."""
+    def finish(self, summary: dict[str, Any] | None = None) -> None:
+        """The live status says the run ended."""
         self._q.append(("__end__", dict(summary or {}), 0))
-        if self._logger is not None:
-            self._logger.finish(summary, timeout)
-
-    @property
-    def n_written(self) -> int:
-        return self._logger.n_written if self._logger is not None else 0
-
-    @property
-    def error(self) -> BaseException | None:
-        return self._logger.error if self._logger is not None else None
-
-    def backlog(self) -> int:
-        return self._logger.backlog() if self._logger is not None else 0
 
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "DEFAULT_RATE_HZ", "LOG_TOPIC", "LiveServer",
-           "LiveTee", "STATUS_SCHEMA", "STATUS_TOPIC", "is_loopback"]
+           "LiveSink", "STATUS_SCHEMA", "STATUS_TOPIC", "is_loopback"]

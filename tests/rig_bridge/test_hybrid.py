@@ -149,12 +149,12 @@ def test_rehearsal_with_another_specimen(setup5: HybridSetup, tmp_path: Path) ->
 def test_limits_are_checked_on_the_rehearsal(tmp_path: Path) -> None:
     rig = {"name": "small", "limits": {"ux_max_m": 0.01}}
     with pytest.raises(RigLimitError, match="ux_max_m"):
-        from rig_bridge.hybrid.bridge import HybridBridge
+        from rig_bridge.hybrid.bridge import hybrid_bridge
         from rig_bridge.hybrid.bridge import hybrid_options as ho
         from rig_bridge.rig import load_rig
 
         s = prepare(STRUCTURE, RECORD, MODEL, HybridOptions(duration_s=5.0), rig)
-        HybridBridge(None, s, load_rig(rig), ho(s, load_rig(rig)))  # type: ignore[arg-type]
+        hybrid_bridge(None, s, load_rig(rig), ho(s, load_rig(rig)))  # type: ignore[arg-type]
 
 
 def test_setup_errors(tmp_path: Path) -> None:
