@@ -19,7 +19,7 @@ import can
 from .checks import check_bridge_options, check_sim_options
 from .clock import Clock, clock_of
 from .link.transport import open_bus
-from .playback.bridge import Bridge, BridgeOptions, Progress
+from .playback.bridge import Bridge, BridgeOptions, Progress, run_on_bus
 from .rig import RigSource, load_rig
 from .schedules import Protocol, ProtocolSource, load_protocol
 from .sim.simulator import EMPTY, RigSimulator, SimOptions
@@ -62,23 +62,15 @@ def replay(protocol: ProtocolSource, bearing: BearingSource, *, rig: RigSource =
     proto = _protocol(protocol, opt.rate)
     spec = bearing_spec(bearing)
     rigd = load_rig(rig)
-    own = bus is None
     server, own_live = _live(live)
+    c = clock_of(clock)
     try:
-        the_bus = open_bus(interface, channel, bitrate, fd=opt.fd) if bus is None else bus
-        try:
-            c = clock_of(clock)
-            br = Bridge(the_bus, proto, spec, rigd, opt, str(log) if log else None, progress,
-                        {"interface": interface or "", "channel": channel or "",
-                         "clock": c.name}, specimen_meta, live=server, clock=c)
-            c.join()
-            try:
-                return br.run()
-            finally:
-                c.leave()
-        finally:
-            if own:
-                the_bus.shutdown()
+        return run_on_bus(lambda b: Bridge(b, proto, spec, rigd, opt, str(log) if log else None,
+                                           progress, {"interface": interface or "",
+                                                      "channel": channel or "",
+                                                      "clock": c.name},
+                                           specimen_meta, live=server, clock=c),
+                          bus, interface, channel, bitrate, opt.fd)
     finally:
         if own_live:
             server.close()

@@ -60,7 +60,7 @@ from ..checks import (
 from ..clock import Clock, clock_of
 from ..errors import RigError
 from ..link.codec import ST_UNDERRUN
-from ..playback.bridge import Bridge, BridgeOptions, Progress
+from ..playback.bridge import Bridge, BridgeOptions, Progress, run_on_bus
 from ..playback.run import RunState
 from ..playback.source import SetpointSource, StreamControl
 from ..rig import RigDescription, RigSource, load_rig
@@ -599,26 +599,15 @@ def run_hybrid(structure: Any, ground_motion: Any, bearing: BearingSource, *,
     (:meth:`HybridCore.summary`). ``clock``: what the bridge keeps time by
     (:mod:`rig_bridge.clock`; the real one by default; a virtual one only with a simulated rig
     on the same clock in this process)."""
-    from ..link.transport import open_bus
-
     s = setup or prepare(structure, ground_motion, bearing, options, rig)
     rigd = load_rig(rig)
     bo = hybrid_options(s, rigd, bridge_options)
-    own = bus is None
-    the_bus = open_bus(interface, channel, fd=bo.fd) if bus is None else bus
     c = clock_of(clock)
-    try:
-        br = hybrid_bridge(the_bus, s, rigd, bo, str(log) if log else None, progress,
-                           {"interface": interface or "", "channel": channel or "",
-                            "clock": c.name}, clock=c)
-        c.join()
-        try:
-            return br.run()
-        finally:
-            c.leave()
-    finally:
-        if own:
-            the_bus.shutdown()
+    return run_on_bus(lambda b: hybrid_bridge(b, s, rigd, bo, str(log) if log else None, progress,
+                                              {"interface": interface or "",
+                                               "channel": channel or "", "clock": c.name},
+                                              clock=c),
+                      bus, interface, channel, fd=bo.fd)
 
 
 def rehearse(setup: HybridSetup, rig: RigSource = None, specimen: BearingSource | None = None,

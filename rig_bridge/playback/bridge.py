@@ -685,5 +685,28 @@ class Bridge:
             i += 1
 
 
+
+def run_on_bus(make: Callable[[can.BusABC], Bridge], bus: can.BusABC | None,
+               interface: str | None = None, channel: str | None = None,
+               bitrate: int | None = None, fd: bool = False) -> dict[str, Any]:
+    """The summary of the bridge ``make`` builds on ``bus`` (None: one opened from
+    ``interface`` / ``channel`` / ``bitrate``, shut down at the end), run by this thread as a
+    member of the bridge's clock (:meth:`~rig_bridge.clock.Clock.join` before, ``leave``
+    after)."""
+    from ..link.transport import open_bus
+
+    the_bus = open_bus(interface, channel, bitrate, fd=fd) if bus is None else bus
+    try:
+        br = make(the_bus)
+        br.clock.join()
+        try:
+            return br.run()
+        finally:
+            br.clock.leave()
+    finally:
+        if bus is None:
+            the_bus.shutdown()
+
+
 __all__ = ["Assembly", "Bridge", "BridgeOptions", "Motion", "RunState", "Safety",
-           "log_metadata", "measurement_loss"]
+           "log_metadata", "measurement_loss", "run_on_bus"]
