@@ -14,7 +14,7 @@ viewers, side by side in one run.
 - the live server's own CPU (its publisher thread and the SDK's server threads, from /proc)
   during an in-process run with 0, 1 and 3 viewers;
 - the control loop's side: the cost of one ``log()`` call, the MCAP logger alone and through
-  the live tee (which only enqueues).
+  the run's sinks with the live one (which only enqueues).
 """
 
 from __future__ import annotations
@@ -86,8 +86,8 @@ wait $SIM
 
 def log_call_cost(n: int = 20_000, reps: int = 7) -> dict:
     """Microseconds per ``log()`` call on the producer side (the control thread): the MCAP logger
-    alone, and through the live tee (the decimated copy enqueued; 0 viewers), interleaved
-    ``reps`` times; the median and the best (the machine is shared)."""
+    alone, and through the run's sinks with the live one (a decimated copy enqueued; 0
+    viewers), interleaved ``reps`` times; the median and the best (the machine is shared)."""
     from bearing_model.io.rig_log import MEASUREMENT_TOPIC
     from rig_bridge.log import McapLogger
     from rig_bridge.schedules import load_protocol

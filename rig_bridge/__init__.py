@@ -13,14 +13,17 @@ from .errors import BusError, RigError, RigLimitError, RigSettingError, RigTimeo
 from .link.codec import Codec, MalformedFrame, bus_load, decode, encode_measurement, encode_setpoint
 from .log import McapLogger
 from .playback.bridge import Bridge, BridgeOptions
+from .playback.source import ProtocolSource, SetpointSource
 from .rig import RigDescription, load_rig
 from .schedules import PRESETS, Protocol, build_protocol, check_limits, load_protocol
 from .sim.simulator import RigSimulator, SimOptions
+from .sinks import MeasurementSink
 
 __all__ = [
     "PRESETS", "Bridge", "BridgeOptions", "BusError", "Codec", "McapLogger", "MalformedFrame",
-    "Protocol", "RigDescription", "RigError", "RigLimitError", "RigSimulator", "RigSettingError",
-    "RigTimeoutError", "SimOptions",
+    "MeasurementSink", "Protocol", "ProtocolSource", "RigDescription", "RigError",
+    "RigLimitError", "RigSimulator", "RigSettingError", "RigTimeoutError", "SetpointSource",
+    "SimOptions",
     "build_protocol", "bus_load", "check_limits", "decode", "encode_measurement",
     "encode_setpoint", "load_protocol", "load_rig", "log_arrays", "read_log", "replay",
     "run_simulated",

@@ -10,6 +10,8 @@ asserts the same. Checks:
 - no module imports a private name (``_name``) of another module: neither
   ``from X import _name`` nor ``X._name`` (a package's ``__init__`` may re-export a private name
   of its own submodules, and a module may import a private *module* of its own package);
+- no class overrides a private method (``_name``) of a base class of another module
+  (strategies, not overrides: a variation is a documented public hook or a strategy object);
 - the rig_bridge wing's layering (``WING``) and every rig_bridge module named in
   docs/architecture.md.
 """
@@ -229,6 +231,42 @@ def private_imports(mods: dict[str, Path]) -> list[tuple[str, int, str]]:
     return sorted(set(out))
 
 
+def private_overrides(mods: dict[str, Path]) -> list[tuple[str, int, str]]:
+    """``(module, line, "owner.Base._name")`` for every method ``_name`` of a class whose base
+    ``Base`` (imported by name, ``from owner import Base``) is a class of another module that
+    defines ``_name`` too."""
+    methods: dict[tuple[str, str], set[str]] = {}  # (module, class) -> its private methods
+    trees = {mod: ast.parse(path.read_text(), str(path)) for mod, path in mods.items()}
+    for mod, tree in trees.items():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ClassDef):
+                methods[(mod, node.name)] = {
+                    f.name for f in node.body
+                    if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef)) and _private(f.name)}
+    out: list[tuple[str, int, str]] = []
+    for mod, tree in trees.items():
+        is_pkg = mods[mod].name == "__init__.py"
+        origin: dict[str, tuple[str, str]] = {}  # local name -> (module, class)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                base = _resolve(mod, is_pkg, node.level, node.module)
+                for a in node.names:
+                    if (base, a.name) in methods:
+                        origin[a.asname or a.name] = (base, a.name)
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.ClassDef):
+                continue
+            own = methods[(mod, node.name)]
+            for b in node.bases:
+                if isinstance(b, ast.Name) and b.id in origin:
+                    owner, cls = origin[b.id]
+                    for f in node.body:
+                        if (isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+                                and f.name in own and f.name in methods[(owner, cls)]):
+                            out.append((mod, f.lineno, f"{owner}.{cls}.{f.name}"))
+    return sorted(out)
+
+
 def wing_part(mod: str) -> str:
     """The part of the rig_bridge wing a module is in: a WING sub-package, ``top`` or
     ``core``."""
@@ -298,6 +336,9 @@ def main() -> int:
     for m, line, name in private_imports(mods):
         bad += 1
         print(f"private name of another module: {m}:{line} uses {name}")
+    for m, line, name in private_overrides(mods):
+        bad += 1
+        print(f"private method of another module's class overridden: {m}:{line} ({name})")
     for m, d in wing_violations(graph):
         bad += 1
         print(f"rig_bridge layering: {m} ({wing_part(m)}) imports {d} ({wing_part(d)})")

@@ -73,6 +73,20 @@ def test_the_checker_sees_a_private_import(tmp_path):
                                           ("p.c", 2, "p.a._ok")]
 
 
+def test_no_class_overrides_a_private_method_of_another_modules_class():
+    """Strategies, not overrides (issue 27 item 2): the bridge's variations are its setpoint
+    source's hooks, never a subclass's private methods."""
+    assert arch.private_overrides(arch.modules()) == []
+
+
+def test_the_checker_sees_a_private_override(tmp_path):
+    (tmp_path / "a.py").write_text("class A:\n    def _hook(self): ...\n    def run(self): ...\n")
+    (tmp_path / "b.py").write_text("from a import A\n\n\nclass B(A):\n    def _hook(self): ...\n"
+                                   "    def run(self): ...\n    def _own(self): ...\n")
+    mods = {"a": tmp_path / "a.py", "b": tmp_path / "b.py"}
+    assert arch.private_overrides(mods) == [("b", 5, "a.A._hook")]
+
+
 def test_rig_bridge_wing_layering():
     """link imports only the core; playback and sim import link; hybrid imports playback, link
     and sim; watch only the core; the core no room; only cli imports cli (docs/architecture.md,

@@ -1,7 +1,10 @@
-"""The bridge: streams a protocol's setpoints ahead of the rig's clock over CAN, receives the
-rig's measurements, runs the live twin (:mod:`rig_bridge.twin`) on them and logs everything to
-MCAP. This module holds the loop; the stream bookkeeping is :mod:`rig_bridge.link.stream`, the
-safety checks and the commanded motion :mod:`rig_bridge.safety`.
+"""The bridge: streams a setpoint source's setpoints (:mod:`rig_bridge.playback.source`: a
+protocol's, or a hybrid test's integrator's) ahead of the rig's clock over CAN, receives the
+rig's measurements and hands every record to the run's sinks (:mod:`rig_bridge.sinks`: the
+MCAP log, the live stream, the live twin of :mod:`rig_bridge.twin`). This module holds the
+loop; the run's state is :mod:`rig_bridge.playback.run`, the stream bookkeeping
+:mod:`rig_bridge.link.stream`, the safety checks and the commanded motion
+:mod:`rig_bridge.safety`.
 
 The rig's controller is the clock (docs/rig.md, "Rig clock and setpoint stream"): it plays
 setpoint ``k`` at rig time ``k / rate`` from its receive buffer. The bridge pre-fills that buffer
@@ -119,8 +122,6 @@ class BridgeOptions:
     twin_kernel: bool = True  # the twin on the compiled element where it applies
     max_loss: float = DEFAULT_MAX_LOSS  # a completed run losing more measurements: not completed
     overwrite_log: bool = False  # replace an existing log (else it is refused before any sending)
-
-
 
 
 class Bridge:
@@ -349,7 +350,7 @@ class Bridge:
                     {"underruns": st.counts["underruns"], "seen_in": source,
                      "last_seq_measured": st.last_meas})
 
-    def _twin_work(self, st: RunState, budget_s: float) -> None:
+    def _sink_work(self, st: RunState, budget_s: float) -> None:
         """The sinks on the pending measurements, in seq order, until ``budget_s`` is spent
         (none for a budget of 0): each measurement goes to the log (stamped with its receive
         and sample times) and the twin, which logs its prediction beside it, so a killed run's
@@ -461,12 +462,13 @@ class Bridge:
                 self._send(st, fr)
             t_sent = self.clock.now()
             sinks = st.records
+            recording = bool(sinks)
             for rec in recs:
                 k = rec["seq"]
                 st.sent_time[k & 0xFFFF] = (k, t_sent)
                 if st.clock is None:
                     st.deferred.append((rec, t_sent))
-                elif sinks:
+                elif recording:
                     sinks.log(SETPOINT_TOPIC, rec, sinks.times.to_ns(t_sent), self.rig_ns(st, k))
             st.last_sent = recs[-1]["seq"]
             st.counts["n_setpoints"] += len(recs)
@@ -575,7 +577,7 @@ class Bridge:
                 # collect the outstanding measurements (up to drain_s)
                 while now() < t_end and st.last_meas < st.last_sent:
                     self._poll_until(st, min(t_end, now() + 0.01))
-                self._twin_work(st, math.inf)
+                self._sink_work(st, math.inf)
             finally:
                 sys.setswitchinterval(old_switch)
                 if o.realtime:
@@ -670,7 +672,7 @@ class Bridge:
                 self.controlled_stop(st, *stop)  # (only once the backlog is read)
             self._resend(st, now)
             # the twin yields to the stream: none at a late wake-up (it catches up later)
-            self._twin_work(st, math.inf if st.stream_done else 0.0 if prev_late else budget)
+            self._sink_work(st, math.inf if st.stream_done else 0.0 if prev_late else budget)
             if now >= st.next_hb:
                 st.next_hb = now + hb_period
                 self._send(st, self.codec.encode_heartbeat(
