@@ -4,7 +4,6 @@ SI units throughout (m, N, s, kg). Horizontal forces are the bearing's resisting
 for positive displacement in steady sliding; the vertical load W is positive in compression.
 """
 
-from . import _moved
 from .element import Params, Response, State, UniaxialVFS, VFSBearing, trial
 from .errors import (
     BearingSpecError,
@@ -16,8 +15,6 @@ from .errors import (
 from .friction import FRICTION_LAWS, Coulomb, Mokha, VelDependent, make_friction, register_law
 from .simulate import simulate
 from .spec import BearingSpec, Ring, list_presets, load_bearing, save_bearing
-
-_moved.install()
 
 __version__ = "0.1.0"
 

@@ -4,9 +4,10 @@
 
 Random Mokha specimens (mu_max 0.02-0.12, mu_ratio 0.3-0.8, alpha 10-100 s/m; seeded), the
 eucentre-harmonic protocol (3 cycles, +-0.3 m, 0.5 m/s) through the simulated rig with platen
-inertia, rig friction and sensor noise (``mcap_log.synthetic_rig_log``), fitted from a start of
-(0.07, 0.5, 20). Prints, per parameter, how often the true value lies inside the Jacobian interval
-(``ci95``) and inside the parametric-bootstrap interval (``bootstrap.ci95``).
+inertia, rig friction and sensor noise (``bearing_model.calibration.synthetic_rig_log``),
+fitted from a start of (0.07, 0.5, 20). Prints, per parameter, how often the true value lies
+inside the Jacobian interval (``ci95``) and inside the parametric-bootstrap interval
+(``bootstrap.ci95``).
 """
 
 from __future__ import annotations

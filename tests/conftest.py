@@ -15,7 +15,7 @@ from typing import Any
 import kernel_required
 import pytest
 
-from bearing_model._opensees import preload
+from bearing_model.analysis.opensees import preload
 
 preload()
 

@@ -171,8 +171,8 @@ class Record(Samples):
 
 class CalibrationLog(RigLog):
     """A :class:`~bearing_model.io.rig_log.RigLog` with the calibration's steps as methods
-    (what ``bearing_model.mcap_log.RigLog`` was): the platen acceleration, the bearing force and
-    the :class:`Record`. Read one with :func:`read_calibration_log`."""
+    (what the removed ``bearing_model.mcap_log.RigLog`` was): the platen acceleration, the
+    bearing force and the :class:`Record`. Read one with :func:`read_calibration_log`."""
 
     def acceleration(self, window_s: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
         """Platen acceleration [m/s^2] (:func:`~.rig_effects.platen_acceleration`)."""

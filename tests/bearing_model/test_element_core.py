@@ -21,7 +21,7 @@ from bearing_model import (
     simulate,
 )
 from bearing_model.element import Params, State, trial
-from bearing_model.simplified import backbone_force
+from bearing_model.multilinear import backbone_force
 
 W = 1.0e6
 
@@ -332,7 +332,7 @@ def test_normal_force_follows_eq_2_29(group2):
 
 def test_multilinear_model_runs_in_the_element():
     from bearing_model.friction import Coulomb
-    from bearing_model.simplified import multilinear_force, multilinear_params
+    from bearing_model.multilinear import multilinear_force, multilinear_params
 
     p = multilinear_params(Coulomb(0.05), R=4.16, beta=0.0, k_init=0.05 * W / 1e-5)
     el = VFSBearing.from_params(p, W)

@@ -15,7 +15,7 @@ import pytest
 from bearing_model import BearingSpec, simulate
 
 pytest.importorskip("openseespylinux")
-from bearing_model._opensees import single_fp_imposed  # noqa: E402
+from bearing_model.analysis.opensees import single_fp_imposed  # noqa: E402
 
 pytestmark = pytest.mark.integration
 

@@ -152,8 +152,8 @@ def monolithic(n_stories: int, dt: float = 1e-3) -> dict[str, np.ndarray]:
     same bearing + structure under the same ground motion."""
     from bearing_model import load_bearing
     from bearing_model.analysis import run_analysis
-    from bearing_model.groundmotion import GroundMotion
-    from bearing_model.structure import uniform_structure
+    from bearing_model.analysis.groundmotion import GroundMotion
+    from bearing_model.analysis.structure import uniform_structure
 
     t = np.arange(0.0, T_END + dt / 2, dt)
     agx, agy = pulse(t)

@@ -10,10 +10,10 @@ import pytest
 
 from bearing_model import load_bearing
 from bearing_model.analysis import MultilinearBearing, make_element, run_analysis
+from bearing_model.analysis.groundmotion import G, GroundMotion, read_csv, synthetic
+from bearing_model.analysis.spectra import sdof_history
+from bearing_model.analysis.structure import Structure, load_structure, uniform_structure
 from bearing_model.errors import ConvergenceError, InputError
-from bearing_model.groundmotion import G, GroundMotion, read_csv, synthetic
-from bearing_model.spectra import sdof_history
-from bearing_model.structure import Structure, load_structure, uniform_structure
 
 DATA = Path(__file__).resolve().parents[3] / "data" / "ground_motions"
 W = 80e3  # Table 2.3: 18 kips per bearing

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bearing_model.analysis.groundmotion import G, synthetic, write_csv
 from bearing_model.cli import main
-from bearing_model.groundmotion import G, synthetic, write_csv
 
 DATA = Path(__file__).resolve().parents[3] / "data" / "ground_motions"
 ELC = str(DATA / "elcentro1940_array9_180.csv")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from bearing_model.groundmotion import G, synthetic
+from bearing_model.analysis.groundmotion import G, synthetic
 
 EX = Path(__file__).resolve().parents[3] / "examples" / "sec23_demo.py"
 

@@ -1,9 +1,8 @@
-"""The analysis package layout (issue 14): old import paths, one owner for the constants, the
+"""The analysis package layout (issue 14): one owner for the constants, the
 shared sub-stepping driver, and the one rigid-mass loop."""
 
 from __future__ import annotations
 
-import importlib
 import math
 
 import numpy as np
@@ -14,20 +13,6 @@ from bearing_model.analysis import integrator, run_analysis
 from bearing_model.errors import ConvergenceError, InputError
 
 W = 80e3
-
-
-@pytest.mark.parametrize(
-    "old, new",
-    [
-        ("bearing_model.groundmotion", "bearing_model.analysis.groundmotion"),
-        ("bearing_model.structure", "bearing_model.analysis.structure"),
-        ("bearing_model.spectra", "bearing_model.analysis.spectra"),
-        ("bearing_model._opensees", "bearing_model.analysis.opensees"),
-        ("bearing_model.simplified", "bearing_model.multilinear"),
-    ],
-)
-def test_old_module_paths_are_the_new_modules(old, new):
-    assert importlib.import_module(old) is importlib.import_module(new)
 
 
 def test_analysis_package_reexports_the_former_module_names():

@@ -11,7 +11,7 @@ import pytest
 
 from bearing_model import BearingSpec, load_bearing
 from bearing_model.analysis import opensees_rigid_mass, run_analysis
-from bearing_model.groundmotion import G, GroundMotion, read_csv
+from bearing_model.analysis.groundmotion import G, GroundMotion, read_csv
 
 pytest.importorskip("openseespy")
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from bearing_model.analysis import run_analysis
-from bearing_model.groundmotion import (
+from bearing_model.analysis.groundmotion import (
     G,
     GroundMotion,
     design_spectrum_asce7,

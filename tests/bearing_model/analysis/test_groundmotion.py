@@ -7,8 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bearing_model.errors import InputError
-from bearing_model.groundmotion import (
+from bearing_model.analysis.groundmotion import (
     G,
     GroundMotion,
     design_spectrum_asce7,
@@ -22,7 +21,8 @@ from bearing_model.groundmotion import (
     synthetic,
     write_csv,
 )
-from bearing_model.spectra import response_spectrum
+from bearing_model.analysis.spectra import response_spectrum
+from bearing_model.errors import InputError
 
 DATA = Path(__file__).resolve().parents[3] / "data" / "ground_motions"
 ELCENTRO = DATA / "elcentro1940_array9_180.csv"

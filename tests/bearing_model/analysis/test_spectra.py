@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from bearing_model.analysis.spectra import response_spectrum, sdof_history
 from bearing_model.errors import InputError
-from bearing_model.spectra import response_spectrum, sdof_history
 
 DATA = Path(__file__).resolve().parents[3] / "data" / "ground_motions"
 

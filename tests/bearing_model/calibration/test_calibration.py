@@ -23,13 +23,13 @@ from bearing_model.calibration import (
     residual,
     start_values,
 )
-from bearing_model.errors import InputError
-from bearing_model.mcap_log import (
+from bearing_model.calibration.record import read_calibration_log
+from bearing_model.calibration.synthetic import (
     concat_protocols,
     harmonic_protocol,
-    read_rig_log,
     synthetic_rig_log,
 )
+from bearing_model.errors import InputError
 
 W0 = 785e3  # 25 MPa on the group-2 pad (r0 = 0.1 m)
 
@@ -204,7 +204,7 @@ def test_acceptance_random_specimens_through_mcap(tmp_path, n_rings, seed):
     path = tmp_path / "log.mcap"
     synthetic_rig_log(path, spec, harmonic_protocol(0.3, 0.5, 3), weight=W0, seed=seed,
                       bearing_meta=start)
-    log = read_rig_log(path)
+    log = read_calibration_log(path)
     rec = log.to_record()
     assert rec.meta["compensation"]["compensated"]
     res = fit(rec, start)
@@ -238,11 +238,12 @@ def test_acceptance_per_ring_needs_slow_data_on_each_ring():
 
 def _synth(spec: BearingSpec, prot: dict, seed: int = 0) -> dict:
     meas = synthetic_rig_log(None, spec, prot, weight=W0, seed=seed, effects=None)
-    from bearing_model.mcap_log import RigEffects, RigLog
+    from bearing_model.calibration.record import CalibrationLog
+    from bearing_model.io.rig_log import RigEffects
 
     eff = RigEffects(platen_mass_kg=5000.0, rig_friction_N=1500.0, rig_friction_coeff=0.001,
                      rig_friction_vref_m_s=0.002, rig_viscous_Ns_per_m=2000.0)
-    log = RigLog(path="mem", seq=meas["seq"], t=meas["t"], ux=meas["ux"], uy=meas["uy"],
+    log = CalibrationLog(path="mem", seq=meas["seq"], t=meas["t"], ux=meas["ux"], uy=meas["uy"],
                  vx=meas["vx"], vy=meas["vy"], W=meas["W"], Fx=meas["Fx"], Fy=meas["Fy"],
                  rig_effects=eff, weight=W0)
     rec = log.to_record()
@@ -254,11 +255,12 @@ def test_rig_compensation_is_needed_and_works():
     log's rig_effects removed it is recovered."""
     spec = _spec([(0.45, _mokha(0.03, 0.5, 40.0))])
     meas = synthetic_rig_log(None, spec, harmonic_protocol(0.3, 0.5, 3), weight=W0, seed=4)
-    from bearing_model.mcap_log import RigEffects, RigLog
+    from bearing_model.calibration.record import CalibrationLog
+    from bearing_model.io.rig_log import RigEffects
 
     eff = RigEffects(platen_mass_kg=5000.0, rig_friction_N=1500.0, rig_friction_coeff=0.001,
                      rig_friction_vref_m_s=0.002, rig_viscous_Ns_per_m=2000.0)
-    log = RigLog(path="mem", seq=meas["seq"], t=meas["t"], ux=meas["ux"], uy=meas["uy"],
+    log = CalibrationLog(path="mem", seq=meas["seq"], t=meas["t"], ux=meas["ux"], uy=meas["uy"],
                  vx=meas["vx"], vy=meas["vy"], W=meas["W"], Fx=meas["Fx"], Fy=meas["Fy"],
                  rig_effects=eff, weight=W0)
     Fb, _, info = log.bearing_force()
@@ -452,7 +454,7 @@ def test_parametric_bootstrap_sees_the_sensor_noise(tmp_path):
     path = tmp_path / "b.mcap"
     synthetic_rig_log(path, _spec([(0.45, _mokha(0.06, 0.55, 35.0))]),
                       harmonic_protocol(0.3, 0.5, 3), weight=W0, seed=31, bearing_meta=start)
-    rec = read_rig_log(path).to_record()
+    rec = read_calibration_log(path).to_record()
     res = fit(rec, start, bootstrap=12, bootstrap_seed=3)
     b = res.bootstrap
     assert b["n"] == 12 and b["failed"] == 0 and b["noise"]["rig_compensation_redone"]

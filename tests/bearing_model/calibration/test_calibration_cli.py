@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from bearing_model import BearingSpec, load_bearing
+from bearing_model.calibration.synthetic import harmonic_protocol, synthetic_rig_log
 from bearing_model.cli import main
-from bearing_model.mcap_log import harmonic_protocol, synthetic_rig_log
 
 W0 = 785e3
 TRUE = {"law": "mokha", "mu_max": 0.055, "mu_ratio": 0.45, "alpha": 40.0}
@@ -105,7 +105,7 @@ def test_errors_are_one_line_exit_2(tmp_path, log_path, capsys, args, text):
     data = log_path.read_bytes()
     trunc.write_bytes(data[: len(data) // 2])
     notopic = tmp_path / "notopic.mcap"
-    from bearing_model.mcap_log import SETPOINT_TOPIC, write_rig_log
+    from bearing_model.io.rig_log import SETPOINT_TOPIC, write_rig_log
 
     write_rig_log(notopic, {"seq": np.arange(3), "t": np.arange(3.0)}, topics=[SETPOINT_TOPIC],
                   setpoint={"seq": np.arange(3), "t": np.arange(3.0), "ux": np.zeros(3),

@@ -13,8 +13,8 @@ import pytest
 
 from bearing_model import BearingSpec, load_bearing
 from bearing_model.calibration import fit
+from bearing_model.calibration.record import read_calibration_log
 from bearing_model.cli import main
-from bearing_model.mcap_log import read_rig_log
 
 # ``rig_bridge.api`` rather than ``rig_bridge``: an editable install made before the package had
 # its __init__.py maps ``rig_bridge`` as a namespace package outside ``python -m pytest``
@@ -58,7 +58,7 @@ def test_calibrate_bridge_log(tmp_path, n_rings, seed):
     spec, model, truth = _specimen(seed, n_rings)
     log_path = tmp_path / "run.mcap"
     _run(log_path, bearing=model, specimen=spec)
-    log = read_rig_log(log_path)
+    log = read_calibration_log(log_path)
     assert log.rig_effects is not None and log.rig_effects.any
     assert log.specimen is not None and log.specimen["rings"] == spec.to_dict()["rings"]
     out = tmp_path / "calibrated.json"
@@ -84,7 +84,7 @@ def test_bridge_log_friction_drift_is_exposed_per_cycle(tmp_path):
     spec = BearingSpec.from_dict(d)
     log_path = tmp_path / "drift.mcap"
     _run(log_path, bearing=spec, specimen=spec, sim_options={"friction_drift": 0.3})
-    rec = read_rig_log(log_path).to_record()
+    rec = read_calibration_log(log_path).to_record()
     res = fit(rec, spec)
     cyc = res.per_cycle
     assert len(cyc) >= 3

@@ -10,16 +10,10 @@ import numpy as np
 import pytest
 
 from bearing_model import load_bearing
+from bearing_model.calibration.record import read_calibration_log
+from bearing_model.calibration.synthetic import harmonic_protocol, synthetic_rig_log
 from bearing_model.errors import InputError
-from bearing_model.mcap_log import (
-    MEASUREMENT_TOPIC,
-    SETPOINT_TOPIC,
-    RigEffects,
-    harmonic_protocol,
-    read_rig_log,
-    synthetic_rig_log,
-    write_rig_log,
-)
+from bearing_model.io.rig_log import MEASUREMENT_TOPIC, SETPOINT_TOPIC, RigEffects, write_rig_log
 
 W0 = 785e3
 
@@ -53,7 +47,7 @@ def test_round_trip(tmp_path, meas):
     p = _write(tmp_path / "ok.mcap", meas, setpoint={"seq": meas["seq"], "t": meas["t"],
                                                      "ux": meas["ux"], "uy": meas["uy"],
                                                      "W": meas["W"], "cycle": meas["seq"] // 100})
-    log = read_rig_log(p)
+    log = read_calibration_log(p)
     assert not log.truncated
     assert log.n == meas["t"].size
     for k in ("t", "ux", "uy", "vx", "vy", "W", "Fx", "Fy"):
@@ -86,7 +80,7 @@ def test_unordered_and_duplicate_seq(tmp_path, meas):
     order = np.r_[np.arange(10, m["t"].size), np.arange(10), [5]]
     m = {k: v[order] for k, v in m.items()}
     write_rig_log(tmp_path / "u.mcap", m)
-    log = read_rig_log(tmp_path / "u.mcap")
+    log = read_calibration_log(tmp_path / "u.mcap")
     np.testing.assert_array_equal(log.seq, np.arange(meas["t"].size))
 
 
@@ -96,7 +90,7 @@ def test_compensation_removes_inertia_and_rig_friction(tmp_path):
                      rig_friction_vref_m_s=0.002, rig_viscous_Ns_per_m=5000.0, noise_F_N=100.0,
                      noise_u_m=1e-6, noise_v_m_s=1e-4, noise_W_N=500.0)
     m = synthetic_rig_log(tmp_path / "c.mcap", spec, harmonic_protocol(0.3, 0.5, 1), effects=eff)
-    log = read_rig_log(tmp_path / "c.mcap")
+    log = read_calibration_log(tmp_path / "c.mcap")
     assert log.rig_effects == RigEffects(**{k: getattr(eff, k) for k in vars(eff)})
     fb, _, info = log.bearing_force()
     raw_err = np.sqrt(np.mean((log.Fx - m["Fx_true"]) ** 2))
@@ -111,7 +105,7 @@ def test_compensation_removes_inertia_and_rig_friction(tmp_path):
 
 def test_no_rig_effects_means_no_compensation(tmp_path, meas):
     p = _write(tmp_path / "n.mcap", meas, metadata={})
-    log = read_rig_log(p)
+    log = read_calibration_log(p)
     assert log.rig_effects is None and log.bearing is None
     rec = log.to_record()
     assert rec.meta["compensation"]["reason"] == "log has no rig_effects"
@@ -120,7 +114,7 @@ def test_no_rig_effects_means_no_compensation(tmp_path, meas):
 # --------------------------------------------------------------------------------------------
 def test_missing_file(tmp_path):
     with pytest.raises(InputError, match="not found") as e:
-        read_rig_log(tmp_path / "nope.mcap")
+        read_calibration_log(tmp_path / "nope.mcap")
     _one_line(e)
 
 
@@ -128,7 +122,7 @@ def test_not_an_mcap_file(tmp_path):
     p = tmp_path / "x.mcap"
     p.write_text("t,ux\n0,0\n")
     with pytest.raises(InputError, match="not a readable MCAP") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     _one_line(e)
 
 
@@ -137,14 +131,14 @@ def test_missing_measurement_topic(tmp_path, meas):
                setpoint={"seq": meas["seq"], "t": meas["t"], "ux": meas["ux"], "uy": meas["uy"],
                          "W": meas["W"]})
     with pytest.raises(InputError, match="missing topic '/rig/measurement'") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     assert "/rig/setpoint" in _one_line(e)
 
 
 def test_missing_field(tmp_path, meas):
     p = _write(tmp_path / "f.mcap", meas, drop=["Fx"])
     with pytest.raises(InputError, match="lack field 'Fx'") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     assert e.value.field == "Fx"
     _one_line(e)
 
@@ -159,10 +153,10 @@ def test_truncated_file(tmp_path, meas, how):
         data = p.read_bytes()
         p.write_bytes(data[: int(len(data) * 0.6)])
     with pytest.raises(InputError, match="truncated MCAP") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     msg = _one_line(e)
     assert "--allow-truncated" in msg
-    log = read_rig_log(p, allow_truncated=True)
+    log = read_calibration_log(p, allow_truncated=True)
     assert log.truncated
     assert 0 < log.n < meas["t"].size
     np.testing.assert_array_equal(log.seq, np.arange(log.n))  # a prefix, nothing invented
@@ -172,7 +166,7 @@ def test_truncated_to_nothing(tmp_path, meas):
     p = _write(tmp_path / "t.mcap", meas)
     p.write_bytes(p.read_bytes()[:40])
     with pytest.raises(InputError) as e:
-        read_rig_log(p, allow_truncated=True)
+        read_calibration_log(p, allow_truncated=True)
     _one_line(e)
 
 
@@ -188,7 +182,7 @@ def test_truncated_to_nothing(tmp_path, meas):
 def test_inconsistent_units(tmp_path, meas, scale, field, text):
     p = _write(tmp_path / "u.mcap", meas, scale=scale)
     with pytest.raises(InputError, match="inconsistent units") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     assert e.value.field == field
     assert text in _one_line(e)
 
@@ -210,7 +204,7 @@ def test_declared_units_must_be_si(tmp_path, meas):
             w.add_message(ch, i * 1000, json.dumps(msg).encode(), i * 1000)
         w.finish()
     with pytest.raises(InputError, match="declares 'ux' in 'mm'") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     _one_line(e)
 
 
@@ -220,14 +214,14 @@ def test_non_finite_value(tmp_path, meas):
     m["Fx"][7] = np.nan
     p = _write(tmp_path / "nan.mcap", m)
     with pytest.raises(InputError, match="row 7") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     _one_line(e)
 
 
 def test_unsupported_format_version(tmp_path, meas):
     p = _write(tmp_path / "v.mcap", meas, metadata={"vfs_rig_log": {"format_version": "2"}})
     with pytest.raises(InputError, match="format_version") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     _one_line(e)
 
 
@@ -235,7 +229,7 @@ def test_too_little_sliding(tmp_path):
     spec = load_bearing("table2.5-group2")
     p = tmp_path / "s.mcap"
     synthetic_rig_log(p, spec, harmonic_protocol(0.001, 0.0005, 1, rate=200.0))
-    log = read_rig_log(p)
+    log = read_calibration_log(p)
     with pytest.raises(InputError, match="too little sliding") as e:
         log.check_sliding()
     _one_line(e)
@@ -244,7 +238,7 @@ def test_too_little_sliding(tmp_path):
 def test_bad_rig_effects_value(tmp_path, meas):
     p = _write(tmp_path / "e.mcap", meas, metadata={"rig_effects": {"platen_mass_kg": "heavy"}})
     with pytest.raises(InputError, match="rig_effects.platen_mass_kg") as e:
-        read_rig_log(p)
+        read_calibration_log(p)
     _one_line(e)
 
 
@@ -266,13 +260,13 @@ def _rig_and_dummy():
 def test_empty_run_separates_load_proportional_friction_only_if_w_varies(tmp_path, ripple):
     """F0 and c_W are told apart when W varies (ripple +-30 %); at a nearly constant load the
     whole rig friction goes to F0 (flagged), exact at that load (the non-negative fit)."""
-    from bearing_model.mcap_log import W_SPREAD_FOR_CW, estimate_rig_effects
+    from bearing_model.calibration.rig_effects import W_SPREAD_FOR_CW, estimate_rig_effects
 
     eff, dummy = _rig_and_dummy()
     p = tmp_path / "empty.mcap"
     synthetic_rig_log(p, dummy, harmonic_protocol(0.2, 0.4, 2), effects=eff, seed=5,
                       write_effects=False, W_ripple=ripple)
-    est, stats = estimate_rig_effects(read_rig_log(p))
+    est, stats = estimate_rig_effects(read_calibration_log(p))
     assert est.platen_mass == pytest.approx(6000.0, rel=0.02)
     assert est.viscous == pytest.approx(3000.0, rel=0.05)
     if ripple > W_SPREAD_FOR_CW:
@@ -290,14 +284,14 @@ def test_empty_run_characterises_the_rig(tmp_path):
     them from a specimen run as well as the simulator's own description does."""
     from bearing_model import BearingSpec
     from bearing_model.calibration import fit
+    from bearing_model.calibration.rig_effects import estimate_rig_effects
     from bearing_model.cli import main
-    from bearing_model.mcap_log import estimate_rig_effects
 
     eff, dummy = _rig_and_dummy()
     empty = tmp_path / "empty.mcap"
     prot = harmonic_protocol(0.2, 0.4, 2)
     synthetic_rig_log(empty, dummy, prot, effects=eff, seed=5, write_effects=False)
-    est, stats = estimate_rig_effects(read_rig_log(empty))
+    est, stats = estimate_rig_effects(read_calibration_log(empty))
     assert est.platen_mass == pytest.approx(6000.0, rel=0.05)
     assert est.friction_N + est.friction_coeff * W0 == pytest.approx(2000.0 + 0.0015 * W0,
                                                                      rel=0.05)
@@ -311,7 +305,7 @@ def test_empty_run_characterises_the_rig(tmp_path):
     run = tmp_path / "run.mcap"
     synthetic_rig_log(run, spec, harmonic_protocol(0.3, 0.5, 3), effects=eff, seed=6,
                       write_effects=False)
-    assert read_rig_log(run).rig_effects is None
+    assert read_calibration_log(run).rig_effects is None
     out = tmp_path / "c.json"
     assert main(["calibrate", str(run), "--bearing", "table2.5-group2", "--out", str(out),
                  "--empty-run", str(empty)]) == 0
@@ -325,5 +319,5 @@ def test_empty_run_characterises_the_rig(tmp_path):
     assert f[0]["mu_ratio"] == pytest.approx(0.5, rel=0.05)
     assert f[0]["alpha"] == pytest.approx(30.0, rel=0.15)
     # without any compensation the rig's friction biases mu_max
-    raw = fit(read_rig_log(run).to_record(), spec)
+    raw = fit(read_calibration_log(run).to_record(), spec)
     assert abs(raw.ring_params["mu_max"][0] / 0.05 - 1) > 0.02

@@ -15,9 +15,8 @@ import pytest
 from bearing_model import BearingSpec, load_bearing
 from bearing_model.calibration import fit, harmonic_protocol
 from bearing_model.calibration.ptv import fit_ptv, sensor_view
-from bearing_model.calibration.record import Record
+from bearing_model.calibration.record import Record, read_calibration_log
 from bearing_model.cli import main
-from bearing_model.mcap_log import read_rig_log
 from bearing_model.simulate import simulate
 
 W = 785398.0  # 25 MPa on the 0.1 m pad
@@ -81,7 +80,7 @@ def test_calibrate_ptv_through_the_simulated_rig(tmp_path, capsys):
     summary = rig_api.run_simulated("eucentre-harmonic", log=log_path, bearing=nominal,
                                     specimen=spec, clock=rig_clock.VirtualClock())
     assert summary["end_reason"] == "completed"
-    log = read_rig_log(log_path)
+    log = read_calibration_log(log_path)
     assert np.ptp(log.extra["temperature"]) > 20.0  # the specimen heated, the sensor saw it
     out = tmp_path / "cal.json"
     assert main(["calibrate", str(log_path), "--law", "ptv", "--out", str(out)]) == 0

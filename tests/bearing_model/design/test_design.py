@@ -127,7 +127,7 @@ def test_avfs_bearing_file_loads_and_matches_element_backbone() -> None:
     for key in ("mu_1", "mu_2", "R", "r_0", "r_1", "r_2", "alpha_1", "zeta_pct", "Delta_1"):
         assert key in bd["design"]
     # design backbone (N = W) vs the element's closed form (N of Eq. 2.29): equal to first order
-    from bearing_model.simplified import backbone_force
+    from bearing_model.multilinear import backbone_force
 
     u = np.array([0.01, 0.05, 0.1])
     f_el = backbone_force(spec, u, 1.0)
@@ -284,7 +284,7 @@ def test_simplified_method_on_avfs_and_record() -> None:
     lp = loop_properties(d.bearing(), res["D_converged"])
     assert res["D_converged"] == pytest.approx(
         reduction_factor(100 * lp["zeta_eff"], "asce7-16") * spec.sd(lp["T_eff"]), rel=1e-5)
-    from bearing_model.groundmotion import synthetic
+    from bearing_model.analysis.groundmotion import synthetic
 
     gm = synthetic(duration=20.0, dt=0.01, pga=4.0, seed=3)
     rec = DisplacementSpectrum.from_record(gm.dt, gm.ag_x)

@@ -243,29 +243,18 @@ def test_scalar_and_vectorised_rig_force_agree():
     assert fx[0] == pytest.approx(4000.0 * a[0, 0])  # at rest: inertia only
 
 
-def test_old_import_paths_give_the_one_definition():
-    import importlib
-
-    import bearing_model.calibration as cal
-    import bearing_model.mcap_log as old
+def test_import_paths_give_the_one_definition():
     import rig_bridge
     import rig_bridge.log as rlog
     import rig_bridge.rig as rrig
-    from bearing_model.calibration import report
 
     for name in ("FORMAT_VERSION", "SETPOINT_TOPIC", "MEASUREMENT_TOPIC", "PREDICTION_TOPIC",
                  "EVENT_TOPIC"):
-        assert getattr(old, name) is getattr(F, name) is getattr(rlog, name)
-    assert old.RigEffects is rrig.RigEffects is F.RigEffects
+        assert getattr(F, name) is getattr(rlog, name)
+    assert rrig.RigEffects is F.RigEffects
     assert rlog.SCHEMAS is F.SCHEMAS
     assert rig_bridge.read_log is rlog.read_log is F.read_log
     assert rig_bridge.log_arrays is F.log_arrays
-    assert old.write_rig_log is F.write_rig_log and old.check_log_units is F.check_log_units
-    assert old.RigLog is cal.CalibrationLog and issubclass(old.RigLog, F.RigLog)
-    assert old.read_rig_log is cal.read_calibration_log
-    assert old.estimate_rig_effects is cal.estimate_rig_effects
-    assert old.synthetic_rig_log is cal.synthetic_rig_log
-    assert importlib.import_module("bearing_model.report") is report
 
 
 # -- the rig's clock (issue 13): t_rig, underruns, publish_time ----------------------------------
