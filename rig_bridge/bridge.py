@@ -48,6 +48,7 @@ from typing import Any
 import can
 import numpy as np
 
+from bearing_model.io.rig_codes import BridgeState, EndReason, Mode
 from bearing_model.io.rig_log import (
     DEFAULT_CHUNK_SIZE,
     EVENT_TOPIC,
@@ -56,6 +57,7 @@ from bearing_model.io.rig_log import (
     SETPOINT_TOPIC,
     TOPICS,
 )
+from bearing_model.io.rig_records import Event, Measurement, Setpoint
 from bearing_model.spec import BearingSpec
 
 from . import codec as C
@@ -78,7 +80,8 @@ Progress = Callable[[dict[str, Any]], None]
 _COUNTERS = ("n_setpoints", "n_measurements", "seq_gaps", "deadline_misses", "malformed_frames",
              "can_errors", "model_errors", "stale_measurements", "events", "miss_bursts",
              "underruns", "status_reports", "wakeups")
-_HB_STATE = {"run": 1, "ramp_to_hold": 2, "hold": 3}
+_HB_STATE: dict[str, int] = {Mode.RUN: BridgeState.RUN, Mode.RAMP_TO_HOLD: BridgeState.RAMP_TO_HOLD,
+                             Mode.HOLD: BridgeState.HOLD}
 #: RUN and END are repeated this often [s] until the rig shows it got them (lossy buses).
 _RESEND_S = 0.01
 
@@ -141,8 +144,8 @@ class RunState:
     motion: Motion
     logger: McapLogger | None = None
     counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(_COUNTERS, 0))
-    mode: str = "run"  # run | ramp_to_hold | hold | estop
-    end_reason: str = "completed"
+    mode: str = Mode.RUN  # a Mode
+    end_reason: str = EndReason.COMPLETED  # an EndReason
     k: int = 0  # the latest setpoint's seq (the seq of events)
     next_k: int = 0  # next setpoint to send
     cycle: int = 0  # protocol cycle of the latest setpoint
@@ -300,8 +303,8 @@ class Bridge:
             st.last_event[kind] = now
         st.counts["events"] += 1
         if st.logger:
-            st.logger.log(EVENT_TOPIC, {"seq": st.k, "kind": kind, "level": level,
-                                        "message": message, "data": data or {}})
+            st.logger.log(EVENT_TOPIC, Event(seq=st.k, kind=kind, level=level,  # type: ignore[arg-type]
+                                             message=message, data=data or {}).to_message())
 
     def _can_error(self, st: RunState, message: str) -> None:
         st.counts["can_errors"] += 1
@@ -387,10 +390,10 @@ class Bridge:
             self._underruns(st, und, S)
         ux, uy, vx, vy, W = (float(m[k]) for k in ("ux", "uy", "vx", "vy", "W"))
         Fx, Fy = float(m["Fx"]), float(m["Fy"])
-        meas = {"seq": S, "t": S * self.dt, "t_rig": S * self.dt, "ux": ux, "uy": uy,
-                "vx": vx, "vy": vy, "W": W, "Fx": Fx, "Fy": Fy,
-                "temperature": float(m.get("temperature", 0.0)), "status": status,
-                "rtt": rtt if rtt == rtt else -1.0, "underruns": c["underruns"]}
+        meas = Measurement(seq=S, t=S * self.dt, t_rig=S * self.dt, ux=ux, uy=uy, vx=vx, vy=vy,
+                           W=W, Fx=Fx, Fy=Fy, temperature=float(m.get("temperature", 0.0)),
+                           status=status, rtt=rtt if rtt == rtt else -1.0,
+                           underruns=c["underruns"]).to_message()
         if st.clock is not None:
             st.clock.report(S, t_rx)
         c["n_measurements"] += 1
@@ -528,8 +531,8 @@ class Bridge:
                 self._event(st, "hold", "info", "holding", {"ux": prev[0], "uy": prev[1]})
             st.k, st.cycle = k, nxt[1]
             cmd = motion.cmd
-            recs.append({"seq": k, "t": k * self.dt, "ux": cmd[0], "uy": cmd[1], "W": cmd[2],
-                         "mode": st.mode, "cycle": st.cycle})
+            recs.append(Setpoint(seq=k, t=k * self.dt, ux=cmd[0], uy=cmd[1], W=cmd[2],
+                                 mode=st.mode, cycle=st.cycle).to_message())  # type: ignore[arg-type]
             st.next_k = k + 1
         if recs:
             for fr in self.codec.encode_setpoints(recs[0]["seq"],

@@ -27,6 +27,8 @@ from typing import Any
 
 import cantools
 
+from bearing_model.io.rig_codes import Command, RigState, Status
+
 from .errors import RigError
 
 DBC_CLASSIC = Path(__file__).with_name("rig.dbc")
@@ -42,12 +44,12 @@ BRIDGE_IDS = frozenset({CMD_ID, SETPOINT_ID, SETPOINT_FD_ID, SETPOINT_FD4_ID, HB
 RIG_IDS = frozenset({MEAS_POS_ID, MEAS_VEL_ID, MEAS_FORCE_ID, MEAS_FD_ID, RIG_STATUS_ID,
                      HB_RIG_ID})
 
-# commands (CMD.command); END: the stream ends with seq ``arg`` (mod 65536)
-CMD_NONE, CMD_RUN, CMD_HOLD, CMD_STOP, CMD_ESTOP, CMD_RESET, CMD_END = 0, 1, 2, 3, 4, 5, 6
-# status bits (MEAS_FORCE.status / MEAS_FD.status); UNDERRUN: this tick had no setpoint
-ST_HOLD, ST_ESTOP, ST_LIMIT, ST_SATURATED, ST_UNDERRUN = 1, 2, 4, 8, 16
-# rig heartbeat state bits (HB_RIG.state): running, holding, e-stop, stopped by an underrun
-HB_RUNNING, HB_HOLD, HB_ESTOP, HB_UNDERRUN_STOP = 1, 2, 4, 8
+# the members of the codes (bearing_model.io.rig_codes, the DBCs' value tables) by their
+# short names: commands (CMD.command), status bits (MEAS_FORCE/MEAS_FD.status), rig heartbeat
+# state bits (HB_RIG.state)
+CMD_NONE, CMD_RUN, CMD_HOLD, CMD_STOP, CMD_ESTOP, CMD_RESET, CMD_END = Command
+ST_HOLD, ST_ESTOP, ST_LIMIT, ST_SATURATED, ST_UNDERRUN = Status
+HB_RUNNING, HB_HOLD, HB_ESTOP, HB_UNDERRUN_STOP = RigState
 #: RIG_STATUS: the modulo of its tick, and the level that means "stream complete"
 STATUS_SEQ_MODULO, LEVEL_COMPLETE = 1 << 24, 4095
 #: Status reports per second the bus-load budget assumes (``status_interval_s`` 5 ms).

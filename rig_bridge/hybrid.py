@@ -48,6 +48,7 @@ from bearing_model.io.rig_log import (
     MEASUREMENT_TOPIC,
     PREDICTION_TOPIC,
 )
+from bearing_model.io.rig_records import HybridState, Prediction
 from bearing_model.spec import BearingSpec
 
 from .bridge import Bridge, BridgeOptions, Progress, RunState
@@ -286,9 +287,9 @@ class HybridCore:
         self.twin.commit()
         self.divergence += self._alpha * (abs(fb - pr.Fx) - self.divergence)
         self.divergence_max = max(self.divergence_max, self.divergence)
-        self.prediction = {"seq": j, "Fx": float(pr.Fx), "Fy": 0.0, "N": float(pr.N),
-                           "mu": float(pr.mu), "r": float(pr.r), "Fx_total": pr.Fx + frx,
-                           "Fy_total": 0.0}
+        self.prediction = Prediction(seq=j, Fx=float(pr.Fx), Fy=0.0, N=float(pr.N),
+                                     mu=float(pr.mu), r=float(pr.r), Fx_total=pr.Fx + frx,
+                                     Fy_total=0.0).to_message()
         return fb, float(pr.Fx)
 
     def _reseed(self, j: int, u: float, v: float) -> tuple[float, float]:
@@ -359,13 +360,12 @@ class HybridCore:
         else:
             self.ready = n  # asking for tick n ends the stream
         E = sch.energies()
-        rec = {"seq": j, "t": j * self.s.h, "ag": float(self.s.ag[j]),
-               "u_floors": [float(x) for x in sch.d], "ux_target": d,
-               "ux_command": float(self.cmd[j]), "ux_measured": m["ux"] if m else math.nan,
-               "Fx_measured": fb, "Fx_used": r, "Fx_predicted": fp,
-               "divergence": self.divergence, "E_error": self.E_error}
-        rec.update(zip(ENERGY_TERMS, E, strict=True))
-        return rec
+        return HybridState(seq=j, t=j * self.s.h, ag=float(self.s.ag[j]),
+                           u_floors=[float(x) for x in sch.d], ux_target=d,
+                           ux_command=float(self.cmd[j]),
+                           ux_measured=m["ux"] if m else math.nan, Fx_measured=fb, Fx_used=r,
+                           Fx_predicted=fp, divergence=self.divergence, E_error=self.E_error,
+                           **dict(zip(ENERGY_TERMS, E, strict=True))).to_message()
 
     def diverged(self) -> bool:
         """The divergence stop: the running mean of |measured - twin| [N] beyond the threshold,

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, TypeAlias
 
 from bearing_model.element import Response, State, VFSBearing
+from bearing_model.io.rig_records import Prediction
 from bearing_model.spec import BearingSpec, load_bearing
 
 from .rig import RigEffects
@@ -178,8 +179,8 @@ class Twin:
         frx, fry = self.effects.force(vx, vy, ax, ay, W)
         ftx, fty = r.Fx + frx, r.Fy + fry
         self.errors.compare(Fx, Fy, r.Fx, r.Fy, ftx, fty)
-        return {"seq": seq, "Fx": float(r.Fx), "Fy": float(r.Fy), "N": float(r.N),
-                "mu": float(r.mu), "r": float(r.r), "Fx_total": ftx, "Fy_total": fty}
+        return Prediction(seq=seq, Fx=float(r.Fx), Fy=float(r.Fy), N=float(r.N), mu=float(r.mu),
+                          r=float(r.r), Fx_total=ftx, Fy_total=fty).to_message()
 
 
 __all__ = ["AccelerationWindow", "BearingSource", "KernelBearing", "Twin", "TwinErrors",

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..io.rig_log import SHORT_NAMES, RigEffects, RigLog
+from ..io.rig_log import RigEffects, RigLog
 from .smoothing import smooth, smooth_derivative
 
 #: Relative spread of W (5th to 95th percentile over the median) an empty run needs for the
@@ -53,18 +53,20 @@ def rig_force(effects: RigEffects, t: np.ndarray, vx: np.ndarray, vy: np.ndarray
     return effects.force_array(svx, svy, ax, ay, W)
 
 
-def compensation_effects(effects: RigEffects) -> dict[str, float]:
-    """The effects as the ``compensation`` block of a calibrated bearing file names them
-    (:data:`~bearing_model.io.rig_log.SHORT_NAMES`)."""
-    return {short: float(getattr(effects, name)) for short, name in SHORT_NAMES.items()}
+def compensation_effects(effects: RigEffects) -> dict[str, float | int]:
+    """The effects as the ``compensation`` block of a calibrated bearing file stores them
+    (:meth:`RigEffects.to_block`: the field names and ``version``)."""
+    return effects.to_block()
 
 
 def effects_from_compensation(comp: Mapping[str, Any] | None) -> RigEffects | None:
     """The effects a ``compensation`` block (of :func:`bearing_force`) removed, or None when it
-    removed nothing."""
+    removed nothing. Any version of the block (an older file's short names:
+    :func:`~bearing_model.io.rig_log.migrate_rig_effects`); :class:`InputError` naming the
+    field for a bad value."""
     if not comp or not comp.get("compensated") or not comp.get("effects"):
         return None
-    return RigEffects(**{SHORT_NAMES[k]: float(v) for k, v in comp["effects"].items()})
+    return RigEffects.from_metadata(comp["effects"], "compensation.effects")
 
 
 def bearing_force(log: RigLog, compensate: bool = True, window_s: float = 0.05

@@ -64,6 +64,7 @@ from .rig_log_read import (
     schema_units,
     skipped_text,
 )
+from .rig_records import Event, HybridState, Measurement, Prediction, Record, Setpoint
 
 FORMAT_VERSION = "1"
 #: Chunk size [bytes] of the writers (about 30-60 ms of data at 1 kHz).
@@ -116,72 +117,14 @@ MEASUREMENT_FIELDS: tuple[str, ...] = ("seq", *SAMPLE_FIELDS)
 
 
 # --------------------------------------------------------------------------------------------
-def _num(unit: str, desc: str) -> dict[str, Any]:
-    return {"type": "number", "unit": unit, "description": desc}
-
-
-def _schema(title: str, properties: dict[str, Any], required: Iterable[str]) -> dict[str, Any]:
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": title,
-            "type": "object", "properties": properties, "required": list(required)}
-
-
-_SEQ = {"type": "integer", "description": "control tick number, 0-based, unwrapped"}
-#: topic -> (schema name, JSON schema); schema encoding ``jsonschema``, message encoding ``json``.
+#: topic -> its message's record class (:mod:`bearing_model.io.rig_records`).
+RECORD_TYPES: dict[str, type[Record]] = {
+    SETPOINT_TOPIC: Setpoint, MEASUREMENT_TOPIC: Measurement, PREDICTION_TOPIC: Prediction,
+    EVENT_TOPIC: Event, HYBRID_TOPIC: HybridState}
+#: topic -> (schema name, JSON schema), generated from the records (``Record.schema``); schema
+#: encoding ``jsonschema``, message encoding ``json``.
 SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
-    SETPOINT_TOPIC: ("vfs_rig.Setpoint", _schema("vfs_rig.Setpoint", {
-        "seq": _SEQ, "t": _num("s", "protocol time"),
-        "ux": _num("m", "commanded displacement x"),
-        "uy": _num("m", "commanded displacement y"),
-        "W": _num("N", "commanded vertical load, compression positive"),
-        "mode": {"type": "string", "enum": ["run", "ramp_to_hold", "hold", "estop"]},
-        "cycle": {"type": "integer", "description": "protocol cycle, 0 in ramps/rests"},
-    }, ("seq", "t", "ux", "uy", "W", "mode", "cycle"))),
-    MEASUREMENT_TOPIC: ("vfs_rig.Measurement", _schema("vfs_rig.Measurement", {
-        "seq": _SEQ, "t": _num("s", "protocol time of the answered setpoint"),
-        "ux": _num("m", "measured displacement x"), "uy": _num("m", "measured displacement y"),
-        "vx": _num("m/s", "measured velocity x"), "vy": _num("m/s", "measured velocity y"),
-        "W": _num("N", "measured vertical load, compression positive"),
-        "Fx": _num("N", "measured horizontal force x (includes rig effects)"),
-        "Fy": _num("N", "measured horizontal force y (includes rig effects)"),
-        "temperature": _num("degC", "specimen temperature"),
-        "status": {"type": "integer", "description": "rig status bits"},
-        "rtt": _num("s", "setpoint-to-measurement round trip"),
-        "t_rig": _num("s", "the rig's clock at the sample, since RUN (the sample time)"),
-        "underruns": {"type": "integer",
-                      "description": "cumulative ticks the rig had no setpoint for"},
-    }, MEASUREMENT_FIELDS)),
-    PREDICTION_TOPIC: ("vfs_rig.Prediction", _schema("vfs_rig.Prediction", {
-        "seq": _SEQ,
-        "Fx": _num("N", "predicted bearing force x"),
-        "Fy": _num("N", "predicted bearing force y"),
-        "N": _num("N", "predicted normal force"),
-        "mu": {"type": "number", "unit": "1", "description": "mobilised friction coefficient"},
-        "r": _num("m", "radial displacement"),
-        "Fx_total": _num("N", "prediction plus rig effects x"),
-        "Fy_total": _num("N", "prediction plus rig effects y"),
-    }, ("seq", "Fx", "Fy", "N", "mu"))),
-    EVENT_TOPIC: ("vfs_rig.Event", _schema("vfs_rig.Event", {
-        "seq": {"type": "integer"}, "kind": {"type": "string"},
-        "level": {"type": "string", "enum": ["info", "warning", "error"]},
-        "message": {"type": "string"}, "data": {"type": "object"},
-    }, ("seq", "kind", "level", "message"))),
-    HYBRID_TOPIC: ("vfs_rig.HybridState", _schema("vfs_rig.HybridState", {
-        "seq": _SEQ, "t": _num("s", "the record's time of this step (rig time / time scale)"),
-        "ag": _num("m/s^2", "ground acceleration x"),
-        "u_floors": {"type": "array", "items": {"type": "number"}, "unit": "m", "description":
-                     "displacements relative to the ground, levels 0 (isolation slab) .. roof"},
-        "ux_target": _num("m", "the integrator's isolator displacement of this step"),
-        "ux_command": _num("m", "the setpoint the rig played at this tick"),
-        "ux_measured": _num("m", "measured platen displacement"),
-        "Fx_measured": _num("N", "measured force less the rig's known effects (one bearing)"),
-        "Fx_used": _num("N", "the bearing force entering the integrator (after compensation)"),
-        "Fx_predicted": _num("N", "the twin's force at the measured kinematics"),
-        "divergence": _num("N", "running mean of |Fx_measured - Fx_predicted|"),
-        **{k: _num("J", f"energy {k[2:]} (docs/hybrid.md)") for k in (
-            "E_input", "E_kinetic", "E_damping", "E_strain", "E_bearing", "E_residual",
-            "E_error")},
-    }, ("seq", "t", "ag", "ux_target", "ux_command", "Fx_measured", "Fx_used"))),
-}
+    topic: (rec.TITLE, rec.schema()) for topic, rec in RECORD_TYPES.items()}
 #: SI unit of each measured sample field, as the measurement schema declares it.
 _SI_UNITS = {k: SCHEMAS[MEASUREMENT_TOPIC][1]["properties"][k]["unit"] for k in SAMPLE_FIELDS}
 
@@ -191,10 +134,13 @@ RIG_FRICTION_FORMULA = (
     "F_rig = (rig_friction_N + rig_friction_coeff*W) * tanh(|v|/rig_friction_vref_m_s) * v/|v|"
     " + rig_viscous_Ns_per_m * v; F_measured = F_bearing + platen_mass_kg * a + F_rig"
 )
-#: Short names of the fields in the calibration's former ``RigEffects`` (``platen_mass``, ...):
-#: still readable as attributes, and the names of the removed effects in a calibrated bearing
-#: file (``calibration.source.compensation.effects``, a format kept as it was).
-SHORT_NAMES = {
+#: The version of a stored rig-effects block (a log's ``rig_effects`` metadata, a calibrated
+#: bearing file's ``calibration.source.compensation.effects``): its ``version`` key. Version 2
+#: names the fields as :class:`RigEffects` does; version 1 (no ``version`` key) allowed the
+#: short names below too (a calibrated file's ``platen_mass``, ...), renamed on read.
+RIG_EFFECTS_VERSION = 2
+#: Version 1's short names -> the fields (:func:`migrate_rig_effects`).
+V1_SHORT_NAMES = {
     "platen_mass": "platen_mass_kg",
     "friction_N": "rig_friction_N",
     "friction_coeff": "rig_friction_coeff",
@@ -237,19 +183,13 @@ class RigEffects:
     noise_F_N: float = 0.0
     noise_W_N: float = 0.0
 
-    def __getattr__(self, name: str) -> float:
-        """The :data:`SHORT_NAMES` (``platen_mass``, ...) as read-only aliases for old code."""
-        try:
-            return float(object.__getattribute__(self, SHORT_NAMES[name]))
-        except KeyError:
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}"
-                                 ) from None
-
     @classmethod
-    def from_metadata(cls, md: Mapping[str, str], where: str = "rig_effects") -> RigEffects:
-        """From a ``rig_effects`` metadata record (string values; missing keys: the defaults);
-        :class:`InputError` naming ``where.key`` for a value that is not a finite number >= 0
-        (``rig_friction_vref_m_s`` > 0)."""
+    def from_metadata(cls, md: Mapping[str, Any], where: str = "rig_effects") -> RigEffects:
+        """From a stored rig-effects block (a ``rig_effects`` metadata record, string values, or
+        a calibrated file's ``effects``; missing keys: the defaults), any version
+        (:func:`migrate_rig_effects`); :class:`InputError` naming ``where.key`` for a value
+        that is not a finite number >= 0 (``rig_friction_vref_m_s`` > 0)."""
+        md = migrate_rig_effects(md, where)
         kw: dict[str, float] = {}
         for f in fields(cls):
             if f.name not in md:
@@ -265,10 +205,18 @@ class RigEffects:
         return cls(**kw)
 
     def to_metadata(self) -> dict[str, str]:
-        """The ``rig_effects`` metadata record: every field (floats in ``repr``) and ``formula``."""
+        """The ``rig_effects`` metadata record: every field (floats in ``repr``), ``formula`` and
+        ``version`` (:data:`RIG_EFFECTS_VERSION`)."""
         md = {f.name: repr(float(getattr(self, f.name))) for f in fields(self)}
         md["formula"] = RIG_FRICTION_FORMULA
+        md["version"] = str(RIG_EFFECTS_VERSION)
         return md
+
+    def to_block(self) -> dict[str, float | int]:
+        """The effects as a JSON block (a calibrated file's ``compensation.effects``): every
+        field [SI] and ``version``."""
+        return {**{f.name: float(getattr(self, f.name)) for f in fields(self)},
+                "version": RIG_EFFECTS_VERSION}
 
     @property
     def any(self) -> bool:
@@ -303,6 +251,30 @@ class RigEffects:
         fx = self.platen_mass_kg * ax + fr * dx + self.rig_viscous_Ns_per_m * vx
         fy = self.platen_mass_kg * ay + fr * dy + self.rig_viscous_Ns_per_m * vy
         return fx, fy
+
+
+def migrate_rig_effects(block: Mapping[str, Any], where: str = "rig_effects") -> dict[str, Any]:
+    """A stored rig-effects block in the current spelling (:data:`RIG_EFFECTS_VERSION`), without
+    its ``version`` key: version 1 (no ``version``) has its :data:`V1_SHORT_NAMES` renamed;
+    :class:`InputError` naming ``where.version`` for a version this reader does not know, and
+    ``where.key`` for a field given under both spellings."""
+    out = dict(block)
+    ver = out.pop("version", 1)
+    try:
+        v = int(str(ver))
+    except ValueError:
+        v = -1
+    if v not in (1, RIG_EFFECTS_VERSION):
+        raise InputError(f"unsupported rig-effects version {ver!r} (this reader: 1 to "
+                         f"{RIG_EFFECTS_VERSION})", field=f"{where}.version")
+    if v == 1:
+        for short, name in V1_SHORT_NAMES.items():
+            if short in out:
+                if name in out:
+                    raise InputError(f"both {short!r} and {name!r} given",
+                                     field=f"{where}.{name}")
+                out[name] = out.pop(short)
+    return out
 
 
 #: The ``eucentre-sim`` rig's effects (plausible magnitudes, not a lab's data): the default of a
@@ -753,7 +725,8 @@ __all__ = [
     "MEASUREMENT_FIELDS", "MEASUREMENT_TOPIC", "PREDICTION_TOPIC", "RIG_FRICTION_FORMULA",
     "HYBRID_TOPIC", "HYBRID_TOPICS", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES",
     "MAX_MAGNITUDE", "MAX_MESSAGE_BYTES", "MessageError", "RigEffects", "RigLog", "RigLogWriter",
-    "SAMPLE_FIELDS", "SCHEMAS", "SETPOINT_TOPIC", "SHORT_NAMES", "Samples", "TOPICS",
+    "RECORD_TYPES", "RIG_EFFECTS_VERSION", "SAMPLE_FIELDS", "SCHEMAS", "SETPOINT_TOPIC",
+    "Samples", "TOPICS", "V1_SHORT_NAMES", "migrate_rig_effects",
     "check_log_units", "check_message", "check_messages", "load_json", "log_arrays",
     "metadata_strings", "read_log", "read_messages", "read_rig_log", "skipped_text",
     "write_rig_log",

@@ -97,7 +97,7 @@ def test_compensation_removes_inertia_and_rig_friction(tmp_path):
     err = np.sqrt(np.mean((fb - m["Fx_true"]) ** 2))
     assert raw_err > 5e3
     assert err < 250.0
-    assert info["compensated"] and info["effects"]["platen_mass"] == 8000.0
+    assert info["compensated"] and info["effects"]["platen_mass_kg"] == 8000.0
     fx, _, info2 = log.bearing_force(compensate=False)
     np.testing.assert_array_equal(fx, log.Fx)
     assert info2 == {"compensated": False, "reason": "disabled"}
@@ -267,15 +267,15 @@ def test_empty_run_separates_load_proportional_friction_only_if_w_varies(tmp_pat
     synthetic_rig_log(p, dummy, harmonic_protocol(0.2, 0.4, 2), effects=eff, seed=5,
                       write_effects=False, W_ripple=ripple)
     est, stats = estimate_rig_effects(read_calibration_log(p))
-    assert est.platen_mass == pytest.approx(6000.0, rel=0.02)
-    assert est.viscous == pytest.approx(3000.0, rel=0.05)
+    assert est.platen_mass_kg == pytest.approx(6000.0, rel=0.02)
+    assert est.rig_viscous_Ns_per_m == pytest.approx(3000.0, rel=0.05)
     if ripple > W_SPREAD_FOR_CW:
         assert stats["friction_coeff_identified"] == 1.0
-        assert est.friction_N == pytest.approx(2000.0, rel=0.03)
-        assert est.friction_coeff == pytest.approx(0.0015, rel=0.03)
+        assert est.rig_friction_N == pytest.approx(2000.0, rel=0.03)
+        assert est.rig_friction_coeff == pytest.approx(0.0015, rel=0.03)
     else:
-        assert stats["friction_coeff_identified"] == 0.0 and est.friction_coeff == 0.0
-        assert est.friction_N == pytest.approx(2000.0 + 0.0015 * W0, rel=0.01)
+        assert stats["friction_coeff_identified"] == 0.0 and est.rig_friction_coeff == 0.0
+        assert est.rig_friction_N == pytest.approx(2000.0 + 0.0015 * W0, rel=0.01)
     assert stats["friction_at_median_W_N"] == pytest.approx(2000.0 + 0.0015 * W0, rel=0.03)
 
 
@@ -292,10 +292,10 @@ def test_empty_run_characterises_the_rig(tmp_path):
     prot = harmonic_protocol(0.2, 0.4, 2)
     synthetic_rig_log(empty, dummy, prot, effects=eff, seed=5, write_effects=False)
     est, stats = estimate_rig_effects(read_calibration_log(empty))
-    assert est.platen_mass == pytest.approx(6000.0, rel=0.05)
-    assert est.friction_N + est.friction_coeff * W0 == pytest.approx(2000.0 + 0.0015 * W0,
+    assert est.platen_mass_kg == pytest.approx(6000.0, rel=0.05)
+    assert est.rig_friction_N + est.rig_friction_coeff * W0 == pytest.approx(2000.0 + 0.0015 * W0,
                                                                      rel=0.05)
-    assert est.viscous == pytest.approx(3000.0, rel=0.2)
+    assert est.rig_viscous_Ns_per_m == pytest.approx(3000.0, rel=0.2)
     assert stats["rmse_N"] < 300.0
     spec = BearingSpec.from_dict({**load_bearing("table2.5-group2").to_dict(), "rings": [
         {"outer_radius": 0.15, "friction": {"law": "mokha", "mu_max": 0.05, "mu_ratio": 0.5,
@@ -321,3 +321,33 @@ def test_empty_run_characterises_the_rig(tmp_path):
     # without any compensation the rig's friction biases mu_max
     raw = fit(read_calibration_log(run).to_record(), spec)
     assert abs(raw.ring_params["mu_max"][0] / 0.05 - 1) > 0.02
+
+
+def test_an_old_calibrated_file_s_compensation_block_reads(tmp_path):
+    """A calibrated bearing file written before issue 27 named the removed effects by their
+    short names, without ``version``: read through the migration, written back in the one
+    spelling with ``version``."""
+    from bearing_model.calibration.rig_effects import (
+        compensation_effects,
+        effects_from_compensation,
+    )
+    from bearing_model.io.rig_log import EUCENTRE_SIM_EFFECTS, RIG_EFFECTS_VERSION
+
+    old = {"calibration": {"source": {"compensation": {
+        "compensated": True, "rms_removed_N": 10.0, "peak_removed_N": 20.0,
+        "effects": {"platen_mass": 5000.0, "friction_N": 1500.0, "friction_coeff": 0.001,
+                    "friction_vref": 0.002, "viscous": 2000.0, "noise_u": 1e-6,
+                    "noise_v": 1e-4, "noise_F": 200.0, "noise_W": 1000.0}}}}}
+    p = tmp_path / "old-calibrated.json"
+    p.write_text(json.dumps(old))
+    comp = json.loads(p.read_text())["calibration"]["source"]["compensation"]
+    eff = effects_from_compensation(comp)
+    assert eff == EUCENTRE_SIM_EFFECTS
+    new = compensation_effects(eff)
+    assert new["version"] == RIG_EFFECTS_VERSION and "platen_mass" not in new
+    assert new["platen_mass_kg"] == 5000.0
+    assert effects_from_compensation({"compensated": True, "effects": new}) == eff
+    bad = {"compensated": True, "effects": {"platen_mass": "heavy"}}
+    with pytest.raises(InputError) as e:
+        effects_from_compensation(bad)
+    assert e.value.field == "compensation.effects.platen_mass_kg"

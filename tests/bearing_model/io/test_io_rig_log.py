@@ -196,10 +196,11 @@ def test_rig_effects_field_names_are_the_metadata_and_rig_file_keys():
 
     names = [f.name for f in fields(F.RigEffects)]
     md = F.EUCENTRE_SIM_EFFECTS.to_metadata()
-    assert list(md) == [*names, "formula"] and md["formula"] == RIG_FRICTION_FORMULA
+    assert list(md) == [*names, "formula", "version"] and md["formula"] == RIG_FRICTION_FORMULA
+    assert md["version"] == str(F.RIG_EFFECTS_VERSION) == "2"
     assert F.RigEffects.from_metadata(md) == F.EUCENTRE_SIM_EFFECTS
     assert set(load_rig("eucentre-sim").to_dict()["effects"]) == set(names)
-    assert set(F.SHORT_NAMES.values()) == set(names)
+    assert set(F.V1_SHORT_NAMES.values()) == set(names)
     # the two meanings of a missing key: a log's means "no such effect", a rig file's eucentre-sim
     assert F.RigEffects.from_metadata({"platen_mass_kg": "10.0"}) == F.RigEffects(
         platen_mass_kg=10.0)
@@ -209,12 +210,34 @@ def test_rig_effects_field_names_are_the_metadata_and_rig_file_keys():
     assert RigDescription().effects == load_rig(None).effects == F.EUCENTRE_SIM_EFFECTS
 
 
-def test_rig_effects_short_names_read_the_fields():
+def test_rig_effects_have_one_spelling():
     e = F.EUCENTRE_SIM_EFFECTS
-    for short, name in F.SHORT_NAMES.items():
-        assert getattr(e, short) == getattr(e, name)
-    with pytest.raises(AttributeError, match="platen_mas"):
-        _ = e.platen_mas  # a typo is still an error
+    for short in F.V1_SHORT_NAMES:
+        with pytest.raises(AttributeError, match=short):
+            getattr(e, short)
+    block = e.to_block()
+    assert block["version"] == F.RIG_EFFECTS_VERSION and not set(block) & set(F.V1_SHORT_NAMES)
+    assert F.RigEffects.from_metadata(block) == e
+
+
+def test_rig_effects_version_1_blocks_are_migrated():
+    """A version-1 block (no ``version``): a calibrated file's short names, or a log's long
+    ones, read as the fields; an unknown version or a field given twice names the key."""
+    e = F.EUCENTRE_SIM_EFFECTS
+    old = {short: getattr(e, name) for short, name in F.V1_SHORT_NAMES.items()}
+    assert F.RigEffects.from_metadata(old) == e
+    assert F.migrate_rig_effects({"platen_mass": 1.0, "formula": "x"}) == {
+        "platen_mass_kg": 1.0, "formula": "x"}
+    assert F.RigEffects.from_metadata({"platen_mass_kg": "3.0"}) == F.RigEffects(
+        platen_mass_kg=3.0)  # a version-1 log's metadata
+    with pytest.raises(InputError, match="unsupported rig-effects version") as err:
+        F.RigEffects.from_metadata({"version": "3"})
+    assert err.value.field == "rig_effects.version"
+    with pytest.raises(InputError, match="both") as err:
+        F.migrate_rig_effects({"platen_mass": 1.0, "platen_mass_kg": 2.0}, "x")
+    assert err.value.field == "x.platen_mass_kg"
+    with pytest.raises(InputError):  # version 2 has no short names
+        F.RigEffects.from_metadata({"version": 2, "platen_mass": "x", "noise_F_N": "bad"})
 
 
 @pytest.mark.parametrize("key, value, text", [

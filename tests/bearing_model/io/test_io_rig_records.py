@@ -1,0 +1,100 @@
+"""The rig log's typed records (issue 27): generated schemas byte-for-byte those of format
+version 1, the records' messages, and the codes against the DBCs' value tables."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cantools
+import pytest
+
+from bearing_model.io import rig_log as F
+from bearing_model.io.rig_codes import VALUE_TABLES, Command, Level, Mode, RigState, Status
+from bearing_model.io.rig_log_read import check_message, scan
+from bearing_model.io.rig_records import Event, HybridState, Measurement, Prediction, Setpoint
+
+ROOT = Path(__file__).resolve().parents[3]
+V1 = json.loads((Path(__file__).with_name("data") / "rig_log_schemas_v1.json").read_text())
+DBCS = (ROOT / "rig_bridge" / "rig.dbc", ROOT / "rig_bridge" / "rig_fd.dbc")
+
+
+def test_generated_schemas_are_the_bytes_of_format_version_1():
+    assert F.FORMAT_VERSION == "1"
+    assert set(F.SCHEMAS) == set(V1) == set(F.HYBRID_TOPICS)
+    for topic, (name, schema) in F.SCHEMAS.items():
+        assert name == V1[topic]["name"]
+        assert json.dumps(schema).encode() == V1[topic]["data"].encode(), topic
+
+
+def test_the_example_log_holds_the_generated_schemas_and_reads():
+    path = ROOT / "examples" / "data" / "rig-log.mcap"
+    s = scan(path, (Exception,))
+    assert s.complete
+    by_topic = {ch.topic: s.schemas[ch.schema_id] for ch in s.channels.values()}
+    for topic, sch in by_topic.items():
+        assert sch.name == F.SCHEMAS[topic][0]
+        assert sch.data == json.dumps(F.SCHEMAS[topic][1]).encode(), topic
+    log = F.read_rig_log(path)
+    assert log.n > 0 and log.n_skipped == 0
+
+
+def test_schema_types_come_from_the_field_types():
+    props = Setpoint.schema()["properties"]
+    assert props["mode"] == {"type": "string", "enum": [m.value for m in Mode]}
+    assert props["seq"]["type"] == "integer" and props["ux"]["unit"] == "m"
+    ev = Event.schema()
+    assert ev["properties"]["level"]["enum"] == [m.value for m in Level]
+    assert ev["properties"]["data"] == {"type": "object"}
+    assert ev["required"] == ["seq", "kind", "level", "message"]
+    h = HybridState.schema()["properties"]["u_floors"]
+    assert h["type"] == "array" and h["items"] == {"type": "number"}
+
+
+def test_records_make_messages_that_match_their_schema():
+    recs = [
+        Setpoint(seq=0, t=0.0, ux=1e-3, uy=0.0, W=7.8e5, mode=Mode.RUN, cycle=1),
+        Measurement(seq=0, t=0.0, ux=1e-3, uy=0.0, vx=0.0, vy=0.0, W=7.8e5, Fx=1.0, Fy=0.0,
+                    status=Status.HOLD | Status.UNDERRUN, underruns=2),
+        Prediction(seq=0, Fx=1.0, Fy=0.0, N=7.8e5, mu=0.05),
+        Event(seq=0, kind="start", level=Level.INFO, message="go", data={"a": 1}),
+        HybridState(seq=0, t=0.0, ag=0.1, ux_target=0.0, ux_command=0.0, Fx_measured=0.0,
+                    Fx_used=0.0, u_floors=[0.0, 1e-3], E_error=0.5),
+    ]
+    for rec in recs:
+        msg = rec.to_message()
+        assert None not in msg.values()  # optional fields left out, not null
+        check_message(json.loads(json.dumps(msg)), type(rec).schema())
+    m = recs[1].to_message()
+    assert "rtt" not in m and json.dumps(m["status"]) == "17"
+    assert json.dumps(recs[0].to_message()["mode"]) == '"run"'
+
+
+def _tables(path: Path) -> dict[tuple[str, str], dict[int, str]]:
+    db = cantools.database.load_file(str(path))
+    return {(m.name, s.name): {int(k): str(v) for k, v in s.choices.items()}
+            for m in db.messages for s in m.signals if s.choices}
+
+
+@pytest.mark.parametrize("path", DBCS, ids=lambda p: p.name)
+def test_dbc_value_tables_are_the_codes_both_ways(path):
+    tables = _tables(path)
+    assert tables, "the DBC has no value tables"
+    names = {m.name for m in cantools.database.load_file(str(path)).messages}
+    # every DBC value table is a code, names and numbers alike
+    for key, table in tables.items():
+        assert key in VALUE_TABLES, f"{path.name}: {key} has no enum"
+        assert table == {int(m): m.name for m in VALUE_TABLES[key]}, key
+    # every code of a signal this DBC has is a value table in it
+    for (msg, sig), enum in VALUE_TABLES.items():
+        if msg in names:
+            assert (msg, sig) in tables, f"{path.name}: {msg}.{sig} lacks VAL_"
+            assert {m.name: int(m) for m in enum} == {v: k for k, v in tables[msg, sig].items()}
+
+
+def test_the_codec_uses_the_codes():
+    from rig_bridge import codec as C
+
+    assert C.CMD_END is Command.END and C.CMD_RUN == 1
+    assert C.ST_UNDERRUN is Status.UNDERRUN and C.ST_HOLD == 1
+    assert C.HB_UNDERRUN_STOP is RigState.UNDERRUN_STOP
