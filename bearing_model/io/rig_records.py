@@ -84,7 +84,7 @@ class Record:
 
     def to_message(self) -> dict[str, Any]:
         """The message as the log stores it (JSON-ready; optional fields that are ``None``
-        left out). A fresh dict."""
+        left out). A fresh dict. (Each record class has its own, unrolled: :func:`_record`.)"""
         d = self.__dict__.copy()
         for k in self._OPTIONAL:
             if d[k] is None:
@@ -93,9 +93,17 @@ class Record:
 
 
 def _record(cls: type[Record]) -> type[Record]:
-    """Finish a record class: its optional fields (default ``None``)."""
+    """Finish a record class: its optional fields (default ``None``) and its
+    :meth:`~Record.to_message` with one test per optional field (the control loop builds up to
+    three records per tick at 2 kHz: a loop over the names costs a third more)."""
     cls._OPTIONAL = tuple(f.name for f in fields(cls)  # type: ignore[arg-type]
                           if f.default is None)
+    body = "".join(f"    if d[{k!r}] is None:\n        del d[{k!r}]\n" for k in cls._OPTIONAL)
+    ns: dict[str, Any] = {}
+    exec(f"def to_message(self):\n    d = self.__dict__.copy()\n{body}    return d\n", ns)
+    ns["to_message"].__doc__ = Record.to_message.__doc__
+    ns["to_message"].__qualname__ = f"{cls.__qualname__}.to_message"
+    cls.to_message = ns["to_message"]  # type: ignore[method-assign]
     return cls
 
 

@@ -98,3 +98,40 @@ def test_the_codec_uses_the_codes():
     assert C.CMD_END is Command.END and C.CMD_RUN == 1
     assert C.ST_UNDERRUN is Status.UNDERRUN and C.ST_HOLD == 1
     assert C.HB_UNDERRUN_STOP is RigState.UNDERRUN_STOP
+
+
+_DOC_TYPES = {"int": "integer", "float": "number", "string": "string", "object": "object",
+              "array": "array"}
+
+
+def _doc_tables() -> dict[str, list[list[str]]]:
+    """docs/rig-log-format.md's field tables by topic: the rows' cells."""
+    out: dict[str, list[list[str]]] = {}
+    topic = None
+    for line in (ROOT / "docs" / "rig-log-format.md").read_text().splitlines():
+        if line.startswith("### `/"):
+            topic = line.split("`")[1]
+            out[topic] = []
+        elif line.startswith("## "):
+            topic = None
+        elif topic and line.startswith("| `"):
+            out[topic].append([c.strip() for c in line.strip("|").split("|")])
+    return out
+
+
+def test_the_format_doc_lists_the_records_fields():
+    """Each topic's table in docs/rig-log-format.md names the record's fields in order, with
+    their types and units (the schemas are generated: the doc is checked against them)."""
+    tables = _doc_tables()
+    assert set(tables) == set(F.SCHEMAS)
+    for topic, rows in tables.items():
+        props = F.SCHEMAS[topic][1]["properties"]
+        names: list[str] = []
+        for row in rows:
+            fields_ = [n.strip("` ") for n in row[0].split(",")]
+            names += fields_
+            for n in fields_:
+                assert _DOC_TYPES[row[1]] == props[n]["type"], (topic, n)
+                if len(row) == 4:  # field | type | unit | meaning
+                    assert row[2] == props[n].get("unit", "-").replace("1", "-"), (topic, n)
+        assert names == list(props), topic
