@@ -491,16 +491,16 @@ class Bridge:
         if st.mode == "run" and (stop := safety.stall(st.next_k, late)):
             self._begin_stop(st, *stop)
         if self._estop.is_set() and st.mode != "estop":
-            st.mode = "estop"
-            st.end_reason = "estop"
+            st.mode = Mode.ESTOP
+            st.end_reason = EndReason.ESTOP
             self._send(st, self.codec.encode_command(st.k, C.CMD_ESTOP))
             self._event(st, "estop", "error", "E-stop: E-STOP sent, run ends", {})
             return False
         if st.mode == "run" and self._stop_req.is_set():
-            self._begin_stop(st, "stop_requested", "stop requested")
+            self._begin_stop(st, EndReason.STOP_REQUESTED, "stop requested")
         if st.rig_stopped:
             if st.end_reason == "completed":
-                st.end_reason = "underrun"
+                st.end_reason = EndReason.UNDERRUN
             return False
         return True
 
@@ -508,9 +508,9 @@ class Bridge:
                     data: dict[str, Any] | None = None) -> None:
         if st.mode != "run":
             return
-        st.mode = "ramp_to_hold"
+        st.mode = Mode.RAMP_TO_HOLD
         st.end_reason = reason
-        self._event(st, reason, "error" if reason != "stop_requested" else "info",
+        self._event(st, reason, "error" if reason != EndReason.STOP_REQUESTED else "info",
                     f"{message}: controlled stop, ramp to hold", data)
 
     # -- the stream ------------------------------------------------------------------------------
@@ -646,7 +646,7 @@ class Bridge:
             self._loop(st)
         except BaseException:
             if st.end_reason == "completed":
-                st.end_reason = "error"
+                st.end_reason = EndReason.ERROR
             raise
         finally:
             try:
@@ -676,7 +676,7 @@ class Bridge:
         ``measurement_loss``."""
         lost = measurement_loss(st.counts)
         if st.end_reason == "completed" and lost > self.opt.max_loss:
-            st.end_reason = "measurement_loss"
+            st.end_reason = EndReason.MEASUREMENT_LOSS
             self._event(st, "measurement_loss", "error", f"{100 * lost:.1f} % of the measurements"
                         f" lost (max_loss {100 * self.opt.max_loss:g} %)", {"loss": lost})
         summary = st.summary(wall, cpu, self.opt.rate, self.protocol, self.log_path or "",
@@ -702,7 +702,7 @@ class Bridge:
         t_end = now() + wait
         while st.rig_state < 0:
             if now() > t_end:
-                st.end_reason = "no_rig"
+                st.end_reason = EndReason.NO_RIG
                 raise RigError(f"no heartbeat from the rig within {wait:g} s"
                                " (is vfs rig-sim / the rig controller on this bus?)")
             self._poll_until(st, now() + 0.01)

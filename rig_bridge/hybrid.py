@@ -42,6 +42,7 @@ import numpy as np
 from bearing_model.analysis import run_analysis
 from bearing_model.analysis.groundmotion import GroundMotion, load_ground_motion
 from bearing_model.analysis.structure import Structure, load_structure
+from bearing_model.io.rig_codes import EndReason
 from bearing_model.io.rig_log import (
     HYBRID_TOPIC,
     HYBRID_TOPICS,
@@ -543,7 +544,7 @@ class HybridBridge(Bridge):
         if not run:
             return
         if core.diverged():
-            self._begin_stop(st, "divergence", f"measured force departs from the twin's by"
+            self._begin_stop(st, EndReason.DIVERGENCE, f"measured force departs from the twin's by"
                              f" {core.divergence:.4g} N on average (threshold"
                              f" {self.setup.divergence_N:.4g} N)",
                              {"divergence_N": core.divergence, "seq": S})

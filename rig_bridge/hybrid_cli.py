@@ -11,6 +11,8 @@ import signal
 import sys
 from typing import Any
 
+from bearing_model.io.rig_codes import EndReason
+
 from .cli import _bus_args, _open, _pin, report_run
 
 #: place in ``vfs --help`` (after the rig commands)
@@ -60,7 +62,8 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
                                      "wait_for_rig_s": args.wait_for_rig})
     if args.rehearse:
         core = rehearse(setup, rig, args.specimen, friction_drift=args.friction_drift)
-        summary: dict[str, Any] = {"end_reason": "diverged" if core.diverged() else "completed",
+        summary: dict[str, Any] = {"end_reason": EndReason.DIVERGED if core.diverged()
+                                   else EndReason.COMPLETED,
                                    **core.summary()}
     else:
         _pin(args)

@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from bearing_model.io.rig_codes import EndReason
+
 from .protocols import Protocol
 from .rig import RigLimits
 
@@ -45,11 +47,11 @@ class Safety:
         """Force or displacement trip on a measurement ([m], [N])."""
         F = math.hypot(Fx, Fy)
         if F > self.trip_force_N:
-            return ("trip_force", f"|F| = {F:.4g} N exceeds trip {self.trip_force_N:.4g} N",
+            return (EndReason.TRIP_FORCE, f"|F| = {F:.4g} N exceeds trip {self.trip_force_N:.4g} N",
                     {"F": F})
         u = max(abs(ux), abs(uy))
         if u > self.trip_displacement_m:
-            return ("trip_displacement",
+            return (EndReason.TRIP_DISPLACEMENT,
                     f"|u| = {u:.4g} m exceeds trip {self.trip_displacement_m:.4g} m",
                     {"ux": ux, "uy": uy})
         return None
@@ -58,14 +60,14 @@ class Safety:
         """Tick ``k`` sent ``late`` [s] after its deadline: later than ``max_late_s``?"""
         if self.max_late_s is None or not late > self.max_late_s:
             return None
-        return ("stall", f"bridge stalled: tick {k} late by {late * 1e3:.0f} ms"
+        return (EndReason.STALL, f"bridge stalled: tick {k} late by {late * 1e3:.0f} ms"
                 f" (max_late {self.max_late_s * 1e3:.0f} ms)", {"late_s": late})
 
     def watchdog(self, silent_s: float, last_seq: int) -> Stop | None:
         """No complete measurement for ``silent_s`` [s] (the last was tick ``last_seq``)."""
         if not silent_s > self.watchdog_s:
             return None
-        return ("watchdog", f"no measurement for {silent_s * 1e3:.0f} ms"
+        return (EndReason.WATCHDOG, f"no measurement for {silent_s * 1e3:.0f} ms"
                 f" (watchdog {self.watchdog_s * 1e3:.0f} ms)", {"last_seq": last_seq})
 
 
