@@ -40,7 +40,7 @@ import re
 import struct
 import time
 from collections import defaultdict
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Self
@@ -301,6 +301,25 @@ def metadata_strings(data: Mapping[str, Any]) -> dict[str, str]:
     return out
 
 
+def _not_json(o: Any) -> Any:
+    raise TypeError(f"Object of type {type(o).__name__} is not JSON serializable")
+
+
+def compact_json() -> Callable[[Any], str]:
+    """The writer's JSON encoder: what ``json.JSONEncoder(separators=(",", ":"),
+    allow_nan=False).encode`` gives (``ValueError`` for NaN/inf), with its C encoder built once
+    (``json`` builds one per call: about 2 us of a measurement's 5 us). No circular-reference
+    check (a message is a tree)."""
+    from json import encoder
+
+    make = getattr(encoder, "c_make_encoder", None)
+    if make is None:  # pragma: no cover - Pythons without the C accelerator
+        return json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+    enc = make(None, _not_json, encoder.encode_basestring_ascii, None, ":", ",", False, False,
+               False)
+    return lambda o: "".join(enc(o, 0))
+
+
 class RigLogWriter:
     """The writer core of the format, in mcap's own lifecycle: :meth:`start` (header, metadata,
     attachments, then one ``jsonschema`` schema and one ``json`` channel per topic),
@@ -316,7 +335,7 @@ class RigLogWriter:
         self._w = Writer(stream, chunk_size=chunk_size, compression=CompressionType.NONE)
         self._library = library
         self._channels: dict[str, int] = {}
-        self._dumps = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+        self._dumps = compact_json()
 
     def start(self, metadata: Mapping[str, Mapping[str, Any]] | None = None,
               attachments: Iterable[tuple[str, str, bytes]] = (), *,
