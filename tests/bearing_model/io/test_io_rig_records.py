@@ -135,3 +135,17 @@ def test_the_format_doc_lists_the_records_fields():
                 if len(row) == 4:  # field | type | unit | meaning
                     assert row[2] == props[n].get("unit", "-").replace("1", "-"), (topic, n)
         assert names == list(props), topic
+
+
+def test_the_writer_encoder_is_json_s_compact_encoder():
+    old = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
+    new = F.compact_json()
+    for msg in ({"seq": 1, "t": 0.1, "mode": Mode.HOLD, "status": Status.HOLD | Status.LIMIT},
+                {"seq": 2, "kind": "x", "message": "é \"q\"\n", "data": {"a": [1, 2.5, None]}},
+                {"u_floors": [1e-300, -0.0, 1e15], "b": True, "n": None}):
+        assert new(msg) == old(msg)
+    for bad in ({"x": float("nan")}, {"x": [float("inf")]}):
+        with pytest.raises(ValueError):
+            new(bad)
+    with pytest.raises(TypeError):
+        new({"x": object()})
