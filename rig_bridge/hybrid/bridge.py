@@ -43,12 +43,14 @@ import numpy as np
 from bearing_model.analysis import run_analysis
 from bearing_model.analysis.groundmotion import GroundMotion, load_ground_motion
 from bearing_model.analysis.structure import Structure, load_structure
+from bearing_model.io.rig_codes import EndReason
 from bearing_model.io.rig_log import (
     HYBRID_TOPIC,
     HYBRID_TOPICS,
     MEASUREMENT_TOPIC,
     PREDICTION_TOPIC,
 )
+from bearing_model.io.rig_records import HybridState, Prediction
 from bearing_model.spec import BearingSpec
 
 from ..checks import (
@@ -290,9 +292,9 @@ class HybridCore:
         self.twin.commit()
         self.divergence += self._alpha * (abs(fb - pr.Fx) - self.divergence)
         self.divergence_max = max(self.divergence_max, self.divergence)
-        self.prediction = {"seq": j, "Fx": float(pr.Fx), "Fy": 0.0, "N": float(pr.N),
-                           "mu": float(pr.mu), "r": float(pr.r), "Fx_total": pr.Fx + frx,
-                           "Fy_total": 0.0}
+        self.prediction = Prediction(seq=j, Fx=float(pr.Fx), Fy=0.0, N=float(pr.N),
+                                     mu=float(pr.mu), r=float(pr.r), Fx_total=pr.Fx + frx,
+                                     Fy_total=0.0).to_message()
         return fb, float(pr.Fx)
 
     def _reseed(self, j: int, u: float, v: float) -> tuple[float, float]:
@@ -363,13 +365,12 @@ class HybridCore:
         else:
             self.ready = n  # asking for tick n ends the stream
         E = sch.energies()
-        rec = {"seq": j, "t": j * self.s.h, "ag": float(self.s.ag[j]),
-               "u_floors": [float(x) for x in sch.d], "ux_target": d,
-               "ux_command": float(self.cmd[j]), "ux_measured": m["ux"] if m else math.nan,
-               "Fx_measured": fb, "Fx_used": r, "Fx_predicted": fp,
-               "divergence": self.divergence, "E_error": self.E_error}
-        rec.update(zip(ENERGY_TERMS, E, strict=True))
-        return rec
+        return HybridState(seq=j, t=j * self.s.h, ag=float(self.s.ag[j]),
+                           u_floors=[float(x) for x in sch.d], ux_target=d,
+                           ux_command=float(self.cmd[j]),
+                           ux_measured=m["ux"] if m else math.nan, Fx_measured=fb, Fx_used=r,
+                           Fx_predicted=fp, divergence=self.divergence, E_error=self.E_error,
+                           **dict(zip(ENERGY_TERMS, E, strict=True))).to_message()
 
     def diverged(self) -> bool:
         """The divergence stop: the running mean of |measured - twin| [N] beyond the threshold,
@@ -537,8 +538,8 @@ class HybridSource(SetpointSource):
         if not run:
             return True
         if core.diverged():
-            ctl.controlled_stop(st, "divergence", f"measured force departs from the twin's by"
-                                f" {core.divergence:.4g} N on average (threshold"
+            ctl.controlled_stop(st, EndReason.DIVERGENCE, "measured force departs from the"
+                                f" twin's by {core.divergence:.4g} N on average (threshold"
                                 f" {self.setup.divergence_N:.4g} N)",
                                 {"divergence_N": core.divergence, "seq": S})
             return True

@@ -49,12 +49,14 @@ from typing import Any
 
 import can
 
+from bearing_model.io.rig_codes import BridgeState, EndReason, Mode
 from bearing_model.io.rig_log import (
     DEFAULT_CHUNK_SIZE,
     EVENT_TOPIC,
     MEASUREMENT_TOPIC,
     SETPOINT_TOPIC,
 )
+from bearing_model.io.rig_records import Event, Measurement, Setpoint
 from bearing_model.spec import BearingSpec
 
 from ..checks import DEFAULT_MAX_LOSS, check_bridge_options, check_log_path, check_look_ahead
@@ -77,7 +79,8 @@ MEAS_PARTS_CLASSIC = frozenset({"MEAS_POS", "MEAS_VEL", "MEAS_FORCE"})
 MEAS_PARTS_FD = frozenset({"MEAS_FD"})
 #: Progress callback, called from the control thread with :meth:`RunState.status` dicts.
 Progress = Callable[[dict[str, Any]], None]
-_HB_STATE = {"run": 1, "ramp_to_hold": 2, "hold": 3}
+_HB_STATE: dict[str, int] = {Mode.RUN: BridgeState.RUN, Mode.RAMP_TO_HOLD: BridgeState.RAMP_TO_HOLD,
+                             Mode.HOLD: BridgeState.HOLD}
 #: RUN and END are repeated this often [s] until the rig shows it got them (lossy buses).
 _RESEND_S = 0.01
 
@@ -226,8 +229,8 @@ class Bridge:
             st.last_event[kind] = now
         st.counts["events"] += 1
         if st.records:
-            st.records.log(EVENT_TOPIC, {"seq": st.k, "kind": kind, "level": level,
-                                       "message": message, "data": data or {}})
+            st.records.log(EVENT_TOPIC, Event(seq=st.k, kind=kind, level=level,  # type: ignore[arg-type]
+                                              message=message, data=data or {}).to_message())
 
     def _can_error(self, st: RunState, message: str) -> None:
         st.counts["can_errors"] += 1
@@ -315,10 +318,10 @@ class Bridge:
             self._underruns(st, und, S)
         ux, uy, vx, vy, W = (float(m[k]) for k in ("ux", "uy", "vx", "vy", "W"))
         Fx, Fy = float(m["Fx"]), float(m["Fy"])
-        meas = {"seq": S, "t": S * self.dt, "t_rig": S * self.dt, "ux": ux, "uy": uy,
-                "vx": vx, "vy": vy, "W": W, "Fx": Fx, "Fy": Fy,
-                "temperature": float(m.get("temperature", 0.0)), "status": status,
-                "rtt": rtt if rtt == rtt else -1.0, "underruns": c["underruns"]}
+        meas = Measurement(seq=S, t=S * self.dt, t_rig=S * self.dt, ux=ux, uy=uy, vx=vx, vy=vy,
+                           W=W, Fx=Fx, Fy=Fy, temperature=float(m.get("temperature", 0.0)),
+                           status=status, rtt=rtt if rtt == rtt else -1.0,
+                           underruns=c["underruns"]).to_message()
         if st.clock is not None:
             st.clock.report(S, t_rx)
         c["n_measurements"] += 1
@@ -412,16 +415,16 @@ class Bridge:
         if st.mode == "run" and (stop := safety.stall(st.next_k, late)):
             self.controlled_stop(st, *stop)
         if self._estop.is_set() and st.mode != "estop":
-            st.mode = "estop"
-            st.end_reason = "estop"
+            st.mode = Mode.ESTOP
+            st.end_reason = EndReason.ESTOP
             self._send(st, self.codec.encode_command(st.k, C.CMD_ESTOP))
             self._event(st, "estop", "error", "E-stop: E-STOP sent, run ends", {})
             return False
         if st.mode == "run" and self._stop_req.is_set():
-            self.controlled_stop(st, "stop_requested", "stop requested")
+            self.controlled_stop(st, EndReason.STOP_REQUESTED, "stop requested")
         if st.rig_stopped:
             if st.end_reason == "completed":
-                st.end_reason = "underrun"
+                st.end_reason = EndReason.UNDERRUN
             return False
         return True
 
@@ -430,9 +433,9 @@ class Bridge:
         """Begin the controlled stop (ramp to hold) with ``end_reason`` ``reason``, once."""
         if st.mode != "run":
             return
-        st.mode = "ramp_to_hold"
+        st.mode = Mode.RAMP_TO_HOLD
         st.end_reason = reason
-        self._event(st, reason, "error" if reason != "stop_requested" else "info",
+        self._event(st, reason, "error" if reason != EndReason.STOP_REQUESTED else "info",
                     f"{message}: controlled stop, ramp to hold", data)
 
     # -- the stream ------------------------------------------------------------------------------
@@ -453,8 +456,8 @@ class Bridge:
                 self._event(st, "hold", "info", "holding", {"ux": prev[0], "uy": prev[1]})
             st.k, st.cycle = k, nxt[1]
             cmd = motion.cmd
-            recs.append({"seq": k, "t": k * self.dt, "ux": cmd[0], "uy": cmd[1], "W": cmd[2],
-                         "mode": st.mode, "cycle": st.cycle})
+            recs.append(Setpoint(seq=k, t=k * self.dt, ux=cmd[0], uy=cmd[1], W=cmd[2],
+                                 mode=st.mode, cycle=st.cycle).to_message())  # type: ignore[arg-type]
             st.next_k = k + 1
         if recs:
             for fr in self.codec.encode_setpoints(recs[0]["seq"],
@@ -565,7 +568,7 @@ class Bridge:
             self._loop(st)
         except BaseException:
             if st.end_reason == "completed":
-                st.end_reason = "error"
+                st.end_reason = EndReason.ERROR
             raise
         finally:
             try:
@@ -597,7 +600,7 @@ class Bridge:
         extra = self.source.finish(st, st.records)
         lost = measurement_loss(st.counts)
         if st.end_reason == "completed" and lost > self.opt.max_loss:
-            st.end_reason = "measurement_loss"
+            st.end_reason = EndReason.MEASUREMENT_LOSS
             self._event(st, "measurement_loss", "error", f"{100 * lost:.1f} % of the measurements"
                         f" lost (max_loss {100 * self.opt.max_loss:g} %)", {"loss": lost})
         summary = st.summary(wall, cpu, self.opt.rate, self.protocol, self.log_path or "",
@@ -625,7 +628,7 @@ class Bridge:
         t_end = now() + wait
         while st.rig_state < 0:
             if now() > t_end:
-                st.end_reason = "no_rig"
+                st.end_reason = EndReason.NO_RIG
                 raise RigTimeoutError(wait, f"no heartbeat from the rig within {wait:g} s"
                                       " (is vfs rig-sim / the rig controller on this bus?)")
             self._poll_until(st, now() + 0.01)

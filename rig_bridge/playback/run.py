@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from bearing_model.io.rig_codes import EndReason, Mode
+
 from ..link.stream import Assembly, RigClock, RigReports
 from ..log import McapLogger
 from ..safety import Motion
@@ -40,8 +42,8 @@ class RunState:
     sinks: Sinks  # where the measurements go: the records' sinks, then the twin
     logger: McapLogger | None = None
     counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTERS, 0))
-    mode: str = "run"  # run | ramp_to_hold | hold | estop
-    end_reason: str = "completed"
+    mode: str = Mode.RUN  # a Mode
+    end_reason: str = EndReason.COMPLETED  # an EndReason
     k: int = 0  # the latest setpoint's seq (the seq of events)
     next_k: int = 0  # next setpoint to send
     cycle: int = 0  # protocol cycle of the latest setpoint
