@@ -16,7 +16,7 @@ from bearing_model.io.rig_records import Event, HybridState, Measurement, Predic
 
 ROOT = Path(__file__).resolve().parents[3]
 V1 = json.loads((Path(__file__).with_name("data") / "rig_log_schemas_v1.json").read_text())
-DBCS = (ROOT / "rig_bridge" / "rig.dbc", ROOT / "rig_bridge" / "rig_fd.dbc")
+DBCS = (ROOT / "rig_bridge" / "link" / "rig.dbc", ROOT / "rig_bridge" / "link" / "rig_fd.dbc")
 
 
 def test_generated_schemas_are_the_bytes_of_format_version_1():
@@ -93,7 +93,7 @@ def test_dbc_value_tables_are_the_codes_both_ways(path):
 
 
 def test_the_codec_uses_the_codes():
-    from rig_bridge import codec as C
+    from rig_bridge.link import codec as C
 
     assert C.CMD_END is Command.END and C.CMD_RUN == 1
     assert C.ST_UNDERRUN is Status.UNDERRUN and C.ST_HOLD == 1
