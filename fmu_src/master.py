@@ -39,16 +39,15 @@ from typing import Any
 
 import numpy as np
 
-from bearing_model.errors import VFSError
-
 BEARING_IN = ("ux", "uy", "vx", "vy", "W")
 BEARING_OUT = ("Fx", "Fy", "N", "mu", "k_xx", "k_yy")
 STRUCT_IN = ("Fx", "Fy")
 STRUCT_OUT = ("ux", "uy", "vx", "vy", "W")
 
 
-class CoSimError(VFSError, RuntimeError):
-    """An FMU returned an error status during the co-simulation."""
+class CoSimError(RuntimeError):
+    """An FMU returned an error status during the co-simulation. (This module runs in an
+    interpreter with fmpy and numpy only, without bearing_model: hence no VFSError base.)"""
 
 
 def make_callbacks(sink: list[str], level: int = 3) -> Any:

@@ -33,10 +33,8 @@ def test_the_error_types_are_also_the_builtin_a_caller_catches():
 
     assert issubclass(BakeError, VFSError) and issubclass(BakeError, ValueError)
     assert issubclass(MessageError, VFSError) and issubclass(MessageError, ValueError)
-    from fmu_src.master import CoSimError
     from fmu_src.native_fmu import NativeBuildError
 
-    assert issubclass(CoSimError, VFSError) and issubclass(CoSimError, RuntimeError)
     assert issubclass(NativeBuildError, VFSError) and issubclass(NativeBuildError, RuntimeError)
     e = RigTimeoutError(0.5, "no heartbeat")
     assert e.timeout == 0.5 and str(e) == "no heartbeat"
