@@ -8,13 +8,20 @@ built first when missing) whose modelDescription start values are those paramete
 ``resources/vfs_parameters.txt`` holds the same values for the binary, which reads it at
 instantiation (it also carries the baked FMU's own GUID / instantiation token).
 
-What the native element cannot represent is refused with :class:`BakeError` naming it: more
-rings than the FMU has, a friction law without the kernel's exponential form (the law object's
-``kernel_form()``; Coulomb, Mokha, VelDependent or a registered law of that kind), one whose
-exponential has no Mokha form (a VelDependent ring whose slow friction exceeds its fast one), a
-flat surface, ``k_init`` instead of ``activation_displacement``, non-default iteration settings.
-After the mapping the bearing the FMU will build is compared with the source law by law (kernel
-parameters to 1e-12): never a silently different model.
+It also writes ``resources/vfs_kernel_params.txt``: the bearing's packed kernel parameters
+(:mod:`fmu_src.packed`: the ``vfs_params`` of :func:`bearing_model.fast.compile_params`, with a
+format version and a CRC-32), which the binary runs while the shape parameters keep their start
+values. The bearing is validated here, in Python, once (:class:`bearing_model.BearingSpec`, the
+law objects); the binary only checks the kernel's invariants. A law of another kernel kind
+than the Mokha form of the FMU parameters (ptv; an exponential whose slow friction exceeds its
+fast one) is baked through the packed parameters only: its ring[i].mu_max/mu_ratio/alpha keep
+the template's start values and cannot be changed (an error in the FMU).
+
+What the native FMU cannot represent is refused with :class:`BakeError` naming it: more rings
+than the FMU has, a friction law without a kernel form (``kernel_form()``), a flat surface,
+``k_init`` instead of ``activation_displacement``, non-default iteration settings. For a
+bearing of Mokha-form rings the bearing the FMU parameters build is compared with the source
+law by law (kernel parameters to 1e-12): never a silently different model.
 """
 
 from __future__ import annotations
@@ -30,12 +37,22 @@ from typing import Any
 from xml.etree import ElementTree as ET
 
 from bearing_model.errors import VFSError
+from fmu_src import packed
 
 PARAM_FILE = "resources/vfs_parameters.txt"
 
 
 class BakeError(VFSError, ValueError):
     """The bearing cannot be baked into the native FMU (the message names why)."""
+
+
+def mokha_or_none(law: Any) -> Any:
+    """The :class:`bearing_model.friction.Mokha` law of a ring's kernel form, or None when it
+    has none (another kernel kind, e.g. ptv, or an exponential outside the Mokha form)."""
+    try:
+        return mokha_form(law, "")
+    except BakeError:
+        return None
 
 
 def mokha_form(law: Any, where: str) -> Any:
@@ -77,14 +94,22 @@ def fmu_parameters(spec: Any, n_max: int = 5) -> dict[str, float | int]:
                                  "n_rings": spec.n_rings,
                                  "activation_displacement": spec.activation_displacement}
     for i, ring in enumerate(spec.rings, start=1):
-        mokha = mokha_form(ring.friction, f"rings[{i - 1}].friction")
-        mu, ratio, alpha = mokha.mu_max, mokha.mu_ratio, mokha.alpha
         p[f"ring[{i}].outer_radius"] = ring.outer_radius
-        p[f"ring[{i}].mu_max"] = mu
-        p[f"ring[{i}].mu_ratio"] = ratio
-        p[f"ring[{i}].alpha"] = alpha
-    _check_same(spec, p)
+        mokha = mokha_or_none(ring.friction)
+        if mokha is None:  # the packed kernel parameters carry the law (tunable: no)
+            continue
+        p[f"ring[{i}].mu_max"] = mokha.mu_max
+        p[f"ring[{i}].mu_ratio"] = mokha.mu_ratio
+        p[f"ring[{i}].alpha"] = mokha.alpha
+    if tunable(spec):
+        _check_same(spec, p)
     return p
+
+
+def tunable(spec: Any) -> bool:
+    """Whether the FMU parameters describe ``spec`` exactly (every ring has a Mokha form): a
+    baked FMU whose shape parameters change then rebuilds the bearing from them."""
+    return all(mokha_or_none(r.friction) is not None for r in spec.rings)
 
 
 def _check_same(spec: Any, p: dict[str, float | int]) -> None:
@@ -130,7 +155,7 @@ def bake(spec: Any, template: Path, out: Path, source: str) -> Path:
             names = z.namelist()
             md = z.read("modelDescription.xml")
             members = {n: z.read(n) for n in names
-                       if n not in ("modelDescription.xml", PARAM_FILE)}
+                       if n not in ("modelDescription.xml", PARAM_FILE, packed.FILE)}
         root = ET.fromstring(md)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, KeyError, ET.ParseError, EOFError) as exc:
         raise BakeError(f"--template {template}: not a native VFS FMU ({type(exc).__name__}: "
@@ -140,7 +165,8 @@ def bake(spec: Any, template: Path, out: Path, source: str) -> Path:
     params = fmu_parameters(spec, n_max)
     key = "guid" if fmi == 2 else "instantiationToken"
     text = "\n".join(f"{k} = {_number(v)}" for k, v in params.items())
-    digest = hashlib.sha256((root.get(key, "") + text).encode()).digest()
+    digest = hashlib.sha256((root.get(key, "") + text + packed.body(spec, tunable(spec)))
+                            .encode()).digest()
     tok = "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
     root.set(key, tok)
     name = spec.meta.get("name") if hasattr(spec, "meta") else None
@@ -169,11 +195,16 @@ def bake(spec: Any, template: Path, out: Path, source: str) -> Path:
         members[f"{DOC}/index.html"] = index_html(body, native=True).encode()
     # a temporary file of its own beside --out, renamed onto it when complete, removed on any
     # failure (a full disk) or signal
+    try:
+        kernel_text = packed.text(spec, tunable(spec), shown)
+    except packed.PackError as exc:
+        raise BakeError(f"bearing: {exc}") from None
     with atomic_write(out, "wb") as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("modelDescription.xml", body)
         for n, data in members.items():
             z.writestr(n, data)
         z.writestr(PARAM_FILE, "\n".join([*header, text]) + "\n")
+        z.writestr(packed.FILE, kernel_text)
     return out
 
 

@@ -118,6 +118,16 @@ def bearing_bounds() -> list[str]:
             f"#define VFS_MAX_LOAD {MAX_LOAD!r}"]
 
 
+def packed_defines() -> list[str]:
+    """The packed kernel parameter file's name, format and version (fmu_src/packed.py: their
+    one owner) as C defines for fmu_src/native/vfs_fmu_packed.c."""
+    from fmu_src import packed
+
+    return [f'#define VFS_PACKED_FILE "{Path(packed.FILE).name}"',
+            f'#define VFS_PACKED_FORMAT "{packed.FORMAT}"',
+            f'#define VFS_PACKED_VERSION_TEXT "{packed.VERSION}"']
+
+
 def max_substeps(script: Path = SLAVE) -> int:
     """The slave's bound on the sub-steps of one doStep (the native FMUs get the same)."""
     return int(load_slave_module(script).MAX_SUBSTEPS)
@@ -185,7 +195,7 @@ def c_header(table: list[Variable], tok: str) -> str:
         f'#define VFS_TOKEN "{tok}"',
         f"#define VFS_LAYOUT_HASH 0x{layout_hash(table):08x}u",
         f"#define VFS_MAX_SUBSTEPS {max_substeps()}",
-        *bearing_bounds(), "",
+        *bearing_bounds(), *packed_defines(), "",
     ]
     for v in table:
         if "[" not in v.name:

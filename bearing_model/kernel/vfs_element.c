@@ -598,16 +598,39 @@ int vfs_trial(const vfs_params *p, const vfs_state *committed, double ux, double
 
 /* ---- parameters, histories, ABI ------------------------------------------------------------ */
 
+/* The invariants of one ring's law (finite parameters; mu >= 0 at every speed; a PTV law's
+ * switches are bits of VFS_PTV_*, its thermal properties > 0). */
+static int law_ok(const vfs_law *law) {
+    int j;
+    for (j = 0; j < VFS_LAW_PARAM_MAX; j++)
+        if (!isfinite(law->p[j])) return 0;
+    switch (law->kind) {
+    case VFS_LAW_EXP: /* mu ranges from p[0] - p[1] (v = 0) to p[0] (v -> inf) */
+        return law->p[0] >= 0.0 && law->p[0] - law->p[1] >= 0.0 && law->p[2] >= 0.0;
+    case VFS_LAW_PTV: {
+        const double sw = law->p[3];
+        const double all = VFS_PTV_PRESSURE + VFS_PTV_TEMPERATURE + VFS_PTV_VELOCITY;
+        return law->p[0] >= 0.0 && law->p[2] >= 0.0 && sw == floor(sw) && sw >= 0.0 &&
+               sw <= all && law->p[4] > 0.0 && law->p[5] > 0.0;
+    }
+    default:
+        return 0;
+    }
+}
+
 int vfs_check_params(const vfs_params *p, int *where) {
     int k;
     *where = -1;
-    if (p->n_rings < 1 || p->n_rings > VFS_MAX_RINGS || !(p->r0 > 0.0) || !(p->ke > 0.0) ||
-        p->max_iter < 1 || !(p->R > 0.0) || (p->vertical != VFS_VERTICAL_LOAD &&
-                                             p->vertical != VFS_VERTICAL_DISPLACEMENT))
+    if (p->n_rings < 1 || p->n_rings > VFS_MAX_RINGS || !(p->r0 > 0.0) || !isfinite(p->r0) ||
+        !(p->ke > 0.0) || !isfinite(p->ke) || p->max_iter < 1 || !(p->R > 0.0) ||
+        (p->flat != 0 && p->flat != 1) || (!p->flat && !isfinite(p->R)) ||
+        (p->n_dep != 0 && p->n_dep != 1) || !(p->tol > 0.0) || !isfinite(p->tol) ||
+        !(p->kc >= 0.0) || !isfinite(p->kc) || !(p->kt >= 0.0) || !isfinite(p->kt) ||
+        (p->vertical != VFS_VERTICAL_LOAD && p->vertical != VFS_VERTICAL_DISPLACEMENT))
         return VFS_ERR_PARAMS;
     for (k = 0; k < p->n_rings; k++) {
-        if (!law_known(p->law[k].kind) || !(p->radii[k] > 0.0) || !isfinite(p->radii[k]) ||
-            (k > 0 && !(p->radii[k] > p->radii[k - 1]))) {
+        if (!law_known(p->law[k].kind) || !law_ok(&p->law[k]) || !(p->radii[k] > 0.0) ||
+            !isfinite(p->radii[k]) || (k > 0 && !(p->radii[k] > p->radii[k - 1]))) {
             *where = k;
             return VFS_ERR_PARAMS;
         }

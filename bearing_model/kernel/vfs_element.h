@@ -132,8 +132,13 @@ int vfs_history(const vfs_params *p, long n, const double *ux, const double *uy,
                 const double *dt, vfs_state *state, double *out, long *err_row,
                 double *err_val);
 
-/* Check the parameters once (ring count, law kinds, radii); VFS_OK or VFS_ERR_PARAMS with the
- * offending ring in *where (-1: not a ring). vfs_history calls it; call it before vfs_trial. */
+/* Check the kernel's invariants once: ring count 1..VFS_MAX_RINGS; r0, ke, tol > 0 and finite,
+ * R > 0 (finite unless flat), kc, kt >= 0 and finite, flat and n_dep 0 or 1, max_iter >= 1, a
+ * known vertical mode; per ring a known law kind with finite parameters and mu >= 0 at every
+ * speed (VFS_LAW_EXP: p[0] >= 0, p[0] - p[1] >= 0, p[2] >= 0; VFS_LAW_PTV: mu_ref >= 0, rate
+ * >= 0, switches an integer of VFS_PTV_* bits, diffusivity and conductivity > 0), radii > 0,
+ * finite and increasing. VFS_OK or VFS_ERR_PARAMS with the offending ring in *where (-1: not
+ * a ring). vfs_history calls it; call it before vfs_trial. */
 int vfs_check_params(const vfs_params *p, int *where);
 
 /* sqrt(x^2 + y^2) with the result of Python's math.hypot (correctly rounded in nearly all cases;

@@ -170,6 +170,10 @@ void *vfs_new(int fmi_version, const char *name, const char *token, const char *
         } else {
             snprintf(path, sizeof path, "%s/%s", inst->resources, PARAM_FILE);
             r = vfs_fmu_read_starts(inst, path, want);
+            if (r <= 0) { /* a baked bearing's packed kernel parameters (fmu_src/packed.py) */
+                snprintf(path, sizeof path, "%s/%s", inst->resources, VFS_PACKED_FILE);
+                r = vfs_fmu_read_packed(inst, path);
+            }
             if (r > 0) {
                 destroy(inst);
                 return NULL;
@@ -339,6 +343,7 @@ int vfs_exit_init(vfs_inst *inst) {
     inst->weight = w;
     inst->built = 0;
     memset(&inst->st, 0, sizeof inst->st);
+    if (inst->packed) memcpy(inst->st.law, inst->pk_law0, sizeof inst->st.law);
     if (vfs_fmu_rebuild(inst)) return VFS_ERROR;
     memset(inst->prev, 0, sizeof inst->prev);
     inst->prev[4] = w;

@@ -4,6 +4,7 @@
  *   vfs_fmu.c         messages, instances (lifecycle, FMI modes), stepping, variable access;
  *   vfs_fmu_params.c  strings, resource URIs, parameter files (baked start values, bearing_file),
  *                     the FMU parameters checked and compiled into the kernel's vfs_params;
+ *   vfs_fmu_packed.c  the baked bearing's packed kernel parameters (vfs_kernel_params.txt);
  *   vfs_fmu_state.c   FMU states: get/set, the validated blob, (de)serialization;
  *   vfs_fmu_registry.c the live instances and states by handle (never an address).
  *
@@ -13,6 +14,7 @@
 
 #include <stddef.h>
 #include <stdint.h>
+#include <stdio.h>
 
 #include "vfs_element.h"
 #include "vfs_fmu.h"
@@ -56,6 +58,13 @@ struct vfs_inst {
     double time;     /* current communication point [s] */
     vfs_params kp;
     vfs_state st;    /* committed element state (plastic displacement, slip, work, law) */
+    /* the baked bearing (resources/vfs_kernel_params.txt, fmu_src/packed.py), when packed: the
+     * kernel parameters but ke, which is k_init > 0, else k_init_mu W / k_init_d */
+    int packed;
+    int pk_tunable; /* 1: the FMU parameters describe it (a change rebuilds from them) */
+    vfs_params pk;
+    double pk_k_init, pk_k_init_mu, pk_k_init_d;
+    double pk_law0[VFS_LAW_STATE_MAX];
 };
 
 /* ---- helpers shared by the core's files (not exported: the FMU builds hide every symbol but
@@ -76,6 +85,16 @@ void vfs_fmu_uri_to_path(const char *uri, char *out, size_t size);
 int vfs_fmu_resources_dir(const char *loc, int is_uri, char *out, size_t size);
 int vfs_fmu_read_starts(vfs_inst *inst, const char *path, char *token);
 int vfs_fmu_rebuild(vfs_inst *inst);
+/* vfs_fmu_params.c, for vfs_fmu_packed.c: a decimal number in the C locale (0 on success); a
+ * regular file of at most 16 MiB opened for reading (see vfs_fmu_params.c: NULL with *err = -2
+ * when absent, VFS_ERROR after logging when not a regular file) */
+int vfs_fmu_parse_number(const char *s, double *v);
+FILE *vfs_fmu_open_regular(vfs_inst *inst, const char *path, const char *where, int *err);
+
+/* vfs_fmu_packed.c: read the packed kernel parameters at `path` into inst->pk (inst->packed =
+ * 1): 0, -2 when there is no such file (an unbaked FMU), VFS_ERROR after logging when the file
+ * is not a valid packed file (format, version, checksum, fields, the kernel's invariants). */
+int vfs_fmu_read_packed(vfs_inst *inst, const char *path);
 
 /* vfs_fmu_registry.c: the process's live objects by handle. add: a new handle for obj (NULL
  * when out of memory); get: the object of a live handle of that kind, else NULL; take: the

@@ -100,7 +100,7 @@ static int find_var(const char *name) {
 
 /* A decimal number in the C locale whatever the host's locale (strtod reads the locale's radix
  * character). Returns 0 on success. */
-static int parse_number(const char *s, double *v) {
+int vfs_fmu_parse_number(const char *s, double *v) {
     char buf[128], *end;
     const char *radix = localeconv()->decimal_point;
     size_t i, n = strlen(s);
@@ -123,7 +123,7 @@ typedef int (*param_cb)(vfs_inst *inst, int var, const char *value, const char *
  * device or too large (never a blocking open or an unbounded read). */
 #define VFS_MAX_PARAM_FILE (16L * 1024 * 1024)
 
-static FILE *open_regular(vfs_inst *inst, const char *path, const char *where, int *err) {
+FILE *vfs_fmu_open_regular(vfs_inst *inst, const char *path, const char *where, int *err) {
     FILE *f;
     long size;
     int regular;
@@ -190,7 +190,7 @@ static int read_param_file(vfs_inst *inst, const char *path, const char *where, 
     char line[1024];
     int no = 0, r = 0;
     long total = 0;
-    FILE *f = open_regular(inst, path, where, &r);
+    FILE *f = vfs_fmu_open_regular(inst, path, where, &r);
     if (f == NULL) return r;
     while (r == 0 && fgets(line, sizeof line, f) != NULL) {
         char *p = line, *eq, *name, *val, *e;
@@ -256,13 +256,13 @@ static int set_value(vfs_inst *inst, int var, const char *val, const char *where
         return 0;
     }
     case VFS_T_INTEGER:
-        if (parse_number(val, &v) || v != floor(v) || fabs(v) > 1e9)
+        if (vfs_fmu_parse_number(val, &v) || v != floor(v) || fabs(v) > 1e9)
             return vfs_fmu_fail(inst, "%s: %s line %d: %s must be an integer, got '%s'", where,
                                 path, no, VFS_VARS[var].name, val);
         integer[var] = (int)v;
         return 0;
     case VFS_T_REAL:
-        if (parse_number(val, &v))
+        if (vfs_fmu_parse_number(val, &v))
             return vfs_fmu_fail(inst, "%s: %s line %d: %s must be a number, got '%s'", where, path,
                                 no, VFS_VARS[var].name, val);
         real[var] = v;
@@ -401,8 +401,45 @@ static int compile(vfs_inst *inst, const param_set *ps, const char *pre) {
     return VFS_OK;
 }
 
+/* The first parameter of the bearing's shape (R, r0, n_rings, ring[i].*,
+ * activation_displacement) that differs from its start value, or -1. */
+static int changed_shape(const vfs_inst *inst) {
+    int i;
+    for (i = 0; i < VFS_NV; i++) {
+        if (!VFS_VARS[i].shape || VFS_VARS[i].causality != VFS_C_PARAMETER) continue;
+        if (VFS_VARS[i].type == VFS_T_REAL && !(inst->real[i] == inst->start_real[i])) return i;
+        if (VFS_VARS[i].type == VFS_T_INTEGER && inst->integer[i] != inst->start_int[i]) return i;
+    }
+    return -1;
+}
+
+/* The baked bearing's packed kernel parameters into inst->kp, ke from the nominal load
+ * (bearing_model.spec.BearingSpec.k_initial: k_init, or mu_1 W / d, the same operations). */
+static int use_packed(vfs_inst *inst) {
+    int where;
+    inst->kp = inst->pk;
+    inst->kp.ke = inst->pk_k_init > 0 ? inst->pk_k_init
+                                      : inst->pk_k_init_mu * inst->weight / inst->pk_k_init_d;
+    if (vfs_check_params(&inst->kp, &where) != 0)
+        return vfs_fmu_fail(inst, "the baked bearing's kernel parameters are invalid (ring %d) "
+                            "with the nominal load W = %.17g N", where + 1, inst->weight);
+    return VFS_OK;
+}
+
+/* A baked bearing whose shape parameters were changed: the FMU parameters describe Mokha rings
+ * only; a ring of another kind cannot be rebuilt from them. */
+static int packed_changed(vfs_inst *inst, int var) {
+    if (inst->pk_tunable) return VFS_OK;
+    return vfs_fmu_fail(inst, "parameter %s: the baked bearing has a friction law that the FMU "
+                        "parameters ring[i].mu_max/mu_ratio/alpha (the Mokha form) cannot "
+                        "describe: its packed kernel parameters (resources/%s) cannot be "
+                        "changed through the FMU parameters; set %s back to its start value "
+                        "or rebake", VFS_VARS[var].name, VFS_PACKED_FILE, VFS_VARS[var].name);
+}
+
 /* (Re)build the kernel parameters from the FMU parameters (or the bearing_file), keeping the
- * committed element state (fmu_src/vfs_bearing_fmu.py: _rebuild). */
+ * committed element state (fmu_src/vfs_bearing_fmu.py: _rebuild). A baked FMU whose shape
+ * parameters are at their (baked) start values runs its packed kernel parameters. */
 int vfs_fmu_rebuild(vfs_inst *inst) {
     char b[40], pre[1200], path[2400];
     const char *f = inst->string[VFS_VR_bearing_file];
@@ -412,12 +449,22 @@ int vfs_fmu_rebuild(vfs_inst *inst) {
     if (!(hmax > 0))
         return vfs_fmu_fail(inst, "parameter max_internal_step: must be > 0 s, got %s",
                             vfs_fmu_num(b, hmax));
+    while (f != NULL && isspace((unsigned char)*f)) f++;
+    if (inst->packed && (f == NULL || !*f)) {
+        int var = changed_shape(inst);
+        if (var < 0) {
+            if (use_packed(inst)) return VFS_ERROR;
+            inst->built = 1;
+            inst->dirty = 0;
+            return VFS_OK;
+        }
+        if (packed_changed(inst, var)) return VFS_ERROR;
+    }
     ps = (param_set *)calloc(1, sizeof *ps);
     if (ps == NULL) return vfs_fmu_fail(inst, "out of memory");
     memcpy(ps->real, inst->real, sizeof ps->real);
     memcpy(ps->integer, inst->integer, sizeof ps->integer);
     pre[0] = 0;
-    while (f != NULL && isspace((unsigned char)*f)) f++;
     if (f != NULL && *f) {
         snprintf(pre, sizeof pre, "parameter bearing_file ('%s')", f);
         snprintf(path, sizeof path, "%s", f);
