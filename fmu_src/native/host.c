@@ -15,6 +15,10 @@
  *                               setup, no initialization); then A and B step M more times:
  *                               "row k FxA FyA FxB FyB" per step, then "resume ... differing D"
  *                               (D: steps whose 9 outputs are not bitwise equal)
+ *   host DIR history FILE HMAX  a displacement history: FILE has lines "t ux uy vx vy W"; W of
+ *                               the first row is the nominal load, max_internal_step = HMAX;
+ *                               before doStep(t[k-1], t[k] - t[k-1]) the inputs of row k are
+ *                               set; prints "Fx Fy temperature" per step (%.17g)
  *
  * DIR is the unzipped FMU. Build: cc -O2 -I GEN host.c -o host -ldl -lm -lpthread
  * (GEN holds vfs_fmu_vars.h); for win64: x86_64-w64-mingw32-gcc -O2 -I GEN host.c -o host.exe */
@@ -424,12 +428,64 @@ static int resume(int n, int m, double h) {
     return differ ? 1 : 0;
 }
 
+/* `host DIR history FILE HMAX` (see the top of this file) */
+static int history(const char *file, double hmax) {
+    FILE *f = fopen(file, "r");
+    double row[6], prev_t = 0.0, out[3];
+    const vr_t vr_hmax = VFS_VR_max_internal_step;
+    const vr_t vr_out[3] = {VFS_VR_Fx, VFS_VR_Fy, VFS_VR_temperature};
+    comp c = NULL;
+    int k = 0, s;
+    if (f == NULL) {
+        printf("cannot open %s\n", file);
+        return 2;
+    }
+    while (fscanf(f, "%lf %lf %lf %lf %lf %lf", &row[0], &row[1], &row[2], &row[3], &row[4],
+                  &row[5]) == 6) {
+        if (k == 0) {
+            c = Inst("history", 1, guid, uri, &cb, 0, 0);
+            if (!c) {
+                printf("instantiate failed\n");
+                fclose(f);
+                return 1;
+            }
+            Setup(c, 0, row[0], 0.0, 0, 0.0);
+            SetReal(c, &vr_hmax, 1, &hmax);
+            EnterInit(c);
+            SetReal(c, &VR_IN[4], 1, &row[5]);
+            if (ExitInit(c) != 0) {
+                printf("exitInitializationMode failed\n");
+                fclose(f);
+                return 1;
+            }
+        } else {
+            s = SetReal(c, VR_IN, 5, row + 1);
+            if (s <= 1) s = DoStep(c, prev_t, row[0] - prev_t, 1);
+            if (s > 1) {
+                printf("step %d status %d\n", k, s);
+                fclose(f);
+                return 1;
+            }
+            GetReal(c, vr_out, 3, out);
+            printf("%.17g %.17g %.17g\n", out[0], out[1], out[2]);
+        }
+        prev_t = row[0];
+        k++;
+    }
+    fclose(f);
+    if (c) {
+        Terminate(c);
+        FreeInst(c);
+    }
+    return k > 0 ? 0 : 2;
+}
+
 int main(int argc, char **argv) {
     int i, n, s;
     double out[9], h, t0;
     comp c;
     if (argc < 3) {
-        fprintf(stderr, "usage: host DIR orbit|bench|threads|mem|errors|resume ...\n");
+        fprintf(stderr, "usage: host DIR orbit|bench|threads|mem|errors|resume|history ...\n");
         return 2;
     }
     load(argv[1]);
@@ -468,6 +524,7 @@ int main(int argc, char **argv) {
     if (strcmp(argv[2], "errors") == 0) return errors();
     if (strcmp(argv[2], "resume") == 0 && argc >= 6)
         return resume(atoi(argv[3]), atoi(argv[4]), atof(argv[5]));
+    if (strcmp(argv[2], "history") == 0 && argc >= 5) return history(argv[3], atof(argv[4]));
     fprintf(stderr, "unknown command %s\n", argv[2]);
     return 2;
 }

@@ -31,16 +31,35 @@ static const char *const FIELD[NF] = {"R", "r0", "tol", "kc", "kt", "flat", "n_r
                                       "vertical", "max_iter", "n_dep", "k_init", "k_init_mu",
                                       "k_init_d", "tunable"};
 
-/* up to `max` numbers separated by blanks into v; the count, or -1 on a bad number */
+/* up to `max` numbers separated by blanks into v (s is cut up in place; re-entrant, unlike
+ * strtok); the count, or -1 on a bad number or more than `max` */
 static int numbers(char *s, double *v, int max) {
     int n = 0;
-    char *tok = strtok(s, " \t");
-    while (tok != NULL) {
-        if (n >= max || vfs_fmu_parse_number(tok, &v[n])) return -1;
+    for (;;) {
+        char *e;
+        while (*s == ' ' || *s == '\t') s++;
+        if (*s == 0) return n;
+        for (e = s; *e && *e != ' ' && *e != '\t'; e++) {}
+        if (*e) *e++ = 0;
+        if (n >= max || vfs_fmu_parse_number(s, &v[n])) return -1;
         n++;
-        tok = strtok(NULL, " \t");
+        s = e;
     }
-    return n;
+}
+
+/* 8 lower- or upper-case hex digits; 0 on success */
+static int hex32(const char *s, uint32_t *out) {
+    uint32_t v = 0;
+    int i;
+    for (i = 0; i < 8; i++) {
+        int c = s[i], d = c >= '0' && c <= '9' ? c - '0'
+                          : c >= 'a' && c <= 'f' ? c - 'a' + 10
+                          : c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1;
+        if (d < 0) return -1;
+        v = v * 16u + (uint32_t)d;
+    }
+    *out = v;
+    return s[8] == 0 ? 0 : -1;
 }
 
 typedef struct {
@@ -139,7 +158,7 @@ static int finish(vfs_inst *inst, const parse_state *ps, const char **msg, int *
 static int parse(vfs_inst *inst, char *text, size_t size, const char *path) {
     char *line = text, *next, *body = NULL;
     int hdr = 0, no = 0, where = -1;
-    unsigned long want = 0;
+    uint32_t want = 0;
     const char *msg = NULL;
     parse_state *ps = (parse_state *)calloc(1, sizeof *ps);
     if (ps == NULL) return vfs_fmu_fail(inst, "instantiate: out of memory");
@@ -150,14 +169,14 @@ static int parse(vfs_inst *inst, char *text, size_t size, const char *path) {
         next = strchr(line, '\n');
         if (next) *next++ = 0;
         if (line[0] == '#' || line[0] == 0) continue;
-        eq = strstr(line, " = ");
-        if (eq == NULL) {
+        eq = strchr(line, '=');
+        if (eq == NULL || eq == line || eq[-1] != ' ' || eq[1] != ' ') {
             msg = "a line is not 'name = value'";
             break;
         }
-        *eq = 0;
+        eq[-1] = 0;
         name = line;
-        val = eq + 3;
+        val = eq + 2;
         for (e = val + strlen(val); e > val && (e[-1] == '\r' || e[-1] == ' '); e--) e[-1] = 0;
         if (hdr == 0) {
             if (strcmp(name, "format") != 0 || strcmp(val, VFS_PACKED_FORMAT) != 0)
@@ -173,19 +192,16 @@ static int parse(vfs_inst *inst, char *text, size_t size, const char *path) {
             }
             hdr = 2;
         } else if (hdr == 2) {
-            char *end;
-            want = strtoul(val, &end, 16);
-            if (strcmp(name, "crc32") != 0 || strlen(val) != 8 || *end != 0) {
+            if (strcmp(name, "crc32") != 0 || hex32(val, &want) != 0) {
                 msg = "no crc32 line after the version";
                 break;
             }
             body = next ? next : text + size;
-            if (crc32_of((const unsigned char *)body, (size_t)(text + size - body)) !=
-                (uint32_t)want) {
+            if (crc32_of((const unsigned char *)body, (size_t)(text + size - body)) != want) {
                 free(ps);
                 return vfs_fmu_fail(inst, "instantiate: %s: checksum mismatch (crc32 of the "
                                     "body is not %08lx): the packed kernel parameters were "
-                                    "changed or damaged; rebake the bearing", path, want);
+                                    "changed or damaged; rebake the bearing", path, (unsigned long)want);
             }
             hdr = 3;
         } else if (body_line(inst, ps, name, val, &msg)) {
@@ -206,17 +222,19 @@ static int parse(vfs_inst *inst, char *text, size_t size, const char *path) {
 
 int vfs_fmu_read_packed(vfs_inst *inst, const char *path) {
     int r = 0;
-    size_t n;
+    size_t n = 0;
     char *text;
     FILE *f = vfs_fmu_open_regular(inst, path, "instantiate", &r);
     inst->packed = 0;
     if (f == NULL) return r;
-    text = (char *)malloc(MAX_PACKED + 1);
+    text = (char *)malloc(MAX_PACKED + 2);
     if (text == NULL) {
         fclose(f);
         return vfs_fmu_fail(inst, "instantiate: out of memory");
     }
-    n = fread(text, 1, MAX_PACKED + 1, f);
+    /* line by line (a NUL byte cuts its line short: then the checksum fails) */
+    while (n <= (size_t)MAX_PACKED && fgets(text + n, (int)(MAX_PACKED + 2 - n), f) != NULL)
+        n += strlen(text + n);
     fclose(f);
     if (n > (size_t)MAX_PACKED) {
         free(text);
@@ -224,11 +242,6 @@ int vfs_fmu_read_packed(vfs_inst *inst, const char *path) {
                             "kernel parameter file", path, MAX_PACKED);
     }
     text[n] = 0;
-    if (memchr(text, 0, n) != NULL) {
-        free(text);
-        return vfs_fmu_fail(inst, "instantiate: %s holds a NUL byte: not a packed kernel "
-                            "parameter file", path);
-    }
     r = parse(inst, text, n, path);
     free(text);
     return r;
