@@ -56,6 +56,8 @@ from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree import ElementTree as ET
 
+from bearing_model.friction import KERNEL_EXP, KERNEL_PTV
+
 ROOT = Path(__file__).resolve().parent
 SRC = ROOT / "fmu_src"
 #: the helper module shared by the slaves (shipped under a per-FMU name, see the docstring)
@@ -84,7 +86,9 @@ FMUS = {
 }
 
 #: integer parameter bounds written as min/max
-INT_BOUNDS = {"n_rings": (1, 5), "n_stories": (0, 10)}
+INT_BOUNDS = {"n_rings": (1, 5), "n_stories": (0, 10),
+              #: the native FMUs' ring[i].law: 0 (Mokha parameters) or a kernel law kind
+              **{f"ring[{i}].law": (0, max(KERNEL_EXP, KERNEL_PTV)) for i in range(1, 6)}}
 
 
 def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, float], bool]:

@@ -77,8 +77,12 @@ def mokha_form(law: Any, where: str) -> Any:
                         f"{form[1]} has no Mokha form (0 <= drop < mu_fast): {exc}") from None
 
 
-def fmu_parameters(spec: Any, n_max: int = 5) -> dict[str, float | int]:
-    """The FMU parameters for a :class:`bearing_model.BearingSpec` (SI units)."""
+def fmu_parameters(spec: Any, n_max: int = 5, n_p: int = 7) -> dict[str, float | int]:
+    """The FMU parameters for a :class:`bearing_model.BearingSpec` (SI units): per ring the
+    Mokha parameters (``ring[i].law = 0``) when the law has a Mokha form, else the law's kernel
+    form (``ring[i].law`` its kind, ``ring[i].p[j]`` its parameters; ``n_p`` of them)."""
+    from bearing_model.fast import kernel_form
+
     if not math.isfinite(spec.radius_of_curvature):
         raise BakeError("radius_of_curvature: a flat sliding surface (null) has no FMU "
                         "parameter R")
@@ -96,46 +100,63 @@ def fmu_parameters(spec: Any, n_max: int = 5) -> dict[str, float | int]:
     for i, ring in enumerate(spec.rings, start=1):
         p[f"ring[{i}].outer_radius"] = ring.outer_radius
         mokha = mokha_or_none(ring.friction)
-        if mokha is None:  # the packed kernel parameters carry the law (tunable: no)
+        if mokha is not None:
+            p[f"ring[{i}].law"] = 0
+            p[f"ring[{i}].mu_max"] = mokha.mu_max
+            p[f"ring[{i}].mu_ratio"] = mokha.mu_ratio
+            p[f"ring[{i}].alpha"] = mokha.alpha
             continue
-        p[f"ring[{i}].mu_max"] = mokha.mu_max
-        p[f"ring[{i}].mu_ratio"] = mokha.mu_ratio
-        p[f"ring[{i}].alpha"] = mokha.alpha
-    if tunable(spec):
-        _check_same(spec, p)
+        form = kernel_form(ring.friction)
+        name = getattr(ring.friction, "law", ring.friction)
+        if form is None:
+            raise BakeError(f"rings[{i - 1}].friction: law '{name}' has no form in the native "
+                            "FMU (no kernel_form())")
+        if len(form[1]) > n_p:
+            raise BakeError(f"rings[{i - 1}].friction: law '{name}' has {len(form[1])} kernel "
+                            f"parameters, the FMU's ring[i].p has {n_p}")
+        p[f"ring[{i}].law"] = form[0]
+        for j in range(n_p):
+            p[f"ring[{i}].p[{j + 1}]"] = form[1][j] if j < len(form[1]) else 0.0
+    _check_same(spec, p)
     return p
 
 
 def tunable(spec: Any) -> bool:
-    """Whether the FMU parameters describe ``spec`` exactly (every ring has a Mokha form): a
-    baked FMU whose shape parameters change then rebuilds the bearing from them."""
-    return all(mokha_or_none(r.friction) is not None for r in spec.rings)
+    """Whether the FMU parameters describe ``spec`` exactly (every ring's law has a Mokha form
+    or a kernel form of at most 7 parameters): a baked FMU whose shape parameters change then
+    rebuilds the bearing from them. True for every bearing :func:`fmu_parameters` accepts."""
+    from bearing_model.fast import kernel_form
+
+    forms = [kernel_form(r.friction) for r in spec.rings]
+    return all(f is not None and len(f[1]) <= 7 for f in forms)
 
 
 def _check_same(spec: Any, p: dict[str, float | int]) -> None:
-    """The FMU's bearing (built from ``p`` as the slave builds it) must have the source's
-    geometry and, ring by ring, its kernel form (mu_fast, drop, rate) to 1e-12."""
-    from bearing_model import BearingSpec
+    """The FMU's bearing (built from ``p`` as the native FMU builds it) must have the source's
+    geometry and, ring by ring, its kernel form to 1e-12 (and the same k_init rule)."""
     from bearing_model.fast import kernel_form
+    from bearing_model.friction import Mokha
 
-    rings = [{"outer_radius": p[f"ring[{i}].outer_radius"],
-              "friction": {"law": "mokha", "mu_max": p[f"ring[{i}].mu_max"],
-                           "mu_ratio": p[f"ring[{i}].mu_ratio"], "alpha": p[f"ring[{i}].alpha"]}}
-             for i in range(1, int(p["n_rings"]) + 1)]
-    fmu = BearingSpec.from_dict({"radius_of_curvature": p["R"], "pad_radius": p["r0"],
-                                 "rings": rings,
-                                 "activation_displacement": p["activation_displacement"]})
-    if (fmu.outer_radii, fmu.pad_radius, fmu.radius_of_curvature) != (
+    n = int(p["n_rings"])
+    if (tuple(p[f"ring[{i}].outer_radius"] for i in range(1, n + 1)), p["r0"], p["R"]) != (
             spec.outer_radii, spec.pad_radius, spec.radius_of_curvature):
         raise BakeError("bearing: the FMU's geometry differs from the source's")
-    for i, (a, b) in enumerate(zip(spec.rings, fmu.rings, strict=True)):
-        fa, fb = kernel_form(a.friction), kernel_form(b.friction)
+    for i, a in enumerate(spec.rings):
+        law = int(p[f"ring[{i + 1}].law"])
+        fa = kernel_form(a.friction)
+        if law == 0:
+            m = Mokha(float(p[f"ring[{i + 1}].mu_max"]), float(p[f"ring[{i + 1}].mu_ratio"]),
+                      float(p[f"ring[{i + 1}].alpha"]))
+            fb = kernel_form(m)
+            if i == 0 and m.mu_high != a.friction.mu_high:
+                raise BakeError("rings[0].friction: k_init (mu_1) would differ")
+        else:
+            fb = (law, tuple(float(p[f"ring[{i + 1}].p[{j + 1}]"])
+                             for j in range(len(fa[1]) if fa else 0)))
         if fa is None or fb is None or fa[0] != fb[0] or any(
                 abs(x - y) > 1e-12 * max(1.0, abs(x)) for x, y in zip(fa[1], fb[1], strict=True)):
             raise BakeError(f"rings[{i}].friction: the FMU's law {fb} differs from the "
                             f"source's {fa}")
-    if fmu.rings[0].friction.mu_high != spec.rings[0].friction.mu_high:
-        raise BakeError("rings[0].friction: k_init (mu_1) would differ")
 
 
 def _number(v: float | int) -> str:
@@ -162,7 +183,11 @@ def bake(spec: Any, template: Path, out: Path, source: str) -> Path:
                         f"{exc})") from None
     fmi = 3 if root.get("fmiVersion", "").startswith("3") else 2
     n_max = sum(1 for el in root.iter() if el.get("name", "").endswith("].outer_radius"))
-    params = fmu_parameters(spec, n_max)
+    n_p = sum(1 for el in root.iter() if el.get("name", "").startswith("ring[1].p["))
+    if not any(el.get("name") == "ring[1].law" for el in root.iter()):
+        raise BakeError(f"--template {template}: a native FMU of an older build (no "
+                        "ring[i].law parameters): rebuild it with build.py")
+    params = fmu_parameters(spec, n_max, n_p)
     key = "guid" if fmi == 2 else "instantiationToken"
     text = "\n".join(f"{k} = {_number(v)}" for k, v in params.items())
     digest = hashlib.sha256((root.get(key, "") + text + packed.body(spec, tunable(spec)))

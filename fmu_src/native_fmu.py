@@ -83,6 +83,7 @@ class Variable:
     description: str
     start: Any
     shape: bool
+    native: bool = False  #: only in the native FMUs (the slave's NATIVE_PARAMETERS)
 
 
 @contextmanager
@@ -134,12 +135,14 @@ def max_substeps(script: Path = SLAVE) -> int:
 
 
 def bearing_table(script: Path = SLAVE) -> list[Variable]:
-    """The bearing FMU's variables in pythonfmu's registration order (= value references)."""
+    """The native bearing FMU's variables: the pythonfmu slave's in its registration order (=
+    value references), then the native-only ``NATIVE_PARAMETERS`` (``native``)."""
     mod = load_slave_module(script)
     cls = mod.VFSBearing
     out: list[Variable] = []
-    groups = (("input", cls.inputs), ("output", cls.outputs), ("parameter", cls.parameters))
-    for causality, table in groups:
+    groups = (("input", cls.inputs), ("output", cls.outputs), ("parameter", cls.parameters),
+              ("parameter", mod.NATIVE_PARAMETERS))
+    for g, (causality, table) in enumerate(groups):
         for v in table:
             t = v.type.__name__
             if causality == "parameter":
@@ -149,7 +152,7 @@ def bearing_table(script: Path = SLAVE) -> list[Variable]:
             start = v.start if causality != "output" else None
             shape = v.name in SHAPE_PARAMS or v.name.startswith("ring[")
             out.append(Variable(len(out), v.name, t, causality, var, v.unit, v.description,
-                                start, shape))
+                                start, shape, g == 3))
     return out
 
 
@@ -221,6 +224,16 @@ def c_header(table: list[Variable], tok: str) -> str:
                for i in range(1, n_rings + 1)]
         lines.append(f"static const unsigned VFS_VR_RING_{field.upper()}[VFS_FMU_RINGS] = "
                      f"{{{', '.join(map(str, vrs))}}};")
+    law_p = max(int(v.name.rsplit("[", 1)[1][:-1]) for v in table if v.name.startswith(
+        "ring[1].p["))
+    vrs = [next(v.vr for v in table if v.name == f"ring[{i}].law") for i in range(1, n_rings + 1)]
+    lines.append(f"#define VFS_FMU_LAW_P {law_p}")
+    lines.append(f"static const unsigned VFS_VR_RING_LAW[VFS_FMU_RINGS] = "
+                 f"{{{', '.join(map(str, vrs))}}};")
+    rows = ["{" + ", ".join(str(next(v.vr for v in table if v.name == f"ring[{i}].p[{j}]"))
+                            for j in range(1, law_p + 1)) + "}" for i in range(1, n_rings + 1)]
+    lines.append("static const unsigned VFS_VR_RING_P[VFS_FMU_RINGS][VFS_FMU_LAW_P] = {"
+                 + ", ".join(rows) + "};")
     lines += ["#endif /* VFS_FMU_TABLE */", "", "#endif", ""]
     return "\n".join(lines)
 

@@ -97,6 +97,33 @@ PARAMETERS = (
         "empty it replaces R, r0, n_rings, ring[i].* and activation_displacement", String, ""),
 )
 
+#: how many kernel parameters a ring's law has in the native FMUs' ring[i].p[j] (PTV's kernel
+#: form has 7; the exponential one 3)
+NATIVE_LAW_P = 7
+#: ring[i].law values: 0 the Mokha parameters above; else the kernel's law kind (vfs_laws.h,
+#: bearing_model.friction KERNEL_EXP, KERNEL_PTV) with the kernel parameters ring[i].p[j]
+NATIVE_LAW_MOKHA = 0
+
+#: The native FMUs' extra tunable parameters (after PARAMETERS; the pythonfmu slave does not
+#: register them, it takes any law through bearing_file): per ring the law as the kernel takes
+#: it, enough for every law with a kernel form (Coulomb, Mokha, vel_dependent, ptv with its
+#: thermal properties and initial temperature). build.py --bearing bakes them.
+NATIVE_PARAMETERS = tuple(
+    v
+    for i in range(1, MAX_RINGS + 1)
+    for v in (
+        Var(f"ring[{i}].law", "", f"ring {i}: friction law as the kernel takes it: 0 the Mokha "
+            f"law of ring[{i}].mu_max/mu_ratio/alpha; 1 mu = p[1] - p[2] exp(-p[3] v) "
+            "(coulomb: (mu, 0, 0); mokha: (mu_max, mu_max (1 - mu_ratio), alpha); "
+            "vel_dependent: (mu_fast, mu_fast - mu_slow, trans_rate)); 2 ptv: p[1..7] = "
+            "mu_ref, p_ref [Pa], rate [s/m], switches (1 pressure + 2 temperature + 4 velocity), "
+            "diffusivity [m2/s], conductivity [W/(m K)], temperature0 [degC] (the initial "
+            "surface temperature)", Integer, NATIVE_LAW_MOKHA),
+        *(Var(f"ring[{i}].p[{j}]", "", f"ring {i}: kernel parameter {j} of ring[{i}].law "
+              "(unused when it is 0)", start=0.0) for j in range(1, NATIVE_LAW_P + 1)),
+    )
+)
+
 #: unit of every Real variable (build.py writes them, with UnitDefinitions, into the
 #: modelDescription; pythonfmu does not support units itself).
 UNITS = units(BEARING_INPUTS, BEARING_OUTPUTS, (TEMPERATURE,), PARAMETERS)

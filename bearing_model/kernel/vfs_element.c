@@ -598,6 +598,17 @@ int vfs_trial(const vfs_params *p, const vfs_state *committed, double ux, double
 
 /* ---- parameters, histories, ABI ------------------------------------------------------------ */
 
+double vfs_law_mu_high(const vfs_law *law) {
+    double m, m_v;
+    switch (law->kind) {
+    case VFS_LAW_EXP: return law->p[0];
+    case VFS_LAW_PTV: /* friction.PTV.evaluate_ptv(inf, p_ref, temperature0): k_p = 1 */
+        ptv_fixed(law, INFINITY, law->p[6], &m, &m_v);
+        return m; /* times k_p = exp(0) = 1 */
+    default: return NAN;
+    }
+}
+
 /* The invariants of one ring's law (finite parameters; mu >= 0 at every speed; a PTV law's
  * switches are bits of VFS_PTV_*, its thermal properties > 0). */
 static int law_ok(const vfs_law *law) {

@@ -141,6 +141,11 @@ int vfs_history(const vfs_params *p, long n, const double *ux, const double *uy,
  * a ring). vfs_history calls it; call it before vfs_trial. */
 int vfs_check_params(const vfs_params *p, int *where);
 
+/* A law's friction coefficient at high speed in its reference state (bearing_model.friction's
+ * mu_high, which sets k_init = mu_1 W / d): VFS_LAW_EXP p[0]; VFS_LAW_PTV at the reference
+ * pressure and temperature0, speed -> inf. NaN for an unknown kind. */
+double vfs_law_mu_high(const vfs_law *law);
+
 /* sqrt(x^2 + y^2) with the result of Python's math.hypot (correctly rounded in nearly all cases;
  * identical across platforms, unlike libm's hypot). */
 double vfs_hypot(double x, double y);

@@ -315,6 +315,7 @@ static int compile(vfs_inst *inst, const param_set *ps, const char *pre) {
     const double *p = ps->real;
     char b1[40], b2[40];
     int n = ps->integer[VFS_VR_n_rings], i, where;
+    double mu1;
     vfs_params *kp = &inst->kp;
     if (!(n >= 1 && n <= VFS_FMU_RINGS))
         return vfs_fmu_fail(inst, "%sparameter n_rings: must be an integer 1..%d, got %d", pre,
@@ -327,6 +328,12 @@ static int compile(vfs_inst *inst, const param_set *ps, const char *pre) {
     for (i = 0; i < n; i++) {
         double mu = p[VFS_VR_RING_MU_MAX[i]], ratio = p[VFS_VR_RING_MU_RATIO[i]];
         double alpha = p[VFS_VR_RING_ALPHA[i]];
+        int law = ps->integer[VFS_VR_RING_LAW[i]];
+        if (law != 0 && law != VFS_LAW_EXP && law != VFS_LAW_PTV)
+            return vfs_fmu_fail(inst, "%sparameter ring[%d].law: must be 0 (the Mokha parameters "
+                                "ring[%d].mu_max/mu_ratio/alpha), %d (exponential) or %d (ptv), "
+                                "got %d", pre, i + 1, i + 1, VFS_LAW_EXP, VFS_LAW_PTV, law);
+        if (law != 0) continue; /* the kernel's invariants, below */
         if (!(mu >= 0 && mu <= VFS_MAX_MU))
             return vfs_fmu_fail(inst, "%sparameter ring[%d].mu_max: must be in [0, %s], got %s",
                                 pre, i + 1, vfs_fmu_num(b2, VFS_MAX_MU), vfs_fmu_num(b1, mu));
@@ -373,31 +380,48 @@ static int compile(vfs_inst *inst, const param_set *ps, const char *pre) {
                             "radius of the last ring (%s m), got %s", pre,
                             vfs_fmu_num(b2, p[VFS_VR_RING_OUTER_RADIUS[n - 1]]),
                             vfs_fmu_num(b1, p[VFS_VR_activation_displacement]));
-    if (!(p[VFS_VR_RING_MU_MAX[0]] > 0))
-        return vfs_fmu_fail(inst, "%sparameter ring[1].mu_max: first ring has zero friction: the "
-                            "pre-sliding stiffness k_init = mu_1 W / d would be 0", pre);
     memset(kp, 0, sizeof *kp);
+    for (i = 0; i < n; i++) {
+        int law = ps->integer[VFS_VR_RING_LAW[i]], j;
+        kp->radii[i] = p[VFS_VR_RING_OUTER_RADIUS[i]];
+        if (law == 0) { /* Mokha's kernel form (bearing_model.friction.Mokha.kernel_form) */
+            double mu = p[VFS_VR_RING_MU_MAX[i]];
+            kp->law[i].kind = VFS_LAW_EXP;
+            kp->law[i].p[0] = mu;
+            kp->law[i].p[1] = mu * (1.0 - p[VFS_VR_RING_MU_RATIO[i]]);
+            kp->law[i].p[2] = p[VFS_VR_RING_ALPHA[i]];
+        } else { /* the kernel form itself */
+            kp->law[i].kind = law;
+            for (j = 0; j < VFS_FMU_LAW_P; j++) kp->law[i].p[j] = p[VFS_VR_RING_P[i][j]];
+        }
+    }
+    /* bearing_model.spec.BearingSpec.k_initial: mu_1 W / d, mu_1 the first ring's mu_high */
+    mu1 = ps->integer[VFS_VR_RING_LAW[0]] == 0 ? p[VFS_VR_RING_MU_MAX[0]]
+                                               : vfs_law_mu_high(&kp->law[0]);
+    if (!(mu1 > 0))
+        return vfs_fmu_fail(inst, "%sparameter %s: first ring has zero friction: the "
+                            "pre-sliding stiffness k_init = mu_1 W / d would be 0", pre,
+                            ps->integer[VFS_VR_RING_LAW[0]] == 0 ? "ring[1].mu_max"
+                                                                 : "ring[1].p[1]");
     kp->R = p[VFS_VR_R];
     kp->r0 = p[VFS_VR_r0];
-    /* bearing_model.spec.BearingSpec.k_initial: mu_1 W / d */
-    kp->ke = p[VFS_VR_RING_MU_MAX[0]] * inst->weight / p[VFS_VR_activation_displacement];
+    kp->ke = mu1 * inst->weight / p[VFS_VR_activation_displacement];
     kp->tol = 1e-10; /* BearingSpec defaults (iteration.tol, iteration.max_iter) */
     kp->max_iter = 25;
     kp->flat = 0;
     kp->n_rings = n;
     kp->vertical = VFS_VERTICAL_LOAD;
-    kp->n_dep = 0;
-    for (i = 0; i < n; i++) {
-        double mu = p[VFS_VR_RING_MU_MAX[i]];
-        kp->radii[i] = p[VFS_VR_RING_OUTER_RADIUS[i]];
-        kp->law[i].kind = VFS_LAW_EXP; /* Mokha's kernel form (bearing_model.friction) */
-        kp->law[i].p[0] = mu;
-        kp->law[i].p[1] = mu * (1.0 - p[VFS_VR_RING_MU_RATIO[i]]);
-        kp->law[i].p[2] = p[VFS_VR_RING_ALPHA[i]];
-    }
-    if (vfs_check_params(kp, &where) != 0)
+    for (i = 0, kp->n_dep = 0; i < n; i++) /* a law that depends on N (bearing_model.element) */
+        if (kp->law[i].kind == VFS_LAW_PTV) kp->n_dep = 1;
+    if (vfs_check_params(kp, &where) != 0) {
+        if (where >= 0 && ps->integer[VFS_VR_RING_LAW[where]] != 0)
+            return vfs_fmu_fail(inst, "%sparameter ring[%d].p: invalid kernel parameters of law "
+                                "kind %d (the kernel's invariants: finite, mu >= 0 at every "
+                                "speed, ptv switches 0..7 and thermal properties > 0)", pre,
+                                where + 1, kp->law[where].kind);
         return vfs_fmu_fail(inst, "%sparameter ring[%d]: invalid kernel parameters", pre,
                             where + 1);
+    }
     return VFS_OK;
 }
 

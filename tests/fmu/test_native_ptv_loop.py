@@ -23,7 +23,7 @@ from native_testlib import Unit, unzip
 from bearing_model import BearingSpec, load_bearing, save_bearing, simulate
 from bearing_model.simulate import velocity_from_history
 from fmu_src import packed
-from fmu_src.bake import bake
+from fmu_src.bake import bake, fmu_parameters
 
 W = 785398.0  # 25 MPa on a 0.1 m pad
 TOL = 1e-9  # of the peak force
@@ -156,7 +156,7 @@ def test_ptv_bearing_through_build_py_and_vfs_simulate(templates: dict[int, Path
         assert b.returncode == 0, b.stderr
         with zipfile.ZipFile(out) as z:
             values = packed.read(z.read(packed.FILE).decode())
-        assert values["ring[1].kind"] == "2" and values["tunable"] == "0"
+        assert values["ring[1].kind"] == "2" and values["tunable"] == "1"
         _compare(f"ptv 2 rings (CLI), fmpy FMI {fmi}", _fmpy(out, t, ux, vx), F, T)
         if fmi == 2:
             _compare("ptv 2 rings (CLI), C host env -i FMI 2",
@@ -179,6 +179,46 @@ def test_every_law_and_ring_count(templates: dict[int, Path], host: Path, tmp_pa
         if fmi == 2:
             _compare(f"{law} {n} rings, C host env -i FMI 2",
                      _c_host(host, out, t, ux, vx, tmp_path), F, T)
+
+
+@pytest.mark.parametrize("law", ["coulomb", "mokha", "vel_dependent", "ptv"])
+def test_the_tunable_parameters_carry_every_law(templates: dict[int, Path], law: str) -> None:
+    """The unbaked FMU with its tunable parameters set to the bearing's (ring[i].law and
+    ring[i].p[j] for a law without a Mokha form, which fmu_parameters gives) equals simulate:
+    the kernel form is the law's own, no conversion in C; k_init from the law's mu_high."""
+    spec = _spec(law, 3)
+    values = fmu_parameters(spec)
+    t, ux, vx = _history(cycles=1.0)
+    ref = simulate(spec, t, ux, W=W)
+    for fmi in (2, 3):
+        u = Unit(templates[fmi])
+        try:
+            u.init({**values, "W": W, "max_internal_step": 1.0})
+            setr = u.fmu.setReal if u.fmi == 2 else u.fmu.setFloat64
+            getr = u.fmu.getReal if u.fmi == 2 else u.fmu.getFloat64
+            ins = [u.vr[n] for n in ("ux", "uy", "vx", "vy", "W")]
+            got = np.zeros((len(t) - 1, 2))
+            for k in range(1, len(t)):
+                setr(ins, [ux[k], 0.0, vx[k], 0.0, W])
+                u.fmu.doStep(t[k - 1], t[k] - t[k - 1])
+                got[k - 1] = getr([u.vr["Fx"], u.vr["temperature"]])
+            assert not u.log, u.log
+        finally:
+            u.close()
+        _compare(f"{law} 3 rings, tunable parameters (unbaked), fmpy FMI {fmi}", got,
+                 ref["Fx"][1:], ref["temperature"][1:] if law == "ptv" else None)
+
+
+def test_a_bad_tunable_law_is_an_error(templates: dict[int, Path]) -> None:
+    for fmi in (2, 3):
+        u = Unit(templates[fmi])
+        try:
+            with pytest.raises(Exception):  # noqa: B017 - fmpy raises on fmi2Error
+                u.init({"ring[2].law": 2, "ring[2].p[1]": 0.05, "W": W})  # conductivity 0
+            assert any("parameter ring[2].p: invalid kernel parameters of law kind 2" in m
+                       for m in u.log), u.log
+        finally:
+            u.close()
 
 
 def _with_packed(template: Path, tmp_path: Path, edit: Any) -> Path:
