@@ -102,6 +102,63 @@ def test_abi_fuzz_under_asan_ubsan(fmi, tmp_path):
            "no sanitizer report")
 
 
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_abi_fuzz_with_a_baked_ptv_bearing(fmi, tmp_path):
+    """The same fuzzer on resources that hold a baked ptv bearing's packed kernel parameters
+    (resources/vfs_kernel_params.txt): the packed path (instantiate, rebuild, heat state in
+    the FMU states) under ASan+UBSan, no report."""
+    from bearing_model import load_bearing
+    from fmu_src import packed
+
+    exe = _compile_fuzz(fmi, tmp_path / f"fuzz{fmi}", SAN)
+    args = _fuzz_args(tmp_path)
+    spec = load_bearing("table2.5-group2-ptv")
+    (Path(args[0]) / Path(packed.FILE).name).write_text(packed.text(spec, True))
+    r = subprocess.run([str(exe), "8000", "3", *args], capture_output=True, text=True,
+                       timeout=600, env=SAN_ENV)
+    assert "ERROR: AddressSanitizer" not in r.stderr, r.stderr[-4000:]
+    assert "runtime error:" not in r.stderr, r.stderr[-4000:]
+    assert r.returncode == 0, r.stdout + r.stderr[-4000:]
+    counts = {k: int(v) for k, v in re.findall(r"(\w+)=(\d+)", r.stdout)}
+    assert counts["violations"] == 0 and counts["fatal"] == 0, r.stdout
+    assert counts["steps_ok"] > 50, r.stdout
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_damaged_packed_files_are_errors_under_asan(fmi, tmp_path):
+    """Truncated, bit-flipped and re-signed packed files (the checksum made to match, so that
+    the parser sees the damage): instantiation fails with a message or succeeds, never a
+    sanitizer report (the fuzzer instantiates with each)."""
+    import random
+    import zlib
+
+    from bearing_model import load_bearing
+    from fmu_src import packed
+
+    exe = _compile_fuzz(fmi, tmp_path / f"fuzz{fmi}", SAN)
+    good = packed.text(load_bearing("table2.5-group2-ptv"), True)
+    head, _, rest = good.partition("\ncrc32 = ")
+    body = rest.split("\n", 1)[1]
+    rng = random.Random(7)
+    for k in range(12):
+        b = bytearray(body.encode())
+        for _ in range(rng.randint(1, 6)):
+            i = rng.randrange(len(b))
+            b[i] = rng.choice(b" =\n0123456789.e-+[]xinfa#\x00\xff")
+        if k % 3 == 0:
+            b = b[: rng.randrange(len(b))]
+        text = f"{head}\ncrc32 = {zlib.crc32(bytes(b)):08x}\n".encode() + bytes(b)
+        d = tmp_path / f"case{k}"
+        d.mkdir()
+        args = _fuzz_args(d)
+        (Path(args[0]) / Path(packed.FILE).name).write_bytes(text)
+        r = subprocess.run([str(exe), "300", str(k), *args], capture_output=True, text=True,
+                           timeout=600, env=SAN_ENV)
+        assert "ERROR: AddressSanitizer" not in r.stderr, r.stderr[-4000:]
+        assert "runtime error:" not in r.stderr, r.stderr[-4000:]
+        assert "fatal=0" in r.stdout, r.stdout
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_abi_fuzz_under_valgrind(fmi, tmp_path):
