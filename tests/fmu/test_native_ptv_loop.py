@@ -1,9 +1,12 @@
 """The twin loop of issue 26 item 2: a bearing file baked into a native FMU by ``build.py
 --bearing`` (its packed kernel parameters, resources/vfs_kernel_params.txt) runs in fmpy (FMI 2
 and FMI 3) and in the project's C host under ``env -i`` (FMI 2) and equals ``vfs simulate`` with
-the same file to 1e-9 of the peak force, the surface temperature included: PTV through the CLIs,
-then Coulomb, Mokha, vel_dependent and PTV with 1 to 5 rings. The packed file's version and
-checksum are checked at instantiation (an error with a message, never a crash)."""
+the same file to 1e-9 of the peak force, the surface temperature included: PTV through the CLIs
+(a simulated-rig log, ``vfs calibrate --law ptv``, ``build.py --bearing``, ``vfs simulate``,
+whose CSV's %.10g is then the only difference), then Coulomb, Mokha, vel_dependent and PTV with
+1 to 5 rings (bit for bit), and the tunable ring[i].law / ring[i].p[j] of the unbaked FMU. The
+packed file's version and checksum are checked at instantiation (an error with a message, never
+a crash)."""
 
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ import pytest
 from fmu_testlib import ROOT
 from native_testlib import Unit, unzip
 
-from bearing_model import BearingSpec, load_bearing, save_bearing, simulate
+from bearing_model import BearingSpec, load_bearing, simulate
 from bearing_model.simulate import velocity_from_history
 from fmu_src import packed
 from fmu_src.bake import bake, fmu_parameters
@@ -126,11 +129,28 @@ def _compare(what: str, got: np.ndarray, F: np.ndarray, T: np.ndarray | None) ->
 
 def test_ptv_bearing_through_build_py_and_vfs_simulate(templates: dict[int, Path], host: Path,
                                                        tmp_path: Path) -> None:
-    """The acceptance loop with the command lines: a PTV bearing file (written directly: a
-    calibration is too slow for this test), ``build.py --bearing`` for FMI 2 and 3, fmpy and
-    the C host under env -i, against ``vfs simulate`` on the same file and history."""
-    spec = load_bearing("table2.5-group2-ptv")
-    save_bearing(spec, tmp_path / "calibrated.json")
+    """The acceptance loop with the command lines: a simulated-rig log of a heating specimen
+    (rig_bridge's simulated rig on the virtual clock, as tests/bearing_model/calibration/
+    test_calibration_ptv.py), ``vfs calibrate --law ptv`` on it, ``build.py --bearing
+    calibrated.json`` for FMI 2 and 3, fmpy and the C host under env -i, against ``vfs
+    simulate`` on the same file and history."""
+    rig_api = pytest.importorskip("rig_bridge.api")
+    rig_clock = pytest.importorskip("rig_bridge.clock")
+    d = load_bearing("table2.5-group2-ptv").to_dict()
+    for ring, mu in zip(d["rings"], (0.06, 0.085), strict=True):
+        ring["friction"].update(mu_ref=mu, rate=35.0)
+    summary = rig_api.run_simulated("eucentre-harmonic", log=tmp_path / "run.mcap",
+                                    bearing=load_bearing("table2.5-group2-ptv"),
+                                    specimen=BearingSpec.from_dict(d),
+                                    clock=rig_clock.VirtualClock())
+    assert summary["end_reason"] == "completed"
+    c = subprocess.run([sys.executable, "-m", "bearing_model.cli", "calibrate",
+                        str(tmp_path / "run.mcap"), "--law", "ptv", "--out",
+                        str(tmp_path / "calibrated.json")], capture_output=True, text=True,
+                       timeout=600, cwd=tmp_path)
+    assert c.returncode == 0, c.stderr
+    spec = load_bearing(tmp_path / "calibrated.json")
+    assert all(r.friction.law == "ptv" for r in spec.rings)
     t, ux, vx = _history(cycles=2.0)
     with open(tmp_path / "history.csv", "w", newline="") as fh:
         w = csv.writer(fh)
