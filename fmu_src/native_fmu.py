@@ -2,8 +2,10 @@
 
 - :func:`bearing_table`: the variables, read from the pythonfmu slave's own table
   (``fmu_src/vfs_bearing_fmu.py``: ``VFSBearing.inputs/outputs/parameters``), with the value
-  references pythonfmu gives them (registration order). All three modelDescriptions (pythonfmu,
-  native FMI 2, native FMI 3) and the C glue's header come from it.
+  references pythonfmu gives them (registration order), then the native-only tunable
+  parameters of the slave module's ``NATIVE_PARAMETERS`` (``ring[i].law``, ``ring[i].p[j]``:
+  each ring's law as the kernel takes it). All three modelDescriptions (pythonfmu, native FMI
+  2, native FMI 3) and the C glue's header come from it.
 - :func:`c_header`: ``vfs_fmu_vars.h`` for fmu_src/native/*.c (generated at build time).
 - :func:`model_description`: the FMI 2 or FMI 3 modelDescription.xml.
 - :func:`compile_binary` / :func:`build_native`: compile the glue of one FMI version
