@@ -2,8 +2,10 @@
 
 - :func:`bearing_table`: the variables, read from the pythonfmu slave's own table
   (``fmu_src/vfs_bearing_fmu.py``: ``VFSBearing.inputs/outputs/parameters``), with the value
-  references pythonfmu gives them (registration order). All three modelDescriptions (pythonfmu,
-  native FMI 2, native FMI 3) and the C glue's header come from it.
+  references pythonfmu gives them (registration order), then the native-only tunable
+  parameters of the slave module's ``NATIVE_PARAMETERS`` (``ring[i].law``, ``ring[i].p[j]``:
+  each ring's law as the kernel takes it). All three modelDescriptions (pythonfmu, native FMI
+  2, native FMI 3) and the C glue's header come from it.
 - :func:`c_header`: ``vfs_fmu_vars.h`` for fmu_src/native/*.c (generated at build time).
 - :func:`model_description`: the FMI 2 or FMI 3 modelDescription.xml.
 - :func:`compile_binary` / :func:`build_native`: compile the glue of one FMI version
@@ -83,6 +85,7 @@ class Variable:
     description: str
     start: Any
     shape: bool
+    native: bool = False  #: only in the native FMUs (the slave's NATIVE_PARAMETERS)
 
 
 @contextmanager
@@ -118,18 +121,30 @@ def bearing_bounds() -> list[str]:
             f"#define VFS_MAX_LOAD {MAX_LOAD!r}"]
 
 
+def packed_defines() -> list[str]:
+    """The packed kernel parameter file's name, format and version (fmu_src/packed.py: their
+    one owner) as C defines for fmu_src/native/vfs_fmu_packed.c."""
+    from fmu_src import packed
+
+    return [f'#define VFS_PACKED_FILE "{Path(packed.FILE).name}"',
+            f'#define VFS_PACKED_FORMAT "{packed.FORMAT}"',
+            f'#define VFS_PACKED_VERSION_TEXT "{packed.VERSION}"']
+
+
 def max_substeps(script: Path = SLAVE) -> int:
     """The slave's bound on the sub-steps of one doStep (the native FMUs get the same)."""
     return int(load_slave_module(script).MAX_SUBSTEPS)
 
 
 def bearing_table(script: Path = SLAVE) -> list[Variable]:
-    """The bearing FMU's variables in pythonfmu's registration order (= value references)."""
+    """The native bearing FMU's variables: the pythonfmu slave's in its registration order (=
+    value references), then the native-only ``NATIVE_PARAMETERS`` (``native``)."""
     mod = load_slave_module(script)
     cls = mod.VFSBearing
     out: list[Variable] = []
-    groups = (("input", cls.inputs), ("output", cls.outputs), ("parameter", cls.parameters))
-    for causality, table in groups:
+    groups = (("input", cls.inputs), ("output", cls.outputs), ("parameter", cls.parameters),
+              ("parameter", mod.NATIVE_PARAMETERS))
+    for g, (causality, table) in enumerate(groups):
         for v in table:
             t = v.type.__name__
             if causality == "parameter":
@@ -139,7 +154,7 @@ def bearing_table(script: Path = SLAVE) -> list[Variable]:
             start = v.start if causality != "output" else None
             shape = v.name in SHAPE_PARAMS or v.name.startswith("ring[")
             out.append(Variable(len(out), v.name, t, causality, var, v.unit, v.description,
-                                start, shape))
+                                start, shape, g == 3))
     return out
 
 
@@ -185,7 +200,7 @@ def c_header(table: list[Variable], tok: str) -> str:
         f'#define VFS_TOKEN "{tok}"',
         f"#define VFS_LAYOUT_HASH 0x{layout_hash(table):08x}u",
         f"#define VFS_MAX_SUBSTEPS {max_substeps()}",
-        *bearing_bounds(), "",
+        *bearing_bounds(), *packed_defines(), "",
     ]
     for v in table:
         if "[" not in v.name:
@@ -211,6 +226,16 @@ def c_header(table: list[Variable], tok: str) -> str:
                for i in range(1, n_rings + 1)]
         lines.append(f"static const unsigned VFS_VR_RING_{field.upper()}[VFS_FMU_RINGS] = "
                      f"{{{', '.join(map(str, vrs))}}};")
+    law_p = max(int(v.name.rsplit("[", 1)[1][:-1]) for v in table if v.name.startswith(
+        "ring[1].p["))
+    vrs = [next(v.vr for v in table if v.name == f"ring[{i}].law") for i in range(1, n_rings + 1)]
+    lines.append(f"#define VFS_FMU_LAW_P {law_p}")
+    lines.append(f"static const unsigned VFS_VR_RING_LAW[VFS_FMU_RINGS] = "
+                 f"{{{', '.join(map(str, vrs))}}};")
+    rows = ["{" + ", ".join(str(next(v.vr for v in table if v.name == f"ring[{i}].p[{j}]"))
+                            for j in range(1, law_p + 1)) + "}" for i in range(1, n_rings + 1)]
+    lines.append("static const unsigned VFS_VR_RING_P[VFS_FMU_RINGS][VFS_FMU_LAW_P] = {"
+                 + ", ".join(rows) + "};")
     lines += ["#endif /* VFS_FMU_TABLE */", "", "#endif", ""]
     return "\n".join(lines)
 
