@@ -1,98 +1,108 @@
-"""MCAP logging of a rig run from a dedicated writer thread, and what a run's log holds besides
-its messages (:func:`log_metadata`).
+"""MCAP logging of a rig run from a writer process of its own, and what a run's log holds
+besides its messages (:func:`log_metadata`).
 
 The format (topics, schemas, metadata, the writer core and the readers) is
 :mod:`bearing_model.io.rig_log` (docs/rig-log-format.md); this module only feeds that writer from
-the control loop. The loop puts ``(topic, log_time_ns, dict, publish_time_ns)`` on a queue
-(a live viewer can be fed from the same calls); the writer thread
-encodes JSON and writes chunks (a chunk flush can stall several ms, which must not hit the loop).
-The file is opened unbuffered, so each completed chunk is in the file at once: after a kill
-everything up to the last chunk is recoverable with :func:`read_log`.
+the control loop. :class:`McapLogger` starts :mod:`rig_bridge.log_writer` (a Python process
+that imports only the format) and hands it each ``(topic, log_time_ns, dict,
+publish_time_ns)`` as one marshalled record through a pipe, one non-blocking write per
+message: the JSON encoding, the chunks and their flushes (several ms) take the writer's CPU,
+never the control loop's. The writer's file is unbuffered, so each completed chunk is in the
+file at once: after a kill of either process everything up to the last chunk is recoverable
+with :func:`~bearing_model.io.rig_log.read_log`; a killed control process ends the pipe and
+the writer finishes the file.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
-import queue
-import threading
+import logging
+import os
+import select
+import signal
+import subprocess
+import sys
 import time
+from collections import deque
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import mcap.writer  # noqa: F401 - loaded with the bridge, not by the first run's writer thread
-
-from bearing_model.io.rig_log import DEFAULT_CHUNK_SIZE, TOPICS, RigLogWriter
+from bearing_model.io import rig_log
+from bearing_model.io.rig_log import DEFAULT_CHUNK_SIZE, TOPICS
 from bearing_model.spec import BearingSpec
 
+from . import log_writer
 from .clock import Clock
 from .errors import RigError
-from .realtime import set_realtime
+from .log_writer import METADATA, START, encode
 from .rig import RigDescription
 from .safety import Safety
 from .schedules import Protocol
 
-_METADATA = "__metadata__"  # queue marker of a metadata record
-
-
-class _FlushingFile:
-    """Binary file whose every write reaches the OS at once (so a SIGKILL loses nothing that
-    the writer has written; the mcap Writer would wrap a raw file in its own buffer)."""
-
-    def __init__(self, path: Path, overwrite: bool = False) -> None:
-        # a new file: an existing one (an earlier log, an input) is never truncated
-        try:
-            self._f = open(path, "wb" if overwrite else "xb")  # noqa: SIM115
-        except FileExistsError:
-            raise RigError(f"{path}: exists; a rig log never replaces a file (the CLI's "
-                           "--overwrite replaces an earlier log)") from None
-
-    def write(self, data: bytes) -> int:
-        n = self._f.write(data)
-        self._f.flush()
-        return n
-
-    def tell(self) -> int:
-        return self._f.tell()
-
-    def flush(self) -> None:
-        self._f.flush()
-
-    def close(self) -> None:
-        self._f.close()
-
+_LOG = logging.getLogger(__name__)
+#: Bytes of records the control process keeps while the writer's pipe is full (about 25 s of
+#: a 2 kHz run's log); beyond, records are dropped and counted.
+DEFAULT_MAX_BACKLOG_BYTES = 64 << 20
+_BACKLOG_CHUNK = 64 << 10
+_PIPE_SIZE = 1 << 20  # the pipe's capacity if the system allows (Linux: pipe-max-size)
 
 class McapLogger:
-    """Queue-fed MCAP writer thread. ``log()`` is cheap and thread-safe; ``finish()`` writes the
-    summary (call it in a ``finally``). ``realtime_priority`` > 0 gives the writer thread
-    SCHED_FIFO (no priority inversion on the GIL with a real-time control thread). An existing
-    ``path`` is refused (:class:`RigError`) unless ``overwrite``. ``clock``: the bridge's
-    (:mod:`rig_bridge.clock`; default the real one): the log clock counts its seconds from the
-    Unix time at the start."""
+    """The log of a run, written by its own process (:mod:`rig_bridge.log_writer`) so that the
+    mcap writer takes no CPU time of the control process. ``log()`` encodes one record and
+    hands it to the writer's pipe in one non-blocking write; while the pipe is full the
+    records wait in this process (up to ``max_backlog_bytes``; beyond, they are dropped and
+    counted: :attr:`n_dropped`), so the control loop never waits for the writer. With a
+    virtual ``clock`` (simulated time, no deadline to keep) ``log()`` waits for the pipe
+    instead: nothing is dropped. ``finish()`` hands over the ``summary`` and ends the pipe; the
+    writer then writes the summary section and footer (call it in a ``finally``; a SIGKILL of
+    this process ends the pipe too, and the writer finishes the file). A writer that dies (a
+    SIGKILL) is noticed at the next write: the messages from then on are counted
+    (:attr:`n_lost`), :attr:`error` says from which log time on the log is lost; the run goes
+    on. An existing ``path`` is refused (:class:`RigError`) unless ``overwrite``. ``clock``: the
+    bridge's (:mod:`rig_bridge.clock`; default the real one): the log clock counts its seconds
+    from the Unix time at the start. ``realtime_priority`` is accepted for the interface: the
+    writer process runs at normal priority (no GIL shared with a real-time control thread)."""
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, Any]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, realtime_priority: int = 0,
                  topics: tuple[str, ...] = TOPICS, overwrite: bool = False,
-                 clock: Clock | None = None) -> None:
+                 clock: Clock | None = None,
+                 max_backlog_bytes: int = DEFAULT_MAX_BACKLOG_BYTES) -> None:
         self.path = Path(path)
         self._clock = None if clock is None or clock.real_time else clock
+        self._block = self._clock is not None
         self.topics = topics
         self.chunk_size = chunk_size
-        self._q: queue.SimpleQueue = queue.SimpleQueue()
+        self.max_backlog_bytes = max_backlog_bytes
         self._t0_ns = time.time_ns()
         self._pc0_ns = (time.perf_counter_ns() if self._clock is None
                         else round(self._clock.now() * 1e9))
-        self.n_written = 0
+        self.n_sent = 0  # messages handed to the writer
+        self.n_dropped = 0  # messages dropped for a full pipe and backlog
+        self.n_lost = 0  # messages after the writer died
+        self.lost_at_ns: int | None = None  # log time of the first message the writer missed
+        self._n_written: int | None = None
         self.error: BaseException | None = None
         self._finished = False
+        self._backlog: deque[bytearray] = deque()
+        self._backlog_bytes = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = _FlushingFile(self.path, overwrite)
-        self._meta = dict(metadata or {})
-        self._attach = list(attachments or [])
-        self._rt = realtime_priority
-        self._thread = threading.Thread(target=self._run, name="mcap-writer", daemon=True)
-        self._thread.start()
+        try:  # a new file: an existing one (an earlier log, an input) is never truncated
+            file_fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_CLOEXEC
+                              | (os.O_TRUNC if overwrite else os.O_EXCL), 0o666)
+        except FileExistsError:
+            raise RigError(f"{self.path}: exists; a rig log never replaces a file (the CLI's "
+                           "--overwrite replaces an earlier log)") from None
+        try:
+            self._proc, self._fd, self._status_fd = _start_writer(file_fd)
+        finally:
+            os.close(file_fd)
+        self._send(encode((START, dict(metadata or {}), list(attachments or []), self.now_ns(),
+                           tuple(topics), chunk_size)))
 
     # -- producer side -------------------------------------------------------------------------
     def now_ns(self) -> int:
@@ -107,49 +117,182 @@ class McapLogger:
 
     def log(self, topic: str, msg: dict[str, Any], log_time_ns: int | None = None,
             publish_time_ns: int | None = None) -> None:
-        """Queue ``msg`` on ``topic``: ``log_time_ns`` (default now), ``publish_time_ns``
-        (default the log time; the rig's sample time for its measurements)."""
+        """Hand ``msg`` on ``topic`` to the writer: ``log_time_ns`` (default now),
+        ``publish_time_ns`` (default the log time; the rig's sample time for its
+        measurements)."""
         t = self.now_ns() if log_time_ns is None else log_time_ns
-        self._q.put((topic, t, msg, t if publish_time_ns is None else publish_time_ns))
+        if self._fd < 0:
+            self.n_lost += 1
+            return
+        if self._send(encode((topic, t, msg, t if publish_time_ns is None else publish_time_ns))):
+            self.n_sent += 1
+        elif self._fd < 0:
+            self.lost_at_ns = t if self.lost_at_ns is None else self.lost_at_ns
+            self.n_lost += 1
+        else:
+            self.n_dropped += 1
 
     def add_metadata(self, name: str, data: dict[str, Any]) -> None:
-        self._q.put((_METADATA, 0, (name, data), 0))
+        self._send(encode((METADATA, name, data)))
 
     def backlog(self) -> int:
-        return self._q.qsize()
+        """Bytes waiting in this process for room in the writer's pipe."""
+        return self._backlog_bytes
+
+    @property
+    def n_written(self) -> int:
+        """Messages the writer wrote (after :meth:`finish`; before, or if the writer died, the
+        messages handed to it)."""
+        return self.n_sent if self._n_written is None else self._n_written
+
+    def _send(self, rec: bytes) -> bool:
+        """Write ``rec`` to the pipe, or queue it behind the backlog; False if it was dropped
+        (a full backlog) or the writer is gone."""
+        if self._fd < 0:
+            return False
+        if self._backlog:
+            if self._backlog_bytes + len(rec) > self.max_backlog_bytes and not self._block:
+                self._flush()
+                return False
+            self._queue(rec)
+            self._flush()
+            return self._fd >= 0
+        try:
+            n = os.write(self._fd, rec)
+        except BlockingIOError:
+            n = 0
+        except OSError as exc:  # BrokenPipeError: the writer died
+            self._writer_died(exc)
+            return False
+        if n < len(rec):
+            self._queue(rec[n:])
+            if self._block:
+                self._flush()
+        return True
+
+    def _queue(self, rec: bytes) -> None:
+        if self._backlog and len(self._backlog[-1]) < _BACKLOG_CHUNK:
+            self._backlog[-1] += rec
+        else:
+            self._backlog.append(bytearray(rec))
+        self._backlog_bytes += len(rec)
+
+    def _flush(self, deadline: float | None = None) -> None:
+        """Write the backlog while the pipe takes it (until it is empty when blocking or given a
+        ``deadline`` [perf_counter s])."""
+        wait = self._block or deadline is not None
+        while self._backlog and self._fd >= 0:
+            head = self._backlog[0]
+            try:
+                n = os.write(self._fd, head)
+            except BlockingIOError:
+                left = None if deadline is None else deadline - time.perf_counter()
+                if not wait or (left is not None and left <= 0):
+                    return
+                select.select([], [self._fd], [], left)
+                continue
+            except OSError as exc:
+                self._writer_died(exc)
+                return
+            self._backlog_bytes -= n
+            if n == len(head):
+                self._backlog.popleft()
+            else:
+                del head[:n]
+
+    def _writer_died(self, exc: BaseException) -> None:
+        """The writer process is gone: no more writes, the backlog is lost."""
+        os.close(self._fd)
+        self._fd = -1
+        self._backlog.clear()
+        self._backlog_bytes = 0
+        self.lost_at_ns = self.now_ns()
+        code = self._proc.poll()
+        how = (f"killed by {signal.Signals(-code).name}" if code is not None and code < 0
+               else f"exit status {code}" if code is not None else type(exc).__name__)
+        self.error = RigError(
+            f"{self.path}: the log writer process (pid {self._proc.pid}) died ({how}) "
+            f"{(self.lost_at_ns - self._t0_ns) / 1e9:.3f} s into the log: the log is lost from "
+            "then on (readable up to its last complete chunk)")
+        _LOG.warning("%s", self.error)
 
     def finish(self, summary: dict[str, Any] | None = None, timeout: float = 30.0) -> None:
-        """Write remaining messages, the optional ``summary`` metadata, indexes and footer."""
+        """Hand over the remaining messages and the optional ``summary`` metadata, end the pipe
+        and wait up to ``timeout`` [s] for the writer to write the indexes and footer."""
         if self._finished:
             return
         self._finished = True
+        deadline = time.perf_counter() + timeout
         if summary is not None:
+            if self.n_dropped:
+                summary = {**summary, "log_dropped": self.n_dropped}
             self.add_metadata("summary", summary)
-        self._q.put(None)
-        self._thread.join(timeout)
-
-    # -- writer thread -------------------------------------------------------------------------
-    def _run(self) -> None:
-        if self._rt > 0:
-            set_realtime(self._rt)  # best effort: without CAP_SYS_NICE the thread stays normal
+        self._flush(deadline)
+        if self._fd >= 0:
+            if self._backlog:
+                self.error = self.error or RigError(
+                    f"{self.path}: the log writer took no data for {timeout:g} s; "
+                    f"{self._backlog_bytes} bytes not written")
+            os.close(self._fd)
+            self._fd = -1
         try:
-            w = RigLogWriter(self._fh, library="vfs-twin rig_bridge", chunk_size=self.chunk_size)
-            w.start(self._meta, self._attach, time_ns=self.now_ns(), topics=self.topics)
-            while True:
-                item = self._q.get()
-                if item is None:
-                    break
-                topic, t_ns, msg, pub_ns = item
-                if topic == _METADATA:
-                    w.add_metadata(*msg)
-                    continue
-                w.write(topic, msg, t_ns, pub_ns)
-                self.n_written += 1
-            w.finish()
-        except BaseException as exc:  # keep the loop alive; report at finish
-            self.error = exc
-        finally:
-            self._fh.close()
+            code = self._proc.wait(max(0.0, deadline - time.perf_counter()))
+        except subprocess.TimeoutExpired:
+            self.error = self.error or RigError(
+                f"{self.path}: the log writer (pid {self._proc.pid}) still writing after "
+                f"{timeout:g} s")
+            return
+        status = _read_status(self._status_fd)
+        os.close(self._status_fd)
+        if status is not None:
+            self._n_written = int(status["n_written"])
+            if status["error"] and self.error is None:
+                self.error = RigError(f"{self.path}: log writer: {status['error']}")
+        elif self.error is None:
+            self.error = RigError(f"{self.path}: the log writer ended without a status "
+                                  f"(exit status {code})")
+        if self.n_dropped and self.error is None:
+            self.error = RigError(f"{self.path}: {self.n_dropped} messages dropped (the log "
+                                  "writer fell behind by more than its backlog)")
+
+
+def _start_writer(file_fd: int) -> tuple[subprocess.Popen[bytes], int, int]:
+    """Start :mod:`rig_bridge.log_writer` on ``file_fd``: ``(process, the pipe's non-blocking
+    write end, the read end of its status pipe)``."""
+    data_r, data_w = os.pipe()
+    status_r, status_w = os.pipe()
+    try:
+        with contextlib.suppress(OSError, AttributeError):  # more room for a writer's stall
+            fcntl.fcntl(data_w, fcntl.F_SETPIPE_SZ, _PIPE_SIZE)
+        env = dict(os.environ)  # the writer imports this very bearing_model
+        root = str(Path(rig_log.__file__).resolve().parents[2])
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, (root, env.get("PYTHONPATH"))))
+        proc = subprocess.Popen(
+            [sys.executable, "-P", str(Path(log_writer.__file__).resolve()), str(data_r),
+             str(file_fd), str(status_w)],
+            pass_fds=(data_r, status_w, file_fd), stdin=subprocess.DEVNULL, env=env)
+    except BaseException:
+        for fd in (data_r, data_w, status_r, status_w):
+            os.close(fd)
+        raise
+    os.close(data_r)
+    os.close(status_w)
+    os.set_blocking(data_w, False)
+    return proc, data_w, status_r
+
+
+def _read_status(fd: int) -> dict[str, Any] | None:
+    """The writer's status line, if it wrote one."""
+    os.set_blocking(fd, False)
+    try:
+        data = os.read(fd, 1 << 16)
+    except OSError:
+        return None
+    try:
+        status = json.loads(data)
+    except ValueError:
+        return None
+    return status if isinstance(status, dict) else None
 
 
 def log_metadata(protocol: Protocol, spec: BearingSpec, rig: RigDescription,
