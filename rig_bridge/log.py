@@ -5,7 +5,7 @@ The format (topics, schemas, metadata, the writer core and the readers) is
 :mod:`bearing_model.io.rig_log` (docs/rig-log-format.md); this module only feeds that writer from
 the control loop. :class:`McapLogger` starts :mod:`rig_bridge.log_writer` (a Python process
 that imports only the format) and hands it each ``(topic, log_time_ns, dict,
-publish_time_ns)`` as one marshalled record through a pipe, one non-blocking write per
+publish_time_ns)`` as one pickled record through a pipe, one non-blocking write per
 message: the JSON encoding, the chunks and their flushes (several ms) take the writer's CPU,
 never the control loop's. The writer's file is unbuffered, so each completed chunk is in the
 file at once: after a kill of either process everything up to the last chunk is recoverable
@@ -86,6 +86,7 @@ class McapLogger:
         self.n_lost = 0  # messages after the writer died
         self.lost_at_ns: int | None = None  # log time of the first message the writer missed
         self._n_written: int | None = None
+        self.writer_cpu_s: float | None = None  # the writer process's CPU time, once finished
         self.error: BaseException | None = None
         self._finished = False
         self._backlog: deque[bytearray] = deque()
@@ -127,7 +128,6 @@ class McapLogger:
         if self._send(encode((topic, t, msg, t if publish_time_ns is None else publish_time_ns))):
             self.n_sent += 1
         elif self._fd < 0:
-            self.lost_at_ns = t if self.lost_at_ns is None else self.lost_at_ns
             self.n_lost += 1
         else:
             self.n_dropped += 1
@@ -144,6 +144,11 @@ class McapLogger:
         """Messages the writer wrote (after :meth:`finish`; before, or if the writer died, the
         messages handed to it)."""
         return self.n_sent if self._n_written is None else self._n_written
+
+    @property
+    def writer_pid(self) -> int:
+        """The writer process's id."""
+        return self._proc.pid
 
     def _send(self, rec: bytes) -> bool:
         """Write ``rec`` to the pipe, or queue it behind the backlog; False if it was dropped
@@ -246,6 +251,7 @@ class McapLogger:
         os.close(self._status_fd)
         if status is not None:
             self._n_written = int(status["n_written"])
+            self.writer_cpu_s = float(status.get("cpu_s", 0.0))
             if status["error"] and self.error is None:
                 self.error = RigError(f"{self.path}: log writer: {status['error']}")
         elif self.error is None:
@@ -267,6 +273,7 @@ def _start_writer(file_fd: int) -> tuple[subprocess.Popen[bytes], int, int]:
         env = dict(os.environ)  # the writer imports this very bearing_model
         root = str(Path(rig_log.__file__).resolve().parents[2])
         env["PYTHONPATH"] = os.pathsep.join(filter(None, (root, env.get("PYTHONPATH"))))
+        env.setdefault("OPENBLAS_NUM_THREADS", "1")  # numpy comes with the format, unused
         proc = subprocess.Popen(
             [sys.executable, "-P", str(Path(log_writer.__file__).resolve()), str(data_r),
              str(file_fd), str(status_w)],

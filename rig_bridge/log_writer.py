@@ -3,23 +3,24 @@
 Run as a script (``python -P log_writer.py DATA_FD FILE_FD STATUS_FD``), it imports only the
 format (:mod:`bearing_model.io.rig_log`), reads records from the pipe ``DATA_FD`` and writes
 them with :class:`~bearing_model.io.rig_log.RigLogWriter` to the open file ``FILE_FD``. A record
-is a 4-byte little-endian length (bit 31 set: pickled, else marshalled) and the payload, a
-tuple: ``(START, metadata, attachments, time_ns, topics, chunk_size)`` first, then
-``(topic, log_time_ns, msg, publish_time_ns)`` per message or ``(METADATA, name, data)``.
-End of file on the pipe (the control process closed it, or died) ends the log: ``finish()``
-in a ``finally`` (a SIGTERM too), so a SIGKILL of the control process leaves a complete file
-with everything it had handed over. Every write reaches the OS at once: a SIGKILL of this
-process leaves the file readable up to its last complete chunk. At the end one JSON line
-``{"n_written": n, "error": str | null}`` goes to ``STATUS_FD``. SIGINT is ignored (a Ctrl-C
-of the terminal is the control process's to handle; it then closes the pipe).
+is a 4-byte little-endian length and the pickled payload (faster than marshal, and exact for
+numpy scalars, which marshal turns into bytes), a tuple: ``(START, metadata, attachments,
+time_ns, topics, chunk_size)`` first, then ``(topic, log_time_ns, msg, publish_time_ns)`` per
+message or ``(METADATA, name, data)``. End of file on the pipe (the control process closed it,
+or died) ends the log: ``finish()`` in a ``finally`` (a SIGTERM too), so a SIGKILL of the
+control process leaves a complete file with everything it had handed over. Every write
+reaches the OS at once: a SIGKILL of this process leaves the file readable up to its last
+complete chunk. At the end one JSON line ``{"n_written": n, "error": str | null, "cpu_s": s}``
+goes to ``STATUS_FD``. SIGINT is ignored (a Ctrl-C of the terminal is the control process's to
+handle; it then closes the pipe).
 """
 
 from __future__ import annotations
 
 import json
-import marshal
 import os
 import pickle
+import resource
 import signal
 import struct
 import sys
@@ -29,19 +30,13 @@ from typing import Any
 START = "__start__"  # the first record
 METADATA = "__metadata__"  # a metadata record
 HEADER = struct.Struct("<I")
-PICKLED = 1 << 31
 READ_SIZE = 1 << 20
 
 
 def encode(record: tuple[Any, ...]) -> bytes:
-    """One record as the pipe carries it (marshal; pickle for what marshal cannot take, such as
-    numpy scalars)."""
-    try:
-        data = marshal.dumps(record)
-        return HEADER.pack(len(data)) + data
-    except ValueError:
-        data = pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL)
-        return HEADER.pack(len(data) | PICKLED) + data
+    """One record as the pipe carries it."""
+    data = pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL)
+    return HEADER.pack(len(data)) + data
 
 
 class FlushingFile:
@@ -88,12 +83,11 @@ def run(data_fd: int, file_fd: int) -> tuple[int, BaseException | None]:
             pos, end = 0, len(buf)
             with memoryview(buf) as mv:
                 while end - pos >= 4:
-                    (head,) = HEADER.unpack_from(mv, pos)
-                    size = head & ~PICKLED
+                    (size,) = HEADER.unpack_from(mv, pos)
                     if end - pos - 4 < size:
                         break
                     with mv[pos + 4:pos + 4 + size] as body:
-                        rec = pickle.loads(body) if head & PICKLED else marshal.loads(body)
+                        rec = pickle.loads(body)
                     pos += 4 + size
                     kind = rec[0]
                     if w is None:
@@ -126,7 +120,9 @@ def main(argv: list[str]) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     data_fd, file_fd, status_fd = (int(a) for a in argv)
     n, error = run(data_fd, file_fd)
-    status = {"n_written": n, "error": None if error is None else repr(error)}
+    use = resource.getrusage(resource.RUSAGE_SELF)
+    status = {"n_written": n, "error": None if error is None else repr(error),
+              "cpu_s": use.ru_utime + use.ru_stime}
     try:
         os.write(status_fd, (json.dumps(status) + "\n").encode())
     except OSError:

@@ -9,7 +9,7 @@ Everything the format consists of is defined here, for its writers and its reade
   ``rig_effects``, and the ``effects`` of a ``rig_bridge`` rig description), with the formula;
 - :class:`RigLogWriter`: the one writer core (mcap's lifecycle: start with the metadata,
   attachments, schemas and channels; one call per message; finish), used by
-  ``rig_bridge.log.McapLogger`` (the control loop's writer thread) and by :func:`write_rig_log`
+  ``rig_bridge.log.McapLogger`` (the run's writer process) and by :func:`write_rig_log`
   (whole arrays at once: synthetic logs, other rigs' data converted);
 - the readers, all one linear pass, so a log whose recorder was killed (no summary/footer) is
   readable up to its last complete chunk: :func:`read_log` (raw messages as dicts, no schema

@@ -8,9 +8,12 @@ import shutil
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
+
+from bearing_model.io.rig_log import read_log
 
 ROOT = Path(__file__).resolve().parents[2]
 GROUP = "239.74.5.1"
@@ -58,3 +61,14 @@ def sim_stats(text: str) -> dict[str, str]:
         k, _, v = item.partition(" ")
         out[k] = v
     return out
+
+
+def finished_log(path: Path, timeout: float = 20.0) -> dict:
+    """``read_log(path)`` once its writer process (which outlives a killed bridge) has finished
+    it, or as it is after ``timeout`` [s]."""
+    t_end = time.monotonic() + timeout
+    while True:
+        out = read_log(path)
+        if out["complete"] or time.monotonic() > t_end:
+            return out
+        time.sleep(0.1)

@@ -5,7 +5,8 @@ never used in the default namespace. Skipped when unshare is not permitted.
 The streams between the processes are real time (marker ``realtime``, realtime_check.py): their
 runs' own counters first (no underrun with a 1 s look-ahead, the clock ratio within 1 %), a
 rerun once, then the diagnosis. The killed bridge's log, the rig-sim's exit on silence and a
-replay without a rig assert no timing and run with ``make test``."""
+replay without a rig assert no timing and run with ``make test``. A killed bridge's log is
+finished by its writer process (rig_bridge.log_writer), which outlives it."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import os
 
 import numpy as np
 import pytest
-from netns import needs_netns
+from netns import finished_log, needs_netns
 from netns import run_in_netns as _run_in_netns
 from realtime_check import assert_kept_real_time, realtime_attempts
 
@@ -96,8 +97,8 @@ def test_killed_bridge_log_recoverable(tmp_path):
     assert "killed" in r.stdout, r.stdout + r.stderr
     sim_err = (tmp_path / "sim.err").read_text()
     sent = int(sim_err.split("measurements_sent ")[1].split(",")[0])
-    out = read_log(log)
-    assert not out["complete"]  # no footer after SIGKILL
+    out = finished_log(log)
+    assert out["complete"]  # the writer process saw its pipe end and finished the file
     for name in ("vfs_rig_log", "rig_effects", "rig_limits", "bearing", "protocol"):
         assert name in out["metadata"]  # written before the data, survive the kill
     assert "rig.dbc" in out["attachments"]
@@ -106,7 +107,7 @@ def test_killed_bridge_log_recoverable(tmp_path):
     print(f"\nkilled bridge: rig sent {sent} measurements, log holds {len(meas)}"
           f" (seq 0..{seqs[-1]}), lost tail {sent - len(meas)}")
     assert len(meas) > 500
-    assert seqs[0] == 0 and np.all(np.diff(seqs) == 1)  # everything up to the last chunk
+    assert seqs[0] == 0 and np.all(np.diff(seqs) == 1)  # everything handed to the writer
     assert len(meas) <= sent
     preds = out["messages"]["/twin/prediction"]
     assert abs(len(preds) - len(meas)) <= 1

@@ -12,7 +12,7 @@ scheduling: the PC is not real-time), eucentre-harmonic at 1 kHz, classic CAN fr
   own within its acceleration limit, the events are logged, the run ends (``underrun``, exit 1),
   the log is complete and readable;
 - SIGKILL of the bridge: the rig is at rest within the documented time, the log up to the kill
-  is readable.
+  is readable and complete (its writer process finishes it).
 
 Real time (marker ``realtime``, realtime_check.py): this machine is shared. Before the
 acceptance, each run's own counters say whether the machine kept real time: no stall of the
@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from netns import needs_netns, run_in_netns, sim_stats
+from netns import finished_log, needs_netns, run_in_netns, sim_stats
 from realtime_check import assert_kept_real_time, realtime_attempts
 
 from bearing_model.io.rig_log import read_rig_log
@@ -248,9 +248,9 @@ def test_sigkill_bridge_rig_holds_on_its_own(tmp_path):
     assert 0 < took <= bound
     assert float(sim["final_speed_m_s"]) < 1e-3
     assert float(sim["stop_decel_max_m_s2"]) < RIG.limits.a_max_m_s2
-    o = read_log(res["log"])
-    assert not o["complete"]
+    o = finished_log(res["log"])
+    assert o["complete"]  # finished by the writer process, which outlives the bridge
     seq = [m["seq"] for m in o["messages"]["/rig/measurement"]]
     assert len(seq) > 500 and seq == list(range(len(seq)))
-    log = read_rig_log(res["log"], allow_truncated=True, check_units=False)
-    assert log.truncated and log.time_field == "t_rig" and math.isclose(log.t[1], 1e-3)
+    log = read_rig_log(res["log"], check_units=False)
+    assert not log.truncated and log.time_field == "t_rig" and math.isclose(log.t[1], 1e-3)
