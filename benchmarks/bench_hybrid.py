@@ -7,11 +7,14 @@ Centro 1940:
 - 1 kHz classic CAN, compensation model and none, with the MCAP log;
 - 2 kHz CAN FD, compensation model, without and with the MCAP log.
 
-    python benchmarks/bench_hybrid.py [--duration 20] [--runs 1] [--out docs/benchmarks-hybrid.md]
+    python benchmarks/bench_hybrid.py [--duration 20] [--runs 1] [--only 2kHz]
+        [--out docs/benchmarks-hybrid.md]
 
 Loop rate = measurements answered per second of rig time over the receive span (the rig's clock
 against the PC's), ``rtt`` = setpoint sent -> its measurement received (the command-to-
-measurement delay of the one-sample stream), ``latency`` = the rig's sample -> the PC.
+measurement delay of the one-sample stream), ``latency`` = the rig's sample -> the PC; CPU =
+the ``vfs hybrid`` process's CPU time over its wall time (the log's writer process not
+counted), and its CPU seconds per 1000 log records (robust to the machine's load).
 """
 
 from __future__ import annotations
@@ -71,6 +74,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--runs", type=int, default=1)
+    ap.add_argument("--only", default="", help="the cases whose name contains this")
     ap.add_argument("--out", default=str(ROOT / "docs" / "benchmarks-hybrid.md"))
     a = ap.parse_args()
     if shutil.which("unshare") is None:
@@ -81,6 +85,8 @@ def main() -> int:
         tmp = Path(tmpd)
         for i in range(a.runs):
             for j, (name, rate, fd, comp, log) in enumerate(CASES):
+                if a.only not in name:
+                    continue
                 s = run_case(tmp, f"r{i}c{j}", rate, fd, comp, log, a.duration)
                 rows.append((name, s))
                 print(f"{name}: {s['end_reason']} loop {s['loop_rate_Hz']:.1f} Hz rtt"
@@ -100,8 +106,8 @@ def main() -> int:
         "",
         "| case | end | steps | loop rate Hz | rtt p50/p99 ms | latency p99 ms | underruns |"
         " deadline misses | peak error % | RMS/peak % | energy error % | tracking energy % |"
-        " twin error % | CPU |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        " twin error % | CPU | CPU s / 1000 log records |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, s in rows:
         lines.append(
@@ -110,7 +116,9 @@ def main() -> int:
             f" {1e3 * s['latency_p99_s']:.2f} | {s['underruns']} | {s['deadline_misses']} |"
             f" {100 * s['peak_error']:+.2f} | {100 * s['rms_over_peak_applied']:.2f} |"
             f" {100 * s['energy_error']:+.2f} | {100 * s['tracking_energy_error']:+.2f} |"
-            f" {100 * s['twin_rms_over_peak']:.1f} | {s['cpu_fraction']:.2f} |")
+            f" {100 * s['twin_rms_over_peak']:.1f} | {s['cpu_fraction']:.2f} |"
+            + (f" {1e3 * s['cpu_s'] / s['log_messages']:.3f} |" if s.get("log_messages")
+               else " - |"))
     lines += ["", "Energy error = (E_bearing of the test - E_bearing of the monolithic analysis)"
               " / E_input of the analysis at the end of the record; tracking energy = the work"
               " of the measured force on the displacement tracking error (n_b x), over the same"

@@ -51,7 +51,8 @@ _PIPE_SIZE = 1 << 20  # the pipe's capacity if the system allows (Linux: pipe-ma
 
 class McapLogger:
     """The log of a run, written by its own process (:mod:`rig_bridge.log_writer`) so that the
-    mcap writer takes no CPU time of the control process. ``log()`` encodes one record and
+    mcap writer takes no CPU time of the control process (one thread calls it: the control
+    loop's). ``log()`` pickles one record and
     hands it to the writer's pipe in one non-blocking write; while the pipe is full the
     records wait in this process (up to ``max_backlog_bytes``; beyond, they are dropped and
     counted: :attr:`n_dropped`), so the control loop never waits for the writer. With a

@@ -24,6 +24,7 @@ import resource
 import signal
 import struct
 import sys
+import time
 from types import FrameType
 from typing import Any
 
@@ -31,6 +32,11 @@ START = "__start__"  # the first record
 METADATA = "__metadata__"  # a metadata record
 HEADER = struct.Struct("<I")
 READ_SIZE = 1 << 20
+#: after a read that emptied the pipe, the writer sleeps this long [s] before the next one: the
+#: records gather in the pipe meanwhile, and the control process's writes wake no reader (a
+#: wake-up per record costs the sender more than the record, on a VM an inter-processor
+#: interrupt)
+BATCH_S = 0.01
 
 
 def encode(record: tuple[Any, ...]) -> bytes:
@@ -102,6 +108,8 @@ def run(data_fd: int, file_fd: int) -> tuple[int, BaseException | None]:
                         w.write(kind, rec[2], rec[1], rec[3])
                         n += 1
             del buf[:pos]
+            if len(chunk) < READ_SIZE:
+                time.sleep(BATCH_S)
     except BaseException as exc:  # reported in the status line
         error = exc
     finally:
