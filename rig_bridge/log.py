@@ -48,24 +48,30 @@ _LOG = logging.getLogger(__name__)
 DEFAULT_MAX_BACKLOG_BYTES = 64 << 20
 _BACKLOG_CHUNK = 64 << 10
 _PIPE_SIZE = 1 << 20  # the pipe's capacity if the system allows (Linux: pipe-max-size)
+#: a batch of records goes to the pipe at this size [bytes] (one atomic pipe write, about 2 ms
+#: of a 2 kHz run) or when it spans this much log time [ns]: one system call per batch
+_BATCH_BYTES = 4096
+_BATCH_NS = 20_000_000
+
 
 class McapLogger:
-    """The log of a run, written by its own process (:mod:`rig_bridge.log_writer`) so that the
-    mcap writer takes no CPU time of the control process (one thread calls it: the control
-    loop's). ``log()`` pickles one record and
-    hands it to the writer's pipe in one non-blocking write; while the pipe is full the
-    records wait in this process (up to ``max_backlog_bytes``; beyond, they are dropped and
-    counted: :attr:`n_dropped`), so the control loop never waits for the writer. With a
-    virtual ``clock`` (simulated time, no deadline to keep) ``log()`` waits for the pipe
-    instead: nothing is dropped. ``finish()`` hands over the ``summary`` and ends the pipe; the
-    writer then writes the summary section and footer (call it in a ``finally``; a SIGKILL of
-    this process ends the pipe too, and the writer finishes the file). A writer that dies (a
-    SIGKILL) is noticed at the next write: the messages from then on are counted
-    (:attr:`n_lost`), :attr:`error` says from which log time on the log is lost; the run goes
-    on. An existing ``path`` is refused (:class:`RigError`) unless ``overwrite``. ``clock``: the
+    """The log of a run, written by its own process (:mod:`rig_bridge.log_writer`), so that the
+    mcap writer takes no CPU time of the control process; one thread calls it (the control
+    loop's). ``log()`` pickles one record into a batch; a full batch (4 KiB, or 20 ms of log
+    time) goes to the writer's pipe in one non-blocking write. While the pipe is full the
+    batches wait in this process (up to ``max_backlog_bytes``; beyond, they are dropped and
+    counted: :attr:`n_dropped`): the control loop never waits for the writer. With a virtual
+    ``clock`` (simulated time, no deadline to keep) the logger waits for the pipe instead:
+    nothing is dropped. ``finish()`` hands over the ``summary`` and ends the pipe; the writer
+    then writes the summary section and footer (call it in a ``finally``; a SIGKILL of this
+    process ends the pipe too, and the writer finishes the file with what it got). A writer
+    that dies (a SIGKILL) is noticed at the next write: the messages from then on are counted
+    (:attr:`n_lost`), :attr:`error` says from when on the log is lost; the run goes on. An
+    existing ``path`` is refused (:class:`RigError`) unless ``overwrite``. ``clock``: the
     bridge's (:mod:`rig_bridge.clock`; default the real one): the log clock counts its seconds
-    from the Unix time at the start. ``realtime_priority`` is accepted for the interface: the
-    writer process runs at normal priority (no GIL shared with a real-time control thread)."""
+    from the Unix time at the start. ``realtime_priority`` is kept for the interface: the
+    writer process runs at normal priority (it shares no GIL with a real-time control
+    thread)."""
 
     def __init__(self, path: str | Path, metadata: dict[str, dict[str, Any]] | None = None,
                  attachments: list[tuple[str, str, bytes]] | None = None,
@@ -91,6 +97,9 @@ class McapLogger:
         self.error: BaseException | None = None
         self._finished = False
         self._backlog: deque[bytearray] = deque()
+        self._batch = bytearray()
+        self._batch_n = 0  # messages in the batch
+        self._batch_t = 0  # log time of its first [ns]
         self._backlog_bytes = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
         try:  # a new file: an existing one (an earlier log, an input) is never truncated
@@ -103,8 +112,9 @@ class McapLogger:
             self._proc, self._fd, self._status_fd = _start_writer(file_fd)
         finally:
             os.close(file_fd)
-        self._send(encode((START, dict(metadata or {}), list(attachments or []), self.now_ns(),
-                           tuple(topics), chunk_size)))
+        self._batch += encode((START, dict(metadata or {}), list(attachments or []),
+                               self.now_ns(), tuple(topics), chunk_size))
+        self.flush()
 
     # -- producer side -------------------------------------------------------------------------
     def now_ns(self) -> int:
@@ -121,20 +131,35 @@ class McapLogger:
             publish_time_ns: int | None = None) -> None:
         """Hand ``msg`` on ``topic`` to the writer: ``log_time_ns`` (default now),
         ``publish_time_ns`` (default the log time; the rig's sample time for its
-        measurements)."""
+        measurements). The records gather in a batch of up to ``_BATCH_BYTES`` (or
+        ``_BATCH_NS`` of log time), which goes to the pipe in one write."""
         t = self.now_ns() if log_time_ns is None else log_time_ns
-        if self._fd < 0:
-            self.n_lost += 1
-            return
-        if self._send(encode((topic, t, msg, t if publish_time_ns is None else publish_time_ns))):
-            self.n_sent += 1
-        elif self._fd < 0:
-            self.n_lost += 1
-        else:
-            self.n_dropped += 1
+        batch = self._batch
+        if not batch:
+            self._batch_t = t
+        batch += encode((topic, t, msg, t if publish_time_ns is None else publish_time_ns))
+        self._batch_n += 1
+        if len(batch) >= _BATCH_BYTES or t - self._batch_t > _BATCH_NS:
+            self.flush()
 
     def add_metadata(self, name: str, data: dict[str, Any]) -> None:
-        self._send(encode((METADATA, name, data)))
+        self._batch += encode((METADATA, name, data))
+        self.flush()
+
+    def flush(self) -> None:
+        """Hand the batch to the pipe now (or to the backlog; never waits but with a virtual
+        clock)."""
+        if not self._batch:
+            return
+        n, self._batch_n = self._batch_n, 0
+        data = bytes(self._batch)
+        self._batch.clear()
+        if self._send(data):
+            self.n_sent += n
+        elif self._fd < 0:
+            self.n_lost += n
+        else:
+            self.n_dropped += n
 
     def backlog(self) -> int:
         """Bytes waiting in this process for room in the writer's pipe."""
@@ -233,6 +258,7 @@ class McapLogger:
             if self.n_dropped:
                 summary = {**summary, "log_dropped": self.n_dropped}
             self.add_metadata("summary", summary)
+        self.flush()
         self._flush(deadline)
         if self._fd >= 0:
             if self._backlog:

@@ -17,6 +17,7 @@ handle; it then closes the pipe).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import pickle
@@ -124,6 +125,8 @@ def run(data_fd: int, file_fd: int) -> tuple[int, BaseException | None]:
 
 
 def main(argv: list[str]) -> int:
+    with contextlib.suppress(AttributeError, OSError):  # never a real-time policy inherited
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _terminate)
     data_fd, file_fd, status_fd = (int(a) for a in argv)

@@ -110,8 +110,10 @@ _CONTROL = textwrap.dedent("""\
     lg = McapLogger({path!r}, META, [("a.txt", "text/plain", b"hi")], chunk_size=4096)
     for i in range({n}):
         lg.log("/rig/measurement", _meas(i), 1_000_000 * (i + 1))
+    lg.flush()
     while lg.backlog():
-        lg._flush()
+        time.sleep(0.01)
+        lg.flush()
     print(lg.writer_pid, flush=True)
     time.sleep(60)
     """)
