@@ -37,7 +37,7 @@ from bearing_model.spec import BearingSpec
 from . import log_writer
 from .clock import Clock
 from .errors import RigError
-from .log_writer import METADATA, START, encode
+from .log_writer import METADATA, START, encode, plain
 from .rig import RigDescription
 from .safety import Safety
 from .schedules import Protocol
@@ -137,7 +137,8 @@ class McapLogger:
         batch = self._batch
         if not batch:
             self._batch_t = t
-        batch += encode((topic, t, msg, t if publish_time_ns is None else publish_time_ns))
+        batch += encode((topic, t, plain(msg),
+                         t if publish_time_ns is None else publish_time_ns))
         self._batch_n += 1
         if len(batch) >= _BATCH_BYTES or t - self._batch_t > _BATCH_NS:
             self.flush()

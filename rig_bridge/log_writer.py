@@ -40,6 +40,19 @@ READ_SIZE = 1 << 20
 BATCH_S = 0.01
 
 
+_PLAIN = frozenset((float, int, str, bool, type(None), list, dict))
+
+
+def plain(msg: dict[str, Any]) -> dict[str, Any]:
+    """``msg`` with its numpy scalar values as Python numbers (pickle takes a numpy scalar 20-50
+    times as long as a float; the JSON is the same); ``msg`` itself when it has none."""
+    for v in msg.values():
+        if type(v) not in _PLAIN:
+            return {k: v.item() if type(v).__module__ == "numpy" and hasattr(v, "item") else v
+                    for k, v in msg.items()}
+    return msg
+
+
 def encode(record: tuple[Any, ...]) -> bytes:
     """One record as the pipe carries it."""
     data = pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL)

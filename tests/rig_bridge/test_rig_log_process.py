@@ -212,11 +212,13 @@ def test_numpy_scalars_arrive_as_numbers(tmp_path):
     np = pytest.importorskip("numpy")
     path = tmp_path / "np.mcap"
     lg = McapLogger(path)
-    lg.log(EVENT_TOPIC, {"seq": 1, "kind": "k", "level": "info", "message": "m",
+    lg.log(EVENT_TOPIC, {"seq": np.int64(1), "kind": "k", "level": "info", "message": "m",
                          "data": {"x": np.float64(0.5)}}, 5)
+    lg.log(MEASUREMENT_TOPIC, {**_meas(2), "Fx": np.float64(0.25)}, 6)
     lg.add_metadata("extra", {"y": np.float32(2.0)})
     lg.finish()
-    assert lg.error is None and lg.n_written == 1
+    assert lg.error is None and lg.n_written == 2
     out = read_log(path)
     assert out["messages"][EVENT_TOPIC][0]["data"] == {"x": 0.5}
+    assert out["messages"][MEASUREMENT_TOPIC][0] == {**_meas(2), "Fx": 0.25}
     assert out["metadata"]["extra"] == {"y": "2.0"}
