@@ -5,12 +5,13 @@ The format (topics, schemas, metadata, the writer core and the readers) is
 :mod:`bearing_model.io.rig_log` (docs/rig-log-format.md); this module only feeds that writer from
 the control loop. :class:`McapLogger` starts :mod:`rig_bridge.log_writer` (a Python process
 that imports only the format) and hands it each ``(topic, log_time_ns, dict,
-publish_time_ns)`` as one pickled record through a pipe, one non-blocking write per
-message: the JSON encoding, the chunks and their flushes (several ms) take the writer's CPU,
-never the control loop's. The writer's file is unbuffered, so each completed chunk is in the
-file at once: after a kill of either process everything up to the last chunk is recoverable
-with :func:`~bearing_model.io.rig_log.read_log`; a killed control process ends the pipe and
-the writer finishes the file.
+publish_time_ns)`` as one pickled record through a pipe, in batches of 4 KiB (one
+non-blocking write each): the JSON encoding, the chunks and their flushes (several ms) take the
+writer's CPU, never the control loop's. The writer's file is unbuffered, so each completed
+chunk is in the file at once: after a kill of the writer everything up to the last chunk is
+recoverable with :func:`~bearing_model.io.rig_log.read_log`; a killed control process ends the
+pipe and the writer finishes the file with everything handed over (all but the last batch,
+at most 4 KiB or 20 ms of log time, and a backlog the pipe had no room for).
 """
 
 from __future__ import annotations
