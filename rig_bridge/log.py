@@ -134,6 +134,9 @@ class McapLogger:
         ``publish_time_ns`` (default the log time; the rig's sample time for its
         measurements). The records gather in a batch of up to ``_BATCH_BYTES`` (or
         ``_BATCH_NS`` of log time), which goes to the pipe in one write."""
+        if self._fd < 0:  # the writer is gone (or finished)
+            self.n_lost += 1
+            return
         t = self.now_ns() if log_time_ns is None else log_time_ns
         batch = self._batch
         if not batch:
@@ -222,7 +225,9 @@ class McapLogger:
                 left = None if deadline is None else deadline - time.perf_counter()
                 if not wait or (left is not None and left <= 0):
                     return
-                select.select([], [self._fd], [], left)
+                poll = select.poll()  # (select() refuses a descriptor over FD_SETSIZE)
+                poll.register(self._fd, select.POLLOUT)
+                poll.poll(None if left is None else max(1, int(left * 1e3)))
                 continue
             except OSError as exc:
                 self._writer_died(exc)

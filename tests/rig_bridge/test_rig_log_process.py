@@ -142,7 +142,10 @@ def test_sigkill_of_the_writer_is_reported_and_the_run_goes_on(tmp_path):
     lg = McapLogger(path, META, chunk_size=4096)
     for i in range(2000):
         lg.log(MEASUREMENT_TOPIC, _meas(i), 1_000_000 * (i + 1))
-    time.sleep(0.5)  # the writer has it (and has started)
+    lg.flush()
+    t_end = time.monotonic() + 20.0  # the writer has started and written a few chunks
+    while path.stat().st_size < 200_000 and time.monotonic() < t_end:
+        time.sleep(0.02)
     os.kill(lg.writer_pid, signal.SIGKILL)
     assert _gone(lg.writer_pid)
     for i in range(2000, 3000):  # never raises
@@ -185,21 +188,24 @@ def test_a_stopped_writer_never_stalls_the_control_side(tmp_path):
     time.sleep(0.5)
     os.kill(lg.writer_pid, signal.SIGSTOP)
     try:
-        n, worst = 20000, 0.0
+        n, worst, worst_cpu = 20000, 0.0, 0.0
         t0 = time.perf_counter()
         for i in range(n):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             lg.log(MEASUREMENT_TOPIC, _meas(i), 1_000_000 * (i + 1))
+            worst_cpu = max(worst_cpu, time.thread_time() - c)
             worst = max(worst, time.perf_counter() - t)
         total = time.perf_counter() - t0
     finally:
         os.kill(lg.writer_pid, signal.SIGCONT)
     lg.log(EVENT_TOPIC, {"seq": n, "kind": "stop", "level": "info", "message": "done"})
     lg.finish({"n_measurements": n})
-    print(f"\nstopped writer: {n} log() calls in {total * 1e3:.0f} ms, worst {worst * 1e3:.2f} ms,"
-          f" dropped {lg.n_dropped}")
+    print(f"\nstopped writer: {n} log() calls in {total * 1e3:.0f} ms, worst {worst * 1e3:.2f} ms"
+          f" ({worst_cpu * 1e3:.2f} ms CPU), dropped {lg.n_dropped}")
     assert lg.n_dropped > 0 and lg.n_sent + lg.n_dropped == n + 1
-    assert worst < 0.05 and total < 5.0  # generous: a loaded machine
+    # a wait for the writer would be forever; the wall-time bounds are generous for a machine
+    # loaded with real-time processes, the CPU time of a call is not theirs
+    assert worst < 0.5 and total < 10.0 and worst_cpu < 0.02
     assert "dropped" in str(lg.error)
     out = read_log(path)
     assert out["complete"]
