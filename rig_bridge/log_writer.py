@@ -88,6 +88,7 @@ def _terminate(signum: int, frame: FrameType | None) -> None:
 def run(data_fd: int, file_fd: int) -> tuple[int, BaseException | None]:
     """Write the log from the pipe ``data_fd`` until its end; ``(messages written, error)``."""
     from bearing_model.io.rig_log import RigLogWriter
+    from bearing_model.io.rig_log_read import MessageError
 
     fh = FlushingFile(file_fd)
     w: RigLogWriter | None = None
@@ -112,7 +113,7 @@ def run(data_fd: int, file_fd: int) -> tuple[int, BaseException | None]:
                     kind = rec[0]
                     if w is None:
                         if kind != START:
-                            raise ValueError(f"first record is {kind!r}, not the start")
+                            raise MessageError(f"first record is {kind!r}, not the start")
                         _, meta, att, t_ns, topics, chunk_size = rec
                         w = RigLogWriter(fh, library="vfs-twin rig_bridge", chunk_size=chunk_size)
                         w.start(meta, att, time_ns=t_ns, topics=topics)
