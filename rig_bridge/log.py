@@ -81,8 +81,8 @@ class McapLogger:
                  clock: Clock | None = None,
                  max_backlog_bytes: int = DEFAULT_MAX_BACKLOG_BYTES) -> None:
         self.path = Path(path)
-        self._clock = None if clock is None or clock.real_time else clock
-        self._block = self._clock is not None
+        # simulated time has no deadline to keep: wait for the pipe instead of dropping
+        self._block = clock is not None and not clock.real_time
         self.topics = topics
         self.chunk_size = chunk_size
         self.max_backlog_bytes = max_backlog_bytes
