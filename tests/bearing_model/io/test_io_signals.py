@@ -106,9 +106,14 @@ def test_vfs_analyze_killed_at_any_moment(tmp_path: Path, signum: int) -> None:
            "--weight", repr(weight), "--structure", str(STRUCTURE), "--tail", "60",
            "--ground-motion", str(RECORD), "--out", "out.csv", "--summary", "sum.json",
            "--quiet", "--no-progress"]
-    t0 = time.monotonic()
-    subprocess.run(cmd, cwd=tmp_path, check=True, capture_output=True, timeout=300)
-    full = time.monotonic() - t0
+    # the shorter of two runs: the first may compile bytecode (a fresh clone) or meet a load
+    # spike of the other test workers, and delays spread over it would fall after the run
+    runs = []
+    for _ in range(2):
+        t0 = time.monotonic()
+        subprocess.run(cmd, cwd=tmp_path, check=True, capture_output=True, timeout=300)
+        runs.append(time.monotonic() - t0)
+    full = min(runs)
     t0 = time.monotonic()
     subprocess.run([*cmd[:3], "--help"], check=True, capture_output=True, timeout=300)
     start = time.monotonic() - t0  # the interpreter and the imports
