@@ -4,7 +4,8 @@ SI units throughout (m, N, s, kg). Horizontal forces are the bearing's resisting
 for positive displacement in steady sliding; the vertical load W is positive in compression.
 """
 
-from .element import Params, Response, State, UniaxialVFS, VFSBearing, trial
+from .bearing import UniaxialVFS, VFSBearing
+from .element import Params, Response, State, trial
 from .errors import (
     BearingSpecError,
     ConvergenceError,

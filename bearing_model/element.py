@@ -4,8 +4,10 @@ Pure numerical core, thin stateful shell, after OpenSees' ``SingleFPSimple3d``:
 
 - :func:`trial` computes the response from the *committed* state and the trial input only
   (callable any number of times);
-- :class:`VFSBearing` holds committed and trial state and offers ``set_trial``, ``commit``,
-  ``revert_to_last_commit``, ``revert_to_start``; its state is a plain dict.
+- :func:`advance` is one communication step (sub-steps along a straight input path);
+- :class:`bearing_model.bearing.VFSBearing` (the stateful shell) holds committed and trial
+  state and offers ``set_trial``, ``commit``, ``advance``, ``revert_to_last_commit``,
+  ``revert_to_start``; its state is a plain dict.
 
 Conventions (SI): displacements u [m] and velocities v [m/s] of the slider relative to the sliding
 surface; forces F [N] are the bearing's resisting force, positive for positive displacement in
@@ -475,6 +477,30 @@ def trial(
     return resp, State(new_upx, new_upy, st.slip + dslip, st.work + dwork, law)
 
 
+#: the inputs of :func:`advance`: (ux, uy [m], vx, vy [m/s], W [N])
+Inputs = tuple[float, float, float, float, float]
+
+
+def advance(p: Params, st: State, u0: Inputs, u1: Inputs, h: float, n: int = 1
+            ) -> tuple[Response, State]:
+    """One communication step of ``h`` [s] (an FMU's doStep): from the inputs ``u0`` reached last
+    to ``u1`` (each ``(ux, uy, vx, vy, W)``, load-controlled) in ``n`` equal sub-steps of
+    ``h / n``, the inputs linear in between (sub-step j at ``u0 + (j / n) (u1 - u0)``), each
+    committed; ``n <= 1`` is one trial at ``u1`` itself. The response at ``u1`` and the state
+    there; raises as :func:`trial` (the state passed in is a value: unchanged). The kernel's
+    ``vfs_advance`` is the compiled copy."""
+    if n <= 1:
+        return trial(p, st, u1[0], u1[1], u1[2], u1[3], u1[4], None, h)
+    d = [b - a for a, b in zip(u0, u1, strict=True)]
+    resp: Response | None = None
+    for j in range(1, n + 1):
+        s = j / n
+        resp, st = trial(p, st, u0[0] + s * d[0], u0[1] + s * d[1], u0[2] + s * d[2],
+                         u0[3] + s * d[3], u0[4] + s * d[4], None, h / n)
+    assert resp is not None
+    return resp, st
+
+
 def _lifted(p: Params, st: State, ux: float, uy: float, dt: float) -> State:
     """State after an uplift step: the plastic displacement follows the slider (a heated
     surface cools for ``dt`` [s])."""
@@ -510,136 +536,3 @@ def _uplift(W: float, r: float, uncovered: float, kzx: float, kzy: float, kzz: f
         0.0,
         0,
     )
-
-
-class VFSBearing:
-    """Stateful VFS bearing (trial/commit/revert like an OpenSees element).
-
-    ``weight`` [N] is the nominal vertical load: it sets k_init from the activation displacement
-    and is the default ``W`` of :meth:`set_trial`. ``vertical="displacement"`` makes the vertical
-    load follow the vertical deformation ``uz`` (Eq. 2.30-2.32, needs ``vertical.k_compression``).
-    """
-
-    def __init__(
-        self,
-        spec: BearingSpec,
-        weight: float | None = None,
-        *,
-        k_init: float | None = None,
-        vertical: str = "load",
-    ) -> None:
-        if k_init is None:
-            if weight is None and spec.k_init is None:
-                raise BearingSpecError("weight", "a nominal weight is needed to derive k_init")
-            k_init = spec.k_initial(weight if weight is not None else 0.0)
-        self.spec = spec
-        self.weight = weight
-        self.params = Params(spec, k_init, vertical)
-        self._start = State(law=self.params.law0)
-        self._committed = self._start
-        self._trial: State | None = None
-        self.response: Response | None = None
-
-    @classmethod
-    def from_params(cls, params: Params, weight: float | None = None) -> VFSBearing:
-        """A bearing running already compiled parameters (e.g. the multi-linear model of
-        :func:`bearing_model.multilinear.multilinear_params`)."""
-        el = cls.__new__(cls)
-        el.spec = params.spec
-        el.weight = weight
-        el.params = params
-        el._start = State(law=params.law0)
-        el._committed = el._start
-        el._trial = None
-        el.response = None
-        return el
-
-    @property
-    def k_init(self) -> float:
-        return self.params.ke
-
-    def set_trial(
-        self,
-        ux: float,
-        uy: float = 0.0,
-        vx: float = 0.0,
-        vy: float = 0.0,
-        W: float | None = None,
-        uz: float | None = None,
-        dt: float = 0.0,
-    ) -> Response:
-        """Trial response at the given slider displacement [m], velocity [m/s] and vertical load
-        [N] (default: the nominal weight), ``dt`` [s] after the last commit. Depends only on the
-        committed state."""
-        if W is None:
-            W = self.weight if self.weight is not None else 0.0
-        resp, self._trial = trial(self.params, self._committed, ux, uy, vx, vy, W, uz, dt)
-        self.response = resp
-        return resp
-
-    def commit(self) -> None:
-        """Accept the last trial as the new committed state."""
-        if self._trial is not None:
-            self._committed = self._trial
-            self._trial = None
-
-    def revert_to_last_commit(self) -> None:
-        self._trial = None
-        self.response = None
-
-    def revert_to_start(self) -> None:
-        self._committed = self._start
-        self._trial = None
-        self.response = None
-
-    @property
-    def committed(self) -> State:
-        return self._committed
-
-    def get_state(self) -> dict[str, Any]:
-        """Committed state as a plain JSON-serialisable dict (k_init included)."""
-        return {"committed": self._committed.to_dict(), "k_init": self.params.ke}
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        """Restore a state from :meth:`get_state`; discards any trial."""
-        if not isinstance(state, dict) or "committed" not in state:
-            raise InputError("element state must be a dict with key 'committed'", field="state")
-        self._committed = State.from_dict(state["committed"])
-        self._trial = None
-        self.response = None
-
-
-class UniaxialVFS:
-    """Unidirectional form (one horizontal component), in the style of an OpenSees
-    UniaxialMaterial; shares the code path of the bi-directional element with uy = 0."""
-
-    def __init__(self, spec: BearingSpec, weight: float, **kw: Any) -> None:
-        self._el = VFSBearing(spec, weight, **kw)
-
-    def set_trial_strain(self, u: float, v: float = 0.0, W: float | None = None) -> Response:
-        return self._el.set_trial(u, 0.0, v, 0.0, W)
-
-    @property
-    def stress(self) -> float:
-        assert self._el.response is not None
-        return self._el.response.Fx
-
-    @property
-    def tangent(self) -> float:
-        assert self._el.response is not None
-        return self._el.response.kxx
-
-    def commit_state(self) -> None:
-        self._el.commit()
-
-    def revert_to_last_commit(self) -> None:
-        self._el.revert_to_last_commit()
-
-    def revert_to_start(self) -> None:
-        self._el.revert_to_start()
-
-    def get_state(self) -> dict[str, Any]:
-        return self._el.get_state()
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        self._el.set_state(state)

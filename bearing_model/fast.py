@@ -48,7 +48,7 @@ from .friction import HEAT_STATE, KERNEL_EXP, KERNEL_PTV
 
 #: limits of the C structs (vfs_element.h: VFS_MAX_RINGS, VFS_LAW_PARAM_MAX, VFS_LAW_STATE_MAX)
 MAX_RINGS, LAW_PARAM_MAX, LAW_STATE_MAX = 64, 12, 16
-ABI_VERSION = 3
+ABI_VERSION = 4
 #: exponentials of the heat kernel (VFS_HEAT_MODES)
 HEAT_MODES = HEAT_STATE - 1
 
@@ -159,6 +159,9 @@ def load_library(path: str | os.PathLike[str]) -> Any:
     lib.vfs_history.restype = _i
     lib.vfs_history.argtypes = [P(CParams), ctypes.c_long, _PD, _PD, _PD, _PD, _PD, _PD, _PD,
                                 P(CState), _PD, P(ctypes.c_long), _PD]
+    lib.vfs_advance.restype = _i
+    lib.vfs_advance.argtypes = [P(CParams), P(CState), P(_Inputs), P(_Inputs), _d,
+                                ctypes.c_long, P(CResponse), P(ctypes.c_long)]
     lib.vfs_check_params.restype = _i
     lib.vfs_check_params.argtypes = [P(CParams), P(_i)]
     lib.vfs_hypot.restype = _d
@@ -283,6 +286,8 @@ def _py_state(cs: CState, n_law: int) -> State:
 
 #: the layout of CResponse (native alignment, as the C compiler lays the struct out)
 _RESP_LAYOUT = struct.Struct("@7d2i13d2id")
+#: the inputs of vfs_advance: ux, uy, vx, vy, W (VFS_ADVANCE_INPUTS)
+_Inputs = ctypes.c_double * 5
 _STATE_HEAD = struct.Struct("@4d")  # upx upy slip work at the start of CState
 
 
@@ -343,6 +348,32 @@ class Kernel:
         if n_law:
             return resp, _py_state(self._new, n_law)
         return resp, State(*_STATE_HEAD.unpack_from(self._views[1]))
+
+
+    def advance(self, st: State, u0: tuple[float, ...], u1: tuple[float, ...], h: float,
+                n: int = 1) -> tuple[Response, State]:
+        """:func:`bearing_model.element.advance` in C (``vfs_advance``): same arguments, results
+        and errors (the failing sub-step's inputs in the message)."""
+        cs = self._st
+        cs.upx, cs.upy, cs.slip, cs.work = st.upx, st.upy, st.slip, st.work
+        n_law = len(st.law)
+        law0 = self.params.law0
+        if law0 and n_law != len(law0):
+            n_law = len(law0)
+            cs.law[:n_law] = law0
+        elif n_law:
+            cs.law[:n_law] = st.law
+        a, b = _Inputs(*u0), _Inputs(*u1)
+        sub = ctypes.c_long(0)
+        code = self._lib.vfs_advance(ctypes.byref(self.c), ctypes.byref(cs), a, b, h, n,
+                                     ctypes.byref(self._resp), ctypes.byref(sub))
+        if code != OK:
+            j = sub.value
+            x = u1 if n <= 1 else [p + (j / n) * (q - p) for p, q in zip(u0, u1, strict=True)]
+            raise _error(self.params, code, self._resp, x[0], x[1], x[2], x[3], x[4], None)
+        v = _RESP_LAYOUT.unpack(self._views[0])
+        resp = Response._make((*v[:7], v[7] != 0, v[8] != 0, *v[9:23]))
+        return resp, _py_state(cs, n_law)
 
 
 def _error(

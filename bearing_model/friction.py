@@ -571,6 +571,18 @@ class PTV(LawBase):
         return KERNEL_PTV, (self.mu_ref, self.p_ref, self.rate, float(switches),
                             self.diffusivity, self.conductivity, self.temperature0)
 
+    @classmethod
+    def from_kernel(cls, p: tuple[float, ...]) -> PTV:
+        """The law whose kernel form is ``(KERNEL_PTV, p)`` (the inverse of
+        :meth:`kernel_form`, to the last bit); ``p[3]`` the switches, an integer of
+        :data:`PTV_SWITCHES` bits."""
+        sw = p[3]
+        if not (math.isfinite(sw) and sw == int(sw) and 0 <= sw <= sum(PTV_SWITCHES.values())):
+            raise BearingSpecError("switches", "must be an integer sum of 1 (pressure), "
+                                   f"2 (temperature) and 4 (velocity), got {sw!r}")
+        on = {key: bool(int(sw) & bit) for key, bit in PTV_SWITCHES.items()}
+        return cls(p[0], p[1], p[2], p[4], p[5], p[6], **on)
+
     @property
     def heat_scale(self) -> float:
         """``sqrt(diffusivity/pi)/conductivity`` [K m^2 s^-1/2 / W] of the heat solution."""
@@ -591,6 +603,22 @@ FRICTION_LAWS: dict[str, Any] = {
     "vel_dependent": VelDependent,
     "ptv": PTV,
 }
+
+
+def law_from_kernel(kind: int, p: tuple[float, ...]) -> LawBase:
+    """A law whose kernel form is ``(kind, p)``: the inverse of ``kernel_form`` (the FMUs'
+    ``ring[i].law`` / ``ring[i].p[j]`` parameters). ``KERNEL_EXP``: :class:`Coulomb` when
+    ``p[1] == 0``, else :class:`VelDependent` (its kernel form gives ``p`` back to the last
+    bit but ``p[1]``, to 1 ulp of mu); ``KERNEL_PTV``: :class:`PTV`. The law validates its
+    values (BearingSpecError naming its field); an unknown kind is a BearingSpecError of
+    field ``law``."""
+    q = tuple(float(x) for x in p)
+    if kind == KERNEL_EXP and len(q) >= 3:
+        return Coulomb.from_exp(q) if q[1] == 0.0 else VelDependent.from_exp(q)
+    if kind == KERNEL_PTV and len(q) >= 7:
+        return PTV.from_kernel(q)
+    raise BearingSpecError("law", f"no friction law has the kernel form {kind!r} with "
+                           f"{len(q)} parameters")
 
 
 def laws_markdown(names: Any = None) -> str:

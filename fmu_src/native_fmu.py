@@ -2,10 +2,9 @@
 
 - :func:`bearing_table`: the variables, read from the pythonfmu slave's own table
   (``fmu_src/vfs_bearing_fmu.py``: ``VFSBearing.inputs/outputs/parameters``), with the value
-  references pythonfmu gives them (registration order), then the native-only tunable
-  parameters of the slave module's ``NATIVE_PARAMETERS`` (``ring[i].law``, ``ring[i].p[j]``:
-  each ring's law as the kernel takes it). All three modelDescriptions (pythonfmu, native FMI
-  2, native FMI 3) and the C glue's header come from it.
+  references pythonfmu gives them (registration order; ``ring[i].law``, ``ring[i].p[j]``, each
+  ring's law as the kernel takes it, among them). All three modelDescriptions (pythonfmu,
+  native FMI 2, native FMI 3) and the C glue's header come from it.
 - :func:`c_header`: ``vfs_fmu_vars.h`` for fmu_src/native/*.c (generated at build time).
 - :func:`model_description`: the FMI 2 or FMI 3 modelDescription.xml.
 - :func:`compile_binary` / :func:`build_native`: compile the glue of one FMI version
@@ -85,7 +84,6 @@ class Variable:
     description: str
     start: Any
     shape: bool
-    native: bool = False  #: only in the native FMUs (the slave's NATIVE_PARAMETERS)
 
 
 @contextmanager
@@ -138,13 +136,12 @@ def max_substeps(script: Path = SLAVE) -> int:
 
 def bearing_table(script: Path = SLAVE) -> list[Variable]:
     """The native bearing FMU's variables: the pythonfmu slave's in its registration order (=
-    value references), then the native-only ``NATIVE_PARAMETERS`` (``native``)."""
+    value references)."""
     mod = load_slave_module(script)
     cls = mod.VFSBearing
     out: list[Variable] = []
-    groups = (("input", cls.inputs), ("output", cls.outputs), ("parameter", cls.parameters),
-              ("parameter", mod.NATIVE_PARAMETERS))
-    for g, (causality, table) in enumerate(groups):
+    groups = (("input", cls.inputs), ("output", cls.outputs), ("parameter", cls.parameters))
+    for causality, table in groups:
         for v in table:
             t = v.type.__name__
             if causality == "parameter":
@@ -154,7 +151,7 @@ def bearing_table(script: Path = SLAVE) -> list[Variable]:
             start = v.start if causality != "output" else None
             shape = v.name in SHAPE_PARAMS or v.name.startswith("ring[")
             out.append(Variable(len(out), v.name, t, causality, var, v.unit, v.description,
-                                start, shape, g == 3))
+                                start, shape))
     return out
 
 

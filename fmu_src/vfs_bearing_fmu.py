@@ -71,7 +71,19 @@ TEMPERATURE = Var("temperature", "degC", "temperature of the sliding surface (fr
 #: 20 degC: the temperature output of a bearing whose friction does not heat
 NO_HEAT_TEMPERATURE = 20.0
 
-#: the tunable parameters (held in the slave's ``_p``)
+#: how many kernel parameters a ring's law has in ring[i].p[j] (PTV's kernel form has 7; the
+#: exponential one 3)
+KERNEL_LAW_P = 7
+#: ring[i].law values: 0 the Mokha parameters ring[i].mu_max/mu_ratio/alpha; else the kernel's
+#: law kind (vfs_laws.h, bearing_model.friction KERNEL_EXP, KERNEL_PTV) with the kernel
+#: parameters ring[i].p[j]
+LAW_MOKHA_PARAMETERS = 0
+
+#: the tunable parameters (held in the slave's ``_p``), the same in the pythonfmu and the
+#: native FMUs: per ring the Mokha parameters, then (after the others, so that the value
+#: references of the former layout stay) per ring the law as the kernel takes it, enough for
+#: every law with a kernel form (Coulomb, Mokha, vel_dependent, ptv with its thermal
+#: properties and initial temperature). build.py --bearing bakes a bearing file instead.
 PARAMETERS = (
     Var("R", "m", "radius of curvature of the sliding surface", start=4.5),
     Var("r0", "m", "radius of the sliding pad", start=0.10),
@@ -95,33 +107,21 @@ PARAMETERS = (
         "largest internal sub-step; a communication step is split evenly", start=1e-3),
     Var("bearing_file", "", "bearing description file (.json/.toml) or preset name; when not "
         "empty it replaces R, r0, n_rings, ring[i].* and activation_displacement", String, ""),
-)
-
-#: how many kernel parameters a ring's law has in the native FMUs' ring[i].p[j] (PTV's kernel
-#: form has 7; the exponential one 3)
-NATIVE_LAW_P = 7
-#: ring[i].law values: 0 the Mokha parameters above; else the kernel's law kind (vfs_laws.h,
-#: bearing_model.friction KERNEL_EXP, KERNEL_PTV) with the kernel parameters ring[i].p[j]
-NATIVE_LAW_MOKHA = 0
-
-#: The native FMUs' extra tunable parameters (after PARAMETERS; the pythonfmu slave does not
-#: register them, it takes any law through bearing_file): per ring the law as the kernel takes
-#: it, enough for every law with a kernel form (Coulomb, Mokha, vel_dependent, ptv with its
-#: thermal properties and initial temperature). build.py --bearing bakes them.
-NATIVE_PARAMETERS = tuple(
-    v
-    for i in range(1, MAX_RINGS + 1)
-    for v in (
-        Var(f"ring[{i}].law", "", f"ring {i}: friction law as the kernel takes it: 0 the Mokha "
-            f"law of ring[{i}].mu_max/mu_ratio/alpha; 1 mu = p[1] - p[2] exp(-p[3] v) "
-            "(coulomb: (mu, 0, 0); mokha: (mu_max, mu_max (1 - mu_ratio), alpha); "
-            "vel_dependent: (mu_fast, mu_fast - mu_slow, trans_rate)); 2 ptv: p[1..7] = "
-            "mu_ref, p_ref [Pa], rate [s/m], switches (1 pressure + 2 temperature + 4 velocity), "
-            "diffusivity [m2/s], conductivity [W/(m K)], temperature0 [degC] (the initial "
-            "surface temperature)", Integer, NATIVE_LAW_MOKHA),
-        *(Var(f"ring[{i}].p[{j}]", "", f"ring {i}: kernel parameter {j} of ring[{i}].law "
-              "(unused when it is 0)", start=0.0) for j in range(1, NATIVE_LAW_P + 1)),
-    )
+    *(
+        v
+        for i in range(1, MAX_RINGS + 1)
+        for v in (
+            Var(f"ring[{i}].law", "", f"ring {i}: friction law as the kernel takes it: 0 the "
+                f"Mokha law of ring[{i}].mu_max/mu_ratio/alpha; 1 mu = p[1] - p[2] exp(-p[3] v) "
+                "(coulomb: (mu, 0, 0); mokha: (mu_max, mu_max (1 - mu_ratio), alpha); "
+                "vel_dependent: (mu_fast, mu_fast - mu_slow, trans_rate)); 2 ptv: p[1..7] = "
+                "mu_ref, p_ref [Pa], rate [s/m], switches (1 pressure + 2 temperature + 4 "
+                "velocity), diffusivity [m2/s], conductivity [W/(m K)], temperature0 [degC] "
+                "(the initial surface temperature)", Integer, LAW_MOKHA_PARAMETERS),
+            *(Var(f"ring[{i}].p[{j}]", "", f"ring {i}: kernel parameter {j} of ring[{i}].law "
+                  "(unused when it is 0)", start=0.0) for j in range(1, KERNEL_LAW_P + 1)),
+        )
+    ),
 )
 
 #: unit of every Real variable (build.py writes them, with UnitDefinitions, into the
@@ -215,15 +215,8 @@ class VFSBearing(Slave):
                     self._fail(f"parameter {k}: must be finite, got {v!r}")
             rings = []
             for i in range(1, n + 1):
-                rings.append({
-                    "outer_radius": p[f"ring[{i}].outer_radius"],
-                    "friction": {
-                        "law": "mokha",
-                        "mu_max": p[f"ring[{i}].mu_max"],
-                        "mu_ratio": p[f"ring[{i}].mu_ratio"],
-                        "alpha": p[f"ring[{i}].alpha"],
-                    },
-                })
+                rings.append({"outer_radius": p[f"ring[{i}].outer_radius"],
+                              "friction": self._ring_law(i)})
             return BearingSpec.from_dict({
                 "radius_of_curvature": p["R"],
                 "pad_radius": p["r0"],
@@ -239,6 +232,26 @@ class VFSBearing(Slave):
         except OSError as exc:
             self._fail(f"parameter bearing_file ('{f}'): {exc}")
 
+    def _ring_law(self, i: int) -> dict[str, Any]:
+        """Ring ``i``'s friction law (as in a bearing file) from its parameters: the Mokha
+        parameters, or the kernel form ``ring[i].law`` / ``ring[i].p[j]`` (as the native FMUs
+        run it; bearing_model.friction.law_from_kernel)."""
+        from bearing_model.friction import law_from_kernel
+
+        p = self._p
+        kind = p[f"ring[{i}].law"]
+        if kind == LAW_MOKHA_PARAMETERS:
+            return {"law": "mokha", "mu_max": p[f"ring[{i}].mu_max"],
+                    "mu_ratio": p[f"ring[{i}].mu_ratio"], "alpha": p[f"ring[{i}].alpha"]}
+        params = tuple(p[f"ring[{i}].p[{j}]"] for j in range(1, KERNEL_LAW_P + 1))
+        try:
+            law = law_from_kernel(kind, params)
+        except VFSError as exc:
+            field = getattr(exc, "field", None)
+            name = f"ring[{i}].law" if field in (None, "law") else f"ring[{i}].p (law {kind})"
+            self._fail(f"parameter {name}: {exc}")
+        return law.to_dict()
+
     def _rebuild(self) -> None:
         """(Re)create the element from the parameters, keeping its state when there was one."""
         from bearing_model import VFSBearing as Element
@@ -250,7 +263,7 @@ class VFSBearing(Slave):
         spec = self._build_spec()
         old = self._el
         try:
-            el = Element(spec, weight=self._weight)
+            el = Element(spec, weight=self._weight, engine="auto")
             if old is not None:
                 el.set_state(old.get_state())
         except VFSError as exc:
@@ -314,21 +327,9 @@ class VFSBearing(Slave):
                            f"sub-steps of at most {hmax!r} s, more than the {MAX_SUBSTEPS} "
                            "allowed per doStep")
             n = q
-        start = el.committed  # an error leaves the element as it was (no partial step)
-        try:
-            if n == 1:
-                resp = el.set_trial(*target, dt=h)
-                el.commit()
-            else:
-                u0 = self._prev
-                d = [b - a for a, b in zip(u0, target, strict=True)]
-                for j in range(1, n + 1):
-                    s = j / n
-                    resp = el.set_trial(u0[0] + s * d[0], u0[1] + s * d[1], u0[2] + s * d[2],
-                                        u0[3] + s * d[3], u0[4] + s * d[4], dt=h / n)
-                    el.commit()
-        except VFSError as exc:
-            el.set_state({"committed": start.to_dict()})
+        try:  # the kernel's vfs_advance (as the native FMUs) where it is built and applies
+            resp = el.advance(self._prev, target, h, n)
+        except VFSError as exc:  # advance leaves the element as it was (no partial step)
             self._fail(f"element: {exc}")
         self._prev = target
         self.Fx = resp.Fx

@@ -26,7 +26,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, TypeAlias
 
-from bearing_model.element import Response, State, VFSBearing
+from bearing_model.bearing import VFSBearing
 from bearing_model.io.rig_log import MEASUREMENT_TOPIC, PREDICTION_TOPIC
 from bearing_model.io.rig_records import Prediction
 from bearing_model.spec import BearingSpec, load_bearing
@@ -44,52 +44,11 @@ def bearing_spec(source: BearingSource) -> BearingSpec:
     return source if isinstance(source, BearingSpec) else load_bearing(source)
 
 
-class KernelBearing:
-    """:class:`~bearing_model.element.VFSBearing`'s ``set_trial`` / ``commit`` / ``get_state`` /
-    ``set_state`` on the compiled element (:class:`bearing_model.fast.Kernel`, the same
-    equations to ~1e-15, about half the cost per step): the live twin and the simulated rig run
-    it at every tick."""
-
-    def __init__(self, spec: BearingSpec, weight: float) -> None:
-        from bearing_model import fast
-
-        self._el = VFSBearing(spec, weight=weight)
-        self.params = self._el.params
-        self._kernel = fast.Kernel(self.params)
-        self._committed = self._el.committed
-        self._trial: State | None = None
-
-    def set_trial(self, ux: float, uy: float = 0.0, vx: float = 0.0, vy: float = 0.0,
-                  W: float = 0.0, uz: float | None = None, dt: float = 0.0) -> Response:
-        """As :meth:`VFSBearing.set_trial`; ``dt`` [s] since the committed state (a heating
-        friction law such as ``ptv`` needs it; 0 = no time passes)."""
-        resp, self._trial = self._kernel.trial(self._committed, ux, uy, vx, vy, W, uz, dt)
-        return resp
-
-    def commit(self) -> None:
-        if self._trial is not None:
-            self._committed, self._trial = self._trial, None
-
-    def get_state(self) -> dict[str, Any]:
-        self._el._committed = self._committed
-        return self._el.get_state()
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        self._el.set_state(state)
-        self._committed, self._trial = self._el.committed, None
-
-
-def element(spec: BearingSpec, weight: float, kernel: bool = True) -> VFSBearing | KernelBearing:
-    """The stateful element of ``spec`` at nominal load ``weight`` [N]: on the compiled kernel
-    when ``kernel`` and it applies (built, every law with a kernel form), else the Python one."""
-    if kernel:
-        from bearing_model import fast
-
-        el = VFSBearing(spec, weight=weight)
-        if fast.info().get("compiled") and fast.applicable(el.params):
-            return KernelBearing(spec, weight)
-        return el
-    return VFSBearing(spec, weight=weight)
+def element(spec: BearingSpec, weight: float, kernel: bool = True) -> VFSBearing:
+    """The stateful element of ``spec`` at nominal load ``weight`` [N]
+    (:class:`~bearing_model.bearing.VFSBearing`): on the compiled kernel when ``kernel`` and it
+    applies (``engine="auto"``), else the Python reference."""
+    return VFSBearing(spec, weight=weight, engine="auto" if kernel else "python")
 
 
 class AccelerationWindow:
@@ -214,5 +173,5 @@ class TwinSink:
         """Nothing: the twin's errors are in the bridge's summary."""
 
 
-__all__ = ["AccelerationWindow", "BearingSource", "KernelBearing", "Twin", "TwinErrors",
+__all__ = ["AccelerationWindow", "BearingSource", "Twin", "TwinErrors",
            "TwinSink", "bearing_spec", "element"]

@@ -31,7 +31,8 @@ from typing import Any
 import numpy as np
 
 from .. import fast
-from ..element import State, VFSBearing
+from ..bearing import VFSBearing
+from ..element import State
 from ..errors import ConvergenceError, InputError
 from ..fast import CParams, CState
 from ..units import G

@@ -99,7 +99,7 @@ def takes_dt(el: Any) -> bool:
     """Whether ``el.set_trial`` takes the time step ``dt`` [s] since the last commit (a
     :class:`bearing_model.VFSBearing`: friction laws with a history integrate over it); the
     loops pass each (sub)step's size. Other elements (multi-linear, user elements) do not."""
-    from ..element import VFSBearing
+    from ..bearing import VFSBearing
 
     return isinstance(el, VFSBearing)
 

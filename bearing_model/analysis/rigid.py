@@ -74,7 +74,7 @@ class _Direct:
 
 def _direct_for(el: Any) -> _Direct | None:
     try:
-        from ..element import VFSBearing
+        from ..bearing import VFSBearing
     except ImportError:  # pragma: no cover
         return None
     if type(el) is VFSBearing and not el.params.vertical_disp:

@@ -596,6 +596,38 @@ int vfs_trial(const vfs_params *p, const vfs_state *committed, double ux, double
     return trial(p, pad, 1.0 / pad, committed, ux, uy, vx, vy, W, uz, dt, out, trial_state, 1);
 }
 
+int vfs_advance(const vfs_params *p, vfs_state *state, const double u0[VFS_ADVANCE_INPUTS],
+                const double u1[VFS_ADVANCE_INPUTS], double h, long n, vfs_response *out,
+                long *err_sub) {
+    const double pad = VFS_PI * p->r0 * p->r0, inv_pad = 1.0 / pad;
+    double d[VFS_ADVANCE_INPUTS];
+    vfs_state s = *state;
+    long j;
+    int k, code;
+    *err_sub = 0;
+    if (n <= 1) { /* the inputs themselves: u0 + 1 (u1 - u0) may differ from u1 in the last bit */
+        code = trial(p, pad, inv_pad, &s, u1[0], u1[1], u1[2], u1[3], u1[4], NAN, h, out, &s, 1);
+        if (code != VFS_OK) {
+            *err_sub = 1;
+            return code;
+        }
+    } else {
+        for (k = 0; k < VFS_ADVANCE_INPUTS; k++) d[k] = u1[k] - u0[k];
+        for (j = 1; j <= n; j++) {
+            double sj = (double)j / (double)n;
+            code = trial(p, pad, inv_pad, &s, u0[0] + sj * d[0], u0[1] + sj * d[1],
+                         u0[2] + sj * d[2], u0[3] + sj * d[3], u0[4] + sj * d[4], NAN,
+                         h / (double)n, out, &s, j == n); /* the tangent of the last only */
+            if (code != VFS_OK) {
+                *err_sub = j;
+                return code;
+            }
+        }
+    }
+    *state = s;
+    return VFS_OK;
+}
+
 /* ---- parameters, histories, ABI ------------------------------------------------------------ */
 
 double vfs_law_mu_high(const vfs_law *law) {

@@ -24,7 +24,7 @@
 extern "C" {
 #endif
 
-#define VFS_ABI_VERSION 3
+#define VFS_ABI_VERSION 4
 
 #define VFS_MAX_RINGS 64      /* rings per bearing */
 #define VFS_LAW_PARAM_MAX 12  /* parameters of one ring's friction law */
@@ -117,6 +117,19 @@ typedef struct {
  * in place). */
 int vfs_trial(const vfs_params *p, const vfs_state *committed, double ux, double uy, double vx,
               double vy, double W, double uz, double dt, vfs_response *out, vfs_state *trial);
+
+/* Inputs of vfs_advance, in order: ux, uy [m], vx, vy [m/s], W [N] (load-controlled). */
+#define VFS_ADVANCE_INPUTS 5
+
+/* Advance a bearing over one communication step of h [s] (both FMUs' doStep): from the inputs
+ * u0 reached last to the inputs u1 in n equal sub-steps of h / n, the inputs linear in between
+ * (sub-step j at u0 + (j / n) (u1 - u0)), each committed; n <= 1 is one trial at u1 itself with
+ * dt = h. *state is the committed state on entry; on VFS_OK it is the state at u1 and *out the
+ * response there. On an error *state is left as it was (no partial step), *out holds the failing
+ * trial's err_value and *err_sub its 1-based sub-step. Load-controlled vertical (uz not given). */
+int vfs_advance(const vfs_params *p, vfs_state *state, const double u0[VFS_ADVANCE_INPUTS],
+                const double u1[VFS_ADVANCE_INPUTS], double h, long n, vfs_response *out,
+                long *err_sub);
 
 /* Columns of vfs_history's output (bearing_model.fast.FAST_COLUMNS). */
 #define VFS_HISTORY_COLUMNS 12 /* Fx Fy N W mu r uncovered sliding uplift slip work

@@ -245,8 +245,6 @@ static int kernel_error(vfs_inst *inst, int code, const vfs_response *o) {
 
 static const unsigned IN_VRS[NIN] = {VFS_VR_ux, VFS_VR_uy, VFS_VR_vx, VFS_VR_vy, VFS_VR_W};
 
-/* Travel from the inputs reached last to the current ones in ceil(h / max_internal_step) equal
- * sub-steps, committing the element state only when all succeed (an error changes nothing). */
 /* The sliding surface's temperature [degC] of the `temperature` output: temperature0 plus the
  * rise in the law state for a bearing with a VFS_LAW_PTV ring (bearing_model.element
  * State.temperature), else 20 (no frictional heating: the pythonfmu slave's value). */
@@ -257,11 +255,14 @@ static double surface_temperature(const vfs_params *kp, const vfs_state *st) {
     return 20.0;
 }
 
+/* Travel from the inputs reached last to the current ones in ceil(h / max_internal_step) equal
+ * sub-steps (the kernel's vfs_advance, as the pythonfmu FMU's VFSBearing.advance), committing the
+ * element state only when all succeed (an error changes nothing). */
 static int advance(vfs_inst *inst, double h) {
-    double tg[NIN], d[NIN], hmax, q;
+    double tg[NIN], hmax, q;
     vfs_state s;
     vfs_response r;
-    long n = 1, j;
+    long n = 1, sub = 0;
     int k, code = 0;
     char b[40], b2[40];
     if (inst->dirty || !inst->built) {
@@ -285,22 +286,11 @@ static int advance(vfs_inst *inst, double h) {
     }
     s = inst->st;
 #if VFS_FMU_EMPTY
-    (void)d;
-    (void)j;
+    (void)sub;
+    (void)code;
     memset(&r, 0, sizeof r);
 #else
-    if (n <= 1) {
-        code = vfs_trial(&inst->kp, &s, tg[0], tg[1], tg[2], tg[3], tg[4], NAN, h, &r, &s);
-    } else {
-        const double *u0 = inst->prev;
-        for (k = 0; k < NIN; k++) d[k] = tg[k] - u0[k];
-        for (j = 1; j <= n && code == 0; j++) {
-            double sj = (double)j / (double)n;
-            code = vfs_trial(&inst->kp, &s, u0[0] + sj * d[0], u0[1] + sj * d[1],
-                             u0[2] + sj * d[2], u0[3] + sj * d[3], u0[4] + sj * d[4], NAN,
-                             h / (double)n, &r, &s);
-        }
-    }
+    code = vfs_advance(&inst->kp, &s, inst->prev, tg, h, n, &r, &sub);
     if (code != 0) return kernel_error(inst, code, &r);
 #endif
     inst->st = s;

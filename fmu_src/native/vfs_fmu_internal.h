@@ -27,7 +27,7 @@
 #define BLOB_MAGIC "VFSSTATE"
 #define BLOB_VERSION 1u
 #define PARAM_FILE "vfs_parameters.txt"
-#define NIN 5
+#define NIN VFS_ADVANCE_INPUTS /* ux uy vx vy W: the kernel's vfs_advance inputs */
 /* a store the compiler may not drop as dead before free() */
 #define KILL(p) (*(volatile uint32_t *)&(p)->magic = DEAD_MAGIC)
 

@@ -56,7 +56,8 @@ from typing import Any
 
 import can
 
-from bearing_model.element import Response, VFSBearing
+from bearing_model.bearing import VFSBearing
+from bearing_model.element import Response
 from bearing_model.spec import BearingSpec
 
 from ..checks import check_sim_options
@@ -65,7 +66,7 @@ from ..link import codec as C
 from ..link.controller import Command, Player, SetpointBuffer
 from ..realtime import clear_realtime, set_realtime
 from ..rig import RigDescription, RigSource, load_rig
-from ..twin import BearingSource, KernelBearing, bearing_spec, element
+from ..twin import BearingSource, bearing_spec, element
 
 #: ``--specimen`` values for an empty run (no specimen: measured force = rig effects + noise).
 EMPTY = ("none", "empty")
@@ -120,7 +121,7 @@ class RigPhysics:
         self.T_noise = temperature_noise_K
         self.T_surface = self.T_sensor = (
             self.el.committed.temperature(self.el.params)
-            if self.heats and isinstance(self.el, VFSBearing) else temperature0)
+            if self.heats and self.el is not None else temperature0)
         self.x = [0.0, 0.0]
         self.v = [0.0, 0.0]
         self.a = [0.0, 0.0]
@@ -145,7 +146,7 @@ class RigPhysics:
             out.append((key, float(d.get(key, 0.0))))
         return out
 
-    def _apply_drift(self, el: VFSBearing | KernelBearing) -> VFSBearing | KernelBearing:
+    def _apply_drift(self, el: VFSBearing) -> VFSBearing:
         """The element with the drifted ring frictions, in the state of ``el``."""
         assert self.spec0 is not None
         mus = [m for _, m in self._base_mu]
@@ -190,7 +191,7 @@ class RigPhysics:
         if self.el is None:
             return
         el = self.el
-        if self.heats and isinstance(el, VFSBearing):
+        if self.heats:
             self.resp = el.set_trial(self.x[0], self.x[1], vx, vy, self.W, dt=dt)
             el.commit()
             self.T_surface = el.committed.temperature(el.params)

@@ -92,3 +92,74 @@ def test_many_bearings_at_once_match_single_runs():
     for b, s in enumerate(specs):
         ref = simulate(s, t, u, W=1e6, vx=vx[b], fast=False)
         assert np.abs(forces[b, :, 0] - ref["Fx"]).max() / np.abs(ref["Fx"]).max() < 1e-9
+
+
+# ---- the one stateful shell: VFSBearing(engine=...) and advance (issue 26 item 3) ---------------
+
+def _path(seed: int, n: int) -> list[tuple[float, float, float, float, float]]:
+    rng = np.random.default_rng(seed)
+    u = np.cumsum(rng.normal(0, 0.01, (n, 2)), axis=0)
+    v = rng.normal(0, 0.3, (n, 2))
+    W = 1e6 * (1 + 0.3 * rng.uniform(-1, 1, n))
+    return [(float(a), float(b), float(c), float(d), float(w))
+            for (a, b), (c, d), w in zip(u, v, W, strict=True)]
+
+
+@pytest.mark.needs_kernel
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["table2.5-group2", "table2.5-group2-ptv"]), st.integers(0, 2**16),
+       st.lists(st.integers(1, 7), min_size=8, max_size=8), st.floats(1e-4, 2e-2))
+def test_advance_kernel_equals_reference(name, seed, subs, h):
+    """advance (sub-steps, inputs linear between the steps, each committed) on the kernel
+    (vfs_advance) equals the reference path to ~1e-12, for n = 1 (one trial at u1 itself) and
+    n > 1, with a heating law too; and it equals set_trial/commit on the sub-step grid."""
+    from bearing_model import VFSBearing
+    from bearing_model.element import advance
+
+    spec = load_bearing(name)
+    k = VFSBearing(spec, weight=1e6, engine="kernel")
+    p = VFSBearing(spec, weight=1e6, engine="python")
+    assert (k.engine, p.engine) == ("kernel", "python")
+    path = _path(seed, len(subs) + 1)
+    for u0, u1, n in zip(path, path[1:], subs, strict=False):
+        a, b = k.advance(u0, u1, h, n), p.advance(u0, u1, h, n)
+        for f in ("Fx", "Fy", "N", "mu", "kxx", "kyy"):
+            assert getattr(a, f) == pytest.approx(getattr(b, f), rel=1e-11, abs=1e-6), f
+        for x, y in zip(k.committed.law, p.committed.law, strict=True):
+            assert x == pytest.approx(y, rel=1e-11, abs=1e-12)
+    # the pure function, step by step on the grid
+    st0 = p.committed
+    u0, u1 = path[0], path[1]
+    r, st1 = advance(p.params, st0, u0, u1, h, 3)
+    el = VFSBearing.from_params(p.params, 1e6)
+    el.set_state({"committed": st0.to_dict()})
+    for j in (1, 2, 3):
+        s = j / 3
+        q = [a0 + s * (b0 - a0) for a0, b0 in zip(u0, u1, strict=True)]
+        last = el.set_trial(*q, dt=h / 3)
+        el.commit()
+    assert last == r and el.committed == st1
+
+
+@pytest.mark.parametrize("engine", ["python",
+                                    pytest.param("kernel", marks=pytest.mark.needs_kernel)])
+def test_advance_error_leaves_the_state(engine):
+    """A sub-step that fails (the slider beyond R) raises the reference's error and leaves the
+    committed state as it was: no partial step."""
+    from bearing_model import GeometryError, VFSBearing
+
+    el = VFSBearing(load_bearing("table2.5-group2"), weight=1e6, engine=engine)
+    el.advance((0, 0, 0, 0, 1e6), (0.1, 0, 0.2, 0, 1e6), 0.01, 4)
+    before = el.get_state()
+    with pytest.raises(GeometryError, match="outside the sliding surface"):
+        el.advance((0.1, 0, 0.2, 0, 1e6), (9.0, 0, 0.2, 0, 1e6), 0.01, 4)
+    assert el.get_state() == before
+
+
+def test_engine_names_are_checked():
+    from bearing_model import VFSBearing
+
+    with pytest.raises(InputError, match="engine must be one of auto, kernel, python"):
+        VFSBearing(load_bearing("table2.5-group2"), weight=1e6, engine="fast")
+    el = VFSBearing(load_bearing("table2.5-group2"), weight=1e6, engine="auto")
+    assert el.engine == ("kernel" if applicable(el.params) else "python")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -70,7 +71,11 @@ def test_model_description_valid(fmus, model):
     for sv in root.iter("ScalarVariable"):
         assert sv.get("description")
         real = sv.find("Real")
-        if real is not None and sv.get("causality") in ("input", "output", "parameter"):
+        # the kernel parameters ring[i].p[j] have the unit of ring[i].law's parameter j (Pa,
+        # s/m, m2/s, ...: in the description), no one unit
+        kernel_p = re.fullmatch(r"ring\[\d+\]\.p\[\d+\]", sv.get("name"))
+        if (real is not None and sv.get("causality") in ("input", "output", "parameter")
+                and not kernel_p):
             assert real.get("unit"), sv.get("name")
     assert f"binaries/linux64/{model}.so" in names
     if model == "VFSBearing":

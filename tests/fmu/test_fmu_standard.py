@@ -91,13 +91,13 @@ def test_documentation_in_every_fmu(fmus, path):
 
 def test_index_html_variables_are_the_slave_table(fmus):
     """The variables of the native FMUs' index.html are those of the one table
-    (fmu_src.native_fmu.bearing_table, the pythonfmu slave's own), in its order; the native
-    ones end with the native-only ring[i].law / ring[i].p[j]."""
+    (fmu_src.native_fmu.bearing_table, the pythonfmu slave's own), in its order, in every
+    build."""
     from fmu_src.native_fmu import bearing_table
 
     table = bearing_table()
     for path in ("VFSBearing.fmu", "native/fmi2/VFSBearing.fmu"):
-        names = [v.name for v in table if path.startswith("native") or not v.native]
+        names = [v.name for v in table]
         page = html.unescape(_zip(fmus / path)["documentation/index.html"].decode())
         assert re.findall(r"<tr><td>([^<]+)</td><td>\d+</td>", page) == names
 
@@ -119,9 +119,9 @@ def test_start_values_spelled_alike_in_both_builds(fmus):
     assert py["ring[1].mu_max"]["start"] == "0.07"
     for kind in ("native-fmi2", "native-fmi3"):
         nat = _variables(files[kind])
-        only = {v.name for v in nf.bearing_table() if v.native}  # native-only parameters
         assert {n: v["start"] for n, v in py.items()} == \
-            {n: v["start"] for n, v in nat.items() if n != "time" and n not in only}, kind
+            {n: v["start"] for n, v in nat.items() if n != "time"}, kind
+        assert {v.name for v in nf.bearing_table()} == set(py)
     for v in py.values():  # every Real start round-trips to the table's value
         s = v["start"]
         if s not in (None, "", "true", "false") and "." in s:

@@ -48,22 +48,16 @@ def test_fmpy_validate_reports_no_problems(fmus, kind):
 @pytest.mark.parametrize("kind", NATIVE)
 def test_same_variables_as_pythonfmu(fmus, kind):
     """One table: names, value references, causality, variability, types, units, starts and
-    descriptions of the native FMUs are those of the pythonfmu FMU; after them the native-only
-    parameters (ring[i].law, ring[i].p[j]: the slave's NATIVE_PARAMETERS)."""
+    descriptions of the native FMUs are those of the pythonfmu FMU (the per-ring kernel-form
+    parameters ring[i].law, ring[i].p[j] included)."""
     from fmpy import read_model_description
-
-    from fmu_src import native_fmu as nf
 
     ref = {v.name: v for v in read_model_description(str(fmu("pythonfmu"))).modelVariables}
     got = {v.name: v for v in read_model_description(str(fmu(kind))).modelVariables}
-    native = [v for v in nf.bearing_table() if v.native]
-    for v in native:
-        g = got.pop(v.name)
-        assert (g.valueReference, g.causality, g.variability) == (v.vr, "parameter", "tunable")
-        assert v.vr >= len(ref)
+    assert {"ring[1].law", "ring[5].p[7]"} <= set(ref)
     if kind == "native-fmi3":
         t = got.pop("time")
-        assert t.causality == "independent" and t.valueReference == len(ref) + len(native)
+        assert t.causality == "independent" and t.valueReference == len(ref)
     assert set(got) == set(ref)
     fmi3_type = {"Real": "Float64", "Integer": "Int32"}
     for name, r in ref.items():

@@ -202,16 +202,21 @@ def test_every_law_and_ring_count(templates: dict[int, Path], host: Path, tmp_pa
 
 
 @pytest.mark.parametrize("law", ["coulomb", "mokha", "vel_dependent", "ptv"])
-def test_the_tunable_parameters_carry_every_law(templates: dict[int, Path], law: str) -> None:
+def test_the_tunable_parameters_carry_every_law(templates: dict[int, Path], fmus: Path,
+                                                law: str) -> None:
     """The unbaked FMU with its tunable parameters set to the bearing's (ring[i].law and
     ring[i].p[j] for a law without a Mokha form, which fmu_parameters gives) equals simulate:
-    the kernel form is the law's own, no conversion in C; k_init from the law's mu_high."""
+    the kernel form is the law's own, no conversion in C; k_init from the law's mu_high. The
+    pythonfmu FMU has the same parameters (bearing_model.friction.law_from_kernel) and gives
+    the same forces."""
     spec = _spec(law, 3)
     values = fmu_parameters(spec)
+    assert law in ("coulomb", "mokha") or any(values[f"ring[{i}].law"] > 0 for i in (1, 2, 3))
     t, ux, vx = _history(cycles=1.0)
     ref = simulate(spec, t, ux, W=W)
-    for fmi in (2, 3):
-        u = Unit(templates[fmi])
+    builds = ((2, templates[2]), (3, templates[3]), ("2 pythonfmu", fmus / "VFSBearing.fmu"))
+    for fmi, path in builds:
+        u = Unit(path)
         try:
             u.init({**values, "W": W, "max_internal_step": 1.0})
             setr = u.fmu.setReal if u.fmi == 2 else u.fmu.setFloat64
@@ -229,14 +234,16 @@ def test_the_tunable_parameters_carry_every_law(templates: dict[int, Path], law:
                  ref["Fx"][1:], ref["temperature"][1:] if law == "ptv" else None)
 
 
-def test_a_bad_tunable_law_is_an_error(templates: dict[int, Path]) -> None:
-    for fmi in (2, 3):
-        u = Unit(templates[fmi])
+def test_a_bad_tunable_law_is_an_error(templates: dict[int, Path], fmus: Path) -> None:
+    want = {2: "parameter ring[2].p: invalid kernel parameters of law kind 2",
+            3: "parameter ring[2].p: invalid kernel parameters of law kind 2",
+            0: "parameter ring[2].p (law 2): p_ref: must be finite, > 0"}
+    for fmi, path in ((2, templates[2]), (3, templates[3]), (0, fmus / "VFSBearing.fmu")):
+        u = Unit(path)
         try:
             with pytest.raises(Exception):  # noqa: B017 - fmpy raises on fmi2Error
                 u.init({"ring[2].law": 2, "ring[2].p[1]": 0.05, "W": W})  # conductivity 0
-            assert any("parameter ring[2].p: invalid kernel parameters of law kind 2" in m
-                       for m in u.log), u.log
+            assert any(want[fmi] in m for m in u.log), u.log
         finally:
             u.close()
 

@@ -24,7 +24,7 @@ from rig_bridge.playback.bridge import (
 )
 from rig_bridge.rig import RigEffects, RigLimits, load_rig
 from rig_bridge.schedules import build_protocol
-from rig_bridge.twin import AccelerationWindow, KernelBearing, Twin, TwinErrors, bearing_spec
+from rig_bridge.twin import AccelerationWindow, Twin, TwinErrors, bearing_spec
 
 SPEC = load_bearing("table2.5-group1-proto1")
 W = 1.227e6
@@ -266,7 +266,7 @@ def test_twin_on_the_compiled_element_is_the_element():
     eff = load_rig("eucentre-sim").effects
     fast_twin = Twin(SPEC, W, eff, dt=0.001, accel_window_s=0.005, kernel=True)
     ref = Twin(SPEC, W, eff, dt=0.001, accel_window_s=0.005)
-    assert isinstance(fast_twin.element, KernelBearing) and isinstance(ref.element, VFSBearing)
+    assert fast_twin.element.engine == "kernel" and ref.element.engine == "python"
     t = np.arange(3000) * 0.001
     ux, vx = 0.2 * np.sin(2 * np.pi * t), 0.4 * np.pi * np.cos(2 * np.pi * t)
     for k in range(t.size):
@@ -292,7 +292,7 @@ def test_twin_of_a_heating_bearing_heats_with_the_sample_interval(kernel):
     twin = Twin(spec, W, eff, dt=0.001, accel_window_s=0.005, kernel=kernel)
     # kernel=True runs the compiled element (needs_kernel: without it skipped or failed, never
     # the Python element in its place)
-    assert isinstance(twin.element, KernelBearing if kernel else VFSBearing)
+    assert twin.element.engine == ("kernel" if kernel else "python")
     ref = VFSBearing(spec, weight=W)
     t = np.arange(3000) * 0.001
     ux, vx = 0.2 * np.sin(2 * np.pi * t), 0.4 * np.pi * np.cos(2 * np.pi * t)
