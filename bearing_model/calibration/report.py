@@ -85,13 +85,10 @@ def write_report(
     if log is not None and not np.array_equal(log.Fx, record.Fx):
         ax.plot(log.ux * 1e3, log.Fx / 1e3, color="C0", lw=0.5, alpha=0.35,
                 label="measured raw (with platen inertia and rig friction)")
-    ax.set_xlabel("displacement $u_x$ [mm]")
-    ax.set_ylabel("horizontal force $F_x$ [kN]")
-    ax.set_title("Force-displacement loops: measured and predicted")
-    ax.grid(alpha=0.3)
+    _labels(ax, "displacement $u_x$ [mm]", "horizontal force $F_x$ [kN]",
+            "Force-displacement loops: measured and predicted")
     legend_below(ax, ncol=2)
-    save_figure(fig, out / "loops.png")
-    files["loops"] = "loops.png"
+    files["loops"] = _save(fig, out, "loops.png")
 
     # 2. mu(v)
     speed = rec.speed()
@@ -116,18 +113,15 @@ def write_report(
         step = max(1, int(mixed.sum() // 3000))
         ax.plot(speed[mixed][::step], mu_app[mixed][::step], ".", ms=2, alpha=0.25, color="0.5",
                 label="data, pad on several rings (area-weighted mix)")
-    ax.set_xlabel("sliding speed |v| [m/s]")
-    ax.set_ylabel("friction coefficient $\\mu$ [-]")
-    ax.set_title("Friction against sliding speed: data and fitted laws"
-                 + (" (Mokha, seed Eq. 2.37)" if law == "mokha" else " (Coulomb)"))
+    _labels(ax, "sliding speed |v| [m/s]", "friction coefficient $\\mu$ [-]",
+            "Friction against sliding speed: data and fitted laws"
+            + (" (Mokha, seed Eq. 2.37)" if law == "mokha" else " (Coulomb)"))
     ax.set_xlim(0, vmax)
     lo = np.nanpercentile(mu_app[m], 1) if m.any() else 0.0
     hi = np.nanpercentile(mu_app[m], 99) if m.any() else 0.1
     ax.set_ylim(min(0.0, lo), max(hi * 1.15, 0.01))
-    ax.grid(alpha=0.3)
     legend_below(ax, ncol=1, markerscale=4)
-    save_figure(fig, out / "mu_v.png")
-    files["mu_v"] = "mu_v.png"
+    files["mu_v"] = _save(fig, out, "mu_v.png")
 
     # 3. residuals
     fig, ax = plt.subplots(figsize=(WIDTH, 4.0))
@@ -140,17 +134,14 @@ def write_report(
     if rec.bidirectional:
         ax.plot(rec.t, (pred["Fy"] - rec.Fy) / 1e3, lw=0.5, color="C2",
                 label="residual y: predicted - measured")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("force residual [kN]")
-    ax.set_title(f"Force residuals against time (RMSE {rmse / 1e3:.3g} kN = {rmse / peak:.2%} "
-                 "of the peak force)")
-    ax.grid(alpha=0.3)
+    _labels(ax, "time [s]", "force residual [kN]",
+            f"Force residuals against time (RMSE {rmse / 1e3:.3g} kN = {rmse / peak:.2%} "
+            "of the peak force)")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, loc="upper center", bbox_to_anchor=(0.5, -0.18),
               ncol=len(h1) + len(h2), fontsize=8, frameon=False)
-    save_figure(fig, out / "residuals.png")
-    files["residuals"] = "residuals.png"
+    files["residuals"] = _save(fig, out, "residuals.png")
 
     # 4. per-cycle friction
     fig, ax = plt.subplots(figsize=(WIDTH, 4.2))
@@ -167,13 +158,10 @@ def write_report(
         ax.set_xticks(ks)
     else:
         ax.text(0.5, 0.5, "no complete cycle found", ha="center", transform=ax.transAxes)
-    ax.set_xlabel("cycle")
-    ax.set_ylabel("friction coefficient [-]")
-    ax.set_title("Friction per cycle (drift between the first and later cycles)")
-    ax.grid(alpha=0.3)
+    _labels(ax, "cycle", "friction coefficient [-]",
+            "Friction per cycle (drift between the first and later cycles)")
     legend_below(ax, ncol=2)
-    save_figure(fig, out / "per_cycle.png")
-    files["per_cycle"] = "per_cycle.png"
+    files["per_cycle"] = _save(fig, out, "per_cycle.png")
 
     page = _html(spec, cal, files, rmse, peak, cycles, drift, record, log, title)
     index = out / "index.html"
@@ -183,6 +171,20 @@ def write_report(
         json.dump(spec.to_dict(), fh, indent=2, allow_nan=False)
         fh.write("\n")
     return index
+
+
+def _labels(ax: Any, xlabel: str, ylabel: str, title: str) -> None:
+    """Axis labels, title and the grid of one of the report's figures."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+
+
+def _save(fig: Any, out: Path, name: str) -> str:
+    """Write ``fig`` as ``out/name``; ``name`` (the page's link to it)."""
+    save_figure(fig, out / name)
+    return name
 
 
 def _law_text(d: dict[str, Any]) -> str:

@@ -385,12 +385,8 @@ long vfs_analysis_batch(long n_jobs, const vfs_job *jobs, vfs_result *results) {
 }
 
 long vfs_analysis_abi(int what) {
-    switch (what) {
-    case 0: return VFS_ANALYSIS_ABI_VERSION;
-    case 1: return (long)sizeof(vfs_job);
-    case 2: return (long)sizeof(vfs_histories);
-    case 3: return (long)sizeof(vfs_result);
-    case 4: return VFS_ABI_VERSION;
-    default: return -1;
-    }
+    static const long facts[] = {VFS_ANALYSIS_ABI_VERSION, (long)sizeof(vfs_job),
+                                 (long)sizeof(vfs_histories), (long)sizeof(vfs_result),
+                                 VFS_ABI_VERSION};
+    return what >= 0 && what < (int)(sizeof facts / sizeof facts[0]) ? facts[what] : -1;
 }

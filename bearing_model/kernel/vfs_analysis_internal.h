@@ -13,6 +13,8 @@
 
 #include "vfs_analysis.h"
 
+#include <string.h>
+
 #if defined(__GNUC__) && !defined(_WIN32)
 #define VFS_AN_INTERNAL __attribute__((visibility("hidden")))
 #else
@@ -66,17 +68,46 @@ static inline int vfs_an_evaluate(ctx_t *c, double ux, double uy, double vx, dou
     int code = vfs_trial(c->j->params, &c->committed, ux, uy, vx, vy, W, uz, dt, o, &c->pending);
     if (code != VFS_OK) {
         vfs_result *r = c->r;
+        const double in[7] = {ux, uy, vx, vy, W, uz, dt}; /* the failing trial's inputs */
         r->element_code = code;
-        r->err_in[0] = ux;
-        r->err_in[1] = uy;
-        r->err_in[2] = vx;
-        r->err_in[3] = vy;
-        r->err_in[4] = W;
-        r->err_in[5] = uz;
-        r->err_in[6] = dt;
+        memcpy(r->err_in, in, sizeof in);
         r->err_state = c->committed;
     }
     return code;
+}
+
+/* ---- the two-dof Newton of the bearing (rigid mass and stick model) ------------------------- */
+
+/* The Newton step (dx, dy) = -J^-1 (rx, ry) on the bearing's two horizontal dofs, with
+ * J = diag(a, a) + diag(sx, sy) nb (k + c1 c): k = dF/du and c = dF/dv the element's tangents of
+ * response o, nb bearings, c1 = dv/du of the integrator; the rigid mass has a = m c0 and
+ * sx = sy = 1, the stick model a = 1 and its condensed flexibilities sx, sy. */
+static inline void vfs_an_newton2(const vfs_response *o, double nb, double c1, double a,
+                                  double sx, double sy, double rx, double ry, double *dx,
+                                  double *dy) {
+    const double kxx = nb * (o->kxx + c1 * o->cxx), kxy = nb * (o->kxy + c1 * o->cxy);
+    const double kyx = nb * (o->kyx + c1 * o->cyx), kyy = nb * (o->kyy + c1 * o->cyy);
+    const double j11 = a + sx * kxx, j12 = sx * kxy, j21 = sy * kyx, j22 = a + sy * kyy;
+    const double det = j11 * j22 - j12 * j21;
+    *dx = -(j22 * rx - j12 * ry) / det;
+    *dy = -(j11 * ry - j21 * rx) / det;
+}
+
+/* Backtracking on the residual (stick-slip reversals within a step): when res did not fall
+ * below *res_prev (and the step is not yet below 0.05 of Newton's), halve *lam, put the trial
+ * point (*x, *y) at (xp, yp) + lam (dx, dy) and return 1; else accept: *res_prev = res,
+ * *lam = 1, return 0. */
+static inline int vfs_an_backtrack(double res, double *res_prev, double *lam, double xp,
+                                   double yp, double dx, double dy, double *x, double *y) {
+    if (res >= *res_prev && *lam > 0.05) {
+        *lam *= 0.5;
+        *x = xp + *lam * dx;
+        *y = yp + *lam * dy;
+        return 1;
+    }
+    *res_prev = res;
+    *lam = 1.0;
+    return 0;
 }
 
 static inline double vfs_an_load_w(const ctx_t *c, const load_t *f) {

@@ -8,12 +8,8 @@
 /* ---- rigid mass: the Newton solves (rigid._newton_x, _newton_xy, _newton_xyz) ---------------- */
 
 static void set_q(state_t *s, double x, double y, double vx, double vy, double ax, double ay) {
-    s->q[0] = x;
-    s->q[1] = y;
-    s->q[2] = vx;
-    s->q[3] = vy;
-    s->q[4] = ax;
-    s->q[5] = ay;
+    const double q[6] = {x, y, vx, vy, ax, ay};
+    memcpy(s->q, q, sizeof q);
 }
 
 int vfs_an_attempt_x(ctx_t *c, const state_t *s, const load_t *f1, double h, const nm_t *k,
@@ -77,7 +73,7 @@ int vfs_an_attempt_xy(ctx_t *c, const state_t *s, const load_t *f1, double h, co
     const double gx1 = f1->gx, gy1 = f1->gy, W1 = vfs_an_load_w(c, f1);
     const double c0 = k->c0, c1 = k->c1, c2 = k->c2, mc0 = m * c0;
     const int max_iter = c->j->max_iter;
-    double ax1, ay1, dvx, dvy, rx, ry, j11, j12, j21, j22, det, x1, y1, vx1, vy1;
+    double ax1, ay1, dvx, dvy, rx, ry, x1, y1, vx1, vy1;
     double res = INFINITY, res_prev = INFINITY, xp = 0.0, yp = 0.0, dx = 0.0, dy = 0.0, lam = 1.0;
     int it, code;
     (void)level;
@@ -88,13 +84,9 @@ int vfs_an_attempt_xy(ctx_t *c, const state_t *s, const load_t *f1, double h, co
     dvy = 0.5 * h * (ay0 + ay1);
     rx = m * (ax1 + gx1) + nb * (o0->Fx + o0->cxx * dvx + o0->cxy * dvy);
     ry = m * (ay1 + gy1) + nb * (o0->Fy + o0->cyx * dvx + o0->cyy * dvy);
-    j11 = mc0 + nb * (o0->kxx + c1 * o0->cxx);
-    j12 = nb * (o0->kxy + c1 * o0->cxy);
-    j21 = nb * (o0->kyx + c1 * o0->cyx);
-    j22 = mc0 + nb * (o0->kyy + c1 * o0->cyy);
-    det = j11 * j22 - j12 * j21;
-    x1 = x0 - (j22 * rx - j12 * ry) / det;
-    y1 = y0 - (j11 * ry - j21 * rx) / det;
+    vfs_an_newton2(o0, nb, c1, mc0, 1.0, 1.0, rx, ry, &dx, &dy);
+    x1 = x0 + dx;
+    y1 = y0 + dy;
     /* backtracking on |R| (stick-slip reversals within a step) */
     for (it = 0; it < max_iter; it++) {
         const vfs_response *o = &out->o;
@@ -113,21 +105,8 @@ int vfs_an_attempt_xy(ctx_t *c, const state_t *s, const load_t *f1, double h, co
             *resid = res;
             return VFS_OK;
         }
-        if (res >= res_prev && lam > 0.05) {
-            lam *= 0.5;
-            x1 = xp + lam * dx;
-            y1 = yp + lam * dy;
-            continue;
-        }
-        res_prev = res;
-        lam = 1.0;
-        j11 = mc0 + nb * (o->kxx + c1 * o->cxx);
-        j12 = nb * (o->kxy + c1 * o->cxy);
-        j21 = nb * (o->kyx + c1 * o->cyx);
-        j22 = mc0 + nb * (o->kyy + c1 * o->cyy);
-        det = j11 * j22 - j12 * j21;
-        dx = -(j22 * rx - j12 * ry) / det;
-        dy = -(j11 * ry - j21 * rx) / det;
+        if (vfs_an_backtrack(res, &res_prev, &lam, xp, yp, dx, dy, &x1, &y1)) continue;
+        vfs_an_newton2(o, nb, c1, mc0, 1.0, 1.0, rx, ry, &dx, &dy);
         xp = x1;
         yp = y1;
         x1 += dx;

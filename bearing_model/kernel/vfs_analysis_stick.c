@@ -93,8 +93,8 @@ int vfs_an_attempt_stick(ctx_t *c, const state_t *s, const load_t *f1, double h,
     const double sx = Kinv ? Kinv[0] : 0.0, sy = Kinv && bi ? Kinv[(long)iy * nd + iy] : 1.0;
     double *as_ = c->as_, *vs = c->vs, *rl = c->rl, *zf = c->zf;
     const vfs_response *o0 = &s->o, *o = &out->o;
-    double zfx, z0x, vsx, v0x, zfy, z0y, vsy, v0y, fx0, fy0, kxx, kxy = 0.0, kyx = 0.0, kyy = 0.0;
-    double j11, j12, j21, j22, r1, r2, det, ux, uy, vx, vy, gx, gy, un, jx;
+    double zfx, z0x, vsx, v0x, zfy, z0y, vsy, v0y, fx0, fy0, kxx;
+    double r1, r2, ux, uy, vx, vy, gx, gy, un, jx;
     double lo = -INFINITY, hi = INFINITY, g_lo = 0.0, g_hi = 0.0;
     double res_prev = INFINITY, lam = 1.0, xp = 0.0, yp = 0.0, dxs = 0.0, dys = 0.0, res_now;
     int i, l, it, code;
@@ -133,18 +133,12 @@ int vfs_an_attempt_stick(ctx_t *c, const state_t *s, const load_t *f1, double h,
     fy0 = bi ? nb * (o0->Fy + o0->cyx * (vsx - v0x) + o0->cyy * (vsy - v0y)) : 0.0;
     kxx = nb * (o0->kxx + c1 * o0->cxx);
     if (bi) {
-        kxy = nb * (o0->kxy + c1 * o0->cxy);
-        kyx = nb * (o0->kyx + c1 * o0->cyx);
-        kyy = nb * (o0->kyy + c1 * o0->cyy);
-        j11 = 1.0 + sx * kxx;
-        j12 = sx * kxy;
-        j21 = sy * kyx;
-        j22 = 1.0 + sy * kyy;
         r1 = zfx - z0x - sx * fx0;
         r2 = zfy - z0y - sy * fy0;
-        det = j11 * j22 - j12 * j21;
-        ux = z0x + (j22 * r1 - j12 * r2) / det;
-        uy = z0y + (j11 * r2 - j21 * r1) / det;
+        vfs_an_newton2(o0, nb, c1, 1.0, sx, sy, -r1, -r2, &dxs, &dys);
+        ux = z0x + dxs;
+        uy = z0y + dys;
+        dxs = dys = 0.0;
     } else {
         ux = z0x + (zfx - z0x - sx * fx0) / (1.0 + sx * kxx);
         uy = 0.0;
@@ -162,27 +156,11 @@ int vfs_an_attempt_stick(ctx_t *c, const state_t *s, const load_t *f1, double h,
         if (bi) {
             /* backtracking on the force residual (as in the rigid-mass loop) */
             res_now = vfs_an_pymax(fabs(gx) / sx, fabs(gy) / sy);
-            if (res_now >= res_prev && lam > 0.05) {
-                lam *= 0.5;
-                ux = xp + lam * dxs;
-                uy = yp + lam * dys;
-                continue;
-            }
-            res_prev = res_now;
-            lam = 1.0;
+            if (vfs_an_backtrack(res_now, &res_prev, &lam, xp, yp, dxs, dys, &ux, &uy)) continue;
         }
         kxx = nb * (o->kxx + c1 * o->cxx);
         if (bi) {
-            kxy = nb * (o->kxy + c1 * o->cxy);
-            kyx = nb * (o->kyx + c1 * o->cyx);
-            kyy = nb * (o->kyy + c1 * o->cyy);
-            j11 = 1.0 + sx * kxx;
-            j12 = sx * kxy;
-            j21 = sy * kyx;
-            j22 = 1.0 + sy * kyy;
-            det = j11 * j22 - j12 * j21;
-            dxs = -(j22 * gx - j12 * gy) / det;
-            dys = -(j11 * gy - j21 * gx) / det;
+            vfs_an_newton2(o, nb, c1, 1.0, sx, sy, gx, gy, &dxs, &dys);
             xp = ux;
             yp = uy;
             ux += dxs;

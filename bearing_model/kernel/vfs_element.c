@@ -324,14 +324,9 @@ VFS_INLINE double ring_overlaps(double r, const double *radii, int nr, double r0
 
 static void uplift(vfs_response *o, double W, double r, double unc, double kzx, double kzy,
                    double kzz) {
-    memset(o, 0, sizeof *o);
-    o->W = W;
-    o->r = r;
-    o->uncovered = unc;
-    o->uplift = 1;
-    o->kzx = kzx;
-    o->kzy = kzy;
-    o->kzz = kzz;
+    const vfs_response lifted = {.W = W, .r = r, .uncovered = unc, .uplift = 1, .kzx = kzx,
+                                 .kzy = kzy, .kzz = kzz}; /* every other field 0 */
+    *o = lifted;
 }
 
 static void uplift_state(const vfs_params *p, const vfs_state *st, int hk, double ux, double uy,
@@ -721,17 +716,9 @@ int vfs_history(const vfs_params *p, long n, const double *ux, const double *uy,
 }
 
 long vfs_abi(int what) {
-    switch (what) {
-    case 0: return VFS_ABI_VERSION;
-    case 1: return (long)sizeof(vfs_params);
-    case 2: return (long)sizeof(vfs_state);
-    case 3: return (long)sizeof(vfs_response);
-    case 4: return VFS_MAX_RINGS;
-    case 5: return VFS_LAW_PARAM_MAX;
-    case 6: return VFS_LAW_STATE_MAX;
-    case 7: return VFS_LAW_EXP;
-    case 8: return VFS_LAW_PTV;
-    case 9: return VFS_HEAT_MODES;
-    default: return -1;
-    }
+    static const long facts[] = {VFS_ABI_VERSION, (long)sizeof(vfs_params),
+                                 (long)sizeof(vfs_state), (long)sizeof(vfs_response),
+                                 VFS_MAX_RINGS, VFS_LAW_PARAM_MAX, VFS_LAW_STATE_MAX,
+                                 VFS_LAW_EXP, VFS_LAW_PTV, VFS_HEAT_MODES};
+    return what >= 0 && what < (int)(sizeof facts / sizeof facts[0]) ? facts[what] : -1;
 }
