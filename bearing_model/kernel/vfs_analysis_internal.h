@@ -13,6 +13,7 @@
 
 #include "vfs_analysis.h"
 
+#include <math.h>
 #include <string.h>
 
 #if defined(__GNUC__) && !defined(_WIN32)
@@ -108,6 +109,25 @@ static inline int vfs_an_backtrack(double res, double *res_prev, double *lam, do
     *res_prev = res;
     *lam = 1.0;
     return 0;
+}
+
+/* One dof whose residual g(u) increases: the Newton step u - g / J, safeguarded by the bracket
+ * [lo, hi] of the residuals' signs seen so far (updated here with g at u; g_lo, g_hi the residuals
+ * there): a step that leaves a closed bracket is replaced by regula falsi. */
+static inline double vfs_an_safe_newton(double u, double g, double J, double *lo, double *g_lo,
+                                        double *hi, double *g_hi) {
+    double un;
+    if (g > 0.0) {
+        *hi = u;
+        *g_hi = g;
+    } else {
+        *lo = u;
+        *g_lo = g;
+    }
+    un = u - g / J;
+    if (J > 0.0 && !(*lo < un && un < *hi) && *lo > -INFINITY && *hi < INFINITY)
+        un = (*lo * *g_hi - *hi * *g_lo) / (*g_hi - *g_lo);
+    return un;
 }
 
 static inline double vfs_an_load_w(const ctx_t *c, const load_t *f) {

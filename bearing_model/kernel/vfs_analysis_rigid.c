@@ -20,7 +20,7 @@ int vfs_an_attempt_x(ctx_t *c, const state_t *s, const load_t *f1, double h, con
     const double ag1 = f1->gx, W1 = vfs_an_load_w(c, f1);
     const double c0 = k->c0, c1 = k->c1, c2 = k->c2, mc0 = m * c0;
     const int max_iter = c->j->max_iter;
-    double a1, v1, R, J, u1, un, lo = -INFINITY, hi = INFINITY, r_lo = 0.0, r_hi = 0.0;
+    double a1, v1, R, J, u1, lo = -INFINITY, hi = INFINITY, r_lo = 0.0, r_hi = 0.0;
     int it, code;
     (void)level;
     /* linearised start from the committed state (u1 = u0 + du) */
@@ -41,18 +41,8 @@ int vfs_an_attempt_x(ctx_t *c, const state_t *s, const load_t *f1, double h, con
             *resid = R;
             return VFS_OK;
         }
-        if (R > 0.0) {
-            hi = u1;
-            r_hi = R;
-        } else {
-            lo = u1;
-            r_lo = R;
-        }
         J = mc0 + nb * (out->o.kxx + out->o.cxx * c1);
-        un = u1 - R / J;
-        if (J > 0.0 && !(lo < un && un < hi) && lo > -INFINITY && hi < INFINITY)
-            un = (lo * r_hi - hi * r_lo) / (r_hi - r_lo);
-        u1 = un;
+        u1 = vfs_an_safe_newton(u1, R, J, &lo, &r_lo, &hi, &r_hi);
     }
     a1 = c0 * (u1 - u0) - c2 * v0 - a0;
     v1 = v0 + 0.5 * h * (a0 + a1);

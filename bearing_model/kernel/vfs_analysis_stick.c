@@ -94,7 +94,7 @@ int vfs_an_attempt_stick(ctx_t *c, const state_t *s, const load_t *f1, double h,
     double *as_ = c->as_, *vs = c->vs, *rl = c->rl, *zf = c->zf;
     const vfs_response *o0 = &s->o, *o = &out->o;
     double zfx, z0x, vsx, v0x, zfy, z0y, vsy, v0y, fx0, fy0, kxx;
-    double r1, r2, ux, uy, vx, vy, gx, gy, un, jx;
+    double r1, r2, ux, uy, vx, vy, gx, gy;
     double lo = -INFINITY, hi = INFINITY, g_lo = 0.0, g_hi = 0.0;
     double res_prev = INFINITY, lam = 1.0, xp = 0.0, yp = 0.0, dxs = 0.0, dys = 0.0, res_now;
     int i, l, it, code;
@@ -167,18 +167,7 @@ int vfs_an_attempt_stick(ctx_t *c, const state_t *s, const load_t *f1, double h,
             uy += dys;
         } else {
             /* g(ux) is increasing: bracket-safeguarded Newton (regula falsi fallback) */
-            if (gx > 0.0) {
-                hi = ux;
-                g_hi = gx;
-            } else {
-                lo = ux;
-                g_lo = gx;
-            }
-            jx = 1.0 + sx * kxx;
-            un = ux - gx / jx;
-            if (jx > 0.0 && !(lo < un && un < hi) && lo > -INFINITY && hi < INFINITY)
-                un = (lo * g_hi - hi * g_lo) / (g_hi - g_lo);
-            ux = un;
+            ux = vfs_an_safe_newton(ux, gx, 1.0 + sx * kxx, &lo, &g_lo, &hi, &g_hi);
         }
     }
     *ok = fabs(gx) <= tolF * sx && fabs(gy) <= tolF * sy;

@@ -322,6 +322,18 @@ VFS_INLINE double ring_overlaps(double r, const double *radii, int nr, double r0
 
 /* ---- the element --------------------------------------------------------------------------- */
 
+/* (g / norm) (x, y): a derivative g with respect to norm = |(x, y)| carried to x and y
+ * (d norm / dx = x / norm); 0 at norm 0. */
+VFS_INLINE void along(double g, double norm, double x, double y, double *ox, double *oy) {
+    if (norm > 0.0) {
+        const double a = g / norm;
+        *ox = a * x;
+        *oy = a * y;
+    } else {
+        *ox = *oy = 0.0;
+    }
+}
+
 static void uplift(vfs_response *o, double W, double r, double unc, double kzx, double kzy,
                    double kzz) {
     const vfs_response lifted = {.W = W, .r = r, .uncovered = unc, .uplift = 1, .kzx = kzx,
@@ -504,24 +516,12 @@ VFS_INLINE int trial(const vfs_params *p, const double pad, const double inv_pad
             double j00 = kex, j01 = -ax * ex, j10 = -ay * ey, j11 = key;
             double t0 = (ny * j00 - nx * j10) / s, t1 = (ny * j01 - nx * j11) / s;
             double dfx, dfy, dvx, dvy;
-            if (r > 0.0) {
-                double dfr = N * phi_r / r;
-                dfx = dfr * ux;
-                dfy = dfr * uy;
-            } else {
-                dfx = dfy = 0.0;
-            }
+            along(N * phi_r, r, ux, uy, &dfx, &dfy);
             kxx = dfx * nx + fyld * ny * t0 + k2x;
             kxy = dfy * nx + fyld * ny * t1 + ax * ux;
             kyx = dfx * ny - fyld * nx * t0 + ay * uy;
             kyy = dfy * ny - fyld * nx * t1 + k2y;
-            if (speed > 0.0) {
-                double dv = N * phi_v / speed;
-                dvx = dv * vx;
-                dvy = dv * vy;
-            } else {
-                dvx = dvy = 0.0;
-            }
+            along(N * phi_v, speed, vx, vy, &dvx, &dvy);
             cxx = nx * dvx;
             cxy = nx * dvy;
             cyx = ny * dvx;
