@@ -86,11 +86,21 @@ def format_edps(edp: dict[str, Any], energy: dict[str, Any]) -> str:
         f"(V/W {edp['peak_base_shear_over_weight']:.4f})",
     ]
     pfa = edp.get("peak_floor_acceleration", [])
-    if pfa:
-        lines.append("peak floor acceleration     " + ", ".join(f"{a:.4g}" for a in pfa) + " m/s^2")
+    if len(pfa) == 1:  # the rigid mass
+        lines.append(f"peak acceleration           {pfa[0]:.4g} m/s^2 (absolute, isolated mass)")
+    elif pfa:  # levels 0 (the isolation slab) .. n, absolute
+        lines.append("peak floor acceleration     " + ", ".join(
+            f"{'base' if i == 0 else f'floor {i}'} {a:.4g}" for i, a in enumerate(pfa))
+            + " m/s^2 (absolute)")
     pisd = edp.get("peak_interstory_drift", [])
     if pisd:
-        lines.append("peak inter-story drift      " + ", ".join(f"{d:.4g}" for d in pisd) + " m")
+        lines.append("peak inter-story drift      " + ", ".join(
+            f"story {i} {d:.4g}" for i, d in enumerate(pisd, start=1)) + " m")
+    ratios = edp.get("peak_interstory_drift_ratio", [])
+    if ratios:
+        lines.append("peak inter-story drift ratio " + ", ".join(
+            f"story {i} {100 * r:.3g} %" for i, r in enumerate(ratios, start=1))
+            + " (drift / story height)")
     if "peak_temperature" in edp:  # a friction law that heats (ptv)
         lines.append(f"peak surface temperature    {edp['peak_temperature']:.4g} C")
     lines.append(

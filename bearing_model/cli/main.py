@@ -40,7 +40,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from ..errors import VFSError
 
@@ -165,12 +165,45 @@ def _load(module: str) -> tuple[ModuleType | None, str]:
     return mod, ""
 
 
+_CHOICE = re.compile(r"invalid choice: '([^']*)' \(choose from (.*)\)$")
+
+
+def did_you_mean(word: str, candidates: Sequence[str]) -> str:
+    """``"; did you mean X?"`` for the candidate closest to ``word`` (difflib), else ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]}?" if close else ""
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with the one-line errors of every ``vfs`` error (no usage block); subcommand
-    parsers are of the same class (argparse's ``parser_class`` default)."""
+    """argparse with the one-line errors of every ``vfs`` error (no usage block), no
+    abbreviated options (``--vert`` is not ``--vertical-load``) and a "did you mean" for a
+    mistyped command; subcommand parsers are of the same class (argparse's ``parser_class``
+    default)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
+        m = _CHOICE.search(message)
+        if m:
+            message += did_you_mean(m.group(1), re.findall(r"'([^']*)'", m.group(2)))
         self.exit(2, f"{self.prog}: error: {message} (--help: usage)\n")
+
+
+def _unrecognized(leaf: argparse.ArgumentParser, extra: Sequence[str]) -> NoReturn:
+    """The error for arguments no parser took, from the subcommand's parser (it names the
+    subcommand) with a "did you mean" for a mistyped option."""
+    options = [o for o in leaf._option_string_actions if o.startswith("--")]
+    word = next((a.split("=", 1)[0] for a in extra if a.startswith("--")), None)
+    hint = ""
+    if word:  # an abbreviation names its option in full; else the closest spelling
+        whole = [o for o in options if o.startswith(word)]
+        hint = (f"; did you mean {' or '.join(whole)}? (options are not abbreviated)" if whole
+                else did_you_mean(word, options))
+    leaf.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
 
 
 def _build(modules: Sequence[str]) -> tuple[argparse.ArgumentParser, dict[str, str]]:
@@ -191,6 +224,7 @@ def _build(modules: Sequence[str]) -> tuple[argparse.ArgumentParser, dict[str, s
     for module in sorted(loaded, key=lambda m: getattr(m, "ORDER", _LAST)):
         module.register(sub)
     for leaf in _leaves(sub):
+        leaf.set_defaults(_vfs_leaf=leaf)  # the parser of the command, for its errors
         if "--quiet" not in leaf._option_string_actions:
             flags = ("-q", "--quiet") if "-q" not in leaf._option_string_actions else ("--quiet",)
             leaf.add_argument(*flags, action="store_true",
@@ -226,7 +260,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if wanted in skipped:
         print(f"{_PROG} {first}: error: {skipped[wanted]}", file=sys.stderr)
         return 2
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        _unrecognized(getattr(args, "_vfs_leaf", parser), extra)
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2

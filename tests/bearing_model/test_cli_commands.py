@@ -199,3 +199,33 @@ def test_commands_needing_an_uninstalled_extra_are_left_out() -> None:
 def test_the_cli_package_does_not_name_other_packages() -> None:
     for path in (ROOT / "bearing_model" / "cli").glob("*.py"):
         assert "rig_bridge" not in path.read_text(), path
+
+
+@pytest.mark.parametrize(("argv", "want"), [
+    (["--vertcal-load", "1"], "vfs simulate: error: unrecognized arguments: --vertcal-load 1; "
+                              "did you mean --vertical-load?"),
+    (["--vert", "1"], "vfs simulate: error: unrecognized arguments: --vert 1; did you mean "
+                      "--vertical-load? (options are not abbreviated)"),
+    (["--zzzz"], "vfs simulate: error: unrecognized arguments: --zzzz (--help: usage)"),
+])
+def test_an_unknown_option_names_the_subcommand_and_the_option_meant(argv, want, tmp_path,
+                                                                      capsys) -> None:
+    """No abbreviations (argparse's allow_abbrev off): ``--vert`` is refused, naming the
+    option in full; a misspelling gets the closest option; the error is the subcommand's, one
+    line, status 2, and nothing is written."""
+    out = tmp_path / "o.csv"
+    with pytest.raises(SystemExit) as exc:
+        vfs(["simulate", "--bearing", "table2.5-group2", "--history",
+                  str(tmp_path / "h.csv"), "--out", str(out), *argv])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(want) and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_a_mistyped_command_gets_the_command_meant(capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        vfs(["simulat"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'simulat'" in err and "did you mean simulate?" in err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -79,7 +80,15 @@ def test_analyze_stick_model_bidirectional(tmp_path, capsys):
     assert rc == 0
     header = out.read_text().splitlines()[0].split(",")
     assert {"u_floor2_x", "a_floor2_y", "Vx"} <= set(header)
-    assert "peak inter-story drift" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    # every EDP labelled per level / story, with units; the drift ratios too (heights given)
+    pfa = next(ln for ln in printed.splitlines() if ln.startswith("peak floor acceleration"))
+    assert re.search(r"base [\d.e+-]+, floor 1 [\d.e+-]+, floor 2 [\d.e+-]+ m/s\^2", pfa), pfa
+    drift = next(ln for ln in printed.splitlines() if ln.startswith("peak inter-story drift "))
+    assert re.search(r"story 1 [\d.e+-]+, story 2 [\d.e+-]+ m$", drift), drift
+    ratio = next(ln for ln in printed.splitlines()
+                 if ln.startswith("peak inter-story drift ratio"))
+    assert re.search(r"story 1 [\d.e+-]+ %, story 2 [\d.e+-]+ %", ratio), ratio
 
 
 @pytest.mark.parametrize(
