@@ -55,6 +55,19 @@ FIGURES: list[tuple[str, str, str, str]] = [
      "slow at the ends (ring 2), so it is not monotonic; (c) along the stroke, the pad's share "
      "on each ring and the friction mobilised, fast and slow samples marked.",
      "`python examples/eucentre_loop.py` (step 1 of `make demo`)"),
+    ("simulate_plot.png", "`vfs simulate --plot`: a heating bearing along a history",
+     "The loop of the ptv bearing of Table 2.5 group 2 along the sample history (two cycles of "
+     "0.2 m), the displacement, the mobilised friction and the normal force with the sliding "
+     "surface's temperature: the friction falls as the surface heats.",
+     "`vfs simulate --bearing table2.5-group2-ptv --history examples/data/history.csv "
+     "--vertical-load 7.85e5 --out o.csv --plot simulate_plot.png`"),
+    ("analyze_plot.png", "`vfs analyze --plot`: a 5-story building on VFS bearings",
+     "The isolator loop and the ground motion, isolator displacement and base shear against "
+     "time, the peak floor accelerations and inter-story drifts per level, and the energy "
+     "balance (input = dissipated in the bearings + kinetic + strain + damping).",
+     "`vfs analyze --bearing examples/data/bearing.json --structure "
+     "examples/structure_5story.json --ground-motion examples/data/ground-motion.csv --out "
+     "a.csv --plot analyze_plot.png`"),
     ("calibration_loops.png", "Calibration report: loops",
      "Measured bearing force (rig effects removed), the raw measurement and the calibrated "
      "model's prediction along the measured motion.",
@@ -116,6 +129,16 @@ def make(out: Path) -> list[Path]:
         import eucentre_loop
 
         copies["eucentre_loop.png"] = eucentre_loop.run(tmp / "loop")["png"]
+
+        _quiet_vfs("simulate", "--bearing", "table2.5-group2-ptv", "--history",
+                   str(DATA / "history.csv"), "--vertical-load", "7.85e5", "--out",
+                   str(tmp / "sim.csv"), "--plot", str(tmp / "simulate_plot.png"))
+        copies["simulate_plot.png"] = tmp / "simulate_plot.png"
+        _quiet_vfs("analyze", "--bearing", str(DATA / "bearing.json"), "--structure",
+                   str(ROOT / "examples" / "structure_5story.json"), "--ground-motion",
+                   str(DATA / "ground-motion.csv"), "--out", str(tmp / "an.csv"), "--plot",
+                   str(tmp / "analyze_plot.png"), "--no-progress")
+        copies["analyze_plot.png"] = tmp / "analyze_plot.png"
 
         _quiet_vfs("calibrate", str(DATA / "rig-log.mcap"), "--bearing",
                    str(DATA / "bearing.json"), "--out", str(tmp / "cal.json"), "--report",

@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
 from ..io import atomic_write, command_outputs, write_csv, wrote
+from ..io.plots import plot_analysis, plot_format
 from ..validate import MAX_LOAD, MAX_SAMPLES, options, samples
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
@@ -73,7 +75,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="go on (and count them) when Newton fails at the finest sub-step",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--plot", metavar="FILE", default=None,
+                   help="also draw the isolator loop/orbit, displacement and base shear against "
+                   "time, floor accelerations and drifts, and the energy balance into FILE "
+                   "(.png, .svg, .pdf)")
     p.set_defaults(func=run)
+
+
+#: the energy histories of ``--plot`` (the input and where it went)
+ENERGY_PLOTTED = ("E_input", "E_bearing_dissipated", "E_bearing_recoverable", "E_kinetic",
+                  "E_strain", "E_damping")
 
 
 def format_edps(edp: dict[str, Any], energy: dict[str, Any]) -> str:
@@ -121,9 +132,11 @@ def run(args: argparse.Namespace) -> int:
                    "n_bearings": {"integer": True, "ge": 1, "le": MAX_BEARINGS}})
     if args.vertical_dynamic and args.no_vertical:
         raise InputError("use either --vertical-dynamic or --no-vertical", field="--no-vertical")
+    if args.plot:
+        plot_format(args.plot)
     with command_outputs({"--bearing": args.bearing, "--ground-motion": args.ground_motion,
                           "--structure": args.structure},
-                         {"--out": args.out, "--summary": args.summary}):
+                         {"--out": args.out, "--summary": args.summary, "--plot": args.plot}):
         return _run(args, load_structure, load_bearing, load_ground_motion, run_analysis)
 
 
@@ -173,6 +186,12 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
             json.dump(summary, fh, indent=2)
             fh.write("\n")
         wrote(args.summary, "EDPs, energy balance, solver statistics and inputs", args.quiet)
+    if args.plot:
+        energy = tuple(n for n in ENERGY_PLOTTED if n in res.history)
+        plot_analysis(res.history, res.edp, energy, args.plot,
+                      f"{Path(args.bearing).name} under {Path(args.ground_motion).name}")
+        wrote(args.plot, "figure: isolator loop, histories, floors, energy balance",
+              args.quiet)
     print(format_edps(res.edp, res.energy))
     st = res.stats
     if st["subdivided_steps"] or st["unconverged_steps"]:

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..io import command_outputs, read_csv_columns, write_csv, wrote
+from ..io.plots import plot_format, plot_simulation
 from ..simulate import TEMPERATURE, simulate
 from ..spec import list_presets, load_bearing
 from ..validate import MAX_LOAD, closest, options
@@ -56,6 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="constant vertical load [N], compression positive (required when the history has "
         "no W column; with one, only the nominal load that sets k_init)",
     )
+    p.add_argument("--plot", metavar="FILE", default=None,
+                   help="also draw the hysteresis loop, mu(t) and N(t) into FILE (.png, .svg, "
+                   ".pdf)")
     p.set_defaults(func=run)
     q = sub.add_parser("presets", help="list the bearing presets (the seed's tables)")
     q.add_argument("--show", metavar="NAME", help="print one preset as a bearing file")
@@ -64,8 +69,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     options(args, {"vertical_load": {"gt": 0, "le": MAX_LOAD}})
+    if args.plot:
+        plot_format(args.plot)
     with command_outputs({"--bearing": args.bearing, "--history": args.history},
-                         {"--out": args.out}):
+                         {"--out": args.out, "--plot": args.plot}):
         spec = load_bearing(args.bearing)
         cols = read_csv_columns(args.history, ["t", "ux"], ["uy", "W"])
         W: float | np.ndarray
@@ -79,8 +86,13 @@ def run(args: argparse.Namespace) -> int:
         out = simulate(spec, cols["t"], cols["ux"], cols.get("uy"), W, weight=weight)
         names = OUT_COLUMNS + ((TEMPERATURE,) if TEMPERATURE in out else ())
         write_csv(args.out, {c: out[c] for c in names})
+        if args.plot:
+            plot_simulation(out, args.plot,
+                            f"{Path(args.bearing).name} along {Path(args.history).name}")
         wrote(args.out, f"response history, {len(out['t'])} rows: "
               f"{','.join(OUT_COLUMNS[:7])},...", args.quiet)
+        if args.plot:
+            wrote(args.plot, "figure: hysteresis loop, mu(t), N(t)", args.quiet)
     F = np.hypot(out["Fx"], out["Fy"])
     k = int(np.argmax(F))
     heat = (f", peak surface temperature {float(np.max(out[TEMPERATURE])):.4g} C"

@@ -1,0 +1,172 @@
+"""The figures an engineer looks at first, for ``--plot`` of ``vfs simulate`` and ``vfs analyze``.
+
+- :func:`plot_simulation`: a bearing driven along a displacement history: the hysteresis loop
+  Fx(ux) (and Fy(uy) when bi-directional), the mobilised friction mu(t) and the normal force
+  N(t) (and the surface temperature of a heating law);
+- :func:`plot_analysis`: a time-history analysis: the isolator orbit (bi-directional) or loop,
+  the isolator displacement and base shear against time, the peak floor accelerations and
+  inter-story drifts per level (a structure), and the energy balance.
+
+Same style as every figure of the project (:mod:`bearing_model.io.figures`): units on every axis,
+titles that say what a panel shows, legends outside the data. SI units in, figures in mm, kN,
+m/s^2 and kJ. Written atomically as PNG, SVG or PDF by the suffix of the path
+(:func:`plot_format`); matplotlib is imported only here.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InputError
+from . import FIGURE_DPI, atomic_write
+from .figures import WIDTH, legend_below, legend_right, pyplot
+
+#: the formats of ``--plot``, by the path's suffix
+PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+
+
+def plot_format(path: str | os.PathLike[str], field: str = "--plot") -> str:
+    """The matplotlib format of ``path`` by its suffix; InputError naming ``field`` else."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in PLOT_FORMATS:
+        raise InputError(f"{path}: a figure is written as {', '.join(PLOT_FORMATS)} (by the "
+                         f"suffix), not '{suffix or 'no suffix'}'", field=field)
+    return PLOT_FORMATS[suffix]
+
+
+def _write(fig: Any, path: str | os.PathLike[str]) -> None:
+    fmt = plot_format(path)
+    fig.tight_layout()
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight", pad_inches=0.08)
+    pyplot().close(fig)
+
+
+def _axes(ax: Any, xlabel: str, ylabel: str, title: str) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+
+
+def plot_simulation(out: Mapping[str, np.ndarray], path: str | os.PathLike[str],
+                    title: str = "") -> None:
+    """The figure of a :func:`bearing_model.simulate` result ``out`` (columns t, ux, uy, Fx, Fy,
+    N, mu, and ``temperature`` when the law heats) written to ``path``."""
+    plt = pyplot()
+    t = np.asarray(out["t"])
+    bi = bool(np.any(np.asarray(out["uy"]) != 0.0))
+    heats = "temperature" in out
+    fig, axs = plt.subplots(2, 2, figsize=(WIDTH, 6.4))
+    ax = axs[0, 0]
+    ax.plot(out["ux"] * 1e3, out["Fx"] / 1e3, lw=0.9, color="C0", label="x")
+    if bi:
+        ax.plot(out["uy"] * 1e3, out["Fy"] / 1e3, lw=0.9, color="C1", label="y")
+    _axes(ax, "displacement [mm]", "resisting force [kN]", "Hysteresis loop")
+    if bi:
+        legend_below(ax)
+    ax = axs[0, 1]
+    if bi:
+        ax.plot(out["ux"] * 1e3, out["uy"] * 1e3, lw=0.8, color="0.3")
+        ax.set_aspect("equal", adjustable="datalim")
+        _axes(ax, "$u_x$ [mm]", "$u_y$ [mm]", "Orbit of the slider")
+    else:
+        ax.plot(t, out["ux"] * 1e3, lw=0.8, color="0.3")
+        _axes(ax, "time [s]", "displacement $u_x$ [mm]", "Displacement history")
+    ax = axs[1, 0]
+    ax.plot(t, out["mu"], lw=0.8, color="C3")
+    _axes(ax, "time [s]", "friction coefficient $\\mu$ [-]", "Mobilised friction")
+    ax = axs[1, 1]
+    ax.plot(t, out["N"] / 1e3, lw=0.8, color="C2", label="normal force N")
+    _axes(ax, "time [s]", "N [kN]", "Normal force" + (" and surface temperature" if heats
+                                                          else ""))
+    if heats:
+        ax2 = ax.twinx()
+        ax2.plot(t, out["temperature"], lw=0.8, color="C1", label="surface temperature")
+        ax2.set_ylabel("temperature [degC]")
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2,
+                  fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    _write(fig, path)
+
+
+def plot_analysis(history: Mapping[str, np.ndarray], edp: Mapping[str, Any],
+                  energy_names: tuple[str, ...], path: str | os.PathLike[str],
+                  title: str = "") -> None:
+    """The figure of a time-history analysis (:func:`bearing_model.analysis.run_analysis`:
+    its ``history`` and ``edp``) written to ``path``: the isolator loop (bi-directional: orbit
+    and both loops), displacement and base shear against time, for a structure the peak floor
+    accelerations and inter-story drifts per level, and the energy balance of the columns
+    ``energy_names`` (E_input first)."""
+    plt = pyplot()
+    h = history
+    t = np.asarray(h["t"])
+    bi = bool(np.any(np.asarray(h["uy"]) != 0.0))
+    pfa = list(edp.get("peak_floor_acceleration", []))
+    drift = list(edp.get("peak_interstory_drift", []))
+    building = len(pfa) > 1
+    rows = 2 + building + bool(energy_names)
+    fig = plt.figure(figsize=(WIDTH, 3.0 * rows))
+    gs = fig.add_gridspec(rows, 2)
+    ax = fig.add_subplot(gs[0, 0])
+    if bi:
+        ax.plot(h["ux"] * 1e3, h["uy"] * 1e3, lw=0.8, color="0.3")
+        ax.set_aspect("equal", adjustable="datalim")
+        _axes(ax, "$u_x$ [mm]", "$u_y$ [mm]", "Isolator orbit")
+    else:
+        ax.plot(h["ux"] * 1e3, h["Fx"] / 1e3, lw=0.8, color="C0")
+        _axes(ax, "isolator displacement $u_x$ [mm]", "bearing force $F_x$ [kN]",
+              "Isolator loop (one bearing)")
+    ax = fig.add_subplot(gs[0, 1])
+    if bi:
+        ax.plot(h["ux"] * 1e3, h["Fx"] / 1e3, lw=0.8, color="C0", label="x")
+        ax.plot(h["uy"] * 1e3, h["Fy"] / 1e3, lw=0.8, color="C1", label="y")
+        _axes(ax, "isolator displacement [mm]", "bearing force [kN]",
+              "Isolator loops (one bearing)")
+        legend_below(ax)
+    else:
+        ax.plot(t, h["ag_x"], lw=0.6, color="0.5")
+        _axes(ax, "time [s]", "ground acceleration $a_{g,x}$ [m/s$^2$]", "Ground motion")
+    for col, (key, scale, label, what) in enumerate((
+            ("u", 1e3, "isolator displacement [mm]", "Isolator displacement"),
+            ("V", 1e-3, "base shear [kN]", "Base shear (all bearings)"))):
+        ax = fig.add_subplot(gs[1, col])
+        x, y = (f"{key}x", f"{key}y") if key == "V" else ("ux", "uy")
+        ax.plot(t, np.asarray(h[x]) * scale, lw=0.8, color="C0", label="x")
+        if bi:
+            ax.plot(t, np.asarray(h[y]) * scale, lw=0.8, color="C1", label="y")
+            legend_below(ax)
+        _axes(ax, "time [s]", label, what)
+    row = 2
+    if building:
+        ax = fig.add_subplot(gs[row, 0])
+        ax.barh(range(len(pfa)), pfa, color="C2")
+        ax.set_yticks(range(len(pfa)), ["base"] + [f"floor {i}" for i in range(1, len(pfa))])
+        _axes(ax, "peak absolute acceleration [m/s$^2$]", "level", "Peak floor accelerations")
+        ax = fig.add_subplot(gs[row, 1])
+        if drift:
+            stories = range(1, len(drift) + 1)
+            ax.barh(stories, np.asarray(drift) * 1e3, color="C4")
+            ax.set_yticks(stories, [f"story {i}" for i in stories])
+        _axes(ax, "peak inter-story drift [mm]", "story", "Peak inter-story drifts")
+        row += 1
+    if energy_names:
+        ax = fig.add_subplot(gs[row, :])
+        for i, name in enumerate(energy_names):
+            ax.plot(t, np.asarray(h[name]) / 1e3, lw=0.9, color=f"C{i}", label=name)
+        _axes(ax, "time [s]", "energy [kJ]", "Energy balance")
+        legend_right(ax)
+    if title:
+        fig.suptitle(title, fontsize=11)
+    _write(fig, path)
+
+
+__all__ = ["PLOT_FORMATS", "plot_analysis", "plot_format", "plot_simulation"]

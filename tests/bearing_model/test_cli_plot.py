@@ -1,0 +1,64 @@
+"""``--plot`` of ``vfs simulate`` and ``vfs analyze`` (issue 30 item 1): the figure is written
+in the format of its suffix, beside the results; a bad suffix is refused before anything runs;
+the figure is one of the command's outputs (never an input)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from bearing_model.cli import main as vfs
+
+ROOT = Path(__file__).resolve().parents[2]
+DATA = ROOT / "examples" / "data"
+MAGIC = {".png": b"\x89PNG\r\n\x1a\n", ".svg": b"<?xml", ".pdf": b"%PDF"}
+
+
+@pytest.mark.parametrize("suffix", [".png", ".svg"])
+def test_simulate_plot(tmp_path, suffix, capsys) -> None:
+    fig = tmp_path / f"loop{suffix}"
+    rc = vfs(["simulate", "--bearing", "table2.5-group2-ptv", "--history",
+              str(DATA / "history.csv"), "--vertical-load", "7.85e5", "--out",
+              str(tmp_path / "o.csv"), "--plot", str(fig)])
+    assert rc == 0
+    assert fig.read_bytes().startswith(MAGIC[suffix])
+    assert f"wrote {fig} (figure: hysteresis loop, mu(t), N(t))" in capsys.readouterr().err
+    if suffix == ".svg":  # the panels of the figure, with their units
+        text = fig.read_text()
+        for title in ("Hysteresis loop", "Mobilised friction", "surface temperature"):
+            assert title in text
+
+
+def test_analyze_plot_of_a_building(tmp_path) -> None:
+    st = {"n_bearings": 4, "base_mass": 8e4,
+          "floors": [{"mass": 8e4, "stiffness": 3e8, "height": 3.0},
+                     {"mass": 8e4, "stiffness": 2e8, "height": 3.0}],
+          "damping": {"type": "rayleigh", "ratio": 0.02, "modes": [1, 2]}}
+    (tmp_path / "st.json").write_text(json.dumps(st))
+    fig = tmp_path / "a.pdf"
+    rc = vfs(["analyze", "--bearing", str(DATA / "bearing.json"), "--structure",
+              str(tmp_path / "st.json"), "--ground-motion", str(DATA / "ground-motion.csv"),
+              "--out", str(tmp_path / "a.csv"), "--plot", str(fig), "--no-progress"])
+    assert rc == 0 and fig.read_bytes().startswith(MAGIC[".pdf"])
+
+
+def test_a_plot_suffix_that_is_no_figure_format_is_refused_first(tmp_path, capsys) -> None:
+    out = tmp_path / "o.csv"
+    rc = vfs(["simulate", "--bearing", "table2.5-group2", "--history",
+              str(DATA / "history.csv"), "--vertical-load", "7.85e5", "--out", str(out),
+              "--plot", str(tmp_path / "f.jpg")])
+    assert rc == 2 and not out.exists() and not (tmp_path / "f.jpg").exists()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--plot" in err and ".png, .svg, .pdf" in err
+
+
+def test_the_plot_may_not_be_an_input(tmp_path, capsys) -> None:
+    hist = tmp_path / "h.png"  # a history CSV named like a figure
+    hist.write_bytes((DATA / "history.csv").read_bytes())
+    rc = vfs(["simulate", "--bearing", "table2.5-group2", "--history", str(hist),
+              "--vertical-load", "7.85e5", "--out", str(tmp_path / "o.csv"), "--plot",
+              str(hist)])
+    assert rc == 2 and hist.read_bytes() == (DATA / "history.csv").read_bytes()
+    assert "refusing to overwrite an input" in capsys.readouterr().err
