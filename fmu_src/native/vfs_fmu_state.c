@@ -63,6 +63,21 @@ static state_obj *live_state(vfs_inst *inst, const char *fn, const void *state) 
     return s;
 }
 
+/* The address of the host's state variable, taken by getFMUState, deserializeFMUState and
+ * freeFMUState (fmi2FMUstate * / fmi3FMUState *), checked before it is dereferenced: NULL, a
+ * handle of ours (the state itself where its address belongs: fmusim 0.0.39's freeFMUState
+ * does that; dereferenced, a handle is an invalid address and the host would crash) or an
+ * address not aligned for a pointer is refused after logging. */
+static int bad_state_ptr(vfs_inst *inst, const char *fn, void **state) {
+    if (state == NULL) return vfs_error(inst, fn, "NULL state pointer");
+    if (vfs_reg_get(state, VFS_KIND_STATE) != NULL || vfs_reg_get(state, VFS_KIND_INST) != NULL)
+        return vfs_error(inst, fn, "got an FMU state (or instance) where the address of the "
+                         "host's state variable belongs: nothing done");
+    if ((uintptr_t)state % sizeof(void *) != 0)
+        return vfs_error(inst, fn, "state pointer not aligned for a pointer: nothing done");
+    return VFS_OK;
+}
+
 /* A new state object of `total` blob bytes, registered; its handle in *handle. */
 static state_obj *new_state(vfs_inst *inst, const char *fn, size_t total, void **handle) {
     state_obj *s = (state_obj *)calloc(1, offsetof(state_obj, blob) + total);
@@ -89,7 +104,7 @@ int vfs_get_state(vfs_inst *inst, void **state) {
     size_t ns = strings_size(inst), total = sizeof hd + sizeof *b + ns, off;
     state_obj *s;
     int i;
-    if (state == NULL) return vfs_error(inst, "getFMUState", "NULL state pointer");
+    if (bad_state_ptr(inst, "getFMUState", state)) return VFS_ERROR;
     if (total > 0x7fffffffu) return vfs_error(inst, "getFMUState", "state too large");
     if (*state != NULL) {
         /* FMI: a previous state is overwritten (reallocated when it is too small) */
@@ -263,7 +278,9 @@ int vfs_set_state(vfs_inst *inst, const void *state) {
 
 int vfs_free_state(vfs_inst *inst, void **state) {
     state_obj *s;
-    if (state == NULL || *state == NULL) return VFS_OK;
+    if (state == NULL) return VFS_OK;
+    if (bad_state_ptr(inst, "freeFMUState", state)) return VFS_ERROR;
+    if (*state == NULL) return VFS_OK;
     s = (state_obj *)vfs_reg_take(*state, VFS_KIND_STATE);
     if (s == NULL)
         return vfs_error(inst, "freeFMUState", "not a live FMU state (freed already, or never "
@@ -296,7 +313,7 @@ int vfs_serialize(vfs_inst *inst, const void *state, unsigned char *out, size_t 
 int vfs_deserialize(vfs_inst *inst, const unsigned char *in, size_t size, void **state) {
     state_obj *s;
     void *h = NULL;
-    if (state == NULL) return vfs_error(inst, "deserializeFMUState", "NULL state pointer");
+    if (bad_state_ptr(inst, "deserializeFMUState", state)) return VFS_ERROR;
     if (check_blob(inst, "deserializeFMUState", in, size)) return VFS_ERROR;
     if ((s = new_state(inst, "deserializeFMUState", size, &h)) == NULL) return VFS_ERROR;
     s->size = (uint32_t)size;

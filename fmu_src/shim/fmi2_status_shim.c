@@ -28,6 +28,7 @@
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -108,6 +109,26 @@ static ShimState* live_state(Wrapper* w, fmi2FMUstate s, const char* fn)
         return NULL;
     }
     return st;
+}
+
+/* The address of the host's state variable (fmi2FMUstate*, taken by getFMUstate,
+ * deSerializeFMUstate and freeFMUstate), checked before it is dereferenced: NULL, or one of our
+ * states itself where its address belongs (fmusim 0.0.39's freeFMUstate does that: *s would
+ * then be the magic number, an invalid address), is refused. Reading the 8 bytes at s is what
+ * *s reads anyway; no valid pointer equals STATE_MAGIC (not a canonical address). */
+static int bad_state_ptr(Wrapper* w, fmi2FMUstate* s, const char* fn)
+{
+    if (!s) { shim_error(w, "%s: NULL state pointer", fn); return 1; }
+    if (((uintptr_t)s % sizeof(void*)) != 0) {
+        shim_error(w, "%s: state pointer not aligned for a pointer: nothing done", fn);
+        return 1;
+    }
+    if (*(const unsigned long long*)s == STATE_MAGIC) {
+        shim_error(w, "%s: got an FMU state where the address of the host's state variable "
+                   "belongs: nothing done", fn);
+        return 1;
+    }
+    return 0;
 }
 
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
@@ -269,7 +290,7 @@ DECL(fmi2Status, fmi2GetFMUstate, fmi2Component c, fmi2FMUstate* s)
     Wrapper* w = live(c);
     REALFN(fmi2GetFMUstate, f);
     if (!w || !f) return fmi2Error;
-    if (!s) { shim_error(w, "getFMUstate: NULL state pointer"); return fmi2Error; }
+    if (bad_state_ptr(w, s, "getFMUstate")) return fmi2Error;
     ShimState* st = NULL;
     if (*s) {
         st = live_state(w, *s, "getFMUstate");
@@ -305,7 +326,9 @@ DECL(fmi2Status, fmi2FreeFMUstate, fmi2Component c, fmi2FMUstate* s)
 {
     Wrapper* w = live(c);
     if (!w) return fmi2Error;
-    if (!s || !*s) return fmi2OK; /* nothing to free */
+    if (!s) return fmi2OK; /* nothing to free */
+    if (bad_state_ptr(w, s, "freeFMUstate")) return fmi2Error;
+    if (!*s) return fmi2OK;
     ShimState* st = live_state(w, *s, "freeFMUstate");
     if (!st) return fmi2Error;
     st->magic = 0;
@@ -375,7 +398,7 @@ DECL(fmi2Status, fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], s
     Wrapper* w = live(c);
     REALFN(fmi2DeSerializeFMUstate, f);
     if (!w || !f) return fmi2Error;
-    if (!s) { shim_error(w, "deSerializeFMUstate: NULL state pointer"); return fmi2Error; }
+    if (bad_state_ptr(w, s, "deSerializeFMUstate")) return fmi2Error;
     if (!b && n) { shim_error(w, "deSerializeFMUstate: NULL serialized state"); return fmi2Error; }
     const char* why = check_blob((const unsigned char*)b, n);
     if (why) { shim_error(w, "deSerializeFMUstate: %s", why); return fmi2Error; }

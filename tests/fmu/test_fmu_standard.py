@@ -238,6 +238,61 @@ def test_c_host_resumes_a_serialized_state_in_a_fresh_instance(fmus, tmp_path):
     assert f"resume steps {N_BEFORE} {N_AFTER}" in r.stdout and "differing 0" in r.stdout
 
 
+# The Reference-FMUs' fmusim 0.0.39 (docs/fmu.md, "Third-party checks") passes the FMU state
+# itself, not the address of its variable, to fmi2FreeFMUstate / fmi3FreeFMUState after it
+# saved or restored a state file: both FMUs crashed on it (the native one dereferenced its own
+# handle, the shim its magic number). The state's address is checked before it is used.
+_WRONG_POINTER = r"""
+import ctypes, sys
+sys.path[:0] = [{tests!r}, {root!r}]
+from native_testlib import Unit, W
+from fmpy.fmi1 import FMICallException
+u = Unit({path!r})
+def status(f, *args):
+    try:
+        f(u.fmu.component, *args)
+        return 0
+    except FMICallException as e:
+        return e.status
+u.init({{"W": W}})
+u.step(0.0, 1e-3)
+st = u.get_state()
+data = u.serialize(st)
+wrong = ctypes.cast(ctypes.c_void_p(st.value), ctypes.POINTER(ctypes.c_void_p))
+v = "fmi2" if u.fmi == 2 else "fmi3"
+S = "FMUstate" if u.fmi == 2 else "FMUState"
+free, get = getattr(u.fmu, v + "Free" + S), getattr(u.fmu, v + "Get" + S)
+des = getattr(u.fmu, v + ("DeSerializeFMUstate" if u.fmi == 2 else "DeserializeFMUState"))
+buf = (ctypes.c_char if u.fmi == 2 else ctypes.c_ubyte) * len(data)
+buf = buf.from_buffer_copy(data)
+print("STATUS", status(free, wrong), status(get, wrong), status(des, buf, len(data), wrong))
+u.set_state(st)  # the state survived and is still this FMU's
+u.step(1e-3, 1e-3)
+u.free_state(st)
+print("LOG", u.log)
+u.close()
+print("SURVIVED")
+"""
+
+
+@pytest.mark.parametrize("kind", list(BEARINGS))
+def test_a_state_where_its_address_belongs_is_refused(fmus, kind):
+    """freeFMUState, getFMUState and deserializeFMUState given the FMU state itself where the
+    address of the host's state variable belongs (what fmusim 0.0.39 does in freeFMUState):
+    each is fmi2Error/fmi3Error with a logged message, nothing is freed or written, the host
+    survives and the state and the instance go on (in a subprocess: a crash is a failure)."""
+    code = _WRONG_POINTER.format(tests=str(ROOT / "tests" / "fmu"), root=str(ROOT),
+                                 path=str(fmus / BEARINGS[kind]))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=180)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0 and "SURVIVED" in out, out
+    assert out.split("STATUS", 1)[1].split()[:3] == ["3", "3", "3"], out
+    log = out.split("LOG", 1)[1]
+    for fn in ("freeFMU", "getFMU", "eserializeFMU"):
+        assert re.search(fn + r"[sS]tate: got an FMU state .*where the address of the host's "
+                         r"state variable belongs: nothing done", log, re.I), (fn, log)
+
+
 # ------------------------------------------------------------------ fmi2Terminate
 @pytest.mark.parametrize("path", ["VFSBearing.fmu", "ShearBuilding.fmu",
                                   "native/fmi2/VFSBearing.fmu"])
