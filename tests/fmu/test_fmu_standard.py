@@ -180,6 +180,63 @@ def test_serialized_state_resumes_in_a_fresh_instance(fmus, kind):
             b.close()
 
 
+_RESUME = r"""
+import sys
+import numpy as np
+sys.path[:0] = [{tests!r}, {root!r}]
+from native_testlib import OUT, Unit, W, orbit
+t, ux, uy, vx, vy = orbit({n}, {h!r})
+b = Unit({path!r}, "b", setup=False)
+st = b.deserialize(open({state!r}, "rb").read())
+b.set_state(st)
+b.free_state(st)
+rows = [b.get_real(OUT)]
+setr = b.fmu.setReal if b.fmi == 2 else b.fmu.setFloat64
+for k in range({k0} + 1, {n} + 1):
+    setr(b.ins, [ux[k], uy[k], vx[k], vy[k], W])
+    b.step(t[k - 1], {h!r})
+    rows.append(b.get_real(OUT))
+assert not b.log, b.log
+open({out!r}, "wb").write(np.array(rows).tobytes())
+b.close()
+"""
+
+
+@pytest.mark.parametrize("kind", list(BEARINGS))
+def test_serialized_state_resumes_in_another_process(fmus, kind, tmp_path):
+    """What fmusim's --final-fmu-state-file / --initial-fmu-state-file do: the serialized state
+    written to a file by one process, read by a new process into a freshly instantiated
+    instance (no setup, no initialization): the row at the state and the next 300 equal A's
+    bitwise."""
+    t, ux, uy, vx, vy = orbit(N_BEFORE + N_AFTER, H)
+    a = Unit(fmus / BEARINGS[kind], "a")
+    try:
+        a.init({"W": W})
+        setr = a.fmu.setReal if a.fmi == 2 else a.fmu.setFloat64
+        rows = []
+        for k in range(1, N_BEFORE + N_AFTER + 1):
+            setr(a.ins, [ux[k], uy[k], vx[k], vy[k], W])
+            a.step(t[k - 1], H)
+            if k == N_BEFORE:
+                st = a.get_state()
+                (tmp_path / "state.bin").write_bytes(a.serialize(st))
+                a.free_state(st)
+            if k >= N_BEFORE:
+                rows.append(a.get_real(OUT))
+    finally:
+        a.close()
+    code = _RESUME.format(tests=str(ROOT / "tests" / "fmu"), root=str(ROOT), n=N_BEFORE + N_AFTER,
+                          h=H, k0=N_BEFORE, path=str(fmus / BEARINGS[kind]),
+                          state=str(tmp_path / "state.bin"), out=str(tmp_path / "rows.bin"))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    got = np.frombuffer((tmp_path / "rows.bin").read_bytes()).reshape(-1, len(OUT))
+    want = np.array(rows)
+    assert got.shape == want.shape == (N_AFTER + 1, len(OUT))
+    assert got[0].tobytes() == want[0].tobytes()  # the first row after resume
+    assert got.tobytes() == want.tobytes()
+
+
 def test_structure_state_resumes_in_a_fresh_instance(fmus):
     """The same for the structure FMU (ShearBuilding), driven by its built-in pulse."""
     from fmu_testlib import Slave
