@@ -625,8 +625,8 @@ def compile_host(out: Path, target: str = "x86_64-linux") -> Path:
         (Path(td) / "vfs_fmu_vars.h").write_text(c_header(table, token(table, 2)))
         libs = ["-ldl", "-lm", "-lpthread"] if target == "x86_64-linux" else ["-lm"]
         static = ["-static"] if target == "x86_64-windows" and "mingw" in cc[0] else []
-        cmd = [*cc, "-std=c99", "-O2", f"-I{td}", "-o", str(out), str(NATIVE / "host.c"),
-               *static, *libs]
+        cmd = [*cc, "-std=c99", "-O2", f"-I{td}", f"-I{fmi_headers()}", "-o", str(out),
+               str(NATIVE / "host.c"), *static, *libs]
         if target == "x86_64-linux":
             cmd.insert(1, "-D_POSIX_C_SOURCE=200809L")
         r = subprocess.run(cmd, capture_output=True, text=True)

@@ -20,14 +20,16 @@
  *                               before doStep(t[k-1], t[k] - t[k-1]) the inputs of row k are
  *                               set; prints "Fx Fy temperature" per step (%.17g)
  *
- * DIR is the unzipped FMU. Build: cc -O2 -I GEN host.c -o host -ldl -lm -lpthread
- * (GEN holds vfs_fmu_vars.h); for win64: x86_64-w64-mingw32-gcc -O2 -I GEN host.c -o host.exe */
+ * DIR is the unzipped FMU. Build: cc -O2 -I GEN -I FMI host.c -o host -ldl -lm -lpthread
+ * (GEN holds vfs_fmu_vars.h, FMI the FMI 2.0 headers: fmpy/c-code); for win64:
+ * x86_64-w64-mingw32-gcc -O2 -I GEN -I FMI host.c -o host.exe */
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "fmi2FunctionTypes.h" /* the standard's types (fmpy's copy of the FMI 2.0 headers) */
 #include "vfs_fmu_vars.h"
 
 #ifdef _WIN32
@@ -60,15 +62,9 @@ static double now(void) {
 #endif
 
 #define PI 3.141592653589793
-typedef void *comp;
-typedef unsigned vr_t;
-typedef struct {
-    void (*logger)(void *, const char *, int, const char *, const char *, ...);
-    void *(*alloc)(size_t, size_t);
-    void (*free)(void *);
-    void (*step_finished)(void *, int);
-    void *env;
-} callbacks;
+typedef fmi2Component comp;
+typedef fmi2ValueReference vr_t;
+typedef fmi2CallbackFunctions callbacks;
 
 static comp (*Inst)(const char *, int, const char *, const char *, const callbacks *, int, int);
 static int (*Setup)(comp, int, double, double, int, double);
@@ -92,13 +88,13 @@ static int (*Serialize)(comp, void *, char *, size_t);
 static char guid[256], uri[4200];
 static int quiet = 0;
 
-static void logger(void *env, const char *name, int status, const char *cat, const char *msg,
-                   ...) {
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String cat, fmi2String msg, ...) {
     va_list ap;
     (void)env, (void)cat;
     if (quiet) return;
     va_start(ap, msg);
-    printf("log [%s] status %d: ", name ? name : "", status);
+    printf("log [%s] status %d: ", name ? name : "", (int)status);
     vprintf(msg, ap);
     printf("\n");
     va_end(ap);

@@ -108,28 +108,23 @@ void *vfs_reg_add(void *obj, int kind, const void *owner) {
     return (void *)h;
 }
 
-void *vfs_reg_get(const void *handle, int kind) {
-    size_t i;
-    void *obj = NULL;
-    lock();
-    i = find((uintptr_t)handle);
-    if (i != (size_t)-1 && table_[i].kind == kind) obj = table_[i].obj;
-    unlock();
-    return obj;
-}
-
-void *vfs_reg_take(const void *handle, int kind) {
+/* The object of a live handle of this kind (removed from the table when `take`), else NULL. */
+static void *lookup(const void *handle, int kind, int take) {
     size_t i;
     void *obj = NULL;
     lock();
     i = find((uintptr_t)handle);
     if (i != (size_t)-1 && table_[i].kind == kind) {
         obj = table_[i].obj;
-        erase(i);
+        if (take) erase(i);
     }
     unlock();
     return obj;
 }
+
+void *vfs_reg_get(const void *handle, int kind) { return lookup(handle, kind, 0); }
+
+void *vfs_reg_take(const void *handle, int kind) { return lookup(handle, kind, 1); }
 
 void *vfs_reg_take_owned(const void *owner, int kind) {
     size_t i;

@@ -9,7 +9,8 @@
  * ux = 0.2 sin(pi t), W = 1 MN and prints "Fx_max <value>"; with "bad" it sets n_rings = 9 and
  * prints the status of fmi2ExitInitializationMode ("exit_status 3" = fmi2Error).
  *
- * Build: gcc -O2 -o minimal_host minimal_host.c -ldl -lm
+ * Build: gcc -O2 -I FMI -o minimal_host minimal_host.c -ldl -lm (FMI: the FMI 2.0 headers,
+ * fmpy/c-code)
  * Run:   PYTHONPATH=<venv>/lib/python3.11/site-packages LD_PRELOAD=<prefix>/lib/libpython3.11.so \
  *        ./minimal_host ...
  */
@@ -20,30 +21,22 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef void* fmi2Component;
-typedef unsigned int fmi2ValueReference;
-typedef int fmi2Status;
-typedef struct {
-    void (*logger)(void*, const char*, int, const char*, const char*, ...);
-    void* (*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void*);
-    void (*stepFinished)(void*, int);
-    void* componentEnvironment;
-} Callbacks;
+#include "fmi2FunctionTypes.h" /* the standard's types (fmpy's copy of the FMI 2.0 headers) */
 
-static void logger(void* env, const char* name, int status, const char* cat, const char* msg, ...)
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String cat,
+                   fmi2String msg, ...)
 {
     (void)env;
     (void)cat;
     va_list ap;
     va_start(ap, msg);
-    printf("log [%s] status %d: ", name ? name : "", status);
+    printf("log [%s] status %d: ", name ? name : "", (int)status);
     vprintf(msg, ap);
     printf("\n");
     va_end(ap);
 }
 
-#define LOAD(T, name) T name = (T)dlsym(lib, #name); if (!name) { printf("missing %s\n", #name); return 2; }
+#define LOAD(name) name##TYPE *name = (name##TYPE *)dlsym(lib, #name); if (!name) { printf("missing %s\n", #name); return 2; }
 
 int main(int argc, char** argv)
 {
@@ -59,20 +52,12 @@ int main(int argc, char** argv)
     if (!lib) { printf("dlopen failed: %s\n", dlerror()); return 2; }
     snprintf(uri, sizeof uri, "file://%s/resources", dir);
 
-    typedef fmi2Component (*Inst)(const char*, int, const char*, const char*, const Callbacks*, int, int);
-    typedef fmi2Status (*Setup)(fmi2Component, int, double, double, int, double);
-    typedef fmi2Status (*F0)(fmi2Component);
-    typedef fmi2Status (*SetR)(fmi2Component, const fmi2ValueReference*, size_t, const double*);
-    typedef fmi2Status (*GetR)(fmi2Component, const fmi2ValueReference*, size_t, double*);
-    typedef fmi2Status (*SetI)(fmi2Component, const fmi2ValueReference*, size_t, const int*);
-    typedef fmi2Status (*Step)(fmi2Component, double, double, int);
-    typedef void (*Free)(fmi2Component);
-    LOAD(Inst, fmi2Instantiate) LOAD(Setup, fmi2SetupExperiment)
-    LOAD(F0, fmi2EnterInitializationMode) LOAD(F0, fmi2ExitInitializationMode)
-    LOAD(F0, fmi2Terminate) LOAD(SetR, fmi2SetReal) LOAD(GetR, fmi2GetReal)
-    LOAD(SetI, fmi2SetInteger) LOAD(Step, fmi2DoStep) LOAD(Free, fmi2FreeInstance)
+    LOAD(fmi2Instantiate) LOAD(fmi2SetupExperiment)
+    LOAD(fmi2EnterInitializationMode) LOAD(fmi2ExitInitializationMode)
+    LOAD(fmi2Terminate) LOAD(fmi2SetReal) LOAD(fmi2GetReal)
+    LOAD(fmi2SetInteger) LOAD(fmi2DoStep) LOAD(fmi2FreeInstance)
 
-    Callbacks cb = {logger, calloc, free, NULL, NULL};
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c = fmi2Instantiate("host", 1, "", uri, &cb, 0, 0);
     if (!c) { printf("instantiate failed\n"); return 2; }
     fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0);

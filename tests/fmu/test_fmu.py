@@ -340,8 +340,10 @@ def test_non_python_host(shim, fmus, tmp_path):
     from fmu_testlib import ROOT
 
     host = tmp_path / "host"
-    subprocess.run([cc, "-O2", "-o", str(host), str(ROOT / "fmu_src/shim/minimal_host.c"),
-                    "-ldl", "-lm"], check=True)
+    from fmu_src.native_fmu import fmi_headers
+
+    subprocess.run([cc, "-O2", f"-I{fmi_headers()}", "-o", str(host),
+                    str(ROOT / "fmu_src/shim/minimal_host.c"), "-ldl", "-lm"], check=True)
     unz = tmp_path / "fmu"
     with zipfile.ZipFile(fmus / "VFSBearing.fmu") as z:
         z.extractall(unz)

@@ -89,8 +89,10 @@ def test_pythonfmu_fmu_in_c_host_env_i(fmus, tmp_path):
     if cc is None:
         pytest.skip("no C compiler")
     h = tmp_path / "mh"
-    subprocess.run([cc, "-O2", "-o", str(h), str(ROOT / "fmu_src/shim/minimal_host.c"), "-ldl",
-                    "-lm"], check=True)
+    from fmu_src.native_fmu import fmi_headers
+
+    subprocess.run([cc, "-O2", f"-I{fmi_headers()}", "-o", str(h),
+                    str(ROOT / "fmu_src/shim/minimal_host.c"), "-ldl", "-lm"], check=True)
     d = unzip(fmu("pythonfmu"), tmp_path / "p")
     vr = {v.name: v.valueReference for v in read_model_description(str(d)).modelVariables}
     args = [str(vr["ux"]), str(vr["Fx"]), str(vr["n_rings"])]
