@@ -349,7 +349,6 @@ class Kernel:
             return resp, _py_state(self._new, n_law)
         return resp, State(*_STATE_HEAD.unpack_from(self._views[1]))
 
-
     def advance(self, st: State, u0: tuple[float, ...], u1: tuple[float, ...], h: float,
                 n: int = 1) -> tuple[Response, State]:
         """:func:`bearing_model.element.advance` in C (``vfs_advance``): same arguments, results
