@@ -22,6 +22,8 @@ CONNECT = [("building", n, "bearing", n) for n in ("ux", "uy", "vx", "vy", "W")]
 
 
 def _param(name: str, v: object) -> str:
+    if isinstance(v, str):
+        return f'<ssv:Parameter name="{name}"><ssv:String value="{v}"/></ssv:Parameter>'
     kind = "Integer" if isinstance(v, int) and not isinstance(v, bool) else "Real"
     return f'<ssv:Parameter name="{name}"><ssv:{kind} value="{v!r}"/></ssv:Parameter>'
 
@@ -88,13 +90,15 @@ def ssp(bearing: str, structure: str, t_end: float, h: float, params: dict, out:
     sim = EcosSimulation(ssp_path=str(path), step_size=h)
     sim.init(parameter_set="init")
     t, ux, uy = [0.0], [sim.get_real("building::ux")], [sim.get_real("building::uy")]
+    fx = [sim.get_real("bearing::Fx")]
     n = round(t_end / h)
     for k in range(1, n + 1):
         sim.step()
         t.append(k * h)
         ux.append(sim.get_real("building::ux"))
         uy.append(sim.get_real("building::uy"))
-    res = {"t": t, "ux": ux, "uy": uy, "N": sim.get_real("bearing::N")}
+        fx.append(sim.get_real("bearing::Fx"))
+    res = {"t": t, "ux": ux, "uy": uy, "Fx": fx, "N": sim.get_real("bearing::N")}
     sim.terminate()
     sim.free()
     return res
