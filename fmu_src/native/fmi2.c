@@ -211,10 +211,8 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {
-    (void)vr, (void)nvr, (void)order, (void)value;
     CHECK(c);
-    return (fmi2Status)vfs_error(INST(c), "fmi2SetRealInputDerivatives",
-                                 "not supported (canInterpolateInputs=false)");
+    return (fmi2Status)vfs_set_input_derivatives(INST(c), vr, nvr, order, value);
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],

@@ -138,6 +138,7 @@ static void apply_starts(vfs_inst *inst) {
     inst->dirty = 1;
     inst->weight = inst->real[VFS_VR_W];
     memset(inst->prev, 0, sizeof inst->prev);
+    memset(inst->has_der, 0, sizeof inst->has_der);
     memset(&inst->st, 0, sizeof inst->st);
     memset(&inst->kp, 0, sizeof inst->kp);
     inst->time = 0.0;
@@ -245,8 +246,9 @@ static int kernel_error(vfs_inst *inst, int code, const vfs_response *o) {
 
 static const unsigned IN_VRS[NIN] = {VFS_VR_ux, VFS_VR_uy, VFS_VR_vx, VFS_VR_vy, VFS_VR_W};
 
-/* Travel from the inputs reached last to the current ones in ceil(h / max_internal_step) equal
- * sub-steps, committing the element state only when all succeed (an error changes nothing). */
+/* Travel from the inputs reached last to their extrapolation at t + h (step_target) in ceil(h /
+ * max_internal_step) equal sub-steps, committing the element state only when all succeed (an
+ * error changes nothing). */
 /* The sliding surface's temperature [degC] of the `temperature` output: temperature0 plus the
  * rise in the law state for a bearing with a VFS_LAW_PTV ring (bearing_model.element
  * State.temperature), else 20 (no frictional heating: the pythonfmu slave's value). */
@@ -255,6 +257,23 @@ static double surface_temperature(const vfs_params *kp, const vfs_state *st) {
     for (k = 0; k < kp->n_rings; k++)
         if (kp->law[k].kind == VFS_LAW_PTV) return kp->law[k].p[6] + st->law[0];
     return 20.0;
+}
+
+/* The inputs at t + h (docs/fmu.md, "Step semantics"; fmu_src/vfs_bearing_fmu.py _target): the
+ * inputs set (the values at t), held, or extrapolated linearly over h with the derivatives set
+ * for this step (fmi2SetRealInputDerivatives). A step (h > 0) consumes the derivatives. */
+static int step_target(vfs_inst *inst, double h, double tg[NIN]) {
+    int k;
+    char b[40];
+    for (k = 0; k < NIN; k++) tg[k] = inst->real[IN_VRS[k]];
+    for (k = 0; k < NIN; k++)
+        if (!isfinite(tg[k]))
+            return vfs_fmu_fail(inst, "input %s is %s: not a finite number",
+                                VFS_VARS[IN_VRS[k]].name, vfs_fmu_num(b, tg[k]));
+    for (k = 0; k < NIN; k++)
+        if (inst->has_der[k]) tg[k] += h * inst->der[k];
+    if (h > 0) memset(inst->has_der, 0, sizeof inst->has_der);
+    return VFS_OK;
 }
 
 static int advance(vfs_inst *inst, double h) {
@@ -267,11 +286,7 @@ static int advance(vfs_inst *inst, double h) {
     if (inst->dirty || !inst->built) {
         if (vfs_fmu_rebuild(inst)) return VFS_ERROR;
     }
-    for (k = 0; k < NIN; k++) tg[k] = inst->real[IN_VRS[k]];
-    for (k = 0; k < NIN; k++)
-        if (!isfinite(tg[k]))
-            return vfs_fmu_fail(inst, "input %s is %s: not a finite number",
-                                VFS_VARS[IN_VRS[k]].name, vfs_fmu_num(b, tg[k]));
+    if (step_target(inst, h, tg)) return VFS_ERROR;
     hmax = inst->real[VFS_VR_max_internal_step];
     if (!(h >= 0.0 && h <= hmax)) {
         if (!(h >= 0 && isfinite(h)))
@@ -439,6 +454,40 @@ int vfs_set_real(vfs_inst *inst, const unsigned *vr, size_t n, const double *v) 
         if (VFS_VARS[k].causality == VFS_C_PARAMETER && !(inst->real[k] == v[i]))
             inst->dirty = 1;
         inst->real[k] = v[i];
+    }
+    return VFS_OK;
+}
+
+int vfs_set_input_derivatives(vfs_inst *inst, const unsigned *vr, size_t n, const int *order,
+                              const double *v) {
+    static const char fn[] = "fmi2SetRealInputDerivatives";
+    size_t i;
+    int k;
+    char b[40];
+    if (vfs_check_arrays(inst, fn, vr, n, v)) return VFS_ERROR;
+    if (n > 0 && order == NULL)
+        return vfs_error(inst, fn, "NULL order with nValueReferences = %lu", (unsigned long)n);
+    if (vfs_allowed(inst, fn, VFS_MODE_INSTANTIATED | VFS_MODE_INIT | VFS_MODE_STEP))
+        return VFS_ERROR;
+    for (i = 0; i < n; i++) { /* all checked first: an error sets nothing */
+        if (vr[i] >= VFS_NV) return vfs_error(inst, fn, "unknown value reference %u", vr[i]);
+        for (k = 0; k < NIN && IN_VRS[k] != vr[i]; k++) {}
+        if (k == NIN)
+            return vfs_error(inst, fn, "variable %s (value reference %u) is not a continuous Real "
+                             "input: derivatives can be set for ux, uy, vx, vy, W only",
+                             VFS_VARS[vr[i]].name, vr[i]);
+        if (order[i] != 1)
+            return vfs_error(inst, fn, "order %d of value reference %u: only first derivatives "
+                             "(order 1) are accepted: the FMU extrapolates its inputs linearly "
+                             "across a step", order[i], vr[i]);
+        if (!isfinite(v[i]))
+            return vfs_error(inst, fn, "the derivative of %s is %s: not a finite number",
+                             VFS_VARS[vr[i]].name, vfs_fmu_num(b, v[i]));
+    }
+    for (i = 0; i < n; i++) {
+        for (k = 0; k < NIN && IN_VRS[k] != vr[i]; k++) {}
+        inst->der[k] = v[i];
+        inst->has_der[k] = 1;
     }
     return VFS_OK;
 }

@@ -79,6 +79,9 @@ double vfs_time(const vfs_inst *inst);
 /* Variable access by value reference; type errors and unknown references are VFS_ERROR. */
 int vfs_get_real(vfs_inst *inst, const unsigned *vr, size_t n, double *v);
 int vfs_set_real(vfs_inst *inst, const unsigned *vr, size_t n, const double *v);
+/* fmi2SetRealInputDerivatives: first derivatives (order 1) of inputs for the next doStep */
+int vfs_set_input_derivatives(vfs_inst *inst, const unsigned *vr, size_t n, const int *order,
+                              const double *v);
 int vfs_get_int(vfs_inst *inst, const unsigned *vr, size_t n, int *v);
 int vfs_set_int(vfs_inst *inst, const unsigned *vr, size_t n, const int *v);
 int vfs_get_bool(vfs_inst *inst, const unsigned *vr, size_t n, int *v);

@@ -55,6 +55,10 @@ struct vfs_inst {
     int dirty;       /* a parameter changed since */
     double weight;   /* nominal vertical load [N] (W at the end of initialization) */
     double prev[NIN];/* the inputs the element last reached */
+    /* input derivatives set (fmi2SetRealInputDerivatives, order 1) for the next doStep, which
+     * consumes them; not part of an FMU state */
+    double der[NIN];
+    int has_der[NIN];
     double time;     /* current communication point [s] */
     vfs_params kp;
     vfs_state st;    /* committed element state (plastic displacement, slip, work, law) */

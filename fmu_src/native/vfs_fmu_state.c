@@ -238,6 +238,7 @@ int vfs_set_state(vfs_inst *inst, const void *state) {
     inst->time = b.time;
     inst->weight = b.weight;
     memcpy(inst->prev, b.prev, sizeof b.prev);
+    memset(inst->has_der, 0, sizeof inst->has_der); /* derivatives are set for one step */
     inst->st = b.st;
     memcpy(inst->real, b.real, sizeof b.real);
     for (i = 0; i < VFS_NV; i++) {
