@@ -53,6 +53,7 @@ import tempfile
 import zipfile
 from modulefinder import ModuleFinder
 from pathlib import Path
+from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree import ElementTree as ET
 
@@ -91,12 +92,15 @@ INT_BOUNDS = {"n_rings": (1, 5), "n_stories": (0, 10),
               **{f"ring[{i}].law": (0, max(KERNEL_EXP, KERNEL_PTV)) for i in range(1, 6)}}
 
 
-def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, float], bool]:
+def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, float], bool,
+                                                  dict[str, Any]]:
     """The ``UNITS`` of a (staged) slave script (its directory holds the helper it imports),
     the start values of its Real variables as pythonfmu reads them at build time (the getters
-    of an instance of the slave class ``model``) and whether it saves FMU states (a
+    of an instance of the slave class ``model``), whether it saves FMU states (a
     ``_vfs_slave.Slave``, whose serialized states carry the check the status shim wants; not
-    TrivialBearing, a plain pythonfmu slave)."""
+    TrivialBearing, a plain pythonfmu slave) and its input timing: ``interpolate`` (it takes
+    fmi2SetRealInputDerivatives: ``interpolated_inputs``) and ``derivatives`` (the module's
+    ``DERIVATIVES``, variable -> the variable it is the time derivative of)."""
     from pythonfmu import Real
 
     from fmu_src.native_fmu import load_slave_module
@@ -110,7 +114,9 @@ def _load_slave(script: Path, model: str) -> tuple[dict[str, str], dict[str, flo
                 starts[var.name] = float(var.getter())
             except (TypeError, ValueError):  # no start (pythonfmu writes none either)
                 pass
-    return dict(getattr(mod, "UNITS", {})), starts, hasattr(inst, "_save")
+    timing = {"interpolate": bool(getattr(inst, "interpolated_inputs", ())),
+              "derivatives": dict(getattr(mod, "DERIVATIVES", {}))}
+    return dict(getattr(mod, "UNITS", {})), starts, hasattr(inst, "_save"), timing
 
 
 def helper_name(model: str) -> str:
@@ -190,7 +196,8 @@ def _in_subpackage(f: Path, pkg: Path) -> bool:
 
 
 def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
-                          starts: dict[str, float] | None = None, states: bool = True) -> bytes:
+                          starts: dict[str, float] | None = None, states: bool = True,
+                          timing: dict[str, Any] | None = None) -> bytes:
     """Return a valid FMI 2.0 modelDescription from pythonfmu's: UnitDefinitions, ``unit`` on
     Reals, DefaultExperiment, integer bounds, and a ModelStructure with Outputs (no direct
     feed-through: outputs change only in doStep) and InitialUnknowns (every output).
@@ -198,8 +205,11 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
     Real start values are written as the shortest round-trip ``repr`` of ``starts`` (name ->
     value; the native FMUs write the same spelling): pythonfmu's ``%.16g`` spells 0.07 as
     0.07000000000000001 and does not round-trip every double (pi/2). ``states``: the value of
-    canGetAndSetFMUstate and canSerializeFMUstate."""
+    canGetAndSetFMUstate and canSerializeFMUstate. ``timing`` (:func:`_load_slave`):
+    canInterpolateInputs, and the ``derivative`` attribute (FMI 2.0 sec. 2.2.7: the index of
+    the ScalarVariable it is the derivative of) of the slave's ``DERIVATIVES``."""
     starts = starts or {}
+    timing = timing or {}
     root = ET.fromstring(xml)
     for el in root.iter():
         if el.text is not None and not el.text.strip():
@@ -211,7 +221,7 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
     cs.set("canGetAndSetFMUstate", "true" if states else "false")
     cs.set("canSerializeFMUstate", "true" if states else "false")
     cs.set("canNotUseMemoryManagementFunctions", "true")
-    cs.set("canInterpolateInputs", "false")
+    cs.set("canInterpolateInputs", "true" if timing.get("interpolate") else "false")
     cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
     cs.set("needsExecutionTool", "true")
     root.set("variableNamingConvention", "structured")
@@ -220,6 +230,7 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
     assert mv is not None
     used: list[str] = []
     outputs: list[int] = []
+    index = {sv.get("name", ""): i for i, sv in enumerate(mv.findall("ScalarVariable"), start=1)}
     for idx, sv in enumerate(mv.findall("ScalarVariable"), start=1):
         name = sv.get("name", "")
         if sv.get("causality") == "output":
@@ -227,6 +238,8 @@ def fix_model_description(xml: bytes, units: dict[str, str], experiment: tuple,
         real = sv.find("Real")
         if real is not None and real.get("start") is not None:
             real.set("start", repr(starts.get(name, float(real.get("start", "0")))))
+        if real is not None and name in timing.get("derivatives", {}):
+            real.set("derivative", str(index[timing["derivatives"][name]]))
         if real is not None and name in units:
             u = units[name]
             if u not in BASE_UNITS:
@@ -327,7 +340,7 @@ def _build_one(model: str, dest: Path) -> Path:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(f, target)
             project.append(stage / "pkg" / package)
-        units, starts, states = _load_slave(script, model)
+        units, starts, states, timing = _load_slave(script, model)
         required, optional = imported_packages(
             sorted(stage.rglob("*.py")), {"pythonfmu", "_vfs_slave", helper_name(model),
                                           *packages},
@@ -341,7 +354,7 @@ def _build_one(model: str, dest: Path) -> Path:
         ))
     with zipfile.ZipFile(out) as z:
         xml = z.read("modelDescription.xml")
-    desc = fix_model_description(xml, units, experiment, starts, states)
+    desc = fix_model_description(xml, units, experiment, starts, states, timing)
     files = {"modelDescription.xml": desc,
              **documentation(desc, native=False, bundled=[f"{p} (the project's package)"
                                                           for p in packages],

@@ -39,6 +39,7 @@ from bearing_model.units import G
 __all__ = [
     "CSV_ALIASES",
     "BEARING_INPUTS",
+    "DERIVATIVE_VR",
     "BEARING_OUTPUTS",
     "FMUError",
     "G",
@@ -82,6 +83,14 @@ def fnv1a64(data: bytes) -> int:
         h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
     return h
 
+
+#: fmi2SetRealInputDerivatives of the pythonfmu FMUs: pythonfmu 0.7 has no such entry point of
+#: its own (it answers "not supported"), so the status shim (fmu_src/shim/fmi2_status_shim.c,
+#: linux64) passes the first derivatives of the inputs with value references vr as one
+#: fmi2SetReal of the value references DERIVATIVE_VR + vr, which :meth:`Slave.set_real` takes
+#: apart (below 2**31: pythonfmu passes value references on as signed 32-bit integers). The shim
+#: refuses every order but 1 itself.
+DERIVATIVE_VR = 0x40000000
 
 # FMI 2.0 co-simulation states of an instance (the standard's state machine, simplified)
 _INSTANTIATED, _INIT, _STEP, _TERMINATED = "instantiated", "initialization mode", \
@@ -184,9 +193,14 @@ class Slave(Fmi2Slave):
     outputs: tuple[Var, ...] = ()
     parameters: tuple[Var, ...] = ()
     parameter_variability = Fmi2Variability.fixed
+    #: the inputs whose first time derivative fmi2SetRealInputDerivatives may set (the FMU
+    #: declares canInterpolateInputs when there are any): docs/fmu.md, "Step semantics"
+    interpolated_inputs: tuple[str, ...] = ()
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        #: the input derivatives set for the next doStep (name -> value; consumed by it)
+        self._der: dict[str, float] = {}
         self._p: dict[str, Any] = {v.name: v.start for v in self.parameters}
         self._dirty = True  # parameters changed since the model was built
         self._mode = "constructing"  # pythonfmu reads the start values through the getters
@@ -345,7 +359,45 @@ class Slave(Fmi2Slave):
         return self._get("getString", vrs, String, str, "")
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        if vrs and vrs[0] >= DERIVATIVE_VR:
+            self._set_derivatives(vrs, values)
+            return
         self._set("setReal", vrs, values, Real)
+
+    def _set_derivatives(self, vrs: list[int], values: list[float]) -> None:
+        """fmi2SetRealInputDerivatives (order 1, see DERIVATIVE_VR): the first derivatives of
+        inputs at the start of the next step, all or nothing."""
+        fn = "fmi2SetRealInputDerivatives"
+        try:
+            if self._mode == _TERMINATED:
+                raise FMUError(f"{fn}: not allowed in state {self._mode}")
+            new: dict[str, float] = {}
+            for code, value in zip(vrs, values, strict=True):
+                vr = code - DERIVATIVE_VR
+                var: Any = self.vars.get(vr)
+                if var is None:
+                    raise FMUError(f"{fn}: unknown value reference {vr}")
+                if not self.interpolated_inputs:
+                    raise FMUError(f"{fn}: not supported (canInterpolateInputs=false)")
+                if var.name not in self.interpolated_inputs:
+                    raise FMUError(
+                        f"{fn}: variable {var.name} (value reference {vr}) is not a continuous "
+                        f"Real input: derivatives can be set for "
+                        f"{', '.join(self.interpolated_inputs)} only")
+                if not math.isfinite(value):
+                    raise FMUError(f"{fn}: the derivative of {var.name} is {value!r}: not a "
+                                   "finite number")
+                new[var.name] = float(value)
+            self._der.update(new)
+        except Exception as exc:  # noqa: BLE001
+            self._report(fn, exc)
+
+    def _take_derivatives(self, step_size: float) -> dict[str, float]:
+        """The input derivatives set for this step; a step (h > 0) consumes them."""
+        der = self._der
+        if der and step_size > 0:
+            self._der = {}
+        return der
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:
         self._set("setInteger", vrs, values, Integer)
@@ -426,6 +478,7 @@ class Slave(Fmi2Slave):
                 raise FMUError("setFMUstate: not a state of this FMU build (no FMI state 'mode')")
             self._restore(body)
             self._mode = mode
+            self._der = {}  # input derivatives are set for a step, not part of a state
         except Exception as exc:  # noqa: BLE001
             self._report("set FMU state", exc)
 

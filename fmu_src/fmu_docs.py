@@ -68,6 +68,26 @@ def _variables(root: ET.Element) -> list[dict[str, str]]:
     return out
 
 
+def _derivatives(root: ET.Element) -> list[tuple[str, str]]:
+    """(variable, the variable it is the derivative of) of every ``derivative`` attribute (FMI 2:
+    a ScalarVariable index; FMI 3: a value reference)."""
+    mv = root.find("ModelVariables")
+    if mv is None:
+        return []
+    els = list(mv)
+    fmi2 = root.get("fmiVersion", "").startswith("2")
+    by_vr = {el.get("valueReference"): el.get("name", "") for el in els}
+    out = []
+    for el in els:
+        typed = next(iter(el)) if el.tag == "ScalarVariable" else el
+        d = typed.get("derivative")
+        if d is None:
+            continue
+        of = els[int(d) - 1].get("name", "") if fmi2 else by_vr.get(d, d)
+        out.append((el.get("name", ""), of))
+    return out
+
+
 def _timing(root: ET.Element) -> list[str]:
     """What the modelDescription declares about input timing, in words."""
     cs = root.find("CoSimulation")
@@ -76,10 +96,23 @@ def _timing(root: ET.Element) -> list[str]:
     outs = [] if ms is None else [u for u in ms.iter() if u.tag in ("Unknown", "Output")
                                   and u.get("dependencies") is not None]
     no_feedthrough = bool(outs) and all(u.get("dependencies") == "" for u in outs)
+    interp = cs.get("canInterpolateInputs")  # FMI 2 only: FMI 3 has no input derivatives
+    ders = _derivatives(root)
+    if interp is None:
+        across = ("held across the step (FMI 3.0 co-simulation has no input derivatives; "
+                  "intermediate update is not provided).")
+    elif interp == "true":
+        across = ("canInterpolateInputs = true: held across the step, or extrapolated linearly "
+                  "with the first derivatives set by fmi2SetRealInputDerivatives (order 1, for "
+                  "that step only).")
+    else:
+        across = "canInterpolateInputs = false: held across the step."
     items = [
-        "canInterpolateInputs = " + cs.get("canInterpolateInputs", "false")
-        + ": the inputs set before doStep(t, h) are the values the step must reach (the values "
-        "at t + h); across the step the FMU moves linearly from the previous step's inputs.",
+        "The inputs set before doStep(t, h) are their values at t, the start of the step (FMI "
+        "2.0 sec. 4.1), " + across + " The outputs after the step are those at t + h.",
+        *([f"derivative: {', '.join(f'{a} is the time derivative of {b}' for a, b in ders)} "
+           "(information for the master: the FMU does not extrapolate with them itself)."]
+          if ders else []),
         "canHandleVariableCommunicationStepSize = "
         + cs.get("canHandleVariableCommunicationStepSize", "false")
         + ": h may change from step to step (h > 0; time never goes backwards: restore an FMU "
@@ -105,7 +138,7 @@ def _how_to_run(model: str, fmi: str, native: bool) -> str:
     return (f"{env}\n\nfmpy (Python): fmpy.simulate_fmu('{model}.fmu', input=a structured array "
             f"with fields time, {ins}, step_size=1e-3) or, step by step: instantiate, "
             "enterInitializationMode, set the parameters and W, exitInitializationMode, then per "
-            f"step set {ins} (the values at t + h) and call doStep(t, h).\n"
+            f"step set {ins} (the values at t) and call doStep(t, h).\n"
             f"Reference importer: fmusim --interface-type cs {model}.fmu (FMI {fmi}).\n"
             "Co-simulation with the structure: the OSP system file OspSystemStructure.xml "
             "(libcosim), or the project's fmu_src/master.py.")

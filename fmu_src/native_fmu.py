@@ -263,7 +263,14 @@ def _start_text(v: Variable) -> str:
 def model_description(table: list[Variable], fmi: int, tok: str, base_units: dict[str, dict],
                       description: str, experiment: tuple[float, float, float],
                       int_bounds: dict[str, tuple[int, int]]) -> bytes:
-    """The native FMU's modelDescription.xml (FMI 2.0 or 3.0) for ``table``."""
+    """The native FMU's modelDescription.xml (FMI 2.0 or 3.0) for ``table``. Input timing
+    (docs/fmu.md, "Step semantics"): FMI 2 declares canInterpolateInputs
+    (fmi2SetRealInputDerivatives, order 1); both say with ``derivative`` which variables are the
+    time derivatives of others (the slave's ``DERIVATIVES``: FMI 2 by ScalarVariable index,
+    FMI 3 by value reference)."""
+    derivatives = dict(load_slave_module(SLAVE).DERIVATIVES)
+    by_name = {v.name: v for v in table}
+    index = {v.vr: i for i, v in enumerate(table, start=1)}
     root = ET.Element("fmiModelDescription")
     root.set("fmiVersion", "2.0" if fmi == 2 else "3.0")
     root.set("modelName", MODEL)
@@ -280,7 +287,7 @@ def model_description(table: list[Variable], fmi: int, tok: str, base_units: dic
         cs.set("canGetAndSetFMUstate", "true")
         cs.set("canSerializeFMUstate", "true")
         cs.set("canNotUseMemoryManagementFunctions", "true")
-        cs.set("canInterpolateInputs", "false")
+        cs.set("canInterpolateInputs", "true")
         cs.set("canBeInstantiatedOnlyOncePerProcess", "false")
         cs.set("needsExecutionTool", "false")
     else:
@@ -313,6 +320,9 @@ def model_description(table: list[Variable], fmi: int, tok: str, base_units: dic
             el = ET.SubElement(mv, _FMI3_TYPE[v.type], attrs)
         if v.type == "Real" and v.unit:
             el.set("unit", v.unit)
+        if v.name in derivatives:
+            of = by_name[derivatives[v.name]]
+            el.set("derivative", str(index[of.vr] if fmi == 2 else of.vr))
         if v.type == "Integer" and v.name in int_bounds:
             lo, hi = int_bounds[v.name]
             el.set("min", str(lo))
@@ -329,7 +339,6 @@ def model_description(table: list[Variable], fmi: int, tok: str, base_units: dic
     ms = ET.SubElement(root, "ModelStructure")
     outputs = [v for v in table if v.causality == "output"]
     if fmi == 2:
-        index = {v.vr: i for i, v in enumerate(table, start=1)}
         o = ET.SubElement(ms, "Outputs")
         for v in outputs:
             ET.SubElement(o, "Unknown", index=str(index[v.vr]), dependencies="")

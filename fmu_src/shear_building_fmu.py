@@ -16,10 +16,12 @@ Ground acceleration ag [m/s^2] = built-in harmonic pulse (``pulse_amplitude_x/_y
 (CSV with header ``t,ag_x[,ag_y]``, m/s^2, scaled by ``ground_motion_scale``) + the inputs
 ``ag_x``/``ag_y``.
 
-Step semantics (same as VFSBearing): the inputs set before ``fmi2DoStep(t, h)`` are the values
-at t + h; across the step they are interpolated linearly from the previous step's values. The
-linear system is integrated exactly for such piecewise-linear inputs (matrix exponential with a
-first-order hold, cached per step size), so the only co-simulation error is the coupling.
+Step semantics (FMI 2.0 sec. 4.1, as VFSBearing): the inputs set before ``fmi2DoStep(t, h)``
+are the values at t, the start of the step; across the step they are held, or extrapolated
+linearly with the derivatives set by fmi2SetRealInputDerivatives (order 1, for that step:
+``canInterpolateInputs``). The built-in and recorded ground motion is evaluated at both ends of
+the step. The linear system is integrated exactly for such piecewise-linear inputs (matrix
+exponential with a first-order hold, cached per step size).
 
 No I/O in ``__init__`` (the builder instantiates the class); the file is read at the end of
 initialization.
@@ -79,6 +81,9 @@ PARAMETERS = (
 UNITS = units(INPUTS, OUTPUTS, PARAMETERS)
 
 _INPUTS = tuple(v.name for v in INPUTS)
+#: outputs that are the time derivatives of others (build.py writes the ``derivative``
+#: attribute): the isolator velocity of the displacement
+DERIVATIVES = {"vx": "ux", "vy": "uy"}
 
 
 def shear_building_matrices(
@@ -149,6 +154,7 @@ class ShearBuilding(Slave):
     inputs = INPUTS  # attributes Fx, Fy, ag_x, ag_y
     outputs = OUTPUTS  # attributes ux ... roof_uy, the property W
     parameters = PARAMETERS
+    interpolated_inputs = _INPUTS
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -156,7 +162,8 @@ class ShearBuilding(Slave):
         self._cache: dict[float, Any] = {}
         self._x: np.ndarray | None = None  # state [u_x(n), v_x(n)] and [u_y(n), v_y(n)]
         self._y: np.ndarray | None = None
-        self._w_prev = (0.0, 0.0, 0.0, 0.0)  # Fx, Fy, agx_total, agy_total at t
+        self._w_prev = (0.0, 0.0, 0.0, 0.0)  # Fx, Fy, agx_total, agy_total at the end of the
+        # last step (the outputs ax, ay are computed from them)
         self._record: Any = None
 
     # -- model -----------------------------------------------------------------------------
@@ -272,7 +279,14 @@ class ShearBuilding(Slave):
             if step_size == 0:
                 return
             self._fail(f"communication step size {step_size!r} is not > 0")
-        w1 = self._inputs(current_time + step_size)
+        # the inputs at t (as set) and at t + h (extrapolated with the derivatives set for
+        # this step, else held); the ground motion of the parameters at both ends
+        h = step_size
+        w0 = self._inputs(current_time)
+        d = self._take_derivatives(h)
+        gx1, gy1 = self.ground_acceleration(current_time + h)
+        w1 = (self.Fx + h * d.get("Fx", 0.0), self.Fy + h * d.get("Fy", 0.0),
+              self.ag_x + h * d.get("ag_x", 0.0) + gx1, self.ag_y + h * d.get("ag_y", 0.0) + gy1)
         key = float(step_size)
         mats = self._cache.get(key)
         if mats is None:
@@ -282,7 +296,6 @@ class ShearBuilding(Slave):
                 self._cache.clear()
             self._cache[key] = mats
         Phi, G0, G1 = mats
-        w0 = self._w_prev
         self._x = Phi @ self._x + G0 @ np.array((w0[0], w0[2])) + G1 @ np.array((w1[0], w1[2]))
         self._y = Phi @ self._y + G0 @ np.array((w0[1], w0[3])) + G1 @ np.array((w1[1], w1[3]))
         self._w_prev = w1

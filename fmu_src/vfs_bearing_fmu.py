@@ -4,12 +4,16 @@ A thin wrapper around :class:`bearing_model.VFSBearing`: no model logic of its o
 variables to a :class:`bearing_model.BearingSpec`, drives the element with the inputs and copies
 its response to the outputs.
 
-Step semantics (documented in docs/fmu.md): the inputs set before ``fmi2DoStep(t, h)`` are the
-slider's relative displacement/velocity and vertical load that the step must reach. The element
-travels a straight path from the previous step's inputs to the new ones in ``ceil(h / max_step)``
-equal sub-steps (inputs interpolated linearly), committing after each; the outputs after the step
-are the response at the new inputs. There is no direct feed-through (outputs change only in
-``doStep`` and at the end of initialization).
+Step semantics (FMI 2.0 sec. 4.1; documented in docs/fmu.md): the inputs set before
+``fmi2DoStep(t, h)`` are the slider's relative displacement/velocity and vertical load at t, the
+start of the step. Across the step they are held, or extrapolated linearly with the first
+derivatives set by fmi2SetRealInputDerivatives (order 1, for that step; canInterpolateInputs):
+the step's target is u(t) + h u'(t). The element travels a straight path from the inputs it
+reached at the end of the previous step to that target in ``ceil(h / max_step)`` equal
+sub-steps, committing after each; the outputs after the step are the response at t + h. There
+is no direct feed-through (outputs change only in ``doStep`` and at the end of
+initialization). (Extrapolating ux, uy with vx, vy when no derivative is set was measured and
+not chosen: benchmarks/cosim_semantics.py, docs/fmu.md.)
 
 Units: SI (m, m/s, N, N/m, s). ``Fx``/``Fy`` are the bearing's resisting force, positive for
 positive displacement in steady sliding; ``W`` is positive in compression.
@@ -129,6 +133,10 @@ NATIVE_PARAMETERS = tuple(
 UNITS = units(BEARING_INPUTS, BEARING_OUTPUTS, (TEMPERATURE,), PARAMETERS)
 
 _INPUTS = tuple(v.name for v in BEARING_INPUTS)
+#: the velocity inputs are the time derivatives of the displacement inputs (build.py and
+#: fmu_src/native_fmu.py write the ``derivative`` attribute; information for the master: the
+#: FMU itself extrapolates only with the derivatives set by fmi2SetRealInputDerivatives)
+DERIVATIVES = {"vx": "ux", "vy": "uy"}
 
 _SPEC_FIELD_TO_FMU = (
     (re.compile(r"rings\[(\d+)\]\.friction\.mu_max"), "ring[{}].mu_max"),
@@ -162,6 +170,7 @@ class VFSBearing(Slave):
     outputs = (*BEARING_OUTPUTS, TEMPERATURE)  # attributes Fx ... sliding, temperature
     parameters = PARAMETERS
     parameter_variability = Fmi2Variability.tunable
+    interpolated_inputs = _INPUTS
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -293,16 +302,14 @@ class VFSBearing(Slave):
         self._step(0.0, 0.0)
 
     def _step(self, current_time: float, step_size: float) -> None:
-        """Travel from the inputs reached last to the current ones in
-        ``ceil(h / max_internal_step)`` equal sub-steps, committing each; copy the response to
-        the outputs. The one path of every step (its cost matters: docs/benchmarks-fmu.md)."""
+        """Travel from the inputs reached last to their extrapolation at t + h (``_target``)
+        in ``ceil(h / max_internal_step)`` equal sub-steps, committing each; copy the response
+        to the outputs. The one path of every step (its cost matters: docs/benchmarks-fmu.md)."""
         if self._dirty or self._el is None:
             self._rebuild()
-        target = (self.ux, self.uy, self.vx, self.vy, self.W)
-        if not math.isfinite(target[0] + target[1] + target[2] + target[3] + target[4]):
-            self._finite(_INPUTS, target)  # names the input
-        el = self._el
         h = step_size
+        target = self._target(h)
+        el = self._el
         hmax = self._p["max_internal_step"]
         n = 1
         if not 0.0 <= h <= hmax:
@@ -343,6 +350,18 @@ class VFSBearing(Slave):
         self.k_yy = resp.kyy
         self.temperature = (NO_HEAT_TEMPERATURE if el.params.heat is None
                             else el.committed.temperature(el.params))
+
+    def _target(self, h: float) -> tuple[float, float, float, float, float]:
+        """The inputs at t + h: the values set (at t), held, or extrapolated linearly over h with
+        the derivatives set for this step (docs/fmu.md, "Step semantics")."""
+        ux, uy, vx, vy, w = self.ux, self.uy, self.vx, self.vy, self.W
+        if not math.isfinite(ux + uy + vx + vy + w):
+            self._finite(_INPUTS, (ux, uy, vx, vy, w))  # names the input
+        d = self._take_derivatives(h)
+        if not d:
+            return (ux, uy, vx, vy, w)
+        return (ux + h * d.get("ux", 0.0), uy + h * d.get("uy", 0.0), vx + h * d.get("vx", 0.0),
+                vy + h * d.get("vy", 0.0), w + h * d.get("W", 0.0))
 
     # -- FMU state: full internal state (element state + inputs + outputs + parameters) --------
     def _save(self) -> dict[str, Any]:

@@ -394,9 +394,52 @@ DECL(fmi2Status, fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], s
 DECL(fmi2Status, fmi2GetDirectionalDerivative, fmi2Component c, const fmi2ValueReference u[], size_t nu,
      const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
 { FWD(fmi2GetDirectionalDerivative, c, u, nu, z, nz, dv, dz); }
+/* fmi2SetRealInputDerivatives: pythonfmu 0.7 has none (it answers "not supported"). The shim
+ * passes first derivatives to the slave as one fmi2SetReal of the value references
+ * VFS_DERIVATIVE_VR + vr (fmu_src/_vfs_slave.py DERIVATIVE_VR), which the slave takes apart and
+ * checks (an input it extrapolates, a finite value); every other order is refused here. */
+#define VFS_DERIVATIVE_VR 0x40000000u
 DECL(fmi2Status, fmi2SetRealInputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n,
      const fmi2Integer order[], const fmi2Real v[])
-{ FWD(fmi2SetRealInputDerivatives, c, vr, n, order, v); }
+{
+    Wrapper* w = live(c);
+    if (!w) return fmi2Error;
+    if (n == 0) return fmi2OK;
+    if (!vr || !order || !v) {
+        shim_error(w, "fmi2SetRealInputDerivatives: NULL vr, order or value with nvr = %lu",
+                   (unsigned long)n);
+        return fmi2Error;
+    }
+    if (n > 4096) {
+        shim_error(w, "fmi2SetRealInputDerivatives: nvr = %lu: more than 4096 value references",
+                   (unsigned long)n);
+        return fmi2Error;
+    }
+    fmi2ValueReference* code = (fmi2ValueReference*)malloc(n * sizeof *code);
+    if (!code) { shim_error(w, "fmi2SetRealInputDerivatives: out of memory"); return fmi2Error; }
+    for (size_t i = 0; i < n; i++) {
+        if (order[i] != 1) {
+            shim_error(w, "fmi2SetRealInputDerivatives: order %d of value reference %u: only "
+                       "first derivatives (order 1) are accepted: the FMU extrapolates its inputs "
+                       "linearly across a step", (int)order[i], vr[i]);
+            free(code);
+            return fmi2Error;
+        }
+        if (vr[i] >= VFS_DERIVATIVE_VR) {
+            shim_error(w, "fmi2SetRealInputDerivatives: unknown value reference %u", vr[i]);
+            free(code);
+            return fmi2Error;
+        }
+        code[i] = VFS_DERIVATIVE_VR + vr[i];
+    }
+    REALFN(fmi2SetReal, f);
+    if (!f) { free(code); return fmi2Error; }
+    w->errors = 0;
+    fmi2Status s = f(w->real, code, n, v);
+    free(code);
+    if (w->errors && s < fmi2Error) s = fmi2Error;
+    return s;
+}
 DECL(fmi2Status, fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n,
      const fmi2Integer order[], fmi2Real v[])
 { FWD(fmi2GetRealOutputDerivatives, c, vr, n, order, v); }

@@ -65,7 +65,14 @@ def test_documentation_in_every_fmu(fmus, path):
         assert cells is not None, name
         assert cells.group(1) == (v["unit"] or "") and cells.group(2) == (v["start"] or ""), name
     assert "resisting force" in page and "positive in compression" in page
-    assert "canInterpolateInputs = false" in page and 'dependencies=""' in page
+    assert 'dependencies=""' in page
+    # the input timing (docs/fmu.md, "Step semantics"): values at t, held or extrapolated
+    assert "are their values at t, the start of the step" in page
+    interp = {"TrivialBearing.fmu": "false", "native/fmi3/VFSBearing.fmu": None}.get(path, "true")
+    assert (f"canInterpolateInputs = {interp}" in page if interp
+            else "FMI 3.0 co-simulation has no input derivatives" in page)
+    if path != "TrivialBearing.fmu":
+        assert "vx is the time derivative of ux" in page
     states = "false" if path == "TrivialBearing.fmu" else "true"
     assert f"canSerializeFMUstate = {states}" in page
     assert "How to run it" in page and "doStep(t, h)" in page
