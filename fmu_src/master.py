@@ -12,14 +12,22 @@ or ``python -m fmu_src.master dist/VFSBearing.fmu dist/ShearBuilding.fmu --h 0.0
 Connections (fixed): structure ``ux, uy, vx, vy, W`` -> bearing inputs of the same names;
 bearing ``Fx, Fy`` -> structure ``Fx, Fy``.
 
-Both FMUs of this project interpret the inputs set before ``doStep(t, h)`` as the values at the
-end of the step, t + h, and interpolate linearly from the previous step's inputs across the step
-(no direct feed-through). Coupling schemes, per communication step [t_k, t_k+1]:
+Input timing (FMI 2.0 sec. 4.1, docs/fmu.md "Step semantics"): the inputs set before
+``doStep(t, h)`` are the values at t. An FMU that declares ``canInterpolateInputs`` (both FMUs of
+this project) extrapolates them linearly across the step with the first derivatives given by
+fmi2SetRealInputDerivatives; the master gives an input whose value at t_k+1 it already knows
+(Gauss-Seidel, iterated) as its value at t_k and the slope to that value, so the FMU reaches it
+at the end of the step. To an FMU that cannot interpolate, it gives the value the step should
+use (the one at t_k+1) as the input. Coupling schemes, per communication step [t_k, t_k+1]:
 
-``"jacobi"`` (explicit, parallel): both FMUs step with the other's outputs at t_k.
+``"jacobi"`` (explicit, parallel): both FMUs step with the other's outputs at t_k (what
+    libcosim's fixedStep and ecos do). With ``extrapolate=True`` (the default) and a bearing
+    that interpolates its inputs, the bearing's displacements get their declared derivatives,
+    its velocity inputs, as slopes (ux' = vx, uy' = vy); ``extrapolate=False`` holds them.
 ``"gauss-seidel"`` (explicit, sequential): the structure steps first with the bearing force
-    ``F_k`` (or with the linear extrapolation ``2 F_k - F_k-1`` when ``extrapolate=True``, the
-    default), then the bearing steps to the new displacement ``u_k+1`` and returns ``F_k+1``.
+    ``F_k`` (and towards the linear extrapolation ``2 F_k - F_k-1`` when ``extrapolate=True``,
+    the default), then the bearing steps to the new displacement ``u_k+1`` and returns
+    ``F_k+1``.
 ``"iterated"`` (implicit, with rollback): both FMU states are saved with fmi2GetFMUstate; the
     structure steps with a force guess ``F^(i)``, the bearing with the resulting ``u^(i)``,
     giving ``F~ = F_bearing(u^(i))``; if ``|F~ - F^(i)| > tol W`` both FMUs are rolled back
@@ -98,6 +106,9 @@ class Unit:
         self.callbacks = make_callbacks(self.log)
         self.fmu.instantiate(loggingOn=False, callbacks=self.callbacks)
         self.stepping = False  # initialization ended: fmi2Terminate is allowed
+        cs = self.md.coSimulation
+        #: the FMU takes fmi2SetRealInputDerivatives (canInterpolateInputs)
+        self.interpolates = bool(cs is not None and cs.canInterpolateInputs)
 
     def exit_init(self) -> None:
         """fmi2ExitInitializationMode (raises FMICallException on an error)."""
@@ -106,6 +117,18 @@ class Unit:
 
     def vr(self, names: Sequence[str]) -> list[int]:
         return [self.vars[n].valueReference for n in names]
+
+    def set_towards(self, vrs: list[int], now: Sequence[float], end: Sequence[float],
+                    h: float) -> None:
+        """Inputs for the step [t, t + h] whose values at t (``now``) and at t + h (``end``)
+        the master knows: ``now`` with the slope ``(end - now) / h`` when the FMU interpolates
+        its inputs, else ``end`` (the value the step should use)."""
+        if self.interpolates:
+            self.fmu.setReal(vrs, list(now))
+            self.fmu.setRealInputDerivatives(
+                vrs, [1] * len(vrs), [(b - a) / h for a, b in zip(now, end, strict=True)])
+        else:
+            self.fmu.setReal(vrs, list(end))
 
     def set_params(self, params: Mapping[str, Any]) -> None:
         for k, v in params.items():
@@ -201,6 +224,7 @@ def _run(b: Unit, s: Unit, n: int, h: float, scheme: str, extrapolate: bool,
     record(0, y, fo)
     F_prev = (fo[0], fo[1])
     F_k = (fo[0], fo[1])
+    F_in = F_k  # the force the structure reached at the end of the last step
     W = y[4]
     not_conv = 0
     try:
@@ -209,16 +233,21 @@ def _run(b: Unit, s: Unit, n: int, h: float, scheme: str, extrapolate: bool,
             if scheme == "jacobi":
                 fs.setReal(s_in, F_k)
                 fb.setReal(b_in, y)
+                if extrapolate and b.interpolates:
+                    fb.setRealInputDerivatives(b_in[:2], [1, 1], [y[2], y[3]])
                 fs.doStep(t, h)
                 fb.doStep(t, h)
                 y = fs.getReal(s_out)
                 fo = fb.getReal(b_out)
             elif scheme == "gauss-seidel":
                 Fg = (2 * F_k[0] - F_prev[0], 2 * F_k[1] - F_prev[1]) if extrapolate and k else F_k
-                fs.setReal(s_in, Fg)
+                # the force path stays continuous: from the force the structure reached at t_k
+                # (the previous guess) to the new guess
+                s.set_towards(s_in, F_in, Fg, h)
+                F_in = Fg
                 fs.doStep(t, h)
-                y = fs.getReal(s_out)
-                fb.setReal(b_in, y)
+                y_k, y = y, fs.getReal(s_out)
+                b.set_towards(b_in, y_k, y, h)
                 fb.doStep(t, h)
                 fo = fb.getReal(b_out)
             else:
@@ -228,12 +257,13 @@ def _run(b: Unit, s: Unit, n: int, h: float, scheme: str, extrapolate: bool,
                 r_old = None
                 omega = 1.0
                 it = 0
+                y_k = y
                 while True:
                     it += 1
-                    fs.setReal(s_in, list(g))
+                    s.set_towards(s_in, F_in, list(g), h)
                     fs.doStep(t, h)
                     y = fs.getReal(s_out)
-                    fb.setReal(b_in, y)
+                    b.set_towards(b_in, y_k, y, h)
                     fb.doStep(t, h)
                     fo = fb.getReal(b_out)
                     r = np.array((fo[0], fo[1])) - g
@@ -253,6 +283,7 @@ def _run(b: Unit, s: Unit, n: int, h: float, scheme: str, extrapolate: bool,
                     g = g + omega * r
                     fb.setFMUstate(sb)
                     fs.setFMUstate(ss)
+                F_in = (float(g[0]), float(g[1]))
                 fb.freeFMUstate(sb)
                 fs.freeFMUstate(ss)
                 iters[k + 1] = it
