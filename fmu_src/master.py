@@ -21,9 +21,9 @@ at the end of the step. To an FMU that cannot interpolate, it gives the value th
 use (the one at t_k+1) as the input. Coupling schemes, per communication step [t_k, t_k+1]:
 
 ``"jacobi"`` (explicit, parallel): both FMUs step with the other's outputs at t_k (what
-    libcosim's fixedStep and ecos do). With ``extrapolate=True`` (the default) and a bearing
-    that interpolates its inputs, the bearing's displacements get their declared derivatives,
-    its velocity inputs, as slopes (ux' = vx, uy' = vy); ``extrapolate=False`` holds them.
+    libcosim's fixedStep and ecos do). With ``bearing_slopes=True`` and a bearing that
+    interpolates its inputs, the bearing's displacements get their declared derivatives, its
+    velocity inputs, as slopes (ux' = vx, uy' = vy); by default they are held.
 ``"gauss-seidel"`` (explicit, sequential): the structure steps first with the bearing force
     ``F_k`` (and towards the linear extrapolation ``2 F_k - F_k-1`` when ``extrapolate=True``,
     the default), then the bearing steps to the new displacement ``u_k+1`` and returns
@@ -163,6 +163,7 @@ def cosimulate(
     *,
     scheme: str = "gauss-seidel",
     extrapolate: bool = True,
+    bearing_slopes: bool = False,
     bearing_params: Mapping[str, Any] | None = None,
     structure_params: Mapping[str, Any] | None = None,
     tol: float = 1e-9,
@@ -172,6 +173,8 @@ def cosimulate(
     step ``h`` [s]. Returns histories ``t, ux, uy, vx, vy, Fx, Fy, N, mu`` (numpy arrays on the
     communication grid), ``iterations`` per step (1 for explicit schemes), and ``not_converged``
     (steps that hit ``max_iter``). ``tol``: convergence tolerance on the force, relative to W.
+    ``extrapolate``: Gauss-Seidel's force predictor; ``bearing_slopes``: Jacobi gives the bearing
+    ux' = vx, uy' = vy (if it interpolates its inputs).
     """
     if scheme not in ("jacobi", "gauss-seidel", "iterated"):
         raise ValueError(f"scheme must be jacobi, gauss-seidel or iterated, got {scheme!r}")
@@ -182,7 +185,7 @@ def cosimulate(
     b = Unit(bearing_fmu, "bearing", log)
     s = Unit(structure_fmu, "structure", log)
     try:
-        return _run(b, s, n, h, scheme, extrapolate, bearing_params or {},
+        return _run(b, s, n, h, scheme, extrapolate, bearing_slopes, bearing_params or {},
                     structure_params or {}, tol, max_iter, log)
     finally:
         b.close()
@@ -190,8 +193,8 @@ def cosimulate(
 
 
 def _run(b: Unit, s: Unit, n: int, h: float, scheme: str, extrapolate: bool,
-         bp: Mapping[str, Any], sp: Mapping[str, Any], tol: float, max_iter: int,
-         log: list[str]) -> dict[str, Any]:
+         bearing_slopes: bool, bp: Mapping[str, Any], sp: Mapping[str, Any], tol: float,
+         max_iter: int, log: list[str]) -> dict[str, Any]:
     from fmpy.fmi1 import FMICallException
 
     b_in, b_out = b.vr(BEARING_IN), b.vr(BEARING_OUT)
@@ -233,7 +236,7 @@ def _run(b: Unit, s: Unit, n: int, h: float, scheme: str, extrapolate: bool,
             if scheme == "jacobi":
                 fs.setReal(s_in, F_k)
                 fb.setReal(b_in, y)
-                if extrapolate and b.interpolates:
+                if bearing_slopes and b.interpolates:
                     fb.setRealInputDerivatives(b_in[:2], [1, 1], [y[2], y[3]])
                 fs.doStep(t, h)
                 fb.doStep(t, h)
