@@ -124,9 +124,8 @@ def run_master(bearing: Path, structure: Path, t_end: float, h: float, sp: dict[
                scheme: str) -> dict[str, np.ndarray]:
     from fmu_src.master import cosimulate
 
-    held = scheme == "jacobi, held"
     r = cosimulate(str(bearing), str(structure), t_end, h, scheme=scheme.split(",")[0],
-                   structure_params=sp, extrapolate=not held)
+                   structure_params=sp, bearing_slopes=scheme == "jacobi, ux' = vx")
     return {"t": r["t"], "ux": r["ux"], "Fx": r["Fx"]}
 
 
@@ -263,13 +262,13 @@ def fmt(row: dict[str, Any] | None) -> str:
     if "error" in row:
         return "fails"
     if "e_u" in row:
-        return f"{row['e_u']:.3g} / {row['e_F']:.3g}"
+        return f"{row['e_u']:.3g} / {row['p_u']:.3g} / {row['e_F']:.3g}"
     return f"F {row['e_F']:.3g}"
 
 
 def table(before: list[dict[str, Any]], after: list[dict[str, Any]]) -> str:
     """Markdown: one row per master and build, one column per structure and step, each cell
-    ``e_u / e_F`` before -> after."""
+    ``e_u / p_u / e_F`` (fmusim, replay: ``F e_F``) before -> after."""
     def key(r: dict[str, Any]) -> tuple[str, str, str, float]:
         return (r["master"], r["build"], r["structure"], r["h"])
 
@@ -318,8 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         args.json.write_text(json.dumps({"label": args.label, "t_end": args.t_end,
                                          "cells": rows}, indent=1))
     for r in rows:
-        print(f"{r['master']:24s} {r['build']:12s} {r['structure']:11s} {r['h'] * 1e3:3g} ms  "
-              f"{fmt(r)}  {r.get('p_u', float('nan')):.3g}  {r.get('error', '')}")
+        print(f"{r['master']:24s} {r['build']:13s} {r['structure']:11s} {r['h'] * 1e3:3g} ms  "
+              f"{fmt(r)}  {r.get('error', '')}")
     return 0
 
 
