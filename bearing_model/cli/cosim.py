@@ -88,11 +88,10 @@ def _opensees(args: argparse.Namespace) -> int:
     if args.scale != 1.0:
         gm = gm.scaled(args.scale)
     gm = resampled(gm, args.substeps)
-    bar = _progress(gm.n - 1) if not args.no_progress and gm.n > 2000 else None
+    bar = _Progress() if not args.no_progress and gm.n > 2000 else None
     try:
         res = cosim_opensees(args.opensees, args.bearing, gm, scheme=args.scheme, tol=args.tol,
-                             max_iter=args.max_iter,
-                             progress=None if bar is None else lambda i, n: bar.update(1))
+                             max_iter=args.max_iter, progress=bar)
     finally:
         if bar is not None:
             bar.close()
@@ -134,12 +133,24 @@ def _silence_opensees_exit() -> None:
         _SILENCED = True
 
 
-def _progress(total: int) -> Any:
-    try:
-        from tqdm import tqdm
-    except ModuleNotFoundError:
-        return None
-    return tqdm(total=total, unit="step", file=sys.stderr, leave=False)
+class _Progress:
+    """A tqdm bar on stderr, opened at the first step (after the model file ran)."""
+
+    def __init__(self) -> None:
+        self.bar: Any = None
+
+    def __call__(self, i: int, n: int) -> None:
+        if self.bar is None:
+            try:
+                from tqdm import tqdm
+            except ModuleNotFoundError:
+                return
+            self.bar = tqdm(total=n, unit="step", file=sys.stderr, leave=False)
+        self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _plot(res: Any, path: str) -> None:
