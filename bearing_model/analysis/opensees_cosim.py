@@ -212,8 +212,16 @@ class _Nodes:
 
     def __init__(self, ops: ModuleType) -> None:
         self.ops = ops
-        self.tags = list(ops.getNodeTags())
-        self.ndf = [len(ops.nodeDisp(t)) for t in self.tags]
+        fixed = set(ops.getFixedNodes())
+        # the free dofs of each node (a fixed dof stays zero)
+        self.tags: list[int] = []
+        self.dofs: list[list[int]] = []
+        for t in ops.getNodeTags():
+            held = set(ops.getFixedDOFs(t)) if t in fixed else set()
+            free = [j for j in range(len(ops.nodeDisp(t))) if j + 1 not in held]
+            if free:
+                self.tags.append(t)
+                self.dofs.append(free)
         self.saved: list[tuple[list[float], list[float], list[float]]] = []
         self.time = 0.0
 
@@ -224,8 +232,8 @@ class _Nodes:
 
     def restore(self) -> None:
         o = self.ops
-        for t, n, (d, v, a) in zip(self.tags, self.ndf, self.saved, strict=True):
-            for j in range(n):
+        for t, free, (d, v, a) in zip(self.tags, self.dofs, self.saved, strict=True):
+            for j in free:
                 o.setNodeDisp(t, j + 1, d[j], "-commit")
                 o.setNodeVel(t, j + 1, v[j], "-commit")
                 o.setNodeAccel(t, j + 1, a[j], "-commit")
@@ -237,7 +245,7 @@ def _transient(ops: ModuleType, os_tol: float) -> None:
     ops.wipeAnalysis()
     ops.constraints("Transformation")
     ops.numberer("RCM")
-    ops.system("UmfPack")
+    ops.system("BandGeneral")
     ops.test("NormDispIncr", os_tol, 50)
     ops.algorithm("Newton")
     ops.integrator("Newmark", GAMMA, BETA)
@@ -249,7 +257,7 @@ def _gravity(ops: ModuleType, os_tol: float) -> None:
     ops.wipeAnalysis()
     ops.constraints("Transformation")
     ops.numberer("RCM")
-    ops.system("UmfPack")
+    ops.system("BandGeneral")
     ops.test("NormDispIncr", os_tol, 50)
     ops.algorithm("Newton")
     ops.integrator("LoadControl", 1.0 / GRAVITY_STEPS)
