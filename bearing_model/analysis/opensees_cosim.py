@@ -47,10 +47,13 @@ load (compression positive).
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import runpy
+import tempfile
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -124,8 +127,43 @@ def resampled(gm: GroundMotion, substeps: int) -> GroundMotion:
                         name=gm.name)
 
 
+_LOG: list[str] = []  # the log file OpenSees writes to while a run here is under way
+
+
+@contextlib.contextmanager
+def _opensees_log(ops: ModuleType) -> Iterator[None]:
+    """OpenSees' messages into a temporary log file (not on stderr) for the block; an error
+    here quotes its last line (:func:`_said`). Echo to stderr is back on afterwards."""
+    fd, path = tempfile.mkstemp(prefix="vfs-opensees-", suffix=".log")
+    os.close(fd)
+    ops.logFile(path, "-noEcho")
+    _LOG.append(path)
+    try:
+        yield
+    finally:
+        _LOG.remove(path)
+        ops.logFile(os.devnull)
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+
+
+def _said() -> str:
+    """The last line OpenSees logged in the current :func:`_opensees_log` block, or ""."""
+    if not _LOG:
+        return ""
+    try:
+        lines = [ln.strip() for ln in Path(_LOG[-1]).read_text(errors="replace").splitlines()]
+    except OSError:
+        return ""
+    lines = [ln for ln in lines if ln]
+    return lines[-1][:300] if lines else ""
+
+
 def _user_error(path: Path, exc: BaseException) -> InputError:
     msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    said = _said()
+    if said and type(exc).__name__ == "OpenSeesError":
+        msg = said
     return InputError(f"{path}: the model file failed: {type(exc).__name__}: {msg}")
 
 
@@ -287,8 +325,10 @@ def cosim_opensees(
     :class:`~bearing_model.bearing.VFSBearing`. ``progress(i, n)`` is called every step."""
     if scheme not in ("iterated", "lagged"):
         raise InputError(f"scheme must be iterated or lagged, got {scheme!r}", field="scheme")
-    ops, isos = load_model(model, bearing)
-    return _run(ops, isos, ground_motion, scheme, tol, max_iter, os_tol, engine, progress)
+    ops = opensees()
+    with _opensees_log(ops):
+        ops, isos = load_model(model, bearing, ops)
+        return _run(ops, isos, ground_motion, scheme, tol, max_iter, os_tol, engine, progress)
 
 
 def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: str, tol: float,
@@ -459,8 +499,9 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
                 for j in range(len(dirs)):
                     ops.updateParameter(ppar[i][j], float(P[i][j]))
             if ops.analyze(1, dt) != 0:
-                raise ConvergenceError(f"OpenSees' step at t = {step * dt:.4g} s", 50,
-                                       float("nan"))
+                said = _said()
+                raise ConvergenceError(f"OpenSees' step at t = {step * dt:.4g} s"
+                                       + (f" ({said})" if said else ""), 50, float("nan"))
             res = 0.0
             state = []
             for i, el in enumerate(els):
@@ -601,9 +642,16 @@ def single_fp_reference(model: str | Path, friction: Mapping[str, Any], R: float
     free vertical dof, whose dof 1 follows the structure node (``equalDOF``). ``k_init``:
     default ``mu W / 1e-5 m`` (:data:`bearing_model.presets.ACT`). Newmark average
     acceleration, ``-iter 25 iter_tol``. Returns the histories of :func:`cosim_opensees`."""
+    ops = opensees()
+    with _opensees_log(ops):
+        return _single_fp(ops, model, friction, R, ground_motion, k_init, iter_tol, os_tol)
+
+
+def _single_fp(ops: ModuleType, model: str | Path, friction: Mapping[str, Any], R: float,
+               ground_motion: GroundMotion, k_init: float | None, iter_tol: float,
+               os_tol: float) -> CosimResult:
     from .opensees import friction_material
 
-    ops = opensees()
     ops.wipe()
     p = Path(model)
     try:

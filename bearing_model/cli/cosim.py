@@ -106,7 +106,7 @@ def _opensees(args: argparse.Namespace) -> int:
     st = res.stats
     print(f"peak isolator displacement  {res.peak_displacement():.5g} m")
     print(f"peak base shear             {float(abs(res.base_shear()).max()):.6g} N "
-          f"({res.n_isolators} isolators)")
+          f"({res.n_isolators} isolator{'s' if res.n_isolators != 1 else ''})")
     print(f"coupling ({st['scheme']})         {st['iterations_mean']:.3g} iterations per step "
           f"(max {st['iterations_max']}), largest residual {st['residual_max']:.2e} x W")
     return 0

@@ -165,6 +165,10 @@ BAD_MODELS = {
     "unknown node": ("import openseespy.opensees as ops\nops.model('basic', '-ndm', 2, '-ndf', 3)"
                      "\nops.node(1, 0.0, 0.0)\nops.fix(1, 1, 1, 1)\nisolators = [(1, 7, 1e5)]\n",
                      "7 is not a node"),
+    "OpenSees refuses": ("import openseespy.opensees as ops\n"
+                         "ops.model('basic', '-ndm', 2, '-ndf', 3)\nops.node(1, 0.0, 0.0)\n"
+                         "ops.element('vfsBearing', 1, 1, 1)\n",
+                         "OpenSeesError: WARNING element type vfsBearing is unknown"),
     "ground not fixed": ("import openseespy.opensees as ops\n"
                          "ops.model('basic', '-ndm', 2, '-ndf', 3)\nops.node(1, 0.0, 0.0)\n"
                          "ops.node(2, 0.0, 0.0)\nisolators = [(1, 2, 1e5)]\n",
