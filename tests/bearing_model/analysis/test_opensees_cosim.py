@@ -212,3 +212,43 @@ def test_bearings_of_the_model_file(tmp_path):
 
     with pytest.raises(InputError, match="no bearing"):
         load_model(model, None)
+
+
+def test_cli_refuses_to_write_over_the_model(tmp_path, capsys):
+    model = tmp_path / "m.py"
+    model.write_text(FRAME.read_text())
+    rc, _, err = _run(["cosim", "--opensees", str(model), "--bearing", str(BEARING),
+                       "--ground-motion", str(ELC), "--out", str(model)], capsys)
+    assert rc == 2 and "refusing to overwrite an input" in err
+    assert model.read_text() == FRAME.read_text()
+
+
+SLAB = """
+import openseespy.opensees as ops
+ops.model("basic", "-ndm", 2, "-ndf", 3)
+ops.node(1, 0.0, 0.0)
+ops.fix(1, 1, 1, 1)
+ops.node(2, 0.0, 0.0)
+ops.fix(2, 0, 1, 1)
+ops.mass(2, 8.0e4 / 9.80665, 0.0, 0.0)
+{extra}
+isolators = [(1, 2, 8.0e4)]
+"""
+
+
+@pytest.mark.integration
+def test_the_models_rayleigh_damping_leaves_the_bearing_alone(tmp_path):
+    """A global ``rayleigh`` in the model file (here stiffness-proportional) acts on the
+    elements that exist then: the stand-in springs, added afterwards, carry no damping; and
+    ``--substeps`` refines the step."""
+    gm = _elcentro(4.0)
+    out = {}
+    for name, extra in (("plain", ""), ("rayleigh", "ops.rayleigh(0.0, 0.01, 0.0, 0.0)")):
+        model = tmp_path / f"{name}.py"
+        model.write_text(SLAB.format(extra=extra))
+        out[name] = cosim_opensees(model, "table2.3-fps", gm)
+    assert np.array_equal(out["plain"].history["ux_1"], out["rayleigh"].history["ux_1"])
+    fine = cosim_opensees(tmp_path / "plain.py", "table2.3-fps", resampled(gm, 4))
+    assert np.allclose(np.diff(fine.history["t"]), gm.dt / 4)
+    # (a different step: stick-slip histories differ by a few per cent)
+    assert fine.peak_displacement() == pytest.approx(out["plain"].peak_displacement(), rel=0.1)
