@@ -46,7 +46,7 @@ ELC = ROOT / "data" / "ground_motions" / "elcentro1940_array9_180.csv"
 
 
 def peaks(res) -> tuple[float, float]:
-    return res.peak_displacement(), float(np.max(np.abs(res.base_shear())))
+    return res.peak_displacement(), res.peak_base_shear()
 
 
 def timed(fn, repeat: int):

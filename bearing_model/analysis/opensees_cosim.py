@@ -31,9 +31,12 @@ one Plain pattern) stand for the bearing: the structure feels ``-(k u - P)``. Pe
    exactly in every iteration.
 
 The accepted step satisfies the structure's equations to OpenSees' test tolerance and the
-bearing's to ``tol x W`` [N]: the monolithic solution of the coupled system. In 3-D the spring
-carries the diagonal of the tangent only (``kxy`` is dropped): Newton becomes a quasi-Newton
-iteration, converging to the same tolerance in more iterations.
+bearing's to ``tol x W`` [N]: the monolithic solution of the coupled system. In 2-D, where
+Newton cycles at a stick-slip reversal, the iterates bracket the solution and the next one is
+the bracket's regula falsi point (:class:`_Safeguard`). In 3-D a second spring along the
+diagonal (1, 1, 0) carries ``kxy`` (the symmetric part of the tangent); after
+:data:`NEWTON_3D` iterations of a step the springs become stiff (the larger of k_init and the
+largest tangent, both directions), an iteration that always contracts, more slowly.
 
 ``scheme="lagged"`` stops after step 1 (no iteration: the explicit, linearised coupling), kept to
 measure what the iteration buys. Limitation: a rejected iteration is committed in OpenSees'
@@ -74,6 +77,8 @@ __all__ = ["CosimResult", "Isolator", "cosim_opensees", "load_model", "resampled
 GAMMA, BETA = 0.5, 0.25
 #: tags of what is added to the user's model (large, so as not to meet the user's own)
 _TAG = 1_900_000_000
+#: 3-D: Newton iterations in a step before the stiff spring takes over
+NEWTON_3D = 6
 #: load steps of the static analysis of the user's load patterns (gravity)
 GRAVITY_STEPS = 10
 
@@ -110,9 +115,18 @@ class CosimResult:
         return max(float(np.max(np.hypot(h[f"ux_{i}"], h.get(f"uy_{i}", 0.0 * h[f"ux_{i}"]))))
                    for i in range(1, self.n_isolators + 1))
 
-    def base_shear(self) -> np.ndarray:
-        """Base shear history along x, the sum of the bearings' forces [N]."""
-        return np.sum([self.history[f"Fx_{i}"] for i in range(1, self.n_isolators + 1)], axis=0)
+    def base_shear(self, direction: str = "x") -> np.ndarray:
+        """Base shear history along ``direction`` (x or y), the sum of the bearings' forces
+        [N]."""
+        return np.sum([self.history[f"F{direction}_{i}"]
+                       for i in range(1, self.n_isolators + 1)], axis=0)
+
+    def peak_base_shear(self) -> float:
+        """Largest base shear (resultant in 3-D) [N]."""
+        v = np.abs(self.base_shear("x"))
+        if self.ndm == 3:
+            v = np.hypot(v, self.base_shear("y"))
+        return float(np.max(v))
 
 
 def resampled(gm: GroundMotion, substeps: int) -> GroundMotion:
@@ -313,7 +327,7 @@ def cosim_opensees(
     *,
     scheme: str = "iterated",
     tol: float = 1e-8,
-    max_iter: int = 50,
+    max_iter: int = 100,
     os_tol: float = 1e-12,
     engine: str = "auto",
     progress: Callable[[int, int], None] | None = None,
@@ -520,14 +534,16 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
                 raise ConvergenceError(f"the bearing forces at t = {step * dt:.4g} s", it, res)
             for i, (u, r) in enumerate(state):
                 linearise(i, r, u, c1)
-                for j in range(len(dirs)):
-                    # dof j with the other dof's spring term held (3-D): k u_j - p
-                    other = float(K[i][j] @ u - K[i][j, j] * u[j])
-                    kj, pj = float(K[i][j, j]), float(P[i][j]) - other
-                    target = guards[i][j].target(kj, pj)
-                    if target is not None:  # aim at the safeguarded point instead
-                        ut, ft = target
-                        P[i][j] = kj * ut - ft + other
+                if three:
+                    if it >= NEWTON_3D:  # the stiff spring: slower, but it always contracts
+                        stiff = max(k0[i], float(np.max(np.linalg.eigvalsh(K[i]))))
+                        K[i] = np.diag([stiff, stiff])
+                        P[i] = K[i] @ np.asarray(u) - np.array([r.Fx, r.Fy])
+                    continue
+                target = guards[i][0].target(float(K[i][0, 0]), float(P[i][0]))
+                if target is not None:  # aim at the safeguarded point instead
+                    ut, ft = target
+                    P[i][0] = K[i][0, 0] * ut - ft
             nodes.restore()
         worst = max(worst, res)
         iters[step] = it

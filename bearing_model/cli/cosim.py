@@ -56,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "linearised pass per step (explicit coupling, for comparison)")
     p.add_argument("--tol", type=float, default=1e-8,
                    help="accepted bearing force residual / vertical load per step")
-    p.add_argument("--max-iter", type=int, default=50, help="coupling iterations per step")
+    p.add_argument("--max-iter", type=int, default=100, help="coupling iterations per step")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -105,7 +105,7 @@ def _opensees(args: argparse.Namespace) -> int:
               args.quiet)
     st = res.stats
     print(f"peak isolator displacement  {res.peak_displacement():.5g} m")
-    print(f"peak base shear             {float(abs(res.base_shear()).max()):.6g} N "
+    print(f"peak base shear             {res.peak_base_shear():.6g} N "
           f"({res.n_isolators} isolator{'s' if res.n_isolators != 1 else ''})")
     print(f"coupling ({st['scheme']})         {st['iterations_mean']:.3g} iterations per step "
           f"(max {st['iterations_max']}), largest residual {st['residual_max']:.2e} x W")

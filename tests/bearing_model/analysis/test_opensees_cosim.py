@@ -39,7 +39,7 @@ def _elcentro(seconds: float = 8.0) -> GroundMotion:
 
 
 def _peaks(res) -> tuple[float, float]:
-    return res.peak_displacement(), float(np.max(np.abs(res.base_shear())))
+    return res.peak_displacement(), res.peak_base_shear()
 
 
 @pytest.mark.integration
@@ -123,6 +123,7 @@ def test_3d_rigid_mass_bidirectional(tmp_path):
     assert res.ndm == 3 and {"uy_1", "Fy_1", "N_1"} <= set(res.history)
     assert res.peak_displacement() == pytest.approx(ref.edp["peak_displacement"], rel=1e-6)
     assert np.max(np.abs(res.history["uy_1"] - ref.history["uy"])) < 1e-7
+    assert res.peak_base_shear() == pytest.approx(ref.edp["peak_base_shear"], rel=1e-6)
     assert np.max(np.abs(res.history["N_1"] / W - 1)) < 0.01
 
 
