@@ -47,6 +47,15 @@ ATTACKS = {
                                  "OUT"], "bearing.json"),
     "study run --summary=study": (["study", "run", "IN", "--summary", "OUT", "--no-progress"],
                                   "small.json"),
+    # issue 28: vfs cosim --opensees against its model file, record and other output
+    "cosim --out=model": (["cosim", "--opensees", "IN", "--bearing", "bearing.json",
+                           "--ground-motion", "gm.csv", "--out", "OUT"], "model.py"),
+    "cosim --out=ground motion": (["cosim", "--opensees", "model.py", "--bearing",
+                                   "bearing.json", "--ground-motion", "IN", "--out", "OUT"],
+                                  "gm.csv"),
+    "cosim --plot=--out": (["cosim", "--opensees", "model.py", "--bearing", "bearing.json",
+                            "--ground-motion", "gm.csv", "--out", "IN", "--plot", "OUT"],
+                           "o.csv"),
     # issue 33: vfs hybrid's --summary-json and --log against its inputs and each other
     "hybrid --summary-json=structure": (HYBRID + ["--structure", "IN", "--ground-motion",
                                                   "gm.csv", "--bearing", "bearing.json",
@@ -75,6 +84,7 @@ def _setup(w: Path) -> None:
 
     shutil.copy(ROOT / "examples" / "data" / "rig-log.mcap", w / "rig-log.mcap")
     shutil.copy(ROOT / "studies" / "small.json", w / "small.json")
+    shutil.copy(ROOT / "examples" / "opensees" / "frame_3story.py", w / "model.py")
     (w / "o.csv").write_text("an earlier result\n")
 
 
@@ -112,7 +122,8 @@ def test_output_that_is_an_input_is_refused(attack, how):
         other = _spell(w, name, how)
         argv = [name if a == "IN" else other if a == "OUT" else a for a in argv]
         files = [w / f for f in ("bearing.json", "history.csv", "gm.csv", "structure.json",
-                                 "spectrum.csv", "rig-log.mcap", "small.json", "o.csv")]
+                                 "spectrum.csv", "rig-log.mcap", "small.json", "o.csv",
+                                 "model.py")]
         check("outputs: input or output named twice", argv, w, files, [w / "o.csv"])
 
 
