@@ -235,6 +235,10 @@ def load_model(path: str | Path, bearing: BearingSpec | str | None = None,
         if any(d not in fixed for d in ((1,) if ndm == 2 else (1, 2, 3))):
             raise InputError(f"{where}: the ground node {g} must be fixed (dof 1"
                              f"{'' if ndm == 2 else ', 2 and 3'})")
+        held = ops.getFixedDOFs(s) if s in ops.getFixedNodes() else []
+        if any(d in held for d in ((1,) if ndm == 2 else (1, 2))):
+            raise InputError(f"{where}: the structure node {s} is fixed along dof "
+                             f"{'1' if ndm == 2 else '1 or 2'}, where the bearing acts")
         if i in files:
             src = str(files[i])
             q = Path(src)

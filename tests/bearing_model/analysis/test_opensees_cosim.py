@@ -170,6 +170,10 @@ BAD_MODELS = {
                          "ops.model('basic', '-ndm', 2, '-ndf', 3)\nops.node(1, 0.0, 0.0)\n"
                          "ops.element('vfsBearing', 1, 1, 1)\n",
                          "OpenSeesError: WARNING element type vfsBearing is unknown"),
+    "structure node fixed": ("import openseespy.opensees as ops\n"
+                             "ops.model('basic', '-ndm', 2, '-ndf', 3)\nops.node(1, 0.0, 0.0)\n"
+                             "ops.fix(1, 1, 1, 1)\nops.node(2, 0.0, 0.0)\nops.fix(2, 1, 1, 1)\n"
+                             "isolators = [(1, 2, 1e5)]\n", "where the bearing acts"),
     "ground not fixed": ("import openseespy.opensees as ops\n"
                          "ops.model('basic', '-ndm', 2, '-ndf', 3)\nops.node(1, 0.0, 0.0)\n"
                          "ops.node(2, 0.0, 0.0)\nisolators = [(1, 2, 1e5)]\n",
