@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Literal
 
 from .errors import InputError, VFSError
 
@@ -167,5 +168,210 @@ def unknown_keys(
             raise error(path, f"unknown key{closest(k, known)}")
 
 
-__all__ = ["MAX_LOAD", "MAX_SAMPLES", "ErrorFactory", "closest", "count", "input_error",
-           "key_number", "number", "options", "plain", "samples", "unknown_keys"]
+# --- plausibility (issue 29): a wrong unit must not pass silently -----------------------------
+
+#: the option that runs an input outside its plausible range anyway (every command that takes
+#: physical numbers has it); a failed bearing (the pad wholly off the rings) is never accepted
+ACCEPT = "--accept-unusual"
+
+
+@dataclass(frozen=True)
+class Plausible:
+    """The plausible range ``lo <= |value| <= hi`` of one physical quantity (``what``, in
+    ``unit``), and the likely unit slip on each side (``below``, ``above``: the hint)."""
+
+    what: str
+    unit: str
+    lo: float
+    hi: float
+    below: str
+    above: str
+
+
+#: the vertical load of one real bearing, or its share of the weight [N]: 1 kN to 100 MN
+LOAD = Plausible("the load of a real bearing", "N", 1e3, 1e8,
+                 "in kN? multiply by 1000", "in mN, or a typo? divide by 1000")
+#: peak ground acceleration of a record worth analysing [m/s^2]: about 0.05 g to 3 g
+PGA = Plausible("the peak ground acceleration of a record", "m/s^2", 0.5, 30.0,
+                "in g? multiply by 9.81", "in cm/s^2 (gal)? divide by 100")
+#: peak displacement of a bearing history [m]: from 0.1 mm (the upper bound is the bearing's
+#: own geometry, :func:`displacement_history`)
+DISPLACEMENT = Plausible("the peak displacement of a bearing test", "m", 1e-4, math.inf,
+                         "in km, or converted to m twice? multiply by 1000", "")
+#: peak slider velocity of a history [m/s]: an earthquake moves a slider at 1-2 m/s
+VELOCITY = Plausible("the peak slider velocity of a bearing test", "m/s", 0.0, 10.0, "",
+                     "u in mm or cm, or t not in s?")
+#: a design displacement or stroke [m]: 1 cm to 3 m
+DESIGN_DISPLACEMENT = Plausible("a bearing's design displacement", "m", 0.01, 3.0,
+                                "in km? multiply by 1000", "in cm or mm? divide by 100 or 1000")
+#: a pad or ring radius [m]: 1 cm to 5 m
+BEARING_RADIUS = Plausible("a pad or ring radius", "m", 0.01, 5.0, "in km? multiply by 1000",
+                           "in cm or mm? divide by 100 or 1000")
+#: a vibration period (T, T_L) [s]: 0.1 s to 20 s
+PERIOD = Plausible("a structural period", "s", 0.1, 20.0, "in ks? multiply by 1000",
+                   "in ms? divide by 1000")
+#: a spectral acceleration in g (ASCE 7 S_DS, S_D1) [g]: 0.02 g to 4 g
+SPECTRAL_G = Plausible("a design spectral acceleration", "g", 0.02, 4.0,
+                       "S_DS and S_D1 are in g: is it in mg, or a fraction of g twice?",
+                       "in m/s^2? divide by 9.81")
+#: a speed threshold [m/s]: 0.01 mm/s to 1 m/s
+SPEED_THRESHOLD = Plausible("a sliding-speed threshold", "m/s", 1e-5, 1.0,
+                            "in km/s? multiply by 1000", "in mm/s? divide by 1000")
+#: an effective damping ratio in percent [%]: 1 % to 100 %
+DAMPING_PERCENT = Plausible("an effective damping ratio in percent", "%", 1.0, 100.0,
+                            "a fraction? multiply by 100", "")
+#: a contact pressure [Pa]: 0.1 MPa to 500 MPa
+PRESSURE = Plausible("a contact pressure", "Pa", 1e5, 5e8, "in MPa? multiply by 1e6",
+                     "in mPa, or a typo? divide by 1000")
+#: a surface temperature [degC]: -60 degC to 400 degC
+TEMPERATURE = Plausible("a sliding-surface temperature", "degC", -60.0, 400.0,
+                        "", "in K? subtract 273.15; in degF? (F - 32) / 1.8")
+
+
+def _g(v: float) -> str:
+    return f"{v:.6g}"
+
+
+def unusual(q: Plausible, value: float, field: str, *, label: str = "", where: str = "",
+            signed: bool = False, error: ErrorFactory = input_error) -> Exception:
+    """The error of a ``value`` outside ``q``'s range: one line naming the value (after
+    ``label``, e.g. ``"peak |ag_x| = "``), where it is (``where``, e.g. ``" at row 4 (t = 0.03
+    s)"``), the range, the likely unit slip and how to run it anyway."""
+    a = value if signed else abs(value)
+    low = a < q.lo
+    hint = q.below if low else q.above
+    rng = (f"up to {_g(q.hi)}" if q.lo <= 0 and not signed else
+           f"from {_g(q.lo)}" if q.hi == math.inf else f"{_g(q.lo)} to {_g(q.hi)}")
+    return error(field, f"{label}{_g(value)} {q.unit}{where} is {'below' if low else 'above'} "
+                 f"the plausible range of {q.what} ({rng} {q.unit})"
+                 + (f": {hint}" if hint else "") + f" ({ACCEPT} runs it anyway)")
+
+
+def plausible(value: Any, field: str, q: Plausible, *, accept: bool = False, label: str = "",
+              where: str = "", signed: bool = False, error: ErrorFactory = input_error) -> float:
+    """``value`` (a number already checked by :func:`number`), or ``error(field, ...)`` when
+    ``|value|`` is outside ``q``'s plausible range and ``accept`` is false. ``signed``: the
+    range applies to the value itself (temperatures), not to its magnitude."""
+    v = float(value)
+    if accept or not math.isfinite(v) or (not signed and v <= 0.0):
+        return v  # zero and negative values are for the field's own bounds to refuse
+    if q.lo <= (v if signed else abs(v)) <= q.hi:
+        return v
+    raise unusual(q, v, field, label=label, where=where, signed=signed, error=error)
+
+
+def plausible_options(args: Any, checks: Mapping[str, Plausible], *,
+                      error: ErrorFactory = input_error, per: Mapping[str, float] | None = None
+                      ) -> None:
+    """:func:`plausible` on command-line options after :func:`options` (given ones only), unless
+    ``args.accept_unusual``. ``per``: a divisor per dest (e.g. the number of bearings a weight
+    is shared by); the message then names the share."""
+    if getattr(args, "accept_unusual", False):
+        return
+    for dest, q in checks.items():
+        v = getattr(args, dest, None)
+        if v is None:
+            continue
+        n = float((per or {}).get(dest, 1.0))
+        opt = "--" + dest.replace("_", "-")
+        if n != 1.0:
+            plausible(float(v) / n, opt, q, where=f" per bearing ({_g(float(v))} {q.unit} / "
+                      f"{_g(n)} bearings)", error=error)
+        else:
+            plausible(v, opt, q, error=error)
+
+
+def _at(t: Any, k: int) -> str:
+    return f" at row {k + 1} (t = {_g(float(t[k]))} s)"
+
+
+def series_peak(t: Any, values: Any, field: str, q: Plausible, *, accept: bool = False,
+                what: str = "", of: str = "", error: ErrorFactory = input_error) -> None:
+    """The peak ``|values|`` of a column (row ``k``, time ``t[k]``) checked against ``q``; an
+    all-zero column is not checked (an absent component). ``what``: the quantity's name in the
+    message (default ``|field|``); ``of``: where the column comes from (``" of
+    --ground-motion gm.csv"``)."""
+    import numpy as np
+
+    a = np.abs(np.asarray(values, dtype=float))
+    if accept or a.size == 0:
+        return
+    k = int(np.argmax(a))
+    peak = float(a[k])
+    if peak == 0.0 or q.lo <= peak <= q.hi:
+        return
+    raise unusual(q, peak, field, label=f"peak {what or '|' + field + '|'} = ",
+                  where=_at(t, k) + of, error=error)
+
+
+def ground_motion(gm: Any, source: str, *, accept: bool = False, scale: float = 1.0,
+                  components: tuple[str, ...] = ("ag_x", "ag_y", "ag_z"),
+                  error: ErrorFactory = input_error) -> None:
+    """Each component of a ground motion (``ag_x``, ``ag_y``, ``ag_z``; all-zero ones skipped)
+    whose peak is outside :data:`PGA` is an error naming the column, the row, the time and the
+    unit slip (``source``: the option and file, e.g. ``--ground-motion gm.csv``)."""
+    of = f" of {source}" + (f" (after --scale {_g(scale)})" if scale != 1.0 else "")
+    for name in components:
+        a = getattr(gm, name, None)
+        if a is not None:
+            series_peak(gm.t, a, name, PGA, accept=accept, of=of, error=error)
+
+
+def displacement_history(
+    t: Any, ux: Any, uy: Any, R: float, outer_radius: float, pad_radius: float, *,
+    accept: bool = False, source: str = "", error: ErrorFactory = input_error,
+) -> str | None:
+    """A displacement history against the bearing: the pad wholly off the outermost ring
+    (``r >= r_n + r0``: the bearing has failed) or the slider at or beyond the surface's
+    radius ``R`` is an error naming the row, the time and the likely unit (``--accept-unusual``
+    does not accept it); a peak below :data:`DISPLACEMENT` and a peak slider velocity above
+    :data:`VELOCITY` are unusual. Returns a one-line warning when the pad is partly off the
+    outermost ring (computed; column ``uncovered``), else None."""
+    import numpy as np
+
+    t = np.asarray(t, dtype=float)
+    ux = np.asarray(ux, dtype=float)
+    uy = np.zeros_like(ux) if uy is None else np.asarray(uy, dtype=float)
+    if ux.size == 0:
+        return None
+    r = np.hypot(ux, uy)
+    field = "ux,uy" if np.any(uy) else "ux"
+    k = int(np.argmax(r))
+    peak = float(r[k])
+    failed = outer_radius + pad_radius
+    limit = min(failed, R)
+    of = f" of {source}" if source else ""
+    if peak >= limit:
+        why = (f"takes the pad wholly off the outermost ring (|u| >= r_n + r0 = {_g(failed)} m: "
+               "the bearing has failed)" if failed <= R else
+               f"is outside the sliding surface (|u| >= R = {_g(R)} m)")
+        hint = ("in mm? divide by 1000" if peak / 100 >= limit > peak / 1000 else
+                "in cm or mm? divide by 100 or 1000" if peak / 100 < limit else "")
+        raise error(field, f"|u| = {_g(peak)} m{_at(t, k)}{of} {why}"
+                    + (f": {hint}" if hint else ""))
+    if not accept:
+        for name, c in (("ux", ux), ("uy", uy)):
+            if 0.0 < float(np.max(np.abs(c))) < DISPLACEMENT.lo:
+                series_peak(t, c, name, DISPLACEMENT, of=of, error=error)
+        if t.size > 1:
+            edge: Literal[1, 2] = 2 if t.size > 2 else 1
+            v = np.hypot(np.gradient(ux, t, edge_order=edge), np.gradient(uy, t, edge_order=edge))
+            series_peak(t, v, f"t,{field}", VELOCITY, what="slider speed",
+                        of=of + " (from its t and u)", error=error)
+    stroke = outer_radius - pad_radius
+    off = np.nonzero(r > stroke)[0]
+    if off.size:
+        i = int(off[0])
+        return (f"warning: the pad is partly off the outermost ring (|u| > r_n - r0 = "
+                f"{_g(stroke)} m) from row {i + 1} (t = {_g(float(t[i]))} s), most at row "
+                f"{k + 1} (t = {_g(float(t[k]))} s, |u| = {_g(peak)} m): computed, the "
+                "uncovered fraction is column 'uncovered'")
+    return None
+
+
+__all__ = ["ACCEPT", "BEARING_RADIUS", "DAMPING_PERCENT", "DESIGN_DISPLACEMENT", "DISPLACEMENT",
+           "LOAD", "MAX_LOAD", "MAX_SAMPLES", "PERIOD", "PGA", "PRESSURE", "SPECTRAL_G",
+           "SPEED_THRESHOLD", "TEMPERATURE", "VELOCITY", "ErrorFactory", "Plausible", "closest",
+           "count", "displacement_history", "ground_motion", "input_error", "key_number",
+           "number", "options", "plain", "plausible", "plausible_options", "samples",
+           "series_peak", "unknown_keys", "unusual"]

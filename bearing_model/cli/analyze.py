@@ -8,10 +8,19 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError
+from ..errors import GeometryError, InputError
 from ..io import atomic_write, command_outputs, write_csv, wrote
 from ..io.plots import plot_analysis, plot_format
-from ..validate import MAX_LOAD, MAX_SAMPLES, options, samples
+from ..validate import (
+    LOAD,
+    MAX_LOAD,
+    MAX_SAMPLES,
+    ground_motion,
+    options,
+    plausible,
+    samples,
+)
+from .main import add_accept_unusual
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
 ORDER = 20
@@ -79,6 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="also draw the isolator loop/orbit, displacement and base shear against "
                    "time, floor accelerations and drifts, and the energy balance into FILE "
                    "(.png, .svg, .pdf)")
+    add_accept_unusual(p)
     p.set_defaults(func=run)
 
 
@@ -147,26 +157,43 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
         raise InputError("required without --structure", field="--weight")
     if structure is not None and args.n_bearings != 1:
         raise InputError("the structure file sets n_bearings", field="--n-bearings")
+    accept = args.accept_unusual
+    if args.weight is not None:
+        nb = args.n_bearings if structure is None else structure.n_bearings
+        plausible(args.weight / nb, "--weight", LOAD, accept=accept, where=(
+            f" per bearing ({args.weight:.6g} N / {nb} bearings)" if nb != 1 else ""))
+    elif structure is not None:
+        plausible(structure.total_weight / structure.n_bearings, "--structure", LOAD,
+                  accept=accept, label="the weight per bearing g x mass / n_bearings = ",
+                  where=f" of {args.structure}")
     spec = load_bearing(args.bearing)
     gm = load_ground_motion(args.ground_motion)
     if args.scale != 1.0:
         gm = gm.scaled(args.scale)
+    used = ("ag_x",) + (() if args.unidirectional else ("ag_y",)) + (
+        () if args.no_vertical else ("ag_z",))
+    ground_motion(gm, f"--ground-motion {args.ground_motion}", accept=accept, scale=args.scale,
+                  components=used)
     if args.tail > 0:
         samples(gm.n + args.tail / gm.dt, "--tail", limit=MAX_SAMPLES)
         gm = gm.padded(args.tail)
     show = not args.no_progress and gm.n > 10000
-    res = run_analysis(
-        spec,
-        gm,
-        args.weight,
-        structure,
-        n_bearings=args.n_bearings,
-        bidirectional=False if args.unidirectional else None,
-        vertical="dynamic" if args.vertical_dynamic else not args.no_vertical,
-        tol=args.tol,
-        on_failure="accept" if args.accept_unconverged else "raise",
-        progress=show,
-    )
+    try:
+        res = run_analysis(
+            spec,
+            gm,
+            args.weight,
+            structure,
+            n_bearings=args.n_bearings,
+            bidirectional=False if args.unidirectional else None,
+            vertical="dynamic" if args.vertical_dynamic else not args.no_vertical,
+            tol=args.tol,
+            on_failure="accept" if args.accept_unconverged else "raise",
+            progress=show,
+        )
+    except GeometryError as exc:
+        raise InputError(f"{exc} during the analysis: is --ground-motion in cm/s^2 (divide by "
+                         "100), or --scale too large?", field="--ground-motion") from exc
     cols = list(BASE_COLUMNS)
     cols += [k for k in res.history if k.startswith(("u_floor", "a_floor"))]
     write_csv(args.out, res.columns(cols))

@@ -23,7 +23,8 @@ from typing import Any
 
 from ..errors import InputError
 from ..io import command_outputs, wrote
-from ..validate import MAX_LOAD, options
+from ..validate import LOAD, MAX_LOAD, SPEED_THRESHOLD, options, plausible_options
+from .main import add_accept_unusual
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
 ORDER = 50
@@ -53,6 +54,7 @@ def _add_log_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weight", type=float, default=None, metavar="N",
                    help="nominal vertical load [N] for k_init (default: the log's bearing "
                    "weight_N, else the median measured W)")
+    add_accept_unusual(p)
 
 
 def register(subparsers: Any) -> None:
@@ -122,6 +124,7 @@ def _check(args: argparse.Namespace) -> None:
                    "weight": {"gt": 0, "le": MAX_LOAD},
                    "bootstrap": {"integer": True, "ge": 0, "le": 10_000},
                    "seed": {"integer": True, "ge": 0, "lt": 2**63}})
+    plausible_options(args, {"weight": LOAD, "v_min": SPEED_THRESHOLD})
 
 
 def _inputs(args: argparse.Namespace) -> dict[str, Any]:

@@ -23,7 +23,19 @@ from ..design import (
 from ..design.reduction import RULES
 from ..errors import VFSError
 from ..io import atomic_write, command_outputs, wrote
-from ..validate import number
+from ..validate import (
+    BEARING_RADIUS,
+    DAMPING_PERCENT,
+    DESIGN_DISPLACEMENT,
+    LOAD,
+    PERIOD,
+    SPECTRAL_G,
+    Plausible,
+    ground_motion,
+    number,
+    plausible_options,
+)
+from .main import add_accept_unusual
 
 #: position in ``vfs --help`` (``avfs`` needs scipy, extra ``analysis``; imported when run)
 ORDER = 30
@@ -78,6 +90,7 @@ def _common_out(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="FILE.json", help="output bearing file")
     p.add_argument("--print", dest="print_json", action="store_true",
                    help="print the design block (JSON) to stdout instead of the one-line summary")
+    add_accept_unusual(p)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -179,6 +192,12 @@ def _spectrum(args: argparse.Namespace, required: bool) -> DisplacementSpectrum 
                               "--spectrum-csv")
         return None
     if args.record:
+        if not args.accept_unusual:
+            from ..analysis.groundmotion import load_ground_motion
+
+            gm = load_ground_motion(args.record)
+            ground_motion(gm, f"--record {args.record}", scale=args.scale,
+                          components=(args.component,), error=DesignError)
         return DisplacementSpectrum.from_record_file(args.record, args.scale, args.component)
     if args.spectrum_csv:
         return DisplacementSpectrum.from_csv(args.spectrum_csv)
@@ -194,6 +213,21 @@ def _finite(args: argparse.Namespace, names: tuple[str, ...]) -> None:
         v = getattr(args, n, None)
         if v is not None:
             number(v, _OPTION.get(n, n), error=DesignError, what="finite")
+
+
+#: the physical options of the design commands and their plausible ranges (issue 29)
+_PLAUSIBLE: dict[str, Plausible] = {
+    "period": PERIOD, "tl": PERIOD, "damping": DAMPING_PERCENT,
+    "design_displacement": DESIGN_DISPLACEMENT, "pad_radius": BEARING_RADIUS,
+    "outer_radius": BEARING_RADIUS, "weight": LOAD, "sds": SPECTRAL_G, "sd1": SPECTRAL_G,
+}
+
+
+def _plausible(args: argparse.Namespace, names: tuple[str, ...]) -> None:
+    """The options ``names`` that were given must lie in their plausible ranges, unless
+    ``--accept-unusual`` (after :func:`_finite`)."""
+    plausible_options(args, {n: _PLAUSIBLE[n] for n in names if n in _PLAUSIBLE},
+                      error=DesignError)
 
 
 def _summary(bearing: dict[str, Any]) -> str:
@@ -259,9 +293,11 @@ def _guard(fn):  # type: ignore[no-untyped-def]
 
 @_guard
 def run_avfs(args: argparse.Namespace) -> int:
-    _finite(args, ("period", "damping", "alpha2", "gamma", "design_displacement", "pad_radius",
+    names = ("period", "damping", "alpha2", "gamma", "design_displacement", "pad_radius",
                    "outer_radius", "weight", "activation_displacement", "scale", "sds", "sd1",
-                   "tl"))
+                   "tl")
+    _finite(args, names)
+    _plausible(args, names)
     spec = _spectrum(args, required=False)
     if (spec is None) == (args.design_displacement is None):
         raise DesignError("--design-displacement", "give either a displacement or a spectrum "
@@ -289,8 +325,10 @@ def run_avfs(args: argparse.Namespace) -> int:
 
 @_guard
 def run_fps(args: argparse.Namespace) -> int:
-    _finite(args, ("period", "alpha", "design_displacement", "pad_radius", "outer_radius",
-                   "weight", "activation_displacement", "scale", "sds", "sd1", "tl"))
+    names = ("period", "alpha", "design_displacement", "pad_radius", "outer_radius",
+                   "weight", "activation_displacement", "scale", "sds", "sd1", "tl")
+    _finite(args, names)
+    _plausible(args, names)
     spec = _spectrum(args, required=False)
     if spec is not None and args.design_displacement is not None:
         raise DesignError("--design-displacement", "give either a displacement or a spectrum")
@@ -310,7 +348,9 @@ def run_fps(args: argparse.Namespace) -> int:
 
 @_guard
 def run_simplified(args: argparse.Namespace) -> int:
-    _finite(args, ("period", "alpha", "weight", "scale", "sds", "sd1", "tl", "tol"))
+    names = ("period", "alpha", "weight", "scale", "sds", "sd1", "tl", "tol")
+    _finite(args, names)
+    _plausible(args, names)
     number(args.tol, "--tol", error=DesignError, gt=0, lt=1)
     number(args.max_iter, "--max-iter", error=DesignError, ge=1, le=100_000)
     spec = _spectrum(args, required=True)

@@ -206,6 +206,15 @@ def _unrecognized(leaf: argparse.ArgumentParser, extra: Sequence[str]) -> NoRetu
     leaf.error(f"unrecognized arguments: {' '.join(extra)}{hint}")
 
 
+def add_accept_unusual(p: argparse.ArgumentParser) -> None:
+    """The option that runs physical inputs outside their plausible range (a weight under 1 kN
+    a bearing, a record whose peak is under 0.5 m/s^2: bearing_model.validate)."""
+    p.add_argument("--accept-unusual", action="store_true",
+                   help="run inputs outside their plausible range (a load of a bearing outside "
+                   "1 kN-100 MN, a peak ground acceleration outside 0.5-30 m/s^2, ...: a wrong "
+                   "unit is refused with a hint otherwise)")
+
+
 def _build(modules: Sequence[str]) -> tuple[argparse.ArgumentParser, dict[str, str]]:
     parser = _Parser(
         prog=_PROG,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -13,7 +14,9 @@ from ..io import command_outputs, read_csv_columns, write_csv, wrote
 from ..io.plots import plot_format, plot_simulation
 from ..simulate import TEMPERATURE, simulate
 from ..spec import list_presets, load_bearing
-from ..validate import MAX_LOAD, closest, options
+from ..validate import LOAD, MAX_LOAD, closest, displacement_history, options, plausible_options
+from ..validate import series_peak as _series_peak
+from .main import add_accept_unusual
 
 #: position in ``vfs --help``
 ORDER = 10
@@ -61,6 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", metavar="FILE", default=None,
                    help="also draw the hysteresis loop, mu(t) and N(t) into FILE (.png, .svg, "
                    ".pdf)")
+    add_accept_unusual(p)
     p.set_defaults(func=run)
     q = sub.add_parser("presets", help="list the bearing presets (the seed's tables)")
     q.add_argument("--show", metavar="NAME", help="print one preset as a bearing file")
@@ -71,10 +75,12 @@ def run(args: argparse.Namespace) -> int:
     options(args, {"vertical_load": {"gt": 0, "le": MAX_LOAD}})
     if args.plot:
         plot_format(args.plot)
+    plausible_options(args, {"vertical_load": LOAD})
     with command_outputs({"--bearing": args.bearing, "--history": args.history},
                          {"--out": args.out, "--plot": args.plot}):
         spec = load_bearing(args.bearing)
         cols = read_csv_columns(args.history, ["t", "ux"], ["uy", "W"])
+        warning = _plausible_history(args, spec, cols)
         W: float | np.ndarray
         if "W" in cols:
             W = cols["W"]
@@ -84,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         else:
             raise InputError("no W column in the history: give --vertical-load", field="W")
         out = simulate(spec, cols["t"], cols["ux"], cols.get("uy"), W, weight=weight)
+        if warning:
+            print(f"vfs simulate: {warning}", file=sys.stderr)
         names = OUT_COLUMNS + ((TEMPERATURE,) if TEMPERATURE in out else ())
         write_csv(args.out, {c: out[c] for c in names})
         if args.plot:
@@ -101,6 +109,23 @@ def run(args: argparse.Namespace) -> int:
           f"{float(np.max(np.hypot(out['ux'], out['uy']))):.4g} m, dissipated energy "
           f"{float(out['work'][-1]) / 1e3:.4g} kJ{heat}")
     return 0
+
+
+def _plausible_history(args: argparse.Namespace, spec: Any, cols: dict[str, np.ndarray]
+                       ) -> str | None:
+    """The history's columns against their plausible ranges and the bearing's rings
+    (bearing_model.validate); a history the element refuses anyway (non-finite values, time
+    not increasing) is left to :func:`bearing_model.simulate.simulate` to name."""
+    t = cols["t"]
+    arrays = [cols[c] for c in ("t", "ux", "uy", "W") if c in cols]
+    if not (all(np.all(np.isfinite(a)) for a in arrays) and np.all(np.diff(t) > 0)):
+        return None
+    source = f"--history {args.history}"
+    if "W" in cols:
+        _series_peak(t, cols["W"], "W", LOAD, accept=args.accept_unusual, of=f" of {source}")
+    return displacement_history(
+        t, cols["ux"], cols.get("uy"), spec.radius_of_curvature, spec.rings[-1].outer_radius,
+        spec.pad_radius, accept=args.accept_unusual, source=source)
 
 
 def run_presets(args: argparse.Namespace) -> int:
