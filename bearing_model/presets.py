@@ -61,7 +61,8 @@ PRESETS: dict[str, dict[str, Any]] = {}
 
 PRESETS["table2.2-vfs"] = _bearing(
     "table2.2-vfs",
-    "Seed Table 2.2, true-behaviour VFS (Coulomb); multi-linear equivalent mu 5 %, R 4.16 m",
+    "Seed Table 2.2, true-behaviour VFS (Coulomb); its multi-linear equivalent (Sec. 2.3.1) "
+    "has mu 5 %, R_eq 4.16 m",
     8.33,
     0.08,
     [0.08, 0.24, 0.40],

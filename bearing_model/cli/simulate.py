@@ -66,7 +66,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    ".pdf)")
     add_accept_unusual(p)
     p.set_defaults(func=run)
-    q = sub.add_parser("presets", help="list the bearing presets (the seed's tables)")
+    q = sub.add_parser("presets", help="list the bearing presets (the seed's tables): name, "
+                       "the bearing's radius of curvature R, description")
     q.add_argument("--show", metavar="NAME", help="print one preset as a bearing file")
     q.set_defaults(func=run_presets)
 
@@ -128,6 +129,12 @@ def _plausible_history(args: argparse.Namespace, spec: Any, cols: dict[str, np.n
         spec.pad_radius, accept=args.accept_unusual, source=source)
 
 
+def _surface(preset: dict[str, Any]) -> str:
+    """The bearing's own radius of curvature, ``R 8.33 m`` (``flat`` for none)."""
+    R = preset.get("radius_of_curvature")
+    return "flat" if R is None else f"R {R:.4g} m"
+
+
 def run_presets(args: argparse.Namespace) -> int:
     import json
 
@@ -141,5 +148,5 @@ def run_presets(args: argparse.Namespace) -> int:
         print()
         return 0
     for name in list_presets():
-        print(f"{name:26s} {PRESETS[name]['description']}")
+        print(f"{name:26s} {_surface(PRESETS[name]):10s} {PRESETS[name]['description']}")
     return 0

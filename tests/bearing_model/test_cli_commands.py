@@ -230,3 +230,16 @@ def test_a_mistyped_command_gets_the_command_meant(capsys) -> None:
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert "invalid choice: 'simulat'" in err and "did you mean simulate?" in err
+
+
+def test_presets_show_the_bearings_own_radius(capsys) -> None:
+    """vfs presets lists each bearing's R (issue 29: Table 2.2's is 8.33 m, not the 4.16 m of its
+    multi-linear equivalent)."""
+    from bearing_model.presets import PRESETS
+
+    assert vfs(["presets"]) == 0
+    lines = {ln.split()[0]: ln for ln in capsys.readouterr().out.splitlines()}
+    assert "R 8.33 m " in lines["table2.2-vfs"]
+    for name, p in PRESETS.items():
+        R = p["radius_of_curvature"]
+        assert (f"R {R:.4g} m" if R is not None else "flat") in lines[name], name
