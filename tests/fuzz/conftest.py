@@ -1,7 +1,8 @@
 """The fuzz suite of issue 18 (hypothesis): bad option values and bad files for every
 ``bearing_model`` command and the rig commands (``vfs replay``, ``vfs rig-sim``: safety settings,
 protocol and rig files, rig-log paths) and study files, output paths that would destroy data,
-FMU misuse. Bounded for CI:
+FMU misuse, and unit slips of every physical option and column (issue 29,
+test_fuzz_units.py). Bounded for CI:
 each test runs ``fuzzlib.EXAMPLES`` hypothesis examples (derandomized), about a minute in all;
 ``VFS_FUZZ=slow`` runs ten times as many, random, and the ``slow``-marked test_fuzz_long.py does
 that in a subprocess when the marker is selected:

@@ -73,9 +73,10 @@ def run(argv: Sequence[str], cwd: Path | None = None) -> tuple[int, str, str]:
 
 def check(kind: str, argv: Sequence[str], work: Path, inputs: Iterable[Path] = (),
           outputs: Iterable[Path] = (), *, may_succeed: bool = False,
-          expect: str | None = None) -> int:
+          expect: str | Sequence[str] | None = None) -> int:
     """Run ``vfs argv`` in ``work`` and assert the contract (see the module docstring);
-    ``expect``: a text the error line must contain. Counts the case under ``kind``."""
+    ``expect``: a text (or texts) the error line must contain. Counts the case under ``kind``.
+    """
     TRIED[kind] += 1
     inputs = [Path(p) for p in inputs]
     outputs = [Path(p) for p in outputs]
@@ -93,8 +94,8 @@ def check(kind: str, argv: Sequence[str], work: Path, inputs: Iterable[Path] = (
     assert rc == 2, (rc, err)
     assert len(lines) == 1, err
     assert ": error: " in lines[0], err
-    if expect is not None:
-        assert expect in lines[0], (expect, err)
+    for text in [expect] if isinstance(expect, str) else expect or ():
+        assert text in lines[0], (text, err)
     for p in outputs:
         assert digest(p) == out_before[p], f"output {p} written by a failed command"
     left = listing(work) - files_before

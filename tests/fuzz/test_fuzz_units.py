@@ -1,0 +1,177 @@
+"""Unit slips (issue 29): every physical option and column of the ``bearing_model`` commands,
+its valid value off by the factor of a unit slip (x1e-3, x1e3, g for m/s^2, mm or cm for m, a
+fraction for a percent). Each case must end as either
+
+- refused with the hint: exit status 2, one line naming the field (option or column), the
+  value and the likely unit, and ``--accept-unusual`` (a history that takes the pad wholly off
+  the outermost ring, the bearing failed, names row and time instead: that is never accepted),
+  no output, inputs unchanged;
+- and, given ``--accept-unusual``, run (status 0) or be refused by a hard limit of the field
+  under the contract of issue 18 (one line, exit 2, no output).
+
+The slips are enumerated, not drawn: each (field, slip) is one case, counted by fuzzlib under
+``unit slips: COMMAND`` (refused with the hint) and ``unit slips accepted: ran`` or ``...: hard
+limit`` (given ``--accept-unusual``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fuzzlib import HELD, ROOT, TRIED, _csv, check, workdir
+
+from bearing_model.validate import ACCEPT
+
+G = 9.80665
+
+#: slip name -> factor the slipped value is the valid one times
+SLIP = {"x1e-3": 1e-3, "x1e3": 1e3, "in g": 1 / G, "in cm/s^2": 100.0, "in mm": 1e3,
+        "in cm": 1e2, "in g (x9.81)": G, "fraction": 1e-2}
+
+LOAD_SLIPS = ("x1e-3", "x1e3")
+ACC_SLIPS = ("x1e-3", "x1e3", "in g", "in cm/s^2")
+DISP_SLIPS = ("x1e-3", "in mm", "in cm")
+PERIOD_SLIPS = ("x1e-3", "x1e3")
+
+SIM = ["simulate", "--bearing", "bearing.json", "--out", "o.csv"]
+ANA = ["analyze", "--bearing", "bearing.json", "--out", "o.csv", "--summary", "s.json"]
+FPS = ["design", "fps", "--period", "3", "--alpha", "2", "--design-displacement", "0.3",
+       "--out", "d.json"]
+AVFS = ["design", "avfs", "--period", "3", "--damping", "25", "--alpha2", "3.59", "--gamma",
+        "2", "--design-displacement", "0.42", "--out", "d.json"]
+SIMPL = ["design", "simplified", "--period", "3", "--alpha", "2", "--sds", "1", "--sd1", "0.6",
+         "--out", "d.json"]
+CAL = ["calibrate", "rig-log.mcap", "--out", "c.json"]
+
+#: (command, base argv, outputs, option, valid value, slips)
+OPTIONS = [
+    ("simulate", [*SIM, "--history", "history.csv"], ["o.csv"], "--vertical-load", 7.85e5,
+     LOAD_SLIPS),
+    ("analyze", [*ANA, "--ground-motion", "gm.csv"], ["o.csv", "s.json"], "--weight", 7.85e5,
+     LOAD_SLIPS),
+    ("design fps", FPS, ["d.json"], "--weight", 7.85e5, LOAD_SLIPS),
+    ("design fps", FPS, ["d.json"], "--period", 3.0, PERIOD_SLIPS),
+    ("design fps", FPS, ["d.json"], "--design-displacement", 0.3, DISP_SLIPS),
+    ("design fps", FPS, ["d.json"], "--pad-radius", 0.2, DISP_SLIPS),
+    ("design fps", FPS, ["d.json"], "--outer-radius", 0.45, DISP_SLIPS),
+    ("design avfs", AVFS, ["d.json"], "--period", 3.0, PERIOD_SLIPS),
+    ("design avfs", AVFS, ["d.json"], "--damping", 25.0, ("fraction",)),
+    ("design avfs", AVFS, ["d.json"], "--design-displacement", 0.42, DISP_SLIPS),
+    ("design avfs", AVFS, ["d.json"], "--weight", 7.85e5, LOAD_SLIPS),
+    ("design simplified", SIMPL, ["d.json"], "--sds", 1.0, ("x1e-3", "in g (x9.81)")),
+    ("design simplified", SIMPL, ["d.json"], "--sd1", 0.6, ("x1e-3", "in g (x9.81)")),
+    ("design simplified", SIMPL, ["d.json"], "--tl", 8.0, PERIOD_SLIPS),
+    ("design simplified", SIMPL, ["d.json"], "--weight", 7.85e5, LOAD_SLIPS),
+    ("calibrate", CAL, ["c.json"], "--weight", 7.85e5, LOAD_SLIPS),
+    ("calibrate", CAL, ["c.json"], "--v-min", 2e-3, ("x1e-3", "x1e3")),
+]
+
+#: (command, base argv, outputs, input file, column, slips); the file is written by _files
+COLUMNS = [
+    ("simulate", [*SIM, "--history", "h.csv"], ["o.csv"], "h.csv", "ux", DISP_SLIPS),
+    ("simulate", [*SIM, "--history", "h.csv"], ["o.csv"], "h.csv", "uy", DISP_SLIPS),
+    ("simulate", [*SIM, "--history", "h.csv"], ["o.csv"], "h.csv", "W", LOAD_SLIPS),
+    ("simulate", [*SIM, "--history", "h.csv"], ["o.csv"], "h.csv", "t", ("x1e-3",)),
+    ("analyze", [*ANA, "--weight", "7.85e5", "--ground-motion", "g.csv"], ["o.csv", "s.json"],
+     "g.csv", "ag_x", ACC_SLIPS),
+    ("analyze", [*ANA, "--weight", "7.85e5", "--ground-motion", "g.csv"], ["o.csv", "s.json"],
+     "g.csv", "ag_y", ACC_SLIPS),
+    ("analyze", [*ANA, "--weight", "7.85e5", "--ground-motion", "g.csv"], ["o.csv", "s.json"],
+     "g.csv", "ag_z", ACC_SLIPS),
+    ("analyze", [*ANA, "--weight", "7.85e5", "--ground-motion", "g.AT2"], ["o.csv", "s.json"],
+     "g.AT2", "ag_x", ("x1e-3", "x1e3", "in cm/s^2")),
+    ("analyze", [*ANA, "--structure", "structure.json", "--ground-motion", "gm.csv"],
+     ["o.csv", "s.json"], "structure.json", "mass", ("x1e-3", "x1e3")),
+    ("design simplified", ["design", "simplified", "--period", "3", "--alpha", "2", "--record",
+                           "g.csv", "--out", "d.json"], ["d.json"], "g.csv", "ag_x", ACC_SLIPS),
+]
+
+
+def _files(w: Path, name: str, column: str, factor: float) -> None:
+    """The input ``name`` in ``w`` with ``column`` times ``factor``."""
+    if name == "h.csv":
+        t = np.arange(0, 1.0, 0.005)
+        cols = {"t": t, "ux": 0.05 * np.sin(2 * math.pi * t), "uy": 0.03 * np.cos(2 * math.pi * t),
+                "W": np.full(t.size, 7.85e5)}
+        cols[column] = cols[column] * factor
+        (w / name).write_text(_csv(",".join(cols), *cols.values()))
+    elif name == "g.csv":
+        t = np.arange(0, 2.0, 0.01)
+        env = np.exp(-t)
+        cols = {"t": t, "ag_x": 2.0 * np.sin(2 * math.pi * t) * env,
+                "ag_y": 1.5 * np.cos(2 * math.pi * t) * env, "ag_z": 1.0 * np.sin(5 * t) * env}
+        cols[column] = cols[column] * factor
+        (w / name).write_text(_csv(",".join(cols), *cols.values()))
+    elif name == "g.AT2":
+        lines = (w / "gm.AT2").read_text().splitlines()
+        vals = [f"{float(v) * factor:.7E}" for ln in lines[4:] for v in ln.split()]
+        (w / name).write_text("\n".join(lines[:4] + ["  ".join(vals[i:i + 5])
+                                                      for i in range(0, len(vals), 5)]) + "\n")
+    elif name == "structure.json":
+        d = json.loads((w / name).read_text())
+        d["base_mass"] *= factor
+        for f in d["floors"]:
+            f["mass"] *= factor
+        (w / name).write_text(json.dumps(d))
+    else:  # pragma: no cover
+        raise AssertionError(name)
+
+
+def _value(v: float) -> str:
+    return f"{v:.6g}"
+
+
+def _cases() -> list[tuple[str, str, list[str], list[str], tuple[str, ...], str, str]]:
+    """(id, command, argv, outputs, expected texts, file, column) of every case."""
+    out = []
+    for command, base, outs, option, valid, slips in OPTIONS:
+        for s in slips:
+            v = valid * SLIP[s]
+            argv = [a for i, a in enumerate(base)
+                    if a != option and (i == 0 or base[i - 1] != option)]
+            out.append((f"{command} {option} {s}", command, [*argv, f"{option}={v!r}"], outs,
+                        (option, _value(v), ACCEPT, "?"), "", ""))
+    for command, base, outs, name, column, slips in COLUMNS:
+        for s in slips:
+            field = "--structure" if column == "mass" else column
+            expect: tuple[str, ...] = (field, ACCEPT, "?")
+            if column in ("ux", "uy") and s != "x1e-3":
+                expect = ("'ux", "row ", "t = ", "has failed", "?")  # never accepted
+            elif column == "t":
+                expect = ("'t,ux", ACCEPT, "?", "row ", "t = ")
+            elif column != "mass":
+                expect = (*expect, "row ", "t = ")
+            out.append((f"{command} {name}:{column} {s}", command, base, outs, expect, name,
+                        f"{column}:{s}"))
+    return out
+
+
+CASES = _cases()
+
+
+@pytest.mark.parametrize(("command", "argv", "outs", "expect", "name", "col"),
+                         [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_unit_slip_refused_with_hint_or_accepted(command, argv, outs, expect, name, col):
+    with workdir() as w:
+        shutil.copy(ROOT / "examples" / "data" / "rig-log.mcap", w / "rig-log.mcap")
+        inputs = [w / a for a in argv if (w / a).is_file()]
+        if name:
+            column, slip = col.split(":")
+            _files(w, name, column, SLIP[slip])
+            inputs.append(w / name)
+        check(f"unit slips: {command}", argv, w, inputs, [w / o for o in outs], expect=expect)
+        kind = "unit slips accepted"
+        rc = check(kind, [*argv, ACCEPT], w, inputs, [w / o for o in outs], may_succeed=True)
+        # counted as run, or refused by a hard limit of the field (the bearing failed, ...)
+        for c in (TRIED, HELD):
+            c[kind] -= 1
+            if not c[kind]:
+                del c[kind]
+            c[kind + (": ran" if rc == 0 else ": hard limit")] += 1
+        if rc == 0:
+            assert all((w / o).exists() for o in outs), argv
