@@ -261,24 +261,14 @@ def plausible(value: Any, field: str, q: Plausible, *, accept: bool = False, lab
 
 
 def plausible_options(args: Any, checks: Mapping[str, Plausible], *,
-                      error: ErrorFactory = input_error, per: Mapping[str, float] | None = None
-                      ) -> None:
-    """:func:`plausible` on command-line options after :func:`options` (given ones only), unless
-    ``args.accept_unusual``. ``per``: a divisor per dest (e.g. the number of bearings a weight
-    is shared by); the message then names the share."""
-    if getattr(args, "accept_unusual", False):
-        return
+                      error: ErrorFactory = input_error) -> None:
+    """:func:`plausible` on command-line options after :func:`options` (the given ones), unless
+    ``args.accept_unusual``; errors name the option as typed (``--vertical-load``)."""
+    accept = bool(getattr(args, "accept_unusual", False))
     for dest, q in checks.items():
         v = getattr(args, dest, None)
-        if v is None:
-            continue
-        n = float((per or {}).get(dest, 1.0))
-        opt = "--" + dest.replace("_", "-")
-        if n != 1.0:
-            plausible(float(v) / n, opt, q, where=f" per bearing ({_g(float(v))} {q.unit} / "
-                      f"{_g(n)} bearings)", error=error)
-        else:
-            plausible(v, opt, q, error=error)
+        if v is not None:
+            plausible(v, "--" + dest.replace("_", "-"), q, accept=accept, error=error)
 
 
 def _at(t: Any, k: int) -> str:

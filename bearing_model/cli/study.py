@@ -11,6 +11,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..io import check_paths, command_outputs, wrote
 from ..validate import options
+from .main import add_accept_unusual
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
 ORDER = 60
@@ -44,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="stop after K new chunks (a fractional run; resume later)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--summary", metavar="FILE.json", help="write the run summary as JSON")
+    add_accept_unusual(r)
     r.set_defaults(func=run)
     q = ss.add_parser(
         "report",
@@ -93,6 +95,9 @@ def run(args: argparse.Namespace) -> int:
         _scheduler(args.scheduler)
     check_paths({"FILE": args.file}, {"--summary": args.summary},
                 {"--out": (args.out, ())})
+    from ..study.definition import load_study, plausible_study
+
+    plausible_study(load_study(args.file)[0], accept=args.accept_unusual)
     out = _out_dir(args)
     fresh = not os.path.lexists(out)
     try:

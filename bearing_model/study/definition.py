@@ -79,12 +79,16 @@ from typing import Any
 from ..errors import InputError
 from ..io import load_json_or_toml
 from ..validate import (
+    LOAD,
     MAX_LOAD,
+    PERIOD,
+    PGA,
     closest,
     count,
     key_number,
     number,
     plain,
+    plausible,
     samples,
     unknown_keys,
 )
@@ -435,6 +439,24 @@ def load_study(path: str | Path) -> tuple[dict[str, Any], Path]:
     except ValueError as exc:
         raise InputError(f"{p}: not valid {p.suffix.lstrip('.') or 'JSON'}: {exc}") from exc
     return normalise_study(raw), p.resolve().parent
+
+
+def plausible_study(study: dict[str, Any], *, accept: bool = False) -> None:
+    """The physical numbers of a normalised study against their plausible ranges
+    (:mod:`bearing_model.validate`, issue 29): the weight per bearing, the design periods and the
+    peak acceleration of synthetic record sets; ``accept`` (``--accept-unusual``) skips it. The
+    records of files and packages are checked where they are read."""
+    if accept:
+        return
+    st = study["structure"]
+    W, nb = st["weight"], st["n_bearings"]
+    plausible(W / nb, "structure.weight", LOAD, where=(
+        f" per bearing ({W:.6g} N / {nb} bearings)" if nb != 1 else ""))
+    for T in study["periods"]:
+        plausible(T, "periods", PERIOD)
+    for i, rs in enumerate(study["record_sets"]):
+        if rs.get("source") == "synthetic":
+            plausible(rs["pga"], f"record_sets[{i}].pga", PGA)
 
 
 def study_hash(study: dict[str, Any]) -> str:

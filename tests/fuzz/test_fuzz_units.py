@@ -9,9 +9,10 @@ fraction for a percent). Each case must end as either
 - and, given ``--accept-unusual``, run (status 0) or be refused by a hard limit of the field
   under the contract of issue 18 (one line, exit 2, no output).
 
-The slips are enumerated, not drawn: each (field, slip) is one case, counted by fuzzlib under
-``unit slips: COMMAND`` (refused with the hint) and ``unit slips accepted: ran`` or ``...: hard
-limit`` (given ``--accept-unusual``).
+A study with ``--accept-unusual`` runs (one chunk) only under ``VFS_FUZZ=slow`` (it starts a
+dask cluster). The slips are enumerated, not drawn: each (field, slip) is one case, counted by
+fuzzlib under ``unit slips: COMMAND`` (refused with the hint) and ``unit slips accepted: ran``
+or ``...: hard limit`` (given ``--accept-unusual``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fuzzlib import HELD, ROOT, TRIED, _csv, check, workdir
+from fuzzlib import HELD, ROOT, SLOW, TRIED, _csv, check, workdir
 
 from bearing_model.validate import ACCEPT
 
@@ -71,6 +72,9 @@ OPTIONS = [
     ("calibrate", CAL, ["c.json"], "--v-min", 2e-3, ("x1e-3", "x1e3")),
 ]
 
+STUDY = ["study", "run", "st.json", "--out", "t.parquet", "--no-progress", "--max-chunks", "1",
+         "--workers", "1"]
+
 #: (command, base argv, outputs, input file, column, slips); the file is written by _files
 COLUMNS = [
     ("simulate", [*SIM, "--history", "h.csv"], ["o.csv"], "h.csv", "ux", DISP_SLIPS),
@@ -89,6 +93,9 @@ COLUMNS = [
      ["o.csv", "s.json"], "structure.json", "mass", ("x1e-3", "x1e3")),
     ("design simplified", ["design", "simplified", "--period", "3", "--alpha", "2", "--record",
                            "g.csv", "--out", "d.json"], ["d.json"], "g.csv", "ag_x", ACC_SLIPS),
+    *[("study run", STUDY, ["t.parquet"], "st.json", key, slips) for key, slips in
+      (("structure.weight", LOAD_SLIPS), ("record_sets[0].pga", ACC_SLIPS),
+       ("periods", ("x1e-3",)))],  # x1e3: beyond the spectra, refused by the study itself
 ]
 
 
@@ -112,6 +119,15 @@ def _files(w: Path, name: str, column: str, factor: float) -> None:
         vals = [f"{float(v) * factor:.7E}" for ln in lines[4:] for v in ln.split()]
         (w / name).write_text("\n".join(lines[:4] + ["  ".join(vals[i:i + 5])
                                                       for i in range(0, len(vals), 5)]) + "\n")
+    elif name == "st.json":
+        d = json.loads((ROOT / "studies" / "small.json").read_text())
+        if column == "structure.weight":
+            d["structure"]["weight"] = 7.85e5 * factor
+        elif column == "periods":
+            d["periods"] = [T * factor for T in d["periods"]]
+        else:
+            d["record_sets"][0]["pga"] *= factor
+        (w / name).write_text(json.dumps(d))
     elif name == "structure.json":
         d = json.loads((w / name).read_text())
         d["base_mass"] *= factor
@@ -140,7 +156,9 @@ def _cases() -> list[tuple[str, str, list[str], list[str], tuple[str, ...], str,
         for s in slips:
             field = "--structure" if column == "mass" else column
             expect: tuple[str, ...] = (field, ACCEPT, "?")
-            if column in ("ux", "uy") and s != "x1e-3":
+            if name == "st.json":
+                expect = (column, ACCEPT, "?")
+            elif column in ("ux", "uy") and s != "x1e-3":
                 expect = ("'ux", "row ", "t = ", "has failed", "?")  # never accepted
             elif column == "t":
                 expect = ("'t,ux", ACCEPT, "?", "row ", "t = ")
@@ -165,6 +183,8 @@ def test_unit_slip_refused_with_hint_or_accepted(command, argv, outs, expect, na
             _files(w, name, column, SLIP[slip])
             inputs.append(w / name)
         check(f"unit slips: {command}", argv, w, inputs, [w / o for o in outs], expect=expect)
+        if command == "study run" and not SLOW:
+            return  # a study with --accept-unusual starts a dask cluster: VFS_FUZZ=slow runs it
         kind = "unit slips accepted"
         rc = check(kind, [*argv, ACCEPT], w, inputs, [w / o for o in outs], may_succeed=True)
         # counted as run, or refused by a hard limit of the field (the bearing failed, ...)
