@@ -197,15 +197,17 @@ PGA = Plausible("the peak ground acceleration of a record", "m/s^2", 0.5, 30.0,
 #: peak displacement of a bearing history [m]: from 0.1 mm (the upper bound is the bearing's
 #: own geometry, :func:`displacement_history`)
 DISPLACEMENT = Plausible("the peak displacement of a bearing test", "m", 1e-4, math.inf,
-                         "in km, or converted to m twice? multiply by 1000", "")
+                         "converted to m twice? multiply by 1000", "")
 #: peak slider velocity of a history [m/s]: an earthquake moves a slider at 1-2 m/s
 VELOCITY = Plausible("the peak slider velocity of a bearing test", "m/s", 0.0, 10.0, "",
                      "u in mm or cm, or t not in s?")
 #: a design displacement or stroke [m]: 1 cm to 3 m
 DESIGN_DISPLACEMENT = Plausible("a bearing's design displacement", "m", 0.01, 3.0,
-                                "in km? multiply by 1000", "in cm or mm? divide by 100 or 1000")
+                                "converted to m twice? multiply by 1000",
+                                "in cm or mm? divide by 100 or 1000")
 #: a pad or ring radius [m]: 1 cm to 5 m
-BEARING_RADIUS = Plausible("a pad or ring radius", "m", 0.01, 5.0, "in km? multiply by 1000",
+BEARING_RADIUS = Plausible("a pad or ring radius", "m", 0.01, 5.0,
+                           "converted to m twice? multiply by 1000",
                            "in cm or mm? divide by 100 or 1000")
 #: a vibration period (T, T_L) [s]: 0.1 s to 20 s
 PERIOD = Plausible("a structural period", "s", 0.1, 20.0, "in ks? multiply by 1000",
@@ -216,16 +218,16 @@ SPECTRAL_G = Plausible("a design spectral acceleration", "g", 0.02, 4.0,
                        "in m/s^2? divide by 9.81")
 #: a speed threshold [m/s]: 0.01 mm/s to 1 m/s
 SPEED_THRESHOLD = Plausible("a sliding-speed threshold", "m/s", 1e-5, 1.0,
-                            "in km/s? multiply by 1000", "in mm/s? divide by 1000")
+                            "converted twice? multiply by 1000", "in mm/s? divide by 1000")
 #: an effective damping ratio in percent [%]: 1 % to 100 %
 DAMPING_PERCENT = Plausible("an effective damping ratio in percent", "%", 1.0, 100.0,
                             "a fraction? multiply by 100", "")
 #: a contact pressure [Pa]: 0.1 MPa to 500 MPa
 PRESSURE = Plausible("a contact pressure", "Pa", 1e5, 5e8, "in MPa? multiply by 1e6",
                      "in mPa, or a typo? divide by 1000")
-#: a surface temperature [degC]: -60 degC to 400 degC
-TEMPERATURE = Plausible("a sliding-surface temperature", "degC", -60.0, 400.0,
-                        "", "in K? subtract 273.15; in degF? (F - 32) / 1.8")
+#: an initial (ambient) surface temperature [degC]: -60 degC to 100 degC
+TEMPERATURE = Plausible("an initial surface temperature", "degC", -60.0, 100.0, "",
+                        "in K? subtract 273.15")
 
 
 def _g(v: float) -> str:
@@ -292,6 +294,26 @@ def series_peak(t: Any, values: Any, field: str, q: Plausible, *, accept: bool =
         return
     raise unusual(q, peak, field, label=f"peak {what or '|' + field + '|'} = ",
                   where=_at(t, k) + of, error=error)
+
+
+def bearing(spec: Any, source: str, *, accept: bool = False,
+            error: ErrorFactory = input_error) -> None:
+    """A bearing's pad and ring radii (:data:`BEARING_RADIUS`) and its friction laws' reference
+    pressure ``p_ref`` (:data:`PRESSURE`) and initial temperature ``temperature0``
+    (:data:`TEMPERATURE`) against their plausible ranges (``source``: ``--bearing FILE``): a
+    bearing file in mm or cm, a pressure in MPa, a temperature in K."""
+    if accept:
+        return
+    where = f" in {source}"
+    plausible(spec.pad_radius, "pad_radius", BEARING_RADIUS, where=where, error=error)
+    for i, ring in enumerate(spec.rings):
+        plausible(ring.outer_radius, f"rings[{i}].outer_radius", BEARING_RADIUS, where=where,
+                  error=error)
+        for key, q in (("p_ref", PRESSURE), ("temperature0", TEMPERATURE)):
+            v = getattr(ring.friction, key, None)
+            if isinstance(v, (int, float)):
+                plausible(v, f"rings[{i}].friction.{key}", q, where=where,
+                          signed=q is TEMPERATURE, error=error)
 
 
 def ground_motion(gm: Any, source: str, *, accept: bool = False, scale: float = 1.0,
@@ -362,6 +384,6 @@ def displacement_history(
 __all__ = ["ACCEPT", "BEARING_RADIUS", "DAMPING_PERCENT", "DESIGN_DISPLACEMENT", "DISPLACEMENT",
            "LOAD", "MAX_LOAD", "MAX_SAMPLES", "PERIOD", "PGA", "PRESSURE", "SPECTRAL_G",
            "SPEED_THRESHOLD", "TEMPERATURE", "VELOCITY", "ErrorFactory", "Plausible", "closest",
-           "count", "displacement_history", "ground_motion", "input_error", "key_number",
+           "bearing", "count", "displacement_history", "ground_motion", "input_error", "key_number",
            "number", "options", "plain", "plausible", "plausible_options", "samples",
            "series_peak", "unknown_keys", "unusual"]

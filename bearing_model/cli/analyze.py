@@ -20,6 +20,7 @@ from ..validate import (
     plausible,
     samples,
 )
+from ..validate import bearing as plausible_bearing
 from .main import add_accept_unusual
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
@@ -167,6 +168,7 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
                   accept=accept, label="the weight per bearing g x mass / n_bearings = ",
                   where=f" of {args.structure}")
     spec = load_bearing(args.bearing)
+    plausible_bearing(spec, f"--bearing {args.bearing}", accept=accept)
     gm = load_ground_motion(args.ground_motion)
     if args.scale != 1.0:
         gm = gm.scaled(args.scale)

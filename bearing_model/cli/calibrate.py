@@ -24,6 +24,7 @@ from typing import Any
 from ..errors import InputError
 from ..io import command_outputs, wrote
 from ..validate import LOAD, MAX_LOAD, SPEED_THRESHOLD, options, plausible_options
+from ..validate import bearing as plausible_bearing
 from .main import add_accept_unusual
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
@@ -172,7 +173,9 @@ def _start_spec(args: argparse.Namespace, log: Any) -> Any:
     from ..spec import BearingSpec, load_bearing
 
     if args.bearing is not None:
-        return load_bearing(args.bearing)
+        spec = load_bearing(args.bearing)
+        plausible_bearing(spec, f"--bearing {args.bearing}", accept=args.accept_unusual)
+        return spec
     if log.bearing is None:
         raise InputError(f"{args.log}: the log has no 'bearing' metadata; give --bearing "
                          "FILE_OR_PRESET", field="--bearing")

@@ -35,6 +35,7 @@ from ..validate import (
     number,
     plausible_options,
 )
+from ..validate import bearing as plausible_bearing
 from .main import add_accept_unusual
 
 #: position in ``vfs --help`` (``avfs`` needs scipy, extra ``analysis``; imported when run)
@@ -362,6 +363,7 @@ def run_simplified(args: argparse.Namespace) -> int:
         from ..spec import load_bearing
 
         bspec = load_bearing(args.bearing)
+        plausible_bearing(bspec, f"--bearing {args.bearing}", accept=args.accept_unusual)
         bearing = bspec.to_dict()
         base_design = dict(bearing.get("design") or {})
     else:

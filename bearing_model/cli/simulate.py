@@ -15,6 +15,7 @@ from ..io.plots import plot_format, plot_simulation
 from ..simulate import TEMPERATURE, simulate
 from ..spec import list_presets, load_bearing
 from ..validate import LOAD, MAX_LOAD, closest, displacement_history, options, plausible_options
+from ..validate import bearing as plausible_bearing
 from ..validate import series_peak as _series_peak
 from .main import add_accept_unusual
 
@@ -80,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     with command_outputs({"--bearing": args.bearing, "--history": args.history},
                          {"--out": args.out, "--plot": args.plot}):
         spec = load_bearing(args.bearing)
+        plausible_bearing(spec, f"--bearing {args.bearing}", accept=args.accept_unusual)
         cols = read_csv_columns(args.history, ["t", "ux"], ["uy", "W"])
         warning = _plausible_history(args, spec, cols)
         W: float | np.ndarray

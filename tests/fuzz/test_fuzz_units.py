@@ -32,7 +32,7 @@ G = 9.80665
 
 #: slip name -> factor the slipped value is the valid one times
 SLIP = {"x1e-3": 1e-3, "x1e3": 1e3, "in g": 1 / G, "in cm/s^2": 100.0, "in mm": 1e3,
-        "in cm": 1e2, "in g (x9.81)": G, "fraction": 1e-2}
+        "in cm": 1e2, "in g (x9.81)": G, "fraction": 1e-2, "in MPa": 1e-6, "in K": 273.15}
 
 LOAD_SLIPS = ("x1e-3", "x1e3")
 ACC_SLIPS = ("x1e-3", "x1e3", "in g", "in cm/s^2")
@@ -93,6 +93,15 @@ COLUMNS = [
      ["o.csv", "s.json"], "structure.json", "mass", ("x1e-3", "x1e3")),
     ("design simplified", ["design", "simplified", "--period", "3", "--alpha", "2", "--record",
                            "g.csv", "--out", "d.json"], ["d.json"], "g.csv", "ag_x", ACC_SLIPS),
+    *[(command, base, outs, "b.json", key, slips) for command, base, outs in (
+        ("simulate", [*SIM[:2], "b.json", *SIM[3:], "--history", "history.csv",
+                      "--vertical-load", "7.85e5"], ["o.csv"]),
+        ("analyze", [*ANA[:2], "b.json", *ANA[3:], "--weight", "7.85e5", "--ground-motion",
+                     "gm.csv"], ["o.csv", "s.json"]),
+        ("design simplified", ["design", "simplified", "--bearing", "b.json", "--sds", "1",
+                               "--sd1", "0.6", "--out", "d.json"], ["d.json"]))
+      for key, slips in (("lengths", DISP_SLIPS), ("p_ref", ("in MPa",)),
+                         ("temperature0", ("in K",)))],
     *[("study run", STUDY, ["t.parquet"], "st.json", key, slips) for key, slips in
       (("structure.weight", LOAD_SLIPS), ("record_sets[0].pga", ACC_SLIPS),
        ("periods", ("x1e-3",)))],  # x1e3: beyond the spectra, refused by the study itself
@@ -119,6 +128,21 @@ def _files(w: Path, name: str, column: str, factor: float) -> None:
         vals = [f"{float(v) * factor:.7E}" for ln in lines[4:] for v in ln.split()]
         (w / name).write_text("\n".join(lines[:4] + ["  ".join(vals[i:i + 5])
                                                       for i in range(0, len(vals), 5)]) + "\n")
+    elif name == "b.json":  # a PTV bearing: lengths, the reference pressure, the temperature
+        from bearing_model.presets import PRESETS
+
+        d = json.loads(json.dumps(PRESETS["table2.5-group2-ptv"]))
+        for ring in d["rings"]:
+            if column == "lengths":
+                ring["outer_radius"] *= factor
+            elif column == "temperature0":
+                ring["friction"]["temperature0"] += factor  # "in K": 273.15 added
+            else:
+                ring["friction"][column] *= factor
+        if column == "lengths":
+            d["radius_of_curvature"] *= factor
+            d["pad_radius"] *= factor
+        (w / name).write_text(json.dumps(d))
     elif name == "st.json":
         d = json.loads((ROOT / "studies" / "small.json").read_text())
         if column == "structure.weight":
@@ -158,6 +182,9 @@ def _cases() -> list[tuple[str, str, list[str], list[str], tuple[str, ...], str,
             expect: tuple[str, ...] = (field, ACCEPT, "?")
             if name == "st.json":
                 expect = (column, ACCEPT, "?")
+            elif name == "b.json":
+                expect = ("pad_radius" if column == "lengths" else column, "--bearing b.json",
+                          ACCEPT, "?")
             elif column in ("ux", "uy") and s != "x1e-3":
                 expect = ("'ux", "row ", "t = ", "has failed", "?")  # never accepted
             elif column == "t":
