@@ -370,15 +370,39 @@ def displacement_history(
             v = np.hypot(np.gradient(ux, t, edge_order=edge), np.gradient(uy, t, edge_order=edge))
             series_peak(t, v, f"t,{field}", VELOCITY, what="slider speed",
                         of=of + " (from its t and u)", error=error)
+    return uncovered_warning(t, r, outer_radius, pad_radius,
+                             "computed, the uncovered fraction is column 'uncovered'")
+
+
+def uncovered_warning(t: Any, r: Any, outer_radius: float, pad_radius: float, then: str,
+                      row: bool = True) -> str | None:
+    """One warning line when the displacement ``r`` [m] takes the pad partly off the outermost
+    ring (``r > r_n - r0``) or wholly off it (``r >= r_n + r0``: the bearing has failed),
+    naming the first row and time and the peak; ``then``: what was done about it. None when
+    the pad stays on the rings."""
+    import numpy as np
+
+    r = np.asarray(r, dtype=float)
     stroke = outer_radius - pad_radius
     off = np.nonzero(r > stroke)[0]
-    if off.size:
-        i = int(off[0])
-        return (f"warning: the pad is partly off the outermost ring (|u| > r_n - r0 = "
-                f"{_g(stroke)} m) from row {i + 1} (t = {_g(float(t[i]))} s), most at row "
-                f"{k + 1} (t = {_g(float(t[k]))} s, |u| = {_g(peak)} m): computed, the "
-                "uncovered fraction is column 'uncovered'")
-    return None
+    if not off.size:
+        return None
+    i, k = int(off[0]), int(np.argmax(r))
+
+    def at(j: int) -> str:
+        return (f"row {j + 1} (t = {_g(float(t[j]))} s)" if row else
+                f"t = {_g(float(t[j]))} s")
+
+    failed = outer_radius + pad_radius
+    gone = np.nonzero(r >= failed)[0]
+    if gone.size:
+        j = int(gone[0])
+        return (f"warning: the pad is wholly off the outermost ring (|u| >= r_n + r0 = "
+                f"{_g(failed)} m: the bearing has failed) from {at(j)}, most at {at(k)} "
+                f"(|u| = {_g(float(r[k]))} m): {then}")
+    return (f"warning: the pad is partly off the outermost ring (|u| > r_n - r0 = "
+            f"{_g(stroke)} m) from {at(i)}, most at {at(k)} (|u| = {_g(float(r[k]))} m): "
+            f"{then}")
 
 
 __all__ = ["ACCEPT", "BEARING_RADIUS", "DAMPING_PERCENT", "DESIGN_DISPLACEMENT", "DISPLACEMENT",
@@ -386,4 +410,4 @@ __all__ = ["ACCEPT", "BEARING_RADIUS", "DAMPING_PERCENT", "DESIGN_DISPLACEMENT",
            "SPEED_THRESHOLD", "TEMPERATURE", "VELOCITY", "ErrorFactory", "Plausible", "closest",
            "bearing", "count", "displacement_history", "ground_motion", "input_error", "key_number",
            "number", "options", "plain", "plausible", "plausible_options", "samples",
-           "series_peak", "unknown_keys", "unusual"]
+           "series_peak", "uncovered_warning", "unknown_keys", "unusual"]

@@ -19,6 +19,7 @@ from ..validate import (
     options,
     plausible,
     samples,
+    uncovered_warning,
 )
 from ..validate import bearing as plausible_bearing
 from .main import add_accept_unusual
@@ -222,6 +223,14 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
         wrote(args.plot, "figure: isolator loop, histories, floors, energy balance",
               args.quiet)
     print(format_edps(res.edp, res.energy))
+    import numpy as np
+
+    h = res.history
+    warning = uncovered_warning(h["t"], np.hypot(h["ux"], h["uy"]), spec.rings[-1].outer_radius,
+                                spec.pad_radius, "computed as the element models it (no "
+                                "friction on the uncovered part)", row=False)
+    if warning:
+        print(f"vfs analyze: {warning}", file=sys.stderr)
     st = res.stats
     if st["subdivided_steps"] or st["unconverged_steps"]:
         print(

@@ -144,3 +144,18 @@ def test_validation_layer_functions():
     with pytest.raises(InputError, match=r"at row 3 \(t = 0.02 s\) of rec"):
         ground_motion(GM, "rec")
     ground_motion(GM, "rec", accept=True)
+
+
+def test_analysis_that_leaves_the_rings_warns_in_one_line(tmp_path, capsys):
+    """An analysis is a result, not an input: a response that takes the pad off the outermost
+    ring is computed and said in one line with the time (wholly off: the bearing has failed)."""
+    out = tmp_path / "o.csv"
+    argv = ["analyze", "--bearing", BEARING, "--weight", "7.85e5", "--ground-motion", str(GM),
+            "--out", str(out), "-q"]
+    assert vfs([*argv, "--scale", "7"]) == 0
+    line = _err(capsys)
+    assert line.startswith("vfs analyze: warning: the pad is wholly off the outermost ring")
+    assert "the bearing has failed) from t = " in line
+    assert vfs([*argv, "--scale", "4"]) == 0
+    assert "partly off the outermost ring (|u| > r_n - r0 = 0.35 m) from t = " in _err(capsys)
+    assert vfs(argv) == 0 and capsys.readouterr().err == ""
