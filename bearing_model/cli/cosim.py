@@ -14,7 +14,9 @@ from typing import Any
 
 from ..errors import InputError
 from ..io import command_outputs, write_csv, wrote
-from ..validate import options
+from ..validate import bearing as plausible_bearing
+from ..validate import ground_motion, options
+from .main import add_accept_unusual
 
 #: position in ``vfs --help``
 ORDER = 25
@@ -58,6 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="accepted bearing force residual / vertical load per step")
     p.add_argument("--max-iter", type=int, default=100, help="coupling iterations per step")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_accept_unusual(p)
     p.set_defaults(func=run)
 
 
@@ -84,9 +87,16 @@ def _opensees(args: argparse.Namespace) -> int:
     from ..analysis.opensees_cosim import cosim_opensees, resampled
 
     _silence_opensees_exit()
+    if args.bearing is not None:
+        from ..spec import load_bearing
+
+        plausible_bearing(load_bearing(args.bearing), f"--bearing {args.bearing}",
+                          accept=args.accept_unusual)
     gm = load_ground_motion(args.ground_motion)
     if args.scale != 1.0:
         gm = gm.scaled(args.scale)
+    ground_motion(gm, f"--ground-motion {args.ground_motion}", accept=args.accept_unusual,
+                  scale=args.scale, components=("ag_x", "ag_y"))
     gm = resampled(gm, args.substeps)
     bar = _Progress() if not args.no_progress and gm.n > 2000 else None
     try:

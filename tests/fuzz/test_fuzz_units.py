@@ -1,6 +1,7 @@
-"""Unit slips (issue 29): every physical option and column of the ``bearing_model`` commands,
-its valid value off by the factor of a unit slip (x1e-3, x1e3, g for m/s^2, mm or cm for m, a
-fraction for a percent). Each case must end as either
+"""Unit slips (issue 29): every physical option and column of the ``bearing_model`` commands
+(``vfs cosim`` included), its valid value off by the factor of a unit slip (x1e-3, x1e3, g for
+m/s^2, mm or cm for m, a fraction for a percent, MPa for Pa, K for degC). Each case must end as
+either
 
 - refused with the hint: exit status 2, one line naming the field (option or column), the
   value and the likely unit, and ``--accept-unusual`` (a history that takes the pad wholly off
@@ -72,6 +73,7 @@ OPTIONS = [
     ("calibrate", CAL, ["c.json"], "--v-min", 2e-3, ("x1e-3", "x1e3")),
 ]
 
+COSIM = ["cosim", "--opensees", "model.py", "--out", "o.csv", "--no-progress"]
 STUDY = ["study", "run", "st.json", "--out", "t.parquet", "--no-progress", "--max-chunks", "1",
          "--workers", "1"]
 
@@ -93,13 +95,18 @@ COLUMNS = [
      ["o.csv", "s.json"], "structure.json", "mass", ("x1e-3", "x1e3")),
     ("design simplified", ["design", "simplified", "--period", "3", "--alpha", "2", "--record",
                            "g.csv", "--out", "d.json"], ["d.json"], "g.csv", "ag_x", ACC_SLIPS),
+    ("cosim", COSIM + ["--bearing", "bearing.json", "--ground-motion", "g.csv"], ["o.csv"],
+     "g.csv", "ag_x", ACC_SLIPS),
+    ("cosim", COSIM + ["--bearing", "bearing.json", "--ground-motion", "g.csv"], ["o.csv"],
+     "g.csv", "ag_y", ACC_SLIPS),
     *[(command, base, outs, "b.json", key, slips) for command, base, outs in (
         ("simulate", [*SIM[:2], "b.json", *SIM[3:], "--history", "history.csv",
                       "--vertical-load", "7.85e5"], ["o.csv"]),
         ("analyze", [*ANA[:2], "b.json", *ANA[3:], "--weight", "7.85e5", "--ground-motion",
                      "gm.csv"], ["o.csv", "s.json"]),
         ("design simplified", ["design", "simplified", "--bearing", "b.json", "--sds", "1",
-                               "--sd1", "0.6", "--out", "d.json"], ["d.json"]))
+                               "--sd1", "0.6", "--out", "d.json"], ["d.json"]),
+        ("cosim", [*COSIM, "--bearing", "b.json", "--ground-motion", "gm.csv"], ["o.csv"]))
       for key, slips in (("lengths", DISP_SLIPS), ("p_ref", ("in MPa",)),
                          ("temperature0", ("in K",)))],
     *[("study run", STUDY, ["t.parquet"], "st.json", key, slips) for key, slips in
@@ -204,6 +211,7 @@ CASES = _cases()
 def test_unit_slip_refused_with_hint_or_accepted(command, argv, outs, expect, name, col):
     with workdir() as w:
         shutil.copy(ROOT / "examples" / "data" / "rig-log.mcap", w / "rig-log.mcap")
+        shutil.copy(ROOT / "examples" / "opensees" / "frame_3story.py", w / "model.py")
         inputs = [w / a for a in argv if (w / a).is_file()]
         if name:
             column, slip = col.split(":")
