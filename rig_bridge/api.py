@@ -18,7 +18,7 @@ import can
 
 from .checks import check_bridge_options, check_sim_options
 from .clock import Clock, clock_of
-from .link.transport import open_bus
+from .link.transport import local_pair, open_bus
 from .playback.bridge import Bridge, BridgeOptions, Progress, run_on_bus
 from .rig import RigSource, load_rig
 from .schedules import Protocol, ProtocolSource, load_protocol
@@ -120,9 +120,10 @@ def run_simulated(protocol: ProtocolSource = "eucentre-harmonic",
     check_bridge_options(bo, rigd.limits, rigd.controller.capacity)
     server, own_live = _live(live)  # before the rig starts: a port in use ends nothing
     chan = f"vfs-rig-{uuid.uuid4().hex[:8]}"
-    bus_rig = open_bus("virtual", chan, fd=fd)
-    bus_br = open_bus("virtual", chan, fd=fd)
     c = clock_of(clock)
+    # simulated time: both ends in this thread, an in-process channel without copies or locks
+    bus_rig, bus_br = (local_pair(chan, fd=fd) if not c.real_time
+                       else (open_bus("virtual", chan, fd=fd), open_bus("virtual", chan, fd=fd)))
     sim = RigSimulator(bus_rig, spec_true, rigd, so, clock=c)
     c.join()  # this thread, the bridge's: a member before the rig's thread starts
     sim.start()

@@ -257,8 +257,12 @@ class VirtualClock:
     # -- inside the lock ---------------------------------------------------------------------------
     @staticmethod
     def _read(bus: can.BusABC) -> can.Message | None:
-        """A frame of ``bus`` if one is there (python-can's virtual bus: its queue looked at
-        first, the cheap way to see nothing has come)."""
+        """A frame of ``bus`` if one is there (an in-process bus whose frames wait in a deque,
+        ``frames``: rig_bridge.link.transport.LocalBus, read directly; python-can's virtual
+        bus: its queue looked at first, the cheap way to see nothing has come)."""
+        frames = getattr(bus, "frames", None)
+        if frames is not None:
+            return frames.popleft() if frames else None
         q = getattr(bus, "queue", None)
         if q is not None and q.empty():
             return None
@@ -271,12 +275,16 @@ class VirtualClock:
         return self._read(bus)
 
     def _pending(self, bus: can.BusABC | None) -> bool:
-        """A frame waits on ``bus`` (read ahead into its box, in order)."""
+        """A frame waits on ``bus`` (read ahead into its box, in order; an in-process bus's
+        own deque is looked at instead)."""
         if bus is None:
             return False
         box = self._boxes.setdefault(id(bus), deque())
         if box:
             return True
+        frames = getattr(bus, "frames", None)
+        if frames is not None:
+            return bool(frames)
         msg = self._read(bus)
         if msg is None:
             return False

@@ -11,6 +11,8 @@ here. udp_multicast must only run inside a private network namespace (see docs/r
 from __future__ import annotations
 
 import os
+import time
+from collections import deque
 from typing import Any
 
 import can
@@ -100,6 +102,50 @@ def open_bus(interface: str | None = None, channel: str | None = None,
     if cfg.get("interface") == "udp_multicast":
         _enlarge_udp_buffer(bus)
     return bus
+
+
+class LocalBus(can.BusABC):
+    """One end of an in-process CAN channel for the threads of one :class:`~rig_bridge.clock.
+    VirtualClock` run (:func:`local_pair`; ``run_simulated`` on the virtual clock): a frame sent
+    on one end waits in the other's :attr:`frames` until it is read, the very object (no copy:
+    the senders here make a new frame each time and never change it), without locks and
+    without blocking (the virtual clock moves the time while its members wait, and reads
+    :attr:`frames` itself). python-can's ``virtual`` bus copies every frame for every receiver
+    and locks a queue per frame; its frames carry the same arbitration ids, data and flags."""
+
+    def __init__(self, channel: str, fd: bool = False) -> None:
+        super().__init__(channel=channel)
+        self.channel_info = f"local channel {channel}"
+        self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
+        self.frames: deque[can.Message] = deque()
+        self.peer: LocalBus | None = None
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self._is_shutdown:
+            raise can.CanOperationError("local bus closed")
+        if self.peer is None:  # the other end has gone: nobody receives it (as on ``virtual``)
+            return
+        msg.timestamp = time.time()
+        msg.is_rx = True
+        self.peer.frames.append(msg)
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if self._is_shutdown:
+            raise can.CanOperationError("local bus closed")
+        return (self.frames.popleft() if self.frames else None), True
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        if self.peer is not None:
+            self.peer.peer = None
+        self.peer = None
+
+
+def local_pair(channel: str, fd: bool = False) -> tuple[LocalBus, LocalBus]:
+    """The two ends of an in-process channel (:class:`LocalBus`)."""
+    a, b = LocalBus(channel, fd), LocalBus(channel, fd)
+    a.peer, b.peer = b, a
+    return a, b
 
 
 def _enlarge_udp_buffer(bus: can.BusABC, size: int = 4 << 20) -> None:
