@@ -20,6 +20,7 @@ Values outside a signal's range are saturated to it (never an exception in the l
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -109,26 +110,36 @@ class Codec:
                     sig.append((s.name, s.start, s.length, float(s.scale), float(s.offset),
                                 s.is_signed, rlo, rhi, (1 << s.length) - 1))
                 self._fast[m.frame_id] = sig
+        # the fast path unrolled per frame (one generated function each way: the loop over the
+        # signals and its tuple unpacking cost as much as the arithmetic)
+        self._fast_enc = {fid: _fast_encoder(sig, self.by_id[fid].length)
+                          for fid, sig in self._fast.items()}
+        self._fast_dec = {fid: _fast_decoder(sig) for fid, sig in self._fast.items()}
+        self._is_fd = {m.frame_id: bool(m.is_fd) for m in self.db.messages}
 
     @property
     def dbc_text(self) -> str:
         return self.path.read_text()
 
     def _enc(self, frame_id: int, values: dict[str, float]) -> Frame:
-        fast = self._fast.get(frame_id)
+        fast = self._fast_enc.get(frame_id)
         if fast is not None:
-            word = 0
-            for name, start, _length, scale, offset, _signed, rlo, rhi, mask in fast:
-                v = values.get(name, 0.0)
-                try:
-                    raw = round((float(v) - offset) / scale)
-                except (ValueError, OverflowError):  # nan, inf
-                    raw = 0 if v != v else (rhi if v > 0 else rlo)
-                raw = rlo if raw < rlo else rhi if raw > rhi else raw
-                word |= (raw & mask) << start
-            msg = self.by_id[frame_id]
-            return Frame(frame_id, word.to_bytes(msg.length, "little"), bool(msg.is_fd))
+            return Frame(frame_id, fast(values), self._is_fd[frame_id])
         return self._enc_cantools(frame_id, values)
+
+    def _enc_loop(self, frame_id: int, values: dict[str, float]) -> bytes:
+        """The fast path's bytes as a loop over the signals (what :func:`_fast_encoder`
+        unrolls; the tests compare the two)."""
+        word = 0
+        for name, start, _length, scale, offset, _signed, rlo, rhi, mask in self._fast[frame_id]:
+            v = values.get(name, 0.0)
+            try:
+                raw = round((float(v) - offset) / scale)
+            except (ValueError, OverflowError):  # nan, inf
+                raw = 0 if v != v else (rhi if v > 0 else rlo)
+            raw = rlo if raw < rlo else rhi if raw > rhi else raw
+            word |= (raw & mask) << start
+        return word.to_bytes(self.by_id[frame_id].length, "little")
 
     def _enc_cantools(self, frame_id: int, values: dict[str, float]) -> Frame:
         msg = self.by_id[frame_id]
@@ -219,16 +230,9 @@ class Codec:
             raise MalformedFrame(arbitration_id, "unknown arbitration id")
         if len(data) != msg.length:
             raise MalformedFrame(arbitration_id, f"length {len(data)}, expected {msg.length}")
-        fast = self._fast.get(arbitration_id)
+        fast = self._fast_dec.get(arbitration_id)
         if fast is not None:
-            word = int.from_bytes(data, "little")
-            out: dict[str, Any] = {}
-            for name, start, length, scale, offset, signed, _rlo, _rhi, mask in fast:
-                raw = (word >> start) & mask
-                if signed and raw >> (length - 1):
-                    raw -= 1 << length
-                out[name] = raw * scale + offset if (scale != 1.0 or offset != 0.0) else raw
-            return msg.name, out
+            return msg.name, fast(int.from_bytes(data, "little"))
         try:
             vals = msg.decode(bytes(data), decode_choices=False, scaling=True)
         except Exception as exc:  # cantools raises several types
@@ -237,6 +241,46 @@ class Codec:
 
     def resolution(self, frame_id: int, signal: str) -> float:
         return float(self._ranges[frame_id][signal][2])
+
+
+def _fast_encoder(sig: list[tuple], length: int) -> Callable[[dict[str, Any]], bytes]:
+    """``values -> bytes`` of one frame's little-endian integer signals ``sig`` (the fast
+    path's tuples), unrolled: the same arithmetic as :meth:`Codec._enc_loop`, the constants
+    as literals (``repr`` of a float reads back the same float)."""
+    lines = ["def enc(values, _round=round, _float=float):", "    word = 0"]
+    for name, start, _length, scale, offset, _signed, rlo, rhi, mask in sig:
+        lines += [
+            f"    v = values.get({name!r}, 0.0)",
+            "    try:",
+            f"        raw = _round((_float(v) - {offset!r}) / {scale!r})",
+            "    except (ValueError, OverflowError):",
+            f"        raw = 0 if v != v else ({rhi!r} if v > 0 else {rlo!r})",
+            f"    raw = {rlo!r} if raw < {rlo!r} else {rhi!r} if raw > {rhi!r} else raw",
+            f"    word |= (raw & {mask!r}) << {start!r}",
+        ]
+    lines.append(f"    return word.to_bytes({length!r}, 'little')")
+    ns: dict[str, Any] = {}
+    exec("\n".join(lines), ns)  # noqa: S102 - generated from the packaged DBC's numbers
+    return ns["enc"]  # type: ignore[no-any-return]
+
+
+def _fast_decoder(sig: list[tuple]) -> Callable[[int], dict[str, Any]]:
+    """``word -> {signal: value}`` of one frame's little-endian integer signals ``sig``,
+    unrolled as :func:`_fast_encoder` (the same arithmetic as the loop it replaced: an
+    unscaled signal stays an int)."""
+    lines = ["def dec(word):"]
+    items = []
+    for i, (name, start, length, scale, offset, signed, _rlo, _rhi, mask) in enumerate(sig):
+        lines.append(f"    r{i} = (word >> {start!r}) & {mask!r}")
+        if signed:
+            lines.append(f"    if r{i} >> {length - 1!r}:")
+            lines.append(f"        r{i} -= {1 << length!r}")
+        value = f"r{i} * {scale!r} + {offset!r}" if (scale != 1.0 or offset != 0.0) else f"r{i}"
+        items.append(f"{name!r}: {value}")
+    lines.append("    return {" + ", ".join(items) + "}")
+    ns: dict[str, Any] = {}
+    exec("\n".join(lines), ns)  # noqa: S102 - generated from the packaged DBC's numbers
+    return ns["dec"]  # type: ignore[no-any-return]
 
 
 @lru_cache(maxsize=2)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -117,6 +118,30 @@ def test_fast_codec_matches_cantools(seq, ux, uy, vx, Fx, W, fd):
         assert ours.keys() == ref_vals.keys()
         for k, v in ref_vals.items():
             assert math.isclose(ours[k], v, rel_tol=1e-12, abs_tol=1e-12), k
+
+
+@settings(max_examples=150, deadline=None)
+@given(v=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**12, 10**12)),
+       fd=st.booleans())
+def test_unrolled_fast_codec_is_the_loop(v, fd):
+    """The fast path's generated encoder and decoder per frame give what the loop over the
+    signals gives, for any value (NaN, inf, out of range, ints, numpy floats)."""
+    codec = C.get_codec(fd)
+    for fid, sig in codec._fast.items():
+        for vals in ({s[0]: v for s in sig}, {s[0]: np.float64(v) for s in sig}
+                     if isinstance(v, float) else {}):
+            data = codec._enc(fid, vals).data
+            assert data == codec._enc_loop(fid, vals), hex(fid)
+            word = int.from_bytes(data, "little")
+            out = {}
+            for name, start, length, scale, offset, signed, _lo, _hi, mask in sig:
+                raw = (word >> start) & mask
+                if signed and raw >> (length - 1):
+                    raw -= 1 << length
+                out[name] = raw * scale + offset if (scale != 1.0 or offset != 0.0) else raw
+            got = codec.decode(fid, data)[1]
+            assert list(got.items()) == list(out.items())
+            assert [type(x) for x in got.values()] == [type(x) for x in out.values()]
 
 
 def test_udp_multicast_refused_in_default_namespace(monkeypatch):
