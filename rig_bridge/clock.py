@@ -38,6 +38,8 @@ from typing import Any, Protocol
 
 import can
 
+from .errors import RigSettingError
+
 
 def receive_time(msg: can.Message, now: float) -> float:
     """When ``msg`` arrived, on the perf_counter clock: perf_counter now less the frame's age,
@@ -177,14 +179,23 @@ class VirtualClock:
     a frozen ``now()``. A member must :meth:`leave` when it ends (else the others wait for it
     forever: :class:`RuntimeError` after ``stall_timeout_s`` of real time without progress).
     ``start``: the initial time (default: ``time.perf_counter()`` now, so that log times stay
-    near the wall clock's). ``steps``: how often time moved."""
+    near the wall clock's). ``steps``: how often time moved. ``pace``: real seconds per
+    simulated second; 0 (the default) runs as fast as the computation allows, 1 in lockstep with
+    the wall clock (each move of the time waits until the wall clock has come as far since the
+    clock was made: the same run in real time, the same events in the same order, the same
+    log but for its wall times)."""
 
     real_time = False
     name = "virtual"
 
-    def __init__(self, start: float | None = None, stall_timeout_s: float = 60.0) -> None:
+    def __init__(self, start: float | None = None, stall_timeout_s: float = 60.0,
+                 pace: float = 0.0) -> None:
         self._t = time.perf_counter() if start is None else float(start)
         self.t0 = self._t
+        if not (pace >= 0.0 and math.isfinite(pace)):
+            raise RigSettingError("pace", f"must be finite and >= 0, got {pace!r}")
+        self.pace = float(pace)
+        self._wall0 = time.perf_counter()
         self._cv = threading.Condition()
         self._members = 0
         self._waiting: dict[int, tuple[float, can.BusABC | None]] = {}
@@ -279,7 +290,7 @@ class VirtualClock:
         own deque is looked at instead)."""
         if bus is None:
             return False
-        box = self._boxes.setdefault(id(bus), deque())
+        box = self._boxes.get(id(bus))
         if box:
             return True
         frames = getattr(bus, "frames", None)
@@ -288,51 +299,63 @@ class VirtualClock:
         msg = self._read(bus)
         if msg is None:
             return False
+        if box is None:
+            box = self._boxes[id(bus)] = deque()
         box.append(msg)
         return True
 
     def _wait(self, deadline: float, bus: can.BusABC | None) -> None:
         token = next(self._ids)
-        real_limit = time.monotonic() + self.stall_timeout_s
+        waiting = self._waiting
+        real_limit: float | None = None  # read from the wall clock only before a real wait
         while self._t < deadline and not self._pending(bus):
-            self._waiting[token] = (deadline, bus)
+            waiting[token] = (deadline, bus)
             try:
-                if len(self._waiting) > self._members:
+                n, members = len(waiting), self._members
+                if n > members:
                     raise RuntimeError("a thread waits on a VirtualClock it has not joined"
                                        " (VirtualClock.join() before it starts)")
-                if len(self._waiting) == self._members:
+                if n == members:
                     if not self._runnable():
                         self._advance()
+                        real_limit = None  # progress
                         continue
                     self._cv.notify_all()  # a member has a frame to read: let it run
+                if real_limit is None:
+                    real_limit = time.monotonic() + self.stall_timeout_s
                 if not self._cv.wait(timeout=1.0) and time.monotonic() > real_limit:
                     raise RuntimeError(
                         f"VirtualClock: no progress for {self.stall_timeout_s:g} s of real time"
-                        f" ({len(self._waiting)} of {self._members} members waiting)")
+                        f" ({len(waiting)} of {self._members} members waiting)")
+                real_limit = max(real_limit, time.monotonic() + self.stall_timeout_s)
             finally:
-                del self._waiting[token]
-            real_limit = max(real_limit, time.monotonic() + self.stall_timeout_s)
+                del waiting[token]
 
     def _runnable(self) -> bool:
         """A waiting member can go on at the current time (its deadline has come or a frame
         waits for it): it has been woken and will leave its wait."""
-        return any(d <= self._t or self._pending(b) for d, b in self._waiting.values())
+        t, pending = self._t, self._pending
+        return any(d <= t or pending(b) for d, b in self._waiting.values())
 
     def _advance(self) -> None:
         """Every member waits with nothing to read: an attached loop with a frame waiting runs
         now; else time moves to the earliest attached loop's wake-up, timer or deadline."""
-        for loop in self._inline:
+        inline = self._inline
+        for loop in inline:
             if self._pending(loop.bus):
                 self._poll(loop)
                 return
-        t_next = min(d for d, _ in self._waiting.values())
+        waiting = self._waiting
+        t_next = (next(iter(waiting.values()))[0] if len(waiting) == 1
+                  else min(d for d, _ in waiting.values()))
         timers = self._timers
         while timers and timers[0][2].cancelled:
             heapq.heappop(timers)
-        due = min(self._inline, key=lambda lp: lp.wake_at(), default=None)
-        if due is not None and due.wake_at() <= t_next and (
-                not timers or due.wake_at() <= timers[0][0]):
-            self._move(due.wake_at())
+        due = (None if not inline else inline[0] if len(inline) == 1
+               else min(inline, key=lambda lp: lp.wake_at()))
+        wake = math.inf if due is None else due.wake_at()
+        if due is not None and wake <= t_next and (not timers or wake <= timers[0][0]):
+            self._move(wake)
             self._poll(due)
         elif timers and timers[0][0] <= t_next:
             t_fire, _, tm, fn = heapq.heappop(timers)
@@ -346,6 +369,10 @@ class VirtualClock:
 
     def _move(self, t: float) -> None:
         if t > self._t:
+            if self.pace:  # lockstep: not ahead of the wall clock
+                d = self._wall0 + (t - self.t0) * self.pace - time.perf_counter()
+                if d > 0:
+                    time.sleep(d)
             self._t = t
             self.steps += 1
             self._spins = 0

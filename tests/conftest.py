@@ -22,10 +22,35 @@ preload()
 _KERNEL_MISSING = pytest.StashKey[str]()
 
 
+def pytest_addoption(parser):
+    parser.addoption(
+        "--virtual-clock-pace", type=float, default=0.0, metavar="PACE",
+        help="every rig_bridge VirtualClock the tests make runs at this pace (real seconds per"
+        " simulated second; 1: in lockstep with the wall clock, the real-time run of the same"
+        " replay; default 0: as fast as the computation allows). For timing the simulated"
+        " clock against real time (docs/benchmarks.md); the tests assert the same either way.")
+
+
 def pytest_configure(config):
     config.addinivalue_line(
         "markers", "needs_kernel(driver=False): needs the compiled kernel (with driver: the "
         "compiled analysis driver too); skipped without it, failed when VFS_REQUIRE_KERNEL=1")
+    pace = config.getoption("--virtual-clock-pace")
+    if pace:
+        _pace_virtual_clocks(pace)
+
+
+def _pace_virtual_clocks(pace: float) -> None:
+    """VirtualClock's default ``pace`` for this session (--virtual-clock-pace)."""
+    from rig_bridge import clock
+
+    init = clock.VirtualClock.__init__
+
+    def paced(self: Any, *args: Any, **kw: Any) -> None:
+        kw.setdefault("pace", pace)
+        init(self, *args, **kw)
+
+    clock.VirtualClock.__init__ = paced  # type: ignore[method-assign]
 
 
 @pytest.hookimpl(tryfirst=True)
