@@ -316,8 +316,8 @@ class Bridge:
         und = max(st.flagged_underruns, st.reports.underruns)
         if und > c["underruns"]:
             self._underruns(st, und, S)
-        ux, uy, vx, vy, W = (float(m[k]) for k in ("ux", "uy", "vx", "vy", "W"))
-        Fx, Fy = float(m["Fx"]), float(m["Fy"])
+        ux, uy, vx, vy = float(m["ux"]), float(m["uy"]), float(m["vx"]), float(m["vy"])
+        W, Fx, Fy = float(m["W"]), float(m["Fx"]), float(m["Fy"])
         meas = Measurement(seq=S, t=S * self.dt, t_rig=S * self.dt, ux=ux, uy=uy, vx=vx, vy=vy,
                            W=W, Fx=Fx, Fy=Fy, temperature=float(m.get("temperature", 0.0)),
                            status=status, rtt=rtt if rtt == rtt else -1.0,

@@ -135,6 +135,12 @@ class RigPhysics:
         self.estop = False
         self.saturated = False
         self._base_mu = self._ring_mus(spec) if spec is not None else []
+        # the servo's constants (the rig description is frozen): bandwidth [rad/s], damping,
+        # the saturation limits, the vertical lag [s]; the lag's factor per time step
+        lim, act = rig.limits, rig.actuator
+        self._servo = (2 * math.pi * act.bandwidth_Hz, act.damping, 1.2 * lim.v_max_m_s,
+                       1.2 * lim.a_max_m_s2, max(act.vertical_tau_s, 1e-9))
+        self._lag: dict[float, float] = {}
 
     @staticmethod
     def _ring_mus(spec: BearingSpec) -> list[tuple[str, float]]:
@@ -162,11 +168,7 @@ class RigPhysics:
              ) -> None:
         """Advance by ``dt`` [s] towards the command position ``cmd`` [m] with the velocity
         feed-forward ``vff`` [m/s] and the vertical load command ``W`` [N]."""
-        lim = self.rig.limits
-        act = self.rig.actuator
-        wn = 2 * math.pi * act.bandwidth_Hz
-        z = act.damping
-        vmax, amax = 1.2 * lim.v_max_m_s, 1.2 * lim.a_max_m_s2
+        wn, z, vmax, amax, tau = self._servo
         self.saturated = False
         for i in range(2):
             if self.estop:
@@ -184,8 +186,10 @@ class RigPhysics:
             self.a[i] = (v - self.v[i]) / dt
             self.v[i] = v
             self.x[i] += v * dt
-        tau = max(act.vertical_tau_s, 1e-9)
-        self.W += (W - self.W) * (1.0 - math.exp(-dt / tau))
+        lag = self._lag.get(dt)
+        if lag is None:
+            lag = self._lag[dt] = 1.0 - math.exp(-dt / tau)
+        self.W += (W - self.W) * lag
         vx, vy = self.v
         if self.el is None:
             return
@@ -272,6 +276,7 @@ class RigSimulator:
         self._underrun_flag = False
         self._exit_at_rest = False
         self._cmd_prev = (0.0, 0.0)
+        self._status_every = ctl.status_every(self.rate)  # ticks between RIG_STATUS (at RUN)
         # the loop's own state (_loop_start)
         self._last_rx = self._next_hb = 0.0
         self._hb_seq = 0
@@ -328,10 +333,11 @@ class RigSimulator:
         return t1 is not None and any(a <= now - t1 < a + d for a, d in self.opt.silence)
 
     def _send(self, f: C.Frame, now: float | None = None) -> None:
-        if self.opt.frame_loss and self.rng.random() < self.opt.frame_loss:
+        opt = self.opt
+        if opt.frame_loss and self.rng.random() < opt.frame_loss:
             self.stats["dropped_tx"] += 1
             return
-        if self.opt.silence and self._silent(self.clock.now() if now is None else now):
+        if opt.silence and self._silent(self.clock.now() if now is None else now):
             self.stats["silenced"] += 1
             return
         try:
@@ -559,6 +565,7 @@ class RigSimulator:
                              0.25 * self.rig.limits.a_max_m_s2)
         self.player.start(0.0, 0.0, W)
         self.running, self.tick, self._t_run = True, 0, t_run
+        self._status_every = ctl.status_every(self.rate)
         self._level_min = C.LEVEL_COMPLETE
         self._underrun_flag = False
         self._cmd_prev = (0.0, 0.0)
@@ -597,7 +604,7 @@ class RigSimulator:
         done = pl.end_seq is not None and self.buffer.high >= pl.end_seq
         level = C.LEVEL_COMPLETE if done else self.buffer.level(j + 1)
         self._level_min = min(self._level_min, level)
-        if j % self.rig.controller.status_every(self.rate) == 0 and not ended:
+        if j % self._status_every == 0 and not ended:
             self._send(self.codec.encode_status(j, level, self._level_min, pl.underruns), now)
             self._level_min = C.LEVEL_COMPLETE
         st["ticks"] = j + 1
