@@ -137,6 +137,11 @@ def _no_constant(name: str) -> Any:
     raise ValueError(f"{name} is not JSON")
 
 
+#: ``json.loads(raw, parse_constant=_no_constant)`` builds a decoder per call (a keyword
+#: argument): the one decoder, with bytes decoded as ``json.loads`` decodes them
+_DECODER = json.JSONDecoder(parse_constant=_no_constant)
+
+
 def load_json(data: bytes | str, max_depth: int = MAX_DEPTH,
               max_bytes: int = MAX_MESSAGE_BYTES) -> Any:
     """Decode one JSON text, bounded: :class:`MessageError` (``"over 1048576 bytes"``,
@@ -146,7 +151,7 @@ def load_json(data: bytes | str, max_depth: int = MAX_DEPTH,
     if len(raw) > max_bytes:
         raise MessageError(f"over {max_bytes} bytes")
     try:
-        val = json.loads(raw, parse_constant=_no_constant)
+        val = _DECODER.decode(raw.decode(json.detect_encoding(raw), "surrogatepass"))
     except RecursionError:  # the C decoder's own guard, at about the interpreter's limit
         raise MessageError(f"nested deeper than {max_depth}") from None
     except ValueError:  # invalid JSON or UTF-8, an int of too many digits
@@ -209,7 +214,14 @@ def check_message(msg: Any, schema: Mapping[str, Any]) -> dict[str, Any]:
     out = dict(msg)
     for k, sch in schema.get("properties", {}).items():
         if k in msg:
-            out[k] = _value(msg[k], sch, k)
+            v = msg[k]
+            kind = sch.get("type")
+            # the common cases at once (what _value returns for them: the value itself)
+            if kind == "number" and type(v) is float and -MAX_MAGNITUDE <= v <= MAX_MAGNITUDE:
+                continue  # finite (NaN and inf fail the comparison) and within the bound
+            if kind == "integer" and type(v) is int and -MAX_INTEGER <= v <= MAX_INTEGER:
+                continue
+            out[k] = _value(v, sch, k)
     return out
 
 
