@@ -171,7 +171,9 @@ def test_setpoint_beyond_limits_sends_nothing(tmp_path):
         with pytest.raises(RigLimitError, match="ux_max_m"):
             replay(bad, "table2.5-group1-proto1", interface="virtual", channel=chan,
                    log=tmp_path / "x.mcap")
-        assert listener.recv(timeout=0.2) is None
+        # python-can's virtual bus hands a sent frame to the listener's queue in send():
+        # no wait needed to see that nothing was sent
+        assert listener.recv(timeout=0.0) is None
         assert not (tmp_path / "x.mcap").exists()
     finally:
         listener.shutdown()
