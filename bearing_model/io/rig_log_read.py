@@ -28,6 +28,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import struct
+import zlib
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -89,17 +91,33 @@ def scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) 
     """Read every record with mcap's ``StreamReader`` (CRCs checked; works on killed,
     footer-less files), stopping at the first of ``errors``, which is kept in ``error``. The
     file is bounded first (:func:`check_size`); no record may claim more than the file holds."""
-    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     size = check_size(path)
     s = Scan()
     topics: dict[int, str] = {}
+    append = s.messages.append
     with open(path, "rb") as fh:
         try:
-            for rec in StreamReader(fh, validate_crcs=True,
+            for rec in StreamReader(fh, validate_crcs=True, emit_chunks=True,
                                     record_size_limit=max(size, 1)).records:
-                if isinstance(rec, Message):
+                if isinstance(rec, Chunk):
+                    msgs = _chunk_messages(rec)
+                    if msgs is not None:  # the common chunk: messages only, read at once
+                        for cid, log_time, data, publish_time in msgs:
+                            append((topics.get(cid, f"#{cid}"), log_time, data, publish_time))
+                        continue
+                    for crec in _breakup_chunk(rec):  # anything else: mcap's own reading
+                        if isinstance(crec, Message):
+                            append((topics.get(crec.channel_id, f"#{crec.channel_id}"),
+                                    crec.log_time, crec.data, crec.publish_time))
+                        elif isinstance(crec, Channel):
+                            s.channels[crec.id] = crec
+                            topics[crec.id] = crec.topic
+                        elif isinstance(crec, Schema):
+                            s.schemas[crec.id] = crec
+                elif isinstance(rec, Message):
                     s.messages.append((topics.get(rec.channel_id, f"#{rec.channel_id}"),
                                        rec.log_time, rec.data, rec.publish_time))
                 elif isinstance(rec, Channel):
@@ -116,6 +134,45 @@ def scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) 
         except errors as exc:  # truncated tail after a kill, or not MCAP at all
             s.error = exc
     return s
+
+
+_MESSAGE_OPCODE = 0x05
+_RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
+_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+
+
+def _breakup_chunk(chunk: Any) -> list[Any]:
+    """The records of ``chunk`` as mcap's ``StreamReader`` gives them (its CRC checked)."""
+    from mcap.stream_reader import breakup_chunk
+
+    return breakup_chunk(chunk, validate_crc=True)
+
+
+def _chunk_messages(chunk: Any) -> list[tuple[int, int, bytes, int]] | None:
+    """``(channel id, log time, data, publish time)`` of every record of an uncompressed
+    ``chunk`` whose CRC holds and whose records are all whole messages (what the rig-log
+    writer writes), read with one struct per record; None for any other chunk, which
+    :func:`_breakup_chunk` reads (and raises on) as mcap does. mcap's own reader costs about ten
+    times as much per message (a stream object, a dataclass, several reads per record)."""
+    data = chunk.data
+    if chunk.compression != "" or (chunk.uncompressed_crc != 0
+                                   and zlib.crc32(data) != chunk.uncompressed_crc):
+        return None
+    out = []
+    pos, end = 0, len(data)
+    head, msg_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+    view = memoryview(data)
+    while pos < end:
+        if end - pos < 9:
+            return None
+        opcode, length = head(data, pos)
+        body = pos + 9
+        if opcode != _MESSAGE_OPCODE or length < 22 or body + length > end:
+            return None
+        cid, _seq, log_time, publish_time = msg_head(data, body)
+        out.append((cid, log_time, bytes(view[body + 22:body + length]), publish_time))
+        pos = body + length
+    return out
 
 
 # --------------------------------------------------------------------------------------------
