@@ -208,7 +208,11 @@ def load_json(data: bytes | str, max_depth: int = MAX_DEPTH,
     if len(raw) > max_bytes:
         raise MessageError(f"over {max_bytes} bytes")
     try:
-        val = _DECODER.decode(raw.decode(json.detect_encoding(raw), "surrogatepass"))
+        # json.loads's encoding detection: a text opening with "{" then not a NUL byte is
+        # UTF-8 (no BOM or UTF-16/32 pattern can start so)
+        enc = ("utf-8" if raw[:1] == b"{" and raw[1:2] != b"\x00"
+               else json.detect_encoding(raw))
+        val = _DECODER.decode(raw.decode(enc, "surrogatepass"))
     except RecursionError:  # the C decoder's own guard, at about the interpreter's limit
         raise MessageError(f"nested deeper than {max_depth}") from None
     except ValueError:  # invalid JSON or UTF-8, an int of too many digits
