@@ -211,12 +211,12 @@ def test_hybrid_bridge_on_the_virtual_clock(setup5: HybridSetup) -> None:
 
     from rig_bridge.clock import VirtualClock
     from rig_bridge.hybrid.bridge import run_hybrid
-    from rig_bridge.link.transport import open_bus
+    from rig_bridge.link.transport import local_pair
     from rig_bridge.sim.simulator import RigSimulator, SimOptions
 
     clock = VirtualClock()
     chan = f"vfs-hybrid-{uuid.uuid4().hex[:8]}"
-    bus_rig, bus_br = open_bus("virtual", chan), open_bus("virtual", chan)
+    bus_rig, bus_br = local_pair(chan)  # the in-process channel of a virtual-clock run
     sim = RigSimulator(bus_rig, MODEL, None, SimOptions(rate=setup5.options.rate), clock=clock)
     sim.start()
     try:
