@@ -4,6 +4,8 @@ SI units throughout (m, N, s, kg). Horizontal forces are the bearing's resisting
 for positive displacement in steady sliding; the vertical load W is positive in compression.
 """
 
+from . import about
+from .about import __version__ as __version__
 from .bearing import UniaxialVFS, VFSBearing
 from .element import Params, Response, State, trial
 from .errors import (
@@ -27,7 +29,7 @@ from .friction import (
 from .simulate import simulate
 from .spec import BearingSpec, Ring, list_presets, load_bearing, save_bearing
 
-__version__ = "0.1.0"
+about.warn_if_reference_path()
 
 __all__ = [
     "BearingSpec",

@@ -33,6 +33,7 @@ from typing import Any, NamedTuple, NoReturn
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from bearing_model.about import __version__
 from bearing_model.io import CSV_ALIASES
 from bearing_model.units import G
 
@@ -178,7 +179,7 @@ class Slave(Fmi2Slave):
     """
 
     author = "vfs-twin"
-    version = "0.1.0"
+    version = __version__
     license = "MIT"
     inputs: tuple[Var, ...] = ()
     outputs: tuple[Var, ...] = ()

@@ -194,6 +194,10 @@ def bake(spec: Any, template: Path, out: Path, source: str) -> Path:
                             .encode()).digest()
     tok = "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
     root.set(key, tok)
+    from bearing_model.about import generator
+
+    root.set("generationTool", f"{generator()} fmu_src/bake.py (template: "
+             f"{root.get('generationTool', '?')})")
     name = spec.meta.get("name") if hasattr(spec, "meta") else None
     root.set("description", f"{root.get('description', '')} Baked bearing: {name or source} "
              "(start values of R, r0, n_rings, ring[i].*, activation_displacement).")

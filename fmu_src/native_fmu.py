@@ -38,7 +38,7 @@ from typing import Any
 from xml.dom.minidom import parseString
 from xml.etree import ElementTree as ET
 
-from bearing_model import kernel
+from bearing_model import about, kernel
 from bearing_model.errors import VFSError
 from fmu_src.fmu_docs import documentation
 
@@ -267,9 +267,9 @@ def model_description(table: list[Variable], fmi: int, tok: str, base_units: dic
     root.set("guid" if fmi == 2 else "instantiationToken", tok)
     root.set("description", description)
     root.set("author", "vfs-twin")
-    root.set("version", "0.1.0")
+    root.set("version", about.version())
     root.set("license", "MIT")
-    root.set("generationTool", "vfs-twin fmu_src/native_fmu.py")
+    root.set("generationTool", f"{about.generator()} fmu_src/native_fmu.py")
     root.set("variableNamingConvention", "structured")
     cs = ET.SubElement(root, "CoSimulation", modelIdentifier=MODEL)
     cs.set("canHandleVariableCommunicationStepSize", "true")

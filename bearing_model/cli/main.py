@@ -173,12 +173,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (--help: usage)\n")
 
 
+class _Version(argparse.Action):
+    """``vfs --version``: :func:`bearing_model.about.version_text`."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        from ..about import version_text
+
+        print(version_text())
+        parser.exit(0)
+
+
 def _build(modules: Sequence[str]) -> tuple[argparse.ArgumentParser, dict[str, str]]:
     parser = _Parser(
         prog=_PROG,
         description="Variable Friction System bearings: simulate, analyse, design, test, calibrate."
         " SI units (m, N, s, kg); vertical load positive in compression.",
     )
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="print the version, the kernel ABI and whether the compiled "
+                        "kernel is loaded, and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     loaded: list[ModuleType] = []
     skipped: dict[str, str] = {}
@@ -219,6 +233,11 @@ def build_parser(modules: Sequence[str] | None = None) -> argparse.ArgumentParse
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``vfs`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["--version"]:  # without importing every command module
+        from ..about import version_text
+
+        print(version_text())
+        return 0
     first = next((a for a in argv if not a.startswith("-")), None) or ""
     # this distribution's commands are found without looking at the others (start-up)
     wanted = own_commands().get(first) or (commands().get(first) if first else None)

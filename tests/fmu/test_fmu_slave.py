@@ -173,7 +173,8 @@ def modified_structure(tmp_path_factory):
     shutil.copytree(ROOT / "fmu_src", repo / "fmu_src",
                     ignore=shutil.ignore_patterns("__pycache__"))
     (repo / "bearing_model").mkdir()
-    shutil.copy2(ROOT / "bearing_model" / "units.py", repo / "bearing_model" / "units.py")
+    for f in ("units.py", "about.py"):  # what the helper imports (G, the version)
+        shutil.copy2(ROOT / "bearing_model" / f, repo / "bearing_model" / f)
     helper = repo / "fmu_src" / "_vfs_slave.py"
     helper.write_text(helper.read_text() + _MODIFICATION)
     dest = repo / "dist"
