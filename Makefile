@@ -10,10 +10,12 @@ BIN := $(VENV)/bin
 LOCK := requirements.lock
 LOCKED := $(VENV)/.locked
 STAMP := $(VENV)/.installed
-# the build tools next to every extra of pyproject.toml (the extras by use and the test tools)
-LOCK_TOOLS := pip 'setuptools>=84.2' 'wheel>=0.48' uv
+# the build tools next to every extra of pyproject.toml (the extras by use and the test tools);
+# build, auditwheel and patchelf (auditwheel repair needs it) make the wheel (make wheel)
+LOCK_TOOLS := pip 'setuptools>=84.2' 'wheel>=0.48' uv 'build>=1.6' 'auditwheel>=6.8' \
+	'patchelf>=0.19'
 
-.PHONY: demo test test-realtime test-wine lint typecheck bench fmu lock clean
+.PHONY: demo test test-realtime test-wine test-wheel lint typecheck bench fmu wheel lock clean
 
 $(LOCKED): $(LOCK)
 	rm -rf $(VENV)
@@ -60,10 +62,34 @@ bench: $(STAMP)
 fmu: $(STAMP)
 	$(BIN)/python build.py
 
+# the sdist and the wheel in dist/ (docs/install.md): the prebuilt native FMU templates (FMI 2 and
+# 3, for WHEEL_PLATFORMS: win64 is cross-compiled by zig from the lock, or mingw) are built into
+# fmu_src/templates/ (package data, git-ignored), then `python -m build` (pyproject-build) with the lock's build
+# tools (no isolation; it builds the sdist, then the wheel from the sdist), then auditwheel
+# repairs the linux wheel to a manylinux tag (the kernel needs only libc and libm)
+WHEEL_PLATFORMS ?= linux64,win64
+wheel: $(STAMP)
+	rm -rf fmu_src/templates build/wheel-templates dist/vfs_twin-*
+	$(BIN)/python build.py --only native --dest build/wheel-templates --platforms $(WHEEL_PLATFORMS)
+	mkdir -p fmu_src/templates
+	cp -r build/wheel-templates/native/fmi2 build/wheel-templates/native/fmi3 fmu_src/templates/
+	@# pyproject-build is `python -m build`, which the checkout's build.py would shadow
+	$(BIN)/pyproject-build --no-isolation --outdir dist .
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/auditwheel repair --wheel-dir dist \
+		dist/vfs_twin-*-linux_x86_64.whl
+	rm dist/vfs_twin-*-linux_x86_64.whl
+	$(BIN)/auditwheel show dist/vfs_twin-*-manylinux*.whl
+	ls -l dist/vfs_twin-*
+
+# the wheel's acceptance (tests/test_wheel.py): make wheel, then the tests that install it into a
+# fresh venv outside the checkout (also run by make test, which builds a wheel of its own)
+test-wheel: wheel
+	VFS_WHEEL_DIST=dist $(BIN)/python -m pytest -q tests/test_wheel.py --durations=5
+
 # opt-in Windows check: the win64 build of the C host and FMU under wine (apt-get install wine64;
 # the first start creates the wine prefix, ~10 s); also writes docs/fmu-compatibility.md
 test-wine: $(STAMP)
 	VFS_TEST_WINE=1 VFS_FMU_COMPAT_WRITE=1 $(BIN)/python -m pytest -q tests/fmu/test_native_fmu.py tests/fmu/test_native_hosts.py
 
 clean:
-	rm -rf dist build out *.egg-info
+	rm -rf dist build out *.egg-info fmu_src/templates

@@ -175,8 +175,30 @@ def documentation(model_description: bytes, *, native: bool, bundled: Iterable[s
 # ------------------------------------------------------------------------------ licenses
 
 def project_license() -> bytes:
-    """The project's license text (the repository's LICENSE)."""
+    """The project's license text (the repository's LICENSE; in an installed wheel, the one
+    its dist-info carries)."""
+    if not LICENSE.is_file():
+        text = _dist_license("vfs-twin")
+        if text is not None:
+            return text
     return LICENSE.read_bytes()
+
+
+def _project() -> dict:
+    """pyproject.toml's ``project`` table; in an installed wheel (no pyproject.toml beside the
+    packages) the same fields from the distribution's metadata: ``dependencies``,
+    ``optional-dependencies`` (the Requires-Dist lines, markers dropped) and
+    ``requires-python``."""
+    path = ROOT / "pyproject.toml"
+    if path.is_file():
+        return dict(tomllib.loads(path.read_text())["project"])
+    try:
+        meta = md.metadata("vfs-twin")
+    except md.PackageNotFoundError:
+        return {}
+    reqs = [r.split(";", 1)[0].strip() for r in meta.get_all("Requires-Dist") or []]
+    return {"dependencies": [r for r in reqs if not r.startswith("vfs-twin")],
+            "optional-dependencies": {}, "requires-python": meta["Requires-Python"] or ""}
 
 
 def _dist_license(dist: str) -> bytes | None:
@@ -289,7 +311,7 @@ def imported_packages(files: Iterable[Path], bundled: Iterable[str], slave: Iter
 def _requirements() -> dict[str, str]:
     """Distribution name (lower case) -> version range, from pyproject.toml (dependencies and
     every extra)."""
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    project = _project()
     reqs = list(project.get("dependencies", []))
     for extra in project.get("optional-dependencies", {}).values():
         reqs += extra
@@ -310,7 +332,7 @@ def external_dependencies(model: str, required: Iterable[str],
     vi = sys.version_info
     lib = sysconfig.get_config_var("LDLIBRARY") or f"libpython{vi.major}.{vi.minor}.so"
     ranges = _requirements()
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    project = _project()
     lines = [
         f"External dependencies of {model}.fmu (pythonfmu {md.version('pythonfmu')}), "
         "generated at build time from the build's environment.",

@@ -20,7 +20,7 @@ GROUP, commands, own_commands = cli_main.GROUP, cli_main.commands, cli_main.own_
 
 ROOT = Path(__file__).resolve().parents[2]
 ALL = ("simulate", "presets", "analyze", "design", "rig-sim", "replay", "view", "calibrate",
-       "report", "study", "hybrid")
+       "report", "study", "hybrid", "fmu")
 
 
 def _table() -> dict[str, str]:
@@ -67,12 +67,14 @@ def test_help_lists_every_command_in_workflow_order() -> None:
               if ln.startswith("    ") and ln.split()[0] in ALL]
     assert sorted(listed) == sorted(ALL)
     core = [c for c in listed if c not in ("rig-sim", "replay", "view", "hybrid")]
-    assert core == ["simulate", "presets", "analyze", "design", "calibrate", "report", "study"]
+    assert core == ["simulate", "presets", "analyze", "design", "calibrate", "report", "study",
+                    "fmu"]
 
 
 @pytest.mark.parametrize("argv", [[c] for c in ALL] + [["design", k] for k in
                                                          ("avfs", "fps", "simplified")]
-                         + [["study", "run"], ["study", "report"]])
+                         + [["study", "run"], ["study", "report"], ["fmu", "bake"],
+                            ["fmu", "build"]])
 def test_every_subcommand_help(argv, capsys) -> None:
     with pytest.raises(SystemExit) as exc:
         vfs([*argv, "--help"])

@@ -23,6 +23,7 @@ from fmu_testlib import IN, ROOT, Slave, drive
 import build
 from bearing_model import load_bearing, save_bearing, simulate
 from bearing_model.units import G
+from fmu_src import builder
 
 pytestmark = pytest.mark.integration
 
@@ -274,7 +275,7 @@ def test_runtime_files_follow_the_import_closure(tmp_path, monkeypatch):
     script = tmp_path / "src" / "slave.py"
     script.parent.mkdir()
     script.write_text("import pkgx\n")
-    monkeypatch.setattr(build, "ROOT", tmp_path)
+    monkeypatch.setattr(builder, "ROOT", tmp_path)
     got = {p.relative_to(tmp_path).as_posix() for p in build.runtime_files(script, "pkgx")}
     assert got == {"pkgx/__init__.py", "pkgx/a.py", "pkgx/b.py", "pkgx/data/table.json",
                    "pkgx/_kernel.cpython-311-x86_64-linux-gnu.so"}
