@@ -31,6 +31,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from bearing_model import about
 from bearing_model.io import rig_log
 from bearing_model.io.rig_log import DEFAULT_CHUNK_SIZE, TOPICS
 from bearing_model.spec import BearingSpec
@@ -352,6 +353,7 @@ def log_metadata(protocol: Protocol, spec: BearingSpec, rig: RigDescription,
     ctl = rig.controller
     meta: dict[str, dict[str, Any]] = {
         "vfs_rig_log": {"producer": "vfs-twin rig_bridge",
+                        "producer_version": about.version(),
                         "control_rate_Hz": float(opt.rate),
                         "can_variant": "fd" if opt.fd else "classic",
                         "interface": bus_info.get("interface", ""),

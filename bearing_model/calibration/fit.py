@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import about
 from ..errors import InputError
 from ..friction import FRICTION_LAWS, Mokha, mu_array
 from ..spec import BearingSpec
@@ -99,6 +100,7 @@ class FitResult:
             return float(v) if math.isfinite(v) else None
 
         return _finite({
+            "written_by": about.generator(),
             "law": self.law,
             "mode": "shared" if self.shared else "per-ring",
             "params": {k: f(v) for k, v in self.params.items()},
