@@ -9,9 +9,11 @@ pyproject.toml. If no C compiler is available the build still succeeds (``option
 bearing_model runs on its pure-Python reference path.
 """
 
+import shutil
 from pathlib import Path
 
 from setuptools import Extension, setup
+from setuptools.command.build_py import build_py
 
 HERE = Path(__file__).resolve().parent
 KERNEL = "bearing_model/kernel"
@@ -23,10 +25,31 @@ def kernel_files(pattern: str) -> list[str]:
     return sorted(p.relative_to(HERE).as_posix() for p in (HERE / KERNEL).glob(pattern))
 
 
+#: the README's sample inputs (examples/data/, the sdist has them: MANIFEST.in), shipped in
+#: the wheel as bearing_model/sample_data/ for `vfs examples DIR`
+SAMPLES = ("bearing.json", "history.csv", "ground-motion.csv", "protocol.json", "specimen.json",
+           "rig-log.mcap")
+
+
+class BuildPy(build_py):
+    """build_py that adds the sample inputs to the built package (not in an editable install:
+    there `vfs examples` reads examples/data/ of the checkout)."""
+
+    def run(self) -> None:
+        super().run()
+        if getattr(self, "editable_mode", False):
+            return
+        dest = Path(self.build_lib) / "bearing_model" / "sample_data"
+        dest.mkdir(parents=True, exist_ok=True)
+        for name in SAMPLES:
+            shutil.copyfile(HERE / "examples" / "data" / name, dest / name)
+
+
 KERNEL_SOURCES = kernel_files("*.c")
 KERNEL_HEADERS = kernel_files("*.h")
 
 setup(
+    cmdclass={"build_py": BuildPy},
     ext_modules=[
         Extension(
             "bearing_model._fastcore",

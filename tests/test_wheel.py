@@ -39,8 +39,8 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 #: what the sdist is made of
-SOURCES = ("pyproject.toml", "setup.py", "README.md", "LICENSE", "build.py", "bearing_model",
-           "rig_bridge", "fmu_src")
+SOURCES = ("pyproject.toml", "setup.py", "MANIFEST.in", "README.md", "LICENSE", "build.py",
+           "bearing_model", "rig_bridge", "fmu_src", "examples")
 MAX_WHEEL_BYTES = 5 * 1024 * 1024
 W = 1.0e6
 
@@ -61,7 +61,7 @@ def _build_dists(work: Path) -> Path:
     """sdist and wheel of a copy of the checkout's sources (no __pycache__, no compiled
     kernel, no templates of an earlier make wheel), with freshly built linux64 templates."""
     src = work / "src"
-    skip = shutil.ignore_patterns("__pycache__", "*.so", "templates", "*.egg-info")
+    skip = shutil.ignore_patterns("__pycache__", "*.so", "templates", "*.egg-info", "sample_data")
     for name in SOURCES:
         p = ROOT / name
         if p.is_dir():
@@ -153,7 +153,9 @@ def test_the_wheel_holds_the_packages_the_kernel_and_the_templates_only(dists: P
     assert bad == []
     for want in ("bearing_model/kernel/vfs_element.c", "fmu_src/builder.py", "fmu_src/cli.py",
                  "fmu_src/native/fmi3.c", "fmu_src/OspSystemStructure.xml",
-                 "rig_bridge/link/rig.dbc", "rig_bridge/watch/view/static/index.html"):
+                 "rig_bridge/link/rig.dbc", "rig_bridge/watch/view/static/index.html",
+                 "bearing_model/sample_data/bearing.json",
+                 "bearing_model/sample_data/rig-log.mcap"):
         assert want in names
     assert any(re.fullmatch(r"bearing_model/_fastcore\.cpython-[^/]+\.so", n) for n in names)
 
@@ -238,6 +240,15 @@ def test_a_clean_venv_runs_the_wheel_without_the_checkout(dists: Path, tmp_path:
     assert r.stdout.startswith(f"vfs-twin {__version__} (Python ")
     assert "installed package" in r.stdout and "kernel ABI 4" in r.stdout
     assert "compiled kernel: loaded" in r.stdout
+
+    # the README's first command, on the samples the package writes
+    r = v.vfs("examples", "data")
+    assert r.returncode == 0, r.stderr
+    assert (v.work / "data" / "rig-log.mcap").read_bytes() == (
+        ROOT / "examples" / "data" / "rig-log.mcap").read_bytes()
+    r = v.vfs("simulate", "--bearing", "data/bearing.json", "--history", "data/history.csv",
+              "--vertical-load", "7.85e5", "--out", "out/first/simulate.csv")
+    assert r.returncode == 0 and r.stdout.startswith("peak force "), r.stderr
 
     t = np.round(np.arange(0.0, 2.0 + 5e-4, 1e-3), 12)
     ux = 0.2 * np.sin(np.pi * t)

@@ -19,8 +19,8 @@ cli_main = importlib.import_module("bearing_model.cli.main")
 GROUP, commands, own_commands = cli_main.GROUP, cli_main.commands, cli_main.own_commands
 
 ROOT = Path(__file__).resolve().parents[2]
-ALL = ("simulate", "presets", "analyze", "design", "rig-sim", "replay", "view", "calibrate",
-       "report", "study", "hybrid", "fmu")
+ALL = ("examples", "simulate", "presets", "analyze", "design", "rig-sim", "replay", "view",
+       "calibrate", "report", "study", "hybrid", "fmu")
 
 
 def _table() -> dict[str, str]:
@@ -67,8 +67,8 @@ def test_help_lists_every_command_in_workflow_order() -> None:
               if ln.startswith("    ") and ln.split()[0] in ALL]
     assert sorted(listed) == sorted(ALL)
     core = [c for c in listed if c not in ("rig-sim", "replay", "view", "hybrid")]
-    assert core == ["simulate", "presets", "analyze", "design", "calibrate", "report", "study",
-                    "fmu"]
+    assert core == ["examples", "simulate", "presets", "analyze", "design", "calibrate", "report",
+                    "study", "fmu"]
 
 
 @pytest.mark.parametrize("argv", [[c] for c in ALL] + [["design", k] for k in
@@ -119,7 +119,7 @@ def test_without_metadata_and_pyproject_the_package_modules_are_commands(monkeyp
     monkeypatch.setattr(cli_main, "_source_tree_commands", lambda: {})
     table = commands()
     assert table == {n: f"bearing_model.cli.{n}" for n in
-                     ("analyze", "calibrate", "design", "simulate", "study")}
+                     ("analyze", "calibrate", "design", "examples", "simulate", "study")}
 
 
 def _plugin(tmp_path, monkeypatch, body: str) -> None:
