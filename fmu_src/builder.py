@@ -413,9 +413,21 @@ TEMPLATES = SRC / "templates"
 
 def packaged_template(fmi: int) -> Path | None:
     """The prebuilt native FMU of FMI version ``fmi`` in the package, or None (a checkout
-    before ``make wheel``, an sdist built without them)."""
+    before ``make wheel``, an sdist built without them). In a source checkout a template older
+    than a source it is built from (``make wheel`` made it, the C or the slave changed since)
+    is stale: None."""
+    from bearing_model import about, kernel
+    from fmu_src.native_fmu import CORE_SOURCES, NATIVE, SLAVE
+
     p = TEMPLATES / f"fmi{fmi}" / "VFSBearing.fmu"
-    return p if p.is_file() else None
+    if not p.is_file():
+        return None
+    if about.source_checkout() is not None:
+        sources = [*NATIVE.glob("*.[ch]"), *CORE_SOURCES, *kernel.HEADERS, SLAVE,
+                   SRC / "_vfs_slave.py"]
+        if max(f.stat().st_mtime for f in sources) > p.stat().st_mtime:
+            return None
+    return p
 
 
 @contextmanager
