@@ -185,7 +185,10 @@ def _calibration_block(res: Any, args: argparse.Namespace, log: Any, rec: Any) -
                        "compensation": rec.meta.get("compensation"),
                        "smooth_s": args.smooth, "kinematics": args.kinematics,
                        "weight_N": rec.nominal_weight,
-                       "skipped_messages": log.skipped}
+                       "skipped_messages": log.skipped,
+                       # the vfs-twin version that wrote the log (None: an older log)
+                       "log_written_by": (log.metadata.get("vfs_rig_log") or {}).get(
+                           "producer_version")}
     if "rig_effects_source" in log.metadata:
         block["source"]["rig_effects_source"] = log.metadata["rig_effects_source"]
     return block
