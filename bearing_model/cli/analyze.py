@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
 from ..io import atomic_write, command_outputs, write_csv, wrote
+from ..io.plots import plot_analysis, plot_format
 from ..validate import MAX_LOAD, MAX_SAMPLES, options, samples
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
@@ -73,7 +75,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="go on (and count them) when Newton fails at the finest sub-step",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--plot", metavar="FILE", default=None,
+                   help="also draw the isolator loop/orbit, displacement and base shear against "
+                   "time, floor accelerations and drifts, and the energy balance into FILE "
+                   "(.png, .svg, .pdf)")
     p.set_defaults(func=run)
+
+
+#: the energy histories of ``--plot`` (the input and where it went)
+ENERGY_PLOTTED = ("E_input", "E_bearing_dissipated", "E_bearing_recoverable", "E_kinetic",
+                  "E_strain", "E_damping")
 
 
 def format_edps(edp: dict[str, Any], energy: dict[str, Any]) -> str:
@@ -86,11 +97,21 @@ def format_edps(edp: dict[str, Any], energy: dict[str, Any]) -> str:
         f"(V/W {edp['peak_base_shear_over_weight']:.4f})",
     ]
     pfa = edp.get("peak_floor_acceleration", [])
-    if pfa:
-        lines.append("peak floor acceleration     " + ", ".join(f"{a:.4g}" for a in pfa) + " m/s^2")
+    if len(pfa) == 1:  # the rigid mass
+        lines.append(f"peak acceleration           {pfa[0]:.4g} m/s^2 (absolute, isolated mass)")
+    elif pfa:  # levels 0 (the isolation slab) .. n, absolute
+        lines.append("peak floor acceleration     " + ", ".join(
+            f"{'base' if i == 0 else f'floor {i}'} {a:.4g}" for i, a in enumerate(pfa))
+            + " m/s^2 (absolute)")
     pisd = edp.get("peak_interstory_drift", [])
     if pisd:
-        lines.append("peak inter-story drift      " + ", ".join(f"{d:.4g}" for d in pisd) + " m")
+        lines.append("peak inter-story drift      " + ", ".join(
+            f"story {i} {d:.4g}" for i, d in enumerate(pisd, start=1)) + " m")
+    ratios = edp.get("peak_interstory_drift_ratio", [])
+    if ratios:
+        lines.append("peak inter-story drift ratio " + ", ".join(
+            f"story {i} {100 * r:.3g} %" for i, r in enumerate(ratios, start=1))
+            + " (drift / story height)")
     if "peak_temperature" in edp:  # a friction law that heats (ptv)
         lines.append(f"peak surface temperature    {edp['peak_temperature']:.4g} C")
     lines.append(
@@ -111,9 +132,11 @@ def run(args: argparse.Namespace) -> int:
                    "n_bearings": {"integer": True, "ge": 1, "le": MAX_BEARINGS}})
     if args.vertical_dynamic and args.no_vertical:
         raise InputError("use either --vertical-dynamic or --no-vertical", field="--no-vertical")
+    if args.plot:
+        plot_format(args.plot)
     with command_outputs({"--bearing": args.bearing, "--ground-motion": args.ground_motion,
                           "--structure": args.structure},
-                         {"--out": args.out, "--summary": args.summary}):
+                         {"--out": args.out, "--summary": args.summary, "--plot": args.plot}):
         return _run(args, load_structure, load_bearing, load_ground_motion, run_analysis)
 
 
@@ -163,6 +186,12 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
             json.dump(summary, fh, indent=2)
             fh.write("\n")
         wrote(args.summary, "EDPs, energy balance, solver statistics and inputs", args.quiet)
+    if args.plot:
+        energy = tuple(n for n in ENERGY_PLOTTED if n in res.history)
+        plot_analysis(res.history, res.edp, energy, args.plot,
+                      f"{Path(args.bearing).name} under {Path(args.ground_motion).name}")
+        wrote(args.plot, "figure: isolator loop, histories, floors, energy balance",
+              args.quiet)
     print(format_edps(res.edp, res.energy))
     st = res.stats
     if st["subdivided_steps"] or st["unconverged_steps"]:

@@ -28,6 +28,7 @@
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -108,6 +109,26 @@ static ShimState* live_state(Wrapper* w, fmi2FMUstate s, const char* fn)
         return NULL;
     }
     return st;
+}
+
+/* The address of the host's state variable (fmi2FMUstate*, taken by getFMUstate,
+ * deSerializeFMUstate and freeFMUstate), checked before it is dereferenced: NULL, or one of our
+ * states itself where its address belongs (fmusim 0.0.39's freeFMUstate does that: *s would
+ * then be the magic number, an invalid address), is refused. Reading the 8 bytes at s is what
+ * *s reads anyway; no valid pointer equals STATE_MAGIC (not a canonical address). */
+static int bad_state_ptr(Wrapper* w, fmi2FMUstate* s, const char* fn)
+{
+    if (!s) { shim_error(w, "%s: NULL state pointer", fn); return 1; }
+    if (((uintptr_t)s % sizeof(void*)) != 0) {
+        shim_error(w, "%s: state pointer not aligned for a pointer: nothing done", fn);
+        return 1;
+    }
+    if (*(const unsigned long long*)s == STATE_MAGIC) {
+        shim_error(w, "%s: got an FMU state where the address of the host's state variable "
+                   "belongs: nothing done", fn);
+        return 1;
+    }
+    return 0;
 }
 
 static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
@@ -269,7 +290,7 @@ DECL(fmi2Status, fmi2GetFMUstate, fmi2Component c, fmi2FMUstate* s)
     Wrapper* w = live(c);
     REALFN(fmi2GetFMUstate, f);
     if (!w || !f) return fmi2Error;
-    if (!s) { shim_error(w, "getFMUstate: NULL state pointer"); return fmi2Error; }
+    if (bad_state_ptr(w, s, "getFMUstate")) return fmi2Error;
     ShimState* st = NULL;
     if (*s) {
         st = live_state(w, *s, "getFMUstate");
@@ -305,7 +326,9 @@ DECL(fmi2Status, fmi2FreeFMUstate, fmi2Component c, fmi2FMUstate* s)
 {
     Wrapper* w = live(c);
     if (!w) return fmi2Error;
-    if (!s || !*s) return fmi2OK; /* nothing to free */
+    if (!s) return fmi2OK; /* nothing to free */
+    if (bad_state_ptr(w, s, "freeFMUstate")) return fmi2Error;
+    if (!*s) return fmi2OK;
     ShimState* st = live_state(w, *s, "freeFMUstate");
     if (!st) return fmi2Error;
     st->magic = 0;
@@ -375,7 +398,7 @@ DECL(fmi2Status, fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], s
     Wrapper* w = live(c);
     REALFN(fmi2DeSerializeFMUstate, f);
     if (!w || !f) return fmi2Error;
-    if (!s) { shim_error(w, "deSerializeFMUstate: NULL state pointer"); return fmi2Error; }
+    if (bad_state_ptr(w, s, "deSerializeFMUstate")) return fmi2Error;
     if (!b && n) { shim_error(w, "deSerializeFMUstate: NULL serialized state"); return fmi2Error; }
     const char* why = check_blob((const unsigned char*)b, n);
     if (why) { shim_error(w, "deSerializeFMUstate: %s", why); return fmi2Error; }
@@ -394,9 +417,52 @@ DECL(fmi2Status, fmi2DeSerializeFMUstate, fmi2Component c, const fmi2Byte b[], s
 DECL(fmi2Status, fmi2GetDirectionalDerivative, fmi2Component c, const fmi2ValueReference u[], size_t nu,
      const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])
 { FWD(fmi2GetDirectionalDerivative, c, u, nu, z, nz, dv, dz); }
+/* fmi2SetRealInputDerivatives: pythonfmu 0.7 has none (it answers "not supported"). The shim
+ * passes first derivatives to the slave as one fmi2SetReal of the value references
+ * VFS_DERIVATIVE_VR + vr (fmu_src/_vfs_slave.py DERIVATIVE_VR), which the slave takes apart and
+ * checks (an input it extrapolates, a finite value); every other order is refused here. */
+#define VFS_DERIVATIVE_VR 0x40000000u
 DECL(fmi2Status, fmi2SetRealInputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n,
      const fmi2Integer order[], const fmi2Real v[])
-{ FWD(fmi2SetRealInputDerivatives, c, vr, n, order, v); }
+{
+    Wrapper* w = live(c);
+    if (!w) return fmi2Error;
+    if (n == 0) return fmi2OK;
+    if (!vr || !order || !v) {
+        shim_error(w, "fmi2SetRealInputDerivatives: NULL vr, order or value with nvr = %lu",
+                   (unsigned long)n);
+        return fmi2Error;
+    }
+    if (n > 4096) {
+        shim_error(w, "fmi2SetRealInputDerivatives: nvr = %lu: more than 4096 value references",
+                   (unsigned long)n);
+        return fmi2Error;
+    }
+    fmi2ValueReference* code = (fmi2ValueReference*)malloc(n * sizeof *code);
+    if (!code) { shim_error(w, "fmi2SetRealInputDerivatives: out of memory"); return fmi2Error; }
+    for (size_t i = 0; i < n; i++) {
+        if (order[i] != 1) {
+            shim_error(w, "fmi2SetRealInputDerivatives: order %d of value reference %u: only "
+                       "first derivatives (order 1) are accepted: the FMU extrapolates its inputs "
+                       "linearly across a step", (int)order[i], vr[i]);
+            free(code);
+            return fmi2Error;
+        }
+        if (vr[i] >= VFS_DERIVATIVE_VR) {
+            shim_error(w, "fmi2SetRealInputDerivatives: unknown value reference %u", vr[i]);
+            free(code);
+            return fmi2Error;
+        }
+        code[i] = VFS_DERIVATIVE_VR + vr[i];
+    }
+    REALFN(fmi2SetReal, f);
+    if (!f) { free(code); return fmi2Error; }
+    w->errors = 0;
+    fmi2Status s = f(w->real, code, n, v);
+    free(code);
+    if (w->errors && s < fmi2Error) s = fmi2Error;
+    return s;
+}
 DECL(fmi2Status, fmi2GetRealOutputDerivatives, fmi2Component c, const fmi2ValueReference vr[], size_t n,
      const fmi2Integer order[], fmi2Real v[])
 { FWD(fmi2GetRealOutputDerivatives, c, vr, n, order, v); }

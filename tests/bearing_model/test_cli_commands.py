@@ -19,8 +19,8 @@ cli_main = importlib.import_module("bearing_model.cli.main")
 GROUP, commands, own_commands = cli_main.GROUP, cli_main.commands, cli_main.own_commands
 
 ROOT = Path(__file__).resolve().parents[2]
-ALL = ("examples", "simulate", "presets", "analyze", "design", "rig-sim", "replay", "view",
-       "calibrate", "report", "study", "hybrid", "fmu")
+ALL = ("examples", "simulate", "presets", "analyze", "cosim", "design", "rig-sim", "replay",
+       "view", "calibrate", "report", "study", "hybrid", "fmu")
 
 
 def _table() -> dict[str, str]:
@@ -67,8 +67,8 @@ def test_help_lists_every_command_in_workflow_order() -> None:
               if ln.startswith("    ") and ln.split()[0] in ALL]
     assert sorted(listed) == sorted(ALL)
     core = [c for c in listed if c not in ("rig-sim", "replay", "view", "hybrid")]
-    assert core == ["examples", "simulate", "presets", "analyze", "design", "calibrate", "report",
-                    "study", "fmu"]
+    assert core == ["examples", "simulate", "presets", "analyze", "cosim", "design", "calibrate",
+                    "report", "study", "fmu"]
 
 
 @pytest.mark.parametrize("argv", [[c] for c in ALL] + [["design", k] for k in
@@ -119,7 +119,7 @@ def test_without_metadata_and_pyproject_the_package_modules_are_commands(monkeyp
     monkeypatch.setattr(cli_main, "_source_tree_commands", lambda: {})
     table = commands()
     assert table == {n: f"bearing_model.cli.{n}" for n in
-                     ("analyze", "calibrate", "design", "examples", "simulate", "study")}
+                     ("analyze", "calibrate", "cosim", "design", "examples", "simulate", "study")}
 
 
 def _plugin(tmp_path, monkeypatch, body: str) -> None:
@@ -201,3 +201,33 @@ def test_commands_needing_an_uninstalled_extra_are_left_out() -> None:
 def test_the_cli_package_does_not_name_other_packages() -> None:
     for path in (ROOT / "bearing_model" / "cli").glob("*.py"):
         assert "rig_bridge" not in path.read_text(), path
+
+
+@pytest.mark.parametrize(("argv", "want"), [
+    (["--vertcal-load", "1"], "vfs simulate: error: unrecognized arguments: --vertcal-load 1; "
+                              "did you mean --vertical-load?"),
+    (["--vert", "1"], "vfs simulate: error: unrecognized arguments: --vert 1; did you mean "
+                      "--vertical-load? (options are not abbreviated)"),
+    (["--zzzz"], "vfs simulate: error: unrecognized arguments: --zzzz (--help: usage)"),
+])
+def test_an_unknown_option_names_the_subcommand_and_the_option_meant(argv, want, tmp_path,
+                                                                      capsys) -> None:
+    """No abbreviations (argparse's allow_abbrev off): ``--vert`` is refused, naming the
+    option in full; a misspelling gets the closest option; the error is the subcommand's, one
+    line, status 2, and nothing is written."""
+    out = tmp_path / "o.csv"
+    with pytest.raises(SystemExit) as exc:
+        vfs(["simulate", "--bearing", "table2.5-group2", "--history",
+                  str(tmp_path / "h.csv"), "--out", str(out), *argv])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(want) and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_a_mistyped_command_gets_the_command_meant(capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        vfs(["simulat"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'simulat'" in err and "did you mean simulate?" in err

@@ -65,7 +65,14 @@ def test_documentation_in_every_fmu(fmus, path):
         assert cells is not None, name
         assert cells.group(1) == (v["unit"] or "") and cells.group(2) == (v["start"] or ""), name
     assert "resisting force" in page and "positive in compression" in page
-    assert "canInterpolateInputs = false" in page and 'dependencies=""' in page
+    assert 'dependencies=""' in page
+    # the input timing (docs/fmu.md, "Step semantics"): values at t, held or extrapolated
+    assert "are their values at t, the start of the step" in page
+    interp = {"TrivialBearing.fmu": "false", "native/fmi3/VFSBearing.fmu": None}.get(path, "true")
+    assert (f"canInterpolateInputs = {interp}" in page if interp
+            else "FMI 3.0 co-simulation has no input derivatives" in page)
+    if path != "TrivialBearing.fmu":
+        assert "vx is the time derivative of ux" in page
     states = "false" if path == "TrivialBearing.fmu" else "true"
     assert f"canSerializeFMUstate = {states}" in page
     assert "How to run it" in page and "doStep(t, h)" in page
@@ -180,6 +187,63 @@ def test_serialized_state_resumes_in_a_fresh_instance(fmus, kind):
             b.close()
 
 
+_RESUME = r"""
+import sys
+import numpy as np
+sys.path[:0] = [{tests!r}, {root!r}]
+from native_testlib import OUT, Unit, W, orbit
+t, ux, uy, vx, vy = orbit({n}, {h!r})
+b = Unit({path!r}, "b", setup=False)
+st = b.deserialize(open({state!r}, "rb").read())
+b.set_state(st)
+b.free_state(st)
+rows = [b.get_real(OUT)]
+setr = b.fmu.setReal if b.fmi == 2 else b.fmu.setFloat64
+for k in range({k0} + 1, {n} + 1):
+    setr(b.ins, [ux[k], uy[k], vx[k], vy[k], W])
+    b.step(t[k - 1], {h!r})
+    rows.append(b.get_real(OUT))
+assert not b.log, b.log
+open({out!r}, "wb").write(np.array(rows).tobytes())
+b.close()
+"""
+
+
+@pytest.mark.parametrize("kind", list(BEARINGS))
+def test_serialized_state_resumes_in_another_process(fmus, kind, tmp_path):
+    """What fmusim's --final-fmu-state-file / --initial-fmu-state-file do: the serialized state
+    written to a file by one process, read by a new process into a freshly instantiated
+    instance (no setup, no initialization): the row at the state and the next 300 equal A's
+    bitwise."""
+    t, ux, uy, vx, vy = orbit(N_BEFORE + N_AFTER, H)
+    a = Unit(fmus / BEARINGS[kind], "a")
+    try:
+        a.init({"W": W})
+        setr = a.fmu.setReal if a.fmi == 2 else a.fmu.setFloat64
+        rows = []
+        for k in range(1, N_BEFORE + N_AFTER + 1):
+            setr(a.ins, [ux[k], uy[k], vx[k], vy[k], W])
+            a.step(t[k - 1], H)
+            if k == N_BEFORE:
+                st = a.get_state()
+                (tmp_path / "state.bin").write_bytes(a.serialize(st))
+                a.free_state(st)
+            if k >= N_BEFORE:
+                rows.append(a.get_real(OUT))
+    finally:
+        a.close()
+    code = _RESUME.format(tests=str(ROOT / "tests" / "fmu"), root=str(ROOT), n=N_BEFORE + N_AFTER,
+                          h=H, k0=N_BEFORE, path=str(fmus / BEARINGS[kind]),
+                          state=str(tmp_path / "state.bin"), out=str(tmp_path / "rows.bin"))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    got = np.frombuffer((tmp_path / "rows.bin").read_bytes()).reshape(-1, len(OUT))
+    want = np.array(rows)
+    assert got.shape == want.shape == (N_AFTER + 1, len(OUT))
+    assert got[0].tobytes() == want[0].tobytes()  # the first row after resume
+    assert got.tobytes() == want.tobytes()
+
+
 def test_structure_state_resumes_in_a_fresh_instance(fmus):
     """The same for the structure FMU (ShearBuilding), driven by its built-in pulse."""
     from fmu_testlib import Slave
@@ -236,6 +300,61 @@ def test_c_host_resumes_a_serialized_state_in_a_fresh_instance(fmus, tmp_path):
     assert rows[0][:2] == rows[0][2:]  # %.17g: the first row bitwise
     assert all(row[:2] == row[2:] for row in rows)
     assert f"resume steps {N_BEFORE} {N_AFTER}" in r.stdout and "differing 0" in r.stdout
+
+
+# The Reference-FMUs' fmusim 0.0.39 (docs/fmu.md, "Third-party checks") passes the FMU state
+# itself, not the address of its variable, to fmi2FreeFMUstate / fmi3FreeFMUState after it
+# saved or restored a state file: both FMUs crashed on it (the native one dereferenced its own
+# handle, the shim its magic number). The state's address is checked before it is used.
+_WRONG_POINTER = r"""
+import ctypes, sys
+sys.path[:0] = [{tests!r}, {root!r}]
+from native_testlib import Unit, W
+from fmpy.fmi1 import FMICallException
+u = Unit({path!r})
+def status(f, *args):
+    try:
+        f(u.fmu.component, *args)
+        return 0
+    except FMICallException as e:
+        return e.status
+u.init({{"W": W}})
+u.step(0.0, 1e-3)
+st = u.get_state()
+data = u.serialize(st)
+wrong = ctypes.cast(ctypes.c_void_p(st.value), ctypes.POINTER(ctypes.c_void_p))
+v = "fmi2" if u.fmi == 2 else "fmi3"
+S = "FMUstate" if u.fmi == 2 else "FMUState"
+free, get = getattr(u.fmu, v + "Free" + S), getattr(u.fmu, v + "Get" + S)
+des = getattr(u.fmu, v + ("DeSerializeFMUstate" if u.fmi == 2 else "DeserializeFMUState"))
+buf = (ctypes.c_char if u.fmi == 2 else ctypes.c_ubyte) * len(data)
+buf = buf.from_buffer_copy(data)
+print("STATUS", status(free, wrong), status(get, wrong), status(des, buf, len(data), wrong))
+u.set_state(st)  # the state survived and is still this FMU's
+u.step(1e-3, 1e-3)
+u.free_state(st)
+print("LOG", u.log)
+u.close()
+print("SURVIVED")
+"""
+
+
+@pytest.mark.parametrize("kind", list(BEARINGS))
+def test_a_state_where_its_address_belongs_is_refused(fmus, kind):
+    """freeFMUState, getFMUState and deserializeFMUState given the FMU state itself where the
+    address of the host's state variable belongs (what fmusim 0.0.39 does in freeFMUState):
+    each is fmi2Error/fmi3Error with a logged message, nothing is freed or written, the host
+    survives and the state and the instance go on (in a subprocess: a crash is a failure)."""
+    code = _WRONG_POINTER.format(tests=str(ROOT / "tests" / "fmu"), root=str(ROOT),
+                                 path=str(fmus / BEARINGS[kind]))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=180)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0 and "SURVIVED" in out, out
+    assert out.split("STATUS", 1)[1].split()[:3] == ["3", "3", "3"], out
+    log = out.split("LOG", 1)[1]
+    for fn in ("freeFMU", "getFMU", "eserializeFMU"):
+        assert re.search(fn + r"[sS]tate: got an FMU state .*where the address of the host's "
+                         r"state variable belongs: nothing done", log, re.I), (fn, log)
 
 
 # ------------------------------------------------------------------ fmi2Terminate
