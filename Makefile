@@ -69,12 +69,14 @@ fmu: $(STAMP)
 # repairs the linux wheel to a manylinux tag (the kernel needs only libc and libm)
 WHEEL_PLATFORMS ?= linux64,win64
 wheel: $(STAMP)
-	rm -rf fmu_src/templates build/wheel-templates dist/vfs_twin-*
+	rm -rf fmu_src/templates build/wheel-templates dist/vfs_twin-* vfs_twin.egg-info
 	$(BIN)/python build.py --only native --dest build/wheel-templates --platforms $(WHEEL_PLATFORMS)
 	mkdir -p fmu_src/templates
 	cp -r build/wheel-templates/native/fmi2 build/wheel-templates/native/fmi3 fmu_src/templates/
 	@# pyproject-build is `python -m build`, which the checkout's build.py would shadow
 	$(BIN)/pyproject-build --no-isolation --outdir dist .
+	@# the sdist's egg-info would shadow the editable install's metadata (entry points) of .venv
+	rm -rf vfs_twin.egg-info
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/auditwheel repair --wheel-dir dist \
 		dist/vfs_twin-*-linux_x86_64.whl
 	rm dist/vfs_twin-*-linux_x86_64.whl
