@@ -15,7 +15,7 @@ STAMP := $(VENV)/.installed
 LOCK_TOOLS := pip 'setuptools>=84.2' 'wheel>=0.48' uv 'build>=1.6' 'auditwheel>=6.8' \
 	'patchelf>=0.19'
 
-.PHONY: demo test test-realtime test-wine test-wheel lint typecheck bench fmu wheel lock clean
+.PHONY: demo test test-realtime test-wine test-wheel test-installed lint typecheck bench fmu wheel lock clean
 
 $(LOCKED): $(LOCK)
 	rm -rf $(VENV)
@@ -87,6 +87,23 @@ wheel: $(STAMP)
 # fresh venv outside the checkout (also run by make test, which builds a wheel of its own)
 test-wheel: wheel
 	VFS_WHEEL_DIST=dist $(BIN)/python -m pytest -q tests/test_wheel.py --durations=5
+
+# the test suite against the installed wheel (issue 32): make wheel's wheel installed without
+# dependencies into build/installed-venv, a venv of its own made from the lock; its pytest (not
+# python -m pytest, which would put the checkout on sys.path) runs TESTS from the checkout, and
+# tests/conftest.py refuses to run when bearing_model is the checkout's (VFS_TEST_INSTALLED)
+INSTALLED := build/installed-venv
+TESTS ?= tests/bearing_model
+test-installed: wheel
+	rm -rf $(INSTALLED)
+	$(PY) -m venv $(INSTALLED)
+	$(INSTALLED)/bin/python -m pip install -q --disable-pip-version-check --require-hashes \
+		--no-deps -r $(LOCK)
+	$(INSTALLED)/bin/python -m pip install -q --disable-pip-version-check --no-deps \
+		dist/vfs_twin-*-manylinux*.whl
+	cd / && VFS_TEST_INSTALLED=1 $(CURDIR)/$(INSTALLED)/bin/vfs --version
+	VFS_TEST_INSTALLED=1 $(INSTALLED)/bin/pytest -q -p no:cacheprovider -n $(TEST_JOBS) \
+		-m "not realtime" $(TESTS)
 
 # opt-in Windows check: the win64 build of the C host and FMU under wine (apt-get install wine64;
 # the first start creates the wine prefix, ~10 s); also writes docs/fmu-compatibility.md

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -15,9 +16,16 @@ from typing import Any
 import kernel_required
 import pytest
 
+import bearing_model
 from bearing_model.analysis.opensees import preload
 
 preload()
+
+if os.environ.get("VFS_TEST_INSTALLED"):  # make test-installed: the suite on the installed wheel
+    _here = Path(__file__).resolve().parents[1]
+    if Path(bearing_model.__file__).resolve().parent == _here / "bearing_model":
+        raise SystemExit(f"VFS_TEST_INSTALLED: bearing_model is the checkout's "
+                         f"({bearing_model.__file__}), not the installed wheel's")
 
 _KERNEL_MISSING = pytest.StashKey[str]()
 

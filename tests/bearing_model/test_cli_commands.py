@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import os
 import subprocess
 import sys
 import tomllib
@@ -93,6 +94,8 @@ def test_only_the_module_of_the_command_is_imported() -> None:
     assert loaded == "['bearing_model.cli.main', 'bearing_model.cli.simulate']"
 
 
+@pytest.mark.skipif(bool(os.environ.get("VFS_TEST_INSTALLED")),
+                    reason="the source tree's table: bearing_model of a checkout only")
 def test_without_metadata_the_source_tree_table_is_used(no_metadata, capsys) -> None:
     assert commands() == _table()
     assert list(commands()) == list(_table())
