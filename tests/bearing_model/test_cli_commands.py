@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import os
 import subprocess
 import sys
 import tomllib
@@ -19,8 +20,8 @@ cli_main = importlib.import_module("bearing_model.cli.main")
 GROUP, commands, own_commands = cli_main.GROUP, cli_main.commands, cli_main.own_commands
 
 ROOT = Path(__file__).resolve().parents[2]
-ALL = ("simulate", "presets", "analyze", "cosim", "design", "rig-sim", "replay", "view",
-       "calibrate", "report", "study", "hybrid")
+ALL = ("examples", "simulate", "presets", "analyze", "cosim", "design", "rig-sim", "replay",
+       "view", "calibrate", "report", "study", "hybrid", "fmu")
 
 
 def _table() -> dict[str, str]:
@@ -67,13 +68,14 @@ def test_help_lists_every_command_in_workflow_order() -> None:
               if ln.startswith("    ") and ln.split()[0] in ALL]
     assert sorted(listed) == sorted(ALL)
     core = [c for c in listed if c not in ("rig-sim", "replay", "view", "hybrid")]
-    assert core == ["simulate", "presets", "analyze", "cosim", "design", "calibrate", "report",
-                    "study"]
+    assert core == ["examples", "simulate", "presets", "analyze", "cosim", "design", "calibrate",
+                    "report", "study", "fmu"]
 
 
 @pytest.mark.parametrize("argv", [[c] for c in ALL] + [["design", k] for k in
                                                          ("avfs", "fps", "simplified")]
-                         + [["study", "run"], ["study", "report"]])
+                         + [["study", "run"], ["study", "report"], ["fmu", "bake"],
+                            ["fmu", "build"]])
 def test_every_subcommand_help(argv, capsys) -> None:
     with pytest.raises(SystemExit) as exc:
         vfs([*argv, "--help"])
@@ -92,6 +94,8 @@ def test_only_the_module_of_the_command_is_imported() -> None:
     assert loaded == "['bearing_model.cli.main', 'bearing_model.cli.simulate']"
 
 
+@pytest.mark.skipif(bool(os.environ.get("VFS_TEST_INSTALLED")),
+                    reason="the source tree's table: bearing_model of a checkout only")
 def test_without_metadata_the_source_tree_table_is_used(no_metadata, capsys) -> None:
     assert commands() == _table()
     assert list(commands()) == list(_table())
@@ -118,7 +122,7 @@ def test_without_metadata_and_pyproject_the_package_modules_are_commands(monkeyp
     monkeypatch.setattr(cli_main, "_source_tree_commands", lambda: {})
     table = commands()
     assert table == {n: f"bearing_model.cli.{n}" for n in
-                     ("analyze", "calibrate", "cosim", "design", "simulate", "study")}
+                     ("analyze", "calibrate", "cosim", "design", "examples", "simulate", "study")}
 
 
 def _plugin(tmp_path, monkeypatch, body: str) -> None:
