@@ -49,10 +49,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests" / "fmu"))
 
-G = 9.80665
+from fmu_testlib import STORY, G  # noqa: E402  (the scenario of the co-simulation tests)
+
 RECORD = ROOT / "data" / "ground_motions" / "elcentro1940_array9_180.csv"
-STORY = {"m_base": 1.0e5, "story_mass": 1.0e5, "story_stiffness": 1.25e8, "damping_ratio": 0.02,
-         "damping_period": 4.0}
 DT_REF = 1e-3
 FMUSIM = Path(os.environ.get("FMUSIM", "/work/tools/bin/fmusim"))
 STRUCTURES = {0: "rigid mass", 3: "3-story"}
@@ -71,22 +70,11 @@ def ground_motion(t_end: float, out: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def monolithic(n_stories: int, ag: np.ndarray) -> dict[str, np.ndarray]:
-    from bearing_model import load_bearing
-    from bearing_model.analysis import run_analysis
-    from bearing_model.analysis.groundmotion import GroundMotion
-    from bearing_model.analysis.structure import uniform_structure
+    from fmu_testlib import monolithic_history
 
-    gm = GroundMotion(DT_REF, ag)
-    bearing = load_bearing("table2.5-group2")
-    if n_stories == 0:
-        res = run_analysis(bearing, gm, weight=G * STORY["m_base"])
-    else:
-        st = uniform_structure(
-            n_stories, STORY["story_mass"], STORY["story_stiffness"], base_mass=STORY["m_base"],
-            damping={"type": "stiffness", "ratio": STORY["damping_ratio"],
-                     "period": STORY["damping_period"]})
-        res = run_analysis(bearing, gm, structure=st)
-    h = res.history
+    from bearing_model.analysis.groundmotion import GroundMotion
+
+    h = monolithic_history(n_stories, GroundMotion(DT_REF, ag))
     return {k: np.asarray(h[k], dtype=float) for k in ("t", "ux", "uy", "vx", "vy", "Fx", "N")}
 
 

@@ -297,27 +297,26 @@ class _Nodes:
         o.domainChange()
 
 
-def _transient(ops: ModuleType, os_tol: float) -> None:
+def _analysis(ops: ModuleType, os_tol: float, integrator: tuple[Any, ...], kind: str) -> None:
+    """The analysis objects of every stage: OpenSees' Newton to ``os_tol`` on a banded system,
+    with ``integrator`` and the analysis ``kind``."""
     ops.wipeAnalysis()
     ops.constraints("Transformation")
     ops.numberer("RCM")
     ops.system("BandGeneral")
     ops.test("NormDispIncr", os_tol, 50)
     ops.algorithm("Newton")
-    ops.integrator("Newmark", GAMMA, BETA)
-    ops.analysis("Transient")
+    ops.integrator(*integrator)
+    ops.analysis(kind)
+
+
+def _transient(ops: ModuleType, os_tol: float) -> None:
+    _analysis(ops, os_tol, ("Newmark", GAMMA, BETA), "Transient")
 
 
 def _gravity(ops: ModuleType, os_tol: float) -> None:
     """The user's load patterns as a static analysis in ``GRAVITY_STEPS`` steps, then held."""
-    ops.wipeAnalysis()
-    ops.constraints("Transformation")
-    ops.numberer("RCM")
-    ops.system("BandGeneral")
-    ops.test("NormDispIncr", os_tol, 50)
-    ops.algorithm("Newton")
-    ops.integrator("LoadControl", 1.0 / GRAVITY_STEPS)
-    ops.analysis("Static")
+    _analysis(ops, os_tol, ("LoadControl", 1.0 / GRAVITY_STEPS), "Static")
     if ops.analyze(GRAVITY_STEPS) != 0:
         raise ConvergenceError("the static analysis of the model's load patterns", 50,
                                float("nan"))

@@ -150,14 +150,22 @@ def structure_params(n_stories: int) -> dict[str, Any]:
 def monolithic(n_stories: int, dt: float = 1e-3) -> dict[str, np.ndarray]:
     """The monolithic analysis (bearing_model.analysis.run_analysis, Newmark + Newton) of the
     same bearing + structure under the same ground motion."""
-    from bearing_model import load_bearing
-    from bearing_model.analysis import run_analysis
     from bearing_model.analysis.groundmotion import GroundMotion
-    from bearing_model.analysis.structure import uniform_structure
 
     t = np.arange(0.0, T_END + dt / 2, dt)
     agx, agy = pulse(t)
-    gm = GroundMotion(dt, agx, agy)
+    h = monolithic_history(n_stories, GroundMotion(dt, agx, agy))
+    return {k: np.asarray(h[k]) for k in ("t", "ux", "uy", "Fx", "Fy")}
+
+
+def monolithic_history(n_stories: int, gm: Any) -> dict[str, Any]:
+    """The histories of the monolithic analysis of the co-simulation scenario's bearing
+    (``table2.5-group2``) under the ground motion ``gm``: on the rigid base mass
+    (``n_stories`` 0) or under the uniform building of :data:`STORY`."""
+    from bearing_model import load_bearing
+    from bearing_model.analysis import run_analysis
+    from bearing_model.analysis.structure import uniform_structure
+
     bearing = load_bearing("table2.5-group2")
     if n_stories == 0:
         res = run_analysis(bearing, gm, weight=G * STORY["m_base"])
@@ -168,8 +176,7 @@ def monolithic(n_stories: int, dt: float = 1e-3) -> dict[str, np.ndarray]:
                      "period": STORY["damping_period"]},
         )
         res = run_analysis(bearing, gm, structure=st)
-    h = res.history
-    return {k: np.asarray(h[k]) for k in ("t", "ux", "uy", "Fx", "Fy")}
+    return dict(res.history)
 
 
 def compare(t: np.ndarray, ux: np.ndarray, uy: np.ndarray,
