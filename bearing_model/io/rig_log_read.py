@@ -98,6 +98,21 @@ def scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) 
     s = Scan()
     topics: dict[int, str] = {}
     append = s.messages.append
+
+    def channel_record(rec: Any) -> bool:
+        """A Message, Channel or Schema record (in a chunk or not) taken; else False."""
+        if isinstance(rec, Message):
+            append((topics.get(rec.channel_id, f"#{rec.channel_id}"), rec.log_time, rec.data,
+                    rec.publish_time))
+        elif isinstance(rec, Channel):
+            s.channels[rec.id] = rec
+            topics[rec.id] = rec.topic
+        elif isinstance(rec, Schema):
+            s.schemas[rec.id] = rec
+        else:
+            return False
+        return True
+
     with open(path, "rb") as fh:
         try:
             for rec in StreamReader(fh, validate_crcs=True, emit_chunks=True,
@@ -109,22 +124,9 @@ def scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) 
                             append((topics.get(cid, f"#{cid}"), log_time, data, publish_time))
                         continue
                     for crec in _breakup_chunk(rec):  # anything else: mcap's own reading
-                        if isinstance(crec, Message):
-                            append((topics.get(crec.channel_id, f"#{crec.channel_id}"),
-                                    crec.log_time, crec.data, crec.publish_time))
-                        elif isinstance(crec, Channel):
-                            s.channels[crec.id] = crec
-                            topics[crec.id] = crec.topic
-                        elif isinstance(crec, Schema):
-                            s.schemas[crec.id] = crec
-                elif isinstance(rec, Message):
-                    s.messages.append((topics.get(rec.channel_id, f"#{rec.channel_id}"),
-                                       rec.log_time, rec.data, rec.publish_time))
-                elif isinstance(rec, Channel):
-                    s.channels[rec.id] = rec
-                    topics[rec.id] = rec.topic
-                elif isinstance(rec, Schema):
-                    s.schemas[rec.id] = rec
+                        channel_record(crec)
+                elif channel_record(rec):
+                    pass
                 elif isinstance(rec, Metadata):
                     s.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, Attachment):
