@@ -218,7 +218,7 @@ def _unrecognized(leaf: argparse.ArgumentParser, extra: Sequence[str]) -> NoRetu
 
 
 def add_accept_unusual(p: argparse.ArgumentParser) -> None:
-    """The option that runs physical inputs outside their plausible range (a weight under 1 kN
+    """The option that runs physical inputs outside their plausible range (a load under 1 kN on
     a bearing, a record whose peak is under 0.5 m/s^2: bearing_model.validate)."""
     p.add_argument("--accept-unusual", action="store_true",
                    help="run inputs outside their plausible range (a load of a bearing outside "
