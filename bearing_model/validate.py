@@ -147,12 +147,18 @@ def options(args: Any, checks: Mapping[str, Mapping[str, Any]], *,
             number(v, "--" + dest.replace("_", "-"), error=error, **kw)
 
 
-def closest(name: str, known: Any) -> str:
-    """``" (did you mean 'x'?)"`` for the closest of ``known`` to ``name``, else ``""``."""
+def closest_match(name: str, known: Any) -> str | None:
+    """The one of ``known`` closest to ``name`` (difflib, cutoff 0.6), or None."""
     import difflib
 
     m = difflib.get_close_matches(str(name), [str(k) for k in known], n=1, cutoff=0.6)
-    return f" (did you mean '{m[0]}'?)" if m else ""
+    return m[0] if m else None
+
+
+def closest(name: str, known: Any) -> str:
+    """``" (did you mean 'x'?)"`` for the closest of ``known`` to ``name``, else ``""``."""
+    m = closest_match(name, known)
+    return f" (did you mean '{m}'?)" if m else ""
 
 
 def unknown_keys(

@@ -169,11 +169,12 @@ _CHOICE = re.compile(r"invalid choice: '([^']*)' \(choose from (.*)\)$")
 
 
 def did_you_mean(word: str, candidates: Sequence[str]) -> str:
-    """``"; did you mean X?"`` for the candidate closest to ``word`` (difflib), else ``""``."""
-    import difflib
+    """``"; did you mean X?"`` for the candidate closest to ``word``
+    (:func:`bearing_model.validate.closest_match`, as unknown keys get it), else ``""``."""
+    from ..validate import closest_match
 
-    close = difflib.get_close_matches(word, list(candidates), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]}?" if close else ""
+    close = closest_match(word, candidates)
+    return f"; did you mean {close}?" if close else ""
 
 
 class _Parser(argparse.ArgumentParser):
