@@ -21,7 +21,7 @@ import numpy as np
 
 from ..friction import FRICTION_LAWS, mu_array
 from ..io import atomic_write
-from ..io.figures import WIDTH, legend_below, pyplot, save_figure
+from ..io.figures import WIDTH, label_axes, legend_below, pyplot, save_figure
 from ..io.rig_log import skipped_text
 from ..spec import BearingSpec
 from .fit import FitResult, per_cycle_friction
@@ -85,7 +85,7 @@ def write_report(
     if log is not None and not np.array_equal(log.Fx, record.Fx):
         ax.plot(log.ux * 1e3, log.Fx / 1e3, color="C0", lw=0.5, alpha=0.35,
                 label="measured raw (with platen inertia and rig friction)")
-    _labels(ax, "displacement $u_x$ [mm]", "horizontal force $F_x$ [kN]",
+    label_axes(ax, "displacement $u_x$ [mm]", "horizontal force $F_x$ [kN]",
             "Force-displacement loops: measured and predicted")
     legend_below(ax, ncol=2)
     files["loops"] = _save(fig, out, "loops.png")
@@ -113,7 +113,7 @@ def write_report(
         step = max(1, int(mixed.sum() // 3000))
         ax.plot(speed[mixed][::step], mu_app[mixed][::step], ".", ms=2, alpha=0.25, color="0.5",
                 label="data, pad on several rings (area-weighted mix)")
-    _labels(ax, "sliding speed |v| [m/s]", "friction coefficient $\\mu$ [-]",
+    label_axes(ax, "sliding speed |v| [m/s]", "friction coefficient $\\mu$ [-]",
             "Friction against sliding speed: data and fitted laws"
             + (" (Mokha, seed Eq. 2.37)" if law == "mokha" else " (Coulomb)"))
     ax.set_xlim(0, vmax)
@@ -134,7 +134,7 @@ def write_report(
     if rec.bidirectional:
         ax.plot(rec.t, (pred["Fy"] - rec.Fy) / 1e3, lw=0.5, color="C2",
                 label="residual y: predicted - measured")
-    _labels(ax, "time [s]", "force residual [kN]",
+    label_axes(ax, "time [s]", "force residual [kN]",
             f"Force residuals against time (RMSE {rmse / 1e3:.3g} kN = {rmse / peak:.2%} "
             "of the peak force)")
     h1, l1 = ax.get_legend_handles_labels()
@@ -158,7 +158,7 @@ def write_report(
         ax.set_xticks(ks)
     else:
         ax.text(0.5, 0.5, "no complete cycle found", ha="center", transform=ax.transAxes)
-    _labels(ax, "cycle", "friction coefficient [-]",
+    label_axes(ax, "cycle", "friction coefficient [-]",
             "Friction per cycle (drift between the first and later cycles)")
     legend_below(ax, ncol=2)
     files["per_cycle"] = _save(fig, out, "per_cycle.png")
@@ -171,14 +171,6 @@ def write_report(
         json.dump(spec.to_dict(), fh, indent=2, allow_nan=False)
         fh.write("\n")
     return index
-
-
-def _labels(ax: Any, xlabel: str, ylabel: str, title: str) -> None:
-    """Axis labels, title and the grid of one of the report's figures."""
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
 
 
 def _save(fig: Any, out: Path, name: str) -> str:

@@ -57,16 +57,18 @@ def wrote(path: str | os.PathLike[str], what: str, quiet: bool = False) -> None:
 FIGURE_DPI = 110
 
 
-def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = FIGURE_DPI) -> None:
-    """Lay out a matplotlib figure (unless it has a layout engine), write it as PNG atomically
-    (``bbox_inches="tight"``: legends and labels outside the axes stay in the picture) and close
-    it. The other figure helpers are in :mod:`bearing_model.io.figures`."""
+def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = FIGURE_DPI,
+                fmt: str = "png") -> None:
+    """Lay out a matplotlib figure (unless it has a layout engine), write it atomically in the
+    format ``fmt`` (PNG by default; ``bbox_inches="tight"``: legends and labels outside the axes
+    stay in the picture) and close it. The other figure helpers are in
+    :mod:`bearing_model.io.figures`."""
     import matplotlib.pyplot as plt
 
     if fig.get_layout_engine() is None:
         fig.tight_layout()
     with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=dpi, bbox_inches="tight", pad_inches=0.08)
+        fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
     plt.close(fig)
 
 

@@ -68,6 +68,19 @@ def log_ticks(ax: Any, axis: str = "y", at_least: int = 3) -> None:
     a.set_minor_formatter(NullFormatter())
 
 
+def label_axes(ax: Any, xlabel: str, ylabel: str, title: str,
+               title_size: float | None = None) -> None:
+    """Axis labels (with their units), the panel's title (``title_size`` [pt]; default the
+    axes' title size) and the grid of ``ax``."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title_size is None:
+        ax.set_title(title)
+    else:
+        ax.set_title(title, fontsize=title_size)
+    ax.grid(alpha=0.3)
+
+
 def legend_below(ax: Any, ncol: int | None = None, fontsize: float = 8, **kw: Any) -> Any:
     """A legend under the axes of ``ax`` (below the x label), outside the data; ``ncol``
     default: up to 3 entries per row."""

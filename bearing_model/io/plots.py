@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from . import FIGURE_DPI, atomic_write
-from .figures import WIDTH, legend_below, legend_right, pyplot
+from . import save_figure
+from .figures import WIDTH, label_axes, legend_below, legend_right, pyplot
 
 #: the formats of ``--plot``, by the path's suffix
 PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
@@ -40,18 +40,11 @@ def plot_format(path: str | os.PathLike[str], field: str = "--plot") -> str:
 
 
 def _write(fig: Any, path: str | os.PathLike[str]) -> None:
-    fmt = plot_format(path)
-    fig.tight_layout()
-    with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format=fmt, dpi=FIGURE_DPI, bbox_inches="tight", pad_inches=0.08)
-    pyplot().close(fig)
+    save_figure(fig, path, fmt=plot_format(path))
 
 
 def _axes(ax: Any, xlabel: str, ylabel: str, title: str) -> None:
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
+    label_axes(ax, xlabel, ylabel, title, title_size=10)
 
 
 def plot_simulation(out: Mapping[str, np.ndarray], path: str | os.PathLike[str],
