@@ -111,26 +111,29 @@ class Var(NamedTuple):
     start: Any = 0.0
 
 
+def xy(name: str, unit: str, description: str, **kw: Any) -> tuple[Var, Var]:
+    """The x and y variables of one planar quantity: ``name`` + axis, the description with
+    ``{x}`` replaced by the axis (or ``, x`` appended)."""
+    text = description if "{x}" in description else description + ", {x}"
+    x, y = (Var(name + a, unit, text.format(x=a), **kw) for a in "xy")
+    return x, y
+
+
 #: The bearing's FMI interface (VFSBearing; TrivialBearing has the same one).
 BEARING_INPUTS = (
-    Var("ux", "m", "slider displacement relative to the sliding surface, x"),
-    Var("uy", "m", "slider displacement relative to the sliding surface, y"),
-    Var("vx", "m/s", "slider velocity relative to the sliding surface, x"),
-    Var("vy", "m/s", "slider velocity relative to the sliding surface, y"),
+    *xy("u", "m", "slider displacement relative to the sliding surface"),
+    *xy("v", "m/s", "slider velocity relative to the sliding surface"),
     Var("W", "N", "vertical load on the bearing, compression positive; its value at the end of "
                   "initialization is the nominal load that sets the pre-sliding stiffness",
         start=1.0e6),
 )
 BEARING_OUTPUTS = (
-    Var("Fx", "N", "horizontal resisting force of the bearing, x"),
-    Var("Fy", "N", "horizontal resisting force of the bearing, y"),
+    *xy("F", "N", "horizontal resisting force of the bearing"),
     Var("N", "N", "normal force on the sliding interface"),
     Var("mu", "1", "current friction coefficient"),
     Var("r", "m", "radial slider displacement"),
     Var("uncovered", "1", "fraction of the pad area outside the outermost ring"),
-    Var("k_xx", "N/m", "tangent stiffness dFx/dux"),
-    Var("k_xy", "N/m", "tangent stiffness dFx/duy"),
-    Var("k_yy", "N/m", "tangent stiffness dFy/duy"),
+    *(Var(f"k_{ij}", "N/m", f"tangent stiffness dF{ij[0]}/du{ij[1]}") for ij in ("xx", "xy", "yy")),
     Var("sliding", "", "true while the slider slides (not sticking)", Boolean, False),
 )
 

@@ -437,7 +437,7 @@ def packaged_template(fmi: int) -> Path | None:
         return None
     if about.source_checkout() is not None:
         sources = [*NATIVE.glob("*.[ch]"), *CORE_SOURCES, *kernel.HEADERS, SLAVE,
-                   SRC / "_vfs_slave.py"]
+                   SRC / "_vfs_slave.py", SRC / "fmi_entry.py"]
         if max(f.stat().st_mtime for f in sources) > p.stat().st_mtime:
             return None
     return p

@@ -7,11 +7,15 @@
   native FMI 2, native FMI 3) and the C glue's header come from it.
 - :func:`c_header`: ``vfs_fmu_vars.h`` for fmu_src/native/*.c (generated at build time).
 - :func:`model_description`: the FMI 2 or FMI 3 modelDescription.xml.
+- :func:`entry_file`: the plain FMI entry points of one version (``vfs_fmi2_entry.c`` /
+  ``vfs_fmi3_entry.c``), generated at build time by :mod:`fmu_src.fmi_entry` from the
+  standard's function types.
 - :func:`compile_binary` / :func:`build_native`: compile the glue of one FMI version
-  (``fmi2.c`` / ``fmi3.c``) and :data:`CORE_SOURCES` (the core, fmu_src/native/vfs_fmu*.c, and
-  the element kernel :data:`bearing_model.kernel.SOURCES`, the one copy of the equations) for
-  linux64 (``cc``), win64 (``x86_64-w64-mingw32-gcc`` or PyPI's ``ziglang``) and, where zig is
-  found, darwin (built only, never run here), and zip the FMU.
+  (``fmi2.c`` / ``fmi3.c`` and the generated entry points) and :data:`CORE_SOURCES` (the
+  core, fmu_src/native/vfs_fmu*.c, and the element kernel :data:`bearing_model.kernel.SOURCES`,
+  the one copy of the equations) for linux64 (``cc``), win64 (``x86_64-w64-mingw32-gcc`` or
+  PyPI's ``ziglang``) and, where zig is found, darwin (built only, never run here), and zip the
+  FMU.
 
 Baking a bearing into the native FMU's start values is :mod:`fmu_src.bake`. The FMI headers are
 fmpy's (``fmpy/c-code``, BSD-licensed). SI units throughout (see docs/fmu.md).
@@ -40,6 +44,7 @@ from xml.etree import ElementTree as ET
 
 from bearing_model import about, kernel
 from bearing_model.errors import VFSError
+from fmu_src import fmi_entry
 from fmu_src.fmu_docs import documentation
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -171,7 +176,8 @@ def token(table: list[Variable], fmi: int) -> str:
     h = hashlib.sha256(f"fmi{fmi}".encode())
     for v in table:
         h.update(repr(v).encode())
-    for f in [*sorted(NATIVE.glob("*.[ch]")), *kernel.SOURCES, *kernel.HEADERS]:
+    for f in [*sorted(NATIVE.glob("*.[ch]")), *kernel.SOURCES, *kernel.HEADERS,
+              Path(fmi_entry.__file__)]:
         h.update(f.read_bytes())
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
 
@@ -393,10 +399,29 @@ def compiler(target: str) -> list[str] | None:
     return [*z, "-target", "x86_64-macos" if target == "x86_64-darwin" else "aarch64-macos"]
 
 
+def entry_file(gen: Path, fmi: int) -> Path:
+    """``gen/vfs_fmi{fmi}_entry.c``: the plain entry points of FMI ``fmi``
+    (:func:`fmu_src.fmi_entry.entry_source`), written unless it is there already."""
+    path = gen / f"vfs_fmi{fmi}_entry.c"
+    try:
+        text = fmi_entry.entry_source(fmi, fmi_headers(), NATIVE / f"fmi{fmi}.c")
+    except fmi_entry.EntryPointError as exc:
+        raise NativeBuildError(str(exc)) from exc
+    if not path.is_file() or path.read_text() != text:
+        path.write_text(text)
+    return path
+
+
+def glue_sources(fmi: int, gen: Path) -> list[Path]:
+    """The C sources of FMI ``fmi``'s glue: ``fmi{fmi}.c`` and its generated entry points
+    (written into ``gen``)."""
+    return [NATIVE / f"fmi{fmi}.c", entry_file(gen, fmi)]
+
+
 def _binary_cmd(fmi: int, target: str, out: Path, gen: Path, cc: list[str], *,
                 empty: bool = False) -> list[str]:
     """The command that compiles the FMU's shared library for ``target`` into ``out``."""
-    srcs = [NATIVE / f"fmi{fmi}.c", *CORE_SOURCES]
+    srcs = [*glue_sources(fmi, gen), *CORE_SOURCES]
     flags = [*CFLAGS, "-shared", f"-I{gen}", f"-I{NATIVE}", f"-I{KERNEL}", f"-I{fmi_headers()}",
              "-DVFS_FMU_TABLE"]
     if empty:
@@ -487,6 +512,8 @@ def cross_key(fmi: int, target: str, gen: Path, cc: list[str], *, empty: bool = 
     h = hashlib.sha256(_CACHE_VERSION.encode())
     h.update(f"\0{compiler_identity(cc)}\0{' '.join(named)}\0".encode())
     files = [(f"<native>/fmi{fmi}.c", NATIVE / f"fmi{fmi}.c")]
+    entry = entry_file(gen, fmi)
+    files.append((f"<gen>/{entry.name}", entry))
     files += [(f"<native>/{p.name}", p) for p in CORE_SOURCES if p.parent == NATIVE]
     files += [(f"<kernel>/{p.name}", p) for p in CORE_SOURCES if p.parent == KERNEL]
     for name, d in dirs.items():

@@ -33,24 +33,18 @@ import math
 from typing import Any
 
 import numpy as np
-from _vfs_slave import CSV_ALIASES, G, Slave, Var, units
+from _vfs_slave import CSV_ALIASES, G, Slave, Var, units, xy
 from pythonfmu import Integer, String
 
 INPUTS = (
-    Var("Fx", "N", "bearing resisting force on the base mass, x (VFSBearing.Fx)"),
-    Var("Fy", "N", "bearing resisting force on the base mass, y (VFSBearing.Fy)"),
-    Var("ag_x", "m/s2", "additional ground acceleration, x"),
-    Var("ag_y", "m/s2", "additional ground acceleration, y"),
+    *xy("F", "N", "bearing resisting force on the base mass, {x} (VFSBearing.F{x})"),
+    *xy("ag_", "m/s2", "additional ground acceleration"),
 )
 OUTPUTS = (
-    Var("ux", "m", "isolator displacement (base relative to ground), x"),
-    Var("uy", "m", "isolator displacement (base relative to ground), y"),
-    Var("vx", "m/s", "isolator velocity (base relative to ground), x"),
-    Var("vy", "m/s", "isolator velocity (base relative to ground), y"),
-    Var("ax", "m/s2", "absolute acceleration of the base mass, x"),
-    Var("ay", "m/s2", "absolute acceleration of the base mass, y"),
-    Var("roof_ux", "m", "top-story displacement relative to the ground, x"),
-    Var("roof_uy", "m", "top-story displacement relative to the ground, y"),
+    *xy("u", "m", "isolator displacement (base relative to ground)"),
+    *xy("v", "m/s", "isolator velocity (base relative to ground)"),
+    *xy("a", "m/s2", "absolute acceleration of the base mass"),
+    *xy("roof_u", "m", "top-story displacement relative to the ground"),
     Var("W", "N", "vertical load on the isolator (total weight g (m_base + n_stories "
                   "story_mass)), compression positive; valid from instantiation",
         start=None),  # a property of the parameters

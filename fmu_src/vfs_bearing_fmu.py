@@ -339,16 +339,9 @@ class VFSBearing(Slave):
         except VFSError as exc:  # advance leaves the element as it was (no partial step)
             self._fail(f"element: {exc}")
         self._prev = target
-        self.Fx = resp.Fx
-        self.Fy = resp.Fy
-        self.N = resp.N
-        self.mu = resp.mu
-        self.r = resp.r
-        self.uncovered = resp.uncovered
+        for v in BEARING_OUTPUTS:  # the outputs are the response's fields (k_xx: kxx, ...)
+            setattr(self, v.name, getattr(resp, v.name.replace("k_", "k")))
         self.sliding = bool(resp.sliding)
-        self.k_xx = resp.kxx
-        self.k_xy = resp.kxy
-        self.k_yy = resp.kyy
         self.temperature = (NO_HEAT_TEMPERATURE if el.params.heat is None
                             else el.committed.temperature(el.params))
 

@@ -7,6 +7,7 @@
 
 #include <math.h>
 #include <stdarg.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -55,15 +56,6 @@ int vfs_error(vfs_inst *inst, const char *fn, const char *fmt, ...) {
     return r;
 }
 
-int vfs_fmu_fail(vfs_inst *inst, const char *fmt, ...) {
-    va_list ap;
-    int r;
-    va_start(ap, fmt);
-    r = verror(inst, NULL, fmt, ap);
-    va_end(ap);
-    return r;
-}
-
 static const char *mode_name(int mode) {
     switch (mode) {
     case VFS_MODE_INSTANTIATED: return "Instantiated";
@@ -91,21 +83,21 @@ vfs_inst *vfs_lookup(const void *handle) {
 
 static void destroy(vfs_inst *inst) {
     int i;
+    void *ctx;
     vfs_fmu_free_states(inst);
     for (i = 0; i < VFS_NV; i++) {
         free(inst->string[i]);
         free(inst->start_string[i]);
     }
+    ctx = inst->ctx;
     KILL(inst);
     free(inst);
+    free(ctx); /* the glue's host block: the instance's since vfs_new */
 }
 
-int vfs_release(const void *handle, void **ctx) {
+void vfs_release(const void *handle) {
     vfs_inst *inst = (vfs_inst *)vfs_reg_take(handle, VFS_KIND_INST);
-    if (inst == NULL) return -1;
-    if (ctx != NULL) *ctx = inst->ctx;
-    destroy(inst);
-    return 0;
+    if (inst != NULL) destroy(inst);
 }
 
 int vfs_check_arrays(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n,
@@ -145,12 +137,17 @@ static void apply_starts(vfs_inst *inst) {
 }
 
 void *vfs_new(int fmi_version, const char *name, const char *token, const char *resources,
-              int resources_is_uri, vfs_log_fn log, void *ctx, int logging_on) {
+              int resources_is_uri, vfs_log_fn log, void *ctx, int logging_on,
+              const char *refused) {
     char path[2200], want[128];
     int i, r, missing = 0;
     void *handle;
-    vfs_inst *inst = (vfs_inst *)calloc(1, sizeof *inst);
-    if (inst == NULL) return NULL;
+    vfs_inst *inst = refused ? NULL : (vfs_inst *)calloc(1, sizeof *inst);
+    if (inst == NULL) {
+        if (log != NULL) log(ctx, VFS_ERROR, "logStatusError", refused ? refused : "out of memory");
+        free(ctx);
+        return NULL;
+    }
     inst->magic = INST_MAGIC;
     inst->fmi_version = fmi_version;
     inst->log = log;
@@ -211,13 +208,18 @@ int vfs_reset(vfs_inst *inst) {
     return VFS_OK;
 }
 
-int vfs_set_start_time(vfs_inst *inst, double t) {
+int vfs_set_start_time(vfs_inst *inst, const char *fn, double t) {
+    if (vfs_allowed(inst, fn, VFS_MODE_INSTANTIATED)) return VFS_ERROR;
     if (!isfinite(t)) {
         char b[40];
-        return vfs_error(inst, "setup", "start time %s is not finite", vfs_fmu_num(b, t));
+        return vfs_error(inst, fn, "start time %s is not finite", vfs_fmu_num(b, t));
     }
     inst->time = t;
     return VFS_OK;
+}
+
+int vfs_enter_init_at(vfs_inst *inst, const char *fn, double t) {
+    return vfs_set_start_time(inst, fn, t) ? VFS_ERROR : vfs_enter_init(inst);
 }
 
 /* ---- stepping ---------------------------------------------------------------------------- */
@@ -385,14 +387,9 @@ int vfs_terminate(vfs_inst *inst) {
 
 /* ---- variables --------------------------------------------------------------------------- */
 
-static const char *type_name(int t) {
-    switch (t) {
-    case VFS_T_REAL: return "Real (Float64)";
-    case VFS_T_INTEGER: return "Integer (Int32)";
-    case VFS_T_BOOLEAN: return "Boolean";
-    default: return "String";
-    }
-}
+/* by VFS_T_* */
+static const char *const TYPE_NAMES[] = {"Real (Float64)", "Integer (Int32)", "Boolean", "String"};
+#define type_name(t) TYPE_NAMES[(t) >= VFS_T_REAL && (t) <= VFS_T_STRING ? (t) : VFS_T_STRING]
 
 static int check_vr(vfs_inst *inst, const char *fn, unsigned vr, int type) {
     if (vr >= VFS_NV)
@@ -429,23 +426,80 @@ static int check_set(vfs_inst *inst, const char *fn, const unsigned *vr, size_t 
     return VFS_OK;
 }
 
-int vfs_get_real(vfs_inst *inst, const unsigned *vr, size_t n, double *v) {
+/* Copy n variables of one type into v: the one getter of every type. `size`: a Boolean
+ * element's bytes (sizeof(int), fmi2Boolean, or sizeof(bool), fmi3Boolean). */
+static int get_values(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n, int type,
+                      void *v, size_t size) {
     size_t i;
-    if (check_get(inst, "getReal", vr, n, VFS_T_REAL, v)) return VFS_ERROR;
-    for (i = 0; i < n; i++) v[i] = inst->real[vr[i]];
+    if (check_get(inst, fn, vr, n, type, v)) return VFS_ERROR;
+    for (i = 0; i < n; i++) {
+        const unsigned k = vr[i];
+        switch (type) {
+        case VFS_T_REAL: ((double *)v)[i] = inst->real[k]; break;
+        case VFS_T_INTEGER: ((int *)v)[i] = inst->integer[k]; break;
+        case VFS_T_BOOLEAN:
+            if (size == sizeof(bool)) ((bool *)v)[i] = inst->boolean[k] != 0;
+            else ((int *)v)[i] = inst->boolean[k];
+            break;
+        default: ((const char **)v)[i] = inst->string[k] ? inst->string[k] : "";
+        }
+    }
     return VFS_OK;
 }
 
-int vfs_set_real(vfs_inst *inst, const unsigned *vr, size_t n, const double *v) {
+/* Store n variables of one type from v, all checked first (a refused call sets nothing): the one
+ * setter of every type. A changed parameter (any Integer, any String) marks the instance
+ * dirty: the kernel's parameters are compiled again before the next step. Booleans are never
+ * stored (the only one is the output `sliding`, refused by check_set). */
+static int set_values(vfs_inst *inst, const char *fn, const unsigned *vr, size_t n, int type,
+                      const void *v) {
     size_t i;
-    if (check_set(inst, "setReal", vr, n, VFS_T_REAL, v)) return VFS_ERROR;
+    if (check_set(inst, fn, vr, n, type, v)) return VFS_ERROR;
     for (i = 0; i < n; i++) {
-        unsigned k = vr[i];
-        if (VFS_VARS[k].causality == VFS_C_PARAMETER && !(inst->real[k] == v[i]))
-            inst->dirty = 1;
-        inst->real[k] = v[i];
+        const unsigned k = vr[i];
+        if (type == VFS_T_REAL) {
+            const double x = ((const double *)v)[i];
+            if (VFS_VARS[k].causality == VFS_C_PARAMETER && !(inst->real[k] == x))
+                inst->dirty = 1;
+            inst->real[k] = x;
+        } else if (type == VFS_T_INTEGER) {
+            const int x = ((const int *)v)[i];
+            if (inst->integer[k] != x) inst->dirty = 1;
+            inst->integer[k] = x;
+        } else if (type == VFS_T_STRING) {
+            char *x = vfs_fmu_dup(((const char *const *)v)[i]);
+            if (x == NULL) return vfs_error(inst, fn, "out of memory");
+            if (strcmp(x, inst->string[k] ? inst->string[k] : "") != 0) inst->dirty = 1;
+            free(inst->string[k]);
+            inst->string[k] = x;
+        }
     }
     return VFS_OK;
+}
+
+int vfs_get_real(vfs_inst *inst, const unsigned *vr, size_t n, double *v) {
+    return get_values(inst, "getReal", vr, n, VFS_T_REAL, v, sizeof *v);
+}
+int vfs_set_real(vfs_inst *inst, const unsigned *vr, size_t n, const double *v) {
+    return set_values(inst, "setReal", vr, n, VFS_T_REAL, v);
+}
+int vfs_get_int(vfs_inst *inst, const unsigned *vr, size_t n, int *v) {
+    return get_values(inst, "getInteger", vr, n, VFS_T_INTEGER, v, sizeof *v);
+}
+int vfs_set_int(vfs_inst *inst, const unsigned *vr, size_t n, const int *v) {
+    return set_values(inst, "setInteger", vr, n, VFS_T_INTEGER, v);
+}
+int vfs_get_bool(vfs_inst *inst, const unsigned *vr, size_t n, void *v, size_t size) {
+    return get_values(inst, "getBoolean", vr, n, VFS_T_BOOLEAN, v, size);
+}
+int vfs_set_bool(vfs_inst *inst, const unsigned *vr, size_t n, const void *v) {
+    return set_values(inst, "setBoolean", vr, n, VFS_T_BOOLEAN, v);
+}
+int vfs_get_string(vfs_inst *inst, const unsigned *vr, size_t n, const char **v) {
+    return get_values(inst, "getString", vr, n, VFS_T_STRING, v, sizeof *v);
+}
+int vfs_set_string(vfs_inst *inst, const unsigned *vr, size_t n, const char *const *v) {
+    return set_values(inst, "setString", vr, n, VFS_T_STRING, v);
 }
 
 int vfs_set_input_derivatives(vfs_inst *inst, const unsigned *vr, size_t n, const int *order,
@@ -478,55 +532,6 @@ int vfs_set_input_derivatives(vfs_inst *inst, const unsigned *vr, size_t n, cons
         for (k = 0; k < NIN && IN_VRS[k] != vr[i]; k++) {}
         inst->der[k] = v[i];
         inst->has_der[k] = 1;
-    }
-    return VFS_OK;
-}
-
-int vfs_get_int(vfs_inst *inst, const unsigned *vr, size_t n, int *v) {
-    size_t i;
-    if (check_get(inst, "getInteger", vr, n, VFS_T_INTEGER, v)) return VFS_ERROR;
-    for (i = 0; i < n; i++) v[i] = inst->integer[vr[i]];
-    return VFS_OK;
-}
-
-int vfs_set_int(vfs_inst *inst, const unsigned *vr, size_t n, const int *v) {
-    size_t i;
-    if (check_set(inst, "setInteger", vr, n, VFS_T_INTEGER, v)) return VFS_ERROR;
-    for (i = 0; i < n; i++) {
-        if (inst->integer[vr[i]] != v[i]) inst->dirty = 1;
-        inst->integer[vr[i]] = v[i];
-    }
-    return VFS_OK;
-}
-
-int vfs_get_bool(vfs_inst *inst, const unsigned *vr, size_t n, int *v) {
-    size_t i;
-    if (check_get(inst, "getBoolean", vr, n, VFS_T_BOOLEAN, v)) return VFS_ERROR;
-    for (i = 0; i < n; i++) v[i] = inst->boolean[vr[i]];
-    return VFS_OK;
-}
-
-int vfs_set_bool(vfs_inst *inst, const unsigned *vr, size_t n, const int *v) {
-    /* the only Boolean is the output `sliding` */
-    return check_set(inst, "setBoolean", vr, n, VFS_T_BOOLEAN, v);
-}
-
-int vfs_get_string(vfs_inst *inst, const unsigned *vr, size_t n, const char **v) {
-    size_t i;
-    if (check_get(inst, "getString", vr, n, VFS_T_STRING, v)) return VFS_ERROR;
-    for (i = 0; i < n; i++) v[i] = inst->string[vr[i]] ? inst->string[vr[i]] : "";
-    return VFS_OK;
-}
-
-int vfs_set_string(vfs_inst *inst, const unsigned *vr, size_t n, const char *const *v) {
-    size_t i;
-    if (check_set(inst, "setString", vr, n, VFS_T_STRING, v)) return VFS_ERROR;
-    for (i = 0; i < n; i++) {
-        char *d = vfs_fmu_dup(v[i]);
-        if (d == NULL) return vfs_error(inst, "setString", "out of memory");
-        if (strcmp(d, inst->string[vr[i]] ? inst->string[vr[i]] : "") != 0) inst->dirty = 1;
-        free(inst->string[vr[i]]);
-        inst->string[vr[i]] = d;
     }
     return VFS_OK;
 }

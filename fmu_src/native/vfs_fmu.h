@@ -43,16 +43,20 @@ typedef struct vfs_inst vfs_inst;
 /* A new instance's handle, or NULL (after logging why). resources: the FMU's resources
  * directory as a file URI (FMI 2) or a path (FMI 3), may be NULL; token: the host's
  * GUID/instantiation token. The handle is not the instance's address: it is issued once, so a
- * freed handle stays invalid forever (vfs_fmu_registry.c). */
+ * freed handle stays invalid forever (vfs_fmu_registry.c). ctx (the glue's host block, from
+ * malloc/calloc) belongs to the instance from here on: freed with it, or at once when vfs_new
+ * returns NULL. refused: a message (naming the call) to log and refuse with, or NULL. */
 void *vfs_new(int fmi_version, const char *name, const char *token, const char *resources,
-              int resources_is_uri, vfs_log_fn log, void *ctx, int logging_on);
+              int resources_is_uri, vfs_log_fn log, void *ctx, int logging_on,
+              const char *refused);
 /* The live instance of a handle, or NULL (NULL, freed, stale, forged or foreign handle: then
  * nothing else may be called, and nothing was touched). */
 vfs_inst *vfs_lookup(const void *handle);
-/* Free the instance of a live handle with the FMU states it still owns; *ctx receives the
- * `ctx` given to vfs_new (the glue's host block, freed by the glue). 0, or -1 (and nothing is
- * touched) when the handle is not live (a second free). */
-int vfs_release(const void *handle, void **ctx);
+/* Free the instance of a live handle with the FMU states it still owns and the `ctx` given to
+ * vfs_new (the glue's host block, from malloc/calloc: once vfs_new has succeeded, it belongs
+ * to the instance). A handle that is not live (a second free) is ignored: nothing is touched
+ * (FMI's freeInstance has no status). */
+void vfs_release(const void *handle);
 /* The most value references one get/set call accepts (repeated references allowed); more is
  * an error without reading the arrays. */
 #define VFS_MAX_NVR ((size_t)16 * (VFS_NV + 1))
@@ -67,8 +71,11 @@ int vfs_error(vfs_inst *inst, const char *fn, const char *fmt, ...);
 int vfs_allowed(vfs_inst *inst, const char *fn, int mask);
 int vfs_mode(const vfs_inst *inst);
 
-int vfs_set_start_time(vfs_inst *inst, double t);
+/* The start time t [s] (fmi2SetupExperiment; fn names the call): Instantiated mode only. */
+int vfs_set_start_time(vfs_inst *inst, const char *fn, double t);
 int vfs_enter_init(vfs_inst *inst);
+/* FMI 3's enterInitializationMode: the start time t [s], then Initialization Mode. */
+int vfs_enter_init_at(vfs_inst *inst, const char *fn, double t);
 int vfs_exit_init(vfs_inst *inst);
 /* One communication step from t by h > 0 [s] to the inputs set before it. */
 int vfs_do_step(vfs_inst *inst, double t, double h);
@@ -84,8 +91,10 @@ int vfs_set_input_derivatives(vfs_inst *inst, const unsigned *vr, size_t n, cons
                               const double *v);
 int vfs_get_int(vfs_inst *inst, const unsigned *vr, size_t n, int *v);
 int vfs_set_int(vfs_inst *inst, const unsigned *vr, size_t n, const int *v);
-int vfs_get_bool(vfs_inst *inst, const unsigned *vr, size_t n, int *v);
-int vfs_set_bool(vfs_inst *inst, const unsigned *vr, size_t n, const int *v);
+/* Booleans: v holds n elements of `size` bytes, sizeof(int) (fmi2Boolean) or sizeof(bool)
+ * (fmi3Boolean); setting one is always refused (the only Boolean is an output). */
+int vfs_get_bool(vfs_inst *inst, const unsigned *vr, size_t n, void *v, size_t size);
+int vfs_set_bool(vfs_inst *inst, const unsigned *vr, size_t n, const void *v);
 int vfs_get_string(vfs_inst *inst, const unsigned *vr, size_t n, const char **v);
 int vfs_set_string(vfs_inst *inst, const unsigned *vr, size_t n, const char *const *v);
 /* Report a call on a variable type the FMU has none of (FMI 3 Int8, Binary, ...). */

@@ -74,10 +74,10 @@ struct vfs_inst {
 /* ---- helpers shared by the core's files (not exported: the FMU builds hide every symbol but
  * the fmi2* / fmi3* functions) ------------------------------------------------------------- */
 
-/* vfs_fmu.c: a number as Python's repr would show it (buf: 40 chars); log an error (printf
- * style, no function name) and return VFS_ERROR. */
+/* vfs_fmu.c: a number as Python's repr would show it (buf: 40 chars); vfs_fmu_fail: log an
+ * error (printf style, no function name) and return VFS_ERROR. */
 const char *vfs_fmu_num(char *buf, double v);
-int vfs_fmu_fail(vfs_inst *inst, const char *fmt, ...);
+#define vfs_fmu_fail(inst, ...) vfs_error((inst), NULL, __VA_ARGS__)
 
 /* vfs_fmu_params.c: a malloc'ed copy of s (NULL: ""), NULL when out of memory; a file URI (or
  * a path) as a path; the baked start values of resources/vfs_parameters.txt at `path` into

@@ -59,7 +59,7 @@ def _compile_fuzz(fmi: int, out: Path, extra: list[str]) -> Path:
     cmd = [cc, "-std=c99", "-D_POSIX_C_SOURCE=200809L", *nf.CFLAGS[1:], *extra,
            f"-DFUZZ_FMI={fmi}", "-DVFS_FMU_TABLE", f"-I{gen}", f"-I{nf.NATIVE}",
            f"-I{nf.KERNEL}", f"-I{nf.fmi_headers()}", "-o", str(out), str(FUZZ),
-           str(nf.NATIVE / f"fmi{fmi}.c"), *map(str, nf.CORE_SOURCES), "-lm"]
+           *map(str, nf.glue_sources(fmi, gen)), *map(str, nf.CORE_SOURCES), "-lm"]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0 and "sanitize" in r.stderr:
         pytest.skip(f"no sanitizer runtime: {r.stderr[-300:]}")
