@@ -53,6 +53,20 @@ STRUCT_IN = ("Fx", "Fy")
 STRUCT_OUT = ("ux", "uy", "vx", "vy", "W")
 
 
+
+def slope_to(a: float, b: float, h: float) -> float:
+    """The slope [unit/s] from ``a`` (at t) to ``b`` (at t + h [s]) whose linear extrapolation
+    ``a + h * slope``, as an FMU computes the input at the step's end, is ``b`` to the last bit
+    where a slope near ``(b - a) / h`` gives it (so a master that knows the end value passes the
+    end value, not its rounding). Adjusted by at most a few ulps of the quotient."""
+    d = (b - a) / h
+    for _ in range(8):
+        e = a + h * d
+        if e == b or not math.isfinite(e):
+            break
+        d = math.nextafter(d, math.inf if e < b else -math.inf)
+    return d if a + h * d == b else (b - a) / h
+
 class CoSimError(RuntimeError):
     """An FMU returned an error status during the co-simulation. (This module runs in an
     interpreter with fmpy and numpy only, without bearing_model: hence no VFSError base.)"""
@@ -126,7 +140,7 @@ class Unit:
         if self.interpolates:
             self.fmu.setReal(vrs, list(now))
             self.fmu.setRealInputDerivatives(
-                vrs, [1] * len(vrs), [(b - a) / h for a, b in zip(now, end, strict=True)])
+                vrs, [1] * len(vrs), [slope_to(a, b, h) for a, b in zip(now, end, strict=True)])
         else:
             self.fmu.setReal(vrs, list(end))
 

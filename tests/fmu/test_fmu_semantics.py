@@ -11,6 +11,8 @@ from xml.etree import ElementTree as ET
 import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from native_testlib import OUT, Unit, W, drive
 
 pytestmark = pytest.mark.integration
@@ -201,3 +203,19 @@ def test_structure_holds_or_extrapolates_its_force(fmus):
     u1, v1 = res["derivative"]
     assert res["derivative2"] == pytest.approx(
         [u1 + v1 * h - f0 * h**2 / 2 / m, v1 - f0 * h / m], rel=1e-9)
+
+
+@settings(max_examples=300, deadline=None)
+@given(a=st.floats(-1.0, 1.0), step=st.floats(-1e-2, 1e-2),
+       h=st.sampled_from([1e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2]))
+def test_the_master_slope_lands_on_the_end_value(a, step, h):
+    """fmu_src.master.slope_to: the slope whose extrapolation a + h d (as both builds compute
+    the input at the step's end) is the end value b to the bit, within a few ulps of the
+    quotient (b - a) / h; where no such slope is near, the quotient itself."""
+    from fmu_src.master import slope_to
+
+    b = a + step
+    d = slope_to(a, b, h)
+    q = (b - a) / h
+    assert abs(d - q) <= 8 * math.ulp(q)
+    assert a + h * d == b or d == q
