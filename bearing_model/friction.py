@@ -25,6 +25,13 @@ KERNEL_EXP = 1  #: ``mu = p0 - p1 exp(-p2 v)``, parameters ``(mu_fast, drop, rat
 #: conductivity [W/(m K)], temperature0 [degC])``, switches = 1 pressure + 2 temperature +
 #: 4 velocity; the law state is the surface temperature and its heat history (:data:`HEAT_STATE`)
 KERNEL_PTV = 2
+#: Every kernel kind, ``NAME: (code, what it computes)``: vfs_laws.h defines ``VFS_LAW_<NAME>``
+#: from it (bearing_model.kernel.gen_laws). A new kernel form is its law here, one entry, and its
+#: ``case`` in bearing_model/kernel/vfs_element.c.
+KERNEL_KINDS: dict[str, tuple[int, str]] = {
+    "EXP": (KERNEL_EXP, "mu = p[0] - p[1] exp(-p[2] v)"),
+    "PTV": (KERNEL_PTV, "friction.PTV: p = friction.PTV.kernel_form()"),
+}
 
 
 @runtime_checkable

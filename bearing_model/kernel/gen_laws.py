@@ -30,10 +30,7 @@ def c_header() -> str:
     rows = " \\\n    ".join(", ".join(gains[i:i + 4]) + ("," if i + 4 < len(gains) else "")
                              for i in range(0, len(gains), 4))
     defines = [
-        ("VFS_LAW_EXP", str(f.KERNEL_EXP),
-         "mu = p[0] - p[1] exp(-p[2] v)"),
-        ("VFS_LAW_PTV", str(f.KERNEL_PTV),
-         "friction.PTV: p = friction.PTV.kernel_form()"),
+        *((f"VFS_LAW_{name}", str(code), doc) for name, (code, doc) in f.KERNEL_KINDS.items()),
         ("VFS_HEAT_MODES", str(len(f.HEAT_RATES)), "exponentials of the heat kernel"),
         ("VFS_PTV_PRESSURE", str(f.PTV_SWITCHES["pressure"]), "switches bit: pressure factor"),
         ("VFS_PTV_TEMPERATURE", str(f.PTV_SWITCHES["temperature"]),

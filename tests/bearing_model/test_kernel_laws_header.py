@@ -38,3 +38,16 @@ def test_kernel_sources_hold_no_hand_copy_of_the_law_constants():
         for number in ("0.35667494393873245", "0.8862269254527579", "460.8271106132982",
                        "0.0058951062059185285", "50e6", "0.79"):
             assert number not in src, f"{path.name} repeats {number} (use vfs_laws.h)"
+
+
+def test_every_kernel_kind_is_defined_for_c_from_the_one_table():
+    """A kernel kind is one entry of friction.KERNEL_KINDS: each KERNEL_<NAME> code is in it,
+    the codes are distinct, and the header defines VFS_LAW_<NAME> for each (so a new kernel
+    form edits the law's module and its case in vfs_element.c, nothing else by hand)."""
+    codes = {n[len("KERNEL_"):]: v for n, v in vars(friction).items()
+             if re.fullmatch(r"KERNEL_[A-Z]+", n) and isinstance(v, int)}
+    assert codes == {n: c for n, (c, _) in friction.KERNEL_KINDS.items()}
+    assert len(set(codes.values())) == len(codes)
+    text = gen_laws.c_header()
+    for name, code in codes.items():
+        assert re.search(rf"#define VFS_LAW_{name} {code}\b", text), name
