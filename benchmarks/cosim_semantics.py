@@ -278,6 +278,29 @@ def table(before: list[dict[str, Any]], after: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def sensitivity(fmus: Path, t_end: float, h: float, k_max: int) -> None:
+    """The rounding floor of a cell: the rigid-mass Gauss-Seidel run of ``master.py`` with the
+    ground motion scaled by 1 + k 2^-52 (k = -k_max..k_max, a change in the last bit of the
+    excitation), and the spread of e_u, p_u, e_F over those runs."""
+    tmp = Path(tempfile.mkdtemp(prefix="vfs_cosim_sensitivity_"))
+    try:
+        gm_file = tmp / "elcentro.csv"
+        _, ag = ground_motion(t_end, gm_file)
+        ref = monolithic(0, ag)
+        runs = []
+        for k in range(-k_max, k_max + 1):
+            sp = {**structure_params(0, gm_file), "ground_motion_scale": 1.0 + k * 2.0**-52}
+            r = run_master(fmus / "native" / "fmi2" / "VFSBearing.fmu", fmus / "ShearBuilding.fmu",
+                           t_end, h, sp, "gauss-seidel")
+            runs.append(errors(r["t"], r["ux"], r["Fx"], ref))
+            print(f"k = {k:+d}: {fmt(runs[-1])}  (e_F {runs[-1]['e_F']:.7g})")
+        for key in ("e_u", "p_u", "e_F"):
+            v = [e[key] for e in runs]
+            print(f"{key}: {min(v):.7g} .. {max(v):.7g} (spread {max(v) - min(v):.2g})")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--fmus", type=Path, help="directory of a build.py --dest DIR build")
@@ -291,6 +314,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--builds", default="native,python")
     ap.add_argument("--table", nargs=2, type=Path, metavar=("BEFORE.json", "AFTER.json"),
                     help="print the before/after table of two runs")
+    ap.add_argument("--sensitivity", type=int, metavar="K",
+                    help="instead: the rigid-mass Gauss-Seidel cell at each --steps with the "
+                         "excitation scaled by 1 + k 2^-52, k = -K..K (the cell's rounding floor)")
     args = ap.parse_args(argv)
     if args.table:
         bj, aj = (json.loads(p.read_text()) for p in args.table)
@@ -298,6 +324,11 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.fmus is None:
         ap.error("--fmus DIR (or --table)")
+    if args.sensitivity is not None:
+        for h in (float(x) for x in args.steps.split(",")):
+            print(f"h = {h * 1e3:g} ms")
+            sensitivity(args.fmus.resolve(), args.t_end, h, args.sensitivity)
+        return 0
     rows = cells(args.fmus.resolve(), args.t_end, [float(s) for s in args.steps.split(",")],
                  args.masters.split(","), args.builds.split(","),
                  args.bearing_fmus.resolve() if args.bearing_fmus else None)
