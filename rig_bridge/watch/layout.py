@@ -4,8 +4,15 @@
 - the hysteresis loop, measured ``Fx`` and the twin's ``Fx_total`` against the measured ``ux``;
 - ``Fx``, ``ux`` (with the setpoint) and ``W`` against time;
 - the twin's friction coefficient ``mu`` against the measured velocity ``vx``;
-- the events (``foxglove.Log`` on :data:`~rig_bridge.watch.live.LOG_TOPIC`) and the progress
-  (:data:`~rig_bridge.watch.live.STATUS_TOPIC`).
+- the events (:data:`~bearing_model.io.rig_log.EVENT_TOPIC`): their kinds along the time axis,
+  and the latest one in full;
+- the position in the protocol: the latest setpoint (``seq``, ``t``, ``mode``, ``cycle``).
+
+Every topic it names is one that every rig log holds (a replay's and a hybrid test's: the test
+``test_layout_topics_are_in_every_log`` checks both) and that the live server serves, so the
+layout works on a saved log as on a live run. The live-only topics (``foxglove.Log`` on
+:data:`~rig_bridge.watch.live.LOG_TOPIC`, the progress on
+:data:`~rig_bridge.watch.live.STATUS_TOPIC`) are for a layout of the user's own.
 
 Series of an XY plot pair the y path's messages with the x path's one by one; the live stream
 (and the log) carry the measurement and the prediction of the same ticks, so the twin's points
@@ -19,9 +26,12 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from bearing_model.io.rig_log import MEASUREMENT_TOPIC, PREDICTION_TOPIC, SETPOINT_TOPIC
-
-from .live import LOG_TOPIC, STATUS_TOPIC
+from bearing_model.io.rig_log import (
+    EVENT_TOPIC,
+    MEASUREMENT_TOPIC,
+    PREDICTION_TOPIC,
+    SETPOINT_TOPIC,
+)
 
 MEAS, TWIN = "#1f77b4", "#d62728"
 
@@ -67,10 +77,15 @@ def rig_test_layout() -> dict[str, Any]:
         paths=[series(PREDICTION_TOPIC, "mu", "twin mu [-]", TWIN, vx)],
         x_axis_val="custom", x_axis_path=fl.PlotXAxisPath(value=vx, enabled=True),
         x_axis_label="vx [m/s]", y_axis_label="mu [-]", show_legend=True, time_range="all"))
-    events = fl.LogPanel(title="Events", config=fl.LogConfig(
-        topic_to_render=LOG_TOPIC, font_size=14, show_level=True, show_name=True))
-    status = fl.RawMessagesPanel(title="Cycle and progress", config=fl.RawMessagesConfig(
-        topic_path=STATUS_TOPIC, font_size=14, expansion="all"))
+    events = fl.StateTransitionsPanel(title="Events by kind", config=fl.StateTransitionsConfig(
+        paths=[fl.StateTransitionsSeries(value=_path(EVENT_TOPIC, "kind"), label="event",
+                                         enabled=True)],
+        show_points=True, x_axis_label="time [s]"))
+    last_event = fl.RawMessagesPanel(title="Latest event", config=fl.RawMessagesConfig(
+        topic_path=EVENT_TOPIC, font_size=14, expansion="all"))
+    status = fl.RawMessagesPanel(title="Position in the protocol (latest setpoint)",
+                                 config=fl.RawMessagesConfig(topic_path=SETPOINT_TOPIC,
+                                                             font_size=14, expansion="all"))
 
     def row(*items: tuple[float, Any]) -> Any:
         return fl.SplitContainer(direction="row", items=[
@@ -81,7 +96,7 @@ def rig_test_layout() -> dict[str, Any]:
             fl.SplitItem(proportion=p, content=c) for p, c in items])
 
     layout = fl.Layout(content=row(
-        (1.2, column((2, hysteresis), (1, events))),
+        (1.2, column((2, hysteresis), (0.6, events), (0.6, last_event))),
         (1.8, column((1, row((1, force), (1, disp))), (1, row((1, load), (1, friction))),
                      (0.6, status)))))
     return json.loads(layout.to_json())

@@ -232,3 +232,41 @@ def test_hybrid_bridge_on_the_virtual_clock(setup5: HybridSetup) -> None:
     assert abs(s["energy_error"]) < 0.05
     assert s["rms_over_peak_applied"] == pytest.approx(
         setup5.rehearsal["rehearsal_rms_over_peak_applied"], abs=0.01)
+
+
+def test_layout_topics_are_in_every_log(setup5: HybridSetup, tmp_path: Path) -> None:
+    """The shipped Foxglove layout (docs/foxglove/rig-test.json) on saved logs: every topic it
+    names has messages in a replay's log and in a hybrid test's log, and every message path a
+    field in those messages (so none of its panels stays empty on a log)."""
+    import uuid
+
+    from bearing_model.io.rig_log import read_log
+    from rig_bridge.api import run_simulated
+    from rig_bridge.clock import VirtualClock
+    from rig_bridge.hybrid.bridge import run_hybrid
+    from rig_bridge.link.transport import local_pair
+    from rig_bridge.sim.simulator import RigSimulator, SimOptions
+    from rig_bridge.watch.layout import field_paths
+
+    replay_log, hybrid_log = tmp_path / "replay.mcap", tmp_path / "hybrid.mcap"
+    run_simulated("smoke", MODEL, log=replay_log, clock=VirtualClock())
+    clock = VirtualClock()
+    bus_rig, bus_br = local_pair(f"vfs-layout-{uuid.uuid4().hex[:8]}")
+    sim = RigSimulator(bus_rig, MODEL, None, SimOptions(rate=setup5.options.rate), clock=clock)
+    sim.start()
+    try:
+        s = run_hybrid(None, None, None, setup=setup5, bus=bus_br, clock=clock, log=hybrid_log)
+    finally:
+        sim.stop()
+        bus_br.shutdown()
+        bus_rig.shutdown()
+    assert s["end_reason"] == "completed"
+    layout = json.loads((ROOT / "docs" / "foxglove" / "rig-test.json").read_text())
+    paths = set(field_paths(layout))
+    for path in (replay_log, hybrid_log):
+        msgs = read_log(path)["messages"]
+        for p in sorted(paths):
+            topic, _, field = p.partition(".")  # a whole-topic panel names the topic alone
+            assert msgs.get(topic), f"{path.name}: no message on {topic} ({p})"
+            if field:
+                assert all(field in m for m in msgs[topic]), f"{path.name}: {p} missing"

@@ -190,14 +190,15 @@ def test_layout_paths_resolve_to_schema_fields():
     assert len(paths) >= 12
     topics_seen = set()
     for p in paths:
-        if p in (LOG_TOPIC, STATUS_TOPIC):  # whole-topic panels (log, raw messages)
+        if p in schemas:  # whole-topic panels (raw messages)
             topics_seen.add(p)
             continue
         topic, _, field = p.rpartition(".")
         assert topic in schemas, f"{p}: topic {topic!r} not served"
         assert field in schemas[topic]["properties"], f"{p}: no field {field!r} in {topic}"
         topics_seen.add(topic)
-    assert {MEASUREMENT_TOPIC, PREDICTION_TOPIC, SETPOINT_TOPIC, LOG_TOPIC} <= topics_seen
+    assert {MEASUREMENT_TOPIC, PREDICTION_TOPIC, SETPOINT_TOPIC, EVENT_TOPIC} <= topics_seen
+    assert LOG_TOPIC not in topics_seen and STATUS_TOPIC not in topics_seen  # live only
 
 
 # -- across processes, in a private network namespace ----------------------------------------
