@@ -90,11 +90,46 @@ def stability_limit(building: Building, k_bearing: float) -> tuple[float, float]
     return wmax, (2.0 / wmax if wmax > 0 else math.inf)
 
 
+Vector = list[float]
+#: A matrix as its rows' nonzero entries, ``((j, A_ij), ...)`` per row (:func:`sparse_rows`).
+Rows = tuple[tuple[tuple[int, float], ...], ...]
+
+
+def sparse_rows(A: np.ndarray) -> Rows:
+    """The nonzero entries of each row of ``A`` (an exact zero adds nothing to a row's sum: the
+    stick model's M is diagonal, its K and C tridiagonal)."""
+    return tuple(tuple((j, float(x)) for j, x in enumerate(row) if x != 0.0) for row in A)
+
+
+def _mul(rows: Rows, x: Sequence[float]) -> Vector:
+    """``A x`` of :func:`sparse_rows` ``rows`` on plain floats."""
+    out = []
+    for row in rows:
+        s = 0.0
+        for j, c in row:
+            s += c * x[j]
+        out.append(s)
+    return out
+
+
+def _dot(x: Sequence[float], y: Sequence[float]) -> float:
+    s = 0.0
+    for p, q in zip(x, y, strict=True):
+        s += p * q
+    return s
+
+
 class ExplicitNewmark:
     """Explicit Newmark (beta 0, gamma 1/2) on a :class:`Building` with step ``h`` [s] (record
-    time), from rest. ``d``, ``v``, ``a``: the state of the last completed step ``n``;
-    :meth:`predict` gives the displacement of step ``n + 1`` (all levels); :meth:`complete`
-    takes that step's ground acceleration and bearing force and finishes it.
+    time), from rest. ``d``, ``v``, ``a``: the state of the last completed step ``n`` (lists of
+    floats, levels 0..n, replaced at each step, never modified); :meth:`predict` gives the
+    displacement of step ``n + 1`` (all levels); :meth:`complete` takes that step's ground
+    acceleration and bearing force and finishes it.
+
+    Plain Python floats on the matrices' nonzero entries, not numpy: at a few levels numpy's
+    per-call overhead is most of the cost, and this runs once per rig tick (2 kHz) in the
+    control loop. The same operations as the matrix form (a sum's order differs from BLAS's
+    only at rounding).
 
     Energy balance (trapezoidal increments, J): ``E_input = -sum dd . M 1 (ag0 + ag1)/2``,
     ``E_damping = sum dd . C (v0 + v1)/2``, ``E_bearing = n_b sum dd0 (r0 + r1)/2``,
@@ -104,47 +139,58 @@ class ExplicitNewmark:
         self.b = building
         self.h = h
         n = building.levels
-        self.d = np.zeros(n)
-        self.v = np.zeros(n)
-        self._Mr = building.M @ np.ones(n)
-        self._solve = np.linalg.inv(building.M + 0.5 * h * building.C)
-        self.a = -np.ones(n) * ag0  # at rest, no bearing force
+        self._M, self._K, self._C = (sparse_rows(x) for x in (building.M, building.K,
+                                                                building.C))
+        self._solve = sparse_rows(np.linalg.inv(building.M + 0.5 * h * building.C))
+        self._Mr = [float(x) for x in building.M @ np.ones(n)]
+        self._nb = float(building.n_bearings)
+        self.d: Vector = [0.0] * n
+        self.v: Vector = [0.0] * n
+        self.a: Vector = [-ag0] * n  # at rest, no bearing force
         self.ag = ag0
         self.r = 0.0
         self.n = 0
         self.E_input = self.E_damping = self.E_bearing = 0.0
-        self._next = self.d + h * self.v + 0.5 * h * h * self.a
+        self._hh = 0.5 * h
+        self._h2 = 0.5 * h * h
+        self._next: Vector = [x + h * y + self._h2 * z for x, y, z in zip(self.d, self.v,
+                                                                         self.a, strict=True)]
 
-    def predict(self) -> np.ndarray:
+    def predict(self) -> Vector:
         """Displacements [m] of step ``n + 1`` (explicit; no force needed)."""
         return self._next
 
-    def predicted_velocity(self) -> np.ndarray:
+    def predicted_velocity(self) -> Vector:
         """The velocity [m/s] of step ``n + 1`` extrapolated from step ``n`` (``v + h a``)."""
-        return self.v + self.h * self.a
+        h = self.h
+        return [v + h * a for v, a in zip(self.v, self.a, strict=True)]
 
     def complete(self, ag1: float, r1: float) -> None:
         """Step ``n + 1`` with the ground acceleration ``ag1`` [m/s^2] and the force ``r1`` [N]
         of one bearing at the predicted displacement."""
-        b, h = self.b, self.h
+        h, hh, C = self.h, self._hh, self._C
+        d0, v0 = self.d, self.v
         d1 = self._next
-        vp = self.v + 0.5 * h * self.a
-        rhs = -self._Mr * ag1 - b.C @ vp - b.K @ d1
-        rhs[0] -= b.n_bearings * r1
-        a1 = self._solve @ rhs
-        v1 = vp + 0.5 * h * a1
-        dd = d1 - self.d
-        self.E_input -= float(dd @ self._Mr) * 0.5 * (self.ag + ag1)
-        self.E_damping += float(dd @ (b.C @ (0.5 * (self.v + v1))))
-        self.E_bearing += b.n_bearings * float(dd[0]) * 0.5 * (self.r + r1)
+        vp = [v + hh * a for v, a in zip(v0, self.a, strict=True)]
+        rhs = [-m * ag1 - c - k for m, c, k in zip(self._Mr, _mul(C, vp), _mul(self._K, d1),
+                                                    strict=True)]
+        rhs[0] -= self._nb * r1
+        a1 = _mul(self._solve, rhs)
+        v1 = [v + hh * a for v, a in zip(vp, a1, strict=True)]
+        dd = [p - q for p, q in zip(d1, d0, strict=True)]
+        self.E_input -= _dot(dd, self._Mr) * 0.5 * (self.ag + ag1)
+        self.E_damping += _dot(dd, _mul(C, [0.5 * (p + q) for p, q in zip(v0, v1,
+                                                                          strict=True)]))
+        self.E_bearing += self._nb * dd[0] * 0.5 * (self.r + r1)
         self.d, self.v, self.a, self.ag, self.r = d1, v1, a1, ag1, r1
         self.n += 1
-        self._next = d1 + h * v1 + 0.5 * h * h * a1
+        h2 = self._h2
+        self._next = [x + h * y + h2 * z for x, y, z in zip(d1, v1, a1, strict=True)]
 
     def energies(self) -> tuple[float, ...]:
         """The :data:`ENERGY_TERMS` [J] at step ``n``."""
-        ek = 0.5 * float(self.v @ (self.b.M @ self.v))
-        es = 0.5 * float(self.d @ (self.b.K @ self.d))
+        ek = 0.5 * _dot(self.v, _mul(self._M, self.v))
+        es = 0.5 * _dot(self.d, _mul(self._K, self.d))
         res = self.E_input - ek - self.E_damping - es - self.E_bearing
         return self.E_input, ek, self.E_damping, es, self.E_bearing, res
 
@@ -176,4 +222,4 @@ def weight_per_bearing(structure: Structure) -> float:
 
 
 __all__ = ["ENERGY_TERMS", "Building", "ExplicitNewmark", "extrapolate", "extrapolation_weights",
-           "stability_limit", "weight_per_bearing"]
+           "sparse_rows", "stability_limit", "weight_per_bearing"]
