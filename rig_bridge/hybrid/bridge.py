@@ -80,6 +80,9 @@ from .scheme import (
 )
 
 COMPENSATIONS = ("none", "polynomial", "model")
+#: the status bit as a plain int: ``int & IntFlag`` goes through the enum's ``__rand__`` (about
+#: 1 us, per measurement at 2 kHz)
+_UNDERRUN = int(ST_UNDERRUN)
 
 
 @dataclass
@@ -280,7 +283,7 @@ class HybridCore:
         ax, _ = self.acc.update(j, v, 0.0)
         frx = self.effects.force(v, 0.0, ax, 0.0, Wm)[0]
         fb = m["Fx"] - frx
-        if int(m.get("status", 0)) & ST_UNDERRUN:  # the rig plays its own extrapolation
+        if int(m.get("status", 0)) & _UNDERRUN:  # the rig plays its own extrapolation
             self._flagged += 1  # and then blends back onto the stream
             self._raw_until = j + max(10, 5 * self._flagged)
         else:
@@ -331,10 +334,12 @@ class HybridCore:
 
     def step(self, j: int, m: dict[str, Any] | None) -> dict[str, Any]:
         """Complete step ``j`` with measurement ``m`` of tick ``j`` (None: it was lost), predict
-        ``j + 1``, command tick ``j + 1 + look_ahead``; returns the ``/hybrid/state`` record."""
+        ``j + 1``, command tick ``j + 1 + look_ahead``; returns the ``/hybrid/state`` record.
+        (Plain floats out of the history arrays: numpy scalars cost several times as much per
+        operation, and the log's writer would convert each of them.)"""
         sch, W = self.scheme, self.W
-        d = self.target[j]
-        vt = float(sch.predicted_velocity()[0]) / self.scale  # rig velocity of the target
+        d = float(self.target[j])
+        vt = sch.predicted_velocity()[0] / self.scale  # rig velocity of the target
         fb = fp = math.nan
         if m is not None:
             u, Wm = m["ux"], m["W"]
@@ -344,29 +349,31 @@ class HybridCore:
             fb, fp = self.observe(j, m)
             r = fb + (ft - fp) if self.mode == "model" else fb
             self.offset = fb - fp
-            if j > 0 and self.f_meas[j - 1] == self.f_meas[j - 1]:
-                du = (u - self.u_meas[j - 1]) - (d - self.target[j - 1])
-                self.E_error += self.nb * 0.5 * (fb + self.f_meas[j - 1]) * du
+            if j > 0:
+                f0 = float(self.f_meas[j - 1])
+                if f0 == f0:
+                    du = (u - float(self.u_meas[j - 1])) - (d - float(self.target[j - 1]))
+                    self.E_error += self.nb * 0.5 * (fb + f0) * du
             self.u_meas[j], self.f_meas[j], self.f_pred[j] = u, fb, fp
         elif self.mode == "model":
             r = self.twin_target.set_trial(d, 0.0, vt, 0.0, W).Fx + self.offset
             self.twin_target.commit()
         else:
-            r = self.f_used[j - 1]
+            r = float(self.f_used[j - 1])
         self.f_used[j] = r
+        ag = float(self.s.ag[j])
         if j > 0:  # step 0 is the state at rest
-            sch.complete(float(self.s.ag[j]), r)
+            sch.complete(ag, r)
         self.n = j
         n = self.target.size
         if j + 1 < n:
-            self.target[j + 1] = float(sch.predict()[0])
+            self.target[j + 1] = sch.predict()[0]
         if j + 1 + self.L < n:
             self._command(j + 1 + self.L, j + 1)
         else:
             self.ready = n  # asking for tick n ends the stream
         E = sch.energies()
-        return HybridState(seq=j, t=j * self.s.h, ag=float(self.s.ag[j]),
-                           u_floors=[float(x) for x in sch.d], ux_target=d,
+        return HybridState(seq=j, t=j * self.s.h, ag=ag, u_floors=list(sch.d), ux_target=d,
                            ux_command=float(self.cmd[j]),
                            ux_measured=m["ux"] if m else math.nan, Fx_measured=fb, Fx_used=r,
                            Fx_predicted=fp, divergence=self.divergence, E_error=self.E_error,

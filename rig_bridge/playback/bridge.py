@@ -77,6 +77,8 @@ from .source import ProtocolSource, SetpointSource
 #: The measurement frames of one tick (classic CAN; CAN FD carries all in ``MEAS_FD``).
 MEAS_PARTS_CLASSIC = frozenset({"MEAS_POS", "MEAS_VEL", "MEAS_FORCE"})
 MEAS_PARTS_FD = frozenset({"MEAS_FD"})
+#: the measurement's status bits as plain ints (``int & IntFlag`` runs the enum's ``__rand__``)
+_ST_UNDERRUN, _ST_HOLD = int(C.ST_UNDERRUN), int(C.ST_HOLD)
 #: Progress callback, called from the control thread with :meth:`RunState.status` dicts.
 Progress = Callable[[dict[str, Any]], None]
 _HB_STATE: dict[str, int] = {Mode.RUN: BridgeState.RUN, Mode.RAMP_TO_HOLD: BridgeState.RAMP_TO_HOLD,
@@ -311,7 +313,7 @@ class Bridge:
             st.rtts.append(rtt)
         st.latencies.append(t_rx - (st.t_run + S * self.dt))
         status = int(m.get("status", 0))
-        if status & C.ST_UNDERRUN:
+        if status & _ST_UNDERRUN:
             st.flagged_underruns += 1
         und = max(st.flagged_underruns, st.reports.underruns)
         if und > c["underruns"]:
@@ -333,7 +335,7 @@ class Bridge:
             st.first_rx = (S, t_rx)
         if st.mode == "run" and (stop := self.safety.trip(ux, uy, Fx, Fy)):
             self.controlled_stop(st, *stop)
-        if status & C.ST_HOLD and st.mode == "run" and not st.stream_done:
+        if status & _ST_HOLD and st.mode == "run" and not st.stream_done:
             self._rig_stopped(st, "measurement")
         if not self.source.measured(self, st, prev, meas, t_rx):
             st.pending.append((meas, t_rx))
