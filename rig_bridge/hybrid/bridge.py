@@ -256,7 +256,7 @@ class HybridCore:
             x = self.target[max(0, min(k - self.L, m))]
         else:
             lo = max(0, m - 3)
-            x = extrapolate(self.target[lo:m + 1], self._w[k - m])
+            x = extrapolate(self.target[lo:m + 1].tolist(), self._w[k - m])
         self.desired[k] = x
         if self.invert and k >= 2:
             x = self._servo_inverse(k)

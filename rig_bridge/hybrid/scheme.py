@@ -147,6 +147,7 @@ class ExplicitNewmark:
         self.d: Vector = [0.0] * n
         self.v: Vector = [0.0] * n
         self.a: Vector = [-ag0] * n  # at rest, no bearing force
+        self._Kd: Vector = [0.0] * n  # K d
         self.ag = ag0
         self.r = 0.0
         self.n = 0
@@ -172,8 +173,8 @@ class ExplicitNewmark:
         d0, v0 = self.d, self.v
         d1 = self._next
         vp = [v + hh * a for v, a in zip(v0, self.a, strict=True)]
-        rhs = [-m * ag1 - c - k for m, c, k in zip(self._Mr, _mul(C, vp), _mul(self._K, d1),
-                                                    strict=True)]
+        self._Kd = Kd1 = _mul(self._K, d1)  # also the strain energy's
+        rhs = [-m * ag1 - c - k for m, c, k in zip(self._Mr, _mul(C, vp), Kd1, strict=True)]
         rhs[0] -= self._nb * r1
         a1 = _mul(self._solve, rhs)
         v1 = [v + hh * a for v, a in zip(vp, a1, strict=True)]
@@ -190,7 +191,7 @@ class ExplicitNewmark:
     def energies(self) -> tuple[float, ...]:
         """The :data:`ENERGY_TERMS` [J] at step ``n``."""
         ek = 0.5 * _dot(self.v, _mul(self._M, self.v))
-        es = 0.5 * _dot(self.d, _mul(self._K, self.d))
+        es = 0.5 * _dot(self.d, self._Kd)
         res = self.E_input - ek - self.E_damping - es - self.E_bearing
         return self.E_input, ek, self.E_damping, es, self.E_bearing, res
 
