@@ -91,7 +91,8 @@ def main() -> int:
                 rows.append((name, s))
                 print(f"{name}: {s['end_reason']} loop {s['loop_rate_Hz']:.1f} Hz rtt"
                       f" {1e3 * s['rtt_p50_s']:.2f}/{1e3 * s['rtt_p99_s']:.2f} ms energy error"
-                      f" {100 * s['energy_error']:+.2f} %", file=sys.stderr)
+                      f" {100 * s['energy_error']:+.2f} % CPU {s['cpu_fraction']:.2f} underruns"
+                      f" {s['underruns']} seq gaps {s['seq_gaps']}", file=sys.stderr)
     load = os.getloadavg()
     lines = [
         "# Hybrid-test benchmark (benchmarks/bench_hybrid.py)", "",
