@@ -127,14 +127,22 @@ JS = Path(__file__).resolve().parent / "js"
 
 
 @pytest.fixture(scope="session")
-def node_reader():
-    """``read(mode, path) -> dict``: a rig log read by @mcap/core (Foxglove's TypeScript
-    reader, npm-installed into tests/js once per session; skipped when that fails)."""
+def node_js() -> Path:
+    """tests/js with its npm packages (tests/js/package.json, pinned by its lock: @mcap/core,
+    @foxglove/ws-protocol, ws) installed once per session; skipped, naming why, where node or
+    npm is missing or the registry cannot be reached."""
     if shutil.which("node") is None or shutil.which("npm") is None:
         pytest.skip("node/npm not available")
     with open(JS / ".npm-install.lock", "w") as lock:  # one install for every xdist worker
         fcntl.flock(lock, fcntl.LOCK_EX)
         _npm_install()
+    return JS
+
+
+@pytest.fixture(scope="session")
+def node_reader(node_js):
+    """``read(mode, path) -> dict``: a rig log read by @mcap/core (Foxglove's TypeScript
+    reader, npm-installed into tests/js once per session; skipped when that fails)."""
 
     def read(mode: str, path: Path) -> dict:
         r = subprocess.run(["node", str(JS / "read_mcap.js"), mode, str(path)],
@@ -146,11 +154,12 @@ def node_reader():
 
 
 def _npm_install() -> None:
-    if not (JS / "node_modules" / "@mcap" / "core").exists():
-        try:
-            r = subprocess.run(["npm", "install", "--no-audit", "--no-fund", "--silent"],
+    deps = json.loads((JS / "package.json").read_text())["dependencies"]
+    if not all((JS / "node_modules" / name / "package.json").exists() for name in deps):
+        try:  # `npm ci`: exactly the lock's versions
+            r = subprocess.run(["npm", "ci", "--no-audit", "--no-fund", "--silent"],
                                cwd=JS, capture_output=True, text=True, timeout=300)
         except subprocess.TimeoutExpired:
-            pytest.skip("npm install timed out")
+            pytest.skip("npm ci timed out")
         if r.returncode != 0:
-            pytest.skip(f"npm install @mcap/core failed: {r.stderr.strip()[:200]}")
+            pytest.skip(f"npm ci ({', '.join(deps)}) failed: {r.stderr.strip()[:200]}")

@@ -107,6 +107,60 @@ def test_live_stream_in_process(tmp_path):
 
 
 @pytest.mark.realtime
+def test_foxglove_client_receives_every_channel_at_the_documented_rate(node_js):
+    """Foxglove's own client (@foxglove/ws-protocol's FoxgloveClient, npm; tests/js/
+    fox_client.js), given the subprotocol docs/rig.md names: every channel is advertised and
+    received, the setpoints, measurements and predictions at the --live-rate (100/s per topic),
+    every event (on /bridge/event and as foxglove.Log), the status a few times a second to
+    the end."""
+    def once(i: int) -> tuple:
+        with LiveServer(port=0, rate_Hz=100) as server:
+            p = subprocess.Popen(["node", str(node_js / "fox_client.js"), server.url, "60"],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            ready, err = threading.Event(), []
+
+            def pump() -> None:
+                assert p.stderr is not None
+                for line in p.stderr:
+                    err.append(line)
+                    if line.startswith("subscribed"):
+                        ready.set()
+
+            th = threading.Thread(target=pump, daemon=True)
+            th.start()
+            try:
+                assert ready.wait(30), f"FoxgloveClient did not subscribe: {''.join(err)}"
+                s = run_simulated("smoke", live=server)
+                server.close(linger_s=0.5)
+                out, _ = p.communicate(timeout=60)
+            finally:
+                if p.poll() is None:
+                    p.kill()
+            th.join(5)
+        assert p.returncode == 0, "".join(err)
+        return s, json.loads(out)
+
+    s, rep = realtime_attempts(once, _kept, "FoxgloveClient")
+    assert rep["subprotocol"] == "foxglove.sdk.v1" and rep["error"] is None, rep
+    assert set(rep["channels"]) == {*TOPICS, LOG_TOPIC, STATUS_TOPIC}
+    assert all(rep["channels"][t]["encoding"] == "json" for t in (*TOPICS, STATUS_TOPIC))
+    assert rep["channels"][LOG_TOPIC]["schemaName"] == "foxglove.Log"
+    assert s["end_reason"] == "completed"
+    n, c = s["n_measurements"], rep["counts"]
+    for topic in (MEASUREMENT_TOPIC, PREDICTION_TOPIC):
+        rate = (c[topic] - 1) / (rep["last"][topic] - rep["first"][topic])
+        assert rate == pytest.approx(100.0, rel=0.15), (topic, rate, c[topic])
+    assert n // 10 - 30 <= c[MEASUREMENT_TOPIC] <= n // 10 + 1, c
+    # the setpoints of the same ticks, sent up to the look-ahead (0.2 s) before their time
+    assert abs(c[SETPOINT_TOPIC] - c[MEASUREMENT_TOPIC]) <= 21, c
+    assert {"ux", "Fx", "W", "vx"} <= set(rep["samples"][MEASUREMENT_TOPIC])
+    assert c[EVENT_TOPIC] == c[LOG_TOPIC] >= 3  # never thinned
+    status_rate = (c[STATUS_TOPIC] - 1) / (rep["last"][STATUS_TOPIC] - rep["first"][STATUS_TOPIC])
+    assert 2.0 <= status_rate <= 6.0, status_rate  # every 0.25 s
+    assert rep["status"]["state"] == "ended" and rep["status"]["end_reason"] == "completed"
+
+
+@pytest.mark.realtime
 def test_stalled_and_dropped_viewers_never_touch_the_run(tmp_path):
     """One viewer that never reads, one that drops its connection mid-run, one that watches:
     the run completes with every tick logged; the watching viewer gets the whole stream."""
