@@ -14,6 +14,7 @@ Units: SI (m, m/s, N, s); ``alpha`` in s/m.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -267,6 +268,7 @@ def fit(
     xtol: float = 1e-8,
     bootstrap: int = 0,
     bootstrap_seed: int = 0,
+    progress: bool = False,
 ) -> FitResult:
     """Fit the ring friction laws of ``spec`` (geometry kept) to ``record``.
 
@@ -278,7 +280,8 @@ def fit(
     removes the bias that displacement noise causes near reversals; ``project`` reduces a
     straight-line test with transverse noise to one dimension (:meth:`Record.projected`);
     ``max_nfev`` bounds the optimiser's iterations. ``bootstrap`` > 0 adds that many parametric
-    bootstrap refits (:func:`parametric_bootstrap`, seeded by ``bootstrap_seed``) as
+    bootstrap refits (:func:`parametric_bootstrap`, seeded by ``bootstrap_seed``; ``progress``:
+    a tqdm bar of them on stderr, where stderr is a terminal) as
     ``FitResult.bootstrap``: intervals that include the effect of the kinematic sensors' noise,
     which the Jacobian's ``stderr`` does not see.
     """
@@ -378,13 +381,14 @@ def fit(
         opts = {"law": law, "shared": shared, "v_min": v_min, "smooth_s": smooth_s,
                 "project": project, "fuse": fuse, "max_nfev": max_nfev, "ftol": ftol,
                 "xtol": xtol}
-        res.bootstrap = parametric_bootstrap(record, res, rec, bootstrap, bootstrap_seed, opts)
+        res.bootstrap = parametric_bootstrap(record, res, rec, bootstrap, bootstrap_seed, opts,
+                                             progress=progress)
     res.spec = spec_with(spec, ring_params, law, meta={"calibration": res.to_dict()})
     return res
 
 
 def parametric_bootstrap(record: Record, res: FitResult, prepared: Record, n: int, seed: int,
-                         opts: dict[str, Any]) -> dict[str, Any]:
+                         opts: dict[str, Any], *, progress: bool = False) -> dict[str, Any]:
     """Parametric bootstrap of a fit: ``n`` synthetic tests of the *calibrated* bearing along
     the prepared (smoothed or fused) kinematics, with white Gaussian noise of the levels seen in
     ``record`` added to displacement, velocity, W and force, each refitted with the same options.
@@ -397,7 +401,10 @@ def parametric_bootstrap(record: Record, res: FitResult, prepared: Record, n: in
     ``n``, ``seed``, ``failed``, per parameter ``se`` (std of the refits), ``bias`` (mean refit -
     estimate) and ``ci95`` (bias-corrected: ``theta - bias -+ t(0.975, n-1) se``, which removes
     the errors-in-variables bias the refits reproduce), ``noise`` and ``elapsed_s``. Coverage
-    measured on synthetic specimens: ``examples/calibration_coverage.py``, docs/calibration.md."""
+    measured on synthetic specimens: ``examples/calibration_coverage.py``, docs/calibration.md.
+    ``progress``: a tqdm bar of the refits on stderr (only where stderr is a terminal)."""
+    from tqdm import tqdm
+
     t0 = time.perf_counter()
     base = record.projected() if opts.get("project", True) else record
     axes = ("x", "y") if prepared.bidirectional else ("x",)  # a projected test has only x
@@ -425,7 +432,8 @@ def parametric_bootstrap(record: Record, res: FitResult, prepared: Record, n: in
     def noisy(x: np.ndarray, s: float, on: bool = True) -> np.ndarray:
         return x + s * rng.standard_normal(m) if on else np.zeros(m)
 
-    for _ in range(int(n)):
+    for _ in tqdm(range(int(n)), desc="bootstrap refits", unit="fit", file=sys.stderr,
+                  disable=None if progress else True, leave=False, mininterval=0.5):
         vx, vy = noisy(prepared.vx, sig["v_m_s"]), noisy(prepared.vy, sig["v_m_s"], bi)
         W = noisy(prepared.W, sig["W_N"])
         fx, fy = noisy(Fx, sig["F_N"]), noisy(Fy, sig["F_N"], bi)

@@ -29,7 +29,7 @@ from .main import add_accept_unusual
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
 ORDER = 50
-REQUIRES = ("scipy", "matplotlib", "mcap")
+REQUIRES = ("scipy", "matplotlib", "mcap", "tqdm")
 EXTRA = "calibration"
 
 
@@ -228,7 +228,7 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     else:
         res = cal.fit(rec, start, law=args.law, shared=args.shared, v_min=args.v_min,
                       smooth_s=args.smooth, fuse=_fuse(args), bootstrap=args.bootstrap,
-                      bootstrap_seed=args.seed)
+                      bootstrap_seed=args.seed, progress=True)
     block = _calibration_block(res, args, log, rec)
     d = res.spec.to_dict()
     d["calibration"] = block

@@ -133,3 +133,41 @@ def test_calibrate_bootstrap_intervals_in_file_summary_and_report(tmp_path, log_
     names = json.loads(out.read_text())["calibration"]["params"]
     assert set(boot["ci95"]) == set(names)
     assert "bootstrap 95 % CI" in (rep / "index.html").read_text()
+
+
+def test_bootstrap_shows_progress_on_a_terminal_only(tmp_path, log_path):
+    """--bootstrap N draws a tqdm bar of its refits on stderr when stderr is a terminal (a
+    pseudo-terminal here) and nothing into a pipe or file."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import subprocess
+    import sys
+    import termios
+
+    cmd = [sys.executable, "-m", "bearing_model.cli", "calibrate", str(log_path), "--bootstrap",
+           "3", "--out"]
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # 100 columns
+    try:
+        r = subprocess.run([*cmd, str(tmp_path / "tty.json")], stdout=subprocess.DEVNULL,
+                           stderr=slave, timeout=300, check=False)
+        os.close(slave)
+        chunks = []
+        while True:
+            try:
+                data = os.read(master, 65536)
+            except OSError:  # EIO: the other side is closed and drained
+                break
+            if not data:
+                break
+            chunks.append(data)
+    finally:
+        os.close(master)
+    assert r.returncode == 0
+    tty_err = b"".join(chunks).decode(errors="replace")
+    assert "bootstrap refits" in tty_err and "0/3 [" in tty_err, tty_err[-500:]
+    piped = subprocess.run([*cmd, str(tmp_path / "pipe.json")], capture_output=True, text=True,
+                           timeout=300, check=False)
+    assert piped.returncode == 0 and "bootstrap refits" not in piped.stderr, piped.stderr
