@@ -68,6 +68,15 @@ FIGURES: list[tuple[str, str, str, str]] = [
      "`vfs analyze --bearing examples/data/bearing.json --structure "
      "examples/structure_5story.json --ground-motion examples/data/ground-motion.csv --out "
      "a.csv --plot analyze_plot.png`"),
+    ("hybrid_plot.png", "`vfs hybrid --plot`: a 3-story building, one bearing on the rig",
+     "The rehearsal of a hybrid test against the simulated rig (El Centro 1940, the first 10 s): "
+     "the bearing's loop on the rig with the twin along the measured path, the isolator "
+     "displacement the structure wanted, the command and the measurement over the monolithic "
+     "analysis, the forces (measured, used by the integrator, the twin's) and the tracking error "
+     "the model compensation leaves.",
+     "`vfs hybrid --rehearse --structure examples/structure_3story_hybrid.json --ground-motion "
+     "data/ground_motions/elcentro1940_array9_180.csv --bearing table2.5-group1-proto1 "
+     "--duration 10 --plot hybrid_plot.png`"),
     ("calibration_loops.png", "Calibration report: loops",
      "Measured bearing force (rig effects removed), the raw measurement and the calibrated "
      "model's prediction along the measured motion.",
@@ -139,6 +148,12 @@ def make(out: Path) -> list[Path]:
                    str(DATA / "ground-motion.csv"), "--out", str(tmp / "an.csv"), "--plot",
                    str(tmp / "analyze_plot.png"), "--no-progress")
         copies["analyze_plot.png"] = tmp / "analyze_plot.png"
+        _quiet_vfs("hybrid", "--rehearse", "--structure",
+                   str(ROOT / "examples" / "structure_3story_hybrid.json"), "--ground-motion",
+                   str(ROOT / "data" / "ground_motions" / "elcentro1940_array9_180.csv"),
+                   "--bearing", "table2.5-group1-proto1", "--duration", "10", "--plot",
+                   str(tmp / "hybrid_plot.png"))
+        copies["hybrid_plot.png"] = tmp / "hybrid_plot.png"
 
         _quiet_vfs("calibrate", str(DATA / "rig-log.mcap"), "--bearing",
                    str(DATA / "bearing.json"), "--out", str(tmp / "cal.json"), "--report",

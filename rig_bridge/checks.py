@@ -127,11 +127,18 @@ def replay_paths(args: Any, protocol: Any) -> None:
         if isinstance(seg, Mapping) and seg.get("type") == "record" and seg.get("file"):
             f = Path(str(seg["file"]))
             inputs[f"--protocol segments[{i}].file"] = f if f.is_absolute() else root / f
-    check_paths(inputs, {"--log": args.log, "--summary-json": args.summary_json})
+    plot = getattr(args, "plot", None)
+    if plot:
+        from bearing_model.io.plots import plot_format
+
+        plot_format(plot)
+    check_paths(inputs, {"--log": args.log, "--summary-json": args.summary_json,
+                         "--plot": plot})
 
 
 def hybrid_paths(args: Any) -> None:
-    """The outputs of ``vfs hybrid`` (``--log``, ``--summary-json``): neither one of its inputs
+    """The outputs of ``vfs hybrid`` (``--log``, ``--summary-json``, ``--plot``, whose suffix
+    names a figure format): neither one of its inputs
     (the structure, the ground motion, the bearing, the rig, the specimen; same path or same
     inode) nor each other, nor a directory, device or pipe; an existing log only with
     ``--overwrite`` where the command has it. Checked before anything is computed or sent."""
@@ -140,7 +147,13 @@ def hybrid_paths(args: Any) -> None:
     inputs = {"--structure": args.structure, "--ground-motion": args.ground_motion,
               "--bearing": args.bearing, "--rig": getattr(args, "rig", None),
               "--specimen": getattr(args, "specimen", None)}
-    check_paths(inputs, {"--log": args.log, "--summary-json": args.summary_json})
+    plot = getattr(args, "plot", None)
+    if plot:
+        from bearing_model.io.plots import plot_format
+
+        plot_format(plot)
+    check_paths(inputs, {"--log": args.log, "--summary-json": args.summary_json,
+                         "--plot": plot})
     check_log_path(args.log, getattr(args, "overwrite", False))
 
 

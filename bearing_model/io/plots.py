@@ -5,7 +5,11 @@
   N(t) (and the surface temperature of a heating law);
 - :func:`plot_analysis`: a time-history analysis: the isolator orbit (bi-directional) or loop,
   the isolator displacement and base shear against time, the peak floor accelerations and
-  inter-story drifts per level (a structure), and the energy balance.
+  inter-story drifts per level (a structure), and the energy balance;
+- :func:`plot_hybrid`: a hybrid test (``vfs hybrid``): the bearing's loop on the rig (measured,
+  and the twin along the measured path), the isolator displacement the structure wanted, the
+  command sent and the measurement against the monolithic analysis, the forces (measured, used
+  by the integrator, the twin's), and the tracking error the compensation leaves.
 
 Same style as every figure of the project (:mod:`bearing_model.io.figures`): units on every axis,
 titles that say what a panel shows, legends outside the data. SI units in, figures in mm, kN,
@@ -162,4 +166,48 @@ def plot_analysis(history: Mapping[str, np.ndarray], edp: Mapping[str, Any],
     _write(fig, path)
 
 
-__all__ = ["PLOT_FORMATS", "plot_analysis", "plot_format", "plot_simulation"]
+def plot_hybrid(hist: Mapping[str, np.ndarray], path: str | os.PathLike[str],
+                title: str = "") -> None:
+    """The figure of a hybrid test written to ``path``. ``hist``: per step of the record, its
+    time ``t`` [s] (record time, not wall time), the displacement the structure wanted
+    ``target``, the command sent ``command``, the measured ``u_measured`` [m] (NaN where a
+    measurement was lost), the measured ``F_measured``, used ``F_used`` and twin ``F_twin``
+    forces [N]; optionally ``u_reference`` [m], the monolithic analysis with the model."""
+    plt = pyplot()
+    t = np.asarray(hist["t"])
+    um, fm = np.asarray(hist["u_measured"]), np.asarray(hist["F_measured"])
+    fig, axs = plt.subplots(2, 2, figsize=(WIDTH, 6.6))
+    ax = axs[0, 0]
+    ax.plot(um * 1e3, fm / 1e3, lw=0.8, color="C0", label="measured (rig)")
+    ax.plot(um * 1e3, np.asarray(hist["F_twin"]) / 1e3, lw=0.8, ls="--", color="C3",
+            label="twin, along the measured path")
+    _axes(ax, "isolator displacement $u_x$ [mm]", "bearing force $F_x$ [kN]",
+          "Bearing loop on the rig")
+    legend_below(ax)
+    ax = axs[0, 1]
+    if "u_reference" in hist:
+        ax.plot(t, np.asarray(hist["u_reference"]) * 1e3, lw=0.8, color="0.6",
+                label="monolithic analysis (model bearing)")
+    ax.plot(t, np.asarray(hist["target"]) * 1e3, lw=0.8, color="C2", label="wanted by the "
+            "structure")
+    ax.plot(t, np.asarray(hist["command"]) * 1e3, lw=0.6, ls=":", color="C1", label="command")
+    ax.plot(t, um * 1e3, lw=0.8, ls="--", color="C0", label="measured")
+    _axes(ax, "time [s]", "isolator displacement $u_x$ [mm]", "Isolator displacement")
+    legend_below(ax, ncol=2)
+    ax = axs[1, 0]
+    ax.plot(t, fm / 1e3, lw=0.8, color="C0", label="measured")
+    ax.plot(t, np.asarray(hist["F_used"]) / 1e3, lw=0.6, ls=":", color="k",
+            label="used by the integrator")
+    ax.plot(t, np.asarray(hist["F_twin"]) / 1e3, lw=0.8, ls="--", color="C3", label="twin")
+    _axes(ax, "time [s]", "bearing force $F_x$ [kN]", "Bearing force")
+    legend_below(ax, ncol=3)
+    ax = axs[1, 1]
+    ax.plot(t, (um - np.asarray(hist["target"])) * 1e3, lw=0.7, color="C4")
+    ax.axhline(0.0, color="0.7", lw=0.6)
+    _axes(ax, "time [s]", "measured - wanted [mm]", "Tracking error (after compensation)")
+    if title:
+        fig.suptitle(title, fontsize=11)
+    _write(fig, path)
+
+
+__all__ = ["PLOT_FORMATS", "plot_analysis", "plot_format", "plot_hybrid", "plot_simulation"]

@@ -41,7 +41,14 @@ def _progress(st: dict[str, Any]) -> None:
 def cmd_hybrid(args: argparse.Namespace) -> int:
     from ..checks import check_friction_drift, hybrid_paths
     from ..errors import RigError
-    from ..hybrid.bridge import HybridOptions, hybrid_bridge, hybrid_options, prepare, rehearse
+    from ..hybrid.bridge import (
+        HybridOptions,
+        HybridSource,
+        hybrid_bridge,
+        hybrid_options,
+        prepare,
+        rehearse,
+    )
     from ..rig import load_rig
 
     hybrid_paths(args)  # no output over an input or another output, before anything runs
@@ -60,6 +67,7 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
                                      "trip_force_N": args.trip_force,
                                      "realtime": not args.no_realtime, "fd": args.fd,
                                      "wait_for_rig_s": args.wait_for_rig})
+    core: Any = None
     if args.rehearse:
         core = rehearse(setup, rig, args.specimen, friction_drift=args.friction_drift)
         summary: dict[str, Any] = {"end_reason": EndReason.DIVERGED if core.diverged()
@@ -75,10 +83,20 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
                           else br.request_stop())
             signal.signal(signal.SIGTERM, lambda *_: br.request_stop())
             summary = br.run()
+            if isinstance(br.source, HybridSource):
+                core = br.source.core
         finally:
             bus.shutdown()
         if not args.quiet:
             print(file=sys.stderr)
+    if args.plot and core is not None:
+        from bearing_model.io import wrote
+        from bearing_model.io.plots import plot_hybrid
+
+        plot_hybrid(core.history(), args.plot, f"hybrid test: {setup.record}, "
+                    f"{args.compensation} compensation{' (rehearsal)' if args.rehearse else ''}")
+        wrote(args.plot, "figure: bearing loop, displacement, force, tracking error",
+              args.quiet)
     return report_run(args, summary, [k for k in SUMMARY_KEYS if k in summary],
                       f"{summary.get('hybrid_steps', 0)} hybrid steps", "hybrid test summary")
 
@@ -124,6 +142,9 @@ def register(subparsers: Any) -> None:
                    help="no SCHED_FIFO for the control thread (default: requested, as a one-sample"
                         " stream needs each measurement answered within one period)")
     p.add_argument("--summary-json", help="also write the summary to this JSON file")
+    p.add_argument("--plot", metavar="FILE", help="also draw the bearing's loop, the isolator "
+                   "displacement (wanted, command, measured, the analysis), the forces and the "
+                   "tracking error into FILE (.png, .svg, .pdf)")
     p.add_argument("--quiet", action="store_true", help="no progress, no 'wrote' lines")
     r = p.add_argument_group("rehearsal (no bus)")
     r.add_argument("--rehearse", action="store_true",

@@ -385,6 +385,19 @@ class HybridCore:
         test instead of disabling the comparison."""
         return not self.divergence <= self.s.divergence_N
 
+    def history(self) -> dict[str, np.ndarray]:
+        """The completed steps as arrays (``vfs hybrid --plot``,
+        :func:`bearing_model.io.plots.plot_hybrid`): record time ``t`` [s], the displacement the
+        structure wanted ``target``, the ``command``, ``u_measured`` [m] (NaN: lost), the
+        forces ``F_measured``, ``F_used`` and ``F_twin`` [N], and ``u_reference`` [m], the
+        monolithic analysis with the model bearing."""
+        n = self.n + 1
+        return {"t": np.arange(n) * self.s.h, "target": self.target[:n],
+                "command": self.cmd[:n], "u_measured": self.u_meas[:n],
+                "F_measured": self.f_meas[:n], "F_used": self.f_used[:n],
+                "F_twin": self.f_pred[:n],
+                "u_reference": np.asarray(self.s.reference.history["ux"])[:n]}
+
     def summary(self) -> dict[str, Any]:
         """Against the monolithic analysis: peaks, RMS/peak of the applied (measured) and the
         target isolator displacement, energies, the twin's error, the tracking delays."""

@@ -270,3 +270,32 @@ def test_layout_topics_are_in_every_log(setup5: HybridSetup, tmp_path: Path) -> 
             assert msgs.get(topic), f"{path.name}: no message on {topic} ({p})"
             if field:
                 assert all(field in m for m in msgs[topic]), f"{path.name}: {p} missing"
+
+
+def test_hybrid_plot_draws_the_test_and_refuses_a_bad_suffix_first(tmp_path: Path) -> None:
+    """vfs hybrid --plot FILE: the figure of the run (a rehearsal here: same core, same
+    figure), written with a 'wrote' line; an unknown suffix is one line, exit 2, nothing run."""
+    args = ["hybrid", "--rehearse", "--structure", str(STRUCTURE), "--ground-motion",
+            str(RECORD), "--bearing", MODEL, "--duration", "2"]
+    png = tmp_path / "h.png"
+    assert main([*args, "--plot", str(png)]) == 0
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+    bad = tmp_path / "h.txt"
+    summary = tmp_path / "s.json"
+    assert main([*args, "--plot", str(bad), "--summary-json", str(summary)]) == 2
+    assert not bad.exists() and not summary.exists()
+    assert main([*args, "--plot", str(STRUCTURE)]) == 2  # never over an input
+
+
+def test_hybrid_history_is_the_cores_steps(setup5: HybridSetup) -> None:
+    """HybridCore.history(): the arrays --plot draws, one entry per completed step, in record
+    time, the measurement where it arrived and the monolithic analysis beside it."""
+    core = rehearse(setup5)
+    h = core.history()
+    n = core.n + 1
+    assert all(len(v) == n for v in h.values())
+    assert h["t"][1] == pytest.approx(setup5.h) and h["t"][-1] == pytest.approx((n - 1) * setup5.h)
+    assert np.isfinite(h["u_measured"][1:]).all()
+    peak = float(np.max(np.abs(h["u_reference"])))
+    assert float(np.max(np.abs(h["u_measured"][1:] - h["target"][1:]))) < 0.05 * peak
