@@ -8,6 +8,8 @@ an installed wheel has it too (``vfs fmu build``, ``vfs fmu bake``: :mod:`fmu_sr
   :func:`runtime_files`);
 - ``DIR/ShearBuilding.fmu``: the example structure (fmu_src/shear_building_fmu.py);
 - ``DIR/OspSystemStructure.xml``: the libcosim system (bearing + structure), copied from fmu_src;
+- ``DIR/VFSBuilding.ssp``: the same system as an SSP archive with both FMUs (``vfs cosim``,
+  ecos; :func:`write_building_ssp`);
 - with ``--trivial`` also ``DIR/TrivialBearing.fmu`` (benchmark baseline);
 - in every FMU ``documentation/`` (index.html, licenses/; for the pythonfmu FMUs
   externalDependencies.txt), generated from its modelDescription and the build's environment
@@ -412,10 +414,25 @@ def build_all(dest: Path, trivial: bool = False, native: bool = True,
     models = ["VFSBearing", "ShearBuilding"] + (["TrivialBearing"] if trivial else [])
     paths = [build_one(m, dest) for m in models]
     shutil.copy2(SRC / "OspSystemStructure.xml", dest / "OspSystemStructure.xml")
+    paths.append(write_building_ssp(dest))
     if native:
         paths += [p for fmi in (2, 3)
                   if (p := build_native(dest, fmi, platforms, use_cache)) is not None]
     return paths
+
+
+def write_building_ssp(dest: Path) -> Path:
+    """``DEST/VFSBuilding.ssp``: the system of ``DEST/OspSystemStructure.xml`` (the 3-story
+    ShearBuilding on VFSBearing, its connections and initial values) as an SSP archive with
+    both FMUs in it, the building first (the order ``vfs cosim`` steps a cycle in)."""
+    from fmu_src.master import Component, Connection
+    from fmu_src.osp import CONNECTIONS, osp_initial_values
+    from fmu_src.ssp import write_ssp
+
+    values = osp_initial_values(dest / "OspSystemStructure.xml")
+    comps = [Component(n, values[n][0], values[n][1]) for n in ("building", "bearing")]
+    return write_ssp(dest / "VFSBuilding.ssp", comps, [Connection(*c) for c in CONNECTIONS],
+                     name="VFSBuilding", stop_time=10.0)
 
 
 #: the prebuilt native FMUs an installed wheel carries (``make wheel`` builds them here:

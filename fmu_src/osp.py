@@ -70,24 +70,22 @@ def _set_initial(ex: Any, idx: int, variables: dict[str, Any], values: Mapping[s
 def preflight(fmu: str | Path, params: Mapping[str, Any], name: str) -> None:
     """Instantiate and initialize ``fmu`` with ``params`` in fmpy; raise CoSimError with the
     FMU's logged message when it reports an error (bad parameter, unreadable file)."""
-    from fmpy.fmi1 import FMICallException
-
     from fmu_src.master import CoSimError, Unit
 
     log: list[str] = []
     u = Unit(str(fmu), name, log)
     try:
-        u.fmu.setupExperiment(startTime=0.0)
-        u.fmu.enterInitializationMode()
+        u.setup(0.0, None)
+        u.enter_init()
         u.set_params(params)
         u.exit_init()
-    except (FMICallException, KeyError) as exc:
+    except KeyError as exc:
         raise CoSimError(f"{name}: {exc}; {' | '.join(log)}") from None
     finally:
         u.close()
 
 
-def _osp_initial_values(osp_file: Path) -> dict[str, tuple[str, dict[str, Any]]]:
+def osp_initial_values(osp_file: Path) -> dict[str, tuple[str, dict[str, Any]]]:
     """{simulator name: (FMU path, {variable: value})} from an OspSystemStructure.xml."""
     import xml.etree.ElementTree as ET
 
@@ -148,7 +146,7 @@ def run_osp_file(osp_file: str | Path, t_end: float,
 
     quiet()
     osp_file = Path(osp_file)
-    for name, (fmu, vals) in _osp_initial_values(osp_file).items():
+    for name, (fmu, vals) in osp_initial_values(osp_file).items():
         extra = (bearing_params if name == "bearing" else structure_params if name == "building"
                  else None) or {}
         preflight(fmu, {**vals, **extra}, name)

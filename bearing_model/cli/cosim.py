@@ -1,9 +1,9 @@
 """``vfs cosim``: co-simulation of VFS bearings with a structure model.
 
+``vfs cosim SYSTEM.ssp|SYSTEM.ssd``: an SSP system of FMI 2.0 / 3.0 co-simulation FMUs
+(:mod:`fmu_src.ssp`) run by the fmpy master :func:`fmu_src.master.run_system`.
 ``vfs cosim --opensees MODEL.py``: the user's openseespy model on VFS bearings
-(:mod:`bearing_model.analysis.opensees_cosim`). A system file (``SYSTEM.ssp``/``.ssd``, the
-positional argument) is the place of a general FMI master; until there is one, it is refused
-with one line.
+(:mod:`bearing_model.analysis.opensees_cosim`).
 """
 
 from __future__ import annotations
@@ -12,16 +12,19 @@ import argparse
 import sys
 from typing import Any
 
-from ..errors import InputError
+from ..errors import InputError, VFSError
 from ..io import command_outputs, write_csv, wrote
 from ..validate import bearing as plausible_bearing
-from ..validate import ground_motion, options
+from ..validate import closest, ground_motion, options
 from .main import add_accept_unusual
 
 #: position in ``vfs --help``
 ORDER = 25
-#: the line (and exit status 2) when no structure model is given
-NO_SSP = "vfs cosim: an SSP system is not supported yet; use --opensees"
+#: the schemes of each kind of run (the first is the default)
+SSP_SCHEMES = ("gauss-seidel", "jacobi", "iterated")
+OPENSEES_SCHEMES = ("iterated", "lagged")
+#: causalities whose value ``--set`` may give (before initialization)
+SETTABLE = ("parameter", "input", "structuralParameter")
 #: largest ground-motion scale factor [-] and analysis steps per record sample [-]
 MAX_SCALE = 1000.0
 MAX_SUBSTEPS = 100
@@ -31,8 +34,13 @@ _SILENCED = False
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "cosim",
-        help="co-simulate VFS bearings with a structure model (OpenSees)",
-        description="Co-simulation of VFS bearings with a structure model. --opensees MODEL.py: "
+        help="co-simulate FMUs of an SSP system, or VFS bearings with an OpenSees model",
+        description="Co-simulation. SYSTEM.ssp or SYSTEM.ssd: the FMI 2.0 / 3.0 co-simulation "
+        "FMUs of an SSP system (components, connections, parameter values; relative sources "
+        "against the .ssd's folder), units checked on each connection, run from the start to "
+        "--stop-time [s] with the communication step --step [s] (defaults: the SSD's or the "
+        "FMUs' default experiment); --out gets a row per communication point: time and "
+        "COMPONENT.VARIABLE of every output. --opensees MODEL.py: "
         "an openseespy script that builds the model (masses, gravity, damping) and analyses "
         "nothing, and sets isolators = [(ground_node, structure_node, W), ...] (2-D: dof 1, W "
         "the constant vertical load [N]; 3-D: dofs 1 and 2, W follows dof 3 and may be "
@@ -43,7 +51,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "relative to the ground [m], the bearing's force [N]. SI units.",
     )
     p.add_argument("system", nargs="?", metavar="SYSTEM",
-                   help="an SSP system (.ssp/.ssd; not supported yet)")
+                   help="an SSP system: .ssp archive or .ssd file")
+    p.add_argument("--stop-time", type=float, metavar="S", help="SYSTEM: stop time [s]")
+    p.add_argument("--step", type=float, metavar="H", help="SYSTEM: communication step [s]")
+    p.add_argument("--set", action="append", default=[], metavar="COMPONENT.VARIABLE=VALUE",
+                   help="SYSTEM: a parameter or start value (repeatable; over the SSD's)")
     p.add_argument("--opensees", metavar="MODEL.py", help="openseespy model file")
     p.add_argument("--bearing", help="bearing file (.json/.toml) or preset name, for every "
                    "isolator the model file's `bearings` does not name")
@@ -53,11 +65,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scale", type=float, default=1.0, help="ground-motion scale factor")
     p.add_argument("--substeps", type=int, default=1, metavar="N",
                    help="analysis steps per record sample (record interpolated linearly)")
-    p.add_argument("--scheme", choices=("iterated", "lagged"), default="iterated",
-                   help="iterated: each step to the monolithic solution (default); lagged: one "
-                   "linearised pass per step (explicit coupling, for comparison)")
+    p.add_argument("--scheme", choices=SSP_SCHEMES + OPENSEES_SCHEMES[1:],
+                   help="SYSTEM: gauss-seidel (default), jacobi, or iterated (rollback with "
+                   "the FMU state: each step to the coupled solution). --opensees: iterated: "
+                   "each step to the monolithic solution (default); lagged: one linearised "
+                   "pass per step (explicit coupling, for comparison)")
     p.add_argument("--tol", type=float, default=1e-8,
-                   help="accepted bearing force residual / vertical load per step")
+                   help="accepted residual per step: --opensees: bearing force / vertical "
+                   "load; SYSTEM (iterated): torn input / its largest value so far")
     p.add_argument("--max-iter", type=int, default=100, help="coupling iterations per step")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_accept_unusual(p)
@@ -66,10 +81,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.opensees is None:
-        print(NO_SSP, file=sys.stderr)
-        return 2
+        if args.system is None:
+            raise InputError("give an SSP system (SYSTEM.ssp or SYSTEM.ssd) or --opensees "
+                             "MODEL.py", field="SYSTEM")
+        return _system(args)
     if args.system is not None:
         raise InputError(f"give either SYSTEM ({args.system}) or --opensees", field="SYSTEM")
+    for opt in ("stop_time", "step", "set"):
+        if getattr(args, opt):
+            raise InputError("only with SYSTEM", field="--" + opt.replace("_", "-"))
+    if args.scheme is None:
+        args.scheme = OPENSEES_SCHEMES[0]
+    elif args.scheme not in OPENSEES_SCHEMES:
+        raise InputError(f"{args.scheme} is for SYSTEM; --opensees takes "
+                         f"{' or '.join(OPENSEES_SCHEMES)}", field="--scheme")
     for opt in ("ground_motion", "out"):
         if getattr(args, opt) is None:
             raise InputError("required with --opensees", field="--" + opt.replace("_", "-"))
@@ -120,6 +145,116 @@ def _opensees(args: argparse.Namespace) -> int:
     print(f"coupling ({st['scheme']})         {st['iterations_mean']:.3g} iterations per step "
           f"(max {st['iterations_max']}), largest residual {st['residual_max']:.2e} x W")
     return 0
+
+
+def _system(args: argparse.Namespace) -> int:
+    from fmu_src.master import CoSimError, default_step, run_system
+    from fmu_src.ssp import SspError, open_system
+
+    if args.scheme is None:
+        args.scheme = SSP_SCHEMES[0]
+    elif args.scheme not in SSP_SCHEMES:
+        raise InputError(f"{args.scheme} is for --opensees; SYSTEM takes "
+                         f"{', '.join(SSP_SCHEMES)}", field="--scheme")
+    for opt in ("bearing", "ground_motion", "plot"):
+        if getattr(args, opt) is not None:
+            raise InputError("only with --opensees", field="--" + opt.replace("_", "-"))
+    if args.out is None:
+        raise InputError("required", field="--out")
+    options(args, {"stop_time": {"gt": 0}, "step": {"gt": 0}, "tol": {"gt": 0, "lt": 1},
+                   "max_iter": {"integer": True, "ge": 1, "le": 10_000}})
+    with command_outputs({"SYSTEM": args.system}, {"--out": args.out}):
+        try:
+            with open_system(args.system) as system:
+                comps, start, stop, h = _configured(system, args, default_step)
+                bar = _Progress() if not args.no_progress else None
+                try:
+                    res = run_system(comps, system.connections, start=start, stop=stop, h=h,
+                                     scheme=args.scheme, tol=args.tol, max_iter=args.max_iter,
+                                     declared_units=system.units, progress=bar)
+                finally:
+                    if bar is not None:
+                        bar.close()
+        except (CoSimError, SspError) as exc:
+            raise VFSError(f"{args.system}: {exc}") from None
+        write_csv(args.out, res.as_dict(), fmt="%.17g")
+        wrote(args.out, f"{len(res.rows)} communication points: time and "
+              f"{len(res.columns) - 1} outputs", args.quiet)
+    n = len(res.rows) - 1
+    print(f"system {system.name}: {len(comps)} component{'s' if len(comps) != 1 else ''}, "
+          f"{len(system.connections)} connections, {n} steps of {h:.6g} s to "
+          f"t = {float(res.rows[-1, 0]):.9g} s ({res.scheme})")
+    if res.scheme == "iterated" and n:
+        print(f"coupling iterations per step {float(res.iterations[1:].mean()):.3g} (max "
+              f"{int(res.iterations.max())}), not converged {res.not_converged}")
+    if res.terminated:
+        print(f"ended early: {res.terminated} (the FMU asked to terminate the simulation)")
+    return 0
+
+
+def _configured(system: Any, args: argparse.Namespace,
+                default_step: Any) -> tuple[list[Any], float, float, float]:
+    """The components with the --set values in, and (start, stop, step) [s]."""
+    from fmpy import read_model_description
+
+    from fmu_src.master import coerce
+
+    by_name = {c.name: c for c in system.components}
+    mds = {}
+    for c in system.components:
+        try:
+            mds[c.name] = read_model_description(c.source)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exceptions
+            raise InputError(f"component {c.name}: cannot read its FMU {c.source}: "
+                             f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+                             field="SYSTEM") from None
+    extra: dict[str, dict[str, Any]] = {n: {} for n in by_name}
+    for item in args.set:
+        key, eq, text = item.partition("=")
+        comp, dot, var = key.partition(".")
+        where = f"--set {item}"
+        if not eq or not dot or not var:
+            raise InputError(f"{where}: use COMPONENT.VARIABLE=VALUE", field="--set")
+        if comp not in by_name:
+            raise InputError(f"{where}: no component '{comp}'{closest(comp, by_name)}",
+                             field="--set")
+        variables = {v.name: v for v in mds[comp].modelVariables}
+        if var not in variables:
+            raise InputError(f"{where}: {comp} has no variable '{var}'"
+                             f"{closest(var, variables)}", field="--set")
+        v = variables[var]
+        if v.causality not in SETTABLE or v.variability == "constant":
+            raise InputError(f"{where}: {comp}.{var} is {v.causality} ({v.variability}): only "
+                             "parameters and inputs can be set", field="--set")
+        try:
+            extra[comp][var] = coerce(v, text)
+        except ValueError as exc:
+            raise InputError(f"{where}: {exc}", field="--set") from None
+    comps = [c._replace(params={**c.params, **extra[c.name]}) for c in system.components]
+    one = next(iter(mds.values())) if len(mds) == 1 else None
+
+    def experiment(attr: str) -> float | None:
+        vals = [getattr(m.defaultExperiment, attr) for m in mds.values()
+                if m.defaultExperiment is not None
+                and getattr(m.defaultExperiment, attr) is not None]
+        if not vals:
+            return None
+        return float(vals[0]) if one is not None else max(float(x) for x in vals)
+
+    start = system.start if system.start is not None else (
+        (experiment("startTime") or 0.0) if one is not None else 0.0)
+    stop = args.stop_time if args.stop_time is not None else (
+        system.stop if system.stop is not None else experiment("stopTime"))
+    if stop is None:
+        stop = start + 1.0
+    if not stop > start:
+        raise InputError(f"{stop:g} s is not after the start time {start:g} s",
+                         field="--stop-time")
+    h = args.step if args.step is not None else min(default_step(m, start, stop)
+                                                     for m in mds.values())
+    if h > stop - start:
+        raise InputError(f"{h:g} s is longer than the run ({stop - start:g} s)", field="--step")
+    return comps, start, stop, h
 
 
 def _silence_opensees_exit() -> None:

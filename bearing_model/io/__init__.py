@@ -231,11 +231,13 @@ def check_time(t: np.ndarray, field: str = "t") -> None:
         )
 
 
-def write_csv(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray]) -> None:
-    """Write equal-length columns to a headed CSV, atomically (``%.10g`` precision)."""
+def write_csv(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray],
+              fmt: str = "%.10g") -> None:
+    """Write equal-length columns to a headed CSV, atomically (``fmt`` per value: ``%.10g``
+    precision, ``%.17g`` for every bit of a double)."""
     names = list(columns)
     data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    row = ",".join(["%.10g"] * len(names)) + "\n"
+    row = ",".join([fmt] * len(names)) + "\n"
     with atomic_write(path) as fh:
         fh.write(",".join(names) + "\n")
         block = 20000  # one formatting operation per block of rows (much faster than savetxt)

@@ -11,55 +11,24 @@ from __future__ import annotations
 import json
 import math
 import sys
-import zipfile
 from pathlib import Path
 
-SSD_NS = ('xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" '
-          'xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" '
-          'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"')
-CONNECT = [("building", n, "bearing", n) for n in ("ux", "uy", "vx", "vy", "W")] + [
-    ("bearing", n, "building", n) for n in ("Fx", "Fy")]
-
-
-def _param(name: str, v: object) -> str:
-    if isinstance(v, str):
-        return f'<ssv:Parameter name="{name}"><ssv:String value="{v}"/></ssv:Parameter>'
-    kind = "Integer" if isinstance(v, int) and not isinstance(v, bool) else "Real"
-    return f'<ssv:Parameter name="{name}"><ssv:{kind} value="{v!r}"/></ssv:Parameter>'
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
 
 
 def write_ssp(bearing: Path, structure: Path, params: dict, out: Path) -> Path:
-    """An SSP archive: SystemStructure.ssd + the two FMUs; ``params`` = {"bearing": {...},
-    "building": {...}}, bound as the parameter set "init" of each component."""
-    def comp(name: str, src: str, kinds: dict[str, str], pars: dict) -> str:
-        conns = "".join(f'<ssd:Connector name="{n}" kind="{k}"><ssc:Real/></ssd:Connector>'
-                        for n, k in kinds.items())
-        binding = ""
-        if pars:
-            ps = "".join(_param(k, v) for k, v in pars.items())
-            binding = ("<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>"
-                       f'<ssv:ParameterSet version="1.0" name="init"><ssv:Parameters>{ps}'
-                       "</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues>"
-                       "</ssd:ParameterBinding></ssd:ParameterBindings>")
-        return (f'<ssd:Component name="{name}" source="resources/{src}">'
-                f"<ssd:Connectors>{conns}</ssd:Connectors>{binding}</ssd:Component>")
+    """The bearing + building system as an SSP archive (fmu_src.ssp.write_ssp, the
+    connections of fmu_src.osp); ``params`` = {"bearing": {...}, "building": {...}}, bound as
+    the parameter set "init" of each component."""
+    from fmu_src.master import Component, Connection
+    from fmu_src.osp import CONNECTIONS
+    from fmu_src.ssp import write_ssp as write
 
-    ins = {n: "input" for n in ("ux", "uy", "vx", "vy", "W")}
-    bearing_kinds = {**ins, "Fx": "output", "Fy": "output"}
-    building_kinds = {**{n: "output" for n in ins}, "Fx": "input", "Fy": "input"}
-    conns = "".join(f'<ssd:Connection startElement="{a}" startConnector="{b}" endElement="{c}" '
-                    f'endConnector="{d}"/>' for a, b, c, d in CONNECT)
-    ssd = (f'<?xml version="1.0" encoding="UTF-8"?><ssd:SystemStructureDescription {SSD_NS} '
-           'version="1.0" name="vfs"><ssd:System name="vfs"><ssd:Elements>'
-           + comp("bearing", "VFSBearing.fmu", bearing_kinds, params.get("bearing", {}))
-           + comp("building", "ShearBuilding.fmu", building_kinds, params.get("building", {}))
-           + f"</ssd:Elements><ssd:Connections>{conns}</ssd:Connections></ssd:System>"
-           "</ssd:SystemStructureDescription>")
-    with zipfile.ZipFile(out, "w") as z:
-        z.writestr("SystemStructure.ssd", ssd)
-        z.write(bearing, "resources/VFSBearing.fmu")
-        z.write(structure, "resources/ShearBuilding.fmu")
-    return out
+    comps = [Component("bearing", str(bearing), params.get("bearing", {})),
+             Component("building", str(structure), params.get("building", {}))]
+    return write(out, comps, [Connection(*c) for c in CONNECTIONS], name="vfs")
 
 
 def alone(bearing: str, steps: int) -> dict:

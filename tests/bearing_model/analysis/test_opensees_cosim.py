@@ -16,7 +16,6 @@ from bearing_model.analysis import run_analysis
 from bearing_model.analysis.groundmotion import GroundMotion, read_csv
 from bearing_model.analysis.structure import load_structure
 from bearing_model.cli import main
-from bearing_model.cli.cosim import NO_SSP
 
 pytest.importorskip("openseespy")
 
@@ -134,11 +133,11 @@ def _run(args, capsys):
     return rc, out, err
 
 
-def test_cli_without_opensees_is_one_line(capsys):
+def test_cli_without_a_model_is_one_line(capsys):
     rc, out, err = _run(["cosim"], capsys)
-    assert rc == 2 and err == NO_SSP + "\n" and out == ""
-    rc, _, err = _run(["cosim", "system.ssp"], capsys)
-    assert rc == 2 and err == NO_SSP + "\n"
+    assert rc == 2 and out == "" and len(err.splitlines()) == 1 and "--opensees" in err
+    rc, _, err = _run(["cosim", "system.ssp", "--out", "r.csv"], capsys)
+    assert rc == 2 and len(err.splitlines()) == 1 and "system.ssp" in err
 
 
 @pytest.mark.integration
