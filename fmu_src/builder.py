@@ -414,22 +414,27 @@ def build_all(dest: Path, trivial: bool = False, native: bool = True,
     models = ["VFSBearing", "ShearBuilding"] + (["TrivialBearing"] if trivial else [])
     paths = [build_one(m, dest) for m in models]
     shutil.copy2(SRC / "OspSystemStructure.xml", dest / "OspSystemStructure.xml")
-    paths.append(write_building_ssp(dest))
     if native:
         paths += [p for fmi in (2, 3)
                   if (p := build_native(dest, fmi, platforms, use_cache)) is not None]
+    paths.append(write_building_ssp(dest))
     return paths
 
 
 def write_building_ssp(dest: Path) -> Path:
     """``DEST/VFSBuilding.ssp``: the system of ``DEST/OspSystemStructure.xml`` (the 3-story
     ShearBuilding on VFSBearing, its connections and initial values) as an SSP archive with
-    both FMUs in it, the building first (the order ``vfs cosim`` steps a cycle in)."""
+    both FMUs in it, the building first (the order ``vfs cosim`` steps a cycle in). The
+    bearing is the native FMI 2.0 one where it is built (``DEST/native/fmi2``: ecos runs it,
+    not the pythonfmu bearing), else the pythonfmu VFSBearing.fmu of the OSP file."""
     from fmu_src.master import Component, Connection
     from fmu_src.osp import CONNECTIONS, osp_initial_values
     from fmu_src.ssp import write_ssp
 
     values = osp_initial_values(dest / "OspSystemStructure.xml")
+    native = dest / "native" / "fmi2" / "VFSBearing.fmu"
+    if native.is_file():
+        values["bearing"] = (str(native), values["bearing"][1])
     comps = [Component(n, values[n][0], values[n][1]) for n in ("building", "bearing")]
     return write_ssp(dest / "VFSBuilding.ssp", comps, [Connection(*c) for c in CONNECTIONS],
                      name="VFSBuilding", stop_time=10.0)

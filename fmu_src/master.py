@@ -514,10 +514,11 @@ def time_grid(start: float, stop: float, h: float, variable_step: bool) -> list[
         n += 1
 
 
-def default_step(md: Any, start: float, stop: float) -> float:
+def default_step(md: Any, start: float, stop: float, thin: bool = True) -> float:
     """The output interval ``fmpy.simulate_fmu`` would take for this FMU alone: its
     fixedInternalStepSize, else the DefaultExperiment's stepSize, doubled until at most 1000
-    steps; else fmpy's auto_interval."""
+    steps (``thin``; a coupled system takes the step as declared); else fmpy's
+    auto_interval."""
     from fmpy.util import auto_interval
 
     cs, ex = md.coSimulation, md.defaultExperiment
@@ -528,7 +529,7 @@ def default_step(md: Any, start: float, stop: float) -> float:
         h = float(ex.stepSize)
     if h is None:
         return float(auto_interval(stop - start))
-    while (stop - start) / h > 1000:
+    while thin and (stop - start) / h > 1000:
         h *= 2
     return h
 

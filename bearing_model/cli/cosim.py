@@ -223,9 +223,11 @@ def _configured(system: Any, args: argparse.Namespace,
             raise InputError(f"{where}: {comp} has no variable '{var}'"
                              f"{closest(var, variables)}", field="--set")
         v = variables[var]
-        if v.causality not in SETTABLE or v.variability == "constant":
+        start_value = v.causality in ("output", "local") and v.initial == "exact"
+        if (v.causality not in SETTABLE and not start_value) or v.variability == "constant":
             raise InputError(f"{where}: {comp}.{var} is {v.causality} ({v.variability}): only "
-                             "parameters and inputs can be set", field="--set")
+                             "parameters, inputs and exact start values can be set",
+                             field="--set")
         try:
             extra[comp][var] = coerce(v, text)
         except ValueError as exc:
@@ -250,8 +252,9 @@ def _configured(system: Any, args: argparse.Namespace,
     if not stop > start:
         raise InputError(f"{stop:g} s is not after the start time {start:g} s",
                          field="--stop-time")
-    h = args.step if args.step is not None else min(default_step(m, start, stop)
-                                                     for m in mds.values())
+    # alone: the step of fmpy.simulate_fmu; coupled: the smallest declared step
+    h = args.step if args.step is not None else min(
+        default_step(m, start, stop, thin=one is not None) for m in mds.values())
     if h > stop - start:
         raise InputError(f"{h:g} s is longer than the run ({stop - start:g} s)", field="--step")
     return comps, start, stop, h
