@@ -214,24 +214,22 @@ def _configured(system: Any, args: argparse.Namespace,
         comp, dot, var = key.partition(".")
         where = f"--set {item}"
         if not eq or not dot or not var:
-            raise InputError(f"{where}: use COMPONENT.VARIABLE=VALUE", field="--set")
+            raise InputError(f"{where}: use COMPONENT.VARIABLE=VALUE")
         if comp not in by_name:
-            raise InputError(f"{where}: no component '{comp}'{closest(comp, by_name)}",
-                             field="--set")
+            raise InputError(f"{where}: no component '{comp}'{closest(comp, by_name)}")
         variables = {v.name: v for v in mds[comp].modelVariables}
         if var not in variables:
             raise InputError(f"{where}: {comp} has no variable '{var}'"
-                             f"{closest(var, variables)}", field="--set")
+                             f"{closest(var, variables)}")
         v = variables[var]
         start_value = v.causality in ("output", "local") and v.initial == "exact"
         if (v.causality not in SETTABLE and not start_value) or v.variability == "constant":
             raise InputError(f"{where}: {comp}.{var} is {v.causality} ({v.variability}): only "
-                             "parameters, inputs and exact start values can be set",
-                             field="--set")
+                             "parameters, inputs and exact start values can be set")
         try:
             extra[comp][var] = coerce(v, text)
         except ValueError as exc:
-            raise InputError(f"{where}: {exc}", field="--set") from None
+            raise InputError(f"{where}: {exc}") from None
     comps = [c._replace(params={**c.params, **extra[c.name]}) for c in system.components]
     one = next(iter(mds.values())) if len(mds) == 1 else None
 

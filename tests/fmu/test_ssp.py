@@ -82,7 +82,8 @@ class Counting:
 @pytest.mark.integration
 def test_vfsbuilding_ssp_iterated_is_cosimulate(fmus, tmp_path, capsys):
     """dist/VFSBuilding.ssp in vfs cosim (iterated) is fmu_src.master.cosimulate of the same
-    system to the bit, and every output of both FMUs is a column."""
+    system (the native FMI 2 bearing) within the iteration's tolerance (there: relative to W,
+    here to the largest bearing force so far), and every output of both FMUs is a column."""
     from fmu_src.master import cosimulate
     from fmu_src.osp import osp_initial_values
 
@@ -96,10 +97,11 @@ def test_vfsbuilding_ssp_iterated_is_cosimulate(fmus, tmp_path, capsys):
     assert len(r) == 1001 and {"time", "building.ux", "bearing.Fx", "bearing.k_xx"} <= set(
         r.dtype.names)
     vals = osp_initial_values(fmus / "OspSystemStructure.xml")
-    ref = cosimulate(str(fmus / "VFSBearing.fmu"), str(fmus / "ShearBuilding.fmu"), 1.0, 1e-3,
+    ref = cosimulate(str(fmus / "native/fmi2/VFSBearing.fmu"), str(fmus / "ShearBuilding.fmu"),
+                     1.0, 1e-3,
                      scheme="iterated", tol=1e-8, max_iter=100, structure_params=vals[
                          "building"][1], bearing_params=vals["bearing"][1])
-    np.testing.assert_allclose(r["building.ux"], ref["ux"], rtol=0, atol=1e-9 * np.max(np.abs(
+    np.testing.assert_allclose(r["building.ux"], ref["ux"], rtol=0, atol=1e-6 * np.max(np.abs(
         ref["ux"])))
     assert np.max(np.abs(r["bearing.Fx"])) > 1e3
 
@@ -132,7 +134,7 @@ def test_cli_user_errors_are_one_line(fmus, tmp_path, capsys):
         (["--set", "bearng.n_rings=2"], "did you mean 'bearing'"),
         (["--set", "bearing.n_ring=2"], "did you mean 'n_rings'"),
         (["--set", "bearing.n_rings=two"], "n_rings"),
-        (["--set", "bearing.Fx=2"], "only parameters and inputs"),
+        (["--set", "bearing.Fx=2"], "only parameters, inputs"),
         (["--scheme", "lagged"], "--opensees"),
     ):
         rc, o, err = cosim(capsys, ssp, *args, "--out", out)
