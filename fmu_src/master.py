@@ -622,14 +622,15 @@ class _Run:
         #: the recorded columns: (component, flat positions in its output port, column names)
         self.columns = ["time"]
         self.rec: list[tuple[str, list[int]]] = []
-        for c in components:
-            port = self.out[c.name]
-            for var in rec[c.name]:
+        for member in components:
+            cn = member.name
+            port = self.out[cn]
+            for var in rec[cn]:
                 slots = port.slots[port.names.index(var)]
-                self.rec.append((c.name, slots))
-                self.columns += ([f"{c.name}.{var}"] if len(slots) == 1 and not getattr(
-                    units[c.name].vars[var], "shape", None)
-                    else [f"{c.name}.{var}[{i + 1}]" for i in range(len(slots))])
+                self.rec.append((cn, slots))
+                self.columns += ([f"{cn}.{var}"] if len(slots) == 1 and not getattr(
+                    units[cn].vars[var], "shape", None)
+                    else [f"{cn}.{var}[{i + 1}]" for i in range(len(slots))])
         #: per component: input port, and per flat input position (source, position, torn)
         self.inp: dict[str, Port] = {}
         self.feeds: dict[str, list[tuple[str, int, bool]]] = {}

@@ -18,7 +18,7 @@ from __future__ import annotations
 import shutil
 import tempfile
 import zipfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -32,9 +32,10 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
 _XMLNS = " ".join(f'xmlns:{k}="{v}"' for k, v in NS.items())
 #: the SSV value elements and how their ``value`` attribute reads
-_VALUE_KINDS = {"Real": float, "Float64": float, "Float32": float, "Integer": int, "Int32": int,
-                "Int64": int, "Enumeration": str, "String": str,
-                "Boolean": lambda s: s.strip().lower() in ("true", "1")}
+_VALUE_KINDS: dict[str, Callable[[str], Any]] = {
+    "Real": float, "Float64": float, "Float32": float, "Integer": int, "Int32": int,
+    "Int64": int, "Enumeration": str, "String": str,
+    "Boolean": lambda s: s.strip().lower() in ("true", "1")}
 
 
 class SspError(ValueError):
@@ -164,13 +165,14 @@ def read_ssd(path: str | Path, label: str | None = None) -> System:
     if not comps:
         raise SspError(f"{where}: the system has no components")
     conns = []
-    for c in _children(_child(system, "Connections"), "Connection"):
-        a, b = c.get("startElement"), c.get("endElement")
-        if not a or not b:
-            raise SspError(f"{where}: connection {c.get('startConnector')} -> "
-                           f"{c.get('endConnector')}: connections to the system's own "
+    for x in _children(_child(system, "Connections"), "Connection"):
+        src, dst = x.get("startElement"), x.get("endElement")
+        if not src or not dst:
+            raise SspError(f"{where}: connection {x.get('startConnector')} -> "
+                           f"{x.get('endConnector')}: connections to the system's own "
                            "connectors are not supported")
-        conns.append(Connection(a, c.get("startConnector", ""), b, c.get("endConnector", "")))
+        conns.append(Connection(src, x.get("startConnector", ""), dst,
+                                x.get("endConnector", "")))
     ex = _child(root, "DefaultExperiment")
     start = float(ex.get("startTime", "nan")) if ex is not None and ex.get("startTime") else None
     stop = float(ex.get("stopTime", "nan")) if ex is not None and ex.get("stopTime") else None
