@@ -427,9 +427,9 @@ def write_building_ssp(dest: Path) -> Path:
     both FMUs in it, the building first (the order ``vfs cosim`` steps a cycle in). The
     bearing is the native FMI 2.0 one where it is built (``DEST/native/fmi2``: ecos runs it,
     not the pythonfmu bearing), else the pythonfmu VFSBearing.fmu of the OSP file."""
-    from fmu_src.master import Component, Connection
     from fmu_src.osp import CONNECTIONS, osp_initial_values
     from fmu_src.ssp import write_ssp
+    from fmu_src.system import Component, Connection
 
     values = osp_initial_values(dest / "OspSystemStructure.xml")
     native = dest / "native" / "fmi2" / "VFSBearing.fmu"

@@ -13,7 +13,7 @@ observer. Times are in nanoseconds inside libcosim; the functions take seconds.
 libcosim (libcosimpy 0.0.6) terminates the whole process when an FMU returns fmi2Error (an
 uncaught ``cosim::error`` in its worker thread). Both functions therefore first initialize each
 FMU with its parameters through fmpy (:func:`preflight`) and raise
-:class:`~fmu_src.master.CoSimError` with the FMU's message instead.
+:class:`~fmu_src.system.CoSimError` with the FMU's message instead.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def _set_initial(ex: Any, idx: int, variables: dict[str, Any], values: Mapping[s
 def preflight(fmu: str | Path, params: Mapping[str, Any], name: str) -> None:
     """Instantiate and initialize ``fmu`` with ``params`` in fmpy; raise CoSimError with the
     FMU's logged message when it reports an error (bad parameter, unreadable file)."""
-    from fmu_src.master import CoSimError, Unit
+    from fmu_src.system import CoSimError, Unit
 
     log: list[str] = []
     u = Unit(str(fmu), name, log)

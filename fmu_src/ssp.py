@@ -1,5 +1,5 @@
 """SSP (System Structure and Parameterization 1.0) systems: read an ``.ssp`` archive or a bare
-``.ssd`` into the components and connections of :func:`fmu_src.master.run_system`, and write
+``.ssd`` into the components and connections of :func:`fmu_src.system.run_system`, and write
 one (``dist/VFSBuilding.ssp``, the ecos test's system).
 
 What is read: one ``ssd:System`` of ``ssd:Component`` elements (``source``: an FMU path, relative
@@ -25,7 +25,7 @@ from typing import Any, NamedTuple
 from xml.etree import ElementTree as ET
 from xml.sax.saxutils import quoteattr
 
-from fmu_src.master import Component, Connection
+from fmu_src.system import Component, Connection
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -43,7 +43,7 @@ class SspError(ValueError):
 
 
 class System(NamedTuple):
-    """An SSP system ready for :func:`~fmu_src.master.run_system`."""
+    """An SSP system ready for :func:`~fmu_src.system.run_system`."""
 
     name: str
     components: list[Component]

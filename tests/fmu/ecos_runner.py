@@ -22,9 +22,9 @@ def write_ssp(bearing: Path, structure: Path, params: dict, out: Path) -> Path:
     """The bearing + building system as an SSP archive (fmu_src.ssp.write_ssp, the
     connections of fmu_src.osp); ``params`` = {"bearing": {...}, "building": {...}}, bound as
     the parameter set "init" of each component."""
-    from fmu_src.master import Component, Connection
     from fmu_src.osp import CONNECTIONS
     from fmu_src.ssp import write_ssp as write
+    from fmu_src.system import Component, Connection
 
     comps = [Component("bearing", str(bearing), params.get("bearing", {})),
              Component("building", str(structure), params.get("building", {}))]

@@ -69,7 +69,7 @@ class Slave:
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
-        from fmu_src.master import make_callbacks
+        from fmu_src.system import make_callbacks
 
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}

@@ -42,7 +42,7 @@ class Unit:
         if self.fmi == 2:
             from fmpy.fmi2 import FMU2Slave
 
-            from fmu_src.master import make_callbacks
+            from fmu_src.system import make_callbacks
 
             self.cb = make_callbacks(self.log)
             self.fmu: Any = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,

@@ -209,10 +209,10 @@ def test_structure_holds_or_extrapolates_its_force(fmus):
 @given(a=st.floats(-1.0, 1.0), step=st.floats(-1e-2, 1e-2),
        h=st.sampled_from([1e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2]))
 def test_the_master_slope_lands_on_the_end_value(a, step, h):
-    """fmu_src.master.slope_to: the slope whose extrapolation a + h d (as both builds compute
+    """fmu_src.system.slope_to: the slope whose extrapolation a + h d (as both builds compute
     the input at the step's end) is the end value b to the bit, within a few ulps of the
     quotient (b - a) / h; where no such slope is near, the quotient itself."""
-    from fmu_src.master import slope_to
+    from fmu_src.system import slope_to
 
     b = a + step
     d = slope_to(a, b, h)

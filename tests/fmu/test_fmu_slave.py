@@ -47,21 +47,27 @@ def _run_child(code: str, *args: str, isolated: bool = False, cwd: Path) -> Any:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-# Common head of the child scripts: fmu_src/master.py loaded by path (fmu_src is not a package
-# and the repository root must not be on sys.path).
+# Common head of the child scripts: the fmu_src package (the folder of sys.argv[2],
+# fmu_src/master.py) loaded by path, its master and system modules imported from it (the
+# repository root must not be on sys.path: an isolated child has no bearing_model but the FMU's)
 _CHILD_HEAD = r"""
-import importlib.util, json, sys
+import importlib, importlib.util, json, os, sys
 site = sys.argv[1]
 if site not in sys.path:
     sys.path.append(site)
-spec = importlib.util.spec_from_file_location("vfs_master", sys.argv[2])
-master = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(master)
+pkg_dir = os.path.dirname(sys.argv[2])
+spec = importlib.util.spec_from_file_location("fmu_src", os.path.join(pkg_dir, "__init__.py"),
+                                              submodule_search_locations=[pkg_dir])
+pkg = importlib.util.module_from_spec(spec)
+sys.modules["fmu_src"] = pkg
+spec.loader.exec_module(pkg)
+master = importlib.import_module("fmu_src.master")
+system = importlib.import_module("fmu_src.system")
 
 
 def init(path, name, params):
     log = []
-    u = master.Unit(path, name, log)
+    u = system.Unit(path, name, log)
     u.fmu.setupExperiment(startTime=0.0)
     u.fmu.enterInitializationMode()
     u.set_params(params)

@@ -260,7 +260,7 @@ def test_structure_state_resumes_in_a_fresh_instance(fmus):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
-        from fmu_src.master import make_callbacks
+        from fmu_src.system import make_callbacks
 
         md = read_model_description(str(path))
         log: list[str] = []

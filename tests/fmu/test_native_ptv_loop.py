@@ -286,7 +286,7 @@ def test_a_bad_packed_file_is_an_error_at_instantiate(templates: dict[int, Path]
             from fmpy import extract, read_model_description
             from fmpy.fmi2 import FMU2Slave
 
-            from fmu_src.master import make_callbacks
+            from fmu_src.system import make_callbacks
 
             md = read_model_description(str(bad))
             d = extract(str(bad))

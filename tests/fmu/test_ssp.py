@@ -1,4 +1,4 @@
-"""``vfs cosim SYSTEM.ssp|.ssd``: the general fmpy master (fmu_src.master.run_system) on SSP
+"""``vfs cosim SYSTEM.ssp|.ssd``: the general fmpy master (fmu_src.system.run_system) on SSP
 systems (fmu_src.ssp), on the project's own FMUs and, where ``VFS_REFERENCE_FMUS`` names the
 folders of built Reference FMUs (``os.pathsep``-separated, e.g.
 ``/work/tools/build/ref-fmi2/fmus:/work/tools/build/ref-fmi3/fmus``), on every Reference FMU

@@ -1,7 +1,8 @@
-"""``vfs cosim``: co-simulation of VFS bearings with a structure model.
+"""``vfs cosim``: co-simulation of VFS bearings with a structure model (a command of the tool
+package fmu_src, which may use bearing_model; the core never imports the tools).
 
 ``vfs cosim SYSTEM.ssp|SYSTEM.ssd``: an SSP system of FMI 2.0 / 3.0 co-simulation FMUs
-(:mod:`fmu_src.ssp`) run by the fmpy master :func:`fmu_src.master.run_system`.
+(:mod:`fmu_src.ssp`) run by the fmpy master :func:`fmu_src.system.run_system`.
 ``vfs cosim --opensees MODEL.py``: the user's openseespy model on VFS bearings
 (:mod:`bearing_model.analysis.opensees_cosim`).
 """
@@ -12,11 +13,11 @@ import argparse
 import sys
 from typing import Any
 
-from ..errors import InputError, VFSError
-from ..io import command_outputs, write_csv, wrote
-from ..validate import bearing as plausible_bearing
-from ..validate import closest, ground_motion, options
-from .main import add_accept_unusual
+from bearing_model.cli.main import add_accept_unusual
+from bearing_model.errors import InputError, VFSError
+from bearing_model.io import command_outputs, write_csv, wrote
+from bearing_model.validate import bearing as plausible_bearing
+from bearing_model.validate import closest, ground_motion, options
 
 #: position in ``vfs --help``
 ORDER = 25
@@ -108,12 +109,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _opensees(args: argparse.Namespace) -> int:
-    from ..analysis.groundmotion import load_ground_motion
-    from ..analysis.opensees_cosim import cosim_opensees, resampled
+    from bearing_model.analysis.groundmotion import load_ground_motion
+    from bearing_model.analysis.opensees_cosim import cosim_opensees, resampled
 
     _silence_opensees_exit()
     if args.bearing is not None:
-        from ..spec import load_bearing
+        from bearing_model.spec import load_bearing
 
         plausible_bearing(load_bearing(args.bearing), f"--bearing {args.bearing}",
                           accept=args.accept_unusual)
@@ -148,8 +149,8 @@ def _opensees(args: argparse.Namespace) -> int:
 
 
 def _system(args: argparse.Namespace) -> int:
-    from fmu_src.master import CoSimError, default_step, run_system
     from fmu_src.ssp import SspError, open_system
+    from fmu_src.system import CoSimError, default_step, run_system
 
     if args.scheme is None:
         args.scheme = SSP_SCHEMES[0]
@@ -197,7 +198,7 @@ def _configured(system: Any, args: argparse.Namespace,
     """The components with the --set values in, and (start, stop, step) [s]."""
     from fmpy import read_model_description
 
-    from fmu_src.master import coerce
+    from fmu_src.system import coerce
 
     by_name = {c.name: c for c in system.components}
     mds = {}
@@ -300,8 +301,8 @@ class _Progress:
 
 
 def _plot(res: Any, path: str) -> None:
-    from ..io import save_figure
-    from ..io.figures import pyplot
+    from bearing_model.io import save_figure
+    from bearing_model.io.figures import pyplot
 
     plt = pyplot()
     h = res.history
