@@ -236,6 +236,17 @@ TEMPERATURE = Plausible("an initial surface temperature", "degC", -60.0, 100.0, 
                         "in K? subtract 273.15")
 
 
+#: a story's shear stiffness in a stick model [N/m]: 100 kN/m to 1e10 N/m (the stiffest
+#: stories of real isolated buildings are about 1e9-1e10 N/m)
+STIFFNESS = Plausible("the story stiffness of a building", "N/m", 1e5, 1e10,
+                      "in kN/m? multiply by 1000",
+                      "a typo? the stiffest real stories are about 1e10 N/m")
+#: a story height [m]: 1 m to 20 m
+STORY_HEIGHT = Plausible("a story height", "m", 1.0, 20.0,
+                         "converted to m twice? multiply by 1000",
+                         "in cm or mm? divide by 100 or 1000")
+
+
 def _g(v: float) -> str:
     return f"{v:.6g}"
 
@@ -322,6 +333,25 @@ def bearing(spec: Any, source: str, *, accept: bool = False,
                           signed=q is TEMPERATURE, error=error)
 
 
+def structure(st: Any, source: str, *, accept: bool = False,
+              error: ErrorFactory = input_error) -> None:
+    """A stick model (:class:`bearing_model.analysis.structure.Structure`) against the
+    plausible ranges: the weight per bearing ``g x mass / n_bearings`` (:data:`LOAD`: masses
+    in t or g), each story stiffness, x and y (:data:`STIFFNESS`: in kN/m), and each story
+    height (:data:`STORY_HEIGHT`: in mm or cm); ``source``: the option and file
+    (``--structure s.json``)."""
+    if accept:
+        return
+    where = f" of {source}"
+    plausible(st.total_weight / st.n_bearings, source.split()[0], LOAD,
+              label="the weight per bearing g x mass / n_bearings = ", where=where, error=error)
+    for name, values, q in (("stiffness", st.story_stiffness, STIFFNESS),
+                            ("stiffness_y", st.story_stiffness_y, STIFFNESS),
+                            ("height", st.story_heights, STORY_HEIGHT)):
+        for i, v in enumerate(values or ()):
+            plausible(v, f"floors[{i}].{name}", q, where=where, error=error)
+
+
 def ground_motion(gm: Any, source: str, *, accept: bool = False, scale: float = 1.0,
                   components: tuple[str, ...] = ("ag_x", "ag_y", "ag_z"),
                   error: ErrorFactory = input_error) -> None:
@@ -380,6 +410,27 @@ def displacement_history(
                              "computed, the uncovered fraction is column 'uncovered'")
 
 
+def history(t: Any, ux: Any, uy: Any, W: Any, spec: Any, source: str, *, accept: bool = False,
+            error: ErrorFactory = input_error) -> str | None:
+    """A displacement history the bearing ``spec`` is driven along (``vfs simulate
+    --history``, a ``vfs replay`` protocol): its vertical load ``W`` [N] (None: none given)
+    against :data:`LOAD`, then :func:`displacement_history` (the pad off the rings, the
+    displacement and speed ranges); ``source`` names it (``--history h.csv``). A history the
+    element refuses anyway (non-finite values, time not increasing) is left to it to name.
+    Returns the one-line warning of a partly uncovered pad, else None."""
+    import numpy as np
+
+    t = np.asarray(t, dtype=float)
+    arrays = [np.asarray(a, dtype=float) for a in (t, ux, uy, W) if a is not None]
+    if not (all(np.all(np.isfinite(a)) for a in arrays) and np.all(np.diff(t) > 0)):
+        return None
+    if W is not None:
+        series_peak(t, W, "W", LOAD, accept=accept, of=f" of {source}", error=error)
+    return displacement_history(t, ux, uy, spec.radius_of_curvature,
+                                spec.rings[-1].outer_radius, spec.pad_radius, accept=accept,
+                                source=source, error=error)
+
+
 def uncovered_warning(t: Any, r: Any, outer_radius: float, pad_radius: float, then: str,
                       row: bool = True) -> str | None:
     """One warning line when the displacement ``r`` [m] takes the pad partly off the outermost
@@ -413,7 +464,9 @@ def uncovered_warning(t: Any, r: Any, outer_radius: float, pad_radius: float, th
 
 __all__ = ["ACCEPT", "BEARING_RADIUS", "DAMPING_PERCENT", "DESIGN_DISPLACEMENT", "DISPLACEMENT",
            "LOAD", "MAX_LOAD", "MAX_SAMPLES", "PERIOD", "PGA", "PRESSURE", "SPECTRAL_G",
-           "SPEED_THRESHOLD", "TEMPERATURE", "VELOCITY", "ErrorFactory", "Plausible", "closest",
-           "bearing", "count", "displacement_history", "ground_motion", "input_error", "key_number",
+           "SPEED_THRESHOLD", "STIFFNESS", "STORY_HEIGHT", "TEMPERATURE", "VELOCITY",
+           "ErrorFactory", "Plausible", "closest",
+           "bearing", "count", "displacement_history", "ground_motion", "history", "input_error",
+           "key_number",
            "number", "options", "plain", "plausible", "plausible_options", "samples",
-           "series_peak", "uncovered_warning", "unknown_keys", "unusual"]
+           "series_peak", "structure", "uncovered_warning", "unknown_keys", "unusual"]

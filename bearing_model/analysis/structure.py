@@ -48,6 +48,9 @@ MAX_FLOORS = 200
 #: largest floor or base mass [kg] (the weight stays below MAX_LOAD) and story stiffness [N/m]
 MAX_MASS = MAX_LOAD / G
 MAX_STIFFNESS = 1e15
+#: largest story height [m] the reader takes (a plausible one is 1-20 m: bearing_model.validate
+#: refuses one in mm or cm with the hint)
+MAX_HEIGHT = 1e5
 
 
 @dataclass(frozen=True)
@@ -90,9 +93,9 @@ class Structure:
         if self.story_heights is not None:
             if len(self.story_heights) != n:
                 raise InputError("one height > 0 m per floor", field="floors.height")
-            for i, h in enumerate(self.story_heights):
-                if not (0 < h <= 1000):
-                    raise InputError(f"must be > 0 and <= 1000 m, got {plain(h)}",
+            for i, h in enumerate(self.story_heights):  # 1-20 m plausible: validate.structure
+                if not (0 < h <= MAX_HEIGHT):
+                    raise InputError(f"must be > 0 and <= {plain(MAX_HEIGHT)} m, got {plain(h)}",
                                      field=f"floors[{i}].height")
         if not (0 <= self.base_mass <= MAX_MASS):
             raise InputError(f"must be >= 0 and <= {MAX_MASS:.6g} kg, got {plain(self.base_mass)}",

@@ -22,6 +22,7 @@ from ..validate import (
     uncovered_warning,
 )
 from ..validate import bearing as plausible_bearing
+from ..validate import structure as plausible_structure
 from .main import add_accept_unusual
 
 #: position in ``vfs --help``; the optional packages it needs and the extra providing them
@@ -164,10 +165,8 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
         nb = args.n_bearings if structure is None else structure.n_bearings
         plausible(args.weight / nb, "--weight", LOAD, accept=accept, where=(
             f" per bearing ({args.weight:.6g} N / {nb} bearings)" if nb != 1 else ""))
-    elif structure is not None:
-        plausible(structure.total_weight / structure.n_bearings, "--structure", LOAD,
-                  accept=accept, label="the weight per bearing g x mass / n_bearings = ",
-                  where=f" of {args.structure}")
+    if structure is not None:
+        plausible_structure(structure, f"--structure {args.structure}", accept=accept)
     spec = load_bearing(args.bearing)
     plausible_bearing(spec, f"--bearing {args.bearing}", accept=accept)
     gm = load_ground_motion(args.ground_motion)

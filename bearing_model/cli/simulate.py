@@ -14,9 +14,9 @@ from ..io import command_outputs, read_csv_columns, write_csv, wrote
 from ..io.plots import plot_format, plot_simulation
 from ..simulate import TEMPERATURE, simulate
 from ..spec import list_presets, load_bearing
-from ..validate import LOAD, MAX_LOAD, closest, displacement_history, options, plausible_options
+from ..validate import LOAD, MAX_LOAD, closest, options, plausible_options
 from ..validate import bearing as plausible_bearing
-from ..validate import series_peak as _series_peak
+from ..validate import history as plausible_history
 from .main import add_accept_unusual
 
 #: position in ``vfs --help``
@@ -83,7 +83,9 @@ def run(args: argparse.Namespace) -> int:
         spec = load_bearing(args.bearing)
         plausible_bearing(spec, f"--bearing {args.bearing}", accept=args.accept_unusual)
         cols = read_csv_columns(args.history, ["t", "ux"], ["uy", "W"])
-        warning = _plausible_history(args, spec, cols)
+        warning = plausible_history(cols["t"], cols["ux"], cols.get("uy"), cols.get("W"),
+                                    spec, f"--history {args.history}",
+                                    accept=args.accept_unusual)
         W: float | np.ndarray
         if "W" in cols:
             W = cols["W"]
@@ -112,23 +114,6 @@ def run(args: argparse.Namespace) -> int:
           f"{float(np.max(np.hypot(out['ux'], out['uy']))):.4g} m, dissipated energy "
           f"{float(out['work'][-1]) / 1e3:.4g} kJ{heat}")
     return 0
-
-
-def _plausible_history(args: argparse.Namespace, spec: Any, cols: dict[str, np.ndarray]
-                       ) -> str | None:
-    """The history's columns against their plausible ranges and the bearing's rings
-    (bearing_model.validate); a history the element refuses anyway (non-finite values, time
-    not increasing) is left to :func:`bearing_model.simulate.simulate` to name."""
-    t = cols["t"]
-    arrays = [cols[c] for c in ("t", "ux", "uy", "W") if c in cols]
-    if not (all(np.all(np.isfinite(a)) for a in arrays) and np.all(np.diff(t) > 0)):
-        return None
-    source = f"--history {args.history}"
-    if "W" in cols:
-        _series_peak(t, cols["W"], "W", LOAD, accept=args.accept_unusual, of=f" of {source}")
-    return displacement_history(
-        t, cols["ux"], cols.get("uy"), spec.radius_of_curvature, spec.rings[-1].outer_radius,
-        spec.pad_radius, accept=args.accept_unusual, source=source)
 
 
 def _surface(preset: dict[str, Any]) -> str:

@@ -11,6 +11,7 @@ import signal
 import sys
 from typing import Any
 
+from bearing_model.cli.main import add_accept_unusual
 from bearing_model.io.rig_codes import EndReason
 
 from .rig import bus_args, open_cli_bus, pin_cli_cpus, report_run
@@ -38,8 +39,32 @@ def _progress(st: dict[str, Any]) -> None:
           end="", file=sys.stderr, flush=True)
 
 
+def plausible_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    """The structure, the ground motion and the model bearing of a hybrid test, each read once
+    and checked against the plausible ranges of bearing_model.validate (unit slips: masses in
+    t, stiffnesses in kN/m, a record in g or gal, a bearing in mm), as the specimen of a
+    rehearsal; ``--accept-unusual`` runs them anyway. The rig's own limits stay in force."""
+    from bearing_model import load_bearing, validate
+    from bearing_model.analysis.groundmotion import load_ground_motion
+    from bearing_model.analysis.structure import load_structure
+
+    accept = args.accept_unusual
+    structure = load_structure(args.structure)
+    validate.structure(structure, f"--structure {args.structure}", accept=accept)
+    spec = load_bearing(args.bearing)
+    validate.bearing(spec, f"--bearing {args.bearing}", accept=accept)
+    if args.specimen:
+        validate.bearing(load_bearing(args.specimen), f"--specimen {args.specimen}",
+                         accept=accept)
+    gm = load_ground_motion(args.ground_motion)
+    checked = gm.scaled(args.scale) if args.scale != 1.0 else gm
+    validate.ground_motion(checked, f"--ground-motion {args.ground_motion}", accept=accept,
+                           scale=args.scale, components=("ag_x",))
+    return structure, gm, spec
+
+
 def cmd_hybrid(args: argparse.Namespace) -> int:
-    from ..checks import check_friction_drift, hybrid_paths
+    from ..checks import check_friction_drift, check_hybrid_options, hybrid_paths
     from ..errors import RigError
     from ..hybrid.bridge import (
         HybridOptions,
@@ -61,7 +86,9 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
                         duration_s=args.duration, scale=args.scale,
                         actuator_inverse=args.actuator_inverse, estimator_s=args.estimator)
     rig = load_rig(args.rig)
-    setup = prepare(args.structure, args.ground_motion, args.bearing, opt, rig)
+    check_hybrid_options(opt, rig.limits)  # the settings first (--scale before the record's peak)
+    structure, ground_motion, spec = plausible_inputs(args)
+    setup = prepare(structure, ground_motion, spec, opt, rig)
     # the bridge's settings are checked in a rehearsal too (which has no bus to use them on)
     bo = hybrid_options(setup, rig, {"watchdog_s": args.watchdog,
                                      "trip_force_N": args.trip_force,
@@ -146,6 +173,7 @@ def register(subparsers: Any) -> None:
                    "displacement (wanted, command, measured, the analysis), the forces and the "
                    "tracking error into FILE (.png, .svg, .pdf)")
     p.add_argument("--quiet", action="store_true", help="no progress, no 'wrote' lines")
+    add_accept_unusual(p)
     r = p.add_argument_group("rehearsal (no bus)")
     r.add_argument("--rehearse", action="store_true",
                    help="run the test against the simulated rig's physics in this process"

@@ -20,6 +20,9 @@ import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+from bearing_model.cli.main import add_accept_unusual
+from bearing_model.validate import LOAD, plausible_options
+
 from ..checks import DEFAULT_MAX_LOSS
 from ..errors import RigError
 
@@ -130,6 +133,37 @@ def _silence(s: str) -> tuple[float, float]:
         raise argparse.ArgumentTypeError(f"expected START:DURATION in s, got {s!r}") from None
 
 
+def _plausible_specimen(args: argparse.Namespace, option: str, source: Any) -> None:
+    """A specimen bearing (``--specimen``; ``none``, an empty run, has none) against the
+    plausible ranges of bearing_model.validate, unless ``--accept-unusual``."""
+    from bearing_model import load_bearing
+    from bearing_model.validate import bearing as plausible_bearing
+
+    from ..sim.simulator import EMPTY
+
+    if source is None or (isinstance(source, str) and source.lower() in EMPTY):
+        return
+    plausible_bearing(load_bearing(source), f"{option} {source}", accept=args.accept_unusual)
+
+
+def _plausible_protocol(args: argparse.Namespace, proto: Any, spec: Any) -> str | None:
+    """The model bearing, the specimen of a simulated rig, and the protocol's vertical load and
+    displacements (bearing_model.validate.history: a load in kN, displacements in mm, the pad
+    taken off the rings) against the plausible ranges; ``--accept-unusual`` runs them anyway
+    (the pad wholly off the rings never, nor anything beyond the rig's limits). Returns the
+    warning of a partly uncovered pad, else None."""
+    from bearing_model.validate import bearing as plausible_bearing
+    from bearing_model.validate import history
+
+    accept = args.accept_unusual
+    plausible_bearing(spec, f"--bearing {args.bearing}", accept=accept)
+    if args.simulated:
+        _plausible_specimen(args, "--specimen", args.specimen)
+    uy = proto.uy if proto.uy.any() else None
+    return history(proto.t, proto.ux, uy, proto.W, spec, f"--protocol {args.protocol}",
+                   accept=accept)
+
+
 def cmd_rig_sim(args: argparse.Namespace) -> int:
     from ..checks import check_sim_options
     from ..sim.simulator import RigSimulator, SimOptions
@@ -140,6 +174,8 @@ def cmd_rig_sim(args: argparse.Namespace) -> int:
                      idle_timeout=args.idle_timeout, exit_on_stop=not args.keep_running,
                      seed=args.seed, realtime=args.realtime, servo_substeps=args.servo_substeps)
     check_sim_options(opt)  # every option checked before the bus is opened (rig_bridge.checks)
+    _plausible_specimen(args, "--specimen", args.specimen)
+    plausible_options(args, {"weight": LOAD})
     pin_cli_cpus(args)
     bus = open_cli_bus(args)
     try:
@@ -186,6 +222,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.W is not None:
         proto.W[:] = args.W
     spec = load_bearing(args.bearing)
+    plausible_options(args, {"W": LOAD})
+    warning = _plausible_protocol(args, proto, spec)
     rig = load_rig(args.rig)
     check_limits(proto, rig.limits, spec, rig.effects)  # before the bus is even opened
     watchdog = args.watchdog if args.watchdog is not None or not args.simulated else 1.0
@@ -207,6 +245,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         from ..sim.simulator import SimOptions
 
         check_sim_options(SimOptions(rate=args.rate, friction_drift=args.friction_drift))
+    if warning:
+        print(f"vfs replay: {warning}", file=sys.stderr)
     if args.check_only:
         print(f"vfs replay: protocol '{proto.name}' ({proto.n_steps} steps, {proto.duration:.2f}"
               " s) is within the rig limits")
@@ -325,6 +365,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--servo-substeps", type=int, default=1, metavar="N",
                    help="servo steps per control period (the physics' internal rate)")
     p.add_argument("--quiet", action="store_true", help="nothing on stderr")
+    add_accept_unusual(p)
     p.set_defaults(func=cmd_rig_sim)
 
     q = subparsers.add_parser("replay", help="replay a test protocol on a rig with a live twin",
@@ -358,6 +399,7 @@ def register(subparsers: Any) -> None:
     q.add_argument("--overwrite", action="store_true",
                    help="replace an existing --log (else refused; an input never is)")
     q.add_argument("--summary-json", help="also write the summary to this JSON file")
+    add_accept_unusual(q)
     q.add_argument("--quiet", action="store_true",
                    help="no progress line, no 'wrote ...' lines on stderr")
     lv = q.add_argument_group("watch the run live (Foxglove WebSocket protocol; docs/rig.md)")

@@ -1,7 +1,8 @@
 """Unit slips (issue 29): every physical option and column of the ``bearing_model`` commands
-(``vfs cosim`` included), its valid value off by the factor of a unit slip (x1e-3, x1e3, g for
-m/s^2, mm or cm for m, a fraction for a percent, MPa for Pa, K for degC). Each case must end as
-either
+(``vfs cosim`` included) and of the rig commands (``vfs replay`` with its protocol, ``vfs
+rig-sim``, ``vfs hybrid`` with its structure, record and bearing), its valid value off by the
+factor of a unit slip (x1e-3, x1e3, g for m/s^2, mm or cm for m, a fraction for a percent, MPa
+for Pa, K for degC). Each case must end as either
 
 - refused with the hint: exit status 2, one line naming the field (option or column), the
   value and the likely unit, and ``--accept-unusual`` (a history that takes the pad wholly off
@@ -73,6 +74,16 @@ OPTIONS = [
     ("calibrate", CAL, ["c.json"], "--v-min", 2e-3, ("x1e-3", "x1e3")),
 ]
 
+REPLAY = ["replay", "--protocol", "smoke", "--bearing", "table2.5-group1-proto1", "--check-only"]
+RIGSIM = ["rig-sim", "--specimen", "table2.5-group1-proto1", "--interface", "virtual",
+          "--channel", "fuzz", "--idle-timeout", "0.2", "--quiet"]
+HYB = ["hybrid", "--rehearse", "--duration", "1", "--summary-json", "hs.json"]
+HYB_S = [*HYB, "--ground-motion", "gm.csv", "--bearing", "table2.5-group1-proto1"]
+OPTIONS += [
+    ("replay", REPLAY, [], "--W", 7.85e5, LOAD_SLIPS),
+    ("rig-sim", RIGSIM, [], "--weight", 7.85e5, LOAD_SLIPS),
+]
+
 COSIM = ["cosim", "--opensees", "model.py", "--out", "o.csv", "--no-progress"]
 STUDY = ["study", "run", "st.json", "--out", "t.parquet", "--no-progress", "--max-chunks", "1",
          "--workers", "1"]
@@ -109,6 +120,24 @@ COLUMNS = [
         ("cosim", [*COSIM, "--bearing", "b.json", "--ground-motion", "gm.csv"], ["o.csv"]))
       for key, slips in (("lengths", DISP_SLIPS), ("p_ref", ("in MPa",)),
                          ("temperature0", ("in K",)))],
+    *[(command, base, outs, "structure.json", key, slips)
+      for command, base, outs in (
+          ("analyze", [*ANA, "--structure", "structure.json", "--ground-motion", "gm.csv"],
+           ["o.csv", "s.json"]),
+          ("hybrid", [*HYB_S, "--structure", "structure.json"], ["hs.json"]))
+      for key, slips in (("stiffness", ("x1e-3", "x1e3")), ("height", ("in mm", "in cm")),
+                         *((("mass", ("x1e-3", "x1e3")),) if command == "hybrid" else ()))],
+    ("hybrid", [*HYB, "--structure", "structure.json", "--bearing", "table2.5-group1-proto1",
+                "--ground-motion", "g.csv"], ["hs.json"], "g.csv", "ag_x", ACC_SLIPS),
+    *[(command, base, [], "p.csv", key, slips) for command, base in (
+        ("replay", ["replay", "--protocol", "p.csv", "--bearing", "table2.5-group1-proto1",
+                    "--check-only"]),)
+      for key, slips in (("ux", DISP_SLIPS), ("W", LOAD_SLIPS))],
+    *[(command, base, outs, "b.json", key, slips) for command, base, outs in (
+        ("replay", ["replay", "--protocol", "smoke", "--bearing", "b.json", "--check-only"], []),
+        ("hybrid", [*HYB, "--structure", "structure.json", "--ground-motion", "gm.csv",
+                    "--bearing", "b.json"], ["hs.json"]))
+      for key, slips in (("lengths", DISP_SLIPS), ("p_ref", ("in MPa",)))],
     *[("study run", STUDY, ["t.parquet"], "st.json", key, slips) for key, slips in
       (("structure.weight", LOAD_SLIPS), ("record_sets[0].pga", ACC_SLIPS),
        ("periods", ("x1e-3",)))],  # x1e3: beyond the spectra, refused by the study itself
@@ -117,7 +146,12 @@ COLUMNS = [
 
 def _files(w: Path, name: str, column: str, factor: float) -> None:
     """The input ``name`` in ``w`` with ``column`` times ``factor``."""
-    if name == "h.csv":
+    if name == "p.csv":  # a replay protocol: t, ux, W at the control rate
+        t = np.arange(0, 2.0, 0.001)
+        cols = {"t": t, "ux": 0.05 * np.sin(math.pi * t), "W": np.full(t.size, 7.85e5)}
+        cols[column] = cols[column] * factor
+        (w / name).write_text(_csv(",".join(cols), *cols.values()))
+    elif name == "h.csv":
         t = np.arange(0, 1.0, 0.005)
         cols = {"t": t, "ux": 0.05 * np.sin(2 * math.pi * t), "uy": 0.03 * np.cos(2 * math.pi * t),
                 "W": np.full(t.size, 7.85e5)}
@@ -161,9 +195,14 @@ def _files(w: Path, name: str, column: str, factor: float) -> None:
         (w / name).write_text(json.dumps(d))
     elif name == "structure.json":
         d = json.loads((w / name).read_text())
-        d["base_mass"] *= factor
         for f in d["floors"]:
-            f["mass"] *= factor
+            f.setdefault("height", 3.0)
+            if column == "mass":
+                f["mass"] *= factor
+            else:
+                f[column] *= factor
+        if column == "mass":
+            d["base_mass"] *= factor
         (w / name).write_text(json.dumps(d))
     else:  # pragma: no cover
         raise AssertionError(name)
@@ -185,13 +224,16 @@ def _cases() -> list[tuple[str, str, list[str], list[str], tuple[str, ...], str,
                         (option, _value(v), ACCEPT, "?"), "", ""))
     for command, base, outs, name, column, slips in COLUMNS:
         for s in slips:
-            field = "--structure" if column == "mass" else column
+            field = ("--structure" if column == "mass" else f"floors[0].{column}"
+                     if name == "structure.json" else column)
             expect: tuple[str, ...] = (field, ACCEPT, "?")
             if name == "st.json":
                 expect = (column, ACCEPT, "?")
             elif name == "b.json":
                 expect = ("pad_radius" if column == "lengths" else column, "--bearing b.json",
                           ACCEPT, "?")
+            elif name == "structure.json":
+                expect = (field, "--structure structure.json", ACCEPT, "?")
             elif column in ("ux", "uy") and s != "x1e-3":
                 expect = ("'ux", "row ", "t = ", "has failed", "?")  # never accepted
             elif column == "t":
