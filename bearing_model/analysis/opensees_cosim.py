@@ -334,17 +334,22 @@ def cosim_opensees(
     os_tol: float = 1e-12,
     engine: str = "auto",
     progress: Callable[[int, int], None] | None = None,
+    check: Callable[[Sequence[Isolator], float], None] | None = None,
 ) -> CosimResult:
     """Co-simulate the openseespy model file ``model`` on VFS bearings under ``ground_motion``
     (see the module docstring). ``tol``: bearing force residual / vertical load accepted per step
     [-]; ``max_iter``: iterations per step before :class:`ConvergenceError`; ``os_tol``:
     OpenSees' own ``NormDispIncr`` test [m]; ``engine``: that of
-    :class:`~bearing_model.bearing.VFSBearing`. ``progress(i, n)`` is called every step."""
+    :class:`~bearing_model.bearing.VFSBearing`. ``progress(i, n)`` is called every step;
+    ``check(isolators, weight)`` once the model is built, before anything is analysed (the
+    command line's plausibility of the loads and bearings; ``weight``: :func:`model_weight`)."""
     if scheme not in ("iterated", "lagged"):
         raise InputError(f"scheme must be iterated or lagged, got {scheme!r}", field="scheme")
     ops = opensees()
     with _opensees_log(ops):
         ops, isos = load_model(model, bearing, ops)
+        if check is not None:
+            check(isos, model_weight(ops))
         return _run(ops, isos, ground_motion, scheme, tol, max_iter, os_tol, engine, progress)
 
 
@@ -636,6 +641,14 @@ class _Safeguard:
         (ul, rl), (uh, rh) = self.lo, self.hi
         ut = (ul * rh - uh * rl) / (rh - rl)
         return ut, (u_free - ut) / S
+
+
+def model_weight(ops: ModuleType) -> float:
+    """g times the model's total horizontal mass [N] (the nodes' mass along dof 1): the weight
+    the isolators of a model whose masses are the whole building carry."""
+    from ..units import G
+
+    return G * sum(float(ops.nodeMass(n, 1)) for n in ops.getNodeTags())
 
 
 def _gravity_weight(ops: ModuleType) -> float:

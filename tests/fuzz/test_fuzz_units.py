@@ -110,6 +110,8 @@ COLUMNS = [
      "g.csv", "ag_x", ACC_SLIPS),
     ("cosim", COSIM + ["--bearing", "bearing.json", "--ground-motion", "g.csv"], ["o.csv"],
      "g.csv", "ag_y", ACC_SLIPS),
+    ("cosim", COSIM + ["--bearing", "bearing.json", "--ground-motion", "gm.csv"], ["o.csv"],
+     "model.py", "W", LOAD_SLIPS),
     *[(command, base, outs, "b.json", key, slips) for command, base, outs in (
         ("simulate", [*SIM[:2], "b.json", *SIM[3:], "--history", "history.csv",
                       "--vertical-load", "7.85e5"], ["o.csv"]),
@@ -193,6 +195,11 @@ def _files(w: Path, name: str, column: str, factor: float) -> None:
         else:
             d["record_sets"][0]["pga"] *= factor
         (w / name).write_text(json.dumps(d))
+    elif name == "model.py":  # the isolators' vertical load W of the OpenSees model
+        text = (w / name).read_text()
+        line = "W = 4 * MASS * G / 4"
+        assert line in text
+        (w / name).write_text(text.replace(line, f"W = ({line[4:]}) * {factor!r}"))
     elif name == "structure.json":
         d = json.loads((w / name).read_text())
         for f in d["floors"]:
@@ -234,6 +241,8 @@ def _cases() -> list[tuple[str, str, list[str], list[str], tuple[str, ...], str,
                           ACCEPT, "?")
             elif name == "structure.json":
                 expect = (field, "--structure structure.json", ACCEPT, "?")
+            elif name == "model.py":
+                expect = ("isolators[0]", "--opensees model.py", ACCEPT, "?")
             elif column in ("ux", "uy") and s != "x1e-3":
                 expect = ("'ux", "row ", "t = ", "has failed", "?")  # never accepted
             elif column == "t":
