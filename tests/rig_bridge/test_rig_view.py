@@ -270,3 +270,38 @@ def test_view_live_nothing_there_yet(tmp_path):
                        cwd=ROOT)
     assert r.returncode == 0
     assert "nothing serves ws://127.0.0.1:9 yet" in r.stderr
+
+
+def test_review_plots_the_mobilised_friction(tmp_path):
+    """vfs view's friction panel (issue 29 item 5): the measured friction along the motion with
+    the surface's restoring force removed, sign(vx) (Fx - W ux / R) / W with the log's bearing
+    R, and the twin's own mu. On a smoke run with a Coulomb specimen and no rig effects the
+    measured one sits at the specimen's mu while sliding (Fx / W alone would not: it carries
+    W ux / R), and the twin's equals its prediction's mu (the ideal rig: no rig effects)."""
+    import numpy as np
+
+    from bearing_model import load_bearing
+    from bearing_model.io.rig_log import read_rig_log
+    from rig_bridge.watch.view.review import mobilised_friction
+
+    d = load_bearing("table2.5-group1-proto1").to_dict()
+    for ring in d["rings"]:
+        ring["friction"] = {"law": "coulomb", "mu": 0.06}
+    spec = tmp_path / "coulomb.json"
+    spec.write_text(json.dumps(d))
+    log = tmp_path / "smoke.mcap"
+    run_simulated("smoke", str(spec), rig="ideal", log=log, clock=VirtualClock())
+    rl = read_rig_log(log, check_units=False)
+    mu, mu_twin, R = mobilised_friction(rl)
+    assert R == d["radius_of_curvature"]
+    sliding = np.abs(rl.vx) > 0.01
+    assert sliding.sum() > 100
+    assert np.median(mu[sliding]) == pytest.approx(0.06, rel=0.05)
+    apparent = np.sign(rl.vx) * rl.Fx / rl.W
+    assert np.max(np.abs(apparent[sliding] - 0.06)) > 0.01  # the restoring force shows
+    assert np.array_equal(mu_twin, rl.prediction["mu"], equal_nan=True)
+    data = review_data(log)
+    assert data["meta"]["R_m"] == R
+    shown = np.array([np.nan if v is None else v for v in data["time"]["mu"]])
+    assert shown.size == rl.n  # a smoke run is under MAX_POINTS: every sample
+    assert np.allclose(shown, mu, rtol=1e-5, atol=1e-9, equal_nan=True)

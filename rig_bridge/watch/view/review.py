@@ -1,7 +1,7 @@
 """The review of a finished run (``vfs view run.mcap``): the log read once
 (:func:`bearing_model.io.rig_log.read_rig_log`) into what the page plots, in SI units (the page
-converts for display): loops per cycle, the twin's error per cycle, time series, friction
-against velocity, events. Plot series are thinned to a few thousand points; the log is not
+converts for display): loops per cycle, the twin's error per cycle, time series, the mobilised
+friction against velocity (:func:`mobilised_friction`), events. Plot series are thinned to a few thousand points; the log is not
 changed."""
 
 from __future__ import annotations
@@ -61,6 +61,22 @@ def review_data(path: str | os.PathLike[str]) -> dict[str, Any]:
     return _from_log(log)
 
 
+def mobilised_friction(log: RigLog) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """The friction the bearing mobilised along the motion, measured and the twin's: the
+    measured ``sign(vx) (Fx - W ux / R) / W`` (the restoring force of the surface, radius ``R``
+    [m] of the log's bearing, removed; a flat or unknown surface: none), and the twin's own
+    ``mu`` (``/twin/prediction``; NaN where it has none). Returns both and ``R`` (None: flat or
+    not in the log)."""
+    n = log.n
+    R = (log.bearing or {}).get("radius_of_curvature")
+    R = float(R) if isinstance(R, (int, float)) and math.isfinite(R) and R > 0 else None
+    restoring = log.W * log.ux / R if R is not None else np.zeros(n)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        mu_meas = np.where(log.W > 0, np.sign(log.vx) * (log.Fx - restoring) / log.W, np.nan)
+    mu_twin = np.asarray(log.prediction.get("mu", np.full(n, np.nan)), dtype=float)
+    return mu_meas, mu_twin, R
+
+
 def _from_log(log: RigLog) -> dict[str, Any]:
     n = log.n
     pred = log.prediction
@@ -69,9 +85,7 @@ def _from_log(log: RigLog) -> dict[str, Any]:
     f_bearing = pred.get("Fx", nan)
     cycle = log.cycle if log.cycle is not None else np.zeros(n)
     cycle = np.nan_to_num(cycle, nan=0.0).astype(int)
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        mu_meas = np.where(log.W > 0, log.Fx / log.W, np.nan)
-        mu_twin = np.where(log.W > 0, f_twin / log.W, np.nan)
+    mu_meas, mu_twin, R = mobilised_friction(log)
     i = _thin(n, MAX_POINTS)
     time = {"t": _list(log.t[i]), "ux": _list(log.ux[i]), "Fx": _list(log.Fx[i]),
             "Fx_twin": _list(f_twin[i]), "Fx_bearing": _list(f_bearing[i]), "W": _list(log.W[i]),
@@ -113,10 +127,12 @@ def _from_log(log: RigLog) -> dict[str, Any]:
             "end_reason": summary.get("end_reason", "unknown (no summary: recorder killed?)"
                                       if log.truncated else ""),
             "has_twin": bool(np.isfinite(f_twin).any()),
+            "R_m": R,
             "skipped": log.skipped, "n_skipped": log.n_skipped, "skipped_text": skipped,
             "events_not_shown": max(len(log.events) - MAX_EVENTS, 0),
             "cycles_not_shown": max(len(shown) - MAX_CYCLES, 0)}
     return {"meta": meta, "time": time, "cycles": cycles, "events": events}
 
 
-__all__ = ["MAX_CYCLES", "MAX_EVENTS", "MAX_LOOP_POINTS", "MAX_POINTS", "review_data"]
+__all__ = ["MAX_CYCLES", "MAX_EVENTS", "MAX_LOOP_POINTS", "MAX_POINTS", "mobilised_friction",
+           "review_data"]

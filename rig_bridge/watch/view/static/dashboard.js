@@ -70,8 +70,8 @@ function live(url) {
   const w = plot("p-w", { title: "Vertical load against time", xlabel: "t [s]",
                           ylabel: "W [kN] (compression +)", xwindow: LIVE_WINDOW_S });
   const wM = w.add("measured", C.W);
-  const mu = plot("p-mu", { title: "Friction against velocity", xlabel: "vx [mm/s]",
-                            ylabel: "\u03bc = Fx / W [-]" });
+  const mu = plot("p-mu", { title: "Apparent friction against velocity", xlabel: "vx [mm/s]",
+                            ylabel: "Fx / W (the restoring force W ux / R included) [-]" });
   const muT = mu.add("twin", C.twin, { points: true, max: LIVE_LOOP_POINTS });
   const muM = mu.add("measured", C.meas, { points: true, max: LIVE_LOOP_POINTS });
   const recent = new Map(); // seq -> measurement, for the twin's points
@@ -226,9 +226,11 @@ function review(data) {
   f.add("Fx measured [kN]", C.meas).set(T.t, T.Fx.map((v) => v * KN));
   f.add("Fx twin [kN]", C.twin, { dash: [6, 4] }).set(T.t, T.Fx_twin.map((v) => (v === null ? null : v * KN)));
   f.add("ux [mm]", C.sp).set(T.t, T.ux.map((v) => v * MM));
-  const mu = plot("p-mu", { title: "Friction against velocity", xlabel: "vx [mm/s]",
-                            ylabel: "\u03bc = Fx / W [-]" });
-  mu.add("twin", C.twin, { points: true }).set(T.vx.map((v) => v * MM), T.mu_twin);
+  const R = data.meta.R_m;
+  const mu = plot("p-mu", { title: "Mobilised friction against velocity", xlabel: "vx [mm/s]",
+                            ylabel: R ? `\u03bc along the motion = (Fx \u2212 W ux / R) / W, R ${R} m [-]`
+                                      : "\u03bc along the motion = Fx / W (flat or unknown R) [-]" });
+  mu.add("twin \u03bc", C.twin, { points: true }).set(T.vx.map((v) => v * MM), T.mu_twin);
   mu.add("measured", C.meas, { points: true }).set(T.vx.map((v) => v * MM), T.mu);
   const wl = plot("p-extra", { title: "Vertical load against time", xlabel: "t [s]",
                                ylabel: "W [kN] (compression +)" });
