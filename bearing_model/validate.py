@@ -207,14 +207,20 @@ DISPLACEMENT = Plausible("the peak displacement of a bearing test", "m", 1e-4, m
 #: peak slider velocity of a history [m/s]: an earthquake moves a slider at 1-2 m/s
 VELOCITY = Plausible("the peak slider velocity of a bearing test", "m/s", 0.0, 10.0, "",
                      "u in mm or cm, or t not in s?")
+
+
+def _length(what: str, lo: float, hi: float) -> Plausible:
+    """A length [m] from ``lo`` to ``hi``, with the length slips' hints (mm or cm)."""
+    return Plausible(what, "m", lo, hi, "converted to m twice? multiply by 1000",
+                     "in cm or mm? divide by 100 or 1000")
+
+
 #: a design displacement or stroke [m]: 1 cm to 3 m
-DESIGN_DISPLACEMENT = Plausible("a bearing's design displacement", "m", 0.01, 3.0,
-                                "converted to m twice? multiply by 1000",
-                                "in cm or mm? divide by 100 or 1000")
+DESIGN_DISPLACEMENT = _length("a bearing's design displacement", 0.01, 3.0)
 #: a pad or ring radius [m]: 1 cm to 5 m
-BEARING_RADIUS = Plausible("a pad or ring radius", "m", 0.01, 5.0,
-                           "converted to m twice? multiply by 1000",
-                           "in cm or mm? divide by 100 or 1000")
+BEARING_RADIUS = _length("a pad or ring radius", 0.01, 5.0)
+#: a story height [m]: 1 m to 20 m
+STORY_HEIGHT = _length("a story height", 1.0, 20.0)
 #: a vibration period (T, T_L) [s]: 0.1 s to 20 s
 PERIOD = Plausible("a structural period", "s", 0.1, 20.0, "in ks? multiply by 1000",
                    "in ms? divide by 1000")
@@ -234,17 +240,11 @@ PRESSURE = Plausible("a contact pressure", "Pa", 1e5, 5e8, "in MPa? multiply by 
 #: an initial (ambient) surface temperature [degC]: -60 degC to 100 degC
 TEMPERATURE = Plausible("an initial surface temperature", "degC", -60.0, 100.0, "",
                         "in K? subtract 273.15")
-
-
 #: a story's shear stiffness in a stick model [N/m]: 100 kN/m to 1e10 N/m (the stiffest
 #: stories of real isolated buildings are about 1e9-1e10 N/m)
 STIFFNESS = Plausible("the story stiffness of a building", "N/m", 1e5, 1e10,
                       "in kN/m? multiply by 1000",
                       "a typo? the stiffest real stories are about 1e10 N/m")
-#: a story height [m]: 1 m to 20 m
-STORY_HEIGHT = Plausible("a story height", "m", 1.0, 20.0,
-                         "converted to m twice? multiply by 1000",
-                         "in cm or mm? divide by 100 or 1000")
 
 
 def _g(v: float) -> str:
