@@ -106,9 +106,13 @@ def main() -> int:
         [sys.executable, str(ROOT / "build.py"), "--dest", str(dist), "--platforms", "linux64"],
         check=True, cwd=ROOT, stdout=subprocess.DEVNULL,
     )
-    artefacts["bearing FMU"] = dist / "VFSBearing.fmu"
-    artefacts["structure FMU"] = dist / "ShearBuilding.fmu"
-    done(t0, f"{dist / 'VFSBearing.fmu'}", f"{dist / 'ShearBuilding.fmu'}")
+    built = {"bearing FMU": dist / "VFSBearing.fmu", "structure FMU": dist / "ShearBuilding.fmu",
+             "native FMU, FMI 2": dist / "native" / "fmi2" / "VFSBearing.fmu",
+             "native FMU, FMI 3": dist / "native" / "fmi3" / "VFSBearing.fmu",
+             "OSP system": dist / "OspSystemStructure.xml", "SSP system": dist / "VFSBuilding.ssp"}
+    built = {k: v for k, v in built.items() if v.exists()}
+    artefacts.update(built)
+    done(t0, *(str(v) for v in built.values()))
 
     # 3 -------------------------------------------------------------------------------------
     t0 = step("3. simulated rig + bridge: replay eucentre-harmonic over CAN at 1 kHz, log MCAP")

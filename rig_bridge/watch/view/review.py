@@ -1,8 +1,8 @@
 """The review of a finished run (``vfs view run.mcap``): the log read once
 (:func:`bearing_model.io.rig_log.read_rig_log`) into what the page plots, in SI units (the page
 converts for display): loops per cycle, the twin's error per cycle, time series, the mobilised
-friction against velocity (:func:`mobilised_friction`), events. Plot series are thinned to a few thousand points; the log is not
-changed."""
+friction against velocity (:func:`mobilised_friction`), events. Plot series are thinned to a
+few thousand points; the log is not changed."""
 
 from __future__ import annotations
 
