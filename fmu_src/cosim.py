@@ -178,7 +178,8 @@ def _opensees(args: argparse.Namespace) -> int:
 
 def _system(args: argparse.Namespace) -> int:
     from fmu_src.ssp import SspError, open_system
-    from fmu_src.system import CoSimError, default_step, run_system
+    from fmu_src.steps import default_step
+    from fmu_src.system import CoSimError, run_system
 
     if args.scheme is None:
         args.scheme = SSP_SCHEMES[0]

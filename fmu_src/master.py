@@ -1,6 +1,7 @@
 """The bearing + structure co-simulation (:func:`cosimulate`), the two-FMU case of the general
 fmpy master :func:`fmu_src.system.run_system` (any number of FMI 2.0 / 3.0 co-simulation FMUs;
-``vfs cosim SYSTEM.ssp``), and its command line.
+``vfs cosim SYSTEM.ssp``), its command line, and :class:`Driven`, one FMU stepped by its caller
+(a hybrid test's structure FMU, ``vfs hybrid --structure X.fmu``).
 
 Usage::
 
@@ -22,12 +23,21 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-from fmu_src.system import SCHEMES, Component, Connection, CoSimError, run_system
+from fmu_src.system import (
+    FLOAT_TYPES,
+    SCHEMES,
+    Component,
+    Connection,
+    CoSimError,
+    Port,
+    Unit,
+    run_system,
+)
 
 BEARING_IN = ("ux", "uy", "vx", "vy", "W")
 BEARING_OUT = ("Fx", "Fy", "N", "mu", "k_xx", "k_yy")
@@ -36,6 +46,51 @@ STRUCT_OUT = ("ux", "uy", "vx", "vy", "W")
 
 __all__ = ["BEARING_IN", "BEARING_OUT", "STRUCT_IN", "STRUCT_OUT", "CoSimError", "cosimulate",
            "main"]
+
+
+class Driven:
+    """One co-simulation FMU stepped by its caller one communication step at a time, the
+    caller setting its Real ``inputs`` and reading its ``outputs`` (a hybrid test's structure:
+    the force measured on the rig and the record in, the isolator's motion out). The state
+    machine as in :func:`run_system`: initialized with ``component``'s parameters and the
+    ``initial`` input values, terminated and freed by :meth:`close` (also on an error while
+    starting)."""
+
+    def __init__(self, component: Component, inputs: Sequence[str], outputs: Sequence[str],
+                 initial: Sequence[float], start: float = 0.0, stop: float | None = None
+                 ) -> None:
+        self.log: list[str] = []
+        self.unit = u = Unit(component.source, component.name, self.log)
+        try:
+            for name, role in [(n, "input") for n in inputs] + [(n, "output") for n in outputs]:
+                v = u.vars.get(name)
+                if v is None or v.causality != role or v.type not in FLOAT_TYPES:
+                    raise CoSimError(f"{component.name}: no Real {role} '{name}'")
+            self.inp, self.out = Port(u, inputs), Port(u, outputs)
+            ex = u.md.defaultExperiment
+            u.setup(start, stop, ex.tolerance if ex is not None and ex.tolerance else None)
+            u.set_params(component.params)
+            u.enter_init()
+            self.inp.set(list(initial))
+            u.exit_init()
+            self.values = self.out.get()
+        except BaseException:
+            u.close()
+            raise
+
+    def step(self, t: float, h: float, now: Sequence[float], end: Sequence[float]
+             ) -> list[float]:
+        """doStep(t, h) with the inputs ``now`` at t and ``end`` at t + h (:meth:`Unit.
+        set_towards`); the outputs at t + h. An FMU that asks to end the simulation ends
+        the run (CoSimError: a hybrid test cannot stop early on the structure's say)."""
+        self.inp.set_towards(now, end, h)
+        if (te := self.unit.step(t, h)) is not None:
+            raise CoSimError(f"{self.unit.name}: the FMU ended the simulation at t = {te:.9g} s")
+        self.values = self.out.get()
+        return self.values
+
+    def close(self) -> None:
+        self.unit.close()
 
 
 def cosimulate(

@@ -28,6 +28,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from fmu_src.steps import time_grid
+
 SCHEMES = ("jacobi", "gauss-seidel", "iterated")
 #: FMI status codes (the same numbers in FMI 2.0 and 3.0)
 DISCARD, ERROR, FATAL = 2, 3, 4
@@ -458,44 +460,6 @@ def step_order(names: Sequence[str], connections: Sequence[Connection]) -> list[
     return order
 
 
-def time_grid(start: float, stop: float, h: float, variable_step: bool) -> list[float]:
-    """The communication points start + k h up to ``stop``, as ``fmpy.simulate_fmu`` takes
-    them (a last shorter step to ``stop`` only when every FMU can handle a variable step)."""
-    times = [start]
-    n = 0
-    while True:
-        t = times[-1]
-        if t > stop or math.isclose(t, stop):
-            return times
-        nxt = start + (n + 1) * h
-        if nxt > stop and not math.isclose(nxt, stop):
-            if not variable_step:
-                return times
-            nxt = stop
-        times.append(nxt)
-        n += 1
-
-
-def default_step(md: Any, start: float, stop: float, thin: bool = True) -> float:
-    """The output interval ``fmpy.simulate_fmu`` would take for this FMU alone: its
-    fixedInternalStepSize, else the DefaultExperiment's stepSize, doubled until at most 1000
-    steps (``thin``; a coupled system takes the step as declared); else fmpy's
-    auto_interval."""
-    from fmpy.util import auto_interval
-
-    cs, ex = md.coSimulation, md.defaultExperiment
-    h = None
-    if cs is not None and getattr(cs, "fixedInternalStepSize", None) is not None:
-        h = float(cs.fixedInternalStepSize)
-    elif ex is not None and ex.stepSize is not None:
-        h = float(ex.stepSize)
-    if h is None:
-        return float(auto_interval(stop - start))
-    while thin and (stop - start) / h > 1000:
-        h *= 2
-    return h
-
-
 def run_system(
     components: Sequence[Component],
     connections: Sequence[Connection],
@@ -513,6 +477,7 @@ def run_system(
     record: Sequence[str] | None = None,
     declared_units: Mapping[tuple[str, str], str | None] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    signals: Mapping[tuple[str, str], Callable[[float], float]] | None = None,
 ) -> SystemResult:
     """Co-simulate ``components`` wired by ``connections`` from ``start`` to ``stop`` [s] with
     communication step ``h`` [s] (the grid of :func:`time_grid`; ``fixed_step``: doStep(k h, h)
@@ -523,7 +488,9 @@ def run_system(
     the value of that output as its slope (to an FMU that interpolates its inputs).
     ``record``: the 'COMPONENT.VARIABLE' columns (default every output of every component).
     ``progress(k, n)`` after each step. Every instance is freed on return and on every error
-    (CoSimError, with the FMU's message)."""
+    (CoSimError, with the FMU's message). ``signals``: {(component, input): f} drives a Real
+    input no connection feeds with ``f(t)`` (a record): its value at the step's start, the
+    slope to the end (:meth:`Unit.set_towards`)."""
     if scheme not in SCHEMES:
         raise ValueError(f"scheme must be jacobi, gauss-seidel or iterated, got {scheme!r}")
     if not (h > 0 and stop > start):
@@ -538,7 +505,7 @@ def run_system(
             units[c.name] = Unit(c.source, c.name, log)
         check_connections(units, connections, declared_units)
         run = _Run(units, components, connections, scheme, extrapolate, input_slopes or {},
-                   record)
+                   record, signals or {})
         return run.run(start, stop, h, fixed_step, tol, tol_scale, max_iter, progress)
     finally:
         errors: list[BaseException] = []
@@ -557,7 +524,8 @@ class _Run:
     def __init__(self, units: Mapping[str, Unit], components: Sequence[Component],
                  connections: Sequence[Connection], scheme: str, extrapolate: bool,
                  input_slopes: Mapping[tuple[str, str], tuple[str, str]],
-                 record: Sequence[str] | None) -> None:
+                 record: Sequence[str] | None,
+                 signals: Mapping[tuple[str, str], Callable[[float], float]]) -> None:
         self.units = units
         self.components = components
         self.scheme = scheme
@@ -610,6 +578,16 @@ class _Run:
             self.out[src].names.index(var)][0]) for (comp, inp), (src, var) in
             input_slopes.items()]
         self.torn = [(n, j) for n in self.order for j, f in enumerate(self.feeds[n]) if f[2]]
+        fed = {(c.end, c.end_var) for c in connections}
+        for comp, var in signals:
+            v = units[comp].vars.get(var) if comp in units else None
+            if v is None or v.causality != "input" or v.type not in FLOAT_TYPES or (comp,
+                                                                                    var) in fed:
+                raise CoSimError(f"signal {comp}.{var}: not an unconnected Real input")
+        #: per component: the port of its signal inputs and their time functions
+        self.signals = {n: (Port(units[n], [v for c, v in signals if c == n]),
+                            [f for (c, _v), f in signals.items() if c == n])
+                        for n in {c for c, _v in signals}}
         self.vals: dict[str, list[Any]] = {}
         self.prev: dict[str, list[Any]] = {}
 
@@ -634,6 +612,8 @@ class _Run:
             u.setup(start, stop, ex.tolerance if ex is not None and ex.tolerance else None)
             u.set_params(next(c for c in self.components if c.name == n).params)
             u.enter_init()
+            if n in self.signals:
+                self.signals[n][0].set([f(start) for f in self.signals[n][1]])
         done: set[str] = set()
         for n in self.order:
             feeds = self.feeds[n]
@@ -694,6 +674,7 @@ class _Run:
             if self.scheme == "jacobi":
                 for m in self.order:
                     self.inp[m].set(self._inputs(m))
+                    self._signals(m, t, hk)
                 for u, vr, src, p in self.slopes:
                     if u.interpolates:
                         u.fmu.setRealInputDerivatives([vr], [1], [self.vals[src][p]])
@@ -759,6 +740,11 @@ class _Run:
         return SystemResult(self.columns, rows[: k + 1], iters[: k + 1], not_conv, ended,
                             self.scheme)
 
+    def _signals(self, m: str, t: float, h: float) -> None:
+        if m in self.signals:  # component m's signal inputs for the step [t, t + h]
+            port, fns = self.signals[m]
+            port.set_towards([f(t) for f in fns], [f(t + h) for f in fns], h)
+
     def _held(self, key: tuple[str, int]) -> Any:
         s, p, _ = self.feeds[key[0]][key[1]]
         return self.vals[s][p]
@@ -784,6 +770,7 @@ class _Run:
             if end:
                 self.inp[m].set_towards(end_in[m], end, h)
             end_in[m] = end
+            self._signals(m, t, h)
             u = self.units[m]
             if (te := u.step(t, h)) is not None:
                 stops.append((te, m))
