@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+from pathlib import Path
 from typing import Any
 
 from bearing_model.cli.main import add_accept_unusual
@@ -21,9 +22,13 @@ ORDER = 41
 REQUIRES = ("can", "cantools", "mcap")
 EXTRA = "rig"
 
+#: the --structure suffixes of the structures of vfs cosim (not the stick JSON)
+EXTERNAL = (".fmu", ".ssp", ".ssd", ".py")
+
 #: The summary lines printed on stdout (all of it goes to ``--summary-json``).
 SUMMARY_KEYS = (
-    "end_reason", "compensation", "time_scale", "hybrid_steps", "hybrid_n_steps",
+    "end_reason", "structure", "reference", "compensation", "time_scale", "hybrid_steps",
+    "hybrid_n_steps",
     "reference_peak_m", "peak_applied_m", "peak_error", "rms_over_peak_applied",
     "rms_over_peak_target", "energy_error", "tracking_energy_error", "balance_residual",
     "twin_rms_over_peak", "divergence_max_N", "divergence_N", "tracking_delay_ms",
@@ -49,8 +54,10 @@ def plausible_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     from bearing_model.analysis.structure import load_structure
 
     accept = args.accept_unusual
-    structure = load_structure(args.structure)
-    validate.structure(structure, f"--structure {args.structure}", accept=accept)
+    structure: Any = args.structure
+    if Path(args.structure).suffix.lower() not in EXTERNAL:  # an FMU, SSP or OpenSees model
+        structure = load_structure(args.structure)  # is its own tool's (vfs cosim's checks)
+        validate.structure(structure, f"--structure {args.structure}", accept=accept)
     spec = load_bearing(args.bearing)
     validate.bearing(spec, f"--bearing {args.bearing}", accept=accept)
     if args.specimen:
@@ -87,8 +94,14 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
                         actuator_inverse=args.actuator_inverse, estimator_s=args.estimator)
     rig = load_rig(args.rig)
     check_hybrid_options(opt, rig.limits)  # the settings first (--scale before the record's peak)
+    params: dict[str, str] = {}
+    for item in args.set:
+        name, eq, value = item.partition("=")
+        if not eq or not name:
+            raise RigError(f"--set {item}: use NAME=VALUE (a parameter of the structure FMU)")
+        params[name] = value
     structure, ground_motion, spec = plausible_inputs(args)
-    setup = prepare(structure, ground_motion, spec, opt, rig)
+    setup = prepare(structure, ground_motion, spec, opt, rig, params)
     # the bridge's settings are checked in a rehearsal too (which has no bus to use them on)
     bo = hybrid_options(setup, rig, {"watchdog_s": args.watchdog,
                                      "trip_force_N": args.trip_force,
@@ -131,11 +144,16 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "hybrid", help="hybrid test: the building numerical, the bearing on the rig",
-        description="Hybrid test (docs/hybrid.md): the shear-building stick model of --structure"
-        " (the file of vfs analyze) on n_bearings bearings, one of them the specimen on the rig;"
-        " the integrator (explicit Newmark) runs at the rig's rate, real time by default, and"
-        " sends each command from the last measurement. SI units.")
-    p.add_argument("--structure", required=True, help="stick-model JSON (as vfs analyze)")
+        description="Hybrid test (docs/hybrid.md): the structure of --structure (the stick model"
+        " of vfs analyze, a structure FMU or SSP system, an openseespy model file) on its"
+        " bearings, one of them the specimen on the rig, the others twins; the structure steps"
+        " explicitly at the rig's rate, real time by default, and sends each command from the"
+        " last measurement. SI units.")
+    p.add_argument("--structure", required=True, help="stick-model JSON (as vfs analyze), a"
+                   " structure FMU (.fmu) or SSP system (.ssp, .ssd) as vfs cosim's, or an"
+                   " openseespy model file (.py) as vfs cosim --opensees's")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a parameter of the structure FMU (repeatable)")
     p.add_argument("--ground-motion", required=True, metavar="FILE", help="CSV or .AT2 record"
                    " (x component)")
     p.add_argument("--bearing", required=True, help="model bearing (file or preset): the twin")

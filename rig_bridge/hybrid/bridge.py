@@ -11,9 +11,10 @@ answers each measurement at once:
    rig friction: the ``rig_effects`` of docs/rig-log-format.md) is the tested bearing's force
    ``r_j``; with ``compensation="model"`` the twin moves it from the measured displacement to the
    integrator's target, ``r_j + F_twin(target) - F_twin(measured)``;
-2. the integrator (:class:`~rig_bridge.hybrid.scheme.ExplicitNewmark`, step ``h = 1 / (rate
-   L)`` of record time at time scale ``L``) completes step ``j`` with ``n_b r_j`` and predicts
-   the displacement of step ``j + 1``;
+2. the structure (:class:`~rig_bridge.hybrid.structures.Stepper`: the stick's
+   :class:`~rig_bridge.hybrid.scheme.ExplicitNewmark`, an FMU or an OpenSees model; step ``h =
+   1 / (rate L)`` of record time at time scale ``L``) completes step ``j`` with ``r_j`` and
+   predicts the displacement of step ``j + 1``;
 3. the command of tick ``j + 1 + look_ahead`` is sent at once (``look_ahead`` >= 1 sample: the
    rig takes setpoint ``k`` at tick ``k - 1``): ``compensation="none"`` sends the latest target
    (the rig follows ``look_ahead`` ticks late); ``"polynomial"`` and ``"model"`` extrapolate the
@@ -23,9 +24,10 @@ answers each measurement at once:
 
 A missing measurement (frame loss) is bridged by the last force (or, with the model, the twin
 at the target plus the last measured offset). Trips, the watchdog and the rig's own underrun stop
-are the bridge's. Before the test the monolithic analysis of the same building, bearing and
-record (:func:`bearing_model.analysis.run_analysis` on the record at the test's step) gives the
-displacement history checked against the rig limits; it is also the reference of the summary.
+are the bridge's. Before the test the monolithic reference of the same structure, bearing and
+record at the test's step (the stick: :func:`bearing_model.analysis.run_analysis`; an FMU: the
+iterated co-simulation of ``vfs cosim``; OpenSees: ``vfs cosim --opensees``) is the reference
+of the summary, and the rehearsal's commands are checked against the rig limits.
 """
 
 from __future__ import annotations
@@ -40,9 +42,8 @@ from typing import Any
 import can
 import numpy as np
 
-from bearing_model.analysis import run_analysis
 from bearing_model.analysis.groundmotion import GroundMotion, load_ground_motion
-from bearing_model.analysis.structure import Structure, load_structure
+from bearing_model.analysis.structure import Structure
 from bearing_model.io.rig_codes import EndReason
 from bearing_model.io.rig_log import (
     HYBRID_TOPIC,
@@ -72,12 +73,10 @@ from ..sinks import MeasurementSink
 from ..twin import AccelerationWindow, BearingSource, bearing_spec, element
 from .scheme import (
     ENERGY_TERMS,
-    Building,
-    ExplicitNewmark,
     extrapolate,
     extrapolation_weights,
-    stability_limit,
 )
+from .structures import HybridStructure, check_rehearsal, load_hybrid_structure
 
 COMPENSATIONS = ("none", "polynomial", "model")
 #: the status bit as a plain int: ``int & IntFlag`` goes through the enum's ``__rand__`` (about
@@ -106,13 +105,14 @@ class HybridOptions:
 
 @dataclass
 class HybridSetup:
-    """Everything fixed before the test: the building, the model bearing, the record at the
-    test's step ``h`` [s], the monolithic analysis (``reference``), the rehearsal's results and
-    the protocol of its commands at the rig's ticks (the limit check)."""
+    """Everything fixed before the test: the structure (:class:`~rig_bridge.hybrid.structures.
+    HybridStructure`), the model bearing, the record at the test's step ``h`` [s], the
+    monolithic reference (``reference``, a :class:`~rig_bridge.hybrid.structures.Reference`),
+    the rehearsal's results and the protocol of its commands at the rig's ticks (the limit
+    check)."""
 
-    structure: Structure
+    model: HybridStructure
     spec: BearingSpec
-    building: Building
     options: HybridOptions
     h: float
     ag: np.ndarray
@@ -128,21 +128,28 @@ class HybridSetup:
     def n_steps(self) -> int:
         return int(self.ag.size)
 
+    @property
+    def structure(self) -> Structure | None:
+        """The stick model's structure (None for an FMU or OpenSees structure)."""
+        return getattr(self.model, "structure", None)
 
-def prepare(structure: Structure | str | Path | Mapping[str, Any],
+
+def prepare(structure: HybridStructure | Structure | str | Path | Mapping[str, Any],
             ground_motion: GroundMotion | str | Path, bearing: BearingSource,
-            options: HybridOptions | None = None, rig: RigSource = None) -> HybridSetup:
-    """The :class:`HybridSetup` of a test: the record resampled (linearly) at ``h = 1 / (rate
-    time_scale)``, the monolithic analysis on it, the rehearsal on ``rig`` with the model as
-    the specimen (:func:`rehearse`) and the protocol for the limit check: the rehearsal's
-    commands, then the rig's stop at the end of the stream (the controlled stop's
-    deceleration, half of the rig's a_max)."""
+            options: HybridOptions | None = None, rig: RigSource = None,
+            structure_params: Mapping[str, Any] | None = None) -> HybridSetup:
+    """The :class:`HybridSetup` of a test: the structure (the stick JSON, an FMU or SSP, an
+    OpenSees model file: :func:`~rig_bridge.hybrid.structures.load_hybrid_structure`;
+    ``structure_params`` an FMU's parameters), the record resampled (linearly) at ``h = 1 /
+    (rate time_scale)``, the monolithic reference on it, the stability check, the rehearsal on
+    ``rig`` with the model as the specimen (:func:`rehearse`) and the protocol for the limit
+    check: the rehearsal's commands, then the rig's stop at the end of the stream (the
+    controlled stop's deceleration, half of the rig's a_max)."""
     o = options or HybridOptions()
     if o.compensation not in COMPENSATIONS:
         raise RigError(f"compensation: {o.compensation!r} is none of {', '.join(COMPENSATIONS)}")
     rigd = load_rig(rig)
     check_hybrid_options(o, rigd.limits)  # every setting, before anything is computed or sent
-    st = structure if isinstance(structure, Structure) else load_structure(structure)
     spec = bearing_spec(bearing)
     gm = ground_motion if isinstance(ground_motion, GroundMotion) else load_ground_motion(
         ground_motion)
@@ -151,29 +158,30 @@ def prepare(structure: Structure | str | Path | Mapping[str, Any],
     if o.duration_s is not None:
         gm = gm.truncated(o.duration_s)
     check_hybrid_record(int(np.size(gm.ag_x)), float(gm.duration), o, gm.name or "the record")
-    b = Building.of(st, spec)
+    model = load_hybrid_structure(structure, spec, structure_params)
     h = 1.0 / (o.rate * o.time_scale)
     t = np.arange(int(math.floor(gm.duration / h + 1e-9)) + 1) * h
     ag = np.interp(t, gm.t, gm.ag_x)
-    ref = run_analysis(spec, GroundMotion(h, ag, name=gm.name), None, st, vertical=False,
-                       bidirectional=False)
-    W = b.weight_per_bearing
-    wmax, hmax = stability_limit(b, float(spec.k_initial(W)))
+    W = model.weight_per_bearing
+    wmax, hmax = model.stability(spec, h)
     if h >= hmax:
-        raise RigError(f"explicit Newmark is unstable at h = {h * 1e3:.3g} ms: the limit with the"
-                       f" bearings' initial stiffness is {hmax * 1e3:.3g} ms (raise the rate or"
-                       " the time scale)")
+        raise RigError(f"the explicit scheme is unstable at h = {h * 1e3:.3g} ms: the limit with"
+                       f" the bearings' initial stiffness is {hmax * 1e3:.3g} ms (raise the rate"
+                       " or the time scale)")
+    ref = model.reference(spec, GroundMotion(h, ag, name=gm.name))
     mu = max(float(getattr(r.friction, "mu_high", 0.1)) for r in spec.rings)
     div = o.divergence_N if o.divergence_N is not None else 0.5 * mu * W
-    name = f"hybrid {st.name or 'building'} / {gm.name or 'record'}"
-    setup = HybridSetup(st, spec, b, o, h, ag, ref, None, gm.name, wmax, hmax, div)
+    name = f"hybrid {model.name or 'building'} / {gm.name or 'record'}"
+    setup = HybridSetup(model, spec, o, h, ag, ref, None, gm.name, wmax, hmax, div)
     core = rehearse(setup, rigd)  # the model as the specimen
-    setup.rehearsal = {f"rehearsal_{k}": v for k, v in core.summary().items()
-                       if k in _REHEARSAL_KEYS}
+    summ = core.summary()
+    if model.kind != "stick":  # no stability limit of its own: the rehearsal is the check
+        check_rehearsal(summ["peak_target_m"], summ["reference_peak_m"], model.kind)
+    setup.rehearsal = {f"rehearsal_{k}": v for k, v in summ.items() if k in _REHEARSAL_KEYS}
     ux = _with_stop(core.cmd, o.rate, 0.5 * rigd.limits.a_max_m_s2)
     n = ux.size
     setup.protocol = Protocol(
-        name=name, description={"type": "hybrid", "structure": st.to_dict(), "record": gm.name,
+        name=name, description={"type": "hybrid", "structure": model.describe(), "record": gm.name,
                                 "time_scale": o.time_scale, "compensation": o.compensation,
                                 "scale": o.scale},
         rate=o.rate, t=np.arange(n) / o.rate, ux=ux, uy=np.zeros(n), W=np.full(n, W),
@@ -214,12 +222,12 @@ class HybridCore:
         self._dt = 1.0 / o.rate
         self.desired = np.zeros(setup.n_steps)  # the position wanted at each tick [m]
         self.invert = o.actuator_inverse and o.compensation != "none"
-        self.W = setup.building.weight_per_bearing
-        self.nb = setup.building.n_bearings
+        self.W = setup.model.weight_per_bearing
+        self.nb = setup.model.n_bearings
         self.L = look_ahead
         self.mode = o.compensation
         self.scale = o.time_scale
-        self.scheme = ExplicitNewmark(setup.building, setup.h, float(setup.ag[0]))
+        self.scheme = setup.model.stepper(setup.spec, setup.h, setup.ag, kernel)
         self.twin = element(setup.spec, self.W, kernel)  # along the measured path
         self.twin_target = element(setup.spec, self.W, kernel)  # along the targets
         self.acc = AccelerationWindow(1.0 / o.rate, o.accel_window_s)
@@ -245,7 +253,7 @@ class HybridCore:
         self._est_alpha = min(1.0, 1.0 / (o.estimator_s * o.rate)) if o.estimator_s > 0 else 1.0
         self.E_error = 0.0
         self.n = 0  # steps completed
-        self.target[1] = float(self.scheme.predict()[0]) if n > 1 else 0.0
+        self.target[1] = float(self.scheme.target()) if n > 1 else 0.0
         self.ready = 0
         for k in range(1, min(n, look_ahead + 2)):
             self._command(k, 1)
@@ -339,7 +347,7 @@ class HybridCore:
         operation, and the log's writer would convert each of them.)"""
         sch, W = self.scheme, self.W
         d = float(self.target[j])
-        vt = sch.predicted_velocity()[0] / self.scale  # rig velocity of the target
+        vt = sch.target_velocity() / self.scale  # rig velocity of the target
         fb = fp = math.nan
         if m is not None:
             u, Wm = m["ux"], m["W"]
@@ -363,17 +371,18 @@ class HybridCore:
         self.f_used[j] = r
         ag = float(self.s.ag[j])
         if j > 0:  # step 0 is the state at rest
-            sch.complete(ag, r)
+            sch.advance(j, r)
         self.n = j
         n = self.target.size
         if j + 1 < n:
-            self.target[j + 1] = sch.predict()[0]
+            self.target[j + 1] = sch.target()
         if j + 1 + self.L < n:
             self._command(j + 1 + self.L, j + 1)
         else:
             self.ready = n  # asking for tick n ends the stream
         E = sch.energies()
-        return HybridState(seq=j, t=j * self.s.h, ag=ag, u_floors=list(sch.d), ux_target=d,
+        return HybridState(seq=j, t=j * self.s.h, ag=ag, u_floors=list(sch.levels()),
+                           ux_target=d,
                            ux_command=float(self.cmd[j]),
                            ux_measured=m["ux"] if m else math.nan, Fx_measured=fb, Fx_used=r,
                            Fx_predicted=fp, divergence=self.divergence, E_error=self.E_error,
@@ -420,11 +429,14 @@ class HybridCore:
         out["rms_over_peak_target"] = (float(np.sqrt(np.mean((self.target[:n] - ru) ** 2))) / pk
                                        if pk > 0 else math.nan)
         E = dict(zip(ENERGY_TERMS, self.scheme.energies(), strict=True))
-        Eref = float(np.asarray(ref.history["E_input"])[n - 1])
-        Ebref = float(np.asarray(ref.history["E_bearing"])[n - 1])
-        out.update({k: float(v) for k, v in E.items()})
+        hist = ref.history
+        Eref = float(np.asarray(hist["E_input"])[n - 1]) if "E_input" in hist else math.nan
+        Ebref = float(np.asarray(hist["E_bearing"])[n - 1]) if "E_bearing" in hist else math.nan
+        out.update({k: float(v) for k, v in E.items() if math.isfinite(v)})
         out["E_error"] = self.E_error
-        out["reference_E_input"], out["reference_E_bearing"] = Eref, Ebref
+        out["structure"], out["reference"] = s.model.kind, ref.what
+        if math.isfinite(Eref):  # an external structure gives the bearing's work only
+            out["reference_E_input"], out["reference_E_bearing"] = Eref, Ebref
         if Eref > 0:
             out["energy_error"] = (E["E_bearing"] - Ebref) / Eref
             out["input_energy_error"] = (E["E_input"] - Eref) / Eref
@@ -518,11 +530,11 @@ class HybridSource(SetpointSource):
     def metadata(self) -> dict[str, dict[str, Any]]:
         s = self.setup
         return {"hybrid": {
-            "structure": json.dumps(s.structure.to_dict()), "record": s.record,
-            "n_bearings": s.building.n_bearings, "weight_per_bearing_N":
-            s.building.weight_per_bearing, "h_s": s.h, "h_max_s": s.h_max,
+            "structure": json.dumps(s.model.describe()), "record": s.record,
+            "n_bearings": s.model.n_bearings, "weight_per_bearing_N":
+            s.model.weight_per_bearing, "h_s": s.h, "h_max_s": s.h_max,
             "time_scale": s.options.time_scale, "compensation": s.options.compensation,
-            "integrator": "explicit Newmark (beta 0, gamma 1/2)",
+            "integrator": s.model.integrator, "reference": s.reference.what,
             "divergence_N": s.divergence_N, "lead_s": s.options.lead_s,
             "scale": s.options.scale}}
 
@@ -570,6 +582,8 @@ class HybridSource(SetpointSource):
     def finish(self, st: RunState, sinks: MeasurementSink) -> dict[str, Any]:
         """The core's summary (:meth:`HybridCore.summary`) and the rehearsal's, also the log's
         ``hybrid_summary`` metadata."""
+        if self.core is not None:
+            self.core.scheme.close()
         extra = self.core.summary() if self.core is not None else {}
         extra.update(self.setup.rehearsal)
         if st.records:
@@ -647,20 +661,23 @@ def rehearse(setup: HybridSetup, rig: RigSource = None, specimen: BearingSource 
     bo = hybrid_options(setup, rigd, None)
     look = max(1, int(round(bo.look_ahead_s * setup.options.rate)))
     core = HybridCore(setup, rigd, look)
-    W = setup.building.weight_per_bearing
+    W = setup.model.weight_per_bearing
     true = bearing_spec(specimen) if specimen is not None else setup.spec
     ph = RigPhysics(true, rigd, W, random.Random(seed), friction_drift)
     dt = 1.0 / setup.options.rate
     prev = 0.0
     n = setup.n_steps
-    for j in range(n):
-        core.step(j, ph.measure())
-        if core.diverged():
-            break
-        if j + 1 < n:
-            c = float(core.cmd[j + 1])
-            ph.step((c, 0.0), ((c - prev) / dt, 0.0), W, dt)
-            prev = c
+    try:
+        for j in range(n):
+            core.step(j, ph.measure())
+            if core.diverged():
+                break
+            if j + 1 < n:
+                c = float(core.cmd[j + 1])
+                ph.step((c, 0.0), ((c - prev) / dt, 0.0), W, dt)
+                prev = c
+    finally:
+        core.scheme.close()
     return core
 
 
