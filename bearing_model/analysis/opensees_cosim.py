@@ -70,8 +70,8 @@ from ..spec import BearingSpec
 from .groundmotion import GroundMotion
 from .opensees import opensees
 
-__all__ = ["CosimResult", "Isolator", "cosim_opensees", "load_model", "resampled",
-           "single_fp_reference"]
+__all__ = ["CosimResult", "ExplicitModel", "Isolator", "cosim_opensees", "explicit_limit",
+           "load_model", "model_isolators", "resampled", "single_fp_reference"]
 
 #: Newmark average acceleration (the integrator of every analysis here and of ``vfs analyze``)
 GAMMA, BETA = 0.5, 0.25
@@ -375,7 +375,6 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
     ele = max([*ops.getEleTags(), 0]) + 1
     par = max([*ops.getParamTags(), 0]) + 1
     kpar: list[list[int]] = []
-    ppar: list[list[int]] = []
     eles: list[int] = []
     for i, iso in enumerate(isos):
         mats = []
@@ -408,18 +407,7 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
             ele += 1
         kpar.append(row)
     pat = max([*user_patterns, 0]) + 1
-    ops.timeSeries("Constant", _TAG)
-    ops.pattern("Plain", pat, _TAG)
-    ndf = len(ops.nodeDisp(isos[0].node))
-    for iso in isos:
-        ops.load(iso.node, *([0.0] * ndf))
-    for iso in isos:
-        row = []
-        for d in dirs:
-            ops.parameter(par, "loadPattern", pat, "loadAtNode", iso.node, d)
-            row.append(par)
-            par += 1
-        ppar.append(row)
+    ppar = _load_parameters(ops, isos, dirs, pat, par)
     if user_patterns:
         _gravity(ops, os_tol)
     if three:
@@ -479,15 +467,7 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
         r = el.set_trial(u[0], u[1] if three else 0.0, 0.0, 0.0, W)
         el.commit()
         linearise(i, r, u, c1)
-    # the ground motion
-    ops.timeSeries("Path", _TAG + 1, "-dt", dt, "-values", *map(float, gm.ag_x), "-useLast")
-    ops.pattern("UniformExcitation", pat + 1, 1, "-accel", _TAG + 1)
-    if three:  # the other components (a 2-D model takes ag_x only)
-        for d, comp in ((2, gm.ag_y), (3, gm.ag_z)):
-            if comp is not None:
-                ops.timeSeries("Path", _TAG + d, "-dt", dt, "-values", *map(float, comp),
-                               "-useLast")
-                ops.pattern("UniformExcitation", pat + d, d, "-accel", _TAG + d)
+    _excitation(ops, gm, pat, three)
     _transient(ops, os_tol)
     _initial_acceleration(ops, gm)
     nodes = _Nodes(ops)
@@ -575,6 +555,152 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
         "engine": els[0].engine,
     }
     return CosimResult(hist, ndm, stats)
+
+
+def _load_parameters(ops: ModuleType, isos: Sequence[Isolator], dirs: Sequence[int], pat: int,
+                     par: int) -> list[list[int]]:
+    """A Plain pattern ``pat`` of zero loads at the isolators' structure nodes, and the
+    parameters (from tag ``par``) of each isolator's load along ``dirs``: the forces that
+    stand for the bearings, updated in place."""
+    ops.timeSeries("Constant", _TAG)
+    ops.pattern("Plain", pat, _TAG)
+    ndf = len(ops.nodeDisp(isos[0].node))
+    for iso in isos:
+        ops.load(iso.node, *([0.0] * ndf))
+    ppar = []
+    for iso in isos:
+        row = []
+        for d in dirs:
+            ops.parameter(par, "loadPattern", pat, "loadAtNode", iso.node, d)
+            row.append(par)
+            par += 1
+        ppar.append(row)
+    return ppar
+
+
+def _excitation(ops: ModuleType, gm: GroundMotion, pat: int, three: bool) -> None:
+    """The record as UniformExcitation patterns ``pat + 1`` (x) and, in 3-D, ``pat + 2``,
+    ``pat + 3`` (y, z where the record has them; a 2-D model takes ag_x only)."""
+    dt = gm.dt
+    ops.timeSeries("Path", _TAG + 1, "-dt", dt, "-values", *map(float, gm.ag_x), "-useLast")
+    ops.pattern("UniformExcitation", pat + 1, 1, "-accel", _TAG + 1)
+    if three:
+        for d, comp in ((2, gm.ag_y), (3, gm.ag_z)):
+            if comp is not None:
+                ops.timeSeries("Path", _TAG + d, "-dt", dt, "-values", *map(float, comp),
+                               "-useLast")
+                ops.pattern("UniformExcitation", pat + d, d, "-accel", _TAG + d)
+
+
+def model_isolators(model: str | Path, bearing: BearingSpec | str | None
+                    ) -> tuple[int, list[Isolator]]:
+    """The model file's dimension and isolators (:func:`load_model`), the domain wiped
+    afterwards."""
+    ops = opensees()
+    with _opensees_log(ops):
+        ops, isos = load_model(model, bearing, ops)
+        ndm = _ndm(ops)
+        ops.wipe()
+    return ndm, isos
+
+
+def explicit_limit(model: str | Path, bearing: BearingSpec | str | None) -> float:
+    """``omega_max`` [rad/s] of the 2-D model with each bearing as a spring of its initial
+    (pre-sliding) stiffness at its ``W``: the largest generalized eigenvalue of the model's
+    stiffness and mass matrices (OpenSees' ``GimmeMCK``); explicit Newmark is stable for ``h
+    omega_max <= 2``. A massless free dof gives ``inf`` (no explicit step is stable)."""
+    import scipy.linalg
+
+    ops = opensees()
+    with _opensees_log(ops):
+        ops, isos = load_model(model, bearing, ops)
+        ele = max([*ops.getEleTags(), 0]) + 1
+        for i, iso in enumerate(isos):
+            ops.uniaxialMaterial("Elastic", _TAG + i, float(iso.spec.k_initial(iso.W or 0.0)))
+            ops.element("zeroLength", ele + i, iso.ground, iso.node, "-mat", _TAG + i, "-dir", 1)
+        mats = []
+        for m, c, k in ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)):
+            ops.wipeAnalysis()
+            ops.constraints("Transformation")
+            ops.numberer("Plain")
+            ops.system("FullGeneral")
+            ops.algorithm("Linear")
+            ops.integrator("GimmeMCK", m, c, k)
+            ops.analysis("Transient")
+            ops.analyze(1, 0.0)
+            n = ops.systemSize()
+            mats.append(np.array(ops.printA("-ret")).reshape(n, n))
+        ops.wipe()
+    M, K = mats
+    if np.any(np.diag(M) <= 0):
+        return math.inf
+    w2 = scipy.linalg.eigh(0.5 * (K + K.T), 0.5 * (M + M.T), eigvals_only=True)
+    return math.sqrt(max(float(np.max(w2)), 0.0))
+
+
+class ExplicitModel:
+    """A 2-D model file stepped explicitly, one step at a time, the bearings' forces given
+    (a hybrid test's structure: :mod:`rig_bridge.hybrid.structures`): the model of
+    :func:`load_model`, each isolator's bearing a nodal load on its structure node (``-F``:
+    the bearing's resisting force), the user's load patterns first (:func:`_gravity`), the
+    record as in :func:`cosim_opensees`, OpenSees' ``NewmarkExplicit`` (gamma 1/2, the
+    central-difference method in Newmark's form) with a Linear algorithm, from rest in
+    equilibrium with ``ag(0)``. :meth:`predict` is the displacement of the next step (explicit
+    in the state), :meth:`step` takes the forces there and completes it. :meth:`close` wipes
+    the domain (one model at a time: openseespy has one domain)."""
+
+    def __init__(self, model: str | Path, bearing: BearingSpec | str | None,
+                 ground_motion: GroundMotion, os_tol: float = 1e-12) -> None:
+        self._log = contextlib.ExitStack()
+        ops = opensees()
+        self._log.enter_context(_opensees_log(ops))
+        try:
+            ops, self.isolators = load_model(model, bearing, ops)
+            if _ndm(ops) != 2:
+                raise InputError(f"{model}: an explicit step takes a 2-D model")
+            user_patterns = list(ops.getPatterns())
+            pat = max([*user_patterns, 0]) + 1
+            par = max([*ops.getParamTags(), 0]) + 1
+            self.par = [row[0] for row in _load_parameters(ops, self.isolators, (1,), pat, par)]
+            if user_patterns:
+                _gravity(ops, os_tol)
+            _excitation(ops, ground_motion, pat, False)
+            _analysis(ops, os_tol, ("NewmarkExplicit", GAMMA), "Transient")
+            ops.algorithm("Linear")
+            _initial_acceleration(ops, ground_motion)
+        except BaseException:
+            self.close()
+            raise
+        self.ops, self.h, self.n = ops, ground_motion.dt, 0
+        self.nodes = [iso.node for iso in self.isolators]
+
+    def predict(self) -> tuple[list[float], list[float]]:
+        """Each isolator's displacement [m] and velocity [m/s] relative to the ground at the
+        next step: ``u + h v + h^2 a / 2``, ``v + h a`` (the ground nodes are fixed)."""
+        o, h = self.ops, self.h
+        hh = 0.5 * h * h
+        u, v = [], []
+        for n in self.nodes:
+            d, vel, a = o.nodeDisp(n, 1), o.nodeVel(n, 1), o.nodeAccel(n, 1)
+            u.append(d + h * vel + hh * a)
+            v.append(vel + h * a)
+        return u, v
+
+    def step(self, forces: Sequence[float]) -> None:
+        """The next step with each isolator's bearing force [N] at :meth:`predict`."""
+        o = self.ops
+        for tag, f in zip(self.par, forces, strict=True):
+            o.updateParameter(tag, -float(f))
+        if o.analyze(1, self.h) != 0:
+            said = _said()
+            raise ConvergenceError(f"OpenSees' explicit step at t = {(self.n + 1) * self.h:.4g} s"
+                                   + (f" ({said})" if said else ""), 1, float("nan"))
+        self.n += 1
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            opensees().wipe()
+        self._log.close()
 
 
 def _initial_acceleration(ops: ModuleType, gm: GroundMotion) -> None:
