@@ -146,7 +146,8 @@ def hybrid_paths(args: Any) -> None:
 
     inputs = {"--structure": args.structure, "--ground-motion": args.ground_motion,
               "--bearing": args.bearing, "--rig": getattr(args, "rig", None),
-              "--specimen": getattr(args, "specimen", None)}
+              "--specimen": getattr(args, "specimen", None),
+              "--bearing-fmu": getattr(args, "bearing_fmu", None)}
     plot = getattr(args, "plot", None)
     if plot:
         from bearing_model.io.plots import plot_format

@@ -101,7 +101,7 @@ def cmd_hybrid(args: argparse.Namespace) -> int:
             raise RigError(f"--set {item}: use NAME=VALUE (a parameter of the structure FMU)")
         params[name] = value
     structure, ground_motion, spec = plausible_inputs(args)
-    setup = prepare(structure, ground_motion, spec, opt, rig, params)
+    setup = prepare(structure, ground_motion, spec, opt, rig, params, args.bearing_fmu)
     # the bridge's settings are checked in a rehearsal too (which has no bus to use them on)
     bo = hybrid_options(setup, rig, {"watchdog_s": args.watchdog,
                                      "trip_force_N": args.trip_force,
@@ -154,6 +154,9 @@ def register(subparsers: Any) -> None:
                    " openseespy model file (.py) as vfs cosim --opensees's")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a parameter of the structure FMU (repeatable)")
+    p.add_argument("--bearing-fmu", metavar="FMU", help="the native VFS bearing FMU the reference"
+                   " co-simulation of a structure FMU bakes --bearing into (default"
+                   " dist/native/fmi2/VFSBearing.fmu of vfs fmu build)")
     p.add_argument("--ground-motion", required=True, metavar="FILE", help="CSV or .AT2 record"
                    " (x component)")
     p.add_argument("--bearing", required=True, help="model bearing (file or preset): the twin")

@@ -137,10 +137,12 @@ class HybridSetup:
 def prepare(structure: HybridStructure | Structure | str | Path | Mapping[str, Any],
             ground_motion: GroundMotion | str | Path, bearing: BearingSource,
             options: HybridOptions | None = None, rig: RigSource = None,
-            structure_params: Mapping[str, Any] | None = None) -> HybridSetup:
+            structure_params: Mapping[str, Any] | None = None,
+            bearing_fmu: str | Path | None = None) -> HybridSetup:
     """The :class:`HybridSetup` of a test: the structure (the stick JSON, an FMU or SSP, an
     OpenSees model file: :func:`~rig_bridge.hybrid.structures.load_hybrid_structure`;
-    ``structure_params`` an FMU's parameters), the record resampled (linearly) at ``h = 1 /
+    ``structure_params`` an FMU's parameters, ``bearing_fmu`` the native bearing FMU of its
+    reference), the record resampled (linearly) at ``h = 1 /
     (rate time_scale)``, the monolithic reference on it, the stability check, the rehearsal on
     ``rig`` with the model as the specimen (:func:`rehearse`) and the protocol for the limit
     check: the rehearsal's commands, then the rig's stop at the end of the stream (the
@@ -158,7 +160,7 @@ def prepare(structure: HybridStructure | Structure | str | Path | Mapping[str, A
     if o.duration_s is not None:
         gm = gm.truncated(o.duration_s)
     check_hybrid_record(int(np.size(gm.ag_x)), float(gm.duration), o, gm.name or "the record")
-    model = load_hybrid_structure(structure, spec, structure_params)
+    model = load_hybrid_structure(structure, spec, structure_params, bearing_fmu)
     h = 1.0 / (o.rate * o.time_scale)
     t = np.arange(int(math.floor(gm.duration / h + 1e-9)) + 1) * h
     ag = np.interp(t, gm.t, gm.ag_x)

@@ -248,16 +248,21 @@ def _temp_dir() -> Path:
     return Path(d)
 
 
-def bearing_fmu() -> Path:
-    """The VFS bearing FMU of the reference (native FMI 2: ``vfs fmu build``'s
-    ``dist/native/fmi2/VFSBearing.fmu``, else the package's prebuilt one)."""
+def bearing_fmu(given: str | Path | None = None) -> Path:
+    """The native VFS bearing FMU (FMI 2) the reference bakes the model bearing into:
+    ``given``, else ``vfs fmu build``'s ``dist/native/fmi2/VFSBearing.fmu``, else the
+    package's prebuilt one."""
     from fmu_src.builder import default_dest, packaged_template
 
+    if given is not None:
+        if not Path(given).is_file():
+            raise RigError(f"--bearing-fmu: {given}: no such file")
+        return Path(given)
     p = default_dest() / "native" / "fmi2" / "VFSBearing.fmu"
     found = p if p.is_file() else packaged_template(2)
     if found is None:
-        raise RigError(f"--structure: the reference co-simulation needs the VFS bearing FMU "
-                       f"({p}): run vfs fmu build")
+        raise RigError(f"--structure: the reference co-simulation needs the native VFS bearing "
+                       f"FMU ({p}): run vfs fmu build, or give --bearing-fmu")
     return found
 
 
@@ -271,13 +276,15 @@ class FmuStructure(HybridStructure):
     integrator = "the structure FMU's own, force held over the step (explicit coupling)"
 
     def __init__(self, path: str | Path, params: Mapping[str, Any] | None = None,
-                 bearing_component: str = "bearing") -> None:
+                 bearing_component: str = "bearing", bearing_fmu: str | Path | None = None
+                 ) -> None:
         from fmu_src.master import Component, CoSimError, Driven
         from fmu_src.ssp import SspError, open_system
 
         p = Path(path)
         self.path = p
         self.name = p.stem
+        self.bearing_fmu = bearing_fmu
         outputs = {v: v for v in _FROM_STRUCTURE}
         force = _TO_STRUCTURE
         if p.suffix.lower() == ".fmu":
@@ -286,19 +293,20 @@ class FmuStructure(HybridStructure):
         else:
             d = _temp_dir()
             try:
-                with open_system(p) as system:  # copied out: the FMUs outlive the block
+                with open_system(p) as system:  # the FMU copied out: it outlives the block
                     comps = {c.name: c for c in system.components}
                     conns = system.connections
+                    if bearing_component not in comps or len(comps) != 2:
+                        raise RigError(
+                            f"--structure {p}: a hybrid test takes a system of two components, "
+                            f"the structure and the bearing under test named "
+                            f"'{bearing_component}' (it has {', '.join(comps) or 'none'})")
+                    (sname,) = [n for n in comps if n != bearing_component]
+                    src = Path(comps[sname].source)
+                    local = d / src.name
+                    shutil.copy2(src, local)
             except SspError as exc:
                 raise RigError(f"--structure {p}: {exc}") from None
-            if bearing_component not in comps or len(comps) != 2:
-                raise RigError(f"--structure {p}: a hybrid test takes a system of two components"
-                               f", the structure and the bearing under test named "
-                               f"'{bearing_component}' (it has {', '.join(comps) or 'none'})")
-            (sname,) = [n for n in comps if n != bearing_component]
-            src = Path(comps[sname].source)
-            local = d / src.name
-            shutil.copy2(src, local)
             comp = Component(sname, str(local), {**comps[sname].params, **(params or {})})
             self.bearing_name = bearing_component
             for c in conns:
@@ -345,7 +353,8 @@ class FmuStructure(HybridStructure):
 
         d = _temp_dir()
         save_bearing(spec, d / "bearing.json")
-        fmu = bake(spec, bearing_fmu(), d / "VFSBearing.fmu", str(d / "bearing.json"))
+        fmu = bake(spec, bearing_fmu(self.bearing_fmu), d / "VFSBearing.fmu",
+                   str(d / "bearing.json"))
         s, b = self.component.name, self.bearing_name
         o = self.outputs
         comps = [self.component, Component(b, str(fmu), {})]
@@ -466,20 +475,23 @@ class OpenSeesStructure(HybridStructure):
 
 
 def load_hybrid_structure(source: Any, spec: BearingSpec,
-                          params: Mapping[str, Any] | None = None) -> HybridStructure:
+                          params: Mapping[str, Any] | None = None,
+                          bearing_fmu: str | Path | None = None) -> HybridStructure:
     """The structure of ``--structure``: a :class:`HybridStructure` as is; a
     :class:`~bearing_model.analysis.structure.Structure` or a mapping (the stick); a path by
     its suffix: ``.fmu``, ``.ssp``, ``.ssd`` (:class:`FmuStructure`), ``.py`` (an OpenSees
-    model), else the stick JSON. ``params``: the structure FMU's parameters (FMU only)."""
+    model), else the stick JSON. ``params``: the structure FMU's parameters, ``bearing_fmu``
+    the native VFS bearing FMU of its reference (:func:`bearing_fmu`; FMU only)."""
     if isinstance(source, HybridStructure):
         return source
     suffix = Path(str(source)).suffix.lower() if isinstance(source, (str, Path)) else ""
-    if params and suffix not in (".fmu", ".ssp", ".ssd"):
-        raise RigError("--set: parameters are for a structure FMU or SSP (--structure X.fmu)")
+    if (params or bearing_fmu) and suffix not in (".fmu", ".ssp", ".ssd"):
+        raise RigError(f"{'--set' if params else '--bearing-fmu'}: only with a structure FMU or "
+                       "SSP (--structure X.fmu)")
     if suffix in (".fmu", ".ssp", ".ssd"):
         if not Path(str(source)).is_file():
             raise RigError(f"--structure: {source}: no such file")
-        return FmuStructure(source, params)
+        return FmuStructure(source, params, bearing_fmu=bearing_fmu)
     if suffix == ".py":
         return OpenSeesStructure(source, spec)
     st = source if isinstance(source, Structure) else load_structure(source)

@@ -202,11 +202,9 @@ def test_cli_rehearse_and_user_errors(tmp_path: Path, capsys: pytest.CaptureFixt
     assert "end_reason: diverged" in capsys.readouterr().out
 
 
-def test_hybrid_bridge_on_the_virtual_clock(setup5: HybridSetup) -> None:
-    """The hybrid bridge itself (a one-sample stream, each command from the measurement before)
-    against the simulated rig in this process on the virtual clock (rig_bridge.clock): every
-    step in time, no underrun, and the test's result as the lockstep rehearsal's (within 5 %
-    of the analysis); the real-time runs of it are test_hybrid_process.py."""
+def on_the_virtual_clock(setup: HybridSetup, specimen: str = MODEL) -> dict:
+    """The summary of the hybrid test ``setup`` through the bridge against the simulated rig
+    in this process on the virtual clock (the in-process channel of a virtual-clock run)."""
     import uuid
 
     from rig_bridge.clock import VirtualClock
@@ -216,15 +214,24 @@ def test_hybrid_bridge_on_the_virtual_clock(setup5: HybridSetup) -> None:
 
     clock = VirtualClock()
     chan = f"vfs-hybrid-{uuid.uuid4().hex[:8]}"
-    bus_rig, bus_br = local_pair(chan)  # the in-process channel of a virtual-clock run
-    sim = RigSimulator(bus_rig, MODEL, None, SimOptions(rate=setup5.options.rate), clock=clock)
+    bus_rig, bus_br = local_pair(chan)
+    sim = RigSimulator(bus_rig, specimen, None, SimOptions(rate=setup.options.rate),
+                       clock=clock)
     sim.start()
     try:
-        s = run_hybrid(None, None, None, setup=setup5, bus=bus_br, clock=clock)
+        return run_hybrid(None, None, None, setup=setup, bus=bus_br, clock=clock)
     finally:
         sim.stop()
         bus_br.shutdown()
         bus_rig.shutdown()
+
+
+def test_hybrid_bridge_on_the_virtual_clock(setup5: HybridSetup) -> None:
+    """The hybrid bridge itself (a one-sample stream, each command from the measurement before)
+    against the simulated rig in this process on the virtual clock (rig_bridge.clock): every
+    step in time, no underrun, and the test's result as the lockstep rehearsal's (within 5 %
+    of the analysis); the real-time runs of it are test_hybrid_process.py."""
+    s = on_the_virtual_clock(setup5)
     assert s["end_reason"] == "completed" and s["clock"] == "virtual"
     assert s["hybrid_steps"] == s["hybrid_n_steps"] == setup5.n_steps
     assert s["underruns"] == 0 and s["seq_gaps"] == 0 and s["deadline_misses"] == 0
