@@ -124,8 +124,8 @@ def _run(tmp_path: Path, tag: str, **kw: object) -> dict:
 
 
 def _run_once(tmp_path: Path, tag: str, *, bearing: str = MODEL, specimen: str | Path = MODEL,
-              args: str = "", rig: Path | None = None, stall: str = "", timeout: float = 300
-              ) -> dict:
+              args: str = "", rig: Path | None = None, stall: str = "", timeout: float = 300,
+              structure: str | Path = STRUCTURE) -> dict:
     d = tmp_path / tag
     d.mkdir()
     if rig is None:
@@ -138,7 +138,7 @@ def _run_once(tmp_path: Path, tag: str, *, bearing: str = MODEL, specimen: str |
     r = run_in_netns(d, f"""\
 $VFS rig-sim --specimen {specimen} $BUS {rigarg} --idle-timeout 60 --realtime 2> {d}/sim.err &
 SIM=$!
-$VFS hybrid --structure {STRUCTURE} --ground-motion {RECORD} --bearing {bearing} \\
+$VFS hybrid --structure {structure} --ground-motion {RECORD} --bearing {bearing} \\
     --duration {DURATION:g} $BUS {rigarg} --log {log} --summary-json {summ} --quiet {args} \\
     > {d}/hybrid.out 2> {d}/hybrid.err &
 HYB=$!
@@ -299,3 +299,81 @@ def test_pc_stalls(tmp_path: Path) -> None:
     assert float(run["sim"]["stop_decel_max_m_s2"]) <= 10.0 * 1.2
     kinds = [e["kind"] for e in read_log(run["log"])["messages"]["/bridge/event"]]
     assert "underrun_stop" in kinds and "summary" in kinds  # a complete log
+
+
+#: the ShearBuilding FMU as a 3-story building on one bearing of the model's 1.23 MN
+#: (test_hybrid_structures.py)
+FMU_BUILDING = {"m_base": 31250.0, "n_stories": 3, "story_mass": 31250.0,
+                "story_stiffness": 5.0e7}
+FRAME = ROOT / "examples" / "opensees" / "frame_3story.py"
+
+
+def _csv_column(path: Path, name: str) -> np.ndarray:
+    cols = path.read_text().splitlines()[0].split(",")
+    return np.loadtxt(path, delimiter=",", skiprows=1)[:, cols.index(name)]
+
+
+def _fmus() -> Path:
+    import sys
+
+    sys.path.insert(0, str(ROOT / "tests" / "fmu"))
+    from fmu_testlib import build_fmus
+
+    return build_fmus()
+
+
+@needs_netns
+def test_fmu_structure_in_real_time(tmp_path: Path) -> None:
+    """``vfs hybrid --structure ShearBuilding.fmu`` against the simulated rig in real time, and
+    ``vfs cosim --scheme iterated`` of the same building on the baked model bearing (the record
+    through the FMU's ground_motion_file): peak and RMS within 5 %."""
+    from fmu_src.master import Component, Connection
+    from fmu_src.osp import CONNECTIONS
+    from fmu_src.ssp import write_ssp
+
+    fmus = _fmus()
+    native = fmus / "native" / "fmi2" / "VFSBearing.fmu"
+    rec = _record(tmp_path, 1e-3)
+    baked = tmp_path / "bearing.fmu"
+    assert main_cli(["fmu", "bake", "--bearing", MODEL, "--template", str(native),
+                     "--out", str(baked), "-q"]) == 0
+    ssp = write_ssp(tmp_path / "building.ssp", [
+        Component("building", str(fmus / "ShearBuilding.fmu"),
+                  {**FMU_BUILDING, "ground_motion_file": str(rec)}),
+        Component("bearing", str(baked), {})], [Connection(*c) for c in CONNECTIONS])
+    out = tmp_path / "cosim.csv"
+    assert main_cli(["cosim", str(ssp), "--scheme", "iterated", "--step", "0.001",
+                     "--stop-time", f"{DURATION:g}", "--out", str(out), "--no-progress",
+                     "-q"]) == 0
+    ref = (_csv_column(out, "time"), _csv_column(out, "building.ux"))
+    sets = " ".join(f"--set {k}={v}" for k, v in FMU_BUILDING.items())
+    run = _run(tmp_path, "fmu", structure=fmus / "ShearBuilding.fmu",
+               args=f"{sets} --bearing-fmu {native}")
+    s = run["summary"]
+    assert run["rc"] == 0 and s["end_reason"] == "completed", run["stderr"]
+    assert s["structure"] == "fmu" and s["hybrid_steps"] == 20001
+    peak, rms = _compare(run, ref, 1e-3)
+    _report("ShearBuilding.fmu vs vfs cosim", run, peak, rms)
+    assert abs(peak) < 0.05 and rms < 0.05
+    # the summary's own reference is that run
+    assert s["reference_peak_m"] == pytest.approx(float(np.max(np.abs(ref[1]))), rel=1e-6)
+
+
+@needs_netns
+def test_opensees_structure_in_real_time(tmp_path: Path) -> None:
+    """``vfs hybrid --structure frame_3story.py`` (isolator 1 on the rig, the other three
+    twins) against the simulated rig in real time, and ``vfs cosim --opensees`` of the same
+    model, bearing and record (at the test's 1 ms): peak and RMS within 5 %."""
+    out = tmp_path / "cosim.csv"
+    assert main_cli(["cosim", "--opensees", str(FRAME), "--bearing", MODEL, "--ground-motion",
+                     str(_record(tmp_path, 1e-3)), "--out", str(out), "--no-progress",
+                     "-q"]) == 0
+    ref = (_csv_column(out, "t"), _csv_column(out, "ux_1"))
+    run = _run(tmp_path, "opensees", structure=FRAME)
+    s = run["summary"]
+    assert run["rc"] == 0 and s["end_reason"] == "completed", run["stderr"]
+    assert s["structure"] == "opensees" and s["hybrid_steps"] == 20001
+    peak, rms = _compare(run, ref, 1e-3)
+    _report("frame_3story.py vs vfs cosim --opensees", run, peak, rms)
+    assert abs(peak) < 0.05 and rms < 0.05
+    assert s["reference_peak_m"] == pytest.approx(float(np.max(np.abs(ref[1]))), rel=1e-6)
