@@ -70,13 +70,14 @@ from ..spec import BearingSpec
 from .groundmotion import GroundMotion
 from .opensees import opensees
 
-__all__ = ["CosimResult", "ExplicitModel", "Isolator", "cosim_opensees", "explicit_limit",
-           "load_model", "model_isolators", "resampled", "single_fp_reference"]
+__all__ = ["GAMMA", "TAG", "CosimResult", "Isolator", "analysis_objects", "cosim_opensees",
+           "excitation", "gravity_stage", "initial_acceleration", "load_model", "load_parameters",
+           "model_ndm", "opensees_log", "opensees_said", "resampled", "single_fp_reference"]
 
 #: Newmark average acceleration (the integrator of every analysis here and of ``vfs analyze``)
 GAMMA, BETA = 0.5, 0.25
 #: tags of what is added to the user's model (large, so as not to meet the user's own)
-_TAG = 1_900_000_000
+TAG = 1_900_000_000
 #: 3-D: Newton iterations in a step before the stiff spring takes over
 NEWTON_3D = 6
 #: load steps of the static analysis of the user's load patterns (gravity)
@@ -145,9 +146,9 @@ _LOG: list[str] = []  # the log file OpenSees writes to while a run here is unde
 
 
 @contextlib.contextmanager
-def _opensees_log(ops: ModuleType) -> Iterator[None]:
+def opensees_log(ops: ModuleType) -> Iterator[None]:
     """OpenSees' messages into a temporary log file (not on stderr) for the block; an error
-    here quotes its last line (:func:`_said`). Echo to stderr is back on afterwards."""
+    here quotes its last line (:func:`opensees_said`). Echo to stderr is back on afterwards."""
     fd, path = tempfile.mkstemp(prefix="vfs-opensees-", suffix=".log")
     os.close(fd)
     ops.logFile(path, "-noEcho")
@@ -161,8 +162,8 @@ def _opensees_log(ops: ModuleType) -> Iterator[None]:
             os.unlink(path)
 
 
-def _said() -> str:
-    """The last line OpenSees logged in the current :func:`_opensees_log` block, or ""."""
+def opensees_said() -> str:
+    """The last line OpenSees logged in the current :func:`opensees_log` block, or ""."""
     if not _LOG:
         return ""
     try:
@@ -175,7 +176,7 @@ def _said() -> str:
 
 def _user_error(path: Path, exc: BaseException) -> InputError:
     msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    said = _said()
+    said = opensees_said()
     if said and type(exc).__name__ == "OpenSeesError":
         msg = said
     return InputError(f"{path}: the model file failed: {type(exc).__name__}: {msg}")
@@ -212,7 +213,7 @@ def load_model(path: str | Path, bearing: BearingSpec | str | None = None,
                              f"0..{len(isolators) - 1}", field="bearings")
     default = (bearing if isinstance(bearing, BearingSpec)
                else load_bearing(bearing) if bearing is not None else None)
-    ndm = _ndm(ops)
+    ndm = model_ndm(ops)
     nodes = set(ops.getNodeTags())
     out: list[Isolator] = []
     for i, item in enumerate(isolators):
@@ -255,7 +256,7 @@ def load_model(path: str | Path, bearing: BearingSpec | str | None = None,
     return ops, out
 
 
-def _ndm(ops: ModuleType) -> int:
+def model_ndm(ops: ModuleType) -> int:
     tags = ops.getNodeTags()
     if not tags:
         raise InputError("the model has no nodes")
@@ -297,7 +298,8 @@ class _Nodes:
         o.domainChange()
 
 
-def _analysis(ops: ModuleType, os_tol: float, integrator: tuple[Any, ...], kind: str) -> None:
+def analysis_objects(ops: ModuleType, os_tol: float, integrator: tuple[Any, ...],
+                     kind: str) -> None:
     """The analysis objects of every stage: OpenSees' Newton to ``os_tol`` on a banded system,
     with ``integrator`` and the analysis ``kind``."""
     ops.wipeAnalysis()
@@ -311,12 +313,12 @@ def _analysis(ops: ModuleType, os_tol: float, integrator: tuple[Any, ...], kind:
 
 
 def _transient(ops: ModuleType, os_tol: float) -> None:
-    _analysis(ops, os_tol, ("Newmark", GAMMA, BETA), "Transient")
+    analysis_objects(ops, os_tol, ("Newmark", GAMMA, BETA), "Transient")
 
 
-def _gravity(ops: ModuleType, os_tol: float) -> None:
+def gravity_stage(ops: ModuleType, os_tol: float) -> None:
     """The user's load patterns as a static analysis in ``GRAVITY_STEPS`` steps, then held."""
-    _analysis(ops, os_tol, ("LoadControl", 1.0 / GRAVITY_STEPS), "Static")
+    analysis_objects(ops, os_tol, ("LoadControl", 1.0 / GRAVITY_STEPS), "Static")
     if ops.analyze(GRAVITY_STEPS) != 0:
         raise ConvergenceError("the static analysis of the model's load patterns", 50,
                                float("nan"))
@@ -346,7 +348,7 @@ def cosim_opensees(
     if scheme not in ("iterated", "lagged"):
         raise InputError(f"scheme must be iterated or lagged, got {scheme!r}", field="scheme")
     ops = opensees()
-    with _opensees_log(ops):
+    with opensees_log(ops):
         ops, isos = load_model(model, bearing, ops)
         if check is not None:
             check(isos, model_weight(ops))
@@ -356,7 +358,7 @@ def cosim_opensees(
 def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: str, tol: float,
          max_iter: int, os_tol: float, engine: str,
          progress: Callable[[int, int], None] | None) -> CosimResult:
-    ndm = _ndm(ops)
+    ndm = model_ndm(ops)
     three = ndm == 3
     dirs = (1, 2) if three else (1,)
     nb = len(isos)
@@ -371,7 +373,7 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
     W_nom = [float(w) for w in W_est if w is not None]
     k0 = [iso.spec.k_initial(w) for iso, w in zip(isos, W_nom, strict=True)]
     # the springs, the corrective loads and their parameters
-    mat = _TAG
+    mat = TAG
     ele = max([*ops.getEleTags(), 0]) + 1
     par = max([*ops.getParamTags(), 0]) + 1
     kpar: list[list[int]] = []
@@ -407,9 +409,9 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
             ele += 1
         kpar.append(row)
     pat = max([*user_patterns, 0]) + 1
-    ppar = _load_parameters(ops, isos, dirs, pat, par)
+    ppar = load_parameters(ops, isos, dirs, pat, par)
     if user_patterns:
-        _gravity(ops, os_tol)
+        gravity_stage(ops, os_tol)
     if three:
         for i, iso in enumerate(isos):
             if iso.W is None:
@@ -467,9 +469,9 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
         r = el.set_trial(u[0], u[1] if three else 0.0, 0.0, 0.0, W)
         el.commit()
         linearise(i, r, u, c1)
-    _excitation(ops, gm, pat, three)
+    excitation(ops, gm, pat, three)
     _transient(ops, os_tol)
-    _initial_acceleration(ops, gm)
+    initial_acceleration(ops, gm)
     nodes = _Nodes(ops)
     n = gm.n
     cols = ["ux", "Fx"] + (["uy", "Fy", "N"] if three else [])
@@ -501,7 +503,7 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
                 for j in range(len(dirs)):
                     ops.updateParameter(ppar[i][j], float(P[i][j]))
             if ops.analyze(1, dt) != 0:
-                said = _said()
+                said = opensees_said()
                 raise ConvergenceError(f"OpenSees' step at t = {step * dt:.4g} s"
                                        + (f" ({said})" if said else ""), 50, float("nan"))
             res = 0.0
@@ -557,13 +559,13 @@ def _run(ops: ModuleType, isos: Sequence[Isolator], gm: GroundMotion, scheme: st
     return CosimResult(hist, ndm, stats)
 
 
-def _load_parameters(ops: ModuleType, isos: Sequence[Isolator], dirs: Sequence[int], pat: int,
+def load_parameters(ops: ModuleType, isos: Sequence[Isolator], dirs: Sequence[int], pat: int,
                      par: int) -> list[list[int]]:
     """A Plain pattern ``pat`` of zero loads at the isolators' structure nodes, and the
     parameters (from tag ``par``) of each isolator's load along ``dirs``: the forces that
     stand for the bearings, updated in place."""
-    ops.timeSeries("Constant", _TAG)
-    ops.pattern("Plain", pat, _TAG)
+    ops.timeSeries("Constant", TAG)
+    ops.pattern("Plain", pat, TAG)
     ndf = len(ops.nodeDisp(isos[0].node))
     for iso in isos:
         ops.load(iso.node, *([0.0] * ndf))
@@ -578,137 +580,26 @@ def _load_parameters(ops: ModuleType, isos: Sequence[Isolator], dirs: Sequence[i
     return ppar
 
 
-def _excitation(ops: ModuleType, gm: GroundMotion, pat: int, three: bool) -> None:
+def excitation(ops: ModuleType, gm: GroundMotion, pat: int, three: bool) -> None:
     """The record as UniformExcitation patterns ``pat + 1`` (x) and, in 3-D, ``pat + 2``,
     ``pat + 3`` (y, z where the record has them; a 2-D model takes ag_x only)."""
     dt = gm.dt
-    ops.timeSeries("Path", _TAG + 1, "-dt", dt, "-values", *map(float, gm.ag_x), "-useLast")
-    ops.pattern("UniformExcitation", pat + 1, 1, "-accel", _TAG + 1)
+    ops.timeSeries("Path", TAG + 1, "-dt", dt, "-values", *map(float, gm.ag_x), "-useLast")
+    ops.pattern("UniformExcitation", pat + 1, 1, "-accel", TAG + 1)
     if three:
         for d, comp in ((2, gm.ag_y), (3, gm.ag_z)):
             if comp is not None:
-                ops.timeSeries("Path", _TAG + d, "-dt", dt, "-values", *map(float, comp),
+                ops.timeSeries("Path", TAG + d, "-dt", dt, "-values", *map(float, comp),
                                "-useLast")
-                ops.pattern("UniformExcitation", pat + d, d, "-accel", _TAG + d)
+                ops.pattern("UniformExcitation", pat + d, d, "-accel", TAG + d)
 
 
-def model_isolators(model: str | Path, bearing: BearingSpec | str | None
-                    ) -> tuple[int, list[Isolator]]:
-    """The model file's dimension and isolators (:func:`load_model`), the domain wiped
-    afterwards."""
-    ops = opensees()
-    with _opensees_log(ops):
-        ops, isos = load_model(model, bearing, ops)
-        ndm = _ndm(ops)
-        ops.wipe()
-    return ndm, isos
-
-
-def explicit_limit(model: str | Path, bearing: BearingSpec | str | None) -> float:
-    """``omega_max`` [rad/s] of the 2-D model with each bearing as a spring of its initial
-    (pre-sliding) stiffness at its ``W``: the largest generalized eigenvalue of the model's
-    stiffness and mass matrices (OpenSees' ``GimmeMCK``); explicit Newmark is stable for ``h
-    omega_max <= 2``. A massless free dof gives ``inf`` (no explicit step is stable)."""
-    import scipy.linalg
-
-    ops = opensees()
-    with _opensees_log(ops):
-        ops, isos = load_model(model, bearing, ops)
-        ele = max([*ops.getEleTags(), 0]) + 1
-        for i, iso in enumerate(isos):
-            ops.uniaxialMaterial("Elastic", _TAG + i, float(iso.spec.k_initial(iso.W or 0.0)))
-            ops.element("zeroLength", ele + i, iso.ground, iso.node, "-mat", _TAG + i, "-dir", 1)
-        mats = []
-        for m, c, k in ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0)):
-            ops.wipeAnalysis()
-            ops.constraints("Transformation")
-            ops.numberer("Plain")
-            ops.system("FullGeneral")
-            ops.algorithm("Linear")
-            ops.integrator("GimmeMCK", m, c, k)
-            ops.analysis("Transient")
-            ops.analyze(1, 0.0)
-            n = ops.systemSize()
-            mats.append(np.array(ops.printA("-ret")).reshape(n, n))
-        ops.wipe()
-    M, K = mats
-    if np.any(np.diag(M) <= 0):
-        return math.inf
-    w2 = scipy.linalg.eigh(0.5 * (K + K.T), 0.5 * (M + M.T), eigvals_only=True)
-    return math.sqrt(max(float(np.max(w2)), 0.0))
-
-
-class ExplicitModel:
-    """A 2-D model file stepped explicitly, one step at a time, the bearings' forces given
-    (a hybrid test's structure: :mod:`rig_bridge.hybrid.structures`): the model of
-    :func:`load_model`, each isolator's bearing a nodal load on its structure node (``-F``:
-    the bearing's resisting force), the user's load patterns first (:func:`_gravity`), the
-    record as in :func:`cosim_opensees`, OpenSees' ``NewmarkExplicit`` (gamma 1/2, the
-    central-difference method in Newmark's form) with a Linear algorithm, from rest in
-    equilibrium with ``ag(0)``. :meth:`predict` is the displacement of the next step (explicit
-    in the state), :meth:`step` takes the forces there and completes it. :meth:`close` wipes
-    the domain (one model at a time: openseespy has one domain)."""
-
-    def __init__(self, model: str | Path, bearing: BearingSpec | str | None,
-                 ground_motion: GroundMotion, os_tol: float = 1e-12) -> None:
-        self._log = contextlib.ExitStack()
-        ops = opensees()
-        self._log.enter_context(_opensees_log(ops))
-        try:
-            ops, self.isolators = load_model(model, bearing, ops)
-            if _ndm(ops) != 2:
-                raise InputError(f"{model}: an explicit step takes a 2-D model")
-            user_patterns = list(ops.getPatterns())
-            pat = max([*user_patterns, 0]) + 1
-            par = max([*ops.getParamTags(), 0]) + 1
-            self.par = [row[0] for row in _load_parameters(ops, self.isolators, (1,), pat, par)]
-            if user_patterns:
-                _gravity(ops, os_tol)
-            _excitation(ops, ground_motion, pat, False)
-            _analysis(ops, os_tol, ("NewmarkExplicit", GAMMA), "Transient")
-            ops.algorithm("Linear")
-            _initial_acceleration(ops, ground_motion)
-        except BaseException:
-            self.close()
-            raise
-        self.ops, self.h, self.n = ops, ground_motion.dt, 0
-        self.nodes = [iso.node for iso in self.isolators]
-
-    def predict(self) -> tuple[list[float], list[float]]:
-        """Each isolator's displacement [m] and velocity [m/s] relative to the ground at the
-        next step: ``u + h v + h^2 a / 2``, ``v + h a`` (the ground nodes are fixed)."""
-        o, h = self.ops, self.h
-        hh = 0.5 * h * h
-        u, v = [], []
-        for n in self.nodes:
-            d, vel, a = o.nodeDisp(n, 1), o.nodeVel(n, 1), o.nodeAccel(n, 1)
-            u.append(d + h * vel + hh * a)
-            v.append(vel + h * a)
-        return u, v
-
-    def step(self, forces: Sequence[float]) -> None:
-        """The next step with each isolator's bearing force [N] at :meth:`predict`."""
-        o = self.ops
-        for tag, f in zip(self.par, forces, strict=True):
-            o.updateParameter(tag, -float(f))
-        if o.analyze(1, self.h) != 0:
-            said = _said()
-            raise ConvergenceError(f"OpenSees' explicit step at t = {(self.n + 1) * self.h:.4g} s"
-                                   + (f" ({said})" if said else ""), 1, float("nan"))
-        self.n += 1
-
-    def close(self) -> None:
-        with contextlib.suppress(Exception):
-            opensees().wipe()
-        self._log.close()
-
-
-def _initial_acceleration(ops: ModuleType, gm: GroundMotion) -> None:
+def initial_acceleration(ops: ModuleType, gm: GroundMotion) -> None:
     """Start at rest in equilibrium with the record's first sample, as ``vfs analyze`` does:
     the relative acceleration of every free dof along the excitation is ``-ag(0)`` (OpenSees
     would start from zero, a jump that an undamped Newmark step keeps ringing)."""
     first = [(1, float(gm.ag_x[0]))]
-    if _ndm(ops) == 3:
+    if model_ndm(ops) == 3:
         first += [(d, float(c[0])) for d, c in ((2, gm.ag_y), (3, gm.ag_z)) if c is not None]
     if all(a == 0.0 for _, a in first):
         return
@@ -801,7 +692,7 @@ def single_fp_reference(model: str | Path, friction: Mapping[str, Any], R: float
     default ``mu W / 1e-5 m`` (:data:`bearing_model.presets.ACT`). Newmark average
     acceleration, ``-iter 25 iter_tol``. Returns the histories of :func:`cosim_opensees`."""
     ops = opensees()
-    with _opensees_log(ops):
+    with opensees_log(ops):
         return _single_fp(ops, model, friction, R, ground_motion, k_init, iter_tol, os_tol)
 
 
@@ -817,40 +708,40 @@ def _single_fp(ops: ModuleType, model: str | Path, friction: Mapping[str, Any], 
     except Exception as exc:
         raise _user_error(p, exc) from None
     isolators = ns["isolators"]
-    if _ndm(ops) != 2:
+    if model_ndm(ops) != 2:
         raise InputError("the singleFPBearing reference is 2-D only")
     user_patterns = list(ops.getPatterns())
     node = max(ops.getNodeTags()) + 1
     ele = max([*ops.getEleTags(), 0]) + 1
-    friction_material(ops, _TAG, friction)
+    friction_material(ops, TAG, friction)
     mu = float(friction.get("mu", friction.get("mu_max", 0.05)))
-    ops.uniaxialMaterial("Elastic", _TAG + 2, 1e10)
-    ops.timeSeries("Constant", _TAG)
+    ops.uniaxialMaterial("Elastic", TAG + 2, 1e10)
+    ops.timeSeries("Constant", TAG)
     pat = max([*user_patterns, 0]) + 1
-    ops.pattern("Plain", pat, _TAG)
+    ops.pattern("Plain", pat, TAG)
     eles, tops = [], []
     for i, (g, s, W) in enumerate(isolators):
         x, y = ops.nodeCoord(s)
         ops.node(node, x, y)
         ops.fix(node, 0, 0, 1)
         ops.equalDOF(s, node, 1)
-        ops.uniaxialMaterial("Elastic", _TAG + 10 + i, 1e4 * W)
+        ops.uniaxialMaterial("Elastic", TAG + 10 + i, 1e4 * W)
         k = k_init if k_init is not None else mu * W / 1e-5
-        ops.element("singleFPBearing", ele, g, node, _TAG, float(R), float(k), "-P", _TAG + 10 + i,
-                    "-Mz", _TAG + 2, "-orient", 0.0, 1.0, 0.0, -1.0, 0.0, 0.0,
+        ops.element("singleFPBearing", ele, g, node, TAG, float(R), float(k), "-P", TAG + 10 + i,
+                    "-Mz", TAG + 2, "-orient", 0.0, 1.0, 0.0, -1.0, 0.0, 0.0,
                     "-iter", 25, iter_tol)
         ops.load(node, 0.0, -float(W), 0.0)
         eles.append(ele)
         tops.append((g, s))
         ele += 1
         node += 1
-    _gravity(ops, os_tol)
+    gravity_stage(ops, os_tol)
     dt = ground_motion.dt
-    ops.timeSeries("Path", _TAG + 1, "-dt", dt, "-values", *map(float, ground_motion.ag_x),
+    ops.timeSeries("Path", TAG + 1, "-dt", dt, "-values", *map(float, ground_motion.ag_x),
                    "-useLast")
-    ops.pattern("UniformExcitation", pat + 1, 1, "-accel", _TAG + 1)
+    ops.pattern("UniformExcitation", pat + 1, 1, "-accel", TAG + 1)
     _transient(ops, os_tol)
-    _initial_acceleration(ops, ground_motion)
+    initial_acceleration(ops, ground_motion)
     n = ground_motion.n
     nb = len(eles)
     hist = {"t": ground_motion.t.copy()}

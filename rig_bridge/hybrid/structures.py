@@ -278,8 +278,14 @@ class FmuStructure(HybridStructure):
     def __init__(self, path: str | Path, params: Mapping[str, Any] | None = None,
                  bearing_component: str = "bearing", bearing_fmu: str | Path | None = None
                  ) -> None:
-        from fmu_src.master import Component, CoSimError, Driven
+        try:
+            import fmpy  # noqa: F401 - of the fmu extra
+        except ImportError:
+            raise RigError(f"--structure {path}: a structure FMU needs fmpy (pip install "
+                           "'vfs-twin[fmu]')") from None
+        from fmu_src.master import Driven
         from fmu_src.ssp import SspError, open_system
+        from fmu_src.system import Component, CoSimError
 
         p = Path(path)
         self.path = p
@@ -336,7 +342,7 @@ class FmuStructure(HybridStructure):
 
     def stepper(self, spec: BearingSpec, h: float, ag: np.ndarray, kernel: bool = True
                 ) -> Stepper:
-        from fmu_src.master import CoSimError
+        from fmu_src.system import CoSimError
 
         try:
             return FmuStepper(self, h, ag)
@@ -349,7 +355,7 @@ class FmuStructure(HybridStructure):
         --scheme iterated`` of the system (:func:`fmu_src.master.run_system`)."""
         from bearing_model.spec import save_bearing
         from fmu_src.bake import bake
-        from fmu_src.master import Component, Connection, CoSimError, run_system
+        from fmu_src.system import Component, Connection, CoSimError, run_system
 
         d = _temp_dir()
         save_bearing(spec, d / "bearing.json")
@@ -389,7 +395,7 @@ class OpenSeesStepper:
 
     def __init__(self, model: OpenSeesStructure, spec: BearingSpec, h: float, ag: np.ndarray,
                  kernel: bool) -> None:
-        from bearing_model.analysis.opensees_cosim import ExplicitModel
+        from bearing_model.analysis.opensees_explicit import ExplicitModel
 
         self.m = ExplicitModel(model.path, spec, GroundMotion(h, ag))
         isos = self.m.isolators
@@ -437,7 +443,7 @@ class OpenSeesStructure(HybridStructure):
     integrator = "OpenSees NewmarkExplicit (gamma 1/2), the bearing forces as nodal loads"
 
     def __init__(self, path: str | Path, spec: BearingSpec) -> None:
-        from bearing_model.analysis.opensees_cosim import model_isolators
+        from bearing_model.analysis.opensees_explicit import model_isolators
         from bearing_model.errors import VFSError
 
         self.path = Path(path)
@@ -465,7 +471,7 @@ class OpenSeesStructure(HybridStructure):
                          "vfs cosim --opensees (cosim_opensees, iterated)")
 
     def stability(self, spec: BearingSpec, h: float) -> tuple[float, float]:
-        from bearing_model.analysis.opensees_cosim import explicit_limit
+        from bearing_model.analysis.opensees_explicit import explicit_limit
 
         wmax = explicit_limit(self.path, spec)
         return wmax, (2.0 / wmax if wmax > 0 else math.inf)

@@ -327,9 +327,9 @@ def test_fmu_structure_in_real_time(tmp_path: Path) -> None:
     """``vfs hybrid --structure ShearBuilding.fmu`` against the simulated rig in real time, and
     ``vfs cosim --scheme iterated`` of the same building on the baked model bearing (the record
     through the FMU's ground_motion_file): peak and RMS within 5 %."""
-    from fmu_src.master import Component, Connection
     from fmu_src.osp import CONNECTIONS
     from fmu_src.ssp import write_ssp
+    from fmu_src.system import Component, Connection
 
     fmus = _fmus()
     native = fmus / "native" / "fmi2" / "VFSBearing.fmu"

@@ -75,9 +75,9 @@ def test_fmu_reference_is_vfs_cosims_run(fmu_setup: HybridSetup, fmus: Path,
     """The summary's reference is the run of ``vfs cosim --scheme iterated`` on an SSP of the
     same building and the baked bearing, the record through ShearBuilding's own
     ``ground_motion_file`` (not the ``ag_x`` input the hybrid test drives)."""
-    from fmu_src.master import Component, Connection
     from fmu_src.osp import CONNECTIONS
     from fmu_src.ssp import write_ssp
+    from fmu_src.system import Component, Connection
 
     s = fmu_setup
     rec = tmp_path / "record.csv"
