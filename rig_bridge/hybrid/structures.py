@@ -180,7 +180,24 @@ _TO_STRUCTURE = "Fx"
 AG_INPUT = "ag_x"
 
 
-class FmuStepper:
+class ExternalStepper:
+    """What an external structure's stepper (FMU, OpenSees) shares: the tested bearing's work
+    ``E_bearing`` [J] (trapezoidal, counted ``count`` times), the only energy term it gives."""
+
+    u = r = E_bearing = 0.0
+
+    def work(self, u1: float, r1: float, count: float = 1.0) -> None:
+        """The step to displacement ``u1`` [m] with the force ``r1`` [N] there."""
+        self.E_bearing += count * (u1 - self.u) * 0.5 * (self.r + r1)
+        self.u, self.r = u1, r1
+
+    def energies(self) -> tuple[float, ...]:
+        out = list(_NAN_ENERGIES)
+        out[ENERGY_TERMS.index("E_bearing")] = self.E_bearing
+        return tuple(out)
+
+
+class FmuStepper(ExternalStepper):
     """The structure FMU stepped once per tick (:class:`fmu_src.master.Driven`): over step
     ``[t_j, t_j+1]`` its force input is the force of tick ``j`` (held: the force known at the
     step's start, as explicit Newmark's), its ``ag_x`` the record, linear across the step. The
@@ -194,9 +211,6 @@ class FmuStepper:
         self._ag = model.has_ag
         self.fmu = Driven(model.component, ins, [model.outputs["ux"], model.outputs["vx"]],
                           [0.0, float(ag[0])][:len(ins)])
-        self.u = self.v = 0.0  # the state of step j (the tested bearing's)
-        self.r = 0.0
-        self.E_bearing = 0.0
         self._step(0, 0.0)
 
     def _step(self, j: int, r: float) -> None:
@@ -215,18 +229,11 @@ class FmuStepper:
         return float(self._next[1])
 
     def advance(self, j: int, r: float) -> None:
-        u1 = float(self._next[0])
-        self.E_bearing += self.nb * (u1 - self.u) * 0.5 * (self.r + r)
-        self.u, self.v, self.r = u1, float(self._next[1]), r
+        self.work(float(self._next[0]), r, self.nb)
         self._step(j, r)
 
     def levels(self) -> list[float]:
         return [self.u]
-
-    def energies(self) -> tuple[float, ...]:
-        out = list(_NAN_ENERGIES)
-        out[ENERGY_TERMS.index("E_bearing")] = self.E_bearing
-        return tuple(out)
 
     def close(self) -> None:
         self.fmu.close()
@@ -386,7 +393,7 @@ class FmuStructure(HybridStructure):
 # -- an OpenSees model ----------------------------------------------------------------------
 
 
-class OpenSeesStepper:
+class OpenSeesStepper(ExternalStepper):
     """The OpenSees model stepped explicitly (:class:`~bearing_model.analysis.opensees_cosim.
     ExplicitModel`): at tick ``j`` the loads at the isolator nodes are the bearings' forces at
     their displacements of step ``j`` (the tested one measured, the others twins at their
@@ -402,8 +409,6 @@ class OpenSeesStepper:
         self.twins = [element(iso.spec, float(iso.W or 0.0), kernel) for iso in isos[1:]]
         self.W = [float(iso.W or 0.0) for iso in isos]
         self.nb = len(isos)
-        self.u = self.r = 0.0
-        self.E_bearing = 0.0
         self._pred = self.m.predict()
 
     def target(self) -> float:
@@ -419,17 +424,11 @@ class OpenSeesStepper:
             forces.append(float(tw.set_trial(u[i], 0.0, v[i], 0.0, self.W[i]).Fx))
             tw.commit()
         self.m.step(forces)
-        self.E_bearing += (u[0] - self.u) * 0.5 * (self.r + r)
-        self.u, self.r = u[0], r
+        self.work(u[0], r)
         self._pred = self.m.predict()
 
     def levels(self) -> list[float]:
         return list(self._pred[0])
-
-    def energies(self) -> tuple[float, ...]:
-        out = list(_NAN_ENERGIES)
-        out[ENERGY_TERMS.index("E_bearing")] = self.E_bearing
-        return tuple(out)
 
     def close(self) -> None:
         self.m.close()
@@ -514,7 +513,6 @@ def check_rehearsal(peak: float, reference_peak: float, kind: str) -> None:
                        f"{reference_peak:.4g} m (raise the rate or the time scale)")
 
 
-__all__ = ["AG_INPUT", "FmuStepper", "FmuStructure", "HybridStructure", "OpenSeesStepper",
-           "OpenSeesStructure", "Reference", "StickStepper", "StickStructure", "Stepper",
-           "bearing_fmu", "check_rehearsal", "load_hybrid_structure"]
-
+__all__ = ["AG_INPUT", "ExternalStepper", "FmuStepper", "FmuStructure", "HybridStructure",
+           "OpenSeesStepper", "OpenSeesStructure", "Reference", "StickStepper", "StickStructure",
+           "Stepper", "bearing_fmu", "check_rehearsal", "load_hybrid_structure"]

@@ -322,6 +322,19 @@ def _fmus() -> Path:
     return build_fmus()
 
 
+def _against_cosim(run: dict, ref: tuple[np.ndarray, np.ndarray], kind: str, tag: str) -> None:
+    """The acceptance of a structure of ``vfs cosim``: completed, peak and RMS of the applied
+    displacement within 5 % of the ``vfs cosim`` run ``ref``, which is the summary's own
+    reference too."""
+    s = run["summary"]
+    assert run["rc"] == 0 and s["end_reason"] == "completed", run["stderr"]
+    assert s["structure"] == kind and s["hybrid_steps"] == 20001
+    peak, rms = _compare(run, ref, 1e-3)
+    _report(tag, run, peak, rms)
+    assert abs(peak) < 0.05 and rms < 0.05
+    assert s["reference_peak_m"] == pytest.approx(float(np.max(np.abs(ref[1]))), rel=1e-6)
+
+
 @needs_netns
 def test_fmu_structure_in_real_time(tmp_path: Path) -> None:
     """``vfs hybrid --structure ShearBuilding.fmu`` against the simulated rig in real time, and
@@ -349,14 +362,7 @@ def test_fmu_structure_in_real_time(tmp_path: Path) -> None:
     sets = " ".join(f"--set {k}={v}" for k, v in FMU_BUILDING.items())
     run = _run(tmp_path, "fmu", structure=fmus / "ShearBuilding.fmu",
                args=f"{sets} --bearing-fmu {native}")
-    s = run["summary"]
-    assert run["rc"] == 0 and s["end_reason"] == "completed", run["stderr"]
-    assert s["structure"] == "fmu" and s["hybrid_steps"] == 20001
-    peak, rms = _compare(run, ref, 1e-3)
-    _report("ShearBuilding.fmu vs vfs cosim", run, peak, rms)
-    assert abs(peak) < 0.05 and rms < 0.05
-    # the summary's own reference is that run
-    assert s["reference_peak_m"] == pytest.approx(float(np.max(np.abs(ref[1]))), rel=1e-6)
+    _against_cosim(run, ref, "fmu", "ShearBuilding.fmu vs vfs cosim")
 
 
 @needs_netns
@@ -370,10 +376,4 @@ def test_opensees_structure_in_real_time(tmp_path: Path) -> None:
                      "-q"]) == 0
     ref = (_csv_column(out, "t"), _csv_column(out, "ux_1"))
     run = _run(tmp_path, "opensees", structure=FRAME)
-    s = run["summary"]
-    assert run["rc"] == 0 and s["end_reason"] == "completed", run["stderr"]
-    assert s["structure"] == "opensees" and s["hybrid_steps"] == 20001
-    peak, rms = _compare(run, ref, 1e-3)
-    _report("frame_3story.py vs vfs cosim --opensees", run, peak, rms)
-    assert abs(peak) < 0.05 and rms < 0.05
-    assert s["reference_peak_m"] == pytest.approx(float(np.max(np.abs(ref[1]))), rel=1e-6)
+    _against_cosim(run, ref, "opensees", "frame_3story.py vs vfs cosim --opensees")
