@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError
-from ..io import command_outputs, wrote
+from ..io import command_outputs, notice, wrote
 from ..validate import LOAD, MAX_LOAD, SPEED_THRESHOLD, options, plausible_options
 from ..validate import bearing as plausible_bearing
 from .main import add_accept_unusual
@@ -134,15 +134,19 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _load(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The log (and the empty run) read, with a line each naming the version that wrote it
+    (held back until the command has succeeded), and the log's :class:`Record`."""
     from ..calibration import read_calibration_log as read_rig_log
 
     log = read_rig_log(args.log, allow_truncated=args.allow_truncated)
     log.check_sliding()
+    notice(f"{args.log}: {log.written_by()}", args.quiet)
     if args.empty_run is not None:
         from ..calibration import estimate_rig_effects
 
         empty = read_rig_log(args.empty_run, allow_truncated=args.allow_truncated)
         empty.check_sliding()
+        notice(f"{args.empty_run}: {empty.written_by()}", args.quiet)
         log.rig_effects, stats = estimate_rig_effects(empty)
         source: dict[str, Any] = {"empty_run": str(Path(args.empty_run).resolve()), **stats,
                                   "skipped_messages": empty.skipped}

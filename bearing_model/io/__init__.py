@@ -47,10 +47,15 @@ CSV_ALIASES: dict[str, str] = {
 def wrote(path: str | os.PathLike[str], what: str, quiet: bool = False) -> None:
     """Tell the user on stderr that ``path`` was written and what it holds: ``wrote PATH
     (what)``, the one wording of every ``vfs`` command; nothing when ``quiet``."""
-    if not quiet:
-        line = f"wrote {path} ({what})"
-        if not staged_notice(line):  # inside all_or_nothing: printed once all are written
-            print(line, file=sys.stderr, flush=True)
+    notice(f"wrote {path} ({what})", quiet)
+
+
+def notice(line: str, quiet: bool = False) -> None:
+    """One line for the user on stderr (what was written, who wrote an input); inside
+    :func:`~.files.all_or_nothing` held back until every output is written, so that a failed
+    command says its one error line only; nothing when ``quiet``."""
+    if not quiet and not staged_notice(line):
+        print(line, file=sys.stderr, flush=True)
 
 
 #: resolution of the written PNGs [dots per inch] (figure conventions: :mod:`.figures`)
@@ -247,6 +252,6 @@ def write_csv(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray]) -
 __all__ = [
     "CSV_ALIASES", "FIGURE_DPI", "MAX_DESCRIPTION_BYTES", "MAX_NESTING", "MAX_TEXT_BYTES",
     "all_or_nothing", "atomic_write", "canonical_columns", "check_paths", "check_time",
-    "command_outputs", "data_lines", "in_file", "load_json_or_toml", "read_bytes",
+    "command_outputs", "data_lines", "in_file", "load_json_or_toml", "notice", "read_bytes",
     "read_csv_columns", "read_text", "same_file", "save_figure", "write_csv", "wrote",
 ]

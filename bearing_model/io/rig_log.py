@@ -47,6 +47,7 @@ from typing import Any, Self
 
 import numpy as np
 
+from .. import about
 from ..errors import InputError
 from ..validate import number
 from .rig_log_read import (
@@ -409,6 +410,7 @@ def write_rig_log(
     want = set(topics) if topics is not None else {MEASUREMENT_TOPIC, SETPOINT_TOPIC}
     md: dict[str, Mapping[str, str]] = {
         "vfs_rig_log": {"format_version": FORMAT_VERSION, "producer": "bearing_model.io.rig_log",
+                        "producer_version": about.version(),
                         "start_time_ns": str(start_time_ns), "chunk_size": str(chunk_size)}}
     md.update(metadata or {})
     t = np.asarray(measurement["t"], dtype=float)
@@ -502,6 +504,18 @@ def log_arrays(path: str | os.PathLike[str]) -> dict[str, Any]:
     return arr
 
 
+def written_by(metadata: Mapping[str, Mapping[str, str]]) -> str:
+    """``"rig log written by vfs-twin X.Y.Z"``: the version in the log's ``vfs_rig_log``
+    metadata (``producer_version``); a log without it (older than the version's record, or
+    from another writer) is ``"rig log written by an unknown version (no producer_version in
+    its vfs_rig_log metadata)"``."""
+    version = (metadata.get("vfs_rig_log") or {}).get("producer_version")
+    if not version:
+        return ("rig log written by an unknown version (no producer_version in its vfs_rig_log "
+                "metadata)")
+    return f"rig log written by {about.DISTRIBUTION} {version}"
+
+
 @dataclass(kw_only=True)
 class RigLog(Samples):
     """A rig log as numpy arrays (one entry per received measurement, sorted by ``seq``).
@@ -543,6 +557,11 @@ class RigLog(Samples):
     def skipped_text(self) -> str:
         """One line for :attr:`skipped` (``""`` for none)."""
         return skipped_text(self.skipped)
+
+    def written_by(self) -> str:
+        """Who wrote the log, for a line of ``vfs calibrate`` and ``vfs view``
+        (:func:`written_by`)."""
+        return written_by(self.metadata)
 
     @property
     def dt(self) -> float:
@@ -751,5 +770,5 @@ __all__ = [
     "Samples", "TOPICS", "V1_SHORT_NAMES", "migrate_rig_effects",
     "check_log_units", "check_message", "check_messages", "load_json", "log_arrays",
     "metadata_strings", "read_log", "read_messages", "read_rig_log", "skipped_text",
-    "write_rig_log",
+    "write_rig_log", "written_by",
 ]

@@ -63,7 +63,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     if args.live is not None:
         url = _ws_url(args.live)
         server = ViewServer({"mode": "live", "ws": url}, host=args.host, port=args.port)
-        what, note = f"live {url}", ""
+        what, written_by, note = f"live {url}", "", ""
         if not args.quiet and not _reachable(url):
             print(f"vfs view: nothing serves {url} yet (the page connects when vfs replay --live"
                   " starts)", file=sys.stderr, flush=True)
@@ -72,11 +72,14 @@ def cmd_view(args: argparse.Namespace) -> int:
         server = ViewServer({"mode": "review", "log": str(args.log)}, data, host=args.host,
                             port=args.port)
         what = f"review of {args.log}"
+        written_by = data["meta"]["written_by"]
         note = data["meta"]["skipped_text"]  # said once served: no error line after it
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     if not args.quiet:
         print(f"vfs view: {server.url} ({what}; Ctrl-C to stop)", file=sys.stderr, flush=True)
+        if written_by:
+            print(f"vfs view: {args.log}: {written_by}", file=sys.stderr, flush=True)
         if note:
             print(f"vfs view: {args.log}: {note}", file=sys.stderr, flush=True)
     try:

@@ -103,7 +103,11 @@ def test_calibrate_and_report(tmp_path, capsys) -> None:
     assert main(["calibrate", str(DATA / "rig-log.mcap"), "--out", str(cal), "--report",
                  str(rep)]) == 0
     stdout, err = capsys.readouterr()
-    w = _wrote(err)
+    # first the line on the input: the shipped sample predates the log's version record
+    read, *wrote = err.splitlines()
+    assert read == (f"{DATA / 'rig-log.mcap'}: rig log written by an unknown version (no "
+                    "producer_version in its vfs_rig_log metadata)")
+    w = _wrote("\n".join(wrote))
     assert w[str(cal)] == "calibrated bearing file with a 'calibration' block"
     for name in ("index.html", "loops.png", "mu_v.png", "residuals.png", "per_cycle.png",
                  "calibrated.json"):

@@ -20,7 +20,8 @@ import pytest
 from browser import DOM_STATE, Browser, chromium
 from realtime_check import assert_kept_real_time, realtime_attempts
 
-from bearing_model.io.rig_log import read_log, write_rig_log
+from bearing_model import about
+from bearing_model.io.rig_log import FORMAT_VERSION, read_log, write_rig_log
 from rig_bridge import run_simulated
 from rig_bridge.clock import VirtualClock
 from rig_bridge.watch.view import ViewServer, review_data, static_file
@@ -192,6 +193,7 @@ def test_review_data_per_cycle(tmp_path):
     assert [c["cycle"] for c in d["cycles"]] == [1]
     assert 0 < d["cycles"][0]["rms_over_peak"] < 0.1
     assert d["meta"]["end_reason"] == "completed"
+    assert d["meta"]["written_by"] == f"rig log written by vfs-twin {about.__version__}"
     assert len(d["time"]["t"]) <= 4000 and d["events"]
     json.dumps(d, allow_nan=False)
 
@@ -205,6 +207,37 @@ def test_review_of_a_killed_runs_log(tmp_path):
     d = review_data(cut)
     assert d["meta"]["truncated"] and 0 < d["meta"]["n"] < s["n_measurements"]
     assert "recorder killed" in d["meta"]["end_reason"]
+
+
+@pytest.mark.parametrize("old", [False, True], ids=["current", "older"])
+def test_view_says_which_version_wrote_the_log(tmp_path, old):
+    """`vfs view LOG`: the line after the page's address names the version that wrote the log,
+    or says that an older log (no producer_version) does not tell."""
+    import numpy as np
+
+    n = 300
+    t = np.arange(n) / 100.0
+    ux = 0.1 * np.sin(np.pi * t)
+    z = np.zeros(n)
+    meas = {"seq": np.arange(n), "t": t, "ux": ux, "uy": z, "vx": 0.1 * np.pi * np.cos(np.pi * t),
+            "vy": z, "W": np.full(n, 7.85e5), "Fx": 0.05 * 7.85e5 * np.sign(ux), "Fy": z}
+    log = tmp_path / "run.mcap"
+    # an older log's vfs_rig_log record: as this one's, without producer_version
+    md = {"vfs_rig_log": {"format_version": FORMAT_VERSION, "producer": "an older writer"}}
+    write_rig_log(log, meas, metadata=md if old else None)
+    r = subprocess.run([*VFS, "view", str(log), "--port", "0", "--serve-for", "0"],
+                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.splitlines()
+    assert re.fullmatch(rf"vfs view: http://\S+ \(review of {re.escape(str(log))}; Ctrl-C to"
+                        r" stop\)", lines[0]), lines
+    want = (f"vfs view: {log}: rig log written by an unknown version (no producer_version in "
+            "its vfs_rig_log metadata)" if old else
+            f"vfs view: {log}: rig log written by vfs-twin {about.__version__}")
+    assert lines[1:] == [want]
+    quiet = subprocess.run([*VFS, "view", str(log), "--port", "0", "--serve-for", "0", "--quiet"],
+                           capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert quiet.returncode == 0 and quiet.stderr == "", quiet.stderr
 
 
 # -- bad input: one clear line each --------------------------------------------------------------

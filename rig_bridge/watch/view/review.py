@@ -114,6 +114,7 @@ def _from_log(log: RigLog) -> dict[str, Any]:
                                       if log.truncated else ""),
             "has_twin": bool(np.isfinite(f_twin).any()),
             "skipped": log.skipped, "n_skipped": log.n_skipped, "skipped_text": skipped,
+            "written_by": log.written_by(),
             "events_not_shown": max(len(log.events) - MAX_EVENTS, 0),
             "cycles_not_shown": max(len(shown) - MAX_CYCLES, 0)}
     return {"meta": meta, "time": time, "cycles": cycles, "events": events}

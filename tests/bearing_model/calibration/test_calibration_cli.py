@@ -59,6 +59,48 @@ def test_calibrate_writes_bearing_file_and_report(tmp_path, log_path, capsys):
     assert "Identifiability" in html and "mu_max[0]" in html
 
 
+def _without_version(src, dst):
+    """``src`` rewritten as a log of a version that did not record itself (no
+    ``producer_version`` in its ``vfs_rig_log`` metadata), message for message."""
+    from bearing_model.io.rig_log import RigLogWriter, read_log
+
+    raw = read_log(src)
+    md = {name: dict(rec) for name, rec in raw["metadata"].items()}
+    del md["vfs_rig_log"]["producer_version"]
+    with open(dst, "wb") as fh:
+        w = RigLogWriter(fh, library="an older writer")
+        w.start(md, topics=raw["messages"])
+        for topic, msgs in raw["messages"].items():
+            for msg, t, pub in zip(msgs, raw["log_times"][topic], raw["publish_times"][topic],
+                                   strict=True):
+                w.write(topic, msg, t, pub)
+        w.finish()
+
+
+@pytest.mark.parametrize("old", [False, True], ids=["current", "older"])
+def test_calibrate_says_which_version_wrote_the_log(tmp_path, log_path, capsys, old):
+    """One line on stderr names the version that wrote the log (its metadata), or says that an
+    older log does not tell; the calibration block keeps it (null for the older log)."""
+    from bearing_model import about
+
+    log = log_path
+    if old:
+        log = tmp_path / "older.mcap"
+        _without_version(log_path, log)
+    out = tmp_path / "c.json"
+    assert main(["calibrate", str(log), "--out", str(out), "--law", "coulomb"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    want = (f"{log}: rig log written by an unknown version (no producer_version in its "
+            "vfs_rig_log metadata)" if old else f"{log}: rig log written by vfs-twin "
+            f"{about.__version__}")
+    assert lines[0] == want, lines
+    assert lines[1].startswith(f"wrote {out} ")  # before the outputs' lines, once they exist
+    source = json.loads(out.read_text())["calibration"]["source"]
+    assert source["log_written_by"] == (None if old else about.__version__)
+    assert main(["calibrate", str(log), "--out", str(out), "--law", "coulomb", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
+
+
 def test_calibrated_file_runs_in_vfs_simulate(tmp_path, log_path):
     out = tmp_path / "c.json"
     assert main(["calibrate", str(log_path), "--out", str(out), "--law", "coulomb"]) == 0

@@ -295,4 +295,5 @@ def test_random_mutants_in_a_log(base, tmp_path, capsys):
     arr = F.log_arrays(p)
     assert arr["skipped"] == d["meta"]["skipped"]
     rc, _, err = _run(["view", str(p), "--port", "0", "--serve-for", "0"], capsys)
-    assert rc in (0, 2) and len(err.strip().splitlines()) <= 2, err
+    # served: the address, who wrote the log and the skipped messages; refused: one line
+    assert rc in (0, 2) and len(err.strip().splitlines()) <= (3 if rc == 0 else 1), err
