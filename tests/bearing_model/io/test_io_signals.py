@@ -2,7 +2,14 @@
 writes leaves no temporary file and every existing output byte for byte (or, once the commit has
 completed, every output new), with exit status 130 or 143, never 0. The commit of
 :func:`~bearing_model.io.all_or_nothing` holds the signals back while it renames and undoes the
-renames when one arrived."""
+renames when one arrived.
+
+The tests that signal a ``vfs`` process place the signal by what the process has done, not by
+the clock: the kernel's record of its signal handlers (``/proc/PID/status``, ``SigCgt``) says
+when ``vfs`` has installed its SIGTERM handler (the command has begun: :func:`_wait_ready`) and
+when it has restored it (the command is over); the process is stopped (SIGSTOP) while the test
+looks at it and signals it, so what it saw is what the signal meets, on a loaded machine too.
+Linux only (``/proc``)."""
 
 from __future__ import annotations
 
@@ -11,6 +18,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -93,11 +101,88 @@ def test_without_a_signal_both_are_new(tmp_path: Path) -> None:
                                    tmp_path / "sum.json": b'{"new": true}\n'}
 
 
+PROC = Path("/proc/self/status").exists()
+needs_proc = pytest.mark.skipif(not PROC, reason="needs /proc (Linux): the signal handlers of "
+                                "a process and its state")
+
+
+def _caught(pid: int) -> set[int]:
+    """The signals ``pid`` has a handler for (``SigCgt`` of ``/proc/PID/status``)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigCgt:"):
+            mask = int(line.split()[1], 16)
+            return {n for n in range(1, 65) if mask >> (n - 1) & 1}
+    raise AssertionError(f"/proc/{pid}/status has no SigCgt line")
+
+
+def _state(pid: int) -> str:
+    """The one-letter state of ``pid`` (``/proc/PID/stat``: R, S, T stopped, Z exited...)."""
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    return stat[stat.rindex(")") + 2]
+
+
+#: how long a step of these tests may take at most before the test gives up [s]: a bound
+#: against a hang, far beyond any load (nothing is asserted about durations)
+PATIENCE = 300.0
+
+
+def _poll(what: str, done: Callable[[], bool], p: subprocess.Popen) -> None:
+    t_end = time.monotonic() + PATIENCE
+    while not done():
+        if time.monotonic() > t_end:
+            p.kill()
+            _, err = p.communicate()
+            pytest.fail(f"{what}: not within {PATIENCE} s; stderr: {err}")
+        time.sleep(0.001)
+
+
+def _wait_ready(p: subprocess.Popen) -> None:
+    """Until ``vfs`` has begun its command: its SIGTERM handler installed
+    (:func:`~bearing_model.io.files.cleanup_on_signals` around every command), which is also
+    inside the ``try`` that turns KeyboardInterrupt into status 130."""
+
+    def ready() -> bool:
+        if p.poll() is not None:
+            _, err = p.communicate()
+            pytest.fail(f"vfs ended (status {p.returncode}) before its command began: {err}")
+        try:
+            return signal.SIGTERM in _caught(p.pid)
+        except FileNotFoundError:  # reaped between poll() and the read
+            return False
+
+    _poll("vfs beginning its command", ready, p)
+
+
+def _kill(p: subprocess.Popen, signum: int) -> None:
+    """``signum`` to ``p``, alive or exited: os.kill, not Popen.send_signal, which reaps an
+    exited process first (its /proc entry and its status would be gone before the test looked
+    at them; a process not reaped keeps its pid)."""
+    os.kill(p.pid, signum)
+
+
+def _stop(p: subprocess.Popen) -> str:
+    """SIGSTOP ``p``; its state once the stop has taken effect (``T``), or ``Z`` when it had
+    already exited."""
+    _kill(p, signal.SIGSTOP)
+    seen = []
+
+    def stopped() -> bool:
+        seen[:] = [_state(p.pid)]
+        return seen[0] in "TtZX"
+
+    _poll("SIGSTOP taking effect", stopped, p)
+    return seen[0]
+
+
+@needs_proc
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_vfs_analyze_killed_at_any_moment(tmp_path: Path, signum: int) -> None:
-    """`vfs analyze` over existing outputs, signalled at moments spread over its run: status
-    128 + signal and the outputs as they were, or (the run was over) status 0 and both new;
-    never a temporary file."""
+    """`vfs analyze` over existing outputs, signalled at moments spread over its command (from
+    its start through computing and writing): stopped there, looked at, signalled. Outputs as
+    they were when it is stopped before the commit has renamed them all; otherwise all new (the
+    commit done) or all old again (the signal came before the commit's end and undid it); status
+    128 + signal; never some of each, never a temporary file left, never a traceback. A moment
+    after the command's end is not signalled: status 0 and both new."""
     from bearing_model.analysis.structure import load_structure
 
     old = _two_outputs(tmp_path)
@@ -106,54 +191,88 @@ def test_vfs_analyze_killed_at_any_moment(tmp_path: Path, signum: int) -> None:
            "--weight", repr(weight), "--structure", str(STRUCTURE), "--tail", "60",
            "--ground-motion", str(RECORD), "--out", "out.csv", "--summary", "sum.json",
            "--quiet", "--no-progress"]
-    # the shorter of two runs: the first may compile bytecode (a fresh clone) or meet a load
-    # spike of the other test workers, and delays spread over it would fall after the run
+
+    def start() -> subprocess.Popen:
+        return subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+
+    # the length of the command, from its start to its end, to spread the moments over: the
+    # shorter of two runs (the first may compile bytecode). Only where the signals land
+    # depends on it, not what is asserted.
     runs = []
     for _ in range(2):
+        p = start()
+        _wait_ready(p)
         t0 = time.monotonic()
-        subprocess.run(cmd, cwd=tmp_path, check=True, capture_output=True, timeout=300)
+        _, err = p.communicate(timeout=PATIENCE)
         runs.append(time.monotonic() - t0)
-    full = min(runs)
-    t0 = time.monotonic()
-    subprocess.run([*cmd[:3], "--help"], check=True, capture_output=True, timeout=300)
-    start = time.monotonic() - t0  # the interpreter and the imports
-    _two_outputs(tmp_path)
+        assert p.returncode == 0, err
+    work = min(runs)
+    # the status of a command the signal ended: 128 + signal (main's handlers), or for SIGINT
+    # the process ended by SIGINT itself (what a shell reports as 130 too): CPython exits so,
+    # after the interpreter's end, once a KeyboardInterrupt has left an exec() of a string (as
+    # scipy's lazy imports do), even when main() caught it afterwards and returned 130
+    ended = (128 + signum, -signum) if signum == signal.SIGINT else (128 + signum,)
     outcomes = []
     for k in range(8):
-        # from the end of the start-up through computing and writing
-        delay = start + (full - start) * k / 8
-        p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
-        time.sleep(delay)
-        p.send_signal(signum)
-        _, err = p.communicate(timeout=300)
+        _two_outputs(tmp_path)
+        p = start()
+        _wait_ready(p)
+        if k:
+            time.sleep(work * k / 8)
+        over = _stop(p) in "ZX" or signal.SIGTERM not in _caught(p.pid)
+        new_then = [tmp_path.joinpath(n).read_bytes() != old[tmp_path / n]
+                    for n in ("out.csv", "sum.json")]
+        if not over:
+            _kill(p, signum)
+        _kill(p, signal.SIGCONT)
+        _, err = p.communicate(timeout=PATIENCE)
         names = sorted(f.name for f in tmp_path.iterdir())
-        assert names == ["out.csv", "sum.json"], (delay, names, err)
+        assert names == ["out.csv", "sum.json"], (k, names, err)
         assert "Traceback" not in err, err
         new = [tmp_path.joinpath(n).read_bytes() != old[tmp_path / n] for n in names]
-        if p.returncode == 0:
-            assert all(new)
-        else:
-            # the signal ends the command: its status, and the outputs all as they were or
-            # (it came after the commit) all new, never some of each
-            assert p.returncode in (128 + signum, -signum), (p.returncode, err)
-            assert not any(new) or all(new), (delay, err)
-        outcomes.append((p.returncode, all(new)))
-        _two_outputs(tmp_path)
-    # the signals did land during runs, and before the commit
-    assert (128 + signum, False) in outcomes, outcomes
+        if over:  # the command had ended: not signalled
+            assert p.returncode == 0 and all(new), (p.returncode, err)
+            outcomes.append("over")
+        elif not all(new_then):
+            # before the commit had renamed both: held back or not, the signal undoes it all
+            assert p.returncode in ended, (k, p.returncode, err)
+            assert not any(new), (k, new_then, err)
+            outcomes.append("before the commit")
+        else:  # both renamed: kept, or undone by a signal that came before the commit's end
+            assert p.returncode in ended, (k, p.returncode, err)
+            assert all(new) or not any(new), (k, new, err)
+            outcomes.append("after the renames")
+    # the first moment is the command's start: before the commit
+    assert outcomes[0] == "before the commit", outcomes
 
 
+@needs_proc
 def test_a_signal_during_start_up_touches_nothing(tmp_path: Path) -> None:
-    """Before the command runs (the interpreter importing numpy...), the signal ends the
-    process as Python's default does: no output is touched."""
+    """Before the command runs (the interpreter importing numpy...), SIGINT ends the process as
+    Python's default does, and no output is touched. The process is stopped
+    right after its start; a start-up so fast that the command had begun by then is tried
+    again."""
     old = _two_outputs(tmp_path)
-    p = subprocess.Popen([sys.executable, "-m", "bearing_model.cli", "analyze", "--bearing",
-                          "table2.5-group2", "--weight", "7.85e5", "--ground-motion",
-                          str(RECORD), "--out", "out.csv", "--summary", "sum.json"],
-                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
-    p.communicate(timeout=300)
-    assert p.returncode != 0
+    cmd = [sys.executable, "-m", "bearing_model.cli", "analyze", "--bearing", "table2.5-group2",
+           "--weight", "7.85e5", "--ground-motion", str(RECORD), "--out", "out.csv", "--summary",
+           "sum.json"]
+    for _ in range(20):
+        p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+        begun = _stop(p) in "ZX" or signal.SIGTERM in _caught(p.pid)
+        if not begun:
+            break
+        p.kill()
+        p.communicate(timeout=PATIENCE)
+        _two_outputs(tmp_path)
+    else:
+        pytest.fail("vfs had always begun its command before it could be stopped (20 tries)")
+    _kill(p, signal.SIGINT)
+    _kill(p, signal.SIGCONT)
+    _, err = p.communicate(timeout=PATIENCE)
+    # ended by SIGINT (a KeyboardInterrupt no one caught), or status 1 when it came during the
+    # interpreter's own initialisation ("Fatal Python error: init_import_site"); never 130: the
+    # command had not begun
+    assert p.returncode in (-signal.SIGINT, 1), (p.returncode, err)
     assert _contents(tmp_path) == old
