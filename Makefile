@@ -41,7 +41,7 @@ demo: $(STAMP)
 
 # two tiers: `make test` runs everything but the real-time acceptance tests (cross-process stream,
 # stalls, hybrid in real time, live view and browser), `make test-realtime` runs those; .ci/run runs
-# both. Each prints its 10 slowest tests. `make test` spreads the suite over the machine's cores
+# both, then `make test-installed` (below). Each prints its 10 slowest tests. `make test` spreads the suite over the machine's cores
 # (pytest-xdist; TEST_JOBS=1 runs it in one process); the real-time tier runs in one process.
 TEST_JOBS ?= auto
 test: lint
@@ -88,12 +88,14 @@ wheel: $(STAMP)
 test-wheel: wheel
 	VFS_WHEEL_DIST=dist $(BIN)/python -m pytest -q tests/test_wheel.py --durations=5
 
-# the test suite against the installed wheel (issue 32): make wheel's wheel installed without
-# dependencies into build/installed-venv, a venv of its own made from the lock; its pytest (not
-# python -m pytest, which would put the checkout on sys.path) runs TESTS from the checkout, and
-# tests/conftest.py refuses to run when bearing_model is the checkout's (VFS_TEST_INSTALLED)
+# the test suite against the installed wheel (issue 32; .ci/run's third tier): make wheel's wheel
+# installed without dependencies into build/installed-venv, a venv of its own made from the lock;
+# its pytest (not python -m pytest, which would put the checkout on sys.path) runs TESTS from the
+# checkout (default: the whole suite but the real-time tier, as make test), and tests/conftest.py
+# refuses to run when bearing_model is the checkout's (VFS_TEST_INSTALLED; the few tests of the
+# checkout itself skip themselves then: the pages' commands, two of tests/fmu)
 INSTALLED := build/installed-venv
-TESTS ?= tests/bearing_model
+TESTS ?= tests
 test-installed: wheel
 	rm -rf $(INSTALLED)
 	$(PY) -m venv $(INSTALLED)
@@ -102,8 +104,9 @@ test-installed: wheel
 	$(INSTALLED)/bin/python -m pip install -q --disable-pip-version-check --no-deps \
 		dist/vfs_twin-*-manylinux*.whl
 	cd / && VFS_TEST_INSTALLED=1 $(CURDIR)/$(INSTALLED)/bin/vfs --version
-	VFS_TEST_INSTALLED=1 $(INSTALLED)/bin/pytest -q -p no:cacheprovider -n $(TEST_JOBS) \
-		-m "not realtime" $(TESTS)
+	@# VFS_WHEEL_DIST: tests/test_wheel.py checks this same wheel instead of building one
+	VFS_TEST_INSTALLED=1 VFS_WHEEL_DIST=dist $(INSTALLED)/bin/pytest -q -p no:cacheprovider \
+		-n $(TEST_JOBS) -m "not realtime" --durations=10 $(TESTS)
 
 # opt-in Windows check: the win64 build of the C host and FMU under wine (apt-get install wine64;
 # the first start creates the wine prefix, ~10 s); also writes docs/fmu-compatibility.md

@@ -58,6 +58,10 @@ _BLOCK_MARK = re.compile(r"<!--\s*doctest:\s*(?:needs:?\s*(?P<needs>.*?)|(?P<slo
 
 if os.environ.get(GUARD):
     pytest.skip("inside a doc-test run", allow_module_level=True)
+if os.environ.get("VFS_TEST_INSTALLED"):  # make test-installed
+    pytest.skip("the pages' commands run in a scratch copy of the checkout, on its sources (its"
+                " own python -m pytest, build.py, make), not on the installed wheel",
+                allow_module_level=True)
 
 
 @dataclass

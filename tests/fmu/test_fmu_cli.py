@@ -68,6 +68,8 @@ def test_bake_errors_are_one_line_and_write_nothing(fmus: Path, tmp_path: Path,
     assert flat.read_bytes() == before
 
 
+@pytest.mark.skipif(bool(os.environ.get("VFS_TEST_INSTALLED")),
+                    reason="staleness against the sources: a checkout's fmu_src only")
 def test_a_stale_template_in_a_checkout_is_not_used(tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     """make wheel's fmu_src/templates/ in a checkout: used while newer than every source it is

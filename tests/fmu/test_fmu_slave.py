@@ -107,6 +107,9 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.skipif(bool(os.environ.get("VFS_TEST_INSTALLED")),
+                    reason="python -S hides the checkout's editable bearing_model only; an "
+                    "installed wheel's stays importable")
 def test_fmu_runs_on_the_bearing_model_it_ships(fmus, tmp_path):
     """In an interpreter without the checkout's bearing_model, VFSBearing.fmu runs on its own
     copy: defaults, a bearing file, a preset, sub-steps, state round trip, a bad parameter."""
