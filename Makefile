@@ -63,11 +63,12 @@ fmu: $(STAMP)
 	$(BIN)/python build.py
 
 # the sdist and the wheel in dist/ (docs/install.md): the prebuilt native FMU templates (FMI 2 and
-# 3, for WHEEL_PLATFORMS: win64 is cross-compiled by zig from the lock, or mingw) are built into
+# 3, for WHEEL_PLATFORMS: win64 and darwin (x86_64, and aarch64 in FMI 3) are cross-compiled by zig
+# from the lock, win64 also by mingw; darwin is built, never run here) are built into
 # fmu_src/templates/ (package data, git-ignored), then `python -m build` (pyproject-build) with the lock's build
 # tools (no isolation; it builds the sdist, then the wheel from the sdist), then auditwheel
 # repairs the linux wheel to a manylinux tag (the kernel needs only libc and libm)
-WHEEL_PLATFORMS ?= linux64,win64
+WHEEL_PLATFORMS ?= linux64,win64,darwin
 wheel: $(STAMP)
 	rm -rf fmu_src/templates build/wheel-templates dist/vfs_twin-* vfs_twin.egg-info
 	$(BIN)/python build.py --only native --dest build/wheel-templates --platforms $(WHEEL_PLATFORMS)
