@@ -1,19 +1,23 @@
 """Coverage of the calibration's 95 % intervals on synthetic specimens with known friction.
 
-    .venv/bin/python examples/calibration_coverage.py [--specimens 16] [--bootstrap 40]
+    .venv/bin/python examples/calibration_coverage.py [--specimens 16] [--bootstrap 40] [--jobs 2]
 
 Random Mokha specimens (mu_max 0.02-0.12, mu_ratio 0.3-0.8, alpha 10-100 s/m; seeded), the
 eucentre-harmonic protocol (3 cycles, +-0.3 m, 0.5 m/s) through the simulated rig with platen
 inertia, rig friction and sensor noise (``bearing_model.calibration.synthetic_rig_log``),
 fitted from a start of (0.07, 0.5, 20). Prints, per parameter, how often the true value lies
 inside the Jacobian interval (``ci95``) and inside the parametric-bootstrap interval
-(``bootstrap.ci95``).
+(``bootstrap.ci95``, around the bias-corrected estimate), how often each interval contains the
+estimate printed beside it (the raw fit for the Jacobian's, the bias-corrected one for the
+bootstrap's), and the median |bias| / bootstrap se (how far the raw fit is biased).
 """
 
 from __future__ import annotations
 
 import argparse
 import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -32,45 +36,63 @@ def spec(mu_max: float, mu_ratio: float, alpha: float) -> BearingSpec:
             "law": "mokha", "mu_max": mu_max, "mu_ratio": mu_ratio, "alpha": alpha}}]})
 
 
+NAMES = ("mu_max[0]", "mu_ratio", "alpha")
+
+
+def one(seed: int, n_boot: int) -> dict:
+    """One specimen (seeded): its truth, the fit's intervals and the bootstrap's."""
+    rng = np.random.default_rng(seed)
+    truth = dict(zip(("mu_ratio", "alpha"), (rng.uniform(0.3, 0.8), rng.uniform(10.0, 100.0)),
+                     strict=True))
+    truth["mu_max[0]"] = rng.uniform(0.02, 0.12)
+    start = spec(0.07, 0.5, 20.0)
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / f"s{seed}.mcap"
+        synthetic_rig_log(path, spec(truth["mu_max[0]"], truth["mu_ratio"], truth["alpha"]),
+                          harmonic_protocol(0.3, 0.5, 3), weight=W0, seed=seed,
+                          bearing_meta=start)
+        res = fit(read_rig_log(path).to_record(), start, bootstrap=n_boot, bootstrap_seed=seed)
+    b = res.bootstrap or {}
+    return {"seed": seed, "truth": truth, "params": dict(res.params),
+            "ci95": {k: tuple(res.ci95[k]) for k in NAMES}, "se": dict(res.stderr),
+            "b_ci95": {k: tuple(b["ci95"][k]) for k in NAMES},
+            "b_est": {k: b["estimate"][k] for k in NAMES}, "b_se": dict(b["se"]),
+            "b_bias": dict(b["bias"]), "elapsed_s": b.get("elapsed_s", 0.0)}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--specimens", type=int, default=16)
     ap.add_argument("--bootstrap", type=int, default=40)
     ap.add_argument("--seed", type=int, default=100)
+    ap.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
     a = ap.parse_args()
-    names = ("mu_max[0]", "mu_ratio", "alpha")
-    hit_j = {k: 0 for k in names}
-    hit_b = {k: 0 for k in names}
-    ratio = {k: [] for k in names}
-    start = spec(0.07, 0.5, 20.0)
-    with tempfile.TemporaryDirectory() as d:
-        for i in range(a.specimens):
-            seed = a.seed + i
-            rng = np.random.default_rng(seed)
-            truth = dict(zip(("mu_ratio", "alpha"), (rng.uniform(0.3, 0.8),
-                                                     rng.uniform(10.0, 100.0)), strict=True))
-            truth["mu_max[0]"] = rng.uniform(0.02, 0.12)
-            path = Path(d) / f"s{seed}.mcap"
-            synthetic_rig_log(path, spec(truth["mu_max[0]"], truth["mu_ratio"], truth["alpha"]),
-                              harmonic_protocol(0.3, 0.5, 3), weight=W0, seed=seed,
-                              bearing_meta=start)
-            res = fit(read_rig_log(path).to_record(), start, bootstrap=a.bootstrap,
-                      bootstrap_seed=seed)
-            row = [f"specimen {seed}:"]
-            for k in names:
-                lo, hi = res.ci95[k]
-                blo, bhi = res.bootstrap["ci95"][k]
-                hit_j[k] += lo <= truth[k] <= hi
-                hit_b[k] += blo <= truth[k] <= bhi
-                ratio[k].append(res.bootstrap["se"][k] / res.stderr[k])
-                row.append(f"{k} {res.params[k]:.5g} (true {truth[k]:.5g})")
-            print(" ".join(row), f"bootstrap {res.bootstrap['elapsed_s']:.1f} s", flush=True)
-    n = a.specimens
-    print(f"\n{n} specimens, {a.bootstrap} bootstrap replicates each: true value inside the 95 % "
-          "interval")
-    for k in names:
-        print(f"  {k:<10s} Jacobian {hit_j[k] / n:.0%}   bootstrap {hit_b[k] / n:.0%}   "
-              f"(bootstrap se / Jacobian se, median {np.median(ratio[k]):.1f})")
+    t0 = time.perf_counter()
+    seeds = [a.seed + i for i in range(a.specimens)]
+    if a.jobs > 1:
+        with ProcessPoolExecutor(a.jobs) as ex:
+            rows = list(ex.map(one, seeds, [a.bootstrap] * len(seeds)))
+    else:
+        rows = [one(s, a.bootstrap) for s in seeds]
+    for r in rows:
+        print(f"specimen {r['seed']}: " + " ".join(
+            f"{k} {r['params'][k]:.5g} (bias-corrected {r['b_est'][k]:.5g}, true "
+            f"{r['truth'][k]:.5g})" for k in NAMES) + f" bootstrap {r['elapsed_s']:.1f} s")
+    n = len(rows)
+    print(f"\n{n} specimens, {a.bootstrap} bootstrap replicates each "
+          f"({time.perf_counter() - t0:.0f} s, {a.jobs} jobs): true value inside the 95 % interval")
+    for k in NAMES:
+        hit_j = sum(r["ci95"][k][0] <= r["truth"][k] <= r["ci95"][k][1] for r in rows)
+        hit_b = sum(r["b_ci95"][k][0] <= r["truth"][k] <= r["b_ci95"][k][1] for r in rows)
+        own_j = sum(r["ci95"][k][0] <= r["params"][k] <= r["ci95"][k][1] for r in rows)
+        own_b = sum(r["b_ci95"][k][0] <= r["b_est"][k] <= r["b_ci95"][k][1] for r in rows)
+        raw_in_b = sum(r["b_ci95"][k][0] <= r["params"][k] <= r["b_ci95"][k][1] for r in rows)
+        ratio = np.median([r["b_se"][k] / r["se"][k] for r in rows])
+        bias = np.median([abs(r["b_bias"][k]) / r["b_se"][k] for r in rows])
+        print(f"  {k:<10s} Jacobian {hit_j / n:.1%}   bootstrap {hit_b / n:.1%}   "
+              f"(estimate inside its own interval: Jacobian {own_j}/{n}, bootstrap {own_b}/{n};"
+              f" raw fit inside the bootstrap interval {raw_in_b}/{n}; bootstrap se / Jacobian "
+              f"se, median {ratio:.1f}; |bias| / bootstrap se, median {bias:.2f})")
     return 0
 
 

@@ -141,15 +141,19 @@ class FitResult:
             lines.append(f"  {param_label(n):<21s} = {self.params[n]:.6g} +- {self.stderr[n]:.3g} "
                          f"(95% CI {lo:.5g} .. {hi:.5g}) [{idv}]")
             if self.bootstrap and n in self.bootstrap["ci95"]:
-                blo, bhi = self.bootstrap["ci95"][n]
-                lines.append(f"  {'':<21s}   bootstrap +- {self.bootstrap['se'][n]:.3g} "
-                             f"(95% CI {blo:.5g} .. {bhi:.5g})")
+                b = self.bootstrap
+                blo, bhi = b["ci95"][n]
+                est = b.get("estimate", {}).get(n, self.params[n] - b["bias"][n])
+                lines.append(f"  {'bias-corrected':<21s} = {est:.6g} +- {b['se'][n]:.3g} "
+                             f"(95% CI {blo:.5g} .. {bhi:.5g}, bootstrap)")
         lines.append(f"  RMSE {self.rmse:.4g} N, error over peak {self.error_over_peak:.3%}, "
                      f"nfev {self.nfev}, {self.elapsed_s:.2f} s")
         if self.bootstrap:
             b = self.bootstrap
             lines.append(f"  bootstrap: {b['n']} parametric replicates ({b['failed']} failed), "
-                         f"bias-corrected 95% intervals, {b['elapsed_s']:.2f} s")
+                         f"{b['elapsed_s']:.2f} s: the bias-corrected estimate (raw fit minus "
+                         "the refits' mean bias) and its 95% interval; the raw fit is the one "
+                         "above it")
         lines.append(f"  verdict: {self.verdict}")
         if self.drift.get("text"):
             lines.append(f"  per-cycle: {self.drift['text']}")
@@ -399,9 +403,11 @@ def parametric_bootstrap(record: Record, res: FitResult, prepared: Record, n: in
     record's rig compensation is redone on each replicate's noisy kinematics (velocity smoothed
     over 20 ms, acceleration over 50 ms, as :func:`~.rig_effects.bearing_force`). Returns
     ``n``, ``seed``, ``failed``, per parameter ``se`` (std of the refits), ``bias`` (mean refit -
-    estimate) and ``ci95`` (bias-corrected: ``theta - bias -+ t(0.975, n-1) se``, which removes
-    the errors-in-variables bias the refits reproduce), ``noise`` and ``elapsed_s``. Coverage
-    measured on synthetic specimens: ``examples/calibration_coverage.py``, docs/calibration.md.
+    estimate), ``estimate`` (the bias-corrected estimate ``theta - bias``) and ``ci95`` (around
+    it: ``theta - bias -+ t(0.975, n-1) se``, which removes the errors-in-variables bias the
+    refits reproduce; the raw fit ``theta`` may lie outside it), ``noise`` and ``elapsed_s``.
+    Coverage measured on synthetic specimens: ``examples/calibration_coverage.py``,
+    docs/calibration.md.
     ``progress``: a tqdm bar of the refits on stderr (only where stderr is a terminal)."""
     from tqdm import tqdm
 
@@ -454,7 +460,7 @@ def parametric_bootstrap(record: Record, res: FitResult, prepared: Record, n: in
             continue
         est.append([b.params[k] for k in res.names])
     out: dict[str, Any] = {"n": int(n), "seed": int(seed), "failed": failed, "noise": sig,
-                           "se": {}, "bias": {}, "ci95": {}}
+                           "se": {}, "bias": {}, "estimate": {}, "ci95": {}}
     if len(est) >= 2:
         from scipy.stats import t as student_t
 
@@ -466,6 +472,7 @@ def parametric_bootstrap(record: Record, res: FitResult, prepared: Record, n: in
             bias = float(np.mean(e[:, j]) - th)
             out["se"][k] = se
             out["bias"][k] = bias
+            out["estimate"][k] = th - bias  # the bias-corrected estimate, the interval's centre
             out["ci95"][k] = (th - bias - tq * se, th - bias + tq * se)
     out["elapsed_s"] = time.perf_counter() - t0
     return out

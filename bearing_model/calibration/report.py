@@ -209,9 +209,10 @@ def _html(spec: BearingSpec, cal: dict[str, Any], files: dict[str, str], rmse: f
         boot = cal.get("bootstrap") or {}
         bse = boot.get("se", {}).get(n)
         bci = boot.get("ci95", {}).get(n, [None, None])
+        best = boot.get("estimate", {}).get(n)
         rows.append(f"<tr><td>{e(param_label(n))}</td><td>{_fmt(v)}</td><td>{_fmt(se, '.3g')}</td>"
-                    f"<td>{_fmt(ci[0])} .. {_fmt(ci[1])}</td><td>{_fmt(bse, '.3g')}</td>"
-                    f"<td>{_fmt(bci[0])} .. {_fmt(bci[1])}</td>"
+                    f"<td>{_fmt(ci[0])} .. {_fmt(ci[1])}</td><td>{_fmt(best)}</td>"
+                    f"<td>{_fmt(bse, '.3g')}</td><td>{_fmt(bci[0])} .. {_fmt(bci[1])}</td>"
                     f"<td>{e(idv.get('verdict', '-'))}</td>"
                     f"<td>{e(idv.get('reason', ''))}</td></tr>")
     ring_rows = "".join(
@@ -276,8 +277,9 @@ figure {{display: inline-block; margin: 4px; width: 48%}} img {{width: 100%}}
  {e(str(cal.get('message', '')))}) &middot; {e(comp_txt)}</p>
 <p><b>Per-cycle friction:</b> {e(drift_txt or '-')}</p>
 <h2>Fitted parameters</h2>
-<table><tr><th>parameter</th><th>value</th><th>std. error</th><th>95 % CI</th>
-<th>bootstrap std. error</th><th>bootstrap 95 % CI</th><th>verdict</th>
+<table><tr><th>parameter</th><th>value (the fit)</th><th>std. error</th><th>95 % CI</th>
+<th>bias-corrected (bootstrap)</th><th>bootstrap std. error</th>
+<th>bootstrap 95 % CI (around the bias-corrected value)</th><th>verdict</th>
 <th>reason</th></tr>{''.join(rows)}</table>
 <h2>Calibrated rings</h2>
 <table><tr><th>ring (1 = centre)</th><th>outer radius [m]</th><th>friction</th></tr>{ring_rows}

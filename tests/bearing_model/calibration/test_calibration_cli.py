@@ -213,3 +213,27 @@ def test_bootstrap_shows_progress_on_a_terminal_only(tmp_path, log_path):
     piped = subprocess.run([*cmd, str(tmp_path / "pipe.json")], capture_output=True, text=True,
                            timeout=300, check=False)
     assert piped.returncode == 0 and "bootstrap refits" not in piped.stderr, piped.stderr
+
+
+def test_bootstrap_prints_the_bias_corrected_estimate_its_interval_contains(tmp_path, log_path,
+                                                                            capsys):
+    """The bootstrap interval is centred on the bias-corrected estimate (raw fit minus the
+    refits' mean bias), so the summary, the bearing file and the report print that estimate
+    beside it, labelled so, with the raw fit on its own line (issue 29 item 4)."""
+    import re
+
+    out = tmp_path / "b.json"
+    assert main(["calibrate", str(log_path), "--out", str(out), "--bootstrap", "5", "--seed",
+                 "2", "--report", str(tmp_path / "rep")]) == 0
+    text = capsys.readouterr().out
+    cal = json.loads(out.read_text())["calibration"]
+    boot = cal["bootstrap"]
+    for name, raw in cal["params"].items():
+        est, (lo, hi) = boot["estimate"][name], boot["ci95"][name]
+        assert est == pytest.approx(raw - boot["bias"][name], rel=1e-12)
+        assert lo <= est <= hi
+    printed = re.findall(r"bias-corrected\s+= (\S+) \+- \S+ \(95% CI (\S+) \.\. (\S+), "
+                         r"bootstrap\)", text)
+    assert len(printed) == len(cal["params"])
+    assert all(float(lo) <= float(v) <= float(hi) for v, lo, hi in printed)
+    assert "bias-corrected (bootstrap)" in (tmp_path / "rep" / "index.html").read_text()
