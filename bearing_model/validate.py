@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 from .errors import InputError, VFSError
 
@@ -291,7 +291,40 @@ def plausible_options(args: Any, checks: Mapping[str, Plausible], *,
 
 
 def _at(t: Any, k: int) -> str:
-    return f" at row {k + 1} (t = {_g(float(t[k]))} s)"
+    return _at_row(k, float(t[k]))
+
+
+def _at_row(k: int, tk: float) -> str:
+    return f" at row {k + 1} (t = {_g(tk)} s)"
+
+
+class Peak:
+    """The largest of a column's magnitudes, its first row (0-based) and time, gathered over
+    the chunks of a history (:meth:`update`) as ``numpy.argmax`` finds it in the whole."""
+
+    __slots__ = ("row", "t", "value")
+
+    def __init__(self) -> None:
+        self.value, self.row, self.t = -math.inf, -1, math.nan
+
+    def update(self, t: Any, a: Any, row0: int = 0) -> None:
+        """Magnitudes ``a`` (non-negative) at times ``t`` of the rows after ``row0``."""
+        import numpy as np
+
+        if len(a):
+            k = int(np.argmax(a))  # the first NaN, if any: as in the whole column
+            v = a[k]
+            if self.row < 0 or (self.value == self.value and (v > self.value or v != v)):
+                self.value, self.row, self.t = float(v), row0 + k, float(t[k])
+
+
+def check_peak(peak: Peak, field: str, q: Plausible, *, what: str = "", of: str = "",
+               error: ErrorFactory = input_error) -> None:
+    """:func:`series_peak` of a gathered :class:`Peak` (nothing for no rows or a zero peak)."""
+    if peak.row < 0 or peak.value == 0.0 or q.lo <= peak.value <= q.hi:
+        return
+    raise unusual(q, peak.value, field, label=f"peak {what or '|' + field + '|'} = ",
+                  where=_at_row(peak.row, peak.t) + of, error=error)
 
 
 def series_peak(t: Any, values: Any, field: str, q: Plausible, *, accept: bool = False,
@@ -302,15 +335,11 @@ def series_peak(t: Any, values: Any, field: str, q: Plausible, *, accept: bool =
     --ground-motion gm.csv"``)."""
     import numpy as np
 
-    a = np.abs(np.asarray(values, dtype=float))
-    if accept or a.size == 0:
+    if accept:
         return
-    k = int(np.argmax(a))
-    peak = float(a[k])
-    if peak == 0.0 or q.lo <= peak <= q.hi:
-        return
-    raise unusual(q, peak, field, label=f"peak {what or '|' + field + '|'} = ",
-                  where=_at(t, k) + of, error=error)
+    peak = Peak()
+    peak.update(t, np.abs(np.asarray(values, dtype=float)))
+    check_peak(peak, field, q, what=what, of=of, error=error)
 
 
 def bearing(spec: Any, source: str, *, accept: bool = False,
@@ -365,6 +394,75 @@ def ground_motion(gm: Any, source: str, *, accept: bool = False, scale: float = 
             series_peak(gm.t, a, name, PGA, accept=accept, of=of, error=error)
 
 
+class HistoryPeaks:
+    """What :func:`displacement_history` and :func:`uncovered_warning` check, gathered over a
+    history chunk by chunk (:meth:`update`; the slider speed by :meth:`update_speed`, whose rows
+    may lag): the peaks of ``|u|``, ``|ux|``, ``|uy|`` and the speed, whether ``uy`` moves, and
+    the first rows where the pad is partly or wholly off the outermost ring of radius
+    ``outer_radius`` [m] (pad radius ``pad_radius`` [m])."""
+
+    def __init__(self, outer_radius: float, pad_radius: float) -> None:
+        self.stroke, self.failed = outer_radius - pad_radius, outer_radius + pad_radius
+        self.outer_radius, self.pad_radius = outer_radius, pad_radius
+        self.rows = 0
+        self.r, self.ux, self.uy, self.speed = Peak(), Peak(), Peak(), Peak()
+        self.uy_moves = False
+        self.off: tuple[int, float] | None = None  # first row and time r > stroke
+        self.gone: tuple[int, float] | None = None  # first row and time r >= failed
+
+    def update_r(self, t: Any, r: Any) -> None:
+        """The next rows' times ``t`` and displacement magnitudes ``r`` [m]."""
+        import numpy as np
+
+        row0 = self.rows
+        self.r.update(t, r, row0)
+        if self.off is None:
+            i = np.flatnonzero(r > self.stroke)
+            if i.size:
+                self.off = (row0 + int(i[0]), float(t[i[0]]))
+        if self.gone is None:
+            i = np.flatnonzero(r >= self.failed)
+            if i.size:
+                self.gone = (row0 + int(i[0]), float(t[i[0]]))
+        self.rows += len(r)
+
+    def update(self, t: Any, ux: Any, uy: Any) -> None:
+        """The next rows of the history: times ``t`` [s], displacements ``ux``, ``uy`` [m]."""
+        import numpy as np
+
+        row0 = self.rows
+        self.ux.update(t, np.abs(ux), row0)
+        self.uy.update(t, np.abs(uy), row0)
+        self.uy_moves = self.uy_moves or bool(np.any(uy))
+        self.update_r(t, np.hypot(ux, uy))
+
+    def update_speed(self, t: Any, vx: Any, vy: Any, row0: int) -> None:
+        """Slider velocities [m/s] of the rows after ``row0`` (times ``t``)."""
+        import numpy as np
+
+        self.speed.update(t, np.hypot(vx, vy), row0)
+
+    def uncovered(self, then: str, row: bool = True) -> str | None:
+        """The warning of :func:`uncovered_warning` for the rows gathered."""
+        if self.off is None:
+            return None
+
+        def at(j: int, tj: float) -> str:
+            return f"row {j + 1} (t = {_g(tj)} s)" if row else f"t = {_g(tj)} s"
+
+        most = f"most at {at(self.r.row, self.r.t)} (|u| = {_g(self.r.value)} m)"
+        if self.gone is not None:
+            return (f"warning: the pad is wholly off the outermost ring (|u| >= r_n + r0 = "
+                    f"{_g(self.failed)} m: the bearing has failed) from {at(*self.gone)}, "
+                    f"{most}: {then}")
+        return (f"warning: the pad is partly off the outermost ring (|u| > r_n - r0 = "
+                f"{_g(self.stroke)} m) from {at(*self.off)}, {most}: {then}")
+
+
+#: what :func:`displacement_history` says was done about a pad partly off the rings
+UNCOVERED_COMPUTED = "computed, the uncovered fraction is column 'uncovered'"
+
+
 def displacement_history(
     t: Any, ux: Any, uy: Any, R: float, outer_radius: float, pad_radius: float, *,
     accept: bool = False, source: str = "", error: ErrorFactory = input_error,
@@ -374,19 +472,37 @@ def displacement_history(
     radius ``R`` is an error naming the row, the time and the likely unit (``--accept-unusual``
     does not accept it); a peak below :data:`DISPLACEMENT` and a peak slider velocity above
     :data:`VELOCITY` are unusual. Returns a one-line warning when the pad is partly off the
-    outermost ring (computed; column ``uncovered``), else None."""
+    outermost ring (computed; column ``uncovered``), else None. A history read in chunks:
+    :class:`HistoryPeaks` and :func:`check_history_peaks`."""
+    hp = _history_peaks(t, ux, uy, outer_radius, pad_radius, accept)
+    return check_history_peaks(hp, R, accept=accept, source=source, error=error)
+
+
+def _history_peaks(t: Any, ux: Any, uy: Any, outer_radius: float, pad_radius: float,
+                   accept: bool) -> HistoryPeaks:
+    """The :class:`HistoryPeaks` of a whole history (the speed only where it is checked)."""
     import numpy as np
+
+    from .differences import history_derivative
 
     t = np.asarray(t, dtype=float)
     ux = np.asarray(ux, dtype=float)
     uy = np.zeros_like(ux) if uy is None else np.asarray(uy, dtype=float)
-    if ux.size == 0:
+    hp = HistoryPeaks(outer_radius, pad_radius)
+    hp.update(t, ux, uy)
+    if t.size > 1 and not accept:
+        hp.update_speed(t, history_derivative(t, ux), history_derivative(t, uy), 0)
+    return hp
+
+
+def check_history_peaks(hp: HistoryPeaks, R: float, *, accept: bool = False, source: str = "",
+                        error: ErrorFactory = input_error) -> str | None:
+    """:func:`displacement_history` of the gathered :class:`HistoryPeaks` of a history."""
+    if hp.rows == 0:
         return None
-    r = np.hypot(ux, uy)
-    field = "ux,uy" if np.any(uy) else "ux"
-    k = int(np.argmax(r))
-    peak = float(r[k])
-    failed = outer_radius + pad_radius
+    field = "ux,uy" if hp.uy_moves else "ux"
+    peak = hp.r.value
+    failed = hp.failed
     limit = min(failed, R)
     of = f" of {source}" if source else ""
     if peak >= limit:
@@ -395,19 +511,16 @@ def displacement_history(
                f"is outside the sliding surface (|u| >= R = {_g(R)} m)")
         hint = ("in mm? divide by 1000" if peak / 100 >= limit > peak / 1000 else
                 "in cm or mm? divide by 100 or 1000" if peak / 100 < limit else "")
-        raise error(field, f"|u| = {_g(peak)} m{_at(t, k)}{of} {why}"
+        raise error(field, f"|u| = {_g(peak)} m{_at_row(hp.r.row, hp.r.t)}{of} {why}"
                     + (f": {hint}" if hint else ""))
     if not accept:
-        for name, c in (("ux", ux), ("uy", uy)):
-            if 0.0 < float(np.max(np.abs(c))) < DISPLACEMENT.lo:
-                series_peak(t, c, name, DISPLACEMENT, of=of, error=error)
-        if t.size > 1:
-            edge: Literal[1, 2] = 2 if t.size > 2 else 1
-            v = np.hypot(np.gradient(ux, t, edge_order=edge), np.gradient(uy, t, edge_order=edge))
-            series_peak(t, v, f"t,{field}", VELOCITY, what="slider speed",
-                        of=of + " (from its t and u)", error=error)
-    return uncovered_warning(t, r, outer_radius, pad_radius,
-                             "computed, the uncovered fraction is column 'uncovered'")
+        for name, c in (("ux", hp.ux), ("uy", hp.uy)):
+            if 0.0 < c.value < DISPLACEMENT.lo:
+                check_peak(c, name, DISPLACEMENT, of=of, error=error)
+        if hp.rows > 1:
+            check_peak(hp.speed, f"t,{field}", VELOCITY, what="slider speed",
+                       of=of + " (from its t and u)", error=error)
+    return hp.uncovered(UNCOVERED_COMPUTED)
 
 
 def history(t: Any, ux: Any, uy: Any, W: Any, spec: Any, source: str, *, accept: bool = False,
@@ -417,18 +530,30 @@ def history(t: Any, ux: Any, uy: Any, W: Any, spec: Any, source: str, *, accept:
     against :data:`LOAD`, then :func:`displacement_history` (the pad off the rings, the
     displacement and speed ranges); ``source`` names it (``--history h.csv``). A history the
     element refuses anyway (non-finite values, time not increasing) is left to it to name.
-    Returns the one-line warning of a partly uncovered pad, else None."""
+    Returns the one-line warning of a partly uncovered pad, else None. A history read in
+    chunks: :class:`HistoryPeaks`, :class:`Peak` and :func:`check_history`."""
     import numpy as np
 
     t = np.asarray(t, dtype=float)
     arrays = [np.asarray(a, dtype=float) for a in (t, ux, uy, W) if a is not None]
     if not (all(np.all(np.isfinite(a)) for a in arrays) and np.all(np.diff(t) > 0)):
         return None
+    w_peak = None
     if W is not None:
-        series_peak(t, W, "W", LOAD, accept=accept, of=f" of {source}", error=error)
-    return displacement_history(t, ux, uy, spec.radius_of_curvature,
-                                spec.rings[-1].outer_radius, spec.pad_radius, accept=accept,
-                                source=source, error=error)
+        w_peak = Peak()
+        w_peak.update(t, np.abs(np.asarray(W, dtype=float)))
+    hp = _history_peaks(t, ux, uy, spec.rings[-1].outer_radius, spec.pad_radius, accept)
+    return check_history(w_peak, hp, spec, source, accept=accept, error=error)
+
+
+def check_history(w_peak: Peak | None, hp: HistoryPeaks, spec: Any, source: str, *,
+                  accept: bool = False, error: ErrorFactory = input_error) -> str | None:
+    """:func:`history` of the gathered peaks of a history (``w_peak``: of ``|W|``, None
+    without a W column) whose time increases."""
+    if w_peak is not None and not accept:
+        check_peak(w_peak, "W", LOAD, of=f" of {source}", error=error)
+    return check_history_peaks(hp, spec.radius_of_curvature, accept=accept, source=source,
+                               error=error)
 
 
 def uncovered_warning(t: Any, r: Any, outer_radius: float, pad_radius: float, then: str,
@@ -439,34 +564,16 @@ def uncovered_warning(t: Any, r: Any, outer_radius: float, pad_radius: float, th
     the pad stays on the rings."""
     import numpy as np
 
-    r = np.asarray(r, dtype=float)
-    stroke = outer_radius - pad_radius
-    off = np.nonzero(r > stroke)[0]
-    if not off.size:
-        return None
-    i, k = int(off[0]), int(np.argmax(r))
-
-    def at(j: int) -> str:
-        return (f"row {j + 1} (t = {_g(float(t[j]))} s)" if row else
-                f"t = {_g(float(t[j]))} s")
-
-    failed = outer_radius + pad_radius
-    gone = np.nonzero(r >= failed)[0]
-    if gone.size:
-        j = int(gone[0])
-        return (f"warning: the pad is wholly off the outermost ring (|u| >= r_n + r0 = "
-                f"{_g(failed)} m: the bearing has failed) from {at(j)}, most at {at(k)} "
-                f"(|u| = {_g(float(r[k]))} m): {then}")
-    return (f"warning: the pad is partly off the outermost ring (|u| > r_n - r0 = "
-            f"{_g(stroke)} m) from {at(i)}, most at {at(k)} (|u| = {_g(float(r[k]))} m): "
-            f"{then}")
+    hp = HistoryPeaks(outer_radius, pad_radius)
+    hp.update_r(np.asarray(t, dtype=float), np.asarray(r, dtype=float))
+    return hp.uncovered(then, row)
 
 
 __all__ = ["ACCEPT", "BEARING_RADIUS", "DAMPING_PERCENT", "DESIGN_DISPLACEMENT", "DISPLACEMENT",
-           "LOAD", "MAX_LOAD", "MAX_SAMPLES", "PERIOD", "PGA", "PRESSURE", "SPECTRAL_G",
-           "SPEED_THRESHOLD", "STIFFNESS", "STORY_HEIGHT", "TEMPERATURE", "VELOCITY",
-           "ErrorFactory", "Plausible", "closest",
-           "bearing", "count", "displacement_history", "ground_motion", "history", "input_error",
-           "key_number",
+           "HistoryPeaks", "LOAD", "MAX_LOAD", "MAX_SAMPLES", "PERIOD", "PGA", "PRESSURE", "Peak",
+           "SPECTRAL_G", "SPEED_THRESHOLD", "STIFFNESS", "STORY_HEIGHT", "TEMPERATURE",
+           "UNCOVERED_COMPUTED", "VELOCITY", "ErrorFactory", "Plausible", "check_history",
+           "check_history_peaks", "check_peak", "closest", "bearing", "count",
+           "displacement_history", "ground_motion", "history", "input_error", "key_number",
            "number", "options", "plain", "plausible", "plausible_options", "samples",
            "series_peak", "structure", "uncovered_warning", "unknown_keys", "unusual"]

@@ -10,7 +10,7 @@ import json
 import math
 import os
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +19,7 @@ import numpy as np
 from ..errors import InputError
 from ..validate import MAX_COLUMNS, MAX_SAMPLES, plain
 from .files import (
+    _BOM,
     MAX_DESCRIPTION_BYTES,
     MAX_TEXT_BYTES,
     all_or_nothing,
@@ -114,39 +115,125 @@ def read_csv_columns(
     if len(lines) - 1 > MAX_SAMPLES:
         raise InputError(f"{p}: {len(lines) - 1} data rows, more than the {MAX_SAMPLES} "
                          "accepted")
-    cells = lines[0].split(",")
-    header = canonical_columns(cells, [*required, *optional], p)
-    for name in required:
-        if name not in header:
-            raise InputError(f"{p}: missing column (header is {','.join(c.strip() for c in cells)};"
-                             " accepted names: docs/input-files.md)", field=name)
-    wanted = list(required) + [c for c in optional if c in header]
-    idx = {c: header.index(c) for c in wanted}
-    if len(lines) >= 2:
+    idx = _header_index(p, lines[0], required, optional)
+    if len(lines) < 2:
+        raise InputError(f"{p}: no data rows")
+    return parse_rows(lines[1:], idx, p)
+
+
+def parse_rows(lines: Sequence[str], idx: Mapping[str, int], source: str | os.PathLike[str],
+               row0: int = 0) -> dict[str, np.ndarray]:
+    """The columns ``idx`` (name -> cell index) of CSV data ``lines`` as float arrays; the first
+    non-numeric or non-finite cell is an :class:`InputError` naming ``source``, its row (1-based
+    data row, after ``row0`` rows already read) and column."""
+    if lines:
         # fast path: numpy parses a clean table; any problem falls back to the cell-by-cell
         # scan below, which names the row and column
         try:
             with np.errstate(all="ignore"):
-                data = np.loadtxt(lines[1:], delimiter=",", ndmin=2, usecols=list(idx.values()))
-            if data.shape[0] == len(lines) - 1 and np.all(np.isfinite(data)):
+                data = np.loadtxt(lines, delimiter=",", ndmin=2, usecols=list(idx.values()))
+            if data.shape[0] == len(lines) and np.all(np.isfinite(data)):
                 return {c: data[:, j].copy() for j, c in enumerate(idx)}
         except ValueError:
             pass
-    out = {c: np.empty(len(lines) - 1) for c in wanted}
-    for row, line in enumerate(lines[1:], start=1):
+    out = {c: np.empty(len(lines)) for c in idx}
+    for row, line in enumerate(lines, start=row0 + 1):
         cells = line.split(",")
         for c, j in idx.items():
             try:
                 val = float(cells[j])
             except (IndexError, ValueError):
                 cell = cells[j].strip() if j < len(cells) else ""
-                raise InputError(f"{p}: not a number: '{cell}'", row=row, field=c) from None
+                raise InputError(f"{source}: not a number: '{cell}'", row=row, field=c) from None
             if not math.isfinite(val):
-                raise InputError(f"{p}: value is {plain(val)}", row=row, field=c)
-            out[c][row - 1] = val
-    if len(lines) < 2:
-        raise InputError(f"{p}: no data rows")
+                raise InputError(f"{source}: value is {plain(val)}", row=row, field=c)
+            out[c][row - row0 - 1] = val
     return out
+
+
+def _header_index(p: Path, first: str, required: Sequence[str], optional: Sequence[str]
+                  ) -> dict[str, int]:
+    cells = first.split(",")
+    header = canonical_columns(cells, [*required, *optional], p)
+    for name in required:
+        if name not in header:
+            raise InputError(f"{p}: missing column (header is {','.join(c.strip() for c in cells)};"
+                             " accepted names: docs/input-files.md)", field=name)
+    wanted = list(required) + [c for c in optional if c in header]
+    return {c: header.index(c) for c in wanted}
+
+
+#: rows of a chunk of :func:`iter_csv_columns` (about 10 MB of arrays and text a chunk)
+CHUNK_ROWS = 65536
+
+
+def iter_csv_columns(
+    path: str | os.PathLike[str], required: Sequence[str], optional: Sequence[str] = (),
+    chunk_rows: int = CHUNK_ROWS,
+) -> Iterator[dict[str, np.ndarray]]:
+    """:func:`read_csv_columns` in chunks of ``chunk_rows`` rows, in bounded memory: the same
+    columns, values and errors (rows counted from the file's first data row), without the
+    limits on the file's size and rows that the whole-array reader needs. The file is read as
+    it is iterated; the header is checked at the first ``next()``."""
+    p = Path(path)
+    lines = iter_data_lines(p)
+    first = next(lines, None)
+    if first is None:
+        raise InputError(f"{p}: empty file")
+    idx = _header_index(p, first, required, optional)
+    block: list[str] = []
+    rows = 0
+    for line in lines:
+        block.append(line)
+        if len(block) >= chunk_rows:
+            yield parse_rows(block, idx, p, rows)
+            rows += len(block)
+            block = []
+    if block or not rows:
+        if not block:
+            raise InputError(f"{p}: no data rows")
+        yield parse_rows(block, idx, p, rows)
+
+
+def _kept(line: str) -> bool:
+    """A line of a text table that holds data: not blank, not a ``#`` comment."""
+    return bool(line.strip()) and not line.lstrip().startswith("#")
+
+
+def iter_data_lines(path: str | os.PathLike[str], block: int = 1 << 22) -> Iterator[str]:
+    """The lines :func:`data_lines` returns, read ``block`` bytes at a time (no size limit):
+    the same errors for a missing, binary or non-UTF-8 file, raised when the iteration reaches
+    the offending byte."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{p}: is a directory, not a file")
+    try:
+        fh = open(p, "rb")
+    except FileNotFoundError as exc:
+        raise InputError(f"file not found: {p}") from exc
+    with fh:
+        pos, text_pos, rest = 0, 0, b""  # file bytes read; text bytes before ``rest`` (no BOM)
+        while True:
+            data = fh.read(block)
+            nul = data.find(b"\0")
+            if nul >= 0:
+                raise InputError(f"{p}: not a text file (binary data: a NUL byte at offset "
+                                 f"{pos + nul})")
+            pos += len(data)
+            if pos == len(data) and data.startswith(_BOM):
+                data = data[len(_BOM):]
+            buf = rest + data
+            cut = buf.rfind(b"\n") + 1 if data else len(buf)
+            done, rest = buf[:cut], buf[cut:]
+            try:
+                text = done.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise InputError(f"{p}: not a UTF-8 text file (byte 0x{done[exc.start]:02x} "
+                                 f"at offset {text_pos + exc.start})") from None
+            text_pos += len(done)
+            yield from (ln for ln in text.splitlines() if _kept(ln))
+            if not data:
+                return
 
 
 def data_lines(path: str | os.PathLike[str]) -> list[str]:
@@ -157,7 +244,7 @@ def data_lines(path: str | os.PathLike[str]) -> list[str]:
         text = read_text(p, MAX_TEXT_BYTES)
     except FileNotFoundError as exc:
         raise InputError(f"file not found: {p}") from exc
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    lines = [ln for ln in text.splitlines() if _kept(ln)]
     if not lines:
         raise InputError(f"{p}: empty file")
     return lines
@@ -234,21 +321,27 @@ def check_time(t: np.ndarray, field: str = "t") -> None:
 def write_csv(path: str | os.PathLike[str], columns: Mapping[str, np.ndarray],
               fmt: str = "%.10g") -> None:
     """Write equal-length columns to a headed CSV, atomically (``fmt`` per value: ``%.10g``
-    precision, ``%.17g`` for every bit of a double)."""
-    names = list(columns)
-    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
-    row = ",".join([fmt] * len(names)) + "\n"
+    precision, ``%.17g`` for every bit of a double). A table written in chunks:
+    :func:`write_csv_rows` into an :func:`atomic_write` after the header line."""
     with atomic_write(path) as fh:
-        fh.write(",".join(names) + "\n")
-        block = 20000  # one formatting operation per block of rows (much faster than savetxt)
-        for i in range(0, len(data), block):
-            chunk = data[i : i + block]
-            fh.write((row * len(chunk)) % tuple(chunk.ravel()))
+        fh.write(",".join(columns) + "\n")
+        write_csv_rows(fh, columns, fmt)
+
+
+def write_csv_rows(fh: Any, columns: Mapping[str, np.ndarray], fmt: str = "%.10g") -> None:
+    """The rows of equal-length ``columns`` (in their order) as CSV lines into ``fh``."""
+    data = np.column_stack([np.asarray(c, dtype=float) for c in columns.values()])
+    row = ",".join([fmt] * len(columns)) + "\n"
+    block = 20000  # one formatting operation per block of rows (much faster than savetxt)
+    for i in range(0, len(data), block):
+        chunk = data[i : i + block]
+        fh.write((row * len(chunk)) % tuple(chunk.ravel()))
 
 
 __all__ = [
     "CSV_ALIASES", "FIGURE_DPI", "MAX_DESCRIPTION_BYTES", "MAX_NESTING", "MAX_TEXT_BYTES",
     "all_or_nothing", "atomic_write", "canonical_columns", "check_paths", "check_time",
     "command_outputs", "data_lines", "in_file", "load_json_or_toml", "read_bytes",
-    "read_csv_columns", "read_text", "same_file", "save_figure", "write_csv", "wrote",
+    "iter_csv_columns", "iter_data_lines", "parse_rows", "read_csv_columns", "read_text",
+    "same_file", "save_figure", "write_csv", "write_csv_rows", "wrote",
 ]
