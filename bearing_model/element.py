@@ -270,23 +270,34 @@ def replay_temperature(
     taking every moving row with N > 0 as sliding (the analysis EDP ``peak_temperature``; the
     element's own state is exact, this replay ignores sub-steps and sticking). None without
     frictional heating."""
+
+    if p.heat is None:
+        return None
+    return replay_temperature_rows(p, dt, ux, uy, vx, vy, N, State(law=p.law0), True)[0]
+
+
+def replay_temperature_rows(
+    p: Params, dt: float, ux: Any, uy: Any, vx: Any, vy: Any, N: Any, st: State, first: bool
+) -> tuple[Any, State]:
+    """:func:`replay_temperature` of the next rows of a history replayed in chunks, from the
+    state ``st`` the rows before left (``State(law=p.law0)`` and ``first`` for the first rows):
+    their temperatures [degC] and the state after them (a bearing with frictional heating)."""
     import numpy as np
 
     heat = p.heat
-    if heat is None:
-        return None
+    assert heat is not None
     n = len(ux)
     out = np.empty(n)
-    st = State(law=p.law0)
     r = np.hypot(ux, uy).tolist()
     sp = np.hypot(vx, vy).tolist()
     nn = np.asarray(N, dtype=float).tolist()
     for i in range(n):
         temp = st.temperature(p)
-        law = _heated(p, st, nn[i] > 0.0, r[i], sp[i], nn[i], temp, dt if i else 0.0)
+        law = _heated(p, st, nn[i] > 0.0, r[i], sp[i], nn[i], temp,
+                      dt if i or not first else 0.0)
         st = State(law=law)
         out[i] = heat.temperature0 + law[0]
-    return out
+    return out, st
 
 
 def trial(

@@ -34,13 +34,14 @@ from .. import fast
 from ..bearing import VFSBearing
 from ..element import State
 from ..errors import ConvergenceError, InputError
-from ..fast import CParams, CState
+from ..fast import CParams, CResponse, CState
 from ..units import G
 from .integrator import fail
 
-__all__ = ["BatchResult", "RigidJob", "applicable", "available", "rigid", "run_batch", "stick"]
+__all__ = ["BatchResult", "Carry", "RigidJob", "applicable", "available", "rigid", "run_batch",
+           "stick"]
 
-ABI_VERSION = 1
+ABI_VERSION = 2
 MODEL_RIGID_X, MODEL_RIGID_XY, MODEL_RIGID_XYZ, MODEL_STICK = 1, 2, 3, 4
 OK, ERR_ELEMENT, ERR_CONVERGENCE, ERR_INPUT, ERR_MEMORY, ERR_SINGULAR = 0, 1, 2, 3, 4, 5
 #: deepest sub-division the driver accepts (2^30 sub-steps)
@@ -62,6 +63,11 @@ class CJob(ctypes.Structure):
         ("n", _l),
         *((k, _d) for k in ("dt", "mass", "tol_force", "weight", "gravity")),
         *((k, _PD) for k in ("agx", "agy", "W", "agz", "mdiag", "K", "C", "Kinv")),
+        ("q0", _PD),
+        ("o0", CResponse),
+        ("e0", _d * 3),
+        ("step0", _l),
+        ("q_end", _PD),
     ]
 
 
@@ -93,6 +99,8 @@ class CResult(ctypes.Structure):
         ("pad_", _i),
         *((k, _d) for k in ("max_abs_input", "max_abs_residual", "E_input", "E_bearing",
                             "E_damping", "E_kinetic", "E_strain")),
+        ("o_end", CResponse),
+        ("e_end", _d * 3),
     ]
 
 
@@ -251,6 +259,37 @@ def _finish(el: VFSBearing, job: _Job, r: CResult, lib: Any) -> None:
 
 
 # ------------------------------------------------------------------------------ rigid mass
+class Carry:
+    """Where a chunk of a record analysed in chunks ended (issue 31): the rigid mass's
+    kinematics (``vfs_job.q0``), the element's response and the energies at the chunk's last
+    sample, and the steps run so far; :func:`rigid` reads and updates it."""
+
+    __slots__ = ("e", "o", "q", "steps")
+
+    def __init__(self) -> None:
+        self.q: np.ndarray | None = None  # None: start at rest
+        self.o = CResponse()
+        self.e = (0.0, 0.0, 0.0)
+        self.steps = 0
+
+    def start(self, job: _Job) -> None:
+        q_end = np.zeros(9)
+        job.keep.append(q_end)
+        job.c.q_end = _ptr(q_end)
+        if self.q is not None:
+            job.keep.append(self.q)
+            job.c.q0 = _ptr(self.q)
+            job.c.o0 = self.o
+            job.c.e0 = (_d * 3)(*self.e)
+            job.c.step0 = self.steps
+        self.q = q_end
+
+    def end(self, r: CResult, n: int) -> None:
+        self.o = CResponse.from_buffer_copy(r.o_end)
+        self.e = tuple(r.e_end)
+        self.steps += n - 1
+
+
 def rigid(
     el: VFSBearing,
     m: float,
@@ -266,9 +305,13 @@ def rigid(
     use_w: bool,
     agz: np.ndarray | None = None,
     lib: Any = None,
+    carry: Carry | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """:func:`.rigid.rigid_loop` on the compiled driver (same arguments without the progress
-    callback and the per-step energy, which a VFS element does not use; same results)."""
+    callback and the per-step energy, which a VFS element does not use; same results).
+    ``carry``: a record analysed in chunks (:class:`Carry`): the arrays' first sample is the
+    previous chunk's last, the run resumes where that one ended, and ``carry`` is updated to
+    where this one ends (the element's state is ``el``'s, as always)."""
     from .rigid import rigid_histories
 
     lib = _library(lib)
@@ -282,12 +325,16 @@ def rigid(
               "agz": _arr(agz) if vertical else None}
     job = _Job(el, model, nb, n, dt, tolF, max_iter, max_sub, on_failure, weight, arrays)
     job.c.mass = m
+    if carry is not None:
+        carry.start(job)
     names = ["ux", "vx", "ax", "Fx", "N", "mu", "E_input", "E_bearing"]
     names += ["uy", "vy", "ay", "Fy"] if bi else []
     names += ["uz", "vz", "W"] if vertical else []
     cols = {k: np.zeros(n) for k in names}
     r = _run(job, cols, lib)
     _finish(el, job, r, lib)
+    if carry is not None:
+        carry.end(r, n)
     stats = _stats(r, n)
     stats["solve_time_s"] = job.solve_s  # the C call alone
     return rigid_histories(el, m, nb, cols, Wh, False, bi, vertical), stats

@@ -55,6 +55,7 @@ from .structure import Structure
 
 __all__ = [
     "AnalysisResult",
+    "AnalysisStream",
     "MultilinearBearing",
     "run_analysis",
     "rigid_mass",
@@ -138,63 +139,138 @@ class AnalysisResult:
         return {"edp": self.edp, "energy": self.energy, "stats": self.stats, "meta": self.meta}
 
 
+class _Peaks:
+    """What :func:`_edps` needs of the histories, gathered chunk by chunk (:meth:`update`):
+    running maxima and minima, the first row of the peak displacement, the last row."""
+
+    def __init__(self, n_floors: int) -> None:
+        self.n_floors = n_floors
+        self.peak, self.t_peak = -math.inf, math.nan
+        self.px = self.py = self.V = self.T = -math.inf
+        self.N = math.inf
+        self.last = (math.nan, math.nan, math.nan)  # r, ux, uy of the last row
+        self.uplift = False
+        self.pfa = [-math.inf] * (n_floors + 1)
+        self.pisd = [-math.inf] * n_floors
+        self.heats = False
+
+    def update(self, h: Mapping[str, np.ndarray]) -> None:
+        if not len(h["ux"]):
+            return
+        r = np.hypot(h["ux"], h["uy"])
+        ipk = int(np.argmax(r))
+        if r[ipk] > self.peak:
+            self.peak, self.t_peak = float(r[ipk]), float(h["t"][ipk])
+        self.last = (float(r[-1]), float(h["ux"][-1]), float(h["uy"][-1]))
+        self.px = max(self.px, float(np.max(np.abs(h["ux"]))))
+        self.py = max(self.py, float(np.max(np.abs(h["uy"]))))
+        self.V = max(self.V, float(np.max(np.hypot(h["Vx"], h["Vy"]))))
+        self.N = min(self.N, float(np.min(h["N"])))
+        self.uplift = self.uplift or bool(np.any(h["N"] <= 0.0))
+        if "temperature" in h:
+            self.heats = True
+            self.T = max(self.T, float(np.max(h["temperature"])))
+        if self.n_floors > 0:
+            for i in range(self.n_floors + 1):
+                self.pfa[i] = max(self.pfa[i], float(np.max(np.hypot(h[f"a_floor{i}_x"],
+                                                                     h[f"a_floor{i}_y"]))))
+            for i in range(1, self.n_floors + 1):
+                dx = h[f"u_floor{i}_x"] - h[f"u_floor{i - 1}_x"]
+                dy = h[f"u_floor{i}_y"] - h[f"u_floor{i - 1}_y"]
+                self.pisd[i - 1] = max(self.pisd[i - 1], float(np.max(np.hypot(dx, dy))))
+        else:
+            ax = h["ax"] + h["ag_x"]
+            ay = h["ay"] + h["ag_y"]
+            self.pfa[0] = max(self.pfa[0], float(np.max(np.hypot(ax, ay))))
+
+    def edps(self, W_total: float, heights: tuple[float, ...] | None) -> dict[str, Any]:
+        peak, (resid, rx, ry) = self.peak, self.last
+        e: dict[str, Any] = {
+            "peak_displacement": peak,
+            "peak_displacement_time": self.t_peak,
+            "peak_displacement_x": self.px,
+            "peak_displacement_y": self.py,
+            "residual_displacement": resid,
+            "residual_displacement_x": rx,
+            "residual_displacement_y": ry,
+            "residual_over_peak": resid / peak if peak > 0 else 0.0,
+            "peak_base_shear": self.V,
+            "peak_base_shear_over_weight": self.V / W_total,
+            "min_normal_force": self.N,
+            "uplift": self.uplift,
+        }
+        if self.heats:  # frictional heating (ptv): the sliding surface's peak [degC]
+            e["peak_temperature"] = self.T
+        if self.n_floors > 0:
+            e["peak_floor_acceleration"] = list(self.pfa)  # levels 0 .. n, absolute, m/s^2
+            e["peak_interstory_drift"] = list(self.pisd)  # stories 1..n, m
+            if heights is not None:
+                e["peak_interstory_drift_ratio"] = [d / hh for d, hh in
+                                                    zip(self.pisd, heights, strict=False)]
+        else:
+            e["peak_floor_acceleration"] = [self.pfa[0]]
+            e["peak_interstory_drift"] = []
+        return e
+
+
 def _edps(
     h: dict[str, np.ndarray], W_total: float, n_floors: int, heights: tuple[float, ...] | None
 ) -> dict[str, Any]:
-    r = np.hypot(h["ux"], h["uy"])
-    ipk = int(np.argmax(r))
-    peak = float(r[ipk])
-    resid = float(r[-1])
-    V = np.hypot(h["Vx"], h["Vy"])
-    e: dict[str, Any] = {
-        "peak_displacement": peak,
-        "peak_displacement_time": float(h["t"][ipk]),
-        "peak_displacement_x": float(np.max(np.abs(h["ux"]))),
-        "peak_displacement_y": float(np.max(np.abs(h["uy"]))),
-        "residual_displacement": resid,
-        "residual_displacement_x": float(h["ux"][-1]),
-        "residual_displacement_y": float(h["uy"][-1]),
-        "residual_over_peak": resid / peak if peak > 0 else 0.0,
-        "peak_base_shear": float(np.max(V)),
-        "peak_base_shear_over_weight": float(np.max(V)) / W_total,
-        "min_normal_force": float(np.min(h["N"])),
-        "uplift": bool(np.any(h["N"] <= 0.0)),
-    }
-    if "temperature" in h:  # frictional heating (ptv): the sliding surface's peak [degC]
-        e["peak_temperature"] = float(np.max(h["temperature"]))
-    if n_floors > 0:
-        pfa, pisd, pisd_ratio = [], [], []
-        for i in range(n_floors + 1):
-            pfa.append(float(np.max(np.hypot(h[f"a_floor{i}_x"], h[f"a_floor{i}_y"]))))
-        for i in range(1, n_floors + 1):
-            dx = h[f"u_floor{i}_x"] - h[f"u_floor{i - 1}_x"]
-            dy = h[f"u_floor{i}_y"] - h[f"u_floor{i - 1}_y"]
-            d = float(np.max(np.hypot(dx, dy)))
-            pisd.append(d)
-            if heights is not None:
-                pisd_ratio.append(d / heights[i - 1])
-        e["peak_floor_acceleration"] = pfa  # levels 0 (isolation slab) .. n, absolute, m/s^2
-        e["peak_interstory_drift"] = pisd  # stories 1..n, m
-        if heights is not None:
-            e["peak_interstory_drift_ratio"] = pisd_ratio
-    else:
-        ax = h["ax"] + h["ag_x"]
-        ay = h["ay"] + h["ag_y"]
-        e["peak_floor_acceleration"] = [float(np.max(np.hypot(ax, ay)))]
-        e["peak_interstory_drift"] = []
-    return e
+    g = _Peaks(n_floors)
+    g.update(h)
+    return g.edps(W_total, heights)
 
 
-def _temperature(el: Any, dt: float, hist: dict[str, np.ndarray]) -> None:
-    """The surface temperature history [degC] of a heating bearing (a ``ptv`` law), replayed
-    along the recorded history (:func:`bearing_model.element.replay_temperature`)."""
-    from ..element import Params, replay_temperature
+class _Energy:
+    """The energy summary of :func:`run_analysis`, gathered chunk by chunk: the last row of
+    every ``E_*`` history, the peaks of |E_input| and |E_residual|."""
+
+    def __init__(self) -> None:
+        self.last: dict[str, float] = {}
+        self.input_max = self.residual_max = 0.0
+
+    def update(self, h: Mapping[str, np.ndarray]) -> None:
+        if not len(h["E_input"]):
+            return
+        self.last = {k: float(h[k][-1]) for k in h if k.startswith("E_")}
+        self.input_max = max(self.input_max, float(np.max(np.abs(h["E_input"]))))
+        self.residual_max = max(self.residual_max, float(np.max(np.abs(h["E_residual"]))))
+
+    def summary(self) -> dict[str, Any]:
+        E: dict[str, Any] = dict(self.last)
+        Ein_max = self.input_max
+        E["residual_over_input"] = (float(self.residual_max / Ein_max) if Ein_max > 0
+                                    else 0.0)
+        E["balance_ok"] = bool(E["residual_over_input"] < 0.01)
+        return E
+
+
+class _Replay:
+    """The surface temperature of a heating bearing (a ``ptv`` law) replayed along the recorded
+    histories, chunk after chunk (:func:`bearing_model.element.replay_temperature`)."""
+
+    def __init__(self, p: Any) -> None:
+        from ..element import State
+
+        self.p, self.state, self.first = p, State(law=p.law0), True
+
+    def rows(self, dt: float, h: Mapping[str, np.ndarray]) -> np.ndarray:
+        from ..element import replay_temperature_rows
+
+        out, self.state = replay_temperature_rows(self.p, dt, h["ux"], h["uy"], h["vx"],
+                                                  h["vy"], h["N"], self.state, self.first)
+        self.first = False
+        return out  # type: ignore[no-any-return]
+
+
+def _temperature(el: Any) -> _Replay | None:
+    """The replay of a heating bearing's temperature, or None (no frictional heating)."""
+    from ..element import Params
 
     p = getattr(el, "params", None)
     if not isinstance(p, Params) or p.heat is None:
-        return
-    hist["temperature"] = replay_temperature(p, dt, hist["ux"], hist["uy"], hist["vx"],
-                                             hist["vy"], hist["N"])
+        return None
+    return _Replay(p)
 
 
 # ------------------------------------------------------------------------------ driver
@@ -202,7 +278,7 @@ def _check_options(gm: Any, weight: Any, tol: Any, max_iter: Any, max_subdivisio
     """Options of :func:`run_analysis` (bearing_model.validate), before anything is allocated."""
     from ..validate import MAX_LOAD, count, number
 
-    if not isinstance(gm, GroundMotion):
+    if gm is not None and not isinstance(gm, GroundMotion):
         raise InputError(f"must be a GroundMotion, got {type(gm).__name__}",
                          field="ground_motion")
     if weight is not None:
@@ -297,18 +373,7 @@ def run_analysis(
         Wh = np.full(n, W_b)
         use_w = False
 
-    cb: Callable[[int, int], None] | None = None
-    bar = None
-    if progress is True:
-        try:
-            from tqdm import tqdm
-
-            bar = tqdm(total=n - 1, unit="step", mininterval=0.5, leave=False)
-            cb = lambda i, tot: bar.update(i - bar.n)  # noqa: E731
-        except ImportError:  # pragma: no cover
-            cb = None
-    elif callable(progress):
-        cb = progress
+    cb, close = _progress(progress, n)
 
     t0 = time.perf_counter()
     c0_cpu = time.process_time()
@@ -351,55 +416,185 @@ def run_analysis(
                 max_iter, max_subdivisions, on_failure, cb, stored,
             )  # fmt: skip
     finally:
-        if bar is not None:
-            bar.close()
+        close()
     stats["driver"] = "compiled" if use_c else "python"
     stats["wall_time_s"] = time.perf_counter() - t0
     stats["cpu_time_s"] = time.process_time() - c0_cpu
-    h["t"] = gm.t + float(gm.meta.get("t0", 0.0))  # the record's own time axis
+    hist = _histories(h, gm.t + float(gm.meta.get("t0", 0.0)), agx, agy)  # the record's time
+    temp = _temperature(el)
+    if temp is not None:
+        hist["temperature"] = temp.rows(gm.dt, hist)
+    nf = 0 if structure is None else structure.n_floors
+    peaks, energy = _Peaks(nf), _Energy()
+    peaks.update(hist)
+    energy.update(hist)
+    edp = peaks.edps(W_total, None if structure is None else structure.story_heights)
+    meta = _meta(gm.name, gm.dt, n, W_total, W_b, nb, bi,
+                 "dynamic" if dynamic_z else use_w, structure)
+    return AnalysisResult(hist, edp, energy.summary(), stats, meta)
+
+
+#: the order of the histories of :class:`AnalysisResult` (the others follow)
+_ORDER = ("t", "ux", "uy", "vx", "vy", "ax", "ay", "Fx", "Fy", "Vx", "Vy", "N", "mu", "ag_x",
+          "ag_y")
+
+
+def _histories(h: dict[str, np.ndarray], t: np.ndarray, agx: np.ndarray, agy: np.ndarray
+               ) -> dict[str, np.ndarray]:
+    """A driver's histories with the time and the ground motion, in :data:`_ORDER`."""
+    h["t"] = t
     h["ag_x"] = agx
     h["ag_y"] = agy
-    order = [
-        "t",
-        "ux",
-        "uy",
-        "vx",
-        "vy",
-        "ax",
-        "ay",
-        "Fx",
-        "Fy",
-        "Vx",
-        "Vy",
-        "N",
-        "mu",
-        "ag_x",
-        "ag_y",
-    ]
-    hist = {k: h[k] for k in order}
+    hist = {k: h[k] for k in _ORDER}
     hist.update({k: v for k, v in h.items() if k not in hist})
-    _temperature(el, gm.dt, hist)
+    return hist
+
+
+def _meta(record: str, dt: float, n: int, W_total: float, W_b: float, nb: int, bi: bool,
+          vertical: Any, structure: Structure | None) -> dict[str, Any]:
     nf = 0 if structure is None else structure.n_floors
-    edp = _edps(hist, W_total, nf, None if structure is None else structure.story_heights)
-    E = {k: float(hist[k][-1]) for k in hist if k.startswith("E_")}
-    Ein_max = float(np.max(np.abs(hist["E_input"])))
-    res = hist["E_residual"]
-    E["residual_over_input"] = float(np.max(np.abs(res)) / Ein_max) if Ein_max > 0 else 0.0
-    E["balance_ok"] = bool(E["residual_over_input"] < 0.01)
-    meta = {
-        "record": gm.name,
-        "dt": gm.dt,
+    return {
+        "record": record,
+        "dt": dt,
         "n_steps": n - 1,
-        "duration": gm.duration,
+        "duration": (n - 1) * dt,
         "weight_total": W_total,
         "weight_per_bearing": W_b,
         "n_bearings": nb,
         "bidirectional": bi,
-        "vertical": "dynamic" if dynamic_z else use_w,
+        "vertical": vertical,
         "model": "rigid mass" if structure is None else f"stick, {nf} floors",
         "integrator": "Newmark average acceleration (gamma 1/2, beta 1/4), Newton",
     }
-    return AnalysisResult(hist, edp, E, stats, meta)
+
+
+class AnalysisStream:
+    """:func:`run_analysis` of a rigid mass on the compiled driver with the record fed in
+    chunks, for records too long to hold with their histories (``vfs analyze``, issue 31):
+    :meth:`advance` takes the next samples of the ground motion and returns their histories
+    (the columns of :attr:`AnalysisResult.history`), :meth:`result` the EDPs, the energy
+    balance, the statistics and the metadata of the whole record. The same numbers as
+    :func:`run_analysis` over the whole record, bit for bit (the driver resumes each chunk
+    where the last ended: :class:`bearing_model.analysis.compiled.Carry`).
+
+    ``dt`` [s], ``n`` (samples of the whole record), ``t0`` (its first time) [s], ``name``,
+    ``bidirectional`` (the record has ag_y) and ``has_z`` (it has ag_z) describe the record;
+    the other arguments are :func:`run_analysis`'s. :func:`applies` says when it runs."""
+
+    def __init__(self, bearing: Any, weight: float, *, dt: float, n: int, t0: float = 0.0,
+                 name: str = "", bidirectional: bool = False, has_z: bool = False,
+                 n_bearings: int = 1, vertical: bool = True, tol: float = 1e-8,
+                 max_iter: int = 25, max_subdivisions: int = 6, on_failure: str = "raise",
+                 progress: bool | Callable[[int, int], None] = False) -> None:
+        from ..validate import number
+        from . import compiled as cdrv
+
+        self.dt = number(dt, "dt", gt=0)
+        _check_options(None, weight, tol, max_iter, max_subdivisions)
+        if weight is None or not (weight > 0 and math.isfinite(weight)):
+            raise InputError(f"weight must be > 0 N, got {weight!r}", field="weight")
+        if not (isinstance(n_bearings, int) and n_bearings >= 1):
+            raise InputError("n_bearings must be an integer >= 1", field="n_bearings")
+        if on_failure not in ("raise", "accept"):
+            raise InputError("on_failure must be 'raise' or 'accept'", field="on_failure")
+        self.W_total, self.nb = float(weight), n_bearings
+        self.W_b = self.W_total / n_bearings
+        self.el = make_element(bearing, self.W_b)
+        if not _use_compiled(None, True, self.el, False, max_iter, max_subdivisions):
+            raise InputError("a record analysed in chunks runs on the compiled driver (a "
+                             "VFSBearing whose friction laws have a kernel form)",
+                             field="bearing")
+        self._cdrv = cdrv
+        self.n, self.t0, self.name, self.bi = n, float(t0), name, bool(bidirectional)
+        self.use_w = bool(vertical) and has_z
+        self.options = (tol * self.W_total, max_iter, max_subdivisions, on_failure)
+        self.carry = cdrv.Carry()
+        self.rows = 0
+        self._last: tuple[np.ndarray, ...] | None = None  # agx, agy, Wh of the last sample
+        self.peaks, self.energy = _Peaks(0), _Energy()
+        self.temp = _temperature(self.el)
+        self.stats: dict[str, Any] = {}
+        self.wall = self.cpu = 0.0
+        self._progress, self.close = _progress(progress, n)
+
+    @staticmethod
+    def applies(bearing: Any, weight: float, structure: Any = None, vertical: Any = True,
+                max_iter: int = 25, max_subdivisions: int = 6) -> bool:
+        """Whether a record can be analysed in chunks: a rigid mass (no ``structure``, the
+        vertical not dynamic) on a bearing the compiled driver runs."""
+        if structure is not None or vertical == "dynamic" or weight is None:
+            return False
+        try:
+            el = make_element(bearing, weight)
+        except Exception:  # noqa: BLE001 - run_analysis names the problem
+            return False
+        return _use_compiled(None, True, el, False, max_iter, max_subdivisions)
+
+    def advance(self, agx: np.ndarray, agy: np.ndarray | None = None,
+                agz: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The histories of the next samples of the record (ag_x, ag_y, ag_z [m/s^2])."""
+        t0, c0 = time.perf_counter(), time.process_time()
+        agx = np.asarray(agx, dtype=float)
+        m = len(agx)
+        agy = np.asarray(agy, dtype=float) if (self.bi and agy is not None) else np.zeros(m)
+        Wh = (self.W_b * (1.0 + np.asarray(agz, dtype=float) / G) if self.use_w else
+              np.full(m, self.W_b))
+        ax_, ay_, W_ = agx, agy, Wh
+        if self._last is not None:  # the chunk starts at the last sample of the one before
+            ax_, ay_, W_ = (np.concatenate((a[-1:], b)) for a, b in zip(self._last,
+                                                                         (agx, agy, Wh),
+                                                                         strict=True))
+        tolF, max_iter, max_sub, on_failure = self.options
+        h, st = self._cdrv.rigid(self.el, self.W_total / G, self.nb, ax_,
+                                 ay_ if self.bi else None, self.dt, tolF, max_iter, max_sub,
+                                 on_failure, W_, self.use_w, carry=self.carry)
+        if self._last is not None:
+            h = {k: v[1:] for k, v in h.items()}
+        self._last = (agx, agy, Wh)
+        for k, v in st.items():
+            self.stats[k] = (max(self.stats.get(k, v), v) if k == "max_subdivision_level" else
+                             self.stats.get(k, 0) + v)
+        t = (np.arange(self.rows, self.rows + m) * self.dt) + self.t0
+        hist = _histories(h, t, agx, agy)
+        if self.temp is not None:
+            hist["temperature"] = self.temp.rows(self.dt, hist)
+        self.peaks.update(hist)
+        self.energy.update(hist)
+        self.rows += m
+        self.wall += time.perf_counter() - t0
+        self.cpu += time.process_time() - c0
+        if self._progress is not None:
+            self._progress(max(self.rows - 1, 0), self.n - 1)
+        return hist
+
+    def result(self) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], dict[str, Any]]:
+        """``(edp, energy, stats, meta)`` of the samples given, as :class:`AnalysisResult`."""
+        self.close()
+        stats = dict(self.stats)
+        stats["mean_iterations_per_step"] = stats.get("newton_iterations", 0) / max(
+            self.rows - 1, 1)
+        stats["driver"] = "compiled"
+        stats["wall_time_s"] = self.wall
+        stats["cpu_time_s"] = self.cpu
+        meta = _meta(self.name, self.dt, self.rows, self.W_total, self.W_b, self.nb, self.bi,
+                     self.use_w, None)
+        return self.peaks.edps(self.W_total, None), self.energy.summary(), stats, meta
+
+
+def _progress(progress: bool | Callable[[int, int], None], n: int
+              ) -> tuple[Callable[[int, int], None] | None, Callable[[], None]]:
+    """The progress callback ``(done, total)`` (a tqdm bar on stderr for True) or None, and
+    what closes it."""
+    if callable(progress):
+        return progress, lambda: None
+    if progress is not True:
+        return None, lambda: None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # pragma: no cover
+        return None, lambda: None
+    bar = tqdm(total=n - 1, unit="step", mininterval=0.5, leave=False)
+    return (lambda i, tot: bar.update(i - bar.n)), bar.close
 
 
 def _use_compiled(compiled: bool | None, fast: bool, el: Any, dynamic: bool, max_iter: int,

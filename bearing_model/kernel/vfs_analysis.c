@@ -169,9 +169,11 @@ static int march(ctx_t *c, state_t *st, state_t *nw, state_t *ss, attempt_fn att
     const double dt = j->dt;
     const nm_t k = newmark(dt);
     double e[3] = {0.0, 0.0, 0.0}, ee[3], res = 0.0;
+    const long s0 = j->step0;
     long i, iters = 0;
     int it = 0, ok = 0, code, level = 0, done;
     load_t f0, f1, fa, fb;
+    if (j->q0) memcpy(e, j->e0, sizeof e);
     record(c, 0, st, e);
     for (i = 0; i + 1 < n; i++) {
         load_at(c, i, &f0);
@@ -220,8 +222,8 @@ static int march(ctx_t *c, state_t *st, state_t *nw, state_t *ss, attempt_fn att
             if (!done) {
                 if (j->on_failure == 0) {
                     r->code = VFS_AN_ERR_CONVERGENCE;
-                    r->err_step = i + 1;
-                    r->err_t = (double)(i + 1) * dt;
+                    r->err_step = s0 + i + 1;
+                    r->err_t = (double)(s0 + i + 1) * dt;
                     r->err_iterations = it;
                     r->err_residual = res;
                     r->newton_iterations = iters;
@@ -243,11 +245,14 @@ static int march(ctx_t *c, state_t *st, state_t *nw, state_t *ss, attempt_fn att
     }
     r->newton_iterations = iters;
     r->state = c->committed;
+    r->o_end = st->o;
+    memcpy(r->e_end, e, sizeof e);
+    if (j->q_end) memcpy(j->q_end, st->q, (size_t)c->nq * sizeof(double));
     return VFS_AN_OK;
 element_error:
     r->code = code < 0 ? -code : VFS_AN_ERR_ELEMENT;
-    r->err_step = code < 0 ? level : i + 1;
-    r->err_t = (double)(i + 1) * dt;
+    r->err_step = code < 0 ? level : s0 + i + 1;
+    r->err_t = (double)(s0 + i + 1) * dt;
     r->newton_iterations = iters;
     r->state = c->committed;
     return r->code;
@@ -342,8 +347,10 @@ int vfs_analysis(const vfs_job *j, vfs_histories *h, vfs_result *r) {
         memset(s[i].q, 0, (size_t)c.nq * sizeof(double));
         memset(&s[i].o, 0, sizeof s[i].o);
     }
-    /* the initial state: at rest, committed */
-    {
+    if (j->q0) { /* resumed: the state where the previous chunk ended */
+        memcpy(s[0].q, j->q0, (size_t)c.nq * sizeof(double));
+        s[0].o = j->o0;
+    } else { /* the initial state: at rest, committed */
         const double agx0 = j->agx[0], agy0 = j->agy ? j->agy[0] : 0.0;
         const double W0 = c.use_w ? j->W[0] : j->weight;
         if (j->model == VFS_MODEL_RIGID_XYZ) {

@@ -33,7 +33,7 @@
 extern "C" {
 #endif
 
-#define VFS_ANALYSIS_ABI_VERSION 1
+#define VFS_ANALYSIS_ABI_VERSION 2
 
 #define VFS_MODEL_RIGID_X 1
 #define VFS_MODEL_RIGID_XY 2
@@ -74,6 +74,15 @@ typedef struct {
     const double *C;          /* STICK: damping [N s/m], nd x nd */
     const double *Kinv;       /* STICK: (max_sub + 1) x nd x nd, (c0 M + c1 C + K)^-1 at dt/2^l,
                                  or NULL: each level inverted here when first needed */
+    /* A record analysed in chunks (issue 31): the next chunk's first sample is the previous
+     * chunk's last, and the run resumes from where that one ended (q_end, o_end, e_end of its
+     * result, state0 = its state) instead of starting at rest; the results are those of one
+     * run over the whole record, bit for bit. */
+    const double *q0;         /* the kinematics at sample 0 (9 rigid, 3 nd stick), or NULL: at rest */
+    vfs_response o0;          /* with q0: the element's response at sample 0 */
+    double e0[3];             /* with q0: E_input, E_bearing, E_damping at sample 0 [J] */
+    long step0;               /* steps of the record before sample 0 (err_step and err_t count them) */
+    double *q_end;            /* where the kinematics of the last sample go (as q0), or NULL */
 } vfs_job;
 
 /* Histories of the n samples; a NULL pointer is not recorded. */
@@ -112,6 +121,8 @@ typedef struct {
     double max_abs_input;     /* max |E_input| [J] */
     double max_abs_residual;  /* max |E_input - E_kinetic - E_damping - E_strain - E_bearing| */
     double E_input, E_bearing, E_damping, E_kinetic, E_strain; /* at the last sample [J] */
+    vfs_response o_end;       /* the element's response at the last sample (resuming: o0) */
+    double e_end[3];          /* E_input, E_bearing, E_damping at the last sample (e0) [J] */
 } vfs_result;
 
 /* One analysis; `h` may be NULL (EDPs and statistics only). Returns result->code. */
