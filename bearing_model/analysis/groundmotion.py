@@ -224,21 +224,44 @@ def read_csv(
     if len(lines) - 1 > MAX_SAMPLES:
         raise InputError(f"{p}: {len(lines) - 1} data rows, more than the {MAX_SAMPLES} "
                          "accepted")
-    header = canonical_columns(lines[0].split(","), ("t", "ag_x", "ag_y", "ag_z"), p)
+    idx = csv_header(p, lines[0])
+    cols, ix = list(idx), list(idx.values())
+    header_cells = lines[0].count(",") + 1
+    data = _parse_rows(lines[1:], header_cells, ix)
+    if data is None:
+        data = _parse_row_by_row(p, lines[1:], cols, ix)
+    if data.shape[0] < 2:
+        raise InputError(f"{p}: needs at least 2 data rows")
+    t = data[:, 0]
+    dt = csv_time_step(p, float(t[0]), float(t[-1]), t.size, np.diff(t), rtol_dt)
+    comps = {c: data[:, k] for k, c in enumerate(cols)}
+    return GroundMotion(
+        dt=dt,
+        ag_x=comps["ag_x"],
+        ag_y=comps.get("ag_y"),
+        ag_z=comps.get("ag_z"),
+        name=name or p.stem,
+        meta={"source": str(p), "format": "CSV", "t0": float(t[0])},
+    )
+
+
+def csv_header(p: Path, first: str) -> dict[str, int]:
+    """The columns of a ground-motion CSV's header line (``t``, ``ag_x`` and those of ``ag_y``,
+    ``ag_z`` present) and their cell indices; InputError naming a missing one."""
+    header = canonical_columns(first.split(","), ("t", "ag_x", "ag_y", "ag_z"), p)
     for req in ("t", "ag_x"):
         if req not in header:
             raise InputError(
                 f"{p}: missing column (header must be t,ag_x[,ag_y][,ag_z])", field=req
             )
-    cols = [c for c in ("t", "ag_x", "ag_y", "ag_z") if c in header]
-    idx = [header.index(c) for c in cols]
-    data = _parse_rows(lines[1:], len(header), idx)
-    if data is None:
-        data = _parse_row_by_row(p, lines[1:], cols, idx)
-    if data.shape[0] < 2:
-        raise InputError(f"{p}: needs at least 2 data rows")
-    t = data[:, 0]
-    d = np.diff(t)
+    return {c: header.index(c) for c in ("t", "ag_x", "ag_y", "ag_z") if c in header}
+
+
+def csv_time_step(p: Path, t0: float, t1: float, n: int, d: np.ndarray,
+                  rtol_dt: float = 1e-4) -> float:
+    """The time step [s] of a ground-motion CSV of ``n`` rows from ``t0`` to ``t1`` whose steps
+    are ``d``: InputError naming the first row where time does not increase or the step is not
+    the median step to ``rtol_dt``."""
     dt = float(np.median(d))
     bad = np.nonzero(~(d > 0))[0]
     if not bad.size:
@@ -251,16 +274,7 @@ def read_csv(
             row=r,
             field="t",
         )
-    dt = float((t[-1] - t[0]) / (t.size - 1))
-    comps = {c: data[:, k] for k, c in enumerate(cols)}
-    return GroundMotion(
-        dt=dt,
-        ag_x=comps["ag_x"],
-        ag_y=comps.get("ag_y"),
-        ag_z=comps.get("ag_z"),
-        name=name or p.stem,
-        meta={"source": str(p), "format": "CSV", "t0": float(t[0])},
-    )
+    return float((t1 - t0) / (n - 1))
 
 
 def _parse_rows(body: list[str], n_cols: int, idx: list[int]) -> np.ndarray | None:

@@ -9,17 +9,17 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GeometryError, InputError
-from ..io import atomic_write, command_outputs, write_csv, wrote
+from ..io import atomic_write, command_outputs, write_csv, write_csv_rows, wrote
 from ..io.plots import plot_analysis, plot_format
 from ..validate import (
     LOAD,
     MAX_LOAD,
     MAX_SAMPLES,
+    HistoryPeaks,
     ground_motion,
     options,
     plausible,
     samples,
-    uncovered_warning,
 )
 from ..validate import bearing as plausible_bearing
 from ..validate import structure as plausible_structure
@@ -169,6 +169,8 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
         plausible_structure(structure, f"--structure {args.structure}", accept=accept)
     spec = load_bearing(args.bearing)
     plausible_bearing(spec, f"--bearing {args.bearing}", accept=accept)
+    if _streams(args, spec, structure):
+        return _run_streamed(args, spec)
     gm = load_ground_motion(args.ground_motion)
     if args.scale != 1.0:
         gm = gm.scaled(args.scale)
@@ -201,12 +203,26 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
     write_csv(args.out, res.columns(cols))
     wrote(args.out, f"histories, {len(res.history['t'])} steps: {','.join(cols[:7])},...",
           args.quiet)
-    summary = res.summary()
+    _summary(args, res.summary(), res.meta["weight_total"])
+    if args.plot:
+        _plot(args, res.history, res.edp)
+    print(format_edps(res.edp, res.energy))
+    import numpy as np
+
+    h = res.history
+    peaks = HistoryPeaks(spec.rings[-1].outer_radius, spec.pad_radius)
+    peaks.update_r(h["t"], np.hypot(h["ux"], h["uy"]))
+    _warn(peaks, res.stats)
+    return 0
+
+
+def _summary(args: argparse.Namespace, summary: dict[str, Any], weight: float) -> None:
+    """--summary: the EDPs, energy balance, solver statistics and the inputs as JSON."""
     summary["inputs"] = {
         "bearing": args.bearing,
         "ground_motion": args.ground_motion,
         "structure": args.structure,
-        "weight": res.meta["weight_total"],
+        "weight": weight,
         "scale": args.scale,
         "tail": args.tail,
     }
@@ -215,26 +231,145 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
             json.dump(summary, fh, indent=2)
             fh.write("\n")
         wrote(args.summary, "EDPs, energy balance, solver statistics and inputs", args.quiet)
-    if args.plot:
-        energy = tuple(n for n in ENERGY_PLOTTED if n in res.history)
-        plot_analysis(res.history, res.edp, energy, args.plot,
-                      f"{Path(args.bearing).name} under {Path(args.ground_motion).name}")
-        wrote(args.plot, "figure: isolator loop, histories, floors, energy balance",
-              args.quiet)
-    print(format_edps(res.edp, res.energy))
-    import numpy as np
 
-    h = res.history
-    warning = uncovered_warning(h["t"], np.hypot(h["ux"], h["uy"]), spec.rings[-1].outer_radius,
-                                spec.pad_radius, "computed as the element models it (no "
-                                "friction on the uncovered part)", row=False)
+
+def _plot(args: argparse.Namespace, history: Any, edp: Any, title: str = "") -> None:
+    energy = tuple(n for n in ENERGY_PLOTTED if n in history)
+    plot_analysis(history, edp, energy, args.plot,
+                  f"{Path(args.bearing).name} under {Path(args.ground_motion).name}{title}")
+    wrote(args.plot, "figure: isolator loop, histories, floors, energy balance", args.quiet)
+
+
+def _warn(peaks: HistoryPeaks, st: dict[str, Any]) -> None:
+    """The pad partly off the rings, and the sub-divided or unconverged steps, on stderr."""
+    warning = peaks.uncovered("computed as the element models it (no friction on the "
+                              "uncovered part)", row=False)
     if warning:
         print(f"vfs analyze: {warning}", file=sys.stderr)
-    st = res.stats
     if st["subdivided_steps"] or st["unconverged_steps"]:
         print(
             f"steps subdivided: {st['subdivided_steps']} (max level {st['max_subdivision_level']})"
             f", unconverged: {st['unconverged_steps']}",
             file=sys.stderr,
         )
+
+
+#: samples of a record read, analysed and written at a time (bounded memory)
+CHUNK_ROWS = 65536
+#: most samples drawn by --plot: a longer record is drawn every k-th sample (decimated)
+PLOT_ROWS = 200_000
+
+
+def _streams(args: argparse.Namespace, spec: Any, structure: Any) -> bool:
+    """Whether the record is read, analysed and written in chunks (issue 31): a rigid mass (no
+    --structure, no --vertical-dynamic) under a CSV record, on the compiled driver."""
+    from ..analysis.run import AnalysisStream
+
+    return (structure is None and not args.vertical_dynamic
+            and Path(args.ground_motion).suffix.lower() != ".at2"
+            and AnalysisStream.applies(spec, args.weight / args.n_bearings,
+                                       max_iter=25, max_subdivisions=6))
+
+
+def _record_chunks(args: argparse.Namespace, used: tuple[str, ...]) -> Any:
+    """The record's chunks: ``(t, {component: values x --scale})`` of the components used."""
+    from ..analysis.groundmotion import csv_header
+    from ..io import iter_csv_columns
+
+    for cols in iter_csv_columns(args.ground_motion, (), (), CHUNK_ROWS, header=csv_header,
+                                 width=40):
+        yield cols["t"], {c: cols[c] * args.scale if args.scale != 1.0 else cols[c]
+                          for c in used if c in cols}
+
+
+def _run_streamed(args: argparse.Namespace, spec: Any) -> int:
+    """``vfs analyze`` of a rigid mass in bounded memory: a first pass over the record checks it
+    as the whole-array reader does (cells, time step, the components' peaks), a second runs
+    :class:`bearing_model.analysis.run.AnalysisStream` chunk by chunk into --out; the summary
+    is the stream's, --plot draws every k-th sample of a long record."""
+    import numpy as np
+
+    from ..analysis.groundmotion import csv_time_step
+    from ..analysis.run import AnalysisResult, AnalysisStream
+    from ..validate import PGA, Peak, check_peak
+
+    used = ("ag_x",) + (() if args.unidirectional else ("ag_y",)) + (
+        () if args.no_vertical else ("ag_z",))
+    path = Path(args.ground_motion)
+    # pass 1: the record as read_csv and validate.ground_motion check it
+    n, t0, t1 = 0, 0.0, 0.0
+    steps: list[np.ndarray] = []  # the time steps, for their median (8 bytes a sample)
+    peaks: dict[str, Peak] = {}
+    present: set[str] = set()
+    for t, comps in _record_chunks(args, ("ag_x", "ag_y", "ag_z")):
+        steps.append(np.diff(t if not n else np.concatenate(([t1], t))))
+        if not n:
+            t0 = float(t[0])
+        t1 = float(t[-1])
+        present |= set(comps)
+        for c, a in comps.items():
+            peaks.setdefault(c, Peak()).update(np.arange(n, n + len(a), dtype=float),
+                                               np.abs(a), n)
+        n += len(t)
+    if n < 2:
+        raise InputError(f"{path}: needs at least 2 data rows")
+    dt = csv_time_step(path, t0, t1, n, np.concatenate(steps))
+    del steps
+    if not args.accept_unusual:
+        of = f" of --ground-motion {args.ground_motion}" + (
+            f" (after --scale {args.scale:.6g})" if args.scale != 1.0 else "")
+        for c in ("ag_x", "ag_y", "ag_z"):
+            if c in used and c in peaks:
+                pk = peaks[c]
+                pk.t = pk.row * dt  # GroundMotion.t: from 0
+                check_peak(pk, c, PGA, of=of)
+    tail = 0
+    if args.tail > 0:
+        samples(n + args.tail / dt, "--tail", limit=MAX_SAMPLES)
+        tail = max(int(round(args.tail / dt)), 0)
+    total = n + tail
+    bi = "ag_y" in present and not args.unidirectional
+    stream = AnalysisStream(
+        spec, args.weight, dt=dt, n=total, t0=t0, name=path.stem, bidirectional=bi,
+        has_z="ag_z" in present and not args.no_vertical, n_bearings=args.n_bearings,
+        vertical=not args.no_vertical, tol=args.tol,
+        on_failure="accept" if args.accept_unconverged else "raise",
+        progress=not args.no_progress and total > 10000)
+    cols = list(BASE_COLUMNS)
+    stride = -(-total // PLOT_ROWS)
+    plotted: dict[str, list[np.ndarray]] = {}
+    ring = HistoryPeaks(spec.rings[-1].outer_radius, spec.pad_radius)
+
+    def chunks() -> Any:
+        for _, comps in _record_chunks(args, used):
+            yield comps
+        for i in range(0, tail, CHUNK_ROWS):
+            z = np.zeros(min(CHUNK_ROWS, tail - i))
+            yield {c: z for c in used if c in present}
+
+    # pass 2: the analysis, chunk by chunk, into --out
+    with atomic_write(args.out) as fh:
+        fh.write(",".join(cols) + "\n")
+        for comps in chunks():
+            row0 = stream.rows
+            try:
+                h = stream.advance(comps["ag_x"], comps.get("ag_y"), comps.get("ag_z"))
+            except GeometryError as exc:
+                raise InputError(f"{exc} during the analysis: is --ground-motion in cm/s^2 "
+                                 "(divide by 100), or --scale too large?",
+                                 field="--ground-motion") from exc
+            write_csv_rows(fh, {c: h[c] for c in cols})
+            ring.update_r(h["t"], np.hypot(h["ux"], h["uy"]))
+            if args.plot:
+                keep = slice((-row0) % stride, None, stride)
+                for c, v in h.items():
+                    plotted.setdefault(c, []).append(v[keep])
+    res = AnalysisResult({}, *stream.result())
+    wrote(args.out, f"histories, {total} steps: {','.join(cols[:7])},...", args.quiet)
+    _summary(args, res.summary(), res.meta["weight_total"])
+    if args.plot:
+        _plot(args, {c: np.concatenate(v) for c, v in plotted.items()}, res.edp,
+              f" (every {stride}th sample)" if stride > 1 else "")
+    print(format_edps(res.edp, res.energy))
+    _warn(ring, res.stats)
     return 0

@@ -6,6 +6,7 @@ is :mod:`bearing_model.io.rig_log`."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -122,10 +123,11 @@ def read_csv_columns(
 
 
 def parse_rows(lines: Sequence[str], idx: Mapping[str, int], source: str | os.PathLike[str],
-               row0: int = 0) -> dict[str, np.ndarray]:
+               row0: int = 0, width: int | None = None) -> dict[str, np.ndarray]:
     """The columns ``idx`` (name -> cell index) of CSV data ``lines`` as float arrays; the first
     non-numeric or non-finite cell is an :class:`InputError` naming ``source``, its row (1-based
-    data row, after ``row0`` rows already read) and column."""
+    data row, after ``row0`` rows already read) and column (the cell shown to ``width``
+    characters)."""
     if lines:
         # fast path: numpy parses a clean table; any problem falls back to the cell-by-cell
         # scan below, which names the row and column
@@ -144,7 +146,8 @@ def parse_rows(lines: Sequence[str], idx: Mapping[str, int], source: str | os.Pa
                 val = float(cells[j])
             except (IndexError, ValueError):
                 cell = cells[j].strip() if j < len(cells) else ""
-                raise InputError(f"{source}: not a number: '{cell}'", row=row, field=c) from None
+                raise InputError(f"{source}: not a number: '{cell[:width]}'", row=row,
+                                 field=c) from None
             if not math.isfinite(val):
                 raise InputError(f"{source}: value is {plain(val)}", row=row, field=c)
             out[c][row - row0 - 1] = val
@@ -169,41 +172,51 @@ CHUNK_ROWS = 65536
 
 def iter_csv_columns(
     path: str | os.PathLike[str], required: Sequence[str], optional: Sequence[str] = (),
-    chunk_rows: int = CHUNK_ROWS,
+    chunk_rows: int = CHUNK_ROWS, header: Any = None, width: int | None = None,
 ) -> Iterator[dict[str, np.ndarray]]:
     """:func:`read_csv_columns` in chunks of ``chunk_rows`` rows, in bounded memory: the same
     columns, values and errors (rows counted from the file's first data row), without the
     limits on the file's size and rows that the whole-array reader needs. The file is read as
-    it is iterated; the header is checked at the first ``next()``."""
+    it is iterated; the header is checked at the first ``next()``. Another reader's header
+    rule: ``header(path, first_line) -> {column: cell index}``; ``width``: as
+    :func:`parse_rows`."""
     p = Path(path)
-    lines = iter_data_lines(p)
-    first = next(lines, None)
+    blocks = iter_data_blocks(p)
+    first: str | None = None
+    for more in blocks:
+        if more:
+            first = more.pop(0)
+            blocks = itertools.chain([more], blocks)
+            break
     if first is None:
         raise InputError(f"{p}: empty file")
-    idx = _header_index(p, first, required, optional)
+    idx = (header(p, first) if header is not None else
+           _header_index(p, first, required, optional))
     block: list[str] = []
     rows = 0
-    for line in lines:
-        block.append(line)
-        if len(block) >= chunk_rows:
-            yield parse_rows(block, idx, p, rows)
-            rows += len(block)
-            block = []
+    for more in blocks:
+        block.extend(more)
+        while len(block) >= chunk_rows:
+            yield parse_rows(block[:chunk_rows], idx, p, rows, width)
+            rows += chunk_rows
+            del block[:chunk_rows]
     if block or not rows:
         if not block:
             raise InputError(f"{p}: no data rows")
-        yield parse_rows(block, idx, p, rows)
+        yield parse_rows(block, idx, p, rows, width)
 
 
-def _kept(line: str) -> bool:
-    """A line of a text table that holds data: not blank, not a ``#`` comment."""
-    return bool(line.strip()) and not line.lstrip().startswith("#")
+def iter_data_lines(path: str | os.PathLike[str]) -> Iterator[str]:
+    """The lines :func:`data_lines` returns, read a block at a time (no size limit): the same
+    errors for a missing, binary or non-UTF-8 file, raised when the iteration reaches the
+    offending byte."""
+    for lines in iter_data_blocks(path):
+        yield from lines
 
 
-def iter_data_lines(path: str | os.PathLike[str], block: int = 1 << 22) -> Iterator[str]:
-    """The lines :func:`data_lines` returns, read ``block`` bytes at a time (no size limit):
-    the same errors for a missing, binary or non-UTF-8 file, raised when the iteration reaches
-    the offending byte."""
+def iter_data_blocks(path: str | os.PathLike[str], block: int = 1 << 22
+                     ) -> Iterator[list[str]]:
+    """:func:`iter_data_lines` as lists of lines, one for each ``block`` bytes read."""
     p = Path(path)
     if p.is_dir():
         raise InputError(f"{p}: is a directory, not a file")
@@ -231,7 +244,11 @@ def iter_data_lines(path: str | os.PathLike[str], block: int = 1 << 22) -> Itera
                 raise InputError(f"{p}: not a UTF-8 text file (byte 0x{done[exc.start]:02x} "
                                  f"at offset {text_pos + exc.start})") from None
             text_pos += len(done)
-            yield from (ln for ln in text.splitlines() if _kept(ln))
+            lines = text.splitlines()
+            if "#" in text:
+                yield [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
+            else:
+                yield [ln for ln in lines if ln.strip()]
             if not data:
                 return
 
@@ -244,7 +261,7 @@ def data_lines(path: str | os.PathLike[str]) -> list[str]:
         text = read_text(p, MAX_TEXT_BYTES)
     except FileNotFoundError as exc:
         raise InputError(f"file not found: {p}") from exc
-    lines = [ln for ln in text.splitlines() if _kept(ln)]
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise InputError(f"{p}: empty file")
     return lines
@@ -342,6 +359,7 @@ __all__ = [
     "CSV_ALIASES", "FIGURE_DPI", "MAX_DESCRIPTION_BYTES", "MAX_NESTING", "MAX_TEXT_BYTES",
     "all_or_nothing", "atomic_write", "canonical_columns", "check_paths", "check_time",
     "command_outputs", "data_lines", "in_file", "load_json_or_toml", "read_bytes",
-    "iter_csv_columns", "iter_data_lines", "parse_rows", "read_csv_columns", "read_text",
+    "iter_csv_columns", "iter_data_blocks", "iter_data_lines", "parse_rows", "read_csv_columns",
+    "read_text",
     "same_file", "save_figure", "write_csv", "write_csv_rows", "wrote",
 ]

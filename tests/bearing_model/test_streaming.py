@@ -245,3 +245,122 @@ def test_vfs_simulate_plot_decimates_a_long_history(tmp_path, capsys, monkeypatc
     assert rc == 0, se
     assert np.array_equal(seen["out"]["t"], np.loadtxt(h, delimiter=",", skiprows=1)[::11, 0])
     assert "every 11th row" in seen["title"]
+
+
+# ---- vfs analyze: the record in chunks -----------------------------------------------------
+def _record(n: int = 3000, components: str = "x", seed: int = 5):
+    from bearing_model.analysis.groundmotion import GroundMotion
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.01
+    env = np.minimum(1.0, t / 3.0) * np.exp(-np.maximum(t - 15.0, 0.0) / 5.0)
+
+    def comp(scale: float) -> np.ndarray:
+        return scale * env * np.convolve(rng.normal(size=n), np.ones(8) / 8, "same")
+
+    return GroundMotion(dt=0.01, ag_x=comp(6.0), ag_y=comp(4.0) if "y" in components else None,
+                        ag_z=comp(2.0) if "z" in components else None, name="synthetic")
+
+
+needs_driver = pytest.mark.needs_kernel(driver=True)
+
+
+@needs_driver
+@pytest.mark.parametrize("components", ["x", "xyz"])
+@pytest.mark.parametrize("bearing", ["mokha", "ptv"])
+@pytest.mark.parametrize("chunk", CHUNKS)
+def test_analysis_stream_in_chunks_equals_run_analysis(components, bearing, chunk):
+    from bearing_model.analysis import run_analysis
+    from bearing_model.analysis.run import AnalysisStream
+
+    spec = load_bearing("table2.5-group2") if bearing == "mokha" else ptv_spec()
+    W = 7.85e5 if bearing == "mokha" else 25e6 * math.pi * 0.1**2
+    gm = _record(1200 if chunk == 1 else 3000, components)
+    ref = run_analysis(spec, gm, W)
+    assert ref.stats["driver"] == "compiled"
+    s = AnalysisStream(spec, W, dt=gm.dt, n=gm.n, name=gm.name, bidirectional=gm.ag_y is not None,
+                       has_z=gm.ag_z is not None)
+
+    def part(a, i):
+        return None if a is None else a[i:i + chunk]
+
+    parts = [s.advance(part(gm.ag_x, i), part(gm.ag_y, i), part(gm.ag_z, i))
+             for i in range(0, gm.n, chunk)]
+    h = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    edp, energy, stats, meta = s.result()
+    assert list(h) == list(ref.history)
+    if bearing == "ptv":
+        assert np.ptp(h["temperature"]) > 0.1
+    for k in h:
+        assert np.array_equal(h[k], ref.history[k]), k
+    assert (edp, energy, meta) == (ref.edp, ref.energy, ref.meta)
+    timing = ("wall_time_s", "cpu_time_s", "solve_time_s")
+    assert list(stats) == list(ref.stats)
+    assert {k: v for k, v in stats.items() if k not in timing} == {
+        k: v for k, v in ref.stats.items() if k not in timing}
+
+
+def _analyze(tmp_path, capsys, monkeypatch, gm_csv, chunk, stream=True, extra=()):
+    import bearing_model.cli.analyze as cli_analyze
+
+    monkeypatch.setattr(cli_analyze, "CHUNK_ROWS", chunk)
+    if not stream:
+        monkeypatch.setattr(cli_analyze, "_streams", lambda *a: False)
+    tag = f"{chunk}-{stream}"
+    out, summ = tmp_path / f"a-{tag}.csv", tmp_path / f"a-{tag}.json"
+    rc, so, se = _vfs(["analyze", "--bearing", "table2.5-group2", "--weight", 7.85e5,
+                       "--ground-motion", gm_csv, "--out", out, "--summary", summ,
+                       "--no-progress", *extra], capsys)
+    monkeypatch.undo()
+    return rc, so, se, out, summ
+
+
+@needs_driver
+@pytest.mark.parametrize("extra", [(), ("--tail", "7.5", "--scale", "1.5")])
+def test_vfs_analyze_streamed_equals_the_whole_record(tmp_path, capsys, monkeypatch, extra):
+    from bearing_model.analysis.groundmotion import write_csv as write_gm
+
+    gm = _record(3000, "xyz")
+    g = tmp_path / "gm.csv"
+    write_gm(g, gm)
+    rc, so, se, out, summ = _analyze(tmp_path, capsys, monkeypatch, g, 10**6, False, extra)
+    assert rc == 0, se
+    want_csv, want = out.read_bytes(), json.loads(summ.read_text())
+    timing = ("wall_time_s", "cpu_time_s", "solve_time_s")
+    for chunk in (7, 1000):
+        rc2, so2, se2, out2, summ2 = _analyze(tmp_path, capsys, monkeypatch, g, chunk, True,
+                                              extra)
+        assert rc2 == 0, se2
+        assert out2.read_bytes() == want_csv
+        assert so2 == so
+        assert se2.replace(out2.name, "X").replace(summ2.name, "Y") == \
+            se.replace(out.name, "X").replace(summ.name, "Y")
+        got = json.loads(summ2.read_text())
+        for d in (got, want):
+            for k in timing:
+                d["stats"].pop(k, None)
+        assert got == want
+
+
+def _bad_record(tmp_path, kind, k=4321, n=6000):
+    from bearing_model.analysis.groundmotion import write_csv as write_gm
+
+    g = tmp_path / f"gm-{kind}.csv"
+    write_gm(g, _record(n, "x"))
+    lines = g.read_text().splitlines()
+    t, a = lines[k].split(",")
+    lines[k] = f"{t},oops" if kind == "text" else f"{float(t) + 0.004!r},{a}"
+    g.write_text("\n".join(lines) + "\n")
+    return g
+
+
+@needs_driver
+@pytest.mark.parametrize("kind", ["text", "step"])
+def test_vfs_analyze_streamed_error_in_a_late_row(tmp_path, capsys, monkeypatch, kind):
+    g = _bad_record(tmp_path, kind)
+    rc, so, se, out, summ = _analyze(tmp_path, capsys, monkeypatch, g, 1000)
+    assert rc == 2
+    assert len(se.strip().splitlines()) == 1 and "row 4321" in se, se
+    assert not out.exists() and not summ.exists()
+    rc, _, se_whole, _, _ = _analyze(tmp_path, capsys, monkeypatch, g, 1000, stream=False)
+    assert rc == 2 and se_whole == se

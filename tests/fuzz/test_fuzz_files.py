@@ -233,29 +233,35 @@ def test_huge_inputs_refused_before_allocation(monkeypatch):
               [w / "big.AT2"], [w / "o.csv"], expect="NPTS")
         monkeypatch.setattr(bio, "MAX_SAMPLES", 100)
         monkeypatch.setattr(gmod, "MAX_SAMPLES", 100)
-        check("huge inputs", ["analyze", "--bearing", "bearing.json", "--weight", "1e6",
-                              "--ground-motion", "gm.csv", "--out", "o.csv"], w,
-              [w / "gm.csv"], [w / "o.csv"], expect="rows")
+        # a stick model reads its record whole (a rigid mass streams it: the test below)
+        stick = ["analyze", "--bearing", "bearing.json", "--structure", "structure.json",
+                 "--ground-motion", "gm.csv", "--out", "o.csv"]
+        check("huge inputs", stick, w, [w / "gm.csv"], [w / "o.csv"], expect="rows")
         monkeypatch.setattr(bio, "MAX_TEXT_BYTES", 1000)
-        check("huge inputs", ["analyze", "--bearing", "bearing.json", "--weight", "1e6",
-                              "--ground-motion", "gm.csv", "--out", "o.csv"], w,
-              [w / "gm.csv"], [w / "o.csv"], expect="larger than")
+        check("huge inputs", stick, w, [w / "gm.csv"], [w / "o.csv"], expect="larger than")
 
 
-def test_simulate_streams_past_the_whole_array_limits(monkeypatch):
-    """``vfs simulate`` reads, computes and writes in chunks (bounded memory, issue 31): the
-    row and byte limits of the whole-array readers do not apply to it."""
+def test_simulate_and_analyze_stream_past_the_whole_array_limits(monkeypatch):
+    """``vfs simulate`` and ``vfs analyze`` of a rigid mass read, compute and write in chunks
+    (bounded memory, issue 31): the row and byte limits of the whole-array readers do not
+    apply to them."""
     from fuzzlib import run
 
+    import bearing_model.analysis.groundmotion as gmod
     import bearing_model.io as bio
 
     with workdir() as w:
-        monkeypatch.setattr(bio, "MAX_SAMPLES", 100)
+        for mod in (bio, gmod):
+            monkeypatch.setattr(mod, "MAX_SAMPLES", 100)
         monkeypatch.setattr(bio, "MAX_TEXT_BYTES", 1000)
         rc, _, err = run(["simulate", "--bearing", "bearing.json", "--history", "history.csv",
                           "--vertical-load", "1e6", "--out", "o.csv"], w)
         assert rc == 0, err
         assert "200 rows" in err
+        rc, _, err = run(["analyze", "--bearing", "bearing.json", "--weight", "1e6",
+                          "--ground-motion", "gm.csv", "--out", "o2.csv"], w)
+        assert rc == 0, err
+        assert "steps" in err
 
 
 def test_bom_is_tolerated_everywhere():
