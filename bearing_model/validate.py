@@ -247,6 +247,11 @@ STIFFNESS = Plausible("the story stiffness of a building", "N/m", 1e5, 1e10,
                       "a typo? the stiffest real stories are about 1e10 N/m")
 
 
+#: the isolators' total vertical load over the model's own weight g x mass [-]
+WEIGHT_SHARE = Plausible("the isolators' total W over the model's weight g x mass", "times",
+                         0.5, 2.0, "W in kN? multiply by 1000", "masses in t? W in mN?")
+
+
 def _g(v: float) -> str:
     return f"{v:.6g}"
 
@@ -379,6 +384,29 @@ def structure(st: Any, source: str, *, accept: bool = False,
                             ("height", st.story_heights, STORY_HEIGHT)):
         for i, v in enumerate(values or ()):
             plausible(v, f"floors[{i}].{name}", q, where=where, error=error)
+
+
+def isolators(isos: Any, weight: float, source: str, *, bearing_source: Any = None,
+              accept: bool = False, error: ErrorFactory = input_error) -> None:
+    """The isolators of a structure model (``vfs cosim --opensees``, ``vfs hybrid --structure
+    MODEL.py``: :class:`bearing_model.analysis.opensees_cosim.Isolator`) against the plausible
+    ranges: each given vertical load ``W`` (:data:`LOAD`), their sum against the model's own
+    weight ``weight`` = g x mass [N] (:data:`WEIGHT_SHARE`: a W in kN of a 2 MN bearing is
+    inside the load range, but a thousandth of the weight), and each bearing the model file
+    names for its isolators other than ``bearing_source`` (:func:`bearing`). ``source`` names
+    the model (``--opensees m.py``)."""
+    if accept:
+        return
+    where = f" of {source}"
+    for i, iso in enumerate(isos):
+        if iso.W is not None:
+            plausible(iso.W, f"isolators[{i}]", LOAD, label="W = ", where=where, error=error)
+        if iso.source and iso.source != bearing_source:
+            bearing(iso.spec, f"bearings[{i}] {iso.source}{where}", error=error)
+    loads = [iso.W for iso in isos if iso.W is not None]
+    if len(loads) == len(isos) and weight > 0:
+        plausible(sum(loads) / weight, "isolators[0]", WEIGHT_SHARE, label="sum W / g x mass = ",
+                  where=f"{where} ({_g(sum(loads))} N / {_g(weight)} N)", error=error)
 
 
 def ground_motion(gm: Any, source: str, *, accept: bool = False, scale: float = 1.0,

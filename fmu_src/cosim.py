@@ -18,6 +18,7 @@ from bearing_model.errors import InputError, VFSError
 from bearing_model.io import command_outputs, write_csv, wrote
 from bearing_model.validate import bearing as plausible_bearing
 from bearing_model.validate import closest, ground_motion, options
+from bearing_model.validate import isolators as plausible_isolators
 
 #: position in ``vfs --help``
 ORDER = 25
@@ -108,33 +109,6 @@ def run(args: argparse.Namespace) -> int:
         return _opensees(args)
 
 
-def _plausible_isolators(args: argparse.Namespace, isolators: Any, weight: float) -> None:
-    """The model's isolators against the plausible ranges (unless ``--accept-unusual``): each
-    given vertical load ``W`` (:data:`~bearing_model.validate.LOAD`), their sum against the
-    model's own weight g x mass (``weight`` [N]; more than a factor 2 apart: a load in kN, or
-    masses in t), and each bearing a model file names for its isolators (``bearings``).
-    """
-    from bearing_model.validate import ACCEPT, LOAD, plausible
-
-    accept = args.accept_unusual
-    where = f" of --opensees {args.opensees}"
-    for i, iso in enumerate(isolators):
-        if iso.W is not None:
-            plausible(iso.W, f"isolators[{i}]", LOAD, accept=accept, label="W = ", where=where)
-        if iso.source and iso.source != args.bearing:
-            plausible_bearing(iso.spec, f"bearings[{i}] {iso.source}{where}", accept=accept)
-    loads = [iso.W for iso in isolators if iso.W is not None]
-    if accept or len(loads) != len(isolators) or not weight > 0:
-        return
-    ratio = sum(loads) / weight
-    if not 0.5 <= ratio <= 2.0:
-        hint = "W in kN? multiply by 1000" if ratio < 0.5 else "masses in t? W in mN?"
-        raise InputError(f"the isolators' W sum to {sum(loads):.6g} N{where}, {ratio:.3g} times "
-                         f"the model's weight g x mass = {weight:.6g} N (the plausible range is "
-                         f"0.5 to 2 times): {hint} ({ACCEPT} runs it anyway)",
-                         field="isolators[0]")
-
-
 def _opensees(args: argparse.Namespace) -> int:
     from bearing_model.analysis.groundmotion import load_ground_motion
     from bearing_model.analysis.opensees_cosim import cosim_opensees, resampled
@@ -155,7 +129,9 @@ def _opensees(args: argparse.Namespace) -> int:
     try:
         res = cosim_opensees(args.opensees, args.bearing, gm, scheme=args.scheme, tol=args.tol,
                              max_iter=args.max_iter, progress=bar,
-                             check=lambda isos, weight: _plausible_isolators(args, isos, weight))
+                             check=lambda isos, weight: plausible_isolators(
+                                 isos, weight, f"--opensees {args.opensees}",
+                                 bearing_source=args.bearing, accept=args.accept_unusual))
     finally:
         if bar is not None:
             bar.close()

@@ -28,21 +28,24 @@ from .opensees_cosim import (
     load_model,
     load_parameters,
     model_ndm,
+    model_weight,
     opensees_log,
     opensees_said,
 )
 
 
 def model_isolators(model: str | Path, bearing: BearingSpec | str | None
-                    ) -> tuple[int, list[Isolator]]:
-    """The model file's dimension and isolators (:func:`load_model`), the domain wiped
+                    ) -> tuple[int, list[Isolator], float]:
+    """The model file's dimension, isolators (:func:`load_model`) and own weight g x mass [N]
+    (:func:`~bearing_model.analysis.opensees_cosim.model_weight`), the domain wiped
     afterwards."""
     ops = opensees()
     with opensees_log(ops):
         ops, isos = load_model(model, bearing, ops)
         ndm = model_ndm(ops)
+        weight = model_weight(ops)
         ops.wipe()
-    return ndm, isos
+    return ndm, isos, weight
 
 
 def explicit_limit(model: str | Path, bearing: BearingSpec | str | None) -> float:

@@ -47,19 +47,28 @@ def _progress(st: dict[str, Any]) -> None:
 def plausible_inputs(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     """The structure, the ground motion and the model bearing of a hybrid test, each read once
     and checked against the plausible ranges of bearing_model.validate (unit slips: masses in
-    t, stiffnesses in kN/m, a record in g or gal, a bearing in mm), as the specimen of a
-    rehearsal; ``--accept-unusual`` runs them anyway. The rig's own limits stay in force."""
+    t, stiffnesses in kN/m, an OpenSees model's isolator loads in kN, a record in g or gal, a
+    bearing in mm), as the specimen of a rehearsal; ``--accept-unusual`` runs them anyway. The
+    rig's own limits stay in force."""
     from bearing_model import load_bearing, validate
     from bearing_model.analysis.groundmotion import load_ground_motion
     from bearing_model.analysis.structure import load_structure
 
+    from ..hybrid.structures import OpenSeesStructure
+
     accept = args.accept_unusual
-    structure: Any = args.structure
-    if Path(args.structure).suffix.lower() not in EXTERNAL:  # an FMU, SSP or OpenSees model
-        structure = load_structure(args.structure)  # is its own tool's (vfs cosim's checks)
-        validate.structure(structure, f"--structure {args.structure}", accept=accept)
     spec = load_bearing(args.bearing)
     validate.bearing(spec, f"--bearing {args.bearing}", accept=accept)
+    structure: Any = args.structure
+    suffix = Path(args.structure).suffix.lower()
+    if suffix == ".py":  # an OpenSees model: its isolators' loads, as vfs cosim --opensees's
+        structure = OpenSeesStructure(args.structure, spec)
+        validate.isolators(structure.isolators, structure.model_weight,
+                           f"--structure {args.structure}", bearing_source=args.bearing,
+                           accept=accept)
+    elif suffix not in EXTERNAL:  # the stick JSON (an FMU or SSP is its own tool's)
+        structure = load_structure(args.structure)
+        validate.structure(structure, f"--structure {args.structure}", accept=accept)
     if args.specimen:
         validate.bearing(load_bearing(args.specimen), f"--specimen {args.specimen}",
                          accept=accept)

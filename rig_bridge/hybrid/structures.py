@@ -448,7 +448,7 @@ class OpenSeesStructure(HybridStructure):
         self.path = Path(path)
         self.name = self.path.stem
         try:
-            ndm, isos = model_isolators(self.path, spec)
+            ndm, isos, weight = model_isolators(self.path, spec)
         except VFSError as exc:
             raise RigError(f"--structure {self.path}: {exc}") from None
         if ndm != 2:
@@ -457,6 +457,7 @@ class OpenSeesStructure(HybridStructure):
         self.n_bearings = len(isos)
         self.weight_per_bearing = float(isos[0].W or 0.0)
         self.isolators = isos
+        self.model_weight = weight  # g x the model's mass [N]
 
     def stepper(self, spec: BearingSpec, h: float, ag: np.ndarray, kernel: bool = True
                 ) -> Stepper:

@@ -112,6 +112,10 @@ COLUMNS = [
      "g.csv", "ag_y", ACC_SLIPS),
     ("cosim", COSIM + ["--bearing", "bearing.json", "--ground-motion", "gm.csv"], ["o.csv"],
      "model.py", "W", LOAD_SLIPS),
+    # x1e3 only: run anyway, a thousandth of the load ends by the divergence stop (exit 1, a
+    # run, not a hard limit); its refusal is test_hybrid_structures.py's
+    ("hybrid", [*HYB, "--structure", "model.py", "--bearing", "table2.5-group1-proto1",
+                "--ground-motion", "gm.csv"], ["hs.json"], "model.py", "W", ("x1e3",)),
     *[(command, base, outs, "b.json", key, slips) for command, base, outs in (
         ("simulate", [*SIM[:2], "b.json", *SIM[3:], "--history", "history.csv",
                       "--vertical-load", "7.85e5"], ["o.csv"]),
@@ -242,7 +246,8 @@ def _cases() -> list[tuple[str, str, list[str], list[str], tuple[str, ...], str,
             elif name == "structure.json":
                 expect = (field, "--structure structure.json", ACCEPT, "?")
             elif name == "model.py":
-                expect = ("isolators[0]", "--opensees model.py", ACCEPT, "?")
+                option = "--structure" if command == "hybrid" else "--opensees"
+                expect = ("isolators[0]", f"{option} model.py", ACCEPT, "?")
             elif column in ("ux", "uy") and s != "x1e-3":
                 expect = ("'ux", "row ", "t = ", "has failed", "?")  # never accepted
             elif column == "t":

@@ -172,3 +172,25 @@ def test_cli_errors(fmus: Path, args: list[str], message: str,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
 
+
+
+@pytest.mark.parametrize("factor, hint", [(1e-3, "W in kN?"), (1e3, "in mN")])
+def test_an_opensees_models_isolator_loads_are_checked_before_the_test(tmp_path, capsys,
+                                                                       factor, hint):
+    """vfs hybrid --structure MODEL.py checks the model's isolators as vfs cosim --opensees
+    does (bearing_model.validate.isolators): each W against the load range (x1e3: above it)
+    and their sum against the model's g x mass (x1e-3: 2 kN a bearing is a real load, but a
+    thousandth of the weight), one line, exit 2, before anything runs."""
+    text = FRAME.read_text()
+    line = "W = 4 * MASS * G / 4"
+    assert line in text
+    model = tmp_path / "model.py"
+    model.write_text(text.replace(line, f"W = ({line[4:]}) * {factor!r}"))
+    summary = tmp_path / "s.json"
+    rc = main(["hybrid", "--rehearse", "--duration", "1", "--structure", str(model),
+               "--bearing", MODEL, "--ground-motion", str(RECORD), "--summary-json",
+               str(summary)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    assert "isolators[0]" in err[0] and f"--structure {model}" in err[0] and hint in err[0]
+    assert not summary.exists()
