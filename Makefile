@@ -42,10 +42,11 @@ demo: $(STAMP)
 # two tiers: `make test` runs everything but the real-time acceptance tests (cross-process stream,
 # stalls, hybrid in real time, live view and browser), `make test-realtime` runs those; .ci/run runs
 # both, then `make test-installed` (below). Each prints its 10 slowest tests. `make test` spreads the suite over the machine's cores
-# (pytest-xdist; TEST_JOBS=1 runs it in one process); the real-time tier runs in one process.
+# (pytest-xdist; TEST_JOBS=1 runs it in one process; --dist loadgroup keeps the blocks of one doc
+# page on one worker, in page order); the real-time tier runs in one process.
 TEST_JOBS ?= auto
 test: lint
-	$(BIN)/python -m pytest -q -n $(TEST_JOBS) -m "not realtime" --durations=10
+	$(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadgroup -m "not realtime" --durations=10
 
 test-realtime: $(STAMP)
 	$(BIN)/python -m pytest -q -m realtime --durations=10
@@ -107,7 +108,7 @@ test-installed: wheel
 	cd / && VFS_TEST_INSTALLED=1 $(CURDIR)/$(INSTALLED)/bin/vfs --version
 	@# VFS_WHEEL_DIST: tests/test_wheel.py checks this same wheel instead of building one
 	VFS_TEST_INSTALLED=1 VFS_WHEEL_DIST=dist $(INSTALLED)/bin/pytest -q -p no:cacheprovider \
-		-n $(TEST_JOBS) -m "not realtime" --durations=10 $(TESTS)
+		-n $(TEST_JOBS) --dist loadgroup -m "not realtime" --durations=10 $(TESTS)
 
 # opt-in Windows check: the win64 build of the C host and FMU under wine (apt-get install wine64;
 # the first start creates the wine prefix, ~10 s); also writes docs/fmu-compatibility.md

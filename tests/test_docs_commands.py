@@ -186,11 +186,12 @@ def _files() -> list[Path]:
 
 @pytest.fixture(scope="module")
 def scratch(tmp_path_factory: pytest.TempPathFactory):
-    """``scratch(page) -> Path``: one copy of the repository per page (made on first use)."""
+    """``scratch(page) -> (Path, ran)``: one copy of the repository per page (made on first use),
+    with the set of the page's block lines already run in it."""
     files = _files()
-    made: dict[str, Path] = {}
+    made: dict[str, tuple[Path, set[int]]] = {}
 
-    def get(page: str) -> Path:
+    def get(page: str) -> tuple[Path, set[int]]:
         if page not in made:
             dest = tmp_path_factory.mktemp("docs-" + re.sub(r"\W+", "-", page))
             for rel in files:
@@ -199,7 +200,7 @@ def scratch(tmp_path_factory: pytest.TempPathFactory):
                     (dest / rel).parent.mkdir(parents=True, exist_ok=True)
                     shutil.copy2(src, dest / rel)  # mtimes kept: make sees an installed tree
             (dest / ".venv").symlink_to(Path(sys.prefix), target_is_directory=True)
-            made[page] = dest
+            made[page] = (dest, set())
         return made[page]
 
     return get
@@ -238,18 +239,17 @@ def _uses_make(block: Block) -> bool:
     return any(re.match(r"\s*make\b", c.text) for c in block.commands if c.needs is None)
 
 
-@pytest.mark.parametrize("block", BLOCKS, ids=[b.id for b in BLOCKS])
-def test_shell_block_runs_as_printed(block: Block, scratch) -> None:
+def _run(block: Block, cwd: Path) -> tuple[bool, str]:
+    """Run ``block``'s script in ``cwd``: whether it was run (False: every command skipped, or it
+    needs a ``make`` that would reinstall), and why not. Fails the test when the script fails."""
     script, skipped, slow = _script(block)
-    kept = len(block.commands) - len(skipped)
-    if kept == 0:
-        pytest.skip("; ".join(skipped) or "no commands")
-    cwd = scratch(block.page)
+    if len(block.commands) == len(skipped):
+        return False, "; ".join(skipped) or "no commands"
     if _uses_make(block):
         stamp = subprocess.run(["make", "-q", ".venv/.installed"], cwd=cwd, capture_output=True)
         if stamp.returncode != 0:
-            pytest.skip("the .venv install stamp is older than the sources (make would reinstall"
-                        " from the scratch copy): run make once in the checkout")
+            return False, ("the .venv install stamp is older than the sources (make would"
+                           " reinstall from the scratch copy): run make once in the checkout")
     timeout = SLOW_TIMEOUT_S if slow else TIMEOUT_S
     proc = subprocess.Popen(["bash", "-c", script], cwd=cwd, env=_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -265,6 +265,24 @@ def test_shell_block_runs_as_printed(block: Block, scratch) -> None:
     assert proc.returncode == 0, (
         f"{block.id}: exit status {proc.returncode}\n--- script\n{script}--- stdout (tail)\n"
         f"{out[-1500:]}\n--- stderr (tail)\n{err[-2500:]}")
+    return True, ""
+
+
+#: a page's blocks share one xdist worker (make test runs ``--dist loadgroup``), in page order
+@pytest.mark.parametrize("block", [pytest.param(b, id=b.id, marks=pytest.mark.xdist_group(b.page))
+                                   for b in BLOCKS])
+def test_shell_block_runs_as_printed(block: Block, scratch) -> None:
+    cwd, ran = scratch(block.page)
+    # a block may use what the earlier blocks of its page wrote: those not run in this scratch
+    # copy yet (a -k selection, or another worker's share) run first, in page order
+    for earlier in BLOCKS:
+        if earlier.page == block.page and earlier.line < block.line and earlier.line not in ran:
+            _run(earlier, cwd)
+            ran.add(earlier.line)
+    done, why = _run(block, cwd)
+    ran.add(block.line)
+    if not done:
+        pytest.skip(why)
 
 
 # ------------------------------------------------------------------- the parser itself
