@@ -60,6 +60,19 @@ def _property(tp: Any, md: typing.Mapping[str, Any], where: str) -> dict[str, An
     return prop
 
 
+def _plain_type(tp: Any) -> str | None:
+    """``"str"`` / ``"int"`` for a :class:`~enum.StrEnum` / int-enum field type (``X | None`` as
+    ``X``), else None."""
+    args = [a for a in typing.get_args(tp) if a is not type(None)]
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        tp = args[0]
+    if isinstance(tp, type) and issubclass(tp, enum.StrEnum):
+        return "str"
+    if isinstance(tp, type) and issubclass(tp, enum.IntEnum | enum.IntFlag):
+        return "int"
+    return None
+
+
 class Record:
     """Base of the log records: :meth:`schema` (generated) and :meth:`to_message`."""
 
@@ -84,11 +97,17 @@ class Record:
 
     def to_message(self) -> dict[str, Any]:
         """The message as the log stores it (JSON-ready; optional fields that are ``None``
-        left out). A fresh dict. (Each record class has its own, unrolled: :func:`_record`.)"""
+        left out, enum members as their plain ``str`` / ``int`` values). A fresh dict. (Each
+        record class has its own, unrolled: :func:`_record`.)"""
         d = self.__dict__.copy()
         for k in self._OPTIONAL:
             if d[k] is None:
                 del d[k]
+        hints = typing.get_type_hints(type(self))
+        for k, v in d.items():
+            plain = _plain_type(hints[k])
+            if plain is not None:
+                d[k] = str(v) if plain == "str" else int(v)
         return d
 
 
@@ -99,6 +118,15 @@ def _record(cls: type[Record]) -> type[Record]:
     cls._OPTIONAL = tuple(f.name for f in fields(cls)  # type: ignore[arg-type]
                           if f.default is None)
     body = "".join(f"    if d[{k!r}] is None:\n        del d[{k!r}]\n" for k in cls._OPTIONAL)
+    # an enum field as its plain value (str / int: the same JSON; pickling an enum member for
+    # the log's writer costs three times a plain value's)
+    hints = typing.get_type_hints(cls)
+    for f in fields(cls):  # type: ignore[arg-type]
+        plain = _plain_type(hints[f.name])
+        if plain is not None:
+            conv = f"{plain}(d[{f.name!r}])"
+            body += (f"    d[{f.name!r}] = {conv}\n" if f.name not in cls._OPTIONAL else
+                     f"    if {f.name!r} in d:\n        d[{f.name!r}] = {conv}\n")
     ns: dict[str, Any] = {}
     exec(f"def to_message(self):\n    d = self.__dict__.copy()\n{body}    return d\n", ns)
     ns["to_message"].__doc__ = Record.to_message.__doc__

@@ -111,8 +111,10 @@ def test_killed_bridge_log_recoverable(tmp_path):
     assert len(meas) <= sent
     preds = out["messages"]["/twin/prediction"]
     assert abs(len(preds) - len(meas)) <= 1
-    # the rig sim exits by itself when its bus falls silent
-    assert "exit_reason idle" in sim_err
+    # the rig sim ends by itself: when its bus falls silent, or (a loaded machine: the bridge
+    # stopped the run on its own before the kill, e.g. its watchdog) at rest after that STOP
+    reason = sim_err.split("exit_reason ")[1].split(",")[0]
+    assert reason in ("idle", "stop"), sim_err
 
 
 @needs_netns

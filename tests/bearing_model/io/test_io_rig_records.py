@@ -68,6 +68,10 @@ def test_records_make_messages_that_match_their_schema():
     m = recs[1].to_message()
     assert "rtt" not in m and json.dumps(m["status"]) == "17"
     assert json.dumps(recs[0].to_message()["mode"]) == '"run"'
+    # enum members leave as their plain values (what the log's writer pickles cheaply)
+    kinds = {k: type(v) for rec in recs for k, v in rec.to_message().items()
+             if k in ("mode", "level")}
+    assert kinds == {"mode": str, "level": str}
 
 
 def _tables(path: Path) -> dict[tuple[str, str], dict[int, str]]:
