@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from bearing_model.cli.main import add_accept_unusual
 from bearing_model.errors import InputError, VFSError
 from bearing_model.io import command_outputs, write_csv, wrote
+from bearing_model.io.plots import plot_format
 from bearing_model.validate import bearing as plausible_bearing
 from bearing_model.validate import closest, ground_motion, options
 from bearing_model.validate import isolators as plausible_isolators
@@ -42,7 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "against the .ssd's folder), units checked on each connection, run from the start to "
         "--stop-time [s] with the communication step --step [s] (defaults: the SSD's or the "
         "FMUs' default experiment); --out gets a row per communication point: time and "
-        "COMPONENT.VARIABLE of every output. --opensees MODEL.py: "
+        "COMPONENT.VARIABLE of every output; --plot draws, for VFS bearings under a structure, "
+        "the isolator orbit or loop, displacement and base shear against time, else every "
+        "output against time, a panel per component and unit. --opensees MODEL.py: "
         "an openseespy script that builds the model (masses, gravity, damping) and analyses "
         "nothing, and sets isolators = [(ground_node, structure_node, W), ...] (2-D: dof 1, W "
         "the constant vertical load [N]; 3-D: dofs 1 and 2, W follows dof 3 and may be "
@@ -63,7 +67,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "isolator the model file's `bearings` does not name")
     p.add_argument("--ground-motion", metavar="FILE", help="CSV or .AT2 record")
     p.add_argument("--out", metavar="FILE.csv", help="output histories")
-    p.add_argument("--plot", metavar="FILE.png", help="figure: displacements and hysteresis")
+    p.add_argument("--plot", metavar="FILE",
+                   help="figure (.png, .svg, .pdf): VFS bearings under a structure (SYSTEM or "
+                   "--opensees): the isolator loop or orbit, displacement and base shear against "
+                   "time; another SYSTEM: every output against time, by component and unit")
     p.add_argument("--scale", type=float, default=1.0, help="ground-motion scale factor")
     p.add_argument("--substeps", type=int, default=1, metavar="N",
                    help="analysis steps per record sample (record interpolated linearly)")
@@ -103,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
     options(args, {"scale": {"gt": 0, "le": MAX_SCALE}, "tol": {"gt": 0, "lt": 1},
                    "substeps": {"integer": True, "ge": 1, "le": MAX_SUBSTEPS},
                    "max_iter": {"integer": True, "ge": 1, "le": 10_000}})
+    if args.plot:
+        plot_format(args.plot)
     with command_outputs({"--opensees": args.opensees, "--bearing": args.bearing,
                           "--ground-motion": args.ground_motion},
                          {"--out": args.out, "--plot": args.plot}):
@@ -140,9 +149,12 @@ def _opensees(args: argparse.Namespace) -> int:
     wrote(args.out, f"histories, {gm.n} steps: {','.join(cols[:5])}"
           + (",..." if len(cols) > 5 else ""), args.quiet)
     if args.plot:
-        _plot(res, args.plot)
-        wrote(args.plot, "figure: isolator displacements and force-displacement loops",
-              args.quiet)
+        from fmu_src.cosim_plot import plot_opensees
+
+        what = plot_opensees(res, gm, args.plot, f"{Path(args.opensees).name} on "
+                             f"{Path(args.bearing).name if args.bearing else 'its bearings'} "
+                             f"under {Path(args.ground_motion).name}")
+        wrote(args.plot, what, args.quiet)
     st = res.stats
     print(f"peak isolator displacement  {res.peak_displacement():.5g} m")
     print(f"peak base shear             {res.peak_base_shear():.6g} N "
@@ -162,17 +174,19 @@ def _system(args: argparse.Namespace) -> int:
     elif args.scheme not in SSP_SCHEMES:
         raise InputError(f"{args.scheme} is for --opensees; SYSTEM takes "
                          f"{', '.join(SSP_SCHEMES)}", field="--scheme")
-    for opt in ("bearing", "ground_motion", "plot"):
+    for opt in ("bearing", "ground_motion"):
         if getattr(args, opt) is not None:
             raise InputError("only with --opensees", field="--" + opt.replace("_", "-"))
     if args.out is None:
         raise InputError("required", field="--out")
     options(args, {"stop_time": {"gt": 0}, "step": {"gt": 0}, "tol": {"gt": 0, "lt": 1},
                    "max_iter": {"integer": True, "ge": 1, "le": 10_000}})
-    with command_outputs({"SYSTEM": args.system}, {"--out": args.out}):
+    if args.plot:
+        plot_format(args.plot)
+    with command_outputs({"SYSTEM": args.system}, {"--out": args.out, "--plot": args.plot}):
         try:
             with open_system(args.system) as system:
-                comps, start, stop, h = _configured(system, args, default_step)
+                comps, mds, start, stop, h = _configured(system, args, default_step)
                 bar = _Progress() if not args.no_progress else None
                 try:
                     res = run_system(comps, system.connections, start=start, stop=stop, h=h,
@@ -186,6 +200,10 @@ def _system(args: argparse.Namespace) -> int:
         write_csv(args.out, res.as_dict(), fmt="%.17g")
         wrote(args.out, f"{len(res.rows)} communication points: time and "
               f"{len(res.columns) - 1} outputs", args.quiet)
+        if args.plot:
+            from fmu_src.cosim_plot import plot_system
+
+            wrote(args.plot, plot_system(res, system, mds, args.plot), args.quiet)
     n = len(res.rows) - 1
     print(f"system {system.name}: {len(comps)} component{'s' if len(comps) != 1 else ''}, "
           f"{len(system.connections)} connections, {n} steps of {h:.6g} s to "
@@ -198,9 +216,10 @@ def _system(args: argparse.Namespace) -> int:
     return 0
 
 
-def _configured(system: Any, args: argparse.Namespace,
-                default_step: Any) -> tuple[list[Any], float, float, float]:
-    """The components with the --set values in, and (start, stop, step) [s]."""
+def _configured(system: Any, args: argparse.Namespace, default_step: Any
+                ) -> tuple[list[Any], dict[str, Any], float, float, float]:
+    """The components with the --set values in, their modelDescriptions by name, and (start,
+    stop, step) [s]."""
     from fmpy import read_model_description
 
     from fmu_src.system import coerce
@@ -261,7 +280,7 @@ def _configured(system: Any, args: argparse.Namespace,
         default_step(m, start, stop, thin=one is not None) for m in mds.values())
     if h > stop - start:
         raise InputError(f"{h:g} s is longer than the run ({stop - start:g} s)", field="--step")
-    return comps, start, stop, h
+    return comps, mds, start, stop, h
 
 
 def _silence_opensees_exit() -> None:
@@ -304,21 +323,3 @@ class _Progress:
         if self.bar is not None:
             self.bar.close()
 
-
-def _plot(res: Any, path: str) -> None:
-    from bearing_model.io import save_figure
-    from bearing_model.io.figures import pyplot
-
-    plt = pyplot()
-    h = res.history
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
-    for i in range(1, res.n_isolators + 1):
-        a1.plot(h["t"], 1e3 * h[f"ux_{i}"], lw=0.8, label=f"isolator {i}")
-        a2.plot(1e3 * h[f"ux_{i}"], 1e-3 * h[f"Fx_{i}"], lw=0.6)
-    a1.set_xlabel("t [s]")
-    a1.set_ylabel("ux [mm]")
-    a2.set_xlabel("ux [mm]")
-    a2.set_ylabel("Fx [kN]")
-    if res.n_isolators <= 8:
-        a1.legend(fontsize=7)
-    save_figure(fig, path)

@@ -81,14 +81,15 @@ def label_axes(ax: Any, xlabel: str, ylabel: str, title: str,
     ax.grid(alpha=0.3)
 
 
-def legend_below(ax: Any, ncol: int | None = None, fontsize: float = 8, **kw: Any) -> Any:
+def legend_below(ax: Any, ncol: int | None = None, fontsize: float = 8, below: float = 0.16,
+                 **kw: Any) -> Any:
     """A legend under the axes of ``ax`` (below the x label), outside the data; ``ncol``
-    default: up to 3 entries per row."""
+    default: up to 3 entries per row; ``below``: its top under the axes, in axes heights."""
     handles, labels = ax.get_legend_handles_labels()
     if not handles:
         return None
     n = ncol or min(3, len(handles))
-    return ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=n,
+    return ax.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, -below), ncol=n,
                      fontsize=fontsize, frameon=False, **kw)
 
 

@@ -1,11 +1,15 @@
-"""The figures an engineer looks at first, for ``--plot`` of ``vfs simulate`` and ``vfs analyze``.
+"""The figures an engineer looks at first, for ``--plot`` of ``vfs simulate``, ``vfs analyze``,
+``vfs cosim`` and ``vfs hybrid``.
 
 - :func:`plot_simulation`: a bearing driven along a displacement history: the hysteresis loop
   Fx(ux) (and Fy(uy) when bi-directional), the mobilised friction mu(t) and the normal force
   N(t) (and the surface temperature of a heating law);
 - :func:`plot_analysis`: a time-history analysis: the isolator orbit (bi-directional) or loop,
   the isolator displacement and base shear against time, the peak floor accelerations and
-  inter-story drifts per level (a structure), and the energy balance;
+  inter-story drifts per level (a structure), and the energy balance (also ``vfs cosim`` of
+  VFS bearings under a structure: what the co-simulation gives of these);
+- :func:`plot_signals`: every output of a co-simulation against time, a panel per component
+  and unit (``vfs cosim`` of a system without VFS bearings);
 - :func:`plot_hybrid`: a hybrid test (``vfs hybrid``): the bearing's loop on the rig (measured,
   and the twin along the measured path), the isolator displacement the structure wanted, the
   command sent and the measurement against the monolithic analysis, the forces (measured, used
@@ -20,9 +24,9 @@ m/s^2 and kJ. Written atomically as PNG, SVG or PDF by the suffix of the path
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -32,6 +36,9 @@ from .figures import WIDTH, label_axes, legend_below, legend_right, pyplot
 
 #: the formats of ``--plot``, by the path's suffix
 PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+#: :func:`plot_signals`: most signals in one panel, most panels in one figure
+SIGNALS_PER_PANEL = 8
+MAX_PANELS = 40
 
 
 def plot_format(path: str | os.PathLike[str], field: str = "--plot") -> str:
@@ -102,7 +109,12 @@ def plot_analysis(history: Mapping[str, np.ndarray], edp: Mapping[str, Any],
     its ``history`` and ``edp``) written to ``path``: the isolator loop (bi-directional: orbit
     and both loops), displacement and base shear against time, for a structure the peak floor
     accelerations and inter-story drifts per level, and the energy balance of the columns
-    ``energy_names`` (E_input first)."""
+    ``energy_names`` (E_input first). ``history``: ``t`` [s], one bearing's ``ux, uy`` [m] and
+    ``Fx, Fy`` [N], the base shear ``Vx, Vy`` [N], and the ground motion ``ag_x`` [m/s^2] or,
+    where the record is inside a structure model (a co-simulation), the bearing's mobilised
+    friction ``mu`` [-] (drawn in its place when uni-directional). ``edp``: optionally
+    ``peak_floor_acceleration`` [m/s^2] per level (base first) and ``peak_interstory_drift``
+    [m] per story."""
     plt = pyplot()
     h = history
     t = np.asarray(h["t"])
@@ -128,10 +140,14 @@ def plot_analysis(history: Mapping[str, np.ndarray], edp: Mapping[str, Any],
         ax.plot(h["uy"] * 1e3, h["Fy"] / 1e3, lw=0.8, color="C1", label="y")
         _axes(ax, "isolator displacement [mm]", "bearing force [kN]",
               "Isolator loops (one bearing)")
-        legend_below(ax)
-    else:
+        legend_below(ax, below=0.22)
+    elif "ag_x" in h:
         ax.plot(t, h["ag_x"], lw=0.6, color="0.5")
         _axes(ax, "time [s]", "ground acceleration $a_{g,x}$ [m/s$^2$]", "Ground motion")
+    else:  # the record is inside the structure model
+        ax.plot(t, h["mu"], lw=0.6, color="C3")
+        _axes(ax, "time [s]", "friction coefficient $\\mu$ [-]",
+              "Mobilised friction (one bearing)")
     for col, (key, scale, label, what) in enumerate((
             ("u", 1e3, "isolator displacement [mm]", "Isolator displacement"),
             ("V", 1e-3, "base shear [kN]", "Base shear (all bearings)"))):
@@ -140,7 +156,7 @@ def plot_analysis(history: Mapping[str, np.ndarray], edp: Mapping[str, Any],
         ax.plot(t, np.asarray(h[x]) * scale, lw=0.8, color="C0", label="x")
         if bi:
             ax.plot(t, np.asarray(h[y]) * scale, lw=0.8, color="C1", label="y")
-            legend_below(ax)
+            legend_below(ax, below=0.22)
         _axes(ax, "time [s]", label, what)
     row = 2
     if building:
@@ -163,6 +179,55 @@ def plot_analysis(history: Mapping[str, np.ndarray], edp: Mapping[str, Any],
         legend_right(ax)
     if title:
         fig.suptitle(title, fontsize=11)
+    _write(fig, path)
+
+
+class Signal(NamedTuple):
+    """One output of :func:`plot_signals`: its name, its unit (None: none declared), its values
+    at the times of the figure, and ``steps``: drawn as a staircase (a Boolean or an integer)."""
+
+    name: str
+    unit: str | None
+    values: np.ndarray
+    steps: bool = False
+
+
+def plot_signals(t: np.ndarray, groups: Mapping[str, Sequence[Signal]],
+                 path: str | os.PathLike[str], title: str = "") -> None:
+    """Every signal against time ``t`` [s] written to ``path``: per group (a component of a
+    co-simulation) one panel per unit, in the order they come, the unit on the y axis and the
+    names in a legend to the right; at most :data:`SIGNALS_PER_PANEL` signals a panel (more
+    are split over several) and :data:`MAX_PANELS` panels (the figure says how many it left
+    out)."""
+    plt = pyplot()
+    t = np.asarray(t)
+    panels: list[tuple[str, str | None, list[Signal]]] = []
+    for group, signals in groups.items():
+        by_unit: dict[str | None, list[Signal]] = {}
+        for sig in signals:
+            by_unit.setdefault(sig.unit, []).append(sig)
+        for unit, sigs in by_unit.items():
+            parts = range(0, len(sigs), SIGNALS_PER_PANEL)
+            for k, i in enumerate(parts):
+                label = group + (f" ({k + 1}/{len(parts)})" if len(parts) > 1 else "")
+                panels.append((label, unit, sigs[i:i + SIGNALS_PER_PANEL]))
+    left = len(panels) - MAX_PANELS
+    panels = panels[:MAX_PANELS]
+    fig, axs = plt.subplots(max(len(panels), 1), 1, figsize=(WIDTH, 0.8 + 2.1 * len(panels)),
+                            squeeze=False)
+    for ax, (label, unit, sigs) in zip(axs[:, 0], panels, strict=False):
+        for i, sig in enumerate(sigs):
+            ax.plot(t, np.asarray(sig.values, dtype=float), lw=0.8, color=f"C{i}",
+                    label=sig.name, drawstyle="steps-post" if sig.steps else "default")
+        _axes(ax, "time [s]", f"value [{unit}]" if unit else "value [no unit declared]",
+              f"{label}: outputs" + (f" in {unit}" if unit else ""))
+        legend_right(ax)
+    if not panels:
+        _axes(axs[0, 0], "time [s]", "value [-]", "No numeric outputs")
+    note = (f"(the first {MAX_PANELS} panels; {left} more are not drawn, their columns are in "
+            "the results)") if left > 0 else ""
+    if title or note:
+        fig.suptitle("\n".join(x for x in (title, note) if x), fontsize=11)
     _write(fig, path)
 
 
@@ -210,4 +275,5 @@ def plot_hybrid(hist: Mapping[str, np.ndarray], path: str | os.PathLike[str],
     _write(fig, path)
 
 
-__all__ = ["PLOT_FORMATS", "plot_analysis", "plot_format", "plot_hybrid", "plot_simulation"]
+__all__ = ["MAX_PANELS", "PLOT_FORMATS", "SIGNALS_PER_PANEL", "Signal", "plot_analysis",
+           "plot_format", "plot_hybrid", "plot_signals", "plot_simulation"]
