@@ -5,10 +5,11 @@ of ``vfs analyze --plot``); here its inputs are built from what the co-simulatio
   inputs ``ux, uy, vx, vy, W`` and outputs ``Fx, Fy, N, mu``), each fed its displacements by
   another component (the structure) and feeding its forces back:
   :func:`~bearing_model.io.plots.plot_analysis` of the first bearing's orbit and loops, its
-  displacement and the base shear (the sum of every bearing's forces) against time, and, when
-  uni-directional, the bearing's mobilised friction in place of the ground motion (the record
-  is inside the structure model). The floors and the energy balance are not drawn: the
-  masses, the record and the floors' responses are inside the structure model.
+  displacement and the base shear (the sum of the bearings' forces that act on the structure)
+  against time, and, when uni-directional, the bearing's mobilised friction in place of the
+  ground motion (the record is inside the structure model). The floors and the energy balance
+  are not drawn: the masses, the record and the floors' responses are inside the structure
+  model.
 - Any other system (e.g. the Modelica Reference FMUs): :func:`~bearing_model.io.plots.
   plot_signals`, every recorded output against time, a panel per component and unit (the SSD
   connector's unit over the modelDescription's).
@@ -49,9 +50,10 @@ def isolator_history(res: SystemResult, connections: Sequence[Connection],
                      mds: Mapping[str, Any]) -> dict[str, np.ndarray] | None:
     """The inputs of :func:`plot_analysis` from a system run: ``t`` [s], the first bearing's
     ``ux, uy`` [m] (the recorded outputs that feed its inputs), ``Fx, Fy`` [N] and ``mu`` [-],
-    the base shear ``Vx, Vy`` [N] (every bearing's forces summed). None when the system has no
-    bearing, or a bearing whose ``ux`` no other component's recorded output feeds or whose
-    forces feed nothing (no structure)."""
+    the base shear ``Vx, Vy`` [N] (the sum of the bearings' forces that feed another component:
+    those that act on the structure). None when the system has no bearing, or a bearing whose
+    ``ux`` no other component's recorded output feeds or whose forces feed nothing (no
+    structure)."""
     names = bearings(mds)
     if not names:
         return None
@@ -75,10 +77,15 @@ def isolator_history(res: SystemResult, connections: Sequence[Connection],
     b, ux, uy = per[0]
     col = res.column
     zero = np.zeros(len(res.rows))
+
+    def shear(var: str) -> np.ndarray:  # the bearings' forces that act on another component
+        acting = {c.start for c in connections if c.start in names and c.start_var == var
+                  and c.end != c.start}
+        return sum((col(f"{n}.{var}") for n in names if n in acting), zero)
+
     return {"t": col("time"), "ux": col(ux), "uy": col(uy) if uy is not None else zero,
             "Fx": col(f"{b}.Fx"), "Fy": col(f"{b}.Fy"), "mu": col(f"{b}.mu"),
-            "Vx": np.sum([col(f"{n}.Fx") for n, _, _ in per], axis=0),
-            "Vy": np.sum([col(f"{n}.Fy") for n, _, _ in per], axis=0)}
+            "Vx": shear("Fx"), "Vy": shear("Fy")}
 
 
 def signals(res: SystemResult, components: Sequence[str], mds: Mapping[str, Any],
