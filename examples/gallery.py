@@ -1,12 +1,14 @@
 """Redraw docs/gallery/: every kind of figure the project makes, at the size a report uses, from
 the shipped samples and small runs (about a minute), with docs/gallery/README.md as the index.
 
-    .venv/bin/python examples/gallery.py [--out docs/gallery]
+    .venv/bin/python examples/gallery.py [--out docs/gallery] [--only NAME.png ...]
 
 The figures come from the code users run, not from copies of it: the EUCENTRE loop
 (examples/eucentre_loop.py), the calibration report of examples/data/rig-log.mcap
-(``vfs calibrate --report``), the study report of studies/small.json (``vfs study report``)
-and the Sec. 2.3 trends (examples/sec23_demo.py, two record pairs).
+(``vfs calibrate --report``), the study report of studies/small.json (``vfs study report``),
+the Sec. 2.3 trends (examples/sec23_demo.py, two record pairs), and the ``--plot`` of each
+command (``vfs cosim`` on the FMUs ``vfs fmu build`` builds: needs pythonfmu and a C compiler).
+``--only`` redraws those figures alone (and the index).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "examples" / "data"
@@ -77,6 +80,15 @@ FIGURES: list[tuple[str, str, str, str]] = [
      "`vfs hybrid --rehearse --structure examples/structure_3story_hybrid.json --ground-motion "
      "data/ground_motions/elcentro1940_array9_180.csv --bearing table2.5-group1-proto1 "
      "--duration 10 --plot hybrid_plot.png`"),
+    ("cosim_plot.png", "`vfs cosim --plot`: the building FMU on the bearing FMU (SSP)",
+     "VFSBuilding.ssp (what `vfs fmu build` writes): the 3-story ShearBuilding FMU on the native "
+     "FMI 2 VFS bearing FMU, coupled by the iterated scheme, under the building's built-in "
+     "pulse in both directions (0.15 g, 1.5 s, 3 cycles): the figure of `vfs analyze --plot` "
+     "from the co-simulation's outputs, the isolator orbit and loops, displacement and base "
+     "shear against time (the floors and the energy are inside the FMU). A system without a VFS "
+     "bearing draws every output against time instead, a panel per component and unit.",
+     "`vfs fmu build --dest fmus` then `vfs cosim fmus/VFSBuilding.ssp --scheme iterated "
+     "--step 1e-3 --out c.csv --plot cosim_plot.png`"),
     ("calibration_loops.png", "Calibration report: loops",
      "Measured bearing force (rig effects removed), the raw measurement and the calibrated "
      "model's prediction along the measured motion.",
@@ -128,63 +140,92 @@ def _quiet_vfs(*args: str) -> None:
         raise SystemExit(f"vfs {' '.join(args)} failed with status {rc}")
 
 
-def make(out: Path) -> list[Path]:
+def make(out: Path, only: set[str] | None = None) -> list[Path]:
+    """Draw the figures (``only``: those of these names) into ``out``, and the index."""
     sys.path.insert(0, str(ROOT / "examples"))
     out.mkdir(parents=True, exist_ok=True)
+
+    def want(*names: str) -> bool:
+        return only is None or bool(only & set(names))
+
     with tempfile.TemporaryDirectory(prefix="vfs-gallery-") as tmp_name:
         tmp = Path(tmp_name)
         copies: dict[str, Path] = {}
 
-        import eucentre_loop
+        if want("eucentre_loop.png"):
+            import eucentre_loop
 
-        copies["eucentre_loop.png"] = eucentre_loop.run(tmp / "loop")["png"]
+            copies["eucentre_loop.png"] = eucentre_loop.run(tmp / "loop")["png"]
+        _commands(tmp, copies, want)
+        _reports(tmp, copies, want)
 
+        written = []
+        for name, _title, _what, _how in FIGURES:
+            if want(name):
+                shutil.copyfile(copies[name], out / name)
+                written.append(out / name)
+    index = out / "README.md"
+    index.write_text(_index())
+    return [*written, index]
+
+
+def _commands(tmp: Path, copies: dict[str, Path], want: Any) -> None:
+    """The --plot figures of vfs simulate, analyze, hybrid and cosim."""
+    if want("simulate_plot.png"):
         _quiet_vfs("simulate", "--bearing", "table2.5-group2-ptv", "--history",
                    str(DATA / "history.csv"), "--vertical-load", "7.85e5", "--out",
                    str(tmp / "sim.csv"), "--plot", str(tmp / "simulate_plot.png"))
         copies["simulate_plot.png"] = tmp / "simulate_plot.png"
+    if want("analyze_plot.png"):
         _quiet_vfs("analyze", "--bearing", str(DATA / "bearing.json"), "--structure",
                    str(ROOT / "examples" / "structure_5story.json"), "--ground-motion",
                    str(DATA / "ground-motion.csv"), "--out", str(tmp / "an.csv"), "--plot",
                    str(tmp / "analyze_plot.png"), "--no-progress")
         copies["analyze_plot.png"] = tmp / "analyze_plot.png"
+    if want("hybrid_plot.png"):
         _quiet_vfs("hybrid", "--rehearse", "--structure",
                    str(ROOT / "examples" / "structure_3story_hybrid.json"), "--ground-motion",
                    str(ROOT / "data" / "ground_motions" / "elcentro1940_array9_180.csv"),
                    "--bearing", "table2.5-group1-proto1", "--duration", "10", "--plot",
                    str(tmp / "hybrid_plot.png"))
         copies["hybrid_plot.png"] = tmp / "hybrid_plot.png"
+    if want("cosim_plot.png"):
+        _quiet_vfs("fmu", "build", "--dest", str(tmp / "fmus"), "--platforms", "linux64")
+        _quiet_vfs("cosim", str(tmp / "fmus" / "VFSBuilding.ssp"), "--scheme", "iterated",
+                   "--step", "1e-3", "--out", str(tmp / "cosim.csv"), "--plot",
+                   str(tmp / "cosim_plot.png"), "--no-progress")
+        copies["cosim_plot.png"] = tmp / "cosim_plot.png"
 
+
+def _reports(tmp: Path, copies: dict[str, Path], want: Any) -> None:
+    """The calibration and study reports and the Sec. 2.3 trends."""
+    cal = [f"calibration_{n}.png" for n in ("loops", "mu_v", "residuals", "per_cycle")]
+    if want(*cal):
         _quiet_vfs("calibrate", str(DATA / "rig-log.mcap"), "--bearing",
                    str(DATA / "bearing.json"), "--out", str(tmp / "cal.json"), "--report",
                    str(tmp / "cal"))
         for name in ("loops", "mu_v", "residuals", "per_cycle"):
             copies[f"calibration_{name}.png"] = tmp / "cal" / f"{name}.png"
 
+    figs = ("fig6_3_boxplot", "fig6_12_boxplot_scf", "fig6_5_cov", "fig6_13_cov_scf",
+            "fig6_8_ssd", "fig6_11_scatter")
+    if want(*(f"study_{n}.png" for n in figs), "study_fig6_6_eta.png"):
         study = tmp / "gallery-study.json"
         study.write_text(json.dumps(STUDY, indent=1))
         _quiet_vfs("study", "run", str(study), "--out", str(tmp / "study.parquet"),
                    "--no-progress")
         _quiet_vfs("study", "report", str(tmp / "study.parquet"), "--out", str(tmp / "study"),
                    "--study", str(study))
-        for name in ("fig6_3_boxplot", "fig6_12_boxplot_scf", "fig6_5_cov", "fig6_13_cov_scf",
-                     "fig6_8_ssd", "fig6_11_scatter"):
+        for name in figs:
             copies[f"study_{name}.png"] = tmp / "study" / f"{name}_ec8-1994_alpha3.png"
         copies["study_fig6_6_eta.png"] = tmp / "study" / "fig6_6_eta.png"
 
+    if want("sec23_fig2_12_trends.png"):
         import sec23_demo
 
         with contextlib.redirect_stdout(io.StringIO()):
             sec23_demo.main(["--pairs", "2", "--ml-records", "1", "--out", str(tmp / "sec23")])
         copies["sec23_fig2_12_trends.png"] = tmp / "sec23" / "fig2_12_trends.png"
-
-        written = []
-        for name, _title, _what, _how in FIGURES:
-            shutil.copyfile(copies[name], out / name)
-            written.append(out / name)
-    index = out / "README.md"
-    index.write_text(_index())
-    return [*written, index]
 
 
 def _index() -> str:
@@ -200,6 +241,8 @@ def _index() -> str:
         ".venv/bin/python examples/gallery.py --out out/gallery  # slow",
         "```",
         "",
+        "`--only NAME.png ...` redraws those figures alone (and this index).",
+        "",
     ]
     for name, title, what, how in FIGURES:
         lines += [f"## {title}", "", f"![{title}]({name})", "", what, "", f"Made by: {how}.", ""]
@@ -210,12 +253,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "gallery")
+    ap.add_argument("--only", nargs="+", metavar="NAME", choices=[f[0] for f in FIGURES],
+                    help="redraw only these figures (and the index)")
     args = ap.parse_args()
     os.environ.setdefault("MPLBACKEND", "Agg")
     t0 = time.perf_counter()
-    for f in make(args.out):
+    written = make(args.out, set(args.only) if args.only else None)
+    for f in written:
         print(f"wrote {f}", file=sys.stderr)
-    print(f"gallery: {len(FIGURES)} figures in {args.out} ({time.perf_counter() - t0:.0f} s)")
+    print(f"gallery: {len(written) - 1} figures in {args.out} "
+          f"({time.perf_counter() - t0:.0f} s)")
     return 0
 
 
