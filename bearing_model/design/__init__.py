@@ -21,8 +21,8 @@ from .avfs import (
     zeta_eq33,
 )
 from .fps import FPSDesign, design_fps, fps_damping_pct
-from .reduction import RULES, asce7_16_bm, reduction_factor
-from .simplified import simplified_method
+from .reduction import RULES, asce7_16_bm, reduction_factor, reduction_factors
+from .simplified import simplified_method, simplified_method_batch
 from .spectrum import DisplacementSpectrum, asce7_sa, asce7_spectrum, scf, shape_factor
 
 __all__ = [
@@ -30,6 +30,6 @@ __all__ = [
     "loop_properties", "AVFSDesign", "alpha1_eq35", "alpha2_fps", "design_avfs",
     "design_displacement_from_spectrum", "zeta_eq33",
     "FPSDesign", "design_fps", "fps_damping_pct", "RULES", "asce7_16_bm", "reduction_factor",
-    "simplified_method", "DisplacementSpectrum", "asce7_sa", "asce7_spectrum", "scf",
-    "shape_factor",
+    "reduction_factors", "simplified_method", "simplified_method_batch",
+    "DisplacementSpectrum", "asce7_sa", "asce7_spectrum", "scf", "shape_factor",
 ]

@@ -59,3 +59,20 @@ def reduction_factor(zeta_pct: float, rule: str = "ec8-1994") -> float:
     if rule == "ec8-2004":
         return math.sqrt(10.0 / (5.0 + z))
     return 1.0 / asce7_16_bm(z)
+
+
+def reduction_factors(zeta_pct: np.ndarray, rule: str = "ec8-1994") -> np.ndarray:
+    """:func:`reduction_factor` over an array of damping ratios [%], elementwise the same
+    floating-point operations; NaN where it would raise (not finite or < 0)."""
+    rule = normalise_rule(rule)
+    z = np.asarray(zeta_pct, dtype=float)
+    ok = np.isfinite(z) & (z >= 0)
+    zz = np.where(ok, z, 0.0)
+    if rule == "ec8-1994":
+        eta = np.sqrt(7.0 / (2.0 + zz))
+    elif rule == "ec8-2004":
+        eta = np.sqrt(10.0 / (5.0 + zz))
+    else:
+        zs, bs = zip(*ASCE7_16_TABLE, strict=True)
+        eta = 1.0 / np.interp(zz, zs, bs)
+    return np.where(ok, eta, np.nan)
