@@ -321,7 +321,7 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
 
     from ..analysis import run_analysis
     from ..analysis.groundmotion import GroundMotion
-    from ..design import design_fps, scf, shape_factor, simplified_method
+    from ..design import design_fps, scf, shape_factor
 
     t_chunk = time.perf_counter()
     st = study["structure"]
@@ -333,6 +333,7 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
     rows = []
     batch: list[tuple[dict[str, Any], Any, float]] = []  # (row, design, SCF) for engine batch
     elements: list[tuple[dict[str, Any], Any, float, Any]] = []  # (.., spec): engine element
+    checks: list[tuple[dict[str, Any], Any]] = []  # (row, design): the simplified check
     for i in range(chunk.start, chunk.stop):
         rule, alpha, T = grid[i]
         row = _empty_row()
@@ -351,13 +352,8 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
             c = scf(ssd, alpha, rule)
             row.update(zeta_pct=d.zeta_pct, eta=d.eta, Sd5=d.Sd5, design_displacement=d.Delta_d,
                        mu=d.mu, R=d.R, SS_d=ssd, SCF=c, design_displacement_scf=d.Delta_d * c)
-            if study["verify_simplified"]:  # a check only: its failure leaves NaN
-                try:
-                    s = simplified_method(d.bearing(), spectrum, rule, "off",
-                                          d_start=0.8 * d.Delta_d)
-                    row.update(D_simplified=s["D"], T_eff_simplified=s["T_eff"])
-                except VFSError:
-                    pass
+            if study["verify_simplified"]:  # after the loop, the chunk's designs together
+                checks.append((row, d))
             row["design_wall_s"] = time.perf_counter() - t0
             if study["engine"] == "batch":
                 batch.append((row, d, c))
@@ -398,6 +394,8 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
             if row["design_wall_s"] is None:
                 row["design_wall_s"] = time.perf_counter() - t0
         rows.append(row)
+    if checks:
+        _simplified_checks(checks, spectrum)
     if elements:
         from .batch import element_batch
 
@@ -426,6 +424,26 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
         for name, _ in COLUMNS:
             cols[name].append(row[name])
     return cols
+
+
+def _simplified_checks(checks: list[tuple[dict[str, Any], Any]], spectrum: Any) -> None:
+    """The simplified method (``scf_mode`` off, from 0.8 Delta_d) on the designs of a chunk,
+    per reduction rule in one :func:`~bearing_model.design.simplified_method_batch` call: the
+    rows get ``D_simplified`` and ``T_eff_simplified`` (a check only: its failure leaves NaN) and
+    their share of its time in ``design_wall_s``."""
+    from ..design import simplified_method_batch
+
+    t0 = time.perf_counter()
+    for rule in sorted({row["rule"] for row, _ in checks}):
+        mine = [(row, d) for row, d in checks if row["rule"] == rule]
+        s = simplified_method_batch([d.bearing() for _, d in mine], spectrum, rule, "off",
+                                    d_start=[0.8 * d.Delta_d for _, d in mine])
+        for k, (row, _) in enumerate(mine):
+            if not s["error"][k]:
+                row.update(D_simplified=float(s["D"][k]), T_eff_simplified=float(s["T_eff"][k]))
+    share = (time.perf_counter() - t0) / len(checks)
+    for row, _ in checks:
+        row["design_wall_s"] += share
 
 
 # ------------------------------------------------------------------------------- table I/O
