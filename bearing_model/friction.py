@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import BearingSpecError
 from .units import ABSOLUTE_ZERO_C
-from .validate import key_number, unknown_keys
+from .validate import NO_DEFAULT, Key, key_number, unknown_keys
 
 #: Friction-law kinds of the compiled kernel (``VFS_LAW_*`` in bearing_model/kernel/vfs_element.h;
 #: bearing_model.fast checks that the library agrees). A law's ``kernel_form()`` names one.
@@ -639,6 +639,44 @@ def laws_markdown(names: Any = None) -> str:
             fit = f"{p.fit} [{p.bounds[0]:g}, {p.bounds[1]:g}]" if p.fit and p.bounds else "no"
             rows.append(f"| `{name}` | `{p.name}` | {p.unit} | {p.doc} | {fit} |")
     return "\n".join(rows) + "\n"
+
+
+def law_keys(cls: Any) -> dict[str, Key] | None:
+    """The keys of a friction block of law class ``cls`` beside ``law`` (for the bearing file's
+    table, :func:`bearing_model.spec.bearing_keys`): its dataclass fields, with the unit and
+    meaning of its ``parameters``, required unless the field has a default, and the bounds of
+    :data:`PTV_BOUNDS` for the PTV law; None for a law that is no dataclass (it checks its own
+    keys)."""
+    import dataclasses
+
+    if not dataclasses.is_dataclass(cls):
+        return None
+    params = {p.name: p for p in getattr(cls, "parameters", ())}
+    bounds = PTV_BOUNDS if cls is PTV else {}
+    out: dict[str, Key] = {}
+    for f in dataclasses.fields(cls):
+        has = f.default is not dataclasses.MISSING
+        default = f.default if has else NO_DEFAULT
+        if f.type in ("bool", bool):
+            out[f.name] = Key("boolean", f"the {f.name} factor on (false: it is 1)",
+                              default=default)
+            continue
+        p = params.get(f.name)
+        op, low, high = bounds.get(f.name, ("", None, None))
+        out[f.name] = Key("number", p.doc if p else "", p.unit if p else "", required=not has,
+                          default=default, gt=low if op == "gt" else None,
+                          ge=low if op == "ge" else None, le=high)
+    return out
+
+
+def friction_key(doc: str) -> Key:
+    """The Key of a friction block ``{"law": NAME, ...}``: ``law`` selects the keys of
+    :func:`law_keys`, one variant per law of the registry whose keys are known."""
+    variants = {name: keys for name, cls in FRICTION_LAWS.items()
+                if (keys := law_keys(cls)) is not None}
+    return Key("object", doc, tag="law", variants=variants,
+               keys={"law": Key("string", "the friction law (bearing_model.friction"
+                                ".FRICTION_LAWS)", required=True)})
 
 
 def register_law(name: str, cls: type) -> Callable[[], None]:

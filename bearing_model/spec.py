@@ -12,7 +12,9 @@ A bearing file is JSON (or TOML) in SI units, e.g. the seed's Table 2.5 group 2 
 Optional keys: ``k_init`` [N/m] instead of ``activation_displacement`` [m];
 ``vertical: {"k_compression": N/m, "k_tension": N/m}``; ``iteration: {"max_iter": int,
 "tol": relative tolerance on N}``; ``name``, ``description``; and free-form metadata blocks
-``design``, ``calibration``, ``source`` that tools attach and the element ignores.
+``design``, ``calibration``, ``source`` that tools attach and the element ignores. The keys
+are :func:`bearing_keys` (the JSON Schema bearing_model/schemas/bearing.schema.json is made from
+them; docs/formats.md, "Bearing file").
 """
 
 from __future__ import annotations
@@ -26,22 +28,8 @@ from typing import Any
 
 from .errors import BearingSpecError
 from .friction import FrictionLaw, make_friction
-from .validate import closest, number, plain, unknown_keys
+from .validate import Key, closest, number, plain, unknown_keys, with_format
 
-_TOP_KEYS = {
-    "radius_of_curvature",
-    "pad_radius",
-    "rings",
-    "activation_displacement",
-    "k_init",
-    "vertical",
-    "iteration",
-    "name",
-    "description",
-    "design",
-    "calibration",
-    "source",
-}
 _META_KEYS = ("name", "description", "design", "calibration", "source")
 
 #: largest finite radius of curvature [m] (larger: a flat surface, ``null``)
@@ -51,6 +39,66 @@ MAX_RADIUS_OF_CURVATURE = 1e6
 MAX_MU = 2.0
 #: largest number of normal-force iterations per trial [-]
 MAX_ITER = 10_000
+#: the anchor of the bearing file's format in docs/formats.md (the reader's errors point there)
+BEARING_FORMAT = "bearing-file"
+
+
+def bearing_keys() -> dict[str, Key]:
+    """The keys of a bearing file (:mod:`bearing_model.io.schemas` makes its JSON Schema from
+    them); the friction blocks' keys are those of the laws registered now
+    (:func:`bearing_model.friction.friction_key`)."""
+    from .friction import friction_key
+
+    meta = "metadata kept with the file, ignored by the element"
+    return {
+        "name": Key("string", "a name for reports"),
+        "description": Key("string", "free text"),
+        "radius_of_curvature": Key("number", "R of the sliding surface (null: flat)", "m",
+                                   required=True, nullable=True, gt=0,
+                                   le=MAX_RADIUS_OF_CURVATURE),
+        "pad_radius": Key("number", "r0 of the sliding pad, < R", "m", required=True, gt=0),
+        "rings": Key("array", "the rings of the sliding surface from the centre out (ring 1 is"
+                     " the central disc; the pad beyond the last ring carries no friction)",
+                     required=True, min_items=1, items=Key("object", "a ring", keys={
+                         "outer_radius": Key("number", "outer radius of the ring, strictly"
+                                             " increasing, < R", "m", required=True, gt=0),
+                         "friction": friction_key("the ring's friction law and its numbers"),
+                     })),
+        "activation_displacement": Key(
+            "number", "d of the pre-sliding stiffness k_init = mu_1 W / d (mu_1: the first ring"
+            " at high speed, W: the nominal vertical load), at most the last ring's outer"
+            " radius; or give k_init", "m", nullable=True, gt=0, default=1e-5),
+        "k_init": Key("number", "pre-sliding stiffness, instead of activation_displacement",
+                      "N/m", nullable=True, gt=0),
+        "vertical": Key("object", "vertical stiffnesses for displacement-controlled vertical"
+                        " behaviour", nullable=True, keys={
+                            "k_compression": Key("number", "in compression", "N/m", gt=0),
+                            "k_tension": Key("number", "in tension", "N/m", ge=0),
+                        }),
+        "iteration": Key("object", "the normal-force iteration (Eq. 2.29)", nullable=True,
+                         keys={
+                             "max_iter": Key("integer", "most iterations per trial", "-",
+                                             default=25, ge=1, le=MAX_ITER),
+                             "tol": Key("number", "tolerance, relative to W", "-",
+                                        default=1e-10, gt=0, lt=1),
+                         }),
+        "design": Key("", f"the design that made the bearing ({meta})"),
+        "calibration": Key("", f"the calibration that fitted it ({meta})"),
+        "source": Key("", f"where it comes from ({meta})"),
+    }
+
+
+def _names(key: Key | None) -> tuple[str, ...]:
+    """The names of an object Key's keys."""
+    return tuple(key.keys or ()) if key is not None else ()
+
+
+_KEYS = bearing_keys()
+#: the keys of a bearing file, of a ring, of ``vertical`` and of ``iteration``
+_TOP_KEYS = tuple(_KEYS)
+_RING_KEYS = _names(_KEYS["rings"].items)
+_VERTICAL_KEYS = _names(_KEYS["vertical"])
+_ITERATION_KEYS = _names(_KEYS["iteration"])
 
 
 def _num(d: Mapping[str, Any], key: str, where: str | None = None) -> float:
@@ -265,8 +313,8 @@ class BearingSpec:
             where = f"rings[{i}]"
             if not isinstance(rd, Mapping):
                 raise BearingSpecError(where, "must be an object")
-            unknown_keys(rd, ("outer_radius", "friction"), where, error=BearingSpecError)
-            for key in ("outer_radius", "friction"):
+            unknown_keys(rd, _RING_KEYS, where, error=BearingSpecError)
+            for key in _RING_KEYS:
                 if key not in rd:
                     raise BearingSpecError(f"{where}.{key}", "missing")
             _friction_keys(rd["friction"], f"{where}.friction")
@@ -283,11 +331,11 @@ class BearingSpec:
         vert = d.get("vertical", {}) or {}
         if not isinstance(vert, Mapping):
             raise BearingSpecError("vertical", "must be an object")
-        unknown_keys(vert, ("k_compression", "k_tension"), "vertical", error=BearingSpecError)
+        unknown_keys(vert, _VERTICAL_KEYS, "vertical", error=BearingSpecError)
         it = d.get("iteration", {}) or {}
         if not isinstance(it, Mapping):
             raise BearingSpecError("iteration", "must be an object")
-        unknown_keys(it, ("max_iter", "tol"), "iteration", error=BearingSpecError)
+        unknown_keys(it, _ITERATION_KEYS, "iteration", error=BearingSpecError)
         max_iter = it.get("max_iter", 25)
         if isinstance(max_iter, bool) or not isinstance(max_iter, int):
             raise BearingSpecError("iteration.max_iter",
@@ -334,7 +382,10 @@ def load_bearing(source: str | Path | Mapping[str, Any]) -> BearingSpec:
         raise BearingSpecError("bearing", f"{p}: invalid {kind}: {exc}") from None
     except OSError as exc:
         raise BearingSpecError("bearing", f"{p}: cannot read: {exc.strerror or exc}") from None
-    return BearingSpec.from_dict(data)
+    try:
+        return BearingSpec.from_dict(data)
+    except BearingSpecError as exc:
+        raise with_format(exc, BEARING_FORMAT) from None
 
 
 def save_bearing(spec: BearingSpec, path: str | Path) -> None:

@@ -174,6 +174,68 @@ def unknown_keys(
             raise error(path, f"unknown key{closest(k, known)}")
 
 
+# --- the formats of the description files (issue 30): their keys, declared beside each reader --
+
+#: the page that documents the format and the JSON Schema of each description file
+FORMATS_PAGE = "docs/formats.md"
+#: :attr:`Key.default` of a key without a default
+NO_DEFAULT: Any = _MISSING
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of a description file (bearing, structure, protocol, rig, study) as its reader
+    accepts it, declared in the reader's module (the one table of the format, whose key names
+    the reader checks against): :mod:`bearing_model.io.schemas` makes the file's JSON Schema and
+    the key table of docs/formats.md from it. The reader checks more than the table says (a pad
+    smaller than R, increasing radii, ...).
+
+    ``type`` the JSON type (``number``, ``integer``, ``string``, ``boolean``, ``array``,
+    ``object``; ``""`` any value), ``nullable`` ``null`` accepted too (as absent, unless ``doc``
+    says otherwise); ``doc`` its meaning, ``unit`` its SI unit (``-`` dimensionless);
+    ``required``; ``default`` what an absent key means (documentation); the bounds ``ge``,
+    ``gt``, ``le``, ``lt``; ``enum`` the values allowed. An array: ``items`` (the Key of each
+    item), ``min_items``, ``max_items``. An object: ``keys`` (no other key is allowed; None: any
+    content), and for an object whose keys depend on one of its values, ``tag`` (that key, in
+    ``keys``) and ``variants`` (``{value: further keys}``; an absent ``tag`` is the variant of
+    its ``default``). ``any_of``: the value has one of these forms instead."""
+
+    type: str = ""
+    doc: str = ""
+    unit: str = ""
+    required: bool = False
+    default: Any = NO_DEFAULT
+    nullable: bool = False
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    enum: tuple[Any, ...] = ()
+    items: Key | None = None
+    min_items: int | None = None
+    max_items: int | None = None
+    keys: Mapping[str, Key] | None = None
+    tag: str = ""
+    variants: Mapping[str, Mapping[str, Key]] | None = None
+    any_of: tuple[Key, ...] = ()
+
+
+def format_pointer(anchor: str) -> str:
+    """`` (format: docs/formats.md#ANCHOR)``: where a file kind's format is documented."""
+    return f" (format: {FORMATS_PAGE}#{anchor})"
+
+
+def with_format(exc: Exception, anchor: str) -> Exception:
+    """``exc`` (an error of a description file's reader) with :func:`format_pointer` at the end
+    of its first line, its attributes (``field``, ``row``) kept."""
+    pointer = format_pointer(anchor)
+    text = str(exc)
+    if pointer not in text:
+        first, nl, rest = text.partition("\n")
+        exc.args = (first + pointer + nl + rest,)
+    return exc
+
+
 # --- plausibility (issue 29): a wrong unit must not pass silently -----------------------------
 
 #: the option that runs an input outside its plausible range anyway (every command that takes
@@ -598,10 +660,11 @@ def uncovered_warning(t: Any, r: Any, outer_radius: float, pad_radius: float, th
 
 
 __all__ = ["ACCEPT", "BEARING_RADIUS", "DAMPING_PERCENT", "DESIGN_DISPLACEMENT", "DISPLACEMENT",
-           "HistoryPeaks", "LOAD", "MAX_LOAD", "MAX_SAMPLES", "PERIOD", "PGA", "PRESSURE", "Peak",
-           "SPECTRAL_G", "SPEED_THRESHOLD", "STIFFNESS", "STORY_HEIGHT", "TEMPERATURE",
-           "UNCOVERED_COMPUTED", "VELOCITY", "ErrorFactory", "Plausible", "check_history",
-           "check_history_peaks", "check_peak", "closest", "bearing", "count",
-           "displacement_history", "ground_motion", "history", "input_error", "key_number",
-           "number", "options", "plain", "plausible", "plausible_options", "samples",
-           "series_peak", "structure", "uncovered_warning", "unknown_keys", "unusual"]
+           "FORMATS_PAGE", "HistoryPeaks", "Key", "LOAD", "MAX_LOAD", "MAX_SAMPLES", "NO_DEFAULT",
+           "PERIOD", "PGA", "PRESSURE", "Peak", "SPECTRAL_G", "SPEED_THRESHOLD", "STIFFNESS",
+           "STORY_HEIGHT", "TEMPERATURE", "UNCOVERED_COMPUTED", "VELOCITY", "ErrorFactory",
+           "Plausible", "check_history", "check_history_peaks", "check_peak", "closest",
+           "bearing", "count", "displacement_history", "format_pointer", "ground_motion",
+           "history", "input_error", "key_number", "number", "options", "plain", "plausible",
+           "plausible_options", "samples", "series_peak", "structure", "uncovered_warning",
+           "unknown_keys", "unusual", "with_format"]

@@ -20,7 +20,7 @@ from typing import Any, TypeAlias
 from bearing_model.io import load_json_or_toml
 from bearing_model.io.rig_log import EUCENTRE_SIM_EFFECTS, RigEffects
 from bearing_model.io.rig_log import RIG_FRICTION_FORMULA as RIG_FRICTION_FORMULA  # re-export
-from bearing_model.validate import closest, number, unknown_keys
+from bearing_model.validate import Key, closest, number, unknown_keys, with_format
 
 from .errors import RigError
 
@@ -109,14 +109,10 @@ class RigDescription:
     def from_dict(cls, d: Mapping[str, Any]) -> RigDescription:
         if not isinstance(d, Mapping):
             raise RigError("rig description must be a JSON/TOML object")
-        unknown_keys(d, ("name", "description", "limits", "effects", "actuator", "controller"),
-                     "rig", error=_rig_error)
+        unknown_keys(d, RIG_KEYS, "rig", error=_rig_error)
         parts: dict[str, Any] = {}
         # a key left out keeps the default rig's value (the effects: eucentre-sim's)
-        defaults: tuple[tuple[str, Any], ...] = (
-            ("limits", RigLimits()), ("effects", EUCENTRE_SIM_EFFECTS), ("actuator", Actuator()),
-            ("controller", Controller()))
-        for key, base in defaults:
+        for key, (base, _) in _BLOCKS.items():
             sub = d.get(key, {})
             if not isinstance(sub, Mapping):
                 raise RigError(f"rig.{key}: must be an object")
@@ -130,15 +126,79 @@ class RigDescription:
                 vals[k] = number(v, f"rig.{key}.{k}", error=_rig_error, ge=0,
                                  what="a finite number")
             parts[key] = replace(base, **vals)
-        lim = parts["limits"]  # safety settings: 0 would trip at once, never "off" (checks.py)
-        for k in ("trip_force_N", "trip_displacement_m", "watchdog_s", "a_max_m_s2"):
-            number(getattr(lim, k), f"rig.limits.{k}", error=_rig_error, gt=0)
-        ctl = parts["controller"]
-        number(ctl.buffer_samples, "rig.controller.buffer_samples", error=_rig_error, ge=2,
-               integer=True)
-        number(ctl.status_interval_s, "rig.controller.status_interval_s", error=_rig_error, gt=0)
+        for block, k in _POSITIVE:
+            number(getattr(parts[block], k), f"rig.{block}.{k}", error=_rig_error, gt=0)
+        number(parts["controller"].buffer_samples, "rig.controller.buffer_samples",
+               error=_rig_error, ge=2, integer=True)
         return cls(name=str(d.get("name", "rig")), description=str(d.get("description", "")),
                    **parts)
+
+
+#: the anchor of the rig description's format in docs/formats.md (the reader's errors point there)
+RIG_FORMAT = "rig-description"
+#: unit and meaning of each number of a rig description's blocks (the keys are the fields of
+#: :class:`RigLimits`, :class:`~bearing_model.io.rig_log.RigEffects`, :class:`Actuator` and
+#: :class:`Controller`)
+_FIELD_DOCS: dict[str, tuple[str, str]] = {
+    "ux_max_m": ("m", "largest |ux| of a protocol (the stroke)"),
+    "uy_max_m": ("m", "largest |uy| of a protocol"),
+    "v_max_m_s": ("m/s", "largest velocity per axis"),
+    "a_max_m_s2": ("m/s^2", "largest acceleration per axis"),
+    "F_max_N": ("N", "largest estimated horizontal force"),
+    "W_max_N": ("N", "largest vertical load"),
+    "trip_force_N": ("N", "a measured |F| above it stops the test"),
+    "trip_displacement_m": ("m", "a measured max(|ux|, |uy|) above it stops the test"),
+    "watchdog_s": ("s", "longest time without a complete measurement"),
+    "platen_mass_kg": ("kg", "platen mass m_p: m_p a in the measured force"),
+    "rig_friction_N": ("N", "rig friction F0"),
+    "rig_friction_coeff": ("-", "rig friction per vertical load c_W"),
+    "rig_friction_vref_m_s": ("m/s", "velocity v_ref of the rig friction's tanh"),
+    "rig_viscous_Ns_per_m": ("N s/m", "viscous rig force c_v"),
+    "noise_u_m": ("m", "sensor noise standard deviation of u"),
+    "noise_v_m_s": ("m/s", "sensor noise standard deviation of v"),
+    "noise_F_N": ("N", "sensor noise standard deviation of F"),
+    "noise_W_N": ("N", "sensor noise standard deviation of W"),
+    "bandwidth_Hz": ("Hz", "bandwidth of the horizontal servo (second order)"),
+    "damping": ("-", "damping ratio of the horizontal servo"),
+    "vertical_tau_s": ("s", "time constant of the vertical load servo"),
+    "buffer_samples": ("-", "setpoints the receive buffer holds beyond the one played"),
+    "extrapolate_s": ("s", "constant-velocity run-on after a buffer underrun"),
+    "stop_decel_m_s2": ("m/s^2", "deceleration of the rig's own stop (0: half of a_max_m_s2)"),
+    "status_interval_s": ("s", "period of the RIG_STATUS report"),
+}
+#: the numbers of a rig description that must be > 0 (a safety setting of 0 would trip at once,
+#: never "off": checks.py), by block
+_POSITIVE = (("limits", "trip_force_N"), ("limits", "trip_displacement_m"),
+             ("limits", "watchdog_s"), ("limits", "a_max_m_s2"),
+             ("controller", "status_interval_s"))
+#: the blocks of a rig description: their default (a key left out keeps it) and meaning
+_BLOCKS: dict[str, tuple[Any, str]] = {
+    "limits": (RigLimits(), "limits checked before a protocol is sent, and the safety trips"),
+    "effects": (EUCENTRE_SIM_EFFECTS, "the rig's own effects on the measured force and its"
+                " sensor noise (docs/rig-log-format.md, rig_effects; default eucentre-sim's)"),
+    "actuator": (Actuator(), "tracking of the actuators (the simulated rig)"),
+    "controller": (Controller(), "the rig controller's setpoint stream"),
+}
+
+
+def _number_key(name: str, default: float) -> Key:
+    unit, doc = _FIELD_DOCS[name]
+    if name == "buffer_samples":
+        return Key("integer", doc, unit, default=default, ge=2)
+    positive = name in (k for _, k in _POSITIVE)
+    return Key("number", doc, unit, default=default, gt=0 if positive else None,
+               ge=None if positive else 0)
+
+
+#: the keys of a rig description (:mod:`bearing_model.io.schemas` makes its JSON Schema from
+#: them: :func:`rig_bridge.formats.kinds`)
+RIG_KEYS: dict[str, Key] = {
+    "name": Key("string", "the rig's name", default="rig"),
+    "description": Key("string", "free text", default=""),
+    **{block: Key("object", doc, keys={f.name: _number_key(f.name, getattr(base, f.name))
+                                       for f in fields(base)})
+       for block, (base, doc) in _BLOCKS.items()},
+}
 
 
 RIG_PRESETS: dict[str, dict[str, Any]] = {
@@ -180,4 +240,7 @@ def load_rig(source: RigSource) -> RigDescription:
         data = load_json_or_toml(p)
     except ValueError as exc:
         raise RigError(f"{p}: cannot parse: {exc}") from None
-    return RigDescription.from_dict(data)
+    try:
+        return RigDescription.from_dict(data)
+    except RigError as exc:
+        raise with_format(exc, RIG_FORMAT) from None

@@ -49,7 +49,16 @@ import numpy as np
 
 from bearing_model.io import load_json_or_toml
 from bearing_model.spec import BearingSpec
-from bearing_model.validate import MAX_LOAD, MAX_SAMPLES, count, key_number, number, samples
+from bearing_model.validate import (
+    MAX_LOAD,
+    MAX_SAMPLES,
+    Key,
+    count,
+    key_number,
+    number,
+    samples,
+    with_format,
+)
 from bearing_model.validate import unknown_keys as _unknown_keys
 
 from .errors import RigError, RigLimitError
@@ -162,20 +171,95 @@ _num = partial(key_number, error=_protocol_error, what="a finite number")
 
 #: most cycles of one segment (a protocol is sampled before it runs: sizes are bounded)
 MAX_CYCLES = 100_000
-#: the keys of a protocol description and of each segment type (others are an error naming the
-#: closest known key: a typo such as ``ramp_cycle`` never silently uses the default)
-PROTOCOL_KEYS = ("name", "description", "W", "vertical", "segments")
-SEGMENT_KEYS: dict[str, tuple[str, ...]] = {
-    "harmonic": ("amplitude", "peak_velocity", "frequency", "cycles", "ramp_cycles", "direction"),
-    "triangular": ("amplitude", "velocity", "cycles", "corner_time", "direction"),
-    "orbit": ("shape", "amplitude", "amplitude_y", "peak_velocity", "frequency", "cycles",
-              "ramp_cycles"),
-    "record": ("file", "scale", "lead_in"),
-    "rest": ("duration",),
-    "asce7-16": ("D_M", "T_M", "wind_displacement", "item2", "n_item4", "S_M1", "S_MS", "B_M",
-                 "rest"),
-    "en15129-css": ("d_bd", "frequency", "slow_velocity", "rest", "n_final"),
+#: the anchor of the protocol's format in docs/formats.md (the reader's errors point there)
+PROTOCOL_FORMAT = "rig-protocol"
+
+
+def _seg(doc: str, unit: str, **kw: Any) -> Key:
+    """A number of a segment."""
+    return Key("number", doc, unit, **kw)
+
+
+_CYCLES = Key("integer", "full-amplitude cycles", "-", required=True, ge=1, le=MAX_CYCLES)
+_RAMP = _seg("cosine envelope ramp in and out, a multiple of 0.5", "-", default=0.5, ge=0,
+             le=MAX_CYCLES)
+_DIRECTION = _seg("direction of the motion (0: x)", "deg", default=0.0)
+_AMPLITUDE = _seg("amplitude", "m", required=True, gt=0)
+#: the keys of each segment type (beside ``type``; others are an error naming the closest known
+#: key: a typo such as ``ramp_cycle`` never silently uses the default)
+SEGMENTS: dict[str, dict[str, Key]] = {
+    "harmonic": {
+        "amplitude": _AMPLITUDE,
+        "peak_velocity": _seg("peak velocity (or frequency)", "m/s", gt=0),
+        "frequency": _seg("frequency (instead of peak_velocity)", "Hz", gt=0),
+        "cycles": _CYCLES, "ramp_cycles": _RAMP, "direction": _DIRECTION,
+    },
+    "triangular": {
+        "amplitude": _AMPLITUDE,
+        "velocity": _seg("constant velocity of a leg", "m/s", required=True, gt=0),
+        "cycles": _CYCLES,
+        "corner_time": _seg("velocity reversal time (default 5 % of a leg, at most 0.2 s), at"
+                            " most a leg", "s", gt=0),
+        "direction": _DIRECTION,
+    },
+    "orbit": {
+        "shape": Key("string", "circle: spiral out and in over the ramps; figure8: x at f, y at"
+                     " 2f", enum=("circle", "figure8"), default="circle"),
+        "amplitude": _AMPLITUDE,
+        "amplitude_y": _seg("y amplitude of a figure8 (default amplitude / 2)", "m", gt=0),
+        "peak_velocity": _seg("largest speed (or frequency)", "m/s", gt=0),
+        "frequency": _seg("frequency (instead of peak_velocity)", "Hz", gt=0),
+        "cycles": _CYCLES, "ramp_cycles": _RAMP,
+    },
+    "record": {
+        "file": Key("string", "CSV history t,ux[,uy][,W] (e.g. vfs analyze output), relative to"
+                    " the protocol file", required=True),
+        "scale": _seg("factor on ux, uy", "-", default=1.0),
+        "lead_in": _seg("smooth move from 0 to the first sample, and back at the end", "s",
+                        default=1.0, ge=0),
+    },
+    "rest": {"duration": _seg("hold at zero", "s", required=True, gt=0)},
+    "asce7-16": {
+        "D_M": _seg("maximum displacement D_M", "m", required=True, gt=0),
+        "T_M": _seg("effective period T_M (cycles at f = 1/T_M)", "s", required=True, gt=0),
+        "wind_displacement": _seg("item 1: 20 cycles at it (0: skipped)", "m", default=0.0,
+                                  ge=0),
+        "item2": Key("string", "a: 3 cycles at 0.25, 0.5, 0.67, 1.0 D_M; b: 1 cycle at 1.0,"
+                     " 0.67, 0.5, 0.25 D_M and back", enum=("a", "b"), default="a"),
+        "n_item4": Key("integer", "item 4 cycles at 0.75 D_M (without S_M1, S_MS, B_M)", "-",
+                       default=10, ge=1, le=MAX_CYCLES),
+        "S_M1": _seg("S_M1: with S_MS and B_M, item 4 is max(10, 30 S_M1 / (S_MS B_M)) cycles",
+                     "g", gt=0),
+        "S_MS": _seg("S_MS", "g", gt=0),
+        "B_M": _seg("damping coefficient B_M", "-", gt=0),
+        "rest": _seg("rest between the items", "s", default=2.0, ge=0),
+    },
+    "en15129-css": {
+        "d_bd": _seg("design displacement d_bd", "m", required=True, gt=0),
+        "frequency": _seg("frequency of the harmonic cycles", "Hz", default=0.5, gt=0),
+        "slow_velocity": _seg("velocity of the quasi-static cycle (0: skipped)", "m/s",
+                              default=0.01, ge=0),
+        "rest": _seg("rest between the parts", "s", default=2.0, ge=0),
+        "n_final": Key("integer", "final cycles at d_bd", "-", default=5, ge=1, le=MAX_CYCLES),
+    },
 }
+#: the keys of a protocol description (:func:`rig_bridge.formats.kinds` makes its JSON Schema)
+PROTOCOL: dict[str, Key] = {
+    "name": Key("string", "the protocol's name", default="protocol"),
+    "description": Key("string", "free text"),
+    "W": Key("number", "constant vertical load (without vertical)", "N", gt=0, le=MAX_LOAD),
+    "vertical": Key("object", "piecewise-linear vertical load instead of W", keys={
+        "schedule": Key("array", f"[t, W] pairs [s, N], t increasing, W from 0 to {MAX_LOAD:g}",
+                        required=True, min_items=1, max_items=MAX_SAMPLES,
+                        items=Key("array", min_items=2, max_items=2, items=Key("number"))),
+    }),
+    "segments": Key("array", "the segments, run one after the other", required=True,
+                    min_items=1, items=Key("object", "a segment", tag="type", variants=SEGMENTS,
+                                           keys={"type": Key("string", "the segment type",
+                                                             required=True)})),
+}
+PROTOCOL_KEYS = tuple(PROTOCOL)
+SEGMENT_KEYS: dict[str, tuple[str, ...]] = {t: tuple(keys) for t, keys in SEGMENTS.items()}
 
 
 def _cycles(seg: Mapping[str, Any], where: str, key: str = "cycles", **kw: Any) -> int:
@@ -524,7 +608,10 @@ def load_protocol(source: str | Path | Mapping[str, Any], rate: float = 1000.0) 
         data = load_json_or_toml(p)
     except ValueError as exc:
         raise RigError(f"{p}: cannot parse protocol: {exc}") from None
-    return build_protocol(data, rate, root=p.parent)
+    try:
+        return build_protocol(data, rate, root=p.parent)
+    except RigError as exc:
+        raise with_format(exc, PROTOCOL_FORMAT) from None
 
 
 def _mu_top(spec: BearingSpec) -> float:

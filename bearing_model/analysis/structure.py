@@ -41,7 +41,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..units import G
-from ..validate import MAX_LOAD, closest, number, plain, unknown_keys
+from ..validate import MAX_LOAD, Key, closest, number, plain, unknown_keys, with_format
 
 #: most floors of a stick model [-]
 MAX_FLOORS = 200
@@ -51,6 +51,58 @@ MAX_STIFFNESS = 1e15
 #: largest story height [m] the reader takes (a plausible one is 1-20 m: bearing_model.validate
 #: refuses one in mm or cm with the hint)
 MAX_HEIGHT = 1e5
+#: the anchor of the structure file's format in docs/formats.md (the reader's errors point there)
+STRUCTURE_FORMAT = "structure-file"
+
+#: the keys of a floor (``floors[i]``)
+FLOOR_KEYS: dict[str, Key] = {
+    "mass": Key("number", "mass of the floor", "kg", required=True, gt=0, le=MAX_MASS),
+    "stiffness": Key("number", "shear stiffness of the story below the floor", "N/m",
+                     required=True, gt=0, le=MAX_STIFFNESS),
+    "stiffness_y": Key("number", "the story's stiffness in y (given on one floor: the others' is"
+                       " their stiffness)", "N/m", gt=0, le=MAX_STIFFNESS),
+    "height": Key("number", "story height, on every floor or none (drift ratios are then"
+                  " reported)", "m", gt=0, le=MAX_HEIGHT),
+}
+#: the damping of the superstructure (``damping.type`` selects the further keys)
+DAMPING = Key("object", "superstructure damping (the bearings bring their own friction)",
+              default={"type": "none"}, tag="type", keys={
+                  "type": Key("string", "rayleigh: C = a0 M_floors + a1 K_s at two modes of the"
+                              " fixed-base superstructure; stiffness: C = a1 K_s with a1 = 2 z /"
+                              " w_iso of the isolated structure; none", default="none"),
+              }, variants={
+                  "rayleigh": {
+                      "ratio": Key("number", "damping ratio z at both modes", "-", required=True,
+                                   ge=0, lt=1),
+                      "modes": Key("array", "the two distinct modes i, j (1-based)",
+                                   default=[1, 2], min_items=2, max_items=2,
+                                   items=Key("integer", ge=1)),
+                  },
+                  "stiffness": {
+                      "ratio": Key("number", "damping ratio z at the isolated first mode", "-",
+                                   required=True, ge=0, lt=1),
+                      "period": Key("number", "isolated period used instead of the one computed"
+                                    " with the isolators at W/R", "s", gt=0, le=1000),
+                  },
+                  "none": {},
+              })
+#: the damping types
+DAMPING_TYPES = tuple(DAMPING.variants or ())
+#: every key a damping block may have (its type's are checked when the model is built)
+_DAMPING_KEYS = ("type", *dict.fromkeys(k for ks in (DAMPING.variants or {}).values() for k in ks))
+#: the keys of a structure file (:func:`bearing_model.io.schemas.json_schema` makes its JSON
+#: Schema from them)
+STRUCTURE_KEYS: dict[str, Key] = {
+    "name": Key("string", "a name for reports"),
+    "description": Key("string", "free text"),
+    "n_bearings": Key("integer", "identical bearings that share the weight equally", "-",
+                      default=1, ge=1, le=10_000),
+    "base_mass": Key("number", "mass of the isolation-level slab just above the bearings", "kg",
+                     required=True, ge=0, le=MAX_MASS),
+    "floors": Key("array", "the floors, bottom up", default=[], max_items=MAX_FLOORS,
+                  items=Key("object", "a floor and the story below it", keys=FLOOR_KEYS)),
+    "damping": DAMPING,
+}
 
 
 @dataclass(frozen=True)
@@ -111,13 +163,11 @@ class Structure:
                 f"must be an integer 1..10000, got {plain(self.n_bearings)}", field="n_bearings"
             )
         kind = self.damping.get("type", "none")
-        if kind not in ("rayleigh", "stiffness", "none"):
+        if kind not in DAMPING_TYPES:
             raise InputError(
-                f"unknown type {kind!r} (rayleigh, stiffness, none)", field="damping.type"
+                f"unknown type {kind!r} ({', '.join(DAMPING_TYPES)})", field="damping.type"
             )
-        unknown_keys(self.damping, {"rayleigh": ("type", "ratio", "modes"),
-                                    "stiffness": ("type", "ratio", "period"),
-                                    "none": ("type",)}[kind], "damping")
+        unknown_keys(self.damping, ("type", *(DAMPING.variants or {})[kind]), "damping")
         if kind != "none":
             z = self.damping.get("ratio")
             if isinstance(z, bool) or not isinstance(z, (int, float)) or not (0 <= z < 1):
@@ -141,7 +191,7 @@ class Structure:
     def from_dict(cls, d: Mapping[str, Any]) -> Structure:
         if not isinstance(d, Mapping):
             raise InputError("structure must be a JSON object")
-        unknown_keys(d, ("name", "description", "n_bearings", "base_mass", "floors", "damping"))
+        unknown_keys(d, STRUCTURE_KEYS)
         floors = d.get("floors", [])
         if not isinstance(floors, list):
             raise InputError("must be a list of {mass, stiffness[, height]}", field="floors")
@@ -158,7 +208,7 @@ class Structure:
         for i, f in enumerate(floors):
             if not isinstance(f, Mapping):
                 raise InputError("must be an object", field=f"floors[{i}]")
-            unknown_keys(f, ("mass", "stiffness", "stiffness_y", "height"), f"floors[{i}]")
+            unknown_keys(f, FLOOR_KEYS, f"floors[{i}]")
             masses.append(num(f, "mass", f"floors[{i}].mass"))
             ks.append(num(f, "stiffness", f"floors[{i}].stiffness"))
             kys.append(
@@ -173,11 +223,11 @@ class Structure:
         damping = d.get("damping", {"type": "none"})
         if not isinstance(damping, Mapping):
             raise InputError("must be an object", field="damping")
-        unknown_keys(damping, ("type", "ratio", "modes", "period"), "damping")
+        unknown_keys(damping, _DAMPING_KEYS, "damping")
         kind = damping.get("type", "none")
-        if kind not in ("rayleigh", "stiffness", "none"):
-            raise InputError(f"unknown type {plain(kind)} (rayleigh, stiffness, none)"
-                             f"{closest(str(kind), ('rayleigh', 'stiffness', 'none'))}",
+        if kind not in DAMPING_TYPES:
+            raise InputError(f"unknown type {plain(kind)} ({', '.join(DAMPING_TYPES)})"
+                             f"{closest(str(kind), DAMPING_TYPES)}",
                              field="damping.type")
         return cls(
             floor_masses=tuple(masses),
@@ -323,7 +373,7 @@ def load_structure(source: str | os.PathLike[str] | Mapping[str, Any]) -> Struct
     try:
         return Structure.from_dict(d)
     except InputError as exc:
-        raise in_file(exc, p) from None
+        raise with_format(in_file(exc, p), STRUCTURE_FORMAT) from None
 
 
 def uniform_structure(

@@ -62,7 +62,9 @@ names the seed's Table 6.1 column the set stands for.
 Relative file paths are relative to the study file's directory.
 
 Every part is checked (issue 18): an unknown key is an error naming the closest known one (the
-key lists are :data:`STUDY_KEYS` and the ``*_KEYS`` tables below), numbers are numbers (strings,
+keys are :func:`study_keys` and the :class:`~bearing_model.validate.Key` tables of its parts
+below, ``RECORD_SET`` ...; the JSON Schema bearing_model/schemas/study.schema.json is made from
+them, docs/formats.md), numbers are numbers (strings,
 NaN and infinities are refused) and in range, sizes are bounded (:data:`MAX_GRID` values per grid
 axis, :data:`MAX_RECORDS` records per set, ``MAX_SAMPLES`` per synthetic record).
 """
@@ -81,8 +83,10 @@ from ..io import load_json_or_toml
 from ..validate import (
     LOAD,
     MAX_LOAD,
+    NO_DEFAULT,
     PERIOD,
     PGA,
+    Key,
     closest,
     count,
     key_number,
@@ -91,34 +95,199 @@ from ..validate import (
     plausible,
     samples,
     unknown_keys,
+    with_format,
 )
 
 RULES = ("ec8-1994", "ec8-2004", "asce7-16")
 ENGINES = ("batch", "multilinear", "element")
 SOURCES = ("fema-p695", "files", "synthetic")
 MATCH_METHODS = ("fourier", "reqpy")
-#: The keys of a study file and of its parts (any other key is an error naming the closest known
-#: one; a new key of the format is added here).
-STUDY_KEYS = ("name", "description", "periods", "alphas", "rules", "record_sets", "structure",
-              "engine", "friction", "chunk_size", "spectrum_periods", "verify_simplified",
-              "analysis", "primary")
-RECORD_SET_KEYS = ("name", "source", "compare_to", "match_to", "scale_to", "scale",
-                   "select_best")
-SOURCE_KEYS = {"fema-p695": ("set", "components", "records", "normalized"),
-               "files": ("files",),
-               "synthetic": ("count", "seed", "duration", "dt", "pga", "model")}
-MATCH_KEYS = ("method", "SMS", "SM1", "TL", "period_range", "iterations")
-SCALE_TO_KEYS = ("SMS", "SM1", "TL", "period_range", "bounds")
-STRUCTURE_KEYS = ("model", "weight", "n_bearings")
-ANALYSIS_KEYS = ("tol", "max_subdivisions", "substeps")
-PRIMARY_KEYS = ("rule", "alpha")
-RANGE_KEYS = ("start", "stop", "step")
 #: sizes bounded before anything is allocated: values of a grid axis (periods, alphas, spectrum
 #: periods), synthetic records of a set, records listed, files of a set
 MAX_GRID = 100_000
 MAX_RECORDS = 10_000
+#: The key of a friction parameter that follows the design mu: ``{"design_mu": factor}``.
+DESIGN_MU = "design_mu"
+#: The key of a friction parameter that follows the design's static pad pressure
+#: ``W_b / (pi r_0^2)`` [Pa]: ``{"design_pressure": factor}``.
+DESIGN_PRESSURE = "design_pressure"
+#: the anchor of the study file's format in docs/formats.md (the reader's errors point there)
+STUDY_FORMAT = "study-file"
+#: The seed's Table 6.1 (EC8-1994, alpha = 3): median and COV of delta_analysis / delta_design.
+SEED_TABLE_6_1: dict[str, dict[str, float]] = {
+    "Crustal": {"median": 0.93, "median_scf": 1.01, "cov": 0.13, "cov_scf": 0.10},
+    "M9": {"median": 0.81, "median_scf": 0.90, "cov": 0.24, "cov_scf": 0.19},
+    "SE-Short": {"median": 1.26, "median_scf": 1.04, "cov": 0.23, "cov_scf": 0.16},
+    "SE-Long": {"median": 1.13, "median_scf": 0.97, "cov": 0.23, "cov_scf": 0.18},
+}
 
 
+def _grid(doc: str, unit: str, *, gt: float, default: Any = NO_DEFAULT) -> Key:
+    """A grid axis: a list of values > ``gt`` or a ``{start, stop, step}`` range."""
+    return Key("", doc, unit, required=default is NO_DEFAULT, default=default, any_of=(
+        Key("array", min_items=1, max_items=MAX_GRID, items=Key("number", gt=gt)),
+        Key("object", "start to stop (inclusive) by step", keys=RANGE_KEYS_OF)))
+
+
+def _pair_key(doc: str, unit: str, default: list[float] | None = None) -> Key:
+    """Two increasing positive numbers ``[a, b]``."""
+    return Key("array", doc + " [a, b], 0 < a < b", unit, nullable=True,
+               default=NO_DEFAULT if default is None else default, min_items=2, max_items=2,
+               items=Key("number", gt=0))
+
+
+#: a range of values (a grid axis)
+RANGE_KEYS_OF: dict[str, Key] = {k: Key("number", required=True) for k in ("start", "stop",
+                                                                           "step")}
+#: ``match_to``: spectrum matching of each record to an ASCE 7 target (5 % Sa)
+MATCH_TO = Key("object", "make each record spectrum-compatible with an ASCE 7 target before"
+               " scaling", nullable=True, keys={
+                   "method": Key("string", "reqpy: wavelet matching of real records (REQPY);"
+                                 " fourier: Fourier amplitudes x target/record Sa (synthetic"
+                                 " noise)", enum=MATCH_METHODS, default="fourier"),
+                   "SMS": Key("number", "S_MS of the target", "g", required=True, gt=0),
+                   "SM1": Key("number", "S_M1 of the target", "g", required=True, gt=0),
+                   "TL": Key("number", "T_L of the target", "s", default=8.0, gt=0),
+                   "period_range": _pair_key("periods matched (default 0.05-7 s for reqpy,"
+                                             " 0.1-8 s for fourier)", "s"),
+                   "iterations": Key("integer", "matching iterations (default 30 for reqpy, 8"
+                                     " for fourier)", "-", ge=1, le=1000),
+               })
+#: ``scale_to``: scaling of each component to an ASCE 7 target by the least log error
+SCALE_TO = Key("object", "scale each component to an ASCE 7 target spectrum by the least 2-norm"
+               " log error (Sec. 6.3.1); not with scale", nullable=True, keys={
+                   "SMS": Key("number", "S_MS of the target", "g", required=True, gt=0),
+                   "SM1": Key("number", "S_M1 of the target", "g", required=True, gt=0),
+                   "TL": Key("number", "T_L of the target", "s", default=8.0, gt=0),
+                   "period_range": _pair_key("periods of the fit", "s", [1.0, 6.0]),
+                   "bounds": _pair_key("the scale factors allowed", "-", [0.2, 5.0]),
+               })
+#: a record set (``source`` selects its further keys)
+RECORD_SET = Key("object", "a set of ground motions", tag="source", keys={
+    "name": Key("string", "the set's name, unique in the study", default="set<i>"),
+    "source": Key("string", "where the records come from", required=True, enum=SOURCES),
+    "compare_to": Key("string", "the seed's Table 6.1 column the set stands for",
+                      nullable=True, enum=tuple(SEED_TABLE_6_1)),
+    "match_to": MATCH_TO,
+    "scale_to": SCALE_TO,
+    "scale": Key("number", "one factor on every record, instead of scale_to", "-", default=1.0,
+                 gt=0),
+    "select_best": Key("integer", "keep the N components of least scaled log error (needs"
+                       " scale_to)", "-", nullable=True, ge=1),
+}, variants={
+    "fema-p695": {
+        "set": Key("string", "the package's record set", default="farfield"),
+        "components": Key("array", "the components of each pair", default=["a", "b"],
+                          min_items=1, items=Key("string", enum=("a", "b"))),
+        "records": Key("array", "record numbers (default all)", nullable=True, min_items=1,
+                       max_items=MAX_RECORDS, items=Key("integer", ge=1)),
+        "normalized": Key("boolean", "the package's normalized records", default=True),
+    },
+    "files": {
+        "files": Key("array", "CSV or AT2 records, relative to the study file", required=True,
+                     min_items=1, max_items=MAX_RECORDS, items=Key("string")),
+    },
+    "synthetic": {
+        "count": Key("integer", "records", "-", default=4, ge=1, le=MAX_RECORDS),
+        "seed": Key("integer", "random seed", "-", default=0, ge=0),
+        "duration": Key("number", "record length", "s", default=20.0, gt=0),
+        "dt": Key("number", "time step", "s", default=0.01, gt=0),
+        "pga": Key("number", "peak ground acceleration", "m/s^2", default=3.0, gt=0),
+        "model": Key("string", "the stochastic model", default="clough-penzien"),
+    },
+})
+#: ``structure``: the isolated structure of every analysis
+STRUCTURE = Key("object", "the isolated structure", nullable=True, keys={
+    "model": Key("string", "the structure model", enum=("rigid-mass",), default="rigid-mass"),
+    "weight": Key("number", "weight carried by the isolation layer", "N", default=1.0e6, gt=0,
+                  le=MAX_LOAD),
+    "n_bearings": Key("integer", "identical bearings sharing it", "-", default=1, ge=1,
+                      le=10_000),
+})
+#: ``analysis``: the options of the time-history analyses
+ANALYSIS = Key("object", "the time-history analyses", nullable=True, keys={
+    "tol": Key("number", "Newton tolerance relative to the weight", "-", default=1e-8, gt=0,
+               lt=1),
+    "max_subdivisions": Key("integer", "adaptive step halvings where Newton fails", "-",
+                            default=6, ge=0, le=30),
+    "substeps": Key("integer", "sub-steps per record step of the batch engine", "-", default=1,
+                    ge=1, le=1000),
+})
+#: ``primary``: the case of the seed's Fig. 6.3/6.5/6.12 and Table 6.1
+PRIMARY = Key("object", "the case the report shows first (Fig. 6.3, Table 6.1)", nullable=True,
+              keys={
+                  "rule": Key("string", "a rule of rules (default the first)"),
+                  "alpha": Key("number", "an alpha of alphas (default 3, or the middle one)",
+                               "-", gt=1),
+              })
+
+
+def _names(key: Key) -> tuple[str, ...]:
+    return tuple(key.keys or ())
+
+
+#: The keys of the parts of a study file (any other key is an error naming the closest known
+#: one; a new key of the format is added to the part's Key above, or to :func:`study_keys`).
+RECORD_SET_KEYS = _names(RECORD_SET)
+SOURCE_KEYS = {src: tuple(keys) for src, keys in (RECORD_SET.variants or {}).items()}
+MATCH_KEYS = _names(MATCH_TO)
+SCALE_TO_KEYS = _names(SCALE_TO)
+STRUCTURE_KEYS = _names(STRUCTURE)
+ANALYSIS_KEYS = _names(ANALYSIS)
+PRIMARY_KEYS = _names(PRIMARY)
+RANGE_KEYS = tuple(RANGE_KEYS_OF)
+
+
+def _follows(key: Key) -> Key:
+    """A friction parameter of a study: its number, or ``{"design_mu": factor}``, or
+    ``{"design_pressure": factor}``."""
+    if key.type != "number":
+        return key
+    forms = tuple(Key("object", f"factor x the design's {what}", keys={
+        name: Key("number", required=True, gt=0)}) for name, what in (
+            (DESIGN_MU, "mu"), (DESIGN_PRESSURE, "static pad pressure W / (n_bearings pi r_0^2)")))
+    return Key("", key.doc, key.unit, required=key.required, default=key.default,
+               any_of=(Key("number", ge=key.ge, gt=key.gt, le=key.le, lt=key.lt), *forms))
+
+
+def study_keys() -> dict[str, Key]:
+    """The keys of a study file (:mod:`bearing_model.io.schemas` makes its JSON Schema from
+    them); ``friction``'s are those of the laws registered now."""
+    from ..friction import friction_key
+
+    fr = friction_key("engine element only: the rings' friction law (default the design's"
+                      " Coulomb mu); a number may follow the design")
+    laws = {law: {k: _follows(v) for k, v in keys.items()}
+            for law, keys in (fr.variants or {}).items()}
+    fr = Key(fr.type, fr.doc, nullable=True, keys=fr.keys, tag=fr.tag, variants=laws)
+    return {
+        "name": Key("string", "the study's name (default output names)", default="study"),
+        "description": Key("string", "free text (not part of the study's identity)",
+                           default=""),
+        "periods": _grid("effective periods T of the designs", "s", gt=0),
+        "alphas": _grid("alpha = V_max / (mu W) of the designs", "-", gt=1),
+        "rules": Key("array", "displacement reduction rules", default=list(RULES), min_items=1,
+                     items=Key("string", enum=RULES)),
+        "record_sets": Key("array", "the record sets", required=True, min_items=1,
+                           items=RECORD_SET),
+        "structure": STRUCTURE,
+        "engine": Key("string", "multilinear: run_analysis on MultilinearBearing; batch: the"
+                      " same, a chunk's designs at once; element: the VFSBearing element",
+                      enum=ENGINES, default="multilinear"),
+        "friction": fr,
+        "chunk_size": Key("integer", "analyses per task", "-", default=40, ge=1,
+                          le=1_000_000),
+        "spectrum_periods": _grid("periods of the record spectra", "s", gt=0,
+                                  default={"start": 0.02, "stop": 8.0, "step": 0.02}),
+        "verify_simplified": Key("boolean", "also run the iterative simplified method",
+                                 default=True),
+        "analysis": ANALYSIS,
+        "primary": PRIMARY,
+    }
+
+
+#: The keys of a study file (any other key is an error naming the closest known one).
+STUDY_KEYS = tuple(study_keys())
 
 def _pair(v: Any, field: str, default: list[float]) -> list[float]:
     """Two increasing positive numbers ``[a, b]``, e.g. a period range [s]."""
@@ -130,13 +299,6 @@ def _pair(v: Any, field: str, default: list[float]) -> list[float]:
         raise InputError(f"must satisfy 0 < a < b, got [{a:g}, {b:g}]", field=field)
     return [a, b]
 
-#: The seed's Table 6.1 (EC8-1994, alpha = 3): median and COV of delta_analysis / delta_design.
-SEED_TABLE_6_1: dict[str, dict[str, float]] = {
-    "Crustal": {"median": 0.93, "median_scf": 1.01, "cov": 0.13, "cov_scf": 0.10},
-    "M9": {"median": 0.81, "median_scf": 0.90, "cov": 0.24, "cov_scf": 0.19},
-    "SE-Short": {"median": 1.26, "median_scf": 1.04, "cov": 0.23, "cov_scf": 0.16},
-    "SE-Long": {"median": 1.13, "median_scf": 0.97, "cov": 0.23, "cov_scf": 0.18},
-}
 #: The seed's Sec. 6.5 medians (w/o SCF) for the crustal set per rule.
 SEED_CRUSTAL_MEDIAN_BY_RULE = {"ec8-1994": 1.0, "ec8-2004": 0.85, "asce7-16": 0.78}
 
@@ -255,11 +417,6 @@ def _record_set(rs: Any, i: int) -> dict[str, Any]:
     return out
 
 
-#: The key of a friction parameter that follows the design mu: ``{"design_mu": factor}``.
-DESIGN_MU = "design_mu"
-#: The key of a friction parameter that follows the design's static pad pressure
-#: ``W_b / (pi r_0^2)`` [Pa]: ``{"design_pressure": factor}``.
-DESIGN_PRESSURE = "design_pressure"
 #: The design mu with which a study's ``friction`` template is checked when it is read.
 _CHECK_MU = 0.05
 #: The pad pressure [Pa] with which a study's ``friction`` template is checked when it is read.
@@ -438,7 +595,11 @@ def load_study(path: str | Path) -> tuple[dict[str, Any], Path]:
         raise InputError(f"study file not found: {p}") from exc
     except ValueError as exc:
         raise InputError(f"{p}: not valid {p.suffix.lstrip('.') or 'JSON'}: {exc}") from exc
-    return normalise_study(raw), p.resolve().parent
+    try:
+        study = normalise_study(raw)
+    except InputError as exc:
+        raise with_format(exc, STUDY_FORMAT) from None
+    return study, p.resolve().parent
 
 
 def plausible_study(study: dict[str, Any], *, accept: bool = False) -> None:
