@@ -6,8 +6,9 @@ checks protocols against ``limits`` and sizes its setpoint stream by ``controlle
 applies ``effects``, ``actuator`` and ``controller``; the log stores them (metadata
 ``rig_limits``, ``rig_effects`` and ``rig_stream``, see docs/rig-log-format.md).
 :class:`RigEffects` (its formula and its field names, which are the file and metadata keys) is
-the rig-log format's own, from :mod:`bearing_model.io.rig_log`.
-SI units throughout.
+the rig-log format's own, from :mod:`bearing_model.io.rig_log`. The keys of a file are
+:data:`RIG_KEYS` (the JSON Schema: :mod:`rig_bridge.formats`, docs/formats.md). SI units
+throughout.
 """
 
 from __future__ import annotations

@@ -32,6 +32,9 @@ Segment types (all displacements [m], velocities [m/s], frequencies [Hz], times 
   ``slow_velocity`` (default 0.01 m/s; skipped when 0), then 3 harmonic cycles at 0.25, 0.5 and
   1.0 ``d_bd`` at ``frequency`` (default 0.5 Hz), then ``n_final`` (default 5) cycles at ``d_bd``.
 
+The keys are :data:`PROTOCOL` and :data:`SEGMENTS` (the JSON Schema: :mod:`rig_bridge.formats`,
+docs/formats.md, "Rig protocol").
+
 :func:`check_limits` checks a sampled protocol against the rig limits before anything is sent and
 raises :class:`~rig_bridge.errors.RigLimitError` naming the limit.
 """

@@ -24,7 +24,9 @@ y direction) and optionally the story height [m] (drift ratios are then reported
 - ``{"type": "none"}``.
 
 The total weight carried by the isolation layer is ``g (base_mass + sum of floor masses)``; the
-``n_bearings`` identical bearings share it equally.
+``n_bearings`` identical bearings share it equally. The keys are :data:`STRUCTURE_KEYS` (the JSON
+Schema bearing_model/schemas/structure.schema.json is made from them; docs/formats.md,
+"Structure file").
 """
 
 from __future__ import annotations

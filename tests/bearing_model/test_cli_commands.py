@@ -20,8 +20,8 @@ cli_main = importlib.import_module("bearing_model.cli.main")
 GROUP, commands, own_commands = cli_main.GROUP, cli_main.commands, cli_main.own_commands
 
 ROOT = Path(__file__).resolve().parents[2]
-ALL = ("examples", "simulate", "presets", "analyze", "cosim", "design", "rig-sim", "replay",
-       "view", "calibrate", "report", "study", "hybrid", "fmu")
+ALL = ("examples", "schema", "simulate", "presets", "analyze", "cosim", "design", "rig-sim",
+       "replay", "view", "calibrate", "report", "study", "hybrid", "fmu")
 
 
 def _table() -> dict[str, str]:
@@ -68,8 +68,8 @@ def test_help_lists_every_command_in_workflow_order() -> None:
               if ln.startswith("    ") and ln.split()[0] in ALL]
     assert sorted(listed) == sorted(ALL)
     core = [c for c in listed if c not in ("rig-sim", "replay", "view", "hybrid")]
-    assert core == ["examples", "simulate", "presets", "analyze", "cosim", "design", "calibrate",
-                    "report", "study", "fmu"]
+    assert core == ["examples", "schema", "simulate", "presets", "analyze", "cosim", "design",
+                    "calibrate", "report", "study", "fmu"]
 
 
 @pytest.mark.parametrize("argv", [[c] for c in ALL] + [["design", k] for k in
