@@ -155,7 +155,8 @@ def test_the_wheel_holds_the_packages_the_kernel_and_the_templates_only(dists: P
                  "fmu_src/native/fmi3.c", "fmu_src/OspSystemStructure.xml",
                  "rig_bridge/link/rig.dbc", "rig_bridge/watch/view/static/index.html",
                  "bearing_model/sample_data/bearing.json",
-                 "bearing_model/sample_data/rig-log.mcap"):
+                 "bearing_model/sample_data/rig-log.mcap",
+                 "bearing_model/schemas/structure.schema.json"):
         assert want in names
     assert any(re.fullmatch(r"bearing_model/_fastcore\.cpython-[^/]+\.so", n) for n in names)
 

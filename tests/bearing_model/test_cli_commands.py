@@ -122,7 +122,8 @@ def test_without_metadata_and_pyproject_the_package_modules_are_commands(monkeyp
     monkeypatch.setattr(cli_main, "_source_tree_commands", lambda: {})
     table = commands()
     assert table == {n: f"bearing_model.cli.{n}" for n in
-                     ("analyze", "calibrate", "design", "examples", "simulate", "study")}
+                     ("analyze", "calibrate", "design", "examples", "schema", "simulate",
+                      "study")}
 
 
 def _plugin(tmp_path, monkeypatch, body: str) -> None:
