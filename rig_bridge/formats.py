@@ -27,7 +27,8 @@ def kinds() -> dict[str, schemas.Kind]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """:func:`bearing_model.io.schemas.main` for the rig bridge's kinds."""
+    """:func:`bearing_model.io.schemas.main` for the rig bridge's kinds (bearing_model's:
+    ``python -m bearing_model.cli.schema``)."""
     return schemas.main(argv, kinds())
 
 

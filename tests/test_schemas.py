@@ -1,7 +1,8 @@
 """The description files' JSON Schemas (issue 30): generated from the readers' key tables
-(bearing_model.io.schemas, rig_bridge.formats), shipped current, valid 2020-12 with its
-keywords only, matching every shipped example and preset, refusing what the readers refuse, and
-documented in docs/formats.md (the key tables and a complete example per file kind)."""
+(bearing_model.io.schemas; the kinds of bearing_model.cli.schema and rig_bridge.formats),
+shipped current, valid 2020-12 with its keywords only, matching every shipped example and
+preset, refusing what the readers refuse, and documented in docs/formats.md (the key tables and
+a complete example per file kind)."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import jsonschema
 import pytest
 
 from bearing_model.analysis.structure import load_structure
+from bearing_model.cli import schema as cli_schema
 from bearing_model.errors import VFSError
 from bearing_model.io import schemas
 from bearing_model.presets import PRESETS as BEARING_PRESETS
@@ -30,7 +32,7 @@ from rig_bridge.schedules import PRESETS as PROTOCOL_PRESETS
 from rig_bridge.schedules import load_protocol
 
 ROOT = Path(__file__).resolve().parents[1]
-KINDS = {**schemas.kinds(), **formats.kinds()}
+KINDS = {**cli_schema.kinds(), **formats.kinds()}
 #: the reader of each file kind (a path in, its own error type out)
 READERS: dict[str, Callable[[Path], Any]] = {
     "bearing": load_bearing, "structure": load_structure, "protocol": load_protocol,
@@ -82,9 +84,9 @@ def test_the_shipped_schemas_are_the_generators_output() -> None:
     assert set(schemas.shipped()) == set(KINDS)
     for kind, table in KINDS.items():
         assert schemas.path(kind).read_text() == schemas.text(schemas.schema_of(table)), (
-            f"{schemas.path(kind)} is stale: run python -m bearing_model.io.schemas and python -m"
+            f"{schemas.path(kind)} is stale: run python -m bearing_model.cli.schema and python -m"
             " rig_bridge.formats")
-    assert schemas.main(["--check"]) == 0
+    assert schemas.main(["--check"], cli_schema.kinds()) == 0
     assert formats.main(["--check"]) == 0
 
 

@@ -1,16 +1,39 @@
 """``vfs schema [KIND]``: print the JSON Schema (2020-12) of a description file, the shipped
 ``bearing_model/schemas/KIND.schema.json`` (:mod:`bearing_model.io.schemas`; docs/formats.md);
-without KIND, list the kinds and their files."""
+without KIND, list the kinds and their files.
+
+``python -m bearing_model.cli.schema`` writes the schemas of bearing_model's files from their
+readers' key tables (:func:`kinds`; ``--check``: exit 1 when a shipped one is stale); the rig
+bridge's protocol and rig description have their own generator (docs/formats.md)."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
-from ..io.schemas import shipped
+from ..io.schemas import Kind, main, shipped
 
 #: position in ``vfs --help``
 ORDER = 6
+
+
+def kinds() -> dict[str, Kind]:
+    """The description files of bearing_model, by kind: their key tables, titles, anchors of
+    docs/formats.md and one sentence each."""
+    from ..analysis.structure import STRUCTURE_FORMAT, STRUCTURE_KEYS
+    from ..spec import BEARING_FORMAT, bearing_keys
+    from ..study.definition import STUDY_FORMAT, study_keys
+
+    return {
+        "bearing": (bearing_keys, "VFS bearing file", BEARING_FORMAT,
+                    "A VFS bearing: sliding surface, pad, rings and their friction laws, SI"
+                    " units"),
+        "structure": (lambda: STRUCTURE_KEYS, "Structure file (stick model)", STRUCTURE_FORMAT,
+                      "A shear-type stick model on identical isolation bearings, SI units"),
+        "study": (study_keys, "Study file", STUDY_FORMAT,
+                  "A parametric study of designed FPS bearings (the seed's Chapter 6), SI"
+                  " units"),
+    }
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,3 +60,7 @@ def run(args: argparse.Namespace) -> int:
     p = files[args.kind]
     sys.stdout.write(f"{p}\n" if args.path else p.read_text())
     return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(None, kinds()))

@@ -3,13 +3,15 @@
 Each reader declares its file's keys once, as :class:`~bearing_model.validate.Key` tables beside
 the code that checks them (:func:`bearing_model.spec.bearing_keys`,
 :data:`bearing_model.analysis.structure.STRUCTURE_KEYS`,
-:func:`bearing_model.study.definition.study_keys`; the rig bridge's protocol and rig
-description in :mod:`rig_bridge.formats`). :func:`json_schema` turns a table into a JSON Schema
+:func:`bearing_model.study.definition.study_keys`, :data:`rig_bridge.schedules.PROTOCOL`,
+:data:`rig_bridge.rig.RIG_KEYS`). :func:`json_schema` turns a table into a JSON Schema
 (keywords of 2020-12 only: units in ``description`` as ``[m] ...``), :func:`markdown` into the
 key table of docs/formats.md. The schemas are shipped as package data,
-``bearing_model/schemas/KIND.schema.json`` (:data:`SCHEMA_DIR`), written by ``python -m
-bearing_model.io.schemas`` (and ``python -m rig_bridge.formats`` for the rig's); a test checks
-that the committed files are the generators' output. ``vfs schema KIND`` prints one.
+``bearing_model/schemas/KIND.schema.json`` (:data:`SCHEMA_DIR`), written by :func:`main` with
+the kinds of a package: ``python -m bearing_model.cli.schema`` (bearing, structure, study: the
+command line may import the tools' readers, this module only the core) and ``python -m
+rig_bridge.formats`` (protocol, rig); a test checks that the committed files are the
+generators' output. ``vfs schema KIND`` prints one.
 
 The readers stay the enforcement (they check more than a schema can say: a pad smaller than R,
 increasing radii, ...); a schema lets an editor or another tool check a file before the reader
@@ -203,37 +205,17 @@ def markdown(keys: Mapping[str, Key]) -> str:
 Kind = tuple[Callable[[], Mapping[str, Key]], str, str, str]
 
 
-def kinds() -> dict[str, Kind]:
-    """The description files of bearing_model, by kind (the rig bridge's:
-    :func:`rig_bridge.formats.kinds`)."""
-    from ..analysis.structure import STRUCTURE_FORMAT, STRUCTURE_KEYS
-    from ..spec import BEARING_FORMAT, bearing_keys
-    from ..study.definition import STUDY_FORMAT, study_keys
-
-    return {
-        "bearing": (bearing_keys, "VFS bearing file", BEARING_FORMAT,
-                    "A VFS bearing: sliding surface, pad, rings and their friction laws, SI"
-                    " units"),
-        "structure": (lambda: STRUCTURE_KEYS, "Structure file (stick model)", STRUCTURE_FORMAT,
-                      "A shear-type stick model on identical isolation bearings, SI units"),
-        "study": (study_keys, "Study file", STUDY_FORMAT,
-                  "A parametric study of designed FPS bearings (the seed's Chapter 6), SI"
-                  " units"),
-    }
-
-
 def schema_of(kind: Kind) -> dict[str, Any]:
     """The JSON Schema of a :data:`Kind`."""
     keys, title, anchor, doc = kind
     return json_schema(keys(), title, anchor, doc)
 
 
-def main(argv: Sequence[str] | None = None, table: Mapping[str, Kind] | None = None) -> int:
-    """Write the schemas of ``table`` (default :func:`kinds`) into :data:`SCHEMA_DIR`
-    (``--check``: write nothing, exit 1 when a shipped file differs from the generator's
-    output)."""
+def main(argv: Sequence[str] | None, table: Mapping[str, Kind]) -> int:
+    """Write the schemas of the kinds ``table`` into :data:`SCHEMA_DIR` (``--check`` in
+    ``argv``, default ``sys.argv[1:]``: write nothing, exit 1 when a shipped file differs from
+    the generator's output)."""
     args = sys.argv[1:] if argv is None else list(argv)
-    table = kinds() if table is None else table
     stale = []
     for name, kind in table.items():
         want = text(schema_of(kind))
@@ -249,7 +231,3 @@ def main(argv: Sequence[str] | None = None, table: Mapping[str, Kind] | None = N
     if "--check" in args and not stale:
         print(f"the schemas of {', '.join(table)} are current")
     return 1 if stale else 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
