@@ -260,9 +260,11 @@ def _finish(el: VFSBearing, job: _Job, r: CResult, lib: Any) -> None:
 
 # ------------------------------------------------------------------------------ rigid mass
 class Carry:
-    """Where a chunk of a record analysed in chunks ended (issue 31): the rigid mass's
-    kinematics (``vfs_job.q0``), the element's response and the energies at the chunk's last
-    sample, and the steps run so far; :func:`rigid` reads and updates it."""
+    """Where a chunk of a record analysed in chunks ended (issue 31): the kinematics
+    (``vfs_job.q0``: 9 values for the rigid mass, displacements, velocities and accelerations
+    of the nd dofs for a stick model), the element's response and the energies at the chunk's
+    last sample, and the steps run so far; :func:`rigid` and :func:`stick` read and update
+    it."""
 
     __slots__ = ("e", "o", "q", "steps")
 
@@ -272,8 +274,8 @@ class Carry:
         self.e = (0.0, 0.0, 0.0)
         self.steps = 0
 
-    def start(self, job: _Job) -> None:
-        q_end = np.zeros(9)
+    def start(self, job: _Job, nq: int = 9) -> None:
+        q_end = np.zeros(nq)
         job.keep.append(q_end)
         job.c.q_end = _ptr(q_end)
         if self.q is not None:
@@ -343,10 +345,12 @@ def rigid(
 # --------------------------------------------------------------------------- stick model
 def stick(el: VFSBearing, bearing: Any, W_total: float, W_b: float, nb: int, st: Any, bi: bool,
           agx: np.ndarray, agy: np.ndarray, Wh: np.ndarray, use_w: bool, dt: float, tolF: float,
-          max_iter: int, max_sub: int, on_failure: str, lib: Any = None
-          ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+          max_iter: int, max_sub: int, on_failure: str, lib: Any = None,
+          carry: Carry | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """:func:`.stick.stick_loop` on the compiled driver (same arguments without the progress
-    callback and the per-step energy; same results)."""
+    callback and the per-step energy; same results). ``carry``: a record analysed in chunks,
+    as for :func:`rigid` (the step matrices are inverted again for each chunk: the same
+    inverse, bit for bit)."""
     from .stick import matrices, post_elastic_stiffness, stick_histories
 
     lib = _library(lib)
@@ -362,11 +366,15 @@ def stick(el: VFSBearing, bearing: Any, W_total: float, W_b: float, nb: int, st:
     weight = float(el.weight) if el.weight is not None else 0.0
     job = _Job(el, MODEL_STICK, nb, n, dt, tolF, max_iter, max_sub, on_failure, weight, arrays)
     job.c.bi, job.c.nd, job.c.L = int(bi), nd, L
+    if carry is not None:
+        carry.start(job, 3 * nd)
     cols = {k: np.zeros(n) for k in ("Fx", "Fy", "N", "mu", "E_input", "E_bearing",
                                      "E_damping")}
     dofs = {k: np.zeros((n, nd)) for k in ("Z", "V", "A")}
     r = _run(job, {**cols, **dofs}, lib)
     _finish(el, job, r, lib)
+    if carry is not None:
+        carry.end(r, n)
     h = stick_histories(el, nb, st, bi, L, mdiag, K, dofs["Z"], dofs["V"], dofs["A"], cols,
                         agx, agy, Wh, None)
     stats = _stats(r, n)

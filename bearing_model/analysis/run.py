@@ -288,6 +288,32 @@ def _check_options(gm: Any, weight: Any, tol: Any, max_iter: Any, max_subdivisio
     count(max_subdivisions, "max_subdivisions", ge=0, le=20)
 
 
+def _layer(weight: Any, structure: Structure | None, n_bearings: Any, on_failure: Any
+           ) -> tuple[float, int]:
+    """The total weight [N] on the isolation layer and its number of bearings (a structure's
+    own: ``weight``, when given, must agree with its g x mass to 0.5 %); InputError naming the
+    option that is wrong (``on_failure`` too)."""
+    if structure is not None:
+        W_total = structure.total_weight
+        if weight is not None and abs(weight - W_total) > 5e-3 * W_total:
+            raise InputError(
+                f"--weight {weight:.6g} N differs from the structure's weight {W_total:.6g} N "
+                "(g x total mass)",
+                field="weight",
+            )
+        nb = structure.n_bearings
+    else:
+        if weight is None or not (weight > 0 and math.isfinite(weight)):
+            raise InputError(f"weight must be > 0 N, got {weight!r}", field="weight")
+        W_total = float(weight)
+        if not (isinstance(n_bearings, int) and n_bearings >= 1):
+            raise InputError("n_bearings must be an integer >= 1", field="n_bearings")
+        nb = n_bearings
+    if on_failure not in ("raise", "accept"):
+        raise InputError("on_failure must be 'raise' or 'accept'", field="on_failure")
+    return W_total, nb
+
+
 def run_analysis(
     bearing: Any,
     ground_motion: GroundMotion,
@@ -328,24 +354,7 @@ def run_analysis(
     """
     _check_options(ground_motion, weight, tol, max_iter, max_subdivisions)
     gm = ground_motion
-    if structure is not None:
-        W_total = structure.total_weight
-        if weight is not None and abs(weight - W_total) > 5e-3 * W_total:
-            raise InputError(
-                f"--weight {weight:.6g} N differs from the structure's weight {W_total:.6g} N "
-                "(g x total mass)",
-                field="weight",
-            )
-        nb = structure.n_bearings
-    else:
-        if weight is None or not (weight > 0 and math.isfinite(weight)):
-            raise InputError(f"weight must be > 0 N, got {weight!r}", field="weight")
-        W_total = float(weight)
-        if not (isinstance(n_bearings, int) and n_bearings >= 1):
-            raise InputError("n_bearings must be an integer >= 1", field="n_bearings")
-        nb = n_bearings
-    if on_failure not in ("raise", "accept"):
-        raise InputError("on_failure must be 'raise' or 'accept'", field="on_failure")
+    W_total, nb = _layer(weight, structure, n_bearings, on_failure)
     W_b = W_total / nb
     dynamic_z = vertical == "dynamic"
     if vertical not in (True, False, "dynamic"):
@@ -469,36 +478,32 @@ def _meta(record: str, dt: float, n: int, W_total: float, W_b: float, nb: int, b
 
 
 class AnalysisStream:
-    """:func:`run_analysis` of a rigid mass on the compiled driver with the record fed in
-    chunks, for records too long to hold with their histories (``vfs analyze``, issue 31):
-    :meth:`advance` takes the next samples of the ground motion and returns their histories
-    (the columns of :attr:`AnalysisResult.history`), :meth:`result` the EDPs, the energy
-    balance, the statistics and the metadata of the whole record. The same numbers as
-    :func:`run_analysis` over the whole record, bit for bit (the driver resumes each chunk
-    where the last ended: :class:`bearing_model.analysis.compiled.Carry`).
+    """:func:`run_analysis` on the compiled driver with the record fed in chunks, for records
+    too long to hold with their histories (``vfs analyze``, issue 31): a rigid mass or a stick
+    model (``structure``). :meth:`advance` takes the next samples of the ground motion and
+    returns their histories (the columns of :attr:`AnalysisResult.history`), :meth:`result`
+    the EDPs, the energy balance, the statistics and the metadata of the whole record. The same
+    numbers as :func:`run_analysis` over the whole record, bit for bit: the one driver resumes
+    each chunk where the last ended (:class:`bearing_model.analysis.compiled.Carry`).
 
     ``dt`` [s], ``n`` (samples of the whole record), ``t0`` (its first time) [s], ``name``,
     ``bidirectional`` (the record has ag_y) and ``has_z`` (it has ag_z) describe the record;
     the other arguments are :func:`run_analysis`'s. :func:`applies` says when it runs."""
 
-    def __init__(self, bearing: Any, weight: float, *, dt: float, n: int, t0: float = 0.0,
-                 name: str = "", bidirectional: bool = False, has_z: bool = False,
-                 n_bearings: int = 1, vertical: bool = True, tol: float = 1e-8,
-                 max_iter: int = 25, max_subdivisions: int = 6, on_failure: str = "raise",
+    def __init__(self, bearing: Any, weight: float | None, *, dt: float, n: int,
+                 t0: float = 0.0, name: str = "", bidirectional: bool = False,
+                 has_z: bool = False, structure: Structure | None = None, n_bearings: int = 1,
+                 vertical: bool = True, tol: float = 1e-8, max_iter: int = 25,
+                 max_subdivisions: int = 6, on_failure: str = "raise",
                  progress: bool | Callable[[int, int], None] = False) -> None:
         from ..validate import number
         from . import compiled as cdrv
 
         self.dt = number(dt, "dt", gt=0)
         _check_options(None, weight, tol, max_iter, max_subdivisions)
-        if weight is None or not (weight > 0 and math.isfinite(weight)):
-            raise InputError(f"weight must be > 0 N, got {weight!r}", field="weight")
-        if not (isinstance(n_bearings, int) and n_bearings >= 1):
-            raise InputError("n_bearings must be an integer >= 1", field="n_bearings")
-        if on_failure not in ("raise", "accept"):
-            raise InputError("on_failure must be 'raise' or 'accept'", field="on_failure")
-        self.W_total, self.nb = float(weight), n_bearings
-        self.W_b = self.W_total / n_bearings
+        self.W_total, self.nb = _layer(weight, structure, n_bearings, on_failure)
+        self.W_b = self.W_total / self.nb
+        self.bearing, self.structure = bearing, structure
         self.el = make_element(bearing, self.W_b)
         if not _use_compiled(None, True, self.el, False, max_iter, max_subdivisions):
             raise InputError("a record analysed in chunks runs on the compiled driver (a "
@@ -511,24 +516,38 @@ class AnalysisStream:
         self.carry = cdrv.Carry()
         self.rows = 0
         self._last: tuple[np.ndarray, ...] | None = None  # agx, agy, Wh of the last sample
-        self.peaks, self.energy = _Peaks(0), _Energy()
+        self.peaks = _Peaks(0 if structure is None else structure.n_floors)
+        self.energy = _Energy()
         self.temp = _temperature(self.el)
         self.stats: dict[str, Any] = {}
         self.wall = self.cpu = 0.0
         self._progress, self.close = _progress(progress, n)
 
     @staticmethod
-    def applies(bearing: Any, weight: float, structure: Any = None, vertical: Any = True,
-                max_iter: int = 25, max_subdivisions: int = 6) -> bool:
-        """Whether a record can be analysed in chunks: a rigid mass (no ``structure``, the
-        vertical not dynamic) on a bearing the compiled driver runs."""
-        if structure is not None or vertical == "dynamic" or weight is None:
+    def applies(bearing: Any, weight: float | None, structure: Structure | None = None,
+                vertical: Any = True, max_iter: int = 25, max_subdivisions: int = 6) -> bool:
+        """Whether a record can be analysed in chunks: a rigid mass or a stick model (the
+        vertical not dynamic) on a bearing the compiled driver runs; ``weight`` [N]: the load
+        of one bearing."""
+        if vertical == "dynamic" or weight is None:
             return False
         try:
             el = make_element(bearing, weight)
         except Exception:  # noqa: BLE001 - run_analysis names the problem
             return False
         return _use_compiled(None, True, el, False, max_iter, max_subdivisions)
+
+    def _run(self, agx: np.ndarray, agy: np.ndarray, Wh: np.ndarray
+             ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The driver over ``agx``, ``agy``, ``Wh`` (the first sample: the last one run)."""
+        tolF, max_iter, max_sub, on_failure = self.options
+        if self.structure is None:
+            return self._cdrv.rigid(self.el, self.W_total / G, self.nb, agx,
+                                    agy if self.bi else None, self.dt, tolF, max_iter, max_sub,
+                                    on_failure, Wh, self.use_w, carry=self.carry)
+        return self._cdrv.stick(self.el, self.bearing, self.W_total, self.W_b, self.nb,
+                                self.structure, self.bi, agx, agy, Wh, self.use_w, self.dt,
+                                tolF, max_iter, max_sub, on_failure, carry=self.carry)
 
     def advance(self, agx: np.ndarray, agy: np.ndarray | None = None,
                 agz: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -544,10 +563,7 @@ class AnalysisStream:
             ax_, ay_, W_ = (np.concatenate((a[-1:], b)) for a, b in zip(self._last,
                                                                          (agx, agy, Wh),
                                                                          strict=True))
-        tolF, max_iter, max_sub, on_failure = self.options
-        h, st = self._cdrv.rigid(self.el, self.W_total / G, self.nb, ax_,
-                                 ay_ if self.bi else None, self.dt, tolF, max_iter, max_sub,
-                                 on_failure, W_, self.use_w, carry=self.carry)
+        h, st = self._run(ax_, ay_, W_)
         if self._last is not None:
             h = {k: v[1:] for k, v in h.items()}
         self._last = (agx, agy, Wh)
@@ -576,9 +592,11 @@ class AnalysisStream:
         stats["driver"] = "compiled"
         stats["wall_time_s"] = self.wall
         stats["cpu_time_s"] = self.cpu
+        st = self.structure
         meta = _meta(self.name, self.dt, self.rows, self.W_total, self.W_b, self.nb, self.bi,
-                     self.use_w, None)
-        return self.peaks.edps(self.W_total, None), self.energy.summary(), stats, meta
+                     self.use_w, st)
+        edp = self.peaks.edps(self.W_total, None if st is None else st.story_heights)
+        return edp, self.energy.summary(), stats, meta
 
 
 def _progress(progress: bool | Callable[[int, int], None], n: int
