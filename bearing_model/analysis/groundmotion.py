@@ -224,7 +224,7 @@ def read_csv(
     if len(lines) - 1 > MAX_SAMPLES:
         raise InputError(f"{p}: {len(lines) - 1} data rows, more than the {MAX_SAMPLES} "
                          "accepted")
-    idx = csv_header(p, lines[0])
+    idx = csv_header(p, lines[0].split(","))
     cols, ix = list(idx), list(idx.values())
     header_cells = lines[0].count(",") + 1
     data = _parse_rows(lines[1:], header_cells, ix)
@@ -245,10 +245,11 @@ def read_csv(
     )
 
 
-def csv_header(p: Path, first: str) -> dict[str, int]:
-    """The columns of a ground-motion CSV's header line (``t``, ``ag_x`` and those of ``ag_y``,
-    ``ag_z`` present) and their cell indices; InputError naming a missing one."""
-    header = canonical_columns(first.split(","), ("t", "ag_x", "ag_y", "ag_z"), p)
+def csv_header(p: Path, cells: Sequence[str]) -> dict[str, int]:
+    """The columns of a ground motion's header ``cells`` (a CSV's first line split at the
+    commas, a Parquet file's column names): ``t``, ``ag_x`` and those of ``ag_y``, ``ag_z``
+    present, and their cell indices; InputError naming a missing one."""
+    header = canonical_columns(cells, ("t", "ag_x", "ag_y", "ag_z"), p)
     for req in ("t", "ag_x"):
         if req not in header:
             raise InputError(

@@ -121,7 +121,7 @@ def read_csv_columns(
     if len(lines) - 1 > MAX_SAMPLES:
         raise InputError(f"{p}: {len(lines) - 1} data rows, more than the {MAX_SAMPLES} "
                          "accepted")
-    idx = _header_index(p, lines[0], required, optional)
+    idx = column_index(p, lines[0].split(","), required, optional)
     if len(lines) < 2:
         raise InputError(f"{p}: no data rows")
     return parse_rows(lines[1:], idx, p)
@@ -159,9 +159,12 @@ def parse_rows(lines: Sequence[str], idx: Mapping[str, int], source: str | os.Pa
     return out
 
 
-def _header_index(p: Path, first: str, required: Sequence[str], optional: Sequence[str]
-                  ) -> dict[str, int]:
-    cells = first.split(",")
+def column_index(p: str | os.PathLike[str], cells: Sequence[str], required: Sequence[str],
+                 optional: Sequence[str] = ()) -> dict[str, int]:
+    """The reader's columns among a table's header ``cells`` (a CSV's first line split at the
+    commas, a Parquet file's column names) through :func:`canonical_columns`: ``{column: cell
+    index}`` of the required and the present optional ones; :class:`InputError` naming a
+    missing required column and the header found."""
     header = canonical_columns(cells, [*required, *optional], p)
     for name in required:
         if name not in header:
@@ -183,8 +186,8 @@ def iter_csv_columns(
     columns, values and errors (rows counted from the file's first data row), without the
     limits on the file's size and rows that the whole-array reader needs. The file is read as
     it is iterated; the header is checked at the first ``next()``. Another reader's header
-    rule: ``header(path, first_line) -> {column: cell index}``; ``width``: as
-    :func:`parse_rows`."""
+    rule: ``header(path, cells) -> {column: cell index}`` (``cells``: the header line split at
+    the commas; default :func:`column_index`); ``width``: as :func:`parse_rows`."""
     p = Path(path)
     blocks = iter_data_blocks(p)
     first: str | None = None
@@ -195,8 +198,8 @@ def iter_csv_columns(
             break
     if first is None:
         raise InputError(f"{p}: empty file")
-    idx = (header(p, first) if header is not None else
-           _header_index(p, first, required, optional))
+    cells = first.split(",")
+    idx = header(p, cells) if header is not None else column_index(p, cells, required, optional)
     block: list[str] = []
     rows = 0
     for more in blocks:
@@ -222,6 +225,26 @@ def iter_data_lines(path: str | os.PathLike[str]) -> Iterator[str]:
 def iter_data_blocks(path: str | os.PathLike[str], block: int = 1 << 22
                      ) -> Iterator[list[str]]:
     """:func:`iter_data_lines` as lists of lines, one for each ``block`` bytes read."""
+    for text, lines in _text_blocks(path, block):
+        if "#" in text:
+            yield [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
+        else:
+            yield [ln for ln in lines if ln.strip()]
+
+
+def iter_text_blocks(path: str | os.PathLike[str], block: int = 1 << 22
+                     ) -> Iterator[list[str]]:
+    """Every line of a text file (blank and comment lines too, as ``str.splitlines`` of
+    :func:`~.files.read_text` gives them), a list for each ``block`` bytes read, in bounded
+    memory and without a size limit; :class:`InputError` for a missing file, a directory,
+    binary data or another encoding than UTF-8 (a BOM is dropped), raised when the iteration
+    reaches the offending byte."""
+    for _, lines in _text_blocks(path, block):
+        yield lines
+
+
+def _text_blocks(path: str | os.PathLike[str], block: int) -> Iterator[tuple[str, list[str]]]:
+    """The text of each ``block`` bytes read (whole lines) and its lines."""
     p = Path(path)
     if p.is_dir():
         raise InputError(f"{p}: is a directory, not a file")
@@ -249,11 +272,7 @@ def iter_data_blocks(path: str | os.PathLike[str], block: int = 1 << 22
                 raise InputError(f"{p}: not a UTF-8 text file (byte 0x{done[exc.start]:02x} "
                                  f"at offset {text_pos + exc.start})") from None
             text_pos += len(done)
-            lines = text.splitlines()
-            if "#" in text:
-                yield [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
-            else:
-                yield [ln for ln in lines if ln.strip()]
+            yield text, text.splitlines()
             if not data:
                 return
 
@@ -363,8 +382,8 @@ def write_csv_rows(fh: Any, columns: Mapping[str, np.ndarray], fmt: str = "%.10g
 __all__ = [
     "CSV_ALIASES", "FIGURE_DPI", "MAX_DESCRIPTION_BYTES", "MAX_NESTING", "MAX_TEXT_BYTES",
     "all_or_nothing", "atomic_write", "canonical_columns", "check_paths", "check_time",
-    "command_outputs", "data_lines", "in_file", "iter_csv_columns", "iter_data_blocks",
-    "iter_data_lines", "load_json_or_toml", "notice", "parse_rows", "read_bytes",
-    "read_csv_columns", "read_text", "same_file", "save_figure", "write_csv", "write_csv_rows",
-    "wrote",
+    "column_index", "command_outputs", "data_lines", "in_file", "iter_csv_columns",
+    "iter_data_blocks", "iter_data_lines", "iter_text_blocks", "load_json_or_toml", "notice",
+    "parse_rows", "read_bytes", "read_csv_columns", "read_text", "same_file", "save_figure",
+    "write_csv", "write_csv_rows", "wrote",
 ]
