@@ -8,11 +8,12 @@ A :class:`GroundMotion` holds uniformly sampled components ``ag_x`` and optional
 
 from __future__ import annotations
 
+import itertools
 import math
 import numbers
 import os
 import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..io import canonical_columns, data_lines, read_text
+from ..io import canonical_columns, data_lines, iter_text_blocks
 from ..io import write_csv as _write_columns
 from ..units import G
 from ..validate import MAX_SAMPLES, number, plain, samples
@@ -29,6 +30,8 @@ from .spectra import response_spectrum
 __all__ = [
     "G",
     "GroundMotion",
+    "At2Header",
+    "at2_chunks",
     "read_at2",
     "read_csv",
     "load_ground_motion",
@@ -156,12 +159,47 @@ def read_at2(path: str | os.PathLike[str], name: str | None = None) -> GroundMot
 
     Understands the NGA-West2 header ``NPTS=  4000, DT=   .0100 SEC`` and the older
     ``4000   0.0100   NPTS, DT`` form. Units other than g (``CM/S/S``, ``M/S/S``) are converted.
+    The values are read by :func:`at2_chunks` (at most
+    :data:`~bearing_model.validate.MAX_SAMPLES`); errors name the file's line.
     """
     p = Path(path)
-    try:
-        lines = read_text(p).splitlines()
-    except FileNotFoundError as exc:
-        raise InputError(f"file not found: {p}") from exc
+    head, chunks = at2_chunks(p, limit=MAX_SAMPLES)
+    a = np.concatenate(list(chunks))
+    return GroundMotion(dt=head.dt, ag_x=a, name=name or p.stem,
+                        meta={"source": str(p), "title": head.title, "format": "AT2"})
+
+
+@dataclass(frozen=True)
+class At2Header:
+    """The header of a PEER ``.AT2`` file: ``npts`` values at ``dt`` [s], ``unit`` [m/s^2 per
+    unit of the file], the title (its second line) and ``line``, the 1-based line of NPTS and
+    DT (the values follow it)."""
+
+    npts: int
+    dt: float
+    unit: float
+    title: str
+    line: int
+
+
+#: values of a chunk of :func:`at2_chunks`
+AT2_CHUNK = 65536
+
+
+def at2_chunks(path: str | os.PathLike[str], chunk: int = AT2_CHUNK,
+               limit: int | None = None) -> tuple[At2Header, Iterator[np.ndarray]]:
+    """A PEER ``.AT2`` file read in bounded memory: its header (read and checked now) and the
+    ground acceleration [m/s^2] in chunks of ``chunk`` values, read as they are iterated. NPTS
+    must be 2 or more (and at most ``limit``). InputError naming the file and line of a token
+    that is not a number or a value that is not finite, NPTS values not found; after the
+    values, the rest of the file is still read for the text checks (binary data, UTF-8)."""
+    p = Path(path)
+    blocks = iter_text_blocks(p)
+    lines: list[str] = []
+    for more in blocks:
+        lines.extend(more)
+        if len(lines) >= 8:
+            break
     if len(lines) < 5:
         raise InputError(f"{p}: not a PEER AT2 file (fewer than 5 lines)")
     npts = dt = None
@@ -180,9 +218,10 @@ def read_at2(path: str | os.PathLike[str], name: str | None = None) -> GroundMot
     if not (math.isfinite(dt) and dt > 0):
         raise InputError(f"{p}: DT = {plain(dt)} in the header, must be > 0 s", row=hdr_end,
                          field="DT")
-    if not 2 <= npts <= MAX_SAMPLES:
-        raise InputError(f"{p}: NPTS = {npts} in the header, must be 2..{MAX_SAMPLES}",
-                         row=hdr_end, field="NPTS")
+    if not 2 <= npts <= (npts if limit is None else limit):
+        allowed = "2 or more" if limit is None else f"2..{limit}"
+        raise InputError(f"{p}: NPTS = {npts} in the header, must be {allowed}", row=hdr_end,
+                         field="NPTS")
     header = " ".join(lines[:hdr_end]).upper()
     if "CM/S" in header or "CM/SEC" in header:
         unit = 0.01
@@ -190,24 +229,75 @@ def read_at2(path: str | os.PathLike[str], name: str | None = None) -> GroundMot
         unit = 1.0
     else:
         unit = G
-    vals: list[float] = []
-    for row, line in enumerate(lines[hdr_end:], start=hdr_end + 1):
-        for tok in line.replace(",", " ").split():
-            try:
-                vals.append(float(tok))
-            except ValueError:
-                raise InputError(f"{p}: not a number: '{tok[:40]}'", row=row) from None
-        if len(vals) >= npts:
-            break
-    if len(vals) < npts:
-        raise InputError(f"{p}: header says NPTS={npts} but only {len(vals)} values found")
-    a = np.asarray(vals[:npts]) * unit
-    if not np.all(np.isfinite(a)):
-        raise InputError(f"{p}: contains NaN or inf")
-    title = lines[1].strip() if len(lines) > 1 else ""
-    return GroundMotion(
-        dt=dt, ag_x=a, name=name or p.stem, meta={"source": str(p), "title": title, "format": "AT2"}
-    )
+    head = At2Header(npts, dt, unit, lines[1].strip(), hdr_end)
+    return head, _at2_values(p, head, itertools.chain([lines[hdr_end:]], blocks), chunk)
+
+
+def _at2_values(p: Path, head: At2Header, blocks: Iterator[list[str]], chunk: int
+                ) -> Iterator[np.ndarray]:
+    """The values of :func:`at2_chunks` from the lines after the header, in blocks."""
+    row, count, done = head.line, 0, False  # lines before the block; values so far
+    pending: list[np.ndarray] = []
+    have = 0
+    for lines in blocks:
+        if done:  # the rest of the file: only its text checks (as a whole read)
+            continue
+        raw, done = _at2_block(p, lines, row, head.npts - count)
+        a = raw * head.unit
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            k = int(bad[0])
+            raise InputError(f"{p}: value is {plain(raw[k])}"
+                             + ("" if not math.isfinite(raw[k]) else " (not finite in m/s^2)"),
+                             row=_at2_line(lines, row, k))
+        row += len(lines)
+        count += len(a)
+        pending.append(a)
+        have += len(a)
+        while have >= chunk:
+            buf = np.concatenate(pending)
+            yield buf[:chunk]
+            pending, have = [buf[chunk:]], have - chunk
+    if count < head.npts:
+        raise InputError(f"{p}: header says NPTS={head.npts} but only {count} values found")
+    if have:
+        yield np.concatenate(pending)
+
+
+def _at2_block(p: Path, lines: list[str], row0: int, need: int) -> tuple[np.ndarray, bool]:
+    """The first ``need`` values of the AT2 data ``lines`` (after ``row0`` lines of the file)
+    and whether they were all found; every token of a line holding one of them is parsed (a
+    bad one is an InputError naming its line)."""
+    toks = " ".join(lines).replace(",", " ").split()
+    done = len(toks) >= need
+    if done:  # the values end on a line of this block: the tokens up to that line's end
+        total = 0
+        for line in lines:
+            total += len(line.replace(",", " ").split())
+            if total >= need:
+                break
+        toks = toks[:total]
+    try:
+        vals = np.array(toks, dtype=float)
+    except ValueError:
+        for r, line in enumerate(lines, start=row0 + 1):
+            for tok in line.replace(",", " ").split():
+                try:
+                    float(tok)
+                except ValueError:
+                    raise InputError(f"{p}: not a number: '{tok[:40]}'", row=r) from None
+        raise  # pragma: no cover - numpy and float agree on what a number is
+    return vals[:need], done
+
+
+def _at2_line(lines: list[str], row0: int, k: int) -> int:
+    """The 1-based line of the file holding value ``k`` of a block of ``lines``."""
+    total = 0
+    for r, line in enumerate(lines, start=row0 + 1):
+        total += len(line.replace(",", " ").split())
+        if total > k:
+            return r
+    return row0 + len(lines)  # pragma: no cover - k is one of the block's values
 
 
 def read_csv(
