@@ -23,6 +23,7 @@ import numpy as np
 from ..errors import InputError
 from ..io import canonical_columns, data_lines, iter_text_blocks
 from ..io import write_csv as _write_columns
+from ..io.tables import is_parquet, read_parquet_columns
 from ..units import G
 from ..validate import MAX_SAMPLES, number, plain, samples
 from .spectra import response_spectrum
@@ -34,6 +35,7 @@ __all__ = [
     "at2_chunks",
     "read_at2",
     "read_csv",
+    "read_parquet",
     "load_ground_motion",
     "write_csv",
     "synthetic",
@@ -320,18 +322,33 @@ def read_csv(
     data = _parse_rows(lines[1:], header_cells, ix)
     if data is None:
         data = _parse_row_by_row(p, lines[1:], cols, ix)
-    if data.shape[0] < 2:
+    return _from_columns(p, {c: data[:, k] for k, c in enumerate(cols)}, name, rtol_dt, "CSV")
+
+
+def read_parquet(path: str | os.PathLike[str], name: str | None = None, rtol_dt: float = 1e-4
+                 ) -> GroundMotion:
+    """:func:`read_csv` of a Parquet table (the same columns, aliases and checks;
+    :func:`bearing_model.io.tables.read_parquet_columns`; needs pyarrow, the extra
+    ``study``)."""
+    p = Path(path)
+    return _from_columns(p, read_parquet_columns(p, header=csv_header), name, rtol_dt,
+                         "Parquet")
+
+
+def _from_columns(p: Path, comps: Mapping[str, np.ndarray], name: str | None, rtol_dt: float,
+                  fmt: str) -> GroundMotion:
+    """The ground motion of a table's columns ``t``, ``ag_x`` [, ``ag_y``, ``ag_z``]."""
+    t = comps["t"]
+    if t.size < 2:
         raise InputError(f"{p}: needs at least 2 data rows")
-    t = data[:, 0]
     dt = csv_time_step(p, float(t[0]), float(t[-1]), t.size, np.diff(t), rtol_dt)
-    comps = {c: data[:, k] for k, c in enumerate(cols)}
     return GroundMotion(
         dt=dt,
         ag_x=comps["ag_x"],
         ag_y=comps.get("ag_y"),
         ag_z=comps.get("ag_z"),
         name=name or p.stem,
-        meta={"source": str(p), "format": "CSV", "t0": float(t[0])},
+        meta={"source": str(p), "format": fmt, "t0": float(t[0])},
     )
 
 
@@ -403,10 +420,12 @@ def _parse_row_by_row(p: Path, body: list[str], cols: Sequence[str], idx: list[i
 
 
 def load_ground_motion(path: str | os.PathLike[str]) -> GroundMotion:
-    """Read ``.AT2`` (PEER) or CSV by file extension."""
+    """Read ``.AT2`` (PEER), ``.parquet`` or CSV by file extension."""
     p = Path(path)
     if p.suffix.lower() == ".at2":
         return read_at2(p)
+    if is_parquet(p):
+        return read_parquet(p)
     return read_csv(p)
 
 

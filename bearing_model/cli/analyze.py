@@ -9,8 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import GeometryError, InputError
-from ..io import atomic_write, command_outputs, write_csv, write_csv_rows, wrote
+from ..io import atomic_write, command_outputs, wrote
 from ..io.plots import plot_analysis, plot_format
+from ..io.tables import write_table
 from ..validate import (
     LOAD,
     MAX_LOAD,
@@ -44,12 +45,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="nonlinear time-history analysis on VFS bearings",
         description="Nonlinear time-history analysis (Newmark average acceleration, Newton) of a "
         "rigid mass W/g on the isolation layer, or of a shear-type stick model (--structure), "
-        "under a ground motion CSV with columns t,ag_x[,ag_y][,ag_z] in s and m/s^2 (or a PEER "
-        ".AT2 file, in g). Output CSV: t,ux,uy,vx,vy,Fx,Fy,Vx,Vy,N,mu,ag_x,ag_y (isolator "
-        "displacement relative to the ground [m], force of one bearing [N], base shear of all "
-        "bearings [N]) and, for stick models, floor displacements and absolute accelerations. "
-        "EDPs are printed on stdout; --summary writes them with the energy balance as JSON; "
-        "stderr says what was written where.",
+        "under a ground motion CSV (or Parquet: a .parquet suffix) with columns "
+        "t,ag_x[,ag_y][,ag_z] in s and m/s^2 (or a PEER .AT2 file, in g). Output CSV (or "
+        ".parquet): t,ux,uy,vx,vy,Fx,Fy,Vx,Vy,N,mu,ag_x,ag_y (isolator displacement relative "
+        "to the ground [m], force of one bearing [N], base shear of all bearings [N]) and, for "
+        "stick models, floor displacements and absolute accelerations. On the compiled driver "
+        "the record is read, analysed and written in chunks (bounded memory). EDPs are printed "
+        "on stdout; --summary writes them with the energy balance as JSON; stderr says what "
+        "was written where.",
     )
     p.add_argument("--bearing", required=True, help="bearing file (.json/.toml) or preset name")
     p.add_argument(
@@ -59,9 +62,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="total weight [N] carried by the isolation layer (required without --structure; "
         "with it, must match g x the structure's mass)",
     )
-    p.add_argument("--ground-motion", required=True, metavar="FILE", help="CSV or .AT2 record")
+    p.add_argument("--ground-motion", required=True, metavar="FILE",
+                   help="CSV, .parquet or .AT2 record")
     p.add_argument("--structure", metavar="FILE", help="stick-model JSON (see structure.py)")
-    p.add_argument("--out", required=True, metavar="FILE.csv", help="output histories")
+    p.add_argument("--out", required=True, metavar="FILE.csv",
+                   help="output histories (CSV, or Parquet for a .parquet suffix)")
     p.add_argument("--summary", metavar="FILE.json", help="write EDPs, energy and stats as JSON")
     p.add_argument(
         "--n-bearings", type=int, default=1, help="identical bearings under the rigid mass"
@@ -170,7 +175,7 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
     spec = load_bearing(args.bearing)
     plausible_bearing(spec, f"--bearing {args.bearing}", accept=accept)
     if _streams(args, spec, structure):
-        return _run_streamed(args, spec)
+        return _run_streamed(args, spec, structure)
     gm = load_ground_motion(args.ground_motion)
     if args.scale != 1.0:
         gm = gm.scaled(args.scale)
@@ -200,7 +205,7 @@ def _run(args: argparse.Namespace, load_structure: Any, load_bearing: Any,
                          "100), or --scale too large?", field="--ground-motion") from exc
     cols = list(BASE_COLUMNS)
     cols += [k for k in res.history if k.startswith(("u_floor", "a_floor"))]
-    write_csv(args.out, res.columns(cols))
+    write_table(args.out, res.columns(cols))
     wrote(args.out, f"histories, {len(res.history['t'])} steps: {','.join(cols[:7])},...",
           args.quiet)
     _summary(args, res.summary(), res.meta["weight_total"])
@@ -261,60 +266,91 @@ PLOT_ROWS = 200_000
 
 
 def _streams(args: argparse.Namespace, spec: Any, structure: Any) -> bool:
-    """Whether the record is read, analysed and written in chunks (issue 31): a rigid mass (no
-    --structure, no --vertical-dynamic) under a CSV record, on the compiled driver."""
+    """Whether the record is read, analysed and written in chunks (issue 31): a rigid mass or a
+    stick model (not --vertical-dynamic) under a CSV, Parquet or AT2 record, on the compiled
+    driver."""
     from ..analysis.run import AnalysisStream
 
-    return (structure is None and not args.vertical_dynamic
-            and Path(args.ground_motion).suffix.lower() != ".at2"
-            and AnalysisStream.applies(spec, args.weight / args.n_bearings,
-                                       max_iter=25, max_subdivisions=6))
+    if structure is not None:
+        weight = structure.total_weight / structure.n_bearings
+    else:
+        weight = args.weight / args.n_bearings
+    return not args.vertical_dynamic and AnalysisStream.applies(
+        spec, weight, structure, max_iter=25, max_subdivisions=6)
+
+
+def _is_at2(args: argparse.Namespace) -> bool:
+    return Path(args.ground_motion).suffix.lower() == ".at2"
 
 
 def _record_chunks(args: argparse.Namespace, used: tuple[str, ...]) -> Any:
-    """The record's chunks: ``(t, {component: values x --scale})`` of the components used."""
-    from ..analysis.groundmotion import csv_header
-    from ..io import iter_csv_columns
+    """The record's chunks: ``(t, {component: values x --scale})`` of the components used
+    (``t`` None for an AT2 record: its time is its header's DT from 0)."""
+    from ..analysis.groundmotion import at2_chunks, csv_header
+    from ..io.tables import iter_columns
 
-    for cols in iter_csv_columns(args.ground_motion, (), (), CHUNK_ROWS, header=csv_header,
-                                 width=40):
-        yield cols["t"], {c: cols[c] * args.scale if args.scale != 1.0 else cols[c]
-                          for c in used if c in cols}
+    def scaled(a: Any) -> Any:
+        return a * args.scale if args.scale != 1.0 else a
+
+    if _is_at2(args):
+        for a in at2_chunks(args.ground_motion, CHUNK_ROWS)[1]:
+            yield None, {"ag_x": scaled(a)}
+        return
+    for cols in iter_columns(args.ground_motion, (), (), CHUNK_ROWS, header=csv_header,
+                             width=40):
+        yield cols["t"], {c: scaled(cols[c]) for c in used if c in cols}
 
 
-def _run_streamed(args: argparse.Namespace, spec: Any) -> int:
-    """``vfs analyze`` of a rigid mass in bounded memory: a first pass over the record checks it
-    as the whole-array reader does (cells, time step, the components' peaks), a second runs
-    :class:`bearing_model.analysis.run.AnalysisStream` chunk by chunk into --out; the summary
-    is the stream's, --plot draws every k-th sample of a long record."""
+def _scan_record(args: argparse.Namespace) -> tuple[int, float, float, set[str], dict[str, Any]]:
+    """The first pass over the record, as the whole-array readers and validate.ground_motion
+    check it (cells, time step, the components' peaks): ``(samples, dt [s], first time [s],
+    the components present, their peaks after --scale)``."""
     import numpy as np
 
-    from ..analysis.groundmotion import csv_time_step
-    from ..analysis.run import AnalysisResult, AnalysisStream
-    from ..validate import PGA, Peak, check_peak
+    from ..analysis.groundmotion import at2_chunks, csv_time_step
+    from ..validate import Peak
 
-    used = ("ag_x",) + (() if args.unidirectional else ("ag_y",)) + (
-        () if args.no_vertical else ("ag_z",))
     path = Path(args.ground_motion)
-    # pass 1: the record as read_csv and validate.ground_motion check it
     n, t0, t1 = 0, 0.0, 0.0
     steps: list[np.ndarray] = []  # the time steps, for their median (8 bytes a sample)
     peaks: dict[str, Peak] = {}
     present: set[str] = set()
     for t, comps in _record_chunks(args, ("ag_x", "ag_y", "ag_z")):
-        steps.append(np.diff(t if not n else np.concatenate(([t1], t))))
-        if not n:
-            t0 = float(t[0])
-        t1 = float(t[-1])
+        if t is not None:
+            steps.append(np.diff(t if not n else np.concatenate(([t1], t))))
+            if not n:
+                t0 = float(t[0])
+            t1 = float(t[-1])
         present |= set(comps)
         for c, a in comps.items():
             peaks.setdefault(c, Peak()).update(np.arange(n, n + len(a), dtype=float),
                                                np.abs(a), n)
-        n += len(t)
+        n += len(comps["ag_x"])
     if n < 2:
         raise InputError(f"{path}: needs at least 2 data rows")
-    dt = csv_time_step(path, t0, t1, n, np.concatenate(steps))
-    del steps
+    if _is_at2(args):
+        dt = at2_chunks(path)[0].dt
+    else:
+        dt = csv_time_step(path, t0, t1, n, np.concatenate(steps))
+    return n, dt, t0, present, peaks
+
+
+def _run_streamed(args: argparse.Namespace, spec: Any, structure: Any) -> int:
+    """``vfs analyze`` in bounded memory: a first pass over the record checks it as the
+    whole-array reader does (cells, time step, the components' peaks), a second runs
+    :class:`bearing_model.analysis.run.AnalysisStream` chunk by chunk into --out; the summary
+    is the stream's, --plot draws every k-th sample of a long record."""
+    import contextlib
+
+    import numpy as np
+
+    from ..analysis.run import AnalysisResult, AnalysisStream
+    from ..io.tables import table_writer
+    from ..validate import PGA, check_peak
+
+    used = ("ag_x",) + (() if args.unidirectional else ("ag_y",)) + (
+        () if args.no_vertical else ("ag_z",))
+    n, dt, t0, present, peaks = _scan_record(args)
     if not args.accept_unusual:
         of = f" of --ground-motion {args.ground_motion}" + (
             f" (after --scale {args.scale:.6g})" if args.scale != 1.0 else "")
@@ -330,10 +366,10 @@ def _run_streamed(args: argparse.Namespace, spec: Any) -> int:
     total = n + tail
     bi = "ag_y" in present and not args.unidirectional
     stream = AnalysisStream(
-        spec, args.weight, dt=dt, n=total, t0=t0, name=path.stem, bidirectional=bi,
-        has_z="ag_z" in present and not args.no_vertical, n_bearings=args.n_bearings,
-        vertical=not args.no_vertical, tol=args.tol,
-        on_failure="accept" if args.accept_unconverged else "raise",
+        spec, args.weight, dt=dt, n=total, t0=t0, name=Path(args.ground_motion).stem,
+        bidirectional=bi, has_z="ag_z" in present and not args.no_vertical,
+        structure=structure, n_bearings=args.n_bearings, vertical=not args.no_vertical,
+        tol=args.tol, on_failure="accept" if args.accept_unconverged else "raise",
         progress=not args.no_progress and total > 10000)
     cols = list(BASE_COLUMNS)
     stride = -(-total // PLOT_ROWS)
@@ -347,9 +383,9 @@ def _run_streamed(args: argparse.Namespace, spec: Any) -> int:
             z = np.zeros(min(CHUNK_ROWS, tail - i))
             yield {c: z for c in used if c in present}
 
-    # pass 2: the analysis, chunk by chunk, into --out
-    with atomic_write(args.out) as fh:
-        fh.write(",".join(cols) + "\n")
+    # pass 2: the analysis, chunk by chunk, into --out (opened at the first chunk: its columns)
+    with contextlib.ExitStack() as stack:
+        out = None
         for comps in chunks():
             row0 = stream.rows
             try:
@@ -358,7 +394,10 @@ def _run_streamed(args: argparse.Namespace, spec: Any) -> int:
                 raise InputError(f"{exc} during the analysis: is --ground-motion in cm/s^2 "
                                  "(divide by 100), or --scale too large?",
                                  field="--ground-motion") from exc
-            write_csv_rows(fh, {c: h[c] for c in cols})
+            if out is None:
+                cols += [k for k in h if k.startswith(("u_floor", "a_floor"))]
+                out = stack.enter_context(table_writer(args.out, cols))
+            out.write(h)
             ring.update_r(h["t"], np.hypot(h["ux"], h["uy"]))
             if args.plot:
                 keep = slice((-row0) % stride, None, stride)

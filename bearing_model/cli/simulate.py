@@ -11,8 +11,9 @@ import numpy as np
 
 from ..differences import DerivativeStream
 from ..errors import InputError
-from ..io import atomic_write, command_outputs, iter_csv_columns, write_csv_rows, wrote
+from ..io import command_outputs, wrote
 from ..io.plots import plot_format, plot_simulation
+from ..io.tables import iter_columns, table_writer
 from ..simulate import TEMPERATURE, HistoryRun, raise_first, row_errors
 from ..spec import list_presets, load_bearing
 from ..validate import (
@@ -53,16 +54,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "simulate",
         help="run a bearing along a displacement history",
-        description="Run the VFS element along a displacement history. History CSV: header and "
-        "columns t,ux[,uy][,W] (s, m, N; W compression positive; header aliases: "
-        "docs/input-files.md). Without a W column, --vertical-load is required. Output CSV: one "
-        "row per input row with t,ux,uy,Fx,Fy,N,mu,... (forces in N, resisting force positive "
-        "for positive displacement in steady sliding). The slider velocity comes from the "
-        "history. Prints the peak force and the dissipated energy; says on stderr what it wrote.",
+        description="Run the VFS element along a displacement history. History CSV (or "
+        "Parquet: a .parquet suffix, in and out): header and columns t,ux[,uy][,W] (s, m, N; W "
+        "compression positive; header aliases: docs/input-files.md). Without a W column, "
+        "--vertical-load is required. Output CSV: one row per input row with "
+        "t,ux,uy,Fx,Fy,N,mu,... (forces in N, resisting force positive for positive "
+        "displacement in steady sliding). The slider velocity comes from the history. Read, "
+        "computed and written in chunks (bounded memory). Prints the peak force and the "
+        "dissipated energy; says on stderr what it wrote.",
     )
     p.add_argument("--bearing", required=True, help="bearing file (.json/.toml) or preset name")
-    p.add_argument("--history", required=True, help="history CSV with t,ux[,uy][,W]")
-    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--history", required=True,
+                   help="history CSV (or .parquet) with t,ux[,uy][,W]")
+    p.add_argument("--out", required=True, help="output CSV (or .parquet)")
     p.add_argument(
         "--vertical-load",
         type=float,
@@ -164,7 +168,7 @@ def _scan(args: argparse.Namespace, spec: Any) -> _Scan:
     sc = _Scan(spec)
     uniform, steps = _Speed(None), _Speed(DerivativeStream(2, None))
     first: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # a first chunk of one row
-    for cols in iter_csv_columns(args.history, ["t", "ux"], ["uy", "W"], CHUNK_ROWS):
+    for cols in iter_columns(args.history, ["t", "ux"], ["uy", "W"], CHUNK_ROWS):
         t, ux = cols["t"], cols["ux"]
         uy = cols.get("uy", np.zeros(len(t)))
         sc.has_w = "W" in cols
@@ -223,13 +227,13 @@ def _stream(args: argparse.Namespace, spec: Any, scan: _Scan, weight: float) -> 
     velocity = DerivativeStream(2, scan.step if scan.uniform else None)
     pending = [np.zeros(0)] * 4  # t, ux, uy, W of the rows awaiting their velocity
 
-    def compute(vx: np.ndarray, vy: np.ndarray, fh: Any) -> None:
+    def compute(vx: np.ndarray, vy: np.ndarray, table: Any) -> None:
         m = len(vx)
         t, ux, uy, W = (a[:m] for a in pending)
         pending[:] = [a[m:] for a in pending]
         row0 = run.rows
         out = run.advance(t, ux, uy, W, vx, vy)
-        write_csv_rows(fh, {c: out[c] for c in names})
+        table.write(out)
         if not m:
             return
         sm.force.update(out["t"], np.hypot(out["Fx"], out["Fy"]), row0)
@@ -243,18 +247,17 @@ def _stream(args: argparse.Namespace, spec: Any, scan: _Scan, weight: float) -> 
                 sm.plotted.setdefault(c, []).append(out[c][keep])
 
     W_all = weight if args.vertical_load is None else float(args.vertical_load)
-    with atomic_write(args.out) as fh:
-        fh.write(",".join(names) + "\n")
-        for cols in iter_csv_columns(args.history, ["t", "ux"], ["uy", "W"], CHUNK_ROWS):
+    with table_writer(args.out, names) as table:
+        for cols in iter_columns(args.history, ["t", "ux"], ["uy", "W"], CHUNK_ROWS):
             t, ux = cols["t"], cols["ux"]
             uy = cols.get("uy", np.zeros(len(t)))
             W = cols["W"] if "W" in cols else np.full(len(t), W_all)
             pending[:] = [np.concatenate((p, a)) for p, a in zip(pending, (t, ux, uy, W),
                                                                    strict=True)]
             _, (vx, vy) = velocity.push(t, (ux, uy))
-            compute(vx, vy, fh)
+            compute(vx, vy, table)
         _, (vx, vy) = velocity.finish()
-        compute(vx, vy, fh)
+        compute(vx, vy, table)
     if args.plot:
         plot_simulation({c: np.concatenate(v) for c, v in sm.plotted.items()}, args.plot,
                         f"{Path(args.bearing).name} along {Path(args.history).name}"
