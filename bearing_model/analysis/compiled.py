@@ -264,15 +264,16 @@ class Carry:
     (``vfs_job.q0``: 9 values for the rigid mass, displacements, velocities and accelerations
     of the nd dofs for a stick model), the element's response and the energies at the chunk's
     last sample, and the steps run so far; :func:`rigid` and :func:`stick` read and update
-    it."""
+    it (a stick model's matrices too: computed once, for the first chunk)."""
 
-    __slots__ = ("e", "o", "q", "steps")
+    __slots__ = ("e", "model", "o", "q", "steps")
 
     def __init__(self) -> None:
         self.q: np.ndarray | None = None  # None: start at rest
         self.o = CResponse()
         self.e = (0.0, 0.0, 0.0)
         self.steps = 0
+        self.model: tuple[np.ndarray, np.ndarray, np.ndarray, int] | None = None  # M, K, C, L
 
     def start(self, job: _Job, nq: int = 9) -> None:
         q_end = np.zeros(nq)
@@ -354,8 +355,14 @@ def stick(el: VFSBearing, bearing: Any, W_total: float, W_b: float, nb: int, st:
     from .stick import matrices, post_elastic_stiffness, stick_histories
 
     lib = _library(lib)
-    k2 = post_elastic_stiffness(bearing, el, W_b)
-    M, K, C, L = matrices(st, None if k2 is None else nb * k2, W_total, bi)
+    if carry is None or carry.model is None:
+        k2 = post_elastic_stiffness(bearing, el, W_b)
+        model = matrices(st, None if k2 is None else nb * k2, W_total, bi)
+        if carry is not None:
+            carry.model = model
+    else:
+        model = carry.model
+    M, K, C, L = model
     nd = M.shape[0]
     mdiag = np.diag(M).copy()
     n = int(agx.size)
