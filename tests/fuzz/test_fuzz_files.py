@@ -233,18 +233,18 @@ def test_huge_inputs_refused_before_allocation(monkeypatch):
               [w / "big.AT2"], [w / "o.csv"], expect="NPTS")
         monkeypatch.setattr(bio, "MAX_SAMPLES", 100)
         monkeypatch.setattr(gmod, "MAX_SAMPLES", 100)
-        # a stick model reads its record whole (a rigid mass streams it: the test below)
-        stick = ["analyze", "--bearing", "bearing.json", "--structure", "structure.json",
-                 "--ground-motion", "gm.csv", "--out", "o.csv"]
-        check("huge inputs", stick, w, [w / "gm.csv"], [w / "o.csv"], expect="rows")
+        # vfs design reads its record whole (vfs analyze streams it: the test below)
+        whole = ["design", "fps", "--period", "3", "--alpha", "2", "--record", "gm.csv",
+                 "--out", "d.json"]
+        check("huge inputs", whole, w, [w / "gm.csv"], [w / "d.json"], expect="rows")
         monkeypatch.setattr(bio, "MAX_TEXT_BYTES", 1000)
-        check("huge inputs", stick, w, [w / "gm.csv"], [w / "o.csv"], expect="larger than")
+        check("huge inputs", whole, w, [w / "gm.csv"], [w / "d.json"], expect="larger than")
 
 
 def test_simulate_and_analyze_stream_past_the_whole_array_limits(monkeypatch):
-    """``vfs simulate`` and ``vfs analyze`` of a rigid mass read, compute and write in chunks
-    (bounded memory, issue 31): the row and byte limits of the whole-array readers do not
-    apply to them."""
+    """``vfs simulate`` and ``vfs analyze`` (a rigid mass or a stick model, a CSV or AT2
+    record) read, compute and write in chunks (bounded memory, issue 31): the row and byte
+    limits of the whole-array readers do not apply to them."""
     from fuzzlib import run
 
     import bearing_model.analysis.groundmotion as gmod
@@ -258,10 +258,12 @@ def test_simulate_and_analyze_stream_past_the_whole_array_limits(monkeypatch):
                           "--vertical-load", "1e6", "--out", "o.csv"], w)
         assert rc == 0, err
         assert "200 rows" in err
-        rc, _, err = run(["analyze", "--bearing", "bearing.json", "--weight", "1e6",
-                          "--ground-motion", "gm.csv", "--out", "o2.csv"], w)
-        assert rc == 0, err
-        assert "steps" in err
+        for i, extra in enumerate((["--weight", "1e6"], ["--structure", "structure.json"])):
+            for gm in ("gm.csv", "gm.AT2"):
+                rc, _, err = run(["analyze", "--bearing", "bearing.json", *extra,
+                                  "--ground-motion", gm, "--out", f"o-{i}-{gm}.csv"], w)
+                assert rc == 0, err
+                assert "200 steps" in err
 
 
 def test_bom_is_tolerated_everywhere():
