@@ -39,8 +39,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-#: rows above which the code before streaming refuses a history (validate.MAX_SAMPLES)
-BEFORE_MAX_ROWS = 10_000_000
 
 
 def write_table(path: Path, header: str, n: int, make, fmt: str = "%.10g") -> int:
@@ -165,6 +163,8 @@ def main() -> int:
                     help="also analyse the 5-story stick model under the record")
     ap.add_argument("--parquet", action="store_true", help="also Parquet in and out (after)")
     ap.add_argument("--before", default="main", help="git ref of 'before' ('none': skip)")
+    ap.add_argument("--before-max-rows", type=float, default=0,
+                    help="run 'before' only on inputs of at most this many rows (0: all)")
     ap.add_argument("--dir", default=None, help="where the inputs and outputs go")
     args = ap.parse_args()
     work = Path(args.dir or tempfile.mkdtemp(prefix="vfs-bench-stream-"))
@@ -208,11 +208,11 @@ def main() -> int:
                 if pq_in is not None:
                     runs.append(("after, Parquet", ROOT, pq_in, pq_size, ".parquet"))
                 for label, tree, src, sz, suffix in runs:
-                    if label == "before" and cmd == "simulate" and n > BEFORE_MAX_ROWS:
-                        rows_out.append((cmd, n, sz, label, None, None, "refused: more than "
-                                         f"{BEFORE_MAX_ROWS} rows (validate.MAX_SAMPLES)"))
+                    if label == "before" and 0 < args.before_max_rows < n:
+                        rows_out.append((cmd, n, sz, label, None, None, "not run "
+                                         "(--before-max-rows)"))
                         continue
-                    out = work / f"out-{cmd.replace(' ', '')}-{n}-{label[:6]}{suffix}"
+                    out = work / f"out-{cmd.replace(' ', '')}-{n}-{label.split(',')[0]}{suffix}"
                     env = dict(os.environ, PYTHONPATH=str(tree))
                     full = [py, "-m", "bearing_model.cli",
                             *(str(src) if a == "IN" else a for a in argv), "--out", str(out)]

@@ -225,6 +225,27 @@ def test_at2_errors_name_the_line(tmp_path, monkeypatch, kind):
         list(at2_chunks(p, 7)[1])
 
 
+@needs_driver
+@pytest.mark.parametrize("kind", ["text", "short"])
+def test_vfs_analyze_at2_error_in_a_late_line(tmp_path, capsys, monkeypatch, kind):
+    """The streamed and the whole-record command say the same one line, write nothing."""
+    p = tmp_path / "bad.AT2"
+    _write_at2(p, _record(6000).ag_x / G, 0.01)
+    lines = p.read_text().splitlines()
+    if kind == "text":
+        lines[1000] = lines[1000].replace("E", "Q", 1)
+    else:
+        lines = lines[:-2]
+    p.write_text("\n".join(lines) + "\n")
+    args = ["--ground-motion", p, "--structure", STRUCTURE]
+    rc, _, se, out, summ = _analyze(tmp_path, capsys, monkeypatch, args, 7, True)
+    assert rc == 2 and len(se.strip().splitlines()) == 1, se
+    assert ("row 1001" if kind == "text" else "only 5990 values found") in se
+    assert not out.exists() and not summ.exists()
+    rc, _, se_whole, _, _ = _analyze(tmp_path, capsys, monkeypatch, args, 10**6, False)
+    assert rc == 2 and se_whole == se
+
+
 # ---- Parquet ---------------------------------------------------------------------------------
 def _history(n: int = 2500, seed: int = 3):
     rng = np.random.default_rng(seed)
