@@ -11,6 +11,8 @@ and written in chunks (bounded memory; issue 31).
   (header line, ``%.10g``) or Parquet (float64 columns, a row group every
   :data:`ROW_GROUP_ROWS` rows at most: every bit of each value); :func:`write_table` at once.
 
+A Parquet file is read one row group at a time (its decoded columns are what is held).
+
 pyarrow comes with the extra ``study`` (:data:`EXTRA`); without it a Parquet table is one
 :class:`~bearing_model.errors.InputError` naming that extra. Units are the columns' (SI).
 """
@@ -126,19 +128,37 @@ def iter_parquet_columns(path: PathLike, required: Sequence[str], optional: Sequ
             raise InputError(f"{p}: no data rows")
         if limit is not None and rows > limit:
             raise InputError(f"{p}: {rows} data rows, more than the {limit} accepted")
-        row0 = 0
-        batches = pf.iter_batches(batch_size=max(int(chunk_rows), 1), columns=wanted,
-                                  use_threads=False)
-        while True:
-            try:
-                batch = next(batches, None)
-            except Exception as exc:  # noqa: BLE001 - a damaged file: pyarrow's reason
-                raise InputError(f"{p}: cannot be read ({_first_line(exc)})") from None
-            if batch is None:
-                return
-            if batch.num_rows:
-                yield _batch_columns(p, batch, idx, wanted, row0)
-                row0 += batch.num_rows
+        size = max(int(chunk_rows), 1)
+        pending: list[dict[str, np.ndarray]] = []  # rows read and checked, not yet yielded
+        have = 0
+        for rows_read, cols in _row_group_batches(p, pf, wanted, size, idx):
+            pending.append(cols)
+            have += rows_read
+            while have >= size:
+                joined = {c: np.concatenate([q[c] for q in pending]) for c in idx}
+                yield {c: a[:size] for c, a in joined.items()}
+                pending, have = [{c: a[size:] for c, a in joined.items()}], have - size
+        if have:
+            yield {c: np.concatenate([q[c] for q in pending]) for c in idx}
+
+
+def _row_group_batches(p: Path, pf: Any, wanted: Sequence[str], size: int,
+                       idx: Mapping[str, int]) -> Iterator[tuple[int, dict[str, np.ndarray]]]:
+    """The rows and checked float columns of each batch of ``size`` rows at most, one row
+    group after the other (pyarrow's reader over all row groups at once holds every one it
+    has read: the memory of the whole file)."""
+    row0 = 0
+    for g in range(pf.metadata.num_row_groups):
+        try:
+            for batch in pf.iter_batches(batch_size=size, row_groups=[g], columns=wanted,
+                                         use_threads=False):
+                if batch.num_rows:
+                    yield batch.num_rows, _batch_columns(p, batch, idx, wanted, row0)
+                    row0 += batch.num_rows
+        except InputError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a damaged file: pyarrow's reason
+            raise InputError(f"{p}: cannot be read ({_first_line(exc)})") from None
 
 
 def _numeric(p: Path, typ: Any, column: str) -> None:
