@@ -169,6 +169,21 @@ def test_vfs_analyze_structure_streamed_equals_the_whole_record(tmp_path, capsys
     assert header[-1] == "a_floor5_y"
 
 
+@needs_driver
+def test_vfs_analyze_structure_failure_in_a_late_chunk(tmp_path, capsys, monkeypatch):
+    """The slider leaves the surface in a late chunk: the streamed command says the whole
+    run's one line (the element's own error, re-run from the state where it failed), writes
+    nothing."""
+    g = tmp_path / "gm.csv"
+    write_gm(g, _record(3000, "xy", dt=0.02))
+    args = ["--structure", STRUCTURE, "--ground-motion", g, "--scale", "6", "--accept-unusual"]
+    rc, _, se_whole, _, _ = _analyze(tmp_path, capsys, monkeypatch, args, 10**6, False)
+    assert rc == 2 and "slider outside the sliding surface" in se_whole, se_whole
+    rc, _, se, out, summ = _analyze(tmp_path, capsys, monkeypatch, args, 7, True)
+    assert rc == 2 and se == se_whole
+    assert not out.exists() and not summ.exists()
+
+
 def _write_at2(path: Path, a_g: np.ndarray, dt: float, per: int = 5) -> None:
     lines = ["PEER NGA STRONG MOTION DATABASE RECORD", "SYNTHETIC 2026, TEST",
              "ACCELERATION TIME SERIES IN UNITS OF G", f"NPTS=  {a_g.size}, DT=   {dt:.4f} SEC"]
