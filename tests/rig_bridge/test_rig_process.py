@@ -84,8 +84,8 @@ def test_killed_bridge_log_recoverable(tmp_path):
         $VFS replay --protocol eucentre-harmonic --bearing table2.5-group1-proto1 $BUS \\
             --log {log} --quiet --watchdog 5 --look-ahead 1 > /dev/null 2>&1 &
         REP=$!
-        # kill once the log holds a few chunks (at most 30 s: a loaded machine starts slowly)
-        for i in $(seq 300); do
+        # kill once the log holds a few chunks (at most 120 s: a loaded machine starts slowly)
+        for i in $(seq 1200); do
             [ "$(stat -c %s {log} 2>/dev/null || echo 0)" -gt 900000 ] && break
             sleep 0.1
         done
@@ -93,7 +93,7 @@ def test_killed_bridge_log_recoverable(tmp_path):
         kill -9 $REP
         wait $SIM
         echo killed
-        """)
+        """, timeout=240)
     assert "killed" in r.stdout, r.stdout + r.stderr
     sim_err = (tmp_path / "sim.err").read_text()
     sent = int(sim_err.split("measurements_sent ")[1].split(",")[0])
