@@ -145,7 +145,8 @@ def raw_records(
             yield gm.name, "synthetic (seeded)", "x", float(gm.dt), np.asarray(gm.ag_x, float)
 
 
-def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> tuple[float, np.ndarray]:
+def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any],
+                   reference: bool = False) -> tuple[float, np.ndarray]:
     """Spectrum-compatible version of ``ag`` [m/s^2] for the ASCE 7 target of ``mt`` (SMS, SM1
     [g], TL [s], 5 % Sa) over ``mt["period_range"]``; returns ``(dt, ag_matched)``.
 
@@ -153,6 +154,9 @@ def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> tuple[float
     (REQPY, Montejo & Suarez 2013; PyPI ``reqpy-M``, the ``study`` extra) with its piecewise
     baseline correction to zero final velocity and displacement; it keeps the record's
     non-stationary time-frequency character ("spectral matching" of ASCE 7-16 Sec. 17.3.2).
+    It runs REQPY's algorithm through :func:`bearing_model.analysis.wavelet_match.match_record`
+    (~6-12x faster, equal to REQPY's own function to ~1e-6); ``reference=True`` calls REQPY's
+    ``generate_single_component_compatible_record`` itself (the benchmark and the tests).
     ``method`` ``"fourier"``: the Fourier amplitudes are multiplied ``iterations`` times by
     target/record Sa interpolated in log-frequency (ratio held constant outside the range), the
     phase kept; only meant for broadband synthetic noise: on real records it injects
@@ -169,10 +173,16 @@ def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> tuple[float
                              "(pip install 'vfs-twin[study]')", field="match_to.method") from exc
         T = np.geomspace(0.01, 10.0, 300)
         target = design_spectrum_asce7(T, mt["SMS"], mt["SM1"], mt["TL"])
-        res = reqpy_M.generate_single_component_compatible_record(
-            np.asarray(ag, float) / G, 1.0 / dt, T, target, T1PSA=mt["period_range"][0],
-            T2PSA=mt["period_range"][1], nit=mt["iterations"], baseline_method="piecewise",
-            BL_target_disp=0.0)
+        t1, t2 = mt["period_range"]
+        if reference:
+            res = reqpy_M.generate_single_component_compatible_record(
+                np.asarray(ag, float) / G, 1.0 / dt, T, target, T1PSA=t1, T2PSA=t2,
+                nit=mt["iterations"], baseline_method="piecewise", BL_target_disp=0.0)
+        else:
+            from ..analysis.wavelet_match import match_record
+
+            res = match_record(np.asarray(ag, float) / G, 1.0 / dt, T, target, t1, t2,
+                               nit=mt["iterations"], baseline="piecewise", target_disp=0.0)
         return float(res["dt"]), np.ascontiguousarray(res["sc"], dtype=float) * G
     from ..analysis.spectra import response_spectrum
 
@@ -203,6 +213,8 @@ def _match_key(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> str:
         ver = version("reqpy-M") if mt.get("method") == "reqpy" else ""
     except PackageNotFoundError:
         ver = ""
+    if ver:  # matched by analysis.wavelet_match (REQPY's algorithm, our spectra and CWT)
+        ver += "+wavelet_match-1"
     h = hashlib.sha256(np.ascontiguousarray(ag, dtype="<f8").tobytes())
     h.update(json.dumps([dt, mt, ver], sort_keys=True).encode())
     return h.hexdigest()[:32]
