@@ -49,6 +49,8 @@ K_PSI = 3.18242642
 _PAD_PERIODS = 50.0
 #: rows of an inverse-FFT block (bounds the temporaries to ~16 rows x the FFT length)
 _BLOCK = 16
+#: most bytes of the transfer functions kept across the iterations (more: built per block)
+_PLAN_BYTES = 256 << 20
 
 
 def _next_fast(n: int) -> int:
@@ -78,7 +80,9 @@ def fd_spectrum(dt: float, a: np.ndarray, periods: np.ndarray, damping: float = 
         if A is None:
             A = spectra[nfft] = scipy.fft.rfft(a, nfft)
         for b in range(0, idx.size, _BLOCK):
-            y = scipy.fft.irfft(H[b:b + _BLOCK] * A, nfft, axis=1, overwrite_x=True)
+            h = H[b:b + _BLOCK] if H is not None else _transfer(dt, nfft, p["periods"][
+                idx[b:b + _BLOCK]], p["damping"])
+            y = scipy.fft.irfft(h * A, nfft, axis=1, overwrite_x=True)
             sd[idx[b:b + _BLOCK]] = np.max(np.abs(y[:, :n]), axis=1)
     w = 2.0 * np.pi / p["periods"]
     return w * w * sd
@@ -87,26 +91,34 @@ def fd_spectrum(dt: float, a: np.ndarray, periods: np.ndarray, damping: float = 
 def _plan(dt: float, n: int, periods: np.ndarray, damping: float,
           longest: float | None) -> dict[str, Any]:
     """Transfer functions of :func:`fd_spectrum`, grouped by FFT length: ``{"periods",
-    "groups": [(indices, nfft, H[len(indices), nfft // 2 + 1]), ...]}``."""
-    T = np.asarray(periods, dtype=float)
+    "damping", "groups": [(indices, nfft, H[len(indices), nfft // 2 + 1] or None), ...]}``
+    (None: more than ``_PLAN_BYTES`` in all, built per block instead)."""
+    T = np.asarray(periods, dtype=float).ravel()
     if T.size == 0 or not np.all(T > 0):
         raise ValueError("periods must be > 0")
     tmax = float(np.max(T)) if longest is None else float(longest)
     full = 1 << math.ceil(math.log2(n + int(10.0 * tmax / dt)))  # REQPY's FFT length
     # FFT lengths full * m / 32, m 5-smooth (fast lengths): a few groups of periods
     sizes = sorted({m * full // 32 for m in (4, 5, 6, 8, 9, 10, 12, 15, 16, 18, 20, 24, 25, 27,
-                                             30)} | {full})
+                                             30)} | {full}) if full >= 32 else [full]
     lens = np.array([next(L for L in sizes if L >= min(full, n + math.ceil(_PAD_PERIODS * t / dt)))
                      for t in T])
+    keep = 16 * float(np.sum(lens // 2 + 1)) <= _PLAN_BYTES
     groups = []
     for nfft in np.unique(lens):
         idx = np.flatnonzero(lens == nfft)
-        ww = 2.0 * np.pi * np.fft.rfftfreq(int(nfft), dt)
-        wn = 2.0 * np.pi / T[idx, None]
-        den = wn * wn - ww * ww + 2j * damping * wn * ww
-        den[np.abs(den) < 1e-15] = 1e-15
-        groups.append((idx, int(nfft), -1.0 / den))
-    return {"periods": T, "groups": groups}
+        groups.append((idx, int(nfft), _transfer(dt, int(nfft), T[idx], damping) if keep
+                       else None))
+    return {"periods": T, "damping": damping, "groups": groups}
+
+
+def _transfer(dt: float, nfft: int, T: np.ndarray, damping: float) -> np.ndarray:
+    """``-1 / (w_n^2 - w^2 + 2 i zeta w_n w)`` at the ``rfft`` frequencies, one row a period."""
+    ww = 2.0 * np.pi * np.fft.rfftfreq(nfft, dt)
+    wn = 2.0 * np.pi / T[:, None]
+    den = wn * wn - ww * ww + 2j * damping * wn * ww
+    den[np.abs(den) < 1e-15] = 1e-15
+    return -1.0 / den
 
 
 def wavelet(t: np.ndarray, omega: float = WAVELET_OMEGA,

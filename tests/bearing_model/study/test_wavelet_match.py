@@ -45,6 +45,14 @@ def test_the_spectrum_is_reqpys_frequency_domain_spectrum():
     assert np.max(np.abs(rel)) < 2e-4 and np.max(np.abs(rel[T > 4 * DT])) < 2e-7
 
 
+def test_a_plan_too_big_to_keep_builds_the_transfer_functions_per_block(monkeypatch):
+    T = np.geomspace(0.05, 7.0, 40)
+    kept = wm.fd_spectrum(DT, S, T)
+    monkeypatch.setattr(wm, "_PLAN_BYTES", 0)
+    assert all(g[2] is None for g in wm._plan(DT, S.size, T, 0.05, None)["groups"])
+    assert np.array_equal(wm.fd_spectrum(DT, S, T), kept)
+
+
 def test_the_detail_functions_are_reqpys_cwt_details():
     _, scales = _reqpy_grid(S.size)
     t = np.arange(S.size) * DT
