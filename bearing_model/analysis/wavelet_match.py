@@ -5,10 +5,10 @@ REQPY decomposes the record with a continuous wavelet transform (CWT, Suarez-Mon
 300 scales), then scales each detail function ``nit`` times by target / record 5 % PSA at its
 period, the PSA being a frequency-domain response spectrum recomputed after each update; it
 keeps the iteration of least RMS error and corrects the baseline. A profile of one Chapter 6
-record (docs/benchmarks.md, "Record matching") puts ~50 % of its time in the 35 spectra (one
-inverse FFT per period and spectrum, the transfer function rebuilt each time) and ~45 % in the
+record (docs/benchmarks.md, "Record matching") puts ~53 % of its time in the 35 spectra (one
+inverse FFT per period and spectrum, the transfer function rebuilt each time), ~35 % in the
 iteration's bookkeeping (all 31 iterations of all 300 detail functions are stored: 0.3-1.3 GB
-per record), the CWT ~8 %. Here, with REQPY's definitions:
+per record), the CWT ~12 %. Here, with REQPY's definitions (4-11x less CPU per record):
 
 - the detail functions are scaled by a cumulative factor per scale and the record rebuilt as
   one matrix-vector product (the trapezoid rule over the scales), nothing stored per iteration;

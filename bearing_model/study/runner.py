@@ -155,8 +155,9 @@ def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any],
     baseline correction to zero final velocity and displacement; it keeps the record's
     non-stationary time-frequency character ("spectral matching" of ASCE 7-16 Sec. 17.3.2).
     It runs REQPY's algorithm through :func:`bearing_model.analysis.wavelet_match.match_record`
-    (~6-12x faster, equal to REQPY's own function to ~1e-6); ``reference=True`` calls REQPY's
-    ``generate_single_component_compatible_record`` itself (the benchmark and the tests).
+    (4-11x less CPU per record, equal to REQPY's own function to ~2e-6); ``reference=True``
+    calls REQPY's ``generate_single_component_compatible_record`` itself (the benchmark and the
+    tests).
     ``method`` ``"fourier"``: the Fourier amplitudes are multiplied ``iterations`` times by
     target/record Sa interpolated in log-frequency (ratio held constant outside the range), the
     phase kept; only meant for broadband synthetic noise: on real records it injects
