@@ -28,6 +28,7 @@ from .files import (
     check_paths,
     command_outputs,
     in_file,
+    open_input,
     read_bytes,
     read_text,
     same_file,
@@ -246,13 +247,7 @@ def iter_text_blocks(path: str | os.PathLike[str], block: int = 1 << 22
 def _text_blocks(path: str | os.PathLike[str], block: int) -> Iterator[tuple[str, list[str]]]:
     """The text of each ``block`` bytes read (whole lines) and its lines."""
     p = Path(path)
-    if p.is_dir():
-        raise InputError(f"{p}: is a directory, not a file")
-    try:
-        fh = open(p, "rb")
-    except FileNotFoundError as exc:
-        raise InputError(f"file not found: {p}") from exc
-    with fh:
+    with open_input(p) as fh:
         pos, text_pos, rest = 0, 0, b""  # file bytes read; text bytes before ``rest`` (no BOM)
         while True:
             data = fh.read(block)

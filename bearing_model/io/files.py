@@ -48,6 +48,18 @@ PathLike = str | os.PathLike[str]
 
 
 # ------------------------------------------------------------------------------------- reading
+def open_input(path: PathLike) -> Any:
+    """``path`` opened for reading bytes (the caller closes it); :class:`InputError` naming it
+    when it is a directory or missing."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"{p}: is a directory, not a file")
+    try:
+        return open(p, "rb")
+    except FileNotFoundError as exc:
+        raise InputError(f"file not found: {p}") from exc
+
+
 def read_bytes(path: PathLike, limit: int = MAX_TEXT_BYTES, *, binary_ok: bool = False) -> bytes:
     """The bytes of ``path``, at most ``limit``. :class:`FileNotFoundError` when it is missing;
     :class:`InputError` naming it when it is a directory, larger than ``limit`` or (unless

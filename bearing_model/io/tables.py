@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import InputError
 from ..validate import MAX_SAMPLES, plain
 from . import CHUNK_ROWS, column_index, iter_csv_columns, write_csv_rows
-from .files import atomic_write
+from .files import atomic_write, open_input
 
 #: the suffix (any case) of a Parquet table; any other is a CSV
 PARQUET_SUFFIX = ".parquet"
@@ -86,12 +86,7 @@ def _open_parquet(p: Path) -> tuple[Any, Any]:
     """The open file and its ``pyarrow.parquet.ParquetFile``; InputError for a missing file, a
     directory or a file that is not Parquet."""
     pq = pyarrow_parquet(p)
-    if p.is_dir():
-        raise InputError(f"{p}: is a directory, not a file")
-    try:
-        fh = open(p, "rb")
-    except FileNotFoundError as exc:
-        raise InputError(f"file not found: {p}") from exc
+    fh = open_input(p)
     try:
         return fh, pq.ParquetFile(fh)
     except Exception as exc:  # noqa: BLE001 - pyarrow's errors of a bad file: the one line
