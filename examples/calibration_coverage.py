@@ -37,6 +37,7 @@ def spec(mu_max: float, mu_ratio: float, alpha: float) -> BearingSpec:
 
 
 NAMES = ("mu_max[0]", "mu_ratio", "alpha")
+BOOT_SEED = 1_000_000  # added to the specimen's seed for its bootstrap
 
 
 def one(seed: int, n_boot: int) -> dict:
@@ -51,7 +52,9 @@ def one(seed: int, n_boot: int) -> dict:
         synthetic_rig_log(path, spec(truth["mu_max[0]"], truth["mu_ratio"], truth["alpha"]),
                           harmonic_protocol(0.3, 0.5, 3), weight=W0, seed=seed,
                           bearing_meta=start)
-        res = fit(read_rig_log(path).to_record(), start, bootstrap=n_boot, bootstrap_seed=seed)
+        # the bootstrap's own seed: with the rig's, a replicate would reuse the test's noise
+        res = fit(read_rig_log(path).to_record(), start, bootstrap=n_boot,
+                  bootstrap_seed=BOOT_SEED + seed)
     b = res.bootstrap or {}
     return {"seed": seed, "truth": truth, "params": dict(res.params),
             "ci95": {k: tuple(res.ci95[k]) for k in NAMES}, "se": dict(res.stderr),

@@ -21,6 +21,7 @@ Units: SI (m, m/s, N, s); ``alpha`` in s/m.
 
 from .fit import (
     FitResult,
+    bootstrap_replicate,
     calibrated_spec,
     cycle_index,
     fit,
@@ -47,7 +48,7 @@ from .synthetic import concat_protocols, harmonic_protocol, synthetic_rig_log
 
 __all__ = [
     "BOUNDS", "LAWS", "TYPICAL", "CalibrationLog", "FastElement1D", "FitResult", "Layout",
-    "Model", "Record", "W_SPREAD_FOR_CW", "bearing_force", "calibrated_spec", "clip_scan",
+    "Model", "Record", "W_SPREAD_FOR_CW", "bearing_force", "bootstrap_replicate", "calibrated_spec", "clip_scan",
     "concat_protocols", "cycle_index", "element_run", "estimate_rig_effects", "fit",
     "harmonic_protocol", "parametric_bootstrap", "per_cycle_friction", "predict",
     "read_calibration_log", "residual", "spec_with", "start_values", "synthetic_rig_log",

@@ -25,6 +25,7 @@ import numpy as np
 from .. import about
 from ..errors import InputError
 from ..friction import FRICTION_LAWS, Mokha, mu_array
+from ..io.rig_log import RigEffects
 from ..spec import BearingSpec
 from .model import (
     Layout,
@@ -40,12 +41,8 @@ from .model import (
     start_values,
 )
 from .record import Record
-from .rig_effects import (
-    effects_from_compensation,
-    platen_acceleration,
-    rig_force,
-)
-from .smoothing import smooth
+from .rig_effects import effects_from_compensation, rig_force
+from .smoothing import white_noise_level
 
 
 # --------------------------------------------------------------------------------------------
@@ -294,6 +291,8 @@ def fit(
 
     _check_fit_options(law, v_min, smooth_s, max_nfev, ftol, xtol, bootstrap, bootstrap_seed)
     t0 = time.perf_counter()
+    if fuse is None:  # resolved here, so that the bootstrap prepares its noise the same way
+        fuse = (record.projected() if project else record).velocity_consistent()
     rec = record.prepared(smooth_s, project, fuse)
     active = _active_rings(spec, rec)
     if not active:
@@ -391,67 +390,104 @@ def fit(
     return res
 
 
+def _noise_levels(record: Record, prepared: Record, fused: bool, project: bool
+                  ) -> dict[str, float]:
+    """White-noise levels of the displacement, velocity and W sensors in ``record``
+    (:func:`~.smoothing.white_noise_level` over 20 ms, of ``u - integral(v)`` for fused
+    kinematics, which removes the motion, else of ``u``), RMS over the axes the fit sees."""
+    base = record.projected() if project else record
+    axes = ("x", "y") if prepared.bidirectional else ("x",)  # a projected test has only x
+    t = base.t
+    lu, lv = [], []
+    for a in axes:
+        u, v = getattr(base, f"u{a}"), getattr(base, f"v{a}")
+        if fused:
+            u = u - np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
+        lu.append(white_noise_level(t, u, 0.02))
+        lv.append(white_noise_level(t, v, 0.02))
+    return {"u_m": float(np.sqrt(np.mean(np.square(lu)))),
+            "v_m_s": float(np.sqrt(np.mean(np.square(lv)))),
+            "W_N": white_noise_level(t, base.W, 0.02)}
+
+
+def bootstrap_replicate(prepared: Record, force: tuple[np.ndarray, np.ndarray],
+                        sig: Mapping[str, float], rng: np.random.Generator, *, smooth_s: float,
+                        fused: bool, effects: RigEffects | None = None) -> Record:
+    """One replicate of :func:`parametric_bootstrap`, as the fit sees it: kinematics
+    ``P + prep(e)`` (``P`` = ``prepared``, ``e`` white noise of ``sig["u_m"]``, ``sig["v_m_s"]``,
+    ``sig["W_N"]`` drawn from ``rng``, ``prep`` the record's preparation with ``smooth_s`` and
+    ``fused``, applied to ``e`` alone) and force ``force`` + white noise of ``sig["F_N"]``,
+    with, for ``effects``, the error of redoing the rig compensation on the raw readings
+    ``P + e``. Noise-free (``sig`` all 0), it is ``prepared`` with the force ``force``."""
+    m, t = prepared.n, prepared.t
+    bi = prepared.bidirectional
+    zero = np.zeros(m)
+
+    def noise(s: float, on: bool = True) -> np.ndarray:
+        return s * rng.standard_normal(m) if on and s > 0 else zero
+
+    e = Record(t=t, ux=noise(sig["u_m"]), uy=noise(sig["u_m"], bi), vx=noise(sig["v_m_s"]),
+               vy=noise(sig["v_m_s"], bi), W=noise(sig["W_N"]), Fx=zero, Fy=zero,
+               weight=prepared.weight, cycle=prepared.cycle)
+    fx, fy = force[0] + noise(sig["F_N"]), force[1] + noise(sig["F_N"], bi)
+    P = prepared
+    if effects is not None:  # both filtered as the compensation filters
+        r0 = rig_force(effects, t, P.vx, P.vy, P.W)
+        r1 = rig_force(effects, t, P.vx + e.vx, P.vy + e.vy, P.W + e.W)
+        fx = fx + (r0[0] - r1[0])
+        fy = fy + ((r0[1] - r1[1]) if bi else 0.0)
+    pe = e.prepared(smooth_s, project=False, fuse=fused)
+    return Record(t=t, ux=P.ux + pe.ux, uy=P.uy + pe.uy, vx=P.vx + pe.vx, vy=P.vy + pe.vy,
+                  W=P.W + pe.W, Fx=fx, Fy=fy, weight=P.weight, cycle=P.cycle)
+
+
 def parametric_bootstrap(record: Record, res: FitResult, prepared: Record, n: int, seed: int,
                          opts: dict[str, Any], *, progress: bool = False) -> dict[str, Any]:
-    """Parametric bootstrap of a fit: ``n`` synthetic tests of the *calibrated* bearing along
-    the prepared (smoothed or fused) kinematics, with white Gaussian noise of the levels seen in
-    ``record`` added to displacement, velocity, W and force, each refitted with the same options.
+    """Parametric bootstrap of a fit: ``n`` synthetic tests of the *calibrated* bearing, each made
+    as the rig makes a test and seen as the fit sees one, and refitted with the same options.
 
-    Noise levels: displacement and W from the record minus its prepared version, velocity from
-    the record minus its Savitzky-Golay smoothing over 20 ms, force = the rig's ``noise_F_N`` if
-    the record was compensated with known rig effects, else the fit's RMSE. A compensated
-    record's rig compensation is redone on each replicate's noisy kinematics (velocity smoothed
-    over 20 ms, acceleration over 50 ms, as :func:`~.rig_effects.bearing_force`). Returns
-    ``n``, ``seed``, ``failed``, per parameter ``se`` (std of the refits), ``bias`` (mean refit -
-    estimate), ``estimate`` (the bias-corrected estimate ``theta - bias``) and ``ci95`` (around
-    it: ``theta - bias -+ t(0.975, n-1) se``, which removes the errors-in-variables bias the
-    refits reproduce; the raw fit ``theta`` may lie outside it), ``noise`` and ``elapsed_s``.
-    Coverage measured on synthetic specimens: ``examples/calibration_coverage.py``,
-    docs/calibration.md.
+    A replicate: the calibrated bearing's force along the prepared kinematics ``P`` (``prepared``,
+    the kinematics the fit re-simulated along) plus white force noise; raw sensor readings
+    ``P + e`` with white noise ``e`` of the levels measured in ``record`` on displacement,
+    velocity and W; the rig compensation, if the record had one, redone on those readings (its
+    error near reversals, the sign of the rig friction, and in the platen inertia are part of the
+    noise); and, as the kinematics the refit re-simulates along, ``P + prep(e)``: the record's
+    own preparation (fusion or smoothing, :meth:`Record.prepared`, which is linear) applied to
+    the noise alone. The refit then sees the kinematic error a test's fit sees, and nothing
+    else: preparing ``P + e`` again (before issue 29) filtered ``P`` a second time, a shift of
+    every refit that depends on the test's own noise, which the bias correction then added to
+    the estimate (docs/calibration.md, "Parametric bootstrap").
+
+    Noise levels (``noise``): :func:`_noise_levels`; force = the rig's ``noise_F_N`` if the record
+    was compensated with known rig effects, else the fit's RMSE. Returns ``n``, ``seed``,
+    ``failed``, per parameter ``se`` (std of the refits), ``bias`` (mean refit - estimate),
+    ``estimate`` (the bias-corrected estimate ``theta - bias``) and ``ci95`` (around it:
+    ``theta - bias -+ t(0.975, n-1) se``; the raw fit ``theta`` may lie outside it), ``noise``
+    and ``elapsed_s``. ``opts`` are the fit's options, ``fuse`` resolved to a bool. Coverage on
+    synthetic specimens: ``examples/calibration_coverage.py``, docs/calibration.md.
     ``progress``: a tqdm bar of the refits on stderr (only where stderr is a terminal)."""
     from tqdm import tqdm
 
     t0 = time.perf_counter()
-    base = record.projected() if opts.get("project", True) else record
-    axes = ("x", "y") if prepared.bidirectional else ("x",)  # a projected test has only x
-    du = [getattr(base, f"u{a}") - getattr(prepared, f"u{a}") for a in axes]
-    dv = [getattr(base, f"v{a}") - smooth(base.t, getattr(base, f"v{a}"), 0.02) for a in axes]
-    sig = {"u_m": float(np.std(np.concatenate(du))), "v_m_s": float(np.std(np.concatenate(dv))),
-           "W_N": float(np.std(base.W - prepared.W)), "F_N": float(res.rmse)}
-    Fx = np.asarray(res.prediction["Fx"], dtype=float)
-    Fy = np.asarray(res.prediction.get("Fy", np.zeros_like(Fx)), dtype=float)
-    bi = prepared.bidirectional
+    fused = bool(opts.get("fuse"))
+    sig: dict[str, Any] = _noise_levels(record, prepared, fused, opts.get("project", True))
+    sig["F_N"] = float(res.rmse)
+    force = (np.asarray(res.prediction["Fx"], dtype=float),
+             np.asarray(res.prediction.get("Fy", np.zeros(prepared.n)), dtype=float))
     rng = np.random.default_rng(seed)
-    m = prepared.n
-    t = prepared.t
     est: list[list[float]] = []
     failed = 0
-    # the rig compensation, if the record had one, is redone on each replicate's noisy
-    # kinematics: its errors near reversals (the sign of the rig friction) are part of the noise
     eff = effects_from_compensation(record.meta.get("compensation"))
     if eff is not None:
         sig["F_N"] = eff.noise_F_N if eff.noise_F_N > 0 else sig["F_N"]
-        rig_true = eff.force_array(prepared.vx, prepared.vy,
-                                   *platen_acceleration(t, prepared.vx, prepared.vy), prepared.W)
     sig["rig_compensation_redone"] = eff is not None
-
-    def noisy(x: np.ndarray, s: float, on: bool = True) -> np.ndarray:
-        return x + s * rng.standard_normal(m) if on else np.zeros(m)
-
+    refit_opts = {**opts, "smooth_s": 0.0, "fuse": False, "project": False}  # prepared already
     for _ in tqdm(range(int(n)), desc="bootstrap refits", unit="fit", file=sys.stderr,
                   disable=None if progress else True, leave=False, mininterval=0.5):
-        vx, vy = noisy(prepared.vx, sig["v_m_s"]), noisy(prepared.vy, sig["v_m_s"], bi)
-        W = noisy(prepared.W, sig["W_N"])
-        fx, fy = noisy(Fx, sig["F_N"]), noisy(Fy, sig["F_N"], bi)
-        if eff is not None:
-            rx, ry = rig_force(eff, t, vx, vy, W)
-            fx = fx + rig_true[0] - rx
-            fy = fy + (rig_true[1] - ry if bi else 0.0)
-        rep = Record(t=t, ux=noisy(prepared.ux, sig["u_m"]), uy=noisy(prepared.uy, sig["u_m"], bi),
-                     vx=vx, vy=vy, W=W, Fx=fx, Fy=fy, weight=prepared.weight,
-                     cycle=prepared.cycle)
+        rep = bootstrap_replicate(prepared, force, sig, rng, smooth_s=opts.get("smooth_s", 0.0),
+                                  fused=fused, effects=eff)
         try:
-            b = fit(rep, res.spec, per_cycle=False, **opts)
+            b = fit(rep, res.spec, per_cycle=False, **refit_opts)
         except (InputError, np.linalg.LinAlgError):
             failed += 1
             continue
@@ -679,5 +715,5 @@ def calibrated_spec(result: FitResult) -> BearingSpec:
     return result.spec
 
 
-__all__ = ["FitResult", "calibrated_spec", "cycle_index", "fit", "parametric_bootstrap",
-           "per_cycle_friction"]
+__all__ = ["FitResult", "bootstrap_replicate", "calibrated_spec", "cycle_index", "fit",
+           "parametric_bootstrap", "per_cycle_friction"]

@@ -17,6 +17,16 @@ def uniform_grid(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     return tu, np.interp(tu, t, x), dt
 
 
+def _window(n: int, dt: float, window_s: float) -> int:
+    """The odd number of samples :func:`smooth` uses for ``window_s`` on ``n`` samples at ``dt``
+    (0: too short to smooth)."""
+    win = int(round(window_s / dt)) | 1
+    win = max(5, min(win, (n - 1) | 1 if n % 2 == 0 else n))
+    if win > n:
+        win = n if n % 2 else n - 1
+    return win if win >= 5 else 0
+
+
 def smooth(t: np.ndarray, x: np.ndarray, window_s: float, deriv: int = 0) -> np.ndarray:
     """Savitzky-Golay smoothing (``deriv`` 0) or derivative (``deriv`` 1) of ``x(t)`` over
     ``window_s`` [s] (cubic; quadratic for the shortest, 5-sample window), sampled back at ``t``.
@@ -27,14 +37,28 @@ def smooth(t: np.ndarray, x: np.ndarray, window_s: float, deriv: int = 0) -> np.
     if t.size < 5:
         return np.gradient(x, t) if deriv else x.copy()
     tu, xu, dt = uniform_grid(t, x)
-    win = int(round(window_s / dt)) | 1
-    win = max(5, min(win, (xu.size - 1) | 1 if xu.size % 2 == 0 else xu.size))
-    if win > xu.size:
-        win = xu.size if xu.size % 2 else xu.size - 1
-    if win < 5:
+    win = _window(xu.size, dt, window_s)
+    if not win:
         return np.gradient(x, t) if deriv else x.copy()
     y = savgol_filter(xu, win, 3 if win > 5 else 2, deriv=deriv, delta=dt, mode="interp")
     return np.interp(t, tu, y)
+
+
+def white_noise_level(t: np.ndarray, x: np.ndarray, window_s: float) -> float:
+    """The standard deviation of white noise on a smooth signal ``x(t)``: the residual of
+    :func:`smooth` over ``window_s`` [s] divided by ``sqrt(1 - h)``, ``h`` the filter's weight of
+    the centre sample (the residual of a least-squares smoother keeps only ``1 - h`` of the
+    noise's variance: 11 % less standard deviation over 11 samples, 5.5 % over 21)."""
+    from scipy.signal import savgol_coeffs
+
+    if t.size < 5:
+        return float(np.std(x))
+    dt = float(np.median(np.diff(t)))
+    win = _window(int(round((t[-1] - t[0]) / dt)) + 1, dt, window_s)
+    if not win:
+        return float(np.std(x - np.mean(x)))
+    h = float(savgol_coeffs(win, 3 if win > 5 else 2)[win // 2])
+    return float(np.std(x - smooth(t, x, window_s))) / float(np.sqrt(1.0 - h))
 
 
 def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarray:
@@ -42,4 +66,4 @@ def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarr
     return smooth(t, x, window_s, deriv=1)
 
 
-__all__ = ["smooth", "smooth_derivative", "uniform_grid"]
+__all__ = ["smooth", "smooth_derivative", "uniform_grid", "white_noise_level"]
