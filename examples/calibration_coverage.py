@@ -9,18 +9,23 @@ fitted from a start of (0.07, 0.5, 20). Prints, per parameter, how often the tru
 inside the Jacobian interval (``ci95``) and inside the parametric-bootstrap interval
 (``bootstrap.ci95``, around the bias-corrected estimate), how often each interval contains the
 estimate printed beside it (the raw fit for the Jacobian's, the bias-corrected one for the
-bootstrap's), and the median |bias| / bootstrap se (how far the raw fit is biased).
+bootstrap's), the median |bias| / bootstrap se (how far the raw fit is biased) and, for
+comparison, how often the raw fit -+ t(0.975, N-1) bootstrap se holds the truth. Each
+specimen's bootstrap has its own seed (1,000,000 + the specimen's), so that no replicate reuses
+the noise of the test. ``--json FILE`` writes the per-specimen results too.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import t as student_t
 
 from bearing_model import BearingSpec
 from bearing_model.calibration import fit, harmonic_protocol, synthetic_rig_log
@@ -69,6 +74,7 @@ def main() -> int:
     ap.add_argument("--bootstrap", type=int, default=40)
     ap.add_argument("--seed", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=1, help="processes (default 1)")
+    ap.add_argument("--json", type=Path, help="also write the per-specimen results there")
     a = ap.parse_args()
     t0 = time.perf_counter()
     seeds = [a.seed + i for i in range(a.specimens)]
@@ -81,6 +87,8 @@ def main() -> int:
         print(f"specimen {r['seed']}: " + " ".join(
             f"{k} {r['params'][k]:.5g} (bias-corrected {r['b_est'][k]:.5g}, true "
             f"{r['truth'][k]:.5g})" for k in NAMES) + f" bootstrap {r['elapsed_s']:.1f} s")
+    if a.json:
+        a.json.write_text(json.dumps(rows, indent=1))
     n = len(rows)
     print(f"\n{n} specimens, {a.bootstrap} bootstrap replicates each "
           f"({time.perf_counter() - t0:.0f} s, {a.jobs} jobs): true value inside the 95 % interval")
@@ -90,12 +98,15 @@ def main() -> int:
         own_j = sum(r["ci95"][k][0] <= r["params"][k] <= r["ci95"][k][1] for r in rows)
         own_b = sum(r["b_ci95"][k][0] <= r["b_est"][k] <= r["b_ci95"][k][1] for r in rows)
         raw_in_b = sum(r["b_ci95"][k][0] <= r["params"][k] <= r["b_ci95"][k][1] for r in rows)
+        tq = float(student_t.ppf(0.975, a.bootstrap - 1))
+        raw_b = sum(abs(r["params"][k] - r["truth"][k]) <= tq * r["b_se"][k] for r in rows)
         ratio = np.median([r["b_se"][k] / r["se"][k] for r in rows])
         bias = np.median([abs(r["b_bias"][k]) / r["b_se"][k] for r in rows])
         print(f"  {k:<10s} Jacobian {hit_j / n:.1%}   bootstrap {hit_b / n:.1%}   "
               f"(estimate inside its own interval: Jacobian {own_j}/{n}, bootstrap {own_b}/{n};"
               f" raw fit inside the bootstrap interval {raw_in_b}/{n}; bootstrap se / Jacobian "
-              f"se, median {ratio:.1f}; |bias| / bootstrap se, median {bias:.2f})")
+              f"se, median {ratio:.1f}; |bias| / bootstrap se, median {bias:.2f}; the raw fit "
+              f"-+ t se: {raw_b / n:.1%})")
     return 0
 
 
