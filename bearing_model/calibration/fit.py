@@ -393,21 +393,24 @@ def fit(
 def _noise_levels(record: Record, prepared: Record, fused: bool, project: bool
                   ) -> dict[str, float]:
     """White-noise levels of the displacement, velocity and W sensors in ``record``
-    (:func:`~.smoothing.white_noise_level` over 20 ms, of ``u - integral(v)`` for fused
-    kinematics, which removes the motion, else of ``u``), RMS over the axes the fit sees."""
+    (:func:`~.smoothing.white_noise_level` over 20 ms and at least 11 samples, of
+    ``u - integral(v)`` for fused kinematics, which removes the motion, else of ``u``), RMS over
+    the axes the fit sees. (Over fewer samples the smoother's share, 1 / sqrt(1 - h), grows to
+    1.39 at 5 and magnifies whatever in the residual is not white.)"""
     base = record.projected() if project else record
     axes = ("x", "y") if prepared.bidirectional else ("x",)  # a projected test has only x
     t = base.t
+    w = max(0.02, 11 * float(np.median(np.diff(t)))) if t.size > 1 else 0.02
     lu, lv = [], []
     for a in axes:
         u, v = getattr(base, f"u{a}"), getattr(base, f"v{a}")
         if fused:
             u = u - np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))))
-        lu.append(white_noise_level(t, u, 0.02))
-        lv.append(white_noise_level(t, v, 0.02))
+        lu.append(white_noise_level(t, u, w))
+        lv.append(white_noise_level(t, v, w))
     return {"u_m": float(np.sqrt(np.mean(np.square(lu)))),
             "v_m_s": float(np.sqrt(np.mean(np.square(lv)))),
-            "W_N": white_noise_level(t, base.W, 0.02)}
+            "W_N": white_noise_level(t, base.W, w)}
 
 
 def bootstrap_replicate(prepared: Record, force: tuple[np.ndarray, np.ndarray],
