@@ -449,7 +449,7 @@ def test_parametric_bootstrap_sees_the_sensor_noise(tmp_path):
     """The bootstrap re-creates the test with the noise levels it measures in the log (here the
     simulator's: 1 um, 0.1 mm/s, 200 N), redoes the rig compensation, and gives intervals around
     the estimate, wider than the Jacobian's for mu_ratio; same seed, same numbers. (Coverage on
-    32 specimens: examples/calibration_coverage.py, docs/calibration.md.)"""
+    200 specimens: examples/calibration_coverage.py, docs/calibration.md.)"""
     start = _spec([(0.45, _mokha(0.07, 0.5, 20.0))])
     path = tmp_path / "b.mcap"
     synthetic_rig_log(path, _spec([(0.45, _mokha(0.06, 0.55, 35.0))]),
