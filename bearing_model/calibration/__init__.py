@@ -48,8 +48,9 @@ from .synthetic import concat_protocols, harmonic_protocol, synthetic_rig_log
 
 __all__ = [
     "BOUNDS", "LAWS", "TYPICAL", "CalibrationLog", "FastElement1D", "FitResult", "Layout",
-    "Model", "Record", "W_SPREAD_FOR_CW", "bearing_force", "bootstrap_replicate", "calibrated_spec", "clip_scan",
-    "concat_protocols", "cycle_index", "element_run", "estimate_rig_effects", "fit",
+    "Model", "Record", "W_SPREAD_FOR_CW", "bearing_force", "bootstrap_replicate",
+    "calibrated_spec", "clip_scan", "concat_protocols", "cycle_index", "element_run",
+    "estimate_rig_effects", "fit",
     "harmonic_protocol", "parametric_bootstrap", "per_cycle_friction", "predict",
     "read_calibration_log", "residual", "spec_with", "start_values", "synthetic_rig_log",
 ]
