@@ -99,11 +99,7 @@ def run(args: argparse.Namespace) -> int:
     for opt in ("stop_time", "step", "set"):
         if getattr(args, opt):
             raise InputError("only with SYSTEM", field="--" + opt.replace("_", "-"))
-    if args.scheme is None:
-        args.scheme = OPENSEES_SCHEMES[0]
-    elif args.scheme not in OPENSEES_SCHEMES:
-        raise InputError(f"{args.scheme} is for SYSTEM; --opensees takes "
-                         f"{' or '.join(OPENSEES_SCHEMES)}", field="--scheme")
+    _scheme(args, OPENSEES_SCHEMES, "--opensees", "SYSTEM", " or ")
     for opt in ("ground_motion", "out"):
         if getattr(args, opt) is None:
             raise InputError("required with --opensees", field="--" + opt.replace("_", "-"))
@@ -164,16 +160,23 @@ def _opensees(args: argparse.Namespace) -> int:
     return 0
 
 
+def _scheme(args: argparse.Namespace, schemes: tuple[str, ...], this: str, other: str,
+            sep: str) -> None:
+    """``--scheme``: the first of ``schemes`` (those of input ``this``) by default; one of input
+    ``other``'s is an InputError naming both."""
+    if args.scheme is None:
+        args.scheme = schemes[0]
+    elif args.scheme not in schemes:
+        raise InputError(f"{args.scheme} is for {other}; {this} takes {sep.join(schemes)}",
+                         field="--scheme")
+
+
 def _system(args: argparse.Namespace) -> int:
     from fmu_src.ssp import SspError, open_system
     from fmu_src.steps import default_step
     from fmu_src.system import CoSimError, run_system
 
-    if args.scheme is None:
-        args.scheme = SSP_SCHEMES[0]
-    elif args.scheme not in SSP_SCHEMES:
-        raise InputError(f"{args.scheme} is for --opensees; SYSTEM takes "
-                         f"{', '.join(SSP_SCHEMES)}", field="--scheme")
+    _scheme(args, SSP_SCHEMES, "SYSTEM", "--opensees", ", ")
     for opt in ("bearing", "ground_motion"):
         if getattr(args, opt) is not None:
             raise InputError("only with --opensees", field="--" + opt.replace("_", "-"))
