@@ -234,3 +234,17 @@ def test_reference_fmu_bad_parameter(fmi, tmp_path, capsys, monkeypatch):
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "counter" in err, err
     assert "Traceback" not in err and not (tmp_path / "r.csv").exists()
     assert host.made == 2 and host.freed == 2
+
+
+@pytest.mark.parametrize("args, says", [
+    (["SYSTEM.ssp", "--scheme", "lagged"],
+     "'--scheme': lagged is for --opensees; SYSTEM takes gauss-seidel, jacobi, iterated"),
+    (["--opensees", "examples/opensees/frame_3story.py", "--scheme", "jacobi"],
+     "'--scheme': jacobi is for SYSTEM; --opensees takes iterated or lagged"),
+])
+def test_a_scheme_of_the_other_input_is_refused(args, says, tmp_path, capsys):
+    """One line naming --scheme and both inputs' schemes, exit 2, before any file is read."""
+    rc, out, err = cosim(capsys, *[str(tmp_path / a) if a.endswith(".ssp") else a
+                                   for a in args])
+    assert rc == 2 and out == ""
+    assert says in err and len(err.strip().splitlines()) == 1
