@@ -28,7 +28,6 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bearing_model.analysis.groundmotion import fema_p695_available  # noqa: E402
 from bearing_model.design import (  # noqa: E402
     design_fps,
     simplified_method,
@@ -38,16 +37,11 @@ from bearing_model.errors import VFSError  # noqa: E402
 from bearing_model.study import build_records, normalise_study, plan_chunks  # noqa: E402
 from bearing_model.study.definition import design_grid  # noqa: E402
 from bearing_model.study.runner import record_spectrum, run_chunk  # noqa: E402
+from benchmarks.bench_study import record_set  # noqa: E402
 
 
 def study(n_records: int) -> dict[str, Any]:
-    if fema_p695_available():
-        rs = {"name": "FF", "source": "fema-p695", "set": "farfield",
-              "records": list(range(1, n_records + 1)), "components": ["a", "b"],
-              "scale_to": {"SMS": 1.68, "SM1": 0.73, "TL": 6.0}}
-    else:
-        rs = {"name": "Synthetic", "source": "synthetic", "count": 2 * n_records, "seed": 1,
-              "duration": 40.0, "dt": 0.01, "pga": 4.0}
+    rs = record_set(n_records)
     return normalise_study({
         "name": "bench-simplified", "record_sets": [rs], "engine": "element",
         "periods": {"start": 1.5, "stop": 5.0, "step": 0.5},

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from streaming_util import stream_in_chunks
 
 import bearing_model.cli.simulate as cli_simulate
 from bearing_model import BearingSpec, fast, load_bearing, simulate
@@ -281,12 +282,7 @@ def test_analysis_stream_in_chunks_equals_run_analysis(components, bearing, chun
     s = AnalysisStream(spec, W, dt=gm.dt, n=gm.n, name=gm.name, bidirectional=gm.ag_y is not None,
                        has_z=gm.ag_z is not None)
 
-    def part(a, i):
-        return None if a is None else a[i:i + chunk]
-
-    parts = [s.advance(part(gm.ag_x, i), part(gm.ag_y, i), part(gm.ag_z, i))
-             for i in range(0, gm.n, chunk)]
-    h = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    h = stream_in_chunks(s, gm, chunk)
     edp, energy, stats, meta = s.result()
     assert list(h) == list(ref.history)
     if bearing == "ptv":

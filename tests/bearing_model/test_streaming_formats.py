@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from streaming_util import stream_in_chunks
 
 import bearing_model.cli.analyze as cli_analyze
 import bearing_model.cli.simulate as cli_simulate
@@ -87,12 +88,7 @@ def test_stick_stream_in_chunks_equals_run_analysis(case, chunk):
                        bidirectional=gm.ag_y is not None, has_z=gm.ag_z is not None,
                        structure=structure, tol=tol)
 
-    def part(a, i):
-        return None if a is None else a[i:i + chunk]
-
-    parts = [s.advance(part(gm.ag_x, i), part(gm.ag_y, i), part(gm.ag_z, i))
-             for i in range(0, gm.n, chunk)]
-    h = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    h = stream_in_chunks(s, gm, chunk)
     edp, energy, stats, meta = s.result()
     assert list(h) == list(ref.history)
     assert "u_floor5_x" in h and "a_floor0_y" in h
