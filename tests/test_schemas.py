@@ -282,10 +282,12 @@ def test_the_input_files_page_links_each_format() -> None:
 
 
 # ------------------------------------------------------------------------------- vfs schema
-def test_vfs_schema_prints_and_lists_the_shipped_schemas() -> None:
+def test_vfs_schema_prints_and_lists_the_shipped_schemas(tmp_path: Path) -> None:
+    # run outside the checkout: ``-m`` would put a checkout's bearing_model first on the path
+    # (make test-installed tests the installed one)
     def vfs(*args: str) -> subprocess.CompletedProcess[str]:
         return subprocess.run([sys.executable, "-m", "bearing_model.cli", "schema", *args],
-                              capture_output=True, text=True, timeout=120, cwd=ROOT)
+                              capture_output=True, text=True, timeout=120, cwd=tmp_path)
 
     r = vfs("structure")
     assert r.returncode == 0 and r.stdout == schemas.path("structure").read_text()
