@@ -295,13 +295,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return 2
-    from ..io.files import Terminated, cleanup_on_signals
+    from ..io.files import Terminated, cleanup_on_signals, signal_arrived
 
     try:
         # SIGTERM and SIGHUP end the command through its finally blocks (temporary files
-        # removed, outputs all new or as they were) with status 143 / 129, like SIGINT's 130
+        # removed, outputs all new or as they were) with status 143 / 129, like SIGINT's 130;
+        # also when a library swallowed the exception the signal raised (signal_arrived)
         with cleanup_on_signals():
             rc = args.func(args)
+            signal_arrived()
             sys.stdout.flush()
     except Terminated as exc:
         print(f"{_PROG} {args.command}: terminated by a signal", file=sys.stderr)

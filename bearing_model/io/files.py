@@ -231,8 +231,32 @@ class Terminated(SystemExit):
     number (143, 129), the exit status of a command ended by it."""
 
 
+#: the signals that reached a handler of :func:`cleanup_on_signals` during the current command:
+#: a library that catches every exception (a bare ``except:``, ``PyErr_Clear`` in C) can swallow
+#: the KeyboardInterrupt or Terminated raised, never this record (:func:`signal_arrived`)
+_ARRIVED: list[int] = []
+
+
 def _terminate(signum: int, _frame: Any) -> None:
+    _ARRIVED.append(signum)
     raise Terminated(128 + signum)
+
+
+def _interrupt(signum: int, _frame: Any) -> None:
+    _ARRIVED.append(signum)
+    raise KeyboardInterrupt
+
+
+def signal_arrived() -> None:
+    """Raise again the first signal that arrived inside :func:`cleanup_on_signals` (SIGINT:
+    KeyboardInterrupt; SIGTERM, SIGHUP: :class:`Terminated`), if one did: for the places that
+    must not go on as if it had not (a commit of outputs, the end of a command), even when
+    something in between swallowed the exception it raised."""
+    if _ARRIVED:
+        sig = _ARRIVED[0]
+        if sig == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise Terminated(128 + sig)
 
 
 #: the signals held back while a commit renames its files
@@ -280,20 +304,26 @@ _atexit.register(_remove_live)
 @contextlib.contextmanager
 def cleanup_on_signals() -> Iterator[None]:
     """While inside, SIGTERM (and SIGHUP) raise :class:`Terminated` (a ``SystemExit`` of status
-    143, 129) in the main thread, so that the ``finally`` blocks remove temporary files; a
-    handler the program installed is kept. ``vfs`` runs every command inside it."""
+    143, 129) in the main thread, so that the ``finally`` blocks remove temporary files; SIGINT
+    raises KeyboardInterrupt as Python's default handler does. Each of them is also noted, for
+    :func:`signal_arrived`. A handler the program installed is kept (an ignored SIGINT stays
+    ignored). ``vfs`` runs every command inside it."""
     global _DEPTH
     main = threading.current_thread() is threading.main_thread()
     if main:
         with _LOCK:
             if _DEPTH == 0:
-                for name in ("SIGTERM", "SIGHUP"):
+                _ARRIVED.clear()
+                for name, default, handler in (("SIGTERM", signal.SIG_DFL, _terminate),
+                                               ("SIGHUP", signal.SIG_DFL, _terminate),
+                                               ("SIGINT", signal.default_int_handler,
+                                                _interrupt)):
                     sig = getattr(signal, name, None)
                     if sig is None:
                         continue
                     with contextlib.suppress(ValueError, OSError):
-                        if signal.getsignal(sig) is signal.SIG_DFL:
-                            _SIGNALS[sig] = signal.signal(sig, _terminate)
+                        if signal.getsignal(sig) is default:
+                            _SIGNALS[sig] = signal.signal(sig, handler)
             _DEPTH += 1
     try:
         yield
@@ -375,6 +405,8 @@ def all_or_nothing(inputs: Mapping[str, PathLike | None] | None = None) -> Itera
         with cleanup_on_signals():
             try:
                 yield
+                # a signal whose exception something swallowed: no commit
+                signal_arrived()
                 ok = True
             finally:
                 _STAGE.reset(token)
@@ -507,6 +539,7 @@ def atomic_write(path: PathLike, mode: str = "w") -> Iterator[IO[Any]]:
                 st.pending.append((tmp, target, os.fspath(path)))
                 st.made.extend(made)
             else:
+                signal_arrived()  # one whose exception was swallowed: not renamed
                 try:
                     os.replace(tmp, target)
                 except OSError as exc:
@@ -522,5 +555,5 @@ def atomic_write(path: PathLike, mode: str = "w") -> Iterator[IO[Any]]:
 
 
 __all__ = ["MAX_DESCRIPTION_BYTES", "MAX_TEXT_BYTES", "all_or_nothing", "atomic_write",
-           "check_paths", "command_outputs", "in_file", "output_target", "read_bytes",
-           "read_text", "same_file", "staged_notice"]
+           "check_paths", "cleanup_on_signals", "command_outputs", "in_file", "output_target",
+           "read_bytes", "read_text", "same_file", "signal_arrived", "staged_notice"]

@@ -101,9 +101,61 @@ def test_without_a_signal_both_are_new(tmp_path: Path) -> None:
                                    tmp_path / "sum.json": b'{"new": true}\n'}
 
 
+def test_a_swallowed_interrupt_still_stops_the_commit(tmp_path: Path) -> None:
+    """SIGINT inside a command whose KeyboardInterrupt a library swallows (a bare ``except:``,
+    a C extension's ``PyErr_Clear``): the commit does not happen, the outputs stay as they were,
+    and the interrupt is raised again at the commit."""
+    old = _two_outputs(tmp_path)
+    with pytest.raises(KeyboardInterrupt), cleanup_on_signals():
+        with all_or_nothing():
+            with atomic_write(tmp_path / "out.csv") as fh:
+                fh.write("new table\n")
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.01)  # the handler runs at the next bytecode
+            except BaseException:  # noqa: BLE001 - what the library does
+                pass
+            with atomic_write(tmp_path / "sum.json") as fh:
+                fh.write('{"new": true}\n')
+    assert _contents(tmp_path) == old
+
+
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_vfs_ends_by_a_swallowed_signal(monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str], signum: int,
+                                        status: int) -> None:
+    """A command that went on after its signal's exception was swallowed: ``vfs`` still ends
+    with 128 + the signal and says so on one line, never 0."""
+    from bearing_model.cli import schema
+    from bearing_model.cli.main import main
+
+    def swallowing(_args: object) -> int:
+        try:
+            os.kill(os.getpid(), signum)
+            time.sleep(0.01)
+        except BaseException:  # noqa: BLE001 - what the library does
+            pass
+        return 0
+
+    monkeypatch.setattr(schema, "run", swallowing)
+    assert main(["schema"]) == status
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and ("interrupted" in err or "terminated" in err), err
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
 PROC = Path("/proc/self/status").exists()
 needs_proc = pytest.mark.skipif(not PROC, reason="needs /proc (Linux): the signal handlers of "
                                 "a process and its state")
+
+
+def _sigint_default() -> None:
+    """In the child before its exec: SIGINT's default action, which the interpreter then turns
+    into KeyboardInterrupt. A process started in the background by a non-interactive shell
+    (``make test &``, a CI runner) inherits an ignored SIGINT, and Python leaves an ignored
+    SIGINT ignored, as it should: the tests here are about a SIGINT that is delivered."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _caught(pid: int) -> set[int]:
@@ -194,7 +246,7 @@ def test_vfs_analyze_killed_at_any_moment(tmp_path: Path, signum: int) -> None:
 
     def start() -> subprocess.Popen:
         return subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+                                stderr=subprocess.PIPE, text=True, preexec_fn=_sigint_default)
 
     # the length of the command, from its start to its end, to spread the moments over: the
     # shorter of two runs (the first may compile bytecode). Only where the signals land
@@ -259,7 +311,7 @@ def test_a_signal_during_start_up_touches_nothing(tmp_path: Path) -> None:
            "sum.json"]
     for _ in range(20):
         p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
+                             text=True, preexec_fn=_sigint_default)
         begun = _stop(p) in "ZX" or signal.SIGTERM in _caught(p.pid)
         if not begun:
             break
