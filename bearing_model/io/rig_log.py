@@ -58,6 +58,7 @@ from .rig_log_read import (
     MAX_MESSAGE_BYTES,
     MessageError,
     Scan,
+    check_log_units,
     check_message,
     check_messages,
     fnum,
@@ -584,19 +585,31 @@ class RigLog(Samples):
 
     @classmethod
     def read(cls, path: str | os.PathLike[str], *, allow_truncated: bool = False,
-             check_units: bool = True) -> Self:
-        """:func:`read_rig_log` into this class (subclasses get themselves)."""
+             check_units: bool = True, topics: Iterable[str] | None = None,
+             fields: Iterable[str] | None = None) -> Self:
+        """:func:`read_rig_log` into this class (subclasses get themselves), streamed
+        (:func:`~.rig_log_stream.read_columns`): the topics of ``topics`` (default every topic
+        of :data:`SCHEMAS`, a hybrid test's steps checked and counted only; the measurements
+        always; another topic's messages are neither decoded nor counted when bad), and of the
+        measurements' other fields (``extra``) only ``fields`` (default all)."""
         from mcap.exceptions import McapError
+
+        from .rig_log_stream import read_columns
 
         p = Path(path)
         if not p.is_file():
             raise InputError(f"log file not found: {p}")
-        s = scan(p, (McapError, EOFError, ValueError, OSError, struct.error))
+        want = {MEASUREMENT_TOPIC, *(SCHEMAS if topics is None else topics)}
+        keep = None if fields is None else {*MEASUREMENT_FIELDS, "t_rig", *fields}
+        s = read_columns(p, {t: SCHEMAS[t][1] for t in want}, records=(EVENT_TOPIC,),
+                         errors=(McapError, EOFError, ValueError, OSError, struct.error),
+                         keep={MEASUREMENT_TOPIC: keep, SETPOINT_TOPIC: ("seq", "cycle"),
+                               HYBRID_TOPIC: ()})  # a hybrid test's steps: checked, counted
         if s.error is not None and not s.channels and not s.metadata:
             raise InputError(f"{p}: not a readable MCAP file ({type(s.error).__name__}: "
                              f"{s.error})".splitlines()[0])
-        msgs, skipped = read_messages(s)
-        n_meas = len(msgs.get(MEASUREMENT_TOPIC, ()))
+        skipped = s.skipped
+        n_meas = s.counts.get(MEASUREMENT_TOPIC, 0)
         if not s.complete:
             if not s.channels and not s.metadata:
                 raise InputError(f"{p}: not an MCAP file or empty")
@@ -631,7 +644,8 @@ class RigLog(Samples):
                             raise InputError(f"{p}: inconsistent units: {MEASUREMENT_TOPIC} "
                                              f"declares '{k}' in {u!r}, expected {want!r} (SI)",
                                              field=k)
-        log = cls._from_messages(p, msgs, s.metadata, truncated=not s.complete)
+        log = cls._from_columns(p, s.columns, s.records.get(EVENT_TOPIC, []), s.metadata,
+                                not s.complete, fields is None or "t_protocol" in fields)
         log.skipped = skipped
         if check_units:
             check_log_units(log)
@@ -640,17 +654,36 @@ class RigLog(Samples):
     @classmethod
     def _from_messages(cls, p: Path, msgs: Mapping[str, list[dict[str, Any]]],
                        metadata: dict[str, dict[str, str]], truncated: bool) -> Self:
-        meas = _columns(msgs[MEASUREMENT_TOPIC], MEASUREMENT_TOPIC)
-        seq = np.asarray(meas["seq"], dtype=np.int64)
-        order = np.argsort(seq, kind="stable")
-        seq = seq[order]
-        keep = np.concatenate(([True], np.diff(seq) > 0))  # drop duplicate seq
-        order = order[keep]
-        seq = seq[keep]
-        arr = {k: np.asarray(v, dtype=float)[order] for k, v in meas.items() if k != "seq"}
+        """From :func:`read_messages`' dicts: the whole-log path, the streaming one's reference."""
+        cols = {t: _columns(list(msgs[t]), t) for t in (MEASUREMENT_TOPIC, SETPOINT_TOPIC,
+                                                         PREDICTION_TOPIC) if msgs.get(t)}
+        return cls._from_columns(p, cols, list(msgs.get(EVENT_TOPIC, ())), metadata, truncated)
+
+    @classmethod
+    def _from_columns(cls, p: Path, columns: dict[str, dict[str, Any]],
+                      events: list[dict[str, Any]], metadata: dict[str, dict[str, str]],
+                      truncated: bool, t_protocol: bool = True) -> Self:
+        """The log from the topics' columns (:func:`_columns`, or the streaming reader's;
+        the measurements' are consumed): sorted by ``seq``, the first of a repeated ``seq``
+        kept; ``t_protocol``: keep the protocol time of a log with ``t_rig``."""
+        meas = columns[MEASUREMENT_TOPIC]
+        seq = np.asarray(meas.pop("seq"), dtype=np.int64)
+        order: np.ndarray | None = None
+        if seq.size > 1 and not np.all(np.diff(seq) > 0):  # else in order already
+            order = np.argsort(seq, kind="stable")
+            seq = seq[order]
+            keep = np.concatenate(([True], np.diff(seq) > 0))  # drop duplicate seq
+            order = order[keep]
+            seq = seq[keep]
+        arr = {}
+        for k in list(meas):
+            a = np.asarray(meas.pop(k), dtype=float)
+            arr[k] = a if order is None else a[order]
         time_field = "t"
         if "t_rig" in arr:  # the rig's clock is the sample time; keep the protocol time
-            arr["t_protocol"] = arr["t"]
+            t = arr.pop("t")
+            if t_protocol:
+                arr["t_protocol"] = t
             arr["t"] = arr.pop("t_rig")
             time_field = "t_rig"
         for k in SAMPLE_FIELDS:  # required by the schema: in every checked message
@@ -667,15 +700,13 @@ class RigLog(Samples):
         log = cls(path=str(p), seq=seq, **{k: arr[k] for k in SAMPLE_FIELDS},  # type: ignore[arg-type]
                   extra={k: v for k, v in arr.items() if k not in MEASUREMENT_FIELDS},
                   metadata=metadata, truncated=truncated, time_field=time_field)
-        if msgs.get(SETPOINT_TOPIC):  # setpoint cycle numbers, by seq
-            sp = msgs[SETPOINT_TOPIC]
-            log.cycle = on_seq([m["seq"] for m in sp], [m["cycle"] for m in sp], seq)
-        if msgs.get(PREDICTION_TOPIC):
-            pr = msgs[PREDICTION_TOPIC]
-            pseq = [m["seq"] for m in pr]
-            log.prediction = {k: on_seq(pseq, v, seq) for k, v in
-                              _columns(pr, PREDICTION_TOPIC).items() if k != "seq"}
-        log.events = list(msgs.get(EVENT_TOPIC, ()))
+        sp = columns.get(SETPOINT_TOPIC)
+        if sp is not None and len(sp.get("seq", ())):  # setpoint cycle numbers, by seq
+            log.cycle = on_seq(sp["seq"], sp["cycle"], seq)
+        pr = columns.get(PREDICTION_TOPIC)
+        if pr is not None and len(pr.get("seq", ())):
+            log.prediction = {k: on_seq(pr["seq"], v, seq) for k, v in pr.items() if k != "seq"}
+        log.events = list(events)
         if "rig_effects" in metadata:
             log.rig_effects = RigEffects.from_metadata(metadata["rig_effects"])
         log.bearing = json_meta(metadata.get("bearing"), str(p), "bearing")
@@ -683,8 +714,6 @@ class RigLog(Samples):
         log.specimen = json_meta(metadata.get("specimen"), str(p), "specimen")
         log.weight = fnum(metadata.get("bearing", {}), "weight_N")
         return log
-
-
 
 
 def read_rig_log(
@@ -723,42 +752,6 @@ def _columns(msgs: list[dict[str, Any]], topic: str) -> dict[str, list[Any]]:
 def _finite(v: Any) -> bool:
     return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)
                          and abs(v) <= MAX_MAGNITUDE)
-
-
-def check_log_units(log: RigLog) -> None:
-    """Plausibility checks that catch a wrong unit (mm for m, kN for N, mm/s for m/s): raise
-    :class:`InputError` naming the field."""
-    p = log.path
-    peak_u = float(np.max(np.hypot(log.ux, log.uy)))
-    if peak_u > 5.0:
-        raise InputError(f"{p}: inconsistent units: displacement up to {peak_u:g} (expected "
-                         "metres; mm?)", field="ux")
-    Wm = float(np.median(log.W))
-    if not Wm > 0:
-        raise InputError(f"{p}: inconsistent units or sign: median vertical load W = {Wm:g} N "
-                         "(compression must be positive)", field="W")
-    # velocity against the time derivative of displacement: regress du/dt on v (noise and
-    # glitches in du/dt do not bias the slope); a unit mix-up is a factor of ~1000
-    if log.n > 20:
-        for u, v, name in ((log.ux, log.vx, "vx"), (log.uy, log.vy, "vy")):
-            du = np.gradient(u, log.t)
-            vv = float(np.dot(v, v))
-            if float(np.ptp(u)) < 1e-3:
-                continue  # hardly any motion along this axis (sensor noise only)
-            k = float(np.dot(du, v)) / vv if vv > 0 else math.inf
-            if not 0.2 < k < 5.0:
-                raise InputError(
-                    f"{p}: inconsistent units: the time derivative of the displacement is {k:.3g}"
-                    f" x '{name}' (expected 1; m/s vs m?)", field=name)
-    # horizontal force over vertical load: friction + restoring force stays well below W
-    F = np.hypot(log.Fx, log.Fy)
-    ratio = float(np.percentile(F, 95)) / Wm
-    if ratio > 1.5:
-        raise InputError(f"{p}: inconsistent units: 95th-percentile |F| / median W = {ratio:.3g} "
-                         "(expected < 0.5; F and W in the same unit, N?)", field="Fx")
-    if peak_u > 1e-3 and 0 < ratio < 1e-3:
-        raise InputError(f"{p}: inconsistent units: 95th-percentile |F| / median W = {ratio:.2e}"
-                         " (F in kN and W in N?)", field="Fx")
 
 
 __all__ = [

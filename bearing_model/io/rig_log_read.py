@@ -39,8 +39,13 @@ import numpy as np
 
 from ..errors import InputError, VFSError
 
-#: largest log file the readers open [bytes] (2 GiB: about 45 minutes at 1 kHz)
+#: largest log file the whole-log readers open [bytes] (2 GiB: about 45 minutes at 1 kHz):
+#: ``read_log``, ``log_arrays``, ``scan``
 MAX_LOG_BYTES = 1 << 31
+#: largest log file the streaming reader opens [bytes] (16 GiB: about 7 hours at 1 kHz with
+#: the twin's predictions): ``read_rig_log`` (:mod:`~bearing_model.io.rig_log_stream`), which
+#: keeps numpy columns only (the calibration about 90 bytes a tick)
+MAX_STREAM_LOG_BYTES = 1 << 34
 #: largest message [bytes] (a measurement is about 300 bytes; an event with its data ~1 KB)
 MAX_MESSAGE_BYTES = 1 << 20
 #: deepest nesting of a message (the message object itself is depth 1; an event's ``data`` 2)
@@ -77,13 +82,15 @@ class Scan:
         return out
 
 
-def check_size(path: str | os.PathLike[str]) -> int:
+def check_size(path: str | os.PathLike[str], streaming: bool = False) -> int:
     """The size of the log file at ``path`` [bytes]; :class:`InputError` naming the file when it
-    is over :data:`MAX_LOG_BYTES`."""
+    is over :data:`MAX_LOG_BYTES` (``streaming``: :data:`MAX_STREAM_LOG_BYTES`)."""
     size = os.stat(path).st_size
-    if size > MAX_LOG_BYTES:
+    limit, name = ((MAX_STREAM_LOG_BYTES, "MAX_STREAM_LOG_BYTES") if streaming
+                   else (MAX_LOG_BYTES, "MAX_LOG_BYTES"))
+    if size > limit:
         raise InputError(f"{os.fspath(path)}: {size} bytes, over the rig-log readers' limit of "
-                         f"{MAX_LOG_BYTES} bytes (MAX_LOG_BYTES, docs/rig-log-format.md)")
+                         f"{limit} bytes ({name}, docs/rig-log-format.md)")
     return size
 
 
@@ -199,6 +206,9 @@ def _no_constant(name: str) -> Any:
 #: ``json.loads(raw, parse_constant=_no_constant)`` builds a decoder per call (a keyword
 #: argument): the one decoder, with bytes decoded as ``json.loads`` decodes them
 _DECODER = json.JSONDecoder(parse_constant=_no_constant)
+#: :func:`load_json`'s decoder on a text, unbounded (``ValueError`` for invalid JSON): the
+#: streaming reader decodes a batch of messages joined into one JSON array with it.
+JSON_DECODE = _DECODER.decode
 
 
 def load_json(data: bytes | str, max_depth: int = MAX_DEPTH,
@@ -365,6 +375,44 @@ def schema_units(schema_data: bytes) -> dict[str, str]:
     return out
 
 
-__all__ = ["MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES", "MAX_MAGNITUDE", "MAX_MESSAGE_BYTES",
-           "MessageError", "Scan", "check_message", "check_messages", "check_size", "fnum",
-           "json_meta", "load_json", "on_seq", "scan", "schema_units", "skipped_text"]
+def check_log_units(log: Any) -> None:
+    """Plausibility checks of a log's samples (a ``RigLog``: ``path`` and the ``Samples``
+    arrays) that catch a wrong unit (mm for m, kN for N, mm/s for m/s): raise
+    :class:`InputError` naming the field."""
+    p = log.path
+    peak_u = float(np.max(np.hypot(log.ux, log.uy)))
+    if peak_u > 5.0:
+        raise InputError(f"{p}: inconsistent units: displacement up to {peak_u:g} (expected "
+                         "metres; mm?)", field="ux")
+    Wm = float(np.median(log.W))
+    if not Wm > 0:
+        raise InputError(f"{p}: inconsistent units or sign: median vertical load W = {Wm:g} N "
+                         "(compression must be positive)", field="W")
+    # velocity against the time derivative of displacement: regress du/dt on v (noise and
+    # glitches in du/dt do not bias the slope); a unit mix-up is a factor of ~1000
+    if log.n > 20:
+        for u, v, name in ((log.ux, log.vx, "vx"), (log.uy, log.vy, "vy")):
+            du = np.gradient(u, log.t)
+            vv = float(np.dot(v, v))
+            if float(np.ptp(u)) < 1e-3:
+                continue  # hardly any motion along this axis (sensor noise only)
+            k = float(np.dot(du, v)) / vv if vv > 0 else math.inf
+            if not 0.2 < k < 5.0:
+                raise InputError(
+                    f"{p}: inconsistent units: the time derivative of the displacement is {k:.3g}"
+                    f" x '{name}' (expected 1; m/s vs m?)", field=name)
+    # horizontal force over vertical load: friction + restoring force stays well below W
+    F = np.hypot(log.Fx, log.Fy)
+    ratio = float(np.percentile(F, 95)) / Wm
+    if ratio > 1.5:
+        raise InputError(f"{p}: inconsistent units: 95th-percentile |F| / median W = {ratio:.3g} "
+                         "(expected < 0.5; F and W in the same unit, N?)", field="Fx")
+    if peak_u > 1e-3 and 0 < ratio < 1e-3:
+        raise InputError(f"{p}: inconsistent units: 95th-percentile |F| / median W = {ratio:.2e}"
+                         " (F in kN and W in N?)", field="Fx")
+
+
+__all__ = ["JSON_DECODE", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES", "MAX_MAGNITUDE",
+           "MAX_MESSAGE_BYTES", "MAX_STREAM_LOG_BYTES", "MessageError", "Scan", "check_log_units",
+           "check_message", "check_messages", "check_size", "fnum", "json_meta", "load_json",
+           "on_seq", "scan", "schema_units", "skipped_text"]

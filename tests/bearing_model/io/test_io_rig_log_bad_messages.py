@@ -19,6 +19,7 @@ from typing import Any
 import pytest
 
 from bearing_model.cli import main
+from bearing_model.errors import InputError
 from bearing_model.io import rig_log as F
 from bearing_model.io import rig_log_read as R
 from rig_bridge.watch.view import review_data
@@ -183,12 +184,23 @@ def test_no_usable_measurement_is_one_line(cmd, base, tmp_path, capsys):
 
 
 def test_a_log_over_the_size_limit_is_one_line(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(R, "MAX_LOG_BYTES", 1000)
+    monkeypatch.setattr(R, "MAX_STREAM_LOG_BYTES", 1000)
     rc, _, err = _run(["view", str(BASE), "--port", "0", "--serve-for", "0"], capsys)
-    _one_line(rc, err, "over the rig-log readers' limit of 1000 bytes (MAX_LOG_BYTES")
+    _one_line(rc, err, "over the rig-log readers' limit of 1000 bytes (MAX_STREAM_LOG_BYTES")
     assert str(BASE) in err
     rc, _, err = _run(["calibrate", str(BASE), "--out", str(tmp_path / "c.json")], capsys)
     _one_line(rc, err, "over the rig-log readers' limit")
+
+
+def test_the_whole_log_readers_have_the_smaller_limit(monkeypatch):
+    """Over MAX_LOG_BYTES the readers that hold every message (read_log, log_arrays) refuse a
+    log the streaming reader (read_rig_log: numpy columns only) still reads."""
+    monkeypatch.setattr(R, "MAX_LOG_BYTES", 1000)
+    with pytest.raises(InputError, match=r"limit of 1000 bytes \(MAX_LOG_BYTES"):
+        F.log_arrays(BASE)
+    with pytest.raises(InputError, match=r"limit of 1000 bytes \(MAX_LOG_BYTES"):
+        F.read_log(BASE)
+    assert F.read_rig_log(BASE).n == 943  # the sample log's measurements, every one
 
 
 def test_deeply_nested_metadata_is_one_line(base, tmp_path, capsys):

@@ -1,0 +1,467 @@
+"""Streaming, column-wise reading of a rig log (issue 31: logs of hours): one linear pass over
+the file that keeps, of the topics asked for, only numpy columns; no message is kept as a dict
+beyond the batch (about 8,000 messages of one topic) it is decoded in. Topic-free like
+:mod:`bearing_model.io.rig_log_read`: :mod:`bearing_model.io.rig_log` passes the topics and
+their schemas, and builds its ``RigLog`` from the columns.
+
+Every message of a topic read is checked against its schema with the rules of
+:mod:`~bearing_model.io.rig_log_read`, and a message that fails is skipped and counted by reason,
+exactly as :func:`~bearing_model.io.rig_log_read.check_messages` does. A batch is decoded one of
+two ways, with the same outcome:
+
+- the fast path, for a batch of messages as the rig-log writer writes them: the batch's
+  messages joined into one text and each decoded by the JSON scanner at its own offset (it must
+  end exactly where the message does: one JSON object, nothing around it), all with the first
+  message's keys and scalar values, checked column by column (a ``number`` a finite float or int
+  within ``MAX_MAGNITUDE`` or ``null``, an ``integer`` an int within ``MAX_INTEGER``, a
+  ``string`` one of its ``enum``); ASCII only, no message over ``MAX_MESSAGE_BYTES``;
+- anything else (a bad message, another key set, a nested value, a whole float in an integer
+  field, non-ASCII text): the whole batch through ``check_messages`` itself.
+
+The columns of a topic are those :func:`bearing_model.io.rig_log._columns` gives for the same
+messages: the schema's ``number`` and ``integer`` fields present in any checked message (NaN
+where a message lacks one), then the fields the schema does not name, of the first checked
+message, whose every value is a finite number or null; ``integer`` columns without a gap stay
+``int64``. ``keep`` limits the columns kept (every field is still checked).
+
+Files up to :data:`~.rig_log_read.MAX_STREAM_LOG_BYTES` are read (the whole-log readers stop at
+``MAX_LOG_BYTES``).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import zlib
+from collections import Counter
+from collections.abc import Collection, Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
+from operator import itemgetter
+from typing import Any
+
+import numpy as np
+
+from .rig_log_read import (
+    JSON_DECODE,
+    MAX_INTEGER,
+    MAX_MAGNITUDE,
+    MAX_MESSAGE_BYTES,
+    check_messages,
+    check_size,
+)
+
+#: messages of one topic decoded together
+BATCH = 8192
+
+_NONE = type(None)
+_NUMBER_TYPES = frozenset((float, int, _NONE))
+_SCALAR_TYPES = frozenset((float, int, _NONE, str, bool))
+_first = itemgetter(0)
+_last = itemgetter(-1)
+
+
+@dataclass
+class ColumnScan:
+    """What one pass over a file holds (the records of :class:`~.rig_log_read.Scan` but the
+    messages): per topic read, its columns (``columns``), or its checked messages as dicts
+    (``records``, for the topics asked for so: a run's few events), the number of checked
+    messages (``counts``) and of the skipped ones by reason (``skipped``)."""
+
+    schemas: dict[int, Any] = field(default_factory=dict)
+    channels: dict[int, Any] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    complete: bool = False
+    error: BaseException | None = None
+    columns: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    records: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    skipped: dict[str, dict[str, int]] = field(default_factory=dict)
+
+
+class TopicColumns:
+    """The checked messages of one topic as columns, added a batch of raw messages at a time
+    (:meth:`add`), assembled by :meth:`result` (the module's docstring says which)."""
+
+    def __init__(self, schema: Mapping[str, Any], keep: Collection[str] | None = None) -> None:
+        self.schema = schema
+        self.props: dict[str, Any] = dict(schema.get("properties", {}))
+        self.kinds = {k: p.get("type") for k, p in self.props.items()}
+        self.enums = {k: frozenset(p["enum"]) for k, p in self.props.items() if "enum" in p}
+        self.required = tuple(schema.get("required", ()))
+        self.keep = None if keep is None else frozenset(keep)
+        self.n = 0
+        self.bad: Counter[str] = Counter()
+        #: a column's values so far (``n`` of them; the rest capacity)
+        self.bufs: dict[str, np.ndarray] = {}
+        #: the rows the whole topic is expected to have (``read_columns``' estimate): capacity
+        self.rows_hint = 0
+        self.present: set[str] = set()
+        self.first_unknown: list[str] | None = None  # the first checked message's other keys
+        self.not_numeric: set[str] = set()
+        self.fast_batches = self.exact_batches = 0
+
+    def add(self, blobs: list[bytes]) -> None:
+        """Check and decode one batch of raw messages."""
+        if not blobs:
+            return
+        got = self._fast(blobs)
+        if got is None:
+            self.exact_batches += 1
+            good, bad = check_messages(blobs, self.schema)
+            self.bad.update(bad)
+            if not good:
+                return
+            n, cols = len(good), self._dict_columns(good)
+            keys: Iterable[str] = good[0]
+        else:
+            self.fast_batches += 1
+            n, cols, keys = got
+        if self.first_unknown is None:
+            self.first_unknown = [k for k in keys if k not in self.props]
+        stored: dict[str, np.ndarray] = {}
+        for k, a in cols.items():
+            if k in self.props:
+                if self.kinds[k] in ("number", "integer"):
+                    self.present.add(k)
+                    if self.keep is None or k in self.keep:
+                        stored[k] = a
+            elif k in self.first_unknown and k not in self.not_numeric:
+                if a.dtype == object:  # a value that is not a finite number or null
+                    self.not_numeric.add(k)
+                    self.bufs.pop(k, None)
+                elif self.keep is None or k in self.keep:
+                    stored[k] = a
+        self._store(n, stored)
+
+    def _capacity(self, need: int, now: int = 0) -> int:
+        hint = int(self.rows_hint * 1.02) + BATCH if self.rows_hint else 2 * need
+        return max(need, hint, int(now * 1.25))
+
+    def _store(self, n: int, stored: dict[str, np.ndarray]) -> None:
+        """A batch's columns appended to the topic's (NaN where a batch lacks one): buffers
+        grown in a few large steps, not a list of arrays per batch joined at the end, whose
+        freed memory the allocator would keep (hundreds of MB for an hour at 1 kHz)."""
+        a0, a1 = self.n, self.n + n
+        for k in self.bufs.keys() | stored.keys():
+            buf, a = self.bufs.get(k), stored.get(k)
+            if buf is None:
+                whole = a0 == 0 and a is not None and a.dtype == np.int64
+                buf = np.empty(self._capacity(a1), dtype=np.int64 if whole else float)
+                if a0:
+                    buf[:a0] = math.nan
+            elif buf.shape[0] < a1:
+                new = np.empty(self._capacity(a1, buf.shape[0]), dtype=buf.dtype)
+                new[:a0] = buf[:a0]
+                buf = new
+            if buf.dtype == np.int64 and (a is None or a.dtype != np.int64):
+                buf = buf.astype(float)  # an integer column with a gap: NaN
+            buf[a0:a1] = math.nan if a is None else a
+            self.bufs[k] = buf
+        self.n = a1
+
+    # -- the fast path ---------------------------------------------------------------------------
+    def _fast(self, blobs: list[bytes]
+              ) -> tuple[int, dict[str, np.ndarray], tuple[str, ...]] | None:
+        """The batch decoded as one JSON array ``[m1, m2, ...]`` (each message ASCII, within
+        ``MAX_MESSAGE_BYTES``, opening with ``{`` and closing with ``}``, the messages
+        separated by a newline, a comma and a newline) and checked by column; None when the
+        batch needs the exact path. When that array holds one flat object (scalar values only)
+        per message, each object is exactly its message: an object that ran on into the next
+        message would meet that message's ``{`` where a key must be (or the newline inside a
+        string), and one message making two objects would add one to the count."""
+        n = len(blobs)
+        if (max(map(len, blobs)) > MAX_MESSAGE_BYTES or set(map(_first, blobs)) != {0x7B}
+                or set(map(_last, blobs)) != {0x7D}):
+            return None
+        joined = b"\n,\n".join(blobs)
+        if not joined.isascii():
+            return None
+        try:
+            objs = JSON_DECODE("[" + joined.decode("ascii") + "]")
+        except (ValueError, RecursionError):
+            return None
+        if type(objs) is not list or len(objs) != n or set(map(type, objs)) != {dict}:
+            return None
+        keys = tuple(objs[0])
+        if len(keys) < 2 or set(map(len, objs)) != {len(keys)}:
+            return None
+        if not set(self.required) <= set(keys):
+            return None
+        try:
+            rows = list(map(itemgetter(*keys), objs))  # KeyError: another key set
+        except KeyError:
+            return None
+        del objs
+        cols: dict[str, np.ndarray] = {}
+        for k, col in zip(keys, zip(*rows, strict=True), strict=True):
+            a = self._fast_column(k, col)  # a nested value fails here: flat objects only
+            if a is None:
+                return None
+            if a.size:
+                cols[k] = a
+        return n, cols, keys
+
+    def _fast_column(self, k: str, col: tuple[Any, ...]) -> np.ndarray | None:
+        """The column ``k`` of a batch, checked: its array (empty for a checked string), an
+        object array for another field's value that is no finite number (not a column), or None
+        when the batch needs the exact path."""
+        types = set(map(type, col))
+        kind = self.kinds.get(k, "") if k in self.props else None
+        try:
+            if kind == "number":
+                if not types <= _NUMBER_TYPES:
+                    return None
+                a = np.array(col, dtype=float)  # null -> NaN
+                return None if np.any(np.abs(a) > MAX_MAGNITUDE) else a  # inf too
+            if kind == "integer":
+                if types != {int}:
+                    return None
+                a = np.array(col, dtype=np.int64)
+                return None if np.any((a > MAX_INTEGER) | (a < -MAX_INTEGER)) else a
+            if kind == "string":
+                if types != {str} or (k in self.enums and not set(col) <= self.enums[k]):
+                    return None
+                return np.empty(0)
+            if kind is not None:  # object, array, a type the fast path does not check
+                return None
+            if not types <= _SCALAR_TYPES:
+                return None  # a nested value (the depth bound): the exact path
+            if types <= _NUMBER_TYPES:
+                a = np.array(col, dtype=float)
+                if not np.any(np.abs(a) > MAX_MAGNITUDE):
+                    return a
+            return np.array([None], dtype=object)
+        except OverflowError:  # an int beyond int64 / float: the exact path says why
+            return None if kind is not None else np.array([None], dtype=object)
+
+    # -- the exact path ---------------------------------------------------------------------------
+    def _dict_columns(self, good: list[dict[str, Any]]) -> dict[str, np.ndarray]:
+        """Columns of checked messages (typed by ``check_message``)."""
+        cols: dict[str, np.ndarray] = {}
+        for k, kind in self.kinds.items():
+            if kind not in ("number", "integer") or not any(k in m for m in good):
+                continue
+            vals = [m.get(k, math.nan) for m in good]
+            whole = kind == "integer" and all(k in m for m in good)
+            cols[k] = np.array(vals, dtype=np.int64 if whole else float)
+        unknown = self.first_unknown if self.first_unknown is not None else [
+            k for k in good[0] if k not in self.props]
+        for k in unknown:
+            vals = [m.get(k) for m in good]
+            cols[k] = (np.array(vals, dtype=float) if all(map(_finite, vals))
+                       else np.array([None], dtype=object))
+        return cols
+
+    # -- assembly ---------------------------------------------------------------------------------
+    def result(self) -> dict[str, np.ndarray]:
+        """The topic's columns, in the order of ``rig_log._columns`` (the buffers handed over:
+        a view when little capacity is left unused, else a copy of the values)."""
+        names = [k for k, kind in self.kinds.items() if kind in ("number", "integer")
+                 and k in self.present]
+        names += [k for k in self.first_unknown or () if k not in self.not_numeric]
+        out: dict[str, np.ndarray] = {}
+        for k in names:
+            buf = self.bufs.pop(k, None)
+            if buf is None:
+                continue  # not kept
+            out[k] = buf[:self.n] if buf.shape[0] <= 1.05 * self.n + BATCH else buf[:self.n].copy()
+            del buf
+        self.bufs = {}
+        return out
+
+
+def _finite(v: Any) -> bool:
+    return v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)
+                         and abs(v) <= MAX_MAGNITUDE)
+
+
+_MESSAGE_OPCODE = 0x05
+_RECORD_HEAD = struct.Struct("<BQ")
+_CHANNEL_ID = struct.Struct("<H")
+
+
+def _chunk_walk(chunk: Any, wanted: Mapping[int, list[bytes]]) -> bool:
+    """The messages of the channels ``wanted`` in an uncompressed chunk whose CRC holds and
+    whose records are all messages, appended to their lists; False (nothing appended) for any
+    other chunk, which mcap reads (``rig_log_read.scan``'s rule)."""
+    data = chunk.data
+    if chunk.compression != "" or (chunk.uncompressed_crc != 0
+                                   and zlib.crc32(data) != chunk.uncompressed_crc):
+        return False
+    head, cid_of = _RECORD_HEAD.unpack_from, _CHANNEL_ID.unpack_from
+    pos, end = 0, len(data)
+    found: list[tuple[int, int, int]] = []
+    while pos < end:
+        if end - pos < 9:
+            return False
+        opcode, length = head(data, pos)
+        body = pos + 9
+        if opcode != _MESSAGE_OPCODE or length < 22 or body + length > end:
+            return False
+        (cid,) = cid_of(data, body)
+        if cid in wanted:
+            found.append((cid, body + 22, body + length))
+        pos = body + length
+    for cid, a, b in found:
+        wanted[cid].append(data[a:b])
+    return True
+
+
+_MAGIC = b"\x89MCAP0\r\n"
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, CRC, compression length
+
+
+def mcap_records(fh: Any, limit: int) -> Iterator[Any]:
+    """The records of an MCAP file as mcap's ``StreamReader(fh, validate_crcs=True,
+    emit_chunks=True, record_size_limit=limit)`` gives those a rig-log reader uses (chunks,
+    messages outside chunks, schemas, channels, metadata, attachments, the footer), raising what
+    it raises on a file that is not MCAP, cut (a killed recorder: a record cut short is read by
+    mcap itself) or of a bad data-section CRC, at a fraction of its cost: one read per record,
+    the data section's CRC over whole records, the message indexes and other summary records
+    skipped unparsed (mcap parses each index entry with two reads). A record whose parts claim
+    more bytes than the record has ends the pass (``ValueError``; mcap would read on)."""
+    from io import BytesIO
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.exceptions import EndOfFile, InvalidMagic, RecordLengthLimitExceeded
+    from mcap.opcode import Opcode as O
+    from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import CRCValidationError, StreamReader
+
+    simple = {O.CHANNEL: Channel, O.SCHEMA: Schema, O.METADATA: Metadata,
+              O.ATTACHMENT: Attachment, O.FOOTER: Footer}
+
+    def magic(b: bytes) -> None:  # mcap's read_magic on what a read gave
+        if not b:
+            raise EndOfFile()
+        if struct.unpack("<8B", b) != tuple(_MAGIC):
+            raise InvalidMagic(struct.unpack("<8B", b))
+
+    head_of = _RECORD_HEAD.unpack
+    first = fh.read(8)
+    magic(first)
+    crc: int | None = zlib.crc32(first)  # of the data section so far (None after its end)
+    while True:
+        head = fh.read(9)
+        if len(head) < 9:
+            if len(head) <= 1:
+                raise EndOfFile()
+            struct.unpack("<Q", head[1:])  # mcap's read8 of what is left: struct.error
+        opcode, length = head_of(head)
+        if length > limit:
+            raise RecordLengthLimitExceeded(opcode, length, limit)
+        body = fh.read(length)
+        if len(body) < length:  # the file ends inside the record: mcap's reader says how
+            for _ in StreamReader(BytesIO(head + body), skip_magic=True, emit_chunks=True,
+                                  record_size_limit=limit).records:
+                pass
+            raise EndOfFile()
+        if opcode == O.DATA_END and crc is not None:
+            (want,) = struct.unpack_from("<I", body)
+            if want not in (0, crc):
+                raise CRCValidationError(expected=want, actual=crc, record=DataEnd(want))
+            crc = None
+        elif crc is not None:
+            crc = zlib.crc32(body, zlib.crc32(head, crc))
+        if opcode == O.CHUNK:
+            start, end, usize, ucrc, clen = _CHUNK_HEAD.unpack_from(body)
+            (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
+            if 40 + clen + dlen > length:
+                raise ValueError(f"chunk data of {dlen} bytes in a record of {length}")
+            yield Chunk(compression=str(body[32:32 + clen], "utf-8"),
+                        data=body[40 + clen:40 + clen + dlen], message_end_time=end,
+                        message_start_time=start, uncompressed_crc=ucrc,
+                        uncompressed_size=usize)
+        elif opcode == O.MESSAGE:
+            yield Message.read(ReadDataStream(BytesIO(body)), length)
+        elif opcode in simple:
+            rec = simple[opcode].read(ReadDataStream(BytesIO(body)))
+            yield rec
+            if opcode == O.FOOTER:
+                magic(fh.read(8))
+                return
+
+
+def read_columns(path: Any, schemas: Mapping[str, Mapping[str, Any]], *,
+                 errors: tuple[type[BaseException], ...],
+                 records: Collection[str] = (),
+                 keep: Mapping[str, Collection[str] | None] | None = None) -> ColumnScan:
+    """One linear pass over the rig log at ``path`` (mcap's ``StreamReader``, CRCs checked;
+    a killed, footer-less file up to its last complete chunk; the first of ``errors`` ends the
+    pass and is kept in ``error``): the messages of the topics of ``schemas`` (topic -> JSON
+    schema) checked and decoded into columns (:class:`TopicColumns`), those of ``records``
+    into checked dicts; ``keep[topic]`` limits a topic's columns. The file is bounded first
+    (:data:`~.rig_log_read.MAX_STREAM_LOG_BYTES`)."""
+    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import breakup_chunk
+
+    size = check_size(path, streaming=True)
+    s = ColumnScan()
+    cols = {t: TopicColumns(sch, (keep or {}).get(t)) for t, sch in schemas.items()
+            if t not in records}
+    recs: dict[str, list[bytes]] = {t: [] for t in records if t in schemas}
+    pending: dict[str, list[bytes]] = {t: [] for t in cols}
+    wanted: dict[int, list[bytes]] = {}  # channel id -> its topic's pending (or records) list
+
+    def channel(rec: Any) -> None:
+        s.channels[rec.id] = rec
+        lst = pending.get(rec.topic, recs.get(rec.topic))
+        if lst is not None:
+            wanted[rec.id] = lst
+        else:
+            wanted.pop(rec.id, None)
+
+    def flush(force: bool = False) -> None:
+        for t, lst in pending.items():
+            if lst and (force or len(lst) >= BATCH):
+                tc = cols[t]
+                tc.add(lst[:])
+                lst.clear()
+                if not force:  # the rest of the file like what was read of it
+                    tc.rows_hint = int(tc.n * size / max(fh.tell(), 1))
+
+    with open(path, "rb") as fh:
+        records_of = mcap_records(fh, max(size, 1))
+        while True:
+            crecs: list[Any] = []
+            try:  # only the reading can end the pass (a truncated tail, not MCAP at all)
+                rec = next(records_of)
+                if isinstance(rec, Chunk) and not _chunk_walk(rec, wanted):
+                    crecs = breakup_chunk(rec, validate_crc=True)
+            except StopIteration:
+                break
+            except errors as exc:
+                s.error = exc
+                break
+            for r in crecs or (rec,):
+                if isinstance(r, Message):
+                    if r.channel_id in wanted:
+                        wanted[r.channel_id].append(bytes(r.data))
+                elif isinstance(r, Channel):
+                    channel(r)
+                elif isinstance(r, Schema):
+                    s.schemas[r.id] = r
+                elif isinstance(r, Metadata):
+                    s.metadata[r.name] = dict(r.metadata)
+                elif isinstance(r, Attachment):
+                    s.attachments[r.name] = bytes(r.data)
+                elif isinstance(r, Footer):
+                    s.complete = True
+            flush()
+    flush(force=True)
+    for t, tc in cols.items():
+        s.columns[t] = tc.result()
+        s.counts[t] = tc.n
+        if tc.bad:
+            s.skipped[t] = dict(tc.bad)
+    for t, blobs in recs.items():
+        good, bad = check_messages(blobs, schemas[t])
+        s.records[t] = good
+        s.counts[t] = len(good)
+        if bad:
+            s.skipped[t] = dict(bad)
+    return s
+
+
+__all__ = ["BATCH", "ColumnScan", "TopicColumns", "mcap_records", "read_columns"]
