@@ -31,10 +31,11 @@ Files up to :data:`~.rig_log_read.MAX_STREAM_LOG_BYTES` are read (the whole-log 
 from __future__ import annotations
 
 import math
+import os
 import struct
 import zlib
-from collections import Counter
-from collections.abc import Collection, Iterable, Iterator, Mapping
+from collections import Counter, deque
+from collections.abc import Callable, Collection, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from operator import itemgetter
 from typing import Any
@@ -51,13 +52,19 @@ from .rig_log_read import (
 )
 
 #: messages of one topic decoded together
-BATCH = 8192
+BATCH = 2048
 
 _NONE = type(None)
 _NUMBER_TYPES = frozenset((float, int, _NONE))
 _SCALAR_TYPES = frozenset((float, int, _NONE, str, bool))
-_first = itemgetter(0)
-_last = itemgetter(-1)
+#: What the messages of a batch are joined with (:func:`join`): no JSON text holds it inside a
+#: value (a newline in a string is escaped).
+SEP = b"\n,\n"
+
+
+def join(blobs: list[bytes]) -> tuple[bytes, np.ndarray]:
+    """A batch of messages as one buffer: ``blobs`` joined by :data:`SEP`, and their lengths."""
+    return SEP.join(blobs), np.fromiter(map(len, blobs), dtype=np.int64, count=len(blobs))
 
 
 @dataclass
@@ -79,102 +86,48 @@ class ColumnScan:
     skipped: dict[str, dict[str, int]] = field(default_factory=dict)
 
 
-class TopicColumns:
-    """The checked messages of one topic as columns, added a batch of raw messages at a time
-    (:meth:`add`), assembled by :meth:`result` (the module's docstring says which)."""
+class BatchDecoder:
+    """The check and decode of a batch of one topic's raw messages against its ``schema``
+    (:meth:`decode`: the fast path, else ``check_messages`` itself); no state between batches,
+    so that a helper process can run it (:func:`read_columns`' ``workers``)."""
 
-    def __init__(self, schema: Mapping[str, Any], keep: Collection[str] | None = None) -> None:
+    def __init__(self, schema: Mapping[str, Any]) -> None:
         self.schema = schema
         self.props: dict[str, Any] = dict(schema.get("properties", {}))
         self.kinds = {k: p.get("type") for k, p in self.props.items()}
         self.enums = {k: frozenset(p["enum"]) for k, p in self.props.items() if "enum" in p}
         self.required = tuple(schema.get("required", ()))
-        self.keep = None if keep is None else frozenset(keep)
-        self.n = 0
-        self.bad: Counter[str] = Counter()
-        #: a column's values so far (``n`` of them; the rest capacity)
-        self.bufs: dict[str, np.ndarray] = {}
-        #: the rows the whole topic is expected to have (``read_columns``' estimate): capacity
-        self.rows_hint = 0
-        self.present: set[str] = set()
-        self.first_unknown: list[str] | None = None  # the first checked message's other keys
-        self.not_numeric: set[str] = set()
-        self.fast_batches = self.exact_batches = 0
 
-    def add(self, blobs: list[bytes]) -> None:
-        """Check and decode one batch of raw messages."""
-        if not blobs:
-            return
-        got = self._fast(blobs)
-        if got is None:
-            self.exact_batches += 1
-            good, bad = check_messages(blobs, self.schema)
-            self.bad.update(bad)
-            if not good:
-                return
-            n, cols = len(good), self._dict_columns(good)
-            keys: Iterable[str] = good[0]
-        else:
-            self.fast_batches += 1
-            n, cols, keys = got
-        if self.first_unknown is None:
-            self.first_unknown = [k for k in keys if k not in self.props]
-        stored: dict[str, np.ndarray] = {}
-        for k, a in cols.items():
-            if k in self.props:
-                if self.kinds[k] in ("number", "integer"):
-                    self.present.add(k)
-                    if self.keep is None or k in self.keep:
-                        stored[k] = a
-            elif k in self.first_unknown and k not in self.not_numeric:
-                if a.dtype == object:  # a value that is not a finite number or null
-                    self.not_numeric.add(k)
-                    self.bufs.pop(k, None)
-                elif self.keep is None or k in self.keep:
-                    stored[k] = a
-        self._store(n, stored)
-
-    def _capacity(self, need: int, now: int = 0) -> int:
-        hint = int(self.rows_hint * 1.02) + BATCH if self.rows_hint else 2 * need
-        return max(need, hint, int(now * 1.25))
-
-    def _store(self, n: int, stored: dict[str, np.ndarray]) -> None:
-        """A batch's columns appended to the topic's (NaN where a batch lacks one): buffers
-        grown in a few large steps, not a list of arrays per batch joined at the end, whose
-        freed memory the allocator would keep (hundreds of MB for an hour at 1 kHz)."""
-        a0, a1 = self.n, self.n + n
-        for k in self.bufs.keys() | stored.keys():
-            buf, a = self.bufs.get(k), stored.get(k)
-            if buf is None:
-                whole = a0 == 0 and a is not None and a.dtype == np.int64
-                buf = np.empty(self._capacity(a1), dtype=np.int64 if whole else float)
-                if a0:
-                    buf[:a0] = math.nan
-            elif buf.shape[0] < a1:
-                new = np.empty(self._capacity(a1, buf.shape[0]), dtype=buf.dtype)
-                new[:a0] = buf[:a0]
-                buf = new
-            if buf.dtype == np.int64 and (a is None or a.dtype != np.int64):
-                buf = buf.astype(float)  # an integer column with a gap: NaN
-            buf[a0:a1] = math.nan if a is None else a
-            self.bufs[k] = buf
-        self.n = a1
+    def decode(self, joined: bytes, lens: np.ndarray) -> tuple[Any, ...]:
+        """The batch of messages ``joined`` by :data:`SEP` (:func:`join`; ``lens`` the
+        messages' lengths): ``("fast", n, columns, keys)`` (every message checked by column),
+        or ``("exact", checked messages as dicts, {reason: count} of the others)``."""
+        got = self._fast(joined, lens)
+        if got is not None:
+            return ("fast", *got)
+        ends = np.cumsum(lens + len(SEP)) - len(SEP)
+        blobs = [joined[a:b] for a, b in zip((ends - lens).tolist(), ends.tolist(), strict=True)]
+        good, bad = check_messages(blobs, self.schema)
+        return ("exact", good, dict(bad))
 
     # -- the fast path ---------------------------------------------------------------------------
-    def _fast(self, blobs: list[bytes]
+    def _fast(self, joined: bytes, lens: np.ndarray
               ) -> tuple[int, dict[str, np.ndarray], tuple[str, ...]] | None:
         """The batch decoded as one JSON array ``[m1, m2, ...]`` (each message ASCII, within
         ``MAX_MESSAGE_BYTES``, opening with ``{`` and closing with ``}``, the messages
-        separated by a newline, a comma and a newline) and checked by column; None when the
-        batch needs the exact path. When that array holds one flat object (scalar values only)
-        per message, each object is exactly its message: an object that ran on into the next
-        message would meet that message's ``{`` where a key must be (or the newline inside a
-        string), and one message making two objects would add one to the count."""
-        n = len(blobs)
-        if (max(map(len, blobs)) > MAX_MESSAGE_BYTES or set(map(_first, blobs)) != {0x7B}
-                or set(map(_last, blobs)) != {0x7D}):
+        separated by :data:`SEP`, a newline, a comma and a newline) and checked by column; None
+        when the batch needs the exact path. When that array holds one flat object (scalar
+        values only) per message, each object is exactly its message: an object that ran on
+        into the next message would meet that message's ``{`` where a key must be (or the
+        newline inside a string), and one message making two objects would add one to the
+        count."""
+        n = int(lens.size)
+        ends = np.cumsum(lens + len(SEP)) - len(SEP)  # one past each message's last byte
+        if not n or int(lens.min()) < 1 or int(lens.max()) > MAX_MESSAGE_BYTES:
             return None
-        joined = b"\n,\n".join(blobs)
+        raw = np.frombuffer(joined, dtype=np.uint8)
+        if not (np.all(raw[ends - lens] == 0x7B) and np.all(raw[ends - 1] == 0x7D)):
+            return None
         if not joined.isascii():
             return None
         try:
@@ -234,6 +187,88 @@ class TopicColumns:
             return np.array([None], dtype=object)
         except OverflowError:  # an int beyond int64 / float: the exact path says why
             return None if kind is not None else np.array([None], dtype=object)
+
+
+class TopicColumns:
+    """The checked messages of one topic as columns, a batch at a time (:meth:`add`, or
+    :meth:`merge` of a :meth:`BatchDecoder.decode` run elsewhere), assembled by :meth:`result`
+    (the module's docstring says which)."""
+
+    def __init__(self, schema: Mapping[str, Any], keep: Collection[str] | None = None) -> None:
+        self.decoder = BatchDecoder(schema)
+        self.props, self.kinds = self.decoder.props, self.decoder.kinds
+        self.keep = None if keep is None else frozenset(keep)
+        self.n = 0
+        self.bad: Counter[str] = Counter()
+        #: a column's values so far (``n`` of them; the rest capacity)
+        self.bufs: dict[str, np.ndarray] = {}
+        #: the rows the whole topic is expected to have (``read_columns``' estimate): capacity
+        self.rows_hint = 0
+        self.present: set[str] = set()
+        self.first_unknown: list[str] | None = None  # the first checked message's other keys
+        self.not_numeric: set[str] = set()
+        self.fast_batches = self.exact_batches = 0
+
+    def add(self, blobs: list[bytes]) -> None:
+        """Check and decode one batch of raw messages."""
+        if blobs:
+            self.merge(self.decoder.decode(*join(blobs)))
+
+    def merge(self, decoded: tuple[Any, ...]) -> None:
+        """One batch's :meth:`BatchDecoder.decode` appended (the batches in the file's order)."""
+        if decoded[0] == "exact":
+            _, good, bad = decoded
+            self.exact_batches += 1
+            self.bad.update(bad)
+            if not good:
+                return
+            n, cols = len(good), self._dict_columns(good)
+            keys: Iterable[str] = good[0]
+        else:
+            _, n, cols, keys = decoded
+            self.fast_batches += 1
+        if self.first_unknown is None:
+            self.first_unknown = [k for k in keys if k not in self.props]
+        stored: dict[str, np.ndarray] = {}
+        for k, a in cols.items():
+            if k in self.props:
+                if self.kinds[k] in ("number", "integer"):
+                    self.present.add(k)
+                    if self.keep is None or k in self.keep:
+                        stored[k] = a
+            elif k in self.first_unknown and k not in self.not_numeric:
+                if a.dtype == object:  # a value that is not a finite number or null
+                    self.not_numeric.add(k)
+                    self.bufs.pop(k, None)
+                elif self.keep is None or k in self.keep:
+                    stored[k] = a
+        self._store(n, stored)
+
+    def _capacity(self, need: int, now: int = 0) -> int:
+        hint = int(self.rows_hint * 1.02) + BATCH if self.rows_hint else 2 * need
+        return max(need, hint, int(now * 1.25))
+
+    def _store(self, n: int, stored: dict[str, np.ndarray]) -> None:
+        """A batch's columns appended to the topic's (NaN where a batch lacks one): buffers
+        grown in a few large steps, not a list of arrays per batch joined at the end, whose
+        freed memory the allocator would keep (hundreds of MB for an hour at 1 kHz)."""
+        a0, a1 = self.n, self.n + n
+        for k in self.bufs.keys() | stored.keys():
+            buf, a = self.bufs.get(k), stored.get(k)
+            if buf is None:
+                whole = a0 == 0 and a is not None and a.dtype == np.int64
+                buf = np.empty(self._capacity(a1), dtype=np.int64 if whole else float)
+                if a0:
+                    buf[:a0] = math.nan
+            elif buf.shape[0] < a1:
+                new = np.empty(self._capacity(a1, buf.shape[0]), dtype=buf.dtype)
+                new[:a0] = buf[:a0]
+                buf = new
+            if buf.dtype == np.int64 and (a is None or a.dtype != np.int64):
+                buf = buf.astype(float)  # an integer column with a gap: NaN
+            buf[a0:a1] = math.nan if a is None else a
+            self.bufs[k] = buf
+        self.n = a1
 
     # -- the exact path ---------------------------------------------------------------------------
     def _dict_columns(self, good: list[dict[str, Any]]) -> dict[str, np.ndarray]:
@@ -329,8 +364,8 @@ def mcap_records(fh: Any, limit: int) -> Iterator[Any]:
     from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, Metadata, Schema
     from mcap.stream_reader import CRCValidationError, StreamReader
 
-    simple = {O.CHANNEL: Channel, O.SCHEMA: Schema, O.METADATA: Metadata,
-              O.ATTACHMENT: Attachment, O.FOOTER: Footer}
+    simple: dict[int, Any] = {O.CHANNEL: Channel, O.SCHEMA: Schema, O.METADATA: Metadata,
+                              O.ATTACHMENT: Attachment, O.FOOTER: Footer}
 
     def magic(b: bytes) -> None:  # mcap's read_magic on what a read gave
         if not b:
@@ -383,19 +418,61 @@ def mcap_records(fh: Any, limit: int) -> Iterator[Any]:
                 return
 
 
+#: Files smaller than this [bytes] are decoded in the reading process alone (by default).
+PARALLEL_BYTES = 64 << 20
+#: The helper processes' decoders (set in each by :func:`_pool_init`).
+_POOL_DECODERS: dict[str, BatchDecoder] = {}
+
+
+def _pool_init(schemas: Mapping[str, Mapping[str, Any]]) -> None:
+    _POOL_DECODERS.update({t: BatchDecoder(sch) for t, sch in schemas.items()})
+
+
+def _pool_decode(topic: str, joined: bytes, lens: np.ndarray) -> tuple[Any, ...]:
+    return _POOL_DECODERS[topic].decode(joined, lens)
+
+
+def default_workers(size: int) -> int:
+    """Helper processes for a file of ``size`` bytes: one per idle core this process may run on
+    (at most 4; the 1-minute load average says how many are busy), none for a file under
+    :data:`PARALLEL_BYTES`, on one core, on a busy machine (the helpers cost about a third more
+    CPU in all, and where the machine is shared out by process group they take no more of it),
+    or when another thread runs here (no fork then)."""
+    import threading
+
+    cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+             else os.cpu_count() or 1)
+    idle = cores - (os.getloadavg()[0] if hasattr(os, "getloadavg") else cores)
+    if size < PARALLEL_BYTES or cores < 2 or idle < 1.5 or threading.active_count() > 1:
+        return 0
+    return min(int(idle + 0.5), 4)
+
+
+def _pool(workers: int, schemas: Mapping[str, Mapping[str, Any]]) -> Any:
+    """A pool of ``workers`` forked helper processes that decode batches, or None (no helper
+    asked for, or no ``fork`` here)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if workers <= 0 or not schemas or "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                               initializer=_pool_init, initargs=(dict(schemas),))
+
+
 def read_columns(path: Any, schemas: Mapping[str, Mapping[str, Any]], *,
                  errors: tuple[type[BaseException], ...],
                  records: Collection[str] = (),
-                 keep: Mapping[str, Collection[str] | None] | None = None) -> ColumnScan:
-    """One linear pass over the rig log at ``path`` (mcap's ``StreamReader``, CRCs checked;
-    a killed, footer-less file up to its last complete chunk; the first of ``errors`` ends the
+                 keep: Mapping[str, Collection[str] | None] | None = None,
+                 workers: int | None = None) -> ColumnScan:
+    """One linear pass over the rig log at ``path`` (:func:`mcap_records`: CRCs checked; a
+    killed, footer-less file up to its last complete chunk; the first of ``errors`` ends the
     pass and is kept in ``error``): the messages of the topics of ``schemas`` (topic -> JSON
     schema) checked and decoded into columns (:class:`TopicColumns`), those of ``records``
     into checked dicts; ``keep[topic]`` limits a topic's columns. The file is bounded first
-    (:data:`~.rig_log_read.MAX_STREAM_LOG_BYTES`)."""
-    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
-    from mcap.stream_reader import breakup_chunk
-
+    (:data:`~.rig_log_read.MAX_STREAM_LOG_BYTES`). ``workers`` helper processes (default
+    :func:`default_workers`; 0: none) decode the batches while this one reads the file; the
+    batches are merged in the file's order, so the columns are the same either way."""
     size = check_size(path, streaming=True)
     s = ColumnScan()
     cols = {t: TopicColumns(sch, (keep or {}).get(t)) for t, sch in schemas.items()
@@ -403,6 +480,9 @@ def read_columns(path: Any, schemas: Mapping[str, Mapping[str, Any]], *,
     recs: dict[str, list[bytes]] = {t: [] for t in records if t in schemas}
     pending: dict[str, list[bytes]] = {t: [] for t in cols}
     wanted: dict[int, list[bytes]] = {}  # channel id -> its topic's pending (or records) list
+    n_workers = default_workers(size) if workers is None else workers
+    pool = _pool(n_workers, {t: schemas[t] for t in cols})
+    inflight: deque[tuple[str, Any]] = deque()  # (topic, future), in the file's order
 
     def channel(rec: Any) -> None:
         s.channels[rec.id] = rec
@@ -412,14 +492,51 @@ def read_columns(path: Any, schemas: Mapping[str, Mapping[str, Any]], *,
         else:
             wanted.pop(rec.id, None)
 
-    def flush(force: bool = False) -> None:
+    def flush(pos: int | None) -> None:
+        """Full batches decoded (every pending one at the end: ``pos`` None)."""
         for t, lst in pending.items():
-            if lst and (force or len(lst) >= BATCH):
+            if lst and (pos is None or len(lst) >= BATCH):
                 tc = cols[t]
-                tc.add(lst[:])
+                if pool is None:
+                    tc.add(lst)
+                else:  # one buffer to the helper, not a list of objects to pickle
+                    inflight.append((t, pool.submit(_pool_decode, t, *join(lst))))
                 lst.clear()
-                if not force:  # the rest of the file like what was read of it
-                    tc.rows_hint = int(tc.n * size / max(fh.tell(), 1))
+                if pos:  # the rest of the file like what was read of it
+                    tc.rows_hint = int((tc.n + BATCH * len(inflight)) * size / pos)
+        while inflight and (pos is None or len(inflight) > 4 * n_workers):
+            t, fut = inflight.popleft()
+            cols[t].merge(fut.result())
+
+    try:
+        _scan(path, size, s, wanted, channel, flush, errors)
+        flush(None)
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    for t, tc in cols.items():
+        s.columns[t] = tc.result()
+        s.counts[t] = tc.n
+        if tc.bad:
+            s.skipped[t] = dict(tc.bad)
+    for t, blobs in recs.items():
+        good, bad = check_messages(blobs, schemas[t])
+        s.records[t] = good
+        s.counts[t] = len(good)
+        if bad:
+            s.skipped[t] = dict(bad)
+    return s
+
+
+def _scan(path: Any, size: int, s: ColumnScan, wanted: Mapping[int, list[bytes]],
+          channel: Callable[[Any], None], flush: Callable[[int], None],
+          errors: tuple[type[BaseException], ...]) -> None:
+    """:func:`read_columns`' pass over the file: the records into ``s``, the messages of the
+    channels ``wanted`` onto their lists, ``channel(record)`` for a channel record,
+    ``flush(file position)`` after each record; the first of ``errors`` raised by the reading
+    is kept in ``s.error``."""
+    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
+    from mcap.stream_reader import breakup_chunk
 
     with open(path, "rb") as fh:
         records_of = mcap_records(fh, max(size, 1))
@@ -448,20 +565,8 @@ def read_columns(path: Any, schemas: Mapping[str, Mapping[str, Any]], *,
                     s.attachments[r.name] = bytes(r.data)
                 elif isinstance(r, Footer):
                     s.complete = True
-            flush()
-    flush(force=True)
-    for t, tc in cols.items():
-        s.columns[t] = tc.result()
-        s.counts[t] = tc.n
-        if tc.bad:
-            s.skipped[t] = dict(tc.bad)
-    for t, blobs in recs.items():
-        good, bad = check_messages(blobs, schemas[t])
-        s.records[t] = good
-        s.counts[t] = len(good)
-        if bad:
-            s.skipped[t] = dict(bad)
-    return s
+            flush(max(fh.tell(), 1))
 
 
-__all__ = ["BATCH", "ColumnScan", "TopicColumns", "mcap_records", "read_columns"]
+__all__ = ["BATCH", "PARALLEL_BYTES", "SEP", "BatchDecoder", "ColumnScan", "TopicColumns",
+           "default_workers", "join", "mcap_records", "read_columns"]
