@@ -24,8 +24,15 @@ import numpy as np
 
 from .. import about
 from ..errors import InputError
-from ..friction import FRICTION_LAWS, Mokha, mu_array
+from ..friction import Mokha
 from ..spec import BearingSpec
+from .cycles import (
+    MAX_FIT_SAMPLES,
+    cycle_index,
+    fit_selection,
+    per_cycle_friction,
+    prepare_parts,
+)
 from .model import (
     Layout,
     Model,
@@ -93,6 +100,8 @@ class FitResult:
     at_bound: list[str]
     prediction: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
     bootstrap: dict[str, Any] | None = None
+    #: the samples fitted (:func:`.cycles.fit_selection`: ``info`` and ``text``)
+    selection: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON ``calibration`` block of the calibrated bearing file."""
@@ -128,6 +137,7 @@ class FitResult:
             "per_cycle": self.per_cycle,
             "drift": self.drift,
             "bootstrap": self.bootstrap,
+            "selection": self.selection,
             "elapsed_s": round(self.elapsed_s, 3),
         })
 
@@ -148,6 +158,8 @@ class FitResult:
                              f"(95% CI {blo:.5g} .. {bhi:.5g}, bootstrap)")
         lines.append(f"  RMSE {self.rmse:.4g} N, error over peak {self.error_over_peak:.3%}, "
                      f"nfev {self.nfev}, {self.elapsed_s:.2f} s")
+        if self.selection.get("text"):
+            lines.append(f"  samples fitted: {self.selection['text']}")
         if self.bootstrap:
             b = self.bootstrap
             lines.append(f"  bootstrap: {b['n']} parametric replicates ({b['failed']} failed), "
@@ -273,6 +285,7 @@ def fit(
     bootstrap: int = 0,
     bootstrap_seed: int = 0,
     progress: bool = False,
+    max_samples: int = MAX_FIT_SAMPLES,
 ) -> FitResult:
     """Fit the ring friction laws of ``spec`` (geometry kept) to ``record``.
 
@@ -287,14 +300,21 @@ def fit(
     bootstrap refits (:func:`parametric_bootstrap`, seeded by ``bootstrap_seed``; ``progress``:
     a tqdm bar of them on stderr, where stderr is a terminal) as
     ``FitResult.bootstrap``: intervals that include the effect of the kinematic sensors' noise,
-    which the Jacobian's ``stderr`` does not see.
+    which the Jacobian's ``stderr`` does not see. ``max_samples``: a prepared record longer than
+    that is fitted on whole cycles (:func:`.cycles.fit_selection`; 0: every sample); the
+    per-cycle friction uses every cycle; ``FitResult.selection`` says what was kept.
     """
     from scipy.optimize import least_squares
     from scipy.stats import t as student_t
 
     _check_fit_options(law, v_min, smooth_s, max_nfev, ftol, xtol, bootstrap, bootstrap_seed)
     t0 = time.perf_counter()
-    rec = record.prepared(smooth_s, project, fuse)
+    selection = fit_selection(record, max_samples)
+    whole: Record | None = None
+    if selection.index is None:
+        rec = whole = record.prepared(smooth_s, project, fuse)
+    else:  # a long test: its cycles kept, each prepared with the test around it
+        rec = prepare_parts(record, selection.parts, smooth_s, project, fuse)
     active = _active_rings(spec, rec)
     if not active:
         raise InputError("the pad never covers any ring by 5 % of its area: nothing to fit")
@@ -367,8 +387,13 @@ def fit(
     calibrated = spec_with(spec, ring_params, law)
     cycles: list[dict[str, Any]] = []
     drift: dict[str, Any] = {}
-    if per_cycle:
-        cycles, drift = per_cycle_friction(rec, calibrated, law=law, v_min=v_min)
+    if per_cycle and whole is not None:
+        cycles, drift = per_cycle_friction(whole, calibrated, law=law, v_min=v_min)
+    elif per_cycle:  # every cycle of a long test, prepared as the kept ones were
+        fused = str(rec.meta.get("kinematics", "")).startswith("fused")
+        cycles, drift = per_cycle_friction(
+            record, calibrated, law=law, v_min=v_min, window=max_samples,
+            prepare=lambda parts: prepare_parts(record, parts, smooth_s, project, fused))
     res = FitResult(
         law=law, shared=shared, names=names, params=params, stderr=stderr, ci95=ci,
         correlation=corr, covariance=cov, cost=0.5 * float(r_N @ r_N), rmse=rmse,
@@ -379,14 +404,15 @@ def fit(
         start={n: float(v) for n, v in zip(names, x0, strict=True)},
         fixed={k2: float(v) for k2, v in layout.fixed.items()}, residual_autocorr=ac,
         at_bound=at_bound, prediction=prediction,
+        selection={**selection.info, "text": selection.text()},
     )
     res.elapsed_s = time.perf_counter() - t0
     if bootstrap > 0:
         opts = {"law": law, "shared": shared, "v_min": v_min, "smooth_s": smooth_s,
                 "project": project, "fuse": fuse, "max_nfev": max_nfev, "ftol": ftol,
                 "xtol": xtol}
-        res.bootstrap = parametric_bootstrap(record, res, rec, bootstrap, bootstrap_seed, opts,
-                                             progress=progress)
+        res.bootstrap = parametric_bootstrap(selection.take(record), res, rec, bootstrap,
+                                             bootstrap_seed, opts, progress=progress)
     res.spec = spec_with(spec, ring_params, law, meta={"calibration": res.to_dict()})
     return res
 
@@ -562,116 +588,6 @@ def _overall_verdict(ident: Mapping[str, Mapping[str, Any]]) -> str:
         hint = (" -- use a protocol whose sliding speeds span 1/alpha (e.g. slower cycles or "
                 "triangular cycles at several speeds), or fix alpha/mu_ratio (--law coulomb)")
     return "; ".join(parts) + hint
-
-
-# --------------------------------------------------------------------------------------------
-def cycle_index(record: Record, threshold: float = 0.05) -> np.ndarray:
-    """Cycle number per sample (1, 2, ...; 0 outside full cycles): the record's ``cycle`` when
-    known, else cycles between upward zero crossings of the main displacement component (with
-    hysteresis ``threshold`` x peak)."""
-    if record.cycle is not None and np.nanmax(record.cycle) >= 1:
-        return np.nan_to_num(record.cycle, nan=0.0).astype(int)
-    u = record.ux if np.ptp(record.ux) >= np.ptp(record.uy) else record.uy
-    thr = threshold * float(np.max(np.abs(u)))
-    state = 0
-    ups: list[int] = []
-    last_zero = 0
-    for i in range(1, u.size):
-        if (u[i - 1] <= 0.0 < u[i]) or (u[i - 1] >= 0.0 > u[i]):
-            last_zero = i
-        if u[i] > thr:
-            if state == -1:
-                ups.append(last_zero)
-            state = 1
-        elif u[i] < -thr:
-            state = -1
-    cyc = np.zeros(u.size, dtype=int)
-    bounds = [0] + ups + [u.size]
-    k = 0
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        seg = u[a:b]
-        if seg.size and seg.max() > thr and seg.min() < -thr:
-            k += 1
-            cyc[a:b] = k
-    return cyc
-
-
-def per_cycle_friction(record: Record, spec: BearingSpec, *, law: str = "mokha",
-                       v_min: float = 2e-3) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Friction per cycle: the scale of each ring's friction level (``mu_max`` per ring, with the
-    fitted velocity dependence kept) from linear least squares on the cycle's sliding samples,
-    and the energy-equivalent friction ``mu_eff = EDC / (4 N D)`` (EDC the dissipated energy
-    [J], D the half peak-to-peak displacement [m]). Returns the list and a drift summary (first
-    cycle against the mean of the later ones)."""
-    cyc = cycle_index(record)
-    speed = record.speed()
-    r = np.hypot(record.ux, record.uy)
-    a = ring_fractions(spec, r)
-    shape = np.zeros_like(a)
-    for i, ring in enumerate(spec.rings):
-        mu = mu_array(ring.friction, speed)
-        hi = ring.friction.mu_high
-        shape[i] = a[i] * (mu / hi if hi > 0 else 1.0)
-    N = sliding_normal_force(spec, record.W, r)
-    y = apparent_friction(record, spec, N)
-    out: list[dict[str, Any]] = []
-    for k in range(1, int(cyc.max()) + 1 if cyc.size else 1):
-        sel = cyc == k
-        if sel.sum() < 10:
-            continue
-        m = sel & (speed > v_min)
-        rings = [i for i in range(spec.n_rings) if np.mean(shape[i][m] > 0.05 * np.max(a[i]))
-                 > 0.02] if m.any() else []
-        entry: dict[str, Any] = {"cycle": k, "t_start": float(record.t[sel][0]),
-                                 "t_end": float(record.t[sel][-1])}
-        mus: list[float | None] = [None] * spec.n_rings
-        if rings and m.sum() > 2 * len(rings):
-            X = shape[rings][:, m].T
-            sol, *_ = np.linalg.lstsq(X, y[m], rcond=None)
-            for i, s in zip(rings, sol, strict=True):
-                mus[i] = float(s)
-        entry[FRICTION_LAWS[law].mu_key] = mus
-        du = np.diff(record.ux[sel])
-        dv = np.diff(record.uy[sel])
-        fx = 0.5 * (record.Fx[sel][1:] + record.Fx[sel][:-1])
-        fy = 0.5 * (record.Fy[sel][1:] + record.Fy[sel][:-1])
-        edc = float(np.sum(fx * du + fy * dv))
-        D = 0.5 * max(float(np.ptp(record.ux[sel])), float(np.ptp(record.uy[sel])))
-        Nm = float(np.mean(N[sel]))
-        entry["edc_J"] = edc
-        entry["amplitude_m"] = D
-        entry["mu_eff"] = edc / (4.0 * Nm * D) if D > 0 and Nm > 0 else None
-        out.append(entry)
-    drift: dict[str, Any] = {}
-    if len(out) >= 2:
-        key = FRICTION_LAWS[law].mu_key
-        first = out[0]
-        later = out[1:]
-        dr: dict[str, Any] = {}
-        texts = []
-        for i in range(spec.n_rings):
-            vals = [c[key][i] for c in later if c[key][i] is not None]
-            if first[key][i] is not None and vals:
-                mean_l = float(np.mean(vals))
-                rel = (first[key][i] - mean_l) / mean_l if mean_l else math.nan
-                dr[f"{key}[{i}]"] = {"first": first[key][i], "later_mean": mean_l,
-                                     "first_minus_later_rel": rel}
-                texts.append(f"ring {i + 1} {key} first {first[key][i]:.4f} vs later {mean_l:.4f} "
-                             f"({rel:+.1%})")
-        effs = [c["mu_eff"] for c in later if c["mu_eff"] is not None]
-        if first["mu_eff"] is not None and effs:
-            mean_e = float(np.mean(effs))
-            dr["mu_eff"] = {"first": first["mu_eff"], "later_mean": mean_e,
-                            "first_minus_later_rel": (first["mu_eff"] - mean_e) / mean_e}
-            texts.append(f"mu_eff first {first['mu_eff']:.4f} vs later {mean_e:.4f} "
-                         f"({(first['mu_eff'] - mean_e) / mean_e:+.1%})")
-        drift = dr
-        drift["text"] = "; ".join(texts)
-        big = [abs(v["first_minus_later_rel"]) for k2, v in dr.items()
-               if isinstance(v, dict) and math.isfinite(v["first_minus_later_rel"])]
-        drift["significant"] = bool(big and max(big) > 0.03)
-    return out, drift
-
 
 
 def calibrated_spec(result: FitResult) -> BearingSpec:

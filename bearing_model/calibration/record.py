@@ -48,6 +48,15 @@ class Record(Samples):
             i = int(np.nonzero(~(np.diff(self.t) > 0))[0][0])
             raise InputError("time does not increase", row=i + 2, field="t")
 
+    def take(self, index: np.ndarray) -> Record:
+        """The record at the samples ``index`` (ascending indices): the test of those samples
+        only (a long test's selection for the fit, :func:`.cycles.fit_selection`)."""
+        return Record(t=self.t[index], ux=self.ux[index], uy=self.uy[index],
+                      vx=self.vx[index], vy=self.vy[index], W=self.W[index],
+                      Fx=self.Fx[index], Fy=self.Fy[index], weight=self.weight,
+                      cycle=None if self.cycle is None else np.asarray(self.cycle)[index],
+                      meta=dict(self.meta))
+
     @property
     def bidirectional(self) -> bool:
         return bool(np.any(self.uy != 0.0) or np.any(self.vy != 0.0))
@@ -189,10 +198,12 @@ class CalibrationLog(RigLog):
         return Record.from_log(self, compensate, window_s)
 
 
-def read_calibration_log(path: Any, *, allow_truncated: bool = False, check_units: bool = True
-                         ) -> CalibrationLog:
-    """:func:`bearing_model.io.rig_log.read_rig_log` into a :class:`CalibrationLog`."""
-    return CalibrationLog.read(path, allow_truncated=allow_truncated, check_units=check_units)
+def read_calibration_log(path: Any, *, allow_truncated: bool = False, check_units: bool = True,
+                         topics: Any = None, fields: Any = None) -> CalibrationLog:
+    """:func:`bearing_model.io.rig_log.read_rig_log` into a :class:`CalibrationLog`
+    (``topics``, ``fields``: :meth:`~bearing_model.io.rig_log.RigLog.read`)."""
+    return CalibrationLog.read(path, allow_truncated=allow_truncated, check_units=check_units,
+                               topics=topics, fields=fields)
 
 
 __all__ = ["CalibrationLog", "Record", "read_calibration_log"]

@@ -24,7 +24,8 @@ from ..io import atomic_write
 from ..io.figures import WIDTH, label_axes, legend_below, pyplot, save_figure
 from ..io.rig_log import skipped_text
 from ..spec import BearingSpec
-from .fit import FitResult, per_cycle_friction
+from .cycles import MAX_FIT_SAMPLES, fit_selection, per_cycle_friction, prepare_parts
+from .fit import FitResult
 from .model import apparent_friction, param_label, predict, ring_fractions
 from .record import Record
 
@@ -53,15 +54,24 @@ def write_report(
     v_min: float = 2e-3,
     title: str | None = None,
     fuse: bool | None = None,
+    max_samples: int = MAX_FIT_SAMPLES,
 ) -> Path:
     """Write the figures and ``index.html`` for ``record`` predicted with ``spec`` (the calibrated
     bearing; its ``calibration`` block, or ``result``, supplies the statistics). Returns the path
-    of ``index.html``; the figures are :data:`FIGURES` beside it."""
+    of ``index.html``; the figures are :data:`FIGURES` beside it. A record longer than
+    ``max_samples`` is predicted and drawn on the cycles the fit uses
+    (:func:`.cycles.fit_selection`, the same rule); the per-cycle friction is every cycle's."""
     plt = pyplot()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    rec = record.prepared(smooth_s, fuse=fuse)
-    record = record.projected()
+    selection = fit_selection(record, max_samples)
+    whole = record.prepared(smooth_s, fuse=fuse) if selection.index is None else None
+    rec = whole if whole is not None else prepare_parts(record, selection.parts, smooth_s,
+                                                        fuse=fuse)
+    full = record
+    record = selection.take(record).projected()
+    raw = None if log is None else (log.ux, log.Fx) if selection.index is None else (
+        log.ux[selection.index], log.Fx[selection.index])
     pred = predict(spec, rec)
     law = "coulomb" if all(r.friction.law == "coulomb" for r in spec.rings) else "mokha"
     cal = dict(spec.meta.get("calibration") or {})
@@ -69,8 +79,14 @@ def write_report(
         cal = result.to_dict()
     cycles = cal.get("per_cycle")
     drift = cal.get("drift")
-    if cycles is None:
-        cycles, drift = per_cycle_friction(rec, spec, law=law, v_min=v_min)
+    if cycles is None and whole is not None:
+        cycles, drift = per_cycle_friction(whole, spec, law=law, v_min=v_min)
+    elif cycles is None:  # every cycle of a long test, prepared as the drawn ones
+        fused = str(rec.meta.get("kinematics", "")).startswith("fused")
+        cycles, drift = per_cycle_friction(
+            full, spec, law=law, v_min=v_min, window=max_samples,
+            prepare=lambda parts: prepare_parts(full, parts, smooth_s, fuse=fused))
+    del whole
     res_x = pred["Fx"] - rec.Fx
     peak = float(np.max(np.abs(rec.Fx))) or 1.0
     rmse = float(np.sqrt(np.mean(res_x**2 + (pred["Fy"] - rec.Fy) ** 2
@@ -82,8 +98,8 @@ def write_report(
     ax.plot(record.ux * 1e3, record.Fx / 1e3, color="0.55", lw=0.8,
             label="measured bearing force (rig effects removed)")
     ax.plot(rec.ux * 1e3, pred["Fx"] / 1e3, color="C3", lw=1.1, label="predicted (calibrated)")
-    if log is not None and not np.array_equal(log.Fx, record.Fx):
-        ax.plot(log.ux * 1e3, log.Fx / 1e3, color="C0", lw=0.5, alpha=0.35,
+    if raw is not None and not np.array_equal(raw[1], record.Fx):
+        ax.plot(raw[0] * 1e3, raw[1] / 1e3, color="C0", lw=0.5, alpha=0.35,
                 label="measured raw (with platen inertia and rig friction)")
     label_axes(ax, "displacement $u_x$ [mm]", "horizontal force $F_x$ [kN]",
             "Force-displacement loops: measured and predicted")
@@ -126,13 +142,16 @@ def write_report(
     # 3. residuals
     fig, ax = plt.subplots(figsize=(WIDTH, 4.0))
     ax2 = ax.twinx()
-    ax2.plot(rec.t, rec.ux * 1e3, lw=0.8, color="0.65", label="displacement $u_x$ (right axis)")
+    tg = _gapped(rec.t)  # the cycles of a selection are drawn apart
+    ax2.plot(tg, _gapped(rec.t, rec.ux * 1e3), lw=0.8, color="0.65",
+             label="displacement $u_x$ (right axis)")
     ax2.set_ylabel("displacement $u_x$ [mm]", color="0.4")
     ax.set_zorder(ax2.get_zorder() + 1)
     ax.patch.set_visible(False)  # the residuals are drawn over the displacement
-    ax.plot(rec.t, res_x / 1e3, lw=0.5, color="C3", label="residual x: predicted - measured")
+    ax.plot(tg, _gapped(rec.t, res_x / 1e3), lw=0.5, color="C3",
+            label="residual x: predicted - measured")
     if rec.bidirectional:
-        ax.plot(rec.t, (pred["Fy"] - rec.Fy) / 1e3, lw=0.5, color="C2",
+        ax.plot(tg, _gapped(rec.t, (pred["Fy"] - rec.Fy) / 1e3), lw=0.5, color="C2",
                 label="residual y: predicted - measured")
     label_axes(ax, "time [s]", "force residual [kN]",
             f"Force residuals against time (RMSE {rmse / 1e3:.3g} kN = {rmse / peak:.2%} "
@@ -155,7 +174,8 @@ def write_report(
                         label=f"{key}, {_ring(i)}: fitted to each cycle")
         effs = [np.nan if c.get("mu_eff") is None else c["mu_eff"] for c in cycles]
         ax.plot(ks, effs, "s--", color="k", label="mu_eff = EDC / (4 N D), whole bearing")
-        ax.set_xticks(ks)
+        if len(ks) <= 30:
+            ax.set_xticks(ks)
     else:
         ax.text(0.5, 0.5, "no complete cycle found", ha="center", transform=ax.transAxes)
     label_axes(ax, "cycle", "friction coefficient [-]",
@@ -163,7 +183,8 @@ def write_report(
     legend_below(ax, ncol=2)
     files["per_cycle"] = _save(fig, out, "per_cycle.png")
 
-    page = _html(spec, cal, files, rmse, peak, cycles, drift, record, log, title)
+    page = _html(spec, cal, files, rmse, peak, cycles, drift, record, log, title,
+                 selection.text())
     index = out / "index.html"
     with atomic_write(index) as fh:
         fh.write(page)
@@ -171,6 +192,14 @@ def write_report(
         json.dump(spec.to_dict(), fh, indent=2, allow_nan=False)
         fh.write("\n")
     return index
+
+
+def _gapped(t: np.ndarray, y: np.ndarray | None = None, gap_s: float = 1.0) -> np.ndarray:
+    """``y`` (``t`` itself when None) with a NaN after each sample followed by a gap in ``t``
+    longer than ``gap_s`` [s]: a line drawn through it breaks there."""
+    v = t if y is None else y
+    cut = np.flatnonzero(np.diff(t) > gap_s) + 1
+    return np.insert(np.asarray(v, dtype=float), cut, np.nan) if cut.size else v
 
 
 def _save(fig: Any, out: Path, name: str) -> str:
@@ -197,7 +226,7 @@ def _fmt(v: Any, spec: str = ".5g") -> str:
 
 def _html(spec: BearingSpec, cal: dict[str, Any], files: dict[str, str], rmse: float,
           peak: float, cycles: list[dict[str, Any]] | None, drift: dict[str, Any] | None,
-          record: Record, log: Any, title: str | None) -> str:
+          record: Record, log: Any, title: str | None, kept: str = "") -> str:
     e = html.escape
     name = spec.meta.get("name", "bearing")
     rows = []
@@ -257,6 +286,9 @@ def _html(spec: BearingSpec, cal: dict[str, Any], files: dict[str, str], rmse: f
     verdict = cal.get("verdict", "(no fit statistics: bearing used as given)")
     drift_txt = (drift or {}).get("text", "")
     t = title or f"Calibration report: {name}"
+    n_log = log.n if log is not None else record.n
+    span = (f"{log.t[-1] - log.t[0]:.2f} s" if log is not None and log.n
+            else f"{record.t[-1] - record.t[0]:.2f} s")
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{e(t)}</title>
 <style>
@@ -268,8 +300,9 @@ figure {{display: inline-block; margin: 4px; width: 48%}} img {{width: 100%}}
 </style></head><body>
 <h1>{e(t)}</h1>
 <p>Log: {e(str(record.meta.get('log', (cal.get('source') or {}).get('log', '-'))))}
- &middot; {record.n} samples, {record.t[-1] - record.t[0]:.2f} s
+ &middot; {n_log} measurements, {span}
  &middot; law {e(str(cal.get('law', '-')))} ({e(str(cal.get('mode', '-')))})</p>
+<p><b>Samples predicted and drawn:</b> {e(kept)} (the per-cycle friction: every cycle)</p>
 {skipped_html}
 <p class="verdict"><b>Identifiability:</b> {e(verdict)}</p>
 <p><b>Fit:</b> RMSE {rmse / 1e3:.4g} kN, error over peak {rmse / peak:.3%}

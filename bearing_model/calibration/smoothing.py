@@ -1,11 +1,17 @@
 """Savitzky-Golay smoothing and differentiation of sampled signals that may have gaps (missing
 ``seq``): the filters run on a uniform grid (gaps interpolated) and are sampled back at the
 original times. Used by the rig compensation, the record preparation and the bootstrap.
-Units: ``t`` and windows in s; the derivative is per second."""
+Gaps longer than :data:`MAX_GAP_S` (a long test's selection of cycles) are not bridged: each
+run between them is filtered on its own. Units: ``t`` and windows in s; the derivative is per
+second."""
 
 from __future__ import annotations
 
 import numpy as np
+
+#: Longest gap [s] the filters interpolate across (frame loss: milliseconds); longer ones split
+#: the record into runs filtered separately.
+MAX_GAP_S = 1.0
 
 
 def uniform_grid(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -24,6 +30,14 @@ def smooth(t: np.ndarray, x: np.ndarray, window_s: float, deriv: int = 0) -> np.
     derivative."""
     from scipy.signal import savgol_filter
 
+    if t.size > 1:
+        cuts = np.flatnonzero(np.diff(t) > MAX_GAP_S) + 1
+        if cuts.size:
+            bounds = [0, *cuts.tolist(), t.size]
+            return np.concatenate([smooth(t[a:b], x[a:b], window_s, deriv)
+                                   for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
+    if t.size < 2:
+        return np.zeros_like(x) if deriv else x.copy()
     if t.size < 5:
         return np.gradient(x, t) if deriv else x.copy()
     tu, xu, dt = uniform_grid(t, x)
@@ -42,4 +56,4 @@ def smooth_derivative(t: np.ndarray, x: np.ndarray, window_s: float) -> np.ndarr
     return smooth(t, x, window_s, deriv=1)
 
 
-__all__ = ["smooth", "smooth_derivative", "uniform_grid"]
+__all__ = ["MAX_GAP_S", "smooth", "smooth_derivative", "uniform_grid"]

@@ -5,7 +5,7 @@ a one-page HTML summary.
 
     vfs calibrate LOG.mcap --bearing FILE_OR_PRESET --out calibrated.json [--report DIR]
                   [--shared | --per-ring] [--law LAW] [--no-compensation]
-                  [--allow-truncated] [--smooth S] [--v-min V] [--weight N]
+                  [--allow-truncated] [--smooth S] [--v-min V] [--weight N] [--fit-samples N]
     vfs report LOG.mcap [--calibration FILE] --out DIR [--bearing FILE_OR_PRESET]
 
 The calibrated file is a bearing description (``BearingSpec.to_dict()``) with the fitted friction
@@ -55,6 +55,13 @@ def _add_log_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weight", type=float, default=None, metavar="N",
                    help="nominal vertical load [N] for k_init (default: the log's bearing "
                    "weight_N, else the median measured W)")
+    from ..calibration.cycles import MAX_FIT_SAMPLES
+
+    p.add_argument("--fit-samples", type=int, default=MAX_FIT_SAMPLES, metavar="N",
+                   help="a log of more samples is fitted on whole cycles, every sample of each, "
+                   "chosen to represent every kind of cycle, spread over the test, about N "
+                   f"samples in all (default {MAX_FIT_SAMPLES}; 0: every sample; "
+                   "docs/calibration.md, 'Long logs')")
     add_accept_unusual(p)
 
 
@@ -123,6 +130,7 @@ def _check(args: argparse.Namespace) -> None:
     """The options shared by calibrate and report, before anything is read."""
     options(args, {"smooth": {"ge": 0, "le": 10}, "v_min": {"gt": 0, "le": 10},
                    "weight": {"gt": 0, "le": MAX_LOAD},
+                   "fit_samples": {"integer": True, "ge": 0, "le": 10**9},
                    "bootstrap": {"integer": True, "ge": 0, "le": 10_000},
                    "seed": {"integer": True, "ge": 0, "lt": 2**63}})
     plausible_options(args, {"weight": LOAD, "v_min": SPEED_THRESHOLD})
@@ -136,7 +144,16 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
 def _load(args: argparse.Namespace) -> tuple[Any, Any]:
     """The log (and the empty run) read, with a line each naming the version that wrote it
     (held back until the command has succeeded), and the log's :class:`Record`."""
-    from ..calibration import read_calibration_log as read_rig_log
+    from ..calibration import read_calibration_log
+    from ..io.rig_log import EVENT_TOPIC, MEASUREMENT_TOPIC, SETPOINT_TOPIC
+
+    def read_rig_log(path: str, allow_truncated: bool) -> Any:
+        """The log streamed: the measurements, the setpoints (cycle numbers) and the events,
+        and of the measurements' other fields the temperature (--law ptv); not the twin's
+        predictions (docs/calibration.md, 'Long logs')."""
+        return read_calibration_log(path, allow_truncated=allow_truncated,
+                                    topics=(MEASUREMENT_TOPIC, SETPOINT_TOPIC, EVENT_TOPIC),
+                                    fields=("temperature",))
 
     log = read_rig_log(args.log, allow_truncated=args.allow_truncated)
     log.check_sliding()
@@ -232,7 +249,7 @@ def _calibrate_run(args: argparse.Namespace) -> int:
     else:
         res = cal.fit(rec, start, law=args.law, shared=args.shared, v_min=args.v_min,
                       smooth_s=args.smooth, fuse=_fuse(args), bootstrap=args.bootstrap,
-                      bootstrap_seed=args.seed, progress=True)
+                      bootstrap_seed=args.seed, progress=True, max_samples=args.fit_samples)
     block = _calibration_block(res, args, log, rec)
     d = res.spec.to_dict()
     d["calibration"] = block
@@ -254,7 +271,7 @@ def _calibrate_run(args: argparse.Namespace) -> int:
 
         index = write_report(rec, res.spec.replace(meta={**res.spec.meta, "calibration": block}),
                              args.report, log=log, result=res, smooth_s=args.smooth,
-                             fuse=_fuse(args))
+                             fuse=_fuse(args), max_samples=args.fit_samples)
         _wrote_report(index, args.quiet)
     if not res.success:
         print("warning: the optimiser did not converge", file=sys.stderr)
@@ -279,11 +296,12 @@ def _report_run(args: argparse.Namespace) -> int:
         spec = load_bearing(args.calibration)
     else:
         start = _start_spec(args, log)
-        result = cal.fit(rec, start, v_min=args.v_min, smooth_s=args.smooth, fuse=_fuse(args))
+        result = cal.fit(rec, start, v_min=args.v_min, smooth_s=args.smooth, fuse=_fuse(args),
+                         max_samples=args.fit_samples)
         block = _calibration_block(result, args, log, rec)
         spec = result.spec.replace(meta={**result.spec.meta, "calibration": block})
     index = write_report(rec, spec, args.out, log=log, result=result, smooth_s=args.smooth,
-                         fuse=_fuse(args))
+                         fuse=_fuse(args), max_samples=args.fit_samples)
     _wrote_report(index, args.quiet)
     _say_skipped(args, log)
     return 0
