@@ -21,8 +21,8 @@ MN/m a skipped micrometre is tens of kN) and a cut cycle starts the element in a
 never had. Each cycle starts where the protocol's (or the zero crossing's) cycle starts: the
 same phase, so the element's state at a cycle boundary is the same whether or not the cycles
 in between were kept. Why not rests: at rest the stuck force is ``k_init`` times the sensor's
-micrometre of noise (kilonewtons) and carries no friction; in the 1-hour benchmark's log (2 s
-rests between segments) they made a fit of every sample 1.5 % off in ``mu_ratio``. The
+micrometre of noise (kilonewtons) and carries no friction; in the 10-minute benchmark log (2 s
+rests between segments) they made a fit of every sample 10 % off in ``mu_ratio``. The
 per-cycle friction and the drift use every cycle, at full rate.
 
 Units: SI (m, m/s, N, s).
@@ -42,9 +42,10 @@ from ..spec import BearingSpec
 from .model import apparent_friction, ring_fractions, sliding_normal_force
 from .record import Record
 
-#: Samples above which the fit uses whole cycles (:func:`fit_selection`): 100 s at 1 kHz, about
-#: seven times a 3-cycle EUCENTRE test.
-MAX_FIT_SAMPLES = 100_000
+#: Samples above which the fit uses whole cycles (:func:`fit_selection`): 200 s at 1 kHz, about
+#: thirteen 3-cycle EUCENTRE tests (at 100,000 the 10-minute benchmark logs' errors were those
+#: of a 3-cycle log; at 200,000-250,000 about half: docs/calibration.md, "Long logs").
+MAX_FIT_SAMPLES = 200_000
 #: Cycles kept at least (when the test has as many).
 MIN_CYCLES = 3
 #: Width of a bin of amplitude and of peak speed that makes a kind of cycle [relative].

@@ -139,6 +139,10 @@ def _history(params: Params, state: State, ux: np.ndarray, vx: np.ndarray, W: np
     return {k: np.asarray(v) for k, v in res.items()}, st
 
 
+def _spec(b: BearingSpec | Mapping[str, Any] | str) -> BearingSpec:
+    return b if isinstance(b, BearingSpec) else load_bearing(b)
+
+
 def _quantise(x: np.ndarray, step: float) -> np.ndarray:
     return np.round(x / step) * step
 
@@ -218,8 +222,8 @@ def write_long_log(
     recorder does (no summary, no footer). Returns ``n`` (ticks), ``duration_s``, ``cycles``,
     ``bytes`` and ``elapsed_s``."""
     t0 = time.perf_counter()
-    spec = load_bearing(dict(SPECIMEN) if specimen is None else specimen)
-    model = load_bearing(bearing)
+    spec = _spec(dict(SPECIMEN) if specimen is None else specimen)
+    model = _spec(bearing)
     nb = block_protocol(block, rate)["t"].size
     n_blocks = max(1, math.ceil(duration_s * rate / nb - 1e-9))
     proto = _description(block, n_blocks, weight, name)

@@ -167,14 +167,17 @@ def write_report(
     key = FRICTION_LAWS[law].mu_key
     if cycles:
         ks = [c["cycle"] for c in cycles]
+        few = len(ks) <= 30  # else a long test's hundreds: small dots, no joining lines
         for i in range(spec.n_rings):
             vals = [c.get(key, [None] * spec.n_rings)[i] for c in cycles]
             if any(v is not None for v in vals):
-                ax.plot(ks, [np.nan if v is None else v for v in vals], "o-", color=f"C{i}",
+                ax.plot(ks, [np.nan if v is None else v for v in vals], "o-" if few else ".",
+                        ms=None if few else 3, color=f"C{i}",
                         label=f"{key}, {_ring(i)}: fitted to each cycle")
         effs = [np.nan if c.get("mu_eff") is None else c["mu_eff"] for c in cycles]
-        ax.plot(ks, effs, "s--", color="k", label="mu_eff = EDC / (4 N D), whole bearing")
-        if len(ks) <= 30:
+        ax.plot(ks, effs, "s--" if few else "s", ms=None if few else 2, color="k",
+                label="mu_eff = EDC / (4 N D), whole bearing")
+        if few:
             ax.set_xticks(ks)
     else:
         ax.text(0.5, 0.5, "no complete cycle found", ha="center", transform=ax.transAxes)

@@ -599,9 +599,10 @@ class RigLog(Samples):
         p = Path(path)
         if not p.is_file():
             raise InputError(f"log file not found: {p}")
-        want = {MEASUREMENT_TOPIC, *(SCHEMAS if topics is None else topics)}
-        keep = None if fields is None else {*MEASUREMENT_FIELDS, "t_rig", *fields}
-        s = read_columns(p, {t: SCHEMAS[t][1] for t in want}, records=(EVENT_TOPIC,),
+        wanted = {MEASUREMENT_TOPIC, *(SCHEMAS if topics is None else topics)}
+        keep: set[str] | None = None if fields is None else {*MEASUREMENT_FIELDS, "t_rig",
+                                                             *fields}
+        s = read_columns(p, {t: SCHEMAS[t][1] for t in wanted}, records=(EVENT_TOPIC,),
                          errors=(McapError, EOFError, ValueError, OSError, struct.error),
                          keep={MEASUREMENT_TOPIC: keep, SETPOINT_TOPIC: ("seq", "cycle"),
                                HYBRID_TOPIC: ()})  # a hybrid test's steps: checked, counted

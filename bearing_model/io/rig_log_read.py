@@ -327,14 +327,21 @@ def skipped_text(skipped: Mapping[str, Mapping[str, int]]) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-def on_seq(src_seq: list[Any], values: list[Any], seq: np.ndarray) -> np.ndarray:
-    """``values`` (keyed by ``src_seq``) at each of ``seq``; NaN where there is none."""
+def on_seq(src_seq: Any, values: Any, seq: np.ndarray) -> np.ndarray:
+    """``values`` (keyed by ``src_seq``) at each of ``seq``; NaN where there is none. Keys that
+    are ``seq`` itself (a setpoint per measurement, the common case) or already strictly
+    increasing are not sorted again (an hour at 1 kHz: hundreds of MB of index arrays)."""
     s = np.asarray(src_seq, dtype=np.int64)
     if s.size == 0:
         return np.full(seq.size, np.nan)
-    o = np.argsort(s)
-    idx = np.clip(np.searchsorted(s[o], seq), 0, s.size - 1)
-    return np.where(s[o][idx] == seq, np.asarray(values, dtype=float)[o][idx], np.nan)
+    v = np.asarray(values, dtype=float)
+    if s.shape == seq.shape and np.array_equal(s, seq):
+        return v.copy() if v is values else v
+    if s.size > 1 and not np.all(s[1:] > s[:-1]):
+        o = np.argsort(s)
+        s, v = s[o], v[o]
+    idx = np.clip(np.searchsorted(s, seq), 0, s.size - 1)
+    return np.where(s[idx] == seq, v[idx], np.nan)
 
 
 def fnum(md: Mapping[str, str], key: str) -> float | None:

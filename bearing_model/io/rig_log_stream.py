@@ -1,6 +1,6 @@
 """Streaming, column-wise reading of a rig log (issue 31: logs of hours): one linear pass over
 the file that keeps, of the topics asked for, only numpy columns; no message is kept as a dict
-beyond the batch (about 8,000 messages of one topic) it is decoded in. Topic-free like
+beyond the batch (:data:`BATCH` messages of one topic) it is decoded in. Topic-free like
 :mod:`bearing_model.io.rig_log_read`: :mod:`bearing_model.io.rig_log` passes the topics and
 their schemas, and builds its ``RigLog`` from the columns.
 
@@ -9,12 +9,14 @@ Every message of a topic read is checked against its schema with the rules of
 exactly as :func:`~bearing_model.io.rig_log_read.check_messages` does. A batch is decoded one of
 two ways, with the same outcome:
 
-- the fast path, for a batch of messages as the rig-log writer writes them: the batch's
-  messages joined into one text and each decoded by the JSON scanner at its own offset (it must
-  end exactly where the message does: one JSON object, nothing around it), all with the first
-  message's keys and scalar values, checked column by column (a ``number`` a finite float or int
-  within ``MAX_MAGNITUDE`` or ``null``, an ``integer`` an int within ``MAX_INTEGER``, a
-  ``string`` one of its ``enum``); ASCII only, no message over ``MAX_MESSAGE_BYTES``;
+- the fast path, for a batch of messages as the rig-log writer writes them: the batch joined
+  into one JSON array (:data:`SEP` between the messages) and decoded at once by
+  :func:`~bearing_model.io.rig_log_read.load_json`'s decoder; every message one flat object
+  (opening with ``{``, closing with ``}``, scalar values only: then each object is exactly its
+  message, ``BatchDecoder._fast`` says why) with the first message's keys, checked column by
+  column (a ``number`` a finite float or int within ``MAX_MAGNITUDE`` or ``null``, an
+  ``integer`` an int within ``MAX_INTEGER``, a ``string`` one of its ``enum``); ASCII only, no
+  message over ``MAX_MESSAGE_BYTES``;
 - anything else (a bad message, another key set, a nested value, a whole float in an integer
   field, non-ASCII text): the whole batch through ``check_messages`` itself.
 
@@ -437,9 +439,13 @@ def default_workers(size: int) -> int:
     (at most 4; the 1-minute load average says how many are busy), none for a file under
     :data:`PARALLEL_BYTES`, on one core, on a busy machine (the helpers cost about a third more
     CPU in all, and where the machine is shared out by process group they take no more of it),
-    or when another thread runs here (no fork then)."""
+    or when another thread runs here (no fork then). The environment variable
+    ``VFS_READ_WORKERS`` (a number; 0: none) overrides it for a file over the size."""
     import threading
 
+    forced = os.environ.get("VFS_READ_WORKERS", "").strip()
+    if forced.isdigit() and size >= PARALLEL_BYTES and threading.active_count() == 1:
+        return min(int(forced), 8)
     cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
              else os.cpu_count() or 1)
     idle = cores - (os.getloadavg()[0] if hasattr(os, "getloadavg") else cores)
