@@ -183,12 +183,20 @@ def test_helper_processes_give_the_same_arrays(case, made, monkeypatch):
 
 
 def test_default_workers_only_for_a_big_file_on_an_idle_machine(monkeypatch):
-    assert S.default_workers(S.PARALLEL_BYTES - 1) == 0
-    monkeypatch.setattr(S.os, "getloadavg", lambda: (50.0, 50.0, 50.0))
-    assert S.default_workers(S.PARALLEL_BYTES * 10) == 0
-    monkeypatch.setattr(S.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    import threading
+
+    big = S.PARALLEL_BYTES * 10
+    monkeypatch.delenv("VFS_READ_WORKERS", raising=False)
+    monkeypatch.setattr(threading, "active_count", lambda: 1)  # pytest-xdist runs threads
     monkeypatch.setattr(S.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    assert S.default_workers(S.PARALLEL_BYTES * 10) == 2
+    monkeypatch.setattr(S.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert S.default_workers(S.PARALLEL_BYTES - 1) == 0 and S.default_workers(big) == 2
+    monkeypatch.setattr(S.os, "getloadavg", lambda: (50.0, 50.0, 50.0))
+    assert S.default_workers(big) == 0  # a busy machine
+    monkeypatch.setenv("VFS_READ_WORKERS", "3")
+    assert S.default_workers(big) == 3 and S.default_workers(S.PARALLEL_BYTES - 1) == 0
+    monkeypatch.setattr(threading, "active_count", lambda: 2)
+    assert S.default_workers(big) == 0  # no fork beside another thread
 
 
 def test_only_the_topics_and_fields_asked_for(made):
