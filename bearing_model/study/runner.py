@@ -145,7 +145,8 @@ def raw_records(
             yield gm.name, "synthetic (seeded)", "x", float(gm.dt), np.asarray(gm.ag_x, float)
 
 
-def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> tuple[float, np.ndarray]:
+def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any],
+                   reference: bool = False) -> tuple[float, np.ndarray]:
     """Spectrum-compatible version of ``ag`` [m/s^2] for the ASCE 7 target of ``mt`` (SMS, SM1
     [g], TL [s], 5 % Sa) over ``mt["period_range"]``; returns ``(dt, ag_matched)``.
 
@@ -153,6 +154,10 @@ def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> tuple[float
     (REQPY, Montejo & Suarez 2013; PyPI ``reqpy-M``, the ``study`` extra) with its piecewise
     baseline correction to zero final velocity and displacement; it keeps the record's
     non-stationary time-frequency character ("spectral matching" of ASCE 7-16 Sec. 17.3.2).
+    It runs REQPY's algorithm through :func:`bearing_model.analysis.wavelet_match.match_record`
+    (4-11x less CPU per record, equal to REQPY's own function to ~2e-6); ``reference=True``
+    calls REQPY's ``generate_single_component_compatible_record`` itself (the benchmark and the
+    tests).
     ``method`` ``"fourier"``: the Fourier amplitudes are multiplied ``iterations`` times by
     target/record Sa interpolated in log-frequency (ratio held constant outside the range), the
     phase kept; only meant for broadband synthetic noise: on real records it injects
@@ -169,10 +174,16 @@ def match_spectrum(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> tuple[float
                              "(pip install 'vfs-twin[study]')", field="match_to.method") from exc
         T = np.geomspace(0.01, 10.0, 300)
         target = design_spectrum_asce7(T, mt["SMS"], mt["SM1"], mt["TL"])
-        res = reqpy_M.generate_single_component_compatible_record(
-            np.asarray(ag, float) / G, 1.0 / dt, T, target, T1PSA=mt["period_range"][0],
-            T2PSA=mt["period_range"][1], nit=mt["iterations"], baseline_method="piecewise",
-            BL_target_disp=0.0)
+        t1, t2 = mt["period_range"]
+        if reference:
+            res = reqpy_M.generate_single_component_compatible_record(
+                np.asarray(ag, float) / G, 1.0 / dt, T, target, T1PSA=t1, T2PSA=t2,
+                nit=mt["iterations"], baseline_method="piecewise", BL_target_disp=0.0)
+        else:
+            from ..analysis.wavelet_match import match_record
+
+            res = match_record(np.asarray(ag, float) / G, 1.0 / dt, T, target, t1, t2,
+                               nit=mt["iterations"], baseline="piecewise", target_disp=0.0)
         return float(res["dt"]), np.ascontiguousarray(res["sc"], dtype=float) * G
     from ..analysis.spectra import response_spectrum
 
@@ -203,6 +214,8 @@ def _match_key(dt: float, ag: np.ndarray, mt: dict[str, Any]) -> str:
         ver = version("reqpy-M") if mt.get("method") == "reqpy" else ""
     except PackageNotFoundError:
         ver = ""
+    if ver:  # matched by analysis.wavelet_match (REQPY's algorithm, our spectra and CWT)
+        ver += "+wavelet_match-1"
     h = hashlib.sha256(np.ascontiguousarray(ag, dtype="<f8").tobytes())
     h.update(json.dumps([dt, mt, ver], sort_keys=True).encode())
     return h.hexdigest()[:32]
@@ -321,7 +334,7 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
 
     from ..analysis import run_analysis
     from ..analysis.groundmotion import GroundMotion
-    from ..design import design_fps, scf, shape_factor, simplified_method
+    from ..design import design_fps, scf, shape_factor
 
     t_chunk = time.perf_counter()
     st = study["structure"]
@@ -333,6 +346,7 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
     rows = []
     batch: list[tuple[dict[str, Any], Any, float]] = []  # (row, design, SCF) for engine batch
     elements: list[tuple[dict[str, Any], Any, float, Any]] = []  # (.., spec): engine element
+    checks: list[tuple[dict[str, Any], Any]] = []  # (row, design): the simplified check
     for i in range(chunk.start, chunk.stop):
         rule, alpha, T = grid[i]
         row = _empty_row()
@@ -351,13 +365,8 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
             c = scf(ssd, alpha, rule)
             row.update(zeta_pct=d.zeta_pct, eta=d.eta, Sd5=d.Sd5, design_displacement=d.Delta_d,
                        mu=d.mu, R=d.R, SS_d=ssd, SCF=c, design_displacement_scf=d.Delta_d * c)
-            if study["verify_simplified"]:  # a check only: its failure leaves NaN
-                try:
-                    s = simplified_method(d.bearing(), spectrum, rule, "off",
-                                          d_start=0.8 * d.Delta_d)
-                    row.update(D_simplified=s["D"], T_eff_simplified=s["T_eff"])
-                except VFSError:
-                    pass
+            if study["verify_simplified"]:  # after the loop, the chunk's designs together
+                checks.append((row, d))
             row["design_wall_s"] = time.perf_counter() - t0
             if study["engine"] == "batch":
                 batch.append((row, d, c))
@@ -398,6 +407,8 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
             if row["design_wall_s"] is None:
                 row["design_wall_s"] = time.perf_counter() - t0
         rows.append(row)
+    if checks:
+        _simplified_checks(checks, spectrum)
     if elements:
         from .batch import element_batch
 
@@ -426,6 +437,26 @@ def run_chunk(study: dict[str, Any], rec: GroundMotionRecord, spectrum: Any,
         for name, _ in COLUMNS:
             cols[name].append(row[name])
     return cols
+
+
+def _simplified_checks(checks: list[tuple[dict[str, Any], Any]], spectrum: Any) -> None:
+    """The simplified method (``scf_mode`` off, from 0.8 Delta_d) on the designs of a chunk,
+    per reduction rule in one :func:`~bearing_model.design.simplified_method_batch` call: the
+    rows get ``D_simplified`` and ``T_eff_simplified`` (a check only: its failure leaves NaN) and
+    their share of its time in ``design_wall_s``."""
+    from ..design import simplified_method_batch
+
+    t0 = time.perf_counter()
+    for rule in sorted({row["rule"] for row, _ in checks}):
+        mine = [(row, d) for row, d in checks if row["rule"] == rule]
+        s = simplified_method_batch([d.bearing() for _, d in mine], spectrum, rule, "off",
+                                    d_start=[0.8 * d.Delta_d for _, d in mine])
+        for k, (row, _) in enumerate(mine):
+            if not s["error"][k]:
+                row.update(D_simplified=float(s["D"][k]), T_eff_simplified=float(s["T_eff"][k]))
+    share = (time.perf_counter() - t0) / len(checks)
+    for row, _ in checks:
+        row["design_wall_s"] += share
 
 
 # ------------------------------------------------------------------------------- table I/O
