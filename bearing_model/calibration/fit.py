@@ -24,7 +24,7 @@ import numpy as np
 
 from .. import about
 from ..errors import InputError
-from ..friction import FRICTION_LAWS, Mokha, mu_array
+from ..friction import Mokha
 from ..io.rig_log import RigEffects
 from ..spec import BearingSpec
 from .cycles import (
