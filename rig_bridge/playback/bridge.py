@@ -557,8 +557,9 @@ class Bridge:
                 why = set_realtime()
                 self._event(st, "realtime", "info" if not why else "warning",
                             "SCHED_FIFO control thread" if not why else f"no SCHED_FIFO: {why}")
-            gc.collect()
-            gc.freeze()
+            if self.clock.real_time:  # simulated time has no pauses to avoid (0.1 s each)
+                gc.collect()
+                gc.freeze()
             gc.disable()  # no collector pauses in the loop (its objects are acyclic)
             if self.clock.real_time:  # the latency of the loop; simulated time has none
                 sys.setswitchinterval(o.switch_interval_s)

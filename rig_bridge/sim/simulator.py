@@ -353,7 +353,8 @@ class RigSimulator:
         """The controller's loop in the calling thread until it ends; returns :attr:`stats`."""
         import gc
 
-        gc.collect()
+        if self.clock.real_time:  # simulated time has no pauses to avoid
+            gc.collect()
         gc.disable()
         if self.opt.realtime:
             set_realtime()
