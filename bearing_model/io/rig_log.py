@@ -65,6 +65,7 @@ from .rig_log_read import (
     json_meta,
     load_json,
     on_seq,
+    sample_chunks,
     scan,
     schema_units,
     skipped_text,
@@ -650,6 +651,37 @@ class RigLog(Samples):
         log.skipped = skipped
         if check_units:
             check_log_units(log)
+        return log
+
+    @classmethod
+    def sample(cls, path: str | os.PathLike[str], max_chunks: int = 400) -> Self | None:
+        """A first look at a long log in a second or two: the measurements, setpoints and
+        predictions of at most ``max_chunks`` of its chunks, evenly spread over the test
+        (:func:`~.rig_log_read.sample_chunks`: only they are read), checked like every read (a
+        bad message skipped and counted); the metadata and the events are the whole run's.
+        ``truncated`` is True when chunks were left out. None for a file without a chunk index
+        (a killed recorder's, or not MCAP at all: the whole read says what it is). Raises
+        :class:`InputError` for a log without measurements."""
+        p = Path(path)
+        if not p.is_file():
+            raise InputError(f"log file not found: {p}")
+        got = sample_chunks(p, (MEASUREMENT_TOPIC, SETPOINT_TOPIC, PREDICTION_TOPIC),
+                            MEASUREMENT_TOPIC, EVENT_TOPIC, max_chunks)
+        if got is None:
+            return None
+        blobs, metadata, left_out = got
+        msgs: dict[str, list[dict[str, Any]]] = {}
+        skipped: dict[str, dict[str, int]] = {}
+        for t, b in blobs.items():
+            good, bad = check_messages(b, SCHEMAS[t][1])
+            msgs[t] = good
+            if bad:
+                skipped[t] = dict(bad)
+        if not msgs[MEASUREMENT_TOPIC]:
+            raise InputError(f"{p}: no usable '{MEASUREMENT_TOPIC}' message in the chunks "
+                             "looked at")
+        log = cls._from_messages(p, msgs, metadata, left_out)
+        log.skipped = skipped
         return log
 
     @classmethod

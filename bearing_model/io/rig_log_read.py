@@ -419,7 +419,65 @@ def check_log_units(log: Any) -> None:
                          " (F in kN and W in N?)", field="Fx")
 
 
+
+def sample_chunks(path: str | os.PathLike[str], topics: tuple[str, ...], key_topic: str,
+                  event_topic: str, max_chunks: int
+                  ) -> tuple[dict[str, list[bytes]], dict[str, dict[str, str]], bool] | None:
+    """The messages of ``topics`` in at most ``max_chunks`` chunks of the MCAP file at
+    ``path`` that hold ``key_topic``, evenly spread over it (the summary's chunk index says
+    where they are; only they are read, their CRCs checked), and those of ``event_topic`` in the
+    whole file when they are in at most ``max_chunks`` chunks (else only the picked chunks').
+    Returns (messages by topic, ``event_topic`` included; the metadata records; whether chunks
+    were left out), or None for a file without a summary or chunk index (a killed recorder's,
+    or not MCAP). A file without ``key_topic`` is an :class:`InputError`; so is one that fails
+    while its chunks are read."""
+    from mcap.data_stream import ReadDataStream
+    from mcap.exceptions import McapError
+    from mcap.reader import SeekingReader
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import breakup_chunk
+
+    failures = (McapError, EOFError, ValueError, OSError, struct.error)
+    blobs: dict[str, list[bytes]] = {t: [] for t in (*topics, event_topic)}
+    metadata: dict[str, dict[str, str]] = {}
+    try:
+        with open(path, "rb") as fh:
+            try:
+                reader = SeekingReader(fh, validate_crcs=True)
+                summary = reader.get_summary()
+            except failures:
+                return None  # no footer (a killed recorder) or not MCAP: the whole read
+            if summary is None or not summary.chunk_indexes:
+                return None
+            topic_of = {c.id: c.topic for c in summary.channels.values()}
+            key = {i for i, t in topic_of.items() if t == key_topic}
+            if not key:
+                raise InputError(f"{path}: missing topic '{key_topic}' (topics: "
+                                 f"{', '.join(sorted(set(topic_of.values()))) or 'none'})")
+            for m in reader.iter_metadata():
+                metadata[m.name] = dict(m.metadata)
+            with_key = [c for c in summary.chunk_indexes if key & set(c.message_index_offsets)]
+            picked = {with_key[round(x)].chunk_start_offset for x in np.linspace(
+                0, len(with_key) - 1, min(max_chunks, len(with_key)))}
+            ev = {i for i, t in topic_of.items() if t == event_topic}
+            with_ev = {c.chunk_start_offset for c in summary.chunk_indexes
+                       if ev & set(c.message_index_offsets)}
+            if len(with_ev) > max_chunks:  # a run that logged events all along
+                with_ev = set()
+            for offset in sorted(picked | with_ev):
+                fh.seek(offset + 1 + 8)  # past the record's opcode and length
+                for r in breakup_chunk(Chunk.read(ReadDataStream(fh)), validate_crc=True):
+                    if not isinstance(r, Message):
+                        continue
+                    t = topic_of.get(r.channel_id)
+                    if t == event_topic or (t in blobs and offset in picked):
+                        blobs[t].append(r.data)
+    except failures as exc:
+        raise InputError(f"{path}: not a readable MCAP file ({type(exc).__name__}: "
+                         f"{exc})".splitlines()[0]) from None
+    return blobs, metadata, len(picked) < len(with_key)
+
 __all__ = ["JSON_DECODE", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES", "MAX_MAGNITUDE",
            "MAX_MESSAGE_BYTES", "MAX_STREAM_LOG_BYTES", "MessageError", "Scan", "check_log_units",
            "check_message", "check_messages", "check_size", "fnum", "json_meta", "load_json",
-           "on_seq", "scan", "schema_units", "skipped_text"]
+           "on_seq", "sample_chunks", "scan", "schema_units", "skipped_text"]

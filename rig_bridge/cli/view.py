@@ -54,7 +54,7 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from ..watch.view import ViewServer, review_data
+    from ..watch.view import Review, ViewServer
 
     _check(args)
     if (args.log is None) == (args.live is None):
@@ -68,12 +68,31 @@ def cmd_view(args: argparse.Namespace) -> int:
             print(f"vfs view: nothing serves {url} yet (the page connects when vfs replay --live"
                   " starts)", file=sys.stderr, flush=True)
     else:
-        data = review_data(args.log)
-        server = ViewServer({"mode": "review", "log": str(args.log)}, data, host=args.host,
+        said = threading.Event()  # the first lines are out: the thread's come after them
+
+        def done(r: Review) -> None:  # a long log's whole read, in its thread
+            said.wait()
+            if args.quiet:
+                return
+            if r.error:
+                print(f"vfs view: {args.log}: the whole log could not be read: {r.error} (the "
+                      "page keeps the preview)", file=sys.stderr, flush=True)
+            else:
+                print(f"vfs view: {args.log}: read in {r.read_s:.1f} s, the page shows all of "
+                      "it", file=sys.stderr, flush=True)
+                if r.meta.get("skipped_text"):
+                    print(f"vfs view: {args.log}: {r.meta['skipped_text']}", file=sys.stderr,
+                          flush=True)
+
+        review = Review(args.log, on_done=done)
+        server = ViewServer({"mode": "review", "log": str(args.log)}, review, host=args.host,
                             port=args.port)
         what = f"review of {args.log}"
-        written_by = data["meta"]["written_by"]
-        note = data["meta"]["skipped_text"]  # said once served: no error line after it
+        if not review.complete:
+            what += "; a preview until the whole log is read, in the background"
+        written_by = review.meta["written_by"]
+        # said once served: no error line after it (a preview's, when the whole read says it)
+        note = review.meta["skipped_text"] if review.complete else ""
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     if not args.quiet:
@@ -82,6 +101,8 @@ def cmd_view(args: argparse.Namespace) -> int:
             print(f"vfs view: {args.log}: {written_by}", file=sys.stderr, flush=True)
         if note:
             print(f"vfs view: {args.log}: {note}", file=sys.stderr, flush=True)
+    if args.log is not None:
+        said.set()
     try:
         stop.wait(args.serve_for)
     except KeyboardInterrupt:

@@ -2,8 +2,10 @@
 
 - live: the page connects to a run's Foxglove WebSocket stream (``vfs replay --live``,
   :mod:`rig_bridge.watch.live`) and plots it as it comes;
-- review: ``vfs view run.mcap`` reads the log (:func:`review_data`) and the page shows loops per
-  cycle, the first cycle against the later ones, the twin's error per cycle and the events.
+- review: ``vfs view run.mcap`` reads the log (:class:`Review`, :func:`review_data`) and the page
+  shows loops per cycle, the first cycle against the later ones, the twin's error per cycle, the
+  time series (zoomable: ``/window.json?t0=&t1=``, level of detail) and the events; a long log
+  is previewed first while it is read.
 
 The page is this package's own small HTML and JavaScript (``static/``: no framework, no CDN,
 nothing fetched from outside); :class:`ViewServer` serves it with the standard library's
@@ -20,7 +22,7 @@ from importlib import resources
 from typing import Any
 
 from ...errors import RigError
-from .review import review_data
+from .review import Review, review_data
 
 DEFAULT_VIEW_PORT = 8766
 #: the page's files (package data) and their media types
@@ -42,21 +44,42 @@ class ViewServer:
     ``{"mode": "review"}``); ``data`` the review's ``/data.json``. A port in use is a one-line
     :class:`RigError`."""
 
-    def __init__(self, config: dict[str, Any], data: dict[str, Any] | None = None,
+    def __init__(self, config: dict[str, Any], data: dict[str, Any] | Review | None = None,
                  host: str = "127.0.0.1", port: int = DEFAULT_VIEW_PORT) -> None:
         files = {path: (static_file(name), media) for path, (name, media) in STATIC.items()}
         files["/config.json"] = (json.dumps(config).encode(), "application/json")
-        if data is not None:
+        review = data if isinstance(data, Review) else None
+        if isinstance(data, dict):
             files["/data.json"] = (json.dumps(data, allow_nan=False).encode(), "application/json")
+
+        def window(query: str) -> tuple[HTTPStatus, bytes]:
+            """``/window.json?t0=&t1=`` [s]: the zoom (503 while the log is being read)."""
+            from urllib.parse import parse_qs
+
+            q = parse_qs(query)
+            try:
+                t0, t1 = float(q["t0"][0]), float(q["t1"][0])
+                w = review.window(t0, t1) if review is not None else None
+            except (KeyError, ValueError) as exc:
+                return HTTPStatus.BAD_REQUEST, json.dumps({"error": str(exc)}).encode()
+            if w is None:
+                return HTTPStatus.SERVICE_UNAVAILABLE, b'{"error": "the log is being read"}'
+            return HTTPStatus.OK, json.dumps(w, allow_nan=False).encode()
 
         class Handler(BaseHTTPRequestHandler):
             def do_GET(self) -> None:  # noqa: N802 - http.server's name
-                path = self.path.split("?", 1)[0]
-                if path not in files:
+                path, _, query = self.path.partition("?")
+                status = HTTPStatus.OK
+                if review is not None and path == "/data.json":
+                    body, media = review.data(), "application/json"
+                elif review is not None and path == "/window.json":
+                    (status, body), media = window(query), "application/json"
+                elif path in files:
+                    body, media = files[path]
+                else:
                     self.send_error(HTTPStatus.NOT_FOUND)
                     return
-                body, media = files[path]
-                self.send_response(HTTPStatus.OK)
+                self.send_response(status)
                 self.send_header("Content-Type", media)
                 self.send_header("Content-Length", str(len(body)))
                 self.send_header("Cache-Control", "no-store")
@@ -96,4 +119,4 @@ class ViewServer:
         self.close()
 
 
-__all__ = ["DEFAULT_VIEW_PORT", "ViewServer", "review_data", "static_file"]
+__all__ = ["DEFAULT_VIEW_PORT", "Review", "ViewServer", "review_data", "static_file"]

@@ -163,8 +163,32 @@ function live(url) {
 }
 
 // -- review -------------------------------------------------------------------------------------
+// the panels a review draws into, emptied when the whole log replaces its preview
+const REVIEW_PANELS = ["p-loop", "p-fx", "p-ux", "p-w", "p-mu", "p-extra"];
+function clearReview() {
+  for (const id of REVIEW_PANELS) $(id).replaceChildren();
+  plots.length = 0;
+  $("cycle-select").replaceChildren();
+  $("events-body").replaceChildren();
+  $("events").setAttribute("data-count", "0");
+}
+// the time plots (force and displacement, vertical load) from an envelope of the log
+// (data.series or a window's): few thousand points whatever the test's length
+function timePlots(f, wl, S, t0, t1) {
+  for (const s of f.series.concat(wl.series)) s.clear();
+  f.series[0].set(S.t, S.Fx.map((v) => v * KN));
+  f.series[1].set(S.t, S.Fx_twin.map((v) => (v === null ? null : v * KN)));
+  f.series[2].set(S.t, S.ux.map((v) => v * MM));
+  wl.series[0].set(S.t, S.W.map((v) => v * KN));
+  const span = t0 === undefined ? "" : `, ${t0} to ${t1} s`;
+  const lod = S.full ? `${S.n} samples` : `envelope of ${S.n} samples`;
+  f.opts.title = `Force and displacement against time${span} (${lod})`;
+  wl.opts.title = `Vertical load against time${span} (${lod})`;
+  f.dirty = wl.dirty = true;
+}
 function review(data) {
   document.body.classList.add("review");
+  clearReview();
   const m = data.meta;
   $("title").textContent = "Rig test, review";
   $("source").textContent = `${m.path}: ${m.protocol || "protocol ?"}, bearing ` +
@@ -172,8 +196,14 @@ function review(data) {
     (m.truncated ? " (truncated: recorder killed, shown up to the last complete chunk)" : "");
   const err = m.rms_over_peak === null ? "no twin" :
     `twin RMS error ${(100 * m.rms_over_peak).toFixed(2)} % of peak`;
-  setProgress(1, `${m.n_cycles} cycles, ${err}, end: ${m.end_reason || "?"}`);
-  setStatus("log loaded", "ok");
+  if (m.complete === false) {
+    setProgress(0.05, m.error ? `preview only: ${m.error}` : m.preview);
+    setStatus(m.error ? "the whole log could not be read" : "preview, reading the log ...",
+              m.error ? "bad" : "wait");
+  } else {
+    setProgress(1, `${m.n_cycles} cycles, ${err}, end: ${m.end_reason || "?"}`);
+    setStatus("log loaded", "ok");
+  }
   const cyc = data.cycles;
   // loops per cycle: the first in colour, the later ones light
   const all = plot("p-loop", { title: "Loops per cycle: the first against the later ones",
@@ -223,9 +253,9 @@ function review(data) {
   const T = data.time;
   const f = plot("p-w", { title: "Force and displacement against time", xlabel: "t [s]",
                           ylabel: "Fx [kN], ux [mm]" });
-  f.add("Fx measured [kN]", C.meas).set(T.t, T.Fx.map((v) => v * KN));
-  f.add("Fx twin [kN]", C.twin, { dash: [6, 4] }).set(T.t, T.Fx_twin.map((v) => (v === null ? null : v * KN)));
-  f.add("ux [mm]", C.sp).set(T.t, T.ux.map((v) => v * MM));
+  f.add("Fx measured [kN]", C.meas);
+  f.add("Fx twin [kN]", C.twin, { dash: [6, 4] });
+  f.add("ux [mm]", C.sp);
   const R = data.meta.R_m;
   const mu = plot("p-mu", { title: "Mobilised friction against velocity", xlabel: "vx [mm/s]",
                             ylabel: R ? `\u03bc along the motion = (Fx \u2212 W ux / R) / W, R ${R} m [-]`
@@ -234,8 +264,50 @@ function review(data) {
   mu.add("measured", C.meas, { points: true }).set(T.vx.map((v) => v * MM), T.mu);
   const wl = plot("p-extra", { title: "Vertical load against time", xlabel: "t [s]",
                                ylabel: "W [kN] (compression +)" });
-  wl.add("measured", C.W).set(T.t, T.W.map((v) => v * KN));
+  wl.add("measured", C.W);
+  const S = data.series || T;
+  timePlots(f, wl, S);
   for (const ev of data.events) addEvent(ev, ev.t);
+  // zoom: the whole log's samples of a window, from the server (never the log in the page)
+  const t0In = $("zoom-t0"), t1In = $("zoom-t1");
+  const tFirst = S.t.length ? S.t[0] : 0, tLast = S.t.length ? S.t[S.t.length - 1] : 0;
+  t0In.value = String(tFirst);
+  t1In.value = String(tLast);
+  $("zoom").hidden = false;
+  const zoom = async (t0, t1) => {
+    const r = await fetch(`window.json?t0=${t0}&t1=${t1}`);
+    const w = await r.json();
+    if (!r.ok) {
+      setStatus(`zoom: ${w.error}`, r.status === 503 ? "wait" : "bad");
+      return;
+    }
+    timePlots(f, wl, w.series, t0, t1);
+  };
+  $("zoom-go").onclick = () => zoom(Number(t0In.value), Number(t1In.value));
+  $("zoom-all").onclick = () => { t0In.value = String(tFirst); t1In.value = String(tLast);
+                                  timePlots(f, wl, S); };
+  $("zoom-cycle").onclick = () => {
+    const c = cyc[Number(sel.value)];
+    if (!c) return;
+    t0In.value = String(c.t0);
+    t1In.value = String(c.t1);
+    zoom(c.t0, c.t1);
+  };
+  $("zoom-cycle").hidden = cyc.length === 0;
+}
+
+// a long log: its preview first, then the whole of it once the server has read it
+async function reviewLog() {
+  let data = await (await fetch("data.json")).json();
+  review(data);
+  while (data.meta.complete === false && !data.meta.error) {
+    await new Promise((ok) => setTimeout(ok, 1000));
+    const next = await (await fetch("data.json")).json();
+    if (next.meta.complete !== false || next.meta.error) {
+      data = next;
+      review(data);
+    }
+  }
 }
 
 async function main() {
@@ -245,7 +317,7 @@ async function main() {
     live(cfg.ws);
   } else {
     setStatus("loading the log ...", "wait");
-    review(await (await fetch("data.json")).json());
+    await reviewLog();
   }
 }
 
