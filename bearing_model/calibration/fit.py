@@ -306,9 +306,11 @@ def fit(
 
     _check_fit_options(law, v_min, smooth_s, max_nfev, ftol, xtol, bootstrap, bootstrap_seed)
     t0 = time.perf_counter()
-    if fuse is None:  # resolved here, so that the bootstrap prepares its noise the same way
-        fuse = (record.projected() if project else record).velocity_consistent()
     selection = fit_selection(record, max_samples)
+    if fuse is None:  # resolved here, so that the bootstrap prepares its noise the same way
+        kept = selection.take(record)  # what the bootstrap sees too
+        fuse = (kept.projected() if project else kept).velocity_consistent()
+        del kept
     whole: Record | None = None
     if selection.index is None:
         rec = whole = record.prepared(smooth_s, project, fuse)

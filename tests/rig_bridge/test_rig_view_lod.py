@@ -53,7 +53,7 @@ def test_envelope_keeps_every_buckets_extremes(n: int, seed: int, buckets: int,
     if n <= most:
         assert np.array_equal(i, np.arange(n))
         return
-    assert i.size <= buckets * (1 + 2 * len(sig)) + 1
+    assert i.size <= buckets * (1 + 2 * len(sig)) + 1 and i[0] == 0 and i[-1] == n - 1
     size = -(-n // buckets)
     kept = set(i.tolist())
     for a in range(0, n, size):
@@ -207,7 +207,7 @@ def test_page_preview_whole_and_zoom(chrome: str, run_log: Path, held: threading
                    " s.onchange(); document.getElementById('zoom-cycle').click(); })()")
         title = b.wait_for("(() => { const t = Array.from(document.querySelectorAll('canvas'))"
                            ".map(c => c.getAttribute('aria-label')).find(t => t.startsWith("
-                           "'Force and') && t.includes(' to ')); return t || null; })()",
+                           "'Force and') && t.includes(' s (')); return t || null; })()",
                            timeout=30)
         assert title and "samples" in title, title
         assert b.evaluate(DOM_STATE)["errors"] == 0 and not b.exceptions, b.exceptions

@@ -66,7 +66,7 @@ def envelope(series: dict[str, np.ndarray], a: int, b: int, buckets: int = BUCKE
     size = -(-n // buckets)
     nb = -(-n // size)
     pad = nb * size - n
-    keep = [np.arange(a, b, size)]
+    keep = [np.arange(a, b, size), np.array([b - 1])]  # each span's first, and the last
     for y in series.values():
         v = np.asarray(y[a:b], dtype=float)
         if pad:

@@ -181,9 +181,10 @@ function timePlots(f, wl, S, t0, t1) {
   f.series[2].set(S.t, S.ux.map((v) => v * MM));
   wl.series[0].set(S.t, S.W.map((v) => v * KN));
   const span = t0 === undefined ? "" : `, ${t0} to ${t1} s`;
-  const lod = S.full ? `${S.n} samples` : `envelope of ${S.n} samples`;
-  f.opts.title = `Force and displacement against time${span} (${lod})`;
-  wl.opts.title = `Vertical load against time${span} (${lod})`;
+  const n = S.n >= 1e6 ? `${(S.n / 1e6).toFixed(1)} M` : S.n.toLocaleString("en");
+  const lod = S.full ? `${n} samples` : `envelope of ${n} samples`;
+  f.opts.title = `Force and displacement${span} (${lod})`;
+  wl.opts.title = `Vertical load${span} (${lod})`;
   f.dirty = wl.dirty = true;
 }
 function review(data) {
