@@ -434,9 +434,31 @@ def _pool_decode(topic: str, joined: bytes, lens: np.ndarray) -> tuple[Any, ...]
     return _POOL_DECODERS[topic].decode(joined, lens)
 
 
+def idle_cores(cores: int, window_s: float = 0.1) -> float:
+    """How many of ``cores`` are idle now: the idle share of the machine's CPU time over
+    ``window_s`` [s] (``/proc/stat``: idle and I/O wait, against everything but guests), times
+    ``cores``. Without ``/proc/stat``: ``cores`` less the 1-minute load average, which lags (a
+    command that ended a second ago still counts)."""
+    import time
+
+    def snap() -> tuple[int, int]:
+        with open("/proc/stat") as fh:
+            v = [int(x) for x in fh.readline().split()[1:9]]
+        return v[3] + v[4], sum(v)
+
+    try:
+        i0, t0 = snap()
+        time.sleep(window_s)
+        i1, t1 = snap()
+    except (OSError, ValueError, IndexError):
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float(cores)
+        return max(cores - load, 0.0)
+    return cores * (i1 - i0) / max(t1 - t0, 1)
+
+
 def default_workers(size: int) -> int:
     """Helper processes for a file of ``size`` bytes: one per idle core this process may run on
-    (at most 4; the 1-minute load average says how many are busy), none for a file under
+    (at most 4; :func:`idle_cores` says how many are idle), none for a file under
     :data:`PARALLEL_BYTES`, on one core, on a busy machine (the helpers cost about a third more
     CPU in all, and where the machine is shared out by process group they take no more of it),
     or when another thread runs here (no fork then). The environment variable
@@ -448,8 +470,10 @@ def default_workers(size: int) -> int:
         return min(int(forced), 8)
     cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
              else os.cpu_count() or 1)
-    idle = cores - (os.getloadavg()[0] if hasattr(os, "getloadavg") else cores)
-    if size < PARALLEL_BYTES or cores < 2 or idle < 1.5 or threading.active_count() > 1:
+    if size < PARALLEL_BYTES or cores < 2 or threading.active_count() > 1:
+        return 0
+    idle = idle_cores(cores)
+    if idle < 1.5:
         return 0
     return min(int(idle + 0.5), 4)
 
