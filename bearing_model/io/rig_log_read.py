@@ -145,9 +145,12 @@ def scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) 
     return s
 
 
-_MESSAGE_OPCODE = 0x05
-_RECORD_HEAD = struct.Struct("<BQ")  # opcode, length
-_MESSAGE_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+#: MCAP's message record: its opcode, the head of every record (opcode, length), the message's
+#: own head (channel id, sequence, log time, publish time)
+MESSAGE_OPCODE = 0x05
+RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+_CHANNEL_ID = struct.Struct("<H")
 
 
 def _breakup_chunk(chunk: Any) -> list[Any]:
@@ -157,30 +160,44 @@ def _breakup_chunk(chunk: Any) -> list[Any]:
     return breakup_chunk(chunk, validate_crc=True)
 
 
-def _chunk_messages(chunk: Any) -> list[tuple[int, int, bytes, int]] | None:
-    """``(channel id, log time, data, publish time)`` of every record of an uncompressed
-    ``chunk`` whose CRC holds and whose records are all whole messages (what the rig-log
-    writer writes), read with one struct per record; None for any other chunk, which
-    :func:`_breakup_chunk` reads (and raises on) as mcap does. mcap's own reader costs about ten
-    times as much per message (a stream object, a dataclass, several reads per record)."""
+def message_spans(chunk: Any) -> list[tuple[int, int, int]] | None:
+    """``(channel id, start of the record's body, its end)`` of every record of an
+    uncompressed ``chunk`` whose CRC holds and whose records are all whole messages (what the
+    rig-log writer writes; a message's data is ``chunk.data[body + 22:end]``), read with one
+    struct per record; None for any other chunk, which mcap's own reader reads (and raises on).
+    mcap's reader costs about ten times as much per message (a stream object, a dataclass,
+    several reads per record)."""
     data = chunk.data
     if chunk.compression != "" or (chunk.uncompressed_crc != 0
                                    and zlib.crc32(data) != chunk.uncompressed_crc):
         return None
-    out = []
+    head, cid_of = RECORD_HEAD.unpack_from, _CHANNEL_ID.unpack_from
     pos, end = 0, len(data)
-    head, msg_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
-    view = memoryview(data)
+    out: list[tuple[int, int, int]] = []
     while pos < end:
         if end - pos < 9:
             return None
         opcode, length = head(data, pos)
         body = pos + 9
-        if opcode != _MESSAGE_OPCODE or length < 22 or body + length > end:
+        if opcode != MESSAGE_OPCODE or length < 22 or body + length > end:
             return None
-        cid, _seq, log_time, publish_time = msg_head(data, body)
-        out.append((cid, log_time, bytes(view[body + 22:body + length]), publish_time))
+        out.append((cid_of(data, body)[0], body, body + length))
         pos = body + length
+    return out
+
+
+def _chunk_messages(chunk: Any) -> list[tuple[int, int, bytes, int]] | None:
+    """``(channel id, log time, data, publish time)`` of every message of a chunk
+    :func:`message_spans` reads; None for any other chunk (:func:`_breakup_chunk`)."""
+    spans = message_spans(chunk)
+    if spans is None:
+        return None
+    data, msg_head = chunk.data, _MESSAGE_HEAD.unpack_from
+    view = memoryview(data)
+    out = []
+    for _cid, body, end in spans:
+        cid, _seq, log_time, publish_time = msg_head(data, body)
+        out.append((cid, log_time, bytes(view[body + 22:end]), publish_time))
     return out
 
 
@@ -478,6 +495,7 @@ def sample_chunks(path: str | os.PathLike[str], topics: tuple[str, ...], key_top
     return blobs, metadata, len(picked) < len(with_key)
 
 __all__ = ["JSON_DECODE", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES", "MAX_MAGNITUDE",
-           "MAX_MESSAGE_BYTES", "MAX_STREAM_LOG_BYTES", "MessageError", "Scan", "check_log_units",
-           "check_message", "check_messages", "check_size", "fnum", "json_meta", "load_json",
-           "on_seq", "sample_chunks", "scan", "schema_units", "skipped_text"]
+           "MAX_MESSAGE_BYTES", "MAX_STREAM_LOG_BYTES", "MESSAGE_OPCODE", "MessageError",
+           "RECORD_HEAD", "Scan", "check_log_units", "check_message", "check_messages",
+           "check_size", "fnum", "json_meta", "load_json", "message_spans", "on_seq",
+           "sample_chunks", "scan", "schema_units", "skipped_text"]

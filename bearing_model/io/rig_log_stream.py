@@ -49,8 +49,10 @@ from .rig_log_read import (
     MAX_INTEGER,
     MAX_MAGNITUDE,
     MAX_MESSAGE_BYTES,
+    RECORD_HEAD,
     check_messages,
     check_size,
+    message_spans,
 )
 
 #: messages of one topic decoded together
@@ -313,35 +315,18 @@ def _finite(v: Any) -> bool:
                          and abs(v) <= MAX_MAGNITUDE)
 
 
-_MESSAGE_OPCODE = 0x05
-_RECORD_HEAD = struct.Struct("<BQ")
-_CHANNEL_ID = struct.Struct("<H")
-
-
 def _chunk_walk(chunk: Any, wanted: Mapping[int, list[bytes]]) -> bool:
-    """The messages of the channels ``wanted`` in an uncompressed chunk whose CRC holds and
-    whose records are all messages, appended to their lists; False (nothing appended) for any
-    other chunk, which mcap reads (``rig_log_read.scan``'s rule)."""
-    data = chunk.data
-    if chunk.compression != "" or (chunk.uncompressed_crc != 0
-                                   and zlib.crc32(data) != chunk.uncompressed_crc):
+    """The messages of the channels ``wanted`` in a chunk that
+    :func:`~.rig_log_read.message_spans` reads, appended to their lists; False (nothing
+    appended) for any other chunk, which mcap reads (``rig_log_read.scan``'s rule)."""
+    spans = message_spans(chunk)
+    if spans is None:
         return False
-    head, cid_of = _RECORD_HEAD.unpack_from, _CHANNEL_ID.unpack_from
-    pos, end = 0, len(data)
-    found: list[tuple[int, int, int]] = []
-    while pos < end:
-        if end - pos < 9:
-            return False
-        opcode, length = head(data, pos)
-        body = pos + 9
-        if opcode != _MESSAGE_OPCODE or length < 22 or body + length > end:
-            return False
-        (cid,) = cid_of(data, body)
-        if cid in wanted:
-            found.append((cid, body + 22, body + length))
-        pos = body + length
-    for cid, a, b in found:
-        wanted[cid].append(data[a:b])
+    data = chunk.data
+    for cid, body, end in spans:
+        lst = wanted.get(cid)
+        if lst is not None:
+            lst.append(data[body + 22:end])
     return True
 
 
@@ -375,7 +360,7 @@ def mcap_records(fh: Any, limit: int) -> Iterator[Any]:
         if struct.unpack("<8B", b) != tuple(_MAGIC):
             raise InvalidMagic(struct.unpack("<8B", b))
 
-    head_of = _RECORD_HEAD.unpack
+    head_of = RECORD_HEAD.unpack
     first = fh.read(8)
     magic(first)
     crc: int | None = zlib.crc32(first)  # of the data section so far (None after its end)
