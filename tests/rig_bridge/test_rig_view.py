@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
-from browser import DOM_STATE, Browser, chromium
+from browser import DOM_STATE, Browser
 from realtime_check import assert_kept_real_time, realtime_attempts
 
 from bearing_model import about
@@ -31,14 +31,6 @@ ROOT = Path(__file__).resolve().parents[2]
 VFS = [sys.executable, "-m", "bearing_model.cli"]
 #: screenshots also kept here when set (docs/gallery is made this way)
 SHOTS = os.environ.get("VFS_VIEW_SCREENSHOTS")
-
-
-@pytest.fixture(scope="module")
-def chrome() -> str:
-    exe, why = chromium()
-    if exe is None:
-        pytest.skip(f"no headless browser: {why}")
-    return exe
 
 
 def _start(args: list[str], err: Path) -> subprocess.Popen:

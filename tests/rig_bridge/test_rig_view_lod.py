@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import DOM_STATE, Browser, chromium
+from browser import DOM_STATE, Browser
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -178,14 +178,6 @@ def test_a_failed_whole_read_keeps_the_preview(run_log: Path,
     d = json.loads(r.data())
     assert d["meta"]["complete"] is False and "broken on purpose" in d["meta"]["error"]
     assert r.window(0, 1) is None
-
-
-@pytest.fixture(scope="module")
-def chrome() -> str:
-    exe, why = chromium()
-    if exe is None:
-        pytest.skip(f"no headless browser: {why}")
-    return exe
 
 
 @pytest.mark.realtime
