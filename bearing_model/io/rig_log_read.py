@@ -98,7 +98,7 @@ def scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) 
     """Read every record with mcap's ``StreamReader`` (CRCs checked; works on killed,
     footer-less files), stopping at the first of ``errors``, which is kept in ``error``. The
     file is bounded first (:func:`check_size`); no record may claim more than the file holds."""
-    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
+    from mcap.records import Channel, Chunk, Message, Schema
     from mcap.stream_reader import StreamReader
 
     size = check_size(path)
@@ -132,14 +132,8 @@ def scan(path: str | os.PathLike[str], errors: tuple[type[BaseException], ...]) 
                         continue
                     for crec in _breakup_chunk(rec):  # anything else: mcap's own reading
                         channel_record(crec)
-                elif channel_record(rec):
-                    pass
-                elif isinstance(rec, Metadata):
-                    s.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, Attachment):
-                    s.attachments[rec.name] = bytes(rec.data)
-                elif isinstance(rec, Footer):
-                    s.complete = True
+                elif not channel_record(rec):
+                    note_record(s, rec)
         except errors as exc:  # truncated tail after a kill, or not MCAP at all
             s.error = exc
     return s
@@ -158,6 +152,22 @@ def _breakup_chunk(chunk: Any) -> list[Any]:
     from mcap.stream_reader import breakup_chunk
 
     return breakup_chunk(chunk, validate_crc=True)
+
+
+def note_record(s: Any, rec: Any) -> bool:
+    """A metadata, attachment or footer record of a pass, noted in ``s`` (its ``metadata``,
+    ``attachments``, ``complete``); False for a record of another kind."""
+    from mcap.records import Attachment, Footer, Metadata
+
+    if isinstance(rec, Metadata):
+        s.metadata[rec.name] = dict(rec.metadata)
+    elif isinstance(rec, Attachment):
+        s.attachments[rec.name] = bytes(rec.data)
+    elif isinstance(rec, Footer):
+        s.complete = True
+    else:
+        return False
+    return True
 
 
 def message_spans(chunk: Any) -> list[tuple[int, int, int]] | None:
@@ -497,5 +507,5 @@ def sample_chunks(path: str | os.PathLike[str], topics: tuple[str, ...], key_top
 __all__ = ["JSON_DECODE", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES", "MAX_MAGNITUDE",
            "MAX_MESSAGE_BYTES", "MAX_STREAM_LOG_BYTES", "MESSAGE_OPCODE", "MessageError",
            "RECORD_HEAD", "Scan", "check_log_units", "check_message", "check_messages",
-           "check_size", "fnum", "json_meta", "load_json", "message_spans", "on_seq",
+           "check_size", "fnum", "json_meta", "load_json", "message_spans", "note_record", "on_seq",
            "sample_chunks", "scan", "schema_units", "skipped_text"]

@@ -53,6 +53,7 @@ from .rig_log_read import (
     check_messages,
     check_size,
     message_spans,
+    note_record,
 )
 
 #: messages of one topic decoded together
@@ -550,7 +551,7 @@ def _scan(path: Any, size: int, s: ColumnScan, wanted: Mapping[int, list[bytes]]
     channels ``wanted`` onto their lists, ``channel(record)`` for a channel record,
     ``flush(file position)`` after each record; the first of ``errors`` raised by the reading
     is kept in ``s.error``."""
-    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
+    from mcap.records import Channel, Chunk, Message, Schema
     from mcap.stream_reader import breakup_chunk
 
     with open(path, "rb") as fh:
@@ -574,12 +575,8 @@ def _scan(path: Any, size: int, s: ColumnScan, wanted: Mapping[int, list[bytes]]
                     channel(r)
                 elif isinstance(r, Schema):
                     s.schemas[r.id] = r
-                elif isinstance(r, Metadata):
-                    s.metadata[r.name] = dict(r.metadata)
-                elif isinstance(r, Attachment):
-                    s.attachments[r.name] = bytes(r.data)
-                elif isinstance(r, Footer):
-                    s.complete = True
+                else:
+                    note_record(s, r)
             flush(max(fh.tell(), 1))
 
 
