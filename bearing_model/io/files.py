@@ -314,10 +314,11 @@ def cleanup_on_signals() -> Iterator[None]:
         with _LOCK:
             if _DEPTH == 0:
                 _ARRIVED.clear()
-                for name, default, handler in (("SIGTERM", signal.SIG_DFL, _terminate),
+                # SIGTERM's last: once it is caught (what a test reads in /proc), all are
+                for name, default, handler in (("SIGINT", signal.default_int_handler,
+                                                _interrupt),
                                                ("SIGHUP", signal.SIG_DFL, _terminate),
-                                               ("SIGINT", signal.default_int_handler,
-                                                _interrupt)):
+                                               ("SIGTERM", signal.SIG_DFL, _terminate)):
                     sig = getattr(signal, name, None)
                     if sig is None:
                         continue
