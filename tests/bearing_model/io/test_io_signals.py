@@ -145,6 +145,33 @@ def test_vfs_ends_by_a_swallowed_signal(monkeypatch: pytest.MonkeyPatch,
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
 
 
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_vfs_ends_by_a_signal_that_came_back_as_another_error(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], signum: int,
+        status: int) -> None:
+    """The signal's exception raised in a class's ``__set_name__`` (a dataclass field while a
+    module is imported: what the installed tier's `vfs analyze` met) comes out of the class
+    statement as a RuntimeError; ``vfs`` still ends with 128 + the signal, one line, no
+    traceback."""
+    from bearing_model.cli import schema
+    from bearing_model.cli.main import main
+
+    class Field:
+        def __set_name__(self, owner: type, name: str) -> None:
+            os.kill(os.getpid(), signum)
+            time.sleep(0.01)  # the handler runs here, inside __set_name__
+
+    def importing(_args: object) -> int:
+        type("Made", (), {"field": Field()})  # RuntimeError: Error calling __set_name__ ...
+        return 0
+
+    monkeypatch.setattr(schema, "run", importing)
+    assert main(["schema"]) == status
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert ("interrupted" if signum == signal.SIGINT else "terminated") in err, err
+
+
 PROC = Path("/proc/self/status").exists()
 needs_proc = pytest.mark.skipif(not PROC, reason="needs /proc (Linux): the signal handlers of "
                                 "a process and its state")
