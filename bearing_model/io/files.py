@@ -247,6 +247,20 @@ def _interrupt(signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+def _unraisable(arg: Any) -> None:
+    """``sys.unraisablehook`` inside :func:`cleanup_on_signals`: a signal's own exception raised
+    where Python cannot pass it on (a weakref callback such as the import system's module-lock
+    cleanup, a ``__del__``) is not printed ("Exception ignored in ..."): it is noted and raised
+    again at the next :func:`signal_arrived`. Anything else goes to the previous hook."""
+    if _ARRIVED and isinstance(arg.exc_value, (KeyboardInterrupt, Terminated)):
+        return
+    (_HOOK[0] if _HOOK else sys.__unraisablehook__)(arg)
+
+
+#: the unraisable hook :func:`cleanup_on_signals` replaced
+_HOOK: list[Any] = []
+
+
 def signal_arrived() -> None:
     """Raise again the first signal that arrived inside :func:`cleanup_on_signals` (SIGINT:
     KeyboardInterrupt; SIGTERM, SIGHUP: :class:`Terminated`), if one did: for the places that
@@ -306,14 +320,17 @@ def cleanup_on_signals() -> Iterator[None]:
     """While inside, SIGTERM (and SIGHUP) raise :class:`Terminated` (a ``SystemExit`` of status
     143, 129) in the main thread, so that the ``finally`` blocks remove temporary files; SIGINT
     raises KeyboardInterrupt as Python's default handler does. Each of them is also noted, for
-    :func:`signal_arrived`. A handler the program installed is kept (an ignored SIGINT stays
-    ignored). ``vfs`` runs every command inside it."""
+    :func:`signal_arrived`, also when it was raised where Python cannot pass it on (then it is
+    not printed either: :func:`_unraisable`). A handler the program installed is kept (an
+    ignored SIGINT stays ignored). ``vfs`` runs every command inside it."""
     global _DEPTH
     main = threading.current_thread() is threading.main_thread()
     if main:
         with _LOCK:
             if _DEPTH == 0:
                 _ARRIVED.clear()
+                _HOOK[:] = [sys.unraisablehook]
+                sys.unraisablehook = _unraisable
                 # SIGTERM's last: once it is caught (what a test reads in /proc), all are
                 for name, default, handler in (("SIGINT", signal.default_int_handler,
                                                 _interrupt),
@@ -337,6 +354,8 @@ def cleanup_on_signals() -> Iterator[None]:
                         with contextlib.suppress(ValueError, OSError):
                             signal.signal(sig, old)
                     _SIGNALS.clear()
+                    if _HOOK:
+                        sys.unraisablehook = _HOOK.pop()
 
 
 def _umask() -> int:

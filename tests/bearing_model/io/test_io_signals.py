@@ -172,6 +172,40 @@ def test_vfs_ends_by_a_signal_that_came_back_as_another_error(
     assert ("interrupted" if signum == signal.SIGINT else "terminated") in err, err
 
 
+@pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_in_a_weakref_callback_still_ends_the_command(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], signum: int,
+        status: int) -> None:
+    """The signal's exception raised in a weakref callback (the import system's module-lock
+    cleanup, as the installed tier's `vfs analyze` met it), where Python can only print and
+    drop it: not printed, and ``vfs`` ends with 128 + the signal; the hook is restored."""
+    import weakref
+
+    from bearing_model.cli import schema
+    from bearing_model.cli.main import main
+
+    class Obj:
+        pass
+
+    def dropping(_args: object) -> int:
+        def cb(_ref: object) -> None:
+            os.kill(os.getpid(), signum)
+            time.sleep(0.01)  # the handler runs here, inside the callback
+
+        x = Obj()
+        r = weakref.ref(x, cb)
+        del x  # the callback runs now; its exception is "ignored"
+        assert r() is None
+        return 0
+
+    hook = sys.unraisablehook
+    monkeypatch.setattr(schema, "run", dropping)
+    assert main(["schema"]) == status
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Exception ignored" not in err, err
+    assert sys.unraisablehook is hook
+
+
 PROC = Path("/proc/self/status").exists()
 needs_proc = pytest.mark.skipif(not PROC, reason="needs /proc (Linux): the signal handlers of "
                                 "a process and its state")
