@@ -172,6 +172,7 @@ def test_vfs_ends_by_a_signal_that_came_back_as_another_error(
     assert ("interrupted" if signum == signal.SIGINT else "terminated") in err, err
 
 
+@pytest.mark.filterwarnings("error::pytest.PytestUnraisableExceptionWarning")  # not printed
 @pytest.mark.parametrize("signum, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_in_a_weakref_callback_still_ends_the_command(
         monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], signum: int,
