@@ -251,6 +251,30 @@ class Selection:
         """``record`` at the selected samples (itself for every sample)."""
         return record if self.index is None else record.take(self.index)
 
+    def prepared(self, record: Record, smooth_s: float, project: bool = True,
+                 fuse: bool | None = None) -> Record:
+        """``record`` as the fit sees it at the selected samples: :meth:`Record.prepared` of
+        the whole of it, or of each kept cycle with the test around it (:func:`prepare_parts`)."""
+        if self.index is None:
+            return record.prepared(smooth_s, project, fuse)
+        return prepare_parts(record, self.parts, smooth_s, project, fuse)
+
+    def every_cycle_friction(self, record: Record, prepared: Record, spec: BearingSpec, *,
+                             law: str, v_min: float, smooth_s: float, project: bool = True,
+                             fuse: bool | None = None
+                             ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+        """:func:`per_cycle_friction` of every cycle of ``record``: of ``prepared`` (this
+        selection's :meth:`prepared`) when it is the whole record, else of a window of the
+        budget at a time, prepared as the kept cycles were (``fuse`` None: as ``prepared``'s
+        kinematics say they were)."""
+        if self.index is None:
+            return per_cycle_friction(prepared, spec, law=law, v_min=v_min)
+        if fuse is None:
+            fuse = str(prepared.meta.get("kinematics", "")).startswith("fused")
+        return per_cycle_friction(
+            record, spec, law=law, v_min=v_min, window=self.info["max_samples"],
+            prepare=lambda parts: prepare_parts(record, parts, smooth_s, project, fuse))
+
     def text(self) -> str:
         i = self.info
         if self.index is None:

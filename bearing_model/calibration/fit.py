@@ -32,7 +32,6 @@ from .cycles import (
     cycle_index,
     fit_selection,
     per_cycle_friction,
-    prepare_parts,
 )
 from .model import (
     Layout,
@@ -311,11 +310,7 @@ def fit(
         kept = selection.take(record)  # what the bootstrap sees too
         fuse = (kept.projected() if project else kept).velocity_consistent()
         del kept
-    whole: Record | None = None
-    if selection.index is None:
-        rec = whole = record.prepared(smooth_s, project, fuse)
-    else:  # a long test: its cycles kept, each prepared with the test around it
-        rec = prepare_parts(record, selection.parts, smooth_s, project, fuse)
+    rec = selection.prepared(record, smooth_s, project, fuse)
     active = _active_rings(spec, rec)
     if not active:
         raise InputError("the pad never covers any ring by 5 % of its area: nothing to fit")
@@ -388,12 +383,10 @@ def fit(
     calibrated = spec_with(spec, ring_params, law)
     cycles: list[dict[str, Any]] = []
     drift: dict[str, Any] = {}
-    if per_cycle and whole is not None:
-        cycles, drift = per_cycle_friction(whole, calibrated, law=law, v_min=v_min)
-    elif per_cycle:  # every cycle of a long test, prepared as the kept ones were
-        cycles, drift = per_cycle_friction(
-            record, calibrated, law=law, v_min=v_min, window=max_samples,
-            prepare=lambda parts: prepare_parts(record, parts, smooth_s, project, fuse))
+    if per_cycle:  # every cycle, also those of a long test the fit left out
+        cycles, drift = selection.every_cycle_friction(
+            record, rec, calibrated, law=law, v_min=v_min, smooth_s=smooth_s, project=project,
+            fuse=fuse)
     res = FitResult(
         law=law, shared=shared, names=names, params=params, stderr=stderr, ci95=ci,
         correlation=corr, covariance=cov, cost=0.5 * float(r_N @ r_N), rmse=rmse,

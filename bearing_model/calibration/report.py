@@ -24,7 +24,7 @@ from ..io import atomic_write
 from ..io.figures import WIDTH, label_axes, legend_below, pyplot, save_figure
 from ..io.rig_log import skipped_text
 from ..spec import BearingSpec
-from .cycles import MAX_FIT_SAMPLES, fit_selection, per_cycle_friction, prepare_parts
+from .cycles import MAX_FIT_SAMPLES, fit_selection
 from .fit import FitResult
 from .model import apparent_friction, param_label, predict, ring_fractions
 from .record import Record
@@ -65,9 +65,7 @@ def write_report(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     selection = fit_selection(record, max_samples)
-    whole = record.prepared(smooth_s, fuse=fuse) if selection.index is None else None
-    rec = whole if whole is not None else prepare_parts(record, selection.parts, smooth_s,
-                                                        fuse=fuse)
+    rec = selection.prepared(record, smooth_s, fuse=fuse)
     full = record
     record = selection.take(record).projected()
     raw = None if log is None else (log.ux, log.Fx) if selection.index is None else (
@@ -79,14 +77,9 @@ def write_report(
         cal = result.to_dict()
     cycles = cal.get("per_cycle")
     drift = cal.get("drift")
-    if cycles is None and whole is not None:
-        cycles, drift = per_cycle_friction(whole, spec, law=law, v_min=v_min)
-    elif cycles is None:  # every cycle of a long test, prepared as the drawn ones
-        fused = str(rec.meta.get("kinematics", "")).startswith("fused")
-        cycles, drift = per_cycle_friction(
-            full, spec, law=law, v_min=v_min, window=max_samples,
-            prepare=lambda parts: prepare_parts(full, parts, smooth_s, fuse=fused))
-    del whole
+    if cycles is None:  # every cycle, also those of a long test left out of the drawing
+        cycles, drift = selection.every_cycle_friction(full, rec, spec, law=law, v_min=v_min,
+                                                       smooth_s=smooth_s, fuse=fuse)
     res_x = pred["Fx"] - rec.Fx
     peak = float(np.max(np.abs(rec.Fx))) or 1.0
     rmse = float(np.sqrt(np.mean(res_x**2 + (pred["Fy"] - rec.Fy) ** 2
