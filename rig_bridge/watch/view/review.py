@@ -84,18 +84,17 @@ def envelope(series: dict[str, np.ndarray], a: int, b: int, buckets: int = BUCKE
     return idx[idx < b]
 
 
-def _signals(log: RigLog) -> dict[str, np.ndarray]:
+def _twin_force(log: RigLog) -> np.ndarray:
+    """The twin's horizontal force [N] (with the rig's effects when the log has them; NaN where
+    there is no prediction)."""
     pred = log.prediction
-    nan = np.full(log.n, np.nan)
-    mu_meas, mu_twin, _ = mobilised_friction(log)
-    return {"ux": log.ux, "Fx": log.Fx, "Fx_twin": pred.get("Fx_total", pred.get("Fx", nan)),
-            "Fx_bearing": pred.get("Fx", nan), "W": log.W, "vx": log.vx, "mu": mu_meas,
-            "mu_twin": mu_twin}
+    return pred.get("Fx_total", pred.get("Fx", np.full(log.n, np.nan)))
 
 
-def _series(log: RigLog, sig: dict[str, np.ndarray], a: int, b: int) -> dict[str, Any]:
+def _series(log: RigLog, a: int, b: int) -> dict[str, Any]:
     """The time plots' points of the samples ``a:b``: :func:`envelope` of :data:`ENVELOPE`."""
-    i = envelope({k: sig[k] for k in ENVELOPE}, a, b)
+    sig = {"ux": log.ux, "Fx": log.Fx, "Fx_twin": _twin_force(log), "W": log.W}
+    i = envelope(sig, a, b)
     out: dict[str, Any] = {"t": _list(log.t[i])}
     out.update({k: _list(sig[k][i]) for k in ENVELOPE})
     out["n"] = int(b - a)
@@ -111,7 +110,7 @@ def window_data(log: RigLog, t0: float, t1: float) -> dict[str, Any]:
     a, b = (int(x) for x in np.searchsorted(log.t, (t0, t1), side="left"))
     b = min(max(b + 1, a + 1), log.n)  # the sample at or just after t1 too
     a = max(a - 1, 0)
-    return {"t0": t0, "t1": t1, "series": _series(log, _signals(log), a, b)}
+    return {"t0": t0, "t1": t1, "series": _series(log, a, b)}
 
 
 def _rms_over_peak(meas: np.ndarray, pred: np.ndarray) -> float | None:
@@ -160,10 +159,8 @@ def mobilised_friction(log: RigLog) -> tuple[np.ndarray, np.ndarray, float | Non
 
 def _from_log(log: RigLog, preview: bool = False) -> dict[str, Any]:
     n = log.n
-    pred = log.prediction
-    nan = np.full(n, np.nan)
-    f_twin = pred.get("Fx_total", pred.get("Fx", nan))
-    f_bearing = pred.get("Fx", nan)
+    f_twin = _twin_force(log)
+    f_bearing = log.prediction.get("Fx", np.full(n, np.nan))
     cycle = log.cycle if log.cycle is not None else np.zeros(n)
     cycle = np.nan_to_num(cycle, nan=0.0).astype(int)
     mu_meas, mu_twin, R = mobilised_friction(log)
@@ -220,7 +217,7 @@ def _from_log(log: RigLog, preview: bool = False) -> dict[str, Any]:
         meta["truncated"] = False
         meta["n_cycles"] = 0
         meta["end_reason"] = summary.get("end_reason", "")
-    series = _series(log, _signals(log), 0, n)
+    series = _series(log, 0, n)
     return {"meta": meta, "time": time, "series": series, "cycles": cycles, "events": events}
 
 
