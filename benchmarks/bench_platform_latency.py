@@ -18,11 +18,12 @@ import sys
 import tempfile
 from pathlib import Path
 
+from bearing_model.machine import cpu_times
+
 
 def steal_ticks() -> int:
     """The machine's steal time so far [USER_HZ ticks] (/proc/stat, all cores)."""
-    fields = Path("/proc/stat").read_text().splitlines()[0].split()
-    return int(fields[8])
+    return cpu_times().steal
 
 
 def main() -> int:

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from ..machine import idle_cores
 from .rig_log_read import (
     JSON_DECODE,
     MAX_INTEGER,
@@ -418,28 +419,6 @@ def _pool_init(schemas: Mapping[str, Mapping[str, Any]]) -> None:
 
 def _pool_decode(topic: str, joined: bytes, lens: np.ndarray) -> tuple[Any, ...]:
     return _POOL_DECODERS[topic].decode(joined, lens)
-
-
-def idle_cores(cores: int, window_s: float = 0.1) -> float:
-    """How many of ``cores`` are idle now: the idle share of the machine's CPU time over
-    ``window_s`` [s] (``/proc/stat``: idle and I/O wait, against everything but guests), times
-    ``cores``. Without ``/proc/stat``: ``cores`` less the 1-minute load average, which lags (a
-    command that ended a second ago still counts)."""
-    import time
-
-    def snap() -> tuple[int, int]:
-        with open("/proc/stat") as fh:
-            v = [int(x) for x in fh.readline().split()[1:9]]
-        return v[3] + v[4], sum(v)
-
-    try:
-        i0, t0 = snap()
-        time.sleep(window_s)
-        i1, t1 = snap()
-    except (OSError, ValueError, IndexError):
-        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float(cores)
-        return max(cores - load, 0.0)
-    return cores * (i1 - i0) / max(t1 - t0, 1)
 
 
 def default_workers(size: int) -> int:

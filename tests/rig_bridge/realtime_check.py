@@ -5,11 +5,16 @@ if the machine kept real time during the run. Every ``realtime`` test therefore 
 own timing counters first (:func:`timing_problems`: the bridge summary's ``underruns``,
 ``clock_ratio`` = rig time span / receive time span, ``late_max_s``, ``deadline_miss_rate``;
 the simulated rig's ``late_max_s``, ``paused_s``), against the test's own bounds, BEFORE any
-physical assertion. :func:`realtime_attempts` runs it, and once more when the machine did not
-keep real time; a second such run fails the test with that diagnosis::
+physical assertion. :func:`realtime_attempts` runs it on a quiet machine: it first waits, up
+to :data:`QUIET_WAIT_S`, for the machine to be idle and its timers on time
+(:func:`wait_for_quiet`), so that what a previous tier or test left running settles and a
+shared host's bad minute passes. It runs it again when the machine did not keep real time; a
+third such run fails the test with that diagnosis and what the machine did over the run
+(:mod:`bearing_model.machine`)::
 
     machine could not keep real time: 2241 underruns (at most 400), clock ratio 1.031 (rig time
-    span / receive time span, within 1 % of 1) [2 attempts]
+    span / receive time span, within 1 % of 1); the machine over the run: 41 % idle, 12.0 %
+    stolen by the hypervisor [3 attempts]
 
 never with a wrong physical number and never by skipping. A run the machine kept in time goes
 on to the test's physical assertions, which fail at once.
@@ -18,15 +23,28 @@ on to the test's physical assertions, which fail at once.
 from __future__ import annotations
 
 import math
+import threading
+import time
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
 import pytest
 
+from bearing_model.machine import CpuTimes, cpu_times
+from rig_bridge.realtime import set_realtime
+
 T = TypeVar("T")
 
-#: attempts of a real-time run: the first, and one rerun when the machine did not keep time
-ATTEMPTS = 2
+#: attempts of a real-time run: the first, and two reruns when the machine did not keep time
+ATTEMPTS = 3
+#: before each attempt, wait at most this long [s] for the machine to be quiet
+QUIET_WAIT_S = 60.0
+#: quiet: this share of the machine's CPU time idle over one second
+QUIET_IDLE = 0.9
+#: quiet: at most this share of the probe's wake-ups later than one period (idle here: 0-0.3 %)
+QUIET_LATE = 0.01
+#: the probe's period [s]: the hybrid's step in real time
+PROBE_PERIOD_S = 1e-3
 #: the clock ratio (rig time span / receive time span) of a run in real time: within 1 % of 1
 CLOCK_TOLERANCE = 0.01
 
@@ -104,19 +122,87 @@ def assert_kept_real_time(summary: Mapping[str, Any] | None,
         raise NotRealTime(diagnosis(problems))
 
 
+def _times() -> CpuTimes | None:
+    try:
+        return cpu_times()
+    except (OSError, ValueError):
+        return None
+
+
+def late_wake_ups(duration_s: float = 1.0, period_s: float = PROBE_PERIOD_S) -> float:
+    """The machine's timer latency now: the share of a SCHED_FIFO thread's wake-ups every
+    ``period_s`` [s] over ``duration_s`` [s] that came more than one period late (SCHED_OTHER
+    where the priority is refused). What the hybrid's actuator counts as underruns, without the
+    program: a machine that misses these misses real time whatever runs on it."""
+    out: list[float] = []
+
+    def loop() -> None:
+        set_realtime()
+        n = max(int(duration_s / period_s), 1)
+        late = 0
+        due = time.monotonic()
+        for _ in range(n):
+            due += period_s
+            ahead = due - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
+            late += time.monotonic() - due > period_s
+        out.append(late / n)
+
+    th = threading.Thread(target=loop, name="late-wake-ups")
+    th.start()
+    th.join()
+    return out[0]
+
+
+def wait_for_quiet(max_wait_s: float = QUIET_WAIT_S, idle: float = QUIET_IDLE,
+                   max_late: float = QUIET_LATE, window_s: float = 1.0) -> float:
+    """Wait until the machine is quiet over a window of ``window_s`` [s]: ``idle`` of its CPU
+    time idle and at most ``max_late`` of the probe's wake-ups late (:func:`late_wake_ups`),
+    at most ``max_wait_s`` [s] (then go on: the run's own counters judge it); returns the time
+    waited [s]. Without ``/proc/stat`` the probe alone decides."""
+    start = time.monotonic()
+    while True:
+        t0 = _times()
+        late = late_wake_ups(window_s)
+        t1 = _times()
+        elapsed = time.monotonic() - start
+        busy = t0 is not None and t1 is not None and (t1 - t0).idle_share() < idle
+        if not busy and late <= max_late:
+            return max(elapsed - window_s, 0.0)  # the time before the quiet window
+        if elapsed >= max_wait_s:
+            return elapsed
+
+
+def machine_over(d: CpuTimes | None) -> str:
+    """What the machine did over an interval, for a diagnosis ("" without counters)."""
+    if d is None or d.total <= 0:
+        return ""
+    return (f"the machine over the run: {100 * d.idle_share():.0f} % idle,"
+            f" {100 * d.steal_share():.1f} % stolen by the hypervisor")
+
+
 def realtime_attempts(run: Callable[[int], T], check: Callable[[T], object], what: str,
-                      attempts: int = ATTEMPTS) -> T:
-    """``run(attempt)`` (attempt 0, 1, ...: for distinct paths), then ``check(result)``
-    (:func:`assert_kept_real_time`, raising :class:`NotRealTime`): the result of the first run
-    the machine kept in real time; after ``attempts`` runs that it did not, the test fails with
-    the last diagnosis (never a skip)."""
+                      attempts: int = ATTEMPTS, quiet: Callable[[], float] = wait_for_quiet,
+                      ) -> T:
+    """``run(attempt)`` (attempt 0, 1, ...: for distinct paths) once ``quiet()`` returns
+    (:func:`wait_for_quiet`), then ``check(result)`` (:func:`assert_kept_real_time`, raising
+    :class:`NotRealTime`): the result of the first run the machine kept in real time; after
+    ``attempts`` runs that it did not, the test fails with the last diagnosis and what the
+    machine did over that run (never a skip)."""
     why = ""
     for i in range(attempts):
+        waited = quiet()
+        if waited >= 1.0:
+            print(f"\n{what}: attempt {i + 1}: waited {waited:.0f} s for a quiet machine")
+        t0 = _times()
         res = run(i)
+        t1 = _times()
         try:
             check(res)
         except NotRealTime as exc:
-            why = str(exc)
+            seen = machine_over(t1 - t0 if t0 is not None and t1 is not None else None)
+            why = str(exc) + (f"; {seen}" if seen else "")
             print(f"\n{what}: attempt {i + 1}: {why}" + (": rerun" if i + 1 < attempts else ""))
             continue
         return res

@@ -26,7 +26,7 @@ timing counters say whether the machine kept real time: without an injected stal
 of the steps underran (the benchmark's loaded machine: 0.25-1.5 %), no bridge wake-up or rig tick
 later than the rig's extrapolation, the clock ratio within 1 %, no underrun stop of the rig's
 own; with the injected 30 ms freezes none stretched beyond 50 ms. A run that fails these is
-rerun once, then the test fails with the diagnosis ("machine could not keep real time: ...").
+rerun twice, then the test fails with the diagnosis ("machine could not keep real time: ...").
 
 About 6 min in all (``pytest -m "not realtime"`` and ``-m "not slow"`` leave them out; ``-s``
 prints the numbers).
@@ -116,7 +116,7 @@ def _kept_real_time(run: dict) -> None:
 
 
 def _run(tmp_path: Path, tag: str, **kw: object) -> dict:
-    """:func:`_run_once`, rerun once when the machine did not keep real time
+    """:func:`_run_once`, rerun when the machine did not keep real time
     (:func:`_kept_real_time`), then failed with the diagnosis."""
     return realtime_attempts(
         lambda i: _run_once(tmp_path, f"{tag}{i or ''}", **kw),  # type: ignore[arg-type]

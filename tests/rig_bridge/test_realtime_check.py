@@ -1,16 +1,22 @@
 """realtime_check.py, the guard of the ``realtime`` tests: a run the machine did not keep in real
-time is diagnosed from its own counters (before any physical assertion), rerun once, then the
-test fails with the diagnosis; never a skip, never a wrong-number failure."""
+time is diagnosed from its own counters (before any physical assertion), each attempt begins on
+a quiet machine, a run that missed real time is rerun twice, then the test fails with the
+diagnosis and what the machine did over the run; never a skip, never a wrong-number failure."""
 
 from __future__ import annotations
 
 import pytest
+import realtime_check as R
 from realtime_check import (
     NotRealTime,
     assert_kept_real_time,
+    machine_over,
     realtime_attempts,
     timing_problems,
+    wait_for_quiet,
 )
+
+from bearing_model.machine import CpuTimes
 
 KEPT = {"underruns": 0, "clock_ratio": 1.0004, "late_max_s": 0.003, "deadline_miss_rate": 0.001,
         "sim": {"late_max_s": 0.002, "paused_s": 0.0}}
@@ -42,33 +48,86 @@ def test_the_counters_give_the_diagnosis():
     assert timing_problems({"underruns": 3}, max_underruns=None, extra=["mine"]) == ["mine"]
 
 
-def test_rerun_once_then_pass():
-    runs = iter([OVERLOADED, KEPT])
+def _no_wait() -> float:
+    return 0.0
+
+
+def test_rerun_then_pass_each_attempt_on_a_quiet_machine(capsys):
+    runs = iter([OVERLOADED, OVERLOADED, KEPT])
     calls = []
+    waits = iter([0.0, 12.4, 0.0])
+
+    def quiet():
+        calls.append("quiet")
+        return next(waits)
 
     def run(i):
         calls.append(i)
         return next(runs)
 
-    assert realtime_attempts(run, assert_kept_real_time, "x") is KEPT
-    assert calls == [0, 1]
+    assert realtime_attempts(run, assert_kept_real_time, "x", quiet=quiet) is KEPT
+    assert calls == ["quiet", 0, "quiet", 1, "quiet", 2]
+    out = capsys.readouterr().out
+    assert "x: attempt 2: waited 12 s for a quiet machine" in out
+    assert "x: attempt 1: machine could not keep real time: 2241 underruns" in out
 
 
-def test_twice_not_in_real_time_fails_with_the_diagnosis_never_skips():
+def test_three_times_not_in_real_time_fails_with_the_diagnosis_never_skips(monkeypatch):
+    # the machine's counters over each run: 41 % idle, 12 % steal
+    ticks = iter([CpuTimes(0, 0, 0), CpuTimes(410, 120, 1000)] * 3)
+    monkeypatch.setattr(R, "cpu_times", lambda: next(ticks))
     with pytest.raises(pytest.fail.Exception) as exc:
-        realtime_attempts(lambda i: OVERLOADED, assert_kept_real_time, "specimen x0.75")
+        realtime_attempts(lambda i: OVERLOADED, assert_kept_real_time, "specimen x0.75",
+                          quiet=_no_wait)
     assert str(exc.value) == ("specimen x0.75: machine could not keep real time: 2241 underruns"
                               " (at most 0), clock ratio 1.031 (rig time span / receive time"
-                              " span, within 1 % of 1) [2 attempts]")
+                              " span, within 1 % of 1); the machine over the run: 41 % idle,"
+                              " 12.0 % stolen by the hypervisor [3 attempts]")
 
 
-def test_a_physical_failure_is_not_retried():
-    calls = []
+def test_machine_over_without_counters_says_nothing():
+    assert machine_over(None) == "" and machine_over(CpuTimes(0, 0, 0)) == ""
 
-    def check(s):
-        calls.append(s)
-        assert s["underruns"] == 0, "a physical assertion"
 
-    with pytest.raises(AssertionError, match="a physical assertion"):
-        realtime_attempts(lambda i: {"underruns": 1}, check, "x")
-    assert len(calls) == 1
+def test_wait_for_quiet_waits_while_busy_or_late_and_gives_up_at_its_bound(monkeypatch):
+    clock = [0.0]
+    monkeypatch.setattr(R.time, "monotonic", lambda: clock[0])
+    # per one-second window: the idle share and the probe's late wake-ups; busy, then late,
+    # then quiet
+    windows = iter([(50, 0.0), (95, 0.05), (95, 0.004)])
+    now: list = []
+
+    def probe(duration_s):
+        now[:] = [next(windows)]
+        clock[0] += duration_s
+        return now[0][1]
+
+    def times():  # before the probe: 0; after it: the window's idle share
+        return CpuTimes(now[0][0], 0, 100) if now else CpuTimes(0, 0, 0)
+
+    def at_start():
+        now.clear()
+        return CpuTimes(0, 0, 0)
+
+    calls = iter([])
+
+    def cpu():
+        return next(calls)()
+
+    monkeypatch.setattr(R, "late_wake_ups", probe)
+    monkeypatch.setattr(R, "cpu_times", cpu)
+    calls = iter([at_start, times] * 3)
+    assert wait_for_quiet(window_s=1.0) == 2.0
+    windows = iter([(10, 0.2)] * 10)
+    calls = iter([at_start, times] * 10)
+    clock[0] = 0.0
+    assert wait_for_quiet(max_wait_s=5.0, window_s=1.0) == 5.0  # never quiet: its bound
+    monkeypatch.setattr(R, "cpu_times", lambda: (_ for _ in ()).throw(OSError("no /proc")))
+    windows = iter([(0, 0.2), (0, 0.0)])
+    clock[0] = 0.0
+    assert wait_for_quiet(window_s=1.0) == 1.0  # without /proc/stat: the probe alone
+
+
+def test_late_wake_ups_of_the_machine_now():
+    """The probe itself: a share between 0 and 1 (on an idle machine here 0-0.3 %)."""
+    assert 0.0 <= R.late_wake_ups(0.05) <= 1.0

@@ -2,7 +2,7 @@
 shipped Foxglove layout, and bad input (a port in use, a viewer that stalls or disconnects).
 The cross-process acceptance runs in a private network namespace; the browser tests are
 test_rig_view.py. The runs watched live are real time (marker ``realtime``, realtime_check.py):
-their own counters first (no underrun, the clock ratio within 1 %), a rerun once, then the
+their own counters first (no underrun, the clock ratio within 1 %), reruns, then the
 diagnosis."""
 
 from __future__ import annotations

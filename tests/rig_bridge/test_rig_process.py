@@ -3,8 +3,8 @@ namespace created by the test (``unshare -n``; lo up; 224.0.0.0/4 routed to lo).
 never used in the default namespace. Skipped when unshare is not permitted.
 
 The streams between the processes are real time (marker ``realtime``, realtime_check.py): their
-runs' own counters first (no underrun with a 1 s look-ahead, the clock ratio within 1 %), a
-rerun once, then the diagnosis. The killed bridge's log, the rig-sim's exit on silence and a
+runs' own counters first (no underrun with a 1 s look-ahead, the clock ratio within 1 %), reruns,
+then the diagnosis. The killed bridge's log, the rig-sim's exit on silence and a
 replay without a rig assert no timing and run with ``make test``. A killed bridge's log is
 finished by its writer process (rig_bridge.log_writer), which outlives it."""
 

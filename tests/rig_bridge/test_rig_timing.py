@@ -19,7 +19,7 @@ acceptance, each run's own counters say whether the machine kept real time: no s
 replay of its own at least as long as the look-ahead (on top of the injected one: no stream can
 ride that out), the rig's clock against the receive times within 1 %, no rig tick later than
 the look-ahead; for the freeze and kill tests, the fault hit a running replay. A run that fails
-these is rerun once, then the test fails with the diagnosis ("machine could not keep real time:
+these is rerun twice, then the test fails with the diagnosis ("machine could not keep real time:
 ..."); never skipped. Any other failure fails at once.
 The four tests take about 1.5 min: ``pytest -m "not realtime"`` and ``-m "not slow"`` leave them
 out, ``pytest tests/rig_bridge/test_rig_timing.py -s`` runs them alone and prints the numbers.
@@ -178,7 +178,7 @@ def test_cpu_hog_on_the_bridge_core_reaches_no_actuator(tmp_path):
 
 
 def _faulted(tmp_path: Path, name: str, ok, **kw) -> dict:
-    """A run whose fault must hit a running replay (``ok(res)``): rerun once when the machine
+    """A run whose fault must hit a running replay (``ok(res)``): rerun when the machine
     ended it first (the replay stopped on an underrun of its own before the fault), then failed
     with that diagnosis."""
     return realtime_attempts(lambda i: _run(tmp_path, f"{name}{i}", **kw),

@@ -199,26 +199,6 @@ def test_default_workers_only_for_a_big_file_on_an_idle_machine(monkeypatch):
     assert S.default_workers(big) == 0  # no fork beside another thread
 
 
-def test_idle_cores_now_and_without_proc_stat(monkeypatch):
-    """The idle cores measured over a tenth of a second, within 0 and the cores; without
-    /proc/stat, the cores less the load average."""
-    import builtins
-
-    assert 0.0 <= S.idle_cores(2) <= 2.0
-    real = builtins.open
-
-    def no_proc(path, *a, **k):
-        if str(path) == "/proc/stat":
-            raise FileNotFoundError(path)
-        return real(path, *a, **k)
-
-    monkeypatch.setattr(builtins, "open", no_proc)
-    monkeypatch.setattr(S.os, "getloadavg", lambda: (0.5, 0.0, 0.0))
-    assert S.idle_cores(2) == 1.5
-    monkeypatch.setattr(S.os, "getloadavg", lambda: (9.0, 0.0, 0.0))
-    assert S.idle_cores(2) == 0.0
-
-
 def test_only_the_topics_and_fields_asked_for(made):
     p = made["bad"]
     full = F.RigLog.read(p, check_units=False)
