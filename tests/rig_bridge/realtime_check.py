@@ -7,10 +7,10 @@ own timing counters first (:func:`timing_problems`: the bridge summary's ``under
 the simulated rig's ``late_max_s``, ``paused_s``), against the test's own bounds, BEFORE any
 physical assertion. :func:`realtime_attempts` runs it on a quiet machine: it first waits, up
 to :data:`QUIET_WAIT_S`, for the machine to be idle and its timers on time
-(:func:`wait_for_quiet`), so that what a previous tier or test left running settles and a
-shared host's bad minute passes. It runs it again when the machine did not keep real time; a
-third such run fails the test with that diagnosis and what the machine did over the run
-(:mod:`bearing_model.machine`)::
+(:func:`wait_for_quiet`), so that what a previous tier or test left running settles. It runs
+it again, a minute later (:data:`RERUN_PAUSE_S`: a shared host's bad streak passes), when the
+machine did not keep real time; a third such run fails the test with that diagnosis and what
+the machine did over the run (:mod:`bearing_model.machine`)::
 
     machine could not keep real time: 2241 underruns (at most 400), clock ratio 1.031 (rig time
     span / receive time span, within 1 % of 1); the machine over the run: 41 % idle, 12.0 %
@@ -39,6 +39,10 @@ T = TypeVar("T")
 ATTEMPTS = 3
 #: before each attempt, wait at most this long [s] for the machine to be quiet
 QUIET_WAIT_S = 60.0
+#: before a rerun, wait this long [s] first: this shared VM has streaks of a minute and more in
+#: which every run misses real time (10-14 % of a hybrid's steps underran, the rig's own ticks
+#: up to 11 ms late) while an idle machine's probe (:func:`late_wake_ups`) stays on time
+RERUN_PAUSE_S = 60.0
 #: quiet: this share of the machine's CPU time idle over one second
 QUIET_IDLE = 0.9
 #: quiet: at most this share of the probe's wake-ups later than one period (idle here: 0-0.3 %)
@@ -184,14 +188,16 @@ def machine_over(d: CpuTimes | None) -> str:
 
 def realtime_attempts(run: Callable[[int], T], check: Callable[[T], object], what: str,
                       attempts: int = ATTEMPTS, quiet: Callable[[], float] = wait_for_quiet,
-                      ) -> T:
+                      pause: Callable[[float], object] = time.sleep) -> T:
     """``run(attempt)`` (attempt 0, 1, ...: for distinct paths) once ``quiet()`` returns
-    (:func:`wait_for_quiet`), then ``check(result)`` (:func:`assert_kept_real_time`, raising
-    :class:`NotRealTime`): the result of the first run the machine kept in real time; after
-    ``attempts`` runs that it did not, the test fails with the last diagnosis and what the
-    machine did over that run (never a skip)."""
+    (:func:`wait_for_quiet`; a rerun first ``pause``-s :data:`RERUN_PAUSE_S`), then
+    ``check(result)`` (:func:`assert_kept_real_time`, raising :class:`NotRealTime`): the result
+    of the first run the machine kept in real time; after ``attempts`` runs that it did not, the
+    test fails with the last diagnosis and what the machine did over that run (never a skip)."""
     why = ""
     for i in range(attempts):
+        if i:
+            pause(RERUN_PAUSE_S)
         waited = quiet()
         if waited >= 1.0:
             print(f"\n{what}: attempt {i + 1}: waited {waited:.0f} s for a quiet machine")

@@ -52,7 +52,7 @@ def _no_wait() -> float:
     return 0.0
 
 
-def test_rerun_then_pass_each_attempt_on_a_quiet_machine(capsys):
+def test_rerun_a_minute_later_then_pass_each_attempt_on_a_quiet_machine(capsys):
     runs = iter([OVERLOADED, OVERLOADED, KEPT])
     calls = []
     waits = iter([0.0, 12.4, 0.0])
@@ -65,8 +65,12 @@ def test_rerun_then_pass_each_attempt_on_a_quiet_machine(capsys):
         calls.append(i)
         return next(runs)
 
-    assert realtime_attempts(run, assert_kept_real_time, "x", quiet=quiet) is KEPT
-    assert calls == ["quiet", 0, "quiet", 1, "quiet", 2]
+    def pause(s):
+        calls.append(("pause", s))
+
+    assert realtime_attempts(run, assert_kept_real_time, "x", quiet=quiet, pause=pause) is KEPT
+    pause_s = R.RERUN_PAUSE_S
+    assert calls == ["quiet", 0, ("pause", pause_s), "quiet", 1, ("pause", pause_s), "quiet", 2]
     out = capsys.readouterr().out
     assert "x: attempt 2: waited 12 s for a quiet machine" in out
     assert "x: attempt 1: machine could not keep real time: 2241 underruns" in out
@@ -78,7 +82,7 @@ def test_three_times_not_in_real_time_fails_with_the_diagnosis_never_skips(monke
     monkeypatch.setattr(R, "cpu_times", lambda: next(ticks))
     with pytest.raises(pytest.fail.Exception) as exc:
         realtime_attempts(lambda i: OVERLOADED, assert_kept_real_time, "specimen x0.75",
-                          quiet=_no_wait)
+                          quiet=_no_wait, pause=lambda s: None)
     assert str(exc.value) == ("specimen x0.75: machine could not keep real time: 2241 underruns"
                               " (at most 0), clock ratio 1.031 (rig time span / receive time"
                               " span, within 1 % of 1); the machine over the run: 41 % idle,"
