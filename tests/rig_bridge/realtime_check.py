@@ -43,8 +43,9 @@ QUIET_WAIT_S = 60.0
 #: which every run misses real time (10-14 % of a hybrid's steps underran, the rig's own ticks
 #: up to 11 ms late) while an idle machine's probe (:func:`late_wake_ups`) stays on time
 RERUN_PAUSE_S = 60.0
-#: quiet: this share of the machine's CPU time idle over one second
-QUIET_IDLE = 0.9
+#: quiet: this share of the machine's CPU time idle over one second (a core's busy loop left
+#: running takes half of this 2-core machine; a test's own idle browser about a tenth)
+QUIET_IDLE = 0.6
 #: quiet: at most this share of the probe's wake-ups later than one period (idle here: 0-0.3 %)
 QUIET_LATE = 0.01
 #: the probe's period [s]: the hybrid's step in real time
