@@ -54,6 +54,16 @@ PROBE_PERIOD_S = 1e-3
 CLOCK_TOLERANCE = 0.01
 
 
+#: what the attempts of this process saw (waits, reruns), one line each: the real-time tier
+#: prints them after its summary (conftest.py), a passing test's included
+NOTES: list[str] = []
+
+
+def _note(line: str) -> None:
+    NOTES.append(line)
+    print("\n" + line)
+
+
 class NotRealTime(AssertionError):
     """The machine could not keep real time during the run: the diagnosis, not the physics."""
 
@@ -201,7 +211,7 @@ def realtime_attempts(run: Callable[[int], T], check: Callable[[T], object], wha
             pause(RERUN_PAUSE_S)
         waited = quiet()
         if waited >= 1.0:
-            print(f"\n{what}: attempt {i + 1}: waited {waited:.0f} s for a quiet machine")
+            _note(f"{what}: attempt {i + 1}: waited {waited:.0f} s for a quiet machine")
         t0 = _times()
         res = run(i)
         t1 = _times()
@@ -210,7 +220,7 @@ def realtime_attempts(run: Callable[[int], T], check: Callable[[T], object], wha
         except NotRealTime as exc:
             seen = machine_over(t1 - t0 if t0 is not None and t1 is not None else None)
             why = str(exc) + (f"; {seen}" if seen else "")
-            print(f"\n{what}: attempt {i + 1}: {why}" + (": rerun" if i + 1 < attempts else ""))
+            _note(f"{what}: attempt {i + 1}: {why}" + (": rerun" if i + 1 < attempts else ""))
             continue
         return res
     pytest.fail(f"{what}: {why} [{attempts} attempts]", pytrace=False)

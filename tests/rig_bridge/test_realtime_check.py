@@ -25,6 +25,12 @@ OVERLOADED = {"underruns": 2241, "clock_ratio": 1.031, "late_max_s": 0.35,
               "deadline_miss_rate": 0.12, "hybrid_n_steps": 20001}
 
 
+@pytest.fixture(autouse=True)
+def _own_notes(monkeypatch):
+    """These tests' made-up attempts stay out of the tier's summary."""
+    monkeypatch.setattr(R, "NOTES", [])
+
+
 def test_a_run_in_real_time_has_no_problem():
     assert timing_problems(KEPT, max_late_s=0.05, max_miss_rate=0.01, max_rig_late_s=0.05,
                            max_rig_paused_s=0.02) == []
@@ -135,3 +141,13 @@ def test_wait_for_quiet_waits_while_busy_or_late_and_gives_up_at_its_bound(monke
 def test_late_wake_ups_of_the_machine_now():
     """The probe itself: a share between 0 and 1 (on an idle machine here 0-0.3 %)."""
     assert 0.0 <= R.late_wake_ups(0.05) <= 1.0
+
+
+def test_waits_and_reruns_are_noted_for_the_tier_summary():
+    runs = iter([OVERLOADED, KEPT])
+    waits = iter([3.2, 0.0])
+    realtime_attempts(lambda i: next(runs), assert_kept_real_time, "x",
+                      quiet=lambda: next(waits), pause=lambda s: None)
+    assert R.NOTES[0] == "x: attempt 1: waited 3 s for a quiet machine"
+    assert R.NOTES[1].startswith("x: attempt 1: machine could not keep real time: 2241 underruns")
+    assert R.NOTES[1].endswith(": rerun") and len(R.NOTES) == 2
