@@ -20,7 +20,10 @@ answers each measurement at once:
    (the rig follows ``look_ahead`` ticks late); ``"polynomial"`` and ``"model"`` extrapolate the
    targets with a cubic over the look-ahead plus the actuator lag ``lead_s``;
 4. the divergence monitor: a running mean (``divergence_window_s``) of |measured - twin| beyond
-   ``divergence_N`` ends the test with the bridge's controlled stop (event ``divergence``).
+   ``divergence_N`` ends the test with the bridge's controlled stop (event ``divergence``),
+   judged on the measurements of the stream (a measurement flagged underrun or hold is the
+   rig's own motion: the mean goes on, the stop waits for the stream's next measurement; a rig
+   that stopped on its own ends the test ``underrun``).
 
 A missing measurement (frame loss) is bridged by the last force (or, with the model, the twin
 at the target plus the last measured offset). Trips, the watchdog and the rig's own underrun stop
@@ -62,7 +65,7 @@ from ..checks import (
 )
 from ..clock import Clock, clock_of
 from ..errors import RigError
-from ..link.codec import ST_UNDERRUN
+from ..link.codec import ST_HOLD, ST_UNDERRUN
 from ..playback.bridge import Bridge, BridgeOptions, Progress, run_on_bus
 from ..playback.run import RunState
 from ..playback.source import SetpointSource, StreamControl
@@ -82,6 +85,10 @@ COMPENSATIONS = ("none", "polynomial", "model")
 #: the status bit as a plain int: ``int & IntFlag`` goes through the enum's ``__rand__`` (about
 #: 1 us, per measurement at 2 kHz)
 _UNDERRUN = int(ST_UNDERRUN)
+#: a measurement of the rig's own motion (extrapolating, stopping or holding without the
+#: stream): the divergence monitor keeps its mean and judges it at the next measurement of the
+#: stream, so that a rig that stopped on its own ends the test as ``underrun``, its cause
+_RIGS_OWN = int(ST_UNDERRUN) | int(ST_HOLD)
 
 
 @dataclass
@@ -571,7 +578,7 @@ class HybridSource(SetpointSource):
                 rec_sinks.log(HYBRID_TOPIC, rec, now_ns, ctl.rig_ns(st, rec["seq"]))
         if not run:
             return True
-        if core.diverged():
+        if core.diverged() and not int(meas.get("status", 0)) & _RIGS_OWN:
             ctl.controlled_stop(st, EndReason.DIVERGENCE, "measured force departs from the"
                                 f" twin's by {core.divergence:.4g} N on average (threshold"
                                 f" {self.setup.divergence_N:.4g} N)",

@@ -130,3 +130,35 @@ def test_an_output_over_an_input_or_the_log_is_refused_before_the_test(
     assert rc == 2 and len(err) == 1 and "--summary-json" in err[0], err
     assert {p: p.read_bytes() for p in ins.values()} == before
     assert not log.exists()
+
+
+def test_divergence_is_judged_on_the_stream_and_waits_through_the_rigs_own_motion() -> None:
+    """A measurement flagged underrun or hold is the rig's own motion (extrapolation, its stop):
+    a diverged mean stops the test at the stream's next measurement instead, so that a rig
+    that stopped on its own ends the test ``underrun`` (the CI's 600 ms freeze ended it
+    ``divergence``); the stop is deferred, never switched off."""
+    from types import SimpleNamespace
+
+    from rig_bridge.hybrid.bridge import HybridSource
+    from rig_bridge.link.codec import ST_HOLD, ST_UNDERRUN
+
+    stops: list = []
+    ctl = SimpleNamespace(controlled_stop=lambda st, *a: stops.append(a[0]),
+                          rig_ns=lambda st, S: 0, send_upto=lambda st, k: None)
+    errors = SimpleNamespace(measured=lambda *a: None, compare=lambda *a: None)
+    st = SimpleNamespace(records=None, mode="run", twin=SimpleNamespace(errors=errors),
+                         stream_done=False, clock=None)
+    core = SimpleNamespace(cmd=np.zeros(100), ready=0, divergence=1e9,
+                           prediction={"Fx": 0.0, "Fx_total": 0.0},
+                           step=lambda j, m: {"seq": j}, observe=lambda *a, **k: (0.0, 0.0),
+                           diverged=lambda: True)
+    src = HybridSource.__new__(HybridSource)
+    src.core = core  # type: ignore[assignment]
+    src.setup = SimpleNamespace(divergence_N=1.0)  # type: ignore[assignment]
+    for seq, status in enumerate([int(ST_UNDERRUN), int(ST_HOLD), int(ST_UNDERRUN | ST_HOLD)]):
+        meas = {"seq": seq + 1, "status": status, "Fx": 0.0, "Fy": 0.0}
+        assert src.measured(ctl, st, seq, meas, 0.0)  # type: ignore[arg-type]
+    assert stops == []
+    assert src.measured(ctl, st, 3, {"seq": 4, "status": 0, "Fx": 0.0, "Fy": 0.0},
+                        0.0)  # type: ignore[arg-type]
+    assert stops == ["divergence"]
