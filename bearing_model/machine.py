@@ -1,7 +1,7 @@
 """The machine's CPU counters (Linux ``/proc/stat``): how much of it is idle now, and how much
 time the hypervisor took from it (steal). The one reader of ``/proc/stat`` in the project: the
 streaming log reader sizes its helper processes with it, and the real-time tests and the
-platform benchmark say with it whether the machine, not the program, missed a deadline."""
+platform benchmark report with it what the machine did over a run (idle, steal)."""
 
 from __future__ import annotations
 
