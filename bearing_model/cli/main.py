@@ -274,17 +274,6 @@ def build_parser(modules: Sequence[str] | None = None) -> argparse.ArgumentParse
     return _build(command_modules() if modules is None else modules)[0]
 
 
-def _as_signal() -> None:
-    """Inside an ``except``: when a signal arrived during the command, its own exception
-    (KeyboardInterrupt, Terminated) from the one being handled. A signal's exception can come
-    back as another: CPython wraps one raised in a class's ``__set_name__`` (a dataclass field,
-    while a module is imported) in a RuntimeError, and a library may turn it into its own
-    error. Otherwise nothing: the exception handled goes on."""
-    from ..io.files import signal_arrived
-
-    signal_arrived()
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``vfs`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -312,14 +301,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         # SIGTERM and SIGHUP end the command through its finally blocks (temporary files
         # removed, outputs all new or as they were) with status 143 / 129, like SIGINT's 130;
         # also when a library swallowed the exception the signal raised (signal_arrived), or
-        # when it came back as another one (_as_signal)
+        # when it came back as another one: CPython wraps one raised in a class's
+        # __set_name__ (a dataclass field, while a module is imported) in a RuntimeError, and
+        # a library may turn it into its own error; then the signal's own exception replaces it
         try:
             with cleanup_on_signals():
                 rc = args.func(args)
                 signal_arrived()
                 sys.stdout.flush()
         except Exception:
-            _as_signal()
+            signal_arrived()
             raise
     except Terminated as exc:
         print(f"{_PROG} {args.command}: terminated by a signal", file=sys.stderr)
