@@ -435,6 +435,7 @@ def all_or_nothing(inputs: Mapping[str, PathLike | None] | None = None) -> Itera
                 else:
                     _discard(st)
     finally:
+        _discard(st)  # what a signal between the block's end and the commit left pending
         if not ok:
             _rmdirs(st.made)
     for line in st.notices:
@@ -536,13 +537,26 @@ def atomic_write(path: PathLike, mode: str = "w") -> Iterator[IO[Any]]:
             if same_file(target, other):
                 raise InputError(f"{path}: written twice by this command (also as {user})")
     made: list[Path] = []
+    fd, tmp = -1, ""
     try:
-        made = _mkdirs(target.parent)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    except OSError as exc:
+        # signals held back from the file's creation to its record in _LIVE: one arriving in
+        # between (inside mkstemp, after its open) would leave a file nobody knows of
+        with _signals_deferred():
+            made = _mkdirs(target.parent)
+            fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                       dir=target.parent)
+            _LIVE.add(tmp)
+    except BaseException as exc:  # the OSError of the creation, or the signal held back
+        if tmp:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            _LIVE.discard(tmp)
         _rmdirs(made)
-        raise _user_error(exc, path) from None
-    _LIVE.add(tmp)
+        if isinstance(exc, OSError):
+            raise _user_error(exc, path) from None
+        raise
     ok = False
     try:
         with cleanup_on_signals():

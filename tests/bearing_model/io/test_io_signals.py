@@ -94,6 +94,38 @@ def test_an_interrupt_raised_inside_the_renames_undoes_them(
     assert _contents(tmp_path) == old
 
 
+@pytest.mark.parametrize("staged", [True, False], ids=["all-or-nothing", "alone"])
+@pytest.mark.parametrize("signum, exc", [(signal.SIGINT, KeyboardInterrupt),
+                                         (signal.SIGTERM, Terminated)])
+def test_a_signal_as_the_temporary_file_is_created_leaves_none(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, signum: int, exc: type,
+        staged: bool) -> None:
+    """The signal arrives just after mkstemp's open, before the file is on the record of
+    temporaries (a fresh clone's CI once left ``.o.csv.*.tmp`` of an interrupted ``vfs
+    simulate``): held back until the file is known, then delivered, and the file removed."""
+    old = _two_outputs(tmp_path)
+    real = files_mod.tempfile.mkstemp
+    made: list[str] = []
+
+    def mkstemp_then_signal(*a: object, **k: object) -> tuple[int, str]:
+        fd, name = real(*a, **k)  # type: ignore[call-overload]
+        made.append(name)
+        os.kill(os.getpid(), signum)
+        time.sleep(0.01)  # a handler that raised would raise here
+        return fd, name
+
+    monkeypatch.setattr(files_mod.tempfile, "mkstemp", mkstemp_then_signal)
+    with pytest.raises(exc), cleanup_on_signals():
+        if staged:
+            _write_both(tmp_path)
+        else:
+            with atomic_write(tmp_path / "out.csv") as fh:
+                fh.write("new table\n")
+    assert made and not os.path.exists(made[0])
+    assert _contents(tmp_path) == old
+    assert files_mod._LIVE == set()
+
+
 def test_without_a_signal_both_are_new(tmp_path: Path) -> None:
     _two_outputs(tmp_path)
     _write_both(tmp_path)
