@@ -17,7 +17,7 @@ from typing import Any
 from bearing_model.cli.main import add_accept_unusual
 from bearing_model.errors import InputError, VFSError
 from bearing_model.io import command_outputs, write_csv, wrote
-from bearing_model.io.plots import plot_format
+from bearing_model.io.plots import PLOT_SUFFIXES, plot_format
 from bearing_model.validate import bearing as plausible_bearing
 from bearing_model.validate import closest, ground_motion, options
 from bearing_model.validate import isolators as plausible_isolators
@@ -68,7 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ground-motion", metavar="FILE", help="CSV or .AT2 record")
     p.add_argument("--out", metavar="FILE.csv", help="output histories")
     p.add_argument("--plot", metavar="FILE",
-                   help="figure (.png, .svg, .pdf): VFS bearings under a structure (SYSTEM or "
+                   help=f"figure ({PLOT_SUFFIXES}): VFS bearings under a structure (SYSTEM or "
                    "--opensees): the isolator loop or orbit, displacement and base shear against "
                    "time; another SYSTEM: every output against time, by component and unit")
     p.add_argument("--scale", type=float, default=1.0, help="ground-motion scale factor")

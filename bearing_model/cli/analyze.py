@@ -10,7 +10,7 @@ from typing import Any
 
 from ..errors import GeometryError, InputError
 from ..io import atomic_write, command_outputs, wrote
-from ..io.plots import plot_analysis, plot_format
+from ..io.plots import PLOT_SUFFIXES, plot_analysis, plot_format
 from ..io.tables import write_table
 from ..validate import (
     LOAD,
@@ -95,7 +95,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", metavar="FILE", default=None,
                    help="also draw the isolator loop/orbit, displacement and base shear against "
                    "time, floor accelerations and drifts, and the energy balance into FILE "
-                   "(.png, .svg, .pdf)")
+                   f"({PLOT_SUFFIXES})")
     add_accept_unusual(p)
     p.set_defaults(func=run)
 

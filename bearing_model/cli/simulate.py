@@ -12,7 +12,7 @@ import numpy as np
 from ..differences import DerivativeStream
 from ..errors import InputError
 from ..io import command_outputs, wrote
-from ..io.plots import plot_format, plot_simulation
+from ..io.plots import PLOT_SUFFIXES, plot_format, plot_simulation
 from ..io.tables import iter_columns, table_writer
 from ..simulate import TEMPERATURE, HistoryRun, raise_first, row_errors
 from ..spec import list_presets, load_bearing
@@ -76,8 +76,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "no W column; with one, only the nominal load that sets k_init)",
     )
     p.add_argument("--plot", metavar="FILE", default=None,
-                   help="also draw the hysteresis loop, mu(t) and N(t) into FILE (.png, .svg, "
-                   ".pdf)")
+                   help="also draw the hysteresis loop, mu(t) and N(t) into FILE "
+                   f"({PLOT_SUFFIXES})")
     add_accept_unusual(p)
     p.set_defaults(func=run)
     q = sub.add_parser("presets", help="list the bearing presets (the seed's tables): name, "

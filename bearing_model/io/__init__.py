@@ -68,16 +68,49 @@ FIGURE_DPI = 110
 def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = FIGURE_DPI,
                 fmt: str = "png") -> None:
     """Lay out a matplotlib figure (unless it has a layout engine), write it atomically in the
-    format ``fmt`` (PNG by default; ``bbox_inches="tight"``: legends and labels outside the axes
-    stay in the picture) and close it. The other figure helpers are in
-    :mod:`bearing_model.io.figures`."""
+    format ``fmt`` (PNG by default; any of matplotlib's, or ``"html"``: :func:`figure_page`;
+    ``bbox_inches="tight"``: legends and labels outside the axes stay in the picture) and close
+    it. The other figure helpers are in :mod:`bearing_model.io.figures`."""
     import matplotlib.pyplot as plt
 
     if fig.get_layout_engine() is None:
         fig.tight_layout()
     with atomic_write(path, "wb") as fh:
-        fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
+        if fmt == "html":
+            fh.write(figure_page(fig))
+        else:
+            fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
     plt.close(fig)
+
+
+def figure_page(fig: Any) -> bytes:
+    """A matplotlib figure as one self-contained HTML page (UTF-8): the figure's SVG inline, so
+    that it fills the window (up to 75 em) and prints sharp, titled by the figure's suptitle,
+    with the panels' titles as its caption and accessible name; no script, nothing fetched
+    from a file or the network."""
+    import html
+    import io as _io
+
+    from ..about import __version__
+
+    buf = _io.BytesIO()
+    fig.savefig(buf, format="svg", bbox_inches="tight", pad_inches=0.08)
+    svg = buf.getvalue().decode("utf-8")
+    svg = svg[svg.index("<svg"):]  # the XML declaration and DOCTYPE are not HTML's
+    title = fig.get_suptitle() or "figure"
+    panels = "; ".join(t for t in (ax.get_title() for ax in fig.axes) if t)
+    caption = f"{title}: {panels}" if panels else title
+    return (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+        f'<meta name="generator" content="vfs {html.escape(__version__)}">\n'
+        f"<title>{html.escape(title)}</title>\n"
+        "<style>body{margin:1em;font-family:sans-serif;background:#fff}figure{margin:0}"
+        "figure svg{width:100%;max-width:75em;height:auto}"
+        "figcaption{color:#444;font-size:0.9em}</style>\n"
+        f'</head>\n<body>\n<figure role="img" aria-label="{html.escape(caption)}">\n{svg}'
+        f"<figcaption>{html.escape(caption)}</figcaption>\n</figure>\n</body>\n</html>\n"
+    ).encode()
 
 
 def canonical_columns(header: Sequence[str], names: Sequence[str],
@@ -377,7 +410,7 @@ def write_csv_rows(fh: Any, columns: Mapping[str, np.ndarray], fmt: str = "%.10g
 __all__ = [
     "CSV_ALIASES", "FIGURE_DPI", "MAX_DESCRIPTION_BYTES", "MAX_NESTING", "MAX_TEXT_BYTES",
     "all_or_nothing", "atomic_write", "canonical_columns", "check_paths", "check_time",
-    "column_index", "command_outputs", "data_lines", "in_file", "iter_csv_columns",
+    "column_index", "command_outputs", "data_lines", "figure_page", "in_file", "iter_csv_columns",
     "iter_data_blocks", "iter_data_lines", "iter_text_blocks", "load_json_or_toml", "notice",
     "parse_rows", "read_bytes", "read_csv_columns", "read_text", "same_file", "save_figure",
     "write_csv", "write_csv_rows", "wrote",

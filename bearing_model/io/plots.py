@@ -17,8 +17,9 @@
 
 Same style as every figure of the project (:mod:`bearing_model.io.figures`): units on every axis,
 titles that say what a panel shows, legends outside the data. SI units in, figures in mm, kN,
-m/s^2 and kJ. Written atomically as PNG, SVG or PDF by the suffix of the path
-(:func:`plot_format`); matplotlib is imported only here.
+m/s^2 and kJ. Written atomically as PNG, SVG, PDF or a self-contained HTML page (the SVG inline:
+:func:`bearing_model.io.figure_page`) by the suffix of the path (:func:`plot_format`);
+matplotlib is imported only here.
 """
 
 from __future__ import annotations
@@ -35,7 +36,9 @@ from . import save_figure
 from .figures import WIDTH, label_axes, legend_below, legend_right, pyplot
 
 #: the formats of ``--plot``, by the path's suffix
-PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+PLOT_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf", ".html": "html"}
+#: the suffixes of :data:`PLOT_FORMATS`, for the options' help
+PLOT_SUFFIXES = ", ".join(PLOT_FORMATS)
 #: :func:`plot_signals`: most signals in one panel, most panels in one figure
 SIGNALS_PER_PANEL = 8
 MAX_PANELS = 40
@@ -276,4 +279,4 @@ def plot_hybrid(hist: Mapping[str, np.ndarray], path: str | os.PathLike[str],
 
 
 __all__ = ["MAX_PANELS", "PLOT_FORMATS", "SIGNALS_PER_PANEL", "Signal", "plot_analysis",
-           "plot_format", "plot_hybrid", "plot_signals", "plot_simulation"]
+           "PLOT_SUFFIXES", "plot_format", "plot_hybrid", "plot_signals", "plot_simulation"]

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from bearing_model.cli.main import add_accept_unusual
+from bearing_model.io.plots import PLOT_SUFFIXES
 from bearing_model.io.rig_codes import EndReason
 
 from .rig import bus_args, open_cli_bus, pin_cli_cpus, report_run
@@ -201,7 +202,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--summary-json", help="also write the summary to this JSON file")
     p.add_argument("--plot", metavar="FILE", help="also draw the bearing's loop, the isolator "
                    "displacement (wanted, command, measured, the analysis), the forces and the "
-                   "tracking error into FILE (.png, .svg, .pdf)")
+                   f"tracking error into FILE ({PLOT_SUFFIXES})")
     p.add_argument("--quiet", action="store_true", help="no progress, no 'wrote' lines")
     add_accept_unusual(p)
     r = p.add_argument_group("rehearsal (no bus)")

@@ -224,7 +224,7 @@ def test_opensees_draws_the_analysis_figure(tmp_path, capsys, figures):
 
 # --------------------------------------------------------------------------- refusals
 def test_a_bad_suffix_is_refused_before_anything_runs(tmp_path, capsys, monkeypatch):
-    """.jpg, .html or none: one line naming --plot and the formats, exit 2, before the system
+    """.jpg, .gif or none: one line naming --plot and the formats, exit 2, before the system
     is opened (SYSTEM) or the model read (--opensees), nothing written."""
     import fmu_src.ssp
 
@@ -233,7 +233,7 @@ def test_a_bad_suffix_is_refused_before_anything_runs(tmp_path, capsys, monkeypa
 
     monkeypatch.setattr(fmu_src.ssp, "open_system", never)
     out = tmp_path / "r.csv"
-    for fig in ("f.jpg", "f.html", "f"):
+    for fig in ("f.jpg", "f.gif", "f"):
         for args in (["system.ssp"], ["--opensees", "nowhere.py", "--bearing", "b.json",
                                       "--ground-motion", "gm.csv"]):
             rc, o, err = cosim(capsys, *args, "--out", out, "--plot", tmp_path / fig)
