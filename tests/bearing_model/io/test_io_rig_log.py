@@ -170,6 +170,28 @@ def test_a_log_without_footer_reads_up_to_its_last_chunk(tmp_path):
     assert log.truncated and log.n == n
 
 
+def test_the_documented_recovery_recipe_reads_what_read_log_reads(tmp_path, monkeypatch):
+    """docs/rig-log-format.md's recipe for a killed log with mcap alone, run as printed (in a
+    directory holding its ``killed.mcap``): the messages read_log finds, each topic's in the same
+    order."""
+    doc = (Path(__file__).resolve().parents[3] / "docs" / "rig-log-format.md").read_text()
+    blocks = [b.split("```", 1)[0] for b in doc.split("```python\n")[1:]]
+    recipe = next(b for b in blocks if "NonSeekingReader" in b)
+    recipe = "\n".join(line[2:] if line.startswith("  ") else line
+                       for line in recipe.splitlines())  # the list item's indent
+    meas, sp = _columns()
+    F.write_rig_log(tmp_path / "killed.mcap", meas, setpoint=sp, finish=False, chunk_size=4096)
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    exec(compile(recipe, "docs/rig-log-format.md", "exec"), ns)
+    raw = F.read_log(tmp_path / "killed.mcap")
+    assert not raw["complete"]
+    got = [(t, json.loads(d)) for t, _, d in ns["messages"]]
+    assert len(got) == sum(map(len, raw["messages"].values())) > 0
+    for topic, msgs in raw["messages"].items():  # each topic's messages in the same order
+        assert [m for t, m in got if t == topic] == msgs, topic
+
+
 def test_writer_core_refuses_unknown_topics(tmp_path):
     with open(tmp_path / "x.mcap", "wb") as fh:
         w = F.RigLogWriter(fh, library="test")
