@@ -181,6 +181,15 @@ class Codec:
             out.append(self._enc(SETPOINT_FD4_ID, vals))
         return out
 
+    def sent_setpoints(self, frames: list[Frame]) -> list[tuple[float, float, float]]:
+        """``(ux, uy, W)`` of each setpoint the setpoint ``frames`` carry, as the rig decodes
+        them (quantised and saturated as the DBC says): what the bridge logs as sent."""
+        out: list[tuple[float, float, float]] = []
+        for fr in frames:
+            name, vals = self.decode(fr.arbitration_id, fr.data)
+            out += [p[1:] for p in self.decode_setpoints(name, vals)]
+        return out
+
     def decode_setpoints(self, name: str, vals: dict[str, Any]
                          ) -> list[tuple[int, float, float, float]]:
         """``(seq mod the bus's modulo, ux, uy, W)`` of each setpoint in a decoded setpoint

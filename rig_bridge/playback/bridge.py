@@ -249,6 +249,13 @@ class Bridge:
             self._can_error(st, f"send failed: {exc}")
             return False
 
+    def _command(self, st: RunState, command: int, arg: int = 0) -> C.Frame:
+        """A CMD frame; its ``seq`` counts the run's CMD frames (mod 256: 0 is the RESET that
+        begins the stream), so that the rig, or a bus capture, sees every one and a lost one."""
+        fr = self.codec.encode_command(st.cmd_seq, command, arg)
+        st.cmd_seq += 1
+        return fr
+
     def rig_ns(self, st: RunState, seq: int) -> int:
         """The rig's time of tick ``seq`` on the log clock (RUN sent + seq / rate)."""
         return st.run_ns + round(seq * self.dt * 1e9)
@@ -419,7 +426,7 @@ class Bridge:
         if self._estop.is_set() and st.mode != "estop":
             st.mode = Mode.ESTOP
             st.end_reason = EndReason.ESTOP
-            self._send(st, self.codec.encode_command(st.k, C.CMD_ESTOP))
+            self._send(st, self._command(st, C.CMD_ESTOP))
             self._event(st, "estop", "error", "E-stop: E-STOP sent, run ends", {})
             return False
         if st.mode == "run" and self._stop_req.is_set():
@@ -462,9 +469,13 @@ class Bridge:
                                  mode=st.mode, cycle=st.cycle).to_message())  # type: ignore[arg-type]
             st.next_k = k + 1
         if recs:
-            for fr in self.codec.encode_setpoints(recs[0]["seq"],
-                                                  [(r["ux"], r["uy"], r["W"]) for r in recs]):
+            frames = self.codec.encode_setpoints(recs[0]["seq"],
+                                                 [(r["ux"], r["uy"], r["W"]) for r in recs])
+            for fr in frames:
                 self._send(st, fr)
+            # the log's setpoint is the one sent: the frame's values, as the rig decodes them
+            for rec, (ux, uy, W) in zip(recs, self.codec.sent_setpoints(frames), strict=True):
+                rec["ux"], rec["uy"], rec["W"] = ux, uy, W
             t_sent = self.clock.now()
             sinks = st.records
             recording = bool(sinks)
@@ -482,7 +493,7 @@ class Bridge:
             self._send_end(st)
 
     def _send_end(self, st: RunState) -> None:
-        self._send(st, self.codec.encode_command(st.k, C.CMD_END, st.last_sent % 65536))
+        self._send(st, self._command(st, C.CMD_END, st.last_sent % 65536))
         st.next_resend = self.clock.now() + _RESEND_S
 
     def _top_up(self, st: RunState, now: float) -> None:
@@ -502,7 +513,7 @@ class Bridge:
         if sinks:
             for name, data in self.source.metadata().items():
                 sinks.add_metadata(name, data)
-        self._send(st, self.codec.encode_command(0, C.CMD_RESET))
+        self._send(st, self._command(st, C.CMD_RESET))
         self.send_upto(st, self.window.look_ahead)
         st.t_run = self.clock.now()  # before RUN leaves: the rig cannot start earlier
         self._send_run(st)
@@ -518,7 +529,7 @@ class Bridge:
         st.deferred.clear()
 
     def _send_run(self, st: RunState) -> None:
-        self._send(st, self.codec.encode_command(1, C.CMD_RUN, int(round(self.opt.rate))))
+        self._send(st, self._command(st, C.CMD_RUN, int(round(self.opt.rate))))
         st.next_resend = self.clock.now() + _RESEND_S
 
     def _resend(self, st: RunState, now: float) -> None:
@@ -576,8 +587,8 @@ class Bridge:
         finally:
             try:
                 stop = C.CMD_ESTOP if st.end_reason == "estop" else C.CMD_STOP
-                for i in range(2):
-                    self._send(st, self.codec.encode_command(2 + i, stop))
+                for _ in range(2):
+                    self._send(st, self._command(st, stop))
                 now = self.clock.now
                 t_end = now() + o.drain_s
                 # collect the outstanding measurements (up to drain_s)

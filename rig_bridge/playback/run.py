@@ -74,6 +74,7 @@ class RunState:
     last_rx: tuple[int, float] | None = None
     next_hb: float = 0.0
     hb_seq: int = 0
+    cmd_seq: int = 0  # CMD frames sent (their seq: mod 256)
 
     def status(self, protocol: Protocol) -> dict[str, Any]:
         """The progress record of the latest setpoint."""
