@@ -91,8 +91,6 @@ def figure_page(fig: Any) -> bytes:
     import html
     import io as _io
 
-    from ..about import __version__
-
     buf = _io.BytesIO()
     fig.savefig(buf, format="svg", bbox_inches="tight", pad_inches=0.08)
     svg = buf.getvalue().decode("utf-8")
@@ -103,7 +101,6 @@ def figure_page(fig: Any) -> bytes:
     return (
         '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
         '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
-        f'<meta name="generator" content="vfs {html.escape(__version__)}">\n'
         f"<title>{html.escape(title)}</title>\n"
         "<style>body{margin:1em;font-family:sans-serif;background:#fff}figure{margin:0}"
         "figure svg{width:100%;max-width:75em;height:auto}"
