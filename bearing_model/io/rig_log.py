@@ -1,4 +1,4 @@
-"""The rig-log format (``docs/rig-log-format.md``, format version 1): one MCAP file per rig run.
+"""The rig-log format (``docs/rig-log-format.md``, format version 1.1): one MCAP file per rig run.
 
 Everything the format consists of is defined here, for its writers and its readers alike:
 
@@ -61,6 +61,7 @@ from .rig_log_read import (
     check_log_units,
     check_message,
     check_messages,
+    field_kind,
     fnum,
     json_meta,
     load_json,
@@ -72,7 +73,7 @@ from .rig_log_read import (
 )
 from .rig_records import Event, HybridState, Measurement, Prediction, Record, Setpoint
 
-FORMAT_VERSION = "1"
+FORMAT_VERSION = "1.1"
 #: Chunk size [bytes] of the writers (about 30-60 ms of data at 1 kHz).
 DEFAULT_CHUNK_SIZE = 32 * 1024
 
@@ -132,7 +133,7 @@ RECORD_TYPES: dict[str, type[Record]] = {
 SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
     topic: (rec.TITLE, rec.schema()) for topic, rec in RECORD_TYPES.items()}
 #: SI unit of each measured sample field, as the measurement schema declares it.
-_SI_UNITS = {k: SCHEMAS[MEASUREMENT_TOPIC][1]["properties"][k]["unit"] for k in SAMPLE_FIELDS}
+_SI_UNITS = {k: Measurement.units()[k] for k in SAMPLE_FIELDS}
 
 
 # --------------------------------------------------------------------------------------------
@@ -634,7 +635,7 @@ class RigLog(Samples):
         if n_meas == 0:
             raise InputError(f"{p}: topic '{MEASUREMENT_TOPIC}' has no messages")
         ver = s.metadata.get("vfs_rig_log", {}).get("format_version")
-        if ver is not None and ver.split(".")[0] != FORMAT_VERSION:
+        if ver is not None and ver.split(".")[0] != FORMAT_VERSION.split(".")[0]:
             raise InputError(f"{p}: unsupported rig-log format_version {ver!r} (this reader: "
                              f"{FORMAT_VERSION})", field="vfs_rig_log.format_version")
         if check_units:  # unit declarations in the measurement schema, if the writer added any
@@ -774,7 +775,7 @@ def _columns(msgs: list[dict[str, Any]], topic: str) -> dict[str, list[Any]]:
     of them (NaN where a message lacks one), and the other fields of the first message whose
     every value is a finite number or null (a field the schema does not know is unchecked)."""
     props = SCHEMAS[topic][1]["properties"]
-    keys = [k for k, v in props.items() if v.get("type") in ("number", "integer")
+    keys = [k for k, v in props.items() if field_kind(v) in ("number", "integer")
             and any(k in m for m in msgs)]
     for k in msgs[0] if msgs else ():
         if k not in props and all(_finite(m.get(k)) for m in msgs):

@@ -262,10 +262,20 @@ def load_json(data: bytes | str, max_depth: int = MAX_DEPTH,
     return val
 
 
+def field_kind(sch: Mapping[str, Any]) -> Any:
+    """The ``type`` of a property schema, a nullable one's (``["number", "null"]``) as its
+    non-null type: every number field reads ``null`` as NaN (the writer's NaN, a lost value)."""
+    kind = sch.get("type")
+    if isinstance(kind, list):
+        rest = [k for k in kind if k != "null"]
+        return rest[0] if len(rest) == 1 else None
+    return kind
+
+
 def _value(v: Any, sch: Mapping[str, Any], name: str) -> Any:
     """``v`` checked against the property schema ``sch`` (:mod:`this module's rules
     <bearing_model.io.rig_log_read>`): the typed value, or :class:`MessageError`."""
-    kind = sch.get("type")
+    kind = field_kind(sch)
     if kind == "number":
         if v is None:
             return math.nan  # the writer's NaN / inf
@@ -315,7 +325,7 @@ def check_message(msg: Any, schema: Mapping[str, Any]) -> dict[str, Any]:
     for k, sch in schema.get("properties", {}).items():
         if k in msg:
             v = msg[k]
-            kind = sch.get("type")
+            kind = field_kind(sch)
             # the common cases at once (what _value returns for them: the value itself)
             if kind == "number" and type(v) is float and -MAX_MAGNITUDE <= v <= MAX_MAGNITUDE:
                 continue  # finite (NaN and inf fail the comparison) and within the bound
@@ -394,7 +404,9 @@ def json_meta(md: Mapping[str, str] | None, path: str, name: str) -> dict[str, A
 
 
 def schema_units(schema_data: bytes) -> dict[str, str]:
-    """Units declared in a JSON schema's properties (``unit`` or ``units`` keys), if any."""
+    """Units declared in a JSON schema's properties, if any: a ``unit`` or ``units`` key (an
+    older log's, another writer's) or a description that begins with ``[unit]`` (this
+    format's since version 1.1)."""
     try:
         sch = load_json(schema_data, max_depth=64, max_bytes=MAX_LOG_BYTES)
     except MessageError:
@@ -404,6 +416,9 @@ def schema_units(schema_data: bytes) -> dict[str, str]:
     for k, p in props.items() if isinstance(props, dict) else ():
         if isinstance(p, dict):
             u = p.get("unit", p.get("units"))
+            d = p.get("description")
+            if not isinstance(u, str) and isinstance(d, str) and d.startswith("["):
+                u = d[1:d.find("]")] if "]" in d else None
             if isinstance(u, str):
                 out[k] = u
     return out
@@ -507,5 +522,5 @@ def sample_chunks(path: str | os.PathLike[str], topics: tuple[str, ...], key_top
 __all__ = ["JSON_DECODE", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES", "MAX_MAGNITUDE",
            "MAX_MESSAGE_BYTES", "MAX_STREAM_LOG_BYTES", "MESSAGE_OPCODE", "MessageError",
            "RECORD_HEAD", "Scan", "check_log_units", "check_message", "check_messages",
-           "check_size", "fnum", "json_meta", "load_json", "message_spans", "note_record", "on_seq",
-           "sample_chunks", "scan", "schema_units", "skipped_text"]
+           "check_size", "field_kind", "fnum", "json_meta", "load_json", "message_spans",
+           "note_record", "on_seq", "sample_chunks", "scan", "schema_units", "skipped_text"]

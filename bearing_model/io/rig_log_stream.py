@@ -53,6 +53,7 @@ from .rig_log_read import (
     RECORD_HEAD,
     check_messages,
     check_size,
+    field_kind,
     message_spans,
     note_record,
 )
@@ -100,7 +101,7 @@ class BatchDecoder:
     def __init__(self, schema: Mapping[str, Any]) -> None:
         self.schema = schema
         self.props: dict[str, Any] = dict(schema.get("properties", {}))
-        self.kinds = {k: p.get("type") for k, p in self.props.items()}
+        self.kinds = {k: field_kind(p) for k, p in self.props.items()}
         self.enums = {k: frozenset(p["enum"]) for k, p in self.props.items() if "enum" in p}
         self.required = tuple(schema.get("required", ()))
 

@@ -5,9 +5,12 @@ builds ``SCHEMAS`` from :data:`RECORDS`.
 A record's fields are its message's fields, in the schema's order. The schema of a field comes
 from its type and its ``metadata`` (:func:`num`, :func:`meta`): ``int`` -> ``integer``,
 ``float`` -> ``number``, ``str`` -> ``string``, a :class:`~enum.StrEnum` -> ``string`` with the
-``enum`` of its values, ``dict`` -> ``object``, ``list[float]`` -> ``array`` of ``number``; then
-``unit`` and ``description`` when given. A field without a default is required; an optional one
-(default ``None``) is left out of the message when it is ``None``. Units SI.
+``enum`` of its values, ``dict`` -> ``object``, ``list[float]`` -> ``array`` of ``number``; a
+``nullable`` number is ``["number", "null"]`` (a value that can be lost: NaN, written as
+``null``). The unit leads the ``description`` (``"[m] measured displacement x"``): only JSON
+Schema 2020-12 keywords, as ajv's strict mode requires (:meth:`Record.units` gives them back).
+A field without a default is required; an optional one (default ``None``) is left out of the
+message when it is ``None``. Units SI.
 """
 
 from __future__ import annotations
@@ -24,15 +27,20 @@ JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 _SEQ_DESC = "control tick number, 0-based, unwrapped"
 
 
-def meta(desc: str | None = None, unit: str | None = None, default: Any = MISSING) -> Any:
-    """A record field with its schema's ``unit`` and ``description`` (either may be absent)."""
-    md = {k: v for k, v in (("unit", unit), ("description", desc)) if v is not None}
+def meta(desc: str | None = None, unit: str | None = None, default: Any = MISSING,
+         nullable: bool = False) -> Any:
+    """A record field with its ``unit`` and ``description`` (either may be absent);
+    ``nullable``: its value may be lost (NaN, ``null`` in the message)."""
+    md: dict[str, Any] = {k: v for k, v in (("unit", unit), ("description", desc))
+                          if v is not None}
+    if nullable:
+        md["nullable"] = True
     return field(default=default, metadata=md)
 
 
-def num(unit: str, desc: str, default: Any = MISSING) -> Any:
+def num(unit: str, desc: str, default: Any = MISSING, nullable: bool = False) -> Any:
     """A ``number`` field [``unit``] (required unless a ``default`` is given)."""
-    return meta(desc, unit, default)
+    return meta(desc, unit, default, nullable)
 
 
 _SCALARS = {int: "integer", float: "number", str: "string", dict: "object"}
@@ -56,7 +64,14 @@ def _property(tp: Any, md: typing.Mapping[str, Any], where: str) -> dict[str, An
         prop = {"type": _SCALARS[origin]}
     else:  # pragma: no cover - a record defined with an unsupported type
         raise TypeError(f"{where}: no JSON schema type for {tp!r}")
-    prop.update(md)
+    if md.get("nullable"):
+        prop["type"] = [prop["type"], "null"]
+    unit, desc = md.get("unit"), md.get("description")
+    text = " ".join(x for x in (f"[{unit}]" if unit else None, desc) if x)
+    if md.get("nullable"):
+        text += "; null: lost (no measurement at this step)"
+    if text:
+        prop["description"] = text
     return prop
 
 
@@ -83,6 +98,12 @@ class Record:
     def __init_subclass__(cls, *, title: str = "", **kw: Any) -> None:
         super().__init_subclass__(**kw)
         cls.TITLE = title
+
+    @classmethod
+    def units(cls) -> dict[str, str]:
+        """The SI unit of each field that has one (the schema writes it in the description)."""
+        return {f.name: f.metadata["unit"] for f in fields(cls)  # type: ignore[arg-type]
+                if "unit" in f.metadata}
 
     @classmethod
     def schema(cls) -> dict[str, Any]:
@@ -214,10 +235,12 @@ class HybridState(Record, title="vfs_rig.HybridState"):
         "m", "displacements relative to the ground, levels 0 (isolation slab) .. roof", None)
     ux_target: float = num("m", "the integrator's isolator displacement of this step")
     ux_command: float = num("m", "the setpoint the rig played at this tick")
-    ux_measured: float | None = num("m", "measured platen displacement", None)
-    Fx_measured: float = num("N", "measured force less the rig's known effects (one bearing)")
+    ux_measured: float | None = num("m", "measured platen displacement", None, nullable=True)
+    Fx_measured: float = num("N", "measured force less the rig's known effects (one bearing)",
+                             nullable=True)
     Fx_used: float = num("N", "the bearing force entering the integrator (after compensation)")
-    Fx_predicted: float | None = num("N", "the twin's force at the measured kinematics", None)
+    Fx_predicted: float | None = num("N", "the twin's force at the measured kinematics", None,
+                                     nullable=True)
     divergence: float | None = num("N", "running mean of |Fx_measured - Fx_predicted|", None)
     E_input: float | None = _energy("E_input")
     E_kinetic: float | None = _energy("E_kinetic")

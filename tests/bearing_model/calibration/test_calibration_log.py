@@ -13,7 +13,13 @@ from bearing_model import load_bearing
 from bearing_model.calibration.record import read_calibration_log
 from bearing_model.calibration.synthetic import harmonic_protocol, synthetic_rig_log
 from bearing_model.errors import InputError
-from bearing_model.io.rig_log import MEASUREMENT_TOPIC, SETPOINT_TOPIC, RigEffects, write_rig_log
+from bearing_model.io.rig_log import (
+    FORMAT_VERSION,
+    MEASUREMENT_TOPIC,
+    SETPOINT_TOPIC,
+    RigEffects,
+    write_rig_log,
+)
 
 W0 = 785e3
 
@@ -57,7 +63,7 @@ def test_round_trip(tmp_path, meas):
     assert log.weight == W0
     assert log.bearing["pad_radius"] == 0.1
     assert log.rig_effects == RigEffects(platen_mass_kg=5000.0, rig_friction_N=1500.0)
-    assert log.metadata["vfs_rig_log"]["format_version"] == "1"
+    assert log.metadata["vfs_rig_log"]["format_version"] == FORMAT_VERSION
     assert log.dt == pytest.approx(2e-3)
 
 

@@ -300,9 +300,11 @@ def test_import_paths_give_the_one_definition():
 # -- the rig's clock (issue 13): t_rig, underruns, publish_time ----------------------------------
 def test_measurement_schema_has_the_rig_clock_fields_optional():
     props = F.SCHEMAS[F.MEASUREMENT_TOPIC][1]["properties"]
-    assert props["t_rig"]["unit"] == "s" and props["underruns"]["type"] == "integer"
+    assert props["t_rig"]["description"].startswith("[s] ")
+    assert props["underruns"]["type"] == "integer"
     assert "t_rig" not in F.MEASUREMENT_FIELDS  # logs of other rigs need not have a clock
-    assert F.FORMAT_VERSION == "1"  # additive: older readers and older logs both still work
+    # additive (1.x): older readers and older logs both still work
+    assert F.FORMAT_VERSION.split(".")[0] == "1"
 
 
 def test_t_rig_is_the_sample_time_of_the_readers(tmp_path):

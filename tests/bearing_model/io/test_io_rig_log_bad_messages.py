@@ -226,7 +226,7 @@ def _valid(topic: str, seq: int) -> dict[str, Any]:
     """A message of ``topic`` with every field its schema names."""
     out: dict[str, Any] = {}
     for k, sch in F.SCHEMAS[topic][1]["properties"].items():
-        kind = sch.get("type")
+        kind = R.field_kind(sch)
         out[k] = {"number": 0.25, "integer": seq, "object": {"count": 1},
                   "array": [0.0, 0.01], "string": (sch.get("enum") or ["x"])[0]}[kind]
     return out
@@ -266,7 +266,7 @@ def _typed(topic: str, rec: dict[str, Any]) -> None:
     for k, sch in schema["properties"].items():
         if k not in rec:
             continue
-        v, kind = rec[k], sch.get("type")
+        v, kind = rec[k], R.field_kind(sch)
         if kind == "number":
             assert type(v) is float and (math.isnan(v) or abs(v) <= R.MAX_MAGNITUDE)
         elif kind == "integer":

@@ -7,24 +7,60 @@ import json
 from pathlib import Path
 
 import cantools
+import numpy as np
 import pytest
 
 from bearing_model.io import rig_log as F
 from bearing_model.io.rig_codes import VALUE_TABLES, Command, Level, Mode, RigState, Status
-from bearing_model.io.rig_log_read import check_message, scan
+from bearing_model.io.rig_log_read import check_message, field_kind, scan
 from bearing_model.io.rig_records import Event, HybridState, Measurement, Prediction, Setpoint
 
 ROOT = Path(__file__).resolve().parents[3]
 V1 = json.loads((Path(__file__).with_name("data") / "rig_log_schemas_v1.json").read_text())
+V1_1 = json.loads((Path(__file__).with_name("data") / "rig_log_schemas_v1.1.json").read_text())
 DBCS = (ROOT / "rig_bridge" / "link" / "rig.dbc", ROOT / "rig_bridge" / "link" / "rig_fd.dbc")
 
 
-def test_generated_schemas_are_the_bytes_of_format_version_1():
-    assert F.FORMAT_VERSION == "1"
-    assert set(F.SCHEMAS) == set(V1) == set(F.HYBRID_TOPICS)
+def test_generated_schemas_are_the_bytes_of_format_version_1_1():
+    """Version 1.1 (issue 29): the units in the descriptions, the lost values of /hybrid/state
+    nullable; the messages are version 1's (V1: its schemas, for the test below)."""
+    assert F.FORMAT_VERSION == "1.1"
+    assert set(F.SCHEMAS) == set(V1_1) == set(V1) == set(F.HYBRID_TOPICS)
     for topic, (name, schema) in F.SCHEMAS.items():
-        assert name == V1[topic]["name"]
-        assert json.dumps(schema).encode() == V1[topic]["data"].encode(), topic
+        assert name == V1_1[topic]["name"] == V1[topic]["name"]
+        assert json.dumps(schema).encode() == V1_1[topic]["data"].encode(), topic
+
+
+def test_a_version_1_log_reads_as_before(tmp_path):
+    """The example log rewritten with version 1's schemas and format_version: the same
+    messages and samples as the version 1.1 file (the reader checks the major version)."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+
+    src, old = ROOT / "examples" / "data" / "rig-log.mcap", tmp_path / "v1.mcap"
+    with open(src, "rb") as f, open(old, "wb") as g:
+        r = make_reader(f)
+        w = Writer(g)
+        w.start(profile="", library="test: version 1 schemas")
+        ids: dict[int, int] = {}
+        for sch_ in r.get_summary().schemas.values():
+            topic = next(c.topic for c in r.get_summary().channels.values()
+                         if c.schema_id == sch_.id)
+            ids[sch_.id] = w.register_schema(sch_.name, sch_.encoding,
+                                             V1[topic]["data"].encode())
+        chans = {c.id: w.register_channel(c.topic, c.message_encoding, ids[c.schema_id],
+                                          c.metadata) for c in r.get_summary().channels.values()}
+        for m in r.iter_metadata():
+            md = dict(m.metadata)
+            if m.name == "vfs_rig_log":
+                md["format_version"] = "1"
+            w.add_metadata(m.name, md)
+        for _, ch, msg in r.iter_messages(log_time_order=False):
+            w.add_message(chans[ch.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
+        w.finish()
+    assert F.read_log(old)["messages"] == F.read_log(src)["messages"]
+    a, b = F.read_rig_log(old), F.read_rig_log(src)
+    assert a.n == b.n > 0 and np.array_equal(a.Fx, b.Fx) and np.array_equal(a.ux, b.ux)
 
 
 def test_the_example_log_holds_the_generated_schemas_and_reads():
@@ -42,7 +78,8 @@ def test_the_example_log_holds_the_generated_schemas_and_reads():
 def test_schema_types_come_from_the_field_types():
     props = Setpoint.schema()["properties"]
     assert props["mode"] == {"type": "string", "enum": [m.value for m in Mode]}
-    assert props["seq"]["type"] == "integer" and props["ux"]["unit"] == "m"
+    assert props["seq"]["type"] == "integer" and props["ux"]["description"].startswith("[m] ")
+    assert "unit" not in props["ux"] and Setpoint.units()["ux"] == "m"
     ev = Event.schema()
     assert ev["properties"]["level"]["enum"] == [m.value for m in Level]
     assert ev["properties"]["data"] == {"type": "object"}
@@ -135,9 +172,10 @@ def test_the_format_doc_lists_the_records_fields():
             fields_ = [n.strip("` ") for n in row[0].split(",")]
             names += fields_
             for n in fields_:
-                assert _DOC_TYPES[row[1]] == props[n]["type"], (topic, n)
+                assert _DOC_TYPES[row[1]] == field_kind(props[n]), (topic, n)
                 if len(row) == 4:  # field | type | unit | meaning
-                    assert row[2] == props[n].get("unit", "-").replace("1", "-"), (topic, n)
+                    unit = F.RECORD_TYPES[topic].units().get(n, "-")
+                    assert row[2] == unit.replace("1", "-"), (topic, n)
         assert names == list(props), topic
 
 
