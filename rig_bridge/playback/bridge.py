@@ -612,6 +612,13 @@ class Bridge:
         metadata; the sinks finished. A completed run that lost more than ``max_loss`` of its
         measurements ends ``measurement_loss``."""
         extra = self.source.finish(st, st.records)
+        tail = st.last_sent - st.last_meas  # sent, never answered: the end of the run too
+        if tail > 0:
+            st.counts["seq_gaps"] += tail
+            self._event(st, "seq_gap", "warning", f"{tail} measurement(s) missing after seq "
+                        f"{st.last_meas} (the end of the run)",
+                        {"missing": tail, "total_missing": st.counts["seq_gaps"],
+                         "count": st.counts["seq_gaps"], "at_end": True})
         lost = measurement_loss(st.counts)
         if st.end_reason == "completed" and lost > self.opt.max_loss:
             st.end_reason = EndReason.MEASUREMENT_LOSS

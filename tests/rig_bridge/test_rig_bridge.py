@@ -40,7 +40,13 @@ def _check_log_matches_summary(log, s):
     assert len(log["messages"]["/twin/prediction"]) == s["n_measurements"] - s["model_errors"]
     seqs = np.array([m["seq"] for m in meas])
     assert np.all(np.diff(seqs) > 0)
-    assert s["n_measurements"] + s["seq_gaps"] == seqs[-1] + 1
+    # every setpoint sent is measured or counted missing, the end of the run included
+    assert s["n_measurements"] + s["seq_gaps"] == s["n_setpoints"] >= seqs[-1] + 1
+    tail = [e for e in log["messages"].get("/bridge/event", [])
+            if e["kind"] == "seq_gap" and e["data"].get("at_end")]
+    assert len(tail) == (s["n_setpoints"] > seqs[-1] + 1)
+    if tail:
+        assert tail[0]["data"]["missing"] == s["n_setpoints"] - seqs[-1] - 1
     for name in ("vfs_rig_log", "rig_limits", "rig_effects", "bearing", "protocol", "summary"):
         assert name in log["metadata"]
     assert set(log["attachments"]) == {"bearing.json", "protocol.json", "rig.json", "rig.dbc"}
@@ -114,6 +120,8 @@ def test_bus_silence_trips_short_watchdog(tmp_path):
     assert s["end_reason"] == "watchdog"
     log = read_log(path)
     _check_log_matches_summary(log, s)
+    # the setpoints of the ramp and the hold went unanswered: counted (issue 29)
+    assert s["seq_gaps"] > 0 and s["last_seq_measured"] < s["n_setpoints"] - 1
     kinds = _kinds(log)
     assert "watchdog" in kinds and "hold" in kinds
     modes = [m["mode"] for m in log["messages"]["/rig/setpoint"]]
