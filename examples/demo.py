@@ -170,9 +170,10 @@ def main() -> int:
     if summary:
         lines.append(
             f"setpoints {summary.get('n_setpoints')}, sequence gaps {summary.get('seq_gaps')}, "
-            f"deadline misses {100 * summary.get('deadline_miss_rate', 0.0):.2f} %, "
+            f"underruns {summary.get('underruns')}, "
             f"nominal model vs measurement RMS/peak {100 * summary.get('rms_over_peak', 0.0):.1f} %"
         )
+        lines.append(str(summary.get("deadline_note", "")))
     done(t0, *lines)
 
     # 4 -------------------------------------------------------------------------------------

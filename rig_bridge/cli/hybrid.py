@@ -34,7 +34,7 @@ SUMMARY_KEYS = (
     "rms_over_peak_target", "energy_error", "tracking_energy_error", "balance_residual",
     "twin_rms_over_peak", "divergence_max_N", "divergence_N", "tracking_delay_ms",
     "rtt_p50_s", "rtt_p99_s", "latency_p99_s", "underruns", "seq_gaps", "stream_margin_ms",
-    "deadline_misses", "h_s", "h_max_s", "cpu_fraction",
+    "deadline_misses", "h_s", "h_max_s", "cpu_fraction", "deadline_note",
 )
 
 

@@ -317,7 +317,7 @@ def _replay(args: argparse.Namespace, proto: Any, spec: Any, rig: Any, opt: Any,
     keys = ("end_reason", "n_setpoints", "n_measurements", "seq_gaps", "underruns",
             "stream_margin_ms", "look_ahead_s", "deadline_misses", "deadline_miss_rate",
             "malformed_frames", "can_errors", "rms_over_peak", "rtt_p50_s", "rtt_p99_s",
-            "latency_p50_s", "latency_p99_s", "cpu_fraction", "log_messages")
+            "latency_p50_s", "latency_p99_s", "cpu_fraction", "log_messages", "deadline_note")
     return report_run(args, summary, keys, f"{summary['n_setpoints']} setpoints", "run summary")
 
 

@@ -71,7 +71,7 @@ from ..safety import Motion, Safety
 from ..schedules import Protocol, check_limits
 from ..sinks import MeasurementSink, Sinks
 from ..twin import Twin, TwinSink
-from .run import RunState, measurement_loss
+from .run import RunState, deadline_note, measurement_loss
 from .source import ProtocolSource, SetpointSource
 
 #: The measurement frames of one tick (classic CAN; CAN FD carries all in ``MEAS_FD``).
@@ -627,6 +627,9 @@ class Bridge:
         summary = st.summary(wall, cpu, self.opt.rate, self.protocol, self.log_path or "",
                              self.window.look_ahead)
         summary["clock"] = self.clock.name
+        # python-can's virtual bus is one process's: the simulated rig shares this one
+        one_process = self.clock.real_time and self.bus_info.get("interface") == "virtual"
+        summary["deadline_note"] = deadline_note(summary, one_process)
         done = st.end_reason == "completed"
         self._event(st, "stop" if done else "summary", "info" if done else "warning",
                     f"end: {st.end_reason}", summary)

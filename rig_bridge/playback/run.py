@@ -4,6 +4,7 @@ seconds (``perf_counter`` by default)."""
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
@@ -23,10 +24,37 @@ COUNTERS = ("n_setpoints", "n_measurements", "seq_gaps", "deadline_misses", "mal
              "can_errors", "model_errors", "stale_measurements", "events", "miss_bursts",
              "underruns", "status_reports", "wakeups")
 
+
 def measurement_loss(counts: dict[str, int]) -> float:
     """The fraction of the setpoints sent whose measurement never arrived [-]."""
     n = counts["n_setpoints"]
     return max(0.0, 1.0 - counts["n_measurements"] / n) if n else 0.0
+
+
+#: ``deadline_note`` of a replay on the virtual clock (simulated time)
+NOTE_VIRTUAL = "simulated time (virtual clock): no deadlines, the timing figures do not apply"
+
+
+def deadline_note(s: dict[str, Any], one_process: bool = False) -> str:
+    """The run's deadline misses in one line, beside the bound that matters: the actuator's
+    underruns (ticks the rig had no setpoint for and played its own extrapolation). ``s``: a
+    summary (:meth:`RunState.summary` and its ``clock``); ``one_process``: against the
+    simulated rig in this process (``--simulated``), whose clock pauses with the process."""
+    if s.get("clock") == "virtual":
+        return NOTE_VIRTUAL
+    und = int(s.get("underruns", 0))
+    actuator = ("0 underruns (the rig had a setpoint at every tick)" if und == 0 else
+                f"{und} underrun{'s' if und != 1 else ''} (ticks the rig had no setpoint for "
+                "and played its own extrapolation)")
+    if one_process:
+        return ("one process (--simulated): the rig shares this process and its clock pauses "
+                "with it (lockstep), so the deadline figures are this PC's scheduling, not a "
+                f"rig's; the simulated rig had {actuator}")
+    margin = float(s.get("stream_margin_ms", math.nan))
+    low = f", lowest stream margin {margin:.0f} ms" if margin == margin else ""
+    return (f"deadline misses {100 * float(s.get('deadline_miss_rate', 0.0)):.2f} % of the "
+            f"bridge's wake-ups ({s.get('deadline_misses', 0)}): harmless while the look-ahead"
+            f" covers them; what reaches the specimen is {actuator}{low}")
 
 
 @dataclass(slots=True)
@@ -127,4 +155,5 @@ class RunState:
         return s
 
 
-__all__ = ["COUNTERS", "RunState", "measurement_loss"]
+__all__ = ["COUNTERS", "NOTE_VIRTUAL", "RunState", "deadline_note",
+           "measurement_loss"]

@@ -102,6 +102,28 @@ def test_frame_loss_5_percent(tmp_path):
     assert "seq_gap" in _kinds(log)
 
 
+def test_the_deadline_note_says_what_the_deadline_figures_mean():
+    """One line beside the deadline misses with the bound that matters, the actuator's
+    underruns (issue 29 item 2): simulated time has no deadlines; one process (--simulated) is
+    lockstep; a rig over a bus: the misses against the underruns and the stream margin."""
+    from rig_bridge.playback.run import NOTE_VIRTUAL, deadline_note
+
+    s = run_virtual(SHORT)
+    assert s["deadline_note"] == NOTE_VIRTUAL and "\n" not in s["deadline_note"]
+    s = run_simulated("smoke")  # the real clock, the rig in this process
+    note = s["deadline_note"]
+    assert note.startswith("one process (--simulated)") and "lockstep" in note
+    assert f"{s['underruns']} underruns" in note and "\n" not in note
+    bus = {"clock": "real", "deadline_misses": 386, "deadline_miss_rate": 0.1931,
+           "underruns": 0, "stream_margin_ms": 191.4}
+    assert deadline_note(bus) == (
+        "deadline misses 19.31 % of the bridge's wake-ups (386): harmless while the look-ahead"
+        " covers them; what reaches the specimen is 0 underruns (the rig had a setpoint at"
+        " every tick), lowest stream margin 191 ms")
+    assert "12 underruns (ticks the rig had no setpoint for and played its own extrapolation)" \
+        in deadline_note(dict(bus, underruns=12))
+
+
 def test_bus_silence_50ms_rides_through(tmp_path):
     path = tmp_path / "silence.mcap"
     s = run_virtual(SHORT, log=path, sim_options={"silence": [(0.5, 0.05)]},
