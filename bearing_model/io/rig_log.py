@@ -791,11 +791,10 @@ def _finite(v: Any) -> bool:
 __all__ = [
     "DEFAULT_CHUNK_SIZE", "EUCENTRE_SIM_EFFECTS", "EVENT_TOPIC", "FORMAT_VERSION",
     "MEASUREMENT_FIELDS", "MEASUREMENT_TOPIC", "PREDICTION_TOPIC", "RIG_FRICTION_FORMULA",
-    "HYBRID_TOPIC", "HYBRID_TOPICS", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES",
-    "MAX_MAGNITUDE", "MAX_MESSAGE_BYTES", "MessageError", "RigEffects", "RigLog", "RigLogWriter",
-    "RECORD_TYPES", "RIG_EFFECTS_VERSION", "SAMPLE_FIELDS", "SCHEMAS", "SETPOINT_TOPIC",
-    "Samples", "TOPICS", "V1_SHORT_NAMES", "migrate_rig_effects",
-    "check_log_units", "check_message", "check_messages", "load_json", "log_arrays",
-    "metadata_strings", "read_log", "read_messages", "read_rig_log", "skipped_text",
-    "write_rig_log", "written_by",
+    "HYBRID_TOPIC", "HYBRID_TOPICS", "MAX_DEPTH", "MAX_INTEGER", "MAX_LOG_BYTES", "MAX_MAGNITUDE",
+    "MAX_MESSAGE_BYTES", "MessageError", "RigEffects", "RigLog", "RigLogWriter", "RECORD_TYPES",
+    "RIG_EFFECTS_VERSION", "SAMPLE_FIELDS", "SCHEMAS", "SETPOINT_TOPIC", "Samples", "TOPICS",
+    "V1_SHORT_NAMES", "migrate_rig_effects", "check_log_units", "check_message", "check_messages",
+    "load_json", "log_arrays", "metadata_strings", "read_log", "read_messages", "read_rig_log",
+    "skipped_text", "write_rig_log", "written_by",
 ]
