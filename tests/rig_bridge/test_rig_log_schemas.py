@@ -64,15 +64,16 @@ def _ajv_check(js: Path, path: Path) -> dict[str, Any]:
     return json.loads(r.stdout)
 
 
-def _both(node_js: Path, path: Path, topics: set[str]) -> Counter[str]:
-    """Both validators agree that every message is valid; the per-topic nulls."""
+def _both(node_js: Path, path: Path, topics: set[str]) -> tuple[Counter[str], dict[str, Any]]:
+    """Both validators find every message of ``topics`` (and any other) valid, and the same
+    messages; the per-topic nulls and ajv's report."""
     n, bad, nulls = _python_check(path)
     assert set(n) >= topics and all(n[t] > 0 for t in topics), n
     assert sum(bad.values()) == 0, bad
     ajv = _ajv_check(node_js, path)
     assert ajv["schemaErrors"] == [] and ajv["invalid"] == {}, ajv["firstErrors"]
     assert ajv["topics"] == dict(n)
-    return nulls
+    return nulls, ajv
 
 
 def test_a_replay_with_frame_loss(tmp_path: Path, node_js: Path) -> None:
@@ -104,7 +105,7 @@ def test_a_hybrid_test_with_frame_loss(tmp_path: Path, node_js: Path) -> None:
         sim.stop()
         bus_br.shutdown()
         bus_rig.shutdown()
-    nulls = _both(node_js, log, {HYBRID_TOPIC, "/rig/measurement"})
+    nulls, _ = _both(node_js, log, {HYBRID_TOPIC, "/rig/measurement"})
     assert nulls[HYBRID_TOPIC] > 0  # the lost measurements, as null
 
 
@@ -125,11 +126,8 @@ def test_a_killed_replay(tmp_path: Path, node_js: Path) -> None:
     finally:
         os.killpg(p.pid, signal.SIGKILL)
         p.wait(timeout=60)
-    n, _, _ = _python_check(log)
-    assert sum(n.values()) > 100
-    ajv = _ajv_check(node_js, log)
-    assert ajv["truncated"] and ajv["schemaErrors"] == [] and ajv["invalid"] == {}
-    _both(node_js, log, {"/rig/setpoint", "/rig/measurement"})
+    _, ajv = _both(node_js, log, {"/rig/setpoint", "/rig/measurement"})
+    assert ajv["truncated"] and sum(ajv["topics"].values()) > 100
 
 
 def test_every_schema_compiles_under_ajv_strict_where_version_1s_did_not(
