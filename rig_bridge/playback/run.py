@@ -47,9 +47,12 @@ def deadline_note(s: dict[str, Any], one_process: bool = False) -> str:
                 f"{und} underrun{'s' if und != 1 else ''} (ticks the rig had no setpoint for "
                 "and played its own extrapolation)")
     if one_process:
+        ratio = float(s.get("clock_ratio", math.nan))
+        slow = (f"; it ran {1 / ratio:.2f}x slower than real time (clock ratio {ratio:.3f}: "
+                "the rig's clock paused with the process)" if 0 < ratio < 0.99 else "")
         return ("one process (--simulated): the rig shares this process and its clock pauses "
                 "with it (lockstep), so the deadline figures are this PC's scheduling, not a "
-                f"rig's; the simulated rig had {actuator}")
+                f"rig's; the simulated rig had {actuator}{slow}")
     margin = float(s.get("stream_margin_ms", math.nan))
     low = f", lowest stream margin {margin:.0f} ms" if margin == margin else ""
     return (f"deadline misses {100 * float(s.get('deadline_miss_rate', 0.0)):.2f} % of the "

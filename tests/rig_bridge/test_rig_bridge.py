@@ -122,6 +122,11 @@ def test_the_deadline_note_says_what_the_deadline_figures_mean():
         " every tick), lowest stream margin 191 ms")
     assert "12 underruns (ticks the rig had no setpoint for and played its own extrapolation)" \
         in deadline_note(dict(bus, underruns=12))
+    # a one-process run that fell behind real time says so (the 84 s protocol in 221 s)
+    late = deadline_note(dict(bus, clock_ratio=0.3855), one_process=True)
+    assert late.endswith("; it ran 2.59x slower than real time (clock ratio 0.386: the rig's "
+                         "clock paused with the process)")
+    assert "slower" not in deadline_note(dict(bus, clock_ratio=0.999), one_process=True)
 
 
 def test_bus_silence_50ms_rides_through(tmp_path):
