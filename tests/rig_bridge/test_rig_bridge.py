@@ -40,8 +40,9 @@ def _check_log_matches_summary(log, s):
     assert len(log["messages"]["/twin/prediction"]) == s["n_measurements"] - s["model_errors"]
     seqs = np.array([m["seq"] for m in meas])
     assert np.all(np.diff(seqs) > 0)
-    # every setpoint sent is measured or counted missing, the end of the run included
-    assert s["n_measurements"] + s["seq_gaps"] == s["n_setpoints"] >= seqs[-1] + 1
+    # every tick up to the last setpoint sent or the last measurement (the rig measures the
+    # ticks it holds after an e-stop too) is measured or counted missing, the end included
+    assert s["n_measurements"] + s["seq_gaps"] == max(s["n_setpoints"], seqs[-1] + 1)
     tail = [e for e in log["messages"].get("/bridge/event", [])
             if e["kind"] == "seq_gap" and e["data"].get("at_end")]
     assert len(tail) == (s["n_setpoints"] > seqs[-1] + 1)
