@@ -63,6 +63,9 @@ def notice(line: str, quiet: bool = False) -> None:
 
 #: resolution of the written PNGs [dots per inch] (figure conventions: :mod:`.figures`)
 FIGURE_DPI = 110
+#: the bounding box of every written figure, in each format (legends and labels outside the
+#: axes stay in the picture)
+_BOX = {"bbox_inches": "tight", "pad_inches": 0.08}
 
 
 def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = FIGURE_DPI,
@@ -79,7 +82,7 @@ def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = FIGURE_DPI,
         if fmt == "html":
             fh.write(figure_page(fig))
         else:
-            fig.savefig(fh, format=fmt, dpi=dpi, bbox_inches="tight", pad_inches=0.08)
+            fig.savefig(fh, format=fmt, dpi=dpi, **_BOX)
     plt.close(fig)
 
 
@@ -92,7 +95,7 @@ def figure_page(fig: Any) -> bytes:
     import io as _io
 
     buf = _io.BytesIO()
-    fig.savefig(buf, format="svg", bbox_inches="tight", pad_inches=0.08)
+    fig.savefig(buf, format="svg", **_BOX)
     svg = buf.getvalue().decode("utf-8")
     svg = svg[svg.index("<svg"):]  # the XML declaration and DOCTYPE are not HTML's
     title = fig.get_suptitle() or "figure"
